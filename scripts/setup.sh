@@ -1,0 +1,40 @@
+#!/bin/sh
+# One-command setup of slabmodes on Debian bookworm (run as root from the repository root).
+# Idempotent: a second run only checks what is already there.
+set -eu
+cd "$(dirname "$0")/.."
+
+PKGS="python3-venv python3-petsc4py python3-slepc4py python3-mpi4py python3-petsc4py-real python3-slepc4py-real libosmesa6 openmpi-bin"
+missing=""
+for p in $PKGS; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "ok installed" || missing="$missing $p"
+done
+if [ -n "$missing" ]; then
+    echo "setup: installing Debian packages:$missing"
+    apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $missing
+fi
+
+# Debian ships PETSc/SLEPc in real and complex builds; petsc4py finds its build through
+# these alternatives links, so point them at the real-scalar variant (PHYSICS.md section 7).
+PETSC_REAL=/usr/lib/petscdir/petsc3.18/x86_64-linux-gnu-real
+SLEPC_REAL=/usr/lib/slepcdir/slepc3.18/x86_64-linux-gnu-real
+if [ "$(readlink -f /usr/lib/petsc)" != "$(readlink -f $PETSC_REAL)" ]; then
+    update-alternatives --install /usr/lib/petsc petsc "$PETSC_REAL" 100
+    update-alternatives --set petsc "$PETSC_REAL"
+fi
+if [ "$(readlink -f /usr/lib/slepc)" != "$(readlink -f $SLEPC_REAL)" ]; then
+    update-alternatives --install /usr/lib/slepc slepc "$SLEPC_REAL" 100
+    update-alternatives --set slepc "$SLEPC_REAL"
+fi
+
+# The python3 first on PATH may be another interpreter that cannot see Debian's petsc4py.
+if [ ! -x .venv/bin/python ]; then
+    /usr/bin/python3 -m venv --system-site-packages .venv
+fi
+stamp=.venv/.slabmodes-installed
+if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ]; then
+    .venv/bin/pip install -q --disable-pip-version-check -e '.[dev]'
+    touch "$stamp"
+fi
+.venv/bin/python -c "import slabmodes, petsc4py.PETSc, slepc4py.SLEPc; print('setup: slabmodes', slabmodes.__version__, 'with PETSc/SLEPc', petsc4py.__version__)"

@@ -1,0 +1,106 @@
+"""Shared pieces of the subcommands: one-line errors, model options, output."""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+import numpy as np
+
+from ..errors import SlabmodesError
+
+__all__ = ["OneLineParser", "report_errors", "finite_float", "positive_int", "add_model_arguments",
+           "model_from_args", "print_json", "fail"]
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """argparse that reports a bad argument in one line and exits with code 2."""
+
+    def error(self, message):
+        sys.stderr.write(f"{self.prog}: error: {message}\n")
+        raise SystemExit(2)
+
+
+def fail(message: str) -> int:
+    """Print ``slabmodes: error: message`` and return exit code 2."""
+    sys.stderr.write(f"slabmodes: error: {message}\n")
+    return 2
+
+
+def report_errors(run, args) -> int:
+    """Run a subcommand; library errors and OS errors become one line and exit 2."""
+    try:
+        return int(run(args) or 0)
+    except (SlabmodesError, ValueError) as exc:
+        return fail(str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
+    except OSError as exc:
+        return fail(f"{exc.strerror or exc}: {exc.filename}" if exc.filename else str(exc))
+    except KeyboardInterrupt:
+        return fail("interrupted")
+
+
+def finite_float(text: str) -> float:
+    """argparse type: a finite float (rejects nan, inf)."""
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}") from None
+    if not math.isfinite(x):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return x
+
+
+def positive_float(text: str) -> float:
+    """argparse type: a finite float > 0."""
+    x = finite_float(text)
+    if x <= 0:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
+    return x
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
+    return n
+
+
+def add_model_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--stiffness KN KS GT GB``, ``--radius R``, ``--density RHO`` (SI units; paper defaults)."""
+    g = parser.add_argument_group("model (SI units; defaults: the paper's steel beads)")
+    g.add_argument("--stiffness", nargs=4, type=finite_float, metavar=("KN", "KS", "GT", "GB"),
+                   help="contact stiffnesses K_N, K_S (N/m), G_T, G_B (N m/rad)")
+    g.add_argument("--radius", type=finite_float, metavar="R", help="bead radius in m (default 5e-3)")
+    g.add_argument("--density", type=finite_float, metavar="RHO", help="bead density in kg/m^3 (default 7.7e3)")
+
+
+def model_from_args(args):
+    """The GranularModel the model options describe."""
+    from ..model import GranularModel, Stiffness
+
+    kwargs = {}
+    if args.radius is not None:
+        kwargs["radius"] = args.radius
+    if args.density is not None:
+        kwargs["density"] = args.density
+    if args.stiffness is not None:
+        kwargs["stiffness"] = Stiffness(*args.stiffness)
+    return GranularModel(**kwargs)
+
+
+def _jsonable(x):
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    raise TypeError(f"not JSON serialisable: {type(x)}")
+
+
+def print_json(obj) -> None:
+    """One JSON object on stdout."""
+    sys.stdout.write(json.dumps(obj, default=_jsonable, allow_nan=False) + "\n")

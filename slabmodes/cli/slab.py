@@ -1,0 +1,56 @@
+"""``slabmodes slab``: all modes of an N-layer slab at one k∥ inside a window."""
+from __future__ import annotations
+
+from ._common import add_model_arguments, finite_float, model_from_args, positive_int, print_json
+
+COMMAND = "slab"
+HELP = "modes of an N-layer (001) slab at one k∥ (pi/a) inside a frequency window (kHz)"
+
+
+def add_arguments(parser):
+    from ..assembly import TERMINATIONS
+    from ..solve import BACKENDS
+
+    parser.add_argument("--layers", type=positive_int, required=True, metavar="N", help="number of layers N >= 1")
+    parser.add_argument("--k", nargs=2, type=finite_float, required=True, metavar=("KX", "KY"),
+                        help="in-plane wavevector in units of pi/a")
+    parser.add_argument("--top", choices=TERMINATIONS, default="free", help="top termination (default free)")
+    parser.add_argument("--bottom", choices=TERMINATIONS, default="free", help="bottom termination (default free)")
+    parser.add_argument("--window", nargs=2, type=finite_float, metavar=("FMIN", "FMAX"),
+                        help="frequency window in kHz (default: all modes)")
+    parser.add_argument("--surface-layers", type=positive_int, default=4, metavar="S",
+                        help="layers counted as surface on each side (default 4)")
+    parser.add_argument("--backend", choices=tuple(BACKENDS), default="dense", help="eigensolver (default dense)")
+    add_model_arguments(parser)
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def run(args) -> int:
+    from ..analysis import surface_weights
+    from ..assembly import Slab
+    from ..solve import solve
+
+    if args.window is not None and not args.window[0] < args.window[1]:
+        raise ValueError(f"--window needs FMIN < FMAX, got FMIN={args.window[0]:g}, FMAX={args.window[1]:g}")
+    slab = Slab(args.layers, top=args.top, bottom=args.bottom, model=model_from_args(args)).finalized()
+    modes = solve(slab, args.k, args.window, vectors=True, backend=args.backend)
+    top, bottom = surface_weights(slab, modes.vectors, args.surface_layers)
+    rows = [{"frequency_khz": f, "weight_top": wt, "weight_bottom": wb, "residual": r}
+            for f, wt, wb, r in zip(modes.frequencies_khz, top, bottom, modes.residuals)]
+    if args.json:
+        print_json({"layers": args.layers, "k_pi_over_a": list(args.k), "top": args.top, "bottom": args.bottom,
+                    "window_khz": args.window, "backend": modes.backend,
+                    "certified_count": modes.certified_count, "modes": rows})
+    else:
+        print(f"{args.layers}-layer slab, top {args.top}, bottom {args.bottom}, k∥ = ({args.k[0]:g}, {args.k[1]:g}) pi/a, "
+              f"{len(rows)} modes ({modes.backend})")
+        print(f"{'f (kHz)':>14} {'top':>7} {'bottom':>7} {'residual':>9}")
+        for r in rows:
+            print(f"{r['frequency_khz']:14.6f} {r['weight_top']:7.3f} {r['weight_bottom']:7.3f} {r['residual']:9.1e}")
+    return 0
+
+
+def main(argv=None) -> int:
+    from . import main as cli_main
+
+    return cli_main(["slab", *(argv or [])])
