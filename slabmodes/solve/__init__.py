@@ -5,6 +5,7 @@ Backends: ``"dense"`` (LAPACK reference).  More are registered in
 :data:`BACKENDS`.
 """
 from ._result import Modes
+from ._bands import Bands, solve_path
 from ._interface import BACKENDS, residuals, solve, solve_matrix, solve_scaled
 
-__all__ = ["Modes", "BACKENDS", "solve", "solve_matrix", "solve_scaled", "residuals"]
+__all__ = ["Modes", "Bands", "solve_path", "BACKENDS", "solve", "solve_matrix", "solve_scaled", "residuals"]
