@@ -1,0 +1,98 @@
+"""Scenes: one computation a user wants, written down in TOML, run by a lazy pipeline.
+
+A scene names the beads (``[model]``), one or several slabs (``[slab]`` or
+``[[slab]]`` tables, or ``[bulk]`` for bulk bands), the k∥ points (``[k]``),
+the frequency window (``[window]``), the solver (``[solver]``) and the
+outputs (``[outputs.<name>]``).  It is validated completely before any work,
+and the pipeline computes only what its outputs read, caching every k-point
+so that an interrupted run resumes where it stopped.
+
+Keys (units in the names; every key but ``slab.layers`` has a default)::
+
+    [scene]     name, description
+    [model]     radius_m, density_kg_m3, and either
+                [model.stiffness] K_N, K_S (N/m), G_T, G_B (N m/rad)
+                or [model.material] young_modulus_pa, poisson_ratio,
+                bridge_radius_ratio, bridge_length_ratio (default: the paper)
+    [slab]      layers, top, bottom ("free", "wall", "fixed"), label
+    [bulk]      path (FCC points, default the standard path), points_per_pi_over_a
+    [k]         path ("Γ̄-X̄", ASCII "G-X" works) with n_points or
+                points_per_pi_over_a; or points = [[kx, ky], ...]; or
+                grid = {n, extent_pi_over_a}  (k in pi/a)
+    [window]    f_min_khz, f_max_khz (absent: every mode)
+    [analysis]  surface_layers (4), surface_threshold (0.5)
+    [solver]    backend ("dense", and what slabmodes.solve.BACKENDS registers)
+    [outputs.band_plot]           file, color_by ("surface_weight", "none"), ylim_khz
+    [outputs.result]              file (.npz), weights
+    [outputs.localization_table]  file (.csv), min_surface_weight
+    [outputs.modes]               k, window_khz, select ("surface", "all"), vtk, render, cells, folder
+
+Outputs whose library module has not landed yet (``spectral_map``,
+``response``, ``nodal_lines``, VTK/renders, bulk shading) are refused with
+"not available yet".
+
+Examples
+--------
+>>> from slabmodes.scene import builtin_scenes, load_scene
+>>> "quick" in builtin_scenes()
+True
+>>> load_scene("quick").slabs[0].layers
+30
+"""
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+from ..errors import SceneError
+from ._cache import default_cache_dir
+from ._pipeline import RunResult, default_output_dir, run_scene
+from ._schema import ModeExport, Scene, SlabSpec, parse_scene
+
+__all__ = ["Scene", "SlabSpec", "ModeExport", "parse_scene", "load_scene", "builtin_scenes", "run_scene",
+           "RunResult", "default_output_dir", "default_cache_dir", "DEFAULT_SCENE"]
+
+#: The scene ``slabmodes run`` runs without an argument: seconds, a band plot and an NPZ result.
+DEFAULT_SCENE = "quick"
+
+
+def builtin_scenes() -> dict[str, str]:
+    """``{name: description}`` of the scenes shipped as package data (``slabmodes/scenes/*.toml``)."""
+    from ._toml import parse_toml
+
+    found = {}
+    for entry in sorted(resources.files("slabmodes.scenes").iterdir(), key=lambda p: p.name):
+        if entry.name.endswith(".toml"):
+            raw = parse_toml(entry.read_text(encoding="utf-8"), entry.name)
+            found[entry.name[:-5]] = raw.get("scene", {}).get("description", "")
+    return found
+
+
+def load_scene(path_or_name) -> Scene:
+    """Read and validate a scene file, or a built-in scene by name.
+
+    Raises
+    ------
+    SceneError
+        The file is missing or unreadable, or the scene is invalid; the message
+        names the key, its line, the bad value and what is allowed.
+    """
+    name = str(path_or_name)
+    path = Path(name).expanduser()
+    if not path.is_file():
+        entry = resources.files("slabmodes.scenes") / f"{name}.toml"
+        if "/" not in name and not name.endswith(".toml") and entry.is_file():
+            return parse_scene(entry.read_text(encoding="utf-8"), name)
+        if path.exists():
+            raise SceneError(f"scene {name}: not a file")
+        from difflib import get_close_matches
+
+        close = get_close_matches(name, list(builtin_scenes()), n=1, cutoff=0.6)
+        hint = f"; did you mean the built-in scene {close[0]!r}?" if close else ""
+        raise SceneError(f"scene {name}: no such file and no built-in scene of that name{hint} "
+                         f"(built-in: {', '.join(builtin_scenes())})")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise SceneError(f"scene {name}: cannot read it: {exc}") from None
+    return parse_scene(text, name)

@@ -1,0 +1,407 @@
+"""Running a validated scene: a lazy pipeline of stages, the cache, MPI, atomic outputs (private).
+
+Stages, each timed and with its own progress bar:
+
+``prepare``  check the output folder (before any work) and finalize the slabs;
+``solve``    every (slab, k∥) the outputs read, loaded from the cache or solved
+             (with eigenvectors only if an output uses a vector-derived quantity;
+             vectors are reduced to surface weights at once and not kept);
+``modes``    the mode-export k-point, solved with vectors;
+``bulk``     bulk bands of a bulk scene;
+``write``    the outputs, into a hidden staging folder renamed into place at the end.
+
+Under ``mpiexec -n P`` (mpi4py, communicator size > 1) the (slab, k∥) tasks
+are dealt round-robin to the ranks, each solves or loads its share and rank 0
+gathers them and writes; the other ranks return None.
+"""
+from __future__ import annotations
+
+import importlib
+import os
+import shutil
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import OutputError
+from ._cache import KPointCache, default_cache_dir, slab_key
+from ._progress import Progress
+from ._stages import WRITERS, needs
+
+__all__ = ["run_scene", "RunResult", "default_output_dir"]
+
+_USE_DEFAULT = object()
+
+
+def default_output_dir(scene) -> Path:
+    """``./slabmodes-output/<scene name>``."""
+    return Path("slabmodes-output") / scene.name
+
+
+# ----------------------------------------------------------------------------- MPI
+def _world():
+    """COMM_WORLD when launched by mpiexec with more than one rank, else None.
+
+    mpi4py is imported only when a launcher's environment is present: importing
+    it initialises MPI, which costs time and may warn in a plain shell.
+    """
+    launched = any(v in os.environ for v in ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "PMIX_RANK", "MPI_LOCALNRANKS"))
+    if not launched:
+        return None
+    try:
+        from mpi4py import MPI
+    except ImportError:
+        return None
+    comm = MPI.COMM_WORLD
+    return comm if comm.Get_size() > 1 else None
+
+
+def _agree(comm, error: BaseException | None) -> None:
+    """Raise on every rank if any rank failed (so no rank waits forever in a collective)."""
+    if comm is None:
+        if error is not None:
+            raise error
+        return
+    errors = comm.allgather(None if error is None else f"{type(error).__name__}: {error}")
+    if error is not None:
+        raise error
+    first = next((e for e in errors if e), None)
+    if first:
+        raise RuntimeError(f"another MPI rank failed: {first}")
+
+
+# ----------------------------------------------------------------------------- output folder
+@dataclass
+class _Staging:
+    final: Path
+    folder: Path
+    created: list
+
+
+def _prepare_output(final: Path, overwrite: bool) -> _Staging:
+    """Check the output folder can be written, before any work; make a hidden staging folder beside it."""
+    final = Path(final).expanduser().absolute()
+    if final.exists():
+        if not final.is_dir():
+            raise OutputError(f"output {final} exists and is not a folder")
+        if any(final.iterdir()) and not overwrite:
+            raise OutputError(f"output folder {final} exists; pass --overwrite to replace it or --output DIR")
+    created = []
+    parent = final.parent
+    missing = []
+    while not parent.exists():
+        missing.append(parent)
+        parent = parent.parent
+    if not parent.is_dir():
+        raise OutputError(f"cannot write output folder {final}: {parent} is not a folder")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise OutputError(f"cannot write output folder {final}: {parent} is not writable")
+    try:
+        for m in reversed(missing):
+            m.mkdir()
+            created.append(m)
+        staging = Path(tempfile.mkdtemp(dir=final.parent, prefix=f".{final.name}.partial-"))
+    except OSError as exc:
+        _remove_created(created)
+        raise OutputError(f"cannot write output folder {final}: {exc.strerror or exc}") from None
+    return _Staging(final, staging, created)
+
+
+def _remove_created(created: list) -> None:
+    for d in reversed(created):
+        try:
+            d.rmdir()
+        except OSError:
+            pass
+
+
+def _commit(st: _Staging) -> None:
+    """Move the staging folder into place; an old folder (``--overwrite``) is removed only after."""
+    old = None
+    if st.final.exists():
+        old = st.final.with_name(f".{st.final.name}.old-{os.getpid()}")
+        os.replace(st.final, old)
+    os.replace(st.folder, st.final)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def _abort(st: _Staging) -> None:
+    shutil.rmtree(st.folder, ignore_errors=True)
+    _remove_created(st.created)
+
+
+# ----------------------------------------------------------------------------- solving
+def _thread_limit(scene, mpi_size: int):
+    """A context that caps BLAS threads while solving.
+
+    Measured here (2 busy cores, 30-layer slab, dense): 21 solves took 2.3 s with
+    two OpenBLAS threads and 0.33 s with one; small dense problems and MPI ranks
+    (which already use the cores) get one thread unless the scene says otherwise.
+    """
+    import contextlib
+
+    threads = scene.threads
+    if threads == 0:
+        largest = max((6 * s.layers for s in scene.slabs), default=0)
+        threads = 1 if mpi_size > 1 or (scene.backend == "dense" and largest <= 1200) else None
+    if threads is None:
+        return contextlib.nullcontext()
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # optional in effect: only speed depends on it
+        return contextlib.nullcontext()
+    return threadpool_limits(limits=threads)
+
+
+def _solve_record(fslab, k, window_khz, backend: str, weights_layers: int | None, keep_vectors: bool) -> dict:
+    """Solve one k∥ and reduce it at once to what the outputs read."""
+    # Looked up at call time, so tests can count solver calls by patching slabmodes.solve.solve.
+    solvers = importlib.import_module("slabmodes.solve")
+
+    from ..analysis import surface_weights
+
+    want_vectors = weights_layers is not None or keep_vectors
+    modes = solvers.solve(fslab, k, window_khz, vectors=want_vectors, backend=backend)
+    rec = {"frequencies_hz": modes.frequencies_hz,
+           "certified_count": np.int64(len(modes) if modes.certified_count is None else modes.certified_count)}
+    if want_vectors:
+        top, bottom = surface_weights(fslab, modes.vectors, weights_layers or 4)
+        rec.update(residuals=modes.residuals, weight_top=top, weight_bottom=bottom,
+                   surface_layers=np.int64(weights_layers or 4))
+    if keep_vectors:
+        rec["vectors"] = modes.vectors
+    return rec
+
+
+@dataclass
+class RunResult:
+    """What a scene run did and where it put it.
+
+    Attributes
+    ----------
+    output_dir : Path
+    files : list of Path
+        Every file written, inside ``output_dir``.
+    stage_seconds : dict of str to float
+    solved, cached : int
+        (slab, k∥) records solved now and loaded from the cache.
+    bands : dict of str to Bands
+        Per slab label; empty for a bulk scene.
+    surface_counts : dict of str to dict
+        Per slab label, modes by side (``top``, ``bottom``, ``both``) above the threshold.
+    modes_found : dict of str to int
+    """
+
+    output_dir: Path
+    files: list
+    stage_seconds: dict
+    solved: int
+    cached: int
+    bands: dict = field(default_factory=dict)
+    surface_counts: dict = field(default_factory=dict)
+    modes_found: dict = field(default_factory=dict)
+    bulk_frequencies_hz: np.ndarray | None = None
+
+    def summary(self) -> list[str]:
+        """A few readable lines: modes found, surface states, time per stage, where the files are."""
+        lines = []
+        for label, n in self.modes_found.items():
+            name = label or "slab"
+            c = self.surface_counts.get(label, {})
+            surf = ", ".join(f"{v} {k}" for k, v in c.items() if v) or "none"
+            lines.append(f"{name}: {n} modes, surface states by side: {surf}")
+        if self.bulk_frequencies_hz is not None:
+            lines.append(f"bulk: {self.bulk_frequencies_hz.shape[0]} k-points x 6 bands")
+        if self.solved or self.cached:
+            lines.append(f"k-points: {self.solved} solved, {self.cached} from the cache")
+        lines.append("time: " + ", ".join(f"{k} {v:.2f} s" for k, v in self.stage_seconds.items()))
+        lines.append(f"outputs in {self.output_dir}:")
+        lines.extend(f"  {p.relative_to(self.output_dir)}" for p in self.files)
+        return lines
+
+
+@dataclass
+class _Context:
+    """What the writers read."""
+
+    scene: object
+    bands: dict = field(default_factory=dict)
+    sides: dict = field(default_factory=dict)
+    mode_records: dict = field(default_factory=dict)
+    bulk_frequencies_hz: np.ndarray | None = None
+
+
+def _sides(wt, wb, threshold: float) -> np.ndarray:
+    """``top``/``bottom``/``both``/``bulk`` per mode: surface when wt + wb >= threshold."""
+    total = wt + wb
+    side = np.full(len(wt), "bulk", dtype=object)
+    surface = total >= threshold
+    # Without cluster rotation a degenerate top/bottom pair mixes: call it "both" unless one side dominates.
+    side[surface & (wt >= 2 * wb)] = "top"
+    side[surface & (wb >= 2 * wt)] = "bottom"
+    side[surface & (wt < 2 * wb) & (wb < 2 * wt)] = "both"
+    return side
+
+
+def run_scene(scene, output_dir=None, *, overwrite: bool = False, progress: bool = False,
+              cache_dir=_USE_DEFAULT, on_k_point=None) -> RunResult | None:
+    """Compute exactly what the outputs of ``scene`` need and write them.
+
+    Parameters
+    ----------
+    scene : Scene
+        From :func:`load_scene` (already validated).
+    output_dir : path, optional
+        Default :func:`default_output_dir`.  Must not exist (or be empty)
+        unless ``overwrite``; checked before any work.
+    overwrite : bool
+        Replace an existing output folder (only once the new one is complete).
+    progress : bool
+        Progress bars on stderr (drawn only when stderr is a terminal).
+    cache_dir : path or None
+        Per-k-point cache; default :func:`default_cache_dir`; None disables it.
+    on_k_point : callable, optional
+        ``on_k_point(slab_label, k_index)`` after each (slab, k∥) is finished and cached.
+
+    Returns
+    -------
+    RunResult, or None on MPI ranks other than 0.
+    """
+    from ..assembly import Slab, bulk_modes
+    from ..solve import Bands
+
+    comm = _world()
+    rank, size = (0, 1) if comm is None else (comm.Get_rank(), comm.Get_size())
+    stage_seconds: dict = {}
+    plan = needs(scene)
+    cache_root = default_cache_dir() if cache_dir is _USE_DEFAULT else (None if cache_dir is None else Path(cache_dir))
+
+    t0 = time.perf_counter()
+    staging, error = None, None
+    if rank == 0:
+        try:
+            staging = _prepare_output(Path(output_dir) if output_dir is not None else default_output_dir(scene),
+                                      overwrite)
+        except OutputError as exc:
+            error = exc
+    _agree(comm, error)
+    try:
+        ctx = _Context(scene)
+        slabs = {s.label: Slab(s.layers, top=s.top, bottom=s.bottom, model=scene.model).finalized()
+                 for s in scene.slabs}
+        stage_seconds["prepare"] = time.perf_counter() - t0
+
+        # ---- solve: every (slab, k∥) the outputs read, lazily
+        solved = cached = 0
+        weights_layers = scene.surface_layers if plan["weights"] else None
+        tasks = []
+        if plan["path_solve"]:
+            tasks += [("path", label, i) for label in slabs for i in range(len(scene.k_pi_over_a))]
+        if plan["modes"]:
+            tasks += [("modes", label, 0) for label in slabs]
+        mine = tasks[rank::size]
+        caches = {}
+        for label, spec in zip(slabs, scene.slabs):
+            caches[("path", label)] = KPointCache(cache_root, slab_key(scene.model.to_dict(), spec.layers, spec.top,
+                                                                      spec.bottom, scene.window_khz, scene.backend))
+            if scene.modes is not None:
+                caches[("modes", label)] = KPointCache(cache_root, slab_key(
+                    scene.model.to_dict(), spec.layers, spec.top, spec.bottom, scene.modes.window_khz, scene.backend))
+        t0 = time.perf_counter()
+        records = {}
+        error = None
+        try:
+            with _thread_limit(scene, size), Progress("solve", len(mine), progress and rank == 0) as bar:
+                for kind, label, i in mine:
+                    k = scene.k_pi_over_a[i] if kind == "path" else np.asarray(scene.modes.k_pi_over_a, dtype=float)
+                    window = scene.window_khz if kind == "path" else scene.modes.window_khz
+                    layers = weights_layers if kind == "path" else scene.surface_layers
+                    keep = kind == "modes"
+                    cache = caches[(kind, label)]
+                    rec = cache.load(k, weights=layers, vectors=keep)
+                    if rec is None:
+                        rec = _solve_record(slabs[label], k, window, scene.backend, layers, keep)
+                        try:
+                            cache.store(k, rec)
+                        except OSError:
+                            cache.folder = None  # an unwritable cache only costs the resume
+                        solved += 1
+                    else:
+                        cached += 1
+                    records[(kind, label, i)] = rec
+                    bar.advance()
+                    if on_k_point is not None and kind == "path":
+                        on_k_point(label, i)
+        except BaseException as exc:  # noqa: BLE001 - re-raised on every rank by _agree
+            error = exc
+        _agree(comm, error)
+        if comm is not None:
+            gathered = comm.gather((records, solved, cached), root=0)
+            if rank != 0:
+                return None
+            records, solved, cached = {}, 0, 0
+            for r, s, c in gathered:
+                records.update(r)
+                solved += s
+                cached += c
+        stage_seconds["solve"] = time.perf_counter() - t0
+
+        # ---- collect per slab
+        counts, found = {}, {}
+        if plan["path_solve"]:
+            for label, spec in zip(slabs, scene.slabs):
+                recs = [records[("path", label, i)] for i in range(len(scene.k_pi_over_a))]
+                k_index = np.concatenate([np.full(len(r["frequencies_hz"]), i) for i, r in enumerate(recs)]).astype(np.int64)
+                w = plan["weights"]
+                b = Bands(k_pi_over_a=np.asarray(scene.k_pi_over_a, dtype=float), k_index=k_index,
+                          frequencies_hz=np.concatenate([r["frequencies_hz"] for r in recs]),
+                          certified_counts=np.array([r["certified_count"] for r in recs], dtype=np.int64),
+                          residuals=np.concatenate([r["residuals"] for r in recs]) if w else None,
+                          weight_top=np.concatenate([r["weight_top"] for r in recs]) if w else None,
+                          weight_bottom=np.concatenate([r["weight_bottom"] for r in recs]) if w else None,
+                          layers=spec.layers, top=spec.top, bottom=spec.bottom, model=scene.model.to_dict(),
+                          window_hz=None if scene.window_khz is None else tuple(1e3 * x for x in scene.window_khz),
+                          backend=scene.backend, surface_layers=scene.surface_layers, path=scene.k_path)
+                ctx.bands[label] = b
+                found[label] = len(b.frequencies_hz)
+                if w:
+                    side = _sides(b.weight_top, b.weight_bottom, scene.surface_threshold)
+                    ctx.sides[label] = side
+                    counts[label] = {s: int(np.sum(side == s)) for s in ("top", "bottom", "both")}
+        if plan["modes"]:
+            for label in slabs:
+                rec = dict(records[("modes", label, 0)])
+                total = rec["weight_top"] + rec["weight_bottom"]
+                rec["selected"] = (total >= scene.surface_threshold if scene.modes.select == "surface"
+                                   else np.ones(len(total), bool))
+                ctx.mode_records[label] = rec
+
+        # ---- bulk scene
+        if scene.is_bulk:
+            t0 = time.perf_counter()
+            with Progress("bulk", 1, progress) as bar:
+                ctx.bulk_frequencies_hz = bulk_modes(scene.model, scene.bulk_path.k_pi_over_a)
+                bar.advance()
+            stage_seconds["bulk"] = time.perf_counter() - t0
+
+        # ---- write
+        t0 = time.perf_counter()
+        files = []
+        with Progress("write", len(scene.outputs), progress) as bar:
+            for name, options in scene.outputs.items():
+                files += WRITERS[name](ctx, options, staging.folder)
+                bar.advance()
+        _commit(staging)
+        stage_seconds["write"] = time.perf_counter() - t0
+    except BaseException:
+        if staging is not None:
+            _abort(staging)
+        raise
+    files = [staging.final / Path(f).relative_to(staging.folder) for f in files]
+    return RunResult(output_dir=staging.final, files=files, stage_seconds=stage_seconds, solved=solved,
+                     cached=cached, bands=ctx.bands, surface_counts=counts, modes_found=found,
+                     bulk_frequencies_hz=ctx.bulk_frequencies_hz)

@@ -1,0 +1,530 @@
+"""Scene files: the schema, validation before any work, and the validated :class:`Scene` (private).
+
+Every check names the key (``slab.layers``, ``slab[2].top``), the TOML line
+where it is written, the bad value and what is allowed; an unknown key gets a
+did-you-mean from :mod:`difflib`.  Outputs whose library module has not landed
+yet fail here with "not available yet" instead of being silently skipped.
+"""
+from __future__ import annotations
+
+import difflib
+import math
+import numbers
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from ..errors import ParameterError, SceneError
+from ._toml import key_lines, parse_toml
+
+__all__ = ["Scene", "SlabSpec", "ModeExport", "parse_scene", "SCHEMA_VERSION"]
+
+#: Bumped when the meaning of a cached per-k record changes.
+SCHEMA_VERSION = 1
+
+
+# ----------------------------------------------------------------------------- locating keys
+class Where:
+    """A key path inside one scene file, able to say where it is written."""
+
+    def __init__(self, source: str, lines: dict, path: tuple = ()):
+        self.source, self.lines, self.path = source, lines, path
+
+    def child(self, key) -> "Where":
+        return Where(self.source, self.lines, self.path + (key,))
+
+    @property
+    def name(self) -> str:
+        out = ""
+        for p in self.path:
+            out += f"[{p + 1}]" if isinstance(p, int) else (f".{p}" if out else p)
+        return out or "(top level)"
+
+    @property
+    def line(self) -> int | None:
+        for n in range(len(self.path), 0, -1):
+            if self.path[:n] in self.lines:
+                return self.lines[self.path[:n]]
+        return None
+
+    def error(self, message: str) -> SceneError:
+        at = f"{self.source} line {self.line}" if self.line else self.source
+        return SceneError(f"{at}: {self.name}: {message}")
+
+    def bad(self, value, allowed: str) -> SceneError:
+        return self.error(f"got {_show(value)}; {allowed}")
+
+
+def _show(value) -> str:
+    if isinstance(value, dict):
+        return "a table"
+    if isinstance(value, str):
+        return repr(value)
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+# ----------------------------------------------------------------------------- field checkers
+Check = Callable[[Any, Where], Any]
+
+
+def real(*, minimum: float | None = None, maximum: float | None = None, positive: bool = False) -> Check:
+    def check(value, where):
+        if isinstance(value, bool) or not isinstance(value, numbers.Real):
+            raise where.bad(value, "must be a number")
+        x = float(value)
+        if not math.isfinite(x):
+            raise where.bad(value, "must be finite")
+        if positive and not x > 0:
+            raise where.bad(value, "must be > 0")
+        if minimum is not None and x < minimum:
+            raise where.bad(value, f"must be >= {minimum:g}")
+        if maximum is not None and x > maximum:
+            raise where.bad(value, f"must be <= {maximum:g}")
+        return x
+    return check
+
+
+def integer(*, minimum: int | None = None, maximum: int | None = None) -> Check:
+    def check(value, where):
+        if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+            raise where.bad(value, "must be an integer" + (f" >= {minimum}" if minimum is not None else ""))
+        if minimum is not None and value < minimum:
+            raise where.bad(value, f"must be an integer >= {minimum}")
+        if maximum is not None and value > maximum:
+            raise where.bad(value, f"must be an integer <= {maximum}")
+        return int(value)
+    return check
+
+
+def text() -> Check:
+    def check(value, where):
+        if not isinstance(value, str):
+            raise where.bad(value, "must be a string")
+        return value
+    return check
+
+
+def filename(suffixes: tuple[str, ...]) -> Check:
+    def check(value, where):
+        if not isinstance(value, str) or not value.strip():
+            raise where.bad(value, "must be a file name")
+        p = Path(value)
+        if p.is_absolute() or ".." in p.parts:
+            raise where.bad(value, "must be a relative name inside the output folder")
+        if p.suffix.lower() not in suffixes:
+            raise where.bad(value, f"must end in {' or '.join(suffixes)}")
+        return value
+    return check
+
+
+def boolean() -> Check:
+    def check(value, where):
+        if not isinstance(value, bool):
+            raise where.bad(value, "must be true or false")
+        return value
+    return check
+
+
+def one_of(options: tuple[str, ...]) -> Check:
+    def check(value, where):
+        if value not in options:
+            hint = _did_you_mean(value, options) if isinstance(value, str) else ""
+            raise where.bad(value, f"allowed: {', '.join(map(repr, options))}{hint}")
+        return value
+    return check
+
+
+def real_pair(*, ordered: bool = False, minimum: float | None = None) -> Check:
+    def check(value, where):
+        if not isinstance(value, list) or len(value) != 2:
+            raise where.bad(value, "must be a pair [a, b] of numbers")
+        a, b = (real(minimum=minimum)(v, where) for v in value)
+        if ordered and not a < b:
+            raise where.bad(value, "needs the first number < the second")
+        return (a, b)
+    return check
+
+
+def int_pair(minimum: int) -> Check:
+    def check(value, where):
+        if not isinstance(value, list) or len(value) != 2:
+            raise where.bad(value, f"must be a pair [nx, ny] of integers >= {minimum}")
+        return tuple(integer(minimum=minimum)(v, where) for v in value)
+    return check
+
+
+def k_points() -> Check:
+    def check(value, where):
+        if not isinstance(value, list) or not value:
+            raise where.bad(value, "must be a non-empty list of [kx, ky] pairs (pi/a)")
+        return np.array([real_pair()(v, where.child(i)) for i, v in enumerate(value)], dtype=float)
+    return check
+
+
+def _did_you_mean(word: str, options) -> str:
+    close = difflib.get_close_matches(word, list(options), n=1, cutoff=0.6)
+    return f"; did you mean {close[0]!r}?" if close else ""
+
+
+@dataclass(frozen=True)
+class Key:
+    check: Check
+    default: Any = None
+    required: bool = False
+
+
+def check_table(value, where: Where, schema: dict[str, Key]) -> dict:
+    """Validate one table: unknown keys (with did-you-mean), required keys, every value."""
+    if not isinstance(value, dict):
+        raise where.bad(value, "must be a table")
+    for key in value:
+        if key not in schema:
+            raise where.child(key).error(f"unknown key{_did_you_mean(key, schema)} "
+                                         f"(allowed here: {', '.join(schema)})")
+    out = {}
+    for key, spec in schema.items():
+        if key in value:
+            out[key] = spec.check(value[key], where.child(key))
+        elif spec.required:
+            raise where.error(f"missing required key {key!r}")
+        else:
+            out[key] = spec.default
+    return out
+
+
+# ----------------------------------------------------------------------------- the schema
+TERMINATIONS = ("free", "wall", "fixed")
+
+SCENE_KEYS = {"name": Key(text()), "description": Key(text(), "")}
+
+MODEL_KEYS = {
+    "radius_m": Key(real(positive=True), 5e-3),
+    "density_kg_m3": Key(real(positive=True), 7.7e3),
+    "stiffness": Key(lambda v, w: check_table(v, w, STIFFNESS_KEYS)),
+    "material": Key(lambda v, w: check_table(v, w, MATERIAL_KEYS)),
+}
+STIFFNESS_KEYS = {
+    "K_N": Key(real(positive=True), required=True),
+    "K_S": Key(real(minimum=0.0), required=True),
+    "G_T": Key(real(minimum=0.0), required=True),
+    "G_B": Key(real(minimum=0.0), required=True),
+}
+MATERIAL_KEYS = {
+    "young_modulus_pa": Key(real(positive=True), 200e9),
+    "poisson_ratio": Key(real(minimum=-0.999999, maximum=0.499999), 0.3),
+    "bridge_radius_ratio": Key(real(positive=True), 1.0 / 20.0),
+    "bridge_length_ratio": Key(real(positive=True), 1.0 / 50.0),
+}
+SLAB_KEYS = {
+    "layers": Key(integer(minimum=1), required=True),
+    "top": Key(one_of(TERMINATIONS), "free"),
+    "bottom": Key(one_of(TERMINATIONS), "free"),
+    "label": Key(text()),
+}
+BULK_KEYS = {
+    "path": Key(text(), "Γ-X-W-K-Γ-L-U-W-L-K|U-X"),
+    "points_per_pi_over_a": Key(real(positive=True), 40.0),
+}
+K_KEYS = {
+    "path": Key(text()),
+    "n_points": Key(integer(minimum=2)),
+    "points_per_pi_over_a": Key(real(positive=True)),
+    "points": Key(k_points()),
+    "grid": Key(lambda v, w: check_table(v, w, GRID_KEYS)),
+}
+GRID_KEYS = {
+    "n": Key(integer(minimum=1, maximum=501), required=True),
+    "extent_pi_over_a": Key(real(positive=True), 2.0),
+}
+WINDOW_KEYS = {"f_min_khz": Key(real(), required=True), "f_max_khz": Key(real(), required=True)}
+ANALYSIS_KEYS = {
+    "surface_layers": Key(integer(minimum=1), 4),
+    # A mode counts as a surface state in summaries and selections above this weight.
+    "surface_threshold": Key(real(minimum=0.0, maximum=1.0), 0.5),
+}
+SOLVER_KEYS = {
+    "backend": Key(text(), "dense"),
+    # BLAS/OpenMP threads while solving; 0 means: 1 for small dense problems and under MPI, else no limit.
+    "threads": Key(integer(minimum=0), 0),
+}
+
+OUTPUT_KEYS = {
+    "band_plot": {
+        "file": Key(filename((".png", ".pdf", ".svg")), "bands.png"),
+        "color_by": Key(one_of(("surface_weight", "none", "class")), "surface_weight"),
+        "shade_bulk": Key(boolean(), False),
+        "ylim_khz": Key(real_pair(ordered=True)),
+    },
+    "result": {
+        "file": Key(filename((".npz", ".h5", ".hdf5")), "bands.npz"),
+        "weights": Key(boolean(), True),
+    },
+    "localization_table": {
+        "file": Key(filename((".csv",)), "localization.csv"),
+        "min_surface_weight": Key(real(minimum=0.0, maximum=1.0), 0.0),
+    },
+    "modes": {
+        "k": Key(real_pair(), required=True),
+        "window_khz": Key(real_pair(ordered=True)),
+        "select": Key(one_of(("surface", "all")), "surface"),
+        "vtk": Key(boolean(), True),
+        "render": Key(boolean(), False),
+        "cells": Key(int_pair(1), (6, 6)),
+        "folder": Key(filename(("",)), "modes"),
+    },
+    "spectral_map": {
+        "file": Key(filename((".png",)), "spectral_map.png"),
+        "termination": Key(one_of(TERMINATIONS), "free"),
+        "broadening_khz": Key(real(positive=True), 0.2),
+        "n_frequencies": Key(integer(minimum=2), 400),
+    },
+    "response": {"file": Key(filename((".png",)), "response.png")},
+    "nodal_lines": {"file": Key(filename((".png",)), "nodal_lines.png")},
+}
+
+TOP_KEYS = ("scene", "model", "slab", "bulk", "k", "window", "analysis", "solver", "outputs")
+
+
+# ----------------------------------------------------------------------------- the validated scene
+@dataclass(frozen=True)
+class SlabSpec:
+    """One slab of a scene (a scene may hold several, e.g. three terminations side by side)."""
+
+    layers: int
+    top: str
+    bottom: str
+    label: str
+
+
+@dataclass(frozen=True)
+class ModeExport:
+    """Mode shapes to export at one k∥ (its own k-point, solved with vectors)."""
+
+    k_pi_over_a: tuple
+    window_khz: tuple | None
+    select: str
+    vtk: bool
+    render: bool
+    cells: tuple
+    folder: str
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A validated scene: what to simulate and which outputs to write.
+
+    Attributes
+    ----------
+    name, description, source : str
+    model : GranularModel
+    slabs : tuple of SlabSpec
+        Empty for a bulk scene.
+    bulk_path : KPath or None
+        The FCC path of a bulk scene.
+    k_pi_over_a : ndarray, shape=(n_k, 2)
+        The slab k-points; empty for a bulk scene.
+    k_path : KPath or None
+        Distances and labels when the k-points form a path.
+    window_khz : (float, float) or None
+    surface_layers : int
+    surface_threshold : float
+    backend : str
+    threads : int
+        BLAS threads while solving (0: automatic).
+    outputs : dict of str to dict
+        Validated options of every output asked for.
+    modes : ModeExport or None
+    """
+
+    name: str
+    description: str
+    source: str
+    model: Any
+    slabs: tuple
+    bulk_path: Any
+    k_pi_over_a: np.ndarray
+    k_path: Any
+    window_khz: tuple | None
+    surface_layers: int
+    surface_threshold: float
+    backend: str
+    threads: int = 0
+    outputs: dict = field(default_factory=dict)
+    modes: ModeExport | None = None
+
+    @property
+    def is_bulk(self) -> bool:
+        return self.bulk_path is not None
+
+
+def _model(raw: dict, where: Where):
+    from ..model import Bridge, GranularModel, Material, Stiffness
+
+    m = check_table(raw, where, MODEL_KEYS)
+    if m["stiffness"] is not None and m["material"] is not None:
+        raise where.error("give either [model.stiffness] or [model.material], not both")
+    try:
+        if m["stiffness"] is not None:
+            s = m["stiffness"]
+            return GranularModel(radius=m["radius_m"], density=m["density_kg_m3"],
+                                 stiffness=Stiffness(s["K_N"], s["K_S"], s["G_T"], s["G_B"]))
+        mat = m["material"] or check_table({}, where.child("material"), MATERIAL_KEYS)
+        material = Material(mat["young_modulus_pa"], mat["poisson_ratio"], m["density_kg_m3"])
+        return GranularModel.from_material(material, m["radius_m"],
+                                           Bridge(mat["bridge_radius_ratio"], mat["bridge_length_ratio"]))
+    except ParameterError as exc:  # a combination the model rejects
+        raise where.error(str(exc)) from None
+
+
+def _k_points(raw: dict, where: Where):
+    from ..lattice import KPath, surface_grid, surface_path
+
+    k = check_table(raw, where, K_KEYS)
+    given = [name for name in ("path", "points", "grid") if k[name] is not None]
+    if len(given) != 1:
+        raise where.error(f"give exactly one of path, points, grid; got {', '.join(given) or 'none'}")
+    if k["path"] is None and (k["n_points"] is not None or k["points_per_pi_over_a"] is not None):
+        key = "n_points" if k["n_points"] is not None else "points_per_pi_over_a"
+        raise where.child(key).error("is only allowed with k.path")
+    if k["path"] is not None:
+        if k["n_points"] is not None and k["points_per_pi_over_a"] is not None:
+            raise where.error("give n_points or points_per_pi_over_a, not both")
+        try:
+            path = surface_path(k["path"], k["points_per_pi_over_a"] or 10.0,
+                                n_points=k["n_points"] if k["points_per_pi_over_a"] is None else None)
+        except ParameterError as exc:
+            raise where.child("path").error(str(exc)) from None
+        return path.k_pi_over_a, path
+    if k["points"] is not None:
+        pts = k["points"]
+        return pts, KPath.from_points(pts) if len(pts) > 1 else None
+    return surface_grid(k["grid"]["n"], extent_pi_over_a=k["grid"]["extent_pi_over_a"]), None
+
+
+def _slabs(raw, where: Where) -> tuple:
+    tables = raw if isinstance(raw, list) else [raw]
+    if not tables:
+        raise where.error("needs at least one slab")
+    slabs = []
+    for i, t in enumerate(tables):
+        w = where.child(i) if isinstance(raw, list) else where
+        s = check_table(t, w, SLAB_KEYS)
+        label = s["label"] or (f"top {s['top']}, bottom {s['bottom']}" if len(tables) > 1 else "")
+        slabs.append(SlabSpec(s["layers"], s["top"], s["bottom"], label))
+    labels = [s.label for s in slabs]
+    if len(set(labels)) != len(labels):
+        raise where.error(f"slab labels must differ, got {labels}")
+    return tuple(slabs)
+
+
+def _outputs(raw, where: Where, scene_kind: str) -> dict:
+    from ._stages import unavailable
+
+    if not isinstance(raw, dict):
+        raise where.bad(raw, "must be a table of outputs")
+    out = {}
+    for name, options in raw.items():
+        w = where.child(name)
+        if name not in OUTPUT_KEYS:
+            raise w.error(f"unknown output{_did_you_mean(name, OUTPUT_KEYS)} (allowed: {', '.join(OUTPUT_KEYS)})")
+        if options is False:
+            continue
+        if options is True:
+            options = {}
+        out[name] = check_table(options, w, OUTPUT_KEYS[name])
+        why = unavailable(name, out[name], scene_kind)
+        if why:
+            raise w.error(f"not available yet: {why}")
+    if not out:
+        raise where.error(f"asks for no output; allowed: {', '.join(OUTPUT_KEYS)}")
+    return out
+
+
+def parse_scene(text_: str, source: str = "<scene>") -> Scene:
+    """Validate a scene written in TOML; raise :class:`SceneError` before any work.
+
+    Parameters
+    ----------
+    text_ : str
+        The TOML text.
+    source : str
+        Name used in messages (the file path or the built-in scene name).
+    """
+    from ..lattice import fcc_path
+    from ..solve import BACKENDS
+
+    raw = parse_toml(text_, source)
+    where = Where(source, key_lines(text_))
+    for key in raw:
+        if key not in TOP_KEYS:
+            raise where.child(key).error(f"unknown key{_did_you_mean(key, TOP_KEYS)} (allowed: {', '.join(TOP_KEYS)})")
+    info = check_table(raw.get("scene", {}), where.child("scene"), SCENE_KEYS)
+    name = info["name"] or Path(source).stem
+    model = _model(raw.get("model", {}), where.child("model"))
+    if ("slab" in raw) == ("bulk" in raw):
+        raise where.error("a scene needs exactly one of [slab] (or [[slab]] tables) and [bulk]")
+    analysis = check_table(raw.get("analysis", {}), where.child("analysis"), ANALYSIS_KEYS)
+    solver = check_table(raw.get("solver", {}), where.child("solver"), SOLVER_KEYS)
+    if solver["backend"] not in BACKENDS:
+        from ._stages import FUTURE_BACKENDS
+
+        w = where.child("solver").child("backend")
+        if solver["backend"] in FUTURE_BACKENDS:
+            raise w.error(f"backend {solver['backend']!r} is not available yet (solvers issue); "
+                          f"available: {', '.join(map(repr, BACKENDS))}")
+        raise w.bad(solver["backend"], f"allowed: {', '.join(map(repr, BACKENDS))}"
+                    f"{_did_you_mean(solver['backend'], BACKENDS)}")
+    window = None
+    if "window" in raw:
+        wwin = where.child("window")
+        win = check_table(raw["window"], wwin, WINDOW_KEYS)
+        if not win["f_min_khz"] < win["f_max_khz"]:
+            raise wwin.error(f"needs f_min_khz < f_max_khz, got f_min_khz={win['f_min_khz']:g}, "
+                             f"f_max_khz={win['f_max_khz']:g}")
+        window = (win["f_min_khz"], win["f_max_khz"])
+    if "bulk" in raw:
+        for key in ("k", "window"):
+            if key in raw:
+                raise where.child(key).error("is not used by a [bulk] scene (its path is bulk.path)")
+        b = check_table(raw["bulk"], where.child("bulk"), BULK_KEYS)
+        try:
+            bulk_path = fcc_path(b["path"], b["points_per_pi_over_a"])
+        except ParameterError as exc:
+            raise where.child("bulk").child("path").error(str(exc)) from None
+        slabs, k, k_path = (), np.zeros((0, 2)), None
+        kind = "bulk"
+    else:
+        bulk_path = None
+        slabs = _slabs(raw["slab"], where.child("slab"))
+        if "k" not in raw and "modes" not in raw.get("outputs", {}):
+            raise where.error("a slab scene needs a [k] table (path, points or grid)")
+        k, k_path = _k_points(raw["k"], where.child("k")) if "k" in raw else (np.zeros((0, 2)), None)
+        kind = "slab"
+    outputs = _outputs(raw.get("outputs", {}), where.child("outputs"), kind)
+    _cross_checks(outputs, where.child("outputs"), kind, k, k_path)
+    modes = None
+    if "modes" in outputs:
+        o = outputs["modes"]
+        if o["window_khz"] is None and window is None:
+            raise where.child("outputs").child("modes").error("needs window_khz (or a scene [window])")
+        modes = ModeExport(o["k"], o["window_khz"] or window, o["select"], o["vtk"], o["render"], o["cells"],
+                           o["folder"])
+    return Scene(name=name, description=info["description"], source=source, model=model, slabs=slabs,
+                 bulk_path=bulk_path, k_pi_over_a=k, k_path=k_path, window_khz=window,
+                 surface_layers=analysis["surface_layers"], surface_threshold=analysis["surface_threshold"],
+                 backend=solver["backend"], threads=solver["threads"], outputs=outputs, modes=modes)
+
+
+def _cross_checks(outputs: dict, where: Where, kind: str, k, k_path) -> None:
+    path_outputs = [n for n in ("band_plot", "result", "localization_table") if n in outputs]
+    if kind == "slab" and path_outputs and len(k) == 0:
+        raise where.child(path_outputs[0]).error("needs k-points: add a [k] table")
+    if kind == "slab" and "band_plot" in outputs and k_path is None:
+        raise where.child("band_plot").error("needs the k-points to form a path (k.path or several k.points)")
+    if kind == "bulk":
+        for name in outputs:
+            if name not in ("band_plot", "result", "nodal_lines"):
+                raise where.child(name).error("is only available for slab scenes")

@@ -1,0 +1,1 @@
+"""Built-in scenes (package data): ``slabmodes run --list`` names them, ``slabmodes run NAME`` runs one."""
