@@ -1,0 +1,335 @@
+"""Scenes: validation before any work, the lazy cached pipeline, resume, `slabmodes run`."""
+import importlib
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from slabmodes import Slab, solve
+from slabmodes.cli import main
+from slabmodes.errors import SceneError
+from slabmodes.scene import builtin_scenes, load_scene, parse_scene, run_scene
+
+SMALL = """\
+[scene]
+name = "small"
+
+[slab]
+layers = 12
+top = "free"
+bottom = "fixed"
+
+[k]
+path = "G-X"
+n_points = 9
+
+[window]
+f_min_khz = 50.0
+f_max_khz = 150.0
+
+[outputs.band_plot]
+file = "bands.png"
+
+[outputs.result]
+file = "bands.npz"
+"""
+
+
+def run_cli(capsys, *argv):
+    try:
+        code = main(list(argv))
+    except SystemExit as exc:
+        code = exc.code
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.fixture
+def cache(tmp_path, monkeypatch):
+    """A private cache folder, also the default one for the CLI."""
+    folder = tmp_path / "cache"
+    monkeypatch.setenv("SLABMODES_CACHE", str(folder))
+    return folder
+
+
+@pytest.fixture
+def solver_calls(monkeypatch):
+    """Every call of slabmodes.solve.solve made by the pipeline, as (k, vectors)."""
+    calls = []
+
+    def counting(slab, k, *args, **kwargs):
+        calls.append((tuple(np.asarray(k, dtype=float)), kwargs.get("vectors")))
+        return solve(slab, k, *args, **kwargs)
+
+    monkeypatch.setattr(importlib.import_module("slabmodes.solve"), "solve", counting)
+    return calls
+
+
+def load_npz(path):
+    with np.load(path) as z:
+        return {k: z[k] for k in z.files}
+
+
+# ----------------------------------------------------------------------------- validation
+@pytest.mark.parametrize("name", sorted(builtin_scenes()))
+def test_every_builtin_scene_validates(name):
+    scene = load_scene(name)
+    assert scene.name == name
+    assert scene.outputs
+
+
+def test_run_list_names_the_builtin_scenes(capsys):
+    code, out, err = run_cli(capsys, "run", "--list")
+    assert code == 0 and err == ""
+    for name in builtin_scenes():
+        assert name in out
+    assert "quick" in out
+
+
+def _bad(text, old, new):
+    assert old in text
+    return text.replace(old, new, 1)
+
+
+BAD_SCENES = [
+    # (replace old -> new in SMALL, substrings the one-line message must hold)
+    (("layers = 12", "layres = 12"), ["line 5", "slab.layres", "did you mean 'layers'"]),
+    (("layers = 12", "layers = -3"), ["line 5", "slab.layers", "-3", "integer >= 1"]),
+    (("layers = 12", "layers = 2.5"), ["slab.layers", "2.5", "integer"]),
+    (("layers = 12", 'layers = "12"'), ["slab.layers", "'12'", "integer"]),
+    (("f_min_khz = 50.0", "f_min_khz = 500.0"), ["window", "f_min_khz < f_max_khz", "500"]),
+    (('top = "free"', 'top = "glue"'), ["line 6", "slab.top", "'glue'", "'free', 'wall', 'fixed'"]),
+    (('top = "free"', 'top = "fixd"'), ["slab.top", "did you mean 'fixed'"]),
+    (("[window]", "[windw]"), ["windw", "did you mean 'window'"]),
+    (("n_points = 9", "n_points = 1"), ["k.n_points", "integer >= 2"]),
+    (('path = "G-X"', 'path = "G-Q"'), ["k.path", "'Q'"]),
+    (('file = "bands.png"', 'file = "bands.txt"'), ["outputs.band_plot.file", ".png"]),
+    (("[outputs.result]", "[outputs.reslut]"), ["outputs.reslut", "did you mean 'result'"]),
+]
+
+
+@pytest.mark.parametrize("edit,expected", BAD_SCENES)
+def test_bad_scene_fails_before_any_work(tmp_path, cache, capsys, solver_calls, edit, expected):
+    scene = tmp_path / "bad.toml"
+    scene.write_text(_bad(SMALL, *edit), encoding="utf-8")
+    out_dir = tmp_path / "out"
+    code, out, err = run_cli(capsys, "run", str(scene), "--output", str(out_dir))
+    assert code == 2
+    assert out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err, err
+    for piece in expected:
+        assert piece in lines[0], (piece, lines[0])
+    assert not out_dir.exists() and not cache.exists()
+    assert solver_calls == []
+
+
+def test_missing_scene_file(tmp_path, cache, capsys):
+    code, out, err = run_cli(capsys, "run", str(tmp_path / "nope.toml"), "--output", str(tmp_path / "out"))
+    assert code == 2 and out == ""
+    assert "nope.toml" in err and "no such file" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "out").exists()
+
+
+def test_misspelt_builtin_name_suggests_the_right_one():
+    with pytest.raises(SceneError, match="did you mean the built-in scene 'quick'"):
+        load_scene("quik")
+
+
+def test_unwritable_output_folder(tmp_path, cache, capsys, solver_calls):
+    scene = tmp_path / "small.toml"
+    scene.write_text(SMALL, encoding="utf-8")
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder")
+    code, out, err = run_cli(capsys, "run", str(scene), "--output", str(blocker / "out"))
+    assert code == 2 and out == ""
+    assert "cannot write output folder" in err and len(err.strip().splitlines()) == 1
+    assert blocker.read_text() == "not a folder"
+    assert solver_calls == [] and not cache.exists()
+
+
+def test_existing_output_folder_is_kept_without_overwrite(tmp_path, cache, capsys, solver_calls):
+    scene = tmp_path / "small.toml"
+    scene.write_text(SMALL, encoding="utf-8")
+    out_dir = tmp_path / "out"
+    out_dir.mkdir()
+    (out_dir / "precious.txt").write_text("keep me")
+    code, out, err = run_cli(capsys, "run", str(scene), "--output", str(out_dir))
+    assert code == 2 and "--overwrite" in err
+    assert sorted(p.name for p in out_dir.iterdir()) == ["precious.txt"]
+    assert solver_calls == []
+    code, out, err = run_cli(capsys, "run", str(scene), "--output", str(out_dir), "--overwrite", "--quiet")
+    assert code == 0 and out.strip() == str(out_dir.absolute())
+    assert sorted(p.name for p in out_dir.iterdir()) == ["bands.npz", "bands.png"]
+    # Nothing is left behind beside the folder (staging or old copies).
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cache", "out", "small.toml"]
+
+
+def test_both_stiffness_and_material_is_refused():
+    text = SMALL + "\n[model.stiffness]\nK_N = 1e8\nK_S = 1e8\nG_T = 1.0\nG_B = 1.0\n[model.material]\n"
+    with pytest.raises(SceneError, match=r"either \[model.stiffness\] or \[model.material\]"):
+        parse_scene(text, "x.toml")
+
+
+def test_output_of_a_missing_module_says_not_available_yet():
+    from slabmodes.scene._stages import unavailable
+
+    text = SMALL + '\n[outputs.nodal_lines]\nfile = "rings.png"\n'
+    if unavailable("nodal_lines", {}, "bulk") is None:
+        pytest.skip("the nodal-rings module has landed")
+    with pytest.raises(SceneError, match="not available yet"):
+        parse_scene(text, "x.toml")
+
+
+# ----------------------------------------------------------------------------- running
+def test_quick_default_scene_end_to_end(tmp_path, cache, capsys, monkeypatch):
+    """Bare `slabmodes` runs the quick scene, says where the outputs went, and the numbers are the physics."""
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run_cli(capsys)
+    assert code == 0, err
+    out_dir = tmp_path / "slabmodes-output" / "quick"
+    assert str(out_dir) in out
+    assert (out_dir / "bands.png").stat().st_size > 10_000
+    r = load_npz(out_dir / "bands.npz")
+    k = r["k_pi_over_a"]
+    assert k.shape == (21, 2)
+    np.testing.assert_allclose(k[:, 0], np.linspace(0, 2, 21), atol=1e-12)
+    # Certified counts: every mode the window holds is there.
+    assert np.array_equal(np.bincount(r["k_index"], minlength=21), r["certified_counts"])
+    # Agreement with a direct dense solve at k_x = 1.9 pi/a (same code path: equal to rounding).
+    i = 19
+    direct = solve(Slab(30).finalized(), k[i], (0.0, 200.0), vectors=False)
+    np.testing.assert_allclose(r["frequencies_hz"][r["k_index"] == i], direct.frequencies_hz, rtol=1e-12)
+    # The paper's surface state near 141 kHz inside the projected gap (top + bottom weight ~ 1).
+    at = r["k_index"] == i
+    f_khz = r["frequencies_hz"][at] / 1e3
+    surface = (r["weight_top"][at] + r["weight_bottom"][at]) > 0.9
+    assert np.any(surface & (np.abs(f_khz - 141.0) < 0.5))
+    # ... and the trivial surface states near 72 kHz.
+    assert np.any(surface & (np.abs(f_khz - 72.0) < 1.5))
+
+
+def _small(tmp_path, text=SMALL):
+    path = tmp_path / "small.toml"
+    path.write_text(text, encoding="utf-8")
+    return load_scene(str(path))
+
+
+class Interrupt(Exception):
+    pass
+
+
+def test_interrupt_then_resume_equals_one_run(tmp_path, solver_calls):
+    scene = _small(tmp_path)
+    reference = run_scene(scene, tmp_path / "reference", cache_dir=None)
+    n_k = len(scene.k_pi_over_a)
+    assert len(solver_calls) == n_k
+    solver_calls.clear()
+
+    def stop_after_four(label, i):
+        if i == 3:
+            raise Interrupt
+
+    cache = tmp_path / "cache"
+    with pytest.raises(Interrupt):
+        run_scene(scene, tmp_path / "resumed", cache_dir=cache, on_k_point=stop_after_four)
+    assert len(solver_calls) == 4
+    assert not (tmp_path / "resumed").exists()  # an interrupted run writes no output
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cache", "reference", "small.toml"]
+    solver_calls.clear()
+    resumed = run_scene(scene, tmp_path / "resumed", cache_dir=cache)
+    assert len(solver_calls) == n_k - 4 and resumed.cached == 4 and resumed.solved == n_k - 4
+    a, b = load_npz(tmp_path / "reference" / "bands.npz"), load_npz(tmp_path / "resumed" / "bands.npz")
+    assert set(a) == set(b)
+    for key in a:
+        if key != "metadata":
+            assert np.array_equal(a[key], b[key]), key
+    assert reference.surface_counts == resumed.surface_counts
+
+
+def test_cache_hit_does_not_solve_again(tmp_path, solver_calls):
+    scene = _small(tmp_path)
+    cache = tmp_path / "cache"
+    first = run_scene(scene, tmp_path / "one", cache_dir=cache)
+    assert first.solved == len(scene.k_pi_over_a) == len(solver_calls)
+    solver_calls.clear()
+    second = run_scene(scene, tmp_path / "two", cache_dir=cache)
+    assert solver_calls == [] and second.cached == len(scene.k_pi_over_a)
+    assert np.array_equal(load_npz(tmp_path / "one" / "bands.npz")["frequencies_hz"],
+                          load_npz(tmp_path / "two" / "bands.npz")["frequencies_hz"])
+    # A different termination is a different key: solved afresh.
+    other = _small(tmp_path, SMALL.replace('bottom = "fixed"', 'bottom = "wall"'))
+    run_scene(other, tmp_path / "three", cache_dir=cache)
+    assert len(solver_calls) == len(scene.k_pi_over_a)
+
+
+def test_lazy_no_vectors_when_no_output_uses_them(tmp_path, solver_calls):
+    text = SMALL.replace('file = "bands.png"', 'file = "bands.png"\ncolor_by = "none"')
+    text = text.replace('[outputs.result]\nfile = "bands.npz"\n', "")
+    scene = _small(tmp_path, text)
+    result = run_scene(scene, tmp_path / "out", cache_dir=None)
+    assert [v for _, v in solver_calls] == [False] * len(scene.k_pi_over_a)
+    # Exactly the k-points asked for, each once.
+    assert sorted(k for k, _ in solver_calls) == sorted(map(tuple, scene.k_pi_over_a))
+    assert result.bands[""].weight_top is None
+    assert [p.name for p in result.files] == ["bands.png"]
+
+
+def test_cached_eigenvalues_do_not_serve_a_run_that_needs_weights(tmp_path, solver_calls):
+    no_weights = SMALL.replace('file = "bands.png"', 'file = "bands.png"\ncolor_by = "none"')
+    no_weights = no_weights.replace('file = "bands.npz"', 'file = "bands.npz"\nweights = false')
+    cache = tmp_path / "cache"
+    run_scene(_small(tmp_path, no_weights), tmp_path / "a", cache_dir=cache)
+    solver_calls.clear()
+    result = run_scene(_small(tmp_path), tmp_path / "b", cache_dir=cache)
+    assert len(solver_calls) == result.solved == 9 and all(v for _, v in solver_calls)
+    assert result.bands[""].weight_top is not None
+
+
+def test_several_slabs_side_by_side(tmp_path, solver_calls):
+    text = SMALL.replace('[slab]\nlayers = 12\ntop = "free"\nbottom = "fixed"\n',
+                         '[[slab]]\nlayers = 12\ntop = "free"\n\n[[slab]]\nlayers = 12\ntop = "fixed"\n')
+    scene = _small(tmp_path, text)
+    assert [s.top for s in scene.slabs] == ["free", "fixed"]
+    result = run_scene(scene, tmp_path / "out", cache_dir=None)
+    assert sorted(p.name for p in result.files) == ["bands-top-fixed-bottom-free.npz",
+                                                    "bands-top-free-bottom-free.npz", "bands.png"]
+    assert len(solver_calls) == 2 * len(scene.k_pi_over_a)
+
+
+def test_error_in_second_slab_table_names_it_and_its_line(tmp_path):
+    text = '[[slab]]\nlayers = 12\n\n[[slab]]\nlayers = 12\ntop = "sticky"\n\n[k]\npoints = [[1.9, 0.0]]\n' \
+           '[outputs.result]\nfile = "r.npz"\n'
+    with pytest.raises(SceneError) as exc:
+        parse_scene(text, "two.toml")
+    assert str(exc.value).startswith("two.toml line 6: slab[2].top: got 'sticky'")
+
+
+@pytest.mark.mpi
+def test_two_mpi_ranks_give_the_serial_result(tmp_path):
+    """`mpiexec -n 2 slabmodes run` splits the k-points; rank 0 writes the same file as a serial run."""
+    mpiexec = "/usr/bin/mpiexec"
+    if not os.path.exists(mpiexec):
+        pytest.skip("no mpiexec")
+    try:
+        import mpi4py  # noqa: F401
+    except ImportError:
+        pytest.skip("no mpi4py")
+    scene = tmp_path / "small.toml"
+    scene.write_text(SMALL, encoding="utf-8")
+    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1", OMPI_MCA_rmaps_base_oversubscribe="1")
+    r = subprocess.run([mpiexec, "-n", "2", sys.executable, "-m", "slabmodes.cli", "run", str(scene),
+                        "--output", str(tmp_path / "mpi"), "--cache-dir", str(tmp_path / "cache")],
+                       capture_output=True, text=True, timeout=120, env=env)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.count("outputs in") == 1  # only rank 0 reports
+    assert "9 solved" in r.stdout
+    serial = run_scene(load_scene(str(scene)), tmp_path / "serial", cache_dir=None)
+    a = load_npz(tmp_path / "mpi" / "bands.npz")
+    b = load_npz(serial.output_dir / "bands.npz")
+    for key in ("k_index", "frequencies_hz", "certified_counts"):
+        np.testing.assert_array_equal(a[key], b[key])
+    np.testing.assert_allclose(a["weight_top"], b["weight_top"], atol=1e-9)
