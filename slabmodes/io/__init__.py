@@ -1,0 +1,56 @@
+"""What people look at: VTK mode shapes, 3D renders, band plots and result files.
+
+One module per output format, each with the same two verbs ``write(path, obj,
+...)`` and ``read(path)``:
+
+=========  ===================  =============================================
+module     file                 holds
+=========  ===================  =============================================
+vtu        ``.vtu``             one mode on an n_x x n_y patch (meshio)
+pvd        ``.pvd`` + frames    one period of that mode, a ParaView series
+render     ``.png``             3D picture of a mode (pyvista, off-screen)
+bandplot   ``.png`` / ``.pdf``  slab bands over projected bulk, bulk bands
+npz        ``.npz``             Bands or Modes with metadata
+hdf5       ``.h5`` / ``.hdf5``  Bands or Modes with metadata (h5py)
+=========  ===================  =============================================
+
+:func:`select_mode` solves only what an export needs (one k∥, a narrow
+window); :func:`mode_shape` unfolds a slab mode over the patch with its Bloch
+phase.  :func:`save_result` / :func:`load_result` pick NPZ or HDF5 by suffix.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from . import bandplot, hdf5, npz, pvd, render, vtu
+from ._records import slab_from_metadata
+from ._shape import ModeShape, mode_shape, select_mode
+from ..errors import ParameterError
+
+__all__ = ["vtu", "pvd", "render", "bandplot", "npz", "hdf5", "ModeShape", "mode_shape", "select_mode",
+           "save_result", "load_result", "result_metadata", "slab_from_metadata", "RESULT_FORMATS"]
+
+#: Result-file suffix -> module.
+RESULT_FORMATS = {".npz": npz, ".h5": hdf5, ".hdf5": hdf5}
+
+
+def _format(path):
+    suffix = Path(path).suffix.lower()
+    if suffix not in RESULT_FORMATS:
+        raise ParameterError(f"result file name must end in {', '.join(RESULT_FORMATS)}, got {str(path)!r}")
+    return RESULT_FORMATS[suffix]
+
+
+def save_result(path, result, *, slab=None, overwrite: bool = True) -> Path:
+    """Save Bands or Modes as NPZ or HDF5, chosen by the suffix of ``path``."""
+    return _format(path).write(path, result, slab=slab, overwrite=overwrite)
+
+
+def load_result(path):
+    """Load the Bands or Modes of a result file (NPZ or HDF5)."""
+    return _format(path).read(path)
+
+
+def result_metadata(path) -> dict:
+    """Metadata of a result file: parameters, slab, window, backend, versions, units."""
+    return _format(path).read_metadata(path)

@@ -1,0 +1,58 @@
+"""Result files in NumPy's ``.npz`` (Bands or Modes with their metadata).
+
+Every array of the record (see :data:`slabmodes.io._records.ARRAY_UNITS` for
+units) is one entry; ``metadata_json`` holds the JSON metadata (parameters,
+N, terminations, window, backend, package versions, units).  Nothing is
+pickled: the file loads with ``allow_pickle=False``.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ParameterError
+from ._common import atomic_path, check_suffix, dumps
+from ._records import from_record, to_record
+
+__all__ = ["write", "read", "read_metadata"]
+
+
+def write(path, result, *, slab=None, overwrite: bool = True) -> Path:
+    """Save a :class:`Bands` or :class:`Modes` to ``path`` (``.npz``), atomically.
+
+    Parameters
+    ----------
+    path : str or Path
+    result : Bands or Modes
+    slab : FinalizedSlab or Slab, optional
+        Required for Modes.
+    overwrite : bool
+    """
+    path = check_suffix(path, (".npz",), "NPZ result")
+    arrays, meta = to_record(result, slab)
+    with atomic_path(path, overwrite=overwrite) as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez_compressed(fh, metadata_json=np.array(dumps(meta)), **arrays)
+    return path
+
+
+def _load(path):
+    path = check_suffix(path, (".npz",), "NPZ result")
+    with np.load(path, allow_pickle=False) as data:
+        if "metadata_json" not in data:
+            raise ParameterError(f"{str(path)!r} is not a slabmodes result file (no metadata_json)")
+        meta = json.loads(str(data["metadata_json"]))
+        arrays = {name: data[name] for name in data.files if name != "metadata_json"}
+    return arrays, meta
+
+
+def read(path):
+    """Load the :class:`Bands` or :class:`Modes` saved by :func:`write`."""
+    return from_record(*_load(path))
+
+
+def read_metadata(path) -> dict:
+    """The metadata of a result file (parameters, slab, window, versions, units)."""
+    return _load(path)[1]

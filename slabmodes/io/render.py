@@ -1,0 +1,165 @@
+"""3D renders of mode shapes with pyvista, off-screen, to PNG.
+
+Beads are spheres at their displaced positions coloured by the displacement
+amplitude ``|u| / max|u|``; arrows show the displacement at the chosen phase,
+optional thin arrows show the rotation vectors.  The camera looks obliquely
+down at the surface the mode lives on (the side with more kinetic energy,
+or the one asked for), showing the top layers and the side faces.
+
+Off-screen rendering: VTK wheels >= 9.4 choose their OpenGL window at run
+time; with no display this module asks for the OSMesa window
+(``VTK_DEFAULT_OPENGL_WINDOW=vtkOSOpenGLRenderWindow``, needs Debian's
+``libosmesa6``, installed by ``scripts/setup.sh``) unless the variable is
+already set or a display is present.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .._validate import choice, integer, real_number
+from ..errors import BackendUnavailableError, ParameterError
+from ._common import atomic_path, check_suffix, read_png
+from ._shape import ModeShape
+
+__all__ = ["write", "read", "OFFSCREEN_WINDOW"]
+
+OFFSCREEN_WINDOW = "vtkOSOpenGLRenderWindow"
+
+
+def _pyvista():
+    if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
+        # Without a display the X window would fail; OSMesa renders in software into memory.
+        os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", OFFSCREEN_WINDOW)
+    try:
+        import pyvista
+    except ImportError as exc:
+        raise BackendUnavailableError("3D renders need pyvista and vtk>=9.4: pip install 'slabmodes[render]'") from exc
+    return pyvista
+
+
+def _shown_layers(shape: ModeShape, surface: str, depth: int) -> tuple[NDArray, str]:
+    n = shape.layers
+    if surface == "auto":
+        e = np.bincount(shape.layer, weights=shape.kinetic_energy_share, minlength=n)
+        half = n // 2
+        surface = "top" if e[n - half:].sum() >= e[:half].sum() else "bottom"
+    if surface == "all" or depth >= n:
+        return np.arange(n), surface
+    return (np.arange(n - depth, n) if surface == "top" else np.arange(depth)), surface
+
+
+def write(path, shape: ModeShape, *, phase_rad: float = 0.0, window_size=(1600, 1200), surface: str = "auto",
+          depth_layers: int = 6, bead_radius: float = 0.55, warp: float = 1.0, arrows: bool = True,
+          rotations: bool = False, colormap: str = "viridis", title: str | None = None,
+          overwrite: bool = True) -> Path:
+    """Render a mode shape to a PNG, off-screen.
+
+    Parameters
+    ----------
+    path : str or Path
+        Ends in ``.png``.
+    shape : ModeShape
+    phase_rad : float
+        Phase ``omega t`` of the displacement drawn.
+    window_size : (int, int)
+        Width and height of the image in pixels.
+    surface : {"auto", "top", "bottom", "all"}
+        Which surface to show; "auto" picks the side with more kinetic energy.
+    depth_layers : int
+        Layers shown below that surface (all layers if the slab is thinner).
+    bead_radius : float
+        Drawn sphere radius in units of the bead radius r_b (< 1 leaves room for arrows).
+    warp : float
+        Multiplier of the displacement applied to the bead positions (the shape's
+        own amplitude, default 0.4 r_b, times ``warp``).
+    arrows, rotations : bool
+        Draw displacement arrows; rotation-vector arrows.
+    colormap : str
+        Matplotlib colormap name for ``|u| / max|u|``.
+    title : str, optional
+        Default: frequency, k∥ and terminations.
+    overwrite : bool
+
+    Returns
+    -------
+    Path
+    """
+    path = check_suffix(path, (".png",), "render")
+    if not isinstance(shape, ModeShape):
+        raise ParameterError(f"shape must be a ModeShape, got {type(shape).__name__}")
+    width, height = (integer("window width", window_size[0], minimum=16), integer("window height", window_size[1], minimum=16))
+    choice("surface", surface, ("auto", "top", "bottom", "all"))
+    depth_layers = integer("depth_layers", depth_layers, minimum=1)
+    bead_radius = real_number("bead_radius", bead_radius, positive=True)
+    warp = real_number("warp", warp, nonnegative=True)
+    pv = _pyvista()
+
+    layers, side = _shown_layers(shape, surface, depth_layers)
+    keep = np.isin(shape.layer, layers)
+    r_b = float(shape.model["radius_m"])
+    u, w = shape.at_phase(phase_rad)
+    u, w = u[keep], w[keep]
+    rest = shape.positions_m[keep]
+    amplitude = np.linalg.norm(shape.displacement_m[keep], axis=1)
+    amplitude = amplitude / max(amplitude.max(initial=0.0), np.finfo(float).tiny)
+    centres = rest + warp * u
+
+    beads = pv.PolyData(centres)
+    beads["|u| / max|u|"] = amplitude
+    sphere = pv.Sphere(radius=bead_radius * r_b, theta_resolution=28, phi_resolution=20)
+    plotter = pv.Plotter(off_screen=True, window_size=(width, height))
+    plotter.set_background("white")
+    plotter.add_mesh(beads.glyph(geom=sphere, scale=False, orient=False), scalars="|u| / max|u|", cmap=colormap,
+                     clim=(0.0, 1.0), smooth_shading=True, specular=0.3, show_scalar_bar=False)
+    plotter.add_scalar_bar("displacement amplitude (relative)", vertical=False, color="black", n_labels=3,
+                           fmt="%.1f", position_x=0.3, position_y=0.03, width=0.4, height=0.08,
+                           title_font_size=max(10, height // 55), label_font_size=max(9, height // 60))
+
+    def add_arrows(vectors, length, color):
+        norm = np.linalg.norm(vectors, axis=1)
+        big = norm > 1e-3 * max(norm.max(initial=0.0), np.finfo(float).tiny)
+        if not np.any(big):
+            return
+        cloud = pv.PolyData(centres[big])
+        cloud["vectors"] = vectors[big] * (length / norm.max())
+        glyph = pv.Arrow(tip_length=0.3, tip_radius=0.11, shaft_radius=0.045)
+        plotter.add_mesh(cloud.glyph(orient="vectors", scale="vectors", factor=1.0, geom=glyph), color=color,
+                         smooth_shading=True)
+
+    if arrows:
+        add_arrows(u, 1.9 * r_b, "black")
+    if rotations:
+        add_arrows(w, 1.4 * r_b, "darkorange")
+
+    if title is None:
+        kx, ky = shape.k_pi_over_a
+        title = (f"f = {shape.frequency_khz:.3f} kHz,  k = ({kx:.3g}, {ky:.3g}) pi/a\n"
+                 f"N = {shape.layers} (top {shape.top}, bottom {shape.bottom}), {side} {len(layers)} layers")
+    plotter.add_text(title, position="upper_left", font_size=max(8, height // 80), color="black")
+    plotter.add_axes(color="black", line_width=3, labels_off=False)
+
+    # Oblique view from above the surface (below it for the bottom), off the x axis so the
+    # wave fronts along x and the depth profile on the side face are both visible.
+    lo, hi = rest.min(axis=0), rest.max(axis=0)
+    focus = 0.5 * (lo + hi)
+    direction = np.array([0.55, -1.7, 0.62 if side != "bottom" else -0.62])
+    distance = 2.6 * np.linalg.norm(hi - lo + 2 * r_b)
+    plotter.camera_position = [tuple(focus + distance * direction / np.linalg.norm(direction)), tuple(focus), (0, 0, 1)]
+    plotter.reset_camera()
+    plotter.camera.zoom(1.5)
+    plotter.enable_anti_aliasing("ssaa")
+    try:
+        with atomic_path(path, overwrite=overwrite) as tmp:
+            plotter.screenshot(str(tmp), window_size=(width, height))
+    finally:
+        plotter.close()
+    return path
+
+
+def read(path) -> NDArray[np.float64]:
+    """A rendered PNG as RGBA floats in [0, 1], shape=(height, width, 4)."""
+    return read_png(path)
