@@ -333,3 +333,10 @@ def test_two_mpi_ranks_give_the_serial_result(tmp_path):
     for key in ("k_index", "frequencies_hz", "certified_counts"):
         np.testing.assert_array_equal(a[key], b[key])
     np.testing.assert_allclose(a["weight_top"], b["weight_top"], atol=1e-9)
+
+
+def test_toml_syntax_error_names_the_line(tmp_path, capsys):
+    scene = tmp_path / "broken.toml"
+    scene.write_text("[slab]\nlayers = = 3\n", encoding="utf-8")
+    code, out, err = run_cli(capsys, "run", str(scene), "--output", str(tmp_path / "out"))
+    assert code == 2 and "broken.toml" in err and "line 2" in err and len(err.strip().splitlines()) == 1

@@ -348,7 +348,8 @@ def run_scene(scene, output_dir=None, *, overwrite: bool = False, progress: bool
                 records.update(r)
                 solved += s
                 cached += c
-        stage_seconds["solve"] = time.perf_counter() - t0
+        if tasks:
+            stage_seconds["solve"] = time.perf_counter() - t0
 
         # ---- collect per slab
         counts, found = {}, {}
