@@ -1,4 +1,16 @@
 """Surface physics: where modes live, how deep they reach, which are topological."""
-from .localization import layer_energy, surface_weights
+from .localization import layer_energy, surface_weights, decay_lengths, Localization, localization_metrics
+from .cluster import degenerate_clusters, separate_surfaces
+from .projected import (KZ_PERIOD_PI_OVER_A, ProjectedGap, ProjectedBands, projected_bands, projected_band_ranges,
+                        gap_of)
+from .zak import ZAK_ORIGINS, ZakPhases, zak_phases, zak_phase
+from .greens import SIDES, SurfaceBlocks, surface_blocks, surface_green, spectral_function, surface_state_frequencies
+from .classify import MODE_CLASSES, Thresholds, Classification, classify_modes, surface_states_by_termination
 
-__all__ = ["layer_energy", "surface_weights"]
+__all__ = ["layer_energy", "surface_weights", "decay_lengths", "Localization", "localization_metrics",
+           "degenerate_clusters", "separate_surfaces",
+           "KZ_PERIOD_PI_OVER_A", "ProjectedGap", "ProjectedBands", "projected_bands", "projected_band_ranges", "gap_of",
+           "ZAK_ORIGINS", "ZakPhases", "zak_phases", "zak_phase",
+           "SIDES", "SurfaceBlocks", "surface_blocks", "surface_green", "spectral_function",
+           "surface_state_frequencies",
+           "MODE_CLASSES", "Thresholds", "Classification", "classify_modes", "surface_states_by_termination"]

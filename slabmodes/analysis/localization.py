@@ -1,12 +1,14 @@
-"""Layer-resolved kinetic energy and surface weights of slab modes."""
+"""Layer-resolved kinetic energy, surface weights, decay lengths and participation of slab modes."""
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .._validate import integer
+from .._validate import integer, real_number
 
-__all__ = ["layer_energy", "surface_weights"]
+__all__ = ["layer_energy", "surface_weights", "decay_lengths", "Localization", "localization_metrics"]
 
 
 def layer_energy(slab, vectors: NDArray) -> NDArray[np.float64]:
@@ -53,3 +55,130 @@ def surface_weights(slab, vectors: NDArray, surface_layers: int = 4) -> tuple[ND
     e = layer_energy(slab, vectors)
     s = min(s, slab.n_layers)
     return e[:, -s:].sum(axis=1), e[:, :s].sum(axis=1)
+
+
+def decay_lengths(profile: NDArray, from_top: NDArray, *, floor: float = 1e-12) -> NDArray[np.float64]:
+    """Amplitude decay length in layers fitted to layer-energy profiles.
+
+    The mode amplitude is taken to decay like ``exp(-d/xi)`` with depth d (layers)
+    from its surface, so the energy decays like ``exp(-2 d/xi)``.  Oscillations
+    (complex decay constants, the two sublattices of the FCC stacking) are
+    smoothed by fitting the tail sum ``S_d = sum_{j >= d} e_j`` instead of ``e_d``;
+    the fit is a least-squares line through ``log S_d`` over the depths where
+    ``floor < S_d < 0.5`` (past the surface bump, above rounding), up to mid-slab.
+    The slowest decay channel dominates there, which is the one that says how
+    deep the mode reaches.
+
+    Parameters
+    ----------
+    profile : ndarray, shape=(n_modes, N)
+        Layer energies (rows sum to 1), layer 0 at the bottom.
+    from_top : ndarray, shape=(n_modes,), bool
+        Measure depth from the top (layer N-1) instead of the bottom.
+    floor : float
+        Tail sums below this are rounding noise (default 1e-12).
+
+    Returns
+    -------
+    ndarray, shape=(n_modes,)
+        ``xi`` in layers; inf when the profile does not decay (bulk-like).
+    """
+    e = np.where(np.asarray(from_top, bool)[:, None], profile[:, ::-1], profile)
+    n_modes, n = e.shape
+    half = max(n // 2, 2)
+    tail = np.cumsum(e[:, ::-1], axis=1)[:, ::-1][:, :half]  # S_d, d = 0 .. half-1
+    depth = np.arange(half, dtype=float)
+    use = (tail > floor) & (tail < 0.5)
+    with np.errstate(divide="ignore"):
+        y = np.log(np.where(use, tail, 1.0))
+    w = use.astype(float)
+    count = w.sum(axis=1)
+    mean_d = (w * depth).sum(axis=1) / np.maximum(count, 1)
+    mean_y = (w * y).sum(axis=1) / np.maximum(count, 1)
+    cov = (w * (depth - mean_d[:, None]) * (y - mean_y[:, None])).sum(axis=1)
+    var = (w * (depth - mean_d[:, None]) ** 2).sum(axis=1)
+    slope = np.where(var > 0, cov / np.where(var > 0, var, 1.0), 0.0)
+    xi = np.full(n_modes, np.inf)
+    ok = (count >= 2) & (slope < 0)
+    xi[ok] = -2.0 / slope[ok]
+    # A fitted length beyond the slab says "does not decay here".
+    xi[xi > n] = np.inf
+    return xi
+
+
+@dataclass(frozen=True)
+class Localization:
+    """Where each mode's kinetic energy is.
+
+    Attributes
+    ----------
+    layer_energy : ndarray, shape=(n_modes, N)
+        Kinetic-energy share of every layer (rows sum to 1).
+    weight_top, weight_bottom : ndarray, shape=(n_modes,)
+        Share in the top / bottom ``surface_layers`` layers.
+    side : ndarray, shape=(n_modes,), str
+        ``"top"`` or ``"bottom"`` when that side's weight is at least ``surface_weight``
+        (and larger than the other side's), else ``"none"``.
+    decay_length_layers : ndarray, shape=(n_modes,)
+        Amplitude decay length from the mode's side (or from the heavier side when
+        ``side == "none"``), :func:`decay_lengths`; inf if it does not decay.
+    decay_length_m : ndarray, shape=(n_modes,)
+        The same in metres (layer spacing a/2).
+    translation_share, rotation_share : ndarray, shape=(n_modes,)
+        Kinetic energy in displacements (u) and in rotations (w); they sum to 1.
+    inverse_participation : ndarray, shape=(n_modes,)
+        ``sum_l e_l^2``: 1 for a mode in one layer, 1/N for a uniform one.
+    surface_layers : int
+    surface_weight : float
+    """
+
+    layer_energy: NDArray[np.float64]
+    weight_top: NDArray[np.float64]
+    weight_bottom: NDArray[np.float64]
+    side: NDArray
+    decay_length_layers: NDArray[np.float64]
+    decay_length_m: NDArray[np.float64]
+    translation_share: NDArray[np.float64]
+    rotation_share: NDArray[np.float64]
+    inverse_participation: NDArray[np.float64]
+    surface_layers: int
+    surface_weight: float
+
+
+def localization_metrics(slab, vectors: NDArray, *, surface_layers: int = 4,
+                         surface_weight: float = 0.5) -> Localization:
+    """Localization of every mode (use :func:`separate_surfaces` first on symmetric slabs).
+
+    Parameters
+    ----------
+    slab : FinalizedSlab
+    vectors : ndarray, shape=(6N, n_modes)
+        Physical-gauge mode vectors.
+    surface_layers : int
+        Layers counted as surface on each side (default 4).
+    surface_weight : float
+        Share of the energy in those layers that makes a mode belong to a side (default 0.5).
+
+    Returns
+    -------
+    Localization
+    """
+    q = np.asarray(vectors)
+    if q.ndim == 1:
+        q = q[:, None]
+    s = min(integer("surface_layers", surface_layers, minimum=1), slab.n_layers)
+    threshold = real_number("surface_weight", surface_weight, positive=True)
+    energy = slab.mass_diagonal[:, None] * np.abs(q) ** 2  # (6N, n_modes)
+    total = energy.sum(axis=0)
+    total = np.where(total > 0, total, 1.0)
+    translation = energy[slab.dof_component < 3].sum(axis=0) / total
+    profile = layer_energy(slab, q)
+    top, bottom = profile[:, -s:].sum(axis=1), profile[:, :s].sum(axis=1)
+    side = np.where((top >= threshold) & (top > bottom), "top",
+                    np.where((bottom >= threshold) & (bottom > top), "bottom", "none"))
+    xi = decay_lengths(profile, top >= bottom)
+    return Localization(layer_energy=profile, weight_top=top, weight_bottom=bottom, side=side,
+                        decay_length_layers=xi, decay_length_m=xi * 0.5 * slab.model.lattice_constant,
+                        translation_share=translation, rotation_share=1.0 - translation,
+                        inverse_participation=(profile ** 2).sum(axis=1), surface_layers=s,
+                        surface_weight=threshold)
