@@ -8,15 +8,28 @@ import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
 from .._validate import choice, finite_array, window as check_window
-from ..errors import ParameterError
+from ..errors import CertificationError, ConvergenceError, ParameterError
 from ..units import KHZ, hz_to_omega2, omega2_to_hz
+from ._auto import auto_window
 from ._dense import dense_window
 from ._result import Modes
+from ._scipy import scipy_window
 
-__all__ = ["BACKENDS", "solve", "solve_matrix", "solve_scaled", "residuals"]
+__all__ = ["BACKENDS", "BLOCK_BACKENDS", "solve", "solve_matrix", "solve_scaled", "residuals"]
+
+
+def slepc_window(H, window_omega2, vectors, **options):
+    """Backend ``"slepc"`` (imported on first use: slabmodes works without PETSc)."""
+    from ._slepc import slepc_window as run
+
+    return run(H, window_omega2, vectors, **options)
+
 
 #: name -> callable(H, window_omega2, vectors, **options) -> (omega2, y, certified_count, info_dict or None)
-BACKENDS = {"dense": dense_window}
+BACKENDS = {"dense": dense_window, "scipy": scipy_window, "slepc": slepc_window, "auto": auto_window}
+
+#: Backends that take the slab's layer structure (``blocks=``) for their inertia counts.
+BLOCK_BACKENDS = ("scipy", "auto")
 
 
 def residuals(H: sp.spmatrix, mass_diagonal: NDArray, omega2: NDArray, y: NDArray) -> NDArray[np.float64]:
@@ -67,13 +80,25 @@ def solve_scaled(H, mass_diagonal, window_hz, *, vectors: bool, backend: str, **
     m = np.asarray(mass_diagonal, dtype=float)
     lam_window = None if window_hz is None else tuple(hz_to_omega2(window_hz))
     t0 = time.perf_counter()
-    omega2, y, count, *rest = BACKENDS[backend](H, lam_window, vectors, **options)
+    try:
+        omega2, y, count, *rest = BACKENDS[backend](H, lam_window, vectors, **options)
+    except (ConvergenceError, CertificationError) as exc:
+        # Carry the converged part in the same form as a full result.
+        if isinstance(exc.partial, tuple) and len(exc.partial) == 4:
+            w, y, count, info = exc.partial
+            exc.partial = _finish(H, m, w, y if vectors else None, count, dict(info or {}), t0, vectors)
+        raise
     info = dict(rest[0]) if rest and rest[0] else {}
+    return _finish(H, m, omega2, y, count, info, t0, vectors)
+
+
+def _finish(H, m, omega2, y, count, info, t0, vectors):
+    """Sort, compute residuals and undo the mass scaling."""
     info["solve_seconds"] = time.perf_counter() - t0
     order = np.argsort(omega2)
-    omega2 = np.asarray(omega2)[order]
+    omega2 = np.asarray(omega2, dtype=float)[order]
     x = res = None
-    if vectors:
+    if vectors and y is not None:
         y = np.asarray(y)[:, order]
         res = residuals(H, m, omega2, y)
         x = y / np.sqrt(m)[:, None]
@@ -132,8 +157,22 @@ def solve(slab, k_pi_over_a: ArrayLike, window_khz=None, *, vectors: bool = True
         raise ParameterError(f"k∥ must be one point (kx, ky), got shape {k.shape}")
     window_khz = check_window("window", window_khz)
     window_hz = None if window_khz is None else (window_khz[0] * KHZ, window_khz[1] * KHZ)
-    f, x, res, count, info = solve_scaled(slab.mass_scaled(k), slab.mass_diagonal, window_hz,
-                                          vectors=vectors, backend=backend, **options)
+    choice("backend", backend, tuple(BACKENDS))
+    if backend in BLOCK_BACKENDS and "blocks" not in options and window_hz is not None:
+        from ._inertia import from_layer_blocks
+
+        options["blocks"] = from_layer_blocks(slab.layer_blocks(k[None, :]))
+    try:
+        f, x, res, count, info = solve_scaled(slab.mass_scaled(k), slab.mass_diagonal, window_hz,
+                                              vectors=vectors, backend=backend, **options)
+    except (ConvergenceError, CertificationError) as exc:
+        if isinstance(exc.partial, tuple) and len(exc.partial) == 5:
+            exc.partial = _modes(slab, k, window_hz, backend, *exc.partial)
+        raise
+    return _modes(slab, k, window_hz, backend, f, x, res, count, info)
+
+
+def _modes(slab, k, window_hz, backend, f, x, res, count, info) -> Modes:
     if x is not None:
         x = slab.gauge[:, None] * x
     return Modes(frequencies_hz=f, vectors=x, residuals=res, certified_count=count, backend=backend,

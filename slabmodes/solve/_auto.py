@@ -1,0 +1,60 @@
+"""The ``auto`` backend: picks dense or scipy from the size and the certified count of the window.
+
+The rule (measured by ``scripts/bench_solvers.py --auto``; see the issue #3 closing note):
+
+* whole spectrum (no window): ``dense``;
+* small matrices (``n <= DENSE_MAX_DOF``): ``dense`` (LAPACK's windowed ``eigh`` beats
+  factorization + Lanczos set-up there);
+* windows holding a large share of the spectrum (``count > DENSE_SHARE * n`` and
+  ``n <= DENSE_WIDE_MAX_DOF``): ``dense``;
+* otherwise ``scipy`` (banded LU + ARPACK, certified by block inertia).  SLEPc is
+  several times slower per solve at these sizes (MUMPS set-up) and is never
+  chosen automatically; ask for it, or use the distributed solver, for matrices
+  that do not fit one process.
+"""
+from __future__ import annotations
+
+from ._dense import dense_window
+from ._scipy import WindowSolver, certified_counts
+
+__all__ = ["auto_window", "choose_backend", "DENSE_MAX_DOF", "DENSE_SHARE", "DENSE_WIDE_MAX_DOF"]
+
+DENSE_MAX_DOF = 240
+DENSE_SHARE = 0.08
+DENSE_WIDE_MAX_DOF = 6000
+
+
+def choose_backend(n: int, count: int | None) -> str:
+    """``"dense"`` or ``"scipy"`` for an ``n x n`` problem whose window holds ``count`` modes (None: all)."""
+    if count is None or n <= DENSE_MAX_DOF:
+        return "dense"
+    if count > DENSE_SHARE * n and n <= DENSE_WIDE_MAX_DOF:
+        return "dense"
+    return "scipy"
+
+
+def auto_window(H, window_omega2, vectors: bool, *, solver: WindowSolver | None = None, blocks=None,
+                count: int | None = None, **options):
+    """Backend ``"auto"``: counts the window by inertia, then runs the backend :func:`choose_backend` names.
+
+    Returns
+    -------
+    omega2, y, count, info
+        ``info["chosen_backend"]`` says which backend ran.
+    """
+    n = H.shape[0]
+    if window_omega2 is None or n <= DENSE_MAX_DOF:
+        w, y, c = dense_window(H, window_omega2, vectors)[:3]
+        return w, y, c, {"chosen_backend": "dense"}
+    edges_used = tuple(window_omega2)
+    if count is None:
+        (c_lo, c_hi), edges_used, method = certified_counts(H, list(window_omega2), blocks)
+        count = int(c_hi - c_lo)
+    chosen = choose_backend(n, count)
+    if chosen == "dense":
+        w, y, c = dense_window(H, tuple(edges_used), vectors)[:3]
+        return w, y, c, {"chosen_backend": "dense"}
+    solver = solver if solver is not None else WindowSolver(**options)
+    w, y, c, info = solver.solve(H, tuple(edges_used), vectors, blocks=blocks, count=count)
+    info["chosen_backend"] = "scipy"
+    return w, y, c, info

@@ -1,0 +1,313 @@
+"""Certified eigenvalue counts by Sylvester's law of inertia on block-tridiagonal matrices.
+
+The number of eigenvalues of a real symmetric ``H`` below a shift ``sigma`` is the
+number of negative eigenvalues of ``H - sigma I`` (Sylvester), and by
+Haynsworth's inertia additivity that is the sum of the negative counts of the
+pivot blocks of any block LDL^T factorization.  We factor by block cyclic
+reduction: eliminating the odd layers (mutually uncoupled in a block-tridiagonal
+matrix) leaves a block-tridiagonal Schur complement on the even layers, half as
+long; repeat until one block is left.
+
+A slab has only a handful of distinct 6x6 blocks (interior, bottom, top
+diagonals and one coupling), and cyclic reduction keeps the interior uniform:
+every level again has only a few distinct blocks.  We therefore carry integer
+*type* arrays (which block each layer / link uses) next to small tables of
+distinct blocks, and do the 6x6 algebra once per distinct block per level.  The
+integer bookkeeping is O(N) with a tiny constant, the floating-point work is
+O(log N) block operations, so counting at N = 1e5 layers costs milliseconds and
+is vectorised over any batch of shifts and k∥ at once.  A general banded matrix
+(every block distinct) degrades gracefully to ordinary vectorised cyclic
+reduction.
+
+Each eliminated pivot block is diagonalised (``eigh``), which is as good as
+symmetric pivoting inside the block; a pivot block with an eigenvalue within
+rounding of zero means the count is ambiguous at that shift, and is reported so
+that the caller moves the shift.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = ["BlockTridiagonal", "from_layer_blocks", "from_sparse", "counts_below", "window_counts"]
+
+#: A pivot eigenvalue below this times the matrix scale makes the count at that shift ambiguous.
+SINGULAR_RTOL = 1e-13
+
+
+@dataclass(frozen=True)
+class BlockTridiagonal:
+    """A batch of real symmetric block-tridiagonal matrices sharing one block pattern.
+
+    Attributes
+    ----------
+    diagonal : ndarray, shape=(n_batch, n_diag_types, b, b)
+        Distinct diagonal blocks.
+    diagonal_type : ndarray, shape=(L,), int
+        Index into ``diagonal`` of every block row.
+    upper : ndarray, shape=(n_batch, n_link_types, b, b)
+        Distinct couplings: ``A[l, l+1] = upper[:, link_type[l]]`` (and its transpose below).
+    link_type : ndarray, shape=(L-1,), int
+    padding : int
+        Trailing padded DOFs (diagonal filled so they never count); 0 for slabs.
+    scale : ndarray, shape=(n_batch,)
+        Size of the entries (max abs), for the singularity test.
+    """
+
+    diagonal: NDArray[np.float64]
+    diagonal_type: NDArray[np.int64]
+    upper: NDArray[np.float64]
+    link_type: NDArray[np.int64]
+    padding: int
+    scale: NDArray[np.float64]
+
+    @property
+    def n_batch(self) -> int:
+        return self.diagonal.shape[0]
+
+    @property
+    def block_size(self) -> int:
+        return self.diagonal.shape[-1]
+
+    @property
+    def n(self) -> int:
+        """Order of each matrix (without padding)."""
+        return len(self.diagonal_type) * self.block_size - self.padding
+
+    def take(self, batch_index: ArrayLike) -> "BlockTridiagonal":
+        """The sub-batch ``batch_index`` (int array)."""
+        i = np.atleast_1d(np.asarray(batch_index, dtype=np.int64))
+        return BlockTridiagonal(self.diagonal[i], self.diagonal_type, self.upper[i], self.link_type,
+                                self.padding, self.scale[i])
+
+
+def from_layer_blocks(layer_blocks) -> BlockTridiagonal:
+    """The slab's mass-scaled real-gauge ``H`` from :meth:`FinalizedSlab.layer_blocks`.
+
+    Parameters
+    ----------
+    layer_blocks : LayerBlocks
+        ``diagonal`` shape=(n_k, 4, 6, 6), ``upper`` shape=(n_k, 6, 6), real.
+    """
+    diag = np.asarray(layer_blocks.diagonal, dtype=float)
+    upper = np.asarray(layer_blocks.upper, dtype=float)[:, None]
+    n_layers = len(layer_blocks.layer_type)
+    scale = np.maximum(np.abs(diag).max(axis=(1, 2, 3)), np.abs(upper).max(axis=(1, 2, 3)))
+    return BlockTridiagonal(diag, np.asarray(layer_blocks.layer_type, dtype=np.int64), upper,
+                            np.zeros(max(n_layers - 1, 0), dtype=np.int64), 0, scale)
+
+
+def _block_size(H: sp.csr_matrix, candidates=None) -> int | None:
+    """First b of ``candidates`` making ``H`` block tridiagonal with b x b blocks, or None."""
+    coo = H.tocoo()
+    if coo.nnz == 0:
+        return 1
+    bandwidth = int(np.abs(coo.row - coo.col).max())
+    for b in candidates or (6, max(bandwidth, 1)):
+        if b <= 64 and np.all(np.abs(coo.row // b - coo.col // b) <= 1):
+            return b
+    return None
+
+
+def from_sparse(H, *, block_size: int | None = None) -> BlockTridiagonal | None:
+    """Block structure of a general real symmetric sparse ``H``; None when it is not narrow-banded.
+
+    Identical blocks are found with :func:`numpy.unique`, so a slab matrix given
+    without its layer structure gets the same few block types back.
+
+    Parameters
+    ----------
+    H : sparse or ndarray, shape=(n, n)
+    block_size : int, optional
+        Default: 6 if ``H`` is block tridiagonal in 6x6 blocks, else its half-bandwidth (<= 64).
+    """
+    H = sp.csr_matrix(H, dtype=float)
+    n = H.shape[0]
+    b = _block_size(H, None if block_size is None else (block_size,))
+    if b is None:
+        return None
+    n_blocks = -(-n // b)
+    padding = n_blocks * b - n
+    coo = H.tocoo()
+    bi, bj = coo.row // b, coo.col // b
+    diag = np.zeros((n_blocks, b, b))
+    upper = np.zeros((max(n_blocks - 1, 0), b, b))
+    on = bi == bj
+    np.add.at(diag, (bi[on], coo.row[on] % b, coo.col[on] % b), coo.data[on])
+    up = bj == bi + 1
+    np.add.at(upper, (bi[up], coo.row[up] % b, coo.col[up] % b), coo.data[up])
+    scale = max(np.abs(coo.data).max() if coo.nnz else 1.0, 1.0e-300)
+    if padding:
+        # Padded DOFs get +huge on the diagonal: always above any shift, never counted.
+        idx = np.arange(b - padding, b)
+        diag[-1, idx, idx] = 1.0e30 * scale
+    diag_table, diag_type = np.unique(diag.reshape(n_blocks, -1), axis=0, return_inverse=True)
+    if len(upper):
+        upper_table, link_type = np.unique(upper.reshape(len(upper), -1), axis=0, return_inverse=True)
+    else:
+        upper_table, link_type = np.zeros((1, b * b)), np.zeros(0, dtype=np.int64)
+    return BlockTridiagonal(diag_table.reshape(1, -1, b, b), diag_type.reshape(-1).astype(np.int64),
+                            upper_table.reshape(1, -1, b, b), link_type.reshape(-1).astype(np.int64),
+                            padding, np.array([scale]))
+
+
+def _pivots(blocks: NDArray, scale: NDArray):
+    """Negative counts, near-singularity flags and inverses of symmetric pivot blocks.
+
+    blocks shape=(P, T, b, b); returns (P, T) int, (P, T) bool, (P, T, b, b).
+    """
+    w, v = np.linalg.eigh(blocks)
+    negative = (w < 0).sum(axis=-1)
+    singular = (np.abs(w) <= SINGULAR_RTOL * scale[:, None, None]).any(axis=-1)
+    w_safe = np.where(singular[..., None] & (np.abs(w) <= SINGULAR_RTOL * scale[:, None, None]),
+                      SINGULAR_RTOL * scale[:, None, None], w)
+    inverse = (v / w_safe[..., None, :]) @ np.swapaxes(v, -1, -2)
+    return negative, singular, inverse
+
+
+def _unique_rows(*columns: NDArray) -> tuple[NDArray, NDArray]:
+    """Distinct rows of stacked integer columns and the inverse map."""
+    # One mixed-radix int64 key per row: 1-D unique is far faster than unique(axis=0).
+    cols = [np.asarray(c, dtype=np.int64) + 1 for c in columns]  # -1 (absent) -> 0
+    radix = [int(c.max()) + 1 if len(c) else 1 for c in cols]
+    key = np.zeros(len(cols[0]), dtype=np.int64)
+    for c, r in zip(cols, radix):
+        key = key * r + c
+    unique_key, inverse = np.unique(key, return_inverse=True)
+    table = np.empty((len(unique_key), len(cols)), dtype=np.int64)
+    rest = unique_key
+    for j in range(len(cols) - 1, -1, -1):
+        rest, table[:, j] = np.divmod(rest, radix[j])
+    return table - 1, inverse.reshape(-1)
+
+
+def _negative_count(diagonal, diagonal_type, upper, link_type, scale):
+    """Negative eigenvalues of each matrix of the batch by typed block cyclic reduction.
+
+    Returns (P,) int counts and (P,) bool flags "a pivot was singular to rounding".
+    """
+    n_batch = diagonal.shape[0]
+    negative = np.zeros(n_batch, dtype=np.int64)
+    singular = np.zeros(n_batch, dtype=bool)
+    b = diagonal.shape[-1]
+    zero = np.zeros((n_batch, 1, b, b))
+    while True:
+        n_layers = len(diagonal_type)
+        if n_layers == 1:
+            neg, sing, _ = _pivots(diagonal[:, diagonal_type[:1]], scale)
+            return negative + neg[:, 0], singular | sing[:, 0]
+        # Pivots: the odd block rows, uncoupled from each other.
+        odd_types, odd_of = np.unique(diagonal_type[1::2], return_inverse=True)
+        multiplicity = np.bincount(odd_of, minlength=len(odd_types))
+        neg, sing, inv = _pivots(diagonal[:, odd_types], scale)
+        negative += (neg * multiplicity[None, :]).sum(axis=1)
+        singular |= sing.any(axis=1)
+        even = np.arange(0, n_layers, 2)
+        n_even = len(even)
+        # Even row e loses U_{e-1}^T P_{e-1}^-1 U_{e-1} (left pivot) and U_e P_{e+1}^-1 U_e^T (right pivot).
+        has_left = even >= 1
+        has_right = even + 1 <= n_layers - 1
+        left_pivot = np.full(n_even, -1)
+        left_link = np.full(n_even, -1)
+        left_pivot[has_left] = odd_of[(even[has_left] - 1) // 2]
+        left_link[has_left] = link_type[even[has_left] - 1]
+        right_pivot = np.full(n_even, -1)
+        right_link = np.full(n_even, -1)
+        right_pivot[has_right] = odd_of[(even[has_right] + 1) // 2]
+        right_link[has_right] = link_type[even[has_right]]
+
+        def corrections(link, pivot, transpose_first):
+            pairs, which = _unique_rows(link, pivot)
+            valid = pairs[:, 0] >= 0
+            out = np.zeros((n_batch, len(pairs), b, b))
+            if valid.any():
+                u = upper[:, pairs[valid, 0]]
+                p = inv[:, pairs[valid, 1]]
+                ut = np.swapaxes(u, -1, -2)
+                out[:, valid] = ut @ p @ u if transpose_first else u @ p @ ut
+            return np.concatenate([out, zero], axis=1), np.where(pairs[which, 0] >= 0, which, -1)
+
+        left_table, left_id = corrections(left_link, left_pivot, True)
+        right_table, right_id = corrections(right_link, right_pivot, False)
+        triples, new_type = _unique_rows(diagonal_type[even], left_id, right_id)
+        new_diagonal = (diagonal[:, triples[:, 0]] - left_table[:, triples[:, 1]] - right_table[:, triples[:, 2]])
+        # New coupling e -> e+2 through the pivot e+1: -U_e P_{e+1}^-1 U_{e+1}.
+        e = even[even + 2 <= n_layers - 1]
+        if len(e):
+            links, new_link = _unique_rows(link_type[e], odd_of[(e + 1) // 2], link_type[e + 1])
+            new_upper = -(upper[:, links[:, 0]] @ inv[:, links[:, 1]] @ upper[:, links[:, 2]])
+        else:
+            new_upper, new_link = zero[:, :0], np.zeros(0, dtype=np.int64)
+        diagonal, diagonal_type, upper, link_type = new_diagonal, new_type, new_upper, new_link
+
+
+def counts_below(blocks: BlockTridiagonal, shifts: ArrayLike) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+    """Eigenvalues below each shift, for every matrix of the batch.
+
+    Parameters
+    ----------
+    blocks : BlockTridiagonal
+        ``n_batch`` matrices.
+    shifts : array_like, shape=(n_batch, n_shift) or (n_shift,)
+        Shifts (omega^2); a 1-D array applies to every matrix.
+
+    Returns
+    -------
+    count : ndarray, shape=(n_batch, n_shift), int
+        Number of eigenvalues ``< shift`` (equal to ``<= shift`` unless flagged).
+    ambiguous : ndarray, shape=(n_batch, n_shift), bool
+        A pivot was singular to rounding: an eigenvalue may sit on the shift; move it.
+    """
+    P = blocks.n_batch
+    s = np.asarray(shifts, dtype=float)
+    s = np.broadcast_to(s, (P, s.shape[-1])) if s.ndim == 1 else s
+    n_shift = s.shape[1]
+    b = blocks.block_size
+    eye = np.eye(b)
+    # Batch = (matrix, shift) pairs, matrix-major.
+    diag = blocks.diagonal[:, None] - s[:, :, None, None, None] * eye
+    diag = diag.reshape(P * n_shift, *blocks.diagonal.shape[1:])
+    upper = np.repeat(blocks.upper, n_shift, axis=0)
+    scale = np.maximum(blocks.scale[:, None], np.abs(s)).reshape(-1)
+    neg, sing = _negative_count(diag, blocks.diagonal_type, upper, blocks.link_type, scale)
+    return neg.reshape(P, n_shift), sing.reshape(P, n_shift)
+
+
+def window_counts(blocks: BlockTridiagonal, edges: ArrayLike, *, max_moves: int = 8):
+    """Certified eigenvalue counts ``#{lambda <= edge}`` at every edge, moving ambiguous edges.
+
+    An edge whose factorization is singular to rounding is moved upwards by a
+    relative ``1e-12`` (then 10x more, up to ``max_moves`` times), which counts
+    an eigenvalue sitting on the edge as ``<= edge`` (the half-open window
+    convention ``(f_min, f_max]``).
+
+    Parameters
+    ----------
+    blocks : BlockTridiagonal
+    edges : array_like, shape=(n_batch, n_edge) or (n_edge,)
+
+    Returns
+    -------
+    count : ndarray, shape=(n_batch, n_edge), int
+    moved : ndarray, shape=(n_batch, n_edge), float
+        The edges actually used (equal to ``edges`` unless moved).
+    """
+    P = blocks.n_batch
+    e = np.asarray(edges, dtype=float)
+    e = np.array(np.broadcast_to(e, (P, e.shape[-1])) if e.ndim == 1 else e)
+    count, ambiguous = counts_below(blocks, e)
+    step = 1e-12
+    for _ in range(max_moves):
+        if not ambiguous.any():
+            break
+        rows = np.flatnonzero(ambiguous.any(axis=1))
+        scale = np.maximum(blocks.scale[rows, None], np.abs(e[rows]))
+        e[rows] = np.where(ambiguous[rows], e[rows] + step * scale, e[rows])
+        c, a = counts_below(blocks.take(rows), e[rows])
+        count[rows] = np.where(ambiguous[rows], c, count[rows])
+        ambiguous[rows] = ambiguous[rows] & a
+        step *= 10
+    return count, e

@@ -1,0 +1,502 @@
+"""The ``scipy`` backend: ARPACK shift-invert on an explicit banded factorization, certified by inertia.
+
+Why this shape (scripts/bench_solvers.py and shared/MEASUREMENTS.md):
+
+* ``H`` is block tridiagonal with 6x6 layer blocks (half-bandwidth 11).  LAPACK's
+  banded LU (``dgbtrf``/``dgbtrs``) factors it several times faster than
+  ``splu`` (SuperLU) with any ordering, and ``eigsh``'s default factorization
+  is slower still, so the factorization is passed to ``eigsh`` as ``OPinv``.
+  ``splu`` with a chosen ordering stays available (``factorization=``) for
+  matrices that are not narrow-banded.
+* LU with pivoting gives no inertia, so the window count comes from the block
+  LDL^T of :mod:`._inertia` (milliseconds even at 1e5 layers).
+* The number of modes asked from ARPACK is that count: with the shift at the
+  centre of the window the in-window eigenvalues are exactly the count nearest
+  ones, and asking for more would drag Krylov into the bulk continuum.
+* Wide windows are sliced (spectrum slicing) by inertia bisection so that no
+  slice holds more than ``max_slice_modes`` modes.
+* Exactly degenerate pairs (identical terminations) can hide a copy from a
+  single-vector Krylov method; found vectors are deflated and the solve is
+  repeated until the certified count is reached, and a slice that still fails
+  is bisected.
+"""
+from __future__ import annotations
+
+import contextlib
+
+import numpy as np
+import threadpoolctl
+import scipy.linalg as sl
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from scipy.linalg import lapack
+
+from ..errors import CertificationError, ConvergenceError, ParameterError
+from . import _inertia
+
+__all__ = ["scipy_window", "blas_threads", "reconcile", "BandedShiftInvert", "SplitShiftInvert", "WindowSolver", "certified_counts"]
+
+#: Below this order a dense LAPACK solve of a slice is cheaper than ARPACK (and ARPACK needs k < n - 1).
+DENSE_BELOW = 120
+
+
+#: Eigenvalues within this relative distance of a window edge may fall either side by rounding.
+EDGE_RTOL = 1e-11
+
+
+def edge_tolerance(lo: float, hi: float) -> float:
+    """Absolute omega^2 tolerance at the window edges: rounding of the inertia count and of the Ritz values."""
+    return EDGE_RTOL * max(abs(lo), abs(hi), hi - lo)
+
+
+def reconcile(w, v, lo: float, hi: float, count: int):
+    """Keep the found pairs in ``(lo, hi]``, deciding pairs on an edge (to rounding) by the certified count.
+
+    Parameters
+    ----------
+    w : ndarray, shape=(m,)
+        Found eigenvalues, possibly a little outside the window.
+    v : ndarray, shape=(n, m) or None
+    count : int
+        Certified count of the window.
+
+    Returns
+    -------
+    w, v
+        The pairs in the window; exactly ``count`` of them when rounding explains the difference.
+    """
+    tol = edge_tolerance(lo, hi)
+    sure = (w > lo + tol) & (w <= hi - tol)
+    near_hi = (np.abs(w - hi) <= tol)
+    near_lo = (np.abs(w - lo) <= tol) & ~near_hi
+    keep = sure.copy()
+    missing = count - int(sure.sum())
+    # (lo, hi] holds its upper edge: fill from there first, then from the lower edge.
+    for near in (near_hi, near_lo):
+        idx = np.flatnonzero(near)
+        take = idx[:max(min(missing, len(idx)), 0)]
+        keep[take] = True
+        missing -= len(take)
+    if missing < 0 or count < 0:
+        keep = (w > lo) & (w <= hi)
+    return w[keep], (None if v is None else v[:, keep])
+
+
+class SingularShiftError(ArithmeticError):
+    """The shifted matrix is singular to working precision at this shift."""
+
+
+class BandedShiftInvert:
+    """LU of ``H - sigma I`` in LAPACK band storage, for a fixed CSR pattern.
+
+    The map from CSR nonzeros to band storage is built once; a new k∥ costs one
+    scatter and one ``dgbtrf``.
+
+    Parameters
+    ----------
+    H : csr_matrix, shape=(n, n)
+        Gives the pattern (``indptr``, ``indices``) and the half-bandwidth.
+    """
+
+    name = "band"
+
+    def __init__(self, H: sp.csr_matrix):
+        n = H.shape[0]
+        rows = np.repeat(np.arange(n), np.diff(H.indptr))
+        cols = H.indices
+        self.n = n
+        self.kl = self.ku = int(np.abs(rows - cols).max()) if H.nnz else 0
+        self.ldab = 2 * self.kl + self.ku + 1
+        # Column-major (ldab, n) storage: A[i, j] -> ab[kl + ku + i - j, j] -> flat j * ldab + row.
+        self._flat = cols.astype(np.int64) * self.ldab + (self.kl + self.ku + rows - cols)
+        self._diag = np.arange(n, dtype=np.int64) * self.ldab + self.kl + self.ku
+        self._pattern = (H.indptr.copy(), H.indices.copy())
+        self._buffer = np.zeros(n * self.ldab)
+        self._lu = self._ipiv = None
+
+    def matches(self, H: sp.csr_matrix) -> bool:
+        """Whether ``H`` has the pattern this factorization was built for."""
+        indptr, indices = self._pattern
+        return (H.shape[0] == self.n and len(H.indices) == len(indices)
+                and np.array_equal(H.indptr, indptr) and np.array_equal(H.indices, indices))
+
+    def factor(self, H: sp.csr_matrix, sigma: float) -> None:
+        """Factor ``H - sigma I``; raises SingularShiftError on an exactly zero pivot."""
+        buf = self._buffer
+        buf[:] = 0.0
+        buf[self._flat] = H.data
+        buf[self._diag] -= sigma
+        ab = buf.reshape(self.n, self.ldab).T  # Fortran-ordered view, no copy
+        lu, ipiv, info = lapack.dgbtrf(ab, self.kl, self.ku, overwrite_ab=1)
+        if info > 0:
+            raise SingularShiftError(f"U({info},{info}) = 0 at shift {sigma!r}")
+        if info < 0:
+            raise ValueError(f"dgbtrf: illegal argument {-info}")
+        pivots = np.abs(lu[self.kl + self.ku])
+        if not np.all(np.isfinite(pivots)) or pivots.min() <= 1e-15 * max(pivots.max(), 1e-300):
+            raise SingularShiftError(f"pivot ratio {pivots.min() / pivots.max():.1e} at shift {sigma!r}")
+        self._lu, self._ipiv = lu, ipiv
+
+    def solve(self, x: np.ndarray) -> np.ndarray:
+        """``(H - sigma I)^-1 x`` for x shape=(n,) or (n, r)."""
+        b = np.asfortranarray(x.reshape(self.n, -1), dtype=float)
+        y, info = lapack.dgbtrs(self._lu, self.kl, self.ku, b, self._ipiv, overwrite_b=1)
+        return y.reshape(x.shape)
+
+
+class SplitShiftInvert:
+    """``splu`` of ``H - sigma I`` with a chosen column ordering (for matrices that are not narrow-banded).
+
+    Parameters
+    ----------
+    H : sparse, shape=(n, n)
+    ordering : {"NATURAL", "COLAMD", "MMD_AT_PLUS_A", "MMD_ATA"}
+    """
+
+    def __init__(self, H: sp.csr_matrix, ordering: str = "NATURAL"):
+        self.name = f"splu-{ordering.lower()}"
+        self.ordering = ordering
+        self.n = H.shape[0]
+        self._lu = None
+
+    def matches(self, H) -> bool:
+        return H.shape[0] == self.n
+
+    def factor(self, H, sigma: float) -> None:
+        A = sp.csc_matrix(H - sigma * sp.identity(self.n, format="csr"))
+        try:
+            self._lu = spla.splu(A, permc_spec=self.ordering, diag_pivot_thresh=1.0,
+                                 options={"SymmetricMode": False})
+        except RuntimeError as exc:  # "Factor is exactly singular"
+            raise SingularShiftError(str(exc)) from None
+        u = np.abs(self._lu.U.diagonal())
+        if not np.all(np.isfinite(u)) or u.min() <= 1e-15 * max(u.max(), 1e-300):
+            raise SingularShiftError(f"pivot ratio {u.min() / u.max():.1e} at shift {sigma!r}")
+
+    def solve(self, x):
+        return self._lu.solve(np.asarray(x, dtype=float))
+
+
+FACTORIZATIONS = {"band": "LAPACK banded LU", "natural": "splu NATURAL", "colamd": "splu COLAMD",
+                  "mmd_at_plus_a": "splu MMD_AT_PLUS_A"}
+
+
+def _make_factorization(H, factorization: str):
+    if factorization == "band":
+        return BandedShiftInvert(H)
+    return SplitShiftInvert(H, factorization.upper())
+
+
+def certified_counts(H, edges, blocks=None) -> tuple[np.ndarray, np.ndarray, str]:
+    """``#{lambda <= edge}`` of ``H`` at every edge, by inertia.
+
+    Parameters
+    ----------
+    H : sparse, shape=(n, n)
+    edges : array_like, shape=(n_edge,)
+    blocks : BlockTridiagonal, optional
+        One-matrix block structure of ``H`` (from the slab's layer blocks);
+        found from the sparsity pattern when absent.
+
+    Returns
+    -------
+    counts : ndarray, shape=(n_edge,), int
+    edges_used : ndarray, shape=(n_edge,)
+        Edges after moving any that sat on an eigenvalue.
+    method : str
+        How the count was obtained.
+    """
+    edges = np.atleast_1d(np.asarray(edges, dtype=float))
+    if blocks is None:
+        blocks = _inertia.from_sparse(H)
+    if blocks is not None:
+        counts, used = _inertia.window_counts(blocks, edges[None, :])
+        return counts[0], used[0], f"block LDL^T inertia ({blocks.block_size}x{blocks.block_size} blocks)"
+    n = H.shape[0]
+    if n <= 4000:
+        # No narrow band: LDL^T with Bunch-Kaufman pivoting (dense) gives the inertia.
+        A = H.toarray() if sp.issparse(H) else np.asarray(H, dtype=float)
+        counts = []
+        for e in edges:
+            _, d, _ = sl.ldl(A - e * np.eye(n), lower=True)
+            counts.append(int((np.linalg.eigvalsh(d) < 0).sum()))
+        return np.array(counts), edges, "dense LDL^T inertia (matrix not narrow-banded)"
+    from ._slepc import mumps_inertia_counts  # raises BackendUnavailableError without PETSc
+
+    return mumps_inertia_counts(H, edges), edges, "MUMPS LDL^T inertia (matrix not narrow-banded)"
+
+
+class WindowSolver:
+    """Reusable solver state for many matrices of one sparsity pattern (a batch over k∥).
+
+    Parameters
+    ----------
+    factorization : {"band", "natural", "colamd", "mmd_at_plus_a"}
+        Factorization passed to ``eigsh`` as ``OPinv`` (default LAPACK banded LU).
+    max_slice_modes : int
+        Wider windows are split by inertia bisection into slices holding at most this many modes.
+    tol : float
+        ARPACK tolerance (0: machine precision).
+    maxiter : int or None
+        ARPACK restarts.
+    ncv_min : int
+        Lanczos basis size at least this (at least 2k + 1).
+    """
+
+    def __init__(self, *, factorization: str = "band", max_slice_modes: int = 24, tol: float = 0.0,
+                 maxiter: int | None = None, ncv_min: int = 20, max_depth: int = 12):
+        if factorization not in FACTORIZATIONS:
+            raise ParameterError(f"factorization must be one of {', '.join(FACTORIZATIONS)}; got {factorization!r}")
+        self.factorization = factorization
+        self.max_slice_modes = int(max_slice_modes)
+        if self.max_slice_modes < 1:
+            raise ParameterError(f"max_slice_modes must be >= 1, got {max_slice_modes!r}")
+        self.tol = float(tol)
+        self.maxiter = maxiter
+        self.ncv_min = int(ncv_min)
+        self.max_depth = int(max_depth)
+        self._factor = None
+
+    # ------------------------------------------------------------------ pieces
+    def _factorization_for(self, H):
+        if self._factor is None or not self._factor.matches(H):
+            self._factor = _make_factorization(H, self.factorization)
+        return self._factor
+
+    def _factor_at(self, H, sigma: float, lo: float, hi: float, info: dict) -> float:
+        """Factor at ``sigma``, moving it inside ``(lo, hi)`` while the factorization is singular."""
+        fac = self._factorization_for(H)
+        width = hi - lo
+        for attempt in range(8):
+            try:
+                fac.factor(H, sigma)
+                info["factorizations"] += 1
+                return sigma
+            except SingularShiftError:
+                # An eigenvalue sits on the shift: move by a small, irrational fraction of the width.
+                info["shift_moves"] += 1
+                sigma = sigma + width * 0.0137 * (attempt + 1) * (-1) ** attempt
+        raise ConvergenceError(f"shifted matrix singular at every trial shift near {sigma!r}")
+
+    def _dense_slice(self, H, lo, hi, vectors):
+        A = H.toarray()
+        w, v = sl.eigh(A, subset_by_value=(lo, hi), check_finite=False)
+        return w, v
+
+    def _arpack_slice(self, H, lo, hi, want, vectors, info, sigma=None, tol_lo=0.0, tol_hi=0.0):
+        """Eigenpairs in ``(lo, hi]`` (``want`` of them by inertia) by shift-invert Lanczos with deflation.
+
+        Returns (omega2, y) with fewer than ``want`` columns if it could not get them all.
+        """
+        n = H.shape[0]
+        if n <= DENSE_BELOW or want + 2 >= n // 2:
+            info["dense_slices"] += 1
+            return self._dense_slice(H, lo, hi, vectors)
+        centre = 0.5 * (lo + hi) if sigma is None else sigma
+        centre = self._factor_at(H, centre, lo, hi, info)
+        info["shifts"].append(centre)
+        fac = self._factor
+        rng = np.random.default_rng(n)  # deterministic start: identical results in serial and MPI runs
+        basis = np.zeros((n, 0))  # every vector found so far, in or out of the window: deflated
+        found_w, found_v = [], []
+        for _round in range(4):
+            k = want - sum(len(w) for w in found_w)
+            if k <= 0:
+                break
+            ncv = min(n - basis.shape[1] - 1, max(2 * k + 1, self.ncv_min))
+            if k >= ncv:
+                break
+            if basis.shape[1]:
+                Q = basis
+
+                def apply(x, Q=Q):
+                    x = x - Q @ (Q.T @ x)
+                    y = fac.solve(x)
+                    return y - Q @ (Q.T @ y)
+            else:
+                apply = fac.solve
+            op = spla.LinearOperator((n, n), matvec=apply, dtype=float)
+            v0 = rng.standard_normal(n)
+            if basis.shape[1]:
+                v0 -= basis @ (basis.T @ v0)
+            try:
+                theta, v = spla.eigsh(op, k=k, sigma=centre, OPinv=op, which="LM", ncv=ncv, tol=self.tol,
+                                      maxiter=self.maxiter, v0=v0)
+            except spla.ArpackNoConvergence as exc:
+                info["arpack_no_convergence"] += 1
+                theta, v = exc.eigenvalues, exc.eigenvectors
+            except spla.ArpackError:
+                info["arpack_errors"] += 1
+                break
+            info["arpack_calls"] += 1
+            if len(theta) == 0:
+                break
+            # eigsh already maps theta back: these are eigenvalues of H (deflated ones never appear).
+            w = np.asarray(theta, dtype=float)
+            v = np.asarray(v, dtype=float)
+            keep = np.isfinite(w)
+            w, v = w[keep], v[:, keep]
+            basis = np.linalg.qr(np.hstack([basis, v]))[0] if basis.shape[1] else np.linalg.qr(v)[0]
+            inside = (w > lo - tol_lo) & (w <= hi + tol_hi)
+            found_w.append(w[inside])
+            found_v.append(v[:, inside])
+            if not inside.any() and len(w):
+                break  # the nearest remaining eigenvalues are outside: leave it to bisection
+        if not found_w:
+            return np.zeros(0), np.zeros((n, 0))
+        w = np.concatenate(found_w)
+        v = np.hstack(found_v)
+        if len(w):
+            # Rayleigh-Ritz on the slice's vectors: orthonormal, and accurate inside degenerate pairs.
+            q = np.linalg.qr(v)[0]
+            w, c = np.linalg.eigh(q.T @ (H @ q))
+            v = q @ c
+            inside = (w > lo - tol_lo) & (w <= hi + tol_hi)
+            w, v = w[inside], v[:, inside]
+        return w, v
+
+    def _slices(self, lo, hi, count, H, blocks, info):
+        """Split ``(lo, hi]`` by inertia bisection into slices of at most ``max_slice_modes`` modes."""
+        pending = [(lo, hi, count)]
+        done = []
+        while pending:
+            a, b, m = pending.pop()
+            if m <= self.max_slice_modes or not b - a > 1e-9 * max(abs(a), abs(b)):
+                done.append((a, b, m))
+                continue
+            mid = 0.5 * (a + b)
+            (c_a, c_mid), used, _ = certified_counts(H, [a, mid], blocks)
+            info["inertia_evaluations"] += 2
+            mid = used[1]
+            left = int(c_mid - c_a)
+            pending += [(a, mid, left), (mid, b, m - left)]
+        return sorted(done)
+
+    def _solve_slice(self, H, a, b, m, vectors, blocks, info, depth, sigma=None):
+        if m == 0:
+            return np.zeros(0), np.zeros((H.shape[0], 0))
+        tol_lo = edge_tolerance(*self._window) if a == self._window[0] else 0.0
+        tol_hi = edge_tolerance(*self._window) if b == self._window[1] else 0.0
+        w, v = self._arpack_slice(H, a, b, m, vectors, info, sigma=sigma, tol_lo=tol_lo, tol_hi=tol_hi)
+        if len(w) >= m:
+            return w, v
+        if depth >= self.max_depth or not b - a > 1e-9 * max(abs(a), abs(b)):
+            raise ConvergenceError(f"found {len(w)} of the {m} modes in omega^2 slice ({a:.6e}, {b:.6e}]",
+                                   partial=(w, v))
+        info["bisections"] += 1
+        mid = 0.5 * (a + b)
+        (c_a, c_mid), used, _ = certified_counts(H, [a, mid], blocks)
+        info["inertia_evaluations"] += 2
+        left = int(c_mid - c_a)
+        parts = []
+        try:
+            for sa, sb, sm in ((a, used[1], left), (used[1], b, m - left)):
+                parts.append(self._solve_slice(H, sa, sb, sm, vectors, blocks, info, depth + 1))
+        except ConvergenceError as exc:
+            pw, pv = exc.partial
+            parts.append((pw, pv))
+            w = np.concatenate([p[0] for p in parts])
+            raise ConvergenceError(str(exc), partial=(w, np.hstack([p[1] for p in parts]))) from None
+        return np.concatenate([p[0] for p in parts]), np.hstack([p[1] for p in parts])
+
+    # ------------------------------------------------------------------ entry point
+    def solve(self, H, window_omega2, vectors: bool, *, blocks=None, count=None, shift=None):
+        """Every eigenpair of ``H`` in the window, certified.
+
+        Parameters
+        ----------
+        H : csr_matrix, shape=(n, n)
+        window_omega2 : (float, float) or None
+        vectors : bool
+        blocks : BlockTridiagonal, optional
+            Layer structure of ``H`` for the inertia count (found from the pattern if absent).
+        count : int, optional
+            Certified count if already known (batched inertia over k∥).
+        shift : float, optional
+            Shift-invert target in omega^2 (default: window centre). Off-centre shifts work but are slower.
+
+        Returns
+        -------
+        omega2 : ndarray, shape=(m,)
+        y : ndarray, shape=(n, m) or None
+        count : int
+        info : dict
+        """
+        H = sp.csr_matrix(H, dtype=float)
+        info = {"factorization": FACTORIZATIONS[self.factorization], "shifts": [], "factorizations": 0,
+                "shift_moves": 0, "arpack_calls": 0, "arpack_no_convergence": 0, "arpack_errors": 0,
+                "bisections": 0, "dense_slices": 0, "inertia_evaluations": 0}
+        if window_omega2 is None:
+            # The whole spectrum: nothing for a sparse method to gain.
+            from ._dense import dense_window
+
+            w, y, c = dense_window(H, None, vectors)[:3]
+            info["method"] = "dense (whole spectrum requested)"
+            return w, y, c, info
+        lo, hi = map(float, window_omega2)
+        if count is None:
+            (c_lo, c_hi), used, method = certified_counts(H, [lo, hi], blocks)
+            info["inertia_evaluations"] += 2
+            info["inertia"] = method
+            count = int(c_hi - c_lo)
+            lo, hi = used
+        info["window_omega2"] = (lo, hi)
+        n = H.shape[0]
+        if count == 0:
+            return np.zeros(0), (np.zeros((n, 0)) if vectors else None), 0, info
+        self._window = (lo, hi)
+        slices = self._slices(lo, hi, count, H, blocks, info)
+        info["slices"] = len(slices)
+        ws, vs = [], []
+        try:
+            for a, b, m in slices:
+                sigma = shift if (shift is not None and len(slices) == 1) else None
+                w, v = self._solve_slice(H, a, b, m, vectors, blocks, info, 0, sigma=sigma)
+                ws.append(w)
+                vs.append(v)
+        except ConvergenceError as exc:
+            pw, pv = exc.partial
+            w = np.concatenate(ws + [pw])
+            v = np.hstack(vs + [pv])
+            raise ConvergenceError(f"{exc}; {len(w)} of {count} modes in the window converged",
+                                   partial=(w, v if vectors else None, count, info)) from None
+        w, v = reconcile(np.concatenate(ws), np.hstack(vs), lo, hi, count)
+        if len(w) != count:
+            raise CertificationError(f"scipy backend found {len(w)} modes in the window, inertia says {count}",
+                                     found=len(w), expected=count, partial=(w, v if vectors else None, count, info))
+        return w, (v if vectors else None), count, info
+
+
+def blas_threads(n: int | None):
+    """Context limiting BLAS to ``n`` threads (None: leave as is).
+
+    The sparse path makes thousands of tiny BLAS calls (ARPACK, 6x6 blocks); with
+    several threads on a shared 2-core machine they spend their time waiting for
+    each other (measured 6x slower at N = 200).
+    """
+    if n is None:
+        return contextlib.nullcontext()
+    global _CONTROLLER
+    if _CONTROLLER is None:
+        _CONTROLLER = threadpoolctl.ThreadpoolController()
+    return _CONTROLLER.limit(limits=n, user_api="blas")
+
+
+_CONTROLLER = None
+
+
+def scipy_window(H, window_omega2, vectors: bool, *, solver: WindowSolver | None = None, blocks=None,
+                 count: int | None = None, shift: float | None = None, blas_threads_limit: int | None = 1,
+                 **options):
+    """Backend ``"scipy"``: see :class:`WindowSolver` for ``options``.
+
+    Returns
+    -------
+    omega2 : ndarray, shape=(m,)
+    y : ndarray, shape=(n, m) or None
+    count : int
+    info : dict
+    """
+    solver = solver if solver is not None else WindowSolver(**options)
+    with blas_threads(blas_threads_limit):
+        return solver.solve(H, window_omega2, vectors, blocks=blocks, count=count, shift=shift)
