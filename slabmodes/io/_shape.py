@@ -100,7 +100,7 @@ def _patch(n_layers: int, cells: tuple[int, int]):
     return layer.astype(np.int32), np.column_stack([i, j]).astype(np.int32), offset_a
 
 
-def mode_shape(slab, modes, index: int = 0, *, cells=(4, 4), amplitude_m: float | None = None) -> ModeShape:
+def mode_shape(slab, modes, index: int = 0, *, cells=(6, 6), amplitude_m: float | None = None) -> ModeShape:
     """Unfold mode ``index`` of ``modes`` over ``n_x x n_y`` conventional cells.
 
     Parameters

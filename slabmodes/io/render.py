@@ -115,9 +115,11 @@ def write(path, shape: ModeShape, *, phase_rad: float = 0.0, window_size=(1600, 
     plotter.set_background("white")
     plotter.add_mesh(beads.glyph(geom=sphere, scale=False, orient=False), scalars="|u| / max|u|", cmap=colormap,
                      clim=(0.0, 1.0), smooth_shading=True, specular=0.3, show_scalar_bar=False)
-    plotter.add_scalar_bar("displacement amplitude (relative)", vertical=False, color="black", n_labels=3,
-                           fmt="%.1f", position_x=0.3, position_y=0.03, width=0.4, height=0.08,
-                           title_font_size=max(10, height // 55), label_font_size=max(9, height // 60))
+    plotter.add_scalar_bar("", vertical=False, color="black", n_labels=3, fmt="%.1f", position_x=0.3,
+                           position_y=0.02, width=0.4, height=0.07, label_font_size=max(9, height // 60))
+    # The bar's own title collides with its labels at small sizes: a separate line above it.
+    plotter.add_text("displacement amplitude (relative)", position=(int(0.36 * width), int(0.095 * height)),
+                     font_size=max(7, height // 95), color="black")
 
     def add_arrows(vectors, length, color):
         norm = np.linalg.norm(vectors, axis=1)
@@ -150,7 +152,9 @@ def write(path, shape: ModeShape, *, phase_rad: float = 0.0, window_size=(1600, 
     distance = 2.6 * np.linalg.norm(hi - lo + 2 * r_b)
     plotter.camera_position = [tuple(focus + distance * direction / np.linalg.norm(direction)), tuple(focus), (0, 0, 1)]
     plotter.reset_camera()
-    plotter.camera.zoom(1.5)
+    plotter.camera.zoom(1.3)
+    # Lift the picture off the colour bar along the bottom edge.
+    plotter.camera.SetWindowCenter(0.0, -0.12)
     plotter.enable_anti_aliasing("ssaa")
     try:
         with atomic_path(path, overwrite=overwrite) as tmp:

@@ -1,0 +1,144 @@
+"""``slabmodes export``: one slab mode to VTK (.vtu), a ParaView animation (.pvd) and a 3D render (.png).
+
+Only what the export needs is solved: the mode's own k∥, and vectors only in a
+narrow window around it (see :func:`slabmodes.io.select_mode`).  With
+``--from RESULT`` nothing is solved: the mode is taken from a saved Modes file.
+"""
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+
+from ._common import add_model_arguments, finite_float, model_from_args, positive_float, positive_int, print_json
+
+COMMAND = "export"
+HELP = "export one slab mode (by k∥ and frequency or index) to .vtu / .pvd / .png (default folder meshes/)"
+
+FORMATS = ("vtu", "pvd", "png")
+
+
+def add_arguments(parser):
+    from ..assembly import TERMINATIONS
+    from ..solve import BACKENDS
+
+    src = parser.add_argument_group("which mode")
+    src.add_argument("--layers", type=positive_int, metavar="N", help="number of layers N >= 1 (solve a slab)")
+    src.add_argument("--from", dest="source", metavar="RESULT",
+                     help="take the mode from a saved Modes file (.npz/.h5) instead of solving")
+    src.add_argument("--k", nargs=2, type=finite_float, metavar=("KX", "KY"), help="in-plane wavevector, pi/a")
+    pick = src.add_mutually_exclusive_group(required=True)
+    pick.add_argument("--frequency", type=finite_float, metavar="F", help="the mode nearest to F kHz")
+    pick.add_argument("--index", type=int, metavar="I", help="the I-th mode from the lowest (0-based)")
+    src.add_argument("--surface", choices=("top", "bottom"),
+                     help="inside a degenerate top/bottom pair, take the one on this surface")
+    src.add_argument("--top", choices=TERMINATIONS, default="free", help="top termination (default free)")
+    src.add_argument("--bottom", choices=TERMINATIONS, default="free", help="bottom termination (default free)")
+    src.add_argument("--half-width", type=positive_float, default=0.5, metavar="DF",
+                     help="half width in kHz of the window solved around --frequency (default 0.5, widened if empty)")
+    src.add_argument("--backend", choices=tuple(BACKENDS), default="dense", help="eigensolver (default dense)")
+    add_model_arguments(parser)
+    out = parser.add_argument_group("output")
+    out.add_argument("--format", nargs="+", choices=FORMATS, default=list(FORMATS), dest="formats",
+                     help="what to write (default: vtu pvd png)")
+    out.add_argument("--output-dir", default="meshes", metavar="DIR", help="folder of the outputs (default meshes)")
+    out.add_argument("--name", metavar="STEM", help="file stem (default from N, terminations, k∥, f)")
+    out.add_argument("--cells", nargs=2, type=positive_int, default=(6, 6), metavar=("NX", "NY"),
+                     help="conventional cells of the in-plane patch (default 6 6)")
+    out.add_argument("--phase", type=finite_float, default=0.0, metavar="DEG",
+                     help="phase omega*t in degrees of the real displacement in the .vtu and .png (default 0)")
+    out.add_argument("--frames", type=positive_int, default=24, metavar="M", help="frames per period in the .pvd (default 24)")
+    out.add_argument("--amplitude", type=positive_float, metavar="A",
+                     help="largest bead amplitude in m (default 0.4 bead radii)")
+    out.add_argument("--window-size", nargs=2, type=positive_int, default=(1600, 1200), metavar=("W", "H"),
+                     help="PNG size in pixels (default 1600 1200)")
+    out.add_argument("--depth-layers", type=positive_int, default=6, metavar="L",
+                     help="layers shown below the surface in the PNG (default 6)")
+    out.add_argument("--rotations", action="store_true", help="draw rotation-vector arrows in the PNG")
+    out.add_argument("--save-modes", metavar="RESULT", help="also save the solved window as a Modes file (.npz/.h5)")
+    out.add_argument("--no-overwrite", action="store_true", help="fail instead of replacing existing files")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def _stem(shape) -> str:
+    kx, ky = shape.k_pi_over_a
+    text = f"mode_N{shape.layers}_{shape.top}-{shape.bottom}_k{kx:.4g}_{ky:.4g}_f{shape.frequency_khz:.3f}kHz"
+    return re.sub(r"[^A-Za-z0-9_.+-]", "", text)
+
+
+def _select(args):
+    """(slab, modes, chosen) from a solve or from a saved file."""
+    import numpy as np
+
+    from ..assembly import Slab
+    from ..errors import ParameterError
+    from ..io import load_result, result_metadata, select_mode, slab_from_metadata
+    from ..solve import Modes
+
+    if (args.layers is None) == (args.source is None):
+        raise ParameterError("give exactly one of --layers N (solve) and --from RESULT (saved modes)")
+    if args.source is not None:
+        modes = load_result(args.source)
+        if not isinstance(modes, Modes) or modes.vectors is None:
+            raise ParameterError(f"--from needs a Modes file saved with vectors, got {args.source!r}")
+        slab = slab_from_metadata(result_metadata(args.source)).finalized()
+        if args.index is not None:
+            if not 0 <= args.index < len(modes):
+                raise ParameterError(f"--index must be in 0..{len(modes) - 1} for {args.source!r}, got {args.index}")
+            return slab, modes, args.index
+        return slab, modes, int(np.argmin(np.abs(modes.frequencies_khz - args.frequency)))
+    if args.k is None:
+        raise ParameterError("--k KX KY is needed with --layers")
+    if args.index is not None and args.index < 0:
+        raise ParameterError(f"--index must be >= 0, got {args.index}")
+    slab = Slab(args.layers, top=args.top, bottom=args.bottom, model=model_from_args(args)).finalized()
+    modes, chosen = select_mode(slab, args.k, frequency_khz=args.frequency, index=args.index,
+                                half_width_khz=args.half_width, surface=args.surface, backend=args.backend)
+    return slab, modes, chosen
+
+
+def run(args) -> int:
+    from ..io import mode_shape, pvd, render, save_result, vtu
+
+    slab, modes, chosen = _select(args)
+    shape = mode_shape(slab, modes, chosen, cells=tuple(args.cells), amplitude_m=args.amplitude)
+    folder = Path(args.output_dir)
+    stem = args.name or _stem(shape)
+    overwrite = not args.no_overwrite
+    phase = math.radians(args.phase)
+    targets = {fmt: folder / f"{stem}.{fmt}" for fmt in args.formats}
+    if not overwrite:
+        from ..errors import OutputError
+
+        for p in targets.values():
+            if p.exists():
+                raise OutputError(f"output {str(p)!r} exists (drop --no-overwrite to replace it)")
+    written = []
+    if args.save_modes:
+        written.append(save_result(args.save_modes, modes, slab=slab, overwrite=overwrite))
+    if "vtu" in targets:
+        written.append(vtu.write(targets["vtu"], shape, phase_rad=phase, overwrite=overwrite))
+    if "pvd" in targets:
+        written.append(pvd.write(targets["pvd"], shape, n_frames=args.frames, overwrite=overwrite))
+    if "png" in targets:
+        written.append(render.write(targets["png"], shape, phase_rad=phase, window_size=tuple(args.window_size),
+                                    depth_layers=args.depth_layers, rotations=args.rotations, overwrite=overwrite))
+    info = shape.info
+    if args.json:
+        print_json({"frequency_khz": shape.frequency_khz, "k_pi_over_a": shape.k_pi_over_a, "layers": shape.layers,
+                    "top": shape.top, "bottom": shape.bottom, "beads": shape.n_beads,
+                    "weight_top": info.get("weight_top"), "weight_bottom": info.get("weight_bottom"),
+                    "solved_window_khz": None if modes.window_hz is None else [w / 1e3 for w in modes.window_hz],
+                    "modes_solved": len(modes), "files": [str(p) for p in written]})
+    else:
+        print(f"mode at {shape.frequency_khz:.6f} kHz, k∥ = ({shape.k_pi_over_a[0]:g}, {shape.k_pi_over_a[1]:g}) pi/a, "
+              f"{shape.n_beads} beads")
+        for p in written:
+            print(f"  wrote {p}")
+    return 0
+
+
+def main(argv=None) -> int:
+    from . import main as cli_main
+
+    return cli_main(["export", *(argv or [])])

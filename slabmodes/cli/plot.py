@@ -1,0 +1,109 @@
+"""``slabmodes plot``: band diagrams (PNG/PDF) from a saved result file, the bulk bands, or a fresh solve.
+
+* ``slabmodes plot RESULT`` re-plots a saved Bands file (.npz/.h5) without solving.
+* ``slabmodes plot --bulk`` draws the bulk bands over the FCC path (the paper's Fig. 1b).
+* ``slabmodes plot --layers N ...`` solves a slab along a surface path first; with
+  ``--colour-by none`` it solves without eigenvectors (nothing drawn needs them),
+  and ``--save RESULT`` keeps the bands for later re-plots.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from ._common import add_model_arguments, finite_float, model_from_args, positive_int, print_json
+
+COMMAND = "plot"
+HELP = "plot saved slab bands (RESULT .npz/.h5), the bulk bands (--bulk) or a fresh slab solve (--layers N) to PNG/PDF"
+
+
+def add_arguments(parser):
+    from ..assembly import TERMINATIONS
+    from ..solve import BACKENDS
+
+    parser.add_argument("result", nargs="?", metavar="RESULT", help="a saved Bands file (.npz/.h5)")
+    parser.add_argument("--bulk", action="store_true", help="bulk bands over the FCC path (Fig. 1b)")
+    parser.add_argument("--output", "-o", nargs="+", metavar="FILE",
+                        help="PNG and/or PDF files to write (default: RESULT's name with .png and .pdf, "
+                             "or bulk-bands.png/.pdf, slab-bands.png/.pdf in the current folder)")
+    parser.add_argument("--ylim", nargs=2, type=finite_float, metavar=("FMIN", "FMAX"), help="frequency range, kHz")
+    parser.add_argument("--colour-by", "--color-by", dest="colour_by", choices=("auto", "side", "surface", "none"),
+                        default="auto", help="dot colours: top/bottom side, total surface weight, or none (default auto)")
+    parser.add_argument("--no-projected", action="store_true", help="do not shade the projected bulk bands")
+    parser.add_argument("--title", help="figure title")
+    parser.add_argument("--dpi", type=positive_int, default=200, help="PNG resolution (default 200)")
+    g = parser.add_argument_group("solve a slab first (instead of RESULT)")
+    g.add_argument("--layers", type=positive_int, metavar="N", help="number of layers")
+    g.add_argument("--top", choices=TERMINATIONS, default="free", help="top termination (default free)")
+    g.add_argument("--bottom", choices=TERMINATIONS, default="free", help="bottom termination (default free)")
+    g.add_argument("--path", default="Γ̄-X̄", help="surface path, e.g. 'G-X' or 'G-X-M-G' (default Γ̄-X̄)")
+    g.add_argument("--points", type=positive_int, default=101, metavar="NK", help="k-points on the path (default 101)")
+    g.add_argument("--window", nargs=2, type=finite_float, metavar=("FMIN", "FMAX"), help="window in kHz (default all)")
+    g.add_argument("--surface-layers", type=positive_int, default=4, metavar="S", help="surface layers (default 4)")
+    g.add_argument("--backend", choices=tuple(BACKENDS), default="dense", help="eigensolver (default dense)")
+    g.add_argument("--save", metavar="RESULT", help="save the solved bands (.npz/.h5)")
+    add_model_arguments(parser)
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def _outputs(args, default_stem: Path) -> list[Path]:
+    from ..io._common import check_suffix
+
+    names = args.output or [str(default_stem.with_suffix(".png")), str(default_stem.with_suffix(".pdf"))]
+    return [check_suffix(n, (".png", ".pdf"), "plot") for n in names]
+
+
+def run(args) -> int:
+    from ..errors import ParameterError
+    from ..io import bandplot, load_result, save_result
+    from ..solve import Bands
+
+    sources = sum([args.result is not None, args.bulk, args.layers is not None])
+    if sources != 1:
+        raise ParameterError("give exactly one of RESULT, --bulk and --layers N")
+    if args.ylim is not None and not args.ylim[0] < args.ylim[1]:
+        raise ParameterError(f"--ylim needs FMIN < FMAX, got {args.ylim[0]:g} {args.ylim[1]:g}")
+    written, solved = [], False
+    if args.bulk:
+        outputs = _outputs(args, Path("bulk-bands"))
+        fig = bandplot.bulk_figure(model_from_args(args), **({"title": args.title} if args.title else {}))
+        if args.ylim:
+            fig.axes[0].set_ylim(*args.ylim)
+        written = [bandplot.write(p, fig, dpi=args.dpi) for p in outputs]
+    else:
+        if args.result is not None:
+            bands = load_result(args.result)
+            if not isinstance(bands, Bands):
+                raise ParameterError(f"{args.result!r} holds {type(bands).__name__}, not Bands: export modes with "
+                                     "'slabmodes export --from'")
+            outputs = _outputs(args, Path(args.result))
+        else:
+            from ..assembly import Slab
+            from ..lattice import surface_path
+            from ..solve import solve_path
+
+            if args.window is not None and not args.window[0] < args.window[1]:
+                raise ParameterError(f"--window needs FMIN < FMAX, got {args.window[0]:g} {args.window[1]:g}")
+            outputs = _outputs(args, Path("slab-bands"))
+            slab = Slab(args.layers, top=args.top, bottom=args.bottom, model=model_from_args(args)).finalized()
+            path = surface_path(args.path, n_points=max(args.points, 2))
+            # Surface weights are the only eigenvector quantity drawn: without them, no vectors.
+            bands = solve_path(slab, path, args.window, weights=args.colour_by != "none",
+                               surface_layers=args.surface_layers, backend=args.backend)
+            solved = True
+            if args.save:
+                written.append(save_result(args.save, bands))
+        fig = bandplot.bands_figure(bands, projected=not args.no_projected, colour_by=args.colour_by,
+                                    ylim_khz=args.ylim, title=args.title)
+        written += [bandplot.write(p, fig, dpi=args.dpi) for p in outputs]
+    if args.json:
+        print_json({"files": [str(p) for p in written], "solved": solved})
+    else:
+        for p in written:
+            print(f"wrote {p}")
+    return 0
+
+
+def main(argv=None) -> int:
+    from . import main as cli_main
+
+    return cli_main(["plot", *(argv or [])])
