@@ -245,7 +245,7 @@ def test_interrupt_then_resume_equals_one_run(tmp_path, solver_calls):
     a, b = load_npz(tmp_path / "reference" / "bands.npz"), load_npz(tmp_path / "resumed" / "bands.npz")
     assert set(a) == set(b)
     for key in a:
-        if key != "metadata":
+        if not key.startswith("metadata"):  # metadata holds the creation time
             assert np.array_equal(a[key], b[key]), key
     assert reference.surface_counts == resumed.surface_counts
 

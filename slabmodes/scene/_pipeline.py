@@ -169,12 +169,28 @@ def _solve_record(fslab, k, window_khz, backend: str, weights_layers: int | None
     rec = {"frequencies_hz": modes.frequencies_hz,
            "certified_count": np.int64(len(modes) if modes.certified_count is None else modes.certified_count)}
     if want_vectors:
-        top, bottom = surface_weights(fslab, modes.vectors, weights_layers or 4)
+        vectors = _separate_surfaces(fslab, modes)
+        top, bottom = surface_weights(fslab, vectors, weights_layers or 4)
         rec.update(residuals=modes.residuals, weight_top=top, weight_bottom=bottom,
                    surface_layers=np.int64(weights_layers or 4))
     if keep_vectors:
-        rec["vectors"] = modes.vectors
+        rec["vectors"] = vectors
     return rec
+
+
+def _separate_surfaces(fslab, modes):
+    """Vectors with every (near-)degenerate cluster rotated onto top / bottom states (PHYSICS.md section 9).
+
+    A symmetric slab pairs a top and a bottom surface state whose solver vectors are any
+    mixture of the two; the surface-physics module fixes the basis.  Until it is there the
+    vectors are used as solved (weights of such pairs then read "both").
+    """
+    analysis = importlib.import_module("slabmodes.analysis")
+    if not hasattr(analysis, "separate_surfaces") or len(modes) < 2:
+        return modes.vectors
+    # The rotated frequencies differ from the solver's only inside a cluster's width: keep the solver's.
+    _, vectors, _ = analysis.separate_surfaces(fslab, modes.frequencies_hz, modes.vectors)
+    return vectors
 
 
 @dataclass
@@ -232,6 +248,8 @@ class _Context:
     bands: dict = field(default_factory=dict)
     sides: dict = field(default_factory=dict)
     mode_records: dict = field(default_factory=dict)
+    mode_sets: dict = field(default_factory=dict)
+    slabs: dict = field(default_factory=dict)
     bulk_frequencies_hz: np.ndarray | None = None
 
 
@@ -272,7 +290,7 @@ def run_scene(scene, output_dir=None, *, overwrite: bool = False, progress: bool
     RunResult, or None on MPI ranks other than 0.
     """
     from ..assembly import Slab, bulk_modes
-    from ..solve import Bands
+    from ..solve import Bands, Modes
 
     comm = _world()
     rank, size = (0, 1) if comm is None else (comm.Get_rank(), comm.Get_size())
@@ -290,9 +308,9 @@ def run_scene(scene, output_dir=None, *, overwrite: bool = False, progress: bool
             error = exc
     _agree(comm, error)
     try:
-        ctx = _Context(scene)
         slabs = {s.label: Slab(s.layers, top=s.top, bottom=s.bottom, model=scene.model).finalized()
                  for s in scene.slabs}
+        ctx = _Context(scene, slabs=slabs)
         stage_seconds["prepare"] = time.perf_counter() - t0
 
         # ---- solve: every (slab, k∥) the outputs read, lazily
@@ -380,6 +398,12 @@ def run_scene(scene, output_dir=None, *, overwrite: bool = False, progress: bool
                 rec["selected"] = (total >= scene.surface_threshold if scene.modes.select == "surface"
                                    else np.ones(len(total), bool))
                 ctx.mode_records[label] = rec
+                window_hz = tuple(1e3 * x for x in scene.modes.window_khz)
+                ctx.mode_sets[label] = Modes(frequencies_hz=rec["frequencies_hz"], vectors=rec["vectors"],
+                                             residuals=rec["residuals"], certified_count=int(rec["certified_count"]),
+                                             backend=scene.backend,
+                                             k_pi_over_a=np.asarray(scene.modes.k_pi_over_a, dtype=float),
+                                             window_hz=window_hz, info={})
 
         # ---- bulk scene
         if scene.is_bulk:

@@ -254,7 +254,8 @@ SOLVER_KEYS = {
 OUTPUT_KEYS = {
     "band_plot": {
         "file": Key(filename((".png", ".pdf", ".svg")), "bands.png"),
-        "color_by": Key(one_of(("surface_weight", "none", "class")), "surface_weight"),
+        # "auto": total surface weight for equal terminations, else red top / blue bottom (slabmodes.io.bandplot).
+        "color_by": Key(one_of(("auto", "side", "surface", "none", "class")), "auto"),
         "shade_bulk": Key(boolean(), False),
         "ylim_khz": Key(real_pair(ordered=True)),
     },

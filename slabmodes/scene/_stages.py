@@ -36,22 +36,21 @@ def _has(module_name: str, *attributes: str) -> bool:
 def unavailable(name: str, options: dict, scene_kind: str) -> str | None:
     """Why output ``name`` with ``options`` cannot be produced yet, or None when it can."""
     if name == "band_plot":
-        if options.get("shade_bulk"):
-            return "band_plot.shade_bulk needs the projected bulk bands of slabmodes.analysis (surface-physics issue)"
-        if options.get("color_by") == "class":
+        if options.get("color_by") == "class" and not _has("slabmodes.analysis", "classify"):
             return "band_plot.color_by = 'class' needs the classification of slabmodes.analysis (surface-physics issue)"
         return None
     if name == "result":
         if Path(options["file"]).suffix.lower() in (".h5", ".hdf5"):
-            return "HDF5 result files need slabmodes.io (outputs issue); use a .npz file"
+            if scene_kind == "bulk":
+                return "a bulk result is written as .npz only"
+            if _module("h5py") is None:
+                return "HDF5 result files need h5py (pip install h5py); use a .npz file"
         return None
     if name == "localization_table":
         return None
     if name == "modes":
-        if options.get("vtk"):
-            return "modes.vtk needs the VTK export of slabmodes.io (outputs issue); set vtk = false for an NPZ export"
-        if options.get("render"):
-            return "modes.render needs the pyvista renders of slabmodes.io (outputs issue)"
+        if options.get("render") and _module("pyvista") is None:
+            return "modes.render needs pyvista (pip install 'slabmodes[render]')"
         return None
     if name == "spectral_map":
         return "spectral_map needs the surface Green's function of slabmodes.analysis (surface-physics issue)"
@@ -108,85 +107,59 @@ def _metadata(ctx) -> dict:
 
 
 # ----------------------------------------------------------------------------- writers
-def write_band_plot(ctx, options: dict, folder: Path) -> list[Path]:
-    import matplotlib
+def _side_by_side(figures, path: Path) -> None:
+    """Several band figures of equal height as one PNG, left to right (the paper's Fig. 3 layout)."""
+    import matplotlib.image
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    images = []
+    for fig in figures:
+        fig.canvas.draw()
+        images.append(np.asarray(fig.canvas.buffer_rgba()))
+    height = max(im.shape[0] for im in images)
+    padded = [np.pad(im, ((0, height - im.shape[0]), (0, 0), (0, 0)), constant_values=255) for im in images]
+    matplotlib.image.imsave(path, np.concatenate(padded, axis=1))
+
+
+def write_band_plot(ctx, options: dict, folder: Path) -> list[Path]:
+    from ..io import bandplot
 
     path = folder / options["file"]
     if ctx.scene.is_bulk:
-        kp = ctx.scene.bulk_path
-        fig, ax = plt.subplots(figsize=(7.0, 4.5))
-        ax.plot(kp.distance, ctx.bulk_frequencies_hz / 1e3, color="k", lw=1.0)
-        axes = [ax]
-        titles = ["bulk FCC"]
-        paths = [kp]
-    else:
-        n = len(ctx.bands)
-        fig, axes = plt.subplots(1, n, figsize=(4.2 * n + 1.0, 4.5), sharey=True, squeeze=False)
-        axes = list(axes[0])
-        titles, paths = [], []
-        for ax, (label, bands) in zip(axes, ctx.bands.items()):
-            d = ctx.scene.k_path.distance[bands.k_index]
-            f = bands.frequencies_khz
-            if options["color_by"] == "surface_weight" and bands.weight_top is not None:
-                # Red for the top surface, blue for the bottom, grey for the bulk (size grows with the weight).
-                side = bands.weight_top - bands.weight_bottom
-                total = np.clip(bands.weight_top + bands.weight_bottom, 0.0, 1.0)
-                order = np.argsort(total)
-                sc = ax.scatter(d[order], f[order], c=side[order], cmap="coolwarm", vmin=-1, vmax=1,
-                                s=2 + 14 * total[order], lw=0)
-            else:
-                sc = None
-                ax.scatter(d, f, c="k", s=2, lw=0)
-            titles.append(label or f"{bands.layers} layers, top {bands.top}, bottom {bands.bottom}")
-            paths.append(ctx.scene.k_path)
-        if sc is not None:
-            cb = fig.colorbar(sc, ax=axes, shrink=0.8, pad=0.02)
-            cb.set_label("surface weight: top − bottom")
-    for ax, title, kp in zip(axes, titles, paths):
-        ax.set_xlim(kp.distance[0], kp.distance[-1])
-        ax.set_xticks(kp.tick_distance)
-        ax.set_xticklabels(kp.tick_labels)
-        for t in kp.tick_distance:
-            ax.axvline(t, color="0.7", lw=0.5)
-        ax.set_title(title, fontsize=10)
-        ax.set_xlabel("k (π/a)" if not any(kp.tick_labels) else "")
-    axes[0].set_ylabel("frequency (kHz)")
-    if options["ylim_khz"] is not None:
-        axes[0].set_ylim(*options["ylim_khz"])
-    elif ctx.scene.window_khz is not None:
-        axes[0].set_ylim(*ctx.scene.window_khz)
-    fig.suptitle(ctx.scene.description or ctx.scene.name, fontsize=10)
-    fig.savefig(path, dpi=150)
-    plt.close(fig)
-    return [path]
+        fig = bandplot.bulk_figure(ctx.scene.model, ctx.scene.bulk_path, title=ctx.scene.description or None)
+        return [bandplot.write(path, fig)]
+    # "class" draws the classification markers of Bands.extra over the automatic colouring.
+    colour = "auto" if options["color_by"] == "class" else options["color_by"]
+    figures = []
+    for label, bands in ctx.bands.items():
+        title = (f"{label}: " if label else "") + f"N = {bands.layers}, top {bands.top}, bottom {bands.bottom}"
+        figures.append(bandplot.bands_figure(bands, projected=options["shade_bulk"], colour_by=colour,
+                                             ylim_khz=options["ylim_khz"], title=title))
+    if len(figures) == 1:
+        return [bandplot.write(path, figures[0])]
+    if path.suffix.lower() == ".png":
+        _side_by_side(figures, path)
+        return [path]
+    return [bandplot.write(folder / name, fig) for name, fig in zip(per_slab_names(options["file"], list(ctx.bands)),
+                                                                    figures)]
 
 
 def write_result(ctx, options: dict, folder: Path) -> list[Path]:
-    meta = _metadata(ctx)
+    from dataclasses import replace
+
+    from ..io import save_result
+
     if ctx.scene.is_bulk:
         kp = ctx.scene.bulk_path
         path = folder / options["file"]
         np.savez(path, k_pi_over_a=kp.k_pi_over_a, distance_pi_over_a=kp.distance,
                  frequencies_hz=ctx.bulk_frequencies_hz, tick_distance=kp.tick_distance,
-                 tick_labels=np.array(kp.tick_labels), metadata=json.dumps(meta))
+                 tick_labels=np.array(kp.tick_labels), metadata_json=json.dumps(_metadata(ctx)))
         return [path]
     written = []
-    names = per_slab_names(options["file"], list(ctx.bands))
-    for name, (label, b) in zip(names, ctx.bands.items()):
-        arrays = {"k_pi_over_a": b.k_pi_over_a, "k_index": b.k_index, "frequencies_hz": b.frequencies_hz,
-                  "certified_counts": b.certified_counts}
-        if options["weights"] and b.weight_top is not None:
-            arrays.update(weight_top=b.weight_top, weight_bottom=b.weight_bottom, residuals=b.residuals)
-        if ctx.scene.k_path is not None:
-            arrays.update(distance_pi_over_a=ctx.scene.k_path.distance, tick_distance=ctx.scene.k_path.tick_distance,
-                          tick_labels=np.array(ctx.scene.k_path.tick_labels))
-        m = dict(meta, label=label, layers=b.layers, top=b.top, bottom=b.bottom)
-        path = folder / name
-        np.savez(path, **arrays, metadata=json.dumps(m))
-        written.append(path)
+    for name, (label, b) in zip(per_slab_names(options["file"], list(ctx.bands)), ctx.bands.items()):
+        if not options["weights"]:
+            b = replace(b, weight_top=None, weight_bottom=None, residuals=None)
+        written.append(save_result(folder / name, b, slab=ctx.slabs[label]))
     return written
 
 
@@ -208,18 +181,25 @@ def write_localization_table(ctx, options: dict, folder: Path) -> list[Path]:
 
 
 def write_modes(ctx, options: dict, folder: Path) -> list[Path]:
-    out = folder / options["folder"]
+    """Selected modes at the export k∥: an NPZ of the Modes, and per mode a VTU and/or a PNG render."""
+    from ..io import mode_shape, render, save_result, vtu
+
+    export = ctx.scene.modes
+    out = folder / export.folder
     out.mkdir(parents=True, exist_ok=True)
     written = []
-    names = per_slab_names("modes.npz", list(ctx.mode_records))
-    for name, (label, rec) in zip(names, ctx.mode_records.items()):
-        keep = rec["selected"]
-        path = out / name
-        np.savez(path, k_pi_over_a=np.asarray(ctx.scene.modes.k_pi_over_a), frequencies_hz=rec["frequencies_hz"][keep],
-                 vectors=rec["vectors"][:, keep], weight_top=rec["weight_top"][keep],
-                 weight_bottom=rec["weight_bottom"][keep], residuals=rec["residuals"][keep],
-                 metadata=json.dumps(dict(_metadata(ctx), label=label, window_khz=ctx.scene.modes.window_khz)))
-        written.append(path)
+    for label, modes in ctx.mode_sets.items():
+        prefix = f"{_slug(label)}-" if len(ctx.mode_sets) > 1 else ""
+        fslab = ctx.slabs[label]
+        keep = np.flatnonzero(ctx.mode_records[label]["selected"])
+        written.append(save_result(out / f"{prefix}modes.npz", modes, slab=fslab))
+        for rank, i in enumerate(keep):
+            stem = f"{prefix}mode-{rank:02d}-{modes.frequencies_khz[i]:.3f}kHz"
+            shape = mode_shape(fslab, modes, int(i), cells=export.cells)
+            if export.vtk:
+                written.append(vtu.write(out / f"{stem}.vtu", shape))
+            if export.render:
+                written.append(render.write(out / f"{stem}.png", shape, window_size=(1200, 900)))
     return written
 
 
