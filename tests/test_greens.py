@@ -1,0 +1,78 @@
+"""Semi-infinite surface Green's function (Sancho-Rubio decimation) against thick slabs."""
+import numpy as np
+import pytest
+import scipy.linalg as sl
+
+from slabmodes.analysis import spectral_function, surface_blocks, surface_green, surface_state_frequencies
+from slabmodes.assembly import Slab
+from slabmodes.errors import ParameterError
+from slabmodes.solve import solve
+from slabmodes.units import TWO_PI
+
+K_LAUNCH = [1.9, 0.0]
+GAP_KHZ = (138.3828, 145.4758)
+
+
+@pytest.mark.parametrize("termination,layers", [("free", 200), ("wall", 100)])
+def test_surface_states_agree_with_a_thick_slab(model, termination, layers):
+    # A thick slab with the same termination on both sides: each surface state appears as a
+    # top/bottom pair split by ~exp(-N/1.7), far below 1e-6 (the wall case uses 100 layers
+    # only to keep the suite fast).
+    slab = Slab(layers, top=termination, bottom=termination, model=model).finalized()
+    slab_f = solve(slab, K_LAUNCH, GAP_KHZ, vectors=False).frequencies_hz
+    gaps = surface_state_frequencies(model, K_LAUNCH, termination)  # every projected gap
+    (_, _, green_f), = [g for g in gaps if g[0] > 130e3 and g[0] < 140e3]
+    assert len(green_f) == 2 and len(slab_f) == 4
+    np.testing.assert_allclose(slab_f[::2], green_f, rtol=1e-6)
+    np.testing.assert_allclose(slab_f[1::2], green_f, rtol=1e-6)
+    # In fact they agree to rounding.
+    np.testing.assert_allclose(slab_f[::2], green_f, rtol=1e-11)
+
+
+def test_top_and_bottom_surfaces_are_mirror_images(model):
+    gaps = [(1e3, 97.0e3), (138.4e3, 145.4e3)]
+    for term in ("free", "wall", "fixed"):
+        top = surface_state_frequencies(model, K_LAUNCH, term, side="top", gaps_hz=gaps)
+        bottom = surface_state_frequencies(model, K_LAUNCH, term, side="bottom", gaps_hz=gaps)
+        for (_, _, a), (_, _, b) in zip(top, bottom):
+            np.testing.assert_allclose(a, b, rtol=1e-12)
+
+
+def test_decimation_equals_the_resolvent_of_a_thick_slab_in_the_gap(model):
+    """At a real frequency inside the gap the slab resolvent's surface block converges exponentially."""
+    f = np.array([139.0e3, 143.0e3])
+    z = (TWO_PI * f) ** 2
+    G = surface_green(model, K_LAUNCH, f, "wall", broadening_hz=0.0)[0]
+    slab = Slab(80, top="wall", bottom="free", model=model).finalized()
+    H = slab.mass_scaled(K_LAUNCH).toarray()
+    for i, zi in enumerate(z):
+        R = np.linalg.inv(zi * np.eye(slab.n_dof) - H)
+        np.testing.assert_allclose(G[i], R[-6:, -6:], atol=1e-10 * np.abs(G[i]).max())
+
+
+def test_vectorised_over_frequencies_and_k(model):
+    f = np.linspace(130e3, 150e3, 7)
+    k = np.array([[1.9, 0.0], [1.7, 0.1]])
+    A = spectral_function(model, k, f, "free", broadening_hz=50.0)
+    assert A.shape == (2, 7) and np.all(A > 0)
+    one = np.array([spectral_function(model, k[1], [fi], "free", broadening_hz=50.0)[0, 0] for fi in f])
+    np.testing.assert_allclose(A[1], one, rtol=1e-12)
+
+
+def test_spectral_peak_sits_on_the_pole(model):
+    (_, _, poles), = surface_state_frequencies(model, K_LAUNCH, "free", gaps_hz=[(138.4e3, 145.4e3)])
+    f = poles[0] + np.linspace(-20.0, 20.0, 401)
+    A = spectral_function(model, K_LAUNCH, f, "free", broadening_hz=2.0)[0]
+    assert abs(f[np.argmax(A)] - poles[0]) <= 0.1  # the grid step
+    # Lorentzian of half-width 2 Hz and area w (the surface-layer energy share, < 1).
+    w = A.max() * np.pi * 2.0
+    assert 0.1 < w < 1.0
+
+
+def test_blocks_and_errors(model):
+    b = surface_blocks(model, K_LAUNCH, "fixed", "bottom")
+    assert b.surface.shape == b.bulk.shape == b.inward.shape == (1, 6, 6)
+    with pytest.raises(ParameterError, match="side"):
+        surface_blocks(model, K_LAUNCH, "free", "left")
+    with pytest.raises(ParameterError, match="frequencies_hz"):
+        surface_green(model, K_LAUNCH, [-1.0])
