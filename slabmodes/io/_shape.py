@@ -1,8 +1,9 @@
 """A slab mode unfolded over a finite in-plane patch, and the narrow solve that finds it (private).
 
-The slab mode at k∥ gives one complex 6-vector per layer; the bead of layer l
-in the copy translated by an in-plane lattice vector R moves as
-``q_l exp(i pi k∥.R)`` (R in units of a, k∥ in pi/a, PHYSICS.md section 5).  The
+The slab mode at k∥ gives one complex 6-vector per layer; since the slab's
+Bloch phases use actual positions (PHYSICS.md section 5), the bead of layer l
+at in-plane position r moves as ``q_l exp(i pi k∥.r)`` (r in units of a, k∥ in
+pi/a), and copies one lattice vector R apart differ by ``exp(i pi k∥.R)``.  The
 patch is ``n_x x n_y`` conventional square cells of side a along x and y, each
 holding two beads per layer (at in-plane offsets 0 and (a/2, a/2)): a
 rectangular patch, the view one has of the (001) face.
@@ -137,9 +138,9 @@ def mode_shape(slab, modes, index: int = 0, *, cells=(6, 6), amplitude_m: float 
     a = slab.model.lattice_constant
     base = slab.bead_positions()[layer]
     positions = base + np.column_stack([offset_a * a, np.zeros(len(layer))])
-    # Bloch phase of the copy: exp(i pi k.R) with R in units of a (the layer's own offset is
-    # already inside q, since the slab's phases use actual positions).
-    bloch = np.exp(1j * np.pi * offset_a @ k)
+    # The slab's Bloch phases use actual positions (PHYSICS.md section 5), so the bead at
+    # in-plane position r moves as q_l exp(i pi k.r): r includes the layer's own shift.
+    bloch = np.exp(1j * np.pi * (positions[:, :2] / a) @ k)
     u = q[layer, :3] * bloch[:, None]
     w = q[layer, 3:] * bloch[:, None]
     scale = amplitude_m / max(np.max(np.linalg.norm(q[:, :3], axis=1)), r_b * np.max(np.linalg.norm(q[:, 3:], axis=1)),

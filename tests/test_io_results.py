@@ -1,0 +1,116 @@
+"""Result files: Bands and Modes through NPZ and HDF5 come back unchanged, with their metadata."""
+import dataclasses
+
+import numpy as np
+import pytest
+
+from slabmodes import OutputError, ParameterError, Slab, solve, solve_path, surface_path
+from slabmodes.io import RESULT_FORMATS, load_result, result_metadata, save_result, slab_from_metadata
+from slabmodes.solve import Bands, Modes
+
+SUFFIXES = sorted(RESULT_FORMATS)
+
+
+def assert_same(a, b):
+    """Field-by-field equality of two Bands/Modes: arrays bit for bit, including dtype kind and shape."""
+    assert type(a) is type(b)
+    for f in dataclasses.fields(a):
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
+            x, y = np.asarray(x), np.asarray(y)
+            assert x.shape == y.shape and x.dtype.kind == y.dtype.kind, f.name
+            np.testing.assert_array_equal(x, y, err_msg=f.name)
+        elif f.name == "path" and x is not None:
+            for g in ("k_pi_over_a", "distance", "tick_distance"):
+                np.testing.assert_array_equal(getattr(x, g), getattr(y, g))
+            assert x.tick_labels == y.tick_labels
+        elif f.name == "extra":
+            assert sorted(x) == sorted(y)
+            for key in x:
+                np.testing.assert_array_equal(np.asarray(x[key]), y[key])
+        else:
+            assert x == y, f.name
+
+
+@pytest.fixture
+def slab():
+    return Slab(8, top="fixed", bottom="free").finalized()
+
+
+@pytest.fixture
+def bands(slab, rng):
+    b = solve_path(slab, surface_path("Γ̄-X̄-M̄", n_points=7), (20.0, 160.0))
+    classes = rng.choice(["bulk", "trivial", "topological"], size=len(b.frequencies_hz))
+    return dataclasses.replace(b, extra={"class": classes, "decay_length_layers": rng.random(len(b.frequencies_hz))})
+
+
+@pytest.mark.parametrize("suffix", SUFFIXES)
+def test_bands_round_trip(tmp_path, bands, suffix):
+    path = save_result(tmp_path / f"bands{suffix}", bands)
+    back = load_result(path)
+    assert_same(bands, back)
+    assert back.extra["class"].dtype.kind == "U"
+    meta = result_metadata(path)
+    assert (meta["layers"], meta["top"], meta["bottom"], meta["backend"]) == (8, "fixed", "free", "dense")
+    assert meta["model"] == bands.model and meta["window_hz"] == list(bands.window_hz)
+    assert {"slabmodes", "numpy", "python"} <= set(meta["versions"])
+    assert set(meta["units"]) == set(meta["arrays"])  # every array has its unit
+    assert meta["units"]["frequencies_hz"] == "Hz" and meta["units"]["k_pi_over_a"] == "pi/a"
+
+
+@pytest.mark.parametrize("suffix", SUFFIXES)
+def test_bands_without_vectors_round_trip(tmp_path, slab, suffix):
+    bands = solve_path(slab, [[0.3, 0.0], [1.0, 0.5]], None, weights=False)
+    assert bands.weight_top is None and bands.path is None
+    back = load_result(save_result(tmp_path / f"plain{suffix}", bands))
+    assert_same(bands, back)
+
+
+@pytest.mark.parametrize("suffix", SUFFIXES)
+def test_modes_round_trip_and_slab_rebuilt(tmp_path, slab, suffix):
+    modes = solve(slab, [1.9, 0.2], (60.0, 150.0))
+    path = save_result(tmp_path / f"modes{suffix}", modes, slab=slab)
+    back = load_result(path)
+    assert_same(modes, back)
+    assert back.vectors.dtype == np.complex128
+    rebuilt = slab_from_metadata(result_metadata(path))
+    assert rebuilt == slab.description
+    # The reloaded vectors are still eigenvectors of the rebuilt slab: nothing was lost.
+    K = rebuilt.finalized().stiffness([1.9, 0.2], gauge="physical")
+    omega2 = (2 * np.pi * back.frequencies_hz) ** 2
+    r = K @ back.vectors - slab.mass_diagonal[:, None] * back.vectors * omega2
+    assert np.max(np.linalg.norm(r, axis=0) / np.linalg.norm(K @ back.vectors, axis=0)) < 1e-12
+
+
+def test_both_formats_hold_the_same_record(tmp_path, bands):
+    a = load_result(save_result(tmp_path / "b.npz", bands))
+    b = load_result(save_result(tmp_path / "b.h5", bands))
+    assert_same(a, b)
+
+
+def test_bad_result_files(tmp_path, bands, slab):
+    with pytest.raises(ParameterError, match="end in"):
+        save_result(tmp_path / "b.json", bands)
+    with pytest.raises(ParameterError, match="slab"):
+        save_result(tmp_path / "m.npz", solve(slab, [1.0, 0.0], (50.0, 60.0)))  # Modes need their slab
+    save_result(tmp_path / "b.npz", bands)
+    with pytest.raises(OutputError):
+        save_result(tmp_path / "b.npz", bands, overwrite=False)
+    np.savez(tmp_path / "other.npz", x=np.arange(3))
+    with pytest.raises(ParameterError, match="not a slabmodes result"):
+        load_result(tmp_path / "other.npz")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["b.npz", "other.npz"]  # no temporary leftovers
+
+
+def test_interrupted_write_leaves_the_old_file(tmp_path, bands, monkeypatch):
+    path = save_result(tmp_path / "b.npz", bands)
+    before = path.read_bytes()
+
+    def boom(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(np, "savez_compressed", boom)
+    with pytest.raises(KeyboardInterrupt):
+        save_result(path, dataclasses.replace(bands, backend="other"))
+    assert path.read_bytes() == before
+    assert [p.name for p in tmp_path.iterdir()] == ["b.npz"]

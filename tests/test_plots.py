@@ -1,0 +1,121 @@
+"""Band plots (matplotlib Agg): images of the requested size that show something, projected bulk edges, CLI."""
+import dataclasses
+import json
+import sys
+
+import numpy as np
+import pytest
+
+from slabmodes import GranularModel, Slab, solve, solve_path, surface_path
+from slabmodes.cli import main
+from slabmodes.io import bandplot, save_result
+
+
+@pytest.fixture
+def bands(rng):
+    slab = Slab(16).finalized()
+    b = solve_path(slab, surface_path("Γ̄-X̄", n_points=9), (0.0, 200.0))
+    classes = np.where(b.weight_top + b.weight_bottom > 0.6, "trivial", "bulk")
+    return dataclasses.replace(b, extra={"class": classes})
+
+
+def not_blank(image):
+    """More than a background: several distinct colours covering a real part of the canvas."""
+    rgb = image[..., :3]
+    ink = np.mean(np.any(rgb < 0.9, axis=2))
+    return rgb.std() > 0.05 and ink > 0.02 and len(np.unique((rgb * 255).astype(int).reshape(-1, 3), axis=0)) > 20
+
+
+def test_projected_gap_at_kx_1_9_matches_the_paper():
+    """The bulk gap that hosts the surface state at k_x = 1.9 pi/a: 138.4-145.48 kHz (common notes, Fig. 2)."""
+    lo, hi = bandplot.projected_bulk_edges(GranularModel(), [[1.9, 0.0]], n_kz=129)
+    top_of_lower, bottom_of_upper = hi[0, 2] / 1e3, lo[0, 3] / 1e3  # between bands 3 and 4
+    # Sampled, not refined: the k_z step of 2/128 pi/a moves an edge by far less than 0.05 kHz here.
+    assert top_of_lower == pytest.approx(138.4, abs=0.05)
+    assert bottom_of_upper == pytest.approx(145.48, abs=0.05)
+
+
+def test_thick_slab_bulk_modes_lie_in_the_projection():
+    slab = Slab(40).finalized()
+    modes = solve(slab, [1.9, 0.0], (0.0, 250.0))
+    lo, hi = bandplot.projected_bulk_edges(slab.model, [[1.9, 0.0]], n_kz=257)
+    f = modes.frequencies_hz
+    from slabmodes.analysis import surface_weights
+
+    wt, wb = surface_weights(slab, modes.vectors)
+    inside = np.any((f[:, None] >= lo[0] * (1 - 1e-3)) & (f[:, None] <= hi[0] * (1 + 1e-3)), axis=1)
+    assert np.all(inside | (wt + wb > 0.5))  # what lies outside the projection is surface-localised
+    assert np.sum(~inside) >= 4  # and the gap states are there
+
+
+@pytest.mark.parametrize("dpi", [72, 150])
+def test_band_png_has_requested_size_and_content(tmp_path, bands, dpi):
+    path = bandplot.write(tmp_path / "bands.png", bands, dpi=dpi, figsize=(4.0, 3.0))
+    image = bandplot.read(path)
+    assert image.shape == (3 * dpi, 4 * dpi, 4)
+    assert not_blank(image)
+
+
+def test_band_plot_variants_differ(tmp_path, bands):
+    plain = dataclasses.replace(bands, extra={})
+    images = {}
+    for name, b, opts in [("classes", bands, {}), ("plain", plain, {}), ("side", plain, {"colour_by": "side"}),
+                          ("noshade", plain, {"projected": False})]:
+        images[name] = bandplot.read(bandplot.write(tmp_path / f"{name}.png", b, dpi=60, **opts))
+    for name in ("classes", "noshade"):
+        assert np.abs(images[name] - images["plain"]).max() > 0.1, name  # markers and shading are drawn
+    assert all(not_blank(im) for im in images.values())
+
+
+def test_pdf_and_bulk_figure(tmp_path):
+    pdf = bandplot.write(tmp_path / "bulk.pdf", bandplot.bulk_figure())
+    assert pdf.read_bytes()[:5] == b"%PDF-"
+    image = bandplot.read(bandplot.write(tmp_path / "bulk.png", bandplot.bulk_figure(), dpi=50))
+    assert image.shape == (200, 320, 4) and not_blank(image)
+
+
+def test_plot_cli_replots_a_saved_result_without_solving(tmp_path, bands, capsys, monkeypatch):
+    saved = save_result(tmp_path / "bands.h5", bands)
+    solve_module = sys.modules["slabmodes.solve"]  # the package attribute is the solve() function
+
+    def no_solve(*a, **k):
+        raise AssertionError("re-plotting must not solve")
+
+    monkeypatch.setattr(solve_module, "solve_path", no_solve)
+    code = main(["plot", str(saved), "--ylim", "50", "160", "--dpi", "50", "--json"])
+    assert code == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["solved"] is False
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bands.h5", "bands.pdf", "bands.png"]
+
+
+def test_plot_cli_solves_without_vectors_when_no_weight_is_drawn(tmp_path, capsys, monkeypatch):
+    solve_module = sys.modules["slabmodes.solve"]  # the package attribute is the solve() function
+
+    seen = {}
+    real = solve_module.solve_path
+
+    def spy(*args, **kwargs):
+        seen["weights"] = kwargs.get("weights")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(solve_module, "solve_path", spy)
+    out = tmp_path / "s.png"
+    code = main(["plot", "--layers", "10", "--points", "5", "--colour-by", "none", "--save", str(tmp_path / "s.npz"),
+                 "-o", str(out), "--dpi", "40"])
+    assert code == 0 and seen["weights"] is False
+    assert out.exists() and (tmp_path / "s.npz").exists()
+    code = main(["plot", "--bulk", "-o", str(tmp_path / "b.png"), "--dpi", "40"])
+    assert code == 0 and (tmp_path / "b.png").exists()
+
+
+@pytest.mark.parametrize("argv", [["plot"], ["plot", "--bulk", "--layers", "3"], ["plot", "missing.npz"],
+                                  ["plot", "--bulk", "-o", "x.svg"]])
+def test_plot_cli_rejects_bad_input(tmp_path, capsys, monkeypatch, argv):
+    monkeypatch.chdir(tmp_path)
+    try:
+        code = main(argv)
+    except SystemExit as exc:
+        code = exc.code
+    assert code == 2 and len(capsys.readouterr().err.strip().splitlines()) == 1
+    assert list(tmp_path.iterdir()) == []
