@@ -26,7 +26,7 @@ def add_arguments(parser):
 
 
 def run(args) -> int:
-    from ..analysis import surface_weights
+    from ..analysis import Thresholds, classify_modes
     from ..assembly import Slab
     from ..solve import solve
 
@@ -34,9 +34,12 @@ def run(args) -> int:
         raise ValueError(f"--window needs FMIN < FMAX, got FMIN={args.window[0]:g}, FMAX={args.window[1]:g}")
     slab = Slab(args.layers, top=args.top, bottom=args.bottom, model=model_from_args(args)).finalized()
     modes = solve(slab, args.k, args.window, vectors=True, backend=args.backend)
-    top, bottom = surface_weights(slab, modes.vectors, args.surface_layers)
-    rows = [{"frequency_khz": f, "weight_top": wt, "weight_bottom": wb, "residual": r}
-            for f, wt, wb, r in zip(modes.frequencies_khz, top, bottom, modes.residuals)]
+    # Surface metrics after rotating degenerate top/bottom pairs apart (analysis.cluster), with the
+    # class, side, decay length, in-gap flag and Zak phase of each mode (analysis.classify).
+    evidence = classify_modes(slab, args.k, modes.frequencies_hz, modes.vectors,
+                              thresholds=Thresholds(surface_layers=args.surface_layers)).records()
+    rows = [{"frequency_khz": f, **e, "residual": r}
+            for f, e, r in zip(modes.frequencies_khz, evidence, modes.residuals)]
     if args.json:
         print_json({"layers": args.layers, "k_pi_over_a": list(args.k), "top": args.top, "bottom": args.bottom,
                     "window_khz": args.window, "backend": modes.backend,
@@ -44,9 +47,10 @@ def run(args) -> int:
     else:
         print(f"{args.layers}-layer slab, top {args.top}, bottom {args.bottom}, k∥ = ({args.k[0]:g}, {args.k[1]:g}) pi/a, "
               f"{len(rows)} modes ({modes.backend})")
-        print(f"{'f (kHz)':>14} {'top':>7} {'bottom':>7} {'residual':>9}")
+        print(f"{'f (kHz)':>14} {'top':>7} {'bottom':>7} {'residual':>9} {'class':>11} {'side':>6}")
         for r in rows:
-            print(f"{r['frequency_khz']:14.6f} {r['weight_top']:7.3f} {r['weight_bottom']:7.3f} {r['residual']:9.1e}")
+            print(f"{r['frequency_khz']:14.6f} {r['weight_top']:7.3f} {r['weight_bottom']:7.3f} {r['residual']:9.1e}"
+                  f" {r['class']:>11} {r['side']:>6}")
     return 0
 
 
