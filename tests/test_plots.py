@@ -28,9 +28,9 @@ def not_blank(image):
 
 def test_projected_gap_at_kx_1_9_matches_the_paper():
     """The bulk gap that hosts the surface state at k_x = 1.9 pi/a: 138.4-145.48 kHz (common notes, Fig. 2)."""
-    lo, hi = bandplot.projected_bulk_edges(GranularModel(), [[1.9, 0.0]], n_kz=129)
+    lo, hi = bandplot.projected_bulk_edges(GranularModel(), [[1.9, 0.0]], n_kz=256)
     top_of_lower, bottom_of_upper = hi[0, 2] / 1e3, lo[0, 3] / 1e3  # between bands 3 and 4
-    # Sampled, not refined: the k_z step of 2/128 pi/a moves an edge by far less than 0.05 kHz here.
+    # Sampled, not refined: a k_z step of 4/256 pi/a moves these edges by far less than 0.05 kHz.
     assert top_of_lower == pytest.approx(138.4, abs=0.05)
     assert bottom_of_upper == pytest.approx(145.48, abs=0.05)
 

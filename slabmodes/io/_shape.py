@@ -160,36 +160,9 @@ def mode_shape(slab, modes, index: int = 0, *, cells=(6, 6), amplitude_m: float 
                      cells=(n_x, n_y), amplitude_m=amplitude_m, info=info)
 
 
-def _separate_surfaces(slab, modes, surface_layers: int, relative_tolerance: float):
-    """Rotate (near-)degenerate clusters so each mode diagonalises the top-surface projector.
-
-    A slab with equal terminations pairs a top and a bottom state whose splitting can be
-    1e-12 relative, and the eigensolver returns any mixture of the two (PHYSICS.md
-    section 9); a picture of a mixture shows both surfaces moving.  Inside a cluster
-    the M-weighted top-layer projector ``P = X^H M_top X`` is diagonalised, which makes
-    the result independent of the basis the solver happened to return.
-    """
-    x = modes.vectors.copy()
-    f = modes.frequencies_hz
-    if len(f) < 2:
-        return x
-    s = min(surface_layers, slab.n_layers)
-    top = slab.mass_diagonal * (slab.dof_layer >= slab.n_layers - s)
-    gaps = np.abs(np.diff(f)) > relative_tolerance * np.maximum(np.abs(f[1:]), 1.0)
-    starts = np.concatenate([[0], np.flatnonzero(gaps) + 1, [len(f)]])
-    for lo, hi in zip(starts[:-1], starts[1:]):
-        if hi - lo < 2:
-            continue
-        block = x[:, lo:hi]
-        projector = block.conj().T @ (top[:, None] * block)
-        _, rotation = np.linalg.eigh(projector)
-        x[:, lo:hi] = block @ rotation[:, ::-1]  # most top-localised first
-    return x
-
-
 def select_mode(slab, k_pi_over_a, *, frequency_khz: float | None = None, index: int | None = None,
                 half_width_khz: float = 0.5, surface: str | None = None, surface_layers: int = 4,
-                degenerate_tolerance: float = 1e-7, backend: str = "dense", **options):
+                degenerate_tolerance: float = 1e-8, backend: str = "dense", **options):
     """Solve only what one exported mode needs: its k∥ and a narrow window around it.
 
     Give the mode either by ``frequency_khz`` (the mode nearest to it is taken) or by
@@ -208,15 +181,20 @@ def select_mode(slab, k_pi_over_a, *, frequency_khz: float | None = None, index:
     surface : {"top", "bottom"} or None
         Inside a (near-)degenerate cluster, pick the member localised at this surface.
     surface_layers : int
-        Layers that count as a surface for ``surface``.
+        Layers that count as a surface for ``surface`` and the reported weights.
     degenerate_tolerance : float
-        Relative frequency splitting below which modes form a cluster.
+        Relative frequency splitting below which modes form a cluster (default 1e-8).
     backend : str
 
     Returns
     -------
     modes : Modes
-        The modes of the narrow window (clusters rotated by surface, see above).
+        The modes of the narrow window.  A slab with equal terminations pairs a top and a
+        bottom state whose splitting can be 1e-12 relative, and the solver returns any
+        mixture of the two (PHYSICS.md section 9); a picture of a mixture shows both
+        surfaces moving.  So every (near-)degenerate cluster is rotated onto the
+        eigenbasis of the top-half kinetic-energy projector
+        (:func:`slabmodes.analysis.separate_surfaces`), top-most first.
     chosen : int
         Index of the selected mode in ``modes``.
     """
@@ -252,11 +230,13 @@ def select_mode(slab, k_pi_over_a, *, frequency_khz: float | None = None, index:
             raise ParameterError(f"no mode found near {target:g} kHz at k∥ = {k.tolist()} pi/a")
     if len(modes) == 0:
         raise ParameterError(f"no mode found at k∥ = {k.tolist()} pi/a for index {index}")
-    vectors = _separate_surfaces(slab, modes, surface_layers, degenerate_tolerance)
-    from ..analysis.localization import surface_weights
+    from ..analysis import separate_surfaces, surface_weights
 
+    frequencies_hz, vectors, _ = separate_surfaces(slab, modes.frequencies_hz, modes.vectors,
+                                                   real_number("degenerate_tolerance", degenerate_tolerance,
+                                                               nonnegative=True))
     weight_top, weight_bottom = surface_weights(slab, vectors, surface_layers)
-    f = modes.frequencies_khz
+    f = frequencies_hz / KHZ
     nearest = np.flatnonzero(np.abs(f - target) <= np.min(np.abs(f - target)) + degenerate_tolerance * max(abs(target), 1.0))
     if surface is not None and len(nearest) > 1:
         w = weight_top if surface == "top" else weight_bottom
@@ -265,7 +245,7 @@ def select_mode(slab, k_pi_over_a, *, frequency_khz: float | None = None, index:
         chosen = int(nearest[0])
     info = dict(modes.info)
     info.update(weight_top=float(weight_top[chosen]), weight_bottom=float(weight_bottom[chosen]))
-    modes = Modes(frequencies_hz=modes.frequencies_hz, vectors=vectors, residuals=modes.residuals,
+    modes = Modes(frequencies_hz=frequencies_hz, vectors=vectors, residuals=modes.residuals,
                   certified_count=modes.certified_count, backend=modes.backend, k_pi_over_a=modes.k_pi_over_a,
                   window_hz=modes.window_hz, info=info)
     return modes, chosen

@@ -64,13 +64,13 @@ def _new_figure(figsize):
     return fig
 
 
-def projected_bulk_edges(model, k_parallel_pi_over_a, *, n_kz: int = 65) -> tuple[NDArray, NDArray]:
-    """Lowest and highest frequency of each bulk band over k_z at each k∥, Hz.
+def projected_bulk_edges(model, k_parallel_pi_over_a, *, n_kz: int = 128) -> tuple[NDArray, NDArray]:
+    """Lowest and highest frequency of each bulk band over k_z at each k∥, Hz, for shading.
 
-    Uses the mirror z -> -z of the cubic crystal and the k_z period 4 pi/a:
-    ``k_z`` in ``[0, 2] pi/a`` covers every k_z.  Sampled on ``n_kz`` points, all in
-    one vectorised batch; band edges at interior k_z can be missed by less than the
-    sampling step (fine for shading; the analysis package refines them).
+    The bulk D(k) on a grid of ``n_kz`` k_z over one period, in one vectorised batch
+    (:func:`slabmodes.analysis.projected_band_ranges`); nothing is solved for the slab.
+    Grid-sampled edges can sit inside the true ones by less than the band's change over
+    one k_z step; :func:`slabmodes.analysis.projected_bands` refines them.
 
     Parameters
     ----------
@@ -82,14 +82,10 @@ def projected_bulk_edges(model, k_parallel_pi_over_a, *, n_kz: int = 65) -> tupl
     -------
     f_min_hz, f_max_hz : ndarray, shape=(n_k, 6)
     """
-    from ..assembly import bulk_modes
+    from ..analysis import projected_band_ranges
 
-    k = np.atleast_2d(np.asarray(k_parallel_pi_over_a, dtype=float))
-    n_kz = integer("n_kz", n_kz, minimum=2)
-    kz = np.linspace(0.0, 2.0, n_kz)
-    k3 = np.concatenate([np.repeat(k, n_kz, axis=0), np.tile(kz, len(k))[:, None]], axis=1)
-    f = bulk_modes(model, k3).reshape(len(k), n_kz, 6)
-    return f.min(axis=1), f.max(axis=1)
+    return projected_band_ranges(model, np.atleast_2d(np.asarray(k_parallel_pi_over_a, dtype=float)),
+                                 n_kz=integer("n_kz", n_kz, minimum=8))
 
 
 def _distance(bands):
@@ -99,7 +95,7 @@ def _distance(bands):
     return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(k, axis=0), axis=1))])
 
 
-def bands_figure(bands, *, projected: bool = True, colour_by: str = "auto", n_kz: int = 65, ylim_khz=None,
+def bands_figure(bands, *, projected: bool = True, colour_by: str = "auto", n_kz: int = 128, ylim_khz=None,
                  title: str | None = None, figsize=(4.2, 4.8)):
     """Slab bands along their k-path, coloured by surface weight, over the shaded projected bulk.
 
