@@ -57,10 +57,11 @@ class KPointCache:
         kk = [float(x).hex() for x in np.asarray(k, dtype=float)]
         return self.folder / (_digest([self.key, kk])[:24] + ".npz")
 
-    def load(self, k, *, weights: int | None, vectors: bool) -> dict | None:
+    def load(self, k, *, weights: int | None, vectors: bool, classified: str | None = None) -> dict | None:
         """The record at ``k`` if it holds what is needed, else None.
 
-        ``weights`` is the ``surface_layers`` the weights must use (None: not needed).
+        ``weights`` is the ``surface_layers`` the weights must use (None: not needed);
+        ``classified`` the thresholds (JSON) a classification must have used (None: not needed).
         """
         if self.folder is None:
             return None
@@ -73,6 +74,8 @@ class KPointCache:
         if weights is not None and ("weight_top" not in rec or int(rec["surface_layers"]) != weights):
             return None
         if vectors and "vectors" not in rec:
+            return None
+        if classified is not None and ("classified" not in rec or str(rec["classified"]) != classified):
             return None
         rec["certified_count"] = int(rec["certified_count"])
         return rec

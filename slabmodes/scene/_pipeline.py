@@ -17,11 +17,12 @@ gathers them and writes; the other ranks return None.
 from __future__ import annotations
 
 import importlib
+import json
 import os
 import shutil
 import tempfile
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -157,40 +158,58 @@ def _thread_limit(scene, mpi_size: int):
     return threadpool_limits(limits=threads)
 
 
-def _solve_record(fslab, k, window_khz, backend: str, weights_layers: int | None, keep_vectors: bool) -> dict:
-    """Solve one k∥ and reduce it at once to what the outputs read."""
+def thresholds_of(scene):
+    """The classification thresholds a scene asks for (slabmodes.analysis.Thresholds)."""
+    from ..analysis import Thresholds
+
+    return Thresholds(surface_layers=scene.surface_layers, surface_weight=scene.surface_threshold)
+
+
+def _thresholds_key(th) -> str:
+    from dataclasses import asdict
+
+    return json.dumps(asdict(th), sort_keys=True)
+
+
+def _solve_record(fslab, k, window_khz, backend: str, weights_layers: int | None, keep_vectors: bool,
+                  classify=None) -> dict:
+    """Solve one k∥ and reduce it at once to what the outputs read.
+
+    ``classify`` is ``(thresholds, projected, zak)`` at this k∥ when the modes are to be
+    classified (bulk / trivial / topological, slabmodes.analysis.classify_modes).
+    """
     # Looked up at call time, so tests can count solver calls by patching slabmodes.solve.solve.
     solvers = importlib.import_module("slabmodes.solve")
+    from ..analysis import classify_modes, separate_surfaces, surface_weights
 
-    from ..analysis import surface_weights
-
-    want_vectors = weights_layers is not None or keep_vectors
+    want_vectors = weights_layers is not None or keep_vectors or classify is not None
     modes = solvers.solve(fslab, k, window_khz, vectors=want_vectors, backend=backend)
     rec = {"frequencies_hz": modes.frequencies_hz,
            "certified_count": np.int64(len(modes) if modes.certified_count is None else modes.certified_count)}
-    if want_vectors:
-        vectors = _separate_surfaces(fslab, modes)
-        top, bottom = surface_weights(fslab, vectors, weights_layers or 4)
-        rec.update(residuals=modes.residuals, weight_top=top, weight_bottom=bottom,
-                   surface_layers=np.int64(weights_layers or 4))
+    if not want_vectors:
+        return rec
+    layers = weights_layers or 4
+    if classify is not None:
+        th, projected, zak = classify
+        c = classify_modes(fslab, k, modes.frequencies_hz, modes.vectors, thresholds=th, persistence=False,
+                           projected=projected, zak=zak)
+        vectors = c.vectors
+        top, bottom = c.localization.weight_top, c.localization.weight_bottom
+        rec.update(mode_class=np.asarray(c.mode_class, dtype="U11"), side=np.asarray(c.side, dtype="U6"),
+                   in_gap=np.asarray(c.in_gap, bool),
+                   zak_phase_pi=np.array([np.nan if z is None else float(z) for z in c.zak_phase_pi]),
+                   decay_length_layers=np.asarray(c.decay_length_layers, dtype=float),
+                   classified=np.array(_thresholds_key(th)))
+    else:
+        # A symmetric slab pairs a top and a bottom state whose solver vectors are any mixture
+        # of the two (PHYSICS.md section 9): rotate each degenerate cluster before measuring.
+        # The rotated frequencies differ from the solver's only inside a cluster's width.
+        _, vectors, _ = separate_surfaces(fslab, modes.frequencies_hz, modes.vectors)
+        top, bottom = surface_weights(fslab, vectors, layers)
+    rec.update(residuals=modes.residuals, weight_top=top, weight_bottom=bottom, surface_layers=np.int64(layers))
     if keep_vectors:
         rec["vectors"] = vectors
     return rec
-
-
-def _separate_surfaces(fslab, modes):
-    """Vectors with every (near-)degenerate cluster rotated onto top / bottom states (PHYSICS.md section 9).
-
-    A symmetric slab pairs a top and a bottom surface state whose solver vectors are any
-    mixture of the two; the surface-physics module fixes the basis.  Until it is there the
-    vectors are used as solved (weights of such pairs then read "both").
-    """
-    analysis = importlib.import_module("slabmodes.analysis")
-    if not hasattr(analysis, "separate_surfaces") or len(modes) < 2:
-        return modes.vectors
-    # The rotated frequencies differ from the solver's only inside a cluster's width: keep the solver's.
-    _, vectors, _ = analysis.separate_surfaces(fslab, modes.frequencies_hz, modes.vectors)
-    return vectors
 
 
 @dataclass
@@ -208,7 +227,8 @@ class RunResult:
     bands : dict of str to Bands
         Per slab label; empty for a bulk scene.
     surface_counts : dict of str to dict
-        Per slab label, modes by side (``top``, ``bottom``, ``both``) above the threshold.
+        Per slab label: surface modes by class and side (``"topological top"``, ...) when
+        classified, else by side (``top``, ``bottom``, ``both``) above the weight threshold.
     modes_found : dict of str to int
     """
 
@@ -229,7 +249,8 @@ class RunResult:
             name = label or "slab"
             c = self.surface_counts.get(label, {})
             surf = ", ".join(f"{v} {k}" for k, v in c.items() if v) or "none"
-            lines.append(f"{name}: {n} modes, surface states by side: {surf}")
+            how = "by class" if any(" " in key for key in c) else "by side"
+            lines.append(f"{name}: {n} modes, surface states {how}: {surf}" if c else f"{name}: {n} modes")
         if self.bulk_frequencies_hz is not None:
             lines.append(f"bulk: {self.bulk_frequencies_hz.shape[0]} k-points x 6 bands")
         if self.solved or self.cached:
@@ -283,7 +304,7 @@ def run_scene(scene, output_dir=None, *, overwrite: bool = False, progress: bool
     cache_dir : path or None
         Per-k-point cache; default :func:`default_cache_dir`; None disables it.
     on_k_point : callable, optional
-        ``on_k_point(slab_label, k_index)`` after each (slab, k∥) is finished and cached.
+        ``on_k_point(slab_label, k_index)`` after each (slab, k∥) is solved and cached.
 
     Returns
     -------
@@ -313,14 +334,16 @@ def run_scene(scene, output_dir=None, *, overwrite: bool = False, progress: bool
         ctx = _Context(scene, slabs=slabs)
         stage_seconds["prepare"] = time.perf_counter() - t0
 
-        # ---- solve: every (slab, k∥) the outputs read, lazily
+        # ---- which (slab, k∥) records the outputs read; each task is one k∥ for every slab
         solved = cached = 0
         weights_layers = scene.surface_layers if plan["weights"] else None
+        th = thresholds_of(scene) if plan["classify"] else None
+        th_key = None if th is None else _thresholds_key(th)
         tasks = []
         if plan["path_solve"]:
-            tasks += [("path", label, i) for label in slabs for i in range(len(scene.k_pi_over_a))]
+            tasks += [("path", i) for i in range(len(scene.k_pi_over_a))]
         if plan["modes"]:
-            tasks += [("modes", label, 0) for label in slabs]
+            tasks += [("modes", 0)]
         mine = tasks[rank::size]
         caches = {}
         for label, spec in zip(slabs, scene.slabs):
@@ -329,45 +352,78 @@ def run_scene(scene, output_dir=None, *, overwrite: bool = False, progress: bool
             if scene.modes is not None:
                 caches[("modes", label)] = KPointCache(cache_root, slab_key(
                     scene.model.to_dict(), spec.layers, spec.top, spec.bottom, scene.modes.window_khz, scene.backend))
-        t0 = time.perf_counter()
-        records = {}
+
+        def task_k(kind, i):
+            return scene.k_pi_over_a[i] if kind == "path" else np.asarray(scene.modes.k_pi_over_a, dtype=float)
+
+        def wanted(kind):
+            """(surface_layers of the weights or None, keep vectors, thresholds key or None)."""
+            return ((weights_layers, False, th_key) if kind == "path" else (scene.surface_layers, True, None))
+
+        records, missing = {}, []
         error = None
         try:
-            with _thread_limit(scene, size), Progress("solve", len(mine), progress and rank == 0) as bar:
-                for kind, label, i in mine:
-                    k = scene.k_pi_over_a[i] if kind == "path" else np.asarray(scene.modes.k_pi_over_a, dtype=float)
-                    window = scene.window_khz if kind == "path" else scene.modes.window_khz
-                    layers = weights_layers if kind == "path" else scene.surface_layers
-                    keep = kind == "modes"
-                    cache = caches[(kind, label)]
-                    rec = cache.load(k, weights=layers, vectors=keep)
+            for kind, i in mine:
+                layers, keep, classified = wanted(kind)
+                for label in slabs:
+                    rec = caches[(kind, label)].load(task_k(kind, i), weights=layers, vectors=keep,
+                                                     classified=classified)
                     if rec is None:
-                        rec = _solve_record(slabs[label], k, window, scene.backend, layers, keep)
-                        try:
-                            cache.store(k, rec)
-                        except OSError:
-                            cache.folder = None  # an unwritable cache only costs the resume
-                        solved += 1
+                        missing.append((kind, label, i))
                     else:
+                        records[(kind, label, i)] = rec
                         cached += 1
+
+            # ---- projection: bulk bands over k_z and Zak phases, once per k∥ shared by every slab,
+            # only where modes are classified and not cached
+            projection = {}
+            if th is not None:
+                from ..analysis import projected_bands, zak_phases
+
+                todo = sorted({i for kind, _, i in missing if kind == "path"})
+                t0 = time.perf_counter()
+                with Progress("projection", len(todo), progress and rank == 0) as bar:
+                    for i in todo:
+                        k = scene.k_pi_over_a[i]
+                        projection[i] = (th, projected_bands(scene.model, k), zak_phases(scene.model, k))
+                        bar.advance()
+                if todo:
+                    stage_seconds["projection"] = time.perf_counter() - t0
+
+            # ---- solve what the cache did not hold
+            t0 = time.perf_counter()
+            with _thread_limit(scene, size), Progress("solve", len(missing), progress and rank == 0) as bar:
+                for kind, label, i in missing:
+                    layers, keep, _ = wanted(kind)
+                    window = scene.window_khz if kind == "path" else scene.modes.window_khz
+                    rec = _solve_record(slabs[label], task_k(kind, i), window, scene.backend, layers, keep,
+                                        classify=projection.get(i) if kind == "path" else None)
+                    cache = caches[(kind, label)]
+                    try:
+                        cache.store(task_k(kind, i), rec)
+                    except OSError:
+                        cache.folder = None  # an unwritable cache only costs the resume
                     records[(kind, label, i)] = rec
+                    solved += 1
                     bar.advance()
                     if on_k_point is not None and kind == "path":
                         on_k_point(label, i)
+            if missing:
+                stage_seconds["solve"] = time.perf_counter() - t0
         except BaseException as exc:  # noqa: BLE001 - re-raised on every rank by _agree
             error = exc
         _agree(comm, error)
         if comm is not None:
-            gathered = comm.gather((records, solved, cached), root=0)
+            gathered = comm.gather((records, solved, cached, stage_seconds), root=0)
             if rank != 0:
                 return None
             records, solved, cached = {}, 0, 0
-            for r, s, c in gathered:
+            for r, n_solved, n_cached, seconds in gathered:
                 records.update(r)
-                solved += s
-                cached += c
-        if tasks:
-            stage_seconds["solve"] = time.perf_counter() - t0
+                solved += n_solved
+                cached += n_cached
+                for name, value in seconds.items():  # the slowest rank sets the pace
+                    stage_seconds[name] = max(stage_seconds.get(name, 0.0), value)
 
         # ---- collect per slab
         counts, found = {}, {}
@@ -385,12 +441,20 @@ def run_scene(scene, output_dir=None, *, overwrite: bool = False, progress: bool
                           layers=spec.layers, top=spec.top, bottom=spec.bottom, model=scene.model.to_dict(),
                           window_hz=None if scene.window_khz is None else tuple(1e3 * x for x in scene.window_khz),
                           backend=scene.backend, surface_layers=scene.surface_layers, path=scene.k_path)
-                ctx.bands[label] = b
-                found[label] = len(b.frequencies_hz)
-                if w:
+                if plan["classify"]:
+                    extra = {name: np.concatenate([r[name] for r in recs])
+                             for name in ("mode_class", "side", "in_gap", "zak_phase_pi", "decay_length_layers")}
+                    extra["class"] = extra.pop("mode_class")
+                    b = replace(b, extra=extra)
+                    ctx.sides[label] = extra["side"]
+                    counts[label] = {f"{c} {side}": int(np.sum((extra["class"] == c) & (extra["side"] == side)))
+                                     for c in ("topological", "trivial") for side in ("top", "bottom")}
+                elif w:
                     side = _sides(b.weight_top, b.weight_bottom, scene.surface_threshold)
                     ctx.sides[label] = side
                     counts[label] = {s: int(np.sum(side == s)) for s in ("top", "bottom", "both")}
+                ctx.bands[label] = b
+                found[label] = len(b.frequencies_hz)
         if plan["modes"]:
             for label in slabs:
                 rec = dict(records[("modes", label, 0)])

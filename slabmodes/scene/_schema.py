@@ -244,6 +244,8 @@ ANALYSIS_KEYS = {
     "surface_layers": Key(integer(minimum=1), 4),
     # A mode counts as a surface state in summaries and selections above this weight.
     "surface_threshold": Key(real(minimum=0.0, maximum=1.0), 0.5),
+    # Classify every mode as bulk, trivial or topological (projected bulk + Zak phase per k-point).
+    "classify": Key(boolean(), False),
 }
 SOLVER_KEYS = {
     "backend": Key(text(), "dense"),
@@ -353,6 +355,7 @@ class Scene:
     surface_threshold: float
     backend: str
     threads: int = 0
+    classify: bool = False
     outputs: dict = field(default_factory=dict)
     modes: ModeExport | None = None
 
@@ -516,7 +519,7 @@ def parse_scene(text_: str, source: str = "<scene>") -> Scene:
     return Scene(name=name, description=info["description"], source=source, model=model, slabs=slabs,
                  bulk_path=bulk_path, k_pi_over_a=k, k_path=k_path, window_khz=window,
                  surface_layers=analysis["surface_layers"], surface_threshold=analysis["surface_threshold"],
-                 backend=solver["backend"], threads=solver["threads"], outputs=outputs, modes=modes)
+                 backend=solver["backend"], threads=solver["threads"], classify=analysis["classify"], outputs=outputs, modes=modes)
 
 
 def _cross_checks(outputs: dict, where: Where, kind: str, k, k_path) -> None:

@@ -36,7 +36,7 @@ def _has(module_name: str, *attributes: str) -> bool:
 def unavailable(name: str, options: dict, scene_kind: str) -> str | None:
     """Why output ``name`` with ``options`` cannot be produced yet, or None when it can."""
     if name == "band_plot":
-        if options.get("color_by") == "class" and not _has("slabmodes.analysis", "classify"):
+        if options.get("color_by") == "class" and not _has("slabmodes.analysis", "classify_modes"):
             return "band_plot.color_by = 'class' needs the classification of slabmodes.analysis (surface-physics issue)"
         return None
     if name == "result":
@@ -68,18 +68,19 @@ def needs(scene) -> dict:
     -------
     dict
         ``weights`` (per-mode surface weights along the k-points, so
-        eigenvectors), ``projection`` (bulk bands projected over k_z),
-        ``path_solve`` (any output reads the k-point spectra), ``modes``
-        (mode export at its own k-point, with vectors).
+        eigenvectors), ``classify`` (bulk / trivial / topological, which needs the
+        bulk projection and Zak phases at every k-point), ``path_solve`` (any
+        output reads the k-point spectra), ``modes`` (mode export at its own
+        k-point, with vectors).  The band plot's grey projected bulk is drawn by
+        :mod:`slabmodes.io.bandplot` from the bulk D(k) alone, only when asked.
     """
     o = scene.outputs
+    classify = scene.classify or ("band_plot" in o and o["band_plot"]["color_by"] == "class")
     weights = (("band_plot" in o and o["band_plot"]["color_by"] != "none")
                or "localization_table" in o
-               or ("result" in o and o["result"]["weights"]))
-    projection = ("band_plot" in o and o["band_plot"]["shade_bulk"]) or \
-                 ("band_plot" in o and o["band_plot"]["color_by"] == "class")
+               or ("result" in o and o["result"]["weights"]) or classify)
     path_solve = any(n in o for n in ("band_plot", "result", "localization_table"))
-    return {"weights": bool(weights and not scene.is_bulk), "projection": bool(projection),
+    return {"weights": bool(weights and not scene.is_bulk), "classify": bool(classify and path_solve),
             "path_solve": bool(path_solve), "modes": scene.modes is not None}
 
 
@@ -164,19 +165,27 @@ def write_result(ctx, options: dict, folder: Path) -> list[Path]:
 
 
 def write_localization_table(ctx, options: dict, folder: Path) -> list[Path]:
+    """One CSV row per mode above ``min_surface_weight``: where it lives and, if classified, what it is."""
     path = folder / options["file"]
     with open(path, "w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
         w.writerow(["slab", "k_index", "kx_pi_over_a", "ky_pi_over_a", "frequency_khz", "weight_top",
-                    "weight_bottom", "side"])
+                    "weight_bottom", "side", "class", "decay_length_layers", "in_gap", "zak_phase_pi"])
         for label, b in ctx.bands.items():
             total = b.weight_top + b.weight_bottom
             side = ctx.sides[label]
+            extra = b.extra
             for i in np.flatnonzero(total >= options["min_surface_weight"]):
                 kx, ky = b.k_pi_over_a[b.k_index[i]]
-                w.writerow([label or "slab", int(b.k_index[i]), f"{kx:.6g}", f"{ky:.6g}",
-                            f"{b.frequencies_khz[i]:.9g}", f"{b.weight_top[i]:.6f}", f"{b.weight_bottom[i]:.6f}",
-                            side[i]])
+                row = [label or "slab", int(b.k_index[i]), f"{kx:.6g}", f"{ky:.6g}", f"{b.frequencies_khz[i]:.9g}",
+                       f"{b.weight_top[i]:.6f}", f"{b.weight_bottom[i]:.6f}", side[i]]
+                if "class" in extra:
+                    xi, z = extra["decay_length_layers"][i], extra["zak_phase_pi"][i]
+                    row += [extra["class"][i], f"{xi:.4g}" if np.isfinite(xi) else "", str(bool(extra["in_gap"][i])),
+                            "" if np.isnan(z) else f"{z:g}"]
+                else:
+                    row += ["", "", "", ""]
+                w.writerow(row)
     return [path]
 
 
