@@ -132,10 +132,15 @@ def write(path, shape: ModeShape, *, phase_rad: float = 0.0, window_size=(1600, 
         plotter.add_mesh(cloud.glyph(orient="vectors", scale="vectors", factor=1.0, geom=glyph), color=color,
                          smooth_shading=True)
 
+    legend = []
     if arrows:
         add_arrows(u, 1.9 * r_b, "black")
+        legend.append("black arrows: displacement")
     if rotations:
         add_arrows(w, 1.4 * r_b, "darkorange")
+        legend.append("orange arrows: rotation vector")
+    if legend:
+        plotter.add_text("\n".join(legend), position="lower_right", font_size=max(7, height // 100), color="black")
 
     if title is None:
         kx, ky = shape.k_pi_over_a
@@ -148,7 +153,7 @@ def write(path, shape: ModeShape, *, phase_rad: float = 0.0, window_size=(1600, 
     # wave fronts along x and the depth profile on the side face are both visible.
     lo, hi = rest.min(axis=0), rest.max(axis=0)
     focus = 0.5 * (lo + hi)
-    direction = np.array([0.55, -1.7, 0.62 if side != "bottom" else -0.62])
+    direction = np.array([0.9, -1.45, 1.0 if side != "bottom" else -1.0])
     distance = 2.6 * np.linalg.norm(hi - lo + 2 * r_b)
     plotter.camera_position = [tuple(focus + distance * direction / np.linalg.norm(direction)), tuple(focus), (0, 0, 1)]
     plotter.reset_camera()
