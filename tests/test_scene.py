@@ -340,3 +340,103 @@ def test_toml_syntax_error_names_the_line(tmp_path, capsys):
     scene.write_text("[slab]\nlayers = = 3\n", encoding="utf-8")
     code, out, err = run_cli(capsys, "run", str(scene), "--output", str(tmp_path / "out"))
     assert code == 2 and "broken.toml" in err and "line 2" in err and len(err.strip().splitlines()) == 1
+
+
+SINGLE_K = """\
+[slab]
+layers = 30
+
+[k]
+points = [[1.9, 0.0]]
+
+[window]
+f_min_khz = 60.0
+f_max_khz = 146.0
+
+[analysis]
+classify = true
+
+[outputs.result]
+file = "modes.h5"
+
+[outputs.localization_table]
+file = "surface.csv"
+min_surface_weight = 0.5
+"""
+
+
+def test_classification_finds_the_papers_states(tmp_path):
+    """At k_x = 1.9 pi/a: topological surface states near 141 kHz, trivial ones near 72 kHz (PHYSICS.md section 8)."""
+    import csv
+
+    from slabmodes.io import load_result
+
+    result = run_scene(_small(tmp_path, SINGLE_K), tmp_path / "out", cache_dir=tmp_path / "cache")
+    counts = result.surface_counts[""]
+    assert counts["topological top"] >= 1 and counts["topological bottom"] >= 1
+    assert counts["trivial top"] >= 1 and counts["trivial bottom"] >= 1
+    assert any("by class" in line for line in result.summary())
+    with open(tmp_path / "out" / "surface.csv", newline="", encoding="utf-8") as fh:
+        rows = list(csv.DictReader(fh))
+    topo = [float(r["frequency_khz"]) for r in rows if r["class"] == "topological"]
+    trivial = [float(r["frequency_khz"]) for r in rows if r["class"] == "trivial"]
+    assert topo and all(abs(f - 141.0) < 0.5 for f in topo)
+    assert any(abs(f - 72.0) < 1.5 for f in trivial)
+    bands = load_result(tmp_path / "out" / "modes.h5")  # HDF5 through slabmodes.io, with the classes
+    np.testing.assert_array_equal(bands.frequencies_hz, result.bands[""].frequencies_hz)
+    assert sorted(set(np.asarray(bands.extra["class"]).astype(str))) == ["bulk", "topological", "trivial"]
+
+
+def test_mode_export_writes_vtu_of_the_surface_states(tmp_path, solver_calls):
+    import meshio
+
+    text = """\
+[slab]
+layers = 12
+
+[outputs.modes]
+k = [1.9, 0.0]
+window_khz = [138.5, 145.4]
+select = "surface"
+vtk = true
+render = false
+cells = [2, 3]
+"""
+    result = run_scene(_small(tmp_path, text), tmp_path / "out", cache_dir=None)
+    assert solver_calls == [((1.9, 0.0), True)]  # only the export's k∥, once, with vectors
+    vtus = sorted(p for p in result.files if p.suffix == ".vtu")
+    assert len(vtus) >= 2  # the top and the bottom surface state
+    for path in vtus:
+        mesh = meshio.read(path)
+        assert len(mesh.points) == 2 * 2 * 3 * 12  # two beads per conventional cell and layer
+        f_khz = float(np.ravel(mesh.field_data["frequency_khz"])[0])
+        assert 138.5 < f_khz < 145.4
+
+
+def test_spectral_map_peaks_at_the_surface_state(tmp_path, solver_calls):
+    text = """\
+[slab]
+layers = 10
+
+[k]
+path = "G-X"
+n_points = 21
+
+[window]
+f_min_khz = 120.0
+f_max_khz = 160.0
+
+[outputs.spectral_map]
+termination = "free"
+broadening_khz = 0.3
+n_frequencies = 201
+"""
+    run_scene(_small(tmp_path, text), tmp_path / "out", cache_dir=None)
+    assert solver_calls == []  # the semi-infinite surface needs no slab solve
+    data = load_npz(tmp_path / "out" / "spectral_map.npz")
+    A, f_khz = data["spectral_function_per_hz"], data["frequencies_hz"] / 1e3
+    assert A.shape == (21, 201) and np.all(A > -1e-12)
+    gap = (f_khz > 138.5) & (f_khz < 145.4)
+    peak = f_khz[gap][np.argmax(A[19][gap])]  # k_x = 1.9 pi/a
+    assert abs(peak - 141.0) < 0.5
+    assert (tmp_path / "out" / "spectral_map.png").stat().st_size > 10_000

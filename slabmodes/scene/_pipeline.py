@@ -271,6 +271,7 @@ class _Context:
     mode_records: dict = field(default_factory=dict)
     mode_sets: dict = field(default_factory=dict)
     slabs: dict = field(default_factory=dict)
+    spectral: tuple | None = None
     bulk_frequencies_hz: np.ndarray | None = None
 
 
@@ -468,6 +469,16 @@ def run_scene(scene, output_dir=None, *, overwrite: bool = False, progress: bool
                                              backend=scene.backend,
                                              k_pi_over_a=np.asarray(scene.modes.k_pi_over_a, dtype=float),
                                              window_hz=window_hz, info={})
+
+        # ---- spectral function of the semi-infinite surface (no slab solve)
+        if plan["spectral"]:
+            from ._stages import spectral_map
+
+            t0 = time.perf_counter()
+            with Progress("spectral", 1, progress) as bar:
+                ctx.spectral = spectral_map(scene, scene.outputs["spectral_map"])
+                bar.advance()
+            stage_seconds["spectral"] = time.perf_counter() - t0
 
         # ---- bulk scene
         if scene.is_bulk:

@@ -279,10 +279,13 @@ OUTPUT_KEYS = {
         "folder": Key(filename(("",)), "modes"),
     },
     "spectral_map": {
-        "file": Key(filename((".png",)), "spectral_map.png"),
+        "file": Key(filename((".png", ".pdf")), "spectral_map.png"),
+        "data": Key(filename((".npz",)), "spectral_map.npz"),
         "termination": Key(one_of(TERMINATIONS), "free"),
+        "side": Key(one_of(("top", "bottom")), "top"),
+        "window_khz": Key(real_pair(ordered=True)),
         "broadening_khz": Key(real(positive=True), 0.2),
-        "n_frequencies": Key(integer(minimum=2), 400),
+        "n_frequencies": Key(integer(minimum=2, maximum=20000), 400),
     },
     "response": {"file": Key(filename((".png",)), "response.png")},
     "nodal_lines": {"file": Key(filename((".png",)), "nodal_lines.png")},
@@ -509,6 +512,10 @@ def parse_scene(text_: str, source: str = "<scene>") -> Scene:
         kind = "slab"
     outputs = _outputs(raw.get("outputs", {}), where.child("outputs"), kind)
     _cross_checks(outputs, where.child("outputs"), kind, k, k_path)
+    if "spectral_map" in outputs and outputs["spectral_map"]["window_khz"] is None:
+        if window is None:
+            raise where.child("outputs").child("spectral_map").error("needs window_khz (or a scene [window])")
+        outputs["spectral_map"]["window_khz"] = window
     modes = None
     if "modes" in outputs:
         o = outputs["modes"]
@@ -523,11 +530,12 @@ def parse_scene(text_: str, source: str = "<scene>") -> Scene:
 
 
 def _cross_checks(outputs: dict, where: Where, kind: str, k, k_path) -> None:
-    path_outputs = [n for n in ("band_plot", "result", "localization_table") if n in outputs]
+    path_outputs = [n for n in ("band_plot", "result", "localization_table", "spectral_map") if n in outputs]
     if kind == "slab" and path_outputs and len(k) == 0:
         raise where.child(path_outputs[0]).error("needs k-points: add a [k] table")
-    if kind == "slab" and "band_plot" in outputs and k_path is None:
-        raise where.child("band_plot").error("needs the k-points to form a path (k.path or several k.points)")
+    for name in ("band_plot", "spectral_map"):
+        if kind == "slab" and name in outputs and k_path is None:
+            raise where.child(name).error("needs the k-points to form a path (k.path or several k.points)")
     if kind == "bulk":
         for name in outputs:
             if name not in ("band_plot", "result", "nodal_lines"):

@@ -53,7 +53,9 @@ def unavailable(name: str, options: dict, scene_kind: str) -> str | None:
             return "modes.render needs pyvista (pip install 'slabmodes[render]')"
         return None
     if name == "spectral_map":
-        return "spectral_map needs the surface Green's function of slabmodes.analysis (surface-physics issue)"
+        if not _has("slabmodes.analysis", "spectral_function"):
+            return "spectral_map needs the surface Green's function of slabmodes.analysis (surface-physics issue)"
+        return None
     if name == "response":
         return "response needs slabmodes.response (driven-response issue)"
     if name == "nodal_lines":
@@ -79,9 +81,10 @@ def needs(scene) -> dict:
     weights = (("band_plot" in o and o["band_plot"]["color_by"] != "none")
                or "localization_table" in o
                or ("result" in o and o["result"]["weights"]) or classify)
+    # The spectral map is the semi-infinite surface's (Green's function): it needs no slab solve.
     path_solve = any(n in o for n in ("band_plot", "result", "localization_table"))
     return {"weights": bool(weights and not scene.is_bulk), "classify": bool(classify and path_solve),
-            "path_solve": bool(path_solve), "modes": scene.modes is not None}
+            "path_solve": bool(path_solve), "modes": scene.modes is not None, "spectral": "spectral_map" in o}
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -212,5 +215,55 @@ def write_modes(ctx, options: dict, folder: Path) -> list[Path]:
     return written
 
 
-WRITERS = {"band_plot": write_band_plot, "result": write_result, "localization_table": write_localization_table,
+def _tick_label(name: str) -> str:
+    """``"Γ̄"`` as mathtext (combining macrons render badly in matplotlib)."""
+    bar = name.endswith("\u0304")
+    core = name.rstrip("\u0304").replace("Γ", r"\Gamma")
+    return rf"$\bar{{{core}}}$" if bar else (rf"${core}$" if core else "")
+
+
+def spectral_map(scene, options: dict):
+    """``(frequencies_hz (n_f,), A (n_k, n_f) in 1/Hz)`` of the semi-infinite surface along the scene's k-points."""
+    from ..analysis import spectral_function
+
+    lo, hi = options["window_khz"]
+    f_hz = np.linspace(lo, hi, options["n_frequencies"]) * 1e3
+    f_hz = f_hz[f_hz > 0]  # A is defined for f > 0 (d omega^2 / df = 0 at f = 0)
+    A = spectral_function(scene.model, scene.k_pi_over_a, f_hz, options["termination"], side=options["side"],
+                          broadening_hz=options["broadening_khz"] * 1e3)
+    return f_hz, A
+
+
+def write_spectral_map(ctx, options: dict, folder: Path) -> list[Path]:
+    """A(k∥, f) of the semi-infinite surface as a log-scale map (PNG/PDF) and its data (NPZ)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    f_hz, A = ctx.spectral
+    kp = ctx.scene.k_path
+    per_khz = A * 1e3  # 1/kHz
+    fig = Figure(figsize=(5.0, 4.6))
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    floor = max(per_khz.max(initial=0.0) * 1e-6, np.finfo(float).tiny)
+    mesh = ax.pcolormesh(kp.distance, f_hz / 1e3, np.log10(np.maximum(per_khz, floor)).T, shading="nearest",
+                         cmap="magma", rasterized=True)
+    fig.colorbar(mesh, ax=ax, label="log10 A (1/kHz)")
+    ax.set_xticks(kp.tick_distance, [_tick_label(t) for t in kp.tick_labels])
+    ax.set_ylabel("Frequency (kHz)")
+    ax.set_title(f"surface spectral function, {options['side']} {options['termination']} "
+                 f"(η = {options['broadening_khz']:g} kHz)", fontsize=9)
+    path = folder / options["file"]
+    fig.savefig(path, dpi=200)
+    data = folder / options["data"]
+    np.savez(data, k_pi_over_a=ctx.scene.k_pi_over_a, distance_pi_over_a=kp.distance, frequencies_hz=f_hz,
+             spectral_function_per_hz=A,
+             metadata_json=json.dumps(dict(_metadata(ctx), termination=options["termination"], side=options["side"],
+                                           broadening_khz=options["broadening_khz"],
+                                           units={"spectral_function_per_hz": "1/Hz", "frequencies_hz": "Hz",
+                                                  "k_pi_over_a": "pi/a"})))
+    return [path, data]
+
+
+WRITERS = {"spectral_map": write_spectral_map, "band_plot": write_band_plot, "result": write_result, "localization_table": write_localization_table,
            "modes": write_modes}
