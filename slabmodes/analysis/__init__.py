@@ -6,6 +6,7 @@ from .projected import (KZ_PERIOD_PI_OVER_A, ProjectedGap, ProjectedBands, proje
 from .zak import ZAK_ORIGINS, ZakPhases, zak_phases, zak_phase
 from .greens import SIDES, SurfaceBlocks, surface_blocks, surface_green, spectral_function, surface_state_frequencies
 from .classify import MODE_CLASSES, Thresholds, Classification, classify_modes, surface_states_by_termination
+from .thickness import ThicknessChoice, choose_thickness
 
 __all__ = ["layer_energy", "surface_weights", "decay_lengths", "Localization", "localization_metrics",
            "degenerate_clusters", "separate_surfaces",
@@ -13,4 +14,5 @@ __all__ = ["layer_energy", "surface_weights", "decay_lengths", "Localization", "
            "ZAK_ORIGINS", "ZakPhases", "zak_phases", "zak_phase",
            "SIDES", "SurfaceBlocks", "surface_blocks", "surface_green", "spectral_function",
            "surface_state_frequencies",
-           "MODE_CLASSES", "Thresholds", "Classification", "classify_modes", "surface_states_by_termination"]
+           "MODE_CLASSES", "Thresholds", "Classification", "classify_modes", "surface_states_by_termination",
+           "ThicknessChoice", "choose_thickness"]
