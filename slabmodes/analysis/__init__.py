@@ -7,6 +7,7 @@ from .zak import ZAK_ORIGINS, ZakPhases, zak_phases, zak_phase
 from .greens import SIDES, SurfaceBlocks, surface_blocks, surface_green, spectral_function, surface_state_frequencies
 from .classify import MODE_CLASSES, Thresholds, Classification, classify_modes, surface_states_by_termination
 from .thickness import ThicknessChoice, choose_thickness
+from .nodal import MIRROR_PLANES, NodalRing, ChainPoint, NodalReport, find_nodal_rings, ring_berry_phases
 
 __all__ = ["layer_energy", "surface_weights", "decay_lengths", "Localization", "localization_metrics",
            "degenerate_clusters", "separate_surfaces",
@@ -15,4 +16,5 @@ __all__ = ["layer_energy", "surface_weights", "decay_lengths", "Localization", "
            "SIDES", "SurfaceBlocks", "surface_blocks", "surface_green", "spectral_function",
            "surface_state_frequencies",
            "MODE_CLASSES", "Thresholds", "Classification", "classify_modes", "surface_states_by_termination",
-           "ThicknessChoice", "choose_thickness"]
+           "ThicknessChoice", "choose_thickness",
+           "MIRROR_PLANES", "NodalRing", "ChainPoint", "NodalReport", "find_nodal_rings", "ring_berry_phases"]

@@ -61,7 +61,7 @@ from ._nodal_symmetry import (axis_rotations, dof_representation, distance_to_se
                               in_zone, nearest_translation, point_group)
 
 __all__ = ["MirrorPlane", "MIRROR_PLANES", "NodalRing", "ChainPoint", "NodalReport", "find_nodal_rings",
-           "find_plane_rings", "find_offplane_rings", "ring_berry_phases", "ring_copies", "DEFAULT_WINDOW_KHZ",
+           "find_plane_rings", "find_offplane_rings", "ring_berry_phases", "ring_copies", "DEFAULT_WINDOW_KHZ", "OFFPLANE_SLICES",
            "DEGENERACY_RTOL"]
 
 #: The paper's window around the accidental crossings (kHz).
@@ -271,14 +271,14 @@ class NodalReport:
         lines = [f"nodal rings between consecutive bulk bands, window {self.window_khz[0]:g}-"
                  f"{self.window_khz[1]:g} kHz (paper: (001) 148-152 kHz, (110) 147-157 kHz, two near (111))",
                  f"{'#':>2} {'plane':<10} {'bands':<10} {'f_min':>8} {'f_max':>8} {'centre (pi/a)':<22} "
-                 f"{'copies':>6} {'pts':>4} {'max gap':>8} {'Berry link/free':>15}"]
+                 f"{'copies':>6} {'pts':>4} {'closed':>6} {'max gap':>8} {'Berry link/free':>15}"]
         for i, r in enumerate(self.rings):
             bands = ",".join(f"{a}-{b}" for a, b in r.band_pairs)
             c = ", ".join(f"{x:5.2f}" for x in r.centre)
             b = self.berry[i]
             lines.append(f"{i:>2} {r.plane:<10} {bands:<10} {r.frequency_range_khz[0]:8.3f} "
                          f"{r.frequency_range_khz[1]:8.3f} ({c:<18}) {r.info.get('copies_in_zone', 0):>6} "
-                         f"{len(r.k_pi_over_a):>4} {r.gap_relative.max():8.1e} "
+                         f"{len(r.k_pi_over_a):>4} {'yes' if r.closed else 'arc':>6} {r.gap_relative.max():8.1e} "
                          f"{_phase_text(b['linking']):>7}/{_phase_text(b['unlinked']):<7}")
         if self.line_crossings:
             lines.append("where rings cross high-symmetry lines:")
@@ -659,7 +659,7 @@ def _line_crossings(model, rings, rtol) -> list[ChainPoint]:
     return out
 
 
-def _ring_contacts(model, rings, rtol, tol: float = 0.04) -> list[ChainPoint]:
+def _ring_contacts(model, rings, rtol, tol: float = 0.015) -> list[ChainPoint]:
     """Points where copies of two different rings touch, one per O_h class."""
     from scipy.spatial import cKDTree
 
@@ -701,54 +701,54 @@ def _ring_contacts(model, rings, rtol, tol: float = 0.04) -> list[ChainPoint]:
     return found
 
 
-def ring_berry_phases(model: GranularModel, ring: NodalRing, *, radius: float = 0.01,
-                      n_points: int = 256) -> dict:
+def ring_berry_phases(model: GranularModel, ring: NodalRing, *, radii=(0.01, 0.003, 0.001),
+                      n_points: int = 256, min_gap: float = 1e-8) -> dict:
     """Berry phase of the lower band on a small loop linking the ring, and on a loop beside it.
 
-    The linking loop is a circle of ``radius`` around the ring point where the
-    pair is most isolated from the other bands, in the plane orthogonal to the
-    ring; the unlinked loop is the same circle moved by ``4 radius`` away from
-    the ring, within that plane.
+    The linking loop is a circle around the ring point where the pair is most
+    isolated from the other bands, in the plane orthogonal to the ring; the
+    unlinked loop is the same circle moved by 4 radii away from the ring,
+    within that plane.  Radii are tried from large to small until no band
+    degeneracy of the loop's band lies on the loop (relative gap > min_gap),
+    which would make the phase undefined.
 
     Returns
     -------
     dict
-        ``linking``, ``unlinked`` (0.0 or pi, or None if a loop met another degeneracy),
-        ``pair_linking`` (the two-band group: 0 expected), ``point``, ``radius``, ``min_gap_relative``.
+        ``linking``, ``unlinked`` (0.0 or pi, or None if undefined at every radius),
+        ``pair_linking`` (the two-band group on the linking loop: 0 expected), ``point``,
+        ``band`` (1-based), ``radius``, ``min_gap_relative``.
     """
     k = ring.k_pi_over_a
     f_all = core.omega2_to_hz(np.linalg.eigvalsh(core.dynamical(model, k)))
     n = ring.lower_band - 1
     rows = np.arange(len(k))
-    isolation = np.full(len(k), np.inf)
     below = np.where(n > 0, f_all[rows, n] - f_all[rows, np.maximum(n - 1, 0)], np.inf)
     above = np.where(n + 2 < 6, f_all[rows, np.minimum(n + 2, 5)] - f_all[rows, n + 1], np.inf)
-    isolation = np.minimum(below, above)
-    p = int(np.argmax(isolation))
+    p = int(np.argmax(np.minimum(below, above)))
     tangent = ring.tangents()[p]
     band = int(n[p])
-    linking = core.circle(k[p], tangent, radius, n_points)
-    side = np.cross(tangent, linking[0] - k[p])
-    side = np.cross(side, tangent)
-    side /= np.linalg.norm(side)
-    unlinked = core.circle(k[p], tangent, radius, n_points, offset=4 * radius * side)
-    phase_link, gap_link = core.berry_phase(model, linking, [band])
-    phase_free, gap_free = core.berry_phase(model, unlinked, [band])
-    phase_pair, _ = core.berry_phase(model, linking, [band, band + 1])
-    # with a gap at least ~1e-4 relative the overlaps between neighbours on the loop are far from zero
-    ok_link = gap_link > 1e-5
-    _, inner_gap_free = core.berry_phase(model, unlinked, [band])
-    ok_free = gap_free > 1e-5
-    pair_gap = core.relative_gap(model, unlinked, np.full(len(unlinked), band))[0].min()
-    return {"linking": phase_link if ok_link else None,
-            "unlinked": phase_free if (ok_free and pair_gap > 1e-5) else None,
-            "pair_linking": phase_pair, "point": k[p].tolist(), "band": band + 1, "radius": radius,
-            "min_gap_relative": float(min(gap_link, gap_free))}
+    result = {"linking": None, "unlinked": None, "pair_linking": None, "point": k[p].tolist(), "band": band + 1,
+              "radius": None, "min_gap_relative": 0.0}
+    for radius in radii:
+        linking = core.circle(k[p], tangent, radius, n_points)
+        side = np.cross(np.cross(tangent, linking[0] - k[p]), tangent)
+        side /= np.linalg.norm(side)
+        unlinked = core.circle(k[p], tangent, radius, n_points, offset=4 * radius * side)
+        phase_link, gap_link = core.berry_phase(model, linking, [band])
+        phase_free, gap_free = core.berry_phase(model, unlinked, [band])
+        phase_pair, _ = core.berry_phase(model, linking, [band, band + 1])
+        if min(gap_link, gap_free) > min_gap:
+            result = {"linking": phase_link, "unlinked": phase_free, "pair_linking": phase_pair, "point": k[p].tolist(),
+                      "band": band + 1, "radius": radius, "min_gap_relative": float(min(gap_link, gap_free))}
+            if phase_free == 0.0:  # a larger side loop can link a neighbouring line: shrink it then
+                return result
+    return result
 
 
 def find_nodal_rings(model: GranularModel | None = None, window_khz: tuple[float, float] = DEFAULT_WINDOW_KHZ, *,
                      planes=("(001)", "(110)"), full_zone: bool = True, spacing: float = 0.025,
-                     rtol: float = DEGENERACY_RTOL) -> NodalReport:
+                     slices=None, rtol: float = DEGENERACY_RTOL) -> NodalReport:
     """Find the nodal rings and chains of the bulk crystal in a frequency window.
 
     Parameters
@@ -761,6 +761,8 @@ def find_nodal_rings(model: GranularModel | None = None, window_khz: tuple[float
         Mirror planes to search (keys of :data:`MIRROR_PLANES`).
     full_zone : bool
         Also search PT-protected lines off the mirror planes.
+    slices : sequence of (normal, offset), optional
+        Slicing planes of the off-plane search (default :data:`OFFPLANE_SLICES`).
     spacing : float
         Grid spacing (pi/a) of the plane searches; points are refined anyway.
     rtol : float
@@ -782,7 +784,8 @@ def find_nodal_rings(model: GranularModel | None = None, window_khz: tuple[float
         rings += found
         rejected[name] = why
     if full_zone:
-        found, why = find_offplane_rings(model, window_khz, avoid=rings, spacing=spacing, rtol=rtol)
+        found, why = find_offplane_rings(model, window_khz, avoid=rings, spacing=spacing, rtol=rtol,
+                                         slices=OFFPLANE_SLICES if slices is None else slices)
         rings += found
         rejected["off-plane"] = why
     # families: copies of one ring within its plane share band sectors, frequency range and length

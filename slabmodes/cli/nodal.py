@@ -1,0 +1,72 @@
+"""``slabmodes nodal``: bulk nodal rings and chains in a frequency window (the paper's Fig. 1d)."""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from ._common import add_model_arguments, finite_float, model_from_args, print_json
+
+COMMAND = "nodal"
+HELP = "bulk nodal rings and chains between consecutive bands in a frequency window (mirror planes + full zone)"
+
+
+def add_arguments(parser):
+    parser.add_argument("--window", nargs=2, type=finite_float, default=(140.0, 160.0), metavar=("FMIN", "FMAX"),
+                        help="frequency window in kHz (default 140 160)")
+    parser.add_argument("--spacing", type=finite_float, default=0.025, metavar="DK",
+                        help="search-grid spacing in pi/a (default 0.025; every point is refined anyway)")
+    parser.add_argument("--planes-only", action="store_true",
+                        help="search the mirror planes only (skip the off-plane PT lines: about 3x faster)")
+    add_model_arguments(parser)
+    parser.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
+    parser.add_argument("--output", metavar="DIR",
+                        help="write nodal.json, nodal.txt, rings.vtu (VTK), chains_3d.png and plane_001.png, plane_110.png")
+    parser.add_argument("--no-render", action="store_true", help="with --output: skip the pyvista 3D PNG")
+
+
+def run(args) -> int:
+    from ..analysis.nodal import MIRROR_PLANES, find_nodal_rings
+
+    model = model_from_args(args)
+    report = find_nodal_rings(model, tuple(args.window), spacing=args.spacing, full_zone=not args.planes_only)
+    doc = report.to_dict()
+    if args.output:
+        written = _write_outputs(Path(args.output), report, doc, render=not args.no_render)
+        doc["files"] = written
+    if args.json:
+        print_json(doc)
+    else:
+        print(report.table())
+        if args.output:
+            for name in doc["files"]:
+                print(f"wrote {name}")
+    return 0
+
+
+def _write_outputs(folder: Path, report, doc: dict, *, render: bool) -> list[str]:
+    """Every file is written to a temporary name and renamed: nothing half-done is left."""
+    from ..io import nodal_plots
+    from ..io._common import atomic_path
+
+    written = []
+    with atomic_path(folder / "nodal.json") as tmp:
+        tmp.write_text(json.dumps(doc, allow_nan=False, default=float) + "\n")
+    written.append(str(folder / "nodal.json"))
+    with atomic_path(folder / "nodal.txt") as tmp:
+        tmp.write_text(report.table() + "\n")
+    written.append(str(folder / "nodal.txt"))
+    if report.rings:
+        written.append(str(nodal_plots.write_vtk(folder / "rings.vtu", report)))
+        for name in sorted({r.plane for r in report.rings} & {"(001)", "(110)"}):
+            tag = name.strip("()")
+            written.append(str(nodal_plots.write_plane_plot(folder / f"plane_{tag}.png", report, name)))
+        if render:
+            written.append(str(nodal_plots.write_render(folder / "chains_3d.png", report)))
+    return written
+
+
+def main(argv=None) -> int:
+    from . import main as cli_main
+
+    return cli_main(["nodal", *(argv or [])])
