@@ -440,3 +440,21 @@ n_frequencies = 201
     peak = f_khz[gap][np.argmax(A[19][gap])]  # k_x = 1.9 pi/a
     assert abs(peak - 141.0) < 0.5
     assert (tmp_path / "out" / "spectral_map.png").stat().st_size > 10_000
+
+
+def test_nodal_lines_only_for_bulk_scenes():
+    with pytest.raises(SceneError, match=r"outputs.nodal_lines: is only available for \[bulk\] scenes"):
+        parse_scene(SMALL + '\n[outputs.nodal_lines]\nfile = "rings.json"\n', "x.toml")
+
+
+@pytest.mark.slow
+def test_nodal_lines_output_reports_the_mirror_plane_rings(tmp_path):
+    import json
+
+    text = '[bulk]\n[outputs.nodal_lines]\nwindow_khz = [140.0, 160.0]\nfull_zone = false\n'
+    result = run_scene(_small(tmp_path, text), tmp_path / "out", cache_dir=None)
+    doc = json.loads((tmp_path / "out" / "nodal_rings.json").read_text())
+    planes = {r["plane"] for r in doc["rings"]}
+    assert {"(001)", "(110)"} <= planes
+    assert (tmp_path / "out" / "nodal_rings.txt").read_text().startswith("nodal rings")
+    assert [p.name for p in result.files] == ["nodal_rings.json", "nodal_rings.txt"]

@@ -246,6 +246,9 @@ class RunResult:
         """A few readable lines: modes found, surface states, time per stage, where the files are."""
         lines = []
         for label, n in self.modes_found.items():
+            if label == "nodal rings":
+                lines.append(f"bulk: {n} distinct nodal rings")
+                continue
             name = label or "slab"
             c = self.surface_counts.get(label, {})
             surf = ", ".join(f"{v} {k}" for k, v in c.items() if v) or "none"
@@ -272,6 +275,7 @@ class _Context:
     mode_sets: dict = field(default_factory=dict)
     slabs: dict = field(default_factory=dict)
     spectral: tuple | None = None
+    nodal: object = None
     bulk_frequencies_hz: np.ndarray | None = None
 
 
@@ -480,8 +484,20 @@ def run_scene(scene, output_dir=None, *, overwrite: bool = False, progress: bool
                 bar.advance()
             stage_seconds["spectral"] = time.perf_counter() - t0
 
+        # ---- nodal rings of the bulk (bulk scenes)
+        if "nodal_lines" in scene.outputs:
+            from ..analysis.nodal import find_nodal_rings
+
+            o = scene.outputs["nodal_lines"]
+            t0 = time.perf_counter()
+            with Progress("nodal", 1, progress) as bar:
+                ctx.nodal = find_nodal_rings(scene.model, tuple(o["window_khz"]), full_zone=o["full_zone"])
+                bar.advance()
+            stage_seconds["nodal"] = time.perf_counter() - t0
+            found["nodal rings"] = len(ctx.nodal.rings)
+
         # ---- bulk scene
-        if scene.is_bulk:
+        if scene.is_bulk and any(name in scene.outputs for name in ("band_plot", "result")):
             t0 = time.perf_counter()
             with Progress("bulk", 1, progress) as bar:
                 ctx.bulk_frequencies_hz = bulk_modes(scene.model, scene.bulk_path.k_pi_over_a)

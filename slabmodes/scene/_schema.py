@@ -288,7 +288,12 @@ OUTPUT_KEYS = {
         "n_frequencies": Key(integer(minimum=2, maximum=20000), 400),
     },
     "response": {"file": Key(filename((".png",)), "response.png")},
-    "nodal_lines": {"file": Key(filename((".png",)), "nodal_lines.png")},
+    "nodal_lines": {
+        "file": Key(filename((".json",)), "nodal_rings.json"),
+        "table": Key(filename((".txt",)), "nodal_rings.txt"),
+        "window_khz": Key(real_pair(ordered=True), (140.0, 160.0)),
+        "full_zone": Key(boolean(), True),
+    },
 }
 
 TOP_KEYS = ("scene", "model", "slab", "bulk", "k", "window", "analysis", "solver", "outputs")
@@ -536,6 +541,8 @@ def _cross_checks(outputs: dict, where: Where, kind: str, k, k_path) -> None:
     for name in ("band_plot", "spectral_map"):
         if kind == "slab" and name in outputs and k_path is None:
             raise where.child(name).error("needs the k-points to form a path (k.path or several k.points)")
+    if kind == "slab" and "nodal_lines" in outputs:
+        raise where.child("nodal_lines").error("is only available for [bulk] scenes (the rings are a bulk property)")
     if kind == "bulk":
         for name in outputs:
             if name not in ("band_plot", "result", "nodal_lines"):

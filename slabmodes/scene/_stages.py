@@ -59,7 +59,11 @@ def unavailable(name: str, options: dict, scene_kind: str) -> str | None:
     if name == "response":
         return "response needs slabmodes.response (driven-response issue)"
     if name == "nodal_lines":
-        return "nodal_lines needs slabmodes.analysis.nodal (nodal-rings issue)"
+        if not _has("slabmodes.analysis.nodal", "find_nodal_rings"):
+            return "nodal_lines needs slabmodes.analysis.nodal (nodal-rings issue)"
+        if scene_kind != "bulk":
+            return None  # refused for slab scenes by the cross-checks, with that reason
+        return None
     return f"unknown output {name!r}"
 
 
@@ -265,5 +269,16 @@ def write_spectral_map(ctx, options: dict, folder: Path) -> list[Path]:
     return [path, data]
 
 
-WRITERS = {"spectral_map": write_spectral_map, "band_plot": write_band_plot, "result": write_result, "localization_table": write_localization_table,
+def write_nodal_lines(ctx, options: dict, folder: Path) -> list[Path]:
+    """The nodal rings and chain points of the bulk (slabmodes.analysis.nodal) as JSON and a readable table."""
+    report = ctx.nodal
+    path = folder / options["file"]
+    doc = dict(report.to_dict(), scene=ctx.scene.name, model=ctx.scene.model.to_dict())
+    path.write_text(json.dumps(doc, indent=1, default=float), encoding="utf-8")
+    table = folder / options["table"]
+    table.write_text(report.table() + "\n", encoding="utf-8")
+    return [path, table]
+
+
+WRITERS = {"nodal_lines": write_nodal_lines, "spectral_map": write_spectral_map, "band_plot": write_band_plot, "result": write_result, "localization_table": write_localization_table,
            "modes": write_modes}
