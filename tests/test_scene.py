@@ -177,9 +177,9 @@ def test_both_stiffness_and_material_is_refused():
 def test_output_of_a_missing_module_says_not_available_yet():
     from slabmodes.scene._stages import unavailable
 
-    text = SMALL + '\n[outputs.nodal_lines]\nfile = "rings.png"\n'
-    if unavailable("nodal_lines", {}, "bulk") is None:
-        pytest.skip("the nodal-rings module has landed")
+    text = SMALL + '\n[outputs.response]\nfile = "launch.png"\n'
+    if unavailable("response", {}, "slab") is None:
+        pytest.skip("the driven-response module has landed")
     with pytest.raises(SceneError, match="not available yet"):
         parse_scene(text, "x.toml")
 
@@ -451,7 +451,8 @@ def test_nodal_lines_only_for_bulk_scenes():
 def test_nodal_lines_output_reports_the_mirror_plane_rings(tmp_path):
     import json
 
-    text = '[bulk]\n[outputs.nodal_lines]\nwindow_khz = [140.0, 160.0]\nfull_zone = false\n'
+    text = '[bulk]\n[outputs.nodal_lines]\nwindow_khz = [140.0, 160.0]\nfull_zone = false\nvtk = false\n' \
+           'plane_plots = false\n'
     result = run_scene(_small(tmp_path, text), tmp_path / "out", cache_dir=None)
     doc = json.loads((tmp_path / "out" / "nodal_rings.json").read_text())
     planes = {r["plane"] for r in doc["rings"]}

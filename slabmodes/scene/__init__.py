@@ -14,22 +14,29 @@ Keys (units in the names; every key but ``slab.layers`` has a default)::
                 [model.stiffness] K_N, K_S (N/m), G_T, G_B (N m/rad)
                 or [model.material] young_modulus_pa, poisson_ratio,
                 bridge_radius_ratio, bridge_length_ratio (default: the paper)
-    [slab]      layers, top, bottom ("free", "wall", "fixed"), label
+    [slab]      layers, top, bottom ("free", "wall", "fixed"), label;
+                several [[slab]] tables are computed and plotted side by side
     [bulk]      path (FCC points, default the standard path), points_per_pi_over_a
     [k]         path ("Γ̄-X̄", ASCII "G-X" works) with n_points or
                 points_per_pi_over_a; or points = [[kx, ky], ...]; or
                 grid = {n, extent_pi_over_a}  (k in pi/a)
     [window]    f_min_khz, f_max_khz (absent: every mode)
-    [analysis]  surface_layers (4), surface_threshold (0.5)
-    [solver]    backend ("dense", and what slabmodes.solve.BACKENDS registers)
-    [outputs.band_plot]           file, color_by ("surface_weight", "none"), ylim_khz
-    [outputs.result]              file (.npz), weights
+    [analysis]  surface_layers (4), surface_threshold (0.5), classify (false)
+    [solver]    backend (a key of slabmodes.solve.BACKENDS, default "dense"),
+                threads (BLAS threads while solving; 0 = automatic)
+    [outputs.band_plot]           file (.png/.pdf/.svg), color_by ("auto", "side",
+                                  "surface", "none", "class"), shade_bulk, ylim_khz
+    [outputs.result]              file (.npz, .h5), weights
     [outputs.localization_table]  file (.csv), min_surface_weight
-    [outputs.modes]               k, window_khz, select ("surface", "all"), vtk, render, cells, folder
+    [outputs.modes]               k, window_khz, select ("surface", "all"), vtk,
+                                  render, cells, folder
+    [outputs.spectral_map]        file, data (.npz), termination, side, window_khz,
+                                  broadening_khz, n_frequencies
+    [outputs.nodal_lines]         ([bulk] scenes) file (.json), table (.txt),
+                                  window_khz, full_zone, vtk, plane_plots, render
 
-Outputs whose library module has not landed yet (``spectral_map``,
-``response``, ``nodal_lines``, VTK/renders, bulk shading) are refused with
-"not available yet".
+An output whose library module has not landed yet (``response``, the driven
+response of the paper's Fig. 4) is refused with "not available yet".
 
 Examples
 --------

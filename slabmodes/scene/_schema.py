@@ -293,6 +293,9 @@ OUTPUT_KEYS = {
         "table": Key(filename((".txt",)), "nodal_rings.txt"),
         "window_khz": Key(real_pair(ordered=True), (140.0, 160.0)),
         "full_zone": Key(boolean(), True),
+        "vtk": Key(boolean(), True),
+        "plane_plots": Key(boolean(), True),
+        "render": Key(boolean(), False),
     },
 }
 

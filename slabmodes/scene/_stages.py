@@ -61,8 +61,8 @@ def unavailable(name: str, options: dict, scene_kind: str) -> str | None:
     if name == "nodal_lines":
         if not _has("slabmodes.analysis.nodal", "find_nodal_rings"):
             return "nodal_lines needs slabmodes.analysis.nodal (nodal-rings issue)"
-        if scene_kind != "bulk":
-            return None  # refused for slab scenes by the cross-checks, with that reason
+        if options.get("render") and _module("pyvista") is None:
+            return "nodal_lines.render needs pyvista (pip install 'slabmodes[render]')"
         return None
     return f"unknown output {name!r}"
 
@@ -277,7 +277,18 @@ def write_nodal_lines(ctx, options: dict, folder: Path) -> list[Path]:
     path.write_text(json.dumps(doc, indent=1, default=float), encoding="utf-8")
     table = folder / options["table"]
     table.write_text(report.table() + "\n", encoding="utf-8")
-    return [path, table]
+    written = [path, table]
+    if report.rings:
+        from ..io import nodal_plots
+
+        if options["vtk"]:
+            written.append(nodal_plots.write_vtk(folder / "nodal_rings.vtu", report))
+        if options["plane_plots"]:
+            for name in sorted({r.plane for r in report.rings} & {"(001)", "(110)"}):
+                written.append(nodal_plots.write_plane_plot(folder / f"plane_{name.strip('()')}.png", report, name))
+        if options["render"]:
+            written.append(nodal_plots.write_render(folder / "nodal_chains_3d.png", report))
+    return written
 
 
 WRITERS = {"nodal_lines": write_nodal_lines, "spectral_map": write_spectral_map, "band_plot": write_band_plot, "result": write_result, "localization_table": write_localization_table,
