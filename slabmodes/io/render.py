@@ -52,6 +52,32 @@ def _shown_layers(shape: ModeShape, surface: str, depth: int) -> tuple[NDArray, 
     return (np.arange(n - depth, n) if surface == "top" else np.arange(depth)), surface
 
 
+#: Where the scene goes in the frame, normalised device coordinates (x, y in [-1, 1]): clear of
+#: the title above and the colour bar below.
+_FRAME_X = (-0.95, 0.95)
+_FRAME_Y = (-0.70, 0.80)
+
+
+def _frame(plotter, width: int, height: int) -> None:
+    """Zoom and shift the camera so the drawn beads fill the free part of the frame.
+
+    A quick render without overlays measures where the scene lands; the zoom scales
+    the picture about the centre and the window centre shifts it (exact for a
+    parallel projection, close enough for the perspective one at this distance).
+    """
+    image = np.asarray(plotter.screenshot(return_img=True, window_size=(width, height)), dtype=float)
+    ink = np.any(image[..., :3] < 245, axis=2)
+    if not ink.any():
+        return
+    rows, cols = np.flatnonzero(ink.any(axis=1)), np.flatnonzero(ink.any(axis=0))
+    x0, x1 = 2 * cols[0] / width - 1, 2 * (cols[-1] + 1) / width - 1
+    y0, y1 = 1 - 2 * (rows[-1] + 1) / height, 1 - 2 * rows[0] / height  # image rows run downwards
+    scale = min((_FRAME_X[1] - _FRAME_X[0]) / (x1 - x0), (_FRAME_Y[1] - _FRAME_Y[0]) / (y1 - y0))
+    plotter.camera.zoom(scale)
+    centre_x, centre_y = 0.5 * (x0 + x1) * scale, 0.5 * (y0 + y1) * scale
+    plotter.camera.SetWindowCenter(centre_x - 0.5 * sum(_FRAME_X), centre_y - 0.5 * sum(_FRAME_Y))
+
+
 def write(path, shape: ModeShape, *, phase_rad: float = 0.0, window_size=(1600, 1200), surface: str = "auto",
           depth_layers: int = 6, bead_radius: float = 0.55, warp: float = 1.0, arrows: bool = True,
           rotations: bool = False, colormap: str = "viridis", title: str | None = None,
@@ -113,13 +139,9 @@ def write(path, shape: ModeShape, *, phase_rad: float = 0.0, window_size=(1600, 
     sphere = pv.Sphere(radius=bead_radius * r_b, theta_resolution=28, phi_resolution=20)
     plotter = pv.Plotter(off_screen=True, window_size=(width, height))
     plotter.set_background("white")
-    plotter.add_mesh(beads.glyph(geom=sphere, scale=False, orient=False), scalars="|u| / max|u|", cmap=colormap,
-                     clim=(0.0, 1.0), smooth_shading=True, specular=0.3, show_scalar_bar=False)
-    plotter.add_scalar_bar("", vertical=False, color="black", n_labels=3, fmt="%.1f", position_x=0.3,
-                           position_y=0.02, width=0.4, height=0.07, label_font_size=max(9, height // 60))
-    # The bar's own title collides with its labels at small sizes: a separate line above it.
-    plotter.add_text("displacement amplitude (relative)", position=(int(0.36 * width), int(0.095 * height)),
-                     font_size=max(7, height // 95), color="black")
+    bead_actor = plotter.add_mesh(beads.glyph(geom=sphere, scale=False, orient=False), scalars="|u| / max|u|",
+                                  cmap=colormap, clim=(0.0, 1.0), smooth_shading=True, specular=0.3,
+                                  show_scalar_bar=False)
 
     def add_arrows(vectors, length, color):
         norm = np.linalg.norm(vectors, axis=1)
@@ -139,15 +161,6 @@ def write(path, shape: ModeShape, *, phase_rad: float = 0.0, window_size=(1600, 
     if rotations:
         add_arrows(w, 1.4 * r_b, "darkorange")
         legend.append("orange arrows: rotation vector")
-    if legend:
-        plotter.add_text("\n".join(legend), position="lower_right", font_size=max(7, height // 100), color="black")
-
-    if title is None:
-        kx, ky = shape.k_pi_over_a
-        title = (f"f = {shape.frequency_khz:.3f} kHz,  k = ({kx:.3g}, {ky:.3g}) pi/a\n"
-                 f"N = {shape.layers} (top {shape.top}, bottom {shape.bottom}), {side} {len(layers)} layers")
-    plotter.add_text(title, position="upper_left", font_size=max(8, height // 80), color="black")
-    plotter.add_axes(color="black", line_width=3, labels_off=False)
 
     # Oblique view from above the surface (below it for the bottom), off the x axis so the
     # wave fronts along x and the depth profile on the side face are both visible.
@@ -157,9 +170,23 @@ def write(path, shape: ModeShape, *, phase_rad: float = 0.0, window_size=(1600, 
     distance = 2.6 * np.linalg.norm(hi - lo + 2 * r_b)
     plotter.camera_position = [tuple(focus + distance * direction / np.linalg.norm(direction)), tuple(focus), (0, 0, 1)]
     plotter.reset_camera()
-    plotter.camera.zoom(1.3)
-    # Lift the picture off the colour bar along the bottom edge.
-    plotter.camera.SetWindowCenter(0.0, -0.12)
+    _frame(plotter, width, height)
+
+    plotter.add_scalar_bar("", mapper=bead_actor.mapper, vertical=False, color="black", n_labels=3, fmt="%.1f",
+                           position_x=0.3, position_y=0.02, width=0.4, height=0.07,
+                           label_font_size=max(9, height // 60))
+    # The bar's own title collides with its labels at small sizes: a separate line above it.
+    plotter.add_text("displacement amplitude (relative)", position=(int(0.36 * width), int(0.095 * height)),
+                     font_size=max(7, height // 95), color="black")
+
+    if title is None:
+        kx, ky = shape.k_pi_over_a
+        title = (f"f = {shape.frequency_khz:.3f} kHz,  k = ({kx:.3g}, {ky:.3g}) pi/a\n"
+                 f"N = {shape.layers} (top {shape.top}, bottom {shape.bottom}), {side} {len(layers)} layers")
+    plotter.add_text(title, position="upper_left", font_size=max(8, height // 80), color="black")
+    plotter.add_axes(color="black", line_width=3, labels_off=False)
+    if legend:
+        plotter.add_text("\n".join(legend), position="lower_right", font_size=max(7, height // 100), color="black")
     plotter.enable_anti_aliasing("ssaa")
     try:
         with atomic_path(path, overwrite=overwrite) as tmp:
