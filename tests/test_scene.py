@@ -190,6 +190,7 @@ def test_quick_default_scene_end_to_end(tmp_path, cache, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     code, out, err = run_cli(capsys)
     assert code == 0, err
+    assert err == ""  # no progress bars when stderr is not a terminal
     out_dir = tmp_path / "slabmodes-output" / "quick"
     assert str(out_dir) in out
     assert (out_dir / "bands.png").stat().st_size > 10_000
@@ -459,3 +460,60 @@ def test_nodal_lines_output_reports_the_mirror_plane_rings(tmp_path):
     assert {"(001)", "(110)"} <= planes
     assert (tmp_path / "out" / "nodal_rings.txt").read_text().startswith("nodal rings")
     assert [p.name for p in result.files] == ["nodal_rings.json", "nodal_rings.txt"]
+
+
+@pytest.mark.slow
+def test_killed_run_resumes_from_the_cache(tmp_path):
+    """SIGKILL a real `slabmodes run` halfway: the next run loads the finished k-points and gives the same file."""
+    import signal
+    import time
+
+    n_k = 40
+    text = SMALL.replace("layers = 12", "layers = 30").replace("n_points = 9", f"n_points = {n_k}")
+    text = text.replace("f_min_khz = 50.0", "f_min_khz = 0.0").replace("f_max_khz = 150.0", "f_max_khz = 200.0")
+    scene = tmp_path / "slow.toml"
+    scene.write_text(text, encoding="utf-8")
+    cache = tmp_path / "cache"
+    cmd = [sys.executable, "-m", "slabmodes.cli", "run", str(scene), "--cache-dir", str(cache), "--quiet"]
+    proc = subprocess.Popen(cmd + ["--output", str(tmp_path / "killed")], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and proc.poll() is None:
+        if cache.exists() and len(list(cache.rglob("*.npz"))) >= 5:
+            break
+        time.sleep(0.01)
+    if proc.poll() is not None:
+        pytest.skip("the run finished before it could be killed")
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=30)
+    assert not (tmp_path / "killed").exists()  # nothing half-written in place of the output
+    finished = len(list(cache.rglob("*.npz")))
+    assert 5 <= finished < n_k
+    resumed = run_scene(load_scene(str(scene)), tmp_path / "resumed", cache_dir=cache)
+    assert resumed.cached >= finished - 1 and resumed.solved <= n_k - finished + 1  # one file may have been mid-write
+    reference = run_scene(load_scene(str(scene)), tmp_path / "reference", cache_dir=None)
+    a, b = load_npz(tmp_path / "resumed" / "bands.npz"), load_npz(tmp_path / "reference" / "bands.npz")
+    for key in ("k_index", "frequencies_hz", "weight_top", "weight_bottom", "certified_counts"):
+        np.testing.assert_array_equal(a[key], b[key])
+
+
+def test_progress_bars_only_on_a_terminal():
+    import io
+
+    from slabmodes.scene._progress import Progress
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    tty, pipe = Terminal(), io.StringIO()
+    for stream in (tty, pipe):
+        with Progress("solve", 3, True, stream=stream) as bar:
+            for _ in range(3):
+                bar.advance()
+    assert "solve" in tty.getvalue() and "3/3" in tty.getvalue()
+    assert pipe.getvalue() == ""
+    quiet = Terminal()
+    with Progress("solve", 3, False, stream=quiet) as bar:
+        bar.advance()
+    assert quiet.getvalue() == ""
