@@ -151,21 +151,35 @@ def test_unwritable_output_folder(tmp_path, cache, capsys, solver_calls):
     assert solver_calls == [] and not cache.exists()
 
 
-def test_existing_output_folder_is_kept_without_overwrite(tmp_path, cache, capsys, solver_calls):
+def test_existing_output_folder_is_replaced_only_with_overwrite(tmp_path, cache, capsys, solver_calls):
     scene = tmp_path / "small.toml"
     scene.write_text(SMALL, encoding="utf-8")
     out_dir = tmp_path / "out"
-    out_dir.mkdir()
-    (out_dir / "precious.txt").write_text("keep me")
+    code, out, err = run_cli(capsys, "run", str(scene), "--output", str(out_dir), "--quiet")
+    assert code == 0 and out.strip() == str(out_dir.absolute())
+    (out_dir / "bands.png").write_text("an older plot")
+    calls = len(solver_calls)
     code, out, err = run_cli(capsys, "run", str(scene), "--output", str(out_dir))
-    assert code == 2 and "--overwrite" in err
-    assert sorted(p.name for p in out_dir.iterdir()) == ["precious.txt"]
-    assert solver_calls == []
+    assert code == 2 and "--overwrite" in err and len(err.strip().splitlines()) == 1
+    assert (out_dir / "bands.png").read_text() == "an older plot"
+    assert len(solver_calls) == calls
     code, out, err = run_cli(capsys, "run", str(scene), "--output", str(out_dir), "--overwrite", "--quiet")
     assert code == 0 and out.strip() == str(out_dir.absolute())
-    assert sorted(p.name for p in out_dir.iterdir()) == ["bands.npz", "bands.png"]
+    assert sorted(p.name for p in out_dir.iterdir()) == [".slabmodes-scene", "bands.npz", "bands.png"]
+    assert (out_dir / "bands.png").stat().st_size > 10_000
     # Nothing is left behind beside the folder (staging or old copies).
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cache", "out", "small.toml"]
+
+
+def test_overwrite_never_replaces_a_folder_a_scene_did_not_write(tmp_path, cache, capsys, solver_calls):
+    scene = tmp_path / "small.toml"
+    scene.write_text(SMALL, encoding="utf-8")
+    home = tmp_path / "home"
+    home.mkdir()
+    (home / "thesis.tex").write_text("years of work")
+    code, out, err = run_cli(capsys, "run", str(scene), "--output", str(home), "--overwrite")
+    assert code == 2 and "not written by slabmodes run" in err
+    assert sorted(p.name for p in home.iterdir()) == ["thesis.tex"] and solver_calls == []
 
 
 def test_both_stiffness_and_material_is_refused():

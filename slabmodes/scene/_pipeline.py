@@ -37,6 +37,10 @@ __all__ = ["run_scene", "RunResult", "default_output_dir"]
 _USE_DEFAULT = object()
 
 
+#: Written into every output folder; ``--overwrite`` replaces only folders that hold it.
+MARKER = ".slabmodes-scene"
+
+
 def default_output_dir(scene) -> Path:
     """``./slabmodes-output/<scene name>``."""
     return Path("slabmodes-output") / scene.name
@@ -88,8 +92,13 @@ def _prepare_output(final: Path, overwrite: bool) -> _Staging:
     if final.exists():
         if not final.is_dir():
             raise OutputError(f"output {final} exists and is not a folder")
-        if any(final.iterdir()) and not overwrite:
-            raise OutputError(f"output folder {final} exists; pass --overwrite to replace it or --output DIR")
+        if any(final.iterdir()):
+            if not overwrite:
+                raise OutputError(f"output folder {final} exists; pass --overwrite to replace it or --output DIR")
+            # --overwrite replaces the whole folder: only ever one that a scene run wrote.
+            if not (final / MARKER).is_file():
+                raise OutputError(f"output folder {final} exists and was not written by slabmodes run; "
+                                  f"refusing to replace it even with --overwrite (choose another --output DIR)")
     created = []
     parent = final.parent
     missing = []
@@ -511,6 +520,7 @@ def run_scene(scene, output_dir=None, *, overwrite: bool = False, progress: bool
             for name, options in scene.outputs.items():
                 files += WRITERS[name](ctx, options, staging.folder)
                 bar.advance()
+        (staging.folder / MARKER).write_text(f"{scene.source}\n", encoding="utf-8")
         _commit(staging)
         stage_seconds["write"] = time.perf_counter() - t0
     except BaseException:
