@@ -20,7 +20,8 @@ def add_arguments(parser):
                         help="frequency window in kHz (default: all modes)")
     parser.add_argument("--surface-layers", type=positive_int, default=4, metavar="S",
                         help="layers counted as surface on each side (default 4)")
-    parser.add_argument("--backend", choices=tuple(BACKENDS), default="dense", help="eigensolver (default dense)")
+    parser.add_argument("--backend", choices=tuple(BACKENDS), default="auto",
+                        help="eigensolver: slepc, scipy, dense or auto (default auto: dense when small, else scipy)")
     add_model_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 

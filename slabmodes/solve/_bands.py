@@ -97,9 +97,29 @@ class Bands:
                    model=d.model.to_dict(), window_hz=window_hz, backend=backend,
                    surface_layers=surface_layers, path=path)
 
+    @classmethod
+    def from_records(cls, slab, records, *, surface_layers: int = 4, path: KPath | None = None,
+                     window_hz=None, backend: str = "dense") -> "Bands":
+        """Collect per-k records of a batch (:class:`slabmodes.solve._batch.KRecord`, in k order)."""
+        modes = [r.modes for r in records]
+        k = np.array([m.k_pi_over_a for m in modes], dtype=float).reshape(-1, 2)
+        k_index = np.concatenate([np.full(len(m), i) for i, m in enumerate(modes)] or [np.zeros(0, int)]).astype(np.int64)
+        freqs = np.concatenate([m.frequencies_hz for m in modes] or [np.zeros(0)])
+        counts = np.array([m.certified_count if m.certified_count is not None else len(m) for m in modes], dtype=np.int64)
+        res = wt = wb = None
+        if records and all(r.weight_top is not None for r in records):
+            res = np.concatenate([m.residuals for m in modes])
+            wt = np.concatenate([r.weight_top for r in records])
+            wb = np.concatenate([r.weight_bottom for r in records])
+        d = slab.description
+        return cls(k_pi_over_a=k, k_index=k_index, frequencies_hz=freqs, certified_counts=counts, residuals=res,
+                   weight_top=wt, weight_bottom=wb, layers=d.layers, top=d.top, bottom=d.bottom,
+                   model=d.model.to_dict(), window_hz=window_hz, backend=backend,
+                   surface_layers=surface_layers, path=path)
+
 
 def solve_path(slab, k_points, window_khz=None, *, weights: bool = True, surface_layers: int = 4,
-               backend: str = "dense", **options) -> Bands:
+               backend: str = "dense", progress: bool = False, on_result=None, comm="auto", **options) -> Bands:
     """Solve a finalized slab at every k∥ of a path or list.
 
     Parameters
@@ -113,18 +133,34 @@ def solve_path(slab, k_points, window_khz=None, *, weights: bool = True, surface
         them only frequencies are computed.
     surface_layers : int
     backend : str
+    progress : bool
+        Draw a progress bar on stderr.
+    on_result : callable, optional
+        ``on_result(record)`` with a :class:`slabmodes.solve._batch.KRecord` as soon as each k-point is
+        done (streaming: an interrupted batch keeps what it finished).
+    comm : "auto", None or mpi4py communicator
+        Split the k-points over MPI ranks; ``"auto"`` does so only under ``mpiexec`` with several
+        ranks.  Every rank gets the full result, in k order, equal to the serial one.
+    **options
+        Passed to the backend (solver objects are built once and reused at every k∥).
 
     Returns
     -------
     Bands
     """
-    from ._interface import solve
+    from .._validate import choice, window as check_window
+    from ._batch import solve_records
+    from ._interface import BACKENDS
 
     path = k_points if isinstance(k_points, KPath) else None
     k = finite_array("k-points", path.k_pi_over_a if path else k_points, (2,))
     k = np.atleast_2d(k)
     surface_layers = integer("surface_layers", surface_layers, minimum=1)
-    modes = [solve(slab, kk, window_khz, vectors=weights, backend=backend, **options) for kk in k]
+    window_khz = check_window("window", window_khz)
+    choice("backend", backend, tuple(BACKENDS))
+    records = solve_records(slab, k, window_khz, vectors=weights, backend=backend,
+                            surface_layers=surface_layers, progress=progress, on_result=on_result, comm=comm,
+                            **options)
     window_hz = None if window_khz is None else (window_khz[0] * KHZ, window_khz[1] * KHZ)
-    return Bands.from_modes(slab, modes, surface_layers=surface_layers, path=path, window_hz=window_hz,
-                            backend=backend)
+    return Bands.from_records(slab, records, surface_layers=surface_layers, path=path, window_hz=window_hz,
+                              backend=backend)

@@ -239,12 +239,14 @@ class WindowSolver:
         ARPACK tolerance (0: machine precision).
     maxiter : int or None
         ARPACK restarts.
-    ncv_min : int
-        Lanczos basis size at least this (at least 2k + 1).
+    ncv_min, ncv_factor : int
+        Lanczos basis size ``max(ncv_factor * k + 1, ncv_min)`` for ``k`` wanted modes.
+    max_depth : int
+        Bisections of a slice that will not converge before giving up (ConvergenceError).
     """
 
-    def __init__(self, *, factorization: str = "band", max_slice_modes: int = 24, tol: float = 0.0,
-                 maxiter: int | None = None, ncv_min: int = 20, max_depth: int = 12):
+    def __init__(self, *, factorization: str = "band", max_slice_modes: int = 32, tol: float = 0.0,
+                 maxiter: int | None = None, ncv_min: int = 20, ncv_factor: int = 2, max_depth: int = 12):
         if factorization not in FACTORIZATIONS:
             raise ParameterError(f"factorization must be one of {', '.join(FACTORIZATIONS)}; got {factorization!r}")
         self.factorization = factorization
@@ -254,6 +256,7 @@ class WindowSolver:
         self.tol = float(tol)
         self.maxiter = maxiter
         self.ncv_min = int(ncv_min)
+        self.ncv_factor = int(ncv_factor)
         self.max_depth = int(max_depth)
         self._factor = None
 
@@ -303,7 +306,7 @@ class WindowSolver:
             k = want - sum(len(w) for w in found_w)
             if k <= 0:
                 break
-            ncv = min(n - basis.shape[1] - 1, max(2 * k + 1, self.ncv_min))
+            ncv = min(n - basis.shape[1] - 1, max(self.ncv_factor * k + 1, self.ncv_min))
             if k >= ncv:
                 break
             if basis.shape[1]:
@@ -356,7 +359,12 @@ class WindowSolver:
         return w, v
 
     def _slices(self, lo, hi, count, H, blocks, info):
-        """Split ``(lo, hi]`` by inertia bisection into slices of at most ``max_slice_modes`` modes."""
+        """Split ``(lo, hi]`` into slices of at most ``max_slice_modes`` modes (spectrum slicing).
+
+        Counts at a grid of interior points come from one vectorised inertia call;
+        adjacent grid cells are merged greedily, and a cell still holding too many
+        modes is refined the same way.
+        """
         pending = [(lo, hi, count)]
         done = []
         while pending:
@@ -364,13 +372,21 @@ class WindowSolver:
             if m <= self.max_slice_modes or not b - a > 1e-9 * max(abs(a), abs(b)):
                 done.append((a, b, m))
                 continue
-            mid = 0.5 * (a + b)
-            (c_a, c_mid), used, _ = certified_counts(H, [a, mid], blocks)
-            info["inertia_evaluations"] += 2
-            mid = used[1]
-            left = int(c_mid - c_a)
-            pending += [(a, mid, left), (mid, b, m - left)]
-        return sorted(done)
+            n_cells = int(np.ceil(2.0 * m / self.max_slice_modes)) + 1
+            grid = np.linspace(a, b, n_cells + 1)[1:-1]
+            c, used, _ = certified_counts(H, np.concatenate([[a], grid]), blocks)
+            info["inertia_evaluations"] += len(grid) + 1
+            points = np.concatenate([[a], used[1:], [b]])
+            cumulative = np.concatenate([c - c[0], [m]])
+            start = 0
+            for j in range(1, len(points)):
+                last = j == len(points) - 1
+                if last or cumulative[j + 1] - cumulative[start] > self.max_slice_modes:
+                    cell = (points[start], points[j], int(cumulative[j] - cumulative[start]))
+                    # Only a single grid cell can exceed the limit: refine it.
+                    (done if cell[2] <= self.max_slice_modes else pending).append(cell)
+                    start = j
+        return sorted(d for d in done if d[2] > 0)
 
     def _solve_slice(self, H, a, b, m, vectors, blocks, info, depth, sigma=None):
         if m == 0:

@@ -1,0 +1,158 @@
+"""``slabmodes path``: slab modes in a frequency window at every k∥ of a surface path (batch, MPI-aware).
+
+Under ``mpiexec -n P slabmodes path ...`` the k-points are split over the ranks
+and rank 0 writes the gathered result (identical to a serial run).
+"""
+from __future__ import annotations
+
+import json
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from ._common import _jsonable, add_model_arguments, finite_float, model_from_args, positive_int
+
+COMMAND = "path"
+HELP = "modes of an N-layer slab in a window (kHz) along a surface k-path; JSON or NPZ with surface weights"
+
+
+def add_arguments(parser):
+    from ..assembly import TERMINATIONS
+    from ..solve import BACKENDS
+
+    parser.add_argument("--layers", type=positive_int, required=True, metavar="N", help="number of layers N >= 1")
+    parser.add_argument("--top", choices=TERMINATIONS, default="free", help="top termination (default free)")
+    parser.add_argument("--bottom", choices=TERMINATIONS, default="free", help="bottom termination (default free)")
+    parser.add_argument("--path", default="Γ̄-X̄", metavar="SPEC",
+                        help="surface path through named points, e.g. 'Γ̄-X̄' or 'G-X-M-G' (default Γ̄-X̄)")
+    parser.add_argument("--points", type=positive_int, default=201, metavar="N_K",
+                        help="number of k-points along the path (default 201)")
+    parser.add_argument("--window", nargs=2, type=finite_float, required=True, metavar=("FMIN", "FMAX"),
+                        help="frequency window in kHz, (FMIN, FMAX]")
+    parser.add_argument("--backend", choices=tuple(BACKENDS), default="auto", help="eigensolver (default auto)")
+    parser.add_argument("--surface-layers", type=positive_int, default=4, metavar="S",
+                        help="layers counted as surface on each side (default 4)")
+    parser.add_argument("--no-weights", action="store_true",
+                        help="frequencies only (no eigenvectors: no surface weights, no residuals)")
+    parser.add_argument("--output", "-o", metavar="FILE",
+                        help="write the result to FILE (.json or .npz); default: JSON on stdout")
+    parser.add_argument("--stream", action="store_true",
+                        help="print one JSON line per k-point on stdout as soon as it is solved")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
+    add_model_arguments(parser)
+
+
+def _record_line(record, k) -> dict:
+    m = record.modes
+    row = {"k_index": record.index, "k_pi_over_a": list(k), "certified_count": m.certified_count,
+           "frequency_khz": m.frequencies_khz}
+    if record.weight_top is not None:
+        row.update(weight_top=record.weight_top, weight_bottom=record.weight_bottom, residual=m.residuals)
+    return row
+
+
+def bands_to_json(bands) -> dict:
+    """A JSON-ready dict: per-k lists of frequencies (kHz), surface weights and residuals."""
+    per_k = []
+    for i in range(bands.n_k):
+        sel = bands.k_index == i
+        row = {"k_pi_over_a": bands.k_pi_over_a[i], "certified_count": int(bands.certified_counts[i]),
+               "frequency_khz": bands.frequencies_khz[sel]}
+        if bands.weight_top is not None:
+            row.update(weight_top=bands.weight_top[sel], weight_bottom=bands.weight_bottom[sel],
+                       residual=bands.residuals[sel])
+        per_k.append(row)
+    out = {"layers": bands.layers, "top": bands.top, "bottom": bands.bottom, "model": bands.model,
+           "backend": bands.backend, "surface_layers": bands.surface_layers,
+           "window_khz": None if bands.window_hz is None else [w / 1e3 for w in bands.window_hz], "k": per_k}
+    if bands.path is not None:
+        out["distance"] = bands.path.distance
+        out["tick_distance"] = bands.path.tick_distance
+        out["tick_labels"] = list(bands.path.tick_labels)
+    return out
+
+
+def _write_atomic(path: Path, write) -> None:
+    """Write through a temporary file in the same folder and rename: never a half-written output."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def write_bands(path: Path, bands) -> None:
+    """Save Bands as ``.json`` or ``.npz`` (flat ragged arrays + metadata), atomically."""
+    suffix = path.suffix.lower()
+    if suffix == ".json":
+        text = json.dumps(bands_to_json(bands), default=_jsonable, allow_nan=False)
+
+        def write(tmp):
+            Path(tmp).write_text(text + "\n", encoding="utf-8")
+    else:
+        arrays = {"k_pi_over_a": bands.k_pi_over_a, "k_index": bands.k_index,
+                  "frequencies_hz": bands.frequencies_hz, "certified_counts": bands.certified_counts}
+        if bands.weight_top is not None:
+            arrays.update(weight_top=bands.weight_top, weight_bottom=bands.weight_bottom, residuals=bands.residuals)
+        if bands.path is not None:
+            arrays["distance"] = bands.path.distance
+        meta = {k: v for k, v in bands_to_json(bands).items() if k not in ("k", "distance")}
+        arrays["metadata_json"] = np.array(json.dumps(meta, default=_jsonable))
+
+        def write(tmp):
+            with open(tmp, "wb") as fh:
+                np.savez(fh, **arrays)
+    _write_atomic(path, write)
+
+
+def run(args) -> int:
+    from ..assembly import Slab
+    from ..lattice import surface_path
+    from ..solve import solve_path
+    from ..solve._batch import world_communicator
+    from ._common import print_json
+
+    if not args.window[0] < args.window[1]:
+        raise ValueError(f"--window needs FMIN < FMAX, got FMIN={args.window[0]:g}, FMAX={args.window[1]:g}")
+    output = Path(args.output) if args.output else None
+    if output is not None:
+        if output.suffix.lower() not in (".json", ".npz"):
+            raise ValueError(f"--output must end in .json or .npz, got {str(output)!r}")
+        if not output.parent.is_dir():
+            raise ValueError(f"--output folder does not exist: {str(output.parent)!r}")
+    comm = world_communicator("auto")
+    rank = comm.Get_rank() if comm is not None else 0
+    slab = Slab(args.layers, top=args.top, bottom=args.bottom, model=model_from_args(args)).finalized()
+    kpath = surface_path(args.path, n_points=args.points)
+
+    on_result = None
+    if args.stream:
+        def on_result(record):
+            sys.stdout.write(json.dumps(_record_line(record, kpath.k_pi_over_a[record.index]),
+                                        default=_jsonable, allow_nan=False) + "\n")
+            sys.stdout.flush()
+
+    progress = not args.quiet and sys.stderr.isatty()
+    bands = solve_path(slab, kpath, tuple(args.window), weights=not args.no_weights,
+                       surface_layers=args.surface_layers, backend=args.backend, progress=progress,
+                       on_result=on_result, comm=comm)
+    if rank != 0:
+        return 0
+    if output is not None:
+        write_bands(output, bands)
+    elif not args.stream:
+        print_json(bands_to_json(bands))
+    return 0
+
+
+def main(argv=None) -> int:
+    from . import main as cli_main
+
+    return cli_main(["path", *(argv or [])])
