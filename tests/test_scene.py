@@ -552,3 +552,24 @@ def test_every_registered_backend_gives_the_dense_result(tmp_path, backend):
     np.testing.assert_allclose(other.frequencies_hz, dense.frequencies_hz, rtol=1e-10)
     np.testing.assert_allclose(other.weight_top + other.weight_bottom, dense.weight_top + dense.weight_bottom,
                                atol=1e-6)
+
+
+def test_bulk_projection_is_computed_once_per_k_and_only_for_classification(tmp_path, monkeypatch):
+    import slabmodes.analysis as analysis
+
+    calls = []
+    original = analysis.projected_bands
+
+    def counting(model, k, **kwargs):
+        calls.append(tuple(np.asarray(k, dtype=float)))
+        return original(model, k, **kwargs)
+
+    monkeypatch.setattr(analysis, "projected_bands", counting)
+    cache = tmp_path / "cache"
+    run_scene(_small(tmp_path), tmp_path / "plain", cache_dir=cache)
+    assert calls == []  # nothing classified: no bulk projection
+    two_slabs = SINGLE_K.replace("[slab]\nlayers = 30\n", '[[slab]]\nlayers = 30\n\n[[slab]]\nlayers = 30\ntop = "wall"\n')
+    run_scene(_small(tmp_path, two_slabs), tmp_path / "two", cache_dir=cache)
+    assert calls == [(1.9, 0.0)]  # one k∥, shared by both slabs
+    run_scene(_small(tmp_path, two_slabs.replace("layers = 30", "layers = 24")), tmp_path / "thinner", cache_dir=cache)
+    assert calls == [(1.9, 0.0)]  # new slabs, same beads and k∥: the projection comes from the cache

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["default_cache_dir", "KPointCache", "slab_key"]
+__all__ = ["default_cache_dir", "KPointCache", "ObjectCache", "slab_key"]
 
 
 def default_cache_dir() -> Path:
@@ -91,6 +91,53 @@ class KPointCache:
             with os.fdopen(fd, "wb") as fh:
                 np.savez(fh, **{k_: v for k_, v in record.items() if v is not None})
             os.replace(tmp, path)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            raise
+
+
+class ObjectCache:
+    """Pickled per-k-point objects (bulk projection and Zak phases), keyed like :class:`KPointCache`.
+
+    They depend on the model and k∥ only, so they are shared by every slab and
+    every scene with the same beads.  The cache is the user's own folder, written
+    only by slabmodes, so unpickling it is no more trusting than running the code.
+    """
+
+    def __init__(self, root: Path | None, what: str, model_dict: dict):
+        from .. import __version__
+        from ._schema import SCHEMA_VERSION
+
+        self.key = _digest({"what": what, "model": {k: float(v).hex() for k, v in model_dict.items()},
+                            "version": __version__, "record": SCHEMA_VERSION})
+        self.folder = None if root is None else Path(root) / "objects" / self.key[:24]
+
+    def _file(self, k) -> Path:
+        return self.folder / (_digest([self.key, [float(x).hex() for x in np.asarray(k, dtype=float)]])[:24] + ".pkl")
+
+    def load(self, k):
+        import pickle
+
+        if self.folder is None:
+            return None
+        try:
+            with open(self._file(k), "rb") as fh:
+                return pickle.load(fh)
+        except (OSError, EOFError, pickle.UnpicklingError, AttributeError, ImportError, ValueError):
+            return None
+
+    def store(self, k, obj) -> None:
+        import pickle
+
+        if self.folder is None:
+            return
+        self.folder.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=self.folder, prefix=".tmp-", suffix=".pkl")
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                pickle.dump(obj, fh, protocol=pickle.HIGHEST_PROTOCOL)
+            os.replace(tmp, self._file(k))
         except BaseException:
             if os.path.exists(tmp):
                 os.unlink(tmp)

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import OutputError
-from ._cache import KPointCache, default_cache_dir, slab_key
+from ._cache import KPointCache, ObjectCache, default_cache_dir, slab_key
 from ._progress import Progress
 from ._stages import WRITERS, needs
 
@@ -395,11 +395,19 @@ def run_scene(scene, output_dir=None, *, overwrite: bool = False, progress: bool
                 from ..analysis import projected_bands, zak_phases
 
                 todo = sorted({i for kind, _, i in missing if kind == "path"})
+                store = ObjectCache(cache_root, "projected_bands+zak_phases", scene.model.to_dict())
                 t0 = time.perf_counter()
                 with Progress("projection", len(todo), progress and rank == 0) as bar:
                     for i in todo:
                         k = scene.k_pi_over_a[i]
-                        projection[i] = (th, projected_bands(scene.model, k), zak_phases(scene.model, k))
+                        pair = store.load(k)
+                        if pair is None:
+                            pair = (projected_bands(scene.model, k), zak_phases(scene.model, k))
+                            try:
+                                store.store(k, pair)
+                            except OSError:
+                                store.folder = None
+                        projection[i] = (th, *pair)
                         bar.advance()
                 if todo:
                     stage_seconds["projection"] = time.perf_counter() - t0
