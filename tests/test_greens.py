@@ -76,3 +76,18 @@ def test_blocks_and_errors(model):
         surface_blocks(model, K_LAUNCH, "free", "left")
     with pytest.raises(ParameterError, match="frequencies_hz"):
         surface_green(model, K_LAUNCH, [-1.0])
+
+
+def test_spectral_command_writes_npz_and_png(tmp_path, capsys):
+    from slabmodes.cli import main
+
+    prefix = tmp_path / "out" / "fixed"
+    assert main(["spectral", "--k", "1.9", "0", "--termination", "fixed", "--window", "138", "147",
+                 "--nf", "91", "--broadening", "20", "--poles", "-o", str(prefix), "--json"]) == 0
+    data = np.load(f"{prefix}.npz")
+    assert data["spectral_per_hz"].shape == (1, 91) and np.all(data["spectral_per_hz"] > 0)
+    assert data["surface_state_frequency_hz"].size == 0  # no bound state in the gap (fixed)
+    png = (tmp_path / "out" / "fixed.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    assert main(["spectral", "--k", "1.9", "0", "--broadening", "-1", "-o", str(tmp_path / "bad")]) == 2
+    assert not (tmp_path / "bad.npz").exists()

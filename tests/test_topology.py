@@ -114,3 +114,20 @@ def test_thresholds_are_checked():
         Thresholds(surface_weight=1.5)
     with pytest.raises(ParameterError, match="origin"):
         zak_phases(None, [1.9, 0.0], origin="centre")
+
+
+def test_slab_json_carries_the_classification(capsys):
+    import json
+
+    from slabmodes.cli import main
+
+    assert main(["slab", "--layers", "30", "--k", "1.9", "0", "--window", "60", "142", "--json"]) == 0
+    modes = json.loads(capsys.readouterr().out)["modes"]
+    for m in modes:
+        assert m["class"] in ("bulk", "trivial", "topological") and m["side"] in ("top", "bottom", "none")
+        assert isinstance(m["in_gap"], bool)
+        assert m["zak_phase"] in (0.0, 1.0, None)
+        assert m["decay_length_layers"] is None or m["decay_length_layers"] > 0
+    surface = [m for m in modes if m["class"] != "bulk"]
+    assert [m["class"] for m in surface] == ["trivial"] * 6 + ["topological"] * 4
+    assert [m["side"] for m in surface] == ["top", "bottom"] * 5
