@@ -64,7 +64,8 @@ def solver_calls(monkeypatch):
         calls.append((tuple(np.asarray(k, dtype=float)), kwargs.get("vectors")))
         return solve(slab, k, *args, **kwargs)
 
-    monkeypatch.setattr(importlib.import_module("slabmodes.solve"), "solve", counting)
+    # Every solve of the pipeline (per k-point or batched) goes through slabmodes.solve._interface.solve.
+    monkeypatch.setattr(importlib.import_module("slabmodes.solve._interface"), "solve", counting)
     return calls
 
 

@@ -180,22 +180,48 @@ def _thresholds_key(th) -> str:
     return json.dumps(asdict(th), sort_keys=True)
 
 
-def _solve_record(fslab, k, window_khz, backend: str, weights_layers: int | None, keep_vectors: bool,
-                  classify=None) -> dict:
-    """Solve one k∥ and reduce it at once to what the outputs read.
+def _wants_vectors(weights_layers, keep_vectors: bool, classify) -> bool:
+    return weights_layers is not None or keep_vectors or classify is not None
+
+
+def _batch_solver():
+    """``iter_solve`` of the solvers (reused solver objects and batched certified counts), or None.
+
+    Looked up at call time, so tests can count solver calls by patching
+    ``slabmodes.solve._interface.solve``, which every path goes through.
+    """
+    solvers = importlib.import_module("slabmodes.solve")
+    if hasattr(solvers, "iter_solve"):
+        return solvers.iter_solve
+    try:
+        return importlib.import_module("slabmodes.solve._batch").iter_solve
+    except (ImportError, AttributeError):
+        return None
+
+
+def _solve_many(fslab, k_points, indices, window_khz, backend: str, vectors: bool):
+    """Yield ``(index, Modes)`` for the k-points ``indices``, one at a time, in order."""
+    batch = _batch_solver()
+    if batch is not None:
+        for i, modes, _ in batch(fslab, k_points, window_khz, vectors=vectors, backend=backend, indices=indices):
+            yield i, modes
+        return
+    solve = importlib.import_module("slabmodes.solve._interface").solve
+    for i in indices:
+        yield int(i), solve(fslab, k_points[i], window_khz, vectors=vectors, backend=backend)
+
+
+def _reduce(fslab, k, modes, weights_layers: int | None, keep_vectors: bool, classify=None) -> dict:
+    """Reduce the modes at one k∥ at once to what the outputs read (vectors only if kept).
 
     ``classify`` is ``(thresholds, projected, zak)`` at this k∥ when the modes are to be
     classified (bulk / trivial / topological, slabmodes.analysis.classify_modes).
     """
-    # Looked up at call time, so tests can count solver calls by patching slabmodes.solve.solve.
-    solvers = importlib.import_module("slabmodes.solve")
     from ..analysis import classify_modes, separate_surfaces, surface_weights
 
-    want_vectors = weights_layers is not None or keep_vectors or classify is not None
-    modes = solvers.solve(fslab, k, window_khz, vectors=want_vectors, backend=backend)
     rec = {"frequencies_hz": modes.frequencies_hz,
            "certified_count": np.int64(len(modes) if modes.certified_count is None else modes.certified_count)}
-    if not want_vectors:
+    if not _wants_vectors(weights_layers, keep_vectors, classify):
         return rec
     layers = weights_layers or 4
     if classify is not None:
@@ -414,22 +440,29 @@ def run_scene(scene, output_dir=None, *, overwrite: bool = False, progress: bool
 
             # ---- solve what the cache did not hold
             t0 = time.perf_counter()
+            groups: dict = {}
+            for kind, label, i in missing:  # one batch per (slab, kind): the solver objects are reused
+                groups.setdefault((kind, label), []).append(i)
             with _thread_limit(scene, size), Progress("solve", len(missing), progress and rank == 0) as bar:
-                for kind, label, i in missing:
+                for (kind, label), indices in groups.items():
                     layers, keep, _ = wanted(kind)
                     window = scene.window_khz if kind == "path" else scene.modes.window_khz
-                    rec = _solve_record(slabs[label], task_k(kind, i), window, scene.backend, layers, keep,
-                                        classify=projection.get(i) if kind == "path" else None)
-                    cache = caches[(kind, label)]
-                    try:
-                        cache.store(task_k(kind, i), rec)
-                    except OSError:
-                        cache.folder = None  # an unwritable cache only costs the resume
-                    records[(kind, label, i)] = rec
-                    solved += 1
-                    bar.advance()
-                    if on_k_point is not None and kind == "path":
-                        on_k_point(label, i)
+                    k_points = scene.k_pi_over_a if kind == "path" else np.atleast_2d(task_k(kind, 0))
+                    classify = th is not None and kind == "path"
+                    for i, modes in _solve_many(slabs[label], k_points, indices, window, scene.backend,
+                                                _wants_vectors(layers, keep, th if classify else None)):
+                        rec = _reduce(slabs[label], task_k(kind, i), modes, layers, keep,
+                                      classify=projection.get(i) if classify else None)
+                        cache = caches[(kind, label)]
+                        try:
+                            cache.store(task_k(kind, i), rec)
+                        except OSError:
+                            cache.folder = None  # an unwritable cache only costs the resume
+                        records[(kind, label, i)] = rec
+                        solved += 1
+                        bar.advance()
+                        if on_k_point is not None and kind == "path":
+                            on_k_point(label, i)
             if missing:
                 stage_seconds["solve"] = time.perf_counter() - t0
         except BaseException as exc:  # noqa: BLE001 - re-raised on every rank by _agree
