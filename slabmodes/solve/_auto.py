@@ -15,7 +15,7 @@ The rule (measured by ``scripts/bench_solvers.py --auto``; see the issue #3 clos
 from __future__ import annotations
 
 from ._dense import dense_window
-from ._scipy import WindowSolver, certified_counts
+from ._scipy import WindowSolver, blas_threads, certified_counts
 
 __all__ = ["auto_window", "choose_backend", "DENSE_MAX_DOF", "DENSE_SHARE", "DENSE_WIDE_MAX_DOF"]
 
@@ -55,6 +55,7 @@ def auto_window(H, window_omega2, vectors: bool, *, solver: WindowSolver | None 
         w, y, c = dense_window(H, tuple(edges_used), vectors)[:3]
         return w, y, c, {"chosen_backend": "dense"}
     solver = solver if solver is not None else WindowSolver(**options)
-    w, y, c, info = solver.solve(H, tuple(edges_used), vectors, blocks=blocks, count=count)
+    with blas_threads(1):
+        w, y, c, info = solver.solve(H, tuple(edges_used), vectors, blocks=blocks, count=count)
     info["chosen_backend"] = "scipy"
     return w, y, c, info

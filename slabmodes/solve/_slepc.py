@@ -77,7 +77,20 @@ class _Matrices:
         self.A.assemble()
         self.shifted = self.A.duplicate(copy=True)
 
+    @classmethod
+    def from_petsc(cls, PETSc, A):
+        """Wrap an assembled (possibly distributed) PETSc matrix."""
+        self = cls.__new__(cls)
+        self.PETSc = PETSc
+        self.n = A.getSize()[0]
+        self.indptr = self.indices = None
+        self.A = A
+        self.shifted = A.duplicate(copy=True)
+        return self
+
     def matches(self, H) -> bool:
+        if self.indptr is None:
+            return False
         return (H.shape[0] == self.n and len(H.indices) == len(self.indices)
                 and np.array_equal(H.indptr, self.indptr) and np.array_equal(H.indices, self.indices))
 
@@ -203,23 +216,25 @@ class SlepcWindowSolver:
     def solve(self, H, window_omega2, vectors: bool, *, count=None, shift=None, **_ignored):
         """Every eigenpair in the window (see :func:`slepc_window`)."""
         H = sp.csr_matrix(H, dtype=float)
-        info = {"factorization": "MUMPS Cholesky (LDL^T) via PETSc"}
         if window_omega2 is None:
             from ._dense import dense_window
 
             w, y, c = dense_window(H, None, vectors)[:3]
-            info["method"] = "dense (whole spectrum requested)"
-            return w, y, c, info
+            return w, y, c, {"method": "dense (whole spectrum requested)"}
+        return self.solve_petsc(self._matrices(H), window_omega2, vectors, count=count, shift=shift, H=H)
+
+    def solve_petsc(self, mats, window_omega2, vectors: bool, *, count=None, shift=None, H=None):
+        """Eigenpairs in the window of a wrapped PETSc matrix (``H`` for dense fall-backs and Rayleigh-Ritz)."""
+        info = {"factorization": "MUMPS Cholesky (LDL^T) via PETSc", "ranks": self.comm.getSize()}
         lo, hi = map(float, window_omega2)
-        mats = self._matrices(H)
         if count is None:
             (c_lo, c_hi), (lo, hi) = self.counts(mats, [lo, hi])
             count = int(c_hi - c_lo)
             info["inertia"] = "MUMPS LDL^T inertia"
-        n = H.shape[0]
+        n = mats.n
         if count == 0:
             return np.zeros(0), (np.zeros((n, 0)) if vectors else None), 0, info
-        if count + 2 >= n // 2:
+        if H is not None and count + 2 >= n // 2:
             from ._dense import dense_window
 
             w, y, _ = dense_window(H, (lo, hi), vectors)[:3]
@@ -249,7 +264,7 @@ class SlepcWindowSolver:
             if cls is ConvergenceError:
                 raise ConvergenceError(message, partial=partial)
             raise CertificationError(message, found=len(w), expected=count, partial=partial)
-        if vectors and len(w):
+        if vectors and len(w) and H is not None:
             # Orthonormalise inside clusters (degenerate pairs), then Rayleigh-Ritz.
             q = np.linalg.qr(y)[0]
             w, c = np.linalg.eigh(q.T @ (H @ q))
