@@ -30,7 +30,7 @@ def _is_root_rank() -> bool:
 
 
 def run(args) -> int:
-    from ..scene import DEFAULT_SCENE, builtin_scenes, default_output_dir, load_scene, run_scene
+    from ..scene import DEFAULT_SCENE, builtin_scenes, default_cache_dir, default_output_dir, load_scene, run_scene
 
     if args.list:
         scenes = builtin_scenes()
@@ -42,7 +42,7 @@ def run(args) -> int:
     if args.check:
         print(f"{scene.source}: valid scene {scene.name!r} with outputs {', '.join(scene.outputs)}")
         return 0
-    cache = None if args.no_cache else (args.cache_dir if args.cache_dir else run_scene.__kwdefaults__["cache_dir"])
+    cache = None if args.no_cache else (args.cache_dir or default_cache_dir())
     result = run_scene(scene, args.output if args.output else default_output_dir(scene), overwrite=args.overwrite,
                        progress=not args.quiet and sys.stderr.isatty(), cache_dir=cache)
     if result is None:  # an MPI rank other than 0: rank 0 reports

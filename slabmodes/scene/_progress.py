@@ -20,6 +20,7 @@ class Progress:
         self.stage, self.total, self.done = stage, total, 0
         self.t0 = time.perf_counter()
         self._last = 0.0
+        self._drawn = -1
 
     def __enter__(self) -> "Progress":
         self._draw(force=True)
@@ -33,9 +34,9 @@ class Progress:
         if not self.enabled:
             return
         now = time.perf_counter()
-        if not force and now - self._last < 0.1 and self.done < self.total:
+        if self._drawn == self.done or (not force and now - self._last < 0.1 and self.done < self.total):
             return
-        self._last = now
+        self._last, self._drawn = now, self.done
         width = 30
         filled = int(width * self.done / self.total)
         self.stream.write(f"\r{self.stage:<12} [{'#' * filled}{'.' * (width - filled)}] "
