@@ -111,3 +111,27 @@ def test_bad_input_is_named():
         degenerate_clusters([2.0, 1.0])
     with pytest.raises(ParameterError, match="surface_weight"):
         localization_metrics(slab, np.ones((slab.n_dof, 1)), surface_weight=0)
+
+
+def test_fitted_decay_length_is_a_bulk_evanescent_channel(model):
+    """The tail of each surface state of a thick slab decays like one bulk evanescent channel.
+
+    Which channel depends on the state's mirror parity (the 140.96 kHz state does not couple to
+    the slowest, 1.83-layer channel, and decays over the next one, 1.62 layers).
+    """
+    from slabmodes.analysis import evanescent_decay_lengths
+
+    slab = Slab(60, model=model).finalized()
+    modes = solve(slab, K_LAUNCH, (60.0, 145.0))
+    f, q, _ = separate_surfaces(slab, modes.frequencies_hz, modes.vectors)
+    loc = localization_metrics(slab, q)
+    surface = np.flatnonzero(loc.side != "none")
+    assert len(surface) == 10
+    channels = evanescent_decay_lengths(model, K_LAUNCH, f[surface])
+    assert np.all(np.isfinite(channels))  # in a gap: no propagating channel
+    for xi, lengths in zip(loc.decay_length_layers[surface], channels):
+        # Closest channel within 5 %: the fit window still carries a little of the faster channels
+        # (worst for the 69.45 kHz state, whose two slowest channels, 0.757 and 0.739 layers, beat).
+        assert np.min(np.abs(lengths - xi) / lengths) < 0.05
+    # On a bulk band a propagating channel appears.
+    assert np.isinf(evanescent_decay_lengths(model, K_LAUNCH, [120e3])[0, 0])

@@ -4,7 +4,8 @@ from .cluster import degenerate_clusters, separate_surfaces
 from .projected import (KZ_PERIOD_PI_OVER_A, ProjectedGap, ProjectedBands, projected_bands, projected_band_ranges,
                         gap_of)
 from .zak import ZAK_ORIGINS, ZakPhases, zak_phases, zak_phase
-from .greens import SIDES, SurfaceBlocks, surface_blocks, surface_green, spectral_function, surface_state_frequencies
+from .greens import (SIDES, SurfaceBlocks, surface_blocks, surface_green, spectral_function, surface_state_frequencies,
+                     evanescent_decay_lengths)
 from .classify import MODE_CLASSES, Thresholds, Classification, classify_modes, surface_states_by_termination
 from .thickness import ThicknessChoice, choose_thickness
 from .nodal import MIRROR_PLANES, NodalRing, ChainPoint, NodalReport, find_nodal_rings, ring_berry_phases
@@ -14,7 +15,7 @@ __all__ = ["layer_energy", "surface_weights", "decay_lengths", "Localization", "
            "KZ_PERIOD_PI_OVER_A", "ProjectedGap", "ProjectedBands", "projected_bands", "projected_band_ranges", "gap_of",
            "ZAK_ORIGINS", "ZakPhases", "zak_phases", "zak_phase",
            "SIDES", "SurfaceBlocks", "surface_blocks", "surface_green", "spectral_function",
-           "surface_state_frequencies",
+           "surface_state_frequencies", "evanescent_decay_lengths",
            "MODE_CLASSES", "Thresholds", "Classification", "classify_modes", "surface_states_by_termination",
            "ThicknessChoice", "choose_thickness",
            "MIRROR_PLANES", "NodalRing", "ChainPoint", "NodalReport", "find_nodal_rings", "ring_berry_phases"]

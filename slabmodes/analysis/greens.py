@@ -33,7 +33,7 @@ from ..errors import ConvergenceError, ParameterError
 from ..units import TWO_PI, hz_to_omega2, omega2_to_hz
 
 __all__ = ["SIDES", "SurfaceBlocks", "surface_blocks", "surface_green", "spectral_function",
-           "surface_state_frequencies"]
+           "surface_state_frequencies", "evanescent_decay_lengths"]
 
 SIDES = ("top", "bottom")
 
@@ -262,3 +262,47 @@ def surface_state_frequencies(model, k_pi_over_a: ArrayLike, termination: str = 
             left = np.where(below, left, mid)
         found.append((lower, upper, np.sort(omega2_to_hz(0.5 * (left + right))) if left.size else np.zeros(0)))
     return found
+
+
+def evanescent_decay_lengths(model, k_pi_over_a: ArrayLike, frequencies_hz: ArrayLike) -> NDArray[np.float64]:
+    """Amplitude decay lengths (layers) of the bulk evanescent channels at each frequency.
+
+    Solutions ``u_l = lambda^l u`` of the layer chain obey
+    ``T^T u_{l-1} + (D0 - omega^2) u_l + T u_{l+1} = 0``: a 12x12 linear eigenproblem for
+    the transfer factor lambda (companion form with ``T^-1``, batched over frequencies).
+    Each channel decays over ``1 / |ln |lambda||`` layers; inside a projected gap
+    all are finite, and a surface state's tail is made of them.
+
+    Parameters
+    ----------
+    model : GranularModel
+    k_pi_over_a : array_like, shape=(2,)
+    frequencies_hz : array_like, shape=(n_f,)
+
+    Returns
+    -------
+    ndarray, shape=(n_f, 6)
+        The six distinct decay lengths per frequency (each |lambda| and 1/|lambda| give the
+        same length), longest first; inf for a propagating channel (on a bulk band).
+    """
+    k = finite_array("k∥", k_pi_over_a, (2,))
+    if k.ndim != 1:
+        raise ParameterError(f"k∥ must be one point (kx, ky), got shape {k.shape}")
+    f = np.atleast_1d(finite_array("frequencies_hz", frequencies_hz, ()))
+    blocks = surface_blocks(model, k)
+    D0, T = blocks.bulk[0], np.swapaxes(blocks.inward[0], 0, 1)  # T couples layer l to l+1
+    if np.linalg.cond(T) > 1e12:
+        raise ParameterError(f"the interlayer coupling is singular at k∥ = {tuple(k)}; "
+                             "evanescent channels need an invertible T")
+    Tinv = np.linalg.inv(T)
+    z = (TWO_PI * f) ** 2
+    companion = np.zeros((f.size, 12, 12))
+    companion[:, :6, 6:] = np.eye(6)
+    companion[:, 6:, :6] = -Tinv @ T.T
+    companion[:, 6:, 6:] = -(Tinv @ D0)[None] + z[:, None, None] * Tinv[None]
+    rate = np.abs(np.log(np.abs(np.linalg.eigvals(companion))))
+    rate = np.sort(rate, axis=1)  # pairs lambda, 1/lambda* share a rate
+    with np.errstate(divide="ignore"):
+        length = 1.0 / rate[:, ::2]
+    length[rate[:, ::2] < 1e-9] = np.inf
+    return np.sort(length, axis=1)[:, ::-1]

@@ -65,9 +65,12 @@ def decay_lengths(profile: NDArray, from_top: NDArray, *, floor: float = 1e-12) 
     (complex decay constants, the two sublattices of the FCC stacking) are
     smoothed by fitting the tail sum ``S_d = sum_{j >= d} e_j`` instead of ``e_d``;
     the fit is a least-squares line through ``log S_d`` over the depths where
-    ``floor < S_d < 0.5`` (past the surface bump, above rounding), up to mid-slab.
-    The slowest decay channel dominates there, which is the one that says how
-    deep the mode reaches.
+    ``floor < S_d < 1e-2`` (past the surface bump, above rounding), up to mid-slab;
+    a mode too deep for three such points is fitted over ``floor < S_d < 0.5``.
+    The slowest decay channel the mode couples to dominates there, which is the one
+    that says how deep it reaches: for the paper's states on a 60-layer slab the
+    fit agrees with a bulk evanescent channel (:func:`evanescent_decay_lengths`)
+    to about 1 %.
 
     Parameters
     ----------
@@ -88,7 +91,8 @@ def decay_lengths(profile: NDArray, from_top: NDArray, *, floor: float = 1e-12) 
     half = max(n // 2, 2)
     tail = np.cumsum(e[:, ::-1], axis=1)[:, ::-1][:, :half]  # S_d, d = 0 .. half-1
     depth = np.arange(half, dtype=float)
-    use = (tail > floor) & (tail < 0.5)
+    deep = (tail > floor) & (tail < 1e-2)
+    use = np.where((deep.sum(axis=1) >= 3)[:, None], deep, (tail > floor) & (tail < 0.5))
     with np.errstate(divide="ignore"):
         y = np.log(np.where(use, tail, 1.0))
     w = use.astype(float)
