@@ -45,9 +45,13 @@ def test_decimation_equals_the_resolvent_of_a_thick_slab_in_the_gap(model):
     G = surface_green(model, K_LAUNCH, f, "wall", broadening_hz=0.0)[0]
     slab = Slab(80, top="wall", bottom="free", model=model).finalized()
     H = slab.mass_scaled(K_LAUNCH).toarray()
+    G_bottom = surface_green(model, K_LAUNCH, f, "fixed", side="bottom", broadening_hz=0.0)[0]
+    flipped = Slab(80, top="free", bottom="fixed", model=model).finalized().mass_scaled(K_LAUNCH).toarray()
     for i, zi in enumerate(z):
         R = np.linalg.inv(zi * np.eye(slab.n_dof) - H)
         np.testing.assert_allclose(G[i], R[-6:, -6:], atol=1e-10 * np.abs(G[i]).max())
+        R = np.linalg.inv(zi * np.eye(slab.n_dof) - flipped)
+        np.testing.assert_allclose(G_bottom[i], R[:6, :6], atol=1e-10 * np.abs(G_bottom[i]).max())
 
 
 def test_vectorised_over_frequencies_and_k(model):
