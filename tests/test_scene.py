@@ -189,13 +189,14 @@ def test_both_stiffness_and_material_is_refused():
         parse_scene(text, "x.toml")
 
 
-def test_output_of_a_missing_module_says_not_available_yet():
-    from slabmodes.scene._stages import unavailable
+def test_output_of_a_missing_module_says_not_available_yet(monkeypatch):
+    """An output whose library module is absent fails validation, naming the module, instead of being skipped."""
+    from slabmodes.scene import _stages
 
-    text = SMALL + '\n[outputs.response]\nfile = "launch.png"\n'
-    if unavailable("response", {}, "slab") is None:
-        pytest.skip("the driven-response module has landed")
-    with pytest.raises(SceneError, match="not available yet"):
+    real = _stages._module
+    monkeypatch.setattr(_stages, "_module", lambda name: None if name == "slabmodes.response" else real(name))
+    text = SMALL + '\n[outputs.response]\nfrequencies_khz = [141.0]\n'
+    with pytest.raises(SceneError, match=r"outputs.response: not available yet: response needs slabmodes.response"):
         parse_scene(text, "x.toml")
 
 
@@ -574,3 +575,27 @@ def test_bulk_projection_is_computed_once_per_k_and_only_for_classification(tmp_
     assert calls == [(1.9, 0.0)]  # one k∥, shared by both slabs
     run_scene(_small(tmp_path, two_slabs.replace("layers = 30", "layers = 24")), tmp_path / "thinner", cache_dir=cache)
     assert calls == [(1.9, 0.0)]  # new slabs, same beads and k∥: the projection comes from the cache
+
+
+def test_response_output_launches_the_surface_state(tmp_path, solver_calls):
+    from slabmodes.scene._stages import unavailable
+
+    if unavailable("response", {}, "slab") is not None:
+        pytest.skip("the driven-response module has not landed")
+    text = """\
+[[slab]]
+label = "free"
+layers = 12
+
+[outputs.response]
+frequencies_khz = [141.0]
+columns = 140
+aperture_columns = 20
+margin_columns = 40
+"""
+    result = run_scene(_small(tmp_path, text), tmp_path / "out", cache_dir=None)
+    assert solver_calls == []  # a forced response needs no eigen-solve
+    data = load_npz(tmp_path / "out" / "response.npz")
+    profile = data["profile__free_141p000khz"]  # energy share per layer from the top, away from the source
+    assert profile[:4].sum() > 0.9  # the topological state carries the field along the free surface
+    assert any("141.000 kHz" in line for line in result.summary())

@@ -276,6 +276,7 @@ class RunResult:
     surface_counts: dict = field(default_factory=dict)
     modes_found: dict = field(default_factory=dict)
     bulk_frequencies_hz: np.ndarray | None = None
+    notes: list = field(default_factory=list)
 
     def summary(self) -> list[str]:
         """A few readable lines: modes found, surface states, time per stage, where the files are."""
@@ -291,6 +292,7 @@ class RunResult:
             lines.append(f"{name}: {n} modes, surface states {how}: {surf}" if c else f"{name}: {n} modes")
         if self.bulk_frequencies_hz is not None:
             lines.append(f"bulk: {self.bulk_frequencies_hz.shape[0]} k-points x 6 bands")
+        lines.extend(self.notes)
         if self.solved or self.cached:
             lines.append(f"k-points: {self.solved} solved, {self.cached} from the cache")
         lines.append("time: " + ", ".join(f"{k} {v:.2f} s" for k, v in self.stage_seconds.items()))
@@ -311,6 +313,8 @@ class _Context:
     slabs: dict = field(default_factory=dict)
     spectral: tuple | None = None
     nodal: object = None
+    responses: dict = field(default_factory=dict)
+    response_summary: list = field(default_factory=list)
     bulk_frequencies_hz: np.ndarray | None = None
 
 
@@ -534,6 +538,16 @@ def run_scene(scene, output_dir=None, *, overwrite: bool = False, progress: bool
                 bar.advance()
             stage_seconds["spectral"] = time.perf_counter() - t0
 
+        # ---- driven response of a ribbon to the phased source (no eigen-solve)
+        if "response" in scene.outputs:
+            from ._stages import driven_responses
+
+            t0 = time.perf_counter()
+            with Progress("response", 1, progress) as bar:
+                ctx.responses = driven_responses(scene, slabs, scene.outputs["response"])
+                bar.advance()
+            stage_seconds["response"] = time.perf_counter() - t0
+
         # ---- nodal rings of the bulk (bulk scenes)
         if "nodal_lines" in scene.outputs:
             from ..analysis.nodal import find_nodal_rings
@@ -571,4 +585,4 @@ def run_scene(scene, output_dir=None, *, overwrite: bool = False, progress: bool
     files = [staging.final / Path(f).relative_to(staging.folder) for f in files]
     return RunResult(output_dir=staging.final, files=files, stage_seconds=stage_seconds, solved=solved,
                      cached=cached, bands=ctx.bands, surface_counts=counts, modes_found=found,
-                     bulk_frequencies_hz=ctx.bulk_frequencies_hz)
+                     bulk_frequencies_hz=ctx.bulk_frequencies_hz, notes=ctx.response_summary)

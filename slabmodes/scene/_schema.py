@@ -164,6 +164,22 @@ def k_points() -> Check:
     return check
 
 
+def real_list(*, positive: bool = False) -> Check:
+    def check(value, where):
+        if not isinstance(value, list) or not value:
+            raise where.bad(value, "must be a non-empty list of numbers")
+        return [real(positive=positive)(v, where) for v in value]
+    return check
+
+
+def text_list(options: tuple[str, ...]) -> Check:
+    def check(value, where):
+        if not isinstance(value, list) or not value:
+            raise where.bad(value, f"must be a non-empty list of {', '.join(map(repr, options))}")
+        return [one_of(options)(v, where) for v in value]
+    return check
+
+
 def _did_you_mean(word: str, options) -> str:
     close = difflib.get_close_matches(word, list(options), n=1, cutoff=0.6)
     return f"; did you mean {close[0]!r}?" if close else ""
@@ -287,7 +303,21 @@ OUTPUT_KEYS = {
         "broadening_khz": Key(real(positive=True), 0.2),
         "n_frequencies": Key(integer(minimum=2, maximum=20000), 400),
     },
-    "response": {"file": Key(filename((".png",)), "response.png")},
+    "response": {
+        "file": Key(filename((".png", ".pdf")), "response.png"),
+        "data": Key(filename((".npz",)), "response.npz"),
+        "frequencies_khz": Key(real_list(positive=True), required=True),
+        "columns": Key(integer(minimum=8), 400),
+        "k_x_pi_over_a": Key(real(), 1.9),
+        "k_y_pi_over_a": Key(real(), 0.0),
+        # Layers below the top surface of the driven layer: 2 = the ante-penultimate (the paper's).
+        "source_depth_layers": Key(integer(minimum=0), 2),
+        "aperture_columns": Key(integer(minimum=1), 40),
+        "components": Key(text_list(("fx", "fy", "fz", "mx", "my", "mz")), ["fz"]),
+        "margin_columns": Key(integer(minimum=0), 100),
+        "margin_loss": Key(real(minimum=0.0), 1.0),
+        "backend": Key(one_of(("scipy", "petsc")), "scipy"),
+    },
     "nodal_lines": {
         "file": Key(filename((".json",)), "nodal_rings.json"),
         "table": Key(filename((".txt",)), "nodal_rings.txt"),
@@ -514,8 +544,6 @@ def parse_scene(text_: str, source: str = "<scene>") -> Scene:
     else:
         bulk_path = None
         slabs = _slabs(raw["slab"], where.child("slab"))
-        if "k" not in raw and "modes" not in raw.get("outputs", {}):
-            raise where.error("a slab scene needs a [k] table (path, points or grid)")
         k, k_path = _k_points(raw["k"], where.child("k")) if "k" in raw else (np.zeros((0, 2)), None)
         kind = "slab"
     outputs = _outputs(raw.get("outputs", {}), where.child("outputs"), kind)
@@ -544,6 +572,15 @@ def _cross_checks(outputs: dict, where: Where, kind: str, k, k_path) -> None:
     for name in ("band_plot", "spectral_map"):
         if kind == "slab" and name in outputs and k_path is None:
             raise where.child(name).error("needs the k-points to form a path (k.path or several k.points)")
+    if kind == "slab" and "response" in outputs:
+        o = outputs["response"]
+        # Between the margins: the aperture, a guard of half an aperture on each side (near field),
+        # and a few columns beyond where the propagating field is measured.
+        needed = 2 * o["margin_columns"] + 2 * o["aperture_columns"] + 4
+        if o["columns"] < needed:
+            raise where.child("response").child("columns").error(
+                f"got {o['columns']}; must be >= 2 margin_columns + 2 aperture_columns + 4 = {needed} (room to "
+                f"measure the field away from the source, between the absorbing margins)")
     if kind == "slab" and "nodal_lines" in outputs:
         raise where.child("nodal_lines").error("is only available for [bulk] scenes (the rings are a bulk property)")
     if kind == "bulk":

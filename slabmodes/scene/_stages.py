@@ -57,7 +57,10 @@ def unavailable(name: str, options: dict, scene_kind: str) -> str | None:
             return "spectral_map needs the surface Green's function of slabmodes.analysis (surface-physics issue)"
         return None
     if name == "response":
-        return "response needs slabmodes.response (driven-response issue)"
+        if not _has("slabmodes.response", "sweep", "Ribbon", "PhasedSource", "AbsorbingMargins",
+                    "penetration_depth", "surface_fraction"):
+            return "response needs slabmodes.response (driven-response issue)"
+        return None
     if name == "nodal_lines":
         if not _has("slabmodes.analysis.nodal", "find_nodal_rings"):
             return "nodal_lines needs slabmodes.analysis.nodal (nodal-rings issue)"
@@ -291,5 +294,65 @@ def write_nodal_lines(ctx, options: dict, folder: Path) -> list[Path]:
     return written
 
 
-WRITERS = {"nodal_lines": write_nodal_lines, "spectral_map": write_spectral_map, "band_plot": write_band_plot, "result": write_result, "localization_table": write_localization_table,
+def driven_responses(scene, fslabs: dict, options: dict) -> dict:
+    """``{slab label: [DrivenResponse per frequency]}`` of the phased source (slabmodes.response)."""
+    from ..response import AbsorbingMargins, PhasedSource, Ribbon, sweep
+
+    out = {}
+    margins = AbsorbingMargins(columns=options["margin_columns"], loss=options["margin_loss"])
+    for spec in scene.slabs:
+        ribbon = Ribbon(spec.layers, options["columns"], top=spec.top, bottom=spec.bottom, model=scene.model)
+        layer = max(spec.layers - 1 - options["source_depth_layers"], 0)
+        source = PhasedSource(k_x_pi_over_a=options["k_x_pi_over_a"], layer=layer,
+                              aperture_columns=options["aperture_columns"], components=tuple(options["components"]))
+        out[spec.label] = sweep(ribbon, np.asarray(options["frequencies_khz"]) * 1e3, source, margins,
+                                k_y_pi_over_a=options["k_y_pi_over_a"], backend=options["backend"])
+    return out
+
+
+def write_response(ctx, options: dict, folder: Path) -> list[Path]:
+    """Field maps |u| in the x-z plane per (slab, frequency) as one figure, and the data as NPZ."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from ..response import penetration_depth, surface_fraction
+
+    cases = [(label, r) for label, rs in ctx.responses.items() for r in rs]
+    n_f = len(options["frequencies_khz"])
+    n_s = len(ctx.responses)
+    fig = Figure(figsize=(5.5 * n_f, 2.6 * n_s + 0.6))
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(n_s, n_f, squeeze=False)
+    arrays = {}
+    a = ctx.scene.model.lattice_constant
+    for j, (label, r) in enumerate(cases):
+        ax = axes[j // n_f][j % n_f]
+        u = r.displacement_map()
+        x = np.arange(u.shape[1]) * 0.5  # columns are a/2 apart: x in units of a
+        z = np.arange(u.shape[0]) * 0.5
+        ax.pcolormesh(x, z, u / max(u.max(), np.finfo(float).tiny), shading="nearest", cmap="inferno",
+                      vmin=0, vmax=1, rasterized=True)
+        depth = penetration_depth(r)
+        frac = surface_fraction(r, ctx.scene.surface_layers)
+        ax.set_title(f"{label or 'slab'}: {r.frequency_khz:.2f} kHz, top-{ctx.scene.surface_layers} share {frac:.2f}, "
+                     f"depth {depth.centroid_depth_m / a:.2f} a", fontsize=8)
+        ax.set_xlabel("x (a)")
+        ax.set_ylabel("z (a)")
+        tag = f"{_slug(label)}_{r.frequency_khz:.3f}khz".replace(".", "p")
+        arrays[f"displacement_map_m__{tag}"] = u
+        arrays[f"rotation_map_rad__{tag}"] = r.rotation_map()
+        arrays[f"profile__{tag}"] = depth.profile
+        ctx.response_summary.append(f"{label or 'slab'} at {r.frequency_khz:.3f} kHz: surface share {frac:.3f}, "
+                                    f"centroid depth {depth.centroid_depth_m / a:.2f} a, residual {r.residual:.1e}")
+    fig.tight_layout()
+    path = folder / options["file"]
+    fig.savefig(path, dpi=150)
+    data = folder / options["data"]
+    np.savez(data, **arrays, metadata_json=json.dumps(dict(_metadata(ctx), response=options,
+                                                           units={"displacement_map_m": "m",
+                                                                  "rotation_map_rad": "rad", "profile": "1"})))
+    return [path, data]
+
+
+WRITERS = {"response": write_response, "nodal_lines": write_nodal_lines, "spectral_map": write_spectral_map, "band_plot": write_band_plot, "result": write_result, "localization_table": write_localization_table,
            "modes": write_modes}
