@@ -93,7 +93,7 @@ def test_paper_states_on_a_free_surface(free_classification, model):
     # Evidence by the semi-infinite Green's function: free and wall keep two states each in the
     # 138.4-145.5 kHz gap; the fixed termination keeps none at this k∥.
     gap = int(c.gap_index[np.argmax(c.mode_class == "topological")])
-    counts = {t: len(c.persistence["top"][t][gap]) for t in ("free", "wall", "fixed")}
+    counts = {t: len(c.persistence[t][gap]) for t in ("free", "wall", "fixed")}
     assert counts == {"free": 2, "wall": 2, "fixed": 0}
     slab = Slab(60, model=model).finalized()
     strict = classify_modes(slab, K_LAUNCH, modes.frequencies_hz, modes.vectors,

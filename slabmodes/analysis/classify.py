@@ -96,8 +96,8 @@ class Classification:
         Zak phase (0.0 / 1.0, units of pi) of the band group below the mode's gap; None
         outside gaps or where undefined.
     persistence : dict or None
-        ``{termination: {gap_index: surface-state frequencies (Hz) on this slab's side}}``
-        from the semi-infinite Green's function, for the gaps that hold modes.
+        ``{termination: {gap_index: surface-state frequencies (Hz)}}`` of a semi-infinite
+        crystal (Green's function poles), for the gaps that hold localized modes.
     projected : ProjectedBands
     zak : ZakPhases
     thresholds : Thresholds
@@ -201,12 +201,12 @@ def classify_modes(slab, k_pi_over_a: ArrayLike, frequencies_hz: ArrayLike, vect
     persists = np.ones(f.size, bool)
     if persistence or th.require_persistence:
         used = sorted(set(int(g) for g in gap[localized & in_gap]))
-        evidence = {}
-        for which in ("top", "bottom"):
-            states = surface_states_by_termination(slab.model, k, [pb.gaps[g] for g in used], side=which)
-            evidence[which] = {t: {g: states[t][i] for i, g in enumerate(used)} for t in states}
+        # One side suffices: the top and bottom surfaces of a termination are mirror images with
+        # the same surface states (tests/test_greens.py).
+        states = surface_states_by_termination(slab.model, k, [pb.gaps[g] for g in used], side="top")
+        evidence = {t: {g: states[t][i] for i, g in enumerate(used)} for t in states}
         for i in np.flatnonzero(localized & in_gap):
-            persists[i] = all(len(evidence[side[i]][t][int(gap[i])]) > 0 for t in evidence[side[i]])
+            persists[i] = all(len(evidence[t][int(gap[i])]) > 0 for t in evidence)
     topo = localized & in_gap & np.array([z == 1.0 for z in zak_of_mode], bool)
     if th.require_persistence:
         topo &= persists
