@@ -1,0 +1,228 @@
+"""Sparse backends against the dense reference: counts by inertia, frequencies, vectors, robustness, batches.
+
+Tolerances: frequencies agree with dense LAPACK to 1e-10 relative (the issue's
+bound; both are backward stable, so the difference is ~1e-14 in practice);
+residuals ``||Kx - w^2 Mx|| / (||K|| ||x||)`` below 1e-11 (a few hundred ulps:
+shift-invert Lanczos at tol=0 plus a Rayleigh-Ritz step).
+"""
+import sys
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+from slabmodes.assembly import TERMINATIONS, Slab
+from slabmodes.errors import BackendUnavailableError, ConvergenceError
+from slabmodes.model import GranularModel, Stiffness
+from slabmodes.solve import BACKENDS, solve, solve_matrix, solve_path
+from slabmodes.solve._inertia import counts_below, from_layer_blocks, from_sparse, window_counts
+from slabmodes.units import hz_to_omega2
+
+try:
+    from slabmodes.solve._slepc import available as _slepc_available
+
+    HAVE_SLEPC = _slepc_available()
+except Exception:  # pragma: no cover
+    HAVE_SLEPC = False
+
+SPARSE = ["scipy", "auto", pytest.param("slepc", marks=pytest.mark.skipif(not HAVE_SLEPC, reason="no petsc4py"))]
+PAIRS = [(t, b) for t in TERMINATIONS for b in TERMINATIONS]
+RTOL = 1e-10
+RESIDUAL_MAX = 1e-11
+
+
+def _dense_all(slab, k):
+    return np.linalg.eigvalsh(slab.mass_scaled(k).toarray())
+
+
+def _compare(slab, k, window, backend, **options):
+    ref = solve(slab, k, window, backend="dense")
+    got = solve(slab, k, window, backend=backend, **options)
+    assert got.certified_count == len(got) == len(ref)
+    np.testing.assert_allclose(got.frequencies_hz, ref.frequencies_hz, rtol=RTOL)
+    if len(got):
+        assert got.residuals.max() < RESIDUAL_MAX
+        q = got.vectors
+        gram = q.conj().T @ (slab.mass_diagonal[:, None] * q)
+        np.testing.assert_allclose(gram, np.eye(len(got)), atol=1e-9)
+    return got
+
+
+# ---------------------------------------------------------------------------------------------- inertia
+@pytest.mark.parametrize("top,bottom", PAIRS)
+def test_inertia_counts_equal_dense_counts_for_every_termination_pair(top, bottom, rng):
+    slab = Slab(int(rng.integers(1, 24)), top, bottom).finalized()
+    k = np.vstack([[0.0, 0.0], [1.9, 0.0], rng.uniform(-2, 2, size=(3, 2))])
+    edges = hz_to_omega2(np.array([-1.0, 1.0, 50e3, 72e3, 138.5e3, 141e3, 145.4e3, 190e3, 300e3]))
+    counts, ambiguous = counts_below(from_layer_blocks(slab.layer_blocks(k)), edges)
+    for i, kk in enumerate(k):
+        lam = _dense_all(slab, kk)
+        # k=0 zero modes sit at +-1e-5 rad^2/s^2 by rounding: the edges at +-1 kHz are far from them.
+        np.testing.assert_array_equal(counts[i], (lam[None, :] < edges[:, None]).sum(axis=1))
+
+
+def test_generic_matrix_gets_its_block_structure_back(rng):
+    """solve_matrix without layers: 6x6 blocks found from the pattern, and any other narrow band (padded)."""
+    slab = Slab(13, "wall", "free").finalized()
+    H = slab.mass_scaled([0.7, -0.2])
+    lam = _dense_all(slab, [0.7, -0.2])
+    edges = np.quantile(lam, [0.1, 0.37, 0.5, 0.93]) + 1.0
+    for b in (None, 12, 17):
+        blocks = from_sparse(H, block_size=b)
+        assert blocks is not None
+        counts, _ = counts_below(blocks, edges)
+        np.testing.assert_array_equal(counts[0], (lam[None, :] < edges[:, None]).sum(axis=1))
+    assert from_sparse(H, block_size=5) is None  # not block tridiagonal in 5x5 blocks
+    assert from_sparse(H).diagonal.shape[1] == 3  # bottom, interior, top: the slab's own block types
+
+
+def test_edge_exactly_on_an_eigenvalue_is_counted_inside():
+    """(lo, hi]: an eigenvalue on hi counts, on lo does not; the singular factorization is moved, not trusted."""
+    lam = np.arange(1.0, 41.0)
+    H = sp.diags(lam).tocsr()
+    counts, used = window_counts(from_sparse(H), np.array([[5.0, 17.0]]))
+    assert counts.tolist() == [[5, 17]]
+    assert np.all(used > [5.0, 17.0])
+
+
+# ---------------------------------------------------------------------------------------------- backends
+@pytest.mark.parametrize("backend", SPARSE)
+@pytest.mark.parametrize("top,bottom", PAIRS)
+def test_backend_equals_dense_at_random_k_for_every_termination_pair(backend, top, bottom, rng):
+    slab = Slab(42, top, bottom).finalized()
+    _compare(slab, [1.9, 0.0], (138.5, 145.4), backend)  # the gap: surface states only
+    _compare(slab, [1.9, 0.0], (69.0, 73.0), backend)  # trivial surface states among bulk bands
+    _compare(slab, rng.uniform(-2, 2, size=2), (138.5, 145.4), backend)
+
+
+@pytest.mark.parametrize("backend", SPARSE)
+def test_wide_window_is_sliced_and_complete(backend):
+    slab = Slab(60, "fixed", "free").finalized()
+    got = _compare(slab, [0.4, 0.1], (120.0, 160.0), backend, max_slice_modes=16)
+    assert len(got) > 60
+
+
+@given(kn=st.floats(0.5e8, 8e8), ks_ratio=st.floats(0.2, 0.9), gt=st.floats(0.5, 20.0), gb=st.floats(0.5, 20.0),
+       kx=st.floats(-2, 2), ky=st.floats(-2, 2), lo_q=st.floats(0.05, 0.9), width_q=st.floats(0.005, 0.08),
+       pair=st.sampled_from(PAIRS))
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+def test_scipy_equals_dense_for_random_stiffness_sets(kn, ks_ratio, gt, gb, kx, ky, lo_q, width_q, pair):
+    model = GranularModel(stiffness=Stiffness(kn, ks_ratio * kn, gt, gb))
+    slab = Slab(30, *pair, model=model).finalized()
+    f = np.sort(np.abs(solve(slab, [kx, ky], vectors=False).frequencies_khz))
+    lo = np.quantile(f, lo_q)
+    hi = lo + width_q * (f[-1] - f[0]) + 1e-3
+    _compare(slab, [kx, ky], (lo, hi), "scipy")
+
+
+@pytest.mark.parametrize("backend", SPARSE)
+def test_empty_window_returns_no_modes(backend):
+    slab = Slab(40).finalized()
+    got = solve(slab, [1.9, 0.0], (142.0, 145.0), backend=backend)
+    assert len(got) == got.certified_count == 0
+    assert got.vectors.shape == (slab.n_dof, 0) and got.residuals.shape == (0,)
+
+
+@pytest.mark.parametrize("backend", SPARSE)
+def test_zero_modes_at_gamma_with_a_window_including_zero(backend):
+    """k∥ = 0: three rigid translations; the window centre (0) is a (numerically) singular shift."""
+    slab = Slab(40, "free", "free").finalized()
+    got = solve(slab, [0.0, 0.0], (-0.5, 0.5), backend=backend)
+    ref = solve(slab, [0.0, 0.0], (-0.5, 0.5), backend="dense")
+    assert got.certified_count == len(got) == len(ref) == 3
+    # Exact zeros come out as +-mHz of rounding (omega^2 ~ 1e-16 ||H||): compare in absolute terms.
+    assert np.abs(got.frequencies_hz).max() < 1.0
+    assert got.residuals.max() < RESIDUAL_MAX
+
+
+def test_shift_exactly_on_an_eigenvalue_is_moved():
+    lam = (2 * np.pi * 100.0 * np.arange(1, 301)) ** 2
+    f, x, res, count, info = solve_matrix(sp.diags(lam).tocsr(), np.ones(300), (450.0, 1050.0), backend="scipy",
+                                          shift=lam[6])
+    np.testing.assert_allclose(f, [500, 600, 700, 800, 900, 1000], rtol=1e-12)
+    assert count == 6 and info["shift_moves"] >= 1 and res.max() < 1e-12
+
+
+def test_identical_terminations_keep_both_members_of_each_degenerate_pair():
+    slab = Slab(120, "wall", "wall").finalized()
+    got = solve(slab, [1.9, 0.0], (138.5, 145.4), backend="scipy")
+    ref = solve(slab, [1.9, 0.0], (138.5, 145.4), backend="dense", vectors=False)
+    assert got.certified_count == len(got) == len(ref) and len(got) % 2 == 0
+    np.testing.assert_allclose(got.frequencies_hz, ref.frequencies_hz, rtol=RTOL)
+    np.testing.assert_allclose(got.frequencies_hz[0::2], got.frequencies_hz[1::2], rtol=1e-12)
+
+
+def test_non_convergence_raises_with_the_converged_part():
+    slab = Slab(60).finalized()
+    with pytest.raises(ConvergenceError) as caught:
+        solve(slab, [0.3, 0.1], (130, 150), backend="scipy", maxiter=1, max_depth=0, ncv_min=4, ncv_factor=1)
+    partial = caught.value.partial
+    assert 0 < len(partial) < partial.certified_count
+    assert partial.residuals.max() < RESIDUAL_MAX  # what it hands back is converged
+    ref = solve(slab, [0.3, 0.1], (130, 150), backend="dense", vectors=False).frequencies_hz
+    assert np.all(np.min(np.abs(partial.frequencies_hz[:, None] / ref[None, :] - 1), axis=1) < 1e-10)
+
+
+def test_general_matrix_without_layer_structure_is_counted_and_solved(rng):
+    """A random banded SPD-shifted matrix: block inertia over its own band, scipy vs dense."""
+    n, b = 500, 4
+    diagonals = [rng.standard_normal(n - abs(d)) for d in range(-b, b + 1)]
+    A = sp.diags(diagonals, range(-b, b + 1)).tocsr()
+    K = (A + A.T) * 1e9 + sp.identity(n) * 1e10
+    m = rng.uniform(1, 2, n)
+    f_all = solve_matrix(K, m, None, backend="dense", vectors=False)[0]
+    lo, hi = np.quantile(np.abs(f_all), [0.4, 0.45])
+    ref = solve_matrix(K, m, (lo, hi), backend="dense")
+    got = solve_matrix(K, m, (lo, hi), backend="scipy")
+    assert got[3] == len(got[0]) == len(ref[0])
+    np.testing.assert_allclose(got[0], ref[0], rtol=RTOL)
+    assert "block LDL^T" in got[4]["inertia"]
+
+
+def test_splu_orderings_agree_with_the_banded_factorization():
+    slab = Slab(50).finalized()
+    for factorization in ("natural", "colamd"):
+        _compare(slab, [1.9, 0.0], (138.5, 145.4), "scipy", factorization=factorization)
+
+
+def test_slepc_without_petsc_says_how_to_install(monkeypatch):
+    from slabmodes.solve import _slepc
+
+    monkeypatch.setitem(sys.modules, "petsc4py", None)  # import petsc4py -> ImportError
+    with pytest.raises(BackendUnavailableError, match="setup.sh"):
+        _slepc.petsc_modules()
+    with pytest.raises(BackendUnavailableError, match="petsc4py"):
+        solve(Slab(30).finalized(), [1.9, 0.0], (138.5, 145.4), backend="slepc")
+
+
+def test_registry_names_every_backend():
+    assert set(BACKENDS) >= {"dense", "scipy", "slepc", "auto"}
+
+
+# ---------------------------------------------------------------------------------------------- batches
+@pytest.mark.parametrize("backend", SPARSE)
+def test_path_batch_equals_dense_and_streams_in_order(backend, capsys):
+    slab = Slab(40, "free", "fixed").finalized()
+    k = np.column_stack([np.linspace(0, 2, 7), np.zeros(7)])
+    seen = []
+    got = solve_path(slab, k, (138.5, 145.4), backend=backend, on_result=lambda r: seen.append(r.index),
+                     progress=True, comm=None)
+    ref = solve_path(slab, k, (138.5, 145.4), backend="dense", comm=None)
+    assert seen == list(range(7))
+    np.testing.assert_array_equal(got.certified_counts, ref.certified_counts)
+    np.testing.assert_array_equal(got.k_index, ref.k_index)
+    np.testing.assert_allclose(got.frequencies_hz, ref.frequencies_hz, rtol=RTOL)
+    # Surface weights summed over a k-point do not depend on the basis inside degenerate pairs.
+    for i in range(7):
+        sel = got.k_index == i
+        np.testing.assert_allclose(got.weight_top[sel].sum(), ref.weight_top[sel].sum(), atol=1e-8)
+    assert got.residuals.max() < RESIDUAL_MAX
+    assert "7/7" in capsys.readouterr().err
+
+
+def test_path_without_weights_gives_frequencies_only():
+    slab = Slab(40).finalized()
+    got = solve_path(slab, [[1.9, 0.0], [2.0, 0.0]], (138.5, 145.4), weights=False, backend="scipy", comm=None)
+    assert got.weight_top is None and got.residuals is None
+    assert got.certified_counts.tolist() == [4, 4]
