@@ -36,7 +36,9 @@ def add_arguments(parser):
     src.add_argument("--bottom", choices=TERMINATIONS, default="free", help="bottom termination (default free)")
     src.add_argument("--half-width", type=positive_float, default=0.5, metavar="DF",
                      help="half width in kHz of the window solved around --frequency (default 0.5, widened if empty)")
-    src.add_argument("--backend", choices=tuple(BACKENDS), default="dense", help="eigensolver (default dense)")
+    default_backend = "auto" if "auto" in BACKENDS else "dense"
+    src.add_argument("--backend", choices=tuple(BACKENDS), default=default_backend,
+                     help=f"eigensolver (default {default_backend})")
     add_model_arguments(parser)
     out = parser.add_argument_group("output")
     out.add_argument("--format", nargs="+", choices=FORMATS, default=list(FORMATS), dest="formats",
