@@ -131,3 +131,5 @@ def test_slab_json_carries_the_classification(capsys):
     surface = [m for m in modes if m["class"] != "bulk"]
     assert [m["class"] for m in surface] == ["trivial"] * 6 + ["topological"] * 4
     assert [m["side"] for m in surface] == ["top", "bottom"] * 5
+    # Robustness evidence: free and wall surfaces keep states in both gaps, fixed in neither.
+    assert all(m["gap_terminations"] == ["free", "wall"] for m in surface)

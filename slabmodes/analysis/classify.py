@@ -126,11 +126,17 @@ class Classification:
         out = []
         for i in range(len(self.mode_class)):
             xi = loc.decay_length_layers[i]
+            g = int(self.gap_index[i])
+            # Terminations whose semi-infinite surface has a state in this mode's gap (evidence of
+            # robustness), for localized in-gap modes when persistence was computed.
+            persists = None
+            if self.persistence is not None and self.side[i] != "none" and g >= 0:
+                persists = [t for t, by_gap in self.persistence.items() if len(by_gap.get(g, ())) > 0]
             out.append({"class": str(self.mode_class[i]), "side": str(self.side[i]),
                         "decay_length_layers": float(xi) if np.isfinite(xi) else None,
                         "decay_length_m": float(loc.decay_length_m[i]) if np.isfinite(xi) else None,
                         "in_gap": bool(self.in_gap[i]),
-                        "zak_phase": self.zak_phase_pi[i],
+                        "zak_phase": self.zak_phase_pi[i], "gap_terminations": persists,
                         "weight_top": float(loc.weight_top[i]), "weight_bottom": float(loc.weight_bottom[i]),
                         "translation_share": float(loc.translation_share[i]),
                         "inverse_participation": float(loc.inverse_participation[i])})
