@@ -94,7 +94,8 @@ def load_scene(path_or_name) -> Scene:
             raise SceneError(f"scene {name}: not a file")
         from difflib import get_close_matches
 
-        close = get_close_matches(name, list(builtin_scenes()), n=1, cutoff=0.6)
+        names = list(builtin_scenes())
+        close = [n for n in names if n.startswith(name)][:1] or get_close_matches(name, names, n=1, cutoff=0.6)
         hint = f"; did you mean the built-in scene {close[0]!r}?" if close else ""
         raise SceneError(f"scene {name}: no such file and no built-in scene of that name{hint} "
                          f"(built-in: {', '.join(builtin_scenes())})")
