@@ -1,0 +1,92 @@
+"""Files of a driven response: x-z field maps (PNG) and the bead field (VTK .vtu).
+
+Both writers write to a temporary name beside the target and rename it, so a
+failed write leaves nothing half-done.
+"""
+from __future__ import annotations
+
+import os
+import tempfile
+
+import numpy as np
+
+from ..errors import OutputError
+
+__all__ = ["write_field_png", "write_field_vtu"]
+
+
+def _atomic(path, write, suffix):
+    path = os.fspath(path)
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        raise OutputError(f"output folder does not exist: {folder}")
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=suffix, dir=folder)
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def write_field_png(response, path, *, title: str | None = None, log_scale: bool = False) -> None:
+    """Maps of ``|u|`` and ``|w|`` per bead in the x-z plane, one panel each (matplotlib Agg).
+
+    Dashed lines mark the inner edges of the absorbing margins, white ticks the driven beads.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    ribbon = response.ribbon
+    a = ribbon.model.lattice_constant
+    half = 0.5 / 1.0  # sites are a/2 apart; axes in units of a
+    extent = (-0.25, (ribbon.n_columns - 0.5) * half, -0.25, (ribbon.n_layers - 0.5) * half)
+    maps = [(response.displacement_map(), "|u| (m)"), (response.rotation_map(), "|w| (rad)")]
+    fig, axes = plt.subplots(2, 1, figsize=(11, 1.2 + 2 * max(1.2, 6.0 * ribbon.n_layers / ribbon.n_columns) + 2),
+                             constrained_layout=True)
+    for ax, (m, label) in zip(axes, maps):
+        data = np.log10(np.maximum(m, m.max() * 1e-8)) if log_scale and m.max() > 0 else m
+        im = ax.imshow(data, origin="lower", extent=extent, aspect="auto", cmap="inferno", interpolation="nearest")
+        fig.colorbar(im, ax=ax, label=("log10 " + label) if log_scale else label)
+        w = response.margins.columns
+        for col in (w - 0.5, ribbon.n_columns - w - 0.5):
+            ax.axvline(col * half, color="cyan", ls="--", lw=0.8)
+        src_cols = response.source.driven_columns(ribbon)
+        layer = response.source.driven_layer(ribbon)
+        ax.plot(src_cols * half, np.full(len(src_cols), layer * half), "|", color="white", ms=3)
+        ax.set_xlabel("x / a")
+        ax.set_ylabel("z / a")
+    fig.suptitle(title or (f"{ribbon.n_layers} layers, top {ribbon.top}, f = {response.frequency_khz:.3f} kHz, "
+                           f"k_x = {response.source.k_x_pi_over_a:g} pi/a (a = {a * 1e3:.3g} mm)"))
+    try:
+        _atomic(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"), ".png")
+    finally:
+        plt.close(fig)
+
+
+def write_field_vtu(response, path) -> None:
+    """The bead field as VTK unstructured points (meshio): one vertex per site, at y = 0 or a/2.
+
+    Point data: ``u_real``, ``u_imag``, ``w_real``, ``w_imag`` (3-vectors), ``u_abs``, ``w_abs``,
+    ``energy`` (kinetic-energy density), ``loss`` (margin loss factor), ``layer``, ``column``.
+    """
+    import meshio
+
+    ribbon = response.ribbon
+    q = response.field
+    points = ribbon.site_positions()
+    cells = [("vertex", np.arange(ribbon.n_sites).reshape(-1, 1))]
+    m = ribbon.mass_diagonal[:6]
+    data = {
+        "u_real": q[:, :3].real.copy(), "u_imag": q[:, :3].imag.copy(),
+        "w_real": q[:, 3:].real.copy(), "w_imag": q[:, 3:].imag.copy(),
+        "u_abs": np.linalg.norm(q[:, :3], axis=1), "w_abs": np.linalg.norm(q[:, 3:], axis=1),
+        "energy": (np.abs(q) ** 2 * m).sum(axis=1),
+        "loss": response.margins.site_loss(ribbon),
+        "layer": ribbon.site_layer.astype(np.int32), "column": ribbon.site_column.astype(np.int32),
+    }
+    mesh = meshio.Mesh(points, cells, point_data=data)
+    _atomic(path, lambda tmp: meshio.write(tmp, mesh, file_format="vtu"), ".vtu")
