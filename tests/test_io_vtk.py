@@ -140,6 +140,16 @@ def test_select_mode_solves_a_narrow_window_and_agrees_with_the_full_spectrum():
     by_index, i = select_mode(slab, [1.9, 0.0], index=100)
     assert by_index.frequencies_khz[i] == pytest.approx(full[100], rel=1e-10)
     assert len(by_index) <= 2
+    # Indices are found by inertia counts, not a solve: every one agrees with the full spectrum, and
+    # the two members of a degenerate top/bottom pair are two different (orthogonal) modes.
+    pair = np.flatnonzero(np.abs(full - 140.9558) < 1e-3)
+    assert len(pair) == 2
+    picked = [select_mode(slab, [1.9, 0.0], index=int(j)) for j in (0, 57, *pair, len(full) - 1)]
+    for (m, j), expected in zip(picked, full[[0, 57, *pair, len(full) - 1]]):
+        assert m.frequencies_khz[j] == pytest.approx(expected, rel=1e-10)
+    (ma, a), (mb, b) = picked[2], picked[3]
+    overlap = ma.vectors[:, a].conj() @ (slab.mass_diagonal * mb.vectors[:, b])
+    assert abs(overlap) < 1e-8
     with pytest.raises(ParameterError):
         select_mode(slab, [1.9, 0.0])
 

@@ -160,6 +160,37 @@ def mode_shape(slab, modes, index: int = 0, *, cells=(6, 6), amplitude_m: float 
                      cells=(n_x, n_y), amplitude_m=amplitude_m, info=info)
 
 
+def _bracket_by_inertia(slab, k, index: int, *, sections: int = 64, rtol: float = 1e-9):
+    """Frequency (kHz) of mode ``index`` and a tiny window around it, by counting, not solving.
+
+    Sylvester's law of inertia gives the number of eigenvalues below any shift from one
+    block LDL^T of the 6x6 layer blocks (O(N), vectorised over shifts); multisection with
+    ``sections`` shifts per round narrows a Gershgorin bracket around the index-th
+    eigenvalue to ``rtol`` relative.  Returns None where no counter is available.
+    """
+    try:
+        from ..solve._inertia import counts_below, from_layer_blocks
+    except ImportError:  # pragma: no cover - the solvers package provides it
+        return None
+    from ..units import omega2_to_hz
+
+    blocks = from_layer_blocks(slab.layer_blocks(np.asarray(k, dtype=float)[None]))
+    bound = 1.01 * float(abs(slab.mass_scaled(k)).sum(axis=1).max()) + 1.0  # Gershgorin
+    lo, hi, n_below = -bound, bound, 0
+    for _ in range(16):
+        shifts = np.linspace(lo, hi, sections + 1)
+        count = np.maximum.accumulate(counts_below(blocks, shifts)[0][0])
+        j = int(np.clip(np.searchsorted(count, index, side="right") - 1, 0, sections - 1))
+        lo, hi, n_below = shifts[j], shifts[j + 1], int(count[j])
+        if hi - lo <= rtol * max(abs(lo), abs(hi), 1.0):
+            break
+    # Pad by 1e-11 ||H||, far above the rounding of computed eigenvalues (~1e-16 ||H||), so the
+    # solver's value of the mode (and of a numerically zero mode at k∥ = 0) lies inside the window.
+    pad = 1e-11 * bound
+    f_lo, f_target, f_hi = omega2_to_hz([lo - pad, 0.5 * (lo + hi), hi + pad]) / KHZ
+    return f_target, (f_lo, f_hi), n_below
+
+
 def select_mode(slab, k_pi_over_a, *, frequency_khz: float | None = None, index: int | None = None,
                 half_width_khz: float = 0.5, surface: str | None = None, surface_layers: int = 4,
                 degenerate_tolerance: float = 1e-8, backend: str = "auto", **options):
@@ -167,8 +198,8 @@ def select_mode(slab, k_pi_over_a, *, frequency_khz: float | None = None, index:
 
     Give the mode either by ``frequency_khz`` (the mode nearest to it is taken) or by
     ``index`` (0-based, counted upwards from the lowest mode at this k∥).  With an index
-    the spectrum is first counted without vectors; vectors are computed only inside the
-    window between the chosen mode's neighbours.
+    the mode's frequency is bracketed by inertia counts (no eigen-solve, O(N) per count);
+    vectors are computed only inside that tiny window.
 
     Parameters
     ----------
@@ -211,14 +242,20 @@ def select_mode(slab, k_pi_over_a, *, frequency_khz: float | None = None, index:
         index = integer("mode index", index, minimum=0)
         if index >= slab.n_dof:
             raise ParameterError(f"mode index must be < {slab.n_dof} (6N modes), got {index}")
-        spectrum = solve(slab, k, None, vectors=False, backend=backend, **options).frequencies_khz
-        target = spectrum[index]
-        below = spectrum[index - 1] if index > 0 else target - max(1.0, abs(target))
-        above = spectrum[index + 1] if index + 1 < len(spectrum) else target + max(1.0, abs(target))
-        # Midpoints to the neighbours bound a window holding the mode (and its exact degenerate partners).
-        lo = 0.5 * (below + target) if below < target else target - 1e-9 * max(abs(target), 1.0)
-        hi = 0.5 * (above + target) if above > target else target + 1e-9 * max(abs(target), 1.0)
-        window = (min(lo, target - 1e-9 * max(abs(target), 1.0)), max(hi, target + 1e-9 * max(abs(target), 1.0)))
+        bracket = _bracket_by_inertia(slab, k, index)
+        n_below = None
+        if bracket is not None:
+            target, window, n_below = bracket
+        else:  # no inertia counter: count with a full eigenvalue-only solve
+            spectrum = solve(slab, k, None, vectors=False, backend=backend, **options).frequencies_khz
+            target = spectrum[index]
+            below = spectrum[index - 1] if index > 0 else target - max(1.0, abs(target))
+            above = spectrum[index + 1] if index + 1 < len(spectrum) else target + max(1.0, abs(target))
+            # Midpoints to the neighbours bound a window holding the mode (and its exact degenerate partners).
+            pad = 1e-9 * max(abs(target), 1.0)
+            lo = 0.5 * (below + target) if below < target else target - pad
+            hi = 0.5 * (above + target) if above > target else target + pad
+            window = (min(lo, target - pad), max(hi, target + pad))
         modes = solve(slab, k, window, vectors=True, backend=backend, **options)
     else:
         target = real_number("frequency_khz", frequency_khz)
@@ -243,6 +280,8 @@ def select_mode(slab, k_pi_over_a, *, frequency_khz: float | None = None, index:
     if surface is not None and len(nearest) > 1:
         w = weight_top if surface == "top" else weight_bottom
         chosen = int(nearest[np.argmax(w[nearest])])
+    elif index is not None and n_below is not None and 0 <= index - n_below < len(f):
+        chosen = index - n_below  # inside a degenerate cluster: its position in the (rotated) cluster
     else:
         chosen = int(nearest[0])
     info = dict(modes.info)
