@@ -31,6 +31,7 @@ from numpy.typing import NDArray
 
 from .._validate import choice, integer, real_number
 from ..assembly import TERMINATIONS, Slab
+from ..assembly._bonds import bond_blocks
 from ..errors import ParameterError
 from ..model.materials import GranularModel
 
@@ -107,6 +108,29 @@ class FinalizedRibbon:
             keep = coo.data != 0
             # K_d are real: the contact elements are real, only the Bloch phases are complex.
             self._blocks.append((int(round(2 * d[0])), d[1], coo.row[keep], coo.col[keep], coo.data[keep].real))
+        self._end_correction = self._free_end_blocks()
+
+    def _free_end_blocks(self) -> dict:
+        """Self-stiffness the end columns lose with their outward bonds, per side, shape=(N, 6, 6).
+
+        The slab's diagonal block holds ``K_aa`` of all 12 bonds; a free x face has no neighbour
+        beyond it, so ``K_aa`` of the bonds pointing out of the ribbon is removed (bonds to the layer
+        above/below only where that layer exists: the top/bottom terminations already handled
+        theirs).
+        """
+        bonds, k_self, _ = bond_blocks(self.model)
+        n = self.n_layers
+        out = {}
+        for side, sign in (("left", -1.0), ("right", 1.0)):
+            outward = sign * bonds[:, 0] > 0
+            in_layer = k_self[outward & (bonds[:, 2] == 0)].sum(axis=0)
+            up = k_self[outward & (bonds[:, 2] > 0)].sum(axis=0)
+            down = k_self[outward & (bonds[:, 2] < 0)].sum(axis=0)
+            layer = np.arange(n)
+            lost = (in_layer[None] + (layer < n - 1)[:, None, None] * up[None]
+                    + (layer > 0)[:, None, None] * down[None])
+            out[side] = -lost
+        return out
 
     def stiffness(self, k_y_pi_over_a: float = 0.0, *, periodic_k_x_pi_over_a: float | None = None) -> sp.csr_matrix:
         """Stiffness in SI units, CSR, shape=(n_dof, n_dof).
@@ -116,8 +140,8 @@ class FinalizedRibbon:
         k_y_pi_over_a : float
             Bloch wavevector along y in units of pi/a (default 0).
         periodic_k_x_pi_over_a : float or None
-            None (default): open x ends (the columns at the ends lose their outer bonds,
-            i.e. free x faces).  A number: Bloch-periodic along x with
+            None (default): open x ends, free x faces (the end columns lose their outward bonds
+            together with those bonds' self-stiffness).  A number: Bloch-periodic along x with
             ``q(i + columns) = q(i) e^{i k_x columns a/2}`` -- the ribbon's spectrum is then the
             union of the slab's at ``k_x + 4 m / columns`` (pi/a), m = 0 .. columns-1.
 
@@ -145,6 +169,15 @@ class FinalizedRibbon:
             rows.append((src[:, None] * n6 + r[None, :]).ravel())
             cols.append((target[:, None] * n6 + c[None, :]).ravel())
             vals.append((phase[:, None] * v[None, :]).ravel())
+        if periodic_k_x_pi_over_a is None:
+            # Free x faces: remove the self-stiffness of the bonds that leave the ribbon.
+            n = self.n_layers
+            r6, c6 = np.meshgrid(np.arange(6), np.arange(6), indexing="ij")
+            base = 6 * np.arange(n)[:, None, None]
+            for column, side in ((0, "left"), (nx - 1, "right")):
+                rows.append((column * n6 + base + r6[None]).ravel())
+                cols.append((column * n6 + base + c6[None]).ravel())
+                vals.append(self._end_correction[side].ravel().astype(complex))
         values = np.concatenate(vals)
         if np.all(values.imag == 0):
             values = values.real

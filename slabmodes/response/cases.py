@@ -81,13 +81,21 @@ def top_surface_weights(slab, modes, surface_layers: int = 4, cluster_rel_tol: f
 
 def choose_case_frequency(name: str, layers: int = 40, bottom: str = "free", k_x_pi_over_a: float = 1.9,
                           model=None, surface_layers: int = 4) -> CaseChoice:
-    """The driving frequency of one of :data:`CASES` from the slab's modes at ``(k_x, 0)``."""
+    """The driving frequency of one of :data:`CASES` from the slab's modes at ``(k_x, 0)``.
+
+    ``bottom`` is the ribbon's bottom termination; it is recorded but the frequency is taken from a
+    slab with a bottom different from the top (see the comment in the code).
+    """
     from .._validate import choice
 
     choice("case", name, tuple(CASES))
     top, state = CASES[name]
     kwargs = {} if model is None else {"model": model}
-    slab = Slab(layers, top=top, bottom=bottom, **kwargs).finalized()
+    # The top state's frequency converges like exp(-N/xi) whatever the bottom is, but a bottom equal
+    # to the top pairs and mixes the two surfaces' states in thin slabs; pick the frequency on a slab
+    # whose bottom is different from its top (fixed under a free top, free under the others).
+    choice_bottom = "fixed" if top != "fixed" else "free"
+    slab = Slab(layers, top=top, bottom=choice_bottom, **kwargs).finalized()
     window = TOPOLOGICAL_WINDOW_KHZ if state == "topological" else TRIVIAL_WINDOW_KHZ
     modes = solve(slab, (k_x_pi_over_a, 0.0), window, vectors=True)
     weights = top_surface_weights(slab, modes, surface_layers)
