@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._validate import choice, integer, real_number
-from ..errors import BackendUnavailableError, ParameterError
+from ..errors import BackendUnavailableError, OutputError, ParameterError
 from ._common import atomic_path, check_suffix, read_png
 from ._shape import ModeShape
 
@@ -115,6 +115,8 @@ def write(path, shape: ModeShape, *, phase_rad: float = 0.0, window_size=(1600, 
     Path
     """
     path = check_suffix(path, (".png",), "render")
+    if not overwrite and path.exists():  # before the costly render
+        raise OutputError(f"output {str(path)!r} exists (pass overwrite=True to replace it)")
     if not isinstance(shape, ModeShape):
         raise ParameterError(f"shape must be a ModeShape, got {type(shape).__name__}")
     width, height = (integer("window width", window_size[0], minimum=16), integer("window height", window_size[1], minimum=16))
