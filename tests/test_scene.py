@@ -596,6 +596,6 @@ margin_columns = 40
     result = run_scene(_small(tmp_path, text), tmp_path / "out", cache_dir=None)
     assert solver_calls == []  # a forced response needs no eigen-solve
     data = load_npz(tmp_path / "out" / "response.npz")
-    profile = data["profile__free_141p000khz"]  # energy share per layer from the top, away from the source
+    profile = data["profile__free_141p000kHz"]  # energy share per layer from the top, away from the source
     assert profile[:4].sum() > 0.9  # the topological state carries the field along the free surface
     assert any("141.000 kHz" in line for line in result.summary())

@@ -35,8 +35,12 @@ Keys (units in the names; every key but ``slab.layers`` has a default)::
     [outputs.nodal_lines]         ([bulk] scenes) file (.json), table (.txt),
                                   window_khz, full_zone, vtk, plane_plots, render
 
-An output whose library module has not landed yet (``response``, the driven
-response of the paper's Fig. 4) is refused with "not available yet".
+    [outputs.response]            frequencies_khz (required), columns, k_x_pi_over_a,
+                                  k_y_pi_over_a, source_depth_layers, aperture_columns,
+                                  components, margin_columns, margin_loss, backend,
+                                  folder, data (.npz), vtk, log_scale
+
+An output whose library module is missing is refused with "not available yet".
 
 Examples
 --------

@@ -304,8 +304,10 @@ OUTPUT_KEYS = {
         "n_frequencies": Key(integer(minimum=2, maximum=20000), 400),
     },
     "response": {
-        "file": Key(filename((".png", ".pdf")), "response.png"),
+        "folder": Key(filename(("",)), "response"),
         "data": Key(filename((".npz",)), "response.npz"),
+        "vtk": Key(boolean(), False),
+        "log_scale": Key(boolean(), False),
         "frequencies_khz": Key(real_list(positive=True), required=True),
         "columns": Key(integer(minimum=8), 400),
         "k_x_pi_over_a": Key(real(), 1.9),

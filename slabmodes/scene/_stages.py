@@ -311,47 +311,42 @@ def driven_responses(scene, fslabs: dict, options: dict) -> dict:
 
 
 def write_response(ctx, options: dict, folder: Path) -> list[Path]:
-    """Field maps |u| in the x-z plane per (slab, frequency) as one figure, and the data as NPZ."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
+    """Per (slab, frequency) the field maps |u|, |w| in the x-z plane (PNG) and optionally the bead field
+    (VTU), written by slabmodes.response.output; one NPZ with the maps and the depth profiles."""
     from ..response import penetration_depth, surface_fraction
+    from ..response.output import write_field_png, write_field_vtu
 
-    cases = [(label, r) for label, rs in ctx.responses.items() for r in rs]
-    n_f = len(options["frequencies_khz"])
-    n_s = len(ctx.responses)
-    fig = Figure(figsize=(5.5 * n_f, 2.6 * n_s + 0.6))
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(n_s, n_f, squeeze=False)
-    arrays = {}
+    out = folder / options["folder"]
+    out.mkdir(parents=True, exist_ok=True)
+    written, arrays = [], {}
     a = ctx.scene.model.lattice_constant
-    for j, (label, r) in enumerate(cases):
-        ax = axes[j // n_f][j % n_f]
-        u = r.displacement_map()
-        x = np.arange(u.shape[1]) * 0.5  # columns are a/2 apart: x in units of a
-        z = np.arange(u.shape[0]) * 0.5
-        ax.pcolormesh(x, z, u / max(u.max(), np.finfo(float).tiny), shading="nearest", cmap="inferno",
-                      vmin=0, vmax=1, rasterized=True)
-        depth = penetration_depth(r)
-        frac = surface_fraction(r, ctx.scene.surface_layers)
-        ax.set_title(f"{label or 'slab'}: {r.frequency_khz:.2f} kHz, top-{ctx.scene.surface_layers} share {frac:.2f}, "
-                     f"depth {depth.centroid_depth_m / a:.2f} a", fontsize=8)
-        ax.set_xlabel("x (a)")
-        ax.set_ylabel("z (a)")
-        tag = f"{_slug(label)}_{r.frequency_khz:.3f}khz".replace(".", "p")
-        arrays[f"displacement_map_m__{tag}"] = u
-        arrays[f"rotation_map_rad__{tag}"] = r.rotation_map()
-        arrays[f"profile__{tag}"] = depth.profile
-        ctx.response_summary.append(f"{label or 'slab'} at {r.frequency_khz:.3f} kHz: surface share {frac:.3f}, "
-                                    f"centroid depth {depth.centroid_depth_m / a:.2f} a, residual {r.residual:.1e}")
-    fig.tight_layout()
-    path = folder / options["file"]
-    fig.savefig(path, dpi=150)
+    for label, responses in ctx.responses.items():
+        for r in responses:
+            tag = f"{_slug(label)}-{r.frequency_khz:.3f}kHz"
+            depth = penetration_depth(r)
+            share = surface_fraction(r, ctx.scene.surface_layers)
+            title = (f"{label or 'slab'}: {r.ribbon.n_layers} layers, top {r.ribbon.top}, "
+                     f"f = {r.frequency_khz:.3f} kHz, k_x = {r.source.k_x_pi_over_a:g} π/a; "
+                     f"top-{ctx.scene.surface_layers} share {share:.2f}")
+            png = out / f"{tag}.png"
+            write_field_png(r, png, title=title, log_scale=options["log_scale"])
+            written.append(png)
+            if options["vtk"]:
+                vtu = out / f"{tag}.vtu"
+                write_field_vtu(r, vtu)
+                written.append(vtu)
+            key = tag.replace(".", "p").replace("-", "_")
+            arrays[f"displacement_map_m__{key}"] = r.displacement_map()
+            arrays[f"rotation_map_rad__{key}"] = r.rotation_map()
+            arrays[f"profile__{key}"] = depth.profile
+            ctx.response_summary.append(
+                f"{label or 'slab'} at {r.frequency_khz:.3f} kHz: surface share {share:.3f}, centroid depth "
+                f"{depth.centroid_depth_m / a:.2f} a, residual {r.residual:.1e}")
     data = folder / options["data"]
     np.savez(data, **arrays, metadata_json=json.dumps(dict(_metadata(ctx), response=options,
                                                            units={"displacement_map_m": "m",
                                                                   "rotation_map_rad": "rad", "profile": "1"})))
-    return [path, data]
+    return written + [data]
 
 
 WRITERS = {"response": write_response, "nodal_lines": write_nodal_lines, "spectral_map": write_spectral_map, "band_plot": write_band_plot, "result": write_result, "localization_table": write_localization_table,
