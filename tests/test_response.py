@@ -109,12 +109,11 @@ def test_fixed_top_at_72khz_keeps_the_field_at_the_source():
     assert surface_fraction(free, 4) >= free_pick.slab_top_weight - 1e-3
 
 
-def test_sweep_reuses_analysis_and_matches_single_drives():
+def test_sweep_matches_single_drives():
     ribbon = Ribbon(6, 200, top="free").finalized()
     margins = AbsorbingMargins(columns=60)
     freqs = [139e3, 141e3]
     swept = sweep(ribbon, freqs, SOURCE, margins)
-    assert [r.info["reused_analysis"] for r in swept] == [False, True]
     for r, f in zip(swept, freqs):
         single = drive(ribbon, f, SOURCE, margins)
         assert r.residual <= 1e-10

@@ -3,9 +3,11 @@
 Two backends, same interface (:class:`ForcedSolver`):
 
 ``"scipy"``
-    SuperLU in complex arithmetic (``scipy.sparse.linalg.splu``).  The first
-    frequency computes the COLAMD column ordering; later frequencies of a sweep
-    reuse it (``perm_c``, then natural order), which is SuperLU's symbolic step.
+    SuperLU in complex arithmetic (``scipy.sparse.linalg.splu``, COLAMD ordering)
+    at every frequency.  SuperLU exposes no reusable symbolic factorization:
+    feeding the first frequency's ``perm_c`` back with natural ordering was
+    measured 19x slower with 2.5x the fill (96 000 DOF: 153 s vs 8 s), because the
+    supernode/etree postorder is lost; the COLAMD ordering itself is cheap.
 ``"petsc"``
     MUMPS through PETSc.  Debian's PETSc is the real-scalar build, so the complex
     system ``(A + iB)(x + iy) = g + ih`` is passed in real 2x2 block form.  When K
@@ -65,7 +67,6 @@ class ForcedSolver:
         self.mass = np.asarray(mass_diagonal, dtype=float)
         self.loss = np.asarray(loss, dtype=float)
         self.real_stiffness = not np.iscomplexobj(self.stiffness.data) or not np.any(self.stiffness.data.imag)
-        self._perm_c = None
         self._petsc = None
         if backend == "petsc":
             self._setup_petsc_pattern()
@@ -94,22 +95,13 @@ class ForcedSolver:
     # ------------------------------------------------------------------ scipy
     def _solve_scipy(self, frequency_hz, f):
         a = self.system_matrix(frequency_hz).tocsc()
-        reused = self._perm_c is not None
         t0 = time.perf_counter()
-        if reused:
-            lu = spl.splu(a[:, self._perm_c], permc_spec="NATURAL")
-        else:
-            lu = spl.splu(a, permc_spec="COLAMD")
-            self._perm_c = lu.perm_c.copy()
+        lu = spl.splu(a, permc_spec="COLAMD")
         t1 = time.perf_counter()
-        q = np.empty(self.n, dtype=complex)
-        if reused:
-            q[self._perm_c] = lu.solve(f)
-        else:
-            q = lu.solve(f)
+        q = lu.solve(f)
         t2 = time.perf_counter()
         return q, {"backend": "scipy", "factor_seconds": t1 - t0, "solve_seconds": t2 - t1,
-                   "factor_megabytes": (lu.L.nnz + lu.U.nnz) * 16 / 1e6, "reused_analysis": reused}
+                   "factor_megabytes": (lu.L.nnz + lu.U.nnz) * 16 / 1e6, "reused_analysis": False}
 
     # ------------------------------------------------------------------ PETSc / MUMPS
     def _block_matrix(self, frequency_hz) -> sp.csr_matrix:
