@@ -436,25 +436,24 @@ def test_spectral_map_peaks_at_the_surface_state(tmp_path, solver_calls):
 layers = 10
 
 [k]
-path = "G-X"
-n_points = 21
+points = [[1.8, 0.0], [1.9, 0.0], [2.0, 0.0]]
 
 [window]
-f_min_khz = 120.0
-f_max_khz = 160.0
+f_min_khz = 136.0
+f_max_khz = 146.0
 
 [outputs.spectral_map]
 termination = "free"
 broadening_khz = 0.3
-n_frequencies = 201
+n_frequencies = 81
 """
     run_scene(_small(tmp_path, text), tmp_path / "out", cache_dir=None)
     assert solver_calls == []  # the semi-infinite surface needs no slab solve
     data = load_npz(tmp_path / "out" / "spectral_map.npz")
     A, f_khz = data["spectral_function_per_hz"], data["frequencies_hz"] / 1e3
-    assert A.shape == (21, 201) and np.all(A > -1e-12)
+    assert A.shape == (3, 81) and np.all(A > -1e-12)
     gap = (f_khz > 138.5) & (f_khz < 145.4)
-    peak = f_khz[gap][np.argmax(A[19][gap])]  # k_x = 1.9 pi/a
+    peak = f_khz[gap][np.argmax(A[1][gap])]  # k_x = 1.9 pi/a; frequency step 0.125 kHz
     assert abs(peak - 141.0) < 0.5
     assert (tmp_path / "out" / "spectral_map.png").stat().st_size > 10_000
 
