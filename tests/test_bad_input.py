@@ -1,0 +1,326 @@
+"""Bad-input survey (issue 9): every CLI command and scene key, with bad values.
+
+Each case must end with exit code 2, exactly one line on stderr that names the bad
+value (or the key / file it came from), no traceback, and nothing written: the
+working folder (the default output place) is compared before and after.
+
+Commands run in-process through :func:`slabmodes.cli.main`.  Cases are kept cheap
+(thin slabs, few k-points) so that a command that fails to reject its input still
+returns quickly.  A case a command gets wrong is marked ``xfail(strict=True)`` with
+the reason, so that it turns into a failure once the command is fixed.
+
+Permissions cannot make a folder unwritable here (the tests may run as root), so
+"unwritable output" is a path whose parent is a regular file, or a missing folder
+where the command does not create folders.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+from slabmodes import cli
+
+# Names of files prepared in the working folder before each case (see ``workdir``).
+A_FILE = "a_file.txt"          # a regular file, used where a folder is expected
+GARBAGE_NPZ = "garbage.npz"    # not a zip archive
+
+
+def xfail(reason):
+    return pytest.mark.xfail(strict=True, reason=reason)
+
+
+def case(argv, needle, *marks, id=None):
+    return pytest.param(argv, needle, marks=marks, id=id or " ".join(argv)[:80])
+
+
+UNDER_FILE = f"{A_FILE}/out"
+
+CASES = [
+    # ------------------------------------------------------------------ bulk
+    case(["bulk", "--k", "nan", "0", "0"], "nan"),
+    case(["bulk", "--k", "1", "inf", "0"], "inf"),
+    case(["bulk", "--k", "one", "0", "0"], "one"),
+    case(["bulk", "--k", "1", "0"], "--k"),
+    case(["bulk", "--k", "1", "0", "0", "--radius", "-0.005"], "radius"),
+    case(["bulk", "--k", "1", "0", "0", "--radius", "0"], "radius"),
+    case(["bulk", "--k", "1", "0", "0", "--density", "0"], "density"),
+    case(["bulk", "--k", "1", "0", "0", "--density", "nan"], "nan"),
+    case(["bulk", "--k", "1", "0", "0", "--stiffness", "-1", "1", "1", "1"], "-1"),
+    case(["bulk", "--k", "1", "0", "0", "--stiffness", "1e8", "1e8", "1", "inf"], "inf"),
+    # ------------------------------------------------------------------ slab
+    case(["slab", "--layers", "0", "--k", "1", "0"], "0"),
+    case(["slab", "--layers", "-3", "--k", "1", "0"], "-3"),
+    case(["slab", "--layers", "2.5", "--k", "1", "0"], "2.5"),
+    case(["slab", "--layers", "ten", "--k", "1", "0"], "ten"),
+    case(["slab", "--layers", "4", "--k", "nan", "0"], "nan"),
+    case(["slab", "--layers", "4", "--k", "1", "0", "--window", "150", "140"], "150"),
+    case(["slab", "--layers", "4", "--k", "1", "0", "--window", "140", "140"], "140"),
+    case(["slab", "--layers", "4", "--k", "1", "0", "--window", "140", "inf"], "inf"),
+    case(["slab", "--layers", "4", "--k", "1", "0", "--surface-layers", "0"], "0"),
+    case(["slab", "--layers", "4", "--k", "1", "0", "--backend", "magic"], "magic"),
+    case(["slab", "--layers", "4", "--k", "1", "0", "--top", "glue"], "glue"),
+    case(["slab", "--layers", "4", "--k", "1", "0", "--radius", "-1"], "radius"),
+    # ------------------------------------------------------------------ export
+    case(["export", "--layers", "0", "--k", "1.9", "0", "--frequency", "141"], "0"),
+    case(["export", "--layers", "6", "--k", "1.9", "0", "--frequency", "nan"], "nan"),
+    case(["export", "--layers", "6", "--k", "1.9", "0", "--frequency", "-141", "--format", "vtu"], "-141",
+         xfail("export accepts a negative --frequency and exports the mode nearest to it (exit 0, files written)")),
+    case(["export", "--layers", "6", "--k", "1.9", "0", "--index", "-1", "--format", "vtu"], "-1"),
+    case(["export", "--layers", "6", "--k", "1.9", "0", "--index", "100000", "--format", "vtu"], "100000"),
+    case(["export", "--from", "missing.npz", "--frequency", "141", "--format", "vtu"], "missing.npz"),
+    case(["export", "--from", GARBAGE_NPZ, "--frequency", "141", "--format", "vtu"], GARBAGE_NPZ,
+         xfail("a corrupt --from file gives numpy's 'Cannot load file containing pickled data when "
+               "allow_pickle=False' without naming the file")),
+    case(["export", "--layers", "6", "--k", "1.9", "0", "--frequency", "141", "--format", "vtu",
+          "--output-dir", UNDER_FILE], A_FILE),
+    case(["export", "--layers", "6", "--k", "1.9", "0", "--frequency", "141", "--format", "vtu",
+          "--output-dir", A_FILE], A_FILE),
+    case(["export", "--layers", "6", "--k", "1.9", "0", "--frequency", "141", "--format", "stl"], "stl"),
+    case(["export", "--layers", "6", "--k", "1.9", "0", "--frequency", "141", "--format", "vtu",
+          "--cells", "0", "3"], "0"),
+    case(["export", "--layers", "6", "--k", "1.9", "0", "--frequency", "141", "--format", "pvd",
+          "--frames", "0"], "0"),
+    case(["export", "--layers", "6", "--k", "1.9", "0", "--frequency", "141", "--format", "vtu",
+          "--amplitude", "-1"], "-1"),
+    case(["export", "--layers", "6", "--k", "1.9", "0", "--frequency", "141", "--format", "vtu",
+          "--amplitude", "nan"], "nan"),
+    case(["export", "--layers", "6", "--k", "1.9", "0", "--frequency", "141", "--format", "vtu",
+          "--half-width", "0"], "0"),
+    case(["export", "--layers", "6", "--k", "1.9", "0", "--frequency", "141", "--format", "vtu",
+          "--half-width", "-0.5"], "-0.5"),
+    case(["export", "--layers", "6", "--k", "1.9", "0", "--frequency", "141", "--format", "vtu",
+          "--phase", "inf"], "inf"),
+    # ------------------------------------------------------------------ plot
+    case(["plot", "missing.npz"], "missing.npz"),
+    case(["plot", GARBAGE_NPZ], GARBAGE_NPZ,
+         xfail("a corrupt RESULT file gives numpy's 'Cannot load file containing pickled data when "
+               "allow_pickle=False' without naming the file")),
+    case(["plot", "--layers", "0"], "0"),
+    case(["plot", "--layers", "4", "--points", "0"], "0"),
+    case(["plot", "--layers", "4", "--points", "3", "--window", "nan", "100"], "nan"),
+    case(["plot", "--layers", "4", "--points", "3", "--ylim", "150", "140"], "150"),
+    case(["plot", "--layers", "4", "--points", "3", "--dpi", "0"], "0"),
+    case(["plot", "--layers", "4", "--points", "3", "--dpi", "-72"], "-72"),
+    case(["plot", "--layers", "4", "--points", "3", "--path", "G-Q"], "'Q'"),
+    case(["plot", "--layers", "4", "--points", "3", "--output", "bands.txt"], "bands.txt"),
+    case(["plot", "--layers", "4", "--points", "3", "--output", f"{UNDER_FILE}.png"], A_FILE),
+    case(["plot", "--bulk", "--output", f"{UNDER_FILE}.png"], A_FILE),
+    # ------------------------------------------------------------------ run (command line; scene keys below)
+    case(["run", "missing.toml", "--no-cache", "--quiet"], "missing.toml"),
+    case(["run", "no-such-builtin-scene", "--no-cache", "--quiet"], "no-such-builtin-scene"),
+    case(["run", "quick", "--no-cache", "--quiet", "--output", UNDER_FILE], A_FILE),
+    case(["run", "quick", "--no-cache", "--quiet", "--output", A_FILE], A_FILE),
+]
+
+# Commands added by other helpers: parsed lazily so that a missing one does not break collection.
+LATER_CASES = {
+    "drive": [
+        case(["drive", "--layers", "0", "--frequency", "141"], "0"),
+        case(["drive", "--layers", "6", "--length", "260", "--margin", "100", "--frequency", "nan"], "nan"),
+        case(["drive", "--layers", "6", "--length", "260", "--margin", "100", "--frequency", "-141"], "-141"),
+        case(["drive", "--layers", "6", "--length", "260", "--margin", "100", "--frequency", "0"], "0"),
+        case(["drive", "--layers", "6", "--length", "260", "--margin", "100", "--frequency", "141", "--kx", "inf"], "inf"),
+        case(["drive", "--layers", "6", "--length", "0", "--frequency", "141"], "0"),
+        case(["drive", "--layers", "6", "--length", "100", "--frequency", "141"], "margin"),
+        case(["drive", "--layers", "6", "--length", "260", "--margin", "100", "--frequency", "141", "--aperture", "0"], "0"),
+        case(["drive", "--layers", "6", "--length", "260", "--margin", "100", "--frequency", "141", "--source-layer", "-1"], "-1"),
+        case(["drive", "--layers", "6", "--length", "260", "--margin", "100", "--frequency", "141", "--source-layer", "99"], "99"),
+        case(["drive", "--layers", "6", "--length", "260", "--frequency", "141", "--margin", "-5"], "-5"),
+        case(["drive", "--layers", "6", "--length", "260", "--margin", "100", "--frequency", "141", "--margin-loss", "-0.1"], "-0.1"),
+        case(["drive", "--layers", "6", "--length", "260", "--margin", "100", "--frequency", "141", "--output", UNDER_FILE], A_FILE),
+    ],
+    "nodal": [
+        case(["nodal", "--window", "160", "140"], "160"),
+        case(["nodal", "--window", "nan", "160"], "nan"),
+        case(["nodal", "--spacing", "0"], "0"),
+        case(["nodal", "--spacing", "-0.1"], "-0.1"),
+        case(["nodal", "--spacing", "inf"], "inf"),
+        # The output folder is only checked after the search: the narrowest window keeps this case cheap.
+        case(["nodal", "--planes-only", "--spacing", "0.2", "--window", "149", "150", "--no-render",
+              "--output", UNDER_FILE], A_FILE),
+    ],
+    "path": [
+        case(["path", "--layers", "0", "--window", "138", "146"], "0"),
+        case(["path", "--layers", "4", "--points", "0", "--window", "138", "146"], "0"),
+        case(["path", "--layers", "4", "--points", "3", "--window", "146", "138"], "146"),
+        case(["path", "--layers", "4", "--points", "3", "--window", "138", "inf"], "inf"),
+        case(["path", "--layers", "4", "--points", "3", "--window", "138", "146", "--path", "G-Q"], "'Q'"),
+        case(["path", "--layers", "4", "--points", "3", "--window", "138", "146", "--surface-layers", "0"], "0"),
+        case(["path", "--layers", "4", "--points", "3", "--window", "138", "146", "--backend", "magic"], "magic"),
+        case(["path", "--layers", "4", "--points", "3", "--window", "138", "146", "--quiet",
+              "--output", "bands.txt"], "bands.txt"),
+        case(["path", "--layers", "4", "--points", "3", "--window", "138", "146", "--quiet",
+              "--output", f"{UNDER_FILE}.npz"], A_FILE),
+    ],
+    "spectral": [
+        case(["spectral", "--points", "0"], "0"),
+        case(["spectral", "--points", "3", "--nf", "0"], "0"),
+        case(["spectral", "--points", "3", "--nf", "11", "--broadening", "-1"], "-1"),
+        case(["spectral", "--points", "3", "--nf", "11", "--broadening", "nan"], "nan"),
+        case(["spectral", "--points", "3", "--nf", "11", "--window", "160", "60"], "160"),
+        case(["spectral", "--points", "3", "--nf", "11", "--window", "-10", "60"], "-10"),
+        case(["spectral", "--k", "nan", "0", "--nf", "11"], "nan"),
+        case(["spectral", "--points", "3", "--nf", "11", "--path", "G-Q"], "'Q'"),
+        case(["spectral", "--points", "3", "--nf", "11", "--termination", "glue"], "glue"),
+        case(["spectral", "--points", "2", "--nf", "3", "--window", "140", "141", "--output", f"{UNDER_FILE}"], A_FILE),
+    ],
+}
+
+SURVEYED = {"bulk", "slab", "export", "plot", "run", *LATER_CASES}
+
+# A small scene (4 layers, 3 k-points, dense): a bad key that slips through still finishes fast.
+BASE_SCENE = """\
+[scene]
+name = "tiny"
+
+[model]
+radius_m = 5e-3
+density_kg_m3 = 7.7e3
+
+[slab]
+layers = 4
+top = "free"
+bottom = "free"
+
+[k]
+path = "Γ̄-X̄"
+n_points = 3
+
+[window]
+f_min_khz = 0.0
+f_max_khz = 200.0
+
+[solver]
+backend = "dense"
+
+[outputs.band_plot]
+file = "bands.png"
+
+[outputs.result]
+file = "bands.npz"
+"""
+
+#: (description, old text, new text, substring the error must contain)
+SCENE_EDITS = [
+    ("layers negative", "layers = 4", "layers = -4", "-4"),
+    ("layers zero", "layers = 4", "layers = 0", "layers"),
+    ("layers wrong type", "layers = 4", 'layers = "four"', "four"),
+    ("layers float", "layers = 4", "layers = 4.5", "4.5"),
+    ("layers nan", "layers = 4", "layers = nan", "nan"),
+    ("radius negative", "radius_m = 5e-3", "radius_m = -5e-3", "radius_m"),
+    ("radius zero", "radius_m = 5e-3", "radius_m = 0.0", "radius_m"),
+    ("radius inf", "radius_m = 5e-3", "radius_m = inf", "inf"),
+    ("density nan", "density_kg_m3 = 7.7e3", "density_kg_m3 = nan", "nan"),
+    ("density wrong type", "density_kg_m3 = 7.7e3", "density_kg_m3 = [7.7e3]", "density_kg_m3"),
+    ("termination unknown", 'top = "free"', 'top = "glue"', "glue"),
+    ("termination wrong type", 'top = "free"', "top = 1", "top"),
+    ("n_points one", "n_points = 3", "n_points = 1", "n_points"),
+    ("n_points negative", "n_points = 3", "n_points = -3", "-3"),
+    ("path unknown", 'path = "Γ̄-X̄"', 'path = "G-Q"', "'Q'"),
+    ("window inf", "f_max_khz = 200.0", "f_max_khz = inf", "inf"),
+    ("window nan", "f_min_khz = 0.0", "f_min_khz = nan", "nan"),
+    ("window reversed", "f_max_khz = 200.0", "f_max_khz = -10.0", "f_max_khz"),
+    ("window wrong type", "f_max_khz = 200.0", 'f_max_khz = "200"', "f_max_khz"),
+    ("backend unknown", 'backend = "dense"', 'backend = "magic"', "magic"),
+    ("plot file extension", 'file = "bands.png"', 'file = "bands.txt"', "bands.txt"),
+    ("result file extension", 'file = "bands.npz"', 'file = "bands.csv"', "bands.csv"),
+    ("result file absolute", 'file = "bands.npz"', 'file = "/etc/bands.npz"', "/etc/bands.npz"),
+    ("result file escapes", 'file = "bands.npz"', 'file = "../bands.npz"', "../bands.npz"),
+    ("stiffness K_N negative", "density_kg_m3 = 7.7e3", "density_kg_m3 = 7.7e3\n[model.stiffness]\n"
+     "K_N = -3.9e8\nK_S = 1.5e8\nG_T = 4.7\nG_B = 6.1", "K_N"),
+    ("stiffness G_B nan", "density_kg_m3 = 7.7e3", "density_kg_m3 = 7.7e3\n[model.stiffness]\n"
+     "K_N = 3.9e8\nK_S = 1.5e8\nG_T = 4.7\nG_B = nan", "nan"),
+    ("poisson ratio 0.5", "density_kg_m3 = 7.7e3", "density_kg_m3 = 7.7e3\n[model.material]\npoisson_ratio = 0.5",
+     "poisson_ratio"),
+    ("grid n zero", 'path = "Γ̄-X̄"\nn_points = 3', "[k.grid]\nn = 0", "n"),
+    ("surface_layers zero", "[solver]", "[analysis]\nsurface_layers = 0\n\n[solver]", "surface_layers"),
+    ("surface_threshold 2", "[solver]", "[analysis]\nsurface_threshold = 2.0\n\n[solver]", "surface_threshold"),
+    ("threads negative", 'backend = "dense"', 'backend = "dense"\nthreads = -1', "threads"),
+    ("unknown key", "layers = 4", "layers = 4\nlayer_count = 4", "layer_count"),
+    ("missing required key", "layers = 4\n", "", "layers"),
+    ("TOML syntax", "layers = 4", "layers = = 4", "tiny.toml"),
+]
+
+
+def _snapshot(folder: Path) -> dict:
+    """Every file and folder under ``folder`` with its size and modification time."""
+    out = {}
+    for root, dirs, files in os.walk(folder):
+        for name in dirs + files:
+            p = Path(root, name)
+            st = p.stat()
+            out[str(p.relative_to(folder))] = (p.is_dir(), st.st_size, st.st_mtime_ns)
+    return out
+
+
+@pytest.fixture
+def workdir(tmp_path, monkeypatch):
+    """A fresh working folder (the default output place) holding a regular file and a garbage .npz."""
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("SLABMODES_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("MPLBACKEND", "Agg")
+    (tmp_path / A_FILE).write_text("not a folder\n")
+    (tmp_path / GARBAGE_NPZ).write_bytes(b"this is not a zip archive\n")
+    return tmp_path
+
+
+def _run(argv) -> int:
+    try:
+        return cli.main(list(argv))
+    except SystemExit as exc:  # argparse errors
+        return exc.code if isinstance(exc.code, int) else 1
+
+
+def _check(argv, needle, workdir, capsys):
+    before = _snapshot(workdir)
+    code = _run(argv)
+    out, err = capsys.readouterr()
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert code == 2, f"exit code {code}; stderr: {err!r}"
+    assert "Traceback" not in err
+    assert len(lines) == 1, f"expected one line on stderr, got {lines!r}"
+    assert needle in lines[0], f"{needle!r} not named in {lines[0]!r}"
+    assert _snapshot(workdir) == before, "something was written"
+
+
+@pytest.mark.parametrize("argv,needle", CASES)
+def test_bad_command_line(argv, needle, workdir, capsys):
+    _check(argv, needle, workdir, capsys)
+
+
+def _later_params():
+    params = []
+    for command, cases_ in LATER_CASES.items():
+        for p in cases_:
+            params.append(pytest.param(*p.values, marks=list(p.marks), id=p.id))
+    return params
+
+
+@pytest.mark.parametrize("argv,needle", _later_params())
+def test_bad_command_line_newer_commands(argv, needle, workdir, capsys):
+    if argv[0] not in cli.subcommands():
+        pytest.skip(f"slabmodes {argv[0]} is not installed in this checkout")
+    _check(argv, needle, workdir, capsys)
+
+
+@pytest.mark.parametrize("name,old,new,needle", SCENE_EDITS, ids=[e[0] for e in SCENE_EDITS])
+def test_bad_scene_key(name, old, new, needle, workdir, capsys):
+    assert old in BASE_SCENE
+    scene = workdir / "tiny.toml"
+    scene.write_text(BASE_SCENE.replace(old, new, 1))
+    _check(["run", str(scene), "--no-cache", "--quiet", "--output", str(workdir / "out")], needle, workdir, capsys)
+
+
+def test_base_scene_is_valid(workdir, capsys):
+    """The unedited scene runs: every failure above is caused by its one edit."""
+    scene = workdir / "tiny.toml"
+    scene.write_text(BASE_SCENE)
+    assert _run(["run", str(scene), "--no-cache", "--quiet", "--output", str(workdir / "out")]) == 0
+    assert (workdir / "out" / "bands.npz").exists()
+
+
+def test_every_command_is_surveyed():
+    """A new subcommand needs bad-input cases here."""
+    assert set(cli.subcommands()) <= SURVEYED, sorted(set(cli.subcommands()) - SURVEYED)
