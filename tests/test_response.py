@@ -90,7 +90,7 @@ def test_margins_reflect_little(free_topological):
     pick, response = free_topological
     # Reference: margins four times wider (and half as lossy) around the same interior and source.
     wide = Ribbon(LAYERS, COLUMNS - 2 * 120 + 2 * 480, top="free", bottom="fixed")
-    reference = drive(wide, pick.frequency_hz, SOURCE, AbsorbingMargins(columns=480, loss=0.025))
+    reference = drive(wide, pick.frequency_hz, SOURCE, AbsorbingMargins(columns=480, loss=0.015))
     # Measured 0.29 % for the slow topological surface wave, the hardest to absorb.
     assert margin_reflection(response, reference) < 0.01
 

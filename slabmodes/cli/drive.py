@@ -40,8 +40,8 @@ def add_arguments(parser):
                         help="driven force/moment components (default fz)")
     parser.add_argument("--margin", type=int, default=120, metavar="COLS",
                         help="absorbing margin width at each x end in columns (default 120)")
-    parser.add_argument("--margin-loss", type=finite_float, default=0.05, metavar="S",
-                        help="loss factor at the outer edge of the margins (default 0.05)")
+    parser.add_argument("--margin-loss", type=finite_float, default=0.03, metavar="S",
+                        help="loss factor at the outer edge of the margins (default 0.03)")
     parser.add_argument("--backend", choices=SOLVER_BACKENDS, default="scipy", help="sparse direct solver (default scipy)")
     parser.add_argument("--output", metavar="DIR", help="write <case>_field.png, <case>.vtu and summary.json here")
     add_model_arguments(parser)

@@ -37,33 +37,50 @@ class AbsorbingMargins:
         Width of each x margin in columns (a/2 each), >= 0 (default 120, i.e. 60 a; 0: no margin,
         hard free ends).
     loss : float
-        Loss factor ``s_max`` reached at the outer edge, >= 0 (default 0.05).
+        Loss factor ``s_max`` reached at the outer edge, >= 0 (default 0.03).
     power : float
         Grading exponent p > 0 (default 3).
-
-    Notes
-    -----
-    The defaults are a compromise measured with :func:`margin_reflection` (16 layers, 120 interior
-    columns, Hann aperture of 20 columns): the slow, nearly flat topological surface band wants a
-    gentle start (small loss over many columns), the fast bulk waves at 72 kHz want a large loss.
-    With 120 columns, p = 3: loss 0.03 reflects 0.3 % (141 kHz free) and 2 % (72 kHz fixed),
-    loss 0.1 reflects 2 % and 0.05 %.  A loss of 1 over 60 columns reflects the surface wave
-    almost completely although the field at the ends is 1e-30 of the interior's.
     bottom_layers : int
         Also absorb over this many layers at the bottom (default 0: the bottom termination is left
         as it is).  Useful to mimic a semi-infinite crystal below the surface of interest.
+    end_loss, end_power : float
+        An optional steep second term ``end_loss * xi^end_power`` (default 0, 8) for fast waves
+        that cross the gentle ramp without decaying.
+
+    Notes
+    -----
+    The defaults are a compromise measured with :func:`margin_reflection` against margins four
+    times wider and half as lossy (16 layers, 160 interior columns, default source, the four
+    Fig. 4 cases at their chosen frequencies).  The surface bands near X̄ are slow and nearly
+    flat: they are absorbed within a few columns once ``s`` is nonzero, so what they see is the
+    slope of ``s`` where they die, and a steep ramp reflects them (loss 1 over 60 columns reflects
+    the topological wave almost completely, although the field at the ends is 1e-30 of the
+    interior's).  Fast bulk waves want the opposite.  Measured reflection (energy-norm amplitude):
+
+    ===============  =======================  ====================  ====================
+    case             120 columns, loss 0.03   120, loss 0.05        160, loss 0.03
+    ===============  =======================  ====================  ====================
+    free, 140.96     0.07 %                   0.3 %                 0.02 %
+    free, 71.93      1.9 %                    3.9 %                 0.5 %
+    fixed, 145.54    0.08 %                   0.16 %                0.08 %
+    fixed, 72.0      0.4 %                    0.13 %                0.24 %
+    ===============  =======================  ====================  ====================
     """
 
     columns: int = 120
-    loss: float = 0.05
+    loss: float = 0.03
     power: float = 3.0
     bottom_layers: int = 0
+    end_loss: float = 0.0
+    end_power: float = 8.0
 
     def __post_init__(self):
         object.__setattr__(self, "columns", integer("margin columns", self.columns, minimum=0))
         object.__setattr__(self, "loss", real_number("margin loss", self.loss, nonnegative=True))
         object.__setattr__(self, "power", real_number("margin power", self.power, positive=True))
         object.__setattr__(self, "bottom_layers", integer("bottom margin layers", self.bottom_layers, minimum=0))
+        object.__setattr__(self, "end_loss", real_number("margin end loss", self.end_loss, nonnegative=True))
+        object.__setattr__(self, "end_power", real_number("margin end power", self.end_power, positive=True))
 
     def check(self, ribbon) -> None:
         """Raise ParameterError when the margins leave no interior in ``ribbon``."""
@@ -90,4 +107,5 @@ class AbsorbingMargins:
             depth = np.maximum(depth, np.maximum(into_left, into_right))
         if self.bottom_layers > 0:
             depth = np.maximum(depth, (self.bottom_layers - ribbon.site_layer) / self.bottom_layers)
-        return self.loss * np.clip(depth, 0.0, 1.0) ** self.power
+        xi = np.clip(depth, 0.0, 1.0)
+        return self.loss * xi**self.power + self.end_loss * xi**self.end_power

@@ -3,7 +3,11 @@
 free top at the topological frequency (~141 kHz) and at the trivial one (~72 kHz),
 fixed top at both.  The frequencies come from :func:`slabmodes.solve.solve` on
 ``Slab(N, top=..., bottom=...)`` at ``k∥ = (k_x, 0)``: the mode with the largest
-top-surface weight inside the topological window (or the trivial window).  For the
+top-surface weight inside the topological window (or the trivial window).  Under a
+fixed top no mode of the topological window is a bound surface state (largest top
+weight about 0.14 at 145.54 kHz for 40 layers, just above the 145.48 kHz gap edge):
+that most surface-weighted continuum mode is driven, and the paper's 145 kHz can be
+driven with an explicit frequency.  For the
 fixed top at the trivial frequency the paper's 72 kHz is kept (there is no trivial
 state to pick), and the strongest top weight found near it is reported.
 """
@@ -105,11 +109,12 @@ def choose_case_frequency(name: str, layers: int = 40, bottom: str = "free", k_x
     if state == "topological":
         best = int(np.argmax(weights))
         if not surface.any():
-            # No top-surface state in the window: drive at the paper's frequency and say so.
-            return CaseChoice(name, top, FIXED_PAPER_KHZ * 1e3, float(weights[best]), cand_f, cand_w,
-                              f"no slab mode in {window} kHz has top weight > 0.5 at k_x = {k_x_pi_over_a:g} pi/a "
-                              f"(largest {weights[best]:.3f} at {f_khz[best]:.3f} kHz); driven at the paper's "
-                              f"{FIXED_PAPER_KHZ} kHz")
+            # No bound top-surface state in the window (the fixed top pushes it into the continuum):
+            # drive at the most surface-weighted slab mode, the continuum resonance, and say so.
+            return CaseChoice(name, top, float(modes.frequencies_hz[best]), float(weights[best]), cand_f, cand_w,
+                              f"no slab mode in {window} kHz has top weight > 0.5 at k_x = {k_x_pi_over_a:g} pi/a; "
+                              f"driven at the most top-weighted one ({weights[best]:.3f} at {f_khz[best]:.3f} kHz, "
+                              f"a resonance of the bulk continuum; the paper says {FIXED_PAPER_KHZ} kHz)")
         return CaseChoice(name, top, float(modes.frequencies_hz[best]), float(weights[best]), cand_f, cand_w,
                           f"slab mode with the largest top weight in {window} kHz at k_x = {k_x_pi_over_a:g} pi/a")
     if top == "free":
