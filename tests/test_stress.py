@@ -171,3 +171,163 @@ def test_very_thick_slab(backend):
     modes = solve(slab, [1.9, 0.0], (138.5, 145.4), backend=backend)
     assert modes.certified_count == len(modes) == 4
     assert modes.residuals.max() <= RESIDUAL_MAX
+
+
+# ---------------------------------------------------------------------------------------------- issue 9 additions
+from slabmodes.errors import CertificationError, ConvergenceError  # noqa: E402
+
+SHIFT_BACKENDS = [b for b in BACKEND_NAMES if b != "dense"]  # shift-invert backends take a `shift` option
+
+
+def _shift_marks(backend):
+    if backend == "slepc":
+        return [pytest.mark.xfail(strict=True, reason="slepc with its shift exactly on an eigenvalue returns "
+                                  "pairs with residuals 1e-8..1e-6 (N=60, k=(1.9,0)) without raising")]
+    if backend == "auto":
+        return [pytest.mark.xfail(strict=True, reason="auto passes shift= to WindowSolver(), which has no such "
+                                  "argument: TypeError for n > 240 (ignored silently when it picks dense)")]
+    return []
+
+
+@pytest.mark.parametrize("backend", [pytest.param(b, marks=_shift_marks(b)) for b in SHIFT_BACKENDS])
+@pytest.mark.parametrize("which", [0, 3], ids=["lowest-of-pair", "highest-of-pair"])
+def test_shift_exactly_on_an_eigenvalue(backend, which):
+    """The shift-invert target put on an eigenvalue (to rounding): H - sigma I is singular.
+
+    N = 60 (6N = 360 > the scipy backend's dense cut-off) so the Krylov path runs.
+    """
+    slab = Slab(60).finalized()
+    k = np.array([1.9, 0.0])
+    lam = np.sort(sl.eigvalsh(slab.mass_scaled(k).toarray()))
+    f = omega2_to_hz(lam) / 1e3
+    in_gap = lam[(f > 138.5) & (f <= 145.4)]
+    modes = solve(slab, k, (138.5, 145.4), backend=backend, shift=float(in_gap[which]))
+    assert modes.certified_count == len(modes) == 4
+    assert modes.residuals.max() <= RESIDUAL_MAX
+    np.testing.assert_allclose(hz_to_omega2(modes.frequencies_hz), in_gap, rtol=1e-12)
+
+
+@pytest.mark.parametrize("backend", BACKEND_NAMES)
+@pytest.mark.parametrize("window", [(97.70, 97.72), (145.79, 145.80)], ids=["97.7kHz", "145.8kHz"])
+def test_exactly_degenerate_cluster_all_returned(backend, window):
+    """At X̄ two flat bands are (N-2)-fold degenerate to rounding: 28 copies for N = 30.
+
+    A single-vector Krylov method sees one direction of such a cluster per start
+    vector; every copy must come back, M-orthonormal, with a small residual.  The
+    cluster is larger than the scipy backend's slice size (24) and cannot be bisected.
+    """
+    slab = Slab(30).finalized()
+    k = np.array([2.0, 0.0])
+    modes = _check_against_reference(slab, k, window, backend)
+    lam = hz_to_omega2(modes.frequencies_hz)
+    assert np.sum(np.abs(lam - np.median(lam)) <= 1e-13 * lam.max()) >= 28
+    q = modes.vectors
+    gram = q.conj().T @ (slab.mass_diagonal[:, None] * q)
+    np.testing.assert_allclose(gram, np.eye(len(modes)), atol=1e-10)
+
+
+@pytest.mark.parametrize("backend", BACKEND_NAMES)
+def test_shift_on_the_rigid_body_zero_modes(backend):
+    """Window (-5, 5] kHz at Γ̄ centres the shift on omega^2 = 0, the threefold rigid translation."""
+    modes = _check_against_reference(Slab(30).finalized(), np.zeros(2), (-5.0, 5.0), backend)
+    assert len(modes) == 3
+    assert np.all(np.abs(modes.frequencies_hz) < 1.0)  # rounding: |omega^2| ~ eps ||H|| -> f ~ 1e-3 Hz
+
+
+@pytest.mark.parametrize("backend", BACKEND_NAMES)
+@pytest.mark.parametrize("window", [(-50.0, -10.0), (400.0, 500.0)], ids=["negative", "above-spectrum"])
+def test_empty_windows_return_nothing_not_nan(backend, window):
+    modes = solve(Slab(30).finalized(), [1.9, 0.0], window, backend=backend)
+    assert len(modes) == 0 and modes.certified_count == 0
+    assert modes.vectors is None or modes.vectors.shape == (180, 0)
+
+
+@pytest.mark.parametrize("backend", BACKEND_NAMES)
+@settings(max_examples=12, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(layers=st.integers(1, 40), k=st.tuples(st.floats(-2, 2), st.floats(-2, 2)),
+       terms=st.tuples(st.sampled_from(TERMINATIONS), st.sampled_from(TERMINATIONS)),
+       edges=st.tuples(st.floats(0, 1), st.floats(0, 1)), on_eigenvalue=st.booleans())
+def test_never_nan_never_drops_a_mode(backend, layers, k, terms, edges, on_eigenvalue):
+    """Any window (edges possibly exactly on eigenvalues): the solve raises, or returns every mode.
+
+    "Every mode": all reference eigenvalues clearly inside the window are returned, nothing
+    clearly outside is, the count is certified, nothing is NaN and residuals are <= 1e-10.
+    Only eigenvalues within rounding of an edge may fall either side.
+    """
+    slab = Slab(layers, *terms).finalized()
+    k = np.array(k)
+    f_ref = _all_frequencies(slab, k) / 1e3
+    i, j = sorted(int(e * (len(f_ref) - 1)) for e in edges)
+    if on_eigenvalue:
+        lo, hi = f_ref[i], f_ref[j]
+    else:
+        lo, hi = f_ref[i] - 1.0, f_ref[j] + 1.0
+    if not lo < hi:
+        hi = lo + 1.0
+    try:
+        modes = solve(slab, k, (lo, hi), backend=backend)
+    except (ConvergenceError, CertificationError):
+        return  # an honest failure is allowed; a silent one is not
+    f = modes.frequencies_khz
+    assert np.all(np.isfinite(f)) and len(f) == modes.certified_count
+    # Rounding of an eigenvalue on an edge is about eps ||H|| in omega^2 (not in f: near f = 0 the
+    # square root amplifies it); 1e-11 ||H|| is generous.
+    lam, lam_ref = hz_to_omega2(f * 1e3), hz_to_omega2(f_ref * 1e3)
+    lam_lo, lam_hi = hz_to_omega2(np.array([lo, hi]) * 1e3)
+    edge = 1e-11 * np.abs(lam_ref).max()
+    inside = lam_ref[(lam_ref > lam_lo + edge) & (lam_ref < lam_hi - edge)]
+    maybe = lam_ref[(lam_ref > lam_lo - edge) & (lam_ref <= lam_hi + edge)]
+    assert len(inside) <= len(f) <= len(maybe)
+    assert np.all((lam > lam_lo - edge) & (lam <= lam_hi + edge))
+    if len(f):
+        assert modes.residuals.max() <= RESIDUAL_MAX
+
+
+def _edge_case_marks(backend, case):
+    bugs = {("slepc", "above-top-pair"): "slepc raises a raw petsc4py.PETSc.Error (code 63, 'Illegal value of nev') "
+                                         "instead of returning no modes or a slabmodes error",
+            ("slepc", "above-low-pair"): "slepc returns 0 modes with certified_count 0: the 5.553 kHz mode, 0.33 kHz "
+                                         "inside the window, is silently dropped",
+            ("slepc", "zero-modes"): "slepc returns 3 modes but certified_count 2 (Modes inconsistent with itself)"}
+    reason = bugs.get((backend, case))
+    return [pytest.mark.xfail(strict=True, reason=reason)] if reason else []
+
+
+#: One-layer free slab: lower window edges exactly on a degenerate pair or on the rigid-body zero modes.
+EDGE_CASES = {"above-top-pair": ((0.0, 2.0), -1), "above-low-pair": ((0.0, 2.0), 0), "zero-modes": ((0.0, 0.0), 0)}
+
+
+@pytest.mark.parametrize("backend,case", [pytest.param(b, c, marks=_edge_case_marks(b, c))
+                                          for b in BACKEND_NAMES for c in EDGE_CASES])
+def test_lower_edge_on_a_degenerate_eigenvalue(backend, case):
+    """Window (f_i, f_i + 1 kHz] with f_i an eigenvalue of a one-layer slab (found by hypothesis).
+
+    The eigenvalue on the edge (and its degenerate partners) may fall either side by
+    rounding; everything clearly inside must come back, consistently counted.
+    """
+    k, i = EDGE_CASES[case]
+    slab = Slab(1).finalized()
+    f_ref = _all_frequencies(slab, np.array(k)) / 1e3
+    lo = f_ref[i]
+    modes = solve(slab, np.array(k), (lo, lo + 1.0), backend=backend)
+    assert len(modes) == modes.certified_count
+    lam_ref, lam_lo, lam_hi = hz_to_omega2(f_ref * 1e3), *hz_to_omega2(np.array([lo, lo + 1.0]) * 1e3)
+    edge = 1e-11 * np.abs(lam_ref).max()
+    assert np.sum((lam_ref > lam_lo + edge) & (lam_ref < lam_hi - edge)) <= len(modes)
+    assert len(modes) <= np.sum((lam_ref > lam_lo - edge) & (lam_ref <= lam_hi + edge))
+    if len(modes):
+        assert modes.residuals.max() <= RESIDUAL_MAX
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("backend", [b for b in BACKEND_NAMES if b != "dense"])
+def test_hundred_thousand_layers(backend, model):
+    """N = 1e5 (6e5 DOF): the four gap states equal the semi-infinite ones (finite-size shift ~ e^-60000)."""
+    from slabmodes.analysis import surface_state_frequencies
+
+    modes = solve(Slab(100_000).finalized(), [1.9, 0.0], (138.5, 145.4), backend=backend)
+    assert modes.certified_count == len(modes) == 4
+    assert modes.residuals.max() <= RESIDUAL_MAX
+    poles = surface_state_frequencies(model, [1.9, 0.0], "free", gaps_hz=[(138.4e3, 145.47e3)])[0][2]
+    np.testing.assert_allclose(modes.frequencies_hz, np.repeat(poles, 2), rtol=1e-12)
