@@ -50,3 +50,14 @@ def test_bad_input_is_named(model, kwargs, match):
     with pytest.raises(ParameterError, match=match):
         choose_thickness(model, K, args["frequency_hz"], args["target_rtol"], calibration_layers=cal,
                          max_layers=max_layers)
+
+
+def test_cli_matches_the_library(model, capsys):
+    import json
+
+    from slabmodes import cli
+
+    assert cli.main(["thickness", "--k", "1.9", "0", "--frequency", "141", "--rtol", "1e-8", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["layers"] == choose_thickness(model, K, 141e3, 1e-8).layers
+    assert abs(out["reference_khz"] - 140.95583) < 1e-4

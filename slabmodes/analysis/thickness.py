@@ -124,7 +124,7 @@ def surface_state_reference(model, k_pi_over_a: ArrayLike, frequency_hz: float, 
     choice("bottom termination", bottom, TERMINATIONS)
     gaps = [g for g in projected_bands(model, k).gaps if g.lower_hz < f0 < g.upper_hz]
     if not gaps:
-        raise ParameterError(f"frequency_hz={f0!r} is not inside a projected bulk gap at k∥={k.tolist()}: "
+        raise ParameterError(f"frequency_hz={f0!r} ({f0 / KHZ:g} kHz) is not inside a projected bulk gap at k∥={k.tolist()}: "
                              "there is no surface state to converge")
     gap = gaps[0]
     upper = gap.upper_hz if math.isfinite(gap.upper_hz) else 2.0 * max(gap.lower_hz, f0)
