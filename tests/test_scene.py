@@ -598,3 +598,10 @@ margin_columns = 40
     profile = data["profile__free_141p000kHz"]  # energy share per layer from the top, away from the source
     assert profile[:4].sum() > 0.9  # the topological state carries the field along the free surface
     assert any("141.000 kHz" in line for line in result.summary())
+
+
+def test_response_frequencies_per_slab_must_name_existing_slabs():
+    text = ('[[slab]]\nlabel = "free"\nlayers = 12\n\n[[slab]]\nlabel = "fixed"\nlayers = 12\ntop = "fixed"\n\n'
+            '[outputs.response]\nfrequencies_khz = { free = [141.0], fixd = [145.0] }\n')
+    with pytest.raises(SceneError, match=r"frequencies_khz.fixd: no slab has this label; did you mean 'fixed'"):
+        parse_scene(text, "x.toml")

@@ -172,6 +172,14 @@ def real_list(*, positive: bool = False) -> Check:
     return check
 
 
+def frequencies_per_slab() -> Check:
+    def check(value, where):
+        if isinstance(value, dict):
+            return {label: real_list(positive=True)(v, where.child(label)) for label, v in value.items()}
+        return real_list(positive=True)(value, where)
+    return check
+
+
 def text_list(options: tuple[str, ...]) -> Check:
     def check(value, where):
         if not isinstance(value, list) or not value:
@@ -308,7 +316,8 @@ OUTPUT_KEYS = {
         "data": Key(filename((".npz",)), "response.npz"),
         "vtk": Key(boolean(), False),
         "log_scale": Key(boolean(), False),
-        "frequencies_khz": Key(real_list(positive=True), required=True),
+        # A list for every slab, or a table {slab label = [...]} (e.g. the paper's 145 kHz for fixed only).
+        "frequencies_khz": Key(frequencies_per_slab(), required=True),
         "columns": Key(integer(minimum=8), 400),
         "k_x_pi_over_a": Key(real(), 1.9),
         "k_y_pi_over_a": Key(real(), 0.0),
@@ -318,7 +327,8 @@ OUTPUT_KEYS = {
         "components": Key(text_list(("fx", "fy", "fz", "mx", "my", "mz")), ["fz"]),
         "margin_columns": Key(integer(minimum=0), 100),
         "margin_loss": Key(real(minimum=0.0), 1.0),
-        "backend": Key(one_of(("scipy", "petsc")), "scipy"),
+        # "auto": MUMPS through PETSc where installed (about 3x faster here at 96 000 DOF), else scipy.
+        "backend": Key(one_of(("auto", "scipy", "petsc")), "auto"),
     },
     "nodal_lines": {
         "file": Key(filename((".json",)), "nodal_rings.json"),
@@ -549,7 +559,7 @@ def parse_scene(text_: str, source: str = "<scene>") -> Scene:
         k, k_path = _k_points(raw["k"], where.child("k")) if "k" in raw else (np.zeros((0, 2)), None)
         kind = "slab"
     outputs = _outputs(raw.get("outputs", {}), where.child("outputs"), kind)
-    _cross_checks(outputs, where.child("outputs"), kind, k, k_path)
+    _cross_checks(outputs, where.child("outputs"), kind, k, k_path, slabs)
     if "spectral_map" in outputs and outputs["spectral_map"]["window_khz"] is None:
         if window is None:
             raise where.child("outputs").child("spectral_map").error("needs window_khz (or a scene [window])")
@@ -567,7 +577,7 @@ def parse_scene(text_: str, source: str = "<scene>") -> Scene:
                  backend=solver["backend"], threads=solver["threads"], classify=analysis["classify"], outputs=outputs, modes=modes)
 
 
-def _cross_checks(outputs: dict, where: Where, kind: str, k, k_path) -> None:
+def _cross_checks(outputs: dict, where: Where, kind: str, k, k_path, slabs=()) -> None:
     path_outputs = [n for n in ("band_plot", "result", "localization_table", "spectral_map") if n in outputs]
     if kind == "slab" and path_outputs and len(k) == 0:
         raise where.child(path_outputs[0]).error("needs k-points: add a [k] table")
@@ -576,6 +586,16 @@ def _cross_checks(outputs: dict, where: Where, kind: str, k, k_path) -> None:
             raise where.child(name).error("needs the k-points to form a path (k.path or several k.points)")
     if kind == "slab" and "response" in outputs:
         o = outputs["response"]
+        if isinstance(o["frequencies_khz"], dict):
+            labels = [s.label for s in slabs]
+            w = where.child("response").child("frequencies_khz")
+            for label in o["frequencies_khz"]:
+                if label not in labels:
+                    raise w.child(label).error(f"no slab has this label{_did_you_mean(label, labels)} "
+                                               f"(labels: {', '.join(map(repr, labels))})")
+            missing = [lab for lab in labels if lab not in o["frequencies_khz"]]
+            if missing:
+                raise w.error(f"gives no frequencies for slab {missing[0]!r}")
         # Between the margins: the aperture, a guard of half an aperture on each side (near field),
         # and a few columns beyond where the propagating field is measured.
         needed = 2 * o["margin_columns"] + 2 * o["aperture_columns"] + 4

@@ -305,8 +305,15 @@ def driven_responses(scene, fslabs: dict, options: dict) -> dict:
         layer = max(spec.layers - 1 - options["source_depth_layers"], 0)
         source = PhasedSource(k_x_pi_over_a=options["k_x_pi_over_a"], layer=layer,
                               aperture_columns=options["aperture_columns"], components=tuple(options["components"]))
-        out[spec.label] = sweep(ribbon, np.asarray(options["frequencies_khz"]) * 1e3, source, margins,
-                                k_y_pi_over_a=options["k_y_pi_over_a"], backend=options["backend"])
+        freqs = options["frequencies_khz"]
+        freqs = freqs[spec.label] if isinstance(freqs, dict) else freqs
+        backend = options["backend"]
+        if backend == "auto":
+            import importlib.util
+
+            backend = "petsc" if importlib.util.find_spec("petsc4py") is not None else "scipy"
+        out[spec.label] = sweep(ribbon, np.asarray(freqs) * 1e3, source, margins,
+                                k_y_pi_over_a=options["k_y_pi_over_a"], backend=backend)
     return out
 
 
