@@ -67,11 +67,11 @@ def plan(quick: bool) -> dict:
     if quick:
         sizes = [10, 30, 100, 1000, 10000]
         g = dict(dense_max=100, numpy_max=100, scipy_eigh_max=100, wide_max=100, broad_max=30,
-                 tol_variants_max=1000, ref_max=100, timeout=120.0, path_stride=10, path_points=41, fixed_stride=4, max_seconds=600.0, big_tol_backends=("scipy",))
+                 tol_variants_max=1000, ref_max=100, timeout=120.0, path_stride=10, path_points=41, fixed_stride=4, path_budget_s=30.0, max_seconds=600.0, big_tol_backends=("scipy",))
     else:
         sizes = [10, 30, 100, 300, 1000, 3000, 10000, 30000, 100000]
         g = dict(dense_max=300, numpy_max=300, scipy_eigh_max=300, wide_max=300, broad_max=100,
-                 tol_variants_max=100000, ref_max=300, timeout=240.0, path_stride=20, path_points=201, fixed_stride=2, max_seconds=780.0,
+                 tol_variants_max=100000, ref_max=300, timeout=240.0, path_stride=20, path_points=201, fixed_stride=2, path_budget_s=90.0, max_seconds=780.0,
                  big_tol_backends=("scipy", "slepc"))
     g["sizes"] = sizes
     return g
@@ -275,11 +275,19 @@ def run_path(task: dict) -> dict:
     # warm-up
     solve_path(Slab(10).finalized(), k[-3:], (lo, hi), backend=backend)
     # The fixed window holds up to ~180 bulk modes away from X̄: solved on every fixed_stride-th point.
+    # Chunks of 10 points until the time budget is spent (a loaded machine must not stall the run).
     fixed_idx = np.arange(0, len(k), task["fixed_stride"])
-    t0 = time.perf_counter()
-    bands = solve_path(slab, k[fixed_idx], (lo, hi), backend=backend)
-    t_fixed = time.perf_counter() - t0
-    fixed = {int(i): bands.at(j) for j, i in enumerate(fixed_idx)}
+    fixed, counts, t_fixed = {}, [], 0.0
+    for start in range(0, len(fixed_idx), 10):
+        chunk = fixed_idx[start:start + 10]
+        t0 = time.perf_counter()
+        bands = solve_path(slab, k[chunk], (lo, hi), backend=backend)
+        t_fixed += time.perf_counter() - t0
+        fixed.update({int(i): bands.at(j) for j, i in enumerate(chunk)})
+        counts += [int(c) for c in bands.certified_counts]
+        if t_fixed > task["budget_s"]:
+            break
+    fixed_idx = np.array(sorted(fixed))
     # Tracked gap: the projected bulk gap around 141 kHz at each k∥ where one exists (found once,
     # outside the timing: both methods need it to pick the surface states).
     gaps = []
@@ -299,12 +307,16 @@ def run_path(task: dict) -> dict:
     t_tracked = time.perf_counter() - t0
     # numpy on every stride-th point (all of them would take minutes): per-k time and frequencies.
     stride = task["stride"]
-    sample = set(range(0, len(k), stride)) | {len(k) - 1} | set(tracked_idx[::3])
-    sample = sorted(sample)
+    # Priority: points with a gap (every third), then every stride-th point, within the time budget.
+    sample = list(dict.fromkeys(list(tracked_idx[::3]) + [len(k) - 1] + list(range(0, len(k), stride))))
     s = 1.0 / np.sqrt(slab.mass_diagonal)
     t_np, diff_fixed, diff_tracked = [], [], []
     np.linalg.eigh(np.eye(6 * 10))
+    t_numpy_start, done = time.perf_counter(), []
     for i in sample:
+        if time.perf_counter() - t_numpy_start > task["budget_s"] and len(done) >= 3:
+            break
+        done.append(i)
         t1 = time.perf_counter()
         A = slab.stiffness(k[i], gauge="physical").multiply(s[:, None]).multiply(s[None, :]).toarray()
         w = np.linalg.eigh(A)[0]
@@ -317,10 +329,10 @@ def run_path(task: dict) -> dict:
             g = gaps[i]
             ref_t = f[(f > g[0] * 1e3) & (f <= g[1] * 1e3)]
             diff_tracked.append(_rel_diff(tracked[i], ref_t))
-    counts = [int(c) for c in bands.certified_counts]
+    sample = done
     return dict(points=len(k), n_fixed=len(fixed_idx), n_tracked_compared=len(diff_tracked), t_fixed=t_fixed, t_tracked=t_tracked, n_tracked=len(tracked_idx),
                 tracked_modes=int(sum(len(v) for v in tracked.values())),
-                numpy_per_k=float(np.mean(t_np)), numpy_points=len(sample), max_rel_diff_fixed=float(np.max(diff_fixed)),
+                numpy_per_k=float(np.mean(t_np)), numpy_points=len(sample), budget_s=task["budget_s"], max_rel_diff_fixed=float(np.max(diff_fixed)),
                 max_rel_diff_tracked=float(np.max(diff_tracked)) if diff_tracked else None,
                 counts_min=min(counts), counts_max=max(counts), counts_mean=float(np.mean(counts)),
                 tracked_k_first=float(k[tracked_idx[0], 0]) if tracked_idx else None)
@@ -529,8 +541,8 @@ def write_report(path_md, path_png, results, extras, info, args, started, elapse
         t_np_total = p["numpy_per_k"] * n_pts
         L.append(f"## Γ̄–X̄ path, {n_pts} points, N = {extras['path_N']} (backend `{extras['path_backend']}`)\n")
         L.append(f"numpy.linalg.eigh (complex Hermitian, all {6 * extras['path_N']} modes and vectors) was timed on "
-                 f"{p['numpy_points']} of the {n_pts} points (every {extras['path_stride']}th, the last, and every third "
-                 f"point with a gap): {p['numpy_per_k']:.3g} s per k∥, {t_np_total:.1f} s for the whole path by "
+                 f"{p['numpy_points']} of the {n_pts} points (every third point with a gap, the last, then every "
+                 f"{extras['path_stride']}th, within a {p.get('budget_s', 0):.0f} s budget): {p['numpy_per_k']:.3g} s per k∥, {t_np_total:.1f} s for the whole path by "
                  "extrapolation; frequencies are compared on those points. numpy runs with the default BLAS threads, "
                  "the slabmodes sparse path with 1 BLAS thread.\n")
         L.append("| what | k-points solved | modes per k∥ | slabmodes time | per k∥ | × faster than numpy.linalg.eigh (per k∥) | max relative frequency difference (points compared) |")
@@ -544,7 +556,7 @@ def write_report(path_md, path_png, results, extras, info, args, started, elapse
                      f"**{p['numpy_per_k'] / per:.0f}** | {_fmt(p['max_rel_diff_tracked'])} ({p['n_tracked_compared']}) |")
         per_f = p["t_fixed"] / p["n_fixed"]
         L.append(f"| fixed window {WINDOWS['gap'][0]}–{WINDOWS['gap'][1]} kHz (bulk modes away from X̄), with surface "
-                 f"weights | {p['n_fixed']} | {p['counts_min']}–{p['counts_max']} (mean {p['counts_mean']:.0f}) | "
+                 f"weights (every {extras.get('fixed_stride', 1)}th point, {p.get('budget_s', 0):.0f} s budget) | {p['n_fixed']} | {p['counts_min']}–{p['counts_max']} (mean {p['counts_mean']:.0f}) | "
                  f"{p['t_fixed']:.2f} s | {per_f:.3g} s | {p['numpy_per_k'] / per_f:.1f} | {_fmt(p['max_rel_diff_fixed'])} |")
         L.append("")
         ok_track = p["n_tracked"] and p["numpy_per_k"] / (p["t_tracked"] / p["n_tracked"]) >= 100 and \
@@ -679,6 +691,7 @@ def main(argv=None) -> int:
     ap.add_argument("--json", default=None, help="also dump the raw results here")
     ap.add_argument("--max-seconds", type=float, default=None,
                     help="time budget: later (lower-priority) cases are skipped and listed (default 780, quick 600)")
+    ap.add_argument("--commit", default=None, help="commit to report (when running from an exported tree)")
     ap.add_argument("--from-json", default=None, help="only re-render the report from a --json dump")
     ap.add_argument("--backends", nargs="*", default=None, help="subset of slabmodes backends")
     args = ap.parse_args(argv)
@@ -701,9 +714,12 @@ def main(argv=None) -> int:
     load0 = os.getloadavg()[0]
     t_start = time.perf_counter()
     info = machine_info()
+    if args.commit:
+        info["commit"] = args.commit
     log = lambda *a: print(*a, file=sys.stderr, flush=True)  # noqa: E731
 
-    extras = dict(ref_max=grid["ref_max"], path_N=200, path_stride=grid["path_stride"], path_backend="auto")
+    extras = dict(ref_max=grid["ref_max"], path_N=200, path_stride=grid["path_stride"], path_backend="auto",
+                  fixed_stride=grid["fixed_stride"])
     extras["baseline_mb"] = in_child(run_reference, dict(kind="baseline"), 60)["maxrss_kb"] / 1024
     gf = in_child(run_reference, dict(kind="greens"), 120)
     poles = np.array(gf["poles_hz"]) if gf.get("ok") else None
@@ -762,7 +778,7 @@ def side_jobs(extras, grid, log, t_start):
     """The Γ̄–X̄ path comparison and the thickness control (run once the main gap-window cases are done)."""
     extras["path"] = in_child(run_reference, dict(kind="path", N=extras["path_N"], points=grid["path_points"],
                                                   stride=grid["path_stride"], backend=extras["path_backend"],
-                                                  fixed_stride=grid["fixed_stride"]),
+                                                  fixed_stride=grid["fixed_stride"], budget_s=grid["path_budget_s"]),
                               900.0)
     log(f"path: {extras['path'].get('error') or 'done'}")
     targets = [1e-4, 1e-6, 1e-8, 1e-10, 1e-12]
