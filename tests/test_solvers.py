@@ -110,10 +110,13 @@ def test_wide_window_is_sliced_and_complete(backend):
 def test_scipy_equals_dense_for_random_stiffness_sets(kn, ks_ratio, gt, gb, kx, ky, lo_q, width_q, pair):
     model = GranularModel(stiffness=Stiffness(kn, ks_ratio * kn, gt, gb))
     slab = Slab(30, *pair, model=model).finalized()
-    f = np.sort(np.abs(solve(slab, [kx, ky], vectors=False).frequencies_khz))
-    lo = np.quantile(f, lo_q)
-    hi = lo + width_q * (f[-1] - f[0]) + 1e-3
-    _compare(slab, [kx, ky], (lo, hi), "scipy")
+    f = np.sort(solve(slab, [kx, ky], vectors=False).frequencies_khz)
+    f = f[np.concatenate([[True], np.diff(f) > 1e-6 * np.abs(f).max()])]  # clusters (degenerate pairs) once
+    # Edges midway between distinct frequencies: an edge on an eigenvalue may fall either side by rounding
+    # (that case has its own test).
+    i = int(lo_q * (len(f) - 2))
+    j = min(max(int(np.searchsorted(f, f[i] + width_q * (f[-1] - f[0]))), i + 1), len(f) - 2)
+    _compare(slab, [kx, ky], (0.5 * (f[i] + f[i + 1]), 0.5 * (f[j] + f[j + 1])), "scipy")
 
 
 @pytest.mark.parametrize("backend", SPARSE)
@@ -180,10 +183,12 @@ def test_general_matrix_without_layer_structure_is_counted_and_solved(rng):
     assert "block LDL^T" in got[4]["inertia"]
 
 
-def test_splu_orderings_agree_with_the_banded_factorization():
+def test_splu_orderings_and_the_block_method_agree_with_the_default():
     slab = Slab(50).finalized()
     for factorization in ("natural", "colamd"):
         _compare(slab, [1.9, 0.0], (138.5, 145.4), "scipy", factorization=factorization)
+    _compare(slab, [1.9, 0.0], (138.5, 145.4), "scipy", method="block")
+    _compare(slab, [0.4, 0.1], (130.0, 140.0), "scipy", method="block", max_slice_modes=12)
 
 
 def test_slepc_without_petsc_says_how_to_install(monkeypatch):

@@ -139,7 +139,8 @@ class BandedShiftInvert:
 
     def solve(self, x: np.ndarray) -> np.ndarray:
         """``(H - sigma I)^-1 x`` for x shape=(n,) or (n, r)."""
-        b = np.asfortranarray(x.reshape(self.n, -1), dtype=float)
+        # A copy: dgbtrs overwrites its right-hand side, which must survive (Krylov bases, ARPACK's workd).
+        b = np.array(x.reshape(self.n, -1), dtype=float, order="F", copy=True)
         y, info = lapack.dgbtrs(self._lu, self.kl, self.ku, b, self._ipiv, overwrite_b=1)
         return y.reshape(x.shape)
 
@@ -243,10 +244,17 @@ class WindowSolver:
         Lanczos basis size ``max(ncv_factor * k + 1, ncv_min)`` for ``k`` wanted modes.
     max_depth : int
         Bisections of a slice that will not converge before giving up (ConvergenceError).
+    method : {"arpack", "block"}
+        ARPACK Lanczos with deflation (default, fastest measured), or a restarted block
+        shift-invert Krylov (block wider than any degenerate cluster; 3-10x slower here).
+    guard_vectors, krylov_blocks, max_restarts, residual_tol
+        Settings of the block method (residuals relative to the largest row sum of ``|H|``).
     """
 
     def __init__(self, *, factorization: str = "band", max_slice_modes: int = 32, tol: float = 0.0,
-                 maxiter: int | None = None, ncv_min: int = 20, ncv_factor: int = 2, max_depth: int = 12):
+                 maxiter: int | None = None, ncv_min: int = 20, ncv_factor: int = 2, max_depth: int = 12,
+                 method: str = "arpack", guard_vectors: int = 4, krylov_blocks: int = 6, max_restarts: int = 30,
+                 residual_tol: float = 1e-13):
         if factorization not in FACTORIZATIONS:
             raise ParameterError(f"factorization must be one of {', '.join(FACTORIZATIONS)}; got {factorization!r}")
         self.factorization = factorization
@@ -257,6 +265,13 @@ class WindowSolver:
         self.maxiter = maxiter
         self.ncv_min = int(ncv_min)
         self.ncv_factor = int(ncv_factor)
+        if method not in ("block", "arpack"):
+            raise ParameterError(f"method must be 'block' or 'arpack', got {method!r}")
+        self.method = method
+        self.guard_vectors = int(guard_vectors)
+        self.krylov_blocks = int(krylov_blocks)
+        self.max_restarts = int(max_restarts)
+        self.residual_tol = float(residual_tol)
         self.max_depth = int(max_depth)
         self._factor = None
 
@@ -286,6 +301,65 @@ class WindowSolver:
         w, v = sl.eigh(A, subset_by_value=(lo, hi), check_finite=False)
         return w, v
 
+    def _block_slice(self, H, lo, hi, want, info, centre, tol_lo, tol_hi):
+        """Eigenpairs in ``(lo, hi]`` by restarted block shift-invert Krylov + Rayleigh-Ritz.
+
+        The block (``want`` + guard vectors) is at least as wide as any degenerate
+        cluster, so both members of a top/bottom pair come out together; each
+        restart keeps the Ritz vectors nearest the shift.  Multi-RHS triangular
+        solves make one pass over the factors serve the whole block.
+        """
+        n = H.shape[0]
+        fac = self._factor
+        p = want + self.guard_vectors
+        rng = np.random.default_rng(n)  # deterministic start: identical results in serial and MPI runs
+        X = np.linalg.qr(rng.standard_normal((n, p)))[0]
+        scale = abs(H).sum(axis=1).max()
+        tol = self.residual_tol * scale
+        w = np.zeros(0)
+        Y = np.zeros((n, 0))
+        for restart in range(self.max_restarts):
+            # Krylov blocks of OP = (H - sigma)^-1 and OP times each (for the Rayleigh-Ritz of OP).
+            basis, images = [X], []
+            for j in range(self.krylov_blocks):
+                W = fac.solve(basis[-1])
+                info["block_solves"] += 1
+                images.append(W.copy())
+                if j == self.krylov_blocks - 1:
+                    break
+                for _pass in range(2):  # classical Gram-Schmidt, twice (full reorthogonalisation)
+                    for B in basis:
+                        W -= B @ (B.T @ W)
+                Q, R = np.linalg.qr(W)
+                keep = np.abs(np.diag(R)) > 1e-10 * max(np.abs(np.diag(R)).max(), 1e-300)
+                if not keep.any():
+                    break
+                basis.append(Q[:, keep])
+            V = np.hstack(basis[:len(images)])
+            T = V.T @ np.hstack(images)[:, :V.shape[1]]
+            # Rayleigh-Ritz of OP: the extreme theta are the eigenvalues nearest sigma, with no
+            # spurious interior Ritz values (which a Rayleigh-Ritz of H itself produces here).
+            theta, C = np.linalg.eigh(0.5 * (T + T.T))
+            order = np.argsort(-np.abs(theta))[:p]
+            Y = V @ C[:, order]
+            HY = H @ Y
+            mu = np.einsum("ij,ij->j", Y, HY)
+            residual = np.linalg.norm(HY - Y * mu[None, :], axis=0)
+            inside = (mu > lo - tol_lo) & (mu <= hi + tol_hi)
+            good = inside & (residual <= tol)
+            info["block_restarts"] += 1
+            if good.sum() >= want:
+                break
+            X = Y
+        else:
+            info["block_no_convergence"] += 1
+        w, Y = mu[good], Y[:, good]
+        if len(w):
+            q = np.linalg.qr(Y)[0]
+            w, c = np.linalg.eigh(q.T @ (H @ q))
+            Y = q @ c
+        return w, Y
+
     def _arpack_slice(self, H, lo, hi, want, vectors, info, sigma=None, tol_lo=0.0, tol_hi=0.0):
         """Eigenpairs in ``(lo, hi]`` (``want`` of them by inertia) by shift-invert Lanczos with deflation.
 
@@ -298,6 +372,8 @@ class WindowSolver:
         centre = 0.5 * (lo + hi) if sigma is None else sigma
         centre = self._factor_at(H, centre, lo, hi, info)
         info["shifts"].append(centre)
+        if self.method == "block":
+            return self._block_slice(H, lo, hi, want, info, centre, tol_lo, tol_hi)
         fac = self._factor
         rng = np.random.default_rng(n)  # deterministic start: identical results in serial and MPI runs
         basis = np.zeros((n, 0))  # every vector found so far, in or out of the window: deflated
@@ -441,7 +517,8 @@ class WindowSolver:
         H = sp.csr_matrix(H, dtype=float)
         info = {"factorization": FACTORIZATIONS[self.factorization], "shifts": [], "factorizations": 0,
                 "shift_moves": 0, "arpack_calls": 0, "arpack_no_convergence": 0, "arpack_errors": 0,
-                "bisections": 0, "dense_slices": 0, "inertia_evaluations": 0}
+                "bisections": 0, "dense_slices": 0, "inertia_evaluations": 0,
+                "block_solves": 0, "block_restarts": 0, "block_no_convergence": 0}
         if window_omega2 is None:
             # The whole spectrum: nothing for a sparse method to gain.
             from ._dense import dense_window
