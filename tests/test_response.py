@@ -164,3 +164,11 @@ def test_cli_drive(tmp_path, capsys):
     assert main([*argv, "--frequency", "141", "--margin", "60"]) == 2  # no interior left
     assert main([*argv, "--frequency", "-3"]) == 2
     assert main([*argv, "--case", "free-trivial", "--top", "fixed"]) == 2
+
+
+def test_docstring_examples_run():
+    import doctest
+
+    import slabmodes.response.driven as driven
+
+    assert doctest.testmod(driven).failed == 0
