@@ -605,3 +605,11 @@ def test_response_frequencies_per_slab_must_name_existing_slabs():
             '[outputs.response]\nfrequencies_khz = { free = [141.0], fixd = [145.0] }\n')
     with pytest.raises(SceneError, match=r"frequencies_khz.fixd: no slab has this label; did you mean 'fixed'"):
         parse_scene(text, "x.toml")
+
+
+def test_named_response_frequency_needs_a_free_or_fixed_top():
+    text = '[slab]\nlayers = 12\ntop = "wall"\n\n[outputs.response]\nfrequencies_khz = ["topological"]\n'
+    with pytest.raises(SceneError, match=r"has top 'wall': give the frequency in kHz"):
+        parse_scene(text, "x.toml")
+    with pytest.raises(SceneError, match=r"got 'topologcal'.*did you mean 'topological'"):
+        parse_scene(text.replace('"topological"', '"topologcal"').replace('"wall"', '"free"'), "x.toml")

@@ -173,10 +173,17 @@ def real_list(*, positive: bool = False) -> Check:
 
 
 def frequencies_per_slab() -> Check:
+    """kHz values, or "topological" / "trivial": the slab mode of that state at k_x (slabmodes.response.cases)."""
+    def one_list(value, where):
+        if not isinstance(value, list) or not value:
+            raise where.bad(value, 'must be a non-empty list of frequencies (kHz) or "topological" / "trivial"')
+        return [one_of(("topological", "trivial"))(v, where) if isinstance(v, str) else real(positive=True)(v, where)
+                for v in value]
+
     def check(value, where):
         if isinstance(value, dict):
-            return {label: real_list(positive=True)(v, where.child(label)) for label, v in value.items()}
-        return real_list(positive=True)(value, where)
+            return {label: one_list(v, where.child(label)) for label, v in value.items()}
+        return one_list(value, where)
     return check
 
 
@@ -596,6 +603,13 @@ def _cross_checks(outputs: dict, where: Where, kind: str, k, k_path, slabs=()) -
             missing = [lab for lab in labels if lab not in o["frequencies_khz"]]
             if missing:
                 raise w.error(f"gives no frequencies for slab {missing[0]!r}")
+        for spec in slabs:
+            f = o["frequencies_khz"]
+            named = [v for v in (f[spec.label] if isinstance(f, dict) else f) if isinstance(v, str)]
+            if named and spec.top not in ("free", "fixed"):
+                raise where.child("response").child("frequencies_khz").error(
+                    f"{named[0]!r} is chosen from the paper's cases, which have a free or fixed top; slab "
+                    f"{spec.label or 'slab'!r} has top {spec.top!r}: give the frequency in kHz")
         # Between the margins: the aperture, a guard of half an aperture on each side (near field),
         # and a few columns beyond where the propagating field is measured.
         needed = 2 * o["margin_columns"] + 2 * o["aperture_columns"] + 4

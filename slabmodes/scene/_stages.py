@@ -307,6 +307,12 @@ def driven_responses(scene, fslabs: dict, options: dict) -> dict:
                               aperture_columns=options["aperture_columns"], components=tuple(options["components"]))
         freqs = options["frequencies_khz"]
         freqs = freqs[spec.label] if isinstance(freqs, dict) else freqs
+        if any(isinstance(v, str) for v in freqs):
+            from ..response.cases import choose_case_frequency
+
+            freqs = [choose_case_frequency(f"{spec.top}-{v}", layers=spec.layers, bottom=spec.bottom,
+                                           k_x_pi_over_a=options["k_x_pi_over_a"], model=scene.model).frequency_hz / 1e3
+                     if isinstance(v, str) else v for v in freqs]
         backend = options["backend"]
         if backend == "auto":
             import importlib.util
