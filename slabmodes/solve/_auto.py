@@ -20,8 +20,8 @@ from ._scipy import WindowSolver, blas_threads, certified_counts
 __all__ = ["auto_window", "choose_backend", "DENSE_MAX_DOF", "DENSE_SHARE", "DENSE_WIDE_MAX_DOF"]
 
 DENSE_MAX_DOF = 240
-DENSE_SHARE = 0.08
-DENSE_WIDE_MAX_DOF = 6000
+DENSE_SHARE = 0.4
+DENSE_WIDE_MAX_DOF = 600
 
 
 def choose_backend(n: int, count: int | None) -> str:
