@@ -117,7 +117,7 @@ def bench_thickness(layers=(1000, 3000, 10000, 30000, 100000)):
     return rows
 
 
-def bench_mpi(n_layers=200, n_points=201, backend="scipy"):
+def bench_mpi(n_layers=200, n_points=201, backend="scipy", repeat=3):
     mpiexec = shutil.which("mpiexec")
     if mpiexec is None:
         return "unavailable: no mpiexec"
@@ -125,13 +125,17 @@ def bench_mpi(n_layers=200, n_points=201, backend="scipy"):
     tmp = tempfile.mkdtemp()
     cmd = [sys.executable, "-m", "slabmodes.cli", "path", "--layers", str(n_layers), "--points", str(n_points),
            "--window", str(WINDOW[0]), str(WINDOW[1]), "--backend", backend, "--quiet"]
-    t_serial, _ = _timed(lambda: subprocess.run(cmd + ["-o", f"{tmp}/serial.npz"], env=env, check=True))
-    t_mpi, _ = _timed(lambda: subprocess.run([mpiexec, "-n", "2", "--oversubscribe", *cmd, "-o", f"{tmp}/mpi.npz"],
-                                             env=env, check=True))
+    serial, mpi = [], []
+    for _ in range(repeat):  # interleaved, best of each: the machine's load changes by the second
+        serial.append(_timed(lambda: subprocess.run(cmd + ["-o", f"{tmp}/serial.npz"], env=env, check=True))[0])
+        mpi.append(_timed(lambda: subprocess.run([mpiexec, "-n", "2", "--oversubscribe", *cmd, "-o",
+                                                  f"{tmp}/mpi.npz"], env=env, check=True))[0])
+    t_serial, t_mpi = min(serial), min(mpi)
     a, b = np.load(f"{tmp}/serial.npz"), np.load(f"{tmp}/mpi.npz")
     same = bool(np.array_equal(a["certified_counts"], b["certified_counts"])
                 and np.allclose(a["frequencies_hz"], b["frequencies_hz"], rtol=1e-12, atol=0))
-    return {"layers": n_layers, "k_points": n_points, "serial_seconds": t_serial, "mpi2_seconds": t_mpi,
+    return {"layers": n_layers, "k_points": n_points, "serial_runs": serial, "mpi2_runs": mpi,
+            "serial_seconds": t_serial, "mpi2_seconds": t_mpi,
             "speedup": t_serial / t_mpi, "results_equal": same}
 
 

@@ -212,9 +212,21 @@ def solve_records(slab, k: NDArray, window_khz, *, vectors: bool, backend: str, 
     # Round-robin: neighbouring k-points cost about the same, so the ranks stay balanced.
     mine = np.arange(rank, len(k), size)
     records = []
+    # One BLAS thread per process for the sparse backends (tiny BLAS calls; ranks share the cores).
+    from ._scipy import blas_threads
+
+    with blas_threads(1 if (backend != "dense" or size > 1) else None):
+        _collect(slab, k, window_khz, vectors, backend, mine, progress and rank == 0, surface_layers, on_result,
+                 records, options)
+    if comm is not None:
+        gathered = comm.allgather(records)
+        records = sorted((r for part in gathered for r in part), key=lambda r: r.index)
+    return records
+
+
+def _collect(slab, k, window_khz, vectors, backend, mine, progress, surface_layers, on_result, records, options):
     for i, modes, weights in iter_solve(slab, k, window_khz, vectors=vectors, backend=backend, indices=mine,
-                                        progress=progress and rank == 0, surface_layers=surface_layers,
-                                        **options):
+                                        progress=progress, surface_layers=surface_layers, **options):
         light = Modes(frequencies_hz=modes.frequencies_hz, vectors=None, residuals=modes.residuals,
                       certified_count=modes.certified_count, backend=modes.backend,
                       k_pi_over_a=modes.k_pi_over_a, window_hz=modes.window_hz,
@@ -223,7 +235,3 @@ def solve_records(slab, k: NDArray, window_khz, *, vectors: bool, backend: str, 
         records.append(record)
         if on_result is not None:
             on_result(record)
-    if comm is not None:
-        gathered = comm.allgather(records)
-        records = sorted((r for part in gathered for r in part), key=lambda r: r.index)
-    return records
