@@ -168,7 +168,8 @@ def run_case(case: dict) -> dict:
     _runner(dict(case, N=10, count=min(case.get("count", 4), 40)), Slab(10).finalized())()
     run = _runner(case, slab)
     times = []
-    while len(times) < 3 and (not times or sum(times) < 1.5):
+    # At least two repeats below 20 s (a shared machine has load spikes), three while cheap.
+    while len(times) < 3 and (len(times) < 2 and (not times or times[0] < 20.0) or sum(times) < 1.5):
         t0 = time.perf_counter()
         f, res, count = run()
         times.append(time.perf_counter() - t0)
@@ -489,7 +490,7 @@ def write_report(path_md, path_png, results, extras, info, args, started, elapse
              "peak RSS; every case below runs in its own forked process and reports its own peak RSS.\n")
     L.append("Problem: free/free (001) slab of N layers, paper parameters, k∥ = (1.9, 0) π/a; windows "
              + ", ".join(f"`{k}` = {lo}–{hi} kHz" for k, (lo, hi) in WINDOWS.items())
-             + ". Time per k∥ includes assembling H(k∥); best of up to 3 repeats after a warm-up.\n")
+             + ". Time per k∥ includes assembling H(k∥); best of 2–3 repeats (one above 20 s) after a warm-up on 10 layers.\n")
     L.append("Errors are the largest relative frequency difference over the window's modes: `err dense` against "
              "the whole-spectrum dense reference (`scipy.linalg.eigh(driver='evd')`, N ≤ "
              f"{extras['ref_max']}), `err GF` against the semi-infinite surface states (Green's-function poles "
@@ -647,7 +648,7 @@ def plot(path_png, rows, extras, slopes):
     ax.set_xlabel("max relative frequency error")
     ax.set_ylabel("time per k∥ (s)")
     ax.set_title("time vs error (all N, windows, tolerances)")
-    ax.legend(fontsize=6.5, loc="upper right")
+    ax.legend(fontsize=6.5, loc="best", framealpha=0.6)
     sm = plt.cm.ScalarMappable(norm=lognorm, cmap=cmap)
     fig.colorbar(sm, ax=ax, label="log10 N")
     ax = axes[1]
