@@ -183,9 +183,6 @@ def _shift_marks(backend):
     if backend == "slepc":
         return [pytest.mark.xfail(strict=True, reason="slepc with its shift exactly on an eigenvalue returns "
                                   "pairs with residuals 1e-8..1e-6 (N=60, k=(1.9,0)) without raising")]
-    if backend == "auto":
-        return [pytest.mark.xfail(strict=True, reason="auto passes shift= to WindowSolver(), which has no such "
-                                  "argument: TypeError for n > 240 (ignored silently when it picks dense)")]
     return []
 
 

@@ -34,8 +34,12 @@ def choose_backend(n: int, count: int | None) -> str:
 
 
 def auto_window(H, window_omega2, vectors: bool, *, solver: WindowSolver | None = None, blocks=None,
-                count: int | None = None, **options):
+                count: int | None = None, shift: float | None = None, **options):
     """Backend ``"auto"``: counts the window by inertia, then runs the backend :func:`choose_backend` names.
+
+    ``shift`` (omega^2) is the shift-invert target of the scipy solve (a per-solve
+    argument, not a :class:`WindowSolver` option); the dense path has no shift and ignores it.
+    ``options`` go to :class:`WindowSolver`.
 
     Returns
     -------
@@ -56,6 +60,6 @@ def auto_window(H, window_omega2, vectors: bool, *, solver: WindowSolver | None 
         return w, y, c, {"chosen_backend": "dense"}
     solver = solver if solver is not None else WindowSolver(**options)
     with blas_threads(1):
-        w, y, c, info = solver.solve(H, tuple(edges_used), vectors, blocks=blocks, count=count)
+        w, y, c, info = solver.solve(H, tuple(edges_used), vectors, blocks=blocks, count=count, shift=shift)
     info["chosen_backend"] = "scipy"
     return w, y, c, info
