@@ -58,9 +58,8 @@ CASES = [
     case(["slab", "--layers", "4", "--k", "1", "0", "--window", "150", "140"], "150"),
     case(["slab", "--layers", "4", "--k", "1", "0", "--window", "140", "140"], "140"),
     case(["slab", "--layers", "4", "--k", "1", "0", "--window", "140", "inf"], "inf"),
-    case(["slab", "--layers", "4", "--k", "1", "0", "--window", "-1e3", "140"], "-1e3",
-         xfail("argparse takes '-1e3' (and '-inf') for an option: 'argument --window: expected 2 arguments' does "
-               "not name the value (OneLineParser could accept negative numbers in exponent form)")),
+    # negative window edges are allowed (negative omega^2); -inf in exponent-free form must be named
+    case(["slab", "--layers", "4", "--k", "1", "0", "--window", "-inf", "140"], "-inf"),
     case(["slab", "--layers", "4", "--k", "1", "0", "--surface-layers", "0"], "0"),
     case(["slab", "--layers", "4", "--k", "1", "0", "--backend", "magic"], "magic"),
     case(["slab", "--layers", "4", "--k", "1", "0", "--top", "glue"], "glue"),
@@ -68,14 +67,11 @@ CASES = [
     # ------------------------------------------------------------------ export
     case(["export", "--layers", "0", "--k", "1.9", "0", "--frequency", "141"], "0"),
     case(["export", "--layers", "6", "--k", "1.9", "0", "--frequency", "nan"], "nan"),
-    case(["export", "--layers", "6", "--k", "1.9", "0", "--frequency", "-141", "--format", "vtu"], "-141",
-         xfail("export accepts a negative --frequency and exports the mode nearest to it (exit 0, files written)")),
+    case(["export", "--layers", "6", "--k", "1.9", "0", "--frequency", "-141", "--format", "vtu"], "-141"),
     case(["export", "--layers", "6", "--k", "1.9", "0", "--index", "-1", "--format", "vtu"], "-1"),
     case(["export", "--layers", "6", "--k", "1.9", "0", "--index", "100000", "--format", "vtu"], "100000"),
     case(["export", "--from", "missing.npz", "--frequency", "141", "--format", "vtu"], "missing.npz"),
-    case(["export", "--from", GARBAGE_NPZ, "--frequency", "141", "--format", "vtu"], GARBAGE_NPZ,
-         xfail("a corrupt --from file gives numpy's 'Cannot load file containing pickled data when "
-               "allow_pickle=False' without naming the file")),
+    case(["export", "--from", GARBAGE_NPZ, "--frequency", "141", "--format", "vtu"], GARBAGE_NPZ),
     case(["export", "--layers", "6", "--k", "1.9", "0", "--frequency", "141", "--format", "vtu",
           "--output-dir", UNDER_FILE], A_FILE),
     case(["export", "--layers", "6", "--k", "1.9", "0", "--frequency", "141", "--format", "vtu",
@@ -97,9 +93,7 @@ CASES = [
           "--phase", "inf"], "inf"),
     # ------------------------------------------------------------------ plot
     case(["plot", "missing.npz"], "missing.npz"),
-    case(["plot", GARBAGE_NPZ], GARBAGE_NPZ,
-         xfail("a corrupt RESULT file gives numpy's 'Cannot load file containing pickled data when "
-               "allow_pickle=False' without naming the file")),
+    case(["plot", GARBAGE_NPZ], GARBAGE_NPZ),
     case(["plot", "--layers", "0"], "0"),
     case(["plot", "--layers", "4", "--points", "0"], "0"),
     case(["plot", "--layers", "4", "--points", "3", "--window", "nan", "100"], "nan"),

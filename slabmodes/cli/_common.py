@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 import sys
 
 import numpy as np
@@ -15,7 +16,16 @@ __all__ = ["OneLineParser", "report_errors", "finite_float", "positive_int", "ad
 
 
 class OneLineParser(argparse.ArgumentParser):
-    """argparse that reports a bad argument in one line and exits with code 2."""
+    """argparse that reports a bad argument in one line and exits with code 2.
+
+    Negative numbers in exponent form (``-1e3``) and ``-inf``/``-nan`` are read as
+    values, not options, so that the type check can name them.
+    """
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$|^-(inf|nan|infinity)$",
+                                                   re.IGNORECASE)
 
     def error(self, message):
         sys.stderr.write(f"{self.prog}: error: {message}\n")
@@ -56,6 +66,14 @@ def positive_float(text: str) -> float:
     x = finite_float(text)
     if x <= 0:
         raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
+    return x
+
+
+def nonnegative_float(text: str) -> float:
+    """argparse type: a finite float >= 0."""
+    x = finite_float(text)
+    if x < 0:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
     return x
 
 

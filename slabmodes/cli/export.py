@@ -10,7 +10,8 @@ import math
 import re
 from pathlib import Path
 
-from ._common import add_model_arguments, finite_float, model_from_args, positive_float, positive_int, print_json
+from ._common import (add_model_arguments, finite_float, model_from_args, nonnegative_float, positive_float, positive_int,
+                      print_json)
 
 COMMAND = "export"
 HELP = "export one slab mode (by k∥ and frequency or index) to .vtu / .pvd / .png (default folder meshes/)"
@@ -28,7 +29,7 @@ def add_arguments(parser):
                      help="take the mode from a saved Modes file (.npz/.h5) instead of solving")
     src.add_argument("--k", nargs=2, type=finite_float, metavar=("KX", "KY"), help="in-plane wavevector, pi/a")
     pick = src.add_mutually_exclusive_group(required=True)
-    pick.add_argument("--frequency", type=finite_float, metavar="F", help="the mode nearest to F kHz")
+    pick.add_argument("--frequency", type=nonnegative_float, metavar="F", help="the mode nearest to F kHz (>= 0)")
     pick.add_argument("--index", type=int, metavar="I", help="the I-th mode from the lowest (0-based)")
     src.add_argument("--surface", choices=("top", "bottom"),
                      help="inside a degenerate top/bottom pair, take the one on this surface")

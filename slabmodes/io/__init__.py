@@ -46,11 +46,23 @@ def save_result(path, result, *, slab=None, overwrite: bool = True) -> Path:
     return _format(path).write(path, result, slab=slab, overwrite=overwrite)
 
 
+def _read(path, verb):
+    """Run a format's reader; a file that exists but cannot be parsed is named in one line."""
+    reader = getattr(_format(path), verb)
+    try:
+        return reader(path)
+    except (FileNotFoundError, IsADirectoryError, PermissionError, ParameterError):
+        raise
+    except Exception as exc:  # corrupt archives raise anything from zipfile, numpy, json or h5py
+        raise ParameterError(f"{str(path)!r} is not a readable slabmodes result file "
+                             f"({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})") from exc
+
+
 def load_result(path):
     """Load the Bands or Modes of a result file (NPZ or HDF5)."""
-    return _format(path).read(path)
+    return _read(path, "read")
 
 
 def result_metadata(path) -> dict:
     """Metadata of a result file: parameters, slab, window, backend, versions, units."""
-    return _format(path).read_metadata(path)
+    return _read(path, "read_metadata")
