@@ -332,8 +332,8 @@ OUTPUT_KEYS = {
         "source_depth_layers": Key(integer(minimum=0), 2),
         "aperture_columns": Key(integer(minimum=1), 40),
         "components": Key(text_list(("fx", "fy", "fz", "mx", "my", "mz")), ["fz"]),
-        "margin_columns": Key(integer(minimum=0), 100),
-        "margin_loss": Key(real(minimum=0.0), 1.0),
+        "margin_columns": Key(integer(minimum=0), 120),
+        "margin_loss": Key(real(minimum=0.0), 0.03),
         # "auto": MUMPS through PETSc where installed (about 3x faster here at 96 000 DOF), else scipy.
         "backend": Key(one_of(("auto", "scipy", "petsc")), "auto"),
     },
