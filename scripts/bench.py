@@ -9,7 +9,7 @@ What is measured (one k∥ = (1.9, 0) pi/a, free/free slabs, paper parameters):
   ``scipy.sparse.linalg.eigsh`` with its defaults (``sigma`` at the window centre in
   omega^2, default factorization, ``k`` = the certified count);
 * time per k∥ includes assembling ``H(k∥)`` for every method (the k-independent slab
-  set-up is not timed); the best of up to 3 repeats after a warm-up on a 10-layer slab;
+  set-up is not timed); the best of 2-3 repeats (one above 20 s) after a warm-up on a 10-layer slab;
 * error: the largest relative frequency difference against the dense reference
   (``scipy.linalg.eigh(driver="evd")``, whole spectrum, where it fits) and, in the gap
   window, against the semi-infinite surface states (poles of the Sancho-Rubio surface
