@@ -1,7 +1,6 @@
 """Semi-infinite surface Green's function (Sancho-Rubio decimation) against thick slabs."""
 import numpy as np
 import pytest
-import scipy.linalg as sl
 
 from slabmodes.analysis import spectral_function, surface_blocks, surface_green, surface_state_frequencies
 from slabmodes.assembly import Slab

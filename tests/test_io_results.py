@@ -6,7 +6,6 @@ import pytest
 
 from slabmodes import OutputError, ParameterError, Slab, solve, solve_path, surface_path
 from slabmodes.io import RESULT_FORMATS, load_result, result_metadata, save_result, slab_from_metadata
-from slabmodes.solve import Bands, Modes
 
 SUFFIXES = sorted(RESULT_FORMATS)
 

@@ -52,7 +52,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from .._validate import integer, real_number, window as check_window
+from .._validate import real_number, window as check_window
 from ..errors import ParameterError
 from ..model.materials import GranularModel
 from ..units import KHZ

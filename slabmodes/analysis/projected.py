@@ -108,7 +108,6 @@ def _bulk_frequencies(model, k_par: NDArray, kz: NDArray) -> NDArray:
 def _refine(model, k_par, kz, f, band, sign, step):
     """Extreme of ``sign * f_band`` near every local extreme of the grid, the best one kept."""
     g = sign * f[:, band]
-    n = len(kz)
     local = np.flatnonzero((g <= np.roll(g, 1)) & (g <= np.roll(g, -1)))
     # Only candidates that could still beat the best grid value after refinement.
     spread = np.abs(np.diff(g, append=g[:1])).max()

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
 from ._common import add_model_arguments, finite_float, model_from_args, print_json
@@ -26,7 +25,7 @@ def add_arguments(parser):
 
 
 def run(args) -> int:
-    from ..analysis.nodal import MIRROR_PLANES, find_nodal_rings
+    from ..analysis.nodal import find_nodal_rings
 
     model = model_from_args(args)
     report = find_nodal_rings(model, tuple(args.window), spacing=args.spacing, full_zone=not args.planes_only)

@@ -18,6 +18,24 @@ __all__ = ["atomic_path", "package_versions", "to_jsonable", "check_suffix", "TE
 TERMINATION_CODES = {"free": 0, "wall": 1, "fixed": 2}
 
 
+def output_folder(path: Path, overwrite: bool) -> Path:
+    """Refuse an existing ``path`` unless ``overwrite``; create and return its folder.
+
+    Raises
+    ------
+    OutputError
+        ``path`` exists and ``overwrite`` is False, or the folder cannot be created.
+    """
+    if not overwrite and path.exists():
+        raise OutputError(f"output {str(path)!r} exists (pass overwrite=True to replace it)")
+    folder = path.parent if str(path.parent) else Path(".")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"cannot create output folder {str(folder)!r}: {exc.strerror or exc}") from exc
+    return folder
+
+
 @contextlib.contextmanager
 def atomic_path(path, *, overwrite: bool = True):
     """Yield a temporary path beside ``path``; on success rename it onto ``path``.
@@ -34,13 +52,7 @@ def atomic_path(path, *, overwrite: bool = True):
         If False, an existing ``path`` raises :class:`OutputError` before any work.
     """
     path = Path(path)
-    if not overwrite and path.exists():
-        raise OutputError(f"output {str(path)!r} exists (pass overwrite=True to replace it)")
-    folder = path.parent if str(path.parent) else Path(".")
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise OutputError(f"cannot create output folder {str(folder)!r}: {exc.strerror or exc}") from exc
+    folder = output_folder(path, overwrite)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix + ".part" + path.suffix, dir=folder)
     os.close(fd)
     try:

@@ -18,9 +18,9 @@ from xml.etree import ElementTree
 import numpy as np
 
 from .._validate import integer
-from ..errors import OutputError, ParameterError
+from ..errors import ParameterError
 from . import vtu
-from ._common import _umask, atomic_path, check_suffix
+from ._common import _umask, atomic_path, check_suffix, output_folder
 from ._shape import ModeShape
 
 __all__ = ["write", "read"]
@@ -50,13 +50,7 @@ def write(path, shape: ModeShape, *, n_frames: int = 24, overwrite: bool = True)
     n_frames = integer("n_frames", n_frames, minimum=2)
     if not isinstance(shape, ModeShape):
         raise ParameterError(f"shape must be a ModeShape, got {type(shape).__name__}")
-    if not overwrite and path.exists():
-        raise OutputError(f"output {str(path)!r} exists (pass overwrite=True to replace it)")
-    folder = path.parent if str(path.parent) else Path(".")
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise OutputError(f"cannot create output folder {str(folder)!r}: {exc.strerror or exc}") from exc
+    folder = output_folder(path, overwrite)
     frames_dir = folder / f"{path.stem}_frames"
     staging = Path(tempfile.mkdtemp(prefix=f".{path.stem}_frames.", dir=folder))
     root = ElementTree.Element("VTKFile", type="Collection", version="0.1", byte_order="LittleEndian")
