@@ -180,9 +180,6 @@ SHIFT_BACKENDS = [b for b in BACKEND_NAMES if b != "dense"]  # shift-invert back
 
 
 def _shift_marks(backend):
-    if backend == "slepc":
-        return [pytest.mark.xfail(strict=True, reason="slepc with its shift exactly on an eigenvalue returns "
-                                  "pairs with residuals 1e-8..1e-6 (N=60, k=(1.9,0)) without raising")]
     return []
 
 
@@ -282,11 +279,7 @@ def test_never_nan_never_drops_a_mode(backend, layers, k, terms, edges, on_eigen
 
 
 def _edge_case_marks(backend, case):
-    bugs = {("slepc", "above-top-pair"): "slepc raises a raw petsc4py.PETSc.Error (code 63, 'Illegal value of nev') "
-                                         "instead of returning no modes or a slabmodes error",
-            ("slepc", "above-low-pair"): "slepc returns 0 modes with certified_count 0: the 5.553 kHz mode, 0.33 kHz "
-                                         "inside the window, is silently dropped",
-            ("slepc", "zero-modes"): "slepc returns 3 modes but certified_count 2 (Modes inconsistent with itself)"}
+    bugs = {}
     reason = bugs.get((backend, case))
     return [pytest.mark.xfail(strict=True, reason=reason)] if reason else []
 

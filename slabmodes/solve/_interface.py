@@ -28,8 +28,9 @@ def slepc_window(H, window_omega2, vectors, **options):
 #: name -> callable(H, window_omega2, vectors, **options) -> (omega2, y, certified_count, info_dict or None)
 BACKENDS = {"dense": dense_window, "scipy": scipy_window, "slepc": slepc_window, "auto": auto_window}
 
-#: Backends that take the slab's layer structure (``blocks=``) for their inertia counts.
-BLOCK_BACKENDS = ("scipy", "auto")
+#: Backends that take the slab's layer structure (``blocks=``) for their inertia counts (exact block
+#: LDL^T; slepc keeps MUMPS inertia for matrices without block structure).
+BLOCK_BACKENDS = ("scipy", "auto", "slepc")
 
 
 def residuals(H: sp.spmatrix, mass_diagonal: NDArray, omega2: NDArray, y: NDArray) -> NDArray[np.float64]:

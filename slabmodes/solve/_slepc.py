@@ -7,8 +7,13 @@
 * Wide windows (more than ``max_slice_modes`` modes), or when shift-invert misses
   copies of a degenerate pair: spectrum slicing, an EPS interval with
   ``EPS_ALL``, where SLEPc itself counts with MUMPS inertia.
-* Counts: ``MatGetInertia`` of the MUMPS Cholesky (LDL^T) factor of
-  ``H - sigma I`` at both edges.
+* Counts: the exact block LDL^T inertia of :mod:`._inertia` for block-tridiagonal
+  matrices (every slab); ``MatGetInertia`` of the MUMPS Cholesky (LDL^T) factor of
+  ``H - sigma I`` at both edges only for other matrices and the distributed solver
+  (MUMPS null-pivot handling miscounts edges sitting on eigenvalues).
+* Every returned pair has ``||H y - omega^2 y|| <= RESIDUAL_RTOL ||H||_inf ||y||``: a
+  target on an eigenvalue (singular shifted matrix) is moved and the solve repeated,
+  then spectrum slicing is tried; otherwise :class:`ConvergenceError` carries the good pairs.
 * Everything is overridable from PETSc's options database (``PETSC_OPTIONS`` or
   :func:`petsc_options`): ``eps_*``, ``st_*`` for the eigensolver, and
   ``slabmodes_inertia_*`` for the inertia factorization.
@@ -24,6 +29,15 @@ import scipy.sparse as sp
 from ..errors import BackendUnavailableError, CertificationError, ConvergenceError
 
 __all__ = ["petsc_modules", "slepc_window", "SlepcWindowSolver", "mumps_inertia_counts", "available"]
+
+#: Largest accepted ``||H y - omega^2 y|| / (||H||_inf ||y||)`` of a returned pair.  Converged pairs after
+#: Rayleigh-Ritz sit near 1e-15; a singular shift gives 1e-8..1e-6 (the mass-weighted residual of
+#: :func:`slabmodes.solve.residuals` is then larger still, so the margin must be generous).
+RESIDUAL_RTOL = 1e-12
+#: Shift-invert targets tried (besides the first) before falling back to spectrum slicing.
+MAX_TARGET_MOVES = 3
+#: Spectrum-slicing intervals tried, as the window widened on both sides by these fractions of its width.
+SLICE_WIDENINGS = (0.0137, 0.0529)
 
 INSTALL_HINT = ("the slepc backend needs petsc4py and slepc4py built with real scalars and MUMPS; on Debian run "
                 "`sh scripts/setup.sh` (it installs python3-petsc4py-real python3-slepc4py-real and selects the "
@@ -195,81 +209,188 @@ class SlepcWindowSolver:
         eps.setFromOptions()
         return eps
 
-    def _pairs(self, eps, mats, lo, hi, count, vectors):
+    def _pairs(self, eps, mats, lo, hi, count):
+        """Converged pairs in the window (vectors always gathered: they are checked), reconciled with ``count``."""
         from ._scipy import edge_tolerance, reconcile
 
         tol = edge_tolerance(lo, hi)
-        n_conv = eps.getConverged()
         w, cols = [], []
         xr = mats.A.createVecRight()
-        for i in range(n_conv):
-            lam = eps.getEigenpair(i, xr)
-            lam = float(np.real(lam))
+        for i in range(eps.getConverged()):
+            lam = float(np.real(eps.getEigenpair(i, xr)))
             if lo - tol < lam <= hi + tol:
                 w.append(lam)
-                cols.append(_gather(self.PETSc, xr) if vectors else np.zeros(0))
+                cols.append(_gather(self.PETSc, xr))
+        xr.destroy()
         w = np.array(w)
-        y = np.column_stack(cols) if (cols and vectors) else np.zeros((mats.n, len(w) if vectors else 0))
-        w, y = reconcile(w, y if vectors else None, lo, hi, count)
-        return w, (y if vectors else np.zeros((mats.n, 0)))
+        y = np.column_stack(cols) if cols else np.zeros((mats.n, 0))
+        return reconcile(w, y, lo, hi, count)
 
-    def solve(self, H, window_omega2, vectors: bool, *, count=None, shift=None, **_ignored):
-        """Every eigenpair in the window (see :func:`slepc_window`)."""
+    def _residuals(self, mats, H, w, y) -> np.ndarray:
+        """``||H y - w y|| / (||H||_inf ||y||)`` of every pair (collective over the matrix's ranks)."""
+        if len(w) == 0:
+            return np.zeros(0)
+        if H is not None:
+            norm_h = max(float(abs(H).sum(axis=1).max()), 1e-300)
+            return np.linalg.norm(H @ y - y * w[None, :], axis=0) / (norm_h * np.linalg.norm(y, axis=0))
+        PETSc = self.PETSc
+        A = mats.A
+        x, r = A.createVecs()
+        first, end = x.getOwnershipRange()
+        norm_h = max(A.norm(PETSc.NormType.INFINITY), 1e-300)
+        out = np.zeros(len(w))
+        for j in range(len(w)):
+            x.setArray(y[first:end, j])
+            A.mult(x, r)
+            r.axpy(-w[j], x)
+            out[j] = r.norm() / (norm_h * np.linalg.norm(y[:, j]))
+        x.destroy()
+        r.destroy()
+        return out
+
+    def _refine(self, H, w, y):
+        """Orthonormalise inside clusters (degenerate pairs), then Rayleigh-Ritz (needs the scipy matrix)."""
+        if H is None or len(w) == 0:
+            return w, y
+        q = np.linalg.qr(y)[0]
+        w, c = np.linalg.eigh(q.T @ (H @ q))
+        return w, q @ c
+
+    def _run(self, mats, H, lo, hi, count, info, *, target=None, widen=0.0):
+        """One EPS solve: shift-invert at ``target``, or (None) slicing of the window widened by ``widen``.
+
+        Returns ``(omega2, y, relative_residuals)``, or None when PETSc raised.
+        """
+        PETSc = self.PETSc
+        if target is None:
+            eps = self._eps(mats, interval=(lo - widen, hi + widen))
+        else:
+            eps = self._eps(mats, nev=count, target=target)
+        try:
+            eps.solve()
+            w, y = self._pairs(eps, mats, lo, hi, count)
+        except PETSc.Error as exc:
+            # MUMPS failing on a (numerically) singular shifted matrix, or slicing giving up.
+            info.setdefault("petsc_errors", []).append(f"{'slicing' if target is None else target}: {exc}")
+            return None
+        finally:
+            info["iterations"] = info.get("iterations", 0) + eps.getIterationNumber()
+            eps.destroy()
+        w, y = self._refine(H, w, y)
+        return w, y, self._residuals(mats, H, w, y)
+
+    def solve(self, H, window_omega2, vectors: bool, *, count=None, shift=None, blocks=None, **_ignored):
+        """Every eigenpair in the window (see :func:`slepc_window`).
+
+        Counts come from the block LDL^T inertia of :mod:`._inertia` when ``H`` is block
+        tridiagonal (every slab matrix: exact, and no MUMPS null-pivot heuristics), from
+        MUMPS inertia otherwise.
+        """
+        from . import _inertia
+
         H = sp.csr_matrix(H, dtype=float)
         if window_omega2 is None:
             from ._dense import dense_window
 
             w, y, c = dense_window(H, None, vectors)[:3]
             return w, y, c, {"method": "dense (whole spectrum requested)"}
-        return self.solve_petsc(self._matrices(H), window_omega2, vectors, count=count, shift=shift, H=H)
+        mats = self._matrices(H)
+        inertia = None
+        if count is None:
+            blocks = blocks if blocks is not None else _inertia.from_sparse(H)
+            if blocks is not None:
+                c, used = _inertia.window_counts(blocks, np.asarray(window_omega2, dtype=float)[None, :])
+                count, window_omega2 = int(c[0, 1] - c[0, 0]), tuple(used[0])
+                inertia = f"block LDL^T inertia ({blocks.block_size}x{blocks.block_size} blocks)"
+        info_extra = {"inertia": inertia} if inertia else {}
+        w, y, count, info = self.solve_petsc(mats, window_omega2, vectors, count=count, shift=shift, H=H)
+        info.update(info_extra)
+        return w, y, count, info
 
     def solve_petsc(self, mats, window_omega2, vectors: bool, *, count=None, shift=None, H=None):
-        """Eigenpairs in the window of a wrapped PETSc matrix (``H`` for dense fall-backs and Rayleigh-Ritz)."""
+        """Eigenpairs in the window of a wrapped PETSc matrix (``H`` for dense fall-backs and Rayleigh-Ritz).
+
+        Every returned pair has a relative residual ``<= RESIDUAL_RTOL``: a solve whose
+        pairs are worse (a target on an eigenvalue makes the shifted matrix singular)
+        is repeated at moved targets, then by spectrum slicing; if that still fails,
+        :class:`ConvergenceError` carries the good pairs as its ``partial``.
+        """
         info = {"factorization": "MUMPS Cholesky (LDL^T) via PETSc", "ranks": self.comm.getSize()}
         lo, hi = map(float, window_omega2)
         if count is None:
             (c_lo, c_hi), (lo, hi) = self.counts(mats, [lo, hi])
             count = int(c_hi - c_lo)
             info["inertia"] = "MUMPS LDL^T inertia"
+        info["window_omega2"] = (lo, hi)
         n = mats.n
+        if count < 0 or count > n:
+            raise CertificationError(f"slepc backend: inertia count {count} of the window is impossible for an "
+                                     f"{n} x {n} matrix", found=0, expected=count,
+                                     partial=(np.zeros(0), np.zeros((n, 0)) if vectors else None, 0, info))
         if count == 0:
             return np.zeros(0), (np.zeros((n, 0)) if vectors else None), 0, info
         if H is not None and count + 2 >= n // 2:
             from ._dense import dense_window
+            from ._scipy import reconcile
 
-            w, y, _ = dense_window(H, (lo, hi), vectors)[:3]
+            w, y, _ = dense_window(H, (lo - 1e-9 * (hi - lo), hi + 1e-9 * (hi - lo)), True)[:3]
+            w, y = reconcile(w, y, lo, hi, count)
             info["method"] = "dense (window holds most of the spectrum)"
-            return w, y, count, info
-        w = np.zeros(0)
+            return self._checked(w, y, self._residuals(mats, H, w, y), count, vectors, info)
+        width = hi - lo
+        centre = 0.5 * (lo + hi) if shift is None else float(shift)
+        found = None
         if count <= self.max_slice_modes:
-            target = 0.5 * (lo + hi) if shift is None else float(shift)
-            eps = self._eps(mats, nev=count, target=target)
-            eps.solve()
-            info.update(method="Krylov-Schur shift-invert", target=target, iterations=eps.getIterationNumber())
-            w, y = self._pairs(eps, mats, lo, hi, count, vectors)
-            eps.destroy()
+            target = centre
+            for attempt in range(MAX_TARGET_MOVES + 1):
+                found = self._run(mats, H, lo, hi, count, info, target=target)
+                info.update(method="Krylov-Schur shift-invert", target=target, target_moves=attempt)
+                if found is not None and np.all(found[2] <= RESIDUAL_RTOL):
+                    if len(found[0]) == count:
+                        return self._checked(*found, count, vectors, info)
+                    break  # accurate but incomplete (missed copies of a degenerate pair): slicing below
+                # Singular or near-singular factorization (target on an eigenvalue, to rounding):
+                # move by a small irrational fraction of the width and solve again.
+                target = centre + width * 0.0137 * (attempt + 1) * (-1) ** attempt
+        # Spectrum slicing counts with inertia itself: picks up missed copies of degenerate pairs.  The
+        # interval is widened: slicing shifts at its ends, and an end on an eigenvalue (a window edge
+        # put there on purpose) is a singular shift with poor pairs (relative residuals ~1e-9).
+        for fraction in SLICE_WIDENINGS:
+            sliced = self._run(mats, H, lo, hi, count, info, target=None, widen=fraction * width)
+            if sliced is None:
+                continue
+            if found is None or _quality(sliced, count) >= _quality(found, count):
+                found = sliced
+                info.update(method="Krylov-Schur spectrum slicing", slice_widening=fraction)
+            if len(found[0]) == count and np.all(found[2] <= RESIDUAL_RTOL):
+                break
+        if found is None:
+            raise ConvergenceError(f"slepc backend: every solve failed ({info.get('petsc_errors')})",
+                                   partial=(np.zeros(0), np.zeros((n, 0)) if vectors else None, count, info))
+        return self._checked(*found, count, vectors, info)
+
+    def _checked(self, w, y, res, count, vectors, info):
+        """The final pairs, or ConvergenceError/CertificationError carrying the good ones."""
+        good = res <= RESIDUAL_RTOL
+        info["max_relative_residual"] = float(res.max()) if len(res) else 0.0
+        if not good.all():
+            w, y = w[good], y[:, good]
+            raise ConvergenceError(f"slepc backend: {int((~good).sum())} of the pairs found have relative residual "
+                                   f"above {RESIDUAL_RTOL:g} (worst {res.max():.1e}); {len(w)} of {count} modes "
+                                   "in the window converged", partial=(w, y if vectors else None, count, info))
         if len(w) != count:
-            # Spectrum slicing counts with inertia itself: picks up missed copies of degenerate pairs.
-            # Widened a little: SLEPc's own inertia at an edge sitting on an eigenvalue is ambiguous.
-            widen = 1e-9 * (hi - lo)
-            eps = self._eps(mats, interval=(lo - widen, hi + widen))
-            eps.solve()
-            info.update(method="Krylov-Schur spectrum slicing", iterations=eps.getIterationNumber())
-            w, y = self._pairs(eps, mats, lo, hi, count, vectors)
-            eps.destroy()
-        if len(w) != count:
-            cls = ConvergenceError if len(w) < count else CertificationError
             message = f"slepc backend found {len(w)} modes in the window, inertia says {count}"
             partial = (w, y if vectors else None, count, info)
-            if cls is ConvergenceError:
+            if len(w) < count:
                 raise ConvergenceError(message, partial=partial)
             raise CertificationError(message, found=len(w), expected=count, partial=partial)
-        if vectors and len(w) and H is not None:
-            # Orthonormalise inside clusters (degenerate pairs), then Rayleigh-Ritz.
-            q = np.linalg.qr(y)[0]
-            w, c = np.linalg.eigh(q.T @ (H @ q))
-            y = q @ c
         return w, (y if vectors else None), count, info
+
+
+def _quality(found, count) -> tuple[int, int]:
+    """Orders two attempts: more good pairs, then fewer surplus pairs."""
+    w, _, res = found
+    return int(np.sum(res <= RESIDUAL_RTOL)), -abs(len(w) - count)
 
 
 def _gather(PETSc, vec) -> np.ndarray:
@@ -304,4 +425,4 @@ def slepc_window(H, window_omega2, vectors: bool, *, solver: SlepcWindowSolver |
     info : dict
     """
     solver = solver if solver is not None else SlepcWindowSolver(**options)
-    return solver.solve(H, window_omega2, vectors, count=count, shift=shift)
+    return solver.solve(H, window_omega2, vectors, count=count, shift=shift, blocks=blocks)
