@@ -334,3 +334,24 @@ def test_base_scene_is_valid(workdir, capsys):
 def test_every_command_is_surveyed():
     """A new subcommand needs bad-input cases here."""
     assert set(cli.subcommands()) <= SURVEYED, sorted(set(cli.subcommands()) - SURVEYED)
+
+
+@pytest.mark.parametrize("argv", [
+    ["nodal", "--output", "{file}/out"],
+    ["spectral", "-o", "{file}/out"],
+    ["plot", "--bulk", "-o", "{file}/bulk.png"],
+    ["plot", "--layers", "4", "--points", "3", "--save", "{file}/bands.npz"],
+    ["run", "--cache-dir", "{file}/cache", "--output", "{tmp}/never"],
+])
+def test_unwritable_destination_refused_before_any_work(tmp_path, capsys, argv):
+    """An output under a file is refused (exit 2, one line naming it), and nothing is written."""
+    from slabmodes.cli import main
+
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder")
+    argv = [a.format(file=blocker, tmp=tmp_path) for a in argv]
+    before = sorted(p.name for p in tmp_path.iterdir())
+    code = main(argv)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and str(blocker) in err[0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == before

@@ -11,7 +11,7 @@ import numpy as np
 
 from ..errors import SlabmodesError
 
-__all__ = ["OneLineParser", "report_errors", "finite_float", "positive_int", "add_model_arguments",
+__all__ = ["OneLineParser", "report_errors", "check_destination", "finite_float", "positive_int", "add_model_arguments",
            "model_from_args", "print_json", "fail"]
 
 
@@ -48,6 +48,26 @@ def report_errors(run, args) -> int:
         return fail(f"{exc.strerror or exc}: {exc.filename}" if exc.filename else str(exc))
     except KeyboardInterrupt:
         return fail("interrupted")
+
+
+def check_destination(path, *, folder: bool = False) -> None:
+    """Refuse, before any work, an output that cannot be written.
+
+    ``path`` is a file to write (or, with ``folder=True``, a folder to create).
+    Its nearest existing ancestor must be a folder, and an existing ``path``
+    must be of the right kind.  Nothing is created.
+    """
+    from pathlib import Path
+
+    path = Path(path)
+    if path.exists() and path.is_dir() != folder:
+        kind = "a folder" if path.is_dir() else "a file"
+        raise ValueError(f"output {str(path)!r} is {kind}; expected {'a folder' if folder else 'a file'}")
+    ancestor = path.parent
+    while not ancestor.exists() and ancestor != ancestor.parent:
+        ancestor = ancestor.parent
+    if ancestor.exists() and not ancestor.is_dir():
+        raise ValueError(f"cannot write output {str(path)!r}: {str(ancestor)!r} is not a folder")
 
 
 def finite_float(text: str) -> float:

@@ -4,7 +4,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from ._common import add_model_arguments, finite_float, model_from_args, print_json
+from ._common import add_model_arguments, check_destination, finite_float, model_from_args, print_json
 
 COMMAND = "nodal"
 HELP = "bulk nodal rings and chains between consecutive bands in a frequency window (mirror planes + full zone)"
@@ -28,6 +28,8 @@ def run(args) -> int:
     from ..analysis.nodal import find_nodal_rings
 
     model = model_from_args(args)
+    if args.output:
+        check_destination(args.output, folder=True)
     report = find_nodal_rings(model, tuple(args.window), spacing=args.spacing, full_zone=not args.planes_only)
     doc = report.to_dict()
     if args.output:

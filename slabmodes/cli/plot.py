@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ._common import add_model_arguments, finite_float, model_from_args, positive_int, print_json
+from ._common import add_model_arguments, check_destination, finite_float, model_from_args, positive_int, print_json
 
 COMMAND = "plot"
 HELP = "plot saved slab bands (RESULT .npz/.h5), the bulk bands (--bulk) or a fresh slab solve (--layers N) to PNG/PDF"
@@ -62,6 +62,8 @@ def run(args) -> int:
         raise ParameterError("give exactly one of RESULT, --bulk and --layers N")
     if args.ylim is not None and not args.ylim[0] < args.ylim[1]:
         raise ParameterError(f"--ylim needs FMIN < FMAX, got {args.ylim[0]:g} {args.ylim[1]:g}")
+    for name in (args.output or []) + ([args.save] if args.save else []):
+        check_destination(name)
     written, solved = [], False
     if args.bulk:
         outputs = _outputs(args, Path("bulk-bands"))

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import sys
 
+from ._common import check_destination
+
 COMMAND = "run"
 HELP = "run a scene: a TOML file or a built-in scene name (default: the quick scene); --list names them"
 
@@ -42,6 +44,8 @@ def run(args) -> int:
     if args.check:
         print(f"{scene.source}: valid scene {scene.name!r} with outputs {', '.join(scene.outputs)}")
         return 0
+    if args.cache_dir and not args.no_cache:
+        check_destination(args.cache_dir, folder=True)  # a cache the user named must be usable
     cache = None if args.no_cache else (args.cache_dir or default_cache_dir())
     result = run_scene(scene, args.output if args.output else default_output_dir(scene), overwrite=args.overwrite,
                        progress=not args.quiet and sys.stderr.isatty(), cache_dir=cache)

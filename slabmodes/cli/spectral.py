@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._common import add_model_arguments, finite_float, model_from_args, positive_int, print_json
+from ._common import add_model_arguments, check_destination, finite_float, model_from_args, positive_int, print_json
 
 COMMAND = "spectral"
 HELP = "surface spectral function A(k∥, f) of a semi-infinite crystal along a surface path: NPZ + PNG map"
@@ -85,6 +85,10 @@ def run(args) -> int:
         raise ParameterError(f"--window needs 0 < FMIN < FMAX, got {args.window[0]:g} {args.window[1]:g}")
     if args.broadening <= 0:
         raise ParameterError(f"--broadening must be > 0 Hz, got {args.broadening:g}")
+    prefix = Path(args.output)
+    npz_path, png_path = prefix.with_name(prefix.name + ".npz"), prefix.with_name(prefix.name + ".png")
+    check_destination(npz_path)
+    check_destination(png_path)
     model = model_from_args(args)
     if args.k is not None:
         k = np.array([args.k], dtype=float)
@@ -107,8 +111,6 @@ def run(args) -> int:
                 idx += [i] * int(keep.sum())
                 freq += list(states[keep])
         poles = (np.array(idx, dtype=np.int64), np.array(freq) / 1e3)
-    prefix = Path(args.output)
-    npz_path, png_path = prefix.with_name(prefix.name + ".npz"), prefix.with_name(prefix.name + ".png")
     arrays = {"k_pi_over_a": k, "distance_pi_over_a": distance, "frequencies_hz": f_hz,
               "spectral_per_hz": A, "band_min_hz": band_min, "band_max_hz": band_max,
               "termination": np.array(args.termination), "side": np.array(args.side),
