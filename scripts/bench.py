@@ -3,7 +3,7 @@
 
 What is measured (one k∥ = (1.9, 0) pi/a, free/free slabs, paper parameters):
 
-* every backend (``slabmodes.solve.BACKENDS``) x tolerance x thickness N x window, and
+* every backend (``slabmodes.solvers.BACKENDS``) x tolerance x thickness N x window, and
   the peers: ``numpy.linalg.eigh`` on the complex Hermitian matrix (whole spectrum,
   vectors), ``scipy.linalg.eigh`` with ``subset_by_value`` on the real-gauge matrix,
   ``scipy.sparse.linalg.eigsh`` with its defaults (``sigma`` at the window centre in
@@ -117,7 +117,7 @@ def _runner(case: dict, slab):
     import scipy.linalg as sl
     import scipy.sparse.linalg as spla
 
-    from slabmodes.solve import solve
+    from slabmodes.solvers import solve
     from slabmodes.units import hz_to_omega2, omega2_to_hz
 
     k = np.array(K_GAP)
@@ -190,7 +190,7 @@ def run_reference(task: dict) -> dict:
         A = Slab(task["N"]).finalized().mass_scaled(k).toarray()
         return dict(frequencies_hz=omega2_to_hz(sl.eigh(A, eigvals_only=True, driver="evd")).tolist())
     if task["kind"] == "count":
-        from slabmodes.solve._inertia import from_layer_blocks, window_counts  # counts only, no solve
+        from slabmodes.solvers._inertia import from_layer_blocks, window_counts  # counts only, no solve
         from slabmodes.units import hz_to_omega2
 
         slab = Slab(task["N"]).finalized()
@@ -211,7 +211,7 @@ def run_reference(task: dict) -> dict:
         import scipy.linalg  # noqa: F401
         import scipy.sparse.linalg  # noqa: F401
 
-        from slabmodes.solve import solve  # noqa: F401
+        from slabmodes.solvers import solve  # noqa: F401
         return {}
     if task["kind"] == "path":
         return run_path(task)
@@ -264,8 +264,8 @@ def run_path(task: dict) -> dict:
     from slabmodes.assembly import Slab
     from slabmodes.lattice import surface_path
     from slabmodes.model import GranularModel
-    from slabmodes.solve import solve, solve_path
-    from slabmodes.solve._scipy import WindowSolver
+    from slabmodes.solvers import solve, solve_path
+    from slabmodes.solvers._scipy import WindowSolver
     from slabmodes.units import omega2_to_hz
 
     n_layers, n_points, backend = task["N"], task["points"], task["backend"]
@@ -708,7 +708,7 @@ def main(argv=None) -> int:
         write_report(out, png, d["results"], d["extras"], d["info"], args, d["started"], d["elapsed"], d["loads"])
         return 0
     grid = plan(args.quick)
-    from slabmodes.solve import BACKENDS
+    from slabmodes.solvers import BACKENDS
 
     backends = args.backends or sorted(BACKENDS)
     started = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M")

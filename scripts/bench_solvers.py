@@ -47,7 +47,7 @@ def _timed(fn, repeat=1):
 def bench_path(n_layers=200, n_points=201, eigh_stride=20, backends=("scipy", "auto", "slepc")):
     from slabmodes.assembly import Slab
     from slabmodes.lattice import surface_path
-    from slabmodes.solve import solve_path
+    from slabmodes.solvers import solve_path
     from slabmodes.units import KHZ
 
     slab = Slab(n_layers).finalized()
@@ -92,7 +92,7 @@ def bench_path(n_layers=200, n_points=201, eigh_stride=20, backends=("scipy", "a
 
 def _thickness_child(n_layers: int) -> dict:
     from slabmodes.assembly import Slab
-    from slabmodes.solve import solve_path
+    from slabmodes.solvers import solve_path
 
     t0 = time.perf_counter()
     slab = Slab(n_layers).finalized()
@@ -141,7 +141,7 @@ def bench_mpi(n_layers=200, n_points=201, backend="scipy", repeat=3):
 
 def bench_orderings(layers=(1000, 10000)):
     from slabmodes.assembly import Slab
-    from slabmodes.solve._scipy import BandedShiftInvert, SplitShiftInvert
+    from slabmodes.solvers._scipy import BandedShiftInvert, SplitShiftInvert
     from slabmodes.units import hz_to_omega2
 
     sigma = float(np.mean(hz_to_omega2(np.array(WINDOW) * 1e3)))
@@ -160,7 +160,7 @@ def bench_orderings(layers=(1000, 10000)):
 
 def bench_auto(layers=(10, 20, 40, 60, 100, 160), windows=(WINDOW, (120.0, 160.0))):
     from slabmodes.assembly import Slab
-    from slabmodes.solve import solve
+    from slabmodes.solvers import solve
 
     rows = []
     for n in layers:

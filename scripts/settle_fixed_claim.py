@@ -21,7 +21,7 @@ from slabmodes.analysis import (classify_modes, projected_bands, spectral_functi
                                 zak_phases)
 from slabmodes.assembly import Slab
 from slabmodes.model import GranularModel
-from slabmodes.solve import solve
+from slabmodes.solvers import solve
 
 K = (1.9, 0.0)
 TERMS = ("free", "wall", "fixed")

@@ -5,7 +5,7 @@ The data flow, one subpackage each::
     model     materials, contact law, stiffnesses      (what is simulated)
     lattice   FCC geometry, neighbours, Brillouin-zone paths
     assembly  sparse K(k∥), M, terminations, real gauge, DOF map
-    solve     backends behind one solve()
+    solvers   backends behind one solve()
     analysis  localization, projected bulk, topology, Green's functions
     io        VTK, renders, plots, result files
     scene/cli declarative jobs and the command line
@@ -22,7 +22,7 @@ from .errors import (BackendUnavailableError, CertificationError, ConvergenceErr
 from .model import Bridge, GranularModel, Material, Stiffness, paper_model
 from .lattice import KPath, fcc_path, surface_path
 from .assembly import FinalizedSlab, Slab, bulk_dynamical_matrix, bulk_modes
-from .solve import Bands, Modes, solve, solve_path
+from .solvers import Bands, Modes, solve, solve_path
 from .analysis import layer_energy, surface_weights
 
 __all__ = [

@@ -39,7 +39,7 @@ class ConvergenceError(SlabmodesError, RuntimeError):
     Attributes
     ----------
     partial : object
-        The converged part of the result (a :class:`slabmodes.solve.Modes`).
+        The converged part of the result (a :class:`slabmodes.solvers.Modes`).
     """
 
     def __init__(self, message: str, partial=None):

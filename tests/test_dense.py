@@ -4,7 +4,7 @@ import scipy.linalg as sl
 
 from slabmodes.assembly import Slab
 from slabmodes.errors import ParameterError
-from slabmodes.solve import solve, solve_matrix
+from slabmodes.solvers import solve, solve_matrix
 from slabmodes.units import omega2_to_hz
 
 

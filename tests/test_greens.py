@@ -5,7 +5,7 @@ import pytest
 from slabmodes.analysis import spectral_function, surface_blocks, surface_green, surface_state_frequencies
 from slabmodes.assembly import Slab
 from slabmodes.errors import ParameterError
-from slabmodes.solve import solve
+from slabmodes.solvers import solve
 from slabmodes.units import TWO_PI
 
 K_LAUNCH = [1.9, 0.0]

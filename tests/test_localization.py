@@ -6,7 +6,7 @@ from slabmodes.analysis import (decay_lengths, degenerate_clusters, localization
                                 surface_weights)
 from slabmodes.assembly import Slab
 from slabmodes.errors import ParameterError
-from slabmodes.solve import solve
+from slabmodes.solvers import solve
 
 K_LAUNCH = [1.9, 0.0]  # the paper's k_x = 1.9 pi/a
 

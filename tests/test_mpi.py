@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from slabmodes.assembly import Slab
-from slabmodes.solve import solve, solve_path
+from slabmodes.solvers import solve, solve_path
 from slabmodes.lattice import surface_path
 
 pytestmark = pytest.mark.mpi
@@ -64,7 +64,7 @@ def test_one_distributed_petsc_matrix_across_two_ranks(tmp_path):
         "import json, numpy as np\n"
         "from petsc4py import PETSc\n"
         "from slabmodes.assembly import Slab\n"
-        "from slabmodes.solve._distributed import solve_distributed\n"
+        "from slabmodes.solvers._distributed import solve_distributed\n"
         "m = solve_distributed(Slab(50, 'free', 'wall').finalized(), [1.9, 0.0], (138.5, 145.4))\n"
         "if PETSc.COMM_WORLD.getRank() == 0:\n"
         "    print(json.dumps({'f': m.frequencies_hz.tolist(), 'count': m.certified_count,\n"

@@ -1,7 +1,7 @@
 """Band plots (matplotlib Agg): images of the requested size that show something, projected bulk edges, CLI."""
 import dataclasses
 import json
-import sys
+import importlib
 
 import numpy as np
 import pytest
@@ -76,7 +76,7 @@ def test_pdf_and_bulk_figure(tmp_path):
 
 def test_plot_cli_replots_a_saved_result_without_solving(tmp_path, bands, capsys, monkeypatch):
     saved = save_result(tmp_path / "bands.h5", bands)
-    solve_module = sys.modules["slabmodes.solve"]  # the package attribute is the solve() function
+    solve_module = importlib.import_module("slabmodes.solvers")
 
     def no_solve(*a, **k):
         raise AssertionError("re-plotting must not solve")
@@ -90,7 +90,7 @@ def test_plot_cli_replots_a_saved_result_without_solving(tmp_path, bands, capsys
 
 
 def test_plot_cli_solves_without_vectors_when_no_weight_is_drawn(tmp_path, capsys, monkeypatch):
-    solve_module = sys.modules["slabmodes.solve"]  # the package attribute is the solve() function
+    solve_module = importlib.import_module("slabmodes.solvers")
 
     seen = {}
     real = solve_module.solve_path

@@ -5,7 +5,7 @@ from scipy.optimize import minimize_scalar
 
 from slabmodes.analysis import gap_of, projected_band_ranges, projected_bands
 from slabmodes.assembly import Slab, bulk_dynamical_matrix, bulk_modes
-from slabmodes.solve import solve
+from slabmodes.solvers import solve
 
 K_LAUNCH = [1.9, 0.0]
 

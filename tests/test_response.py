@@ -10,7 +10,7 @@ from slabmodes.response import (AbsorbingMargins, PhasedSource, Ribbon, drive, m
                                 surface_fraction, sweep)
 from slabmodes.response._solver import petsc_available
 from slabmodes.response.cases import choose_case_frequency
-from slabmodes.solve import solve
+from slabmodes.solvers import solve
 
 # Small but physical: 10 layers, 120 interior columns (60 a), default margins (120 columns each side).
 LAYERS, COLUMNS = 10, 360

@@ -56,15 +56,15 @@ def cache(tmp_path, monkeypatch):
 
 @pytest.fixture
 def solver_calls(monkeypatch):
-    """Every call of slabmodes.solve.solve made by the pipeline, as (k, vectors)."""
+    """Every call of slabmodes.solvers.solve made by the pipeline, as (k, vectors)."""
     calls = []
 
     def counting(slab, k, *args, **kwargs):
         calls.append((tuple(np.asarray(k, dtype=float)), kwargs.get("vectors")))
         return solve(slab, k, *args, **kwargs)
 
-    # Every solve of the pipeline (per k-point or batched) goes through slabmodes.solve._interface.solve.
-    monkeypatch.setattr(importlib.import_module("slabmodes.solve._interface"), "solve", counting)
+    # Every solve of the pipeline (per k-point or batched) goes through slabmodes.solvers._interface.solve.
+    monkeypatch.setattr(importlib.import_module("slabmodes.solvers._interface"), "solve", counting)
     return calls
 
 
@@ -535,7 +535,7 @@ def test_progress_bars_only_on_a_terminal():
 
 @pytest.mark.parametrize("backend", [b for b in ("scipy", "slepc", "auto")])
 def test_every_registered_backend_gives_the_dense_result(tmp_path, backend):
-    from slabmodes.solve import BACKENDS
+    from slabmodes.solvers import BACKENDS
 
     if backend not in BACKENDS:
         pytest.skip(f"backend {backend} not registered")

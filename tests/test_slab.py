@@ -8,7 +8,7 @@ from slabmodes.analysis import surface_weights
 from slabmodes.assembly import TERMINATIONS, Slab, bulk_modes
 from slabmodes.errors import ParameterError
 from slabmodes.lattice import fold_to_surface_zone
-from slabmodes.solve import solve
+from slabmodes.solvers import solve
 from slabmodes.units import omega2_to_hz
 
 PAIRS = list(itertools.product(TERMINATIONS, TERMINATIONS))

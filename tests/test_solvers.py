@@ -15,12 +15,12 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 from slabmodes.assembly import TERMINATIONS, Slab
 from slabmodes.errors import BackendUnavailableError, ConvergenceError
 from slabmodes.model import GranularModel, Stiffness
-from slabmodes.solve import BACKENDS, solve, solve_matrix, solve_path
-from slabmodes.solve._inertia import counts_below, from_layer_blocks, from_sparse, window_counts
+from slabmodes.solvers import BACKENDS, solve, solve_matrix, solve_path
+from slabmodes.solvers._inertia import counts_below, from_layer_blocks, from_sparse, window_counts
 from slabmodes.units import hz_to_omega2
 
 try:
-    from slabmodes.solve._slepc import available as _slepc_available
+    from slabmodes.solvers._slepc import available as _slepc_available
 
     HAVE_SLEPC = _slepc_available()
 except Exception:  # pragma: no cover
@@ -192,7 +192,7 @@ def test_splu_orderings_and_the_block_method_agree_with_the_default():
 
 
 def test_slepc_without_petsc_says_how_to_install(monkeypatch):
-    from slabmodes.solve import _slepc
+    from slabmodes.solvers import _slepc
 
     monkeypatch.setitem(sys.modules, "petsc4py", None)  # import petsc4py -> ImportError
     with pytest.raises(BackendUnavailableError, match="setup.sh"):

@@ -12,7 +12,7 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 
 from slabmodes.assembly import TERMINATIONS, Slab
 from slabmodes.model import GranularModel, Stiffness
-from slabmodes.solve import BACKENDS, solve
+from slabmodes.solvers import BACKENDS, solve
 from slabmodes.units import hz_to_omega2, omega2_to_hz
 
 BACKEND_NAMES = sorted(BACKENDS)

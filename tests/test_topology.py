@@ -5,7 +5,7 @@ import pytest
 from slabmodes.analysis import Thresholds, classify_modes, zak_phase, zak_phases
 from slabmodes.assembly import Slab
 from slabmodes.errors import ParameterError
-from slabmodes.solve import solve
+from slabmodes.solvers import solve
 
 K_LAUNCH = [1.9, 0.0]
 

@@ -174,7 +174,7 @@ def classify_modes(slab, k_pi_over_a: ArrayLike, frequencies_hz: ArrayLike, vect
     slab : FinalizedSlab
     k_pi_over_a : array_like, shape=(2,)
     frequencies_hz : array_like, shape=(n_modes,)
-        Ascending (as :func:`slabmodes.solve.solve` returns them).
+        Ascending (as :func:`slabmodes.solvers.solve` returns them).
     vectors : ndarray, shape=(6N, n_modes)
         M-orthonormal physical-gauge eigenvectors.
     thresholds : Thresholds or None

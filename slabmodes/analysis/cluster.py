@@ -62,7 +62,7 @@ def separate_surfaces(slab, frequencies_hz: ArrayLike, vectors: NDArray, rtol: f
     ----------
     slab : FinalizedSlab
     frequencies_hz : array_like, shape=(n_modes,)
-        Ascending (as :func:`slabmodes.solve.solve` returns them).
+        Ascending (as :func:`slabmodes.solvers.solve` returns them).
     vectors : ndarray, shape=(6N, n_modes)
         M-orthonormal physical-gauge eigenvectors.
     rtol : float

@@ -167,7 +167,7 @@ def surface_state_error(model, k_pi_over_a: ArrayLike, layers: int, reference_hz
         ``max |f - reference| / reference`` (inf when the slab has no state in the gap).
     """
     from ..assembly import Slab
-    from ..solve import solve
+    from ..solvers import solve
 
     poles = np.sort(np.asarray(poles_hz, dtype=float))
     slab = Slab(integer("layers", layers, minimum=1), top, bottom, model=model).finalized()

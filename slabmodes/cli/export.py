@@ -21,7 +21,7 @@ FORMATS = ("vtu", "pvd", "png")
 
 def add_arguments(parser):
     from ..assembly import TERMINATIONS
-    from ..solve import BACKENDS
+    from ..solvers import BACKENDS
 
     src = parser.add_argument_group("which mode")
     src.add_argument("--layers", type=positive_int, metavar="N", help="number of layers N >= 1 (solve a slab)")
@@ -76,7 +76,7 @@ def _select(args):
     from ..assembly import Slab
     from ..errors import ParameterError
     from ..io import load_result, result_metadata, select_mode, slab_from_metadata
-    from ..solve import Modes
+    from ..solvers import Modes
 
     if (args.layers is None) == (args.source is None):
         raise ParameterError("give exactly one of --layers N (solve) and --from RESULT (saved modes)")

@@ -21,7 +21,7 @@ HELP = "modes of an N-layer slab in a window (kHz) along a surface k-path; JSON 
 
 def add_arguments(parser):
     from ..assembly import TERMINATIONS
-    from ..solve import BACKENDS
+    from ..solvers import BACKENDS
 
     parser.add_argument("--layers", type=positive_int, required=True, metavar="N", help="number of layers N >= 1")
     parser.add_argument("--top", choices=TERMINATIONS, default="free", help="top termination (default free)")
@@ -115,8 +115,8 @@ def write_bands(path: Path, bands) -> None:
 def run(args) -> int:
     from ..assembly import Slab
     from ..lattice import surface_path
-    from ..solve import solve_path
-    from ..solve._batch import world_communicator
+    from ..solvers import solve_path
+    from ..solvers._batch import world_communicator
     from ._common import print_json
 
     if not args.window[0] < args.window[1]:

@@ -18,7 +18,7 @@ HELP = "plot saved slab bands (RESULT .npz/.h5), the bulk bands (--bulk) or a fr
 
 def add_arguments(parser):
     from ..assembly import TERMINATIONS
-    from ..solve import BACKENDS
+    from ..solvers import BACKENDS
 
     parser.add_argument("result", nargs="?", metavar="RESULT", help="a saved Bands file (.npz/.h5)")
     parser.add_argument("--bulk", action="store_true", help="bulk bands over the FCC path (Fig. 1b)")
@@ -55,7 +55,7 @@ def _outputs(args, default_stem: Path) -> list[Path]:
 def run(args) -> int:
     from ..errors import ParameterError
     from ..io import bandplot, load_result, save_result
-    from ..solve import Bands
+    from ..solvers import Bands
 
     sources = sum([args.result is not None, args.bulk, args.layers is not None])
     if sources != 1:
@@ -81,7 +81,7 @@ def run(args) -> int:
         else:
             from ..assembly import Slab
             from ..lattice import surface_path
-            from ..solve import solve_path
+            from ..solvers import solve_path
 
             if args.window is not None and not args.window[0] < args.window[1]:
                 raise ParameterError(f"--window needs FMIN < FMAX, got {args.window[0]:g} {args.window[1]:g}")

@@ -9,7 +9,7 @@ HELP = "modes of an N-layer (001) slab at one k∥ (pi/a) inside a frequency win
 
 def add_arguments(parser):
     from ..assembly import TERMINATIONS
-    from ..solve import BACKENDS
+    from ..solvers import BACKENDS
 
     parser.add_argument("--layers", type=positive_int, required=True, metavar="N", help="number of layers N >= 1")
     parser.add_argument("--k", nargs=2, type=finite_float, required=True, metavar=("KX", "KY"),
@@ -29,7 +29,7 @@ def add_arguments(parser):
 def run(args) -> int:
     from ..analysis import Thresholds, classify_modes
     from ..assembly import Slab
-    from ..solve import solve
+    from ..solvers import solve
 
     if args.window is not None and not args.window[0] < args.window[1]:
         raise ValueError(f"--window needs FMIN < FMAX, got FMIN={args.window[0]:g}, FMAX={args.window[1]:g}")

@@ -51,7 +51,7 @@ def to_record(result, slab=None) -> tuple[dict, dict]:
     slab : FinalizedSlab or Slab, optional
         Required for Modes (a Modes does not know its slab); ignored for Bands.
     """
-    from ..solve import Bands, Modes
+    from ..solvers import Bands, Modes
 
     meta = {"schema": SCHEMA, "created_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
             "versions": package_versions()}
@@ -94,7 +94,7 @@ def _window(value):
 
 def from_record(arrays: dict, meta: dict):
     """Inverse of :func:`to_record`: a :class:`Bands` or :class:`Modes`."""
-    from ..solve import Bands, Modes
+    from ..solvers import Bands, Modes
 
     if meta.get("schema") != SCHEMA:
         raise ParameterError(f"not a slabmodes result file (schema {meta.get('schema')!r}, expected {SCHEMA!r})")

@@ -169,7 +169,7 @@ def _bracket_by_inertia(slab, k, index: int, *, sections: int = 64, rtol: float 
     eigenvalue to ``rtol`` relative.  Returns None where no counter is available.
     """
     try:
-        from ..solve._inertia import counts_below, from_layer_blocks
+        from ..solvers._inertia import counts_below, from_layer_blocks
     except ImportError:  # pragma: no cover - the solvers package provides it
         return None
     from ..units import omega2_to_hz
@@ -231,7 +231,7 @@ def select_mode(slab, k_pi_over_a, *, frequency_khz: float | None = None, index:
     chosen : int
         Index of the selected mode in ``modes``.
     """
-    from ..solve import Modes, solve
+    from ..solvers import Modes, solve
 
     if (frequency_khz is None) == (index is None):
         raise ParameterError("give exactly one of frequency_khz and index to choose a mode")

@@ -252,7 +252,7 @@ def write(path, figure_or_bands, *, dpi: int = 200, overwrite: bool = True, **op
     """
     from matplotlib.figure import Figure
 
-    from ..solve import Bands
+    from ..solvers import Bands
 
     path = check_suffix(path, _SUFFIXES, "band plot")
     if isinstance(figure_or_bands, Bands):

@@ -1,7 +1,7 @@
 """The paper's four Fig. 4 cases, with frequencies chosen from this model's slab modes.
 
 free top at the topological frequency (~141 kHz) and at the trivial one (~72 kHz),
-fixed top at both.  The frequencies come from :func:`slabmodes.solve.solve` on
+fixed top at both.  The frequencies come from :func:`slabmodes.solvers.solve` on
 ``Slab(N, top=..., bottom=...)`` at ``k∥ = (k_x, 0)``: the mode with the largest
 top-surface weight inside the topological window (or the trivial window).  Under a
 fixed top no mode of the topological window is a bound surface state (largest top
@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..assembly import Slab
-from ..solve import solve
+from ..solvers import solve
 
 __all__ = ["CASES", "CaseChoice", "top_surface_weights", "choose_case_frequency", "paper_cases", "summarize",
            "drive_cases"]

@@ -188,13 +188,13 @@ def _batch_solver():
     """``iter_solve`` of the solvers (reused solver objects and batched certified counts), or None.
 
     Looked up at call time, so tests can count solver calls by patching
-    ``slabmodes.solve._interface.solve``, which every path goes through.
+    ``slabmodes.solvers._interface.solve``, which every path goes through.
     """
-    solvers = importlib.import_module("slabmodes.solve")
+    solvers = importlib.import_module("slabmodes.solvers")
     if hasattr(solvers, "iter_solve"):
         return solvers.iter_solve
     try:
-        return importlib.import_module("slabmodes.solve._batch").iter_solve
+        return importlib.import_module("slabmodes.solvers._batch").iter_solve
     except (ImportError, AttributeError):
         return None
 
@@ -206,7 +206,7 @@ def _solve_many(fslab, k_points, indices, window_khz, backend: str, vectors: boo
         for i, modes, _ in batch(fslab, k_points, window_khz, vectors=vectors, backend=backend, indices=indices):
             yield i, modes
         return
-    solve = importlib.import_module("slabmodes.solve._interface").solve
+    solve = importlib.import_module("slabmodes.solvers._interface").solve
     for i in indices:
         yield int(i), solve(fslab, k_points[i], window_khz, vectors=vectors, backend=backend)
 
@@ -355,7 +355,7 @@ def run_scene(scene, output_dir=None, *, overwrite: bool = False, progress: bool
     RunResult, or None on MPI ranks other than 0.
     """
     from ..assembly import Slab, bulk_modes
-    from ..solve import Bands, Modes
+    from ..solvers import Bands, Modes
 
     comm = _world()
     rank, size = (0, 1) if comm is None else (comm.Get_rank(), comm.Get_size())

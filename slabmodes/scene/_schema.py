@@ -518,7 +518,7 @@ def parse_scene(text_: str, source: str = "<scene>") -> Scene:
         Name used in messages (the file path or the built-in scene name).
     """
     from ..lattice import fcc_path
-    from ..solve import BACKENDS
+    from ..solvers import BACKENDS
 
     raw = parse_toml(text_, source)
     where = Where(source, key_lines(text_))

@@ -100,7 +100,7 @@ class Bands:
     @classmethod
     def from_records(cls, slab, records, *, surface_layers: int = 4, path: KPath | None = None,
                      window_hz=None, backend: str = "dense") -> "Bands":
-        """Collect per-k records of a batch (:class:`slabmodes.solve._batch.KRecord`, in k order)."""
+        """Collect per-k records of a batch (:class:`slabmodes.solvers._batch.KRecord`, in k order)."""
         modes = [r.modes for r in records]
         k = np.array([m.k_pi_over_a for m in modes], dtype=float).reshape(-1, 2)
         k_index = np.concatenate([np.full(len(m), i) for i, m in enumerate(modes)] or [np.zeros(0, int)]).astype(np.int64)
@@ -136,7 +136,7 @@ def solve_path(slab, k_points, window_khz=None, *, weights: bool = True, surface
     progress : bool
         Draw a progress bar on stderr.
     on_result : callable, optional
-        ``on_result(record)`` with a :class:`slabmodes.solve._batch.KRecord` as soon as each k-point is
+        ``on_result(record)`` with a :class:`slabmodes.solvers._batch.KRecord` as soon as each k-point is
         done (streaming: an interrupted batch keeps what it finished).
     comm : "auto", None or mpi4py communicator
         Split the k-points over MPI ranks; ``"auto"`` does so only under ``mpiexec`` with several

@@ -32,7 +32,7 @@ __all__ = ["petsc_modules", "slepc_window", "SlepcWindowSolver", "mumps_inertia_
 
 #: Largest accepted ``||H y - omega^2 y|| / (||H||_inf ||y||)`` of a returned pair.  Converged pairs after
 #: Rayleigh-Ritz sit near 1e-15; a singular shift gives 1e-8..1e-6 (the mass-weighted residual of
-#: :func:`slabmodes.solve.residuals` is then larger still, so the margin must be generous).
+#: :func:`slabmodes.solvers.residuals` is then larger still, so the margin must be generous).
 RESIDUAL_RTOL = 1e-12
 #: Shift-invert targets tried (besides the first) before falling back to spectrum slicing.
 MAX_TARGET_MOVES = 3
