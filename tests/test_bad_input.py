@@ -277,10 +277,7 @@ def workdir(tmp_path, monkeypatch):
 
 
 def _run(argv) -> int:
-    try:
-        return cli.main(list(argv))
-    except SystemExit as exc:  # argparse errors
-        return exc.code if isinstance(exc.code, int) else 1
+    return cli.main(list(argv))
 
 
 def _check(argv, needle, workdir, capsys):

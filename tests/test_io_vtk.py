@@ -177,10 +177,7 @@ def test_export_cli_writes_vtu_and_pvd(tmp_path, capsys):
     ["export", "--layers", "4", "--k", "1", "0"],                           # no frequency or index
 ])
 def test_export_cli_rejects_bad_input(tmp_path, capsys, argv):
-    try:
-        code = main(argv + ["--output-dir", str(tmp_path)])
-    except SystemExit as exc:
-        code = exc.code
+    code = main(argv + ["--output-dir", str(tmp_path)])
     err = capsys.readouterr().err
     assert code == 2 and len(err.strip().splitlines()) == 1
     assert list(tmp_path.iterdir()) == []

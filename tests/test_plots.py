@@ -113,9 +113,6 @@ def test_plot_cli_solves_without_vectors_when_no_weight_is_drawn(tmp_path, capsy
                                   ["plot", "--bulk", "-o", "x.svg"]])
 def test_plot_cli_rejects_bad_input(tmp_path, capsys, monkeypatch, argv):
     monkeypatch.chdir(tmp_path)
-    try:
-        code = main(argv)
-    except SystemExit as exc:
-        code = exc.code
+    code = main(argv)
     assert code == 2 and len(capsys.readouterr().err.strip().splitlines()) == 1
     assert list(tmp_path.iterdir()) == []

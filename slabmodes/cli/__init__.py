@@ -46,7 +46,10 @@ def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv:
         argv = ["run"] if "run" in subcommands() else ["--help"]
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help / --version (0), or a bad argument already reported in one line (2)
+        return exc.code if isinstance(exc.code, int) else 0
     if getattr(args, "_run", None) is None:
         parser.print_help()
         return 0
