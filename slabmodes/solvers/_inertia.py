@@ -32,10 +32,9 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["BlockTridiagonal", "from_layer_blocks", "from_sparse", "counts_below", "window_counts"]
+from ._cyclic import SINGULAR_RTOL, plan_for, reduce
 
-#: A pivot eigenvalue below this times the matrix scale makes the count at that shift ambiguous.
-SINGULAR_RTOL = 1e-13
+__all__ = ["BlockTridiagonal", "from_layer_blocks", "from_sparse", "counts_below", "window_counts"]
 
 
 @dataclass(frozen=True)
@@ -154,94 +153,13 @@ def from_sparse(H, *, block_size: int | None = None) -> BlockTridiagonal | None:
                             padding, np.array([scale]))
 
 
-def _pivots(blocks: NDArray, scale: NDArray):
-    """Negative counts, near-singularity flags and inverses of symmetric pivot blocks.
-
-    blocks shape=(P, T, b, b); returns (P, T) int, (P, T) bool, (P, T, b, b).
-    """
-    w, v = np.linalg.eigh(blocks)
-    negative = (w < 0).sum(axis=-1)
-    singular = (np.abs(w) <= SINGULAR_RTOL * scale[:, None, None]).any(axis=-1)
-    w_safe = np.where(singular[..., None] & (np.abs(w) <= SINGULAR_RTOL * scale[:, None, None]),
-                      SINGULAR_RTOL * scale[:, None, None], w)
-    inverse = (v / w_safe[..., None, :]) @ np.swapaxes(v, -1, -2)
-    return negative, singular, inverse
-
-
-def _unique_rows(*columns: NDArray) -> tuple[NDArray, NDArray]:
-    """Distinct rows of stacked integer columns and the inverse map."""
-    # One mixed-radix int64 key per row: 1-D unique is far faster than unique(axis=0).
-    cols = [np.asarray(c, dtype=np.int64) + 1 for c in columns]  # -1 (absent) -> 0
-    radix = [int(c.max()) + 1 if len(c) else 1 for c in cols]
-    key = np.zeros(len(cols[0]), dtype=np.int64)
-    for c, r in zip(cols, radix):
-        key = key * r + c
-    unique_key, inverse = np.unique(key, return_inverse=True)
-    table = np.empty((len(unique_key), len(cols)), dtype=np.int64)
-    rest = unique_key
-    for j in range(len(cols) - 1, -1, -1):
-        rest, table[:, j] = np.divmod(rest, radix[j])
-    return table - 1, inverse.reshape(-1)
-
-
 def _negative_count(diagonal, diagonal_type, upper, link_type, scale):
     """Negative eigenvalues of each matrix of the batch by typed block cyclic reduction.
 
     Returns (P,) int counts and (P,) bool flags "a pivot was singular to rounding".
     """
-    n_batch = diagonal.shape[0]
-    negative = np.zeros(n_batch, dtype=np.int64)
-    singular = np.zeros(n_batch, dtype=bool)
-    b = diagonal.shape[-1]
-    zero = np.zeros((n_batch, 1, b, b))
-    while True:
-        n_layers = len(diagonal_type)
-        if n_layers == 1:
-            neg, sing, _ = _pivots(diagonal[:, diagonal_type[:1]], scale)
-            return negative + neg[:, 0], singular | sing[:, 0]
-        # Pivots: the odd block rows, uncoupled from each other.
-        odd_types, odd_of = np.unique(diagonal_type[1::2], return_inverse=True)
-        multiplicity = np.bincount(odd_of, minlength=len(odd_types))
-        neg, sing, inv = _pivots(diagonal[:, odd_types], scale)
-        negative += (neg * multiplicity[None, :]).sum(axis=1)
-        singular |= sing.any(axis=1)
-        even = np.arange(0, n_layers, 2)
-        n_even = len(even)
-        # Even row e loses U_{e-1}^T P_{e-1}^-1 U_{e-1} (left pivot) and U_e P_{e+1}^-1 U_e^T (right pivot).
-        has_left = even >= 1
-        has_right = even + 1 <= n_layers - 1
-        left_pivot = np.full(n_even, -1)
-        left_link = np.full(n_even, -1)
-        left_pivot[has_left] = odd_of[(even[has_left] - 1) // 2]
-        left_link[has_left] = link_type[even[has_left] - 1]
-        right_pivot = np.full(n_even, -1)
-        right_link = np.full(n_even, -1)
-        right_pivot[has_right] = odd_of[(even[has_right] + 1) // 2]
-        right_link[has_right] = link_type[even[has_right]]
-
-        def corrections(link, pivot, transpose_first):
-            pairs, which = _unique_rows(link, pivot)
-            valid = pairs[:, 0] >= 0
-            out = np.zeros((n_batch, len(pairs), b, b))
-            if valid.any():
-                u = upper[:, pairs[valid, 0]]
-                p = inv[:, pairs[valid, 1]]
-                ut = np.swapaxes(u, -1, -2)
-                out[:, valid] = ut @ p @ u if transpose_first else u @ p @ ut
-            return np.concatenate([out, zero], axis=1), np.where(pairs[which, 0] >= 0, which, -1)
-
-        left_table, left_id = corrections(left_link, left_pivot, True)
-        right_table, right_id = corrections(right_link, right_pivot, False)
-        triples, new_type = _unique_rows(diagonal_type[even], left_id, right_id)
-        new_diagonal = (diagonal[:, triples[:, 0]] - left_table[:, triples[:, 1]] - right_table[:, triples[:, 2]])
-        # New coupling e -> e+2 through the pivot e+1: -U_e P_{e+1}^-1 U_{e+1}.
-        e = even[even + 2 <= n_layers - 1]
-        if len(e):
-            links, new_link = _unique_rows(link_type[e], odd_of[(e + 1) // 2], link_type[e + 1])
-            new_upper = -(upper[:, links[:, 0]] @ inv[:, links[:, 1]] @ upper[:, links[:, 2]])
-        else:
-            new_upper, new_link = zero[:, :0], np.zeros(0, dtype=np.int64)
-        diagonal, diagonal_type, upper, link_type = new_diagonal, new_type, new_upper, new_link
+    negative, smallest, _ = reduce(plan_for(diagonal_type, link_type), diagonal, upper, scale)
+    return negative, smallest <= SINGULAR_RTOL
 
 
 def counts_below(blocks: BlockTridiagonal, shifts: ArrayLike) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:

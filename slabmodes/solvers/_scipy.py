@@ -178,6 +178,9 @@ class SplitShiftInvert:
         return self._lu.solve(np.asarray(x, dtype=float))
 
 
+#: Eigen-methods of :class:`WindowSolver`.
+METHODS = ("auto", "inverse", "arpack", "block")
+
 FACTORIZATIONS = {"band": "LAPACK banded LU", "natural": "splu NATURAL", "colamd": "splu COLAMD",
                   "mmd_at_plus_a": "splu MMD_AT_PLUS_A"}
 
@@ -244,17 +247,24 @@ class WindowSolver:
         Lanczos basis size ``max(ncv_factor * k + 1, ncv_min)`` for ``k`` wanted modes.
     max_depth : int
         Bisections of a slice that will not converge before giving up (ConvergenceError).
-    method : {"arpack", "block"}
-        ARPACK Lanczos with deflation (default, fastest measured), or a restarted block
-        shift-invert Krylov (block wider than any degenerate cluster; 3-10x slower here).
+    method : {"auto", "inverse", "arpack", "block"}
+        ``"inverse"``: inertia multisection + shifted block inverse iteration on the
+        typed cyclic reduction (:mod:`._inverse`; needs the slab's block structure,
+        falls back to ARPACK if a cluster does not converge).  ``"arpack"``: Lanczos
+        with deflation on the banded LU.  ``"block"``: a restarted block shift-invert
+        Krylov (3-10x slower than ARPACK here).  ``"auto"`` (default): ``"inverse"``
+        for windows of at most ``inverse_max_modes`` modes when the block structure is
+        known, else ``"arpack"``.
+    inverse_max_modes : int
+        Largest window count that ``"auto"`` gives to inverse iteration.
     guard_vectors, krylov_blocks, max_restarts, residual_tol
         Settings of the block method (residuals relative to the largest row sum of ``|H|``).
     """
 
     def __init__(self, *, factorization: str = "band", max_slice_modes: int = 32, tol: float = 0.0,
                  maxiter: int | None = None, ncv_min: int = 20, ncv_factor: int = 2, max_depth: int = 12,
-                 method: str = "arpack", guard_vectors: int = 4, krylov_blocks: int = 6, max_restarts: int = 30,
-                 residual_tol: float = 1e-13):
+                 method: str = "auto", guard_vectors: int = 4, krylov_blocks: int = 6, max_restarts: int = 30,
+                 residual_tol: float = 1e-13, inverse_max_modes: int = 16):
         if factorization not in FACTORIZATIONS:
             raise ParameterError(f"factorization must be one of {', '.join(FACTORIZATIONS)}; got {factorization!r}")
         self.factorization = factorization
@@ -265,9 +275,10 @@ class WindowSolver:
         self.maxiter = maxiter
         self.ncv_min = int(ncv_min)
         self.ncv_factor = int(ncv_factor)
-        if method not in ("block", "arpack"):
-            raise ParameterError(f"method must be 'block' or 'arpack', got {method!r}")
+        if method not in METHODS:
+            raise ParameterError(f"method must be one of {', '.join(METHODS)}; got {method!r}")
         self.method = method
+        self.inverse_max_modes = int(inverse_max_modes)
         self.guard_vectors = int(guard_vectors)
         self.krylov_blocks = int(krylov_blocks)
         self.max_restarts = int(max_restarts)
@@ -491,6 +502,14 @@ class WindowSolver:
             raise ConvergenceError(str(exc), partial=(w, np.hstack([p[1] for p in parts]))) from None
         return np.concatenate([p[0] for p in parts]), np.hstack([p[1] for p in parts])
 
+    def _use_inverse(self, blocks, count: int) -> bool:
+        """Whether this window goes to inverse iteration (needs one unpadded block-tridiagonal matrix)."""
+        if self.method not in ("auto", "inverse") or blocks is None or blocks.n_batch != 1 or blocks.padding:
+            return False
+        if blocks.n <= DENSE_BELOW:
+            return False  # LAPACK on the dense matrix is cheaper
+        return self.method == "inverse" or count <= self.inverse_max_modes
+
     # ------------------------------------------------------------------ entry point
     def solve(self, H, window_omega2, vectors: bool, *, blocks=None, count=None, shift=None):
         """Every eigenpair of ``H`` in the window, certified.
@@ -538,6 +557,22 @@ class WindowSolver:
         if count == 0:
             return np.zeros(0), (np.zeros((n, 0)) if vectors else None), 0, info
         self._window = (lo, hi)
+        if self._use_inverse(blocks, count):
+            from ._inverse import inverse_iteration_window
+
+            tol_edge = edge_tolerance(lo, hi)
+            try:
+                w, v = inverse_iteration_window(H, blocks, lo, hi, count, tol_lo=tol_edge, tol_hi=tol_edge,
+                                                residual_tol=self.residual_tol, info=info)
+                info["method"] = "inertia multisection + block inverse iteration (cyclic reduction)"
+                w, v = reconcile(w, v, lo, hi, count)
+                if len(w) == count:
+                    return w, (v if vectors else None), count, info
+            except ConvergenceError:
+                pass
+            info["inverse_fallbacks"] = info.get("inverse_fallbacks", 0) + 1
+        info["method"] = "shift-invert Lanczos (ARPACK) on banded LU" if self.method != "block" else \
+            "restarted block shift-invert Krylov on banded LU"
         slices = self._slices(lo, hi, count, H, blocks, info)
         info["slices"] = len(slices)
         ws, vs = [], []

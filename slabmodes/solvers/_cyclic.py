@@ -1,0 +1,411 @@
+"""Shift-invert of block-tridiagonal slab matrices by typed block cyclic reduction.
+
+A slab matrix ``H - sigma I`` has only a handful of distinct 6x6 blocks, and
+block cyclic reduction keeps it that way: eliminating the odd layers leaves a
+block-tridiagonal Schur complement on the even layers whose blocks are again of
+a few *types* (interior ones stay uniform, only the layers near the two surfaces
+differ).  Which type every layer and link has at every level depends on the
+layer structure only, never on k∥ or the shift, so it is worked out once
+(:class:`CyclicPlan`).  A numeric factorization at a new ``(k∥, sigma)`` is then
+``O(log N)`` operations on 6x6 blocks (about a millisecond at N = 1e5 layers),
+and it yields the inertia of ``H - sigma I`` on the way (Haynsworth additivity).
+
+The O(N) part is the solve.  Every product of the forward reduction and the
+back substitution is "one 6x6 block times many layer vectors of the same type",
+so it is a single matrix-matrix product over all layers of the majority type
+(plus a few rows of the other types), for a whole block of right-hand sides at
+once: no loop over layers, and the cost per extra right-hand side is a memory
+pass, not a LAPACK call per column.
+
+Pivot blocks are inverted through their eigen-decomposition (symmetric
+pivoting inside the block); the reduction itself does not pivot between layers,
+so a shift on (or within rounding of) an eigenvalue of a pivot block is
+reported as singular and the caller moves the shift.  Callers check the
+residual of the solve where accuracy matters.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["CyclicPlan", "CyclicFactor", "CyclicShiftInvert", "plan_for", "reduce", "block_matvec", "SINGULAR_RTOL"]
+
+#: A pivot eigenvalue below this times the matrix scale makes the count at that shift ambiguous.
+SINGULAR_RTOL = 1e-13
+
+
+def _unique_rows(*columns: NDArray) -> tuple[NDArray, NDArray]:
+    """Distinct rows of stacked integer columns and the inverse map."""
+    # One mixed-radix int64 key per row: 1-D unique is far faster than unique(axis=0).
+    cols = [np.asarray(c, dtype=np.int64) + 1 for c in columns]  # -1 (absent) -> 0
+    radix = [int(c.max()) + 1 if len(c) else 1 for c in cols]
+    key = np.zeros(len(cols[0]), dtype=np.int64)
+    for c, r in zip(cols, radix):
+        key = key * r + c
+    unique_key, inverse = np.unique(key, return_inverse=True)
+    table = np.empty((len(unique_key), len(cols)), dtype=np.int64)
+    rest = unique_key
+    for j in range(len(cols) - 1, -1, -1):
+        rest, table[:, j] = np.divmod(rest, radix[j])
+    return table - 1, inverse.reshape(-1)
+
+
+class _TypedRows:
+    """Rows grouped by block type: the majority type in one product, the others by index.
+
+    Parameters
+    ----------
+    types : ndarray, shape=(m,), int
+        Block type of every row (index into a table of blocks).
+    """
+
+    def __init__(self, types: NDArray):
+        types = np.asarray(types, dtype=np.int64)
+        self.n = len(types)
+        if self.n == 0:
+            self.major, self.minor = 0, []
+            return
+        counts = np.bincount(types)
+        self.major = int(np.argmax(counts))
+        self.minor = [(int(t), np.flatnonzero(types == t)) for t in np.flatnonzero(counts) if t != self.major]
+
+    def apply(self, table: NDArray, x: NDArray) -> NDArray:
+        """``out[i] = x[i] @ table[type_i].T`` for x shape=(m, r, b): block times vectors, row by row."""
+        m, r, b = x.shape
+        out = (np.ascontiguousarray(x).reshape(m * r, b) @ table[self.major].T).reshape(m, r, b)
+        for t, idx in self.minor:
+            out[idx] = x[idx] @ table[t].T
+        return out
+
+
+@dataclass(frozen=True)
+class _Level:
+    """Structure of one level of the reduction (integers only)."""
+
+    n_layers: int
+    odd_types: NDArray       # distinct diagonal types of the odd rows
+    odd_of: NDArray          # odd row -> index into odd_types
+    odd_rows: _TypedRows     # the same, grouped
+    left_pairs: NDArray      # (link, pivot) of the left corrections of even rows, -1 = none
+    left_id: NDArray         # even row -> left_pairs row or -1
+    right_pairs: NDArray
+    right_id: NDArray
+    triples: NDArray         # new diagonal type -> (old type, left id, right id)
+    links: NDArray           # new link type -> (link e, pivot e+1, link e+1)
+    # Row groupings for the solve (by link type of the coupling used).
+    fwd_left: _TypedRows     # even rows 1.. : U[link(2j-1)]^T z[j-1]
+    fwd_right: _TypedRows    # even rows with a right odd neighbour: U[link(2j)] z[j]
+    back_left: _TypedRows    # odd rows i: U[link(2i)]^T x_even[i]
+    back_right: _TypedRows   # odd rows with a right even neighbour: U[link(2i+1)] x_even[i+1]
+
+
+class CyclicPlan:
+    """The structure-only part of typed block cyclic reduction of one block pattern.
+
+    Parameters
+    ----------
+    diagonal_type : ndarray, shape=(L,), int
+    link_type : ndarray, shape=(L-1,), int
+    """
+
+    def __init__(self, diagonal_type: NDArray, link_type: NDArray):
+        self.diagonal_type = np.asarray(diagonal_type, dtype=np.int64).copy()
+        self.link_type = np.asarray(link_type, dtype=np.int64).copy()
+        self.n_layers = len(self.diagonal_type)
+        levels = []
+        dtype, ltype = self.diagonal_type, self.link_type
+        while len(dtype) > 1:
+            level, dtype, ltype = self._level(dtype, ltype)
+            levels.append(level)
+        self.levels = levels
+        self.top_type = int(dtype[0])
+
+    @staticmethod
+    def _level(dtype: NDArray, ltype: NDArray):
+        n = len(dtype)
+        odd_types, odd_of = np.unique(dtype[1::2], return_inverse=True)
+        odd_of = odd_of.reshape(-1)
+        even = np.arange(0, n, 2)
+        n_even = len(even)
+        has_left = even >= 1
+        has_right = even + 1 <= n - 1
+        left_pivot = np.full(n_even, -1)
+        left_link = np.full(n_even, -1)
+        left_pivot[has_left] = odd_of[(even[has_left] - 1) // 2]
+        left_link[has_left] = ltype[even[has_left] - 1]
+        right_pivot = np.full(n_even, -1)
+        right_link = np.full(n_even, -1)
+        right_pivot[has_right] = odd_of[(even[has_right] + 1) // 2]
+        right_link[has_right] = ltype[even[has_right]]
+        left_pairs, lw = _unique_rows(left_link, left_pivot)
+        right_pairs, rw = _unique_rows(right_link, right_pivot)
+        left_id = np.where(left_pairs[lw, 0] >= 0, lw, -1)
+        right_id = np.where(right_pairs[rw, 0] >= 0, rw, -1)
+        triples, new_dtype = _unique_rows(dtype[even], left_id, right_id)
+        e = even[even + 2 <= n - 1]
+        if len(e):
+            links, new_ltype = _unique_rows(ltype[e], odd_of[(e + 1) // 2], ltype[e + 1])
+        else:
+            links, new_ltype = np.zeros((0, 3), dtype=np.int64), np.zeros(0, dtype=np.int64)
+        n_odd = n // 2
+        odd = 2 * np.arange(n_odd) + 1
+        level = _Level(
+            n_layers=n, odd_types=odd_types, odd_of=odd_of, odd_rows=_TypedRows(odd_of),
+            left_pairs=left_pairs, left_id=left_id, right_pairs=right_pairs, right_id=right_id,
+            triples=triples, links=links,
+            fwd_left=_TypedRows(ltype[even[has_left] - 1]),
+            fwd_right=_TypedRows(ltype[even[has_right]]),
+            back_left=_TypedRows(ltype[odd - 1]),
+            back_right=_TypedRows(ltype[odd[odd + 1 <= n - 1]]))
+        return level, new_dtype, new_ltype
+
+
+@dataclass
+class CyclicFactor:
+    """Numeric factorization of ``A = H - sigma I`` for one matrix: tables per level.
+
+    Attributes
+    ----------
+    negative : int
+        Negative eigenvalues of ``A`` (inertia; eigenvalues of ``H`` below sigma).
+    singular : bool
+        A pivot block was singular to rounding.
+    """
+
+    plan: CyclicPlan
+    pivot_inverse: list   # per level, (n_odd_types, b, b)
+    upper: list           # per level, the link table (n_link_types, b, b)
+    top_inverse: NDArray
+    negative: int
+    singular: bool
+    smallest_pivot: float
+
+    def solve(self, rhs: NDArray) -> NDArray:
+        """``A^-1 rhs`` for rhs shape=(n,) or (n, r), n = b * L."""
+        b = self.top_inverse.shape[-1]
+        L = self.plan.n_layers
+        squeeze = rhs.ndim == 1
+        B = rhs.reshape(L, b, -1)
+        r = B.shape[2]
+        x = np.ascontiguousarray(B.transpose(0, 2, 1))  # (L, r, b): one layer's r vectors per row
+        saved = []
+        for level, pinv, U in zip(self.plan.levels, self.pivot_inverse, self.upper):
+            n = level.n_layers
+            z = level.odd_rows.apply(pinv, x[1::2])
+            even = x[0::2].copy()
+            n_left = level.fwd_left.n
+            if n_left:
+                even[1:1 + n_left] -= level.fwd_left.apply(np.swapaxes(U, -1, -2), z[:n_left])
+            n_right = level.fwd_right.n
+            if n_right:
+                even[:n_right] -= level.fwd_right.apply(U, z[:n_right])
+            saved.append((x[1::2], z))
+            x = even
+        x = x @ self.top_inverse.T
+        for level, pinv, U, (b_odd, z) in zip(reversed(self.plan.levels), reversed(self.pivot_inverse),
+                                               reversed(self.upper), reversed(saved)):
+            n = level.n_layers
+            n_odd = n // 2
+            t = level.back_left.apply(np.swapaxes(U, -1, -2), x[:n_odd])
+            n_right = level.back_right.n
+            if n_right:
+                t[:n_right] += level.back_right.apply(U, x[1:1 + n_right])
+            x_odd = z - level.odd_rows.apply(pinv, t)
+            full = np.empty((n, r, b))
+            full[0::2] = x
+            full[1::2] = x_odd
+            x = full
+        out = x.transpose(0, 2, 1).reshape(L * b, r)
+        return out[:, 0].copy() if squeeze else np.ascontiguousarray(out)
+
+
+def _pivots(blocks: NDArray, scale: NDArray):
+    """Inverses, negative counts and near-singularity of symmetric pivot blocks.
+
+    blocks shape=(P, T, b, b), scale shape=(P,); returns (P, T, b, b), (P, T) int, (P,) smallest
+    |eigenvalue| / scale.
+    """
+    w, v = np.linalg.eigh(blocks)
+    negative = (w < 0).sum(axis=-1)
+    floor = SINGULAR_RTOL * scale[:, None, None]
+    small = (np.abs(w).min(axis=(1, 2)) / scale) if w.size else np.full(len(scale), np.inf)
+    w_safe = np.where(np.abs(w) <= floor, np.where(w < 0, -floor, floor), w)
+    return (v / w_safe[..., None, :]) @ np.swapaxes(v, -1, -2), negative, small
+
+
+def reduce(plan: CyclicPlan, diagonal: NDArray, upper: NDArray, scale: NDArray, *, keep: bool = False):
+    """Typed block cyclic reduction of a batch of matrices with one block pattern.
+
+    Parameters
+    ----------
+    plan : CyclicPlan
+    diagonal : ndarray, shape=(P, n_diag_types, b, b)
+        Distinct diagonal blocks of every matrix (shift already subtracted).
+    upper : ndarray, shape=(P, n_link_types, b, b)
+    scale : ndarray, shape=(P,)
+        Size of the entries, for the singularity test.
+    keep : bool
+        Also return the factor tables (for solves).
+
+    Returns
+    -------
+    negative : ndarray, shape=(P,), int
+        Negative eigenvalues (Haynsworth: the sum over the pivot blocks).
+    smallest : ndarray, shape=(P,)
+        Smallest |pivot eigenvalue| / scale: below SINGULAR_RTOL the count is ambiguous.
+    tables : (pivot inverses per level, links per level, top inverse) or None
+    """
+    D = np.asarray(diagonal, dtype=float)
+    U = np.asarray(upper, dtype=float)
+    P, _, b, _ = D.shape
+    scale = np.asarray(scale, dtype=float)
+    negative = np.zeros(P, dtype=np.int64)
+    smallest = np.full(P, np.inf)
+    pivots, links = [], []
+    for level in plan.levels:
+        inv, neg, small = _pivots(D[:, level.odd_types], scale)
+        negative += (neg * np.bincount(level.odd_of, minlength=len(level.odd_types))[None, :]).sum(axis=1)
+        smallest = np.minimum(smallest, small)
+        if keep:
+            pivots.append(inv[0])
+            links.append(U[0])
+
+        def corrections(pairs, transpose_first):
+            out = np.zeros((P, len(pairs) + 1, b, b))  # the extra last row: "no correction" (index -1)
+            valid = np.flatnonzero(pairs[:, 0] >= 0)
+            if len(valid):
+                u = U[:, pairs[valid, 0]]
+                p = inv[:, pairs[valid, 1]]
+                ut = np.swapaxes(u, -1, -2)
+                out[:, valid] = ut @ p @ u if transpose_first else u @ p @ ut
+            return out
+
+        left = corrections(level.left_pairs, True)
+        right = corrections(level.right_pairs, False)
+        t = level.triples
+        D = D[:, t[:, 0]] - left[:, t[:, 1]] - right[:, t[:, 2]]
+        if len(level.links):
+            lk = level.links
+            U = -(U[:, lk[:, 0]] @ inv[:, lk[:, 1]] @ U[:, lk[:, 2]])
+        else:
+            U = np.zeros((P, 0, b, b))
+    top, neg, small = _pivots(D[:, [plan.top_type]], scale)
+    negative += neg[:, 0]
+    smallest = np.minimum(smallest, small)
+    return negative, smallest, ((pivots, links, top[0, 0]) if keep else None)
+
+
+def factor(plan: CyclicPlan, diagonal: NDArray, upper: NDArray, sigma: float, scale: float) -> CyclicFactor:
+    """Factor ``H - sigma I`` of one matrix from its block tables.
+
+    Parameters
+    ----------
+    diagonal : ndarray, shape=(n_diag_types, b, b)
+    upper : ndarray, shape=(n_link_types, b, b)
+    sigma : float
+    scale : float
+        Size of the entries, for the singularity test.
+    """
+    b = diagonal.shape[-1]
+    scale = max(float(scale), abs(float(sigma)))
+    negative, smallest, (pivots, links, top) = reduce(plan, (diagonal - sigma * np.eye(b))[None],
+                                                      np.asarray(upper)[None], np.array([scale]), keep=True)
+    return CyclicFactor(plan, pivots, links, top, int(negative[0]), bool(smallest[0] <= SINGULAR_RTOL),
+                        float(smallest[0]))
+
+
+_PLANS: dict = {}
+
+
+def plan_for(diagonal_type: NDArray, link_type: NDArray) -> CyclicPlan:
+    """The plan of a block pattern, cached (a batch over k∥ and shifts reuses one pattern)."""
+    key = (len(diagonal_type), hash(np.asarray(diagonal_type).tobytes()), hash(np.asarray(link_type).tobytes()))
+    plan = _PLANS.get(key)
+    if plan is None or not (np.array_equal(plan.diagonal_type, diagonal_type)
+                            and np.array_equal(plan.link_type, link_type)):
+        if len(_PLANS) > 16:
+            _PLANS.clear()
+        plan = _PLANS[key] = CyclicPlan(diagonal_type, link_type)
+    return plan
+
+
+def block_matvec(blocks, y: NDArray, index: int = 0) -> NDArray:
+    """``H @ y`` from the block tables of matrix ``index`` of the batch, y shape=(n, r).
+
+    Two typed block products per layer instead of a CSR product: several times
+    faster for the tall, thin blocks of vectors the eigen-solvers check.
+    """
+    b = blocks.block_size
+    L = len(blocks.diagonal_type)
+    Y = np.ascontiguousarray(y.reshape(L, b, -1).transpose(0, 2, 1))
+    out = _rows(blocks.diagonal_type).apply(blocks.diagonal[index], Y)
+    if L > 1:
+        links = _rows(blocks.link_type)
+        U = blocks.upper[index]
+        out[:-1] += links.apply(U, Y[1:])
+        out[1:] += links.apply(np.swapaxes(U, -1, -2), Y[:-1])
+    return np.ascontiguousarray(out.transpose(0, 2, 1)).reshape(L * b, -1)
+
+
+_ROWS_CACHE: dict = {}
+
+
+def _rows(types: NDArray) -> _TypedRows:
+    """Grouping of a type array, cached by identity of its contents (slabs reuse the same arrays)."""
+    key = (len(types), hash(types.tobytes()))
+    rows = _ROWS_CACHE.get(key)
+    if rows is None:
+        if len(_ROWS_CACHE) > 64:
+            _ROWS_CACHE.clear()
+        rows = _ROWS_CACHE[key] = _TypedRows(types)
+    return rows
+
+
+class CyclicShiftInvert:
+    """``(H - sigma I)^-1`` by typed block cyclic reduction: the factorization interface of the scipy backend.
+
+    The plan (structure) is built once per layer pattern; :meth:`factor` at a new
+    shift or k∥ costs O(log N) block operations.  Needs the matrix's block tables
+    (:meth:`set_blocks`) besides ``H`` itself.
+    """
+
+    name = "cyclic"
+
+    def __init__(self, H=None):
+        self._plan = None
+        self._blocks = None
+        self._factor = None
+        self.n = None if H is None else H.shape[0]
+
+    def set_blocks(self, blocks) -> None:
+        if blocks.n_batch != 1 or blocks.padding:
+            raise ValueError("cyclic shift-invert needs one unpadded block-tridiagonal matrix")
+        self._plan = plan_for(blocks.diagonal_type, blocks.link_type)
+        self._blocks = blocks
+        self.n = blocks.n
+
+    def matches(self, H) -> bool:
+        return self._blocks is not None and H.shape[0] == self.n
+
+    def factor(self, H, sigma: float, *, allow_singular: bool = False) -> None:
+        """Factor ``H - sigma I``; a pivot singular to rounding raises SingularShiftError unless allowed.
+
+        Inverse iteration allows it: the solve then grows along the eigenvector, which is the point.
+        """
+        from ._scipy import SingularShiftError
+
+        blocks = self._blocks
+        f = factor(self._plan, blocks.diagonal[0], blocks.upper[0], sigma, blocks.scale[0])
+        if (f.singular and not allow_singular) or not np.isfinite(f.top_inverse).all():
+            raise SingularShiftError(f"pivot block singular to rounding at shift {sigma!r}")
+        self._factor = f
+
+    @property
+    def negative(self) -> int:
+        """Eigenvalues below the current shift (inertia of the last factorization)."""
+        return self._factor.negative
+
+    def solve(self, x: NDArray) -> NDArray:
+        return self._factor.solve(np.asarray(x, dtype=float))

@@ -1,0 +1,226 @@
+"""Few-mode windows of block-tridiagonal matrices: inertia multisection, then shifted block inverse iteration.
+
+With typed block cyclic reduction (:mod:`._cyclic`) a factorization of
+``H - sigma I`` costs O(log N) small-block operations and gives the inertia on
+the way, while a solve costs O(N).  That reverses the usual economy of
+shift-invert Krylov methods, which factor once and solve many times:
+
+1. *Isolate* (no solves at all).  The window is cut into ``sections`` pieces
+   and the inertia count at every cut, for every piece still holding modes,
+   comes from one vectorised reduction; pieces are cut again until every
+   piece is narrower than ``rtol`` (relative).  What is left is a list of
+   clusters ``(a, b, c)``: ``c`` eigenvalues certified inside ``(a, b]``,
+   ``c > 1`` only for (numerically) degenerate ones such as the top/bottom
+   surface pairs of a thick symmetric slab.
+2. *Inverse iteration* per cluster with a block of ``c + guard`` vectors, the
+   shift moved to the Rayleigh-Ritz values after each step (a block Rayleigh
+   quotient iteration; re-factoring is nearly free).  A cluster is done when
+   ``c`` Ritz pairs inside its interval have residuals below tolerance;
+   usually after two solves.
+3. One Rayleigh-Ritz over all clusters makes the vectors orthonormal.
+
+The result is certified by construction (the clusters' counts add up to the
+window count).  A cluster that does not converge raises ConvergenceError with
+the converged part; the caller falls back to Lanczos.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import ConvergenceError
+from ._cyclic import CyclicShiftInvert
+from ._inertia import window_counts
+
+__all__ = ["isolate", "inverse_iteration_window"]
+
+
+def isolate(blocks, lo: float, hi: float, count: int, *, sections: int = 16, rtol: float = 1e-7,
+            max_calls: int = 40) -> tuple[list[tuple[float, float, int]], int]:
+    """Certified clusters of the eigenvalues in ``(lo, hi]`` by inertia multisection.
+
+    Parameters
+    ----------
+    blocks : BlockTridiagonal
+        One matrix.
+    lo, hi : float
+        Window in omega^2 (counts at the edges already taken).
+    count : int
+        Eigenvalues in the window.
+    sections : int
+        Pieces each interval is cut into per round.
+    rtol : float
+        Intervals narrower than ``rtol * max(|lo|, |hi|)`` are not cut further (relative to
+        the window, not the interval: a cluster at zero, the rigid motions at k∥ = 0, must stop too).
+
+    Returns
+    -------
+    clusters : list of (a, b, c)
+        ``c`` eigenvalues in ``(a, b]``; the ``c`` add up to ``count``.
+    calls : int
+        Vectorised inertia evaluations used.
+    """
+    width_floor = rtol * max(abs(lo), abs(hi))
+    c_lo, _ = window_counts(blocks, np.array([[lo]]))
+    pending = [(lo, hi, count, int(c_lo[0, 0]))]  # (a, b, modes in (a, b], count at a)
+    done = []
+    calls = 1
+    while pending:
+        if calls >= max_calls:
+            done.extend(p[:3] for p in pending)
+            break
+        cuts = np.concatenate([np.linspace(a, b, sections + 1)[1:-1] for a, b, _, _ in pending])
+        counts, used = window_counts(blocks, cuts[None, :])
+        calls += 1
+        counts, used = counts[0], used[0]
+        next_pending = []
+        for j, (a, b, c, ca) in enumerate(pending):
+            part = slice(j * (sections - 1), (j + 1) * (sections - 1))
+            edges = np.concatenate([[a], used[part], [b]])
+            below = np.concatenate([[ca], counts[part], [ca + c]])
+            for s in range(sections):
+                m = int(below[s + 1] - below[s])
+                if m <= 0:
+                    continue
+                sa, sb = float(edges[s]), float(edges[s + 1])
+                narrow = sb - sa <= width_floor
+                (done.append((sa, sb, m)) if narrow else next_pending.append((sa, sb, m, int(below[s]))))
+        pending = next_pending
+    return sorted(done), calls
+
+
+def _orthonormalize(Y: NDArray) -> tuple[NDArray, NDArray]:
+    """``Y = Q R`` by Cholesky QR, twice (as accurate as Householder for these few, well-conditioned columns).
+
+    Returns Q and R; columns whose norm is negligible are dropped (``R`` keeps its rows).
+    """
+    R = np.eye(Y.shape[1])
+    Q = Y
+    for _ in range(2):
+        G = Q.T @ Q
+        d = np.sqrt(np.maximum(np.diag(G), 1e-300))
+        L = np.linalg.cholesky(G / np.outer(d, d) + 1e-15 * np.eye(len(d)))
+        Ri = L.T * d[None, :]
+        Q = Q @ np.linalg.inv(Ri)  # a small triangular inverse, then one product over the long side
+        R = Ri @ R
+    return Q, R
+
+
+def _shifted_ritz(X: NDArray, Y: NDArray, sigma: float):
+    """Rayleigh-Ritz of ``H`` on span(Y), where ``(H - sigma I) Y = X``: no product with ``H`` needed.
+
+    With ``Y = Q R``, ``H Q = sigma Q + X R^-1`` exactly (to the solve's backward error), so the
+    projected matrix and the residuals come from the block solve's own input.
+
+    Returns values, vectors, ``H @ vectors`` and residual norms.
+    """
+    Q, R = _orthonormalize(Y)
+    HQ = sigma * Q + X @ np.linalg.inv(R)
+    T = Q.T @ HQ
+    mu, C = np.linalg.eigh(0.5 * (T + T.T))
+    V = Q @ C
+    HV = HQ @ C
+    return mu, V, HV, np.linalg.norm(HV - V * mu[None, :], axis=0)
+
+
+def inverse_iteration_window(H, blocks, lo: float, hi: float, count: int, *, tol_lo: float = 0.0,
+                             tol_hi: float = 0.0, residual_tol: float = 1e-13, guard: int = 0,
+                             max_iterations: int = 6, sections: int = 16, rtol: float = 1e-7,
+                             seed: int | None = None, info: dict | None = None):
+    """Every eigenpair of ``H`` in ``(lo, hi]`` for windows holding few modes.
+
+    Parameters
+    ----------
+    H : csr_matrix, shape=(n, n)
+        Real symmetric; ``blocks`` is its block-tridiagonal structure.
+    blocks : BlockTridiagonal
+    lo, hi : float
+        Window (omega^2).
+    count : int
+        Certified count of the window.
+    tol_lo, tol_hi : float
+        Slack at the window edges for Ritz values on an edge (decided by the caller's count).
+    residual_tol : float
+        ``||H v - mu v|| <= tol * max_row_sum(|H|)`` marks a converged pair, with
+        ``tol = max(residual_tol, sqrt(n) * eps)`` (rounding of a length-n product sets a floor).
+    guard : int
+        Extra vectors per cluster block.
+    max_iterations : int
+        Solves per cluster before giving up.
+
+    Returns
+    -------
+    omega2 : ndarray, shape=(count,)
+    y : ndarray, shape=(n, count)
+        Orthonormal eigenvectors.
+
+    Raises
+    ------
+    ConvergenceError
+        A cluster did not converge; ``partial=(omega2, y)`` holds the converged clusters.
+    """
+    info = {} if info is None else info
+    n = H.shape[0]
+    scale = float(np.abs(blocks.diagonal[0]).sum(axis=-1).max() + 2 * np.abs(blocks.upper[0]).sum(axis=-1).max())
+    tol = max(residual_tol, np.sqrt(n) * np.finfo(float).eps) * scale
+    clusters, calls = isolate(blocks, lo, hi, count, sections=sections, rtol=rtol)
+    info["inertia_evaluations"] = info.get("inertia_evaluations", 0) + calls
+    info["clusters"] = len(clusters)
+    fac = CyclicShiftInvert()
+    fac.set_blocks(blocks)
+    rng = np.random.default_rng(n if seed is None else seed)  # deterministic: serial and MPI runs agree
+    found_v, found_hv, failed = [], [], []
+    solves = 0
+    for a, b, c in clusters:
+        slack_a = tol_lo if a == lo else 0.0
+        slack_b = tol_hi if b == hi else 0.0
+        sigma = 0.5 * (a + b)
+        X = rng.random((n, c + guard)) - 0.5
+        good = None
+        for _ in range(max_iterations):
+            fac.factor(H, sigma, allow_singular=True)
+            Y = fac.solve(X)
+            solves += X.shape[1]
+            mu, V, HV, res = _shifted_ritz(X, Y, sigma)
+            inside = (mu > a - slack_a) & (mu <= b + slack_b)
+            ok = inside & (res <= tol)
+            if ok.sum() >= c:
+                order = np.flatnonzero(ok)[np.argsort(np.abs(mu[ok] - sigma))[:c]]
+                good = order
+                break
+            # Move the shift to the Ritz values of the cluster (block Rayleigh quotient iteration).
+            if inside.any():
+                sigma = float(np.clip(mu[inside].mean(), a, b))
+            X = V
+        if good is None:
+            failed.append((a, b, c))
+            continue
+        found_v.append(V[:, good])
+        found_hv.append(HV[:, good])
+    info["inverse_solves"] = info.get("inverse_solves", 0) + solves
+    w, y = _orthonormal_ritz(found_v, found_hv, n)
+    if len(w):
+        # The acceptance used residuals implied by the solves; check the true ones once.
+        true = np.linalg.norm(H @ y - y * w[None, :], axis=0)
+        info["inverse_max_residual"] = float(true.max() / scale)
+        if true.max() > 10 * tol:
+            raise ConvergenceError(f"inverse iteration: true residual {true.max() / scale:.1e} above tolerance",
+                                   partial=(np.zeros(0), np.zeros((n, 0))))
+    if failed:
+        missing = sum(c for _, _, c in failed)
+        raise ConvergenceError(f"inverse iteration: {missing} of {count} modes in {len(failed)} clusters did not "
+                               f"converge", partial=(w, y))
+    return w, y
+
+
+def _orthonormal_ritz(vectors: list, images: list, n: int):
+    """One Rayleigh-Ritz over every cluster's vectors (makes them orthonormal across clusters)."""
+    if not vectors:
+        return np.zeros(0), np.zeros((n, 0))
+    V = np.hstack(vectors)
+    HV = np.hstack(images)
+    Q, R = _orthonormalize(V)
+    HQ = HV @ np.linalg.inv(R)  # H Q = H V R^-1, without another product with H
+    T = Q.T @ HQ
+    w, C = np.linalg.eigh(0.5 * (T + T.T))
+    return w, Q @ C
