@@ -50,10 +50,18 @@ def residuals(H: sp.spmatrix, mass_diagonal: NDArray, omega2: NDArray, y: NDArra
     if y.shape[1] == 0:
         return np.zeros(0)
     sq = np.sqrt(mass_diagonal)
-    r = sq[:, None] * (H @ y - y * omega2[None, :])
-    norm_k = np.max(sq * (abs(H) @ sq))
-    x_norm = np.linalg.norm(y / sq[:, None], axis=0)
-    return np.linalg.norm(r, axis=0) / (norm_k * x_norm)
+    r = np.asarray(H @ y)
+    r -= y * omega2[None, :]
+    r *= sq[:, None]
+    if sp.issparse(H):
+        # |H| sharing H's index arrays: abs(H) would copy all of them (10 M nonzeros at 1e5 layers).
+        H = sp.csr_matrix(H)
+        abs_h = sp.csr_matrix((np.abs(H.data), H.indices, H.indptr), shape=H.shape, copy=False)
+    else:
+        abs_h = np.abs(H)
+    norm_k = np.max(sq * (abs_h @ sq))
+    x_norm = np.sqrt(np.einsum("ij,ij,i->j", y, y, 1.0 / mass_diagonal))
+    return np.sqrt(np.einsum("ij,ij->j", r, r)) / (norm_k * x_norm)
 
 
 def _mass_scale(K, mass_diagonal):

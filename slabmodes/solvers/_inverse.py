@@ -107,20 +107,34 @@ def _orthonormalize(Y: NDArray) -> tuple[NDArray, NDArray]:
 
 
 def _shifted_ritz(X: NDArray, Y: NDArray, sigma: float):
-    """Rayleigh-Ritz of ``H`` on span(Y), where ``(H - sigma I) Y = X``: no product with ``H`` needed.
+    """Rayleigh-Ritz of ``H`` on span(Y), where ``(H - sigma I) Y = X``, from Gram matrices alone.
 
-    With ``Y = Q R``, ``H Q = sigma Q + X R^-1`` exactly (to the solve's backward error), so the
-    projected matrix and the residuals come from the block solve's own input.
+    With ``Y = Q R`` (``R`` from the Cholesky factor of ``Y^T Y``), ``H Q = sigma Q + X R^-1``
+    to the solve's backward error, so ``Q^T H Q = sigma I + R^-T (Y^T X) R^-1``.  A Ritz vector
+    ``v = Y g`` has ``H v - mu v = X g - (mu - sigma) Y g``, whose norm squared is
+    ``g^T X^T X g - (mu - sigma)^2``: a difference of terms of size ``(mu - sigma)^2``, so it
+    resolves residuals down to ``sqrt(eps) |mu - sigma|``, far below the tolerance once the shift
+    is near the cluster.  No product with ``H``, one pass over the long side per Gram matrix.
 
-    Returns values, vectors, ``H @ vectors`` and residual norms.
+    Returns
+    -------
+    mu : ndarray, shape=(p,)
+        Ritz values.
+    G : ndarray, shape=(p, p)
+        Ritz vectors are ``Y @ G`` (orthonormal).
+    residual : ndarray, shape=(p,)
+        ``||H v - mu v||`` (implied by the solve).
     """
-    Q, R = _orthonormalize(Y)
-    HQ = sigma * Q + X @ np.linalg.inv(R)
-    T = Q.T @ HQ
+    YY = Y.T @ Y
+    d = np.sqrt(np.maximum(np.diag(YY), 1e-300))
+    L = np.linalg.cholesky(YY / np.outer(d, d))
+    R_inv = np.linalg.inv(L.T * d[None, :])
+    T = R_inv.T @ (Y.T @ X) @ R_inv
     mu, C = np.linalg.eigh(0.5 * (T + T.T))
-    V = Q @ C
-    HV = HQ @ C
-    return mu, V, HV, np.linalg.norm(HV - V * mu[None, :], axis=0)
+    G = R_inv @ C
+    XX = G.T @ (X.T @ X) @ G
+    residual = np.sqrt(np.maximum(np.diag(XX) - mu ** 2, 0.0))
+    return mu + sigma, G, residual
 
 
 def inverse_iteration_window(H, blocks, lo: float, hi: float, count: int, *, tol_lo: float = 0.0,
@@ -169,7 +183,7 @@ def inverse_iteration_window(H, blocks, lo: float, hi: float, count: int, *, tol
     fac = CyclicShiftInvert()
     fac.set_blocks(blocks)
     rng = np.random.default_rng(n if seed is None else seed)  # deterministic: serial and MPI runs agree
-    found_v, found_hv, failed = [], [], []
+    found_v, failed = [], []
     solves = 0
     for a, b, c in clusters:
         slack_a = tol_lo if a == lo else 0.0
@@ -181,7 +195,11 @@ def inverse_iteration_window(H, blocks, lo: float, hi: float, count: int, *, tol
             fac.factor(H, sigma, allow_singular=True)
             Y = fac.solve(X)
             solves += X.shape[1]
-            mu, V, HV, res = _shifted_ritz(X, Y, sigma)
+            try:
+                mu, G, res = _shifted_ritz(X, Y, sigma)
+            except np.linalg.LinAlgError:  # Y numerically rank deficient: no decision possible
+                break
+            V = Y @ G
             inside = (mu > a - slack_a) & (mu <= b + slack_b)
             ok = inside & (res <= tol)
             if ok.sum() >= c:
@@ -196,12 +214,10 @@ def inverse_iteration_window(H, blocks, lo: float, hi: float, count: int, *, tol
             failed.append((a, b, c))
             continue
         found_v.append(V[:, good])
-        found_hv.append(HV[:, good])
     info["inverse_solves"] = info.get("inverse_solves", 0) + solves
-    w, y = _orthonormal_ritz(found_v, found_hv, n)
+    w, y, true = _final_ritz(H, found_v, n)
     if len(w):
-        # The acceptance used residuals implied by the solves; check the true ones once.
-        true = np.linalg.norm(H @ y - y * w[None, :], axis=0)
+        # The acceptance used residuals implied by the solves; the true ones decide.
         info["inverse_max_residual"] = float(true.max() / scale)
         if true.max() > 10 * tol:
             raise ConvergenceError(f"inverse iteration: true residual {true.max() / scale:.1e} above tolerance",
@@ -213,14 +229,16 @@ def inverse_iteration_window(H, blocks, lo: float, hi: float, count: int, *, tol
     return w, y
 
 
-def _orthonormal_ritz(vectors: list, images: list, n: int):
-    """One Rayleigh-Ritz over every cluster's vectors (makes them orthonormal across clusters)."""
+def _final_ritz(H, vectors: list, n: int):
+    """One Rayleigh-Ritz of ``H`` over every cluster's vectors: orthonormal across clusters, true residuals.
+
+    Returns values (m,), vectors (n, m) and residual norms (m,).
+    """
     if not vectors:
-        return np.zeros(0), np.zeros((n, 0))
-    V = np.hstack(vectors)
-    HV = np.hstack(images)
-    Q, R = _orthonormalize(V)
-    HQ = HV @ np.linalg.inv(R)  # H Q = H V R^-1, without another product with H
+        return np.zeros(0), np.zeros((n, 0)), np.zeros(0)
+    Q, _ = _orthonormalize(np.hstack(vectors))
+    HQ = H @ Q
     T = Q.T @ HQ
     w, C = np.linalg.eigh(0.5 * (T + T.T))
-    return w, Q @ C
+    y = Q @ C
+    return w, y, np.linalg.norm(HQ @ C - y * w[None, :], axis=0)
