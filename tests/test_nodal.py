@@ -6,7 +6,7 @@ import pytest
 
 from slabmodes.analysis import _nodal_core as core
 from slabmodes.analysis._nodal_symmetry import axis_rotations, fold_to_zone
-from slabmodes.analysis.nodal import (DEGENERACY_RTOL, MIRROR_PLANES, NodalReport, find_offplane_rings,
+from slabmodes.analysis.nodal import (DEGENERACY_RTOL, MIRROR_PLANES, NodalReport, classify_ring, find_offplane_rings,
                                       find_plane_rings, ring_berry_phases)
 from slabmodes.assembly import bulk_modes
 from slabmodes.cli import main
@@ -85,11 +85,19 @@ def test_mirror_copies_are_found(plane_rings, name, mirror):
 def test_berry_phase_is_pi_on_linking_loops_and_zero_elsewhere(plane_rings):
     model = GranularModel()
     rings = [r for r in plane_rings["(001)"] + plane_rings["(110)"] if r.closed]
+    lines = 0
     for ring in rings:
+        classify_ring(model, ring)
         b = ring_berry_phases(model, ring)
-        assert b["linking"] == pytest.approx(np.pi, abs=0)  # exactly pi: the sign of a real Wilson loop
-        assert b["unlinked"] == 0.0
-        assert b["pair_linking"] == 0.0  # both bands of the pair together: the two pi cancel
+        if ring.kind == "line":
+            lines += 1
+            assert b["linking"] == pytest.approx(np.pi, abs=0)  # exactly pi: the sign of a real Wilson loop
+            assert b["unlinked"] == 0.0
+            assert b["pair_linking"] == 0.0  # both bands of the pair together: the two pi cancel
+        elif ring.kind == "sheet section":
+            # the nodal sheet that contains the ring crosses every small loop around it: undefined, said so
+            assert b["linking"] is None and "undefined" in b["note"]
+    assert lines >= 2  # the (001) ring around X and the (110) ring around X of bands 4-5
 
 
 def test_berry_phase_of_symmetry_enforced_line_is_not_a_ring(model):

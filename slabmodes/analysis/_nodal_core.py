@@ -19,6 +19,8 @@ Why two kinds of root finding:
 """
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -32,9 +34,36 @@ from ..units import omega2_to_hz
 _FD_STEP = 1e-6
 
 
+@functools.lru_cache(maxsize=16)
+def _real_blocks(model) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+    """k-independent parts of the real-gauge mass-scaled ``D(k)``: bonds (12, 3), D_0, C_b, S_b (6, 6).
+
+    ``D(k) = D_0 + sum_b cos(pi k.d_b) C_b + sin(pi k.d_b) S_b`` with real
+    blocks: the root finders call D(k) thousands of times, and real
+    arithmetic on precomputed blocks is several times cheaper than the complex
+    assembly.  Taken from :func:`bulk_dynamical_matrix` itself (at k = 0 and at
+    phases of a quarter turn), so both agree to rounding (tested).
+    """
+    from ..assembly._bonds import bond_blocks, mass_diagonal
+    from ..assembly.bulk import BULK_GAUGE
+
+    bonds, k_self, k_pair = bond_blocks(model)
+    scale = BULK_GAUGE / np.sqrt(mass_diagonal(model))
+    pair = np.conj(scale)[None, :, None] * k_pair * scale[None, None, :]  # (12, 6, 6) complex
+    d0 = (np.conj(scale)[:, None] * k_self.sum(axis=0) * scale[None, :]).real
+    # Re(e^{i phi} P) = cos(phi) Re P - sin(phi) Im P
+    return bonds, d0, np.ascontiguousarray(pair.real), np.ascontiguousarray(-pair.imag)
+
+
 def dynamical(model, k: NDArray) -> NDArray:
-    """Real-gauge mass-scaled ``D(k)``, shape=(n, 6, 6) for k shape=(n, 3)."""
-    return bulk_dynamical_matrix(model, np.atleast_2d(k), gauge="real", mass_scaled=True)
+    """Real-gauge mass-scaled ``D(k)``, shape=(n, 6, 6) for k shape=(n, 3).
+
+    Equal to ``bulk_dynamical_matrix(model, k, gauge="real", mass_scaled=True)`` to rounding.
+    """
+    bonds, d0, cos_part, sin_part = _real_blocks(model)
+    phase = np.pi * (np.atleast_2d(np.asarray(k, dtype=float)) @ bonds.T)  # (n, 12)
+    D = np.cos(phase) @ cos_part.reshape(12, 36) + np.sin(phase) @ sin_part.reshape(12, 36)
+    return D.reshape(-1, 6, 6) + d0
 
 
 def dynamical_gradient(model, k: NDArray, directions: NDArray | None = None) -> NDArray:
@@ -262,6 +291,53 @@ def refine_line_point(model, k0: NDArray, lower_band: int, reference: NDArray | 
     return k, frame, bool(np.hypot(*d) <= 1e3 * rtol * abs(dynamical(model, k[None])[0].trace()) / 6.0)
 
 
+def refine_degenerate_points(model, k0: NDArray, lower_band: NDArray, *, rtol: float = 1e-13,
+                             iterations: int = 40, max_step: float = 0.05) -> tuple[NDArray, NDArray]:
+    """Batched minimum-norm Newton onto ``(dz, dx) = 0``: lines *and* sheets.
+
+    The step is ``-pinv(J) d`` with the pseudo-inverse cut at 1e-8 of the
+    largest singular value: at an isolated line it is the minimum-norm step of
+    :func:`refine_line_point`; on a nodal sheet (``J`` of rank 1) it is the
+    Newton step along ``grad dz`` only, which lands on the sheet instead of
+    dividing by a vanishing singular value.
+
+    Parameters
+    ----------
+    k0 : ndarray, shape=(n, 3)
+    lower_band : ndarray of int, shape=(n,)
+
+    Returns
+    -------
+    k : ndarray, shape=(n, 3)
+    converged : ndarray of bool, shape=(n,)
+    """
+    k = np.array(np.atleast_2d(k0), dtype=float)
+    band = np.broadcast_to(np.asarray(lower_band, dtype=int), (len(k),))
+    rows = np.arange(len(k))
+    frame = None
+    converged = np.zeros(len(k), dtype=bool)
+    for _ in range(iterations):
+        D = dynamical(model, k)
+        lam, new_frame = _pair_frames(D, band)
+        frame = new_frame if frame is None else _procrustes(new_frame, frame)
+        h = np.einsum("nia,nij,njb->nab", frame, D, frame)
+        d = np.stack([0.5 * (h[:, 0, 0] - h[:, 1, 1]), h[:, 0, 1]], axis=1)
+        scale = np.abs(lam).mean(axis=1)
+        converged = np.hypot(d[:, 0], d[:, 1]) <= rtol * scale
+        if converged.all():
+            break
+        dh = np.einsum("nia,nmij,njb->nmab", frame, dynamical_gradient(model, k), frame)
+        jac = np.stack([0.5 * (dh[:, :, 0, 0] - dh[:, :, 1, 1]), dh[:, :, 0, 1]], axis=1)  # (n, 2, 3)
+        u, sv, vt = np.linalg.svd(jac, full_matrices=False)
+        inv = np.where(sv > 1e-8 * sv[:, :1], 1.0 / np.where(sv > 0, sv, 1.0), 0.0)
+        step = -np.einsum("nai,na,nba,nb->ni", vt, inv, u, d)
+        length = np.linalg.norm(step, axis=1)
+        step *= np.minimum(1.0, max_step / np.maximum(length, 1e-300))[:, None]
+        k = np.where(converged[:, None], k, k + step)
+    del rows
+    return k, converged
+
+
 def line_tangent(jacobian: NDArray) -> NDArray:
     """Unit tangent ``grad dz x grad dx`` of a PT nodal line, shape=(3,)."""
     t = np.cross(jacobian[0], jacobian[1])
@@ -315,6 +391,121 @@ def trace_line(model, start: NDArray, lower_band: int, *, step: float = 0.02, ma
     return np.array(points), False
 
 
+# --------------------------------------------------------------------------- lines versus sheets
+#: sigma_2 / sigma_1 of the (dz, dx) Jacobian below which a degenerate pair is decoupled to first
+#: order (a nodal *sheet*).  Measured: 1e-13 to 1e-9 on sheets (finite-difference noise of dD/dk),
+#: 1e-2 to 0.9 on isolated lines.
+SHEET_RATIO = 1e-6
+
+
+def _pair_frames(D: NDArray, lower_band: NDArray) -> tuple[NDArray, NDArray]:
+    """Eigenvalues (n, 6) and the orthonormal frames (n, 6, 2) of bands n, n+1 (0-based per point)."""
+    lam, vec = np.linalg.eigh(D)
+    rows = np.arange(len(D))
+    return lam, np.stack([vec[rows, :, lower_band], vec[rows, :, lower_band + 1]], axis=2)
+
+
+def coupling_ratio(model, k: NDArray, lower_band: NDArray) -> NDArray:
+    """How strongly a degenerate pair couples to first order: ``sigma_2 / sigma_1`` of d(dz, dx)/dk.
+
+    At an isolated (PT or mirror) nodal line both rows of the 2x3 Jacobian of
+    ``(dz, dx)`` are independent (ratio of order 0.01-1).  When the two bands
+    do not couple at all, ``dx`` stays zero and the degeneracy set
+    ``dz = 0`` is a *surface* (nodal sheet): ratio ~ 1e-10.  The ratio is
+    independent of the arbitrary rotation eigh picks inside the pair (that
+    rotation only rotates ``(dz, dx)``).
+
+    Parameters
+    ----------
+    k : ndarray, shape=(n, 3)
+        Degenerate points.
+    lower_band : ndarray of int, shape=(n,)
+        0-based.
+
+    Returns
+    -------
+    ndarray, shape=(n,)
+    """
+    k = np.atleast_2d(k)
+    lower_band = np.broadcast_to(np.asarray(lower_band, dtype=int), (len(k),))
+    _, frame = _pair_frames(dynamical(model, k), lower_band)
+    dh = np.einsum("nia,nmij,njb->nmab", frame, dynamical_gradient(model, k), frame)  # (n, 3, 2, 2)
+    jac = np.stack([0.5 * (dh[:, :, 0, 0] - dh[:, :, 1, 1]), dh[:, :, 0, 1]], axis=1)  # (n, 2, 3)
+    sv = np.linalg.svd(jac, compute_uv=False)
+    return sv[:, 1] / np.maximum(sv[:, 0], 1e-300)
+
+
+def _procrustes(frame: NDArray, reference: NDArray) -> NDArray:
+    """Rotate each (6, 2) frame inside its plane to be closest to the reference frame, batched."""
+    u, _, vt = np.linalg.svd(np.einsum("nia,nib->nab", frame, reference))
+    return np.einsum("nia,nab->nib", frame, u @ vt)
+
+
+def crossing_on_rays(model, origin: NDArray, direction: NDArray, t0: NDArray, lower_band: NDArray, *,
+                     reference_offset: float = 0.01, iterations: int = 40, rtol: float = 1e-14,
+                     max_step: float = 0.02) -> tuple[NDArray, NDArray, NDArray]:
+    """Where bands n, n+1 cross on straight lines ``origin + t direction``, by Newton on a signed function.
+
+    Along a line on which the two bands do not couple (a mirror-plane line
+    crossing an opposite-parity ring, a high-symmetry line carrying two
+    irreducible representations, any line through a nodal sheet) the
+    two-band Hamiltonian in a frame that follows the pair continuously is
+    diagonal, and ``dz = (h00 - h11)/2`` changes sign at the crossing.  The
+    frame is the Procrustes rotation of the pair eigenvectors onto the pair
+    at a reference point ``t0 -+ reference_offset`` (whichever is less
+    degenerate), so ``dz`` keeps its sign convention through the crossing.
+    The derivative is Hellmann-Feynman, ``d dz/dt = (F^T dD/dt F)_00 - _11) / 2``.
+
+    Parameters
+    ----------
+    origin, direction : ndarray, shape=(n, 3)
+        Lines (direction need not be normalised; t is in its units).
+    t0 : ndarray, shape=(n,)
+        Start (a grid estimate of the crossing).
+    lower_band : ndarray of int, shape=(n,)
+        0-based n of the pair.
+
+    Returns
+    -------
+    t : ndarray, shape=(n,)
+    k : ndarray, shape=(n, 3)
+    converged : ndarray of bool, shape=(n,)
+        ``|dz| <= rtol * omega^2`` and ``|dx| <= 1e3 rtol * omega^2`` (the pair is really decoupled there).
+    """
+    origin = np.atleast_2d(np.asarray(origin, dtype=float))
+    direction = np.broadcast_to(np.atleast_2d(np.asarray(direction, dtype=float)), origin.shape)
+    t = np.array(np.broadcast_to(np.asarray(t0, dtype=float), (len(origin),)))
+    band = np.broadcast_to(np.asarray(lower_band, dtype=int), (len(origin),))
+    rows = np.arange(len(origin))
+    # reference frame off the crossing: of t0 -+ offset, the side with the larger gap
+    refs = []
+    gaps = []
+    for sign in (-1.0, 1.0):
+        lam, frame = _pair_frames(dynamical(model, origin + (t + sign * reference_offset)[:, None] * direction), band)
+        refs.append(frame)
+        gaps.append(lam[rows, band + 1] - lam[rows, band])
+    reference = np.where((gaps[0] >= gaps[1])[:, None, None], refs[0], refs[1])
+    converged = np.zeros(len(t), dtype=bool)
+    for _ in range(iterations):
+        k = origin + t[:, None] * direction
+        D = dynamical(model, k)
+        lam, frame = _pair_frames(D, band)
+        frame = _procrustes(frame, reference)
+        h = np.einsum("nia,nij,njb->nab", frame, D, frame)
+        dz, dx = 0.5 * (h[:, 0, 0] - h[:, 1, 1]), h[:, 0, 1]
+        scale = np.abs(lam[rows, band])
+        converged = (np.abs(dz) <= rtol * scale) & (np.abs(dx) <= 1e3 * rtol * scale)
+        if converged.all():
+            break
+        dD = (dynamical(model, k + _FD_STEP * direction) - dynamical(model, k - _FD_STEP * direction)) / (2 * _FD_STEP)
+        dh = np.einsum("nia,nij,njb->nab", frame, dD, frame)
+        slope = 0.5 * (dh[:, 0, 0] - dh[:, 1, 1])
+        step = np.where(np.abs(slope) > 0, -dz / np.where(np.abs(slope) > 0, slope, 1.0), 0.0)
+        step = np.clip(step, -max_step, max_step)
+        t = np.where(converged, t, t + step)
+    return t, origin + t[:, None] * direction, converged
+
+
 # --------------------------------------------------------------------------- Berry phase
 def berry_phase(model, loop_k: NDArray, bands) -> tuple[float, float]:
     """Berry phase of a group of bands around a closed loop (real gauge).
@@ -337,15 +528,17 @@ def berry_phase(model, loop_k: NDArray, bands) -> tuple[float, float]:
         0.0 or pi.
     min_gap_relative : float
         Smallest relative gap between the group and the other bands on the
-        loop: the phase is meaningful only if it is clearly positive.
+        loop: the phase is meaningful only if it is clearly positive.  Set to
+        0 when the overlap of neighbouring loop states collapses (|det| < 0.5):
+        the loop then crosses a degeneracy between two of its points (a nodal
+        sheet), which no pointwise gap sees.
     """
     bands = list(bands)
     lam, vec = np.linalg.eigh(dynamical(model, loop_k))
     u = vec[:, :, bands]  # (n, 6, m)
     overlaps = np.einsum("nia,nib->nab", u, np.roll(u, -1, axis=0))
-    sign = 1.0
-    for o in overlaps:  # product of m x m determinants' signs; n is a few hundred
-        sign *= np.sign(np.linalg.det(o))
+    dets = np.linalg.det(overlaps)
+    sign = float(np.prod(np.sign(dets)))
     f = omega2_to_hz(lam)
     lo, hi = min(bands), max(bands)
     gaps = []
@@ -354,6 +547,12 @@ def berry_phase(model, loop_k: NDArray, bands) -> tuple[float, float]:
     if hi < 5:
         gaps.append((f[:, hi + 1] - f[:, hi]) / np.abs(f[:, hi]))
     min_gap = float(np.min(gaps)) if gaps else np.inf
+    # A loop through a nodal sheet has the group's band exchange character between two loop points
+    # without any small gap *at* the points: the overlap of neighbouring states collapses there
+    # (|det| ~ 0 instead of ~ 1 on a fine loop), and the sign is then meaningless.
+    min_overlap = float(np.min(np.abs(dets)))
+    if min_overlap < 0.5:
+        min_gap = 0.0
     return (0.0 if sign > 0 else float(np.pi)), min_gap
 
 

@@ -39,6 +39,7 @@ def _lattice_translations(n: int = 2) -> NDArray:
 
 
 _G = _lattice_translations(2)
+_G_NORM2 = np.einsum("gi,gi->g", _G, _G)
 
 
 def axis_rotations() -> tuple[NDArray, NDArray, NDArray]:
@@ -62,8 +63,8 @@ def axis_rotations() -> tuple[NDArray, NDArray, NDArray]:
 def fold_to_zone(k: NDArray) -> NDArray:
     """Map points to the first Brillouin zone (the G that minimises |k - G|), shape kept."""
     k = np.atleast_2d(k)
-    d = np.linalg.norm(k[:, None, :] - _G[None], axis=2)
-    return k - _G[np.argmin(d, axis=1)]
+    # argmin |k - G|^2 = argmin (|G|^2 - 2 k.G): one matrix product instead of n x g norms
+    return k - _G[np.argmin(_G_NORM2[None, :] - 2.0 * (k @ _G.T), axis=1)]
 
 
 def nearest_translation(c: NDArray) -> NDArray:
