@@ -12,11 +12,12 @@ shift-invert Krylov methods, which factor once and solve many times:
    clusters ``(a, b, c)``: ``c`` eigenvalues certified inside ``(a, b]``,
    ``c > 1`` only for (numerically) degenerate ones such as the top/bottom
    surface pairs of a thick symmetric slab.
-2. *Inverse iteration* per cluster with a block of ``c + guard`` vectors, the
-   shift moved to the Rayleigh-Ritz values after each step (a block Rayleigh
-   quotient iteration; re-factoring is nearly free).  A cluster is done when
-   ``c`` Ritz pairs inside its interval have residuals below tolerance;
-   usually after two solves.
+2. *Inverse iteration* per cluster with a block of ``c`` vectors, the shift
+   moved to the Rayleigh-Ritz values after each step (a block Rayleigh quotient
+   iteration; re-factoring is nearly free).  The Ritz values and residuals come
+   from Gram matrices of the solve itself; a cluster is done when its ``c`` Ritz
+   pairs inside the interval pass that test and then the true residual (one
+   product with ``H``).  Usually two or three solves.
 3. One Rayleigh-Ritz over all clusters makes the vectors orthonormal.
 
 The result is certified by construction (the clusters' counts add up to the
@@ -78,6 +79,11 @@ def isolate(blocks, lo: float, hi: float, count: int, *, sections: int = 16, rto
             part = slice(j * (sections - 1), (j + 1) * (sections - 1))
             edges = np.concatenate([[a], used[part], [b]])
             below = np.concatenate([[ca], counts[part], [ca + c]])
+            if np.any(np.diff(below) < 0):
+                # Counts must grow with the shift; a reduction without pivoting can miscount a shift
+                # within ~1e-8 of an eigenvalue when its pivots grow.  No certificate here: give up.
+                raise ConvergenceError(f"inertia counts not monotone in ({a:.9e}, {b:.9e}]: {below.tolist()}",
+                                       partial=(np.zeros(0), None))
             for s in range(sections):
                 m = int(below[s + 1] - below[s])
                 if m <= 0:
@@ -138,7 +144,7 @@ def _shifted_ritz(X: NDArray, Y: NDArray, sigma: float):
 
 
 def inverse_iteration_window(H, blocks, lo: float, hi: float, count: int, *, tol_lo: float = 0.0,
-                             tol_hi: float = 0.0, residual_tol: float = 1e-13, guard: int = 0,
+                             tol_hi: float = 0.0, residual_tol: float = 1e-13,
                              max_iterations: int = 6, sections: int = 16, rtol: float = 1e-7,
                              seed: int | None = None, info: dict | None = None):
     """Every eigenpair of ``H`` in ``(lo, hi]`` for windows holding few modes.
@@ -157,8 +163,6 @@ def inverse_iteration_window(H, blocks, lo: float, hi: float, count: int, *, tol
     residual_tol : float
         ``||H v - mu v|| <= tol * max_row_sum(|H|)`` marks a converged pair, with
         ``tol = max(residual_tol, sqrt(n) * eps)`` (rounding of a length-n product sets a floor).
-    guard : int
-        Extra vectors per cluster block.
     max_iterations : int
         Solves per cluster before giving up.
 
@@ -183,44 +187,37 @@ def inverse_iteration_window(H, blocks, lo: float, hi: float, count: int, *, tol
     fac = CyclicShiftInvert()
     fac.set_blocks(blocks)
     rng = np.random.default_rng(n if seed is None else seed)  # deterministic: serial and MPI runs agree
-    found_v, failed = [], []
-    solves = 0
+    found_v, found_hv, failed = [], [], []
+    counter = {"solves": 0, "products": 0, "pivoted": 0}
+    pivoted = None
     for a, b, c in clusters:
-        slack_a = tol_lo if a == lo else 0.0
-        slack_b = tol_hi if b == hi else 0.0
-        sigma = 0.5 * (a + b)
-        X = rng.random((n, c + guard)) - 0.5
-        good = None
-        for _ in range(max_iterations):
-            fac.factor(H, sigma, allow_singular=True)
-            Y = fac.solve(X)
-            solves += X.shape[1]
-            try:
-                mu, G, res = _shifted_ritz(X, Y, sigma)
-            except np.linalg.LinAlgError:  # Y numerically rank deficient: no decision possible
-                break
-            V = Y @ G
-            inside = (mu > a - slack_a) & (mu <= b + slack_b)
-            ok = inside & (res <= tol)
-            if ok.sum() >= c:
-                order = np.flatnonzero(ok)[np.argsort(np.abs(mu[ok] - sigma))[:c]]
-                good = order
-                break
-            # Move the shift to the Ritz values of the cluster (block Rayleigh quotient iteration).
-            if inside.any():
-                sigma = float(np.clip(mu[inside].mean(), a, b))
-            X = V
-        if good is None:
+        slack = (tol_lo if a == lo else 0.0, tol_hi if b == hi else 0.0)
+        X = rng.random((n, c)) - 0.5
+        accepted, X, sigma = _converge_cluster(H, fac, X, 0.5 * (a + b), a, b, c, slack, tol, max_iterations,
+                                               counter)
+        if accepted is None:
+            # Inside a bulk band the reduction's pivots can grow and cap the residual near 1e-12:
+            # finish this cluster on the pivoted banded LU (backward stable), from where it got to.
+            if pivoted is None:
+                from ._scipy import BandedShiftInvert
+
+                pivoted = _PerturbedShift(BandedShiftInvert(H))
+            counter["pivoted"] += 1
+            accepted, _, _ = _converge_cluster(H, pivoted, X, sigma, a, b, c, slack, tol, 3, counter)
+        if accepted is None:
             failed.append((a, b, c))
             continue
-        found_v.append(V[:, good])
+        found_v.append(accepted[0])
+        found_hv.append(accepted[1])
+    solves, products = counter["solves"], counter["products"]
+    info["inverse_pivoted_clusters"] = info.get("inverse_pivoted_clusters", 0) + counter["pivoted"]
     info["inverse_solves"] = info.get("inverse_solves", 0) + solves
-    w, y, true = _final_ritz(H, found_v, n)
+    info["inverse_products"] = info.get("inverse_products", 0) + products
+    w, y, true = _final_ritz(found_v, found_hv, n)
     if len(w):
-        # The acceptance used residuals implied by the solves; the true ones decide.
         info["inverse_max_residual"] = float(true.max() / scale)
         if true.max() > 10 * tol:
-            raise ConvergenceError(f"inverse iteration: true residual {true.max() / scale:.1e} above tolerance",
+            raise ConvergenceError(f"inverse iteration: residual {true.max() / scale:.1e} above tolerance",
                                    partial=(np.zeros(0), np.zeros((n, 0))))
     if failed:
         missing = sum(c for _, _, c in failed)
@@ -229,15 +226,75 @@ def inverse_iteration_window(H, blocks, lo: float, hi: float, count: int, *, tol
     return w, y
 
 
-def _final_ritz(H, vectors: list, n: int):
-    """One Rayleigh-Ritz of ``H`` over every cluster's vectors: orthonormal across clusters, true residuals.
+class _PerturbedShift:
+    """A factorization that nudges a shift sitting on an eigenvalue (exactly singular) instead of failing."""
+
+    def __init__(self, factorization):
+        self.factorization = factorization
+
+    def factor(self, H, sigma: float, allow_singular: bool = True) -> None:
+        from ._scipy import SingularShiftError
+
+        for attempt in range(6):
+            shifted = sigma * (1.0 + 1e-13 * attempt)
+            try:
+                self.factorization.factor(H, shifted)
+                return shifted
+            except SingularShiftError:
+                continue
+        raise SingularShiftError(f"singular at every nudge of the shift {sigma!r}")
+
+    def solve(self, x):
+        return self.factorization.solve(x)
+
+
+def _converge_cluster(H, fac, X, sigma, a, b, c, slack, tol, max_iterations, counter):
+    """Shifted block inverse iteration for one cluster of ``c`` eigenvalues in ``(a, b]``.
+
+    Returns ``((V, HV) or None, last vectors, last shift)``.
+    """
+    for _ in range(max_iterations):
+        sigma = fac.factor(H, sigma, allow_singular=True) or sigma  # the shift actually factored
+        Y = fac.solve(X)
+        counter["solves"] += X.shape[1]
+        try:
+            mu, G, res = _shifted_ritz(X, Y, sigma)
+        except np.linalg.LinAlgError:  # Y numerically rank deficient: no decision possible
+            break
+        V = Y @ G
+        inside = (mu > a - slack[0]) & (mu <= b + slack[1])
+        ok = inside & (res <= tol)
+        if ok.sum() >= c:
+            good = np.flatnonzero(ok)[np.argsort(np.abs(mu[ok] - sigma))[:c]]
+            # The implied residuals trust the solve; the true residual (one product with H) decides.
+            HV = H @ V[:, good]
+            counter["products"] += len(good)
+            if np.all(np.linalg.norm(HV - V[:, good] * mu[good][None, :], axis=0) <= tol):
+                return (V[:, good], HV), V, sigma
+        # Move the shift to the Ritz values of the cluster (block Rayleigh quotient iteration).
+        if inside.any():
+            sigma = float(np.clip(mu[inside].mean(), a, b))
+        X = V
+    return None, X, sigma
+
+
+def _final_ritz(vectors: list, images: list, n: int):
+    """One Rayleigh-Ritz over every cluster's vectors: orthonormal across clusters.
+
+    ``images`` are the true products ``H @ vectors``; with ``V = Q R`` (R near the
+    identity: the clusters' vectors are nearly orthogonal already), ``H Q = (H V) R^-1``.
 
     Returns values (m,), vectors (n, m) and residual norms (m,).
     """
     if not vectors:
         return np.zeros(0), np.zeros((n, 0)), np.zeros(0)
-    Q, _ = _orthonormalize(np.hstack(vectors))
-    HQ = H @ Q
+    try:
+        Q, R = _orthonormalize(np.hstack(vectors))
+    except np.linalg.LinAlgError:
+        # Two clusters converged to the same vector: a count was wrong somewhere.
+        raise ConvergenceError("inverse iteration: clusters returned linearly dependent vectors",
+                               partial=(np.zeros(0), np.zeros((n, 0)))) from None
+    HQ = np.hstack(images) @ np.linalg.inv(R)
     T = Q.T @ HQ
     w, C = np.linalg.eigh(0.5 * (T + T.T))
     y = Q @ C

@@ -257,6 +257,10 @@ class WindowSolver:
         known, else ``"arpack"``.
     inverse_max_modes : int
         Largest window count that ``"auto"`` gives to inverse iteration.
+    inverse_min_dof : int
+        Smallest order that ``"auto"`` gives to inverse iteration (below it ARPACK on
+        the banded LU is faster: measured crossover near N = 1000 layers, see
+        scripts/bench_solvers.py --crossover).
     guard_vectors, krylov_blocks, max_restarts, residual_tol
         Settings of the block method (residuals relative to the largest row sum of ``|H|``).
     """
@@ -264,7 +268,7 @@ class WindowSolver:
     def __init__(self, *, factorization: str = "band", max_slice_modes: int = 32, tol: float = 0.0,
                  maxiter: int | None = None, ncv_min: int = 20, ncv_factor: int = 2, max_depth: int = 12,
                  method: str = "auto", guard_vectors: int = 4, krylov_blocks: int = 6, max_restarts: int = 30,
-                 residual_tol: float = 1e-13, inverse_max_modes: int = 16):
+                 residual_tol: float = 1e-13, inverse_max_modes: int = 16, inverse_min_dof: int = 6000):
         if factorization not in FACTORIZATIONS:
             raise ParameterError(f"factorization must be one of {', '.join(FACTORIZATIONS)}; got {factorization!r}")
         self.factorization = factorization
@@ -279,6 +283,7 @@ class WindowSolver:
             raise ParameterError(f"method must be one of {', '.join(METHODS)}; got {method!r}")
         self.method = method
         self.inverse_max_modes = int(inverse_max_modes)
+        self.inverse_min_dof = int(inverse_min_dof)
         self.guard_vectors = int(guard_vectors)
         self.krylov_blocks = int(krylov_blocks)
         self.max_restarts = int(max_restarts)
@@ -508,7 +513,7 @@ class WindowSolver:
             return False
         if blocks.n <= DENSE_BELOW:
             return False  # LAPACK on the dense matrix is cheaper
-        return self.method == "inverse" or count <= self.inverse_max_modes
+        return self.method == "inverse" or (count <= self.inverse_max_modes and blocks.n >= self.inverse_min_dof)
 
     # ------------------------------------------------------------------ entry point
     def solve(self, H, window_omega2, vectors: bool, *, blocks=None, count=None, shift=None):
