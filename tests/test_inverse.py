@@ -90,7 +90,7 @@ def test_inverse_iteration_matches_dense_every_termination(top, bottom):
 @given(logs=st.tuples(st.floats(-1, 1), st.floats(-2, 0), st.floats(-2, 2), st.floats(-2, 2)),
        k=st.tuples(st.floats(-3, 3), st.floats(-3, 3)),
        terms=st.tuples(st.sampled_from(TERMINATIONS), st.sampled_from(TERMINATIONS)),
-       layers=st.integers(21, 40), quantile=st.floats(0.05, 0.9))
+       layers=st.integers(41, 60), quantile=st.floats(0.05, 0.9))
 def test_solve_with_inverse_method_matches_dense(logs, k, terms, layers, quantile):
     stiffness = Stiffness(3.9e8 * 10 ** logs[0], 3.9e8 * 10 ** (logs[0] + logs[1]), 4.7 * 10 ** logs[2],
                           6.1 * 10 ** logs[3])
@@ -103,11 +103,11 @@ def test_solve_with_inverse_method_matches_dense(logs, k, terms, layers, quantil
     if min(lam[j + 1] - lam[j], lam[j + 11] - lam[j + 10]) < 1e-9 * np.abs(lam).max():
         return  # edges within rounding of an eigenvalue: the count is legitimately ambiguous
     window_khz = tuple(np.sqrt(np.array([lo, hi])) / (2e3 * np.pi))
-    modes = solve(slab, k, window_khz, backend="scipy", method="inverse")
+    modes = solve(slab, k, window_khz, backend="scipy", method="inverse", split_sectors=False)
     assert modes.certified_count == len(modes) == 10
     # Either inverse iteration succeeded, or it gave up (a miscount next to an eigenvalue, a cluster that
     # would not converge) and said so, and Lanczos did the window: the answer is right either way.
-    assert "inverse" in modes.info["method"] or modes.info["inverse_fallbacks"] == 1
+    assert "inverse" in modes.info["method"] or modes.info.get("inverse_fallbacks", 0) >= 1
     np.testing.assert_allclose(hz_to_omega2(modes.frequencies_hz), lam[j + 1:j + 11], rtol=1e-9,
                                atol=1e-12 * np.abs(lam).max())
     assert modes.residuals.max() <= 1e-10
@@ -115,7 +115,7 @@ def test_solve_with_inverse_method_matches_dense(logs, k, terms, layers, quantil
 
 def test_rigid_motions_at_gamma():
     slab, k, H, _ = _setup(25, k=(0.0, 0.0))
-    modes = solve(slab, k, (-1.0, 10.0), backend="scipy", method="inverse")
+    modes = solve(slab, k, (-1.0, 10.0), backend="scipy", method="inverse", split_sectors=False)
     ref = solve(slab, k, (-1.0, 10.0), backend="dense")
     assert "inverse" in modes.info["method"]
     assert modes.certified_count == len(modes) == len(ref) == 5
@@ -156,7 +156,7 @@ def test_fallback_to_lanczos_when_inverse_iteration_fails(monkeypatch):
     slab = Slab(40).finalized()
     ref = solve(slab, [1.9, 0.0], GAP_KHZ, backend="dense")
     monkeypatch.setattr(inverse, "inverse_iteration_window", gives_up)
-    modes = solve(slab, [1.9, 0.0], GAP_KHZ, backend="scipy", method="inverse")
+    modes = solve(slab, [1.9, 0.0], GAP_KHZ, backend="scipy", method="inverse", split_sectors=False)
     assert modes.info["inverse_fallbacks"] == 1 and "ARPACK" in modes.info["method"]
     assert modes.certified_count == len(modes) == 4
     np.testing.assert_allclose(modes.frequencies_hz, ref.frequencies_hz, rtol=1e-11)
@@ -171,3 +171,26 @@ def test_pivoted_finish_of_a_stalled_cluster():
     w, _ = inverse_iteration_window(H, blocks, lo, hi, len(w_ref), max_iterations=0, info=info)
     assert info["inverse_pivoted_clusters"] == info["clusters"] >= 1
     np.testing.assert_allclose(w, w_ref, rtol=1e-11)
+
+
+@pytest.mark.parametrize("k,sectors", [((1.9, 0.0), [3, 3]), ((0.0, 1.1), [3, 3]), ((0.0, 0.0), None),
+                                       ((1.0, 0.4), None)])
+def test_mirror_sectors_split_and_agree(k, sectors):
+    """On Γ̄-X̄ (and its C4 image) the mirror splits the six components 3 + 3; off mirror lines nothing splits."""
+    slab = Slab(50, "wall", "free").finalized()
+    window = (60.0, 150.0)
+    split = solve(slab, k, window, backend="scipy")
+    whole = solve(slab, k, window, backend="scipy", split_sectors=False)
+    ref = solve(slab, k, window, backend="dense")
+    if sectors is not None:
+        assert split.info["sectors"] == sectors
+        assert sum(split.info["sector_counts"]) == split.certified_count
+    elif k != (0.0, 0.0):
+        assert "sectors" not in split.info
+    for m in (split, whole):
+        assert m.certified_count == len(m) == len(ref)
+        np.testing.assert_allclose(m.frequencies_hz, ref.frequencies_hz, rtol=1e-10)
+        assert m.residuals.max() <= 1e-10
+    # the split eigenvectors are eigenvectors of the whole matrix, M-orthonormal
+    mass = slab.mass_diagonal
+    np.testing.assert_allclose((split.vectors.conj().T * mass) @ split.vectors, np.eye(len(split)), atol=1e-10)

@@ -117,7 +117,8 @@ def _solver_for(backend: str, options: dict):
         from ._scipy import WindowSolver
 
         keys = ("factorization", "max_slice_modes", "tol", "maxiter", "ncv_min", "ncv_factor", "max_depth", "method",
-                "guard_vectors", "krylov_blocks", "max_restarts", "residual_tol", "inverse_max_modes", "inverse_min_dof")
+                "guard_vectors", "krylov_blocks", "max_restarts", "residual_tol", "inverse_max_modes", "inverse_min_dof",
+                "split_sectors")
         options["solver"] = WindowSolver(**{k: options.pop(k) for k in keys if k in options})
     elif backend == "slepc" and "solver" not in options:
         from ._slepc import SlepcWindowSolver

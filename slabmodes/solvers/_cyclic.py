@@ -30,7 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["CyclicPlan", "CyclicFactor", "CyclicShiftInvert", "plan_for", "reduce", "block_matvec", "SINGULAR_RTOL"]
+__all__ = ["CyclicPlan", "CyclicFactor", "CyclicShiftInvert", "plan_for", "reduce", "block_matvec",
+           "weighted_abs_row_sums", "SINGULAR_RTOL"]
 
 #: A pivot eigenvalue below this times the matrix scale makes the count at that shift ambiguous.
 SINGULAR_RTOL = 1e-13
@@ -347,6 +348,26 @@ def block_matvec(blocks, y: NDArray, index: int = 0) -> NDArray:
         out[:-1] += links.apply(U, Y[1:])
         out[1:] += links.apply(np.swapaxes(U, -1, -2), Y[:-1])
     return np.ascontiguousarray(out.transpose(0, 2, 1)).reshape(L * b, -1)
+
+
+def weighted_abs_row_sums(blocks, weight: NDArray, index: int = 0) -> NDArray:
+    """``|H| @ w`` for a weight vector that repeats every layer, from the block tables, shape=(L*b,).
+
+    Parameters
+    ----------
+    weight : ndarray, shape=(b,)
+        The per-layer weights (identical beads: the square roots of one bead's masses).
+    """
+    D = np.abs(blocks.diagonal[index]) @ weight           # (n_diag_types, b)
+    U = np.abs(blocks.upper[index])
+    up = U @ weight                                       # (n_link_types, b): coupling to the layer above
+    down = np.swapaxes(U, -1, -2) @ weight                # coupling to the layer below
+    L = len(blocks.diagonal_type)
+    sums = D[blocks.diagonal_type].copy()
+    if L > 1:
+        sums[:-1] += up[blocks.link_type]
+        sums[1:] += down[blocks.link_type]
+    return sums.reshape(-1)
 
 
 _ROWS_CACHE: dict = {}

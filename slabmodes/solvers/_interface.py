@@ -33,7 +33,8 @@ BACKENDS = {"dense": dense_window, "scipy": scipy_window, "slepc": slepc_window,
 BLOCK_BACKENDS = ("scipy", "auto", "slepc")
 
 
-def residuals(H: sp.spmatrix, mass_diagonal: NDArray, omega2: NDArray, y: NDArray) -> NDArray[np.float64]:
+def residuals(H: sp.spmatrix, mass_diagonal: NDArray, omega2: NDArray, y: NDArray, *,
+              h_times_y: NDArray | None = None, norm_k: float | None = None) -> NDArray[np.float64]:
     """Relative residuals ``||K x - omega^2 M x|| / (||K||_1 ||x||)`` of mass-scaled pairs.
 
     Computed from ``H = M^-1/2 K M^-1/2`` and ``y = M^1/2 x`` without forming K:
@@ -46,20 +47,27 @@ def residuals(H: sp.spmatrix, mass_diagonal: NDArray, omega2: NDArray, y: NDArra
     mass_diagonal : ndarray, shape=(n,)
     omega2 : ndarray, shape=(m,)
     y : ndarray, shape=(n, m)
+    h_times_y : ndarray, shape=(n, m), optional
+        ``H @ y`` if the solver has it already (it is not trusted blindly: the solver computed
+        it with ``H`` itself, as a product, never from the eigen-equation).
+    norm_k : float, optional
+        ``max_i sum_j |K_ij|`` if known (the slab computes it from its few distinct blocks).
     """
     if y.shape[1] == 0:
         return np.zeros(0)
     sq = np.sqrt(mass_diagonal)
-    r = np.asarray(H @ y)
+    r = np.array(H @ y if h_times_y is None else h_times_y, dtype=float)
     r -= y * omega2[None, :]
     r *= sq[:, None]
-    if sp.issparse(H):
+    if norm_k is not None:
+        pass
+    elif sp.issparse(H):
         # |H| sharing H's index arrays: abs(H) would copy all of them (10 M nonzeros at 1e5 layers).
         H = sp.csr_matrix(H)
         abs_h = sp.csr_matrix((np.abs(H.data), H.indices, H.indptr), shape=H.shape, copy=False)
+        norm_k = np.max(sq * (abs_h @ sq))
     else:
-        abs_h = np.abs(H)
-    norm_k = np.max(sq * (abs_h @ sq))
+        norm_k = np.max(sq * (np.abs(H) @ sq))
     x_norm = np.sqrt(np.einsum("ij,ij,i->j", y, y, 1.0 / mass_diagonal))
     return np.sqrt(np.einsum("ij,ij->j", r, r)) / (norm_k * x_norm)
 
@@ -74,7 +82,8 @@ def _mass_scale(K, mass_diagonal):
     return H
 
 
-def solve_scaled(H, mass_diagonal, window_hz, *, vectors: bool, backend: str, **options):
+def solve_scaled(H, mass_diagonal, window_hz, *, vectors: bool, backend: str, norm_k: float | None = None,
+                 **options):
     """Solve ``H y = omega^2 y`` in a frequency window; return M-orthonormal ``x = M^-1/2 y``.
 
     Returns
@@ -95,21 +104,24 @@ def solve_scaled(H, mass_diagonal, window_hz, *, vectors: bool, backend: str, **
         # Carry the converged part in the same form as a full result.
         if isinstance(exc.partial, tuple) and len(exc.partial) == 4:
             w, y, count, info = exc.partial
-            exc.partial = _finish(H, m, w, y if vectors else None, count, dict(info or {}), t0, vectors)
+            exc.partial = _finish(H, m, w, y if vectors else None, count, dict(info or {}), t0, vectors, norm_k)
         raise
     info = dict(rest[0]) if rest and rest[0] else {}
-    return _finish(H, m, omega2, y, count, info, t0, vectors)
+    return _finish(H, m, omega2, y, count, info, t0, vectors, norm_k)
 
 
-def _finish(H, m, omega2, y, count, info, t0, vectors):
+def _finish(H, m, omega2, y, count, info, t0, vectors, norm_k=None):
     """Sort, compute residuals and undo the mass scaling."""
     info["solve_seconds"] = time.perf_counter() - t0
+    # A backend may hand over its own product H @ y (private key: not part of the result).
+    hy = info.pop("_h_times_y", None)
     order = np.argsort(omega2)
     omega2 = np.asarray(omega2, dtype=float)[order]
     x = res = None
     if vectors and y is not None:
         y = np.asarray(y)[:, order]
-        res = residuals(H, m, omega2, y)
+        hy = None if hy is None or hy.shape != y.shape else hy[:, order]
+        res = residuals(H, m, omega2, y, h_times_y=hy, norm_k=norm_k)
         x = y / np.sqrt(m)[:, None]
     return omega2_to_hz(omega2), x, res, count, info
 
@@ -171,14 +183,29 @@ def solve(slab, k_pi_over_a: ArrayLike, window_khz=None, *, vectors: bool = True
         from ._inertia import from_layer_blocks
 
         options["blocks"] = from_layer_blocks(slab.layer_blocks(k[None, :]))
+    norm_k = _norm_k(slab, options.get("blocks")) if vectors else None
     try:
         f, x, res, count, info = solve_scaled(slab.mass_scaled(k), slab.mass_diagonal, window_hz,
-                                              vectors=vectors, backend=backend, **options)
+                                              vectors=vectors, backend=backend, norm_k=norm_k, **options)
     except (ConvergenceError, CertificationError) as exc:
         if isinstance(exc.partial, tuple) and len(exc.partial) == 5:
             exc.partial = _modes(slab, k, window_hz, backend, *exc.partial)
         raise
     return _modes(slab, k, window_hz, backend, f, x, res, count, info)
+
+
+def _norm_k(slab, blocks) -> float | None:
+    """``max_i sum_j |K_ij|`` of the slab from its block tables (None: let residuals() take it from H)."""
+    if blocks is None or blocks.n_batch != 1 or blocks.padding:
+        return None
+    from ._cyclic import weighted_abs_row_sums
+
+    b = blocks.block_size
+    m = np.asarray(slab.mass_diagonal, dtype=float)
+    if m.size % b or not np.all(m.reshape(-1, b) == m[:b]):
+        return None  # beads of different masses: no per-layer weight
+    sq = np.sqrt(m[:b])
+    return float(np.max(np.tile(sq, len(m) // b) * weighted_abs_row_sums(blocks, sq)))
 
 
 def _modes(slab, k, window_hz, backend, f, x, res, count, info) -> Modes:

@@ -213,7 +213,8 @@ def inverse_iteration_window(H, blocks, lo: float, hi: float, count: int, *, tol
     info["inverse_pivoted_clusters"] = info.get("inverse_pivoted_clusters", 0) + counter["pivoted"]
     info["inverse_solves"] = info.get("inverse_solves", 0) + solves
     info["inverse_products"] = info.get("inverse_products", 0) + products
-    w, y, true = _final_ritz(found_v, found_hv, n)
+    w, y, hy, true = _final_ritz(found_v, found_hv, n)
+    info["_h_times_y"] = hy  # a true product (per cluster, then transformed): reused for the residuals
     if len(w):
         info["inverse_max_residual"] = float(true.max() / scale)
         if true.max() > 10 * tol:
@@ -281,21 +282,25 @@ def _converge_cluster(H, fac, X, sigma, a, b, c, slack, tol, max_iterations, cou
 def _final_ritz(vectors: list, images: list, n: int):
     """One Rayleigh-Ritz over every cluster's vectors: orthonormal across clusters.
 
-    ``images`` are the true products ``H @ vectors``; with ``V = Q R`` (R near the
-    identity: the clusters' vectors are nearly orthogonal already), ``H Q = (H V) R^-1``.
+    ``images`` are the true products ``H @ vectors``.  Vectors of different clusters
+    are orthogonal to ``residual / gap`` already, so ``V = Q R`` by one Cholesky QR
+    (R within ~1e-10 of the identity) and ``H Q = (H V) R^-1``.
 
-    Returns values (m,), vectors (n, m) and residual norms (m,).
+    Returns values (m,), vectors (n, m), ``H @ vectors`` (n, m) and residual norms (m,).
     """
     if not vectors:
-        return np.zeros(0), np.zeros((n, 0)), np.zeros(0)
+        return np.zeros(0), np.zeros((n, 0)), np.zeros((n, 0)), np.zeros(0)
+    V = np.hstack(vectors)
     try:
-        Q, R = _orthonormalize(np.hstack(vectors))
+        L = np.linalg.cholesky(V.T @ V)
     except np.linalg.LinAlgError:
         # Two clusters converged to the same vector: a count was wrong somewhere.
         raise ConvergenceError("inverse iteration: clusters returned linearly dependent vectors",
                                partial=(np.zeros(0), np.zeros((n, 0)))) from None
-    HQ = np.hstack(images) @ np.linalg.inv(R)
-    T = Q.T @ HQ
+    R_inv = np.linalg.inv(L.T)
+    T = R_inv.T @ (V.T @ np.hstack(images)) @ R_inv
     w, C = np.linalg.eigh(0.5 * (T + T.T))
-    y = Q @ C
-    return w, y, np.linalg.norm(HQ @ C - y * w[None, :], axis=0)
+    G = R_inv @ C
+    y = V @ G
+    hy = np.hstack(images) @ G
+    return w, y, hy, np.linalg.norm(hy - y * w[None, :], axis=0)

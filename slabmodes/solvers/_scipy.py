@@ -23,6 +23,7 @@ Why this shape (scripts/bench_solvers.py and shared/MEASUREMENTS.md):
 from __future__ import annotations
 
 import contextlib
+import copy
 
 import numpy as np
 import threadpoolctl
@@ -110,13 +111,17 @@ class BandedShiftInvert:
         # Column-major (ldab, n) storage: A[i, j] -> ab[kl + ku + i - j, j] -> flat j * ldab + row.
         self._flat = cols.astype(np.int64) * self.ldab + (self.kl + self.ku + rows - cols)
         self._diag = np.arange(n, dtype=np.int64) * self.ldab + self.kl + self.ku
-        self._pattern = (H.indptr.copy(), H.indices.copy())
+        self._pattern = (H.indptr, H.indices)  # references (a slab hands out views of one pattern)
         self._buffer = np.zeros(n * self.ldab)
         self._lu = self._ipiv = None
 
     def matches(self, H: sp.csr_matrix) -> bool:
         """Whether ``H`` has the pattern this factorization was built for."""
+        from ._sectors import _same_memory
+
         indptr, indices = self._pattern
+        if H.shape[0] == self.n and _same_memory(H.indptr, indptr) and _same_memory(H.indices, indices):
+            return True
         return (H.shape[0] == self.n and len(H.indices) == len(indices)
                 and np.array_equal(H.indptr, indptr) and np.array_equal(H.indices, indices))
 
@@ -257,6 +262,10 @@ class WindowSolver:
         known, else ``"arpack"``.
     inverse_max_modes : int
         Largest window count that ``"auto"`` gives to inverse iteration.
+    split_sectors : bool
+        Solve the symmetry sectors separately when the block tables decouple groups of
+        components (mirror lines of the surface zone, :mod:`._sectors`); the sector
+        counts must add up to the whole matrix's count, or the matrix is solved whole.
     inverse_min_dof : int
         Smallest order that ``"auto"`` gives to inverse iteration (below it ARPACK on
         the banded LU is faster: measured crossover near N = 1000 layers, see
@@ -268,7 +277,8 @@ class WindowSolver:
     def __init__(self, *, factorization: str = "band", max_slice_modes: int = 32, tol: float = 0.0,
                  maxiter: int | None = None, ncv_min: int = 20, ncv_factor: int = 2, max_depth: int = 12,
                  method: str = "auto", guard_vectors: int = 4, krylov_blocks: int = 6, max_restarts: int = 30,
-                 residual_tol: float = 1e-13, inverse_max_modes: int = 16, inverse_min_dof: int = 6000):
+                 residual_tol: float = 1e-13, inverse_max_modes: int = 16, inverse_min_dof: int = 6000,
+                 split_sectors: bool = True):
         if factorization not in FACTORIZATIONS:
             raise ParameterError(f"factorization must be one of {', '.join(FACTORIZATIONS)}; got {factorization!r}")
         self.factorization = factorization
@@ -284,6 +294,9 @@ class WindowSolver:
         self.method = method
         self.inverse_max_modes = int(inverse_max_modes)
         self.inverse_min_dof = int(inverse_min_dof)
+        self.split_sectors = bool(split_sectors)
+        self._split = None
+        self._sector_solvers = []
         self.guard_vectors = int(guard_vectors)
         self.krylov_blocks = int(krylov_blocks)
         self.max_restarts = int(max_restarts)
@@ -507,6 +520,41 @@ class WindowSolver:
             raise ConvergenceError(str(exc), partial=(w, np.hstack([p[1] for p in parts]))) from None
         return np.concatenate([p[0] for p in parts]), np.hstack([p[1] for p in parts])
 
+    def _solve_sectors(self, H, window, vectors, blocks, count, info):
+        """Each symmetry sector on its own solver; None when there is one sector or the counts disagree."""
+        from ._sectors import SectorSplit, decoupled_components
+
+        groups = decoupled_components(blocks)
+        if groups is None:
+            return None
+        if self._split is None or not self._split.matches(H, groups):
+            self._split = SectorSplit(H, blocks.block_size, groups)
+            self._sector_solvers = []
+            for _ in groups:
+                sub = copy.copy(self)
+                sub.split_sectors, sub._factor, sub._split, sub._sector_solvers = False, None, None, []
+                self._sector_solvers.append(sub)
+        split = self._split
+        parts = [solver.solve(Hs, window, vectors, blocks=bs)
+                 for solver, Hs, bs in zip(self._sector_solvers, split.matrices(H), split.blocks(blocks))]
+        counts = [c for _, _, c, _ in parts]
+        if sum(counts) != count:
+            info["sector_count_mismatch"] = counts
+            return None
+        info["sectors"] = [len(g) for g in groups]
+        info["sector_counts"] = counts
+        info["method"] = "; ".join(sorted({p[3]["method"] for p in parts if p[3].get("method")}))
+        for key in ("inverse_fallbacks", "inertia_evaluations", "factorizations", "arpack_calls"):
+            total = sum(p[3].get(key, 0) for p in parts)
+            if total:
+                info[key] = info.get(key, 0) + total
+        w = np.concatenate([p[0] for p in parts])
+        y = split.scatter([p[1] for p in parts]) if vectors else None
+        products = [p[3].get("_h_times_y") for p in parts]
+        if vectors and all(hy is not None for hy in products):
+            info["_h_times_y"] = split.scatter(products)
+        return w, y, count, info
+
     def _use_inverse(self, blocks, count: int) -> bool:
         """Whether this window goes to inverse iteration (needs one unpadded block-tridiagonal matrix)."""
         if self.method not in ("auto", "inverse") or blocks is None or blocks.n_batch != 1 or blocks.padding:
@@ -562,6 +610,10 @@ class WindowSolver:
         if count == 0:
             return np.zeros(0), (np.zeros((n, 0)) if vectors else None), 0, info
         self._window = (lo, hi)
+        if self.split_sectors and blocks is not None:
+            split = self._solve_sectors(H, (lo, hi), vectors, blocks, count, info)
+            if split is not None:
+                return split
         if self._use_inverse(blocks, count):
             from ._inverse import inverse_iteration_window
 
@@ -593,6 +645,8 @@ class WindowSolver:
             v = np.hstack(vs + [pv])
             raise ConvergenceError(f"{exc}; {len(w)} of {count} modes in the window converged",
                                    partial=(w, v if vectors else None, count, info)) from None
+        if info["dense_slices"] and not info["arpack_calls"] and not info["block_restarts"]:
+            info["method"] = "dense LAPACK on the slices (small matrix)"
         w, v = reconcile(np.concatenate(ws), np.hstack(vs), lo, hi, count)
         if len(w) != count:
             raise CertificationError(f"scipy backend found {len(w)} modes in the window, inertia says {count}",
