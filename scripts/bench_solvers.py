@@ -13,9 +13,12 @@ Sections (all by default, or pick with flags):
              the whole command, interpreter start-up included), results compared.
 --orderings  factorization of H - sigma I: LAPACK band LU against splu NATURAL / COLAMD.
 --auto       dense against scipy for small slabs (the auto rule's crossover).
+--crossover  inverse iteration (cyclic reduction) against ARPACK (banded LU) for the 4-mode gap
+             window from N = 200 to 5000 (the ``inverse_min_dof`` rule).
 
 The machine is shared: run when ``uptime`` shows a low load, and read ratios, not absolute times.
 Usage: .venv/bin/python scripts/bench_solvers.py [--path] [--thickness] [--mpi] [--orderings] [--auto]
+       [--crossover]
 """
 from __future__ import annotations
 
@@ -87,7 +90,37 @@ def bench_path(n_layers=200, n_points=201, eigh_stride=20, backends=("scipy", "a
     results["max_relative_frequency_difference"] = max_rel
     for backend in bands:
         results[backend]["speedup_vs_numpy_eigh"] = per_k * n_points / results[backend]["seconds"]
+    # Where the window really is a gap (only surface states in it, <= 16 modes) against where bulk
+    # bands cross it: the two regimes cost very differently.
+    if "scipy" in bands:
+        counts = np.asarray(bands["scipy"].certified_counts)
+        for name, sel in (("gap_only", counts <= 16), ("bulk_in_window", counts > 16)):
+            if sel.any():
+                t, _ = _timed(lambda: solve_path(slab, path.k_pi_over_a[sel], WINDOW, backend="scipy", comm=None))
+                results[f"scipy_{name}"] = {"k_points": int(sel.sum()), "seconds": t,
+                                            "per_k_ms": 1e3 * t / sel.sum(),
+                                            "modes_per_k": float(counts[sel].mean()),
+                                            "speedup_vs_numpy_eigh": per_k * sel.sum() / t}
     return results
+
+
+def bench_crossover(layers=(200, 500, 1000, 2000, 5000), n_points=5):
+    """Inverse iteration (cyclic reduction) against ARPACK (banded LU) for the 4-mode gap window."""
+    from slabmodes.assembly import Slab
+    from slabmodes.solvers import solve_path
+
+    k = np.column_stack([np.linspace(1.9, 2.0, n_points), np.zeros(n_points)])
+    rows = []
+    for n in layers:
+        slab = Slab(n).finalized()
+        row = {"layers": n, "dof": 6 * n}
+        for method in ("arpack", "inverse"):
+            t, b = _timed(lambda: solve_path(slab, k, WINDOW, backend="scipy", comm=None, method=method), repeat=2)
+            row[f"{method}_ms_per_k"] = 1e3 * t / n_points
+            row[f"{method}_max_residual"] = float(b.residuals.max())
+        row["arpack_over_inverse"] = row["arpack_ms_per_k"] / row["inverse_ms_per_k"]
+        rows.append(row)
+    return rows
 
 
 def _thickness_child(n_layers: int) -> dict:
@@ -175,9 +208,12 @@ def bench_auto(layers=(10, 20, 40, 60, 100, 160), windows=(WINDOW, (120.0, 160.0
     return rows
 
 
+SECTIONS = ("path", "thickness", "mpi", "orderings", "auto", "crossover")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    for name in ("path", "thickness", "mpi", "orderings", "auto"):
+    for name in SECTIONS:
         parser.add_argument(f"--{name}", action="store_true")
     parser.add_argument("--eigh-stride", type=int, default=20)
     parser.add_argument("--thickness-child", type=int, help=argparse.SUPPRESS)
@@ -185,13 +221,13 @@ def main(argv=None) -> int:
     if args.thickness_child:
         print(json.dumps(_thickness_child(args.thickness_child)))
         return 0
-    chosen = [n for n in ("path", "thickness", "mpi", "orderings", "auto") if getattr(args, n)]
-    chosen = chosen or ["path", "thickness", "mpi", "orderings", "auto"]
+    chosen = [n for n in SECTIONS if getattr(args, n)] or list(SECTIONS)
     report = {"uptime": subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()}
     for name in chosen:
         t0 = time.perf_counter()
         report[name] = {"path": lambda: bench_path(eigh_stride=args.eigh_stride), "thickness": bench_thickness,
-                        "mpi": bench_mpi, "orderings": bench_orderings, "auto": bench_auto}[name]()
+                        "mpi": bench_mpi, "orderings": bench_orderings, "auto": bench_auto,
+                        "crossover": bench_crossover}[name]()
         sys.stderr.write(f"bench {name}: {time.perf_counter() - t0:.1f} s\n")
         print(json.dumps({name: report[name]}, indent=1, default=str), flush=True)
     report["uptime_after"] = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()

@@ -90,9 +90,7 @@ class _Level:
     odd_of: NDArray          # odd row -> index into odd_types
     odd_rows: _TypedRows     # the same, grouped
     left_pairs: NDArray      # (link, pivot) of the left corrections of even rows, -1 = none
-    left_id: NDArray         # even row -> left_pairs row or -1
     right_pairs: NDArray
-    right_id: NDArray
     triples: NDArray         # new diagonal type -> (old type, left id, right id)
     links: NDArray           # new link type -> (link e, pivot e+1, link e+1)
     # Row groupings for the solve (by link type of the coupling used).
@@ -154,7 +152,7 @@ class CyclicPlan:
         odd = 2 * np.arange(n_odd) + 1
         level = _Level(
             n_layers=n, odd_types=odd_types, odd_of=odd_of, odd_rows=_TypedRows(odd_of),
-            left_pairs=left_pairs, left_id=left_id, right_pairs=right_pairs, right_id=right_id,
+            left_pairs=left_pairs, right_pairs=right_pairs,
             triples=triples, links=links,
             fwd_left=_TypedRows(ltype[even[has_left] - 1]),
             fwd_right=_TypedRows(ltype[even[has_right]]),
