@@ -7,7 +7,10 @@ The rule (measured by ``scripts/bench_solvers.py --auto``; see the issue #3 clos
   factorization + Lanczos set-up there);
 * windows holding a large share of the spectrum (``count > DENSE_SHARE * n`` and
   ``n <= DENSE_WIDE_MAX_DOF``): ``dense``;
-* otherwise ``scipy`` (banded LU + ARPACK, certified by block inertia).  SLEPc is
+* otherwise ``scipy`` (certified by block inertia; inside it, mirror sectors are solved
+  separately, windows of at most 16 modes in matrices of at least 6000 DOF go to inertia
+  multisection + inverse iteration on the cyclic reduction, the rest to ARPACK on the
+  banded LU: ``scripts/bench_solvers.py --crossover``).  SLEPc is
   several times slower per solve at these sizes (MUMPS set-up) and is never
   chosen automatically; ask for it, or use the distributed solver, for matrices
   that do not fit one process.

@@ -1,4 +1,10 @@
-"""The ``scipy`` backend: ARPACK shift-invert on an explicit banded factorization, certified by inertia.
+"""The ``scipy`` backend: certified windows by inertia, then inverse iteration or ARPACK shift-invert.
+
+Data flow of :meth:`WindowSolver.solve`: count the window (block inertia) -> split into
+mirror sectors if the blocks decouple components (:mod:`._sectors`) -> few modes in a
+large matrix: inertia multisection + block inverse iteration on the typed cyclic
+reduction (:mod:`._inverse`) -> otherwise (or if that gives up) spectrum slices, each by
+ARPACK on the banded LU below.
 
 Why this shape (scripts/bench_solvers.py and shared/MEASUREMENTS.md):
 
