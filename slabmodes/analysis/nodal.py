@@ -17,6 +17,17 @@ Two kinds of degeneracy between consecutive bulk bands occur near 150 kHz:
   ``f_even - f_odd`` *changes sign*; off mirror planes, PT symmetry (real
   ``D(k)``) makes crossings codimension 2 in 3D, i.e. lines again.
 
+* **Nodal sheets.**  For this contact model some pairs of consecutive bands
+  do not couple at all over whole regions of the zone: the 2x2 effective
+  Hamiltonian keeps ``dx = 0`` and the degeneracy ``dz = 0`` is a *surface*
+  (codimension 1).  Bands 3-4 (about 140-148 kHz) and 5-6 (about 148.5-157.4
+  kHz) have such sheets in the window; bands 4-5 have none.  A sheet is told
+  from a line by the first-order coupling (``coupling_ratio``: 1e-10 on a
+  sheet, 0.01-1 on a line).  A mirror plane, or the (111) zone face, cuts a
+  sheet along a closed curve that looks like a ring; such curves are reported
+  with ``kind = "sheet section"``.  A small loop around them crosses the sheet,
+  so their one-band Berry phase is undefined and reported as such.
+
 The criterion used is therefore the sign change: a mirror-plane ring is a
 zero contour of ``f_even_i - f_odd_j`` across which the function changes sign
 with a non-vanishing gradient (``|grad| >= GRADIENT_FLOOR_KHZ``); double
@@ -41,9 +52,23 @@ Algorithm
    are refined by minimum-norm Newton on the two-band ``(dz, dx)`` and the
    line is followed in 3D by predictor-corrector along
    ``grad dz x grad dx`` until it closes.
-3. **Chains**: all O_h copies of the rings with centre in the first zone are
-   generated; points where two copies meet, and where rings cross named
-   high-symmetry lines, are located and refined on the line.
+3. **(111) zone face**: rays from L in the hexagonal face; where every ray
+   crosses a sheet once, the crossings (Newton on the signed two-band
+   difference) form a closed ring around L (``find_face_sections``): bands 5-6 at
+   157.36-157.39 kHz, radius 0.587 pi/a, concentric with the PT ring of bands
+   4-5 around L (146.89-146.93 kHz): the paper's two rings near (111).
+4. **Arcs**: mirror-plane contours cut at symmetry-enforced points end at
+   triple points on Γ–L (the A band crosses the E doublet, 143.05 kHz; the
+   line changes band pair 4-5 <-> 3-4 there) or at L (zone face).  They are
+   joined end to end into closed curves (``join_arcs``); a curve that closes
+   only across the zone face carries its reciprocal-lattice ``winding``.
+5. **Chains**: all O_h copies of the rings with centre in the first zone are
+   generated; points where two copies meet (same band pair), and where rings
+   cross named high-symmetry lines, are refined by Newton on the line (or by
+   minimum-norm Newton off the lines) and kept only if they lie on both rings.
+6. **Census**: every grid minimum of every consecutive gap in the
+   irreducible wedge is refined and accounted for (reported ring, sheet,
+   symmetry line, or a new line the search missed).
 """
 from __future__ import annotations
 
@@ -63,7 +88,7 @@ from ._nodal_symmetry import (axis_rotations, dof_representation, distance_to_se
 __all__ = ["MirrorPlane", "MIRROR_PLANES", "NodalRing", "ChainPoint", "NodalReport", "find_nodal_rings",
            "find_plane_rings", "find_offplane_rings", "ring_berry_phases", "ring_copies", "DEFAULT_WINDOW_KHZ", "OFFPLANE_SLICES",
            "DEGENERACY_RTOL", "find_face_sections", "degeneracy_census", "arc_junctions", "join_arcs", "classify_ring",
-           "L_POINT"]
+           "line_triple_points", "L_POINT"]
 
 #: The paper's window around the accidental crossings (kHz).
 DEFAULT_WINDOW_KHZ = (140.0, 160.0)
@@ -282,6 +307,10 @@ class NodalReport:
         :func:`degeneracy_census`: every grid minimum of each consecutive gap in the zone, accounted for.
     junctions : list of dict
         Where open arcs end (see :func:`arc_junctions`).
+    triple_points : list of dict
+        Points of the named high-symmetry lines (one representative segment per name) where a band
+        crosses a symmetry-enforced doublet inside the window: three bands meet, and rings of
+        different planes or band pairs join there (:func:`line_triple_points`).
     """
 
     rings: list
@@ -292,6 +321,7 @@ class NodalReport:
     rejected: dict = field(default_factory=dict)
     census: dict = field(default_factory=dict)
     junctions: list = field(default_factory=list)
+    triple_points: list = field(default_factory=list)
 
     def to_dict(self) -> dict:
         """JSON-ready summary (k in pi/a, frequencies in kHz)."""
@@ -324,7 +354,8 @@ class NodalReport:
                 "line_crossings": [point(c) for c in self.line_crossings],
                 "ring_contacts": [point(c) for c in self.ring_contacts],
                 "paper_ranges_khz": {"(001)": [148, 152], "(110)": [147, 157], "near (111)": None},
-                "rejected": self.rejected, "census": self.census, "junctions": self.junctions}
+                "rejected": self.rejected, "census": self.census, "junctions": self.junctions,
+                "triple_points": self.triple_points}
 
     def table(self) -> str:
         """A readable table of the rings and their chain points."""
@@ -354,9 +385,18 @@ class NodalReport:
                 lines.append(f"   rings {c.rings[0]:>2} & {c.rings[1]:>2} bands {c.lower_band}-{c.lower_band + 1} at ({k}) "
                              f"pi/a, {c.frequency_khz:9.4f} kHz (gap {c.gap_relative:.0e}, to rings {dist}), "
                              f"on {c.line or 'no named line'}")
+        if self.triple_points:
+            lines.append("triple points on high-symmetry lines (a band crosses the symmetry-enforced doublet):")
+        for q in self.triple_points:
+            k = ", ".join(f"{x:6.3f}" for x in q["k_pi_over_a"])
+            lines.append(f"   {q['line']:<10} at ({k}) pi/a, {q['frequency_khz']:9.4f} kHz, bands "
+                         f"{'-'.join(str(b) for b in q['bands'])} (spread {q['spread_relative']:.0e})")
+        if self.junctions:
+            lines.append("where open arcs ended (joined into closed curves there):")
         for j in self.junctions:
             k = ", ".join(f"{x:6.3f}" for x in j["k_pi_over_a"])
-            lines.append(f"   arcs {j['arcs']} end at ({k}) pi/a, {j['frequency_khz']:.3f} kHz: {j['what']}")
+            into = f" -> ring {j['joined_into'][0]}" if j.get("joined_into") else " (not joined)"
+            lines.append(f"   arc ends at ({k}) pi/a on {j['line']}, {j['frequency_khz']:.3f} kHz{into}: {j['what']}")
         for pair, c in self.census.get("pairs", {}).items():
             counts = ", ".join(f"{key} {value}" for key, value in c["counts"].items() if value)
             lines.append(f"census bands {pair}: {c['minima']} grid minima of the gap -> {counts}"
@@ -923,7 +963,11 @@ def _ring_contacts(model, rings, rtol, copies=None, window_khz=None) -> tuple[li
         if any(np.linalg.norm(canonical - c) < 1e-4 and pair == (a, b) for c, pair in classes):
             continue
         classes.append((canonical, (a, b)))
-        line = labels[seg[j]] if on_line[j] else ""
+        line = ""
+        if on_line[j]:  # name the line through the refined point itself (folding may change the copy)
+            d_final, _ = distance_to_segments(fold_to_zone(k[j][None]), start, end)
+            s_final = int(np.argmin(d_final[0]))
+            line = labels[s_final] if d_final[0, s_final] < 1e-6 else ""
         found.append(ChainPoint(k[j], float(f[j]) / KHZ, float(gap[j]), line, (a, b), (da, db), band + 1))
     if misses:
         rejected["closest_miss_pi_over_a"] = float(min(misses))
@@ -1185,6 +1229,31 @@ def _triple_points(model, a: NDArray, b: NDArray, n_grid: int = 401) -> list[flo
     return out
 
 
+def line_triple_points(model: GranularModel, window_khz: tuple[float, float] = DEFAULT_WINDOW_KHZ) -> list[dict]:
+    """Triple degeneracies on one representative segment of every named high-symmetry line.
+
+    Returns
+    -------
+    list of dict
+        ``line``, ``k_pi_over_a``, ``frequency_khz``, ``bands`` (1-based, the three that meet),
+        ``spread_relative`` (``(f_max - f_min)/f_min`` of the three).
+    """
+    start, end, labels = high_symmetry_segments()
+    out = []
+    for label in dict.fromkeys(labels):
+        s = labels.index(label)
+        for t in _triple_points(model, start[s], end[s]):
+            k = start[s] + t * (end[s] - start[s])
+            f = core.omega2_to_hz(np.linalg.eigvalsh(core.dynamical(model, k[None])[0])) / KHZ
+            spread = np.array([(f[j + 2] - f[j]) / max(abs(f[j]), 1e-300) for j in range(4)])
+            j = int(np.argmin(spread))
+            # pattern changes at a segment's end (a zone point with its own degeneracies) are not triple points
+            if spread[j] <= DEGENERACY_RTOL and 1e-9 < t < 1 - 1e-9 and window_khz[0] <= f[j + 1] <= window_khz[1]:
+                out.append({"line": label, "k_pi_over_a": k.tolist(), "frequency_khz": float(f[j + 1]),
+                            "bands": [j + 1, j + 2, j + 3], "spread_relative": float(spread[j])})
+    return out
+
+
 def arc_junctions(model: GranularModel, rings, *, reach: float = 0.08) -> list[dict]:
     """Where the open arcs of the mirror planes end, and why they do not close there.
 
@@ -1391,14 +1460,17 @@ def find_nodal_rings(model: GranularModel | None = None, window_khz: tuple[float
         rejected["(111) face"] = why
     junctions = arc_junctions(model, rings)
     joined, members = join_arcs(rings, junctions)
-    for ring, arcs in zip(joined, members):
-        # the joined curve replaces its arcs; junction points are refined (triple or zone-face points)
-        n_pts, gap, f_hz = core.degenerate_pair(model, ring.k_pi_over_a, ring.frequency_khz * KHZ)
-        ring.info["kind"] = ""
-        rings = [r for i, r in enumerate(rings) if i not in arcs]
-        rings.append(NodalRing(ring.plane, ring.k_pi_over_a, f_hz / KHZ, gap, n_pts + 1, True, None, ring.info))
     if joined:
-        junctions = arc_junctions(model, rings)
+        used = {i for arcs in members for i in arcs}
+        kept = [i for i in range(len(rings)) if i not in used]
+        for q in junctions:  # arcs -> the joined curve that now holds them
+            q["joined_into"] = [len(kept) + m for m, arcs in enumerate(members) if set(q["arcs"]) & set(arcs)]
+        rings = [rings[i] for i in kept]
+        for ring in joined:
+            # junction points are degenerate (triple or zone-face points): their pair is the one met there
+            n_pts, gap, f_hz = core.degenerate_pair(model, ring.k_pi_over_a, ring.frequency_khz * KHZ)
+            ring.info["kind"] = ""
+            rings.append(NodalRing(ring.plane, ring.k_pi_over_a, f_hz / KHZ, gap, n_pts + 1, True, None, ring.info))
     for ring in rings:
         if not ring.info.get("kind"):
             classify_ring(model, ring)
@@ -1418,4 +1490,5 @@ def find_nodal_rings(model: GranularModel | None = None, window_khz: tuple[float
     contacts, why = _ring_contacts(model, rings, rtol, copies, window_khz)
     rejected["contacts"] = why
     census_doc = degeneracy_census(model, rings, window_khz) if (full_zone and census) else {}
-    return NodalReport(rings, crossings, contacts, berry, window_khz, rejected, census_doc, junctions)
+    return NodalReport(rings, crossings, contacts, berry, window_khz, rejected, census_doc, junctions,
+                       line_triple_points(model, window_khz))

@@ -16,7 +16,7 @@ def add_arguments(parser):
     parser.add_argument("--spacing", type=finite_float, default=0.025, metavar="DK",
                         help="search-grid spacing in pi/a (default 0.025; every point is refined anyway)")
     parser.add_argument("--planes-only", action="store_true",
-                        help="search the mirror planes only (skip the off-plane PT lines: about 3x faster)")
+                        help="search the mirror planes only (skip the off-plane PT lines, the (111)-face sheet sections and the census)")
     add_model_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     parser.add_argument("--output", metavar="DIR",

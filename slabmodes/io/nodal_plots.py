@@ -29,17 +29,34 @@ def zone_copies(report) -> list[tuple[int, object]]:
 
 
 def _polylines(copies):
+    """Points folded into the first zone and the cells (index runs) that draw them.
+
+    A curve that leaves the zone re-enters on the opposite face: folded, it is
+    cut into runs wherever consecutive points jump across the zone, so no
+    segment crosses the zone's interior.  A closed curve that never jumps
+    repeats its first point at the end of its cell.
+    """
+    from ..analysis._nodal_symmetry import fold_to_zone
+
     points, freq, ring_id, cells = [], [], [], []
     start = 0
     for index, ring in copies:
         n = len(ring.k_pi_over_a)
-        points.append(ring.k_pi_over_a)
+        folded = fold_to_zone(ring.k_pi_over_a)
+        points.append(folded)
         freq.append(ring.frequency_khz)
         ring_id.append(np.full(n, index))
         ids = np.arange(start, start + n)
-        if ring.closed:
-            ids = np.append(ids, start)  # closed curves repeat their first point in the cell
-        cells.append(ids)
+        closing = folded[0] - folded[-1]
+        jumps = np.flatnonzero(np.linalg.norm(np.diff(folded, axis=0), axis=1) > 0.5)
+        if ring.closed and np.linalg.norm(closing) <= 0.5:
+            if len(jumps):  # start the runs after a jump so the closing step joins the last run to the first
+                ids = np.roll(ids, -(jumps[0] + 1))
+                jumps = np.flatnonzero(np.linalg.norm(np.diff(points[-1][ids - start], axis=0), axis=1) > 0.5)
+            else:
+                ids = np.append(ids, start)
+        runs = np.split(ids, jumps + 1) if len(jumps) else [ids]
+        cells += [r for r in runs if len(r) > 1]
         start += n
     return np.concatenate(points), np.concatenate(freq), np.concatenate(ring_id), cells
 
@@ -50,7 +67,8 @@ def write_vtk(path, report, *, overwrite: bool = True) -> Path:
     Parameters
     ----------
     path : str or Path
-        Ends in ``.vtu`` or ``.vtk``.  Cells are two-point ``line`` segments along each curve (closed
+        Ends in ``.vtu`` or ``.vtk``.  Points are folded into the first zone; cells are two-point ``line``
+        segments along each curve, cut where it crosses the zone face (closed
         rings include the closing segment); point data
         ``frequency_khz`` (float) and ``ring`` (index into ``report.rings``).
 
@@ -152,11 +170,12 @@ def write_plane_plot(path, report, plane_name: str, *, overwrite: bool = True) -
         # draw every in-plane copy met in the section: mirror images of the plane and the lattice shift
         for R in _plane_symmetries(plane):
             image = uv @ R.T
-            if ring.closed:
+            close = ring.closed and not np.any(ring.winding)
+            if close:
                 image = np.vstack([image, image[:1]])
             ax.plot(image[:, 0], image[:, 1], color="0.8", lw=0.5, zorder=1)
             scatter = ax.scatter(image[:, 0], image[:, 1], c=np.append(ring.frequency_khz, ring.frequency_khz[0])
-                                 if ring.closed else ring.frequency_khz, s=4, cmap="viridis", vmin=lo, vmax=hi,
+                                 if close else ring.frequency_khz, s=4, cmap="viridis", vmin=lo, vmax=hi,
                                  zorder=2)
         ax.annotate(str(index), uv.mean(axis=0), fontsize=8, ha="center")
     for name, k in FCC_POINTS_PI_OVER_A.items():
