@@ -17,7 +17,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import minimize_scalar
 
 from .._validate import finite_array, integer, real_number
 from ..errors import ParameterError
@@ -113,6 +112,8 @@ def _refine(model, k_par, kz, f, band, sign, step):
     spread = np.abs(np.diff(g, append=g[:1])).max()
     local = local[g[local] <= g.min() + spread]
     best_kz, best = kz[np.argmin(g)], g.min()
+    from scipy.optimize import minimize_scalar  # imported here: it is 0.1 s of every start-up
+
     for i in local:
         res = minimize_scalar(lambda x: sign * _bulk_frequencies(model, k_par, np.array([x]))[0, band],
                               bounds=(kz[i] - step, kz[i] + step), method="bounded",

@@ -541,8 +541,20 @@ class WindowSolver:
                 sub.split_sectors, sub._factor, sub._split, sub._sector_solvers = False, None, None, []
                 self._sector_solvers.append(sub)
         split = self._split
-        parts = [solver.solve(Hs, window, vectors, blocks=bs)
-                 for solver, Hs, bs in zip(self._sector_solvers, split.matrices(H), split.blocks(blocks))]
+        sector_blocks = split.blocks(blocks)
+        sector_counts = [None] * len(groups)
+        if len({bs.block_size for bs in sector_blocks}) == 1:
+            # Equal-size sectors share the block pattern: count them all in one vectorised reduction.
+            stacked = _inertia.BlockTridiagonal(
+                np.concatenate([bs.diagonal for bs in sector_blocks]), blocks.diagonal_type,
+                np.concatenate([bs.upper for bs in sector_blocks]), blocks.link_type, 0,
+                np.concatenate([bs.scale for bs in sector_blocks]))
+            c, used = _inertia.window_counts(stacked, np.asarray(window, dtype=float)[None, :])
+            info["inertia_evaluations"] += 2
+            if np.all(used == np.asarray(window)[None, :]):
+                sector_counts = [int(x) for x in c[:, 1] - c[:, 0]]
+        parts = [solver.solve(Hs, window, vectors, blocks=bs, count=cs)
+                 for solver, Hs, bs, cs in zip(self._sector_solvers, split.matrices(H), sector_blocks, sector_counts)]
         counts = [c for _, _, c, _ in parts]
         if sum(counts) != count:
             info["sector_count_mismatch"] = counts
