@@ -595,7 +595,9 @@ class WindowSolver:
         count : int, optional
             Certified count if already known (batched inertia over k∥).
         shift : float, optional
-            Shift-invert target in omega^2 (default: window centre). Off-centre shifts work but are slower.
+            Shift-invert target of the Lanczos path in omega^2 (default: window centre); off-centre
+            shifts work but are slower.  Inverse iteration places its own shifts (one per cluster,
+            moved to the Rayleigh quotients) and ignores it.
 
         Returns
         -------
