@@ -133,6 +133,11 @@ def test_every_contact_is_degenerate_and_on_both_rings(report):
             assert np.min(np.linalg.norm(start[seg] + t[:, None] * dd - kf, axis=1)) < 1e-7
         assert not core.symmetry_enforced(model, c.k_pi_over_a[None], np.array([c.lower_band - 1]),
                                           *axis_rotations())[0]
+    # contacts on named lines and the PT ring piercing the (110) ring are pinned crossings of the two curves
+    pinned = [c for c in report.ring_contacts if c.pinned]
+    assert all(max(c.distance_to_rings) <= 1e-3 for c in pinned)
+    assert all(c.pinned for c in report.ring_contacts if c.line.startswith(("Γ–X", "L–U", "L–K")))
+    assert any(c.pinned and abs(c.frequency_khz - 146.931) < 1e-3 for c in report.ring_contacts)  # the PT ring around L on the (110) ring
     # the paper's orange square: the (001) ring of bands 3-4 meets its copies on Γ–X at 149.758 kHz
     square = [c for c in report.ring_contacts if c.line.startswith("Γ–X") and abs(c.frequency_khz - 149.758) < 1e-3]
     assert square and all(c.lower_band == 3 for c in square)

@@ -94,6 +94,9 @@ __all__ = ["MirrorPlane", "MIRROR_PLANES", "NodalRing", "ChainPoint", "NodalRepo
 DEFAULT_WINDOW_KHZ = (140.0, 160.0)
 #: Required relative degeneracy ``|f_{n+1} - f_n| / f_n`` of every reported point.
 DEGENERACY_RTOL = 1e-6
+#: A ring contact is *pinned* when its refined point is this close (pi/a) to both rings: about 3 % of a
+#: trace step, far above the chord error (~1e-4) and far below the grid spacing.
+PINNED_DISTANCE = 1e-3
 #: Contours of f_even - f_odd whose median gradient is below this (kHz per pi/a) are the double
 #: zeros along symmetry lines (rounding turns them into tiny fake contours), not crossings.
 #: Genuine crossings here have |grad| of order 1-30 kHz per pi/a.
@@ -275,6 +278,11 @@ class ChainPoint:
         rings (both at most their trace step).
     lower_band : int
         1-based n of the degenerate pair (0 if not recorded).
+    pinned : bool
+        For ring contacts: the refined point lies within ``PINNED_DISTANCE`` of both rings (a
+        crossing of the two curves).  False for two curves of one plane that only come close: the
+        degenerate point found is on the degenerate set but the two-curve intersection is not
+        pinned by a second condition (see the closing note of the search).
     """
 
     k_pi_over_a: NDArray
@@ -284,6 +292,7 @@ class ChainPoint:
     rings: tuple
     distance_to_rings: tuple = ()
     lower_band: int = 0
+    pinned: bool = True
 
 
 @dataclass(frozen=True)
@@ -347,7 +356,7 @@ class NodalReport:
         def point(c: ChainPoint) -> dict:
             return {"k_pi_over_a": c.k_pi_over_a.tolist(), "frequency_khz": c.frequency_khz,
                     "gap_relative": c.gap_relative, "line": c.line, "rings": list(c.rings),
-                    "band_pair": [c.lower_band, c.lower_band + 1] if c.lower_band else None,
+                    "band_pair": [c.lower_band, c.lower_band + 1] if c.lower_band else None, "pinned": c.pinned,
                     "distance_to_rings_pi_over_a": list(c.distance_to_rings)}
 
         return {"window_khz": list(self.window_khz), "degeneracy_rtol": DEGENERACY_RTOL, "rings": rings,
@@ -384,7 +393,7 @@ class NodalReport:
                 dist = "/".join(f"{d:.0e}" for d in c.distance_to_rings)
                 lines.append(f"   rings {c.rings[0]:>2} & {c.rings[1]:>2} bands {c.lower_band}-{c.lower_band + 1} at ({k}) "
                              f"pi/a, {c.frequency_khz:9.4f} kHz (gap {c.gap_relative:.0e}, to rings {dist}), "
-                             f"on {c.line or 'no named line'}")
+                             f"on {c.line or 'no named line'}{'' if c.pinned else ' [not pinned]'}")
         if self.triple_points:
             lines.append("triple points on high-symmetry lines (a band crosses the symmetry-enforced doublet):")
         for q in self.triple_points:
@@ -878,6 +887,43 @@ def _distance_to_polyline(points: NDArray, curve: NDArray, closed: bool) -> NDAr
     return np.linalg.norm(points[:, None, :] - foot, axis=2).min(axis=1)
 
 
+def _closest_approach(ring_a: NodalRing, i: int, ring_b: NodalRing, j: int, reach: int = 3) -> NDArray:
+    """Midpoint of the closest approach of two polylines near their vertices i and j, shape=(3,).
+
+    Segment-to-segment closest points over the ``reach`` segments on each side:
+    a far better start for the contact refinement than the midpoint of two
+    vertices (which can be half a trace step off).
+    """
+    def segments(ring, c):
+        k = ring.k_pi_over_a
+        n = len(k)
+        idx = np.arange(c - reach, c + reach)
+        if ring.closed and not np.any(ring.winding):
+            idx = idx % n
+        else:
+            idx = idx[(idx >= 0) & (idx + 1 < n)]
+        return k[idx], k[(idx + 1) % n]
+
+    p0, p1 = segments(ring_a, i)
+    q0, q1 = segments(ring_b, j)
+    if not len(p0) or not len(q0):
+        return 0.5 * (ring_a.k_pi_over_a[i] + ring_b.k_pi_over_a[j])
+    u, v = p1 - p0, q1 - q0  # (m, 3), (l, 3)
+    w0 = p0[:, None, :] - q0[None, :, :]
+    uu, vv = np.einsum("mi,mi->m", u, u)[:, None], np.einsum("li,li->l", v, v)[None, :]
+    uv = u @ v.T
+    wu, wv = np.einsum("mli,mi->ml", w0, u), np.einsum("mli,li->ml", w0, v)
+    den = uu * vv - uv**2
+    s = np.clip(np.where(den > 1e-300, (uv * wv - vv * wu) / np.where(den > 1e-300, den, 1.0), 0.0), 0.0, 1.0)
+    t = np.clip((wv + s * uv) / np.maximum(vv, 1e-300), 0.0, 1.0)
+    s = np.clip((t * uv - wu) / np.maximum(uu, 1e-300), 0.0, 1.0)  # re-project after clipping t
+    pa = p0[:, None, :] + s[..., None] * u[:, None, :]
+    pb = q0[None, :, :] + t[..., None] * v[None, :, :]
+    d = np.linalg.norm(pa - pb, axis=2)
+    a, b = np.unravel_index(np.argmin(d), d.shape)
+    return 0.5 * (pa[a, b] + pb[a, b])
+
+
 def _ring_contacts(model, rings, rtol, copies=None, window_khz=None) -> tuple[list[ChainPoint], dict]:
     """Refined points where two rings (or two O_h copies of one ring) of the same band pair meet.
 
@@ -918,7 +964,7 @@ def _ring_contacts(model, rings, rtol, copies=None, window_khz=None) -> tuple[li
                         if cb.lower_band[m] != ca.lower_band[idx[m]]:
                             rejected["different_band_pair"] += 1  # a triple point, not a same-pair link
                             continue
-                        candidates.append((a, ia, b, ib, 0.5 * (cb.k_pi_over_a[m] + ca.k_pi_over_a[idx[m]]),
+                        candidates.append((a, ia, b, ib, _closest_approach(ca, idx[m], cb, m),
                                            int(cb.lower_band[m]) - 1))
     if not candidates:
         return [], rejected
@@ -968,7 +1014,8 @@ def _ring_contacts(model, rings, rtol, copies=None, window_khz=None) -> tuple[li
             d_final, _ = distance_to_segments(fold_to_zone(k[j][None]), start, end)
             s_final = int(np.argmin(d_final[0]))
             line = labels[s_final] if d_final[0, s_final] < 1e-6 else ""
-        found.append(ChainPoint(k[j], float(f[j]) / KHZ, float(gap[j]), line, (a, b), (da, db), band + 1))
+        found.append(ChainPoint(k[j], float(f[j]) / KHZ, float(gap[j]), line, (a, b), (da, db), band + 1,
+                                max(da, db) <= PINNED_DISTANCE))
     if misses:
         rejected["closest_miss_pi_over_a"] = float(min(misses))
     return found, rejected
