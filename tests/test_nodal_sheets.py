@@ -219,3 +219,15 @@ def test_triple_points_on_symmetry_lines(report):
     for q in report.triple_points:
         f = bulk_modes(model, np.array(q["k_pi_over_a"]))[np.array(q["bands"]) - 1]
         assert (f.max() - f.min()) / f.min() <= DEGENERACY_RTOL
+
+
+def test_hopf_link_between_the_L_ring_and_the_110_ring(report):
+    """The PT ring of bands 4-5 around L threads the (110) ring of bands 5-6 around X without touching it."""
+    links = [q for q in report.links
+             if {report.rings[i].plane for i in q["rings"]} == {"off-plane", "(110)"}]
+    assert links
+    for q in links:
+        assert abs(abs(q["linking_number"]) - 1.0) < 1e-2  # quantised: the midpoint rule resolves it
+        assert q["min_distance_pi_over_a"] > 0.2
+        pairs = {report.rings[i].band_pairs[0] for i in q["rings"]}
+        assert pairs == {(4, 5), (5, 6)}

@@ -88,7 +88,7 @@ from ._nodal_symmetry import (axis_rotations, dof_representation, distance_to_se
 __all__ = ["MirrorPlane", "MIRROR_PLANES", "NodalRing", "ChainPoint", "NodalReport", "find_nodal_rings",
            "find_plane_rings", "find_offplane_rings", "ring_berry_phases", "ring_copies", "DEFAULT_WINDOW_KHZ", "OFFPLANE_SLICES",
            "DEGENERACY_RTOL", "find_face_sections", "degeneracy_census", "arc_junctions", "join_arcs", "classify_ring",
-           "line_triple_points", "L_POINT"]
+           "line_triple_points", "ring_links", "L_POINT"]
 
 #: The paper's window around the accidental crossings (kHz).
 DEFAULT_WINDOW_KHZ = (140.0, 160.0)
@@ -316,6 +316,9 @@ class NodalReport:
         :func:`degeneracy_census`: every grid minimum of each consecutive gap in the zone, accounted for.
     junctions : list of dict
         Where open arcs end (see :func:`arc_junctions`).
+    links : list of dict
+        Pairs of closed rings that are linked without touching (Hopf links): Gauss linking number
+        (:func:`ring_links`).
     triple_points : list of dict
         Points of the named high-symmetry lines (one representative segment per name) where a band
         crosses a symmetry-enforced doublet inside the window: three bands meet, and rings of
@@ -331,6 +334,7 @@ class NodalReport:
     census: dict = field(default_factory=dict)
     junctions: list = field(default_factory=list)
     triple_points: list = field(default_factory=list)
+    links: list = field(default_factory=list)
 
     def to_dict(self) -> dict:
         """JSON-ready summary (k in pi/a, frequencies in kHz)."""
@@ -364,7 +368,7 @@ class NodalReport:
                 "ring_contacts": [point(c) for c in self.ring_contacts],
                 "paper_ranges_khz": {"(001)": [148, 152], "(110)": [147, 157], "near (111)": None},
                 "rejected": self.rejected, "census": self.census, "junctions": self.junctions,
-                "triple_points": self.triple_points}
+                "triple_points": self.triple_points, "links": self.links}
 
     def table(self) -> str:
         """A readable table of the rings and their chain points."""
@@ -400,6 +404,12 @@ class NodalReport:
             k = ", ".join(f"{x:6.3f}" for x in q["k_pi_over_a"])
             lines.append(f"   {q['line']:<10} at ({k}) pi/a, {q['frequency_khz']:9.4f} kHz, bands "
                          f"{'-'.join(str(b) for b in q['bands'])} (spread {q['spread_relative']:.0e})")
+        if self.links:
+            lines.append("linked rings (Hopf links: Gauss linking number of two closed rings that do not touch):")
+        for q in self.links:
+            c = ", ".join(f"{x:5.2f}" for x in q["copy_centre_pi_over_a"])
+            lines.append(f"   rings {q['rings'][0]:>2} & {q['rings'][1]:>2} (copy centred at ({c})): linking number "
+                         f"{q['linking_number']:+.3f}, closest approach {q['min_distance_pi_over_a']:.3f} pi/a")
         if self.junctions:
             lines.append("where open arcs ended (joined into closed curves there):")
         for j in self.junctions:
@@ -1448,6 +1458,66 @@ def join_arcs(rings, junctions) -> tuple[list[NodalRing], list[list[int]]]:
     return joined, members
 
 
+def _gauss_linking(a: NDArray, b: NDArray) -> float:
+    """Gauss linking integral of two closed polylines (n, 3), (m, 3), midpoint rule."""
+    ma, da = 0.5 * (a + np.roll(a, -1, axis=0)), np.roll(a, -1, axis=0) - a
+    mb, db = 0.5 * (b + np.roll(b, -1, axis=0)), np.roll(b, -1, axis=0) - b
+    r = ma[:, None, :] - mb[None, :, :]
+    triple = np.einsum("ijk,ijk->ij", r, np.cross(da[:, None, :], db[None, :, :]))
+    return float((triple / np.linalg.norm(r, axis=2) ** 3).sum() / (4 * np.pi))
+
+
+def ring_links(rings, copies=None, *, clearance_steps: float = 2.0) -> list[dict]:
+    """Closed rings linked with a symmetry copy of another (or the same) ring without touching it.
+
+    For every pair of closed rings (zero winding), ring a against every O_h
+    copy of ring b, also translated by nearby reciprocal-lattice vectors,
+    whose bounding boxes overlap: the Gauss linking number.  Pairs closer than
+    ``clearance_steps`` trace steps touch or nearly touch (chain links, where
+    the midpoint rule is not accurate) and are skipped.  One entry per ring
+    pair and distinct linking number.
+
+    Returns
+    -------
+    list of dict
+        ``rings``, ``linking_number`` (within 1e-2 of an integer when resolved), ``min_distance_pi_over_a``,
+        ``copy_centre_pi_over_a`` (of the linked copy of ring b), ``copies_linked`` (how many copies link).
+    """
+    from ._nodal_symmetry import _G
+
+    copies = [ring_copies(r) for r in rings] if copies is None else copies
+    closed = [i for i, r in enumerate(rings) if r.closed and not np.any(r.winding)]
+    shifts = _G[np.linalg.norm(_G, axis=1) < 4.5]
+    out: dict[tuple, dict] = {}
+    for ia in closed:
+        A = rings[ia].k_pi_over_a
+        lo, hi = A.min(axis=0), A.max(axis=0)
+        for ib in closed:
+            if ib < ia:
+                continue
+            clearance = clearance_steps * max(rings[ia].trace_step, rings[ib].trace_step)
+            for cb in copies[ib]:
+                for G in shifts:
+                    B = cb.k_pi_over_a + G
+                    if np.any(B.max(axis=0) < lo) or np.any(B.min(axis=0) > hi):
+                        continue
+                    if ia == ib and len(B) == len(A) and np.allclose(B, A):
+                        continue
+                    d = float(np.min(np.linalg.norm(A[:, None] - B[None], axis=2)))
+                    if d < clearance:
+                        continue
+                    number = _gauss_linking(A, B)
+                    if abs(number) < 0.5:
+                        continue
+                    key = (ia, ib, int(round(abs(number))))
+                    if key in out:
+                        out[key]["copies_linked"] += 1
+                        continue
+                    out[key] = {"rings": [ia, ib], "linking_number": number, "min_distance_pi_over_a": d,
+                                "copy_centre_pi_over_a": (cb.centre + G).tolist(), "copies_linked": 1}
+    return list(out.values())
+
+
 def classify_ring(model: GranularModel, ring: NodalRing) -> None:
     """Set ``ring.info["kind"]`` and ``["sheet_fraction"]``: line or sheet, from the first-order coupling of the
     pair at every point (:func:`_nodal_core.coupling_ratio`; see :class:`NodalRing`)."""
@@ -1538,4 +1608,4 @@ def find_nodal_rings(model: GranularModel | None = None, window_khz: tuple[float
     rejected["contacts"] = why
     census_doc = degeneracy_census(model, rings, window_khz) if (full_zone and census) else {}
     return NodalReport(rings, crossings, contacts, berry, window_khz, rejected, census_doc, junctions,
-                       line_triple_points(model, window_khz))
+                       line_triple_points(model, window_khz), ring_links(rings, copies))
