@@ -793,9 +793,76 @@ def ring_copies(ring: NodalRing, *, tol: float = 0.03) -> list[NodalRing]:
                 same = True
                 break
         if not same:
+            image.info["copy_of"] = (R.tolist(), (-shift).tolist())  # copy = R k + shift
             copies.append(image)
             centres.append(c)
     return copies
+
+
+def _in_plane_contact(model, ring_a: NodalRing, copy_a: NodalRing, ring_b: NodalRing, copy_b: NodalRing,
+                      k0: NDArray, *, iterations: int = 30) -> NDArray | None:
+    """Contact of two mirror-plane rings lying in one plane, by 2D Newton in ring a's own frame.
+
+    Different sector pairs: the common root of ``g_a = f_e,ia - f_o,ja`` and
+    ``g_b``.  The same sector pair: the two curves are branches of one zero
+    set, which can only cross at a saddle of ``g_a``: Newton on ``grad g_a = 0``
+    (finite-difference Hessian), accepted only if ``g_a`` vanishes there.
+    Returns the contact in the copies' coordinates, or None.
+    """
+    if ring_a.sectors is None or ring_b.sectors is None or ring_a.plane != ring_b.plane:
+        return None
+    plane = MIRROR_PLANES.get(ring_a.plane)
+    if plane is None or "copy_of" not in copy_a.info or "copy_of" not in copy_b.info:
+        return None
+    Ra, sa = (np.array(x) for x in copy_a.info["copy_of"])
+    Rb, sb = (np.array(x) for x in copy_b.info["copy_of"])
+    # ring b's copy seen from ring a's frame: R_a^T (R_b k_b + s_b - s_a); it must lie in a's plane
+    to_a = lambda k: (k - sa) @ Ra  # noqa: E731  (R^T applied to row vectors)
+    kb_in_a = to_a(copy_b.k_pi_over_a)
+    offset = kb_in_a @ plane.normal
+    G = nearest_translation(np.mean(offset) * plane.normal) if abs(np.mean(offset)) > 1e-9 else np.zeros(3)
+    if np.max(np.abs((kb_in_a - G) @ plane.normal)) > 1e-8:
+        return None
+    even, odd = plane.sectors()
+    (ia, ja), (ib, jb) = ring_a.sectors, ring_b.sectors
+    e = np.array([plane.e1, plane.e2])
+    k = to_a(np.asarray(k0, dtype=float)[None])[0]
+    k = k - (k @ plane.normal) * plane.normal
+
+    def grad(kk, i, j):
+        return core.plane_crossing_gradient(model, kk, plane.e1, plane.e2, even, odd, i, j)  # (n, 2) Hz/(pi/a)
+
+    def g(kk, i, j):
+        return (core.omega2_to_hz(core.sector_eigen(model, kk, even)[0][:, i])
+                - core.omega2_to_hz(core.sector_eigen(model, kk, odd)[0][:, j]))
+
+    same = (ia, ja) == (ib, jb)
+    h = 1e-5
+    for _ in range(iterations):
+        kk = k[None]
+        if same:
+            F = grad(kk, ia, ja)[0]
+            plus = grad(np.array([k + h * plane.e1, k + h * plane.e2]), ia, ja)
+            minus = grad(np.array([k - h * plane.e1, k - h * plane.e2]), ia, ja)
+            J = ((plus - minus) / (2 * h)).T  # Hessian, rows: d/de1, d/de2
+        else:
+            F = np.array([g(kk, ia, ja)[0], g(kk, ib, jb)[0]])
+            J = np.stack([grad(kk, ia, ja)[0], grad(kk, ib, jb)[0]])
+        try:
+            step = -np.linalg.solve(J, F)
+        except np.linalg.LinAlgError:
+            return None
+        length = np.linalg.norm(step)
+        if length > 0.02:
+            step *= 0.02 / length
+        k = k + step @ e
+        if length < 1e-13:
+            break
+        if np.linalg.norm(k - to_a(np.asarray(k0, dtype=float)[None])[0]) > 0.05:
+            return None  # left the neighbourhood: no crossing of the two curves here
+    if abs(g(k[None], ia, ja)[0]) > 1e-6 * abs(core.omega2_to_hz(core.sector_eigen(model, k[None], even)[0][0, ia])):
+        return None
+    return k @ Ra.T + sa
 
 
 def _refine_on_segment(model, start, end, t0, dt, lower_band) -> tuple[NDArray, float, float]:
@@ -978,6 +1045,15 @@ def _ring_contacts(model, rings, rtol, copies=None, window_khz=None) -> tuple[li
                                            int(cb.lower_band[m]) - 1))
     if not candidates:
         return [], rejected
+    # symmetric copies of one contact give the same refined point: refine one candidate per O_h class
+    seen_class, unique = set(), []
+    for c in candidates:
+        canonical = tuple(np.round(np.sort(np.abs(fold_to_zone(c[4][None])[0])), 2))
+        key = (c[0], c[2], c[5], canonical)
+        if key not in seen_class:
+            seen_class.add(key)
+            unique.append(c)
+    candidates = unique
     mids = np.array([c[4] for c in candidates])
     bands = np.array([c[5] for c in candidates])
     folded = fold_to_zone(mids)
@@ -993,6 +1069,15 @@ def _ring_contacts(model, rings, rtol, copies=None, window_khz=None) -> tuple[li
         k[on_line] = kl + shift[on_line]
     if (~on_line).any():
         k[~on_line], _ = core.refine_degenerate_points(model, mids[~on_line], bands[~on_line])
+        for j in np.flatnonzero(~on_line):  # two rings of one mirror plane: pin the crossing by a 2D root
+            a, ia, b, ib = candidates[j][:4]
+            ra, rb = copies[a][ia], copies[b][ib]
+            if max(_distance_to_polyline(k[j][None], ra.k_pi_over_a, ra.closed)[0],
+                   _distance_to_polyline(k[j][None], rb.k_pi_over_a, rb.closed)[0]) <= PINNED_DISTANCE:
+                continue  # already on both curves
+            pinned = _in_plane_contact(model, rings[a], ra, rings[b], rb, mids[j])
+            if pinned is not None and np.linalg.norm(pinned - mids[j]) < 0.05:
+                k[j] = pinned
     gap, f = core.relative_gap(model, k, bands)
     enforced = core.symmetry_enforced(model, k, bands, *axis_rotations())
     found, classes = [], []
