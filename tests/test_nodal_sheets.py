@@ -231,3 +231,40 @@ def test_hopf_link_between_the_L_ring_and_the_110_ring(report):
         assert q["min_distance_pi_over_a"] > 0.2
         pairs = {report.rings[i].band_pairs[0] for i in q["rings"]}
         assert pairs == {(4, 5), (5, 6)}
+
+
+@pytest.mark.slow
+def test_no_second_line_of_bands_4_5_near_the_111_face(report):
+    """Dense scan around L (slices parallel to (111), -0.55..+0.25 pi/a from the face, +-1.45 pi/a in the face).
+
+    Away from the reported rings of bands 4-5 and from the C3/C4 axes (where the doublet is degenerate by
+    symmetry) the 4-5 gap stays open: no isolated line of that pair was missed.  A missed line would show
+    gaps of order slope * spacing / 2 ~ 0.02 kHz on this grid.
+    """
+    from scipy.spatial import cKDTree
+
+    from slabmodes.analysis._nodal_symmetry import point_group
+
+    model = GranularModel()
+    h = 0.02
+    normal = L_POINT / np.linalg.norm(L_POINT)
+    e1 = np.array([1.0, -1.0, 0.0]) / np.sqrt(2)
+    e2 = np.cross(normal, e1)
+    a = np.arange(-1.45, 1.45 + 1e-9, h) + 0.123 * h
+    c = np.arange(-0.55, 0.25 + 1e-9, h) + 0.071 * h
+    A, B, C = np.meshgrid(a, a, c, indexing="ij")
+    k = (L_POINT + A[..., None] * e1 + B[..., None] * e2 + C[..., None] * normal).reshape(-1, 3)
+    f = bulk_modes(model, k) / 1e3
+    ops = point_group()
+    lines = [r for r in report.rings if 4 in r.lower_band]
+    tree = cKDTree(np.concatenate([fold_to_zone(np.einsum("oij,nj->oni", ops, r.k_pi_over_a).reshape(-1, 3))
+                                   for r in lines]))
+    kf = fold_to_zone(k)
+    axes = np.array([[1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1], [1, 1, -1], [1, -1, 1], [-1, 1, 1]], float)
+    axes /= np.linalg.norm(axes, axis=1)[:, None]
+    d_axis = np.min(np.linalg.norm(kf[:, None, :] - (kf @ axes.T)[:, :, None] * axes[None], axis=2), axis=1)
+    gap = f[:, 4] - f[:, 3]
+    mid = 0.5 * (f[:, 4] + f[:, 3])
+    away = (mid >= 140) & (mid <= 160) & (tree.query(kf)[0] > 0.05) & (d_axis > 0.05)
+    assert away.sum() > 100_000
+    assert gap[away].min() > 0.02  # kHz
