@@ -150,7 +150,13 @@ def bench_thickness(layers=(1000, 3000, 10000, 30000, 100000)):
     return rows
 
 
-def bench_mpi(n_layers=200, n_points=201, backend="scipy", repeat=3):
+def bench_mpi(n_layers=200, n_points=201, backend="scipy", repeat=3, bind="none"):
+    """Serial ``slabmodes path`` against ``mpiexec -n 2`` (``--bind-to bind``).
+
+    Open MPI binds each rank to a core by default; on a shared machine a rank bound to
+    the core another process is using cannot move (measured: 2 of 3 runs no faster than
+    serial), so the default here lets the kernel place the ranks.
+    """
     mpiexec = shutil.which("mpiexec")
     if mpiexec is None:
         return "unavailable: no mpiexec"
@@ -161,13 +167,13 @@ def bench_mpi(n_layers=200, n_points=201, backend="scipy", repeat=3):
     serial, mpi = [], []
     for _ in range(repeat):  # interleaved, best of each: the machine's load changes by the second
         serial.append(_timed(lambda: subprocess.run(cmd + ["-o", f"{tmp}/serial.npz"], env=env, check=True))[0])
-        mpi.append(_timed(lambda: subprocess.run([mpiexec, "-n", "2", "--oversubscribe", *cmd, "-o",
-                                                  f"{tmp}/mpi.npz"], env=env, check=True))[0])
+        mpi.append(_timed(lambda: subprocess.run([mpiexec, "-n", "2", "--oversubscribe", "--bind-to", bind, *cmd,
+                                                  "-o", f"{tmp}/mpi.npz"], env=env, check=True))[0])
     t_serial, t_mpi = min(serial), min(mpi)
     a, b = np.load(f"{tmp}/serial.npz"), np.load(f"{tmp}/mpi.npz")
     same = bool(np.array_equal(a["certified_counts"], b["certified_counts"])
                 and np.allclose(a["frequencies_hz"], b["frequencies_hz"], rtol=1e-12, atol=0))
-    return {"layers": n_layers, "k_points": n_points, "serial_runs": serial, "mpi2_runs": mpi,
+    return {"layers": n_layers, "k_points": n_points, "bind_to": bind, "serial_runs": serial, "mpi2_runs": mpi,
             "serial_seconds": t_serial, "mpi2_seconds": t_mpi,
             "speedup": t_serial / t_mpi, "results_equal": same}
 
