@@ -11,7 +11,7 @@
   matrices (every slab); ``MatGetInertia`` of the MUMPS Cholesky (LDL^T) factor of
   ``H - sigma I`` at both edges only for other matrices and the distributed solver
   (MUMPS null-pivot handling miscounts edges sitting on eigenvalues).
-* Every returned pair has ``||H y - omega^2 y|| <= RESIDUAL_RTOL ||H||_inf ||y||``: a
+* Every returned pair has ``||H y - omega^2 y|| <= max(RESIDUAL_RTOL, 10 tol) ||H||_inf ||y||``: a
   target on an eigenvalue (singular shifted matrix) is moved and the solve repeated,
   then spectrum slicing is tried; otherwise :class:`ConvergenceError` carries the good pairs.
 * Everything is overridable from PETSc's options database (``PETSC_OPTIONS`` or
@@ -129,6 +129,9 @@ class SlepcWindowSolver:
         self.PETSc, self.SLEPc = petsc_modules()
         self.comm = comm if comm is not None else self.PETSc.COMM_SELF
         self.tol = float(tol)
+        # A looser EPS tolerance asked for on purpose loosens the residual bar with it (the pairs of
+        # tol = 1e-4 have residuals ~1e-6: rejecting them sent every solve through all the retries).
+        self.residual_rtol = max(RESIDUAL_RTOL, 10.0 * self.tol)
         self.max_it = int(max_it)
         self.max_slice_modes = int(max_slice_modes)
         self._mats = None
@@ -310,7 +313,7 @@ class SlepcWindowSolver:
     def solve_petsc(self, mats, window_omega2, vectors: bool, *, count=None, shift=None, H=None):
         """Eigenpairs in the window of a wrapped PETSc matrix (``H`` for dense fall-backs and Rayleigh-Ritz).
 
-        Every returned pair has a relative residual ``<= RESIDUAL_RTOL``: a solve whose
+        Every returned pair has a relative residual ``<= max(RESIDUAL_RTOL, 10 tol)``: a solve whose
         pairs are worse (a target on an eigenvalue makes the shifted matrix singular)
         is repeated at moved targets, then by spectrum slicing; if that still fails,
         :class:`ConvergenceError` carries the good pairs as its ``partial``.
@@ -345,7 +348,7 @@ class SlepcWindowSolver:
             for attempt in range(MAX_TARGET_MOVES + 1):
                 found = self._run(mats, H, lo, hi, count, info, target=target)
                 info.update(method="Krylov-Schur shift-invert", target=target, target_moves=attempt)
-                if found is not None and np.all(found[2] <= RESIDUAL_RTOL):
+                if found is not None and np.all(found[2] <= self.residual_rtol):
                     if len(found[0]) == count:
                         return self._checked(*found, count, vectors, info)
                     break  # accurate but incomplete (missed copies of a degenerate pair): slicing below
@@ -359,10 +362,11 @@ class SlepcWindowSolver:
             sliced = self._run(mats, H, lo, hi, count, info, target=None, widen=fraction * width)
             if sliced is None:
                 continue
-            if found is None or _quality(sliced, count) >= _quality(found, count):
+            bar = self.residual_rtol
+            if found is None or _quality(sliced, count, bar) >= _quality(found, count, bar):
                 found = sliced
                 info.update(method="Krylov-Schur spectrum slicing", slice_widening=fraction)
-            if len(found[0]) == count and np.all(found[2] <= RESIDUAL_RTOL):
+            if len(found[0]) == count and np.all(found[2] <= self.residual_rtol):
                 break
         if found is None:
             raise ConvergenceError(f"slepc backend: every solve failed ({info.get('petsc_errors')})",
@@ -371,12 +375,12 @@ class SlepcWindowSolver:
 
     def _checked(self, w, y, res, count, vectors, info):
         """The final pairs, or ConvergenceError/CertificationError carrying the good ones."""
-        good = res <= RESIDUAL_RTOL
+        good = res <= self.residual_rtol
         info["max_relative_residual"] = float(res.max()) if len(res) else 0.0
         if not good.all():
             w, y = w[good], y[:, good]
             raise ConvergenceError(f"slepc backend: {int((~good).sum())} of the pairs found have relative residual "
-                                   f"above {RESIDUAL_RTOL:g} (worst {res.max():.1e}); {len(w)} of {count} modes "
+                                   f"above {self.residual_rtol:g} (worst {res.max():.1e}); {len(w)} of {count} modes "
                                    "in the window converged", partial=(w, y if vectors else None, count, info))
         if len(w) != count:
             message = f"slepc backend found {len(w)} modes in the window, inertia says {count}"
@@ -387,10 +391,10 @@ class SlepcWindowSolver:
         return w, (y if vectors else None), count, info
 
 
-def _quality(found, count) -> tuple[int, int]:
-    """Orders two attempts: more good pairs, then fewer surplus pairs."""
+def _quality(found, count, bar: float) -> tuple[int, int]:
+    """Orders two attempts: more good pairs (residual <= bar), then fewer surplus pairs."""
     w, _, res = found
-    return int(np.sum(res <= RESIDUAL_RTOL)), -abs(len(w) - count)
+    return int(np.sum(res <= bar)), -abs(len(w) - count)
 
 
 def _gather(PETSc, vec) -> np.ndarray:
