@@ -21,8 +21,12 @@ shift-invert Krylov methods, which factor once and solve many times:
 3. One Rayleigh-Ritz over all clusters makes the vectors orthonormal.
 
 The result is certified by construction (the clusters' counts add up to the
-window count).  A cluster that does not converge raises ConvergenceError with
-the converged part; the caller falls back to Lanczos.
+window count).  The reduction does not pivot between layers: inside a bulk band
+its pivots can grow, which caps the residual near 1e-12 (a stalled cluster is
+finished on the pivoted banded LU) or, at extreme stiffness ratios, miscounts a
+shift within ~1e-8 of an eigenvalue (seen as counts that are not monotone).
+Anything not converged or not consistent raises ConvergenceError with the
+converged part; the caller falls back to Lanczos.
 """
 from __future__ import annotations
 
