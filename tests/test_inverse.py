@@ -194,3 +194,14 @@ def test_mirror_sectors_split_and_agree(k, sectors):
     # the split eigenvectors are eigenvectors of the whole matrix, M-orthonormal
     mass = slab.mass_diagonal
     np.testing.assert_allclose((split.vectors.conj().T * mass) @ split.vectors, np.eye(len(split)), atol=1e-10)
+
+
+@pytest.mark.parametrize("top,bottom", [("free", "free"), ("wall", "fixed")])
+def test_residual_norm_from_blocks_equals_the_sparse_one(top, bottom):
+    """||K||_1 of the residual definition from the slab's few blocks equals the one read off |H|."""
+    from slabmodes.solvers._interface import _norm_k
+
+    slab, _, H, blocks = _setup(12, top, bottom, k=(0.9, -0.2))
+    sq = np.sqrt(slab.mass_diagonal)
+    expected = np.max(sq * (abs(H) @ sq))
+    np.testing.assert_allclose(_norm_k(slab, blocks), expected, rtol=1e-13)
