@@ -76,3 +76,18 @@ def test_one_distributed_petsc_matrix_across_two_ranks(tmp_path):
     assert got["count"] == len(ref) == len(got["f"])
     np.testing.assert_allclose(got["f"], ref.frequencies_hz, rtol=1e-10)
     assert max(got["res"]) < 1e-12
+
+
+def test_local_mpi_defaults_only_for_one_node():
+    from slabmodes.solvers._mpienv import local_mpi_defaults
+
+    one_node = {"OMPI_COMM_WORLD_SIZE": "2", "OMPI_COMM_WORLD_LOCAL_SIZE": "2"}
+    assert local_mpi_defaults(one_node) and one_node["OMPI_MCA_pml"] == "ob1"
+    two_nodes = {"OMPI_COMM_WORLD_SIZE": "4", "OMPI_COMM_WORLD_LOCAL_SIZE": "2"}
+    assert not local_mpi_defaults(two_nodes) and "OMPI_MCA_pml" not in two_nodes
+    chosen = {"OMPI_COMM_WORLD_SIZE": "2", "OMPI_COMM_WORLD_LOCAL_SIZE": "2", "OMPI_MCA_pml": "ucx"}
+    assert not local_mpi_defaults(chosen) and chosen["OMPI_MCA_pml"] == "ucx"
+    slurm = {"SLURM_NTASKS": "8"}
+    assert not local_mpi_defaults(slurm) and "OMPI_MCA_pml" not in slurm
+    singleton = {}
+    assert local_mpi_defaults(singleton) and singleton["OMPI_MCA_pml"] == "ob1"

@@ -104,6 +104,9 @@ def world_communicator(comm="auto"):
                 break
         if size <= 1:
             return None
+        from ._mpienv import local_mpi_defaults
+
+        local_mpi_defaults()
         from mpi4py import MPI
 
         comm = MPI.COMM_WORLD

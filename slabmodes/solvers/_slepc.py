@@ -46,6 +46,9 @@ INSTALL_HINT = ("the slepc backend needs petsc4py and slepc4py built with real s
 
 def petsc_modules():
     """``(PETSc, SLEPc)``, initialised; raises BackendUnavailableError when absent or complex-valued."""
+    from ._mpienv import local_mpi_defaults
+
+    local_mpi_defaults()  # before petsc4py.init() calls MPI_Init
     try:
         import petsc4py
         import slepc4py
