@@ -171,6 +171,8 @@ class CyclicFactor:
         Negative eigenvalues of ``A`` (inertia; eigenvalues of ``H`` below sigma).
     singular : bool
         A pivot block was singular to rounding.
+    smallest_pivot : float
+        Smallest |pivot eigenvalue| relative to the matrix scale (how near sigma is to singular).
     """
 
     plan: CyclicPlan
