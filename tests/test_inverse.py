@@ -14,7 +14,7 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 from slabmodes.assembly import TERMINATIONS, Slab
 from slabmodes.model import GranularModel, Stiffness
 from slabmodes.solvers import solve
-from slabmodes.solvers._cyclic import CyclicShiftInvert, block_matvec
+from slabmodes.solvers._cyclic import CyclicShiftInvert
 from slabmodes.solvers._inertia import counts_below, from_layer_blocks
 from slabmodes.solvers._inverse import inverse_iteration_window, isolate
 from slabmodes.units import hz_to_omega2
@@ -33,8 +33,7 @@ def _setup(layers, top="free", bottom="free", k=(1.9, 0.0), model=None):
 def test_cyclic_solve_inverts_and_counts(layers, top, bottom):
     _, _, H, blocks = _setup(layers, top, bottom, k=(0.7, 0.3))
     sigma = float(hz_to_omega2(141.9e3))
-    fac = CyclicShiftInvert()
-    fac.set_blocks(blocks)
+    fac = CyclicShiftInvert(blocks)
     fac.factor(H, sigma)
     rhs = np.random.default_rng(layers).standard_normal((H.shape[0], 3))
     x = fac.solve(rhs)
@@ -45,12 +44,6 @@ def test_cyclic_solve_inverts_and_counts(layers, top, bottom):
     # Inertia of the factorization = eigenvalues below the shift (Sylvester), and = the counting code's.
     w = sl.eigvalsh(H.toarray())
     assert fac.negative == int((w < sigma).sum()) == counts_below(blocks, [sigma])[0][0, 0]
-
-
-def test_block_matvec_is_the_matrix():
-    _, _, H, blocks = _setup(9, "wall", "free", k=(1.2, -0.4))
-    y = np.random.default_rng(0).standard_normal((H.shape[0], 2))
-    np.testing.assert_allclose(block_matvec(blocks, y), H @ y, rtol=0, atol=1e-13 * abs(H).max())
 
 
 def test_isolated_clusters_hold_the_eigenvalues():

@@ -13,6 +13,7 @@ per-k records are gathered in k order: the result equals the serial one.
 """
 from __future__ import annotations
 
+import inspect
 import os
 import sys
 import time
@@ -116,18 +117,15 @@ def world_communicator(comm="auto"):
 def _solver_for(backend: str, options: dict):
     """A reusable solver object for backends that have one (and the options it consumed)."""
     options = dict(options)
-    if backend in ("scipy", "auto") and "solver" not in options:
-        from ._scipy import WindowSolver
-
-        keys = ("factorization", "max_slice_modes", "tol", "maxiter", "ncv_min", "ncv_factor", "max_depth", "method",
-                "guard_vectors", "krylov_blocks", "max_restarts", "residual_tol", "inverse_max_modes", "inverse_min_dof",
-                "split_sectors")
-        options["solver"] = WindowSolver(**{k: options.pop(k) for k in keys if k in options})
-    elif backend == "slepc" and "solver" not in options:
-        from ._slepc import SlepcWindowSolver
-
-        keys = ("tol", "max_it", "max_slice_modes")
-        options["solver"] = SlepcWindowSolver(**{k: options.pop(k) for k in keys if k in options})
+    if "solver" in options or backend not in ("scipy", "auto", "slepc"):
+        return options
+    if backend == "slepc":
+        from ._slepc import SlepcWindowSolver as solver_class
+    else:
+        from ._scipy import WindowSolver as solver_class
+    # The solver's own keyword arguments are whatever its constructor takes.
+    keys = [k for k in inspect.signature(solver_class).parameters if k in options]
+    options["solver"] = solver_class(**{k: options.pop(k) for k in keys})
     return options
 
 

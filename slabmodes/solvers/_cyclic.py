@@ -30,8 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["CyclicPlan", "CyclicFactor", "CyclicShiftInvert", "plan_for", "reduce", "block_matvec",
-           "weighted_abs_row_sums", "SINGULAR_RTOL"]
+__all__ = ["CyclicPlan", "CyclicFactor", "CyclicShiftInvert", "plan_for", "reduce", "weighted_abs_row_sums",
+           "SINGULAR_RTOL"]
 
 #: A pivot eigenvalue below this times the matrix scale makes the count at that shift ambiguous.
 SINGULAR_RTOL = 1e-13
@@ -169,8 +169,6 @@ class CyclicFactor:
     ----------
     negative : int
         Negative eigenvalues of ``A`` (inertia; eigenvalues of ``H`` below sigma).
-    singular : bool
-        A pivot block was singular to rounding.
     smallest_pivot : float
         Smallest |pivot eigenvalue| relative to the matrix scale (how near sigma is to singular).
     """
@@ -180,8 +178,12 @@ class CyclicFactor:
     upper: list           # per level, the link table (n_link_types, b, b)
     top_inverse: NDArray
     negative: int
-    singular: bool
     smallest_pivot: float
+
+    @property
+    def singular(self) -> bool:
+        """A pivot block was singular to rounding."""
+        return self.smallest_pivot <= SINGULAR_RTOL
 
     def solve(self, rhs: NDArray) -> NDArray:
         """``A^-1 rhs`` for rhs shape=(n,) or (n, r), n = b * L."""
@@ -313,8 +315,7 @@ def factor(plan: CyclicPlan, diagonal: NDArray, upper: NDArray, sigma: float, sc
     scale = max(float(scale), abs(float(sigma)))
     negative, smallest, (pivots, links, top) = reduce(plan, (diagonal - sigma * np.eye(b))[None],
                                                       np.asarray(upper)[None], np.array([scale]), keep=True)
-    return CyclicFactor(plan, pivots, links, top, int(negative[0]), bool(smallest[0] <= SINGULAR_RTOL),
-                        float(smallest[0]))
+    return CyclicFactor(plan, pivots, links, top, int(negative[0]), float(smallest[0]))
 
 
 _PLANS: dict = {}
@@ -330,24 +331,6 @@ def plan_for(diagonal_type: NDArray, link_type: NDArray) -> CyclicPlan:
             _PLANS.clear()
         plan = _PLANS[key] = CyclicPlan(diagonal_type, link_type)
     return plan
-
-
-def block_matvec(blocks, y: NDArray, index: int = 0) -> NDArray:
-    """``H @ y`` from the block tables of matrix ``index`` of the batch, y shape=(n, r).
-
-    Two typed block products per layer instead of a CSR product: several times
-    faster for the tall, thin blocks of vectors the eigen-solvers check.
-    """
-    b = blocks.block_size
-    L = len(blocks.diagonal_type)
-    Y = np.ascontiguousarray(y.reshape(L, b, -1).transpose(0, 2, 1))
-    out = _rows(blocks.diagonal_type).apply(blocks.diagonal[index], Y)
-    if L > 1:
-        links = _rows(blocks.link_type)
-        U = blocks.upper[index]
-        out[:-1] += links.apply(U, Y[1:])
-        out[1:] += links.apply(np.swapaxes(U, -1, -2), Y[:-1])
-    return np.ascontiguousarray(out.transpose(0, 2, 1)).reshape(L * b, -1)
 
 
 def weighted_abs_row_sums(blocks, weight: NDArray, index: int = 0) -> NDArray:
@@ -370,45 +353,26 @@ def weighted_abs_row_sums(blocks, weight: NDArray, index: int = 0) -> NDArray:
     return sums.reshape(-1)
 
 
-_ROWS_CACHE: dict = {}
-
-
-def _rows(types: NDArray) -> _TypedRows:
-    """Grouping of a type array, cached by identity of its contents (slabs reuse the same arrays)."""
-    key = (len(types), hash(types.tobytes()))
-    rows = _ROWS_CACHE.get(key)
-    if rows is None:
-        if len(_ROWS_CACHE) > 64:
-            _ROWS_CACHE.clear()
-        rows = _ROWS_CACHE[key] = _TypedRows(types)
-    return rows
-
-
 class CyclicShiftInvert:
-    """``(H - sigma I)^-1`` by typed block cyclic reduction: the factorization interface of the scipy backend.
+    """``(H - sigma I)^-1`` of one block-tridiagonal matrix by typed block cyclic reduction.
 
-    The plan (structure) is built once per layer pattern; :meth:`factor` at a new
-    shift or k∥ costs O(log N) block operations.  Needs the matrix's block tables
-    (:meth:`set_blocks`) besides ``H`` itself.
+    The plan (structure) is shared by every matrix of the layer pattern; :meth:`factor`
+    at a new shift costs O(log N) block operations.  Same ``factor(H, sigma)`` /
+    ``solve(x)`` interface as the banded LU of the scipy backend (``H`` is not read:
+    the block tables are the matrix).
+
+    Parameters
+    ----------
+    blocks : BlockTridiagonal
+        One unpadded matrix.
     """
 
-    name = "cyclic"
-
-    def __init__(self, H=None):
-        self._plan = None
-        self._blocks = None
-        self._factor = None
-        self.n = None if H is None else H.shape[0]
-
-    def set_blocks(self, blocks) -> None:
+    def __init__(self, blocks):
         if blocks.n_batch != 1 or blocks.padding:
             raise ValueError("cyclic shift-invert needs one unpadded block-tridiagonal matrix")
         self._plan = plan_for(blocks.diagonal_type, blocks.link_type)
         self._blocks = blocks
-        self.n = blocks.n
-
-    def matches(self, H) -> bool:
-        return self._blocks is not None and H.shape[0] == self.n
+        self._factor = None
 
     def factor(self, H, sigma: float, *, allow_singular: bool = False) -> None:
         """Factor ``H - sigma I``; a pivot singular to rounding raises SingularShiftError unless allowed.

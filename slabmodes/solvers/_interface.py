@@ -59,17 +59,18 @@ def residuals(H: sp.spmatrix, mass_diagonal: NDArray, omega2: NDArray, y: NDArra
     r = np.array(H @ y if h_times_y is None else h_times_y, dtype=float)
     r -= y * omega2[None, :]
     r *= sq[:, None]
-    if norm_k is not None:
-        pass
-    elif sp.issparse(H):
-        # |H| sharing H's index arrays: abs(H) would copy all of them (10 M nonzeros at 1e5 layers).
-        H = sp.csr_matrix(H)
-        abs_h = sp.csr_matrix((np.abs(H.data), H.indices, H.indptr), shape=H.shape, copy=False)
-        norm_k = np.max(sq * (abs_h @ sq))
-    else:
-        norm_k = np.max(sq * (np.abs(H) @ sq))
+    if norm_k is None:
+        norm_k = np.max(sq * (_abs(H) @ sq))
     x_norm = np.sqrt(np.einsum("ij,ij,i->j", y, y, 1.0 / mass_diagonal))
     return np.sqrt(np.einsum("ij,ij->j", r, r)) / (norm_k * x_norm)
+
+
+def _abs(H):
+    """``|H|``; for CSR it shares H's index arrays (``abs(H)`` copies them: 10 M nonzeros at 1e5 layers)."""
+    if not sp.issparse(H):
+        return np.abs(H)
+    H = sp.csr_matrix(H)
+    return sp.csr_matrix((np.abs(H.data), H.indices, H.indptr), shape=H.shape, copy=False)
 
 
 def _mass_scale(K, mass_diagonal):
@@ -205,7 +206,7 @@ def _norm_k(slab, blocks) -> float | None:
     if m.size % b or not np.all(m.reshape(-1, b) == m[:b]):
         return None  # beads of different masses: no per-layer weight
     sq = np.sqrt(m[:b])
-    return float(np.max(np.tile(sq, len(m) // b) * weighted_abs_row_sums(blocks, sq)))
+    return float(np.max(weighted_abs_row_sums(blocks, sq).reshape(-1, b) * sq))
 
 
 def _modes(slab, k, window_hz, backend, f, x, res, count, info) -> Modes:

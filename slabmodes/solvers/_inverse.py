@@ -99,23 +99,6 @@ def isolate(blocks, lo: float, hi: float, count: int, *, sections: int = 16, rto
     return sorted(done), calls
 
 
-def _orthonormalize(Y: NDArray) -> tuple[NDArray, NDArray]:
-    """``Y = Q R`` by Cholesky QR, twice (as accurate as Householder for these few, well-conditioned columns).
-
-    Returns Q and R; columns whose norm is negligible are dropped (``R`` keeps its rows).
-    """
-    R = np.eye(Y.shape[1])
-    Q = Y
-    for _ in range(2):
-        G = Q.T @ Q
-        d = np.sqrt(np.maximum(np.diag(G), 1e-300))
-        L = np.linalg.cholesky(G / np.outer(d, d) + 1e-15 * np.eye(len(d)))
-        Ri = L.T * d[None, :]
-        Q = Q @ np.linalg.inv(Ri)  # a small triangular inverse, then one product over the long side
-        R = Ri @ R
-    return Q, R
-
-
 def _shifted_ritz(X: NDArray, Y: NDArray, sigma: float):
     """Rayleigh-Ritz of ``H`` on span(Y), where ``(H - sigma I) Y = X``, from Gram matrices alone.
 
@@ -188,8 +171,7 @@ def inverse_iteration_window(H, blocks, lo: float, hi: float, count: int, *, tol
     clusters, calls = isolate(blocks, lo, hi, count, sections=sections, rtol=rtol)
     info["inertia_evaluations"] = info.get("inertia_evaluations", 0) + calls
     info["clusters"] = len(clusters)
-    fac = CyclicShiftInvert()
-    fac.set_blocks(blocks)
+    fac = CyclicShiftInvert(blocks)
     rng = np.random.default_rng(n if seed is None else seed)  # deterministic: serial and MPI runs agree
     found_v, found_hv, failed = [], [], []
     counter = {"solves": 0, "products": 0, "pivoted": 0}
