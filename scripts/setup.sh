@@ -16,7 +16,7 @@ if [ -n "$missing" ]; then
 fi
 
 # Debian ships PETSc/SLEPc in real and complex builds; petsc4py finds its build through
-# these alternatives links, so point them at the real-scalar variant (PHYSICS.md section 7).
+# these alternatives links, so point them at the real-scalar variant (docs/model.md §7).
 PETSC_REAL=/usr/lib/petscdir/petsc3.18/x86_64-linux-gnu-real
 SLEPC_REAL=/usr/lib/slepcdir/slepc3.18/x86_64-linux-gnu-real
 if [ "$(readlink -f /usr/lib/petsc)" != "$(readlink -f $PETSC_REAL)" ]; then

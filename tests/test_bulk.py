@@ -12,7 +12,7 @@ def test_gamma_point_exact(model):
     assert np.all(np.abs(f[:3]) < 1e-6 * scale)  # three rigid translations
     exact = np.sqrt(16 * model.stiffness.shear * model.radius**2 / model.inertia) / (2 * np.pi)
     np.testing.assert_allclose(f[3:], exact, rtol=1e-12)
-    assert abs(exact - 195e3) < 1e3  # about 195 kHz (PHYSICS.md section 4)
+    assert abs(exact - 195e3) < 1e3  # about 195 kHz (docs/model.md §4)
 
 
 @pytest.mark.parametrize("stiffness", [Stiffness(1e8, 3e7, 2.0, 9.0), Stiffness(5e8, 1e8, 0.0, 0.0)])

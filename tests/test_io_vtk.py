@@ -134,7 +134,7 @@ def test_select_mode_solves_a_narrow_window_and_agrees_with_the_full_spectrum():
     assert len(modes) == 4
     f = modes.frequencies_khz[chosen]
     assert np.min(np.abs(full - f)) < 1e-9 * f
-    assert abs(f - 140.956) < 1e-3  # PHYSICS.md / common notes: the lower surface pair
+    assert abs(f - 140.956) < 1e-3  # docs/model.md §12: the lower surface pair
     # The degenerate top/bottom pair is separated: the chosen one lives at the top.
     assert modes.info["weight_top"] > 0.99 and modes.info["weight_bottom"] < 1e-6
     by_index, i = select_mode(slab, [1.9, 0.0], index=100)

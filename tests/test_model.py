@@ -86,7 +86,7 @@ def test_contact_element_symmetric_psd_rigid_null_space(scales, radius, normal):
 
 
 def test_contact_forces_match_paper_equations(model, rng):
-    """Force on alpha is C delta; torque on alpha is G theta + r_b n x F (PHYSICS.md section 2)."""
+    """Force on alpha is C delta; torque on alpha is G theta + r_b n x F (docs/model.md §2)."""
     n = np.array([0.0, 1.0, 1.0]) / np.sqrt(2)
     r = model.radius
     s = model.stiffness

@@ -64,7 +64,7 @@ def test_ranges_on_a_path_bracket_the_refined_edges(model):
 
 
 def test_slab_modes_outside_the_bulk_projection_are_the_surface_states(model):
-    """Only the surface states of a 60-layer free slab fall in projected gaps (PHYSICS.md section 8)."""
+    """Only the surface states of a 60-layer free slab fall in projected gaps (docs/model.md §12)."""
     slab = Slab(60, model=model).finalized()
     modes = solve(slab, K_LAUNCH, (1.0, 170.0), vectors=False)
     pb = projected_bands(model, K_LAUNCH)

@@ -379,7 +379,7 @@ min_surface_weight = 0.5
 
 
 def test_classification_finds_the_papers_states(tmp_path):
-    """At k_x = 1.9 pi/a: topological surface states near 141 kHz, trivial ones near 72 kHz (PHYSICS.md section 8)."""
+    """At k_x = 1.9 pi/a: topological surface states near 141 kHz, trivial ones near 72 kHz (docs/model.md §12)."""
     import csv
 
     from slabmodes.io import load_result

@@ -1,4 +1,4 @@
-"""Basis-independent surface metrics inside (near-)degenerate clusters (PHYSICS.md section 9).
+"""Basis-independent surface metrics inside (near-)degenerate clusters (docs/model.md §10.4).
 
 A slab with the same termination on both sides pairs a top and a bottom surface
 state; their splitting decays like ``exp(-N/xi)`` and can be 1e-12 relative, so

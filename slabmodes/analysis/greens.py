@@ -3,7 +3,7 @@
 The crystal below the top surface (or above the bottom one) is a semi-infinite
 chain of identical layers: on-site block ``D0(k∥)`` (the slab's interior
 diagonal block), coupling ``T`` to the next layer inward, and a surface block
-``D_s`` that carries the termination (PHYSICS.md sections 5-6).  With
+``D_s`` that carries the termination (docs/model.md §5-§6).  With
 ``z = omega^2 + i eta`` the decimation of Lopez Sancho, Lopez Sancho and Rubio
 (J. Phys. F 15, 851 (1985)) doubles the decimated range each step,
 

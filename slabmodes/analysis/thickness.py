@@ -3,7 +3,7 @@
 A surface state of a finite slab differs from the state of the semi-infinite
 crystal (a pole of the surface Green's function, :mod:`.greens`) because its
 tail reaches the other surface.  Inside a projected gap the tail decays like
-``exp(-d/xi)`` with depth d (PHYSICS.md section 9), so the frequency error
+``exp(-d/xi)`` with depth d (docs/model.md §10.6), so the frequency error
 (the shift of a lone state, or the splitting of a top/bottom pair on a
 symmetric slab) decays like
 

@@ -2,7 +2,7 @@
 
 At fixed k∥ the bulk is a chain of layers with period ``4 pi/a`` in k_z
 (:mod:`.projected`).  In the bulk real gauge ``U = diag(i, i, i, 1, 1, 1)``
-(inversion x time reversal, PHYSICS.md section 7) the mass-scaled ``D(k)`` is
+(inversion x time reversal, docs/model.md §7) the mass-scaled ``D(k)`` is
 real symmetric, its eigenvectors are real and the Wilson loop of the lowest
 ``n`` bands,
 
@@ -13,7 +13,7 @@ with the same matrix at ``k_z = 0`` and ``4 pi/a`` is exact because
 ``bulk_dynamical_matrix`` uses bond vectors (the bead is the origin) and
 ``D(k + 4 pi/a z) = D(k)``.
 
-The origin matters (PHYSICS.md section 9): measured from the bead the phase
+The origin matters (docs/model.md §10.2): measured from the bead the phase
 differs by ``n pi`` from the one measured from the termination plane, a quarter
 period (``a/4``) away, because shifting the origin by ``dz`` adds
 ``n G_z dz = n (4 pi/a)(a/4)``.  The termination-plane value is the one that
@@ -90,7 +90,7 @@ def zak_phases(model, k_pi_over_a: ArrayLike, *, origin: str = "termination", n_
     model : GranularModel
     k_pi_over_a : array_like, shape=(2,)
     origin : {"termination", "bead"}
-        Where positions are measured from (default the termination plane, PHYSICS.md section 9).
+        Where positions are measured from (default the termination plane, docs/model.md §10.2).
     n_kz : int
         Initial uniform loop (default 128), refined adaptively.
     min_overlap : float

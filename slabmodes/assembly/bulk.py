@@ -1,4 +1,4 @@
-"""Bulk Bloch problem ``D(k) q = omega^2 M q`` (PHYSICS.md sections 4 and 7)."""
+"""Bulk Bloch problem ``D(k) q = omega^2 M q`` (docs/model.md §4 and §7)."""
 from __future__ import annotations
 
 import numpy as np
@@ -11,7 +11,7 @@ from ._bonds import bond_blocks, mass_diagonal
 
 __all__ = ["bulk_dynamical_matrix", "bulk_modes", "BULK_GAUGE"]
 
-#: Inversion x time reversal makes ``U^H D U`` real with this per-bead gauge (PHYSICS.md section 7).
+#: Inversion x time reversal makes ``U^H D U`` real with this per-bead gauge (docs/model.md §7).
 BULK_GAUGE = np.array([1j, 1j, 1j, 1, 1, 1])
 
 

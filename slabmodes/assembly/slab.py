@@ -1,4 +1,4 @@
-"""The N-layer (001) slab: sparse ``K(k∥)``, diagonal ``M``, terminations, DOF map (PHYSICS.md sections 5-7).
+"""The N-layer (001) slab: sparse ``K(k∥)``, diagonal ``M``, terminations, DOF map (docs/model.md §5-§7).
 
 Following Kwant's builder/finalized split, :class:`Slab` is the description a
 user writes and :meth:`Slab.finalized` turns it once into a
@@ -31,7 +31,7 @@ __all__ = ["Slab", "FinalizedSlab", "LayerBlocks", "TERMINATIONS", "SLAB_GAUGE",
 TERMINATIONS = ("free", "wall", "fixed")
 COMPONENTS = ("ux", "uy", "uz", "wx", "wy", "wz")
 
-#: Time reversal x C2z makes ``U^H K U`` real with this per-bead gauge (PHYSICS.md section 7).
+#: Time reversal x C2z makes ``U^H K U`` real with this per-bead gauge (docs/model.md §7).
 SLAB_GAUGE = np.array([1j, 1j, 1, 1j, 1j, 1])
 
 # Block types of the block-tridiagonal matrix.
@@ -58,7 +58,7 @@ def _offsets_and_tables(model: GranularModel, top: str, bottom: str) -> tuple[ND
 
     def missing(side):
         # Stiffness the surface bead loses with its missing contacts, replaced by what the
-        # termination adds: only the K_aa part, since u_b = w_b = 0 (PHYSICS.md section 6).
+        # termination adds: only the K_aa part, since u_b = w_b = 0 (docs/model.md §6).
         lost = k_self[up if side == "top" else down].sum(axis=0)
         term = top if side == "top" else bottom
         if term == "free":
@@ -111,7 +111,7 @@ class Slab:
     layers : int
         Number of layers N >= 1; layer 0 is the bottom.
     top, bottom : {"free", "wall", "fixed"}
-        Terminations of layer N-1 and layer 0 (PHYSICS.md section 6).
+        Terminations of layer N-1 and layer 0 (docs/model.md §6).
     model : GranularModel
         Beads and contacts; default the paper's.
     """

@@ -1,7 +1,7 @@
 """A slab mode unfolded over a finite in-plane patch, and the narrow solve that finds it (private).
 
 The slab mode at k∥ gives one complex 6-vector per layer; since the slab's
-Bloch phases use actual positions (PHYSICS.md section 5), the bead of layer l
+Bloch phases use actual positions (docs/model.md §5), the bead of layer l
 at in-plane position r moves as ``q_l exp(i pi k∥.r)`` (r in units of a, k∥ in
 pi/a), and copies one lattice vector R apart differ by ``exp(i pi k∥.R)``.  The
 patch is ``n_x x n_y`` conventional square cells of side a along x and y, each
@@ -138,7 +138,7 @@ def mode_shape(slab, modes, index: int = 0, *, cells=(6, 6), amplitude_m: float 
     a = slab.model.lattice_constant
     base = slab.bead_positions()[layer]
     positions = base + np.column_stack([offset_a * a, np.zeros(len(layer))])
-    # The slab's Bloch phases use actual positions (PHYSICS.md section 5), so the bead at
+    # The slab's Bloch phases use actual positions (docs/model.md §5), so the bead at
     # in-plane position r moves as q_l exp(i pi k.r): r includes the layer's own shift.
     bloch = np.exp(1j * np.pi * (positions[:, :2] / a) @ k)
     u = q[layer, :3] * bloch[:, None]
@@ -224,7 +224,7 @@ def select_mode(slab, k_pi_over_a, *, frequency_khz: float | None = None, index:
     modes : Modes
         The modes of the narrow window.  A slab with equal terminations pairs a top and a
         bottom state whose splitting can be 1e-12 relative, and the solver returns any
-        mixture of the two (PHYSICS.md section 9); a picture of a mixture shows both
+        mixture of the two (docs/model.md §10.4); a picture of a mixture shows both
         surfaces moving.  So every (near-)degenerate cluster is rotated onto the
         eigenbasis of the top-half kinetic-energy projector
         (:func:`slabmodes.analysis.separate_surfaces`), top-most first.

@@ -9,7 +9,7 @@ Slab modes are dots coloured by their surface weights.  With ``colour_by=
 ``surface_layers`` layers) and blue (bottom): ``rgb = (1 - wt - wb) grey + wt
 red + wb blue``.  A slab with the same termination on both sides has exactly
 or nearly degenerate top/bottom pairs whose solver eigenvectors are arbitrary
-mixtures (PHYSICS.md section 9), so by default (``"auto"``) such a slab is
+mixtures (docs/model.md §10.4), so by default (``"auto"``) such a slab is
 coloured by the total surface weight ``wt + wb`` only, which does not depend
 on the mixing.  Without weights (bands solved without vectors) the dots are
 black.  Where ``Bands.extra["class"]`` is present, topological
@@ -196,7 +196,8 @@ def bands_figure(bands, *, projected: bool = True, colour_by: str = "auto", n_kz
     return fig
 
 
-def bulk_figure(model=None, path=None, *, figsize=(6.4, 4.0), title: str | None = "FCC bulk bands"):
+def bulk_figure(model=None, path=None, *, figsize=(6.4, 4.0), title: str | None = "FCC bulk bands",
+                frequencies_hz=None):
     """The six bulk bands along an FCC path (the paper's Fig. 1b).
 
     Parameters
@@ -205,6 +206,8 @@ def bulk_figure(model=None, path=None, *, figsize=(6.4, 4.0), title: str | None 
         Default the paper's.
     path : KPath, optional
         Default :func:`slabmodes.lattice.fcc_path` (Γ-X-W-K-Γ-L-U-W-L-K|U-X).
+    frequencies_hz : ndarray, shape=(n_k, 6), optional
+        The bands at ``path``'s k-points, already computed (a saved BulkBands); default: computed from ``model``.
 
     Returns
     -------
@@ -216,7 +219,7 @@ def bulk_figure(model=None, path=None, *, figsize=(6.4, 4.0), title: str | None 
 
     model = GranularModel() if model is None else model
     path = fcc_path(points_per_inverse_pi_over_a=60.0) if path is None else path
-    f_khz = bulk_modes(model, path.k_pi_over_a) / KHZ
+    f_khz = (bulk_modes(model, path.k_pi_over_a) if frequencies_hz is None else np.asarray(frequencies_hz)) / KHZ
     fig = _new_figure(figsize)
     ax = fig.add_subplot()
     x = path.distance

@@ -1,4 +1,4 @@
-"""The bulk FCC crystal: 12 nearest-neighbour bonds and high-symmetry points (PHYSICS.md sections 1, 4)."""
+"""The bulk FCC crystal: 12 nearest-neighbour bonds and high-symmetry points (docs/model.md §1, §4)."""
 from __future__ import annotations
 
 import itertools
@@ -41,7 +41,7 @@ def reciprocal_vectors() -> NDArray[np.float64]:
     return 2.0 * np.array([[-1.0, 1.0, 1.0], [1.0, -1.0, 1.0], [1.0, 1.0, -1.0]])
 
 
-#: FCC high-symmetry points in units of pi/a (PHYSICS.md section 4 gives them in 2 pi / a).
+#: FCC high-symmetry points in units of pi/a (docs/model.md §4 gives them in 2 pi / a).
 FCC_POINTS_PI_OVER_A: dict[str, NDArray[np.float64]] = {
     "Γ": np.array([0.0, 0.0, 0.0]),
     "X": np.array([0.0, 2.0, 0.0]),

@@ -1,4 +1,4 @@
-"""The (001) surface Brillouin zone (PHYSICS.md section 5).
+"""The (001) surface Brillouin zone (docs/model.md §5).
 
 The slab's 2D lattice is spanned by ``(a/2)(1, 1)`` and ``(a/2)(1, -1)``; its
 zone is a square with corners at ``(+-2, 0)`` and ``(0, +-2)`` pi/a.  Labels

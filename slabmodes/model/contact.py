@@ -1,4 +1,4 @@
-"""The linear contact law between two beads (PHYSICS.md section 2, paper eqs. 1-2).
+"""The linear contact law between two beads (docs/model.md §2, paper eqs. 1-2).
 
 For a contact between beads alpha and beta with unit normal ``n`` (alpha to beta)
 and generalised coordinates ``q = (u_a, w_a, u_b, w_b)``:

@@ -1,4 +1,4 @@
-"""Bead material, solid bridge and the four contact stiffnesses (PHYSICS.md section 3)."""
+"""Bead material, solid bridge and the four contact stiffnesses (docs/model.md §3)."""
 from __future__ import annotations
 
 import math
@@ -53,7 +53,7 @@ class Bridge:
 
 @dataclass(frozen=True)
 class Stiffness:
-    """The four linear contact stiffnesses (PHYSICS.md section 2).
+    """The four linear contact stiffnesses (docs/model.md §2).
 
     Parameters
     ----------
@@ -154,7 +154,7 @@ class GranularModel:
     def rotational_gamma_hz(self) -> float:
         """Exact frequency of the triply degenerate rotational mode at Gamma, Hz.
 
-        ``omega^2 = 16 K_S r_b^2 / I_b`` (PHYSICS.md section 4).
+        ``omega^2 = 16 K_S r_b^2 / I_b`` (docs/model.md §4).
         """
         return math.sqrt(16.0 * self.stiffness.shear * self.radius**2 / self.inertia) / (2.0 * math.pi)
 

@@ -1,6 +1,6 @@
 """The (x, z) ribbon: a slab finite along x, Bloch-periodic along y (private).
 
-Geometry (PHYSICS.md section 5).  Bead ``(i, j, l)`` sits at
+Geometry (docs/model.md §5).  Bead ``(i, j, l)`` sits at
 ``(i a/2, j a/2, l a/2)`` with ``i + j + l`` even.  At fixed column ``i`` and
 layer ``l`` the beads form a row along y, a apart; a Bloch wave
 ``q(i, j, l) = q_il exp(i k_y y_j)`` reduces the crystal to one *site* per

@@ -29,7 +29,7 @@ CASES = {"free-topological": ("free", "topological"), "free-trivial": ("free", "
 TOPOLOGICAL_WINDOW_KHZ = (136.0, 150.0)
 TRIVIAL_WINDOW_KHZ = (60.0, 80.0)
 TRIVIAL_PAPER_KHZ = 72.0
-#: The paper's frequency for the fixed termination (PHYSICS.md section 8).
+#: The paper's frequency for the fixed termination (docs/model.md §12).
 FIXED_PAPER_KHZ = 145.0
 
 
@@ -60,7 +60,7 @@ class CaseChoice:
 
 
 def top_surface_weights(slab, modes, surface_layers: int = 4, cluster_rel_tol: float = 1e-7) -> np.ndarray:
-    """Top weights made basis-independent inside near-degenerate clusters (PHYSICS.md section 9).
+    """Top weights made basis-independent inside near-degenerate clusters (docs/model.md §10.4).
 
     Top/bottom pairs of a symmetric slab mix arbitrarily; inside each cluster of frequencies closer
     than ``cluster_rel_tol`` the top projector is diagonalised and its eigenvalues are returned.

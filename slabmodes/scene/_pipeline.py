@@ -237,7 +237,7 @@ def _reduce(fslab, k, modes, weights_layers: int | None, keep_vectors: bool, cla
                    classified=np.array(_thresholds_key(th)))
     else:
         # A symmetric slab pairs a top and a bottom state whose solver vectors are any mixture
-        # of the two (PHYSICS.md section 9): rotate each degenerate cluster before measuring.
+        # of the two (docs/model.md §10.4): rotate each degenerate cluster before measuring.
         # The rotated frequencies differ from the solver's only inside a cluster's width.
         _, vectors, _ = separate_surfaces(fslab, modes.frequencies_hz, modes.vectors)
         top, bottom = surface_weights(fslab, vectors, layers)
