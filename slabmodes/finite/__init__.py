@@ -1,0 +1,15 @@
+"""Finite samples of the crystal: boxes with six terminated faces, on one process or over MPI ranks.
+
+:func:`solve_box` returns every mode of a :class:`~slabmodes.assembly.box.Box` in a frequency
+window (certified count), with per-mode kinetic-energy shares on the faces, edges, corners and
+bulk, and residuals.  The ``slepc`` backend assembles a distributed PETSc matrix, each rank its
+own rows, factors with MUMPS, counts by its inertia and finds the pairs with SLEPc; ``dense`` is
+the serial reference.  :func:`write_mode` exports one mode over the whole sample as VTU (or a
+parallel ``.pvtu`` with one piece per rank).
+"""
+from ..assembly.box import Box, FinalizedBox, FACES, EDGES, CORNERS
+from ._result import FiniteModes
+from ._solve import solve_box, FINITE_BACKENDS, DENSE_MAX_DOF
+
+__all__ = ["Box", "FinalizedBox", "FACES", "EDGES", "CORNERS", "FiniteModes", "solve_box", "FINITE_BACKENDS",
+           "DENSE_MAX_DOF"]

@@ -1,0 +1,243 @@
+"""Every eigenpair of a distributed H in a window: MUMPS inertia count, SLEPc shift-invert or slicing (private).
+
+* Count: ``#{lambda < sigma}`` is the number of negative pivots of the MUMPS LDL^T
+  (Cholesky of a symmetric indefinite matrix) factorization of ``H - sigma I``
+  (Sylvester), read with ``MatGetInertia`` of the factor at both window edges.
+  A parallel factor needs ``ICNTL(13) = 1`` (no ScaLAPACK root) for its inertia to
+  be available; ``ICNTL(24) = 1`` detects null pivots, and an edge whose factor
+  has one (the edge sits on an eigenvalue) is moved by a relative 1e-12 and counted again.
+* Few modes (``count <= max_shift_invert``): Krylov-Schur shift-invert at the window
+  centre asking for exactly ``count`` pairs: the ``count`` eigenvalues nearest the
+  centre of ``(lo, hi]`` are the window's.  If fewer come back in the window
+  (copies of a degenerate cluster missed), spectrum slicing follows.
+* Many modes: spectrum slicing (``EPS_ALL`` on the interval), where SLEPc itself
+  factors with MUMPS at several shifts and counts with their inertia.
+
+Vectors stay distributed: each rank keeps the rows it owns.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..errors import CertificationError, ConvergenceError
+from ._petsc import petsc_modules
+
+__all__ = ["window_eigenpairs", "inertia_counts", "EigenWindow"]
+
+#: Windows holding at most this many modes are solved by one shift-invert; wider ones by slicing.
+MAX_SHIFT_INVERT = 40
+#: EPS tolerance: relative, on the eigenvalues of the shift-inverted operator.
+EPS_TOL = 1e-12
+#: Relative move of a window edge that sits on an eigenvalue (a null pivot in the factor).
+EDGE_MOVE = 1e-12
+#: Ritz values this close (relative to the window scale) to an edge are decided by the count.
+EDGE_RTOL = 1e-10
+
+
+def _mumps_options(opts, prefix: str) -> None:
+    for key, value in (("mat_mumps_icntl_13", 1), ("mat_mumps_icntl_24", 1), ("mat_mumps_icntl_14", 40)):
+        if not opts.hasName(f"{prefix}{key}"):
+            opts.setValue(f"-{prefix}{key}", value)
+
+
+def _factor_ksp(PETSc, comm, prefix: str):
+    ksp = PETSc.KSP().create(comm=comm)
+    ksp.setOptionsPrefix(prefix)
+    ksp.setType(PETSc.KSP.Type.PREONLY)
+    pc = ksp.getPC()
+    pc.setType(PETSc.PC.Type.CHOLESKY)
+    pc.setFactorSolverType("mumps")
+    _mumps_options(PETSc.Options(), prefix)
+    ksp.setFromOptions()
+    return ksp
+
+
+def inertia_counts(A, edges, comm=None) -> tuple[np.ndarray, np.ndarray]:
+    """``#{lambda < edge}`` of a (distributed) symmetric PETSc matrix by MUMPS LDL^T inertia.
+
+    Parameters
+    ----------
+    A : petsc4py.PETSc.Mat
+    edges : array_like, shape=(m,)
+        Shifts (omega^2).
+
+    Returns
+    -------
+    counts : ndarray, shape=(m,), int
+    edges_used : ndarray, shape=(m,)
+        The shifts actually factored (moved off eigenvalues where a null pivot appeared).
+    """
+    PETSc, _ = petsc_modules()
+    comm = comm if comm is not None else A.getComm()
+    ksp = _factor_ksp(PETSc, comm, "slabmodes_finite_inertia_")
+    shifted = A.duplicate(copy=True)
+    out, used = [], []
+    try:
+        for edge in np.atleast_1d(np.asarray(edges, dtype=float)):
+            e = float(edge)
+            for attempt in range(8):
+                A.copy(shifted, structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
+                shifted.shift(-e)
+                ksp.setOperators(shifted)
+                ksp.setUp()
+                nneg, nzero, _ = ksp.getPC().getFactorMatrix().getInertia()
+                if nzero == 0:
+                    break
+                e += EDGE_MOVE * 10 ** attempt * max(abs(e), 1.0)
+            out.append(int(nneg))
+            used.append(e)
+    finally:
+        ksp.destroy()
+        shifted.destroy()
+    return np.array(out, dtype=np.int64), np.array(used)
+
+
+class EigenWindow:
+    """The pairs of one window: eigenvalues (omega^2), local vector rows, count, method, timings."""
+
+    def __init__(self, omega2, local_vectors, count, info):
+        self.omega2 = omega2
+        self.local_vectors = local_vectors
+        self.count = count
+        self.info = info
+
+
+def _eps(PETSc, SLEPc, A, comm, *, nev=None, target=None, interval=None, tol=EPS_TOL, max_it=1000):
+    eps = SLEPc.EPS().create(comm=comm)
+    eps.setOperators(A)
+    eps.setProblemType(SLEPc.EPS.ProblemType.HEP)
+    eps.setType(SLEPc.EPS.Type.KRYLOVSCHUR)
+    opts = PETSc.Options()
+    if interval is not None:
+        # Slicing builds its inner solvers from the options database: MUMPS with inertia there.
+        prefix = "slabmodes_finite_slice_"
+        eps.setOptionsPrefix(prefix)
+        for key, value in (("st_type", "sinvert"), ("st_ksp_type", "preonly"), ("st_pc_type", "cholesky"),
+                           ("st_pc_factor_mat_solver_type", "mumps")):
+            if not opts.hasName(f"{prefix}{key}"):
+                opts.setValue(f"-{prefix}{key}", value)
+        _mumps_options(opts, prefix + "st_")
+        _mumps_options(opts, "")  # the slicing's own subsolvers read the unprefixed database too
+        eps.setInterval(*interval)
+        eps.setWhichEigenpairs(SLEPc.EPS.Which.ALL)
+    else:
+        prefix = "slabmodes_finite_sinvert_"
+        eps.setOptionsPrefix(prefix)
+        st = eps.getST()
+        st.setType(SLEPc.ST.Type.SINVERT)
+        ksp = st.getKSP()
+        ksp.setType(PETSc.KSP.Type.PREONLY)
+        pc = ksp.getPC()
+        pc.setType(PETSc.PC.Type.CHOLESKY)
+        pc.setFactorSolverType("mumps")
+        _mumps_options(opts, prefix + "st_")
+        eps.setTarget(target)
+        eps.setWhichEigenpairs(SLEPc.EPS.Which.TARGET_MAGNITUDE)
+        eps.setDimensions(nev=nev, ncv=max(2 * nev + 1, nev + 16))
+    eps.setTolerances(tol, max_it)
+    eps.setFromOptions()
+    return eps
+
+
+def _collect(eps, A, lo, hi):
+    """Converged pairs with lambda in the window widened by the edge tolerance; local rows of the vectors."""
+    tol = EDGE_RTOL * max(abs(lo), abs(hi), hi - lo)
+    w, cols = [], []
+    x = A.createVecRight()
+    for i in range(eps.getConverged()):
+        lam = float(np.real(eps.getEigenpair(i, x)))
+        if lo - tol < lam <= hi + tol:
+            w.append(lam)
+            cols.append(x.getArray().copy())
+    x.destroy()
+    n_local = A.getLocalSize()[0]
+    y = np.column_stack(cols) if cols else np.zeros((n_local, 0))
+    return np.array(w), y, tol
+
+
+def _reconcile(w, y, lo, hi, count, tol):
+    """Keep pairs in ``(lo, hi]``; Ritz values within ``tol`` of an edge are decided by the count."""
+    sure = (w > lo + tol) & (w <= hi - tol)
+    keep = sure.copy()
+    missing = count - int(sure.sum())
+    for near in (np.abs(w - hi) <= tol, (np.abs(w - lo) <= tol) & ~(np.abs(w - hi) <= tol)):
+        idx = np.flatnonzero(near & ~keep)
+        take = idx[:max(min(missing, len(idx)), 0)]
+        keep[take] = True
+        missing -= len(take)
+    order = np.argsort(w[keep])
+    return w[keep][order], y[:, keep][:, order]
+
+
+def window_eigenpairs(A, window_omega2, *, comm=None, max_shift_invert: int = MAX_SHIFT_INVERT,
+                      tol: float = EPS_TOL, max_it: int = 1000) -> EigenWindow:
+    """Every eigenpair of the distributed symmetric ``A`` with ``lo < lambda <= hi``.
+
+    Collective over ``comm`` (default: the matrix's).  The count is certified by MUMPS inertia;
+    the result has exactly that many pairs or an exception is raised.
+
+    Returns
+    -------
+    EigenWindow
+        ``omega2`` shape=(m,), ``local_vectors`` shape=(n_local, m) (this rank's rows,
+        orthonormal columns over all ranks), ``count``, ``info``.
+
+    Raises
+    ------
+    ConvergenceError
+        Fewer pairs than the count converged; ``partial`` is the EigenWindow found.
+    CertificationError
+        More pairs than the count (should not happen: the inertia and SLEPc disagree).
+    """
+    PETSc, SLEPc = petsc_modules()
+    comm = comm if comm is not None else A.getComm()
+    lo, hi = map(float, window_omega2)
+    info = {"ranks": comm.getSize(), "factorization": "MUMPS LDL^T (Cholesky, symmetric indefinite)"}
+    t0 = time.perf_counter()
+    (c_lo, c_hi), (lo, hi) = inertia_counts(A, [lo, hi], comm)
+    count = int(c_hi - c_lo)
+    info.update(inertia_seconds=time.perf_counter() - t0, window_omega2=(lo, hi),
+                inertia="MUMPS LDL^T inertia at both edges", count_below=int(c_lo))
+    n_local = A.getLocalSize()[0]
+    if count == 0:
+        return EigenWindow(np.zeros(0), np.zeros((n_local, 0)), 0, info)
+    t1 = time.perf_counter()
+    attempts = []
+    if count <= max_shift_invert:
+        attempts.append(("Krylov-Schur shift-invert", dict(nev=count, target=0.5 * (lo + hi))))
+    width = hi - lo
+    # Slicing shifts at the interval ends: widen a little so that they do not sit on the edges' eigenvalues.
+    attempts.append(("Krylov-Schur spectrum slicing", dict(interval=(lo - 1e-3 * width, hi + 1e-3 * width))))
+    best = None
+    for method, kwargs in attempts:
+        eps = _eps(PETSc, SLEPc, A, comm, tol=tol, max_it=max_it, **kwargs)
+        try:
+            eps.solve()
+            w, y, etol = _collect(eps, A, lo, hi)
+            its = eps.getIterationNumber()
+        except PETSc.Error as exc:
+            info.setdefault("petsc_errors", []).append(f"{method}: {exc}")
+            continue
+        finally:
+            eps.destroy()
+        w, y = _reconcile(w, y, lo, hi, count, etol)
+        info.setdefault("attempts", []).append({"method": method, "found": len(w), "iterations": its})
+        if best is None or len(w) > len(best[0]):
+            best = (w, y, method)
+        if len(w) == count:
+            break
+    info["eigensolve_seconds"] = time.perf_counter() - t1
+    if best is None:
+        raise ConvergenceError(f"finite solver: every SLEPc solve failed ({info.get('petsc_errors')})",
+                               partial=EigenWindow(np.zeros(0), np.zeros((n_local, 0)), count, info))
+    w, y, info["method"] = best
+    result = EigenWindow(w, y, count, info)
+    if len(w) < count:
+        raise ConvergenceError(f"finite solver: {len(w)} of the {count} modes of the window converged",
+                               partial=result)
+    if len(w) > count:
+        raise CertificationError(f"finite solver found {len(w)} modes in the window, MUMPS inertia says {count}",
+                                 found=len(w), expected=count, partial=result)
+    return result
