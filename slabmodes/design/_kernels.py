@@ -1,0 +1,341 @@
+"""Batched kernels of a design sweep: bulk band edges and surface-state poles of many designs at once (private).
+
+A sweep evaluates the same k∥ for hundreds of designs.  The analysis functions
+(:func:`slabmodes.analysis.projected_bands`, :func:`~slabmodes.analysis.surface_state_frequencies`)
+take one model at a time; here the designs are batched, which is exact because
+every 6x6 block is linear in the four stiffnesses at fixed bead radius and mass.
+Designs are first brought to a *canonical* form (:func:`canonical_model`: the
+paper's bead radius, density and K_N, with the design's three stiffness ratios),
+whose spectrum is the design's times one known factor (:mod:`._params`).
+
+* Bulk: at fixed k∥, ``D(k_z) = P0 + C cos(theta) + S sin(theta)``, ``theta = pi k_z / 2``
+  (k_z in pi/a; bonds reach one layer, a/2, up or down), with ``P0, C, S`` real
+  in the bulk real gauge.  Bands are sampled on a k_z grid and every band
+  extreme is refined by a golden-section search on its best grid minima (a
+  kink where two bands touch does not stop it), all designs in one batch.
+* Surface: the semi-infinite decimation of Lopez Sancho, Lopez Sancho and Rubio
+  (as in :mod:`slabmodes.analysis.greens`) on the batched blocks; the number of
+  negative eigenvalues of ``F(z) = z - eps_s(z)`` inside a gap counts the
+  surface states below z, and one bisection per state finds each pole.
+* Decay: the state's surface-layer vector is the null vector of ``F`` at the pole;
+  below the surface it is a sum of the six bulk channels that decay inward
+  (``u_l = Phi Lambda^l c``), so its layer-energy profile over 60 layers is built
+  exactly and fitted by :func:`slabmodes.analysis.decay_lengths`, the fit the slab
+  classification uses.
+
+Tested against the per-model analysis functions and against slab solves.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import ConvergenceError
+
+__all__ = ["CANONICAL", "canonical_model", "canonical_stiffness", "Basis", "band_extremes", "surface_poles",
+           "decay_lengths_of_states", "complete_band_ranges"]
+
+
+@dataclass(frozen=True)
+class _Canonical:
+    radius: float = 5e-3
+    density: float = 7.7e3
+    normal: float = 3.9e8  # of the order of the paper's K_N, so the numbers sit where the code is tested
+
+
+CANONICAL = _Canonical()
+
+#: Reference values of the four stiffnesses for the linear basis (the paper's orders of magnitude).
+_REFERENCE = (3.9e8, 1.5e8, 4.7, 6.1)
+#: Layers of the profile a decay length is fitted to (the slab thickness the README quotes them for).
+PROFILE_LAYERS = 60
+#: Gap edges are pulled in by this relative amount, where the decimation slows down (as in analysis.greens).
+EDGE_RTOL = 1e-9
+_GOLDEN = 0.5 * (np.sqrt(5.0) - 1.0)
+
+
+def canonical_stiffness(ratios) -> NDArray[np.float64]:
+    """The four stiffnesses of the canonical design with stiffness ratios ``ratios``, shape=(n, 4)."""
+    r = np.atleast_2d(np.asarray(ratios, dtype=float))
+    k_n = CANONICAL.normal
+    r2 = CANONICAL.radius ** 2
+    return np.column_stack([np.full(len(r), k_n), r[:, 0] * k_n, r[:, 1] * k_n * r2, r[:, 2] * k_n * r2])
+
+
+def canonical_model(ratios):
+    """The canonical :class:`GranularModel` of one ratio triple."""
+    from ..model import GranularModel, Stiffness
+
+    return GranularModel(radius=CANONICAL.radius, density=CANONICAL.density,
+                         stiffness=Stiffness(*canonical_stiffness(ratios)[0]))
+
+
+def canonical_omega_scale() -> float:
+    """``sqrt(K_N / m_b)`` of the canonical design (rad/s)."""
+    m = CANONICAL.density * 4.0 / 3.0 * np.pi * CANONICAL.radius ** 3
+    return float(np.sqrt(CANONICAL.normal / m))
+
+
+def _basis_models():
+    """Models whose blocks, differenced, give the block of each unit stiffness (linearity)."""
+    from ..model import GranularModel, Stiffness
+
+    k_n = _REFERENCE[0]
+    models = [GranularModel(radius=CANONICAL.radius, density=CANONICAL.density, stiffness=Stiffness(k_n, 0, 0, 0))]
+    for i in range(1, 4):
+        s = [k_n, 0.0, 0.0, 0.0]
+        s[i] = _REFERENCE[i]
+        models.append(GranularModel(radius=CANONICAL.radius, density=CANONICAL.density, stiffness=Stiffness(*s)))
+    return models
+
+
+def _linear(blocks_of) -> NDArray:
+    """``(4, ...)`` per-unit-stiffness parts of whatever ``blocks_of(model)`` returns (linear in the stiffnesses)."""
+    b = [np.asarray(blocks_of(m)) for m in _basis_models()]
+    parts = [b[0] / _REFERENCE[0]] + [(b[i] - b[0]) / _REFERENCE[i] for i in range(1, 4)]
+    return np.stack(parts)
+
+
+class Basis:
+    """Per-unit-stiffness blocks of the canonical bead at one k∥ (bulk along k_z, and each termination).
+
+    Parameters
+    ----------
+    k_pi_over_a : array_like, shape=(2,)
+    terminations : sequence of str
+    """
+
+    def __init__(self, k_pi_over_a, terminations=()):
+        from ..analysis import surface_blocks
+        from ..assembly import bulk_dynamical_matrix
+
+        self.k = np.asarray(k_pi_over_a, dtype=float)
+        kz = np.array([0.0, 1.0, 2.0])  # theta = 0, pi/2, pi
+        kk = np.column_stack([np.full(3, self.k[0]), np.full(3, self.k[1]), kz])
+        d = _linear(lambda m: bulk_dynamical_matrix(m, kk))  # (4, 3, 6, 6)
+        p0 = 0.5 * (d[:, 0] + d[:, 2])
+        self.bulk = np.stack([p0, 0.5 * (d[:, 0] - d[:, 2]), d[:, 1] - p0], axis=1)  # (4, 3: P0, C, S, 6, 6)
+        self.surface = {}
+        for t in terminations:
+            def parts(m, t=t):
+                sb = surface_blocks(m, self.k, t, "top")
+                return np.stack([sb.surface[0], sb.bulk[0], sb.inward[0]])
+            self.surface[t] = _linear(parts)  # (4, 3: surface, bulk, inward, 6, 6)
+
+    def bulk_parts(self, stiffness: NDArray) -> NDArray:
+        """``P0, C, S`` of each design, shape=(n, 3, 6, 6)."""
+        return np.einsum("ni,ipab->npab", stiffness, self.bulk)
+
+    def surface_parts(self, termination: str, stiffness: NDArray) -> NDArray:
+        """Surface block, bulk block, inward coupling of each design, shape=(n, 3, 6, 6)."""
+        return np.einsum("ni,ipab->npab", stiffness, self.surface[termination])
+
+
+def _bulk_omega2(parts: NDArray, kz: NDArray) -> NDArray:
+    """Eigenvalues omega^2 of ``D(k_z)``; parts shape=(n, 3, 6, 6), kz shape=(n, m) -> (n, m, 6)."""
+    theta = 0.5 * np.pi * kz
+    D = (parts[:, None, 0] + np.cos(theta)[..., None, None] * parts[:, None, 1]
+         + np.sin(theta)[..., None, None] * parts[:, None, 2])
+    return np.linalg.eigvalsh(D)
+
+
+def band_extremes(parts: NDArray, *, n_kz: int = 128, iterations: int = 48) -> tuple[NDArray, NDArray]:
+    """Refined minimum and maximum over k_z of each of the six bulk bands, omega^2, shape=(n, 6) each.
+
+    Parameters
+    ----------
+    parts : ndarray, shape=(n, 3, 6, 6)
+        From :meth:`Basis.bulk_parts`.
+    n_kz : int
+        Grid over one period; the two best grid extremes of every band are refined.
+    iterations : int
+        Golden-section steps (48 shrink a bracket of two grid steps below 1e-10 pi/a).
+    """
+    n = parts.shape[0]
+    step = 4.0 / n_kz
+    grid = np.arange(n_kz) * step
+    lam = _bulk_omega2(parts, np.broadcast_to(grid, (n, n_kz)))  # (n, n_kz, 6)
+    out = []
+    for sign in (1.0, -1.0):
+        g = sign * np.moveaxis(lam, 1, 2)  # (n, 6, n_kz)
+        local = (g <= np.roll(g, 1, axis=2)) & (g <= np.roll(g, -1, axis=2))
+        spread = np.abs(np.diff(g, axis=2, append=g[..., :1])).max(axis=2)
+        ranked = np.argsort(np.where(local, g, np.inf), axis=2)[..., :2]  # the two best local minima
+        best = np.take_along_axis(g, ranked, axis=2)
+        keep = np.isfinite(best) & (best <= best[..., :1] + spread[..., None])
+        keep[..., 0] = True
+        p, band, c = np.nonzero(keep)
+        centre = grid[ranked[p, band, c]]
+        a, b = centre - step, centre + step
+        rows = parts[p]
+        pick = np.arange(len(p))
+
+        def f(x):
+            return sign * _bulk_omega2(rows, x[:, None])[pick, 0, band]
+
+        x1, x2 = b - _GOLDEN * (b - a), a + _GOLDEN * (b - a)
+        f1, f2 = f(x1), f(x2)
+        for _ in range(iterations):
+            left = f1 < f2
+            b = np.where(left, x2, b)
+            a = np.where(left, a, x1)
+            x_new = np.where(left, b - _GOLDEN * (b - a), a + _GOLDEN * (b - a))
+            f_new = f(x_new)
+            x1, x2 = np.where(left, x_new, x2), np.where(left, x1, x_new)
+            f1, f2 = np.where(left, f_new, f2), np.where(left, f1, f_new)
+        value = np.minimum(np.minimum(f1, f2), best[p, band, c])  # never worse than the grid
+        result = np.full((n, 6), np.inf)
+        np.minimum.at(result, (p, band), value)
+        out.append(sign * result)
+    return tuple(out)
+
+
+def _decimate(blocks: NDArray, z: NDArray, *, tol: float = 1e-14, max_iter: int = 200) -> NDArray:
+    """``eps_s(z)`` of the semi-infinite decimation, one design per row; blocks shape=(n, 3, 6, 6), z (n,) real.
+
+    The recursion of :mod:`slabmodes.analysis.greens`, batched over rows that each have their own
+    blocks; converged rows leave the active set.
+    """
+    n = blocks.shape[0]
+    eps_s = blocks[:, 0].copy()
+    eps = blocks[:, 1].copy()
+    alpha = blocks[:, 2].copy()
+    beta = np.swapaxes(alpha, -1, -2).copy()  # real gauge: the outward coupling is the transpose
+    zz = np.asarray(z, dtype=float)[:, None, None] * np.eye(6)
+    scale = np.abs(blocks[:, 1]).max(axis=(1, 2))
+    active = np.arange(n)
+    for _ in range(max_iter):
+        if active.size == 0:
+            return eps_s
+        g = np.linalg.inv(zz[active] - eps[active])
+        a, b = alpha[active], beta[active]
+        ag, bg = a @ g, b @ g
+        agb, bga = ag @ b, bg @ a
+        eps_s[active] += agb
+        eps[active] += agb + bga
+        alpha[active] = ag @ a
+        beta[active] = bg @ b
+        size = np.abs(alpha[active]).max(axis=(1, 2)) + np.abs(beta[active]).max(axis=(1, 2))
+        active = active[size > tol * scale[active]]
+    raise ConvergenceError(f"surface decimation did not converge in {max_iter} steps at {active.size} of {n} "
+                           "designs (a gap edge too close to the searched frequency?)")
+
+
+def _negative_count(blocks: NDArray, z: NDArray) -> NDArray[np.int64]:
+    """Surface states below z (negative eigenvalues of ``z - eps_s(z)``), z inside a gap; shape=(n,)."""
+    F = np.asarray(z)[:, None, None] * np.eye(6) - _decimate(blocks, z)
+    return np.sum(np.linalg.eigvalsh(F) < 0, axis=-1)
+
+
+def surface_poles(blocks: NDArray, gap_omega2: NDArray, *, rtol: float = 1e-13) -> list[NDArray]:
+    """Every surface-state omega^2 strictly inside one gap per design (the poles of ``G_s``).
+
+    Parameters
+    ----------
+    blocks : ndarray, shape=(n, 3, 6, 6)
+        From :meth:`Basis.surface_parts`.
+    gap_omega2 : ndarray, shape=(n, 2)
+        Gap edges in omega^2; rows with NaN (gap closed) get no states.
+    rtol : float
+        Relative bisection tolerance on omega^2 (1e-13: half that on the frequency).
+
+    Returns
+    -------
+    list of ndarray
+        Per design, the ascending omega^2 of its states.
+    """
+    n = blocks.shape[0]
+    out = [np.zeros(0) for _ in range(n)]
+    ok = np.flatnonzero(np.all(np.isfinite(gap_omega2), axis=1) & (gap_omega2[:, 1] > gap_omega2[:, 0]))
+    if ok.size == 0:
+        return out
+    lo = gap_omega2[ok, 0] + EDGE_RTOL * gap_omega2[ok, 1]
+    hi = gap_omega2[ok, 1] - EDGE_RTOL * gap_omega2[ok, 1]
+    good = hi > lo
+    ok, lo, hi = ok[good], lo[good], hi[good]
+    both = _negative_count(np.concatenate([blocks[ok], blocks[ok]]), np.concatenate([lo, hi]))
+    c_lo, c_hi = both[:ok.size], both[ok.size:]
+    # One bisection per state: the j-th state is the smallest z with count <= count(lo) - j.
+    n_states = np.maximum(c_lo - c_hi, 0)
+    row = np.repeat(np.arange(ok.size), n_states)
+    j = np.concatenate([np.arange(1, m + 1) for m in n_states]) if row.size else np.zeros(0, int)
+    target = c_lo[row] - j
+    left, right = lo[row].copy(), hi[row].copy()
+    rows_blocks = blocks[ok[row]]
+    active = np.arange(row.size)
+    while active.size:
+        mid = 0.5 * (left[active] + right[active])
+        below = _negative_count(rows_blocks[active], mid) <= target[active]
+        right[active] = np.where(below, mid, right[active])
+        left[active] = np.where(below, left[active], mid)
+        active = active[(right[active] - left[active]) > rtol * right[active]]
+    roots = 0.5 * (left + right)
+    for i in range(ok.size):
+        out[ok[i]] = np.sort(roots[row == i])
+    return out
+
+
+def decay_lengths_of_states(blocks: NDArray, omega2: NDArray, *, layers: int = PROFILE_LAYERS) -> NDArray:
+    """Amplitude decay length (layers) of each surface state, from its exact profile (module docstring).
+
+    Parameters
+    ----------
+    blocks : ndarray, shape=(n, 3, 6, 6)
+        The blocks of each state's design.
+    omega2 : ndarray, shape=(n,)
+        Each state's pole.
+
+    Returns
+    -------
+    ndarray, shape=(n,)
+        Fitted like a slab mode's (inf if the profile does not decay over ``layers``).
+    """
+    from ..analysis import decay_lengths
+
+    n = blocks.shape[0]
+    if n == 0:
+        return np.zeros(0)
+    F = omega2[:, None, None] * np.eye(6) - _decimate(blocks, omega2)
+    w, v = np.linalg.eigh(F)
+    u0 = v[np.arange(n), :, np.argmin(np.abs(w), axis=1)]  # the surface layer of the state
+    D0, V = blocks[:, 1], blocks[:, 2]  # V: layer l (rows) to layer l+1 (columns)
+    Vinv = np.linalg.inv(V)
+    companion = np.zeros((n, 12, 12))
+    companion[:, :6, 6:] = np.eye(6)
+    companion[:, 6:, :6] = -Vinv @ np.swapaxes(V, -1, -2)
+    companion[:, 6:, 6:] = -Vinv @ (D0 - omega2[:, None, None] * np.eye(6))
+    lam, vec = np.linalg.eig(companion)
+    order = np.argsort(np.abs(lam), axis=1)[:, :6]  # the six channels decaying inward
+    lam = np.take_along_axis(lam, order, axis=1)
+    phi = np.take_along_axis(vec[:, :6, :], order[:, None, :], axis=2)  # (n, 6, 6): u_0 of each channel
+    c = np.linalg.solve(phi, u0.astype(complex)[..., None])[..., 0]
+    depth = np.arange(layers)
+    u = np.einsum("nab,nlb->nla", phi, lam[:, None, :] ** depth[None, :, None] * c[:, None, :])
+    energy = np.sum(np.abs(u) ** 2, axis=2)
+    profile = energy / energy.sum(axis=1, keepdims=True)
+    return decay_lengths(profile, np.zeros(n, bool))
+
+
+def complete_band_ranges(stiffness: NDArray, *, n_par: int = 12, n_kz: int = 24) -> tuple[NDArray, NDArray]:
+    """Band ranges over the whole Brillouin zone (grid-sampled), omega^2, shape=(n, 6) each.
+
+    The grid covers the irreducible wedge of the surface zone (0 <= k_y <= k_x, k_x + k_y <= 2,
+    pi/a, the C4v wedge) with ``n_par`` points along k_x and ``n_kz`` along k_z: ranges are
+    inner bounds, so a complete gap found here may be slightly too wide (not refined).
+    """
+    from ..assembly import bulk_dynamical_matrix
+
+    kx, ky = np.meshgrid(np.linspace(0, 2, n_par), np.linspace(0, 2, n_par), indexing="ij")
+    wedge = (ky <= kx + 1e-12) & (kx + ky <= 2 + 1e-12)
+    kpar = np.column_stack([kx[wedge], ky[wedge]])
+    kz = np.arange(n_kz) * (4.0 / n_kz)
+    kk = np.column_stack([np.repeat(kpar, n_kz, axis=0), np.tile(kz, len(kpar))])
+    basis = _linear(lambda m: bulk_dynamical_matrix(m, kk))  # (4, n_k, 6, 6)
+    lo, hi = [], []
+    for chunk in np.array_split(np.arange(len(stiffness)), max(1, len(stiffness) // 8)):
+        lam = np.linalg.eigvalsh(np.einsum("ni,ikab->nkab", stiffness[chunk], basis))
+        lo.append(lam.min(axis=1))
+        hi.append(lam.max(axis=1))
+    return np.concatenate(lo), np.concatenate(hi)
