@@ -225,7 +225,13 @@ class FinalizedBox:
         return out
 
     def regions(self, beads=None) -> dict[str, NDArray[np.bool_]]:
-        """Faces, edges (two faces), corners (three faces) and ``bulk`` (no face) of beads, shape=(n,) each."""
+        """Regions of beads, ``{name: shape=(n,) bool}``.
+
+        Every face that exists (:data:`FACES`, its two outermost bead planes), every edge
+        (``"xmin/bottom"``: where two face regions meet) and corner (``"xmin/ymin/bottom"``), their
+        unions ``"edges"`` (beads in two or more face regions) and ``"corners"`` (three), and
+        ``"bulk"`` (beads in no face region).
+        """
         face = self.face_regions(beads)
         out = dict(face)
         for name in EDGES:
@@ -236,10 +242,10 @@ class FinalizedBox:
             x, y, z = name.split("/")
             if x in face and y in face and z in face:
                 out[name] = face[x] & face[y] & face[z]
-        any_face = np.zeros(len(next(iter(face.values()))), bool)
-        for mask in face.values():
-            any_face |= mask
-        out["bulk"] = ~any_face
+        n_faces = np.sum([mask for mask in face.values()], axis=0)
+        out["edges"] = n_faces >= 2  # every edge region together (corners included)
+        out["corners"] = n_faces >= 3
+        out["bulk"] = n_faces == 0
         return out
 
     # ------------------------------------------------------------------ blocks

@@ -10,6 +10,7 @@ parallel ``.pvtu`` with one piece per rank).
 from ..assembly.box import Box, FinalizedBox, FACES, EDGES, CORNERS
 from ._result import FiniteModes
 from ._solve import solve_box, FINITE_BACKENDS, DENSE_MAX_DOF
+from ._export import box_mode_shape, write_mode
 
 __all__ = ["Box", "FinalizedBox", "FACES", "EDGES", "CORNERS", "FiniteModes", "solve_box", "FINITE_BACKENDS",
-           "DENSE_MAX_DOF"]
+           "DENSE_MAX_DOF", "box_mode_shape", "write_mode"]
