@@ -83,14 +83,16 @@ def test_blocks_and_errors(model):
 
 def test_spectral_command_writes_npz_and_png(tmp_path, capsys):
     from slabmodes.cli import main
+    from slabmodes.io import SpectralMap, load_result
 
-    prefix = tmp_path / "out" / "fixed"
+    result = tmp_path / "out" / "fixed.npz"
     assert main(["spectral", "--k", "1.9", "0", "--termination", "fixed", "--window", "138", "147",
-                 "--nf", "91", "--broadening", "20", "--poles", "-o", str(prefix), "--json"]) == 0
-    data = np.load(f"{prefix}.npz")
-    assert data["spectral_per_hz"].shape == (1, 91) and np.all(data["spectral_per_hz"] > 0)
-    assert data["surface_state_frequency_hz"].size == 0  # no bound state in the gap (fixed)
+                 "--nf", "91", "--broadening-khz", "0.02", "--poles", "-o", str(result), "--json"]) == 0
+    data = load_result(result)
+    assert isinstance(data, SpectralMap) and data.termination == "fixed" and data.broadening_khz == 0.02
+    assert data.spectral_function_per_hz.shape == (1, 91) and np.all(data.spectral_function_per_hz > 0)
+    assert data.surface_state_frequency_hz.size == 0  # no bound state in the gap (fixed)
     png = (tmp_path / "out" / "fixed.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
-    assert main(["spectral", "--k", "1.9", "0", "--broadening", "-1", "-o", str(tmp_path / "bad")]) == 2
+    assert main(["spectral", "--k", "1.9", "0", "--broadening-khz", "-1", "-o", str(tmp_path / "bad.npz")]) == 2
     assert not (tmp_path / "bad.npz").exists()

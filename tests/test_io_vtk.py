@@ -156,7 +156,7 @@ def test_select_mode_solves_a_narrow_window_and_agrees_with_the_full_spectrum():
 
 def test_export_cli_writes_vtu_and_pvd(tmp_path, capsys):
     code = main(["export", "--layers", "12", "--k", "1.9", "0", "--frequency", "141", "--format", "vtu", "pvd",
-                 "--cells", "2", "2", "--frames", "4", "--output-dir", str(tmp_path), "--name", "m",
+                 "--cells", "2", "2", "--frames", "4", "--output", str(tmp_path), "--name", "m",
                  "--save-modes", str(tmp_path / "modes.npz"), "--json"])
     assert code == 0
     doc = json.loads(capsys.readouterr().out)
@@ -164,7 +164,7 @@ def test_export_cli_writes_vtu_and_pvd(tmp_path, capsys):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["m.pvd", "m.vtu", "m_frames", "modes.npz"]
     # Re-export from the saved modes without solving: the same field.
     code = main(["export", "--from", str(tmp_path / "modes.npz"), "--frequency", "141", "--format", "vtu",
-                 "--cells", "2", "2", "--output-dir", str(tmp_path), "--name", "again"])
+                 "--cells", "2", "2", "--output", str(tmp_path), "--name", "again"])
     assert code == 0
     a, b = vtu.read(tmp_path / "m.vtu"), vtu.read(tmp_path / "again.vtu")
     assert a.frequency_hz == b.frequency_hz
@@ -177,7 +177,7 @@ def test_export_cli_writes_vtu_and_pvd(tmp_path, capsys):
     ["export", "--layers", "4", "--k", "1", "0"],                           # no frequency or index
 ])
 def test_export_cli_rejects_bad_input(tmp_path, capsys, argv):
-    code = main(argv + ["--output-dir", str(tmp_path)])
+    code = main(argv + ["--output", str(tmp_path)])
     err = capsys.readouterr().err
     assert code == 2 and len(err.strip().splitlines()) == 1
     assert list(tmp_path.iterdir()) == []

@@ -185,24 +185,27 @@ def test_both_stiffness_and_material_is_refused():
         parse_scene(text, "x.toml")
 
 
-def test_output_of_a_missing_module_says_not_available_yet(monkeypatch):
-    """An output whose library module is absent fails validation, naming the module, instead of being skipped."""
+def test_output_needing_a_missing_optional_package_is_refused(monkeypatch):
+    """An output that needs an optional package (h5py) that is absent fails validation, naming it."""
     from slabmodes.scene import _stages
 
-    real = _stages._module
-    monkeypatch.setattr(_stages, "_module", lambda name: None if name == "slabmodes.response" else real(name))
-    text = SMALL + '\n[outputs.response]\nfrequencies_khz = [141.0]\n'
-    with pytest.raises(SceneError, match=r"outputs.response: not available yet: response needs slabmodes.response"):
+    real = _stages._installed
+    monkeypatch.setattr(_stages, "_installed", lambda name: False if name == "h5py" else real(name))
+    text = SMALL.replace('file = "bands.npz"', 'file = "bands.h5"')
+    assert text != SMALL
+    with pytest.raises(SceneError, match=r"outputs.result: cannot be made here: HDF5 result files need h5py"):
         parse_scene(text, "x.toml")
 
 
 # ----------------------------------------------------------------------------- running
 def test_quick_default_scene_end_to_end(tmp_path, cache, capsys, monkeypatch):
-    """Bare `slabmodes` runs the quick scene, says where the outputs went, and the numbers are the physics."""
+    """`slabmodes run` runs the quick scene, says where the outputs went, and the numbers are the physics."""
     monkeypatch.chdir(tmp_path)
     code, out, err = run_cli(capsys)
+    assert code == 2 and "usage: slabmodes" in err and not (tmp_path / "slabmodes-output").exists()
+    code, out, err = run_cli(capsys, "run")
     assert code == 0, err
-    assert err == ""  # no progress bars when stderr is not a terminal
+    assert "\r" not in err and "solve: " in err  # not a terminal: one status line per stage, no bars
     out_dir = tmp_path / "slabmodes-output" / "quick"
     assert str(out_dir) in out
     assert (out_dir / "bands.png").stat().st_size > 10_000
@@ -280,7 +283,7 @@ def test_cache_hit_does_not_solve_again(tmp_path, solver_calls):
 
 
 def test_lazy_no_vectors_when_no_output_uses_them(tmp_path, solver_calls):
-    text = SMALL.replace('file = "bands.png"', 'file = "bands.png"\ncolor_by = "none"')
+    text = SMALL.replace('file = "bands.png"', 'file = "bands.png"\ncolour_by = "none"')
     text = text.replace('[outputs.result]\nfile = "bands.npz"\n', "")
     scene = _small(tmp_path, text)
     result = run_scene(scene, tmp_path / "out", cache_dir=None)
@@ -292,7 +295,7 @@ def test_lazy_no_vectors_when_no_output_uses_them(tmp_path, solver_calls):
 
 
 def test_cached_eigenvalues_do_not_serve_a_run_that_needs_weights(tmp_path, solver_calls):
-    no_weights = SMALL.replace('file = "bands.png"', 'file = "bands.png"\ncolor_by = "none"')
+    no_weights = SMALL.replace('file = "bands.png"', 'file = "bands.png"\ncolour_by = "none"')
     no_weights = no_weights.replace('file = "bands.npz"', 'file = "bands.npz"\nweights = false')
     cache = tmp_path / "cache"
     run_scene(_small(tmp_path, no_weights), tmp_path / "a", cache_dir=cache)
@@ -508,7 +511,7 @@ def test_killed_run_resumes_from_the_cache(tmp_path):
         np.testing.assert_array_equal(a[key], b[key])
 
 
-def test_progress_bars_only_on_a_terminal():
+def test_progress_bar_on_a_terminal_one_status_line_per_stage_otherwise():
     import io
 
     from slabmodes.scene._progress import Progress
@@ -522,8 +525,13 @@ def test_progress_bars_only_on_a_terminal():
         with Progress("solve", 3, True, stream=stream) as bar:
             for _ in range(3):
                 bar.advance()
-    assert "solve" in tty.getvalue() and "3/3" in tty.getvalue()
-    assert pipe.getvalue() == ""
+    assert "solve" in tty.getvalue() and "3/3" in tty.getvalue() and "\r" in tty.getvalue()
+    assert "\r" not in pipe.getvalue() and pipe.getvalue().startswith("solve: 3/3 done in ")
+    assert len(pipe.getvalue().splitlines()) == 1
+    failed = io.StringIO()
+    with pytest.raises(RuntimeError), Progress("solve", 3, True, stream=failed):
+        raise RuntimeError("the error line says it")
+    assert failed.getvalue() == ""
     quiet = Terminal()
     with Progress("solve", 3, False, stream=quiet) as bar:
         bar.advance()
@@ -573,10 +581,6 @@ def test_bulk_projection_is_computed_once_per_k_and_only_for_classification(tmp_
 
 
 def test_response_output_launches_the_surface_state(tmp_path, solver_calls):
-    from slabmodes.scene._stages import unavailable
-
-    if unavailable("response", {}, "slab") is not None:
-        pytest.skip("the driven-response module has not landed")
     text = """\
 [[slab]]
 label = "free"

@@ -3,7 +3,32 @@
 Every subcommand is one module of this package (``bulk.py``, ``slab.py``, ...)
 exposing ``COMMAND``, ``HELP``, ``add_arguments(parser)``, ``run(args) -> int``
 and ``main(argv=None) -> int``.  Modules whose names start with ``_`` are
-helpers.  Library exceptions become one line on stderr and exit code 2.
+helpers.  Library exceptions become one line on stderr and exit code 2;
+Ctrl-C exits with 130; ``slabmodes`` without arguments prints usage (exit 2).
+
+One meaning per option word, in every subcommand and scene key:
+
+==================  ===========================================================
+``--output``, -o    where the results go: the FILE for commands that write one
+                    result (``path``, ``spectral``: its PNG goes beside it with
+                    the same stem; ``plot``: one or more PNG/PDF files), the
+                    FOLDER, created if missing, for commands that write a set
+                    (``run``, ``drive``, ``export``, ``nodal``)
+``--overwrite``     replace outputs that exist; without it an existing file is
+                    never replaced (the command stops before any work)
+``--k KX KY``       in-plane wavevector k∥ in pi/a (|k| <= 1e6)
+``--window A B``    frequency window in kHz, (A, B]
+``--colour-by``     band-dot colours (scene key ``colour_by``)
+``--broadening-khz`` Lorentzian half-width in kHz (scene key ``broadening_khz``)
+``--quiet``         no progress on stderr (a bar on a terminal, one status
+                    line per stage otherwise)
+``--json``          one JSON object on stdout instead of text
+==================  ===========================================================
+
+Options are never abbreviated (``allow_abbrev=False``): ``--surface`` is not
+``--surface-layers``.  Frequencies are in kHz, wavevectors in pi/a and model
+parameters in SI units, with the unit in every long option that is not one of
+these (``--half-width`` kHz, ``--amplitude`` m).
 """
 from __future__ import annotations
 
@@ -11,7 +36,7 @@ import importlib
 import pkgutil
 import sys
 
-from ._common import OneLineParser, report_errors
+from ._common import OneLineParser, interrupted, report_errors
 
 __all__ = ["main", "subcommands"]
 
@@ -42,14 +67,17 @@ def build_parser() -> OneLineParser:
 
 def main(argv=None) -> int:
     """Entry point of the ``slabmodes`` console script."""
-    parser = build_parser()
-    argv = list(sys.argv[1:] if argv is None else argv)
-    if not argv:
-        argv = ["run"] if "run" in subcommands() else ["--help"]
     try:
+        parser = build_parser()
+        argv = list(sys.argv[1:] if argv is None else argv)
+        if not argv:  # as every Unix tool: usage, not a computation
+            sys.stderr.write(parser.format_help())
+            return 2
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help / --version (0), or a bad argument already reported in one line (2)
         return exc.code if isinstance(exc.code, int) else 0
+    except KeyboardInterrupt:
+        return interrupted()
     if getattr(args, "_run", None) is None:
         parser.print_help()
         return 0

@@ -11,7 +11,7 @@ import numpy as np
 
 from ..errors import SlabmodesError
 
-__all__ = ["OneLineParser", "report_errors", "check_destination", "finite_float", "positive_int", "add_model_arguments",
+__all__ = ["OneLineParser", "report_errors", "interrupted", "EXIT_INTERRUPTED", "check_destination", "check_destinations", "wavevector", "K_MAX_PI_OVER_A", "finite_float", "positive_int", "add_model_arguments",
            "model_from_args", "print_json", "fail"]
 
 
@@ -23,6 +23,7 @@ class OneLineParser(argparse.ArgumentParser):
     """
 
     def __init__(self, *args, **kwargs):
+        kwargs["allow_abbrev"] = False  # a misspelt or future option is an error, never a prefix match
         super().__init__(*args, **kwargs)
         self._negative_number_matcher = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$|^-(inf|nan|infinity)$",
                                                    re.IGNORECASE)
@@ -47,27 +48,58 @@ def report_errors(run, args) -> int:
     except OSError as exc:
         return fail(f"{exc.strerror or exc}: {exc.filename}" if exc.filename else str(exc))
     except KeyboardInterrupt:
-        return fail("interrupted")
+        return interrupted()
 
 
-def check_destination(path, *, folder: bool = False) -> None:
+#: Exit code of a command stopped by Ctrl-C (128 + SIGINT), as shells report it.
+EXIT_INTERRUPTED = 130
+
+
+def interrupted() -> int:
+    """Say so on stderr and return :data:`EXIT_INTERRUPTED`."""
+    sys.stderr.write("slabmodes: interrupted\n")
+    return EXIT_INTERRUPTED
+
+
+def check_destination(path, *, folder: bool = False, overwrite: bool | None = None) -> None:
     """Refuse, before any work, an output that cannot be written.
 
     ``path`` is a file to write (or, with ``folder=True``, a folder to create).
-    Its nearest existing ancestor must be a folder, and an existing ``path``
-    must be of the right kind.  Nothing is created.
+    Its nearest existing ancestor must be a writable folder, and an existing
+    ``path`` must be of the right kind; with ``overwrite=False`` an existing
+    file is refused (the user did not ask to replace it).  Nothing is created.
     """
+    import os
     from pathlib import Path
+
+    from ..errors import OutputError
 
     path = Path(path)
     if path.exists() and path.is_dir() != folder:
         kind = "a folder" if path.is_dir() else "a file"
         raise ValueError(f"output {str(path)!r} is {kind}; expected {'a folder' if folder else 'a file'}")
+    if overwrite is False and path.exists() and not folder:
+        raise OutputError(f"output {str(path)!r} exists; pass --overwrite to replace it")
     ancestor = path.parent
     while not ancestor.exists() and ancestor != ancestor.parent:
         ancestor = ancestor.parent
     if ancestor.exists() and not ancestor.is_dir():
         raise ValueError(f"cannot write output {str(path)!r}: {str(ancestor)!r} is not a folder")
+    if ancestor.exists() and not os.access(ancestor, os.W_OK | os.X_OK):
+        raise OutputError(f"cannot write output {str(path)!r}: folder {str(ancestor)!r} is not writable")
+
+
+def check_destinations(paths, *, overwrite: bool) -> None:
+    """:func:`check_destination` of every file a command will write, and no two of them the same."""
+    from pathlib import Path
+
+    seen = {}
+    for p in paths:
+        key = Path(p).resolve()
+        if key in seen:
+            raise ValueError(f"two outputs would both be written to {str(p)!r}")
+        seen[key] = p
+        check_destination(p, overwrite=overwrite)
 
 
 def finite_float(text: str) -> float:
@@ -79,6 +111,20 @@ def finite_float(text: str) -> float:
     if not math.isfinite(x):
         raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
     return x
+
+
+#: Largest |k| component accepted, in pi/a.  The Bloch phase pi k x is formed in double precision:
+#: at |k| = 1e6 about ten significant digits of it are left, beyond that fewer and fewer (none at 1e16).
+K_MAX_PI_OVER_A = 1.0e6
+
+
+def wavevector(text: str) -> float:
+    """argparse type: a wavevector component in pi/a, finite and at most :data:`K_MAX_PI_OVER_A` in size."""
+    k = finite_float(text)
+    if abs(k) > K_MAX_PI_OVER_A:
+        raise argparse.ArgumentTypeError(f"wavevector component {text!r} pi/a is beyond +-{K_MAX_PI_OVER_A:g}: the "
+                                         "Bloch phase would lose its digits; reduce it into the zone (period 2 or 4)")
+    return k
 
 
 def positive_float(text: str) -> float:

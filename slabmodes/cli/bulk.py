@@ -1,14 +1,14 @@
 """``slabmodes bulk``: the six bulk frequencies at one k."""
 from __future__ import annotations
 
-from ._common import add_model_arguments, finite_float, model_from_args, print_json
+from ._common import wavevector, add_model_arguments, finite_float, model_from_args, print_json
 
 COMMAND = "bulk"
 HELP = "bulk FCC frequencies at one wavevector (k in units of pi/a)"
 
 
 def add_arguments(parser):
-    parser.add_argument("--k", nargs=3, type=finite_float, required=True, metavar=("KX", "KY", "KZ"),
+    parser.add_argument("--k", nargs=3, type=wavevector, required=True, metavar=("KX", "KY", "KZ"),
                         help="wavevector in units of pi/a")
     add_model_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")

@@ -7,9 +7,7 @@ by ``--top``/``--bottom`` at F kHz.
 """
 from __future__ import annotations
 
-import os
-
-from ._common import add_model_arguments, finite_float, model_from_args, positive_int, print_json
+from ._common import add_model_arguments, wavevector, finite_float, model_from_args, positive_int, print_json
 
 COMMAND = "drive"
 HELP = "driven response of a slab finite along x to a phased source (paper Fig. 4); PNG/VTU field maps"
@@ -29,9 +27,9 @@ def add_arguments(parser):
     what.add_argument("--frequency", type=finite_float, metavar="F", help="driving frequency in kHz")
     what.add_argument("--case", choices=(*CASES, "all"), default=None,
                       help="one of the paper's cases (default: all four)")
-    parser.add_argument("--kx", type=finite_float, default=1.9, metavar="KX",
-                        help="source phase gradient k_x in pi/a (default 1.9)")
-    parser.add_argument("--ky", type=finite_float, default=0.0, metavar="KY", help="Bloch k_y in pi/a (default 0)")
+    parser.add_argument("--k", nargs=2, type=wavevector, default=(1.9, 0.0), metavar=("KX", "KY"),
+                        help="k∥ in pi/a: the source's phase gradient k_x and the Bloch k_y (default 1.9 0; "
+                             "the paper's cases need KY = 0)")
     parser.add_argument("--source-layer", type=int, default=None, metavar="LAYER",
                         help="driven layer, 0 = bottom (default: ante-penultimate from the top, N-3)")
     parser.add_argument("--aperture", type=positive_int, default=40, metavar="COLS",
@@ -43,51 +41,69 @@ def add_arguments(parser):
     parser.add_argument("--margin-loss", type=finite_float, default=0.03, metavar="S",
                         help="loss factor at the outer edge of the margins (default 0.03)")
     parser.add_argument("--backend", choices=SOLVER_BACKENDS, default="scipy", help="sparse direct solver (default scipy)")
-    parser.add_argument("--output", metavar="DIR", help="write <case>_field.png, <case>.vtu and summary.json here")
+    parser.add_argument("--output", "-o", metavar="DIR",
+                        help="folder, created if missing, for <case>_field.png, <case>.vtu and summary.json")
+    parser.add_argument("--overwrite", action="store_true", help="replace output files that exist")
+    parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
     add_model_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
 def run(args) -> int:
     import json
-    import tempfile
+    from pathlib import Path
 
+    from ..io._common import atomic_path
     from ..response import AbsorbingMargins, PhasedSource, drive
     from ..response.cases import CASES, drive_cases, summarize
     from ..response.output import write_field_png, write_field_vtu
+    from ..scene._progress import Progress
+    from ._common import check_destination, check_destinations
 
     model = model_from_args(args)
-    source = PhasedSource(k_x_pi_over_a=args.kx, layer=args.source_layer, aperture_columns=args.aperture,
+    k_x, k_y = args.k
+    source = PhasedSource(k_x_pi_over_a=k_x, layer=args.source_layer, aperture_columns=args.aperture,
                           components=tuple(args.components))
     margins = AbsorbingMargins(columns=args.margin, loss=args.margin_loss)
-    if args.output is not None and not os.path.isdir(args.output):
-        raise ValueError(f"--output folder does not exist: {args.output}")
-    if args.ky != 0.0 and args.frequency is None:
-        raise ValueError("--ky applies to --frequency runs only; the paper's cases use k_y = 0")
+    if k_y != 0.0 and args.frequency is None:
+        raise ValueError("--k KX KY with KY != 0 applies to --frequency runs only; the paper's cases use k_y = 0")
     if args.frequency is not None:
         if not args.frequency > 0:
             raise ValueError(f"--frequency must be > 0 kHz, got {args.frequency:g}")
-        from ..response import Ribbon
-
-        top = args.top or "free"
-        ribbon = Ribbon(args.layers, args.length, top=top, bottom=args.bottom, model=model).finalized()
-        response = drive(ribbon, args.frequency * 1e3, source, margins, k_y_pi_over_a=args.ky, backend=args.backend)
-        name = f"{top}-{args.frequency:g}kHz"
-        rows = [{"case": name, **summarize(response)}]
-        if args.output is not None:
-            write_field_png(response, os.path.join(args.output, f"{name}_field.png"))
-            write_field_vtu(response, os.path.join(args.output, f"{name}.vtu"))
+        names = (f"{args.top or 'free'}-{args.frequency:g}kHz",)
     else:
         names = tuple(CASES) if args.case in (None, "all") else (args.case,)
         if args.top is not None:
             raise ValueError("--top is set by the case; use --frequency to choose the termination yourself")
-        rows = drive_cases(names, layers=args.layers, columns=args.length, bottom=args.bottom, source=source,
-                           margins=margins, model=model, backend=args.backend, output_dir=args.output)
+    folder = None
     if args.output is not None:
-        fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".json", dir=args.output)
-        with os.fdopen(fd, "w") as fh:
-            json.dump({"cases": rows}, fh, indent=1)
-        os.replace(tmp, os.path.join(args.output, "summary.json"))
+        folder = Path(args.output)
+        check_destination(folder, folder=True)
+        check_destinations([folder / f for n in names for f in (f"{n}_field.png", f"{n}.vtu")]
+                           + [folder / "summary.json"], overwrite=args.overwrite)
+        folder.mkdir(parents=True, exist_ok=True)
+    with Progress("drive", len(names), not args.quiet) as bar:
+        if args.frequency is not None:
+            from ..response import Ribbon
+
+            top = args.top or "free"
+            ribbon = Ribbon(args.layers, args.length, top=top, bottom=args.bottom, model=model).finalized()
+            response = drive(ribbon, args.frequency * 1e3, source, margins, k_y_pi_over_a=k_y, backend=args.backend)
+            rows = [{"case": names[0], **summarize(response)}]
+            if folder is not None:
+                write_field_png(response, folder / f"{names[0]}_field.png")
+                write_field_vtu(response, folder / f"{names[0]}.vtu")
+            bar.advance()
+        else:
+            rows = []
+            for name in names:
+                rows += drive_cases((name,), layers=args.layers, columns=args.length, bottom=args.bottom,
+                                    source=source, margins=margins, model=model, backend=args.backend,
+                                    output_dir=folder)
+                bar.advance()
+    if folder is not None:
+        with atomic_path(folder / "summary.json") as tmp:
+            tmp.write_text(json.dumps({"cases": rows}, indent=1) + "\n", encoding="utf-8")
     if args.json:
         print_json({"cases": rows})
     else:

@@ -10,7 +10,7 @@ import math
 import re
 from pathlib import Path
 
-from ._common import (add_model_arguments, finite_float, model_from_args, nonnegative_float, positive_float, positive_int,
+from ._common import (add_model_arguments, wavevector, finite_float, model_from_args, nonnegative_float, positive_float, positive_int,
                       print_json)
 
 COMMAND = "export"
@@ -27,7 +27,7 @@ def add_arguments(parser):
     src.add_argument("--layers", type=positive_int, metavar="N", help="number of layers N >= 1 (solve a slab)")
     src.add_argument("--from", dest="source", metavar="RESULT",
                      help="take the mode from a saved Modes file (.npz/.h5) instead of solving")
-    src.add_argument("--k", nargs=2, type=finite_float, metavar=("KX", "KY"), help="in-plane wavevector, pi/a")
+    src.add_argument("--k", nargs=2, type=wavevector, metavar=("KX", "KY"), help="in-plane wavevector, pi/a")
     pick = src.add_mutually_exclusive_group(required=True)
     pick.add_argument("--frequency", type=nonnegative_float, metavar="F", help="the mode nearest to F kHz (>= 0)")
     pick.add_argument("--index", type=int, metavar="I", help="the I-th mode from the lowest (0-based)")
@@ -44,8 +44,11 @@ def add_arguments(parser):
     out = parser.add_argument_group("output")
     out.add_argument("--format", nargs="+", choices=FORMATS, default=list(FORMATS), dest="formats",
                      help="what to write (default: vtu pvd png)")
-    out.add_argument("--output-dir", default="meshes", metavar="DIR", help="folder of the outputs (default meshes)")
-    out.add_argument("--name", metavar="STEM", help="file stem (default from N, terminations, k∥, f)")
+    out.add_argument("--output", "-o", default="meshes", metavar="DIR",
+                     help="folder of the outputs, created if missing (default meshes)")
+    out.add_argument("--name", metavar="STEM",
+                     help="file stem, a plain name without folders (default from N, terminations, k∥, f, and the "
+                          "--surface or --index asked for)")
     out.add_argument("--cells", nargs=2, type=positive_int, default=(6, 6), metavar=("NX", "NY"),
                      help="conventional cells of the in-plane patch (default 6 6)")
     out.add_argument("--phase", type=finite_float, default=0.0, metavar="DEG",
@@ -59,14 +62,30 @@ def add_arguments(parser):
                      help="layers shown below the surface in the PNG (default 6)")
     out.add_argument("--rotations", action="store_true", help="draw rotation-vector arrows in the PNG")
     out.add_argument("--save-modes", metavar="RESULT", help="also save the solved window as a Modes file (.npz/.h5)")
-    out.add_argument("--no-overwrite", action="store_true", help="fail instead of replacing existing files")
+    out.add_argument("--overwrite", action="store_true", help="replace output files that exist")
+    parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
-def _stem(shape) -> str:
+def _stem(shape, args) -> str:
+    """Default file stem; the --surface or --index asked for is part of it, so the two members of a
+    degenerate top/bottom pair (equal frequencies) never get the same name."""
     kx, ky = shape.k_pi_over_a
     text = f"mode_N{shape.layers}_{shape.top}-{shape.bottom}_k{kx:.4g}_{ky:.4g}_f{shape.frequency_khz:.3f}kHz"
+    if args.surface is not None:
+        text += f"_{args.surface}"
+    if args.index is not None:
+        text += f"_index{args.index}"
     return re.sub(r"[^A-Za-z0-9_.+-]", "", text)
+
+
+def check_name(name: str) -> str:
+    """``--name`` as a plain file stem: it must not leave the output folder."""
+    from ..errors import ParameterError
+
+    if not name or name in (".", "..") or Path(name).name != name or "/" in name or "\\" in name:
+        raise ParameterError(f"--name must be a plain file name without folders, got {name!r}")
+    return name
 
 
 def _select(args):
@@ -101,31 +120,47 @@ def _select(args):
 
 
 def run(args) -> int:
-    from ..io import mode_shape, pvd, render, save_result, vtu
+    from ..io import RESULT_FORMATS, mode_shape, pvd, render, save_result, vtu
+    from ..errors import OutputError, ParameterError
+    from ..scene._progress import Progress
+    from ._common import check_destination, check_destinations
 
-    slab, modes, chosen = _select(args)
+    folder = Path(args.output)
+    check_destination(folder, folder=True)
+    if args.name is not None:
+        check_name(args.name)
+    if args.save_modes is not None and Path(args.save_modes).suffix.lower() not in RESULT_FORMATS:
+        raise ParameterError(f"--save-modes must end in {', '.join(RESULT_FORMATS)}, got {args.save_modes!r}")
+    with Progress("solve", 1, not args.quiet) as bar:
+        slab, modes, chosen = _select(args)
+        bar.advance()
     shape = mode_shape(slab, modes, chosen, cells=tuple(args.cells), amplitude_m=args.amplitude)
-    folder = Path(args.output_dir)
-    stem = args.name or _stem(shape)
-    overwrite = not args.no_overwrite
+    stem = args.name or _stem(shape, args)
     phase = math.radians(args.phase)
     targets = {fmt: folder / f"{stem}.{fmt}" for fmt in args.formats}
-    if not overwrite:
-        from ..errors import OutputError
-
-        for p in targets.values():
-            if p.exists():
-                raise OutputError(f"output {str(p)!r} exists (drop --no-overwrite to replace it)")
+    destinations = list(targets.values()) + ([Path(args.save_modes)] if args.save_modes else [])
+    # Every destination is checked before anything is written: a refused one leaves no partial export.
+    check_destinations(destinations, overwrite=args.overwrite)
+    frames = folder / f"{stem}_frames"  # the animation's frames, beside the .pvd
+    if "pvd" in targets and frames.exists() and not args.overwrite:
+        raise OutputError(f"output {str(frames)!r} exists; pass --overwrite to replace it")
+    overwrite = args.overwrite
     written = []
-    if args.save_modes:
-        written.append(save_result(args.save_modes, modes, slab=slab, overwrite=overwrite))
-    if "vtu" in targets:
-        written.append(vtu.write(targets["vtu"], shape, phase_rad=phase, overwrite=overwrite))
-    if "pvd" in targets:
-        written.append(pvd.write(targets["pvd"], shape, n_frames=args.frames, overwrite=overwrite))
-    if "png" in targets:
-        written.append(render.write(targets["png"], shape, phase_rad=phase, window_size=tuple(args.window_size),
-                                    depth_layers=args.depth_layers, rotations=args.rotations, overwrite=overwrite))
+    with Progress("write", len(destinations) + ("pvd" in targets), not args.quiet) as bar:
+        if args.save_modes:
+            written.append(save_result(args.save_modes, modes, slab=slab, overwrite=overwrite))
+            bar.advance()
+        if "vtu" in targets:
+            written.append(vtu.write(targets["vtu"], shape, phase_rad=phase, overwrite=overwrite))
+            bar.advance()
+        if "pvd" in targets:
+            written.append(pvd.write(targets["pvd"], shape, n_frames=args.frames, overwrite=overwrite))
+            bar.advance(2)
+        if "png" in targets:
+            written.append(render.write(targets["png"], shape, phase_rad=phase, window_size=tuple(args.window_size),
+                                        depth_layers=args.depth_layers, rotations=args.rotations,
+                                        overwrite=overwrite))
+            bar.advance()
     info = shape.info
     if args.json:
         print_json({"frequency_khz": shape.frequency_khz, "k_pi_over_a": shape.k_pi_over_a, "layers": shape.layers,

@@ -6,14 +6,10 @@ and rank 0 writes the gathered result (identical to a serial run).
 from __future__ import annotations
 
 import json
-import os
 import sys
-import tempfile
 from pathlib import Path
 
-import numpy as np
-
-from ._common import _jsonable, add_model_arguments, finite_float, model_from_args, positive_int
+from ._common import _jsonable, add_model_arguments, check_destination, finite_float, model_from_args, positive_int
 
 COMMAND = "path"
 HELP = "modes of an N-layer slab in a window (kHz) along a surface k-path; JSON or NPZ with surface weights"
@@ -38,7 +34,8 @@ def add_arguments(parser):
     parser.add_argument("--no-weights", action="store_true",
                         help="frequencies only (no eigenvectors: no surface weights, no residuals)")
     parser.add_argument("--output", "-o", metavar="FILE",
-                        help="write the result to FILE (.json or .npz); default: JSON on stdout")
+                        help="write the result to FILE (.json, or a result file .npz/.h5); default: JSON on stdout")
+    parser.add_argument("--overwrite", action="store_true", help="replace FILE if it exists")
     parser.add_argument("--stream", action="store_true",
                         help="print one JSON line per k-point on stdout as soon as it is solved")
     parser.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
@@ -75,41 +72,17 @@ def bands_to_json(bands) -> dict:
     return out
 
 
-def _write_atomic(path: Path, write) -> None:
-    """Write through a temporary file in the same folder and rename: never a half-written output."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+def write_bands(path: Path, bands, *, overwrite: bool = False) -> None:
+    """Save Bands as ``.json`` (per-k lists, kHz) or as a result file (``.npz``/``.h5``), atomically."""
+    from ..io import save_result
+    from ..io._common import atomic_path
 
-
-def write_bands(path: Path, bands) -> None:
-    """Save Bands as ``.json`` or ``.npz`` (flat ragged arrays + metadata), atomically."""
-    suffix = path.suffix.lower()
-    if suffix == ".json":
+    if path.suffix.lower() == ".json":
         text = json.dumps(bands_to_json(bands), default=_jsonable, allow_nan=False)
-
-        def write(tmp):
-            Path(tmp).write_text(text + "\n", encoding="utf-8")
+        with atomic_path(path, overwrite=overwrite) as tmp:
+            tmp.write_text(text + "\n", encoding="utf-8")
     else:
-        arrays = {"k_pi_over_a": bands.k_pi_over_a, "k_index": bands.k_index,
-                  "frequencies_hz": bands.frequencies_hz, "certified_counts": bands.certified_counts}
-        if bands.weight_top is not None:
-            arrays.update(weight_top=bands.weight_top, weight_bottom=bands.weight_bottom, residuals=bands.residuals)
-        if bands.path is not None:
-            arrays["distance"] = bands.path.distance
-        meta = {k: v for k, v in bands_to_json(bands).items() if k not in ("k", "distance")}
-        arrays["metadata_json"] = np.array(json.dumps(meta, default=_jsonable))
-
-        def write(tmp):
-            with open(tmp, "wb") as fh:
-                np.savez(fh, **arrays)
-    _write_atomic(path, write)
+        save_result(path, bands, overwrite=overwrite)
 
 
 def run(args) -> int:
@@ -123,10 +96,9 @@ def run(args) -> int:
         raise ValueError(f"--window needs FMIN < FMAX, got FMIN={args.window[0]:g}, FMAX={args.window[1]:g}")
     output = Path(args.output) if args.output else None
     if output is not None:
-        if output.suffix.lower() not in (".json", ".npz"):
-            raise ValueError(f"--output must end in .json or .npz, got {str(output)!r}")
-        if not output.parent.is_dir():
-            raise ValueError(f"--output folder does not exist: {str(output.parent)!r}")
+        if output.suffix.lower() not in (".json", ".npz", ".h5", ".hdf5"):
+            raise ValueError(f"--output must end in .json, .npz, .h5 or .hdf5, got {str(output)!r}")
+        check_destination(output, overwrite=args.overwrite)
     comm = world_communicator("auto")
     rank = comm.Get_rank() if comm is not None else 0
     slab = Slab(args.layers, top=args.top, bottom=args.bottom, model=model_from_args(args)).finalized()
@@ -146,7 +118,7 @@ def run(args) -> int:
     if rank != 0:
         return 0
     if output is not None:
-        write_bands(output, bands)
+        write_bands(output, bands, overwrite=args.overwrite)
     elif not args.stream:
         print_json(bands_to_json(bands))
     return 0

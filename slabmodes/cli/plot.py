@@ -1,6 +1,7 @@
 """``slabmodes plot``: band diagrams (PNG/PDF) from a saved result file, the bulk bands, or a fresh solve.
 
-* ``slabmodes plot RESULT`` re-plots a saved Bands file (.npz/.h5) without solving.
+* ``slabmodes plot RESULT`` re-draws any saved result file (.npz/.h5: slab bands, bulk bands,
+  a spectral map, driven field maps) without solving.
 * ``slabmodes plot --bulk`` draws the bulk bands over the FCC path (the paper's Fig. 1b).
 * ``slabmodes plot --layers N ...`` solves a slab along a surface path first; with
   ``--colour-by none`` it solves without eigenvectors (nothing drawn needs them),
@@ -10,21 +11,23 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ._common import add_model_arguments, check_destination, finite_float, model_from_args, positive_int, print_json
+from ._common import add_model_arguments, check_destinations, finite_float, model_from_args, positive_int, print_json
 
 COMMAND = "plot"
-HELP = "plot saved slab bands (RESULT .npz/.h5), the bulk bands (--bulk) or a fresh slab solve (--layers N) to PNG/PDF"
+HELP = "plot a saved result file (RESULT .npz/.h5), the bulk bands (--bulk) or a fresh slab solve (--layers N) to PNG/PDF"
 
 
 def add_arguments(parser):
     from ..assembly import TERMINATIONS
     from ..solvers import BACKENDS
 
-    parser.add_argument("result", nargs="?", metavar="RESULT", help="a saved Bands file (.npz/.h5)")
+    parser.add_argument("result", nargs="?", metavar="RESULT",
+                        help="a saved result file (.npz/.h5) of any command or scene")
     parser.add_argument("--bulk", action="store_true", help="bulk bands over the FCC path (Fig. 1b)")
     parser.add_argument("--output", "-o", nargs="+", metavar="FILE",
                         help="PNG and/or PDF files to write (default: RESULT's name with .png and .pdf, "
                              "or bulk-bands.png/.pdf, slab-bands.png/.pdf in the current folder)")
+    parser.add_argument("--overwrite", action="store_true", help="replace output files that exist")
     parser.add_argument("--ylim", nargs=2, type=finite_float, metavar=("FMIN", "FMAX"), help="frequency range, kHz")
     parser.add_argument("--colour-by", "--color-by", dest="colour_by", choices=("auto", "side", "surface", "none"),
                         default="auto", help="dot colours: top/bottom side, total surface weight, or none (default auto)")
@@ -42,6 +45,7 @@ def add_arguments(parser):
     g.add_argument("--backend", choices=tuple(BACKENDS), default="dense", help="eigensolver (default dense)")
     g.add_argument("--save", metavar="RESULT", help="save the solved bands (.npz/.h5)")
     add_model_arguments(parser)
+    parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -54,7 +58,8 @@ def _outputs(args, default_stem: Path) -> list[Path]:
 
 def run(args) -> int:
     from ..errors import ParameterError
-    from ..io import bandplot, load_result, save_result
+    from ..io import _format, bandplot, load_result, result_figure, save_result
+    from ..scene._progress import Progress
     from ..solvers import Bands
 
     sources = sum([args.result is not None, args.bulk, args.layers is not None])
@@ -62,41 +67,46 @@ def run(args) -> int:
         raise ParameterError("give exactly one of RESULT, --bulk and --layers N")
     if args.ylim is not None and not args.ylim[0] < args.ylim[1]:
         raise ParameterError(f"--ylim needs FMIN < FMAX, got {args.ylim[0]:g} {args.ylim[1]:g}")
-    for name in (args.output or []) + ([args.save] if args.save else []):
-        check_destination(name)
     written, solved = [], False
     if args.bulk:
         outputs = _outputs(args, Path("bulk-bands"))
+        check_destinations(outputs, overwrite=args.overwrite)
         fig = bandplot.bulk_figure(model_from_args(args), **({"title": args.title} if args.title else {}))
         if args.ylim:
             fig.axes[0].set_ylim(*args.ylim)
-        written = [bandplot.write(p, fig, dpi=args.dpi) for p in outputs]
+    elif args.result is not None:
+        outputs = _outputs(args, Path(args.result))
+        check_destinations(outputs, overwrite=args.overwrite)
+        result = load_result(args.result)
+        options = {}
+        if isinstance(result, Bands):
+            options = {"projected": not args.no_projected, "colour_by": args.colour_by}
+        fig = result_figure(result, ylim_khz=args.ylim, title=args.title, **options)
     else:
-        if args.result is not None:
-            bands = load_result(args.result)
-            if not isinstance(bands, Bands):
-                raise ParameterError(f"{args.result!r} holds {type(bands).__name__}, not Bands: export modes with "
-                                     "'slabmodes export --from'")
-            outputs = _outputs(args, Path(args.result))
-        else:
-            from ..assembly import Slab
-            from ..lattice import surface_path
-            from ..solvers import solve_path
+        from ..assembly import Slab
+        from ..lattice import surface_path
+        from ..solvers import solve_path
 
-            if args.window is not None and not args.window[0] < args.window[1]:
-                raise ParameterError(f"--window needs FMIN < FMAX, got {args.window[0]:g} {args.window[1]:g}")
-            outputs = _outputs(args, Path("slab-bands"))
-            slab = Slab(args.layers, top=args.top, bottom=args.bottom, model=model_from_args(args)).finalized()
-            path = surface_path(args.path, n_points=max(args.points, 2))
-            # Surface weights are the only eigenvector quantity drawn: without them, no vectors.
-            bands = solve_path(slab, path, args.window, weights=args.colour_by != "none",
-                               surface_layers=args.surface_layers, backend=args.backend)
-            solved = True
-            if args.save:
-                written.append(save_result(args.save, bands))
+        if args.window is not None and not args.window[0] < args.window[1]:
+            raise ParameterError(f"--window needs FMIN < FMAX, got {args.window[0]:g} {args.window[1]:g}")
+        outputs = _outputs(args, Path("slab-bands"))
+        check_destinations(outputs + ([Path(args.save)] if args.save else []), overwrite=args.overwrite)
+        if args.save:
+            _format(args.save)
+        slab = Slab(args.layers, top=args.top, bottom=args.bottom, model=model_from_args(args)).finalized()
+        path = surface_path(args.path, n_points=max(args.points, 2))
+        # Surface weights are the only eigenvector quantity drawn: without them, no vectors.
+        bands = solve_path(slab, path, args.window, weights=args.colour_by != "none",
+                           surface_layers=args.surface_layers, backend=args.backend, progress=not args.quiet)
+        solved = True
+        if args.save:
+            written.append(save_result(args.save, bands, overwrite=args.overwrite))
         fig = bandplot.bands_figure(bands, projected=not args.no_projected, colour_by=args.colour_by,
                                     ylim_khz=args.ylim, title=args.title)
-        written += [bandplot.write(p, fig, dpi=args.dpi) for p in outputs]
+    with Progress("draw", len(outputs), not args.quiet) as bar:
+        for p in outputs:
+            written.append(bandplot.write(p, fig, dpi=args.dpi, overwrite=args.overwrite))
+            bar.advance()
     if args.json:
         print_json({"files": [str(p) for p in written], "solved": solved})
     else:

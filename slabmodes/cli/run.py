@@ -1,8 +1,6 @@
 """``slabmodes run``: run a scene (a TOML file or a built-in scene name) and write its outputs."""
 from __future__ import annotations
 
-import sys
-
 from ._common import check_destination
 
 COMMAND = "run"
@@ -16,19 +14,12 @@ def add_arguments(parser):
                         help="output folder (default: ./slabmodes-output/<scene name>)")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing output folder")
     parser.add_argument("--quiet", action="store_true",
-                        help="no progress bars; print only the output folder")
+                        help="no progress on stderr; print only the output folder")
     parser.add_argument("--list", action="store_true", help="list the built-in scenes and exit")
     parser.add_argument("--check", action="store_true", help="validate the scene and exit without computing")
     parser.add_argument("--cache-dir", metavar="DIR",
                         help="per-k-point cache (default: $SLABMODES_CACHE or ~/.cache/slabmodes)")
     parser.add_argument("--no-cache", action="store_true", help="neither read nor write the cache")
-
-
-def _is_root_rank() -> bool:
-    from ..scene._pipeline import _world
-
-    comm = _world()
-    return comm is None or comm.Get_rank() == 0
 
 
 def run(args) -> int:
@@ -48,7 +39,7 @@ def run(args) -> int:
         check_destination(args.cache_dir, folder=True)  # a cache the user named must be usable
     cache = None if args.no_cache else (args.cache_dir or default_cache_dir())
     result = run_scene(scene, args.output if args.output else default_output_dir(scene), overwrite=args.overwrite,
-                       progress=not args.quiet and sys.stderr.isatty(), cache_dir=cache)
+                       progress=not args.quiet, cache_dir=cache)
     if result is None:  # an MPI rank other than 0: rank 0 reports
         return 0
     if args.quiet:

@@ -1,7 +1,7 @@
 """``slabmodes slab``: all modes of an N-layer slab at one k∥ inside a window."""
 from __future__ import annotations
 
-from ._common import add_model_arguments, finite_float, model_from_args, positive_int, print_json
+from ._common import wavevector, add_model_arguments, finite_float, model_from_args, positive_int, print_json
 
 COMMAND = "slab"
 HELP = "modes of an N-layer (001) slab at one k∥ (pi/a) inside a frequency window (kHz)"
@@ -12,7 +12,7 @@ def add_arguments(parser):
     from ..solvers import BACKENDS
 
     parser.add_argument("--layers", type=positive_int, required=True, metavar="N", help="number of layers N >= 1")
-    parser.add_argument("--k", nargs=2, type=finite_float, required=True, metavar=("KX", "KY"),
+    parser.add_argument("--k", nargs=2, type=wavevector, required=True, metavar=("KX", "KY"),
                         help="in-plane wavevector in units of pi/a")
     parser.add_argument("--top", choices=TERMINATIONS, default="free", help="top termination (default free)")
     parser.add_argument("--bottom", choices=TERMINATIONS, default="free", help="bottom termination (default free)")

@@ -1,7 +1,7 @@
 """``slabmodes thickness``: the thinnest slab whose surface-state frequency meets a target error."""
 from __future__ import annotations
 
-from ._common import add_model_arguments, finite_float, model_from_args, positive_int, print_json
+from ._common import wavevector, add_model_arguments, finite_float, model_from_args, positive_int, print_json
 
 COMMAND = "thickness"
 HELP = ("thinnest slab whose surface state near a frequency (kHz) at k∥ (pi/a) is within a relative error "
@@ -11,7 +11,7 @@ HELP = ("thinnest slab whose surface state near a frequency (kHz) at k∥ (pi/a)
 def add_arguments(parser):
     from ..assembly import TERMINATIONS
 
-    parser.add_argument("--k", nargs=2, type=finite_float, required=True, metavar=("KX", "KY"),
+    parser.add_argument("--k", nargs=2, type=wavevector, required=True, metavar=("KX", "KY"),
                         help="in-plane wavevector in units of pi/a")
     parser.add_argument("--frequency", type=finite_float, required=True, metavar="F",
                         help="frequency of interest in kHz, inside a projected bulk gap")

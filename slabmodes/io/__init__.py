@@ -10,9 +10,17 @@ vtu        ``.vtu``             one mode on an n_x x n_y patch (meshio)
 pvd        ``.pvd`` + frames    one period of that mode, a ParaView series
 render     ``.png``             3D picture of a mode (pyvista, off-screen)
 bandplot   ``.png`` / ``.pdf``  slab bands over projected bulk, bulk bands
-npz        ``.npz``             Bands or Modes with metadata
-hdf5       ``.h5`` / ``.hdf5``  Bands or Modes with metadata (h5py)
+npz        ``.npz``             any result kind with metadata
+hdf5       ``.h5`` / ``.hdf5``  any result kind with metadata (h5py)
 =========  ===================  =============================================
+
+Every result file any command or scene writes has one schema
+(``slabmodes-result/1``): the arrays with the unit in each name, and metadata
+with the kind (Bands, Modes, :class:`BulkBands`, :class:`SpectralMap`,
+:class:`FieldMaps`), the model, the units of every array and the package
+versions.  :func:`load_result` reads every kind back and checks the arrays
+against each other (shapes, index ranges, finite values) first;
+:func:`result_figure` draws any of them (``slabmodes plot RESULT``).
 
 :func:`select_mode` solves only what an export needs (one k∥, a narrow
 window); :func:`mode_shape` unfolds a slab mode over the patch with its Bloch
@@ -23,12 +31,14 @@ from __future__ import annotations
 from pathlib import Path
 
 from . import bandplot, hdf5, npz, pvd, render, vtu
+from ._kinds import BulkBands, FieldMaps, SpectralMap
 from ._records import slab_from_metadata
 from ._shape import ModeShape, mode_shape, select_mode
 from ..errors import ParameterError
 
 __all__ = ["vtu", "pvd", "render", "bandplot", "npz", "hdf5", "ModeShape", "mode_shape", "select_mode",
-           "save_result", "load_result", "result_metadata", "slab_from_metadata", "RESULT_FORMATS"]
+           "save_result", "load_result", "result_metadata", "slab_from_metadata", "RESULT_FORMATS", "BulkBands",
+           "SpectralMap", "FieldMaps", "result_figure"]
 
 #: Result-file suffix -> module.
 RESULT_FORMATS = {".npz": npz, ".h5": hdf5, ".hdf5": hdf5}
@@ -42,7 +52,7 @@ def _format(path):
 
 
 def save_result(path, result, *, slab=None, overwrite: bool = True) -> Path:
-    """Save Bands or Modes as NPZ or HDF5, chosen by the suffix of ``path``."""
+    """Save a result (Bands, Modes, BulkBands, SpectralMap, FieldMaps) as NPZ or HDF5, chosen by the suffix."""
     return _format(path).write(path, result, slab=slab, overwrite=overwrite)
 
 
@@ -59,8 +69,25 @@ def _read(path, verb):
 
 
 def load_result(path):
-    """Load the Bands or Modes of a result file (NPZ or HDF5)."""
+    """Load the result of a file (NPZ or HDF5): Bands, Modes, BulkBands, SpectralMap or FieldMaps.
+
+    Raises
+    ------
+    ParameterError
+        The file is not a slabmodes result, or its arrays disagree with each other (named in one line).
+    """
     return _read(path, "read")
+
+
+def result_figure(result, **options):
+    """A matplotlib figure of any result kind except Modes (export those with ``slabmodes export --from``).
+
+    ``options`` go to :func:`bandplot.bands_figure` for Bands (``colour_by``, ``ylim_khz``, ``title``,
+    ``projected``); the other kinds take ``ylim_khz`` and ``title``.
+    """
+    from ._figures import result_figure as figure
+
+    return figure(result, **options)
 
 
 def result_metadata(path) -> dict:

@@ -166,12 +166,9 @@ def _bracket_by_inertia(slab, k, index: int, *, sections: int = 64, rtol: float 
     Sylvester's law of inertia gives the number of eigenvalues below any shift from one
     block LDL^T of the 6x6 layer blocks (O(N), vectorised over shifts); multisection with
     ``sections`` shifts per round narrows a Gershgorin bracket around the index-th
-    eigenvalue to ``rtol`` relative.  Returns None where no counter is available.
+    eigenvalue to ``rtol`` relative.
     """
-    try:
-        from ..solvers._inertia import counts_below, from_layer_blocks
-    except ImportError:  # pragma: no cover - the solvers package provides it
-        return None
+    from ..solvers._inertia import counts_below, from_layer_blocks
     from ..units import omega2_to_hz
 
     blocks = from_layer_blocks(slab.layer_blocks(np.asarray(k, dtype=float)[None]))
@@ -242,20 +239,7 @@ def select_mode(slab, k_pi_over_a, *, frequency_khz: float | None = None, index:
         index = integer("mode index", index, minimum=0)
         if index >= slab.n_dof:
             raise ParameterError(f"mode index must be < {slab.n_dof} (6N modes), got {index}")
-        bracket = _bracket_by_inertia(slab, k, index)
-        n_below = None
-        if bracket is not None:
-            target, window, n_below = bracket
-        else:  # no inertia counter: count with a full eigenvalue-only solve
-            spectrum = solve(slab, k, None, vectors=False, backend=backend, **options).frequencies_khz
-            target = spectrum[index]
-            below = spectrum[index - 1] if index > 0 else target - max(1.0, abs(target))
-            above = spectrum[index + 1] if index + 1 < len(spectrum) else target + max(1.0, abs(target))
-            # Midpoints to the neighbours bound a window holding the mode (and its exact degenerate partners).
-            pad = 1e-9 * max(abs(target), 1.0)
-            lo = 0.5 * (below + target) if below < target else target - pad
-            hi = 0.5 * (above + target) if above > target else target + pad
-            window = (min(lo, target - pad), max(hi, target + pad))
+        target, window, n_below = _bracket_by_inertia(slab, k, index)
         modes = solve(slab, k, window, vectors=True, backend=backend, **options)
     else:
         target = real_number("frequency_khz", frequency_khz)
@@ -280,7 +264,7 @@ def select_mode(slab, k_pi_over_a, *, frequency_khz: float | None = None, index:
     if surface is not None and len(nearest) > 1:
         w = weight_top if surface == "top" else weight_bottom
         chosen = int(nearest[np.argmax(w[nearest])])
-    elif index is not None and n_below is not None and 0 <= index - n_below < len(f):
+    elif index is not None and 0 <= index - n_below < len(f):
         chosen = index - n_below  # inside a degenerate cluster: its position in the (rotated) cluster
     else:
         chosen = int(nearest[0])

@@ -1,4 +1,4 @@
-"""Result files in HDF5 (``.h5`` / ``.hdf5``, through h5py): Bands or Modes with metadata.
+"""Result files in HDF5 (``.h5`` / ``.hdf5``, through h5py): any result kind with metadata.
 
 Layout: one dataset per array of the record at the root, each with a
 ``units`` attribute; the root attribute ``metadata_json`` holds the JSON
@@ -32,12 +32,12 @@ def _h5py():
 
 
 def write(path, result, *, slab=None, overwrite: bool = True) -> Path:
-    """Save a :class:`Bands` or :class:`Modes` to ``path`` (``.h5``/``.hdf5``), atomically.
+    """Save a result (Bands, Modes, BulkBands, SpectralMap, FieldMaps) to ``path`` (``.h5``/``.hdf5``), atomically.
 
     Parameters
     ----------
     path : str or Path
-    result : Bands or Modes
+    result : Bands, Modes, BulkBands, SpectralMap or FieldMaps
     slab : FinalizedSlab or Slab, optional
         Required for Modes.
     overwrite : bool
@@ -49,7 +49,8 @@ def write(path, result, *, slab=None, overwrite: bool = True) -> Path:
         with h5py.File(tmp, "w") as f:
             f.attrs["metadata_json"] = dumps(meta)
             for key in ("kind", "layers", "top", "bottom", "backend"):
-                f.attrs[key] = meta[key]
+                if meta.get(key) is not None:
+                    f.attrs[key] = meta[key]
             for name, value in arrays.items():
                 if value.dtype.kind == "U":
                     ds = f.create_dataset(name, data=value.astype(object), dtype=h5py.string_dtype("utf-8"))
@@ -77,7 +78,7 @@ def _load(path):
 
 
 def read(path):
-    """Load the :class:`Bands` or :class:`Modes` saved by :func:`write`."""
+    """Load the result saved by :func:`write`, after checking its arrays against each other."""
     return from_record(*_load(path))
 
 

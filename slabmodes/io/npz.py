@@ -1,4 +1,4 @@
-"""Result files in NumPy's ``.npz`` (Bands or Modes with their metadata).
+"""Result files in NumPy's ``.npz`` (any result kind with its metadata).
 
 Every array of the record (see :data:`slabmodes.io._records.ARRAY_UNITS` for
 units) is one entry; ``metadata_json`` holds the JSON metadata (parameters,
@@ -20,12 +20,12 @@ __all__ = ["write", "read", "read_metadata"]
 
 
 def write(path, result, *, slab=None, overwrite: bool = True) -> Path:
-    """Save a :class:`Bands` or :class:`Modes` to ``path`` (``.npz``), atomically.
+    """Save a result (Bands, Modes, BulkBands, SpectralMap, FieldMaps) to ``path`` (``.npz``), atomically.
 
     Parameters
     ----------
     path : str or Path
-    result : Bands or Modes
+    result : Bands, Modes, BulkBands, SpectralMap or FieldMaps
     slab : FinalizedSlab or Slab, optional
         Required for Modes.
     overwrite : bool
@@ -49,7 +49,7 @@ def _load(path):
 
 
 def read(path):
-    """Load the :class:`Bands` or :class:`Modes` saved by :func:`write`."""
+    """Load the result saved by :func:`write`, after checking its arrays against each other."""
     return from_record(*_load(path))
 
 

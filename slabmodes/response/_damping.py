@@ -3,7 +3,9 @@
 Choice.  In the margins the damping matrix is mass-proportional and scales with
 the driving frequency, ``C(x) = omega s(x) M``, so the dynamic matrix is
 
-    K - omega^2 M + i omega C = K - omega^2 M (1 - i s(x)),
+    K - omega^2 M - i omega C = K - omega^2 M (1 + i s(x)),
+
+(time dependence ``exp(-i omega t)``, the package's one convention)
 
 a complex mass with loss factor ``s(x)``.  A wave crossing a margin decays like
 ``exp(-s omega x / (2 v_g))`` whatever its frequency, polarisation or branch, and

@@ -1,4 +1,6 @@
-"""Sparse direct solves of ``(K - omega^2 M (1 - i s)) q = f``, one factorization per frequency (private).
+"""Sparse direct solves of ``(K - omega^2 M (1 + i s)) q = f``, one factorization per frequency (private).
+
+Time dependence ``exp(-i omega t)`` (as mode export): a damping C enters as ``- i omega C``.
 
 Two backends, same interface (:class:`ForcedSolver`):
 
@@ -73,9 +75,9 @@ class ForcedSolver:
 
     # ------------------------------------------------------------------ system
     def system_matrix(self, frequency_hz: float) -> sp.csr_matrix:
-        """``K - omega^2 M (1 - i s)``, complex CSR, shape=(n, n)."""
+        """``K - omega^2 M (1 + i s)``, complex CSR, shape=(n, n)."""
         omega2 = (2 * np.pi * frequency_hz) ** 2
-        return (self.stiffness - sp.diags(omega2 * self.mass * (1 - 1j * self.loss))).tocsr()
+        return (self.stiffness - sp.diags(omega2 * self.mass * (1 + 1j * self.loss))).tocsr()
 
     def solve(self, frequency_hz: float, force: NDArray) -> tuple[NDArray[np.complex128], dict]:
         """The response ``q`` (shape=(n,) complex) to ``force`` and timing/memory details.
@@ -108,7 +110,7 @@ class ForcedSolver:
         omega2 = (2 * np.pi * frequency_hz) ** 2
         k = self.stiffness
         a = (k.real - sp.diags(omega2 * self.mass)).tocsr()
-        b = sp.diags(omega2 * self.mass * self.loss) + (k.imag if np.iscomplexobj(k.data) else 0 * k)
+        b = sp.diags(-omega2 * self.mass * self.loss) + (k.imag if np.iscomplexobj(k.data) else 0 * k)
         if self.real_stiffness:
             big = sp.bmat([[a, b], [b, -a]])
         else:

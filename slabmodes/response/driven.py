@@ -1,7 +1,10 @@
 """Frequency-domain forced response of a ribbon to a phased source (the paper's Fig. 4).
 
-Solves ``(K - omega^2 M + i omega C) q = f`` for a slab finite along x (with
-absorbing margins), periodic along y (Bloch ``k_y``), N layers along z.  See
+Solves ``(K - omega^2 M - i omega C) q = f`` for a slab finite along x (with
+absorbing margins), periodic along y (Bloch ``k_y``), N layers along z.  Time
+dependence ``exp(-i omega t)``, as everywhere in slabmodes: the bead field at
+time t is ``Re(q exp(-i omega t))``, so a source phased as ``exp(i k_x x)``
+with ``k_x > 0`` launches waves toward +x.  See
 :mod:`slabmodes.response._damping` for the absorbing-margin choice and
 :mod:`slabmodes.response._solver` for the sparse direct solvers.
 """

@@ -89,4 +89,47 @@ def write_field_vtu(response, path) -> None:
         "layer": ribbon.site_layer.astype(np.int32), "column": ribbon.site_column.astype(np.int32),
     }
     mesh = meshio.Mesh(points, cells, point_data=data)
-    _atomic(path, lambda tmp: meshio.write(tmp, mesh, file_format="vtu"), ".vtu")
+    field_data = _field_data(response)
+
+    def write(tmp):
+        from ..io.vtu import _insert_field_data
+
+        meshio.write(tmp, mesh, file_format="vtu")
+        _insert_field_data(tmp, field_data)
+
+    _atomic(path, write, ".vtu")
+
+
+#: Units of the point data of :func:`write_field_vtu`.
+POINT_DATA_UNITS = {"u_real": "m", "u_imag": "m", "w_real": "rad", "w_imag": "rad", "u_abs": "m", "w_abs": "rad",
+                    "energy": "kg m^2 (sum_c m_c |q_c|^2; omega^2/4 dropped)", "loss": "1", "layer": "1",
+                    "column": "1"}
+
+
+def _field_data(response) -> dict:
+    """VTK field data of a driven field: frequency, k, the ribbon, the model, units (as export's VTU files)."""
+    from dataclasses import asdict
+
+    from ..io._common import TERMINATION_CODES, dumps, package_versions
+
+    ribbon = response.ribbon
+    m = ribbon.model.to_dict()
+    k = [float(response.source.k_x_pi_over_a), float(response.k_y_pi_over_a)]
+    meta = {"kind": "slabmodes.DrivenResponse", "frequency_hz": response.frequency_hz, "k_pi_over_a": k,
+            "layers": ribbon.n_layers, "columns": ribbon.n_columns, "top": ribbon.top, "bottom": ribbon.bottom,
+            "model": m, "source": asdict(response.source), "margins": asdict(response.margins),
+            "residual": response.residual,
+            "time_dependence": "exp(-i omega t); the bead field at time t is Re(q exp(-i omega t))",
+            "units": {**POINT_DATA_UNITS, "points": "m", "frequency_hz": "Hz", "k_pi_over_a": "pi/a"},
+            "versions": package_versions()}
+    return {
+        "frequency_hz": np.array([response.frequency_hz]), "frequency_khz": np.array([response.frequency_khz]),
+        "k_pi_over_a": np.array(k), "layers": np.array([ribbon.n_layers], dtype=np.int32),
+        "columns": np.array([ribbon.n_columns], dtype=np.int32),
+        "top_termination": np.array([TERMINATION_CODES[ribbon.top]], dtype=np.int32),
+        "bottom_termination": np.array([TERMINATION_CODES[ribbon.bottom]], dtype=np.int32),
+        "model_si": np.array([m["radius_m"], m["density_kg_m3"], m["K_N_N_per_m"], m["K_S_N_per_m"],
+                              m["G_T_Nm_per_rad"], m["G_B_Nm_per_rad"]]),
+        "lattice_constant_m": np.array([ribbon.model.lattice_constant]),
+        "metadata_json": np.frombuffer(dumps(meta).encode("utf-8"), dtype=np.uint8),
+    }

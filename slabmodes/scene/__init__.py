@@ -24,7 +24,7 @@ Keys (units in the names; every key but ``slab.layers`` has a default)::
     [analysis]  surface_layers (4), surface_threshold (0.5), classify (false)
     [solver]    backend (a key of slabmodes.solvers.BACKENDS, default "dense"),
                 threads (BLAS threads while solving; 0 = automatic)
-    [outputs.band_plot]           file (.png/.pdf/.svg), color_by ("auto", "side",
+    [outputs.band_plot]           file (.png/.pdf/.svg), colour_by ("auto", "side",
                                   "surface", "none", "class"), shade_bulk, ylim_khz
     [outputs.result]              file (.npz, .h5), weights
     [outputs.localization_table]  file (.csv), min_surface_weight

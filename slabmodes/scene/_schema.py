@@ -164,14 +164,6 @@ def k_points() -> Check:
     return check
 
 
-def real_list(*, positive: bool = False) -> Check:
-    def check(value, where):
-        if not isinstance(value, list) or not value:
-            raise where.bad(value, "must be a non-empty list of numbers")
-        return [real(positive=positive)(v, where) for v in value]
-    return check
-
-
 def frequencies_per_slab() -> Check:
     """kHz values, or "topological" / "trivial": the slab mode of that state at k_x (slabmodes.response.cases)."""
     def one_list(value, where):
@@ -288,7 +280,7 @@ OUTPUT_KEYS = {
     "band_plot": {
         "file": Key(filename((".png", ".pdf", ".svg")), "bands.png"),
         # "auto": total surface weight for equal terminations, else red top / blue bottom (slabmodes.io.bandplot).
-        "color_by": Key(one_of(("auto", "side", "surface", "none", "class")), "auto"),
+        "colour_by": Key(one_of(("auto", "side", "surface", "none", "class")), "auto"),
         "shade_bulk": Key(boolean(), False),
         "ylim_khz": Key(real_pair(ordered=True)),
     },
@@ -485,7 +477,7 @@ def _slabs(raw, where: Where) -> tuple:
 
 
 def _outputs(raw, where: Where, scene_kind: str) -> dict:
-    from ._stages import unavailable
+    from ._stages import missing_dependency
 
     if not isinstance(raw, dict):
         raise where.bad(raw, "must be a table of outputs")
@@ -499,9 +491,9 @@ def _outputs(raw, where: Where, scene_kind: str) -> dict:
         if options is True:
             options = {}
         out[name] = check_table(options, w, OUTPUT_KEYS[name])
-        why = unavailable(name, out[name], scene_kind)
+        why = missing_dependency(name, out[name])
         if why:
-            raise w.error(f"not available yet: {why}")
+            raise w.error(f"cannot be made here: {why}")
     if not out:
         raise where.error(f"asks for no output; allowed: {', '.join(OUTPUT_KEYS)}")
     return out
@@ -533,12 +525,7 @@ def parse_scene(text_: str, source: str = "<scene>") -> Scene:
     analysis = check_table(raw.get("analysis", {}), where.child("analysis"), ANALYSIS_KEYS)
     solver = check_table(raw.get("solver", {}), where.child("solver"), SOLVER_KEYS)
     if solver["backend"] not in BACKENDS:
-        from ._stages import FUTURE_BACKENDS
-
         w = where.child("solver").child("backend")
-        if solver["backend"] in FUTURE_BACKENDS:
-            raise w.error(f"backend {solver['backend']!r} is not available yet (solvers issue); "
-                          f"available: {', '.join(map(repr, BACKENDS))}")
         raise w.bad(solver["backend"], f"allowed: {', '.join(map(repr, BACKENDS))}"
                     f"{_did_you_mean(solver['backend'], BACKENDS)}")
     window = None

@@ -2,72 +2,33 @@
 
 Each output is a function ``write_<name>(context, options, folder) -> list[Path]``
 that calls the library (``slabmodes.io``, ``slabmodes.analysis`` ...).  Outputs
-whose library module has not landed yet are refused at validation time by
-:func:`unavailable` with the reason, never skipped silently.
+that need an optional package which is not installed (h5py, pyvista) are
+refused at validation time by :func:`missing_dependency`, never skipped silently.
 """
 from __future__ import annotations
 
 import csv
-import importlib
+import importlib.util
 import json
 import re
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["unavailable", "needs", "WRITERS", "FUTURE_BACKENDS"]
-
-#: Backends announced by the solvers issue; asking for one before it is registered says so.
-FUTURE_BACKENDS = ("scipy", "slepc", "auto")
+__all__ = ["missing_dependency", "needs", "WRITERS"]
 
 
-def _module(name: str):
-    try:
-        return importlib.import_module(name)
-    except ImportError:
-        return None
+def _installed(module_name: str) -> bool:
+    return importlib.util.find_spec(module_name) is not None
 
 
-def _has(module_name: str, *attributes: str) -> bool:
-    m = _module(module_name)
-    return m is not None and all(hasattr(m, a) for a in attributes)
-
-
-def unavailable(name: str, options: dict, scene_kind: str) -> str | None:
-    """Why output ``name`` with ``options`` cannot be produced yet, or None when it can."""
-    if name == "band_plot":
-        if options.get("color_by") == "class" and not _has("slabmodes.analysis", "classify_modes"):
-            return "band_plot.color_by = 'class' needs the classification of slabmodes.analysis (surface-physics issue)"
-        return None
-    if name == "result":
-        if Path(options["file"]).suffix.lower() in (".h5", ".hdf5"):
-            if scene_kind == "bulk":
-                return "a bulk result is written as .npz only"
-            if _module("h5py") is None:
-                return "HDF5 result files need h5py (pip install h5py); use a .npz file"
-        return None
-    if name == "localization_table":
-        return None
-    if name == "modes":
-        if options.get("render") and _module("pyvista") is None:
-            return "modes.render needs pyvista (pip install 'slabmodes[render]')"
-        return None
-    if name == "spectral_map":
-        if not _has("slabmodes.analysis", "spectral_function"):
-            return "spectral_map needs the surface Green's function of slabmodes.analysis (surface-physics issue)"
-        return None
-    if name == "response":
-        if not _has("slabmodes.response", "sweep", "Ribbon", "PhasedSource", "AbsorbingMargins",
-                    "penetration_depth", "surface_fraction"):
-            return "response needs slabmodes.response (driven-response issue)"
-        return None
-    if name == "nodal_lines":
-        if not _has("slabmodes.analysis.nodal", "find_nodal_rings"):
-            return "nodal_lines needs slabmodes.analysis.nodal (nodal-rings issue)"
-        if options.get("render") and _module("pyvista") is None:
-            return "nodal_lines.render needs pyvista (pip install 'slabmodes[render]')"
-        return None
-    return f"unknown output {name!r}"
+def missing_dependency(name: str, options: dict) -> str | None:
+    """Why output ``name`` with ``options`` needs an optional package that is not installed, or None."""
+    if name == "result" and Path(options["file"]).suffix.lower() in (".h5", ".hdf5") and not _installed("h5py"):
+        return "HDF5 result files need h5py (pip install h5py); use a .npz file"
+    if name in ("modes", "nodal_lines") and options.get("render") and not _installed("pyvista"):
+        return f"{name}.render needs pyvista (pip install 'slabmodes[render]')"
+    return None
 
 
 def needs(scene) -> dict:
@@ -84,8 +45,8 @@ def needs(scene) -> dict:
         :mod:`slabmodes.io.bandplot` from the bulk D(k) alone, only when asked.
     """
     o = scene.outputs
-    classify = scene.classify or ("band_plot" in o and o["band_plot"]["color_by"] == "class")
-    weights = (("band_plot" in o and o["band_plot"]["color_by"] != "none")
+    classify = scene.classify or ("band_plot" in o and o["band_plot"]["colour_by"] == "class")
+    weights = (("band_plot" in o and o["band_plot"]["colour_by"] != "none")
                or "localization_table" in o
                or ("result" in o and o["result"]["weights"]) or classify)
     # The spectral map is the semi-infinite surface's (Green's function): it needs no slab solve.
@@ -105,16 +66,6 @@ def per_slab_names(file: str, labels: list[str]) -> list[str]:
         return [file]
     p = Path(file)
     return [str(p.with_name(f"{p.stem}-{_slug(lab)}{p.suffix}")) for lab in labels]
-
-
-def _metadata(ctx) -> dict:
-    from .. import __version__
-
-    s = ctx.scene
-    return {"scene": s.name, "source": s.source, "slabmodes_version": __version__, "model": s.model.to_dict(),
-            "window_khz": s.window_khz, "backend": s.backend, "surface_layers": s.surface_layers,
-            "units": {"k_pi_over_a": "pi/a", "frequencies_hz": "Hz", "weight_top": "1", "weight_bottom": "1",
-                      "residuals": "1", "distance_pi_over_a": "pi/a", "vectors": "m (u) and rad (w), M-orthonormal"}}
 
 
 # ----------------------------------------------------------------------------- writers
@@ -139,7 +90,7 @@ def write_band_plot(ctx, options: dict, folder: Path) -> list[Path]:
         fig = bandplot.bulk_figure(ctx.scene.model, ctx.scene.bulk_path, title=ctx.scene.description or None)
         return [bandplot.write(path, fig)]
     # "class" draws the classification markers of Bands.extra over the automatic colouring.
-    colour = "auto" if options["color_by"] == "class" else options["color_by"]
+    colour = "auto" if options["colour_by"] == "class" else options["colour_by"]
     figures = []
     for label, bands in ctx.bands.items():
         title = (f"{label}: " if label else "") + f"N = {bands.layers}, top {bands.top}, bottom {bands.bottom}"
@@ -160,12 +111,13 @@ def write_result(ctx, options: dict, folder: Path) -> list[Path]:
     from ..io import save_result
 
     if ctx.scene.is_bulk:
+        from ..io import BulkBands
+
         kp = ctx.scene.bulk_path
-        path = folder / options["file"]
-        np.savez(path, k_pi_over_a=kp.k_pi_over_a, distance_pi_over_a=kp.distance,
-                 frequencies_hz=ctx.bulk_frequencies_hz, tick_distance=kp.tick_distance,
-                 tick_labels=np.array(kp.tick_labels), metadata_json=json.dumps(_metadata(ctx)))
-        return [path]
+        bulk = BulkBands(k_pi_over_a=kp.k_pi_over_a, distance_pi_over_a=kp.distance,
+                         tick_distance_pi_over_a=kp.tick_distance, tick_labels=tuple(kp.tick_labels),
+                         frequencies_hz=ctx.bulk_frequencies_hz, model=ctx.scene.model.to_dict())
+        return [save_result(folder / options["file"], bulk)]
     written = []
     for name, (label, b) in zip(per_slab_names(options["file"], list(ctx.bands)), ctx.bands.items()):
         if not options["weights"]:
@@ -222,13 +174,6 @@ def write_modes(ctx, options: dict, folder: Path) -> list[Path]:
     return written
 
 
-def _tick_label(name: str) -> str:
-    """``"Γ̄"`` as mathtext (combining macrons render badly in matplotlib)."""
-    bar = name.endswith("\u0304")
-    core = name.rstrip("\u0304").replace("Γ", r"\Gamma")
-    return rf"$\bar{{{core}}}$" if bar else (rf"${core}$" if core else "")
-
-
 def spectral_map(scene, options: dict):
     """``(frequencies_hz (n_f,), A (n_k, n_f) in 1/Hz)`` of the semi-infinite surface along the scene's k-points."""
     from ..analysis import spectral_function
@@ -242,33 +187,19 @@ def spectral_map(scene, options: dict):
 
 
 def write_spectral_map(ctx, options: dict, folder: Path) -> list[Path]:
-    """A(k∥, f) of the semi-infinite surface as a log-scale map (PNG/PDF) and its data (NPZ)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    """A(k∥, f) of the semi-infinite surface as a log-scale map (PNG/PDF) and its result file (SpectralMap)."""
+    from ..io import SpectralMap, bandplot, save_result
+    from ..io._figures import spectral_figure
 
     f_hz, A = ctx.spectral
     kp = ctx.scene.k_path
-    per_khz = A * 1e3  # 1/kHz
-    fig = Figure(figsize=(5.0, 4.6))
-    FigureCanvasAgg(fig)
-    ax = fig.add_subplot()
-    floor = max(per_khz.max(initial=0.0) * 1e-6, np.finfo(float).tiny)
-    mesh = ax.pcolormesh(kp.distance, f_hz / 1e3, np.log10(np.maximum(per_khz, floor)).T, shading="nearest",
-                         cmap="magma", rasterized=True)
-    fig.colorbar(mesh, ax=ax, label="log10 A (1/kHz)")
-    ax.set_xticks(kp.tick_distance, [_tick_label(t) for t in kp.tick_labels])
-    ax.set_ylabel("Frequency (kHz)")
-    ax.set_title(f"surface spectral function, {options['side']} {options['termination']} "
-                 f"(η = {options['broadening_khz']:g} kHz)", fontsize=9)
-    path = folder / options["file"]
-    fig.savefig(path, dpi=200)
-    data = folder / options["data"]
-    np.savez(data, k_pi_over_a=ctx.scene.k_pi_over_a, distance_pi_over_a=kp.distance, frequencies_hz=f_hz,
-             spectral_function_per_hz=A,
-             metadata_json=json.dumps(dict(_metadata(ctx), termination=options["termination"], side=options["side"],
-                                           broadening_khz=options["broadening_khz"],
-                                           units={"spectral_function_per_hz": "1/Hz", "frequencies_hz": "Hz",
-                                                  "k_pi_over_a": "pi/a"})))
+    result = SpectralMap(k_pi_over_a=ctx.scene.k_pi_over_a, distance_pi_over_a=kp.distance,
+                         tick_distance_pi_over_a=kp.tick_distance, tick_labels=tuple(kp.tick_labels),
+                         frequencies_hz=f_hz, spectral_function_per_hz=A, termination=options["termination"],
+                         side=options["side"], broadening_khz=options["broadening_khz"],
+                         model=ctx.scene.model.to_dict())
+    data = save_result(folder / options["data"], result)
+    path = bandplot.write(folder / options["file"], spectral_figure(result))
     return [path, data]
 
 
@@ -279,7 +210,9 @@ def write_nodal_lines(ctx, options: dict, folder: Path) -> list[Path]:
     doc = dict(report.to_dict(), scene=ctx.scene.name, model=ctx.scene.model.to_dict())
     path.write_text(json.dumps(doc, indent=1, default=float), encoding="utf-8")
     table = folder / options["table"]
-    table.write_text(report.table() + "\n", encoding="utf-8")
+    from ..io.nodal_report import report_table
+
+    table.write_text(report_table(report) + "\n", encoding="utf-8")
     written = [path, table]
     if report.rings:
         from ..io import nodal_plots
@@ -329,7 +262,7 @@ def write_response(ctx, options: dict, folder: Path) -> list[Path]:
 
     out = folder / options["folder"]
     out.mkdir(parents=True, exist_ok=True)
-    written, arrays = [], {}
+    written, tags, frequencies_hz, maps = [], [], [], []
     a = ctx.scene.model.lattice_constant
     for label, responses in ctx.responses.items():
         for r in responses:
@@ -346,18 +279,18 @@ def write_response(ctx, options: dict, folder: Path) -> list[Path]:
                 vtu = out / f"{tag}.vtu"
                 write_field_vtu(r, vtu)
                 written.append(vtu)
-            key = tag.replace(".", "p").replace("-", "_")
-            arrays[f"displacement_map_m__{key}"] = r.displacement_map()
-            arrays[f"rotation_map_rad__{key}"] = r.rotation_map()
-            arrays[f"profile__{key}"] = depth.profile
+            tags.append(tag.replace(".", "p").replace("-", "_"))
+            frequencies_hz.append(r.frequency_hz)
+            maps.append((r.displacement_map(), r.rotation_map(), depth.profile))
             ctx.response_summary.append(
                 f"{label or 'slab'} at {r.frequency_khz:.3f} kHz: surface share {share:.3f}, centroid depth "
                 f"{depth.centroid_depth_m / a:.2f} a, residual {r.residual:.1e}")
-    data = folder / options["data"]
-    np.savez(data, **arrays, metadata_json=json.dumps(dict(_metadata(ctx), response=options,
-                                                           units={"displacement_map_m": "m",
-                                                                  "rotation_map_rad": "rad", "profile": "1"})))
-    return written + [data]
+    from ..io import FieldMaps, save_result
+
+    fields = FieldMaps(tags=tuple(tags), frequencies_hz=np.array(frequencies_hz, dtype=float),
+                       displacement_maps_m=tuple(m[0] for m in maps), rotation_maps_rad=tuple(m[1] for m in maps),
+                       profiles=tuple(m[2] for m in maps), model=ctx.scene.model.to_dict(), options=dict(options))
+    return written + [save_result(folder / options["data"], fields)]
 
 
 WRITERS = {"response": write_response, "nodal_lines": write_nodal_lines, "spectral_map": write_spectral_map, "band_plot": write_band_plot, "result": write_result, "localization_table": write_localization_table,

@@ -1,0 +1,107 @@
+"""One figure per result kind, so every saved result file can be drawn again without computing (private)."""
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import ParameterError
+from ..units import KHZ
+from ._kinds import BulkBands, FieldMaps, SpectralMap
+
+__all__ = ["result_figure", "spectral_figure", "field_maps_figure"]
+
+
+def _figure(figsize):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=figsize)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def spectral_figure(result: SpectralMap, *, ylim_khz=None, title: str | None = None):
+    """A(k∥, f) as a log-scale map along the path (or A(f) at a single k∥), poles as dots or lines."""
+    from .bandplot import _tick_label
+
+    f_khz = result.frequencies_hz / KHZ
+    per_khz = result.spectral_function_per_hz * KHZ
+    fig = _figure((5.6, 4.4))
+    ax = fig.add_subplot()
+    poles = result.surface_state_k_index, result.surface_state_frequency_hz
+    if len(result.k_pi_over_a) > 1:
+        floor = max(per_khz.max(initial=0.0) * 1e-6, np.finfo(float).tiny)
+        mesh = ax.pcolormesh(result.distance_pi_over_a, f_khz, np.log10(np.maximum(per_khz, floor)).T,
+                             shading="nearest", cmap="magma", rasterized=True)
+        fig.colorbar(mesh, ax=ax, label="log10 A (1/kHz)")
+        if poles[0] is not None and len(poles[0]):
+            ax.plot(result.distance_pi_over_a[poles[0]], poles[1] / KHZ, ".", ms=2, color="cyan",
+                    label="surface states (poles)")
+            ax.legend(loc="lower left", fontsize=7)
+        ax.set_xticks(result.tick_distance_pi_over_a, [_tick_label(t) for t in result.tick_labels])
+        ax.set_xlim(result.distance_pi_over_a[0], result.distance_pi_over_a[-1])
+        ax.set_ylabel("Frequency (kHz)")
+        if ylim_khz is not None:
+            ax.set_ylim(*ylim_khz)
+    else:
+        ax.semilogy(f_khz, np.maximum(per_khz[0], np.finfo(float).tiny), lw=0.8)
+        if result.band_min_hz is not None:
+            for lo, hi in zip(result.band_min_hz[0], result.band_max_hz[0]):
+                ax.axvspan(lo / KHZ, hi / KHZ, color="0.85", lw=0)
+        if poles[1] is not None:
+            for p in poles[1]:
+                ax.axvline(p / KHZ, color="C3", lw=0.6)
+        ax.set_xlabel("Frequency (kHz)")
+        ax.set_ylabel("A (1/kHz)")
+        ax.set_xlim(*(ylim_khz if ylim_khz is not None else (f_khz[0], f_khz[-1])))
+    ax.set_title(title or f"surface spectral function, {result.side} {result.termination} "
+                          f"(η = {result.broadening_khz:g} kHz)", fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def field_maps_figure(result: FieldMaps, *, ylim_khz=None, title: str | None = None):
+    """``|u|`` of every saved driven field, one panel per (slab, frequency), in units of a."""
+    if ylim_khz is not None:
+        raise ParameterError("--ylim does not apply to field maps")
+    n = max(len(result.tags), 1)
+    fig = _figure((11.0, 0.6 + 2.2 * n))
+    for i, (tag, u) in enumerate(zip(result.tags, result.displacement_maps_m)):
+        ax = fig.add_subplot(n, 1, i + 1)
+        # Sites are a/2 apart in x and z.
+        extent = (-0.25, (u.shape[1] - 0.5) / 2, -0.25, (u.shape[0] - 0.5) / 2)
+        im = ax.imshow(u, origin="lower", extent=extent, aspect="auto", cmap="inferno", interpolation="nearest")
+        fig.colorbar(im, ax=ax, label="|u| (m)")
+        ax.set_title(tag, fontsize=9)
+        ax.set_ylabel("z / a")
+    if result.tags:
+        fig.axes[-2 if len(fig.axes) > 1 else -1].set_xlabel("x / a")
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def result_figure(result, *, ylim_khz=None, title: str | None = None, **options):
+    """The figure of any result kind but Modes; ``options`` go to :func:`bandplot.bands_figure` for Bands."""
+    from ..model import GranularModel
+    from ..solvers import Bands, Modes
+    from . import bandplot
+
+    if isinstance(result, Bands):
+        return bandplot.bands_figure(result, ylim_khz=ylim_khz, title=title, **options)
+    if options:
+        raise ParameterError(f"options {sorted(options)} apply to slab bands only, not to {type(result).__name__}")
+    if isinstance(result, BulkBands):
+        fig = bandplot.bulk_figure(GranularModel.from_dict(result.model), result.path,
+                                   frequencies_hz=result.frequencies_hz,
+                                   **({"title": title} if title else {}))
+        if ylim_khz is not None:
+            fig.axes[0].set_ylim(*ylim_khz)
+        return fig
+    if isinstance(result, SpectralMap):
+        return spectral_figure(result, ylim_khz=ylim_khz, title=title)
+    if isinstance(result, FieldMaps):
+        return field_maps_figure(result, ylim_khz=ylim_khz, title=title)
+    if isinstance(result, Modes):
+        raise ParameterError("a Modes file holds mode shapes, not bands: draw one with 'slabmodes export --from FILE'")
+    raise ParameterError(f"cannot draw {type(result).__name__}")
