@@ -4,12 +4,13 @@ import json
 import numpy as np
 import pytest
 
-from slabmodes.analysis import _nodal_core as core
-from slabmodes.analysis._nodal_symmetry import axis_rotations, fold_to_zone
 from slabmodes.analysis.nodal import (DEGENERACY_RTOL, MIRROR_PLANES, NodalReport, classify_ring, find_offplane_rings,
-                                      find_plane_rings, ring_berry_phases)
+                                      find_plane_rings, fold_to_zone, ring_berry_phases)
+from slabmodes.analysis.nodal import _core as core  # kernel tests reach the private kernels directly
+from slabmodes.analysis.nodal._symmetry import axis_rotations
 from slabmodes.assembly import bulk_modes
 from slabmodes.cli import main
+from slabmodes.io.nodal_report import report_table
 from slabmodes.model import GranularModel
 
 # the default grid: coarser ones merge the small rings around Σ into the Γ ring at chain points
@@ -17,10 +18,16 @@ SPACING = 0.025
 
 
 @pytest.fixture(scope="module")
-def plane_rings():
-    """Rings of both mirror planes (frozen dataclasses; computed once for the module)."""
+def _plane_rings_once():
+    """Rings of both mirror planes, computed once for the module (read-only rings, in tuples)."""
     model = GranularModel()
-    return {name: find_plane_rings(model, name, spacing=SPACING)[0] for name in MIRROR_PLANES}
+    return {name: tuple(find_plane_rings(model, name, spacing=SPACING)[0]) for name in MIRROR_PLANES}
+
+
+@pytest.fixture
+def plane_rings(_plane_rings_once):
+    """A fresh dict of fresh lists per test; the rings themselves are frozen, with read-only arrays."""
+    return {name: list(rings) for name, rings in _plane_rings_once.items()}
 
 
 def test_every_point_is_degenerate(plane_rings):
@@ -87,7 +94,7 @@ def test_berry_phase_is_pi_on_linking_loops_and_zero_elsewhere(plane_rings):
     rings = [r for r in plane_rings["(001)"] + plane_rings["(110)"] if r.closed]
     lines = 0
     for ring in rings:
-        classify_ring(model, ring)
+        ring = classify_ring(model, ring)
         b = ring_berry_phases(model, ring)
         if ring.kind == "line":
             lines += 1
@@ -123,7 +130,7 @@ def test_offplane_ring_near_111_plane(plane_rings):
     assert rings
     ring = rings[0]
     assert ring.closed
-    assert ring.info["angle_to_111_deg"] < 5.0
+    assert ring.angle_to_111_deg < 5.0
     f = bulk_modes(model, ring.k_pi_over_a)
     n = ring.lower_band - 1
     rows = np.arange(len(f))
@@ -138,7 +145,7 @@ def test_report_json_and_table(plane_rings):
     doc = json.loads(json.dumps(report.to_dict(), allow_nan=False))
     assert len(doc["rings"]) == len(rings)
     assert all(r["max_gap_relative"] <= DEGENERACY_RTOL for r in doc["rings"])
-    assert "(001)" in report.table()
+    assert "(001)" in report_table(report)
 
 
 def test_vtk_round_trip_and_plane_plot(plane_rings, tmp_path):

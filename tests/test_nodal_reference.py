@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 
 from slabmodes.analysis.nodal import MIRROR_PLANES, find_nodal_rings, find_offplane_rings, find_plane_rings
+from slabmodes.io.nodal_report import report_table
 from slabmodes.model import GranularModel
 
 REFERENCE = Path(__file__).parent / "data" / "nodal_reference.json.gz"
@@ -30,21 +31,34 @@ RTOL, ATOL = 1e-9, 1e-12
 
 
 def _ring(r) -> dict:
-    info = r.info
     return {"plane": r.plane, "closed": bool(r.closed),
             "sectors": None if r.sectors is None else [int(x) for x in r.sectors],
             "k_pi_over_a": r.k_pi_over_a.tolist(), "frequency_khz": r.frequency_khz.tolist(),
             "gap_relative": r.gap_relative.tolist(), "lower_band": [int(x) for x in r.lower_band],
-            "kind": r.kind, "winding": r.winding.tolist(),
-            "sheet_fraction": info.get("sheet_fraction"), "normal": info.get("normal"),
-            "family": info.get("family"), "copies_in_zone": info.get("copies_in_zone"),
-            "radius_range": info.get("radius_range"), "angle_to_111_deg": info.get("angle_to_111_deg"),
-            "joined_from": info.get("joined_from"), "grid_spacing": info.get("grid_spacing"),
-            "trace_step": info.get("trace_step"), "about": info.get("about")}
+            "kind": r.kind, "winding": r.winding.tolist(), "sheet_fraction": r.sheet_fraction,
+            "normal": None if r.normal is None else r.normal.tolist(), "family": r.family,
+            "copies_in_zone": r.copies_in_zone,
+            "radius_range": None if r.radius_range is None else list(r.radius_range),
+            "angle_to_111_deg": r.angle_to_111_deg, "joined_from": list(r.joined_from) or None}
+
+
+#: Keys of the reference's ring records that echoed search settings in the old ``info`` dict (the grid
+#: spacing of plane rings, the trace step of off-plane rings, "about": "L" of the face ring): settings,
+#: not results, and no longer stored on the ring.
+_SETTINGS_ECHOED = ("grid_spacing", "trace_step", "about")
+
+
+def _without_settings(doc):
+    if isinstance(doc, dict):
+        return {key: _without_settings(value) for key, value in doc.items()
+                if not (key in _SETTINGS_ECHOED and "k_pi_over_a" in doc and "lower_band" in doc)}
+    if isinstance(doc, list):
+        return [_without_settings(x) for x in doc]
+    return doc
 
 
 def _report(report) -> dict:
-    return {"to_dict": report.to_dict(), "table": report.table(), "rings": [_ring(r) for r in report.rings]}
+    return {"to_dict": report.to_dict(), "table": report_table(report), "rings": [_ring(r) for r in report.rings]}
 
 
 def _plane_and_offplane(model) -> tuple[dict, dict]:
@@ -96,7 +110,7 @@ def _assert_same(new, ref, where="") -> None:
 def reference() -> dict:
     """Read-only: JSON data loaded once (each test compares, none modifies it)."""
     with gzip.open(REFERENCE, "rt", encoding="utf-8") as fh:
-        return json.load(fh)
+        return _without_settings(json.load(fh))
 
 
 @pytest.mark.parametrize("case", ["default", "planes_only"])

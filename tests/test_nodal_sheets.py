@@ -6,23 +6,32 @@ Berry phases, contacts that lie on both rings, and a census in which every grid 
 gap is accounted for.
 """
 import json
+from copy import deepcopy
 
 import numpy as np
 import pytest
 from scipy.optimize import minimize_scalar
 
-from slabmodes.analysis import _nodal_core as core
-from slabmodes.analysis._nodal_symmetry import axis_rotations, fold_to_zone, high_symmetry_segments
-from slabmodes.analysis.nodal import (DEGENERACY_RTOL, L_POINT, NodalRing, _distance_to_polyline, find_nodal_rings,
-                                      ring_copies)
+from slabmodes.analysis.nodal import (DEGENERACY_RTOL, L_POINT, NodalRing, find_nodal_rings, fold_to_zone,
+                                      high_symmetry_segments, ring_copies)
+from slabmodes.analysis.nodal import _core as core, _sheets  # kernel tests reach the private kernels directly
+from slabmodes.analysis.nodal._grid import distance_to_polyline
+from slabmodes.analysis.nodal._symmetry import axis_rotations
 from slabmodes.assembly import bulk_dynamical_matrix, bulk_modes
+from slabmodes.io.nodal_report import report_table
 from slabmodes.model import GranularModel
 
 
 @pytest.fixture(scope="module")
-def report():
-    """The default search (paper's parameters, 140-160 kHz); frozen results, computed once (about 6 s)."""
+def _report_once():
+    """The default search (paper's parameters, 140-160 kHz), computed once for the module (about 6 s)."""
     return find_nodal_rings()
+
+
+@pytest.fixture
+def report(_report_once):
+    """A deep copy per test: rings and chain points are frozen, but the census and junctions are dicts."""
+    return deepcopy(_report_once)
 
 
 def _relative_gap(model, k, lower_band_1based):
@@ -80,9 +89,9 @@ def test_sheet_is_a_surface_and_a_line_is_not(report):
         assert ok.all()
         gap, _ = _relative_gap(model, k, np.full(len(k), 5))
         assert np.all(gap <= 1e-12)  # exact crossings on a 2D set, not an avoided one
-    assert np.all(core.coupling_ratio(model, ring.k_pi_over_a, ring.lower_band - 1) < core.SHEET_RATIO)
+    assert np.all(_sheets.coupling_ratio(model, ring.k_pi_over_a, ring.lower_band - 1) < _sheets.SHEET_RATIO)
     line = next(r for r in report.rings if r.plane == "off-plane")
-    assert np.all(core.coupling_ratio(model, line.k_pi_over_a, line.lower_band - 1) > 1e-3)
+    assert np.all(_sheets.coupling_ratio(model, line.k_pi_over_a, line.lower_band - 1) > 1e-3)
 
 
 def test_berry_phases_quantised_or_honestly_undefined(report):
@@ -121,7 +130,7 @@ def test_every_contact_is_degenerate_and_on_both_rings(report):
         assert report.window_khz[0] <= f[0] / 1e3 <= report.window_khz[1]
         for index in c.rings:
             ring = report.rings[index]
-            d = min(_distance_to_polyline(c.k_pi_over_a[None], copy.k_pi_over_a, copy.closed)[0]
+            d = min(distance_to_polyline(c.k_pi_over_a[None], copy.k_pi_over_a, copy.closed)[0]
                     for copy in ring_copies(ring))
             assert d <= ring.trace_step, (c, index)
         if c.line:
@@ -155,7 +164,7 @@ def test_line_crossings_are_accidental_degeneracies(report):
 def test_open_arcs_are_joined_into_a_closed_curve(report):
     model = GranularModel()
     assert not [r for r in report.rings if not r.closed]  # no arcs left
-    joined = [r for r in report.rings if "joined_from" in r.info]
+    joined = [r for r in report.rings if r.joined_from]
     assert joined
     for ring in joined:
         k = ring.k_pi_over_a
@@ -207,7 +216,7 @@ def test_report_json_is_strict(report):
     kinds = {r["kind"] for r in doc["rings"]}
     assert {"line", "sheet section"} <= kinds
     assert all(c["band_pair"] and len(c["distance_to_rings_pi_over_a"]) == 2 for c in doc["ring_contacts"])
-    assert "(111) face" in report.table()
+    assert "(111) face" in report_table(report)
     assert isinstance(NodalRing, type)
 
 
@@ -243,7 +252,7 @@ def test_no_second_line_of_bands_4_5_near_the_111_face(report):
     """
     from scipy.spatial import cKDTree
 
-    from slabmodes.analysis._nodal_symmetry import point_group
+    from slabmodes.analysis.nodal import point_group
 
     model = GranularModel()
     h = 0.02

@@ -26,6 +26,7 @@ def add_arguments(parser):
 
 def run(args) -> int:
     from ..analysis.nodal import find_nodal_rings
+    from ..io.nodal_report import report_table
 
     model = model_from_args(args)
     if args.output:
@@ -38,7 +39,7 @@ def run(args) -> int:
     if args.json:
         print_json(doc)
     else:
-        print(report.table())
+        print(report_table(report))
         if args.output:
             for name in doc["files"]:
                 print(f"wrote {name}")
@@ -49,13 +50,14 @@ def _write_outputs(folder: Path, report, doc: dict, *, render: bool) -> list[str
     """Every file is written to a temporary name and renamed: nothing half-done is left."""
     from ..io import nodal_plots
     from ..io._common import atomic_path
+    from ..io.nodal_report import report_table
 
     written = []
     with atomic_path(folder / "nodal.json") as tmp:
         tmp.write_text(json.dumps(doc, allow_nan=False, default=float) + "\n")
     written.append(str(folder / "nodal.json"))
     with atomic_path(folder / "nodal.txt") as tmp:
-        tmp.write_text(report.table() + "\n")
+        tmp.write_text(report_table(report) + "\n")
     written.append(str(folder / "nodal.txt"))
     if report.rings:
         written.append(str(nodal_plots.write_vtk(folder / "rings.vtu", report)))

@@ -36,7 +36,7 @@ def _polylines(copies):
     segment crosses the zone's interior.  A closed curve that never jumps
     repeats its first point at the end of its cell.
     """
-    from ..analysis._nodal_symmetry import fold_to_zone
+    from ..analysis.nodal import fold_to_zone
 
     points, freq, ring_id, cells = [], [], [], []
     start = 0
@@ -94,7 +94,7 @@ def write_vtk(path, report, *, overwrite: bool = True) -> Path:
 def write_render(path, report, *, window_size=(1400, 1200), colormap: str = "viridis",
                  overwrite: bool = True) -> Path:
     """Off-screen 3D PNG of the nodal chains inside the FCC zone wireframe, coloured by frequency."""
-    from ..analysis._nodal_symmetry import zone_wireframe
+    from ..analysis.nodal import zone_wireframe
     from .render import _pyvista
 
     path = check_suffix(path, (".png",), "nodal-chain render")
@@ -124,7 +124,7 @@ def write_render(path, report, *, window_size=(1400, 1200), colormap: str = "vir
 
 def _plane_zone_section(plane) -> np.ndarray:
     """Boundary of the zone cross-section of a plane through Γ in (u, v), shape=(n, 2)."""
-    from ..analysis._nodal_symmetry import in_zone
+    from ..analysis.nodal import in_zone
 
     phi = np.linspace(0, 2 * np.pi, 721)
     r = np.linspace(0, 3.5, 3501)

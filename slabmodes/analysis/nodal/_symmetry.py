@@ -1,4 +1,4 @@
-"""FCC point group, Brillouin zone and high-symmetry lines for the nodal finder (private)."""
+"""FCC point group, Brillouin zone and high-symmetry lines for the nodal finder (private; the bottom layer)."""
 from __future__ import annotations
 
 import itertools
@@ -6,7 +6,7 @@ import itertools
 import numpy as np
 from numpy.typing import NDArray
 
-from ..lattice import FCC_POINTS_PI_OVER_A, reciprocal_vectors
+from ...lattice import FCC_POINTS_PI_OVER_A, reciprocal_vectors
 
 
 def point_group() -> NDArray[np.float64]:
@@ -38,8 +38,15 @@ def _lattice_translations(n: int = 2) -> NDArray:
     return m @ b
 
 
+#: Reciprocal-lattice vectors with integer coordinates |m_i| <= 2: enough to fold any point of the
+#: searched regions (|k| < 6 pi/a) into the first zone and to hold every G with |G| < 4.5 pi/a.
 _G = _lattice_translations(2)
 _G_NORM2 = np.einsum("gi,gi->g", _G, _G)
+
+
+def lattice_translations(max_norm: float) -> NDArray:
+    """The stored reciprocal-lattice vectors with ``|G| < max_norm`` (pi/a), shape=(g, 3)."""
+    return _G[np.linalg.norm(_G, axis=1) < max_norm]
 
 
 def axis_rotations() -> tuple[NDArray, NDArray, NDArray]:

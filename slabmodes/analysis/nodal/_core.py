@@ -1,8 +1,8 @@
 """Numerical kernels of the nodal-line finder (private).
 
 Everything works on the real-gauge, mass-scaled bulk matrix ``D(k)`` of
-:func:`slabmodes.assembly.bulk_dynamical_matrix` (real symmetric, PHYSICS.md
-section 7), with eigenvalues ``omega^2``.  Degeneracies are located on
+:func:`slabmodes.assembly.bulk_dynamical_matrix` (real symmetric), with
+eigenvalues ``omega^2``.  Degeneracies are located on
 ``omega^2`` differences, which are smooth where the frequency differences are;
 the tolerance is checked on frequencies at the end.
 
@@ -24,14 +24,28 @@ import functools
 import numpy as np
 from numpy.typing import NDArray
 
-from ..assembly import bulk_dynamical_matrix
-from ..units import omega2_to_hz
+from ...assembly import bulk_dynamical_matrix
+from ...units import omega2_to_hz
+from ._symmetry import fold_to_zone
 
 #: Finite-difference step (pi/a) of dD/dk.  D is a trigonometric polynomial with
 #: frequencies pi*|d| <= pi/sqrt(2); central differences err by ~ (pi h)^2 / 6 ~ 2e-11
 #: relative at h = 1e-6, while rounding costs ~ eps / h ~ 2e-10: far below what
 #: Newton needs (its residual is evaluated exactly, the derivative only steers).
 _FD_STEP = 1e-6
+#: Newton iterations stop at ``rtol``; a point is accepted at ``ACCEPT_FACTOR * rtol``, so that the
+#: last step's rounding (a few ulp of omega^2 times the condition of the root) does not reject it.
+ACCEPT_FACTOR = 1e3
+#: Guard of a division whose numerator is then zero too (a zero-length step or gradient).
+_TINY = 1e-300
+#: Newton steps of the plane projection are capped at twice the default grid spacing (pi/a): a
+#: longer step means the point left the basin of the contour it started on.
+_PLANE_STEP_CAP = 0.05
+#: Singular values of the (dz, dx) Jacobian below this fraction of the largest are dropped in the
+#: pseudo-inverse: far above the finite-difference noise of a sheet's vanishing row (about 1e-10).
+_PINV_CUTOFF = 1e-8
+#: Frequencies below 1 Hz (the acoustic zero modes at Γ) are not divided by in relative gaps.
+_FREQUENCY_FLOOR_HZ = 1.0
 
 
 @functools.lru_cache(maxsize=16)
@@ -44,8 +58,8 @@ def _real_blocks(model) -> tuple[NDArray, NDArray, NDArray, NDArray]:
     assembly.  Taken from :func:`bulk_dynamical_matrix` itself (at k = 0 and at
     phases of a quarter turn), so both agree to rounding (tested).
     """
-    from ..assembly._bonds import bond_blocks, mass_diagonal
-    from ..assembly.bulk import BULK_GAUGE
+    from ...assembly._bonds import bond_blocks, mass_diagonal
+    from ...assembly.bulk import BULK_GAUGE
 
     bonds, k_self, k_pair = bond_blocks(model)
     scale = BULK_GAUGE / np.sqrt(mass_diagonal(model))
@@ -125,7 +139,7 @@ def degenerate_pair(model, k: NDArray, frequency_hz: NDArray | None = None) -> t
     """
     f = omega2_to_hz(np.linalg.eigvalsh(dynamical(model, k)))
     # zero modes at Gamma make the relative gap of bands 0-2 meaningless; they are never nodal lines
-    gaps = np.diff(f, axis=1) / np.maximum(np.abs(f[:, :-1]), 1.0)
+    gaps = np.diff(f, axis=1) / np.maximum(np.abs(f[:, :-1]), _FREQUENCY_FLOOR_HZ)
     if frequency_hz is None:
         n = np.argmin(gaps, axis=1)
     else:
@@ -197,14 +211,14 @@ def refine_plane_crossings(model, k0: NDArray, e1: NDArray, e2: NDArray, even: N
         step = np.where(norm2 > 0, g / np.where(norm2 > 0, norm2, 1.0), 0.0)[:, None] * grad
         # a Newton step longer than the grid spacing means the point left the basin: cap it
         length = np.linalg.norm(step, axis=1)
-        cap = np.minimum(1.0, 0.05 / np.maximum(length, 1e-300))
+        cap = np.minimum(1.0, _PLANE_STEP_CAP / np.maximum(length, _TINY))
         step = np.where(converged[:, None], 0.0, step * cap[:, None])
         k = k - step @ directions
         if converged.all():
             break
     lam_e, _ = sector_eigen(model, k, even)
     lam_o, _ = sector_eigen(model, k, odd)
-    converged = np.abs(lam_e[:, i_even] - lam_o[:, j_odd]) <= 1e3 * rtol * np.abs(lam_e[:, i_even])
+    converged = np.abs(lam_e[:, i_even] - lam_o[:, j_odd]) <= ACCEPT_FACTOR * rtol * np.abs(lam_e[:, i_even])
     return k, converged
 
 
@@ -288,7 +302,7 @@ def refine_line_point(model, k0: NDArray, lower_band: int, reference: NDArray | 
             step *= max_step / length
         k = k + step
     d, _, frame = d_vector(model, k, lower_band, frame)
-    return k, frame, bool(np.hypot(*d) <= 1e3 * rtol * abs(dynamical(model, k[None])[0].trace()) / 6.0)
+    return k, frame, bool(np.hypot(*d) <= ACCEPT_FACTOR * rtol * abs(dynamical(model, k[None])[0].trace()) / 6.0)
 
 
 def refine_degenerate_points(model, k0: NDArray, lower_band: NDArray, *, rtol: float = 1e-13,
@@ -318,7 +332,7 @@ def refine_degenerate_points(model, k0: NDArray, lower_band: NDArray, *, rtol: f
     converged = np.zeros(len(k), dtype=bool)
     for _ in range(iterations):
         D = dynamical(model, k)
-        lam, new_frame = _pair_frames(D, band)
+        lam, new_frame = pair_frames(D, band)
         frame = new_frame if frame is None else _procrustes(new_frame, frame)
         h = np.einsum("nia,nij,njb->nab", frame, D, frame)
         d = np.stack([0.5 * (h[:, 0, 0] - h[:, 1, 1]), h[:, 0, 1]], axis=1)
@@ -329,10 +343,10 @@ def refine_degenerate_points(model, k0: NDArray, lower_band: NDArray, *, rtol: f
         dh = np.einsum("nia,nmij,njb->nmab", frame, dynamical_gradient(model, k), frame)
         jac = np.stack([0.5 * (dh[:, :, 0, 0] - dh[:, :, 1, 1]), dh[:, :, 0, 1]], axis=1)  # (n, 2, 3)
         u, sv, vt = np.linalg.svd(jac, full_matrices=False)
-        inv = np.where(sv > 1e-8 * sv[:, :1], 1.0 / np.where(sv > 0, sv, 1.0), 0.0)
+        inv = np.where(sv > _PINV_CUTOFF * sv[:, :1], 1.0 / np.where(sv > 0, sv, 1.0), 0.0)
         step = -np.einsum("nai,na,nba,nb->ni", vt, inv, u, d)
         length = np.linalg.norm(step, axis=1)
-        step *= np.minimum(1.0, max_step / np.maximum(length, 1e-300))[:, None]
+        step *= np.minimum(1.0, max_step / np.maximum(length, _TINY))[:, None]
         k = np.where(converged[:, None], k, k + step)
     del rows
     return k, converged
@@ -342,6 +356,19 @@ def line_tangent(jacobian: NDArray) -> NDArray:
     """Unit tangent ``grad dz x grad dx`` of a PT nodal line, shape=(3,)."""
     t = np.cross(jacobian[0], jacobian[1])
     return t / np.linalg.norm(t)
+
+
+#: A corrected point that moved more than twice or less than a fifth of the predicted step jumped to
+#: another branch (or stalled): the step is halved.
+_MOVE_MAX, _MOVE_MIN = 2.0, 0.2
+#: Halving stops at step/64 (3e-4 pi/a at the default step): below that the line is not followed.
+_MIN_STEP_DIVISOR = 64
+#: Tangents of consecutive points must agree to 26 degrees (cos 0.9), else the step is halved.
+_BEND_COS_MIN = 0.9
+#: After a successful step the step grows by half, back to the requested one.
+_STEP_GROWTH = 1.5
+#: The curve closes when, after 4 steps of travel, a point comes within 3/4 step of the start.
+_CLOSE_AFTER_STEPS, _CLOSE_WITHIN_STEP = 4, 0.75
 
 
 def trace_line(model, start: NDArray, lower_band: int, *, step: float = 0.02, max_points: int = 4000,
@@ -366,8 +393,8 @@ def trace_line(model, start: NDArray, lower_band: int, *, step: float = 0.02, ma
         predicted = points[-1] + h * tangent
         k_new, frame_new, ok = refine_line_point(model, predicted, lower_band, frame, max_step=0.5 * h)
         moved = np.linalg.norm(k_new - points[-1])
-        if not ok or moved > 2.0 * h or moved < 0.2 * h:
-            if h < step / 64:
+        if not ok or moved > _MOVE_MAX * h or moved < _MOVE_MIN * h:
+            if h < step / _MIN_STEP_DIVISOR:
                 return np.array(points), False
             h *= 0.5
             continue
@@ -375,64 +402,28 @@ def trace_line(model, start: NDArray, lower_band: int, *, step: float = 0.02, ma
         new_tangent = line_tangent(jac)
         if new_tangent @ tangent < 0:  # the cross product's sign follows the frame: keep the direction
             new_tangent = -new_tangent
-        if new_tangent @ tangent < 0.9:  # bend too sharp for this step: refine the step
-            if h < step / 64:
+        if new_tangent @ tangent < _BEND_COS_MIN:  # bend too sharp for this step: refine the step
+            if h < step / _MIN_STEP_DIVISOR:
                 return np.array(points), False
             h *= 0.5
             continue
         travelled += moved
         points.append(k_new)
         frame, tangent = frame_new, new_tangent
-        h = min(step, 1.5 * h)
-        if travelled > 4 * step and np.linalg.norm(k_new - points[0]) < 0.75 * step:
+        h = min(step, _STEP_GROWTH * h)
+        if travelled > _CLOSE_AFTER_STEPS * step and np.linalg.norm(k_new - points[0]) < _CLOSE_WITHIN_STEP * step:
             return np.array(points[:-1]), True
         if np.linalg.norm(k_new) > max_radius:
             return np.array(points), False
     return np.array(points), False
 
 
-# --------------------------------------------------------------------------- lines versus sheets
-#: sigma_2 / sigma_1 of the (dz, dx) Jacobian below which a degenerate pair is decoupled to first
-#: order (a nodal *sheet*).  Measured: 1e-13 to 1e-9 on sheets (finite-difference noise of dD/dk),
-#: 1e-2 to 0.9 on isolated lines.
-SHEET_RATIO = 1e-6
-
-
-def _pair_frames(D: NDArray, lower_band: NDArray) -> tuple[NDArray, NDArray]:
+# --------------------------------------------------------------------------- pair frames
+def pair_frames(D: NDArray, lower_band: NDArray) -> tuple[NDArray, NDArray]:
     """Eigenvalues (n, 6) and the orthonormal frames (n, 6, 2) of bands n, n+1 (0-based per point)."""
     lam, vec = np.linalg.eigh(D)
     rows = np.arange(len(D))
     return lam, np.stack([vec[rows, :, lower_band], vec[rows, :, lower_band + 1]], axis=2)
-
-
-def coupling_ratio(model, k: NDArray, lower_band: NDArray) -> NDArray:
-    """How strongly a degenerate pair couples to first order: ``sigma_2 / sigma_1`` of d(dz, dx)/dk.
-
-    At an isolated (PT or mirror) nodal line both rows of the 2x3 Jacobian of
-    ``(dz, dx)`` are independent (ratio of order 0.01-1).  When the two bands
-    do not couple at all, ``dx`` stays zero and the degeneracy set
-    ``dz = 0`` is a *surface* (nodal sheet): ratio ~ 1e-10.  The ratio is
-    independent of the arbitrary rotation eigh picks inside the pair (that
-    rotation only rotates ``(dz, dx)``).
-
-    Parameters
-    ----------
-    k : ndarray, shape=(n, 3)
-        Degenerate points.
-    lower_band : ndarray of int, shape=(n,)
-        0-based.
-
-    Returns
-    -------
-    ndarray, shape=(n,)
-    """
-    k = np.atleast_2d(k)
-    lower_band = np.broadcast_to(np.asarray(lower_band, dtype=int), (len(k),))
-    _, frame = _pair_frames(dynamical(model, k), lower_band)
-    dh = np.einsum("nia,nmij,njb->nmab", frame, dynamical_gradient(model, k), frame)  # (n, 3, 2, 2)
-    jac = np.stack([0.5 * (dh[:, :, 0, 0] - dh[:, :, 1, 1]), dh[:, :, 0, 1]], axis=1)  # (n, 2, 3)
-    sv = np.linalg.svd(jac, compute_uv=False)
-    return sv[:, 1] / np.maximum(sv[:, 0], 1e-300)
 
 
 def _procrustes(frame: NDArray, reference: NDArray) -> NDArray:
@@ -481,7 +472,7 @@ def crossing_on_rays(model, origin: NDArray, direction: NDArray, t0: NDArray, lo
     refs = []
     gaps = []
     for sign in (-1.0, 1.0):
-        lam, frame = _pair_frames(dynamical(model, origin + (t + sign * reference_offset)[:, None] * direction), band)
+        lam, frame = pair_frames(dynamical(model, origin + (t + sign * reference_offset)[:, None] * direction), band)
         refs.append(frame)
         gaps.append(lam[rows, band + 1] - lam[rows, band])
     reference = np.where((gaps[0] >= gaps[1])[:, None, None], refs[0], refs[1])
@@ -489,12 +480,12 @@ def crossing_on_rays(model, origin: NDArray, direction: NDArray, t0: NDArray, lo
     for _ in range(iterations):
         k = origin + t[:, None] * direction
         D = dynamical(model, k)
-        lam, frame = _pair_frames(D, band)
+        lam, frame = pair_frames(D, band)
         frame = _procrustes(frame, reference)
         h = np.einsum("nia,nij,njb->nab", frame, D, frame)
         dz, dx = 0.5 * (h[:, 0, 0] - h[:, 1, 1]), h[:, 0, 1]
         scale = np.abs(lam[rows, band])
-        converged = (np.abs(dz) <= rtol * scale) & (np.abs(dx) <= 1e3 * rtol * scale)
+        converged = (np.abs(dz) <= rtol * scale) & (np.abs(dx) <= ACCEPT_FACTOR * rtol * scale)
         if converged.all():
             break
         dD = (dynamical(model, k + _FD_STEP * direction) - dynamical(model, k - _FD_STEP * direction)) / (2 * _FD_STEP)
@@ -507,6 +498,9 @@ def crossing_on_rays(model, origin: NDArray, direction: NDArray, t0: NDArray, lo
 
 
 # --------------------------------------------------------------------------- Berry phase
+#: |det| of neighbouring loop overlaps is ~1 on a fine loop away from degeneracies and ~0 where the
+#: state exchanges character between two loop points: one half separates the two cleanly.
+_OVERLAP_COLLAPSE = 0.5
 def berry_phase(model, loop_k: NDArray, bands) -> tuple[float, float]:
     """Berry phase of a group of bands around a closed loop (real gauge).
 
@@ -551,7 +545,7 @@ def berry_phase(model, loop_k: NDArray, bands) -> tuple[float, float]:
     # without any small gap *at* the points: the overlap of neighbouring states collapses there
     # (|det| ~ 0 instead of ~ 1 on a fine loop), and the sign is then meaningless.
     min_overlap = float(np.min(np.abs(dets)))
-    if min_overlap < 0.5:
+    if min_overlap < _OVERLAP_COLLAPSE:
         min_gap = 0.0
     return (0.0 if sign > 0 else float(np.pi)), min_gap
 
@@ -572,6 +566,10 @@ def circle(center: NDArray, tangent: NDArray, radius: float, n_points: int = 256
 
 
 # --------------------------------------------------------------------------- symmetry-enforced pairs
+#: ``|R k - k - G|`` (pi/a) below which R fixes k: the points tested are refined to ~1e-12 on the axis.
+_FIXED_POINT_TOL = 1e-6
+#: A 2D irrep rotates the pair by 2 pi/3 or pi/2 (|sin| = 0.87 or 1); two 1D irreps give sin = 0.
+_ROTATION_SIN_MIN = 0.5
 def symmetry_enforced(model, k: NDArray, lower_band: NDArray, rotations: NDArray, representations: NDArray,
                       translations: NDArray) -> NDArray:
     """Whether the degenerate pair n, n+1 at k carries a 2D irreducible representation.
@@ -603,16 +601,14 @@ def symmetry_enforced(model, k: NDArray, lower_band: NDArray, rotations: NDArray
     rows = np.arange(len(k))
     V = np.stack([vec[rows, :, lower_band], vec[rows, :, lower_band + 1]], axis=2)  # (n, 6, 2)
     enforced = np.zeros(len(k), dtype=bool)
-    from ._nodal_symmetry import fold_to_zone
-
     kf = fold_to_zone(k)  # same eigenvectors (one bead per cell); keeps the G needed small
     for R, S in zip(rotations, representations):
         moved = kf @ R.T - kf
         dist = np.min(np.linalg.norm(moved[:, None, :] - translations[None], axis=2), axis=1)
-        fixed = dist < 1e-6
+        fixed = dist < _FIXED_POINT_TOL
         if not fixed.any():
             continue
         T = np.einsum("nia,ij,njb->nab", V[fixed], S, V[fixed])
         sin = 0.5 * (T[:, 1, 0] - T[:, 0, 1])
-        enforced[np.flatnonzero(fixed)[np.abs(sin) > 0.5]] = True
+        enforced[np.flatnonzero(fixed)[np.abs(sin) > _ROTATION_SIN_MIN]] = True
     return enforced

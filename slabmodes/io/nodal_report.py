@@ -1,0 +1,93 @@
+"""The readable text table of a nodal-ring search (:class:`slabmodes.analysis.nodal.NodalReport`).
+
+``slabmodes nodal`` prints it and writes it as ``nodal.txt``; scenes write it
+as ``outputs.nodal_lines.table``.  The JSON form is ``NodalReport.to_dict()``.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["report_table"]
+
+#: A Berry phase is printed "pi" within this of pi (phases are exactly 0.0 or pi by construction).
+_PI_TOLERANCE = 1e-9
+
+
+def _phase_text(phase) -> str:
+    if phase is None:
+        return "undef"
+    return "pi" if abs(phase - np.pi) < _PI_TOLERANCE else "0"
+
+
+def _ring_rows(report) -> list[str]:
+    lines = []
+    for i, r in enumerate(report.rings):
+        bands = ",".join(f"{a}-{b}" for a, b in r.band_pairs)
+        c = ", ".join(f"{x:5.2f}" for x in r.centre)
+        b = report.berry[i]
+        lines.append(f"{i:>2} {r.plane:<10} {bands:<10} {r.frequency_range_khz[0]:8.3f} "
+                     f"{r.frequency_range_khz[1]:8.3f} ({c:<18}) {r.copies_in_zone or 0:>6} "
+                     f"{len(r.k_pi_over_a):>4} {'yes' if r.closed else 'arc':>6} {r.gap_relative.max():8.1e} "
+                     f"{r.kind or '-':<13} {_phase_text(b.get('linking')):>7}/{_phase_text(b.get('unlinked')):<7}")
+    return lines
+
+
+def _chain_rows(report) -> list[str]:
+    lines = []
+    if report.line_crossings:
+        lines.append("where rings cross high-symmetry lines:")
+        for c in report.line_crossings:
+            k = ", ".join(f"{x:6.3f}" for x in c.k_pi_over_a)
+            lines.append(f"   ring {c.rings[0]:>2} on {c.line:<10} at ({k}) pi/a, {c.frequency_khz:8.3f} kHz "
+                         f"(gap {c.gap_relative:.1e})")
+    if report.ring_contacts:
+        lines.append("where rings touch (chain links, refined; distance of the point to each ring):")
+        for c in report.ring_contacts:
+            k = ", ".join(f"{x:6.3f}" for x in c.k_pi_over_a)
+            dist = "/".join(f"{d:.0e}" for d in c.distance_to_rings)
+            lines.append(f"   rings {c.rings[0]:>2} & {c.rings[1]:>2} bands {c.lower_band}-{c.lower_band + 1} at ({k}) "
+                         f"pi/a, {c.frequency_khz:9.4f} kHz (gap {c.gap_relative:.0e}, to rings {dist}), "
+                         f"on {c.line or 'no named line'}{'' if c.pinned else ' [not pinned]'}")
+    return lines
+
+
+def _topology_rows(report) -> list[str]:
+    lines = []
+    if report.triple_points:
+        lines.append("triple points on high-symmetry lines (a band crosses the symmetry-enforced doublet):")
+    for q in report.triple_points:
+        k = ", ".join(f"{x:6.3f}" for x in q["k_pi_over_a"])
+        lines.append(f"   {q['line']:<10} at ({k}) pi/a, {q['frequency_khz']:9.4f} kHz, bands "
+                     f"{'-'.join(str(b) for b in q['bands'])} (spread {q['spread_relative']:.0e})")
+    if report.links:
+        lines.append("linked rings (Hopf links: Gauss linking number of two closed rings that do not touch):")
+    for q in report.links:
+        c = ", ".join(f"{x:5.2f}" for x in q["copy_centre_pi_over_a"])
+        lines.append(f"   rings {q['rings'][0]:>2} & {q['rings'][1]:>2} (copy centred at ({c})): linking number "
+                     f"{q['linking_number']:+.3f}, closest approach {q['min_distance_pi_over_a']:.3f} pi/a")
+    if report.junctions:
+        lines.append("where open arcs ended (joined into closed curves there):")
+    for j in report.junctions:
+        k = ", ".join(f"{x:6.3f}" for x in j["k_pi_over_a"])
+        into = f" -> ring {j['joined_into'][0]}" if j.get("joined_into") else " (not joined)"
+        lines.append(f"   arc ends at ({k}) pi/a on {j['line']}, {j['frequency_khz']:.3f} kHz{into}: {j['what']}")
+    return lines
+
+
+def _census_rows(report) -> list[str]:
+    lines = []
+    for pair, c in report.census.get("pairs", {}).items():
+        counts = ", ".join(f"{key} {value}" for key, value in c["counts"].items() if value)
+        lines.append(f"census bands {pair}: {c['minima']} grid minima of the gap -> {counts}"
+                     + (f"; sheet {c['sheet_khz'][0]:.2f}-{c['sheet_khz'][1]:.2f} kHz" if c.get("sheet_khz") else ""))
+    return lines
+
+
+def report_table(report) -> str:
+    """A readable table of the rings, their chain points, triple points, links, junctions and the census."""
+    window = report.window_khz
+    lines = [f"nodal rings between consecutive bulk bands, window {window[0]:g}-"
+             f"{window[1]:g} kHz (paper: (001) 148-152 kHz, (110) 147-157 kHz, two near (111))",
+             f"{'#':>2} {'plane':<10} {'bands':<10} {'f_min':>8} {'f_max':>8} {'centre (pi/a)':<22} "
+             f"{'copies':>6} {'pts':>4} {'closed':>6} {'max gap':>8} {'kind':<13} {'Berry link/free':>15}"]
+    return "\n".join(lines + _ring_rows(report) + _chain_rows(report) + _topology_rows(report) + _census_rows(report))
