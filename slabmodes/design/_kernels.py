@@ -141,7 +141,7 @@ def _bulk_omega2(parts: NDArray, kz: NDArray) -> NDArray:
     return np.linalg.eigvalsh(D)
 
 
-def band_extremes(parts: NDArray, *, n_kz: int = 128, iterations: int = 48) -> tuple[NDArray, NDArray]:
+def band_extremes(parts: NDArray, *, n_kz: int = 256, iterations: int = 48) -> tuple[NDArray, NDArray]:
     """Refined minimum and maximum over k_z of each of the six bulk bands, omega^2, shape=(n, 6) each.
 
     Parameters
@@ -149,7 +149,9 @@ def band_extremes(parts: NDArray, *, n_kz: int = 128, iterations: int = 48) -> t
     parts : ndarray, shape=(n, 3, 6, 6)
         From :meth:`Basis.bulk_parts`.
     n_kz : int
-        Grid over one period; the two best grid extremes of every band are refined.
+        Grid over one period (256, as :func:`slabmodes.analysis.projected_bands`: 128 missed the narrow
+        peak of a band next to an avoided crossing at nu = -0.69); the three best grid extremes of every
+        band are refined.
     iterations : int
         Golden-section steps (48 shrink a bracket of two grid steps below 1e-10 pi/a).
     """
@@ -162,7 +164,7 @@ def band_extremes(parts: NDArray, *, n_kz: int = 128, iterations: int = 48) -> t
         g = sign * np.moveaxis(lam, 1, 2)  # (n, 6, n_kz)
         local = (g <= np.roll(g, 1, axis=2)) & (g <= np.roll(g, -1, axis=2))
         spread = np.abs(np.diff(g, axis=2, append=g[..., :1])).max(axis=2)
-        ranked = np.argsort(np.where(local, g, np.inf), axis=2)[..., :2]  # the two best local minima
+        ranked = np.argsort(np.where(local, g, np.inf), axis=2)[..., :3]  # the three best local minima
         best = np.take_along_axis(g, ranked, axis=2)
         keep = np.isfinite(best) & (best <= best[..., :1] + spread[..., None])
         keep[..., 0] = True
@@ -192,11 +194,13 @@ def band_extremes(parts: NDArray, *, n_kz: int = 128, iterations: int = 48) -> t
     return tuple(out)
 
 
-def _decimate(blocks: NDArray, z: NDArray, *, tol: float = 1e-14, max_iter: int = 200) -> NDArray:
+def _decimate(blocks: NDArray, z: NDArray, *, tol: float = 1e-14, max_iter: int = 200,
+              strict: bool = True) -> NDArray:
     """``eps_s(z)`` of the semi-infinite decimation, one design per row; blocks shape=(n, 3, 6, 6), z (n,) real.
 
     The recursion of :mod:`slabmodes.analysis.greens`, batched over rows that each have their own
-    blocks; converged rows leave the active set.
+    blocks; converged rows leave the active set.  A row that does not converge has z on the bulk
+    continuum: ConvergenceError, or with ``strict=False`` its ``eps_s`` is NaN.
     """
     n = blocks.shape[0]
     eps_s = blocks[:, 0].copy()
@@ -219,17 +223,25 @@ def _decimate(blocks: NDArray, z: NDArray, *, tol: float = 1e-14, max_iter: int 
         beta[active] = bg @ b
         size = np.abs(alpha[active]).max(axis=(1, 2)) + np.abs(beta[active]).max(axis=(1, 2))
         active = active[size > tol * scale[active]]
+    if not strict:
+        eps_s[active] = np.nan
+        return eps_s
     raise ConvergenceError(f"surface decimation did not converge in {max_iter} steps at {active.size} of {n} "
                            "designs (a gap edge too close to the searched frequency?)")
 
 
 def _negative_count(blocks: NDArray, z: NDArray) -> NDArray[np.int64]:
-    """Surface states below z (negative eigenvalues of ``z - eps_s(z)``), z inside a gap; shape=(n,)."""
-    F = np.asarray(z)[:, None, None] * np.eye(6) - _decimate(blocks, z)
-    return np.sum(np.linalg.eigvalsh(F) < 0, axis=-1)
+    """Surface states below z (negative eigenvalues of ``z - eps_s(z)``), z inside a gap; shape=(n,).
+
+    -1 where the decimation does not converge (z on the bulk continuum).
+    """
+    eps = _decimate(blocks, z, strict=False)
+    bad = np.isnan(eps).any(axis=(1, 2))
+    F = np.asarray(z)[:, None, None] * np.eye(6) - np.where(bad[:, None, None], 0.0, eps)
+    return np.where(bad, -1, np.sum(np.linalg.eigvalsh(F) < 0, axis=-1))
 
 
-def surface_poles(blocks: NDArray, gap_omega2: NDArray, *, rtol: float = 1e-13) -> list[NDArray]:
+def surface_poles(blocks: NDArray, gap_omega2: NDArray, *, rtol: float = 1e-13) -> tuple[list[NDArray], NDArray]:
     """Every surface-state omega^2 strictly inside one gap per design (the poles of ``G_s``).
 
     Parameters
@@ -243,20 +255,27 @@ def surface_poles(blocks: NDArray, gap_omega2: NDArray, *, rtol: float = 1e-13) 
 
     Returns
     -------
-    list of ndarray
+    poles : list of ndarray
         Per design, the ascending omega^2 of its states.
+    continuum : ndarray of bool, shape=(n,)
+        Designs whose decimation did not converge inside the given gap: bulk states lie there (a band
+        extreme the k_z grid missed), so the gap is not a gap and no states are reported.
     """
     n = blocks.shape[0]
     out = [np.zeros(0) for _ in range(n)]
+    continuum = np.zeros(n, bool)
     ok = np.flatnonzero(np.all(np.isfinite(gap_omega2), axis=1) & (gap_omega2[:, 1] > gap_omega2[:, 0]))
     if ok.size == 0:
-        return out
+        return out, continuum
     lo = gap_omega2[ok, 0] + EDGE_RTOL * gap_omega2[ok, 1]
     hi = gap_omega2[ok, 1] - EDGE_RTOL * gap_omega2[ok, 1]
     good = hi > lo
     ok, lo, hi = ok[good], lo[good], hi[good]
     both = _negative_count(np.concatenate([blocks[ok], blocks[ok]]), np.concatenate([lo, hi]))
     c_lo, c_hi = both[:ok.size], both[ok.size:]
+    leak = (c_lo < 0) | (c_hi < 0)
+    continuum[ok[leak]] = True
+    c_lo, c_hi = np.where(leak, 0, c_lo), np.where(leak, 0, c_hi)
     # One bisection per state: the j-th state is the smallest z with count <= count(lo) - j.
     n_states = np.maximum(c_lo - c_hi, 0)
     row = np.repeat(np.arange(ok.size), n_states)
@@ -267,14 +286,18 @@ def surface_poles(blocks: NDArray, gap_omega2: NDArray, *, rtol: float = 1e-13) 
     active = np.arange(row.size)
     while active.size:
         mid = 0.5 * (left[active] + right[active])
-        below = _negative_count(rows_blocks[active], mid) <= target[active]
+        count = _negative_count(rows_blocks[active], mid)
+        if np.any(count < 0):
+            continuum[ok[row[active[count < 0]]]] = True
+        below = count <= target[active]
         right[active] = np.where(below, mid, right[active])
         left[active] = np.where(below, left[active], mid)
         active = active[(right[active] - left[active]) > rtol * right[active]]
     roots = 0.5 * (left + right)
     for i in range(ok.size):
-        out[ok[i]] = np.sort(roots[row == i])
-    return out
+        if not continuum[ok[i]]:
+            out[ok[i]] = np.sort(roots[row == i])
+    return out, continuum
 
 
 def decay_lengths_of_states(blocks: NDArray, omega2: NDArray, *, layers: int = PROFILE_LAYERS) -> NDArray:

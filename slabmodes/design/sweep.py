@@ -259,8 +259,9 @@ class Evaluator:
             s = _kernels.canonical_stiffness(chunk)
             blocks = self.basis.surface_parts(termination, s)
             gaps = np.array([self._gap_omega2(self.cache.load(r), n) or (np.nan, np.nan) for r in chunk])
-            poles = _kernels.surface_poles(blocks, gaps)
-            out = [{f"poles_{termination}_{n}": p} for p in poles]
+            poles, continuum = _kernels.surface_poles(blocks, gaps)
+            out = [{f"poles_{termination}_{n}": p, f"continuum_{termination}_{n}": np.bool_(c)}
+                   for p, c in zip(poles, continuum)]
             if decay:
                 rows = np.repeat(np.arange(len(chunk)), [len(p) for p in poles])
                 xi = _kernels.decay_lengths_of_states(blocks[rows], np.concatenate(poles))
@@ -320,6 +321,8 @@ class Evaluator:
         n = self.gap_above_band
         to_hz = lambda lam: factor * omega2_to_hz(lam)  # noqa: E731 - frequencies scale by one factor
         gap = None if n is None else self._gap_omega2(rec, n)
+        if gap is not None and any(bool(rec.get(f"continuum_{t}_{n}", False)) for t in self.terminations):
+            gap = None  # the decimation met bulk states inside: a band extreme the k_z grid missed
         gap_hz = None if gap is None or "gap" not in self.outputs else (float(to_hz(gap[0])), float(to_hz(gap[1])))
         zak = None
         if "class" in self.outputs and n is not None:

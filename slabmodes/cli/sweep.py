@@ -1,0 +1,116 @@
+"""``slabmodes sweep``: the projected gap and its surface states over a grid of one or two design knobs."""
+from __future__ import annotations
+
+from ._common import finite_float, print_json
+from ._design_args import StageProgress, add_design_arguments, cache_folder, fixed_values, terminations
+
+COMMAND = "sweep"
+HELP = ("projected gap edges and surface states at one k∥ (pi/a) over a grid of one or two design knobs "
+        "(bridge, material, bead size or stiffnesses)")
+
+
+def add_arguments(parser):
+    from ..design import OUTPUTS, PARAMETERS
+
+    parser.add_argument("--vary", nargs=4, action="append", required=True,
+                        metavar=("NAME", "START", "STOP", "COUNT"),
+                        help="a swept knob and its grid (once or twice). NAME: " + ", ".join(PARAMETERS))
+    parser.add_argument("--log", action="store_true", help="geometric instead of linear grids")
+    parser.add_argument("--k", nargs=2, type=finite_float, required=True, metavar=("KX", "KY"),
+                        help="in-plane wavevector in units of pi/a")
+    parser.add_argument("--terminations", type=str, default="free", metavar="LIST",
+                        help="comma-separated surface terminations (free, wall, fixed; default free)")
+    parser.add_argument("--outputs", type=str, default="gap,states,decay,class", metavar="LIST",
+                        help=f"what to compute per point, comma-separated from {', '.join(OUTPUTS)} "
+                             "(default gap,states,decay,class)")
+    add_design_arguments(parser)
+    parser.add_argument("-o", "--output", metavar="FILE", help="result file (.npz, .h5)")
+    parser.add_argument("--plot", metavar="FILE", help="line plot or 2-D maps (.png, .pdf, .svg)")
+    parser.add_argument("--json", action="store_true",
+                        help='print {"points": [{"params", "gap_khz", "surface_states": [...]}]}')
+
+
+def axes_of(vary, log: bool):
+    """Axis objects of the --vary options; a bad value is named in one line."""
+    from ..design import Axis, PARAMETERS
+    from ..errors import ParameterError
+
+    axes = []
+    for name, start, stop, count in vary:
+        if name not in PARAMETERS:
+            from ..design import check_value
+
+            check_value(name, 1.0)  # unknown NAME, with a did-you-mean
+        values = []
+        for label, text in (("START", start), ("STOP", stop)):
+            try:
+                values.append(finite_float(text))
+            except Exception:
+                raise ParameterError(f"--vary {name}: {label} must be a finite number, got {text!r}") from None
+        try:
+            n = int(count)
+        except ValueError:
+            raise ParameterError(f"--vary {name}: COUNT must be an integer >= 1, got {count!r}") from None
+        if n < 1:
+            raise ParameterError(f"--vary {name}: COUNT must be an integer >= 1, got {count!r}")
+        try:
+            axes.append(Axis.grid(name, values[0], values[1], n, log))
+        except ParameterError as exc:
+            raise ParameterError(f"--vary {name}: {exc}") from None
+    return axes
+
+
+def run(args) -> int:
+    from ..design import sweep
+    from ._common import check_destination
+
+    axes = axes_of(args.vary, args.log)
+    outputs = tuple(o.strip() for o in args.outputs.split(",") if o.strip())
+    for path in (args.output, args.plot):
+        if path:
+            check_destination(path)
+    progress = StageProgress(args.progress)
+    try:
+        result = sweep(axes, args.k, terminations=terminations(args.terminations), outputs=outputs,
+                       fixed=fixed_values(args.set), gap_above_band=args.gap_above_band,
+                       cache_dir=cache_folder(args), progress=progress)
+    finally:
+        progress.close()
+    written = []
+    if args.output:
+        from ..io import sweepfile
+
+        written.append(sweepfile.write(args.output, result))
+    if args.plot:
+        from ..io import sweepplots
+
+        written.append(sweepplots.write(args.plot, result))
+    if args.json:
+        print_json({"points": result.records()})
+        return 0
+    k = result.k_pi_over_a
+    names = [a.name for a in result.axes]
+    print(f"sweep of {' x '.join(names)} at k∥ = ({k[0]:g}, {k[1]:g}) pi/a: {len(result.points)} points, "
+          f"{result.evaluated} distinct designs computed, {result.loaded} from the cache; "
+          + (f"gap above band {result.bands_below}" if result.bands_below is not None else "no projected gap"))
+    print("  ".join(f"{n:>14}" for n in names) + f"  {'gap (kHz)':>21}  surface states (kHz, class, decay layers)")
+    for p in result.points:
+        gap = "closed" if p.gap_hz is None else f"{p.gap_hz[0] / 1e3:.4f}-{p.gap_hz[1] / 1e3:.4f}"
+        states = ", ".join(f"{s.termination} {s.frequency_hz / 1e3:.4f}"
+                           + (f" {s.mode_class}" if s.mode_class else "")
+                           + (f" {s.decay_length_layers:.2f}" if s.decay_length_layers is not None else "")
+                           for s in p.states)
+        print("  ".join(f"{p.params[n]:14.6g}" for n in names) + f"  {gap:>21}  {states or '-'}")
+    if len(result.axes) == 1:
+        for e in result.transitions():
+            est = "" if e["estimate"] is None else f" (about {e['estimate']:.6g})"
+            print(f"{e['event']} between {names[0]} = {e['between'][0]:.6g} and {e['between'][1]:.6g}{est}")
+    for path in written:
+        print(f"wrote {path}")
+    return 0
+
+
+def main(argv=None) -> int:
+    from . import main as cli_main
+
+    return cli_main(["sweep", *(argv or [])])
