@@ -22,6 +22,7 @@ def add_arguments(parser):
     parser.add_argument("--output", metavar="DIR",
                         help="write nodal.json, nodal.txt, rings.vtu (VTK), chains_3d.png and plane_001.png, plane_110.png")
     parser.add_argument("--no-render", action="store_true", help="with --output: skip the pyvista 3D PNG")
+    parser.add_argument("--overwrite", action="store_true", help="replace files in --output that exist")
 
 
 def run(args) -> int:
@@ -31,6 +32,8 @@ def run(args) -> int:
     model = model_from_args(args)
     if args.output:
         check_destination(args.output, folder=True)
+        for name in ("nodal.json", "nodal.txt", "rings.vtu", "plane_001.png", "plane_110.png", "chains_3d.png"):
+            check_destination(Path(args.output) / name, overwrite=args.overwrite)
     report = find_nodal_rings(model, tuple(args.window), spacing=args.spacing, full_zone=not args.planes_only)
     doc = report.to_dict()
     if args.output:
