@@ -9,8 +9,8 @@ frequency, centre it in its gap or maximise the gap, with the sensitivity
 ``sqrt(K_N/m_b)`` (:func:`scaling_exponent`).
 """
 from ._params import PARAMETERS, Parameter, check_value, default_values, model_of, reduced_form, scaling_exponent
-from .sweep import DEFAULT_OUTPUTS, OUTPUTS, Axis, Evaluator, PointResult, SurfaceState, Sweep, sweep
-from .inverse import DesignResult, design
+from ._sweep import DEFAULT_OUTPUTS, OUTPUTS, Axis, Evaluator, PointResult, SurfaceState, Sweep, sweep
+from ._inverse import DesignResult, design
 
 __all__ = ["PARAMETERS", "Parameter", "check_value", "default_values", "model_of", "reduced_form",
            "scaling_exponent", "OUTPUTS", "DEFAULT_OUTPUTS", "Axis", "Evaluator", "PointResult", "SurfaceState",

@@ -30,7 +30,7 @@ from .._validate import real_number
 from ..errors import ConvergenceError, ParameterError
 from ..units import KHZ
 from ._params import check_names, check_value, scaling_exponent
-from .sweep import Evaluator
+from ._sweep import Evaluator
 
 __all__ = ["DesignResult", "design"]
 
@@ -215,7 +215,10 @@ def design(vary, k_pi_over_a: ArrayLike = (1.9, 0.0), *, target_frequency_hz: fl
         lo, hi = scan_u[max(i - 1, 0)][0], scan_u[min(i + 1, len(scan) - 1)][0]
         res = minimize_scalar(lambda x: -width(evaluate([np.array([x])])[0]), bounds=(lo, hi), method="bounded",
                               options={"xatol": xtol})
-        u_opt = np.array([res.x])
+        # Brent's bounded search stops xatol inside a bracket end; a maximum on the bound is the bound.
+        candidates = [res.x, lo, hi]
+        widths = [width(p) for p in evaluate([np.array([c]) for c in candidates])]
+        u_opt = np.array([candidates[int(np.argmax(widths))]])
     else:
         from scipy.optimize import least_squares, minimize
 
