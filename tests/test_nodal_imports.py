@@ -18,7 +18,7 @@ from slabmodes.analysis import nodal
 ROOT = Path(slabmodes.__file__).parent
 PACKAGE = "slabmodes.analysis.nodal"
 #: Lower layers first; a module may import only modules of lower layers.
-LAYERS = [["_symmetry"], ["_types", "_core", "_grid"], ["_sheets", "_copies"],
+LAYERS = [["_symmetry"], ["_types", "_core", "_grid"], ["_sheets", "_copies", "_segments"],
           ["planes", "offplane", "face", "census", "junctions", "chains", "topology"], ["__init__"]]
 LAYER = {name: depth for depth, names in enumerate(LAYERS) for name in names}
 

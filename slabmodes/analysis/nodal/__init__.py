@@ -33,6 +33,7 @@ The package, one concept per module (imports only point down the list):
 ``_grid``          search grids, the one grid-minimum stencil, point sets, polylines
 ``_sheets``        sheet or line: the one place the sheet condition is decided
 ``_copies``        the O_h copies of a ring in the first zone
+``_segments``      a crossing refined on a straight segment (a named line)
 ``planes``         rings in the mirror planes (:func:`find_plane_rings`)
 ``offplane``       PT rings off the planes (:func:`find_offplane_rings`)
 ``face``           sheet sections of the (111) face (:func:`find_face_sections`)

@@ -20,6 +20,12 @@ def ring_copies(ring: NodalRing, *, tol: float = 0.03) -> list[NodalRing]:
 
     Rings centred on the zone boundary (e.g. around X) keep one copy per
     inequivalent centre.  Each copy records ``copy_of = (R, shift)``, ``copy = R k + shift``.
+
+    Parameters
+    ----------
+    tol : float
+        Centres closer than this (pi/a) are one centre, and point sets within 3 tol one ring:
+        about one trace step, far below the distance between distinct copies (0.2 pi/a or more).
     """
     copies, centres = [], []
     for R in point_group():

@@ -45,7 +45,9 @@ _PLANE_STEP_CAP = 0.05
 #: pseudo-inverse: far above the finite-difference noise of a sheet's vanishing row (about 1e-10).
 _PINV_CUTOFF = 1e-8
 #: Frequencies below 1 Hz (the acoustic zero modes at Γ) are not divided by in relative gaps.
-_FREQUENCY_FLOOR_HZ = 1.0
+FREQUENCY_FLOOR_HZ = 1.0
+#: The x axis helps build a frame around a direction unless the direction is within 26 degrees of it.
+_HELPER_AXIS_COS = 0.9
 
 
 @functools.lru_cache(maxsize=16)
@@ -139,7 +141,7 @@ def degenerate_pair(model, k: NDArray, frequency_hz: NDArray | None = None) -> t
     """
     f = omega2_to_hz(np.linalg.eigvalsh(dynamical(model, k)))
     # zero modes at Gamma make the relative gap of bands 0-2 meaningless; they are never nodal lines
-    gaps = np.diff(f, axis=1) / np.maximum(np.abs(f[:, :-1]), _FREQUENCY_FLOOR_HZ)
+    gaps = np.diff(f, axis=1) / np.maximum(np.abs(f[:, :-1]), FREQUENCY_FLOOR_HZ)
     if frequency_hz is None:
         n = np.argmin(gaps, axis=1)
     else:
@@ -550,16 +552,21 @@ def berry_phase(model, loop_k: NDArray, bands) -> tuple[float, float]:
     return (0.0 if sign > 0 else float(np.pi)), min_gap
 
 
+def plane_axes(normal: NDArray) -> tuple[NDArray, NDArray]:
+    """Orthonormal a, b (each shape=(3,)) spanning the plane orthogonal to ``normal``."""
+    n = normal / np.linalg.norm(normal)
+    a = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < _HELPER_AXIS_COS else [0.0, 1.0, 0.0])
+    a /= np.linalg.norm(a)
+    return a, np.cross(n, a)
+
+
 def circle(center: NDArray, tangent: NDArray, radius: float, n_points: int = 256,
            offset: NDArray | None = None) -> NDArray:
     """Points of a circle of ``radius`` around ``center`` in the plane orthogonal to ``tangent``.
 
     ``offset`` (shape=(3,)) moves the circle's centre; used for loops that do not link.
     """
-    t = tangent / np.linalg.norm(tangent)
-    a = np.cross(t, [1.0, 0.0, 0.0] if abs(t[0]) < 0.9 else [0.0, 1.0, 0.0])
-    a /= np.linalg.norm(a)
-    b = np.cross(t, a)
+    a, b = plane_axes(tangent)
     phi = 2 * np.pi * np.arange(n_points) / n_points
     c = center + (0.0 if offset is None else offset)
     return c + radius * (np.cos(phi)[:, None] * a + np.sin(phi)[:, None] * b)

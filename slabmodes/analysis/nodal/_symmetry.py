@@ -85,6 +85,9 @@ def in_zone(k: NDArray, tol: float = 1e-9) -> NDArray:
     return (k.max(axis=1) <= 2 + tol) & (k.sum(axis=1) <= 3 + tol)
 
 
+#: Images of a segment are one segment when their end points agree to 1e-9 (they are small integers
+#: and halves, exact in floating point up to the rotation's rounding).
+_SEGMENT_DECIMALS = 9
 #: Named high-symmetry segments (Bouckaert-Smoluchowski-Wigner letters where standard).
 _SEGMENTS = [("Γ", "X", "Δ"), ("Γ", "K", "Σ"), ("Γ", "L", "Λ"), ("X", "W", "Z"), ("X", "U", "S"),
              ("L", "W", "Q"), ("L", "U", ""), ("L", "K", ""), ("W", "K", ""), ("W", "U", "")]
@@ -103,7 +106,7 @@ def high_symmetry_segments() -> tuple[NDArray, NDArray, list[str]]:
     for a, b, letter in _SEGMENTS:
         label = f"{a}–{b}" + (f" ({letter})" if letter else "")
         pa, pb = P[a] @ point_group().transpose(0, 2, 1), P[b] @ point_group().transpose(0, 2, 1)
-        pair = np.round(np.concatenate([pa, pb], axis=1), 9)
+        pair = np.round(np.concatenate([pa, pb], axis=1), _SEGMENT_DECIMALS)
         _, unique = np.unique(pair, axis=0, return_index=True)
         starts.append(pa[unique])
         ends.append(pb[unique])

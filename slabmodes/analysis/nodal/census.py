@@ -71,7 +71,9 @@ def degeneracy_census(model: GranularModel, rings, window_khz: tuple[float, floa
     ring (an O_h copy within 3 grid cells), on a nodal sheet
     (:func:`_sheets.on_sheet`), on a symmetry-enforced line (2D irrep), not
     refined, or a *new line* (listed: none means the ring search missed
-    nothing a grid of this spacing sees).
+    nothing a grid of this spacing sees).  A line crossing the grid leaves a
+    gap of at most slope x spacing / 2 next to it (0.3 kHz for the steepest
+    crossings, 30 kHz per pi/a, at 0.02 pi/a): hence the default threshold.
 
     Returns
     -------

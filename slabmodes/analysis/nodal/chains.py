@@ -15,6 +15,7 @@ from ...units import KHZ
 from . import _core as core
 from ._copies import ring_copies
 from ._grid import closest_approach, distance_to_polyline
+from ._segments import refine_on_segments
 from ._symmetry import axis_rotations, distance_to_segments, fold_to_zone, high_symmetry_segments, nearest_translation
 from ._types import MIRROR_PLANES, ChainPoint, NodalRing
 
@@ -44,59 +45,9 @@ _ON_NAMED_LINE = 1e-6
 _HESSIAN_STEP, _NEWTON_CAP, _NEWTON_STOP, _ROOT_RTOL = 1e-5, 0.02, 1e-13, 1e-6
 #: Ring b's copy is in ring a's plane if its points are off it by less than 1e-8 pi/a (exact images).
 _IN_PLANE_TOL = 1e-8
-#: Newton on a segment: frame reference 0.01 pi/a off the start, steps of at most 0.02 of the
-#: segment, the root within the segment (to 1e-9) and within 0.2 of the start; otherwise bounded
-#: minimisation over +-0.05 of the segment, to 1e-13.
-_SEGMENT_REFERENCE, _SEGMENT_STEP, _SEGMENT_END_TOL, _SEGMENT_REACH = 0.01, 0.02, 1e-9, 0.2
-_FALLBACK_WIDTH, _FALLBACK_XTOL = 0.05, 1e-13
 #: Ring points within 1.5 trace steps of a segment are crossing candidates; runs of candidates
 #: less than 3 steps apart along the segment are one crossing; the step is at least 1e-3 pi/a.
 _CROSSING_STEPS, _RUN_STEPS, _MIN_STEP = 1.5, 3, 1e-3
-
-
-# --------------------------------------------------------------------------- refinement on segments
-def _refine_on_segment(model, start, end, t0, dt, lower_band) -> tuple[NDArray, float, float]:
-    """Fallback: the degeneracy of bands n, n+1 on a segment near t0 by bounded minimisation of the gap."""
-    from scipy.optimize import minimize_scalar
-
-    d = end - start
-
-    def gap(t):
-        return float(core.relative_gap(model, (start + t * d)[None], np.array([lower_band]))[0][0])
-
-    res = minimize_scalar(gap, bounds=(max(0.0, t0 - dt), min(1.0, t0 + dt)), method="bounded",
-                          options={"xatol": _FALLBACK_XTOL})
-    k = start + res.x * d
-    g, f = core.relative_gap(model, k[None], np.array([lower_band]))
-    return k, float(g[0]), float(f[0]) / KHZ
-
-
-def refine_on_segments(model, start: NDArray, end: NDArray, t0: NDArray, lower_band: NDArray):
-    """Crossings of bands n, n+1 on segments (batched Newton on the signed two-band difference).
-
-    On a high-symmetry line the two bands carry different irreducible
-    representations and do not couple, so the signed difference of
-    :func:`_core.crossing_on_rays` applies.  Points where Newton does not
-    converge inside the segment fall back to bounded minimisation.
-
-    Returns
-    -------
-    k : ndarray, shape=(n, 3)
-    gap : ndarray, shape=(n,)
-    frequency_khz : ndarray, shape=(n,)
-    """
-    if not len(start):
-        return np.zeros((0, 3)), np.zeros(0), np.zeros(0)
-    d = end - start
-    t, k, ok = core.crossing_on_rays(model, start, d, t0, lower_band,
-                                     reference_offset=_SEGMENT_REFERENCE / np.linalg.norm(d, axis=1),
-                                     max_step=_SEGMENT_STEP)
-    ok &= (t >= -_SEGMENT_END_TOL) & (t <= 1 + _SEGMENT_END_TOL) & (np.abs(t - t0) < _SEGMENT_REACH)
-    gap, f = core.relative_gap(model, k, lower_band)
-    f = f / KHZ
-    for i in np.flatnonzero(~ok):
-        k[i], gap[i], f[i] = _refine_on_segment(model, start[i], end[i], t0[i], _FALLBACK_WIDTH, int(lower_band[i]))
-    return k, gap, f
 
 
 # --------------------------------------------------------------------------- rings on named lines
@@ -167,7 +118,7 @@ def _in_plane_frame(ring_a: NodalRing, copy_a: NodalRing, ring_b: NodalRing, cop
     to_a = lambda k: (k - sa) @ Ra  # noqa: E731  (R^T applied to row vectors)
     kb_in_a = to_a(copy_b.k_pi_over_a)
     offset = kb_in_a @ plane.normal
-    G = nearest_translation(np.mean(offset) * plane.normal) if abs(np.mean(offset)) > 1e-9 else np.zeros(3)
+    G = nearest_translation(np.mean(offset) * plane.normal) if abs(np.mean(offset)) > _IN_PLANE_TOL else np.zeros(3)
     if np.max(np.abs((kb_in_a - G) @ plane.normal)) > _IN_PLANE_TOL:
         return None
     return plane, to_a, Ra, sa

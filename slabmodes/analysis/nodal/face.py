@@ -61,7 +61,10 @@ def find_face_sections(model: GranularModel, window_khz: tuple[float, float] = D
     minima below ``threshold_khz`` are refined by Newton on the signed
     two-band difference (:func:`_core.crossing_on_rays`).  A pair whose
     crossing is found on every ray, once per ray, on a sheet, gives one ordered
-    closed ring.
+    closed ring.  The defaults put 256 points on the ring (0.014 pi/a apart on
+    the 0.59 pi/a ring, finer than the 0.02 trace step of the other rings),
+    sample each ray every 0.005 pi/a, and take minima below 0.1 kHz (the
+    crossing's gap on that grid is at most slope x step / 2 ~ 0.05 kHz).
 
     Returns
     -------

@@ -45,11 +45,13 @@ def _triple_points(model, a: NDArray, b: NDArray, n_grid: int = 401) -> list[flo
     """Parameters t in [0, 1] of the segment a->b where a band crosses a symmetry-enforced doublet.
 
     The doublet's position in the sorted spectrum (bands degenerate to
-    ``_DOUBLET_RTOL``) changes exactly there; each change between grid points is bisected.
+    ``_DOUBLET_RTOL``) changes exactly there; each change between grid points is
+    bisected.  ``n_grid = 401`` samples a segment every 0.25 % (about 0.004 pi/a on Γ–L):
+    two triple points closer than that would be missed.
     """
     def doublets(t):
         f = core.omega2_to_hz(np.linalg.eigvalsh(core.dynamical(model, (a[None] + np.atleast_1d(t)[:, None] * (b - a)))))
-        return np.diff(f, axis=1) / np.maximum(np.abs(f[:, :-1]), 1.0) < _DOUBLET_RTOL
+        return np.diff(f, axis=1) / np.maximum(np.abs(f[:, :-1]), core.FREQUENCY_FLOOR_HZ) < _DOUBLET_RTOL
 
     t = np.linspace(0.0, 1.0, n_grid)
     pattern = doublets(t)
@@ -86,7 +88,7 @@ def line_triple_points(model: GranularModel, window_khz: tuple[float, float] = D
         for t in _triple_points(model, start[s], end[s]):
             k = start[s] + t * (end[s] - start[s])
             f = core.omega2_to_hz(np.linalg.eigvalsh(core.dynamical(model, k[None])[0])) / KHZ
-            spread = np.array([(f[j + 2] - f[j]) / max(abs(f[j]), 1e-300) for j in range(4)])
+            spread = np.array([(f[j + 2] - f[j]) / max(abs(f[j]), core.FREQUENCY_FLOOR_HZ / KHZ) for j in range(4)])
             j = int(np.argmin(spread))
             # pattern changes at a segment's end (a zone point with its own degeneracies) are not triple points
             if spread[j] <= DEGENERACY_RTOL and _END_TOL < t < 1 - _END_TOL and window_khz[0] <= f[j + 1] <= window_khz[1]:
@@ -110,7 +112,9 @@ def arc_junctions(model: GranularModel, rings, *, reach: float = 0.08) -> list[d
 
     Each end is matched to the nearest named high-symmetry line; a triple point
     of that line within ``reach`` (pi/a) is refined by bisection on the
-    position of the doublet in the sorted spectrum.
+    position of the doublet in the sorted spectrum.  The default 0.08 pi/a is
+    three to four trace steps: an arc stops one or two steps short of the
+    point where its pair becomes symmetry-enforced.
 
     Returns
     -------

@@ -43,9 +43,7 @@ _MULTIPLE_POINT_RTOL = 1e-3
 def _slice_seeds(model, normal: NDArray, offset: float, window_khz, spacing: float) -> list[tuple[NDArray, int]]:
     """Grid local minima of every consecutive gap on the plane ``k.normal = offset`` (seeds of PT lines)."""
     n = normal / np.linalg.norm(normal)
-    a = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
-    a /= np.linalg.norm(a)
-    b = np.cross(n, a)
+    a, b = core.plane_axes(n)
     u = offset_grid(_SLICE_EXTENT, spacing)
     uu, vv = np.meshgrid(u, u, indexing="xy")
     k = offset * n + uu.reshape(-1, 1) * a + vv.reshape(-1, 1) * b

@@ -74,6 +74,11 @@ def ring_berry_phases(model: GranularModel, ring: NodalRing, *, radii=(0.01, 0.0
     every small loop around it: its one-band phase is undefined (``None``) at
     every radius, which is reported, not hidden.
 
+    The radii (pi/a) go from a tenth of the smallest ring's radius down to
+    where the cone is still far from rounding; 256 loop points keep neighbouring
+    states' overlaps near 1 on the largest loop; ``min_gap`` (relative) is far
+    above the gaps' rounding (1e-14) and far below any real gap on a loop.
+
     Returns
     -------
     dict
@@ -136,8 +141,8 @@ def ring_links(rings, copies=None, *, clearance_steps: float = 2.0) -> list[dict
     copy of ring b, also translated by nearby reciprocal-lattice vectors,
     whose bounding boxes overlap: the Gauss linking number.  Pairs closer than
     ``clearance_steps`` trace steps touch or nearly touch (chain links, where
-    the midpoint rule is not accurate) and are skipped.  One entry per ring
-    pair and distinct linking number.
+    the midpoint rule is not accurate: its error grows as the trace step over
+    the distance) and are skipped.  One entry per ring pair and distinct linking number.
 
     Returns
     -------
