@@ -11,7 +11,7 @@ At k∥ = (1.9, 0) pi/a, for the free, wall and fixed terminations of the top su
 4. the strongest peaks of the surface spectral function between 135 and 150 kHz, with
    small broadening, and for a peak inside the bulk continuum its intrinsic width.
 
-Run: .venv/bin/python scripts/settle_fixed_claim.py
+Run: .venv/bin/python scripts/settle_fixed_claim.py   (--layers, --step-hz, --fine-step-hz: a smaller, coarser run)
 """
 from __future__ import annotations
 
@@ -43,7 +43,15 @@ def fwhm(f_hz, A, i):
     return f_hz[hi] - f_hz[lo]
 
 
-def main():
+def main(argv=None):
+    import argparse
+
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
+    p.add_argument("--layers", nargs="+", type=int, default=[60, 200], metavar="N", help="slab thicknesses (default 60 200)")
+    p.add_argument("--step-hz", type=float, default=1.0, help="frequency step of the spectral scan (default 1 Hz)")
+    p.add_argument("--fine-step-hz", type=float, default=0.02,
+                   help="frequency step of the fine scan around each peak (default 0.02 Hz)")
+    args = p.parse_args(argv)
     model = GranularModel()
     pb = projected_bands(model, K)
     zak = zak_phases(model, K)
@@ -58,7 +66,7 @@ def main():
         for lo, hi, states in surface_state_frequencies(model, K, term):
             print(f"  semi-infinite poles in gap {lo / 1e3:.4f}-{hi / 1e3:.4f} kHz: "
                   + (", ".join(f"{s / 1e3:.6f}" for s in states) or "none"))
-        for n in (60, 200):
+        for n in args.layers:
             slab = Slab(n, top=term, bottom="free", model=model).finalized()
             modes = solve(slab, K, (60.0, 150.0))
             c = classify_modes(slab, K, modes.frequencies_hz, modes.vectors, persistence=False,
@@ -72,7 +80,7 @@ def main():
                 j = np.argsort(-w)[:3]
                 print(f"  {n}-layer slab: largest top weights: "
                       + ", ".join(f"{modes.frequencies_khz[i]:.4f} kHz w={w[i]:.3f}" for i in sorted(j)))
-        f = np.linspace(135e3, 150e3, 15001)  # 1 Hz steps
+        f = np.arange(135e3, 150e3 + 0.5 * args.step_hz, args.step_hz)
         A = spectral_function(model, K, f, term, broadening_hz=2.0)[0]
         out = []
         found = peaks(f, A)
@@ -82,7 +90,7 @@ def main():
             where = "in gap" if gap.contains(f[i]) else "in bulk band"
             # Bound pole or leaky resonance?  A bound pole's peak height grows like 1/broadening
             # (area fixed), a resonance's stays put: compare heights at 2 Hz and 0.25 Hz.
-            local = f[i] + np.arange(-half_window, half_window + 0.01, 0.02)
+            local = f[i] + np.arange(-half_window, half_window + 0.5 * args.fine_step_hz, args.fine_step_hz)
             A_fine = spectral_function(model, K, local, term, broadening_hz=0.25)[0]
             j = int(np.argmax(A_fine))
             ratio = A_fine[j] / A[i]
