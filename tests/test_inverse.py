@@ -133,7 +133,7 @@ def test_thick_slab_surface_pairs():
     """2000 layers: the window holds only the two degenerate surface pairs of the paper (140.956 / 141.182 kHz)."""
     slab = Slab(2000).finalized()
     modes = solve(slab, [1.9, 0.0], GAP_KHZ, backend="scipy")
-    assert "inverse" in modes.info["method"]  # the auto rule picks it at this size
+    assert "Rayleigh-quotient" in modes.info["method"]  # the auto rule picks the compiled sector kernels
     assert modes.certified_count == len(modes) == 4
     np.testing.assert_allclose(modes.frequencies_khz, [140.9558, 140.9558, 141.1824, 141.1824], atol=1e-4)
     assert modes.residuals.max() <= 1e-12

@@ -159,7 +159,8 @@ def test_identical_terminations_keep_both_members_of_each_degenerate_pair():
 def test_non_convergence_raises_with_the_converged_part():
     slab = Slab(60).finalized()
     with pytest.raises(ConvergenceError) as caught:
-        solve(slab, [0.3, 0.1], (130, 150), backend="scipy", maxiter=1, max_depth=0, ncv_min=4, ncv_factor=1)
+        solve(slab, [0.3, 0.1], (130, 150), backend="scipy", method="arpack", maxiter=1, max_depth=0,
+              ncv_min=4, ncv_factor=1)
     partial = caught.value.partial
     assert 0 < len(partial) < partial.certified_count
     assert partial.residuals.max() < RESIDUAL_MAX  # what it hands back is converged

@@ -190,7 +190,7 @@ class SplitShiftInvert:
 
 
 #: Eigen-methods of :class:`WindowSolver`.
-METHODS = ("auto", "inverse", "arpack", "block")
+METHODS = ("auto", "layered", "inverse", "arpack", "block")
 
 FACTORIZATIONS = {"band": "LAPACK banded LU", "natural": "splu NATURAL", "colamd": "splu COLAMD",
                   "mmd_at_plus_a": "splu MMD_AT_PLUS_A"}
@@ -258,12 +258,16 @@ class WindowSolver:
         Lanczos basis size ``max(ncv_factor * k + 1, ncv_min)`` for ``k`` wanted modes.
     max_depth : int
         Bisections of a slice that will not converge before giving up (ConvergenceError).
-    method : {"auto", "inverse", "arpack", "block"}
+    method : {"auto", "layered", "inverse", "arpack", "block"}
+        ``"layered"``: symmetry sectors (mirror components, layer-reversal fold) of the
+        slab's block structure, each solved by compiled Sturm bisection and safeguarded
+        Rayleigh-quotient iteration (:mod:`._layered`, :mod:`._kernels`; needs numba).
         ``"inverse"``: inertia multisection + shifted block inverse iteration on the
         typed cyclic reduction (:mod:`._inverse`; needs the slab's block structure,
         falls back to ARPACK if a cluster does not converge).  ``"arpack"``: Lanczos
         with deflation on the banded LU.  ``"block"``: a restarted block shift-invert
-        Krylov (3-10x slower than ARPACK here).  ``"auto"`` (default): ``"inverse"``
+        Krylov (3-10x slower than ARPACK here).  ``"auto"`` (default): ``"layered"``
+        whenever the block structure is known and numba is installed, else ``"inverse"``
         for windows of at most ``inverse_max_modes`` modes when the block structure is
         known, else ``"arpack"``.
     inverse_max_modes : int
@@ -573,6 +577,12 @@ class WindowSolver:
             info["_h_times_y"] = split.scatter(products)
         return w, y, count, info
 
+    def _use_layered(self, blocks) -> bool:
+        """Whether the compiled sector kernels take this window (one unpadded layered matrix, numba present)."""
+        if self.method not in ("auto", "layered") or blocks is None or blocks.n_batch != 1 or blocks.padding:
+            return False
+        return _numba_available()
+
     def _use_inverse(self, blocks, count: int) -> bool:
         """Whether this window goes to inverse iteration (needs one unpadded block-tridiagonal matrix)."""
         if self.method not in ("auto", "inverse") or blocks is None or blocks.n_batch != 1 or blocks.padding:
@@ -630,6 +640,17 @@ class WindowSolver:
         if count == 0:
             return np.zeros(0), (np.zeros((n, 0)) if vectors else None), 0, info
         self._window = (lo, hi)
+        if self._use_layered(blocks):
+            from ._layered import layered_window
+
+            out = layered_window(blocks, lo, hi, count, vectors, info)
+            if out is not None:
+                w, y, hy = out
+                info["method"] = "symmetry sectors + Sturm bisection and Rayleigh-quotient iteration (compiled)"
+                if vectors:
+                    info["_h_times_y"] = hy
+                return w, (y if vectors else None), count, info
+            info["layered_fallbacks"] = info.get("layered_fallbacks", 0) + 1
         if self.split_sectors and blocks is not None:
             split = self._solve_sectors(H, (lo, hi), vectors, blocks, count, info)
             if split is not None:
@@ -672,6 +693,18 @@ class WindowSolver:
             raise CertificationError(f"scipy backend found {len(w)} modes in the window, inertia says {count}",
                                      found=len(w), expected=count, partial=(w, v if vectors else None, count, info))
         return w, (v if vectors else None), count, info
+
+
+def _numba_available() -> bool:
+    global _NUMBA
+    if _NUMBA is None:
+        import importlib.util
+
+        _NUMBA = importlib.util.find_spec("numba") is not None
+    return _NUMBA
+
+
+_NUMBA = None
 
 
 def blas_threads(n: int | None):

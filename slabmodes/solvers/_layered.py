@@ -1,0 +1,432 @@
+"""Windows of layered matrices by symmetry sectors and compiled Sturm/Rayleigh-quotient kernels.
+
+A slab's mass-scaled real-gauge ``H`` is block tridiagonal over layers with a
+handful of distinct blocks.  Two exact symmetries shrink every window problem
+before any arithmetic:
+
+* **mirror sectors** (:mod:`._sectors`): on a mirror line of the surface zone the
+  six components fall apart into groups the blocks never couple (Γ̄–X̄: 3 + 3);
+* **the layer-reversal fold**: when the top and bottom terminations are equal, the
+  reflection ``l -> N-1-l`` combined with a per-component sign ``S`` (found from
+  the blocks, not assumed) maps ``H`` onto itself, so the even and odd
+  combinations ``(x_l ± S x_{N-1-l})/sqrt(2)`` decouple into two matrices of half
+  the order (for odd N the middle layer joins the sector whose sign it carries).
+
+Each sector is an orthogonal change of basis, so Sylvester counts of the sectors
+add up to the count of ``H``; the caller's certified count of the whole matrix is
+checked against that sum.  Each sector is a real symmetric banded matrix (lower
+band storage, half-bandwidth ``2 b - 1`` for b components per layer), solved by
+:func:`._kernels.window_pairs` (bisection by Sturm counts, safeguarded Rayleigh
+quotient iteration), with LAPACK's ``dsbevd`` plus compiled inverse iteration as
+the fallback.  Vectors are scattered back to natural DOF order, and ``H @ y``
+for the residuals is recomputed from the layer blocks of the unsplit matrix.
+"""
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ._inertia import BlockTridiagonal
+from ._sectors import DECOUPLED_RTOL, decoupled_components
+
+__all__ = ["Sector", "sectors_of", "layered_window", "block_matmul", "FOLD_RTOL"]
+
+#: The reflection symmetry must hold to this relative size of the blocks (rounding of the gauge).
+FOLD_RTOL = 1e-13
+#: Residual bar of accepted pairs, relative to ||H||_1 (the other backends' bar).
+RESIDUAL_RTOL = 1e-13
+#: Eigenvalues closer than this times ||H|| are treated as one cluster (orthogonalised together).
+CLUSTER_RTOL = 1e-12
+#: Fixed seed of the start vectors: results are reproducible run to run.
+SEED = 20261214
+#: Off-diagonal Gram entries above this send a group of vectors through Rayleigh-Ritz.
+ORTHOGONALITY_RTOL = 1e-12
+#: Below this order the sectors are solved one after the other (thread hand-off costs more).
+PARALLEL_MIN_DOF = 600
+
+
+@dataclass(frozen=True)
+class Sector:
+    """One symmetry sector of a layered matrix.
+
+    Attributes
+    ----------
+    ab : ndarray, shape=(kd + 1, n_s)
+        Lower band storage of the sector matrix.
+    kd : int
+        Half-bandwidth.
+    rows : ndarray, shape=(n_s, 2), int
+        The natural DOFs each sector DOF combines (equal twice when not folded).
+    coefficients : ndarray, shape=(n_s, 2)
+        Their coefficients: ``e_s = c0 e_rows0 + c1 e_rows1`` (orthonormal columns).
+    name : str
+        Which sector ("components (0, 2, 4), even under layer reversal", ...).
+    group : tuple of int
+        The block components the sector is made of.
+    """
+
+    ab: NDArray[np.float64]
+    kd: int
+    rows: NDArray[np.int64]
+    coefficients: NDArray[np.float64]
+    name: str
+    group: tuple = ()
+
+    @property
+    def n(self) -> int:
+        return self.ab.shape[1]
+
+    def scatter(self, x: NDArray, out: NDArray) -> None:
+        """Write the sector vectors ``x`` (n_s, m) into ``out`` (n, m) in natural DOF order.
+
+        The DOFs of one sector are distinct (a layer and its mirror image), and different
+        sectors of one matrix touch disjoint DOFs or, for the two parities of a fold, the
+        same pairs: so ``out`` must start at zero and the writes add.
+        """
+        folded = self.rows[:, 1] != self.rows[:, 0]
+        out[self.rows[:, 0]] += self.coefficients[:, :1] * x
+        if folded.any():
+            out[self.rows[folded, 1]] += self.coefficients[folded, 1:] * x[folded]
+
+
+def _band(n: int, kd: int, r: NDArray, c: NDArray, v: NDArray) -> NDArray:
+    """Lower band storage from COO triplets of the lower triangle (r >= c)."""
+    ab = np.zeros((kd + 1, n))
+    ab[r - c, c] = v  # every entry is written once
+    return ab
+
+
+def _layered_coo(diag: list, upper: list, offsets: NDArray):
+    """Lower-triangle COO of a block-tridiagonal matrix with blocks of varying size.
+
+    ``diag[l]`` (b_l, b_l), ``upper[l]`` (b_l, b_{l+1}), ``offsets[l]`` first row of block l.
+    """
+    rs, cs, vs = [], [], []
+    for l, D in enumerate(diag):
+        i, j = np.tril_indices(D.shape[0])
+        rs.append(offsets[l] + i)
+        cs.append(offsets[l] + j)
+        vs.append(D[i, j])
+    for l, U in enumerate(upper):
+        i, j = np.indices(U.shape)  # rows of block l, columns of block l+1: lower entry (l+1, l) = U^T
+        rs.append(offsets[l + 1] + j.ravel())
+        cs.append(offsets[l] + i.ravel())
+        vs.append(U.ravel())
+    return np.concatenate(rs), np.concatenate(cs), np.concatenate(vs)
+
+
+def _uniform_coo(types: NDArray, diag_tables: NDArray, link_types: NDArray, upper_tables: NDArray, b: int):
+    """Lower-triangle COO of a block-tridiagonal matrix with uniform b x b blocks (vectorised over layers)."""
+    L = len(types)
+    i, j = np.tril_indices(b)
+    layer = np.arange(L)
+    r = (layer[:, None] * b + i[None, :]).ravel()
+    c = (layer[:, None] * b + j[None, :]).ravel()
+    v = diag_tables[types][:, i, j].ravel()
+    if L > 1:
+        ii, jj = np.indices((b, b))
+        lk = np.arange(L - 1)
+        r2 = ((lk[:, None] + 1) * b + jj.ravel()[None, :]).ravel()
+        c2 = (lk[:, None] * b + ii.ravel()[None, :]).ravel()
+        v2 = upper_tables[link_types].reshape(L - 1, -1).ravel()
+        r, c, v = np.concatenate([r, r2]), np.concatenate([c, c2]), np.concatenate([v, v2])
+    return r, c, v
+
+
+def _mirror_pairs(types: NDArray) -> list:
+    """The distinct pairs (type of l, type of its mirror image) of a type sequence."""
+    if not len(types):
+        return []
+    base = int(types.max()) + 1
+    codes = np.unique(types * base + types[::-1])
+    return [(int(c) // base, int(c) % base) for c in codes]
+
+
+def _reflection_sign(D: NDArray, dtype: NDArray, U: NDArray, ltype: NDArray, tol: float) -> NDArray | None:
+    """A sign vector S with ``S D_l S = D_{L-1-l}`` and ``S U_l^T S = U_{L-2-l}`` for every layer, or None."""
+    b = D.shape[-1]
+    pairs_d, pairs_u = _mirror_pairs(dtype), _mirror_pairs(ltype)
+    tried = [_LAST_SIGN.get(b)] if _LAST_SIGN.get(b) is not None else []
+    for s in itertools.chain(tried, (np.array(x) for x in itertools.product((1.0, -1.0), repeat=b))):
+        ss = s[:, None] * s[None, :]
+        if all(np.abs(ss * D[a] - D[c]).max() <= tol for a, c in pairs_d) and \
+                all(np.abs(ss * U[a].T - U[c]).max() <= tol for a, c in pairs_u):
+            _LAST_SIGN[b] = s
+            return s
+    return None
+
+
+#: The sign found last, per block size: tried first (it holds along a whole k-path).
+_LAST_SIGN: dict = {}
+
+
+def sectors_of(blocks: BlockTridiagonal, *, fold: bool = True) -> list[Sector]:
+    """The symmetry sectors of one block-tridiagonal matrix (a single sector when it has no symmetry).
+
+    Parameters
+    ----------
+    blocks : BlockTridiagonal
+        One matrix (``n_batch == 1``), no padding.
+    fold : bool
+        Use the layer-reversal symmetry when present.
+    """
+    if blocks.n_batch != 1 or blocks.padding:
+        raise ValueError("sectors_of needs one unpadded matrix")
+    b = blocks.block_size
+    groups = decoupled_components(blocks) or [np.arange(b)]
+    L = len(blocks.diagonal_type)
+    scale = float(blocks.scale[0])
+    out = []
+    for g in groups:
+        bg = len(g)
+        D = blocks.diagonal[0][:, g][:, :, g]
+        U = blocks.upper[0][:, g][:, :, g]
+        dtype, ltype = blocks.diagonal_type, blocks.link_type
+        S = _reflection_sign(D, dtype, U, ltype, FOLD_RTOL * scale) if (fold and L >= 2) else None
+        label = f"components {tuple(int(c) for c in g)}"
+        if S is None:
+            r, c, v = _uniform_coo(dtype, D, ltype, U, bg)
+            n = L * bg
+            dof = (np.arange(L)[:, None] * b + g[None, :]).ravel()
+            out.append(Sector(_band(n, 2 * bg - 1, r, c, v), 2 * bg - 1, np.stack([dof, dof], 1),
+                              np.stack([np.ones(n), np.zeros(n)], 1), label,
+                              tuple(int(c) for c in g)))
+            continue
+        p = L // 2
+        for parity in (1.0, -1.0):
+            out.append(_folded_sector(D, dtype, U, ltype, S, parity, g, b, L, p, label))
+    return out
+
+
+def _folded_sector(D, dtype, U, ltype, S, parity, g, b, L, p, label) -> Sector:
+    bg = len(g)
+    inv = 1.0 / np.sqrt(2.0)
+    n_pair = p * bg
+    layer = np.arange(p)
+    dof = (layer[:, None] * b + g[None, :]).ravel()
+    mirror = ((L - 1 - layer)[:, None] * b + g[None, :]).ravel()
+    rows = [np.stack([dof, mirror], 1)]
+    coef = [np.stack([np.full(n_pair, inv), parity * np.tile(S, p) * inv], 1)]
+    if L % 2 == 0:
+        # layers 0..p-1; the last couples to its own mirror image: D + parity * U S
+        types = dtype[:p].copy()
+        last = D[types[-1]] + parity * U[ltype[p - 1]] * S[None, :]
+        types[-1] = len(D)
+        r, c, v = _uniform_coo(types, np.concatenate([D, last[None]]), ltype[:p - 1], U, bg)
+        n = n_pair
+    else:
+        # the middle layer p keeps the components whose sign equals the parity
+        keep = np.flatnonzero(S == parity)
+        r, c, v = _uniform_coo(dtype[:p], D, ltype[:p - 1], U, bg) if p else (np.zeros(0, int),) * 2 + (np.zeros(0),)
+        Dm = D[dtype[p]][np.ix_(keep, keep)]
+        i, j = np.tril_indices(len(keep))
+        r = np.concatenate([r, n_pair + i])
+        c = np.concatenate([c, n_pair + j])
+        v = np.concatenate([v, Dm[i, j]])
+        if p:
+            Um = np.sqrt(2.0) * U[ltype[p - 1]][:, keep]  # rows: layer p-1, columns: middle
+            ii, jj = np.indices(Um.shape)
+            r = np.concatenate([r, n_pair + jj.ravel()])
+            c = np.concatenate([c, (p - 1) * bg + ii.ravel()])
+            v = np.concatenate([v, Um.ravel()])
+        mid = p * b + g[keep]
+        rows.append(np.stack([mid, mid], 1))
+        coef.append(np.stack([np.ones(len(keep)), np.zeros(len(keep))], 1))
+        n = n_pair + len(keep)
+    name = f"{label}, {'even' if parity > 0 else 'odd'} under layer reversal"
+    return Sector(_band(n, 2 * bg - 1, r, c, v), 2 * bg - 1, np.concatenate(rows), np.concatenate(coef), name,
+                  tuple(int(x) for x in g))
+
+
+def block_matmul(blocks: BlockTridiagonal, y: NDArray) -> NDArray:
+    """``H @ y`` from the layer blocks of one matrix (no sparse matrix formed), y shape=(n, m).
+
+    Layer-major data is viewed as (b, L*m) panels, so each distinct block is one GEMM over
+    every layer that uses it.
+    """
+    b = blocks.block_size
+    L = len(blocks.diagonal_type)
+    m = y.shape[1]
+    Y = np.ascontiguousarray(y.reshape(L, b, m).transpose(1, 0, 2))  # (b, L, m)
+    D = blocks.diagonal[0]
+    U = blocks.upper[0]
+    dtype, ltype = blocks.diagonal_type, blocks.link_type
+    common = np.bincount(dtype).argmax()
+    out = (D[common] @ Y.reshape(b, -1)).reshape(b, L, m)
+    for t in np.unique(dtype):
+        if t != common:
+            sel = np.flatnonzero(dtype == t)
+            out[:, sel] = np.einsum("ij,jlm->ilm", D[t], Y[:, sel])
+    if L > 1:
+        if np.all(ltype == ltype[0]):
+            Ut = U[ltype[0]]
+            out[:, :-1] += (Ut @ Y[:, 1:].reshape(b, -1)).reshape(b, L - 1, m)
+            out[:, 1:] += (Ut.T @ Y[:, :-1].reshape(b, -1)).reshape(b, L - 1, m)
+        else:
+            for t in np.unique(ltype):
+                sel = np.flatnonzero(ltype == t)
+                out[:, sel] += np.einsum("ij,jlm->ilm", U[t], Y[:, sel + 1])
+                out[:, sel + 1] += np.einsum("ji,jlm->ilm", U[t], Y[:, sel])
+    return out.transpose(1, 0, 2).reshape(-1, m)
+
+
+def _norm1(ab: NDArray, kd: int) -> float:
+    """``||A||_1`` of a symmetric band matrix from its lower band storage."""
+    n = ab.shape[1]
+    col = np.abs(ab).sum(axis=0)
+    for d in range(1, min(kd, n - 1) + 1):
+        col[d:] += np.abs(ab[d, :n - d])
+    return float(col.max())
+
+
+def _sector_window(K, sec: Sector, lo: float, hi: float, vectors: bool, stats: dict):
+    """Every pair of one sector in (lo, hi]: compiled kernels, LAPACK on failure."""
+    work = np.empty_like(sec.ab)
+    c_lo = int(K.count_below(sec.ab, sec.kd, lo, work)[0])
+    c_hi = int(K.count_below(sec.ab, sec.kd, hi, work)[0])
+    m = c_hi - c_lo
+    n = sec.n
+    if m == 0:
+        return np.zeros(0), np.zeros((n, 0)), np.zeros((n, 0)), 0
+    norm = _norm1(sec.ab, sec.kd)
+    lam = np.empty(m)
+    V = np.empty((n, m))
+    HV = np.empty((n, m))
+    res = np.empty(m)
+    status, found = K.window_pairs(sec.ab, sec.kd, lo, hi, c_lo, c_hi, norm, RESIDUAL_RTOL, CLUSTER_RTOL,
+                                   SEED, m, lam, V, HV, res, work, stats["calls"])
+    if status == 0 and found == m:
+        stats["rqi_sectors"] += 1
+        return lam, V, HV, m
+    stats["lapack_sectors"] += 1
+    return _lapack_sector(K, sec, lo, hi, norm, m, work)
+
+
+def _lapack_sector(K, sec: Sector, lo, hi, norm, m, work):
+    """All eigenvalues by LAPACK (band reduction), window vectors by compiled inverse iteration."""
+    import scipy.linalg as sl
+
+    w = sl.eig_banded(sec.ab, lower=True, eigvals_only=True, check_finite=False)
+    lam = np.ascontiguousarray(w[(w > lo) & (w <= hi)])
+    n = sec.n
+    V = np.zeros((n, len(lam)))
+    HV = np.empty((n, len(lam)))
+    res = np.empty(len(lam))
+    status = K.vectors_for(sec.ab, sec.kd, lam, 1e-3 * norm, norm, 1e3 * RESIDUAL_RTOL, SEED, V, HV, res, work, np.zeros(4, np.int64)) \
+        if len(lam) else 0
+    if status != 0:
+        w, v = sl.eig_banded(sec.ab, lower=True, select="v", select_range=(lo, hi), check_finite=False)
+        return w, v, None, len(w)
+    return lam, V, HV, len(lam)
+
+
+def _orthogonalized(lam, V, HV, m):
+    """Rayleigh-Ritz inside groups of pairs whose vectors are not orthogonal to rounding.
+
+    Isolated eigenvalues closer than residual / orthogonality (for example the
+    nearly degenerate top/bottom pairs of an unfolded slab) get vectors that are
+    accurate as subspaces but not mutually orthogonal; the Ritz pairs of each such
+    group are.
+    """
+    if m < 2 or HV is None:
+        return lam, V, HV, m
+    G = V.T @ V
+    bad = np.abs(G - np.eye(m)) > ORTHOGONALITY_RTOL
+    if not bad.any():
+        return lam, V, HV, m
+    import scipy.linalg as sl
+
+    # groups: connected components of the few offending pairs (union-find over them)
+    parent = list(range(m))
+
+    def root(i):
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for i, j in zip(*np.nonzero(np.triu(bad, 1))):
+        parent[root(i)] = root(j)
+    roots = np.array([root(i) for i in range(m)])
+    lam, V, HV = lam.copy(), V.copy(), HV.copy()
+    for r in np.unique(roots):
+        idx = np.flatnonzero(roots == r)
+        if len(idx) == 1:
+            scale = 1.0 / np.sqrt(G[idx[0], idx[0]])
+            V[:, idx] *= scale
+            HV[:, idx] *= scale
+            continue
+        A = V[:, idx].T @ HV[:, idx]
+        theta, C = sl.eigh(0.5 * (A + A.T), G[np.ix_(idx, idx)])
+        lam[idx], V[:, idx], HV[:, idx] = theta, V[:, idx] @ C, HV[:, idx] @ C
+    return lam, V, HV, m
+
+
+def _pool():
+    """A two-thread pool for the sectors (None on a one-core machine)."""
+    global _POOL
+    if _POOL is None:
+        import concurrent.futures
+        import os
+
+        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+        _POOL = concurrent.futures.ThreadPoolExecutor(max_workers=2) if cores > 1 else False
+    return _POOL or None
+
+
+_POOL = None
+
+
+def layered_window(blocks: BlockTridiagonal, lo: float, hi: float, count: int, vectors: bool, info: dict):
+    """Every eigenpair of the layered matrix in (lo, hi], or None when the sectors disagree with ``count``.
+
+    Returns
+    -------
+    omega2 : ndarray, shape=(m,)
+    y : ndarray, shape=(n, m)
+    h_times_y : ndarray, shape=(n, m)
+        Recomputed from the unsplit blocks (the residuals' evidence).
+    """
+    from ._kernels import kernels
+
+    K = kernels()
+    secs = sectors_of(blocks)
+    stats = {"rqi_sectors": 0, "lapack_sectors": 0, "calls": np.zeros(4, np.int64)}
+    # The kernels release the GIL: sectors run side by side on the machine's cores.
+    pool = _pool()
+    jobs = [pool.submit(_sector_window, K, s, lo, hi, vectors, stats) for s in secs] if pool is not None and \
+        len(secs) > 1 and blocks.n >= PARALLEL_MIN_DOF else None
+    parts = [(job.result(), s) for job, s in zip(jobs, secs)] if jobs is not None else \
+        [(_sector_window(K, s, lo, hi, vectors, stats), s) for s in secs]
+    parts = [(_orthogonalized(*p), s) for p, s in parts]
+    found = sum(p[0][3] for p in parts)
+    info["symmetry_sectors"] = [s.name for s in secs]
+    info["symmetry_sector_counts"] = [int(p[0][3]) for p in parts]
+    groups = sorted({s.group for s in secs})
+    if len(groups) > 1:  # mirror sectors: sizes and counts per component group (both parities)
+        info["sectors"] = [len(g) for g in groups]
+        info["sector_counts"] = [sum(int(p[0][3]) for p, s in zip(parts, secs) if s.group == g) for g in groups]
+    info.update(stats)
+    if found != count:
+        info["sector_count_mismatch"] = (found, count)
+        return None
+    n = blocks.n
+    w = np.concatenate([p[0][0] for p in parts])
+    y = np.zeros((n, found))
+    hy = np.zeros((n, found)) if all(p[0][2] is not None for p in parts) else None
+    col = 0
+    for (lam, V, HV, m), sec in parts:
+        if m:
+            sec.scatter(V, y[:, col:col + m])
+            if hy is not None:
+                sec.scatter(HV, hy[:, col:col + m])
+        col += m
+    order = np.argsort(w, kind="stable")
+    w, y = w[order], y[:, order]
+    # H y: the sector products, exact up to the symmetry tolerances the sectors were checked
+    # to (DECOUPLED_RTOL, FOLD_RTOL of the largest entry), or recomputed from the blocks.
+    hy = block_matmul(blocks, y) if hy is None else hy[:, order]
+    return w, y, hy
