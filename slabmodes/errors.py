@@ -15,6 +15,11 @@ __all__ = [
     "CertificationError",
     "SceneError",
     "OutputError",
+    "OutputBusyError",
+    "MPIRankError",
+    "NonFiniteError",
+    "SlabmodesWarning",
+    "CacheWarning",
 ]
 
 
@@ -73,3 +78,36 @@ class SceneError(SlabmodesError, ValueError):
 
 class OutputError(SlabmodesError, OSError):
     """An output cannot be written (unwritable folder, existing output)."""
+
+
+class OutputBusyError(OutputError):
+    """Another slabmodes process is writing the same output (it holds the output's lock)."""
+
+
+class MPIRankError(SlabmodesError, RuntimeError):
+    """Some rank of an MPI job failed; raised on every rank, so none waits in a collective.
+
+    Attributes
+    ----------
+    rank : int
+        The (first) rank that failed.
+    silent : bool
+        True on every rank but 0: a command line reports the failure once, from rank 0.
+    """
+
+    def __init__(self, message: str, rank: int, silent: bool = False):
+        super().__init__(message)
+        self.rank = rank
+        self.silent = silent
+
+
+class NonFiniteError(SlabmodesError, ValueError):
+    """A computation produced a non-finite or out-of-range number; the message names the input behind it."""
+
+
+class SlabmodesWarning(UserWarning):
+    """Base class of the warnings slabmodes issues (the command line prints them as one line)."""
+
+
+class CacheWarning(SlabmodesWarning):
+    """A cache record was unreadable (and discarded) or the cache folder cannot be written."""

@@ -156,16 +156,19 @@ def test_existing_output_folder_is_replaced_only_with_overwrite(tmp_path, cache,
     assert code == 0 and out.strip() == str(out_dir.absolute())
     (out_dir / "bands.png").write_text("an older plot")
     calls = len(solver_calls)
-    code, out, err = run_cli(capsys, "run", str(scene), "--output", str(out_dir))
+    # Rerunning the same scene replaces its own outputs (tests/test_faults.py); another scene needs --overwrite.
+    other = tmp_path / "other.toml"
+    other.write_text(SMALL.replace('name = "small"', 'name = "other"'), encoding="utf-8")
+    code, out, err = run_cli(capsys, "run", str(other), "--output", str(out_dir))
     assert code == 2 and "--overwrite" in err and len(err.strip().splitlines()) == 1
     assert (out_dir / "bands.png").read_text() == "an older plot"
     assert len(solver_calls) == calls
-    code, out, err = run_cli(capsys, "run", str(scene), "--output", str(out_dir), "--overwrite", "--quiet")
+    code, out, err = run_cli(capsys, "run", str(other), "--output", str(out_dir), "--overwrite", "--quiet")
     assert code == 0 and out.strip() == str(out_dir.absolute())
     assert sorted(p.name for p in out_dir.iterdir()) == [".slabmodes-scene", "bands.npz", "bands.png"]
     assert (out_dir / "bands.png").stat().st_size > 10_000
     # Nothing is left behind beside the folder (staging or old copies).
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["cache", "out", "small.toml"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cache", "other.toml", "out", "small.toml"]
 
 
 def test_overwrite_never_replaces_a_folder_a_scene_did_not_write(tmp_path, cache, capsys, solver_calls):

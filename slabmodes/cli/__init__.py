@@ -36,6 +36,7 @@ import importlib
 import pkgutil
 import sys
 
+from ._warnings import one_line_warnings
 from ._common import OneLineParser, interrupted, report_errors
 
 __all__ = ["main", "subcommands"]
@@ -67,6 +68,7 @@ def build_parser() -> OneLineParser:
 
 def main(argv=None) -> int:
     """Entry point of the ``slabmodes`` console script."""
+    one_line_warnings()  # a discarded cache record or an unwritable cache: one line each
     try:
         parser = build_parser()
         argv = list(sys.argv[1:] if argv is None else argv)

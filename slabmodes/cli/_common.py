@@ -9,7 +9,7 @@ import sys
 
 import numpy as np
 
-from ..errors import SlabmodesError
+from ..errors import MPIRankError, SlabmodesError
 
 __all__ = ["OneLineParser", "report_errors", "interrupted", "EXIT_INTERRUPTED", "check_destination", "check_destinations", "wavevector", "K_MAX_PI_OVER_A", "finite_float", "positive_int", "add_model_arguments",
            "model_from_args", "print_json", "fail"]
@@ -43,6 +43,8 @@ def report_errors(run, args) -> int:
     """Run a subcommand; library errors and OS errors become one line and exit 2."""
     try:
         return int(run(args) or 0)
+    except MPIRankError as exc:  # raised on every rank of a failed MPI job: rank 0 says it once
+        return 2 if exc.silent else fail(str(exc))
     except (SlabmodesError, ValueError) as exc:
         return fail(str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
     except OSError as exc:

@@ -5,7 +5,6 @@ import contextlib
 import json
 import os
 import platform
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -51,18 +50,14 @@ def atomic_path(path, *, overwrite: bool = True):
     overwrite : bool
         If False, an existing ``path`` raises :class:`OutputError` before any work.
     """
+    from ._atomic import atomic_file
+
     path = Path(path)
-    folder = output_folder(path, overwrite)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix + ".part" + path.suffix, dir=folder)
-    os.close(fd)
-    try:
-        yield Path(tmp)
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the file the usual mode
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
+    output_folder(path, overwrite)
+    # A hidden staging name with the writer's pid (stale ones are removed), the umask's mode,
+    # and an OS error (a full disk) named after ``path``: slabmodes.io._atomic.
+    with atomic_file(path) as tmp:
+        yield tmp
 
 
 def _umask() -> int:

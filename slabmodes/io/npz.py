@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ParameterError
+from ._atomic import savez
 from ._common import atomic_path, check_suffix, dumps
 from ._records import from_record, to_record
 
@@ -34,7 +35,7 @@ def write(path, result, *, slab=None, overwrite: bool = True) -> Path:
     arrays, meta = to_record(result, slab)
     with atomic_path(path, overwrite=overwrite) as tmp:
         with open(tmp, "wb") as fh:
-            np.savez_compressed(fh, metadata_json=np.array(dumps(meta)), **arrays)
+            savez(fh, compressed=True, metadata_json=np.array(dumps(meta)), **arrays)  # in one write: a full disk is one error
     return path
 
 

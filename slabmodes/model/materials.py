@@ -4,6 +4,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from .._finite import check_model_scales, check_scale
 from .._validate import real_number
 
 __all__ = ["Material", "Bridge", "Stiffness", "GranularModel", "paper_model"]
@@ -125,10 +126,13 @@ class GranularModel:
     def __post_init__(self):
         object.__setattr__(self, "radius", real_number("radius", self.radius, positive=True))
         object.__setattr__(self, "density", real_number("density", self.density, positive=True))
+        check_scale("radius", self.radius, "radius")  # before the bridge squares it
         if self.stiffness is None:
             object.__setattr__(self, "stiffness", Stiffness.from_bridge(Material(), self.radius))
         elif not isinstance(self.stiffness, Stiffness):
             raise _err(f"stiffness must be a Stiffness, got {self.stiffness!r}")
+        # Scales beyond about 1e+-75 overflow or underflow inside the solvers (slabmodes._finite).
+        check_model_scales(self.radius, self.density, self.stiffness)
 
     @classmethod
     def from_material(cls, material: Material = Material(), radius: float = 5e-3, bridge: Bridge = Bridge()) -> "GranularModel":

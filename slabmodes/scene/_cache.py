@@ -5,18 +5,73 @@ every k-point it finished, and the next run loads them instead of solving.
 The key holds everything the numbers depend on (model parameters, layers,
 terminations, window, backend, k∥ to the last bit, the package version and
 the record format), never what only changes the presentation.
+
+Damaged records
+    A record is written to a temporary file and renamed, under the folder's
+    lock (so concurrent runs never interleave, and under the lock any temporary
+    file is a dead writer's, removed).  A record that still does not read back
+    whole (a full disk or a crash of the machine mid-write, flipped bytes: a bad
+    ZIP, a bad CRC, a missing or inconsistent array) is deleted with a one-line
+    :class:`slabmodes.errors.CacheWarning` and solved again.  A cache folder
+    that cannot be written is said once (a warning) and the run goes on uncached.
 """
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
 import tempfile
+import warnings
 from pathlib import Path
 
 import numpy as np
 
+from ..errors import CacheWarning
+from ..io._atomic import FileLock, npz_bytes
+
 __all__ = ["default_cache_dir", "KPointCache", "ObjectCache", "slab_key"]
+
+#: Arrays of a record with one entry per mode (their lengths must agree with ``frequencies_hz``).
+_PER_MODE = ("residuals", "weight_top", "weight_bottom", "mode_class", "side", "in_gap", "zak_phase_pi",
+             "decay_length_layers")
+_TEMPORARY = ".tmp-"
+#: Cache roots already reported as unwritable in this process (say it once, not per record).
+_UNWRITABLE: set = set()
+
+
+def _discard(path: Path, reason) -> None:
+    """Delete an unreadable record, with a one-line warning."""
+    warnings.warn(f"discarded an unreadable cache record {path} ({reason}); it will be computed again",
+                  CacheWarning, stacklevel=3)
+    with contextlib.suppress(OSError):
+        path.unlink()
+
+
+def _unwritable(root, exc: OSError) -> None:
+    key = str(root)
+    if key not in _UNWRITABLE:
+        _UNWRITABLE.add(key)
+        warnings.warn(f"cache folder {root} cannot be written ({exc.strerror or exc}); "
+                      f"results of this run are not cached", CacheWarning, stacklevel=3)
+
+
+def _write_locked(folder: Path, target: Path, data: bytes, suffix: str) -> None:
+    """Write ``data`` to ``target`` through a temporary file, holding the folder's lock."""
+    folder.mkdir(parents=True, exist_ok=True)
+    with FileLock(folder / ".lock", f"cache folder {folder}", blocking=True):
+        for stale in folder.glob(_TEMPORARY + "*"):  # under the lock nobody else is writing
+            with contextlib.suppress(OSError):
+                stale.unlink()
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=_TEMPORARY, suffix=suffix)
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                fh.write(data)
+            os.replace(tmp, target)
+        except BaseException:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+            raise
 
 
 def default_cache_dir() -> Path:
@@ -69,8 +124,15 @@ class KPointCache:
         try:
             with np.load(path, allow_pickle=False) as z:
                 rec = {name: z[name] for name in z.files}
-        except (OSError, ValueError, EOFError, KeyError):
-            return None  # absent or truncated by a kill: solve again
+        except FileNotFoundError:
+            return None
+        except Exception as exc:  # noqa: BLE001 - any damage (BadZipFile, bad CRC, bad header) means: solve again
+            _discard(path, f"{type(exc).__name__}: {exc}")
+            return None
+        problem = _damage(rec)
+        if problem:
+            _discard(path, problem)
+            return None
         if weights is not None and ("weight_top" not in rec or int(rec["surface_layers"]) != weights):
             return None
         if vectors and "vectors" not in rec:
@@ -81,20 +143,36 @@ class KPointCache:
         return rec
 
     def store(self, k, record: dict) -> None:
-        """Write one record atomically (temporary file, then rename)."""
+        """Write one record atomically (temporary file, then rename, under the folder's lock).
+
+        A folder that cannot be written is reported once (:class:`CacheWarning`) and
+        caching stops for this object; nothing is raised.
+        """
         if self.folder is None:
             return
-        self.folder.mkdir(parents=True, exist_ok=True)
-        path = self._file(k)
-        fd, tmp = tempfile.mkstemp(dir=self.folder, prefix=".tmp-", suffix=".npz")
+        data = npz_bytes({k_: v for k_, v in record.items() if v is not None})
         try:
-            with os.fdopen(fd, "wb") as fh:
-                np.savez(fh, **{k_: v for k_, v in record.items() if v is not None})
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
+            _write_locked(self.folder, self._file(k), data, ".npz")
+        except OSError as exc:
+            _unwritable(self.folder.parent.parent, exc)
+            self.folder = None
+
+
+def _damage(rec: dict) -> str | None:
+    """What is wrong with a record that read back, or None."""
+    if "frequencies_hz" not in rec or "certified_count" not in rec:
+        return "frequencies_hz or certified_count missing"
+    f = rec["frequencies_hz"]
+    if f.ndim != 1 or f.dtype.kind != "f" or not np.all(np.isfinite(f)):
+        return "frequencies_hz not a finite 1-D float array"
+    if rec["certified_count"].shape != () or rec["certified_count"].dtype.kind not in "iu":
+        return "certified_count not an integer"
+    for name in _PER_MODE:
+        if name in rec and rec[name].shape[:1] != f.shape:
+            return f"{name} has {rec[name].shape[:1]} entries for {len(f)} modes"
+    if "vectors" in rec and (rec["vectors"].ndim != 2 or rec["vectors"].shape[1] != len(f)):
+        return f"vectors of shape {rec['vectors'].shape} for {len(f)} modes"
+    return None
 
 
 class ObjectCache:
@@ -110,35 +188,47 @@ class ObjectCache:
         from ._schema import SCHEMA_VERSION
 
         self.key = _digest({"what": what, "model": {k: float(v).hex() for k, v in model_dict.items()},
-                            "version": __version__, "record": SCHEMA_VERSION})
+                            "version": __version__, "record": SCHEMA_VERSION, "format": "sha256+pickle"})
         self.folder = None if root is None else Path(root) / "objects" / self.key[:24]
 
     def _file(self, k) -> Path:
         return self.folder / (_digest([self.key, [float(x).hex() for x in np.asarray(k, dtype=float)]])[:24] + ".pkl")
 
     def load(self, k):
+        """The object stored at ``k``, or None (absent; or damaged: then deleted with a warning)."""
         import pickle
 
         if self.folder is None:
             return None
+        path = self._file(k)
         try:
-            with open(self._file(k), "rb") as fh:
-                return pickle.load(fh)
-        except (OSError, EOFError, pickle.UnpicklingError, AttributeError, ImportError, ValueError):
+            blob = path.read_bytes()
+        except FileNotFoundError:
+            return None
+        except OSError as exc:
+            _discard(path, exc.strerror or exc)
+            return None
+        # The file is the payload's SHA-256 then the payload: a pickle with flipped bytes may still
+        # load (as a wrong object), so damage is found by the digest, not by the unpickler.
+        digest, payload = blob[:32], blob[32:]
+        if hashlib.sha256(payload).digest() != digest:
+            _discard(path, "checksum mismatch")
+            return None
+        try:
+            return pickle.loads(payload)
+        except Exception as exc:  # noqa: BLE001 - written by another version of the code
+            _discard(path, f"{type(exc).__name__}: {exc}")
             return None
 
     def store(self, k, obj) -> None:
+        """Write one object atomically; an unwritable folder is reported once and caching stops."""
         import pickle
 
         if self.folder is None:
             return
-        self.folder.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=self.folder, prefix=".tmp-", suffix=".pkl")
+        payload = pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
         try:
-            with os.fdopen(fd, "wb") as fh:
-                pickle.dump(obj, fh, protocol=pickle.HIGHEST_PROTOCOL)
-            os.replace(tmp, self._file(k))
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
+            _write_locked(self.folder, self._file(k), hashlib.sha256(payload).digest() + payload, ".pkl")
+        except OSError as exc:
+            _unwritable(self.folder.parent.parent, exc)
+            self.folder = None

@@ -18,27 +18,22 @@ from __future__ import annotations
 
 import importlib
 import json
-import os
-import shutil
-import tempfile
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import OutputError
+from .._finite import check_finite
+from ..solvers._mpienv import agree as _agree, world_communicator
 from ._cache import KPointCache, ObjectCache, default_cache_dir, slab_key
+from ._output import abort, commit, prepare_output, scene_identity, write_error
 from ._progress import Progress
 from ._stages import WRITERS, needs
 
 __all__ = ["run_scene", "RunResult", "default_output_dir"]
 
 _USE_DEFAULT = object()
-
-
-#: Written into every output folder; ``--overwrite`` replaces only folders that hold it.
-MARKER = ".slabmodes-scene"
 
 
 def default_output_dir(scene) -> Path:
@@ -48,100 +43,13 @@ def default_output_dir(scene) -> Path:
 
 # ----------------------------------------------------------------------------- MPI
 def _world():
-    """COMM_WORLD when launched by mpiexec with more than one rank, else None.
-
-    mpi4py is imported only when a launcher's environment is present: importing
-    it initialises MPI, which costs time and may warn in a plain shell.
-    """
-    launched = any(v in os.environ for v in ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "PMIX_RANK", "MPI_LOCALNRANKS"))
-    if not launched:
-        return None
-    try:
-        from mpi4py import MPI
-    except ImportError:
-        return None
-    comm = MPI.COMM_WORLD
-    return comm if comm.Get_size() > 1 else None
-
-
-def _agree(comm, error: BaseException | None) -> None:
-    """Raise on every rank if any rank failed (so no rank waits forever in a collective)."""
-    if comm is None:
-        if error is not None:
-            raise error
-        return
-    errors = comm.allgather(None if error is None else f"{type(error).__name__}: {error}")
-    if error is not None:
-        raise error
-    first = next((e for e in errors if e), None)
-    if first:
-        raise RuntimeError(f"another MPI rank failed: {first}")
+    """COMM_WORLD when launched by mpiexec with more than one rank, else None (slabmodes.solvers._mpienv)."""
+    return world_communicator("auto")
 
 
 # ----------------------------------------------------------------------------- output folder
-@dataclass
-class _Staging:
-    final: Path
-    folder: Path
-    created: list
-
-
-def _prepare_output(final: Path, overwrite: bool) -> _Staging:
-    """Check the output folder can be written, before any work; make a hidden staging folder beside it."""
-    final = Path(final).expanduser().absolute()
-    if final.exists():
-        if not final.is_dir():
-            raise OutputError(f"output {final} exists and is not a folder")
-        if any(final.iterdir()):
-            if not overwrite:
-                raise OutputError(f"output folder {final} exists; pass --overwrite to replace it or --output DIR")
-            # --overwrite replaces the whole folder: only ever one that a scene run wrote.
-            if not (final / MARKER).is_file():
-                raise OutputError(f"output folder {final} exists and was not written by slabmodes run; "
-                                  f"refusing to replace it even with --overwrite (choose another --output DIR)")
-    created = []
-    parent = final.parent
-    missing = []
-    while not parent.exists():
-        missing.append(parent)
-        parent = parent.parent
-    if not parent.is_dir():
-        raise OutputError(f"cannot write output folder {final}: {parent} is not a folder")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise OutputError(f"cannot write output folder {final}: {parent} is not writable")
-    try:
-        for m in reversed(missing):
-            m.mkdir()
-            created.append(m)
-        staging = Path(tempfile.mkdtemp(dir=final.parent, prefix=f".{final.name}.partial-"))
-    except OSError as exc:
-        _remove_created(created)
-        raise OutputError(f"cannot write output folder {final}: {exc.strerror or exc}") from None
-    return _Staging(final, staging, created)
-
-
-def _remove_created(created: list) -> None:
-    for d in reversed(created):
-        try:
-            d.rmdir()
-        except OSError:
-            pass
-
-
-def _commit(st: _Staging) -> None:
-    """Move the staging folder into place; an old folder (``--overwrite``) is removed only after."""
-    old = None
-    if st.final.exists():
-        old = st.final.with_name(f".{st.final.name}.old-{os.getpid()}")
-        os.replace(st.final, old)
-    os.replace(st.folder, st.final)
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
-
-
-def _abort(st: _Staging) -> None:
-    shutil.rmtree(st.folder, ignore_errors=True)
-    _remove_created(st.created)
+# Lock, staging, the swap into place and the repair of a killed run's leftovers: ._output.
+_prepare_output, _commit, _abort = prepare_output, commit, abort
 
 
 # ----------------------------------------------------------------------------- solving
@@ -211,6 +119,11 @@ def _solve_many(fslab, k_points, indices, window_khz, backend: str, vectors: boo
         yield int(i), solve(fslab, k_points[i], window_khz, vectors=vectors, backend=backend)
 
 
+def scene_model(fslab) -> str:
+    """The model parameters of a slab, for error messages."""
+    return ", ".join(f"{key}={value:g}" for key, value in fslab.description.model.to_dict().items())
+
+
 def _reduce(fslab, k, modes, weights_layers: int | None, keep_vectors: bool, classify=None) -> dict:
     """Reduce the modes at one k∥ at once to what the outputs read (vectors only if kept).
 
@@ -219,6 +132,9 @@ def _reduce(fslab, k, modes, weights_layers: int | None, keep_vectors: bool, cla
     """
     from ..analysis import classify_modes, separate_surfaces, surface_weights
 
+    inputs = f"k∥ = {list(np.asarray(k, dtype=float))} pi/a, {fslab.description.layers} layers, model {scene_model(fslab)}"
+    check_finite("frequencies_hz", modes.frequencies_hz, inputs)  # never cache or write a NaN as an answer
+    check_finite("residuals", modes.residuals, inputs)
     rec = {"frequencies_hz": modes.frequencies_hz,
            "certified_count": np.int64(len(modes) if modes.certified_count is None else modes.certified_count)}
     if not _wants_vectors(weights_layers, keep_vectors, classify):
@@ -339,10 +255,12 @@ def run_scene(scene, output_dir=None, *, overwrite: bool = False, progress: bool
     scene : Scene
         From :func:`load_scene` (already validated).
     output_dir : path, optional
-        Default :func:`default_output_dir`.  Must not exist (or be empty)
-        unless ``overwrite``; checked before any work.
+        Default :func:`default_output_dir`.  Must not exist, be empty or hold
+        this scene's own earlier outputs (which are replaced) unless
+        ``overwrite``; checked before any work.  Locked while the run writes it:
+        a second run into it raises :class:`slabmodes.errors.OutputBusyError`.
     overwrite : bool
-        Replace an existing output folder (only once the new one is complete).
+        Replace an output folder another scene run wrote (only once the new one is complete).
     progress : bool
         Progress bars on stderr (drawn only when stderr is a terminal).
     cache_dir : path or None
@@ -368,8 +286,8 @@ def run_scene(scene, output_dir=None, *, overwrite: bool = False, progress: bool
     if rank == 0:
         try:
             staging = _prepare_output(Path(output_dir) if output_dir is not None else default_output_dir(scene),
-                                      overwrite)
-        except OutputError as exc:
+                                      overwrite, owner=scene_identity(scene))
+        except Exception as exc:  # noqa: BLE001 - raised on every rank by _agree
             error = exc
     _agree(comm, error)
     try:
@@ -573,10 +491,12 @@ def run_scene(scene, output_dir=None, *, overwrite: bool = False, progress: bool
         files = []
         with Progress("write", len(scene.outputs), progress) as bar:
             for name, options in scene.outputs.items():
-                files += WRITERS[name](ctx, options, staging.folder)
+                try:
+                    files += WRITERS[name](ctx, options, staging.folder)
+                except OSError as exc:  # a full disk: name the output file, not its staging copy
+                    raise write_error(staging, exc) from exc
                 bar.advance()
-        (staging.folder / MARKER).write_text(f"{scene.source}\n", encoding="utf-8")
-        _commit(staging)
+        _commit(staging, scene_identity(scene))
         stage_seconds["write"] = time.perf_counter() - t0
     except BaseException:
         if staging is not None:

@@ -9,12 +9,13 @@ keeps what it did.
 
 Under ``mpiexec -n P`` (detected from the environment) the k-points are dealt
 round-robin to the ranks, each solving its own on a self communicator, and the
-per-k records are gathered in k order: the result equals the serial one.
+per-k records are gathered in k order: the result equals the serial one.  A
+rank whose share fails says so before the gather (``_mpienv.agree``), and every
+rank raises the same error instead of waiting for it.
 """
 from __future__ import annotations
 
 import inspect
-import os
 import sys
 import time
 from dataclasses import dataclass
@@ -24,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..units import KHZ, hz_to_omega2
+from ._mpienv import agree, world_communicator
 from ._result import Modes
 
 __all__ = ["iter_solve", "KRecord", "world_communicator", "ProgressBar"]
@@ -83,35 +85,6 @@ class ProgressBar:
         if self.done < self.total:
             self.stream.write("\n")
             self.stream.flush()
-
-
-def world_communicator(comm="auto"):
-    """The MPI communicator to split a batch over, or None for a serial run.
-
-    ``"auto"`` returns ``mpi4py.MPI.COMM_WORLD`` only when the process was started by
-    ``mpiexec``/``srun`` with more than one rank (mpi4py is not even imported otherwise).
-    """
-    if comm is None:
-        return None
-    if isinstance(comm, str):
-        if comm != "auto":
-            from ..errors import ParameterError
-
-            raise ParameterError(f"comm must be 'auto', None or an mpi4py communicator, got {comm!r}")
-        size = 1
-        for var in ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "PMIX_SIZE", "MPI_LOCALNRANKS", "SLURM_NTASKS"):
-            if os.environ.get(var, "").isdigit():
-                size = max(size, int(os.environ[var]))
-                break
-        if size <= 1:
-            return None
-        from ._mpienv import local_mpi_defaults
-
-        local_mpi_defaults()
-        from mpi4py import MPI
-
-        comm = MPI.COMM_WORLD
-    return comm if comm.Get_size() > 1 else None
 
 
 def _solver_for(backend: str, options: dict):
@@ -217,9 +190,14 @@ def solve_records(slab, k: NDArray, window_khz, *, vectors: bool, backend: str, 
     # One BLAS thread per process for the sparse backends (tiny BLAS calls; ranks share the cores).
     from ._scipy import blas_threads
 
-    with blas_threads(1 if (backend != "dense" or size > 1) else None):
-        _collect(slab, k, window_khz, vectors, backend, mine, progress and rank == 0, surface_layers, on_result,
-                 records, options)
+    error = None
+    try:
+        with blas_threads(1 if (backend != "dense" or size > 1) else None):
+            _collect(slab, k, window_khz, vectors, backend, mine, progress and rank == 0, surface_layers, on_result,
+                     records, options)
+    except BaseException as exc:  # noqa: BLE001 - raised again on every rank by agree
+        error = exc
+    agree(comm, error)
     if comm is not None:
         gathered = comm.allgather(records)
         records = sorted((r for part in gathered for r in part), key=lambda r: r.index)

@@ -1,0 +1,240 @@
+"""The output folder of a scene run: lock, staging, the swap into place, recovery (private).
+
+A run writes into a hidden staging folder ``.NAME.partial-PID-XXXX`` beside the
+output ``NAME`` and swaps it in at the end, so the output folder is always a
+complete run's.  While it works it holds ``.NAME.lock`` (see
+:class:`slabmodes.io._atomic.FileLock`): a second run into the same folder is
+refused at once instead of both finishing and one silently losing its files.
+
+The swap
+    With an existing folder (a rerun, or ``--overwrite``) the staging folder and
+    the old one are exchanged in one ``renameat2(RENAME_EXCHANGE)`` where Linux
+    offers it; otherwise two renames, ``NAME -> .NAME.old-PID`` then staging ->
+    ``NAME``.  A kill between those two leaves no ``NAME``: the next run into it
+    (holding the lock, so nobody else is mid-swap) finishes the swap from the
+    complete staging folder, or puts the old folder back.  A staging folder is
+    complete once it holds the marker, which is written last.
+
+Leftovers
+    Under the lock every ``.NAME.partial-*`` and ``.NAME.old-*`` belongs to a dead
+    run: they are removed (after the recovery above) before new work starts.
+
+Reruns
+    The marker names the scene that wrote the folder.  Running that scene again
+    into it replaces its own earlier outputs; a folder another scene wrote needs
+    ``overwrite``; a non-empty folder without the marker is never replaced.
+"""
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import os
+import shutil
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..errors import OutputError
+from ..io._atomic import STAGING_TAG, FileLock, folder_mode, named_error, staging_prefix
+
+__all__ = ["MARKER", "Staging", "prepare_output", "commit", "abort", "recover", "scene_identity"]
+
+#: Written last into every output folder; names the scene that wrote it.
+MARKER = ".slabmodes-scene"
+_OLD_TAG = ".old-"
+
+
+@dataclass
+class Staging:
+    """An output folder being written: where it goes, where it is staged, what was created for it."""
+
+    final: Path
+    folder: Path
+    created: list = field(default_factory=list)
+    lock: FileLock | None = None
+
+
+def scene_identity(scene) -> str:
+    """What the marker records: the scene file's absolute path, or the built-in scene's name."""
+    source = Path(scene.source)
+    return str(source.resolve()) if source.is_file() else str(scene.source)
+
+
+def _marker_owner(folder: Path) -> str | None:
+    try:
+        return (folder / MARKER).read_text(encoding="utf-8").splitlines()[0].strip()
+    except (OSError, IndexError, UnicodeDecodeError):
+        return None
+
+
+def _siblings(final: Path, tag: str) -> list[Path]:
+    try:
+        found = [p for p in final.parent.glob(f".{final.name}{tag}*") if p.is_dir() and not p.is_symlink()]
+    except OSError:
+        return []
+    return sorted(found, key=lambda p: p.stat().st_mtime)
+
+
+def recover(final: Path) -> str | None:
+    """Finish or undo a swap a killed run left half done, then remove dead runs' staging and old folders.
+
+    Call only while holding the folder's lock.  Returns what was done to ``final``
+    (``"finished"``, ``"restored"``) or None.
+    """
+    final = Path(final)
+    olds, partials = _siblings(final, _OLD_TAG), _siblings(final, STAGING_TAG)
+    done = None
+    if not final.exists() and olds:
+        complete = [p for p in partials if (p / MARKER).is_file()]
+        source = complete[-1] if complete else olds[-1]
+        os.replace(source, final)
+        done = "finished" if complete else "restored"
+    for p in _siblings(final, _OLD_TAG) + _siblings(final, STAGING_TAG):
+        shutil.rmtree(p, ignore_errors=True)
+    return done
+
+
+def _remove_created(created: list) -> None:
+    for d in reversed(created):
+        with contextlib.suppress(OSError):
+            d.rmdir()
+
+
+def prepare_output(final, overwrite: bool, owner: str | None = None) -> Staging:
+    """Lock the output folder, repair what a killed run left, check it may be written; make the staging folder.
+
+    Parameters
+    ----------
+    final : path
+        The output folder.
+    overwrite : bool
+        Replace a folder another scene run wrote.
+    owner : str, optional
+        :func:`scene_identity` of the scene being run: a folder it wrote itself is replaced without ``overwrite``.
+
+    Raises
+    ------
+    OutputError
+        The folder cannot be written or may not be replaced.
+    OutputBusyError
+        Another run is writing it.
+    """
+    final = Path(final).expanduser().absolute()
+    parent = final.parent
+    missing = []
+    while not parent.exists():
+        missing.append(parent)
+        parent = parent.parent
+    if not parent.is_dir():
+        raise OutputError(f"cannot write output folder {final}: {parent} is not a folder")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise OutputError(f"cannot write output folder {final}: {parent} is not writable")
+    created = []
+    try:
+        for m in reversed(missing):
+            m.mkdir()
+            created.append(m)
+    except OSError as exc:
+        _remove_created(created)
+        raise OutputError(f"cannot write output folder {final}: {exc.strerror or exc}") from None
+    lock = FileLock(final.parent / f".{final.name}.lock", f"output folder {final}")
+    try:
+        lock.acquire()
+        recover(final)
+        _check_replaceable(final, overwrite, owner)
+        staging = Path(tempfile.mkdtemp(dir=final.parent, prefix=staging_prefix(final)))
+        os.chmod(staging, folder_mode())
+    except BaseException as exc:
+        lock.release()
+        _remove_created(created)
+        if isinstance(exc, OSError) and not isinstance(exc, OutputError):
+            raise OutputError(f"cannot write output folder {final}: {exc.strerror or exc}") from None
+        raise
+    return Staging(final, staging, created, lock)
+
+
+def _check_replaceable(final: Path, overwrite: bool, owner: str | None) -> None:
+    if not final.exists():
+        return
+    if not final.is_dir():
+        raise OutputError(f"output {final} exists and is not a folder")
+    if not any(final.iterdir()):
+        return
+    written_by = _marker_owner(final)
+    if written_by is None:
+        # Replacing means removing the whole folder: only ever one that a scene run wrote.
+        raise OutputError(f"output folder {final} exists and was not written by slabmodes run; "
+                          f"refusing to replace it even with --overwrite (choose another --output DIR)")
+    if not overwrite and (owner is None or written_by != owner):
+        raise OutputError(f"output folder {final} holds the outputs of another scene ({written_by}); "
+                          f"pass --overwrite to replace them or --output DIR")
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap two paths in one step (Linux ``renameat2`` with ``RENAME_EXCHANGE``); False where unavailable."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        renameat2 = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    at_fdcwd, rename_exchange = -100, 2
+    renameat2.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
+    if renameat2(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), rename_exchange) == 0:
+        return True
+    return False  # e.g. EINVAL on a file system without it: fall back to two renames
+
+
+def commit(st: Staging, owner: str = "") -> None:
+    """Write the marker, swap the staging folder into place, remove the old folder, release the lock."""
+    try:
+        (st.folder / MARKER).write_text(f"{owner}\n", encoding="utf-8")
+    except OSError as exc:
+        raise named_error(exc, st.final / MARKER) from exc
+    if st.final.exists():
+        if _exchange(st.folder, st.final):
+            old = st.folder  # now holds the previous outputs
+        else:
+            old = st.final.with_name(f".{st.final.name}{_OLD_TAG}{os.getpid()}")
+            os.replace(st.final, old)
+            try:
+                _between_renames()
+                os.replace(st.folder, st.final)
+            except BaseException:  # put the old folder back (a kill here is repaired by recover())
+                os.replace(old, st.final)
+                raise
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        os.replace(st.folder, st.final)
+    release(st)
+
+
+def _between_renames() -> None:
+    """Where a kill leaves no output folder (tests patch this to stop here)."""
+
+
+def release(st: Staging) -> None:
+    if st.lock is not None:
+        st.lock.release()
+        st.lock = None
+
+
+def abort(st: Staging) -> None:
+    """Remove the staging folder (and folders created for it) and release the lock."""
+    shutil.rmtree(st.folder, ignore_errors=True)
+    _remove_created(st.created)
+    release(st)
+
+
+def staged_to_final(st: Staging, path) -> Path:
+    """Where a file written into the staging folder ends up."""
+    with contextlib.suppress(ValueError):
+        return st.final / Path(path).relative_to(st.folder)
+    return Path(path)
+
+
+def write_error(st: Staging, exc: OSError) -> OutputError:
+    """An OS error of a writer, naming the output file (not its hidden staging copy)."""
+    if isinstance(exc, OutputError):  # already names the file, as written in the staging folder
+        return OutputError(str(exc).replace(str(st.folder), str(st.final)))
+    target = staged_to_final(st, exc.filename) if exc.filename else st.final
+    return named_error(exc, target)
