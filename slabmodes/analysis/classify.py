@@ -4,20 +4,35 @@ A mode is
 
 * ``"bulk"`` unless it is surface-localized: its own side (after the cluster
   rotation of :mod:`.cluster`) holds at least ``surface_weight`` of its kinetic
-  energy in ``surface_layers`` layers and its decay length is at most
-  ``max_decay_fraction`` of the slab;
+  energy in ``surface_layers`` layers, and either its decay length is at most
+  ``max_decay_fraction`` of the slab or less than ``far_share`` of its energy is
+  in the half of the slab away from its side (a resonance whose profile falls
+  many decades and then meets a weak bulk plateau is localized, though a tail
+  fit reads the plateau); two modes closer than ``pair_rtol`` that together
+  make one top and one bottom state (the bonding and antibonding combinations
+  of a thin slab) are a hybridised surface pair, side ``"both"``;
 * ``"topological"`` if it is surface-localized, lies inside a projected bulk gap
   (:mod:`.projected`) and the band group below that gap has Zak phase pi measured
-  from the termination plane (:mod:`.zak`); with ``require_persistence`` it must
+  from the termination plane (:mod:`.zak`); on a mirror line of the surface zone a
+  mode outside every full gap but inside a gap of its own mirror sector
+  (:mod:`.sectors`, docs/model.md §8) is judged by the Zak phase of its sector's
+  band group below that gap (the sector phase of every mode is reported as
+  evidence, ``sector_zak_phase``); with ``require_persistence`` it must
   also find a surface state in the same gap for every termination (free, wall,
   fixed), counted exactly by the semi-infinite Green's function (:mod:`.greens`);
 * ``"trivial"`` otherwise (surface-localized but outside a gap, or in a gap whose
   group has Zak phase 0).
 
+Every localized mode also says how it is bound (``binding``): ``"bound"`` inside
+a gap of the full projection, ``"bound_in_continuum"`` inside a gap of its own
+sector but in the other sector's continuum (a symmetry-protected bound state in
+the continuum: the mirror forbids the leak), ``"resonance"`` inside its own
+sector's continuum (it leaks into the bulk; only a finite slab holds it).
+
 Persistence is reported as evidence by default and not required, because in
 this model the drumhead state at k_x = 1.9 pi/a leaves the gap for the fixed
-termination (it becomes a resonance inside the upper band; see
-``scripts/settle_fixed_claim.py``).  All thresholds live in :class:`Thresholds`.
+termination (see ``scripts/settle_fixed_claim.py``).  All thresholds live in
+:class:`Thresholds`.
 """
 from __future__ import annotations
 
@@ -30,12 +45,17 @@ from .._validate import finite_array, integer, real_number
 from ..errors import ParameterError
 from .cluster import separate_surfaces
 from .localization import Localization, localization_metrics
-from .projected import ProjectedBands, projected_bands
+from .projected import ProjectedBands, projected_bands, sector_projected_bands
+from .sectors import mirror_line, mode_parity, mode_sectors
 from .zak import ZakPhases, zak_phases
 
-__all__ = ["MODE_CLASSES", "Thresholds", "Classification", "classify_modes", "surface_states_by_termination"]
+__all__ = ["MODE_CLASSES", "BINDINGS", "Thresholds", "Classification", "classify_modes",
+           "surface_states_by_termination"]
 
 MODE_CLASSES = ("bulk", "trivial", "topological")
+
+#: How a localized mode is held at its surface (module docstring); None for bulk modes.
+BINDINGS = ("bound", "bound_in_continuum", "resonance")
 
 
 @dataclass(frozen=True)
@@ -55,6 +75,15 @@ class Thresholds:
         Relative frequency tolerance of a degenerate cluster (default 1e-8).
     require_persistence : bool
         Also require an in-gap surface state for all three terminations (default False).
+    far_share : float
+        A mode with less than this share of its energy in the half of the slab away from
+        its side is localized whatever its fitted decay length (default 1e-3: the 137.637
+        kHz resonance of a 60-layer fixed/free slab at (2.123609, 0.616734) pi/a has 3e-3
+        outside its 4 surface layers and ~1e-6 in the far half; a bulk mode has ~1/2).
+    pair_rtol : float
+        Relative splitting below which two modes of one sector can be a hybridised
+        top/bottom surface pair (default 1e-3: the 140.95 kHz pair of a 10-layer slab is
+        split by 7e-5, neighbouring bulk modes of thin slabs by more than 1e-2).
     """
 
     surface_layers: int = 4
@@ -62,6 +91,8 @@ class Thresholds:
     max_decay_fraction: float = 0.25
     cluster_rtol: float = 1e-8
     require_persistence: bool = False
+    far_share: float = 1e-3
+    pair_rtol: float = 1e-3
 
     def __post_init__(self):
         integer("surface_layers", self.surface_layers, minimum=1)
@@ -70,6 +101,8 @@ class Thresholds:
             raise ParameterError(f"surface_weight must be in (0, 1], got {w!r}")
         real_number("max_decay_fraction", self.max_decay_fraction, positive=True)
         real_number("cluster_rtol", self.cluster_rtol, nonnegative=True)
+        real_number("far_share", self.far_share, nonnegative=True)
+        real_number("pair_rtol", self.pair_rtol, nonnegative=True)
 
 
 @dataclass(frozen=True)
@@ -81,7 +114,7 @@ class Classification:
     mode_class : ndarray of str
         ``"bulk"``, ``"trivial"`` or ``"topological"``.
     side : ndarray of str
-        ``"top"``, ``"bottom"`` or ``"none"``.
+        ``"top"``, ``"bottom"``, ``"both"`` (a hybridised surface pair) or ``"none"``.
     frequencies_hz : ndarray
         Rayleigh-quotient frequencies after the cluster rotation (equal to the input to
         within ``cluster_rtol``).
@@ -101,6 +134,20 @@ class Classification:
     projected : ProjectedBands
     zak : ZakPhases
     thresholds : Thresholds
+    mirror : str or None
+        The mirror that fixes k∥ (:func:`.sectors.mirror_line`), None off mirror lines.
+    parity : ndarray of float
+        ``<q, P q>_M`` of every mode (+-1 to rounding), NaN off mirror lines.
+    sector : ndarray of object
+        ``"even"`` / ``"odd"``, None off mirror lines.
+    in_sector_gap : ndarray of object
+        Inside a gap of the projection of the mode's own sector (None off mirror lines).
+    sector_zak_phase_pi : ndarray of object
+        Zak phase of the mode's sector's bands below that gap (None where undefined).
+    binding : ndarray of object
+        ``"bound"``, ``"bound_in_continuum"``, ``"resonance"`` for localized modes, else None.
+    sector_projected : dict or None
+        ``{"even": ProjectedBands, "odd": ProjectedBands}`` on mirror lines.
     """
 
     mode_class: NDArray
@@ -115,6 +162,13 @@ class Classification:
     projected: ProjectedBands
     zak: ZakPhases
     thresholds: Thresholds = field(default_factory=Thresholds)
+    mirror: str | None = None
+    parity: NDArray | None = None
+    sector: NDArray | None = None
+    in_sector_gap: NDArray | None = None
+    sector_zak_phase_pi: NDArray | None = None
+    binding: NDArray | None = None
+    sector_projected: dict | None = None
 
     @property
     def decay_length_layers(self) -> NDArray[np.float64]:
@@ -130,13 +184,18 @@ class Classification:
             # Terminations whose semi-infinite surface has a state in this mode's gap (evidence of
             # robustness), for localized in-gap modes when persistence was computed.
             persists = None
-            if self.persistence is not None and self.side[i] != "none" and g >= 0:
+            if self.persistence is not None and self.side[i] != "none" and g >= 0 and g in self.persistence.get("free", {}):
                 persists = [t for t, by_gap in self.persistence.items() if len(by_gap.get(g, ())) > 0]
             out.append({"class": str(self.mode_class[i]), "side": str(self.side[i]),
                         "decay_length_layers": float(xi) if np.isfinite(xi) else None,
                         "decay_length_m": float(loc.decay_length_m[i]) if np.isfinite(xi) else None,
                         "in_gap": bool(self.in_gap[i]),
-                        "zak_phase": self.zak_phase_pi[i], "gap_terminations": persists,
+                        "sector": self.sector[i], "mirror": self.mirror,
+                        "parity": None if self.mirror is None else float(self.parity[i]),
+                        "in_sector_gap": None if self.in_sector_gap[i] is None else bool(self.in_sector_gap[i]),
+                        "binding": self.binding[i],
+                        "zak_phase": self.zak_phase_pi[i], "sector_zak_phase": self.sector_zak_phase_pi[i],
+                        "gap_terminations": persists,
                         "weight_top": float(loc.weight_top[i]), "weight_bottom": float(loc.weight_bottom[i]),
                         "translation_share": float(loc.translation_share[i]),
                         "inverse_participation": float(loc.inverse_participation[i])})
@@ -193,15 +252,43 @@ def classify_modes(slab, k_pi_over_a: ArrayLike, frequencies_hz: ArrayLike, vect
     if not isinstance(th, Thresholds):
         raise ParameterError(f"thresholds must be a Thresholds, got {th!r}")
     k = finite_array("k∥", k_pi_over_a, (2,))
-    f, q, _ = separate_surfaces(slab, frequencies_hz, vectors, th.cluster_rtol)
+    line = mirror_line(k)
+    f, q = _separate(slab, frequencies_hz, vectors, th.cluster_rtol, line)
     loc = localization_metrics(slab, q, surface_layers=th.surface_layers, surface_weight=th.surface_weight)
     pb = projected_bands(slab.model, k) if projected is None else projected
-    zk = zak_phases(slab.model, k) if zak is None else zak
     gap = pb.gap_index(f)
     in_gap = gap >= 0
+    zk = zak_phases(slab.model, k) if zak is None else zak
     zak_of_mode = np.array([zk.below(pb.gaps[g].bands_below) if g >= 0 else None for g in gap], dtype=object)
-    localized = (loc.side != "none") & (loc.decay_length_layers <= th.max_decay_fraction * slab.n_layers)
-    side = np.where(localized, loc.side, "none")
+    side = np.where(_localized(slab, loc, th), loc.side, "none")
+    side = _hybridised_pairs(slab, f, q, side, loc, th, line)
+    localized = side != "none"
+
+    parity = np.full(f.size, np.nan)
+    sector = np.full(f.size, None, dtype=object)
+    in_sector_gap = np.full(f.size, None, dtype=object)
+    sector_zak = np.full(f.size, None, dtype=object)
+    sector_pb = None
+    if line is not None:
+        parity = mode_parity(slab, q, line)
+        sector = mode_sectors(parity)
+        sector_pb = sector_projected_bands(slab.model, k)
+        sector_zk = {s: zak_phases(slab.model, k, sector=s) for s in sector_pb}
+        for i, s in enumerate(sector):
+            if s is None:
+                continue
+            g = int(sector_pb[s].gap_index(f[i]))
+            in_sector_gap[i] = g >= 0
+            if g >= 0:
+                sector_zak[i] = sector_zk[s].below(sector_pb[s].gaps[g].bands_below)
+    binding = np.full(f.size, None, dtype=object)
+    for i in np.flatnonzero(localized):
+        if in_gap[i]:
+            binding[i] = "bound"
+        elif in_sector_gap[i]:
+            binding[i] = "bound_in_continuum"
+        else:
+            binding[i] = "resonance"
 
     evidence = None
     persists = np.ones(f.size, bool)
@@ -214,9 +301,82 @@ def classify_modes(slab, k_pi_over_a: ArrayLike, frequencies_hz: ArrayLike, vect
         for i in np.flatnonzero(localized & in_gap):
             persists[i] = all(len(evidence[t][int(gap[i])]) > 0 for t in evidence)
     topo = localized & in_gap & np.array([z == 1.0 for z in zak_of_mode], bool)
+    if line is not None:
+        # Outside the full gap but inside its own sector's gap (a bound state in the other
+        # sector's continuum), the mode's own sector decides: its band group's Zak phase.
+        topo |= localized & ~in_gap & np.array([z == 1.0 for z in sector_zak], bool)
     if th.require_persistence:
-        topo &= persists
+        topo &= persists & in_gap
     mode_class = np.where(topo, "topological", np.where(localized, "trivial", "bulk"))
     return Classification(mode_class=mode_class, side=side, frequencies_hz=f, vectors=q, localization=loc,
                           in_gap=in_gap, gap_index=gap, zak_phase_pi=zak_of_mode, persistence=evidence,
-                          projected=pb, zak=zk, thresholds=th)
+                          projected=pb, zak=zk, thresholds=th, mirror=None if line is None else line.name,
+                          parity=parity, sector=sector,
+                          in_sector_gap=in_sector_gap, sector_zak_phase_pi=sector_zak, binding=binding,
+                          sector_projected=sector_pb)
+
+
+def _separate(slab, frequencies_hz, vectors, rtol, line):
+    """Cluster rotation of :func:`separate_surfaces`, inside each mirror sector on mirror lines.
+
+    A cluster that holds modes of both sectors is first rotated onto eigenvectors of the
+    mirror, so that the top/bottom rotation never mixes an even mode with an odd one.
+    """
+    from .cluster import degenerate_clusters
+
+    f = np.asarray(frequencies_hz, dtype=float)
+    q = np.asarray(vectors)
+    if line is None or f.size == 0:
+        return separate_surfaces(slab, f, q, rtol)[:2]
+    q = q.astype(complex, copy=True)
+    cluster = degenerate_clusters(f, rtol)
+    n = slab.n_layers
+    for c in np.flatnonzero(np.bincount(cluster) > 1):
+        idx = np.flatnonzero(cluster == c)
+        Q = q[:, idx]
+        PQ = np.einsum("ij,ljm->lim", line.operator, Q.reshape(n, 6, -1)).reshape(Q.shape)
+        W = Q.conj().T @ (slab.mass_diagonal[:, None] * PQ)
+        _, C = np.linalg.eigh(0.5 * (W + W.conj().T))
+        q[:, idx] = Q @ C
+    parity = mode_parity(slab, q, line)
+    f_out, q_out = f.copy(), q.copy()
+    for mask in (parity >= 0, parity < 0):
+        idx = np.flatnonzero(mask)
+        if idx.size:
+            fs, qs, _ = separate_surfaces(slab, f[idx], q[:, idx], rtol)
+            f_out[idx], q_out[:, idx] = fs, qs
+    return f_out, q_out
+
+
+def _localized(slab, loc: Localization, th: Thresholds) -> NDArray[np.bool_]:
+    """Surface-localized: heavy on its side and either short-ranged or empty far from it."""
+    n = slab.n_layers
+    half = n // 2
+    far = np.where(loc.side == "top", loc.layer_energy[:, :half].sum(axis=1),
+                   loc.layer_energy[:, n - half:].sum(axis=1))
+    short = loc.decay_length_layers <= th.max_decay_fraction * n
+    return (loc.side != "none") & (short | ((far < th.far_share) & (n >= 4 * th.surface_layers)))
+
+
+def _hybridised_pairs(slab, f, q, side, loc, th, line):
+    """Mark adjacent unlocalized modes that rotate into one top and one bottom state as ``"both"``."""
+    side = side.copy()
+    top = (slab.dof_layer >= slab.n_layers / 2) * slab.mass_diagonal
+    parity = None if line is None else mode_parity(slab, q, line)
+    for i in range(f.size - 1):
+        j = i + 1
+        if side[i] != "none" or side[j] != "none":
+            continue
+        if abs(f[j] - f[i]) > th.pair_rtol * max(abs(f[i]), abs(f[j])):
+            continue
+        if parity is not None and parity[i] * parity[j] < 0:
+            continue  # different sectors: not one hybridised state
+        Q = q[:, [i, j]]
+        W = Q.conj().T @ (top[:, None] * Q)
+        _, C = np.linalg.eigh(0.5 * (W + W.conj().T))
+        rotated = localization_metrics(slab, Q @ C, surface_layers=th.surface_layers,
+                                       surface_weight=th.surface_weight)
+        sides = set(rotated.side)
+        if sides == {"top", "bottom"} and np.all(_localized(slab, rotated, th)):
+            side[i] = side[j] = "both"
+    return side

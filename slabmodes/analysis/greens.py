@@ -17,9 +17,25 @@ artefacts.
 Inside a projected gap with ``eta = 0`` the matrix ``F(z) = z - eps_s(z)`` is
 real symmetric and ``dF/dz = 1 + V (z - H_b)^-2 V^T`` is positive definite, so
 its eigenvalues increase monotonically with z and each zero crossing is one
-surface state (a pole of ``G_s``).  The number of negative eigenvalues of F is
-therefore a Sylvester-type count of surface states below z, and bisection on
-that count finds every surface-state frequency to machine precision.
+surface state (a pole of ``G_s``).  The count of negative eigenvalues of F alone
+is *not* a count of surface states (docs/model.md §10.3): ``eps_s`` has poles
+of its own, at the states of the crystal below the surface layer with that
+layer clamped (the fixed-termination chain, whatever the termination), and at
+each one an eigenvalue of F jumps from +inf to -inf, so the count rises by one
+with no surface state.  For the fixed termination the surface block equals the
+bulk block, the clamped chain *is* the chain, and every surface state sits on
+such a pole: the two changes cancel and the count never moves.
+
+The count used here cannot cancel: ``n_-(F(z)) - P(z)``, where ``P(z)`` is the
+number of clamped-chain states below z.  Those are found without the
+decimation, from the subspace of Bloch solutions that decay into the crystal
+(an ordered real QZ of the 12x12 layer-transfer pencil, which needs no inverse
+of the interlayer coupling): a clamped-chain state is a decaying solution that
+vanishes on the layer above the surface, a zero of the real determinant
+``det Z_up(z)`` of an orthonormal basis of that subspace whose orientation is
+carried continuously along z.  On a mirror line of the surface zone everything
+is done per mirror sector (:mod:`.sectors`), so states of the two sectors never
+share a determinant and each pole is reported with its sector.
 """
 from __future__ import annotations
 
@@ -33,7 +49,7 @@ from ..errors import ConvergenceError, ParameterError
 from ..units import TWO_PI, hz_to_omega2, omega2_to_hz
 
 __all__ = ["SIDES", "SurfaceBlocks", "surface_blocks", "surface_green", "spectral_function",
-           "surface_state_frequencies", "evanescent_decay_lengths"]
+           "surface_state_frequencies", "surface_state_sectors", "evanescent_decay_lengths"]
 
 SIDES = ("top", "bottom")
 
@@ -61,6 +77,13 @@ class SurfaceBlocks:
     bulk: NDArray[np.float64]
     inward: NDArray[np.float64]
 
+    def sector(self, basis: NDArray) -> "SurfaceBlocks":
+        """The blocks of one mirror sector, ``S^T X S`` with ``basis`` S of shape=(6, m)."""
+        def project(x):
+            return np.einsum("ia,kij,jb->kab", basis, x, basis)
+
+        return SurfaceBlocks(project(self.surface), project(self.bulk), project(self.inward))
+
 
 def surface_blocks(model, k_pi_over_a: ArrayLike, termination: str = "free", side: str = "top") -> SurfaceBlocks:
     """Blocks of the semi-infinite crystal under one surface, from :meth:`FinalizedSlab.layer_blocks`.
@@ -87,19 +110,20 @@ def surface_blocks(model, k_pi_over_a: ArrayLike, termination: str = "free", sid
 
 
 def _decimate(blocks: SurfaceBlocks, z: NDArray, *, tol: float, max_iter: int) -> NDArray:
-    """``eps_s(z)`` of the decimation, shape=(n_k, n_z, 6, 6); z has shape (n_k, n_z) (real or complex).
+    """``eps_s(z)`` of the decimation, shape=(n_k, n_z, n, n) for n x n blocks; z has shape (n_k, n_z) (real or complex).
 
     Converged entries are dropped from the active set so that slow points (near band
     edges) do not make the whole batch pay.
     """
     n_k, n_z = z.shape
     dtype = np.result_type(z.dtype, blocks.surface.dtype)
-    shape = (n_k, n_z, 6, 6)
-    eps_s = np.broadcast_to(blocks.surface[:, None], shape).astype(dtype).reshape(-1, 6, 6)
-    eps = np.broadcast_to(blocks.bulk[:, None], shape).astype(dtype).reshape(-1, 6, 6)
-    alpha = np.broadcast_to(blocks.inward[:, None], shape).astype(dtype).reshape(-1, 6, 6)
+    n = blocks.surface.shape[-1]
+    shape = (n_k, n_z, n, n)
+    eps_s = np.broadcast_to(blocks.surface[:, None], shape).astype(dtype).reshape(-1, n, n)
+    eps = np.broadcast_to(blocks.bulk[:, None], shape).astype(dtype).reshape(-1, n, n)
+    alpha = np.broadcast_to(blocks.inward[:, None], shape).astype(dtype).reshape(-1, n, n)
     beta = np.swapaxes(alpha, -1, -2).copy()  # Hermitian structure: real gauge, so a transpose
-    zz = z.reshape(-1)[:, None, None] * np.eye(6)
+    zz = z.reshape(-1)[:, None, None] * np.eye(n)
     scale = np.abs(blocks.bulk).max()
     active = np.arange(eps_s.shape[0])
     for _ in range(max_iter):
@@ -192,18 +216,88 @@ def spectral_function(model, k_pi_over_a: ArrayLike, frequencies_hz: ArrayLike, 
 def _negative_count(blocks: SurfaceBlocks, omega2: NDArray, *, tol: float, max_iter: int) -> NDArray:
     """Negative eigenvalues of ``z - eps_s(z)`` at real z inside a gap; omega2 shape=(n_k, n_z)."""
     eps_s = _decimate(blocks, omega2, tol=tol, max_iter=max_iter)
-    F = omega2[..., None, None] * np.eye(6) - eps_s
+    F = omega2[..., None, None] * np.eye(eps_s.shape[-1]) - eps_s
     return np.sum(np.linalg.eigvalsh(F) < 0, axis=-1)
+
+
+def _decaying_basis(blocks: SurfaceBlocks, omega2: float, previous: NDArray | None = None) -> NDArray:
+    """Orthonormal real basis of the Bloch solutions decaying into the crystal, shape=(2n, n).
+
+    Rows ``[:n]`` are the surface layer's amplitudes, rows ``[n:]`` those of the (absent)
+    layer outside it on the continued chain.  With layer l+1 outward of layer l and
+    ``T`` the outward coupling, ``T^T u_{l-1} + (D0 - z) u_l + T u_{l+1} = 0``; the
+    pencil ``A x = lam B x`` on ``x_l = (u_{l-1}, u_l)`` has ``x_{l+1} = lam x_l``, so
+    decay into the crystal (towards l -> -inf) is growth outward, ``|lam| > 1``.  Its
+    orientation is flipped to agree with ``previous`` (the basis at a nearby z), which
+    makes ``det`` of any fixed linear image of it continuous in z.
+    """
+    from scipy.linalg import ordqz  # imported here: scipy.linalg costs start-up time
+
+    scale = np.abs(blocks.bulk[0]).max()  # the second block row is ~1e12 against 1: balance it
+    D0, T = blocks.bulk[0] / scale, np.swapaxes(blocks.inward[0], 0, 1) / scale  # T: coupling outward
+    n = D0.shape[0]
+    eye, zero = np.eye(n), np.zeros((n, n))
+    A = np.block([[zero, eye], [-T.T, (omega2 / scale) * eye - D0]])
+    B = np.block([[eye, zero], [zero, T]])
+    try:
+        *_, Z = ordqz(A, B, sort="ouc", output="real")
+        basis = Z[:, :n]  # columns of x_l = (u_{l-1}, u_l): relabelled (u_surface, u_outside)
+    except ValueError:
+        # LAPACK refused to reorder (ill-conditioned swap): span the same real subspace from
+        # the eigenvectors instead (complex pairs give their real and imaginary parts).
+        from scipy.linalg import eig
+
+        lam, vec = eig(A, B)
+        grow = vec[:, ~(np.abs(lam) <= 1.0)]  # |lam| > 1, infinite lam included
+        u, _, _ = np.linalg.svd(np.hstack([grow.real, grow.imag]), full_matrices=False)
+        basis = u[:, :n]
+    if previous is not None and np.linalg.det(previous.T @ basis) < 0:
+        basis = basis.copy()
+        basis[:, 0] *= -1
+    return basis
+
+
+def _clamped_determinant(blocks: SurfaceBlocks, omega2: float, previous: NDArray | None = None):
+    """``(det Z_out, basis)``: zero where a decaying solution vanishes on the outside layer."""
+    basis = _decaying_basis(blocks, omega2, previous)
+    n = blocks.bulk.shape[-1]
+    return np.linalg.det(basis[n:]), basis
+
+
+def _clamped_states(blocks: SurfaceBlocks, lo: float, hi: float, n_grid: int, rtol: float) -> NDArray:
+    """omega^2 of the clamped-chain states in (lo, hi): sign changes of the oriented determinant."""
+    grid = np.linspace(lo, hi, n_grid)
+    values, bases, previous = [], [], None
+    for z in grid:
+        d, previous = _clamped_determinant(blocks, z, previous)
+        values.append(d)
+        bases.append(previous)
+    values = np.array(values)
+    roots = []
+    for c in np.flatnonzero(np.sign(values[1:]) * np.sign(values[:-1]) < 0):
+        a, b, sa, ref = grid[c], grid[c + 1], np.sign(values[c]), bases[c]
+        while (b - a) > rtol * b:
+            mid = 0.5 * (a + b)
+            d, _ = _clamped_determinant(blocks, mid, ref)
+            if np.sign(d) == sa:
+                a = mid
+            else:
+                b = mid
+        roots.append(0.5 * (a + b))
+    return np.array(roots)
 
 
 def surface_state_frequencies(model, k_pi_over_a: ArrayLike, termination: str = "free", *, side: str = "top",
                               gaps_hz=None, n_grid: int = 64, rtol: float = 1e-14, edge_rtol: float = 1e-9,
-                              tol: float = 1e-14, max_iter: int = 200) -> list[tuple[float, float, NDArray]]:
+                              tol: float = 1e-14, max_iter: int = 200,
+                              sector: str | None = None) -> list[tuple[float, float, NDArray]]:
     """Every surface-state frequency inside the projected gaps at one k∥ (poles of ``G_s``).
 
-    Counts the negative eigenvalues of ``F(z) = z - eps_s(z)`` (real, ``eta = 0``) on a grid
-    across each gap and bisects every change of the count (module docstring): no
-    broadening, no peak fitting, machine-precision roots.
+    Counts ``n_-(F(z)) - P(z)`` (module docstring: negative eigenvalues of
+    ``F(z) = z - eps_s(z)`` at real z, minus the clamped-chain states below z, a count
+    that falls by one at every surface state and never rises) on a grid across each
+    gap and bisects every drop: no broadening, no peak fitting, machine-precision
+    roots, for free, wall and fixed terminations alike.
 
     Parameters
     ----------
@@ -222,6 +316,11 @@ def surface_state_frequencies(model, k_pi_over_a: ArrayLike, termination: str = 
     edge_rtol : float
         Gap edges are pulled in by this relative amount, where the decimation slows
         down; a state closer than that to a band edge is not reported.
+    sector : {None, "even", "odd"}
+        On a mirror line: only the states of that mirror sector (:mod:`.sectors`).  None
+        (default) searches each sector separately there and merges them (everywhere
+        else, the whole problem).  A gap given in ``gaps_hz`` may be a gap of one sector
+        only; then only that sector can be searched in it.
 
     Returns
     -------
@@ -229,42 +328,99 @@ def surface_state_frequencies(model, k_pi_over_a: ArrayLike, termination: str = 
         One entry per gap searched, with the surface-state frequencies in it (ascending,
         a degenerate pair repeated).
     """
+    return [(lo, hi, f) for lo, hi, f, _ in _surface_states(model, k_pi_over_a, termination, side, gaps_hz,
+                                                             n_grid, rtol, edge_rtol, tol, max_iter, sector)]
+
+
+def surface_state_sectors(model, k_pi_over_a: ArrayLike, termination: str = "free", *, side: str = "top",
+                          gaps_hz=None, **options) -> list[tuple[float, float, NDArray, NDArray]]:
+    """As :func:`surface_state_frequencies`, with the mirror sector of every state.
+
+    Returns
+    -------
+    list of (lower_hz, upper_hz, frequencies_hz, sectors)
+        ``sectors`` is an object array of ``"even"`` / ``"odd"`` (None off mirror lines),
+        aligned with ``frequencies_hz``.
+    """
+    keys = ("n_grid", "rtol", "edge_rtol", "tol", "max_iter", "sector")
+    unknown = set(options) - set(keys)
+    if unknown:
+        raise ParameterError(f"unknown option(s) {sorted(unknown)}; expected some of {keys}")
+    o = {"n_grid": 64, "rtol": 1e-14, "edge_rtol": 1e-9, "tol": 1e-14, "max_iter": 200, "sector": None, **options}
+    return _surface_states(model, k_pi_over_a, termination, side, gaps_hz, *(o[key] for key in keys))
+
+
+def _surface_states(model, k_pi_over_a, termination, side, gaps_hz, n_grid, rtol, edge_rtol, tol, max_iter,
+                    sector):
     from .projected import projected_bands
+    from .sectors import SECTORS, mirror_line
 
     k = finite_array("k∥", k_pi_over_a, (2,))
     if k.ndim != 1:
         raise ParameterError(f"k∥ must be one point (kx, ky), got shape {k.shape}")
     n_grid = integer("n_grid", n_grid, minimum=2)
+    line = mirror_line(k)
+    if sector is not None:
+        choice("sector", sector, SECTORS)
+        if line is None:
+            raise ParameterError(f"k∥ = {tuple(k)} pi/a is on no mirror line: it has no sector {sector!r}")
     if gaps_hz is None:
         gaps_hz = [(g.lower_hz, g.upper_hz if np.isfinite(g.upper_hz) else 2.0 * g.lower_hz)
                    for g in projected_bands(model, k).gaps]
-    blocks = surface_blocks(model, k, termination, side)
+    full = surface_blocks(model, k, termination, side)
+    if line is None:
+        parts = [(None, full)]
+    else:
+        parts = [(s, full.sector(line.bases[s])) for s in (SECTORS if sector is None else (sector,))]
     found = []
     for lower, upper in gaps_hz:
-        lo, hi = hz_to_omega2([max(lower, 0.0), upper])
-        lo, hi = lo + edge_rtol * hi, hi - edge_rtol * hi
-        if not hi > lo:
-            found.append((lower, upper, np.zeros(0)))
-            continue
-        grid = np.linspace(lo, hi, n_grid)
-        count = _negative_count(blocks, grid[None], tol=tol, max_iter=max_iter)[0]
-        # A drop of the count by m across a cell is m surface states: one bisection per state,
-        # all run at once (target: the smallest z with count <= count_left - j).
-        left, right, target = [], [], []
-        for c in np.flatnonzero(count[1:] < count[:-1]):
-            for j in range(1, count[c] - count[c + 1] + 1):
-                left.append(grid[c]), right.append(grid[c + 1]), target.append(count[c] - j)
-        left, right, target = map(np.array, (left, right, target))
-        while left.size and np.max((right - left) / right) > rtol:
-            mid = 0.5 * (left + right)
-            below = _negative_count(blocks, mid[None], tol=tol, max_iter=max_iter)[0] <= target
-            right = np.where(below, mid, right)
-            left = np.where(below, left, mid)
-        found.append((lower, upper, np.sort(omega2_to_hz(0.5 * (left + right))) if left.size else np.zeros(0)))
+        freqs, labels = [], []
+        for name, blocks in parts:
+            f = _states_in(blocks, lower, upper, n_grid, rtol, edge_rtol, tol, max_iter)
+            freqs.append(f)
+            labels += [name] * len(f)
+        f = np.concatenate(freqs) if freqs else np.zeros(0)
+        order = np.argsort(f, kind="stable")
+        found.append((lower, upper, f[order], np.array(labels, dtype=object)[order]))
     return found
 
 
-def evanescent_decay_lengths(model, k_pi_over_a: ArrayLike, frequencies_hz: ArrayLike) -> NDArray[np.float64]:
+def _states_in(blocks: SurfaceBlocks, lower: float, upper: float, n_grid, rtol, edge_rtol, tol, max_iter):
+    """Surface-state frequencies (Hz) of one (sector's) semi-infinite chain in one gap."""
+    lo, hi = hz_to_omega2([max(lower, 0.0), upper])
+    lo, hi = lo + edge_rtol * hi, hi - edge_rtol * hi
+    if not hi > lo:
+        return np.zeros(0)
+    clamped = _clamped_states(blocks, lo, hi, n_grid, rtol)
+    if np.array_equal(blocks.surface, blocks.bulk):
+        # Fixed termination: the chain under the surface layer is the chain itself, so its
+        # states are exactly the clamped-chain states (bisecting the count instead would
+        # read n_-(F) where its pole and its zero coincide, which rounding splits).
+        return np.sort(omega2_to_hz(clamped))
+
+    def count(z):  # falls by one at each surface state, never rises (module docstring)
+        return (_negative_count(blocks, z[None], tol=tol, max_iter=max_iter)[0]
+                - np.searchsorted(clamped, z, side="right"))
+
+    grid = np.linspace(lo, hi, n_grid)
+    c = count(grid)
+    # A drop of the count by m across a cell is m surface states: one bisection per state,
+    # all run at once (target: the smallest z with count <= count_left - j).
+    left, right, target = [], [], []
+    for i in np.flatnonzero(c[1:] < c[:-1]):
+        for j in range(1, c[i] - c[i + 1] + 1):
+            left.append(grid[i]), right.append(grid[i + 1]), target.append(c[i] - j)
+    left, right, target = map(np.array, (left, right, target))
+    while left.size and np.max((right - left) / right) > rtol:
+        mid = 0.5 * (left + right)
+        below = count(mid) <= target
+        right = np.where(below, mid, right)
+        left = np.where(below, left, mid)
+    return np.sort(omega2_to_hz(0.5 * (left + right))) if left.size else np.zeros(0)
+
+
+def evanescent_decay_lengths(model, k_pi_over_a: ArrayLike, frequencies_hz: ArrayLike, *,
+                             sector: str | None = None) -> NDArray[np.float64]:
     """Amplitude decay lengths (layers) of the bulk evanescent channels at each frequency.
 
     Solutions ``u_l = lambda^l u`` of the layer chain obey
@@ -278,11 +434,13 @@ def evanescent_decay_lengths(model, k_pi_over_a: ArrayLike, frequencies_hz: Arra
     model : GranularModel
     k_pi_over_a : array_like, shape=(2,)
     frequencies_hz : array_like, shape=(n_f,)
+    sector : {None, "even", "odd"}
+        On a mirror line: only the channels of that mirror sector (three per frequency).
 
     Returns
     -------
-    ndarray, shape=(n_f, 6)
-        The six distinct decay lengths per frequency (each |lambda| and 1/|lambda| give the
+    ndarray, shape=(n_f, 6) (or (n_f, 3) for one sector)
+        The distinct decay lengths per frequency (each |lambda| and 1/|lambda| give the
         same length), longest first; inf for a propagating channel (on a bulk band).
     """
     k = finite_array("k∥", k_pi_over_a, (2,))
@@ -290,16 +448,25 @@ def evanescent_decay_lengths(model, k_pi_over_a: ArrayLike, frequencies_hz: Arra
         raise ParameterError(f"k∥ must be one point (kx, ky), got shape {k.shape}")
     f = np.atleast_1d(finite_array("frequencies_hz", frequencies_hz, ()))
     blocks = surface_blocks(model, k)
+    if sector is not None:
+        from .sectors import SECTORS, mirror_line
+
+        choice("sector", sector, SECTORS)
+        line = mirror_line(k)
+        if line is None:
+            raise ParameterError(f"k∥ = {tuple(k)} pi/a is on no mirror line: it has no sector {sector!r}")
+        blocks = blocks.sector(line.bases[sector])
     D0, T = blocks.bulk[0], np.swapaxes(blocks.inward[0], 0, 1)  # T couples layer l to l+1
+    n = D0.shape[0]
     if np.linalg.cond(T) > 1e12:
         raise ParameterError(f"the interlayer coupling is singular at k∥ = {tuple(k)}; "
                              "evanescent channels need an invertible T")
     Tinv = np.linalg.inv(T)
     z = (TWO_PI * f) ** 2
-    companion = np.zeros((f.size, 12, 12))
-    companion[:, :6, 6:] = np.eye(6)
-    companion[:, 6:, :6] = -Tinv @ T.T
-    companion[:, 6:, 6:] = -(Tinv @ D0)[None] + z[:, None, None] * Tinv[None]
+    companion = np.zeros((f.size, 2 * n, 2 * n))
+    companion[:, :n, n:] = np.eye(n)
+    companion[:, n:, :n] = -Tinv @ T.T
+    companion[:, n:, n:] = -(Tinv @ D0)[None] + z[:, None, None] * Tinv[None]
     rate = np.abs(np.log(np.abs(np.linalg.eigvals(companion))))
     rate = np.sort(rate, axis=1)  # pairs lambda, 1/lambda* share a rate
     with np.errstate(divide="ignore"):

@@ -10,6 +10,12 @@ with ``D0`` the slab's interior diagonal block and ``T`` its upward coupling
 band j is the interval ``[min_kz f_j, max_kz f_j]``; edges are located on a grid
 and refined by bounded Brent minimisation of each band (they may sit at a kink
 where two bands touch: Brent's golden-section steps still converge there).
+
+On a mirror line of the surface zone (:mod:`.sectors`) the bulk chain splits into
+an ``"even"`` and an ``"odd"`` sector of three bands each, and ``sector=`` projects
+one of them (docs/model.md §8, §10.1): a gap of one sector may lie inside the
+other sector's continuum, and a surface state of that sector there is bound.
+The full projection is the union of the two sector projections.
 """
 from __future__ import annotations
 
@@ -23,7 +29,7 @@ from ..errors import ParameterError
 from ..units import omega2_to_hz
 
 __all__ = ["KZ_PERIOD_PI_OVER_A", "ProjectedGap", "ProjectedBands", "projected_bands", "projected_band_ranges",
-           "gap_of"]
+           "gap_of", "sector_projected_bands"]
 
 #: Period of the bulk bands along k_z in units of pi/a (one layer, a/2).
 KZ_PERIOD_PI_OVER_A = 4.0
@@ -38,8 +44,8 @@ class ProjectedGap:
     lower_hz, upper_hz : float
         Edges (``upper_hz = inf`` above the top band; ``lower_hz = 0`` below the lowest).
     bands_below : int
-        Bulk bands entirely below the gap (0 ... 6): the band group whose Zak phase
-        decides whether the gap hosts topological surface states.
+        Bulk bands entirely below the gap (0 ... 6, or 0 ... 3 in one sector): the band
+        group whose Zak phase decides whether the gap hosts topological surface states.
     """
 
     lower_hz: float
@@ -64,14 +70,18 @@ class ProjectedBands:
     k_pi_over_a : ndarray, shape=(2,)
     kz_pi_over_a : ndarray, shape=(n_kz,)
         Sample grid over one period ``[0, 4)``.
-    frequencies_hz : ndarray, shape=(n_kz, 6)
-        Bulk bands on that grid, ascending per row.
-    band_min_hz, band_max_hz : ndarray, shape=(6,)
+    frequencies_hz : ndarray, shape=(n_kz, n_bands)
+        Bulk bands on that grid, ascending per row (6 bands, or 3 in one sector).
+    band_min_hz, band_max_hz : ndarray, shape=(n_bands,)
         Refined extremes of each band over k_z (relative accuracy ~1e-10, far below 1e-6).
-    band_min_kz, band_max_kz : ndarray, shape=(6,)
+    band_min_kz, band_max_kz : ndarray, shape=(n_bands,)
         Where they occur, pi/a.
     gaps : tuple of ProjectedGap
-        Ascending; the first is ``[0, band_min[0])``, the last ``(band_max[5], inf)``.
+        Ascending; the first is ``[0, band_min[0])``, the last ``(band_max[-1], inf)``.
+    sector : str or None
+        ``"even"`` / ``"odd"`` for a sector projection (:mod:`.sectors`), None for all six bands.
+    mirror : str or None
+        Name of the mirror whose sector this is.
     """
 
     k_pi_over_a: NDArray[np.float64]
@@ -82,6 +92,8 @@ class ProjectedBands:
     band_min_kz: NDArray[np.float64]
     band_max_kz: NDArray[np.float64]
     gaps: tuple
+    sector: str | None = None
+    mirror: str | None = None
 
     def gap_index(self, frequency_hz: ArrayLike) -> NDArray[np.int64]:
         """Index into :attr:`gaps` of each frequency, -1 where it lies on a bulk band, shape of input."""
@@ -97,14 +109,17 @@ def gap_of(gaps, frequency_hz: ArrayLike) -> NDArray[np.int64]:
     return out
 
 
-def _bulk_frequencies(model, k_par: NDArray, kz: NDArray) -> NDArray:
+def _bulk_frequencies(model, k_par: NDArray, kz: NDArray, projector=None) -> NDArray:
     from ..assembly import bulk_dynamical_matrix
 
     k = np.column_stack([np.broadcast_to(k_par[0], kz.shape), np.broadcast_to(k_par[1], kz.shape), kz])
-    return omega2_to_hz(np.linalg.eigvalsh(bulk_dynamical_matrix(model, k)))
+    D = bulk_dynamical_matrix(model, k)
+    if projector is not None:  # S^T D S: one mirror sector (the mirror commutes with the gauge)
+        D = np.einsum("ia,kij,jb->kab", projector, D, projector)
+    return omega2_to_hz(np.linalg.eigvalsh(D))
 
 
-def _refine(model, k_par, kz, f, band, sign, step):
+def _refine(model, k_par, kz, f, band, sign, step, projector=None):
     """Extreme of ``sign * f_band`` near every local extreme of the grid, the best one kept."""
     g = sign * f[:, band]
     local = np.flatnonzero((g <= np.roll(g, 1)) & (g <= np.roll(g, -1)))
@@ -115,7 +130,7 @@ def _refine(model, k_par, kz, f, band, sign, step):
     from scipy.optimize import minimize_scalar  # imported here: it is 0.1 s of every start-up
 
     for i in local:
-        res = minimize_scalar(lambda x: sign * _bulk_frequencies(model, k_par, np.array([x]))[0, band],
+        res = minimize_scalar(lambda x: sign * _bulk_frequencies(model, k_par, np.array([x]), projector)[0, band],
                               bounds=(kz[i] - step, kz[i] + step), method="bounded",
                               options={"xatol": 1e-11})
         if res.fun < best:
@@ -123,7 +138,8 @@ def _refine(model, k_par, kz, f, band, sign, step):
     return best_kz % KZ_PERIOD_PI_OVER_A, sign * best
 
 
-def projected_bands(model, k_pi_over_a: ArrayLike, *, n_kz: int = 256, gap_rtol: float = 1e-6) -> ProjectedBands:
+def projected_bands(model, k_pi_over_a: ArrayLike, *, n_kz: int = 256, gap_rtol: float = 1e-6,
+                    sector: str | None = None) -> ProjectedBands:
     """Bulk bands over k_z in ``[0, 4 pi/a)`` at one k∥, with refined edges and the gaps.
 
     Parameters
@@ -136,47 +152,89 @@ def projected_bands(model, k_pi_over_a: ArrayLike, *, n_kz: int = 256, gap_rtol:
         Intervals narrower than ``gap_rtol`` times their upper edge are not reported as gaps
         (default 1e-6, the accuracy promised for edges: where two bands touch at a kink the
         refined edges can disagree by ~1e-9 relative, which must not open a fake gap).
+    sector : {None, "even", "odd"}
+        Project only the bands of one mirror sector (k∥ must lie on a mirror line,
+        :func:`slabmodes.analysis.sectors.mirror_line`); default all six bands.
 
     Returns
     -------
     ProjectedBands
     """
+    from .sectors import SECTORS, mirror_line
+
     k = finite_array("k∥", k_pi_over_a, (2,))
     if k.ndim != 1:
         raise ParameterError(f"k∥ must be one point (kx, ky), got shape {k.shape}")
     n_kz = integer("n_kz", n_kz, minimum=8)
     gap_rtol = real_number("gap_rtol", gap_rtol, nonnegative=True)
+    projector, mirror = None, None
+    if sector is not None:
+        if sector not in SECTORS:
+            raise ParameterError(f"sector must be one of {SECTORS} or None, got {sector!r}")
+        line = mirror_line(k)
+        if line is None:
+            raise ParameterError(f"k∥ = {tuple(k)} pi/a is on no mirror line: there are no sectors to project")
+        projector, mirror = line.bases[sector], line.name
     kz = np.arange(n_kz) * (KZ_PERIOD_PI_OVER_A / n_kz)
-    f = _bulk_frequencies(model, k, kz)
+    f = _bulk_frequencies(model, k, kz, projector)
+    n_bands = f.shape[1]
     step = KZ_PERIOD_PI_OVER_A / n_kz
-    lo = np.array([_refine(model, k, kz, f, j, +1.0, step) for j in range(6)])
-    hi = np.array([_refine(model, k, kz, f, j, -1.0, step) for j in range(6)])
+    lo = np.array([_refine(model, k, kz, f, j, +1.0, step, projector) for j in range(n_bands)])
+    hi = np.array([_refine(model, k, kz, f, j, -1.0, step, projector) for j in range(n_bands)])
     band_min, band_max = lo[:, 1], hi[:, 1]
     gaps = [ProjectedGap(0.0, float(band_min[0]), 0)]
-    for j in range(5):
+    for j in range(n_bands - 1):
         if band_min[j + 1] - band_max[j] > gap_rtol * band_min[j + 1]:
             gaps.append(ProjectedGap(float(band_max[j]), float(band_min[j + 1]), j + 1))
-    gaps.append(ProjectedGap(float(band_max[5]), np.inf, 6))
+    gaps.append(ProjectedGap(float(band_max[-1]), np.inf, n_bands))
     return ProjectedBands(k_pi_over_a=k, kz_pi_over_a=kz, frequencies_hz=f, band_min_hz=band_min,
-                          band_max_hz=band_max, band_min_kz=lo[:, 0], band_max_kz=hi[:, 0], gaps=tuple(gaps))
+                          band_max_hz=band_max, band_min_kz=lo[:, 0], band_max_kz=hi[:, 0], gaps=tuple(gaps),
+                          sector=sector, mirror=mirror)
 
 
-def projected_band_ranges(model, k_pi_over_a: ArrayLike, *, n_kz: int = 128) -> tuple[NDArray, NDArray]:
+def sector_projected_bands(model, k_pi_over_a: ArrayLike, **options) -> dict | None:
+    """``{"even": ProjectedBands, "odd": ProjectedBands}`` on a mirror line, None off mirror lines.
+
+    Options as :func:`projected_bands`.
+    """
+    from .sectors import SECTORS, mirror_line
+
+    if mirror_line(finite_array("k∥", k_pi_over_a, (2,))) is None:
+        return None
+    return {s: projected_bands(model, k_pi_over_a, sector=s, **options) for s in SECTORS}
+
+
+def projected_band_ranges(model, k_pi_over_a: ArrayLike, *, n_kz: int = 128,
+                          sector: str | None = None) -> tuple[NDArray, NDArray]:
     """Grid-sampled band ranges at many k∥ (for shading maps; use :func:`projected_bands` for edges).
 
     Parameters
     ----------
     k_pi_over_a : array_like, shape=(n_k, 2)
+    sector : {None, "even", "odd"}
+        Only that mirror sector's three bands; every k∥ must lie on one mirror line
+        (the one of the first point).
 
     Returns
     -------
-    band_min_hz, band_max_hz : ndarray, shape=(n_k, 6)
+    band_min_hz, band_max_hz : ndarray, shape=(n_k, 6) (or (n_k, 3) for a sector)
     """
+    from .sectors import SECTORS, mirror_line
+
     k = np.atleast_2d(finite_array("k∥", k_pi_over_a, (2,)))
     n_kz = integer("n_kz", n_kz, minimum=8)
     kz = np.arange(n_kz) * (KZ_PERIOD_PI_OVER_A / n_kz)
     from ..assembly import bulk_dynamical_matrix
 
     kk = np.concatenate([np.repeat(k, n_kz, axis=0), np.tile(kz, len(k))[:, None]], axis=1)
-    f = omega2_to_hz(np.linalg.eigvalsh(bulk_dynamical_matrix(model, kk))).reshape(len(k), n_kz, 6)
+    D = bulk_dynamical_matrix(model, kk)
+    if sector is not None:
+        if sector not in SECTORS:
+            raise ParameterError(f"sector must be one of {SECTORS} or None, got {sector!r}")
+        lines = [mirror_line(p) for p in k]
+        if any(line is None or line.name != lines[0].name for line in lines):
+            raise ParameterError("sector band ranges need every k∥ on one mirror line")
+        S = lines[0].bases[sector]
+        D = np.einsum("ia,kij,jb->kab", S, D, S)
+    f = omega2_to_hz(np.linalg.eigvalsh(D)).reshape(len(k), n_kz, D.shape[-1])
     return f.min(axis=1), f.max(axis=1)

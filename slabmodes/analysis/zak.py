@@ -72,17 +72,20 @@ class ZakPhases:
         return self.phase_pi[integer("bands_below", bands_below, minimum=0)]
 
 
-def _eig(model, k_par, kz):
+def _eig(model, k_par, kz, projector=None):
     from ..assembly import bulk_dynamical_matrix
 
     k = np.column_stack([np.full(kz.shape, k_par[0]), np.full(kz.shape, k_par[1]), kz])
-    w, v = np.linalg.eigh(bulk_dynamical_matrix(model, k))
+    D = bulk_dynamical_matrix(model, k)
+    if projector is not None:  # one mirror sector, S^T D S (real: the mirror commutes with the gauge)
+        D = np.einsum("ia,kij,jb->kab", projector, D, projector)
+    w, v = np.linalg.eigh(D)
     return w, v
 
 
 def zak_phases(model, k_pi_over_a: ArrayLike, *, origin: str = "termination", n_kz: int = 128,
                min_overlap: float = 0.9, kz_tol: float = 1e-7, gap_rtol: float = 1e-7,
-               max_points: int = 200_000) -> ZakPhases:
+               max_points: int = 200_000, sector: str | None = None) -> ZakPhases:
     """Zak phases along k_z of every group of lowest bands at one k∥ (module docstring).
 
     Parameters
@@ -102,6 +105,10 @@ def zak_phases(model, k_pi_over_a: ArrayLike, *, origin: str = "termination", n_
         A sampled direct gap below ``gap_rtol`` times the frequency counts as closed (default 1e-7).
     max_points : int
         Safety bound on the adaptive loop.
+    sector : {None, "even", "odd"}
+        On a mirror line (:mod:`.sectors`): the three bands of that mirror sector only;
+        ``phase_pi`` then has 4 entries (groups of 0 ... 3 bands).  The phases of the two
+        sectors add up (mod 2) to the phase of the full group where both are defined.
 
     Returns
     -------
@@ -115,10 +122,28 @@ def zak_phases(model, k_pi_over_a: ArrayLike, *, origin: str = "termination", n_
     min_overlap = real_number("min_overlap", min_overlap, positive=True)
     kz_tol = real_number("kz_tol", kz_tol, positive=True)
     gap_rtol = real_number("gap_rtol", gap_rtol, nonnegative=True)
+    projector = None
+    if sector is not None:
+        from .sectors import SECTORS, mirror_line
+
+        choice("sector", sector, SECTORS)
+        line = mirror_line(k)
+        if line is None:
+            raise ParameterError(f"k∥ = {tuple(k)} pi/a is on no mirror line: it has no sector {sector!r}")
+        projector = line.bases[sector]
     kz = np.arange(n_kz) * (KZ_PERIOD_PI_OVER_A / n_kz)
-    w, v = _eig(model, k, kz)
-    groups = np.arange(1, 6)
-    closed = np.zeros(5, bool)
+    w, v = _eig(model, k, kz, projector)
+    n_bands = w.shape[1]
+    groups = np.arange(1, n_bands)
+    from ..units import omega2_to_hz
+
+    def touching(w):
+        # Groups whose direct gap closes on a sampled point (at Γ̄ the bands meet exactly at
+        # k_z = 0: the triple zero and rotational modes): undefined at once, not refined for ever.
+        f = omega2_to_hz(w)
+        return (f[:, 1:] - f[:, :-1]).min(axis=0) < gap_rtol * np.abs(f).max()
+
+    closed = touching(w)
     while True:
         nxt = np.roll(np.arange(len(kz)), -1)
         overlap = np.einsum("kia,kib->kab", v, v[nxt])  # (n_kz, 6, 6), U_j^T U_{j+1}
@@ -132,16 +157,15 @@ def zak_phases(model, k_pi_over_a: ArrayLike, *, origin: str = "termination", n_
             closed |= np.any((smin < min_overlap), axis=0) & (len(kz) > max_points)
             break
         mid = kz[refine] + 0.5 * width[refine]
-        w_mid, v_mid = _eig(model, k, mid)
+        w_mid, v_mid = _eig(model, k, mid, projector)
+        closed |= touching(w_mid)
         order = np.argsort(np.concatenate([kz, mid]))
         kz = np.concatenate([kz, mid])[order]
         w = np.concatenate([w, w_mid])[order]
         v = np.concatenate([v, v_mid])[order]
-    from ..units import omega2_to_hz
-
     f = omega2_to_hz(w)
     gap = np.concatenate([[np.inf], (f[:, 1:] - f[:, :-1]).min(axis=0), [np.inf]])
-    closed |= gap[1:6] < gap_rtol * np.abs(f).max()
+    closed |= gap[1:n_bands] < gap_rtol * np.abs(f).max()
     phases = [0.0]
     for i, n in enumerate(groups):
         if closed[i]:

@@ -1,0 +1,200 @@
+"""Mirror sectors (docs/model.md §8): projections, parities, bound states in the continuum, poles."""
+import json
+import time
+
+import numpy as np
+import pytest
+
+from slabmodes.analysis import classify_modes, evanescent_decay_lengths, projected_bands, zak_phases
+from slabmodes.analysis.greens import surface_blocks, surface_state_frequencies, surface_state_sectors
+from slabmodes.analysis.projected import projected_band_ranges, sector_projected_bands
+from slabmodes.analysis.sectors import mirror_line
+from slabmodes.assembly import Slab, bulk_dynamical_matrix
+from slabmodes.errors import ParameterError
+from slabmodes.solvers import solve
+
+K_LAUNCH = [1.9, 0.0]
+ON_LINES = ([1.9, 0.0], [0.7, 0.0], [0.0, 1.2], [0.4, 0.4], [0.6, -0.6])
+
+
+@pytest.mark.parametrize("k", ON_LINES)
+def test_mirror_commutes_with_bulk_and_slab_blocks_on_its_line(model, k, rng):
+    line = mirror_line(k)
+    P = line.operator
+    assert np.allclose(P @ P, np.eye(6)) and np.allclose(P, P.T)
+    D = bulk_dynamical_matrix(model, np.column_stack([np.full(5, k[0]), np.full(5, k[1]), rng.uniform(0, 4, 5)]))
+    assert np.abs(P @ D - D @ P).max() <= 1e-14 * np.abs(D).max()
+    for term in ("free", "wall", "fixed"):
+        b = surface_blocks(model, k, term)
+        for block in (b.surface[0], b.bulk[0], b.inward[0]):
+            assert np.abs(P @ block - block @ P).max() <= 1e-14 * np.abs(b.bulk).max()
+
+
+def test_off_mirror_lines_there_is_no_sector(model):
+    k = [0.984077, 0.457883]
+    assert mirror_line(k) is None
+    assert sector_projected_bands(model, k) is None
+    with pytest.raises(ParameterError, match="no mirror line"):
+        projected_bands(model, k, sector="even")
+    # ... and the mirror does not commute there.
+    D = bulk_dynamical_matrix(model, [k[0], k[1], 0.3])
+    P = mirror_line([0.3, 0.0]).operator
+    assert np.abs(P @ D - D @ P).max() > 1e-3 * np.abs(D).max()
+
+
+@pytest.mark.parametrize("k", ON_LINES)
+def test_the_two_sector_projections_are_the_full_projection(model, k):
+    """Every sector band is a full band, and the six sector bands are the six full bands."""
+    full = projected_bands(model, k)
+    sectors = sector_projected_bands(model, k)
+    assert all(s.frequencies_hz.shape[1] == 3 for s in sectors.values())
+    merged = np.sort(np.hstack([sectors["even"].frequencies_hz, sectors["odd"].frequencies_hz]), axis=1)
+    assert np.allclose(merged, full.frequencies_hz, rtol=1e-12, atol=1e-6)
+    # A frequency is in a gap of the full projection iff it is in a gap of both sectors.
+    f = np.linspace(1e3, 200e3, 4001)
+    in_full = full.gap_index(f) >= 0
+    in_both = (sectors["even"].gap_index(f) >= 0) & (sectors["odd"].gap_index(f) >= 0)
+    edges = np.concatenate([full.band_min_hz, full.band_max_hz])
+    clear = np.min(np.abs(f[:, None] - edges[None]), axis=1) > 1.0  # off the refined edges
+    assert np.array_equal(in_full[clear], in_both[clear])
+    lo, hi = projected_band_ranges(model, [k], sector="even")
+    assert lo.shape == (1, 3) and np.all(lo[0] >= sectors["even"].band_min_hz - 1e-6)
+
+
+def test_sector_zak_phases_add_up_to_the_full_one(model):
+    # k_x = 1.9: the 138.4-145.5 kHz gap has 1 even and 2 odd bands below it.
+    full = zak_phases(model, K_LAUNCH).below(3)
+    even = zak_phases(model, K_LAUNCH, sector="even").below(1)
+    odd = zak_phases(model, K_LAUNCH, sector="odd").below(2)
+    assert (even + odd) % 2 == full == 1.0
+    assert (even, odd) == (1.0, 0.0)
+
+
+def test_zak_phases_at_gamma_bar_are_cheap(model):
+    t = time.perf_counter()
+    z = zak_phases(model, [0.0, 0.0])
+    assert time.perf_counter() - t < 2.0  # was 20-35 s: bands that touch at k_z = 0 are undefined at once
+    assert z.phase_pi[1] is None and z.n_kz < 5000
+
+
+@pytest.fixture(scope="module")
+def free_60_launch():
+    slab = Slab(60).finalized()
+    modes = solve(slab, K_LAUNCH, (60.0, 150.0))
+    return slab, classify_modes(slab, K_LAUNCH, modes.frequencies_hz, modes.vectors, persistence=False)
+
+
+def test_every_classified_mode_has_a_parity(free_60_launch):
+    _, c = free_60_launch
+    assert c.mirror == "y->-y"
+    assert np.all(np.abs(np.abs(c.parity) - 1.0) < 1e-10)
+    assert set(c.sector) == {"even", "odd"}
+    # The paper's states: 140.956 kHz even, 141.182 kHz odd; 71.93 even, 69.45 and 72.31 odd.
+    f = c.frequencies_hz / 1e3
+    for target, sector in ((140.9558, "even"), (141.1824, "odd"), (71.9289, "even"), (69.4517, "odd"),
+                           (72.3055, "odd")):
+        near = np.abs(f - target) < 1e-3
+        assert near.sum() == 2 and set(c.sector[near]) == {sector}
+        assert all(c.binding[near] == "bound") and all(c.in_sector_gap[near])
+
+
+def test_free_band_below_1_74_is_bound_in_its_sector_continuum_of_the_other(model):
+    """At k_x = 1.5 pi/a there is no full gap near 138 kHz, but the even sector has one."""
+    k = [1.5, 0.0]
+    slab = Slab(40, model=model).finalized()
+    modes = solve(slab, k, (125.0, 150.0))
+    c = classify_modes(slab, k, modes.frequencies_hz, modes.vectors, persistence=False)
+    states = np.flatnonzero(c.side != "none")
+    assert len(states) == 2
+    for i in states:
+        assert c.sector[i] == "even" and not c.in_gap[i] and c.in_sector_gap[i]
+        assert c.binding[i] == "bound_in_continuum"
+        assert c.mode_class[i] == "topological" and c.sector_zak_phase_pi[i] == 1.0
+        # in the odd sector's continuum:
+        assert c.sector_projected["odd"].gap_index(c.frequencies_hz[i]) == -1
+    # The semi-infinite even sector holds the same state (an exact pole in the even gap).
+    even = sector_projected_bands(model, k)["even"]
+    gaps = [(g.lower_hz, g.upper_hz) for g in even.gaps if np.isfinite(g.upper_hz)]
+    poles = np.concatenate([f for _, _, f in surface_state_frequencies(model, k, "free", gaps_hz=gaps,
+                                                                       sector="even")])
+    assert np.min(np.abs(poles - c.frequencies_hz[states[0]])) < 1e-8 * poles.max()
+
+
+def test_fixed_pole_at_145_92_is_an_even_bound_state_in_the_odd_continuum(model):
+    even = sector_projected_bands(model, K_LAUNCH)["even"]
+    odd = sector_projected_bands(model, K_LAUNCH)["odd"]
+    gap = [g for g in even.gaps if g.bands_below == 2][0]
+    assert 145.869e3 < gap.lower_hz < gap.upper_hz < 145.924e3
+    (_, _, poles), = surface_state_frequencies(model, K_LAUNCH, "fixed", gaps_hz=[(gap.lower_hz, gap.upper_hz)],
+                                               sector="even")
+    assert len(poles) == 1 and abs(poles[0] - 145921.75) < 0.01
+    assert odd.gap_index(poles[0]) == -1  # inside the odd continuum
+    assert projected_bands(model, K_LAUNCH).gap_index(poles[0]) == -1  # so no full gap holds it
+    (_, _, none), = surface_state_frequencies(model, K_LAUNCH, "fixed", gaps_hz=[(gap.lower_hz, gap.upper_hz)],
+                                              sector="odd")
+    assert len(none) == 0  # not an odd state
+    # Weakly bound: 1.44 Hz below its sector's band edge, it decays over ~120 layers, as a state
+    # bound at a band edge must (xi ~ delta^-1/2: xi sqrt(delta) is the same at k_x = 1.84).
+    delta = gap.upper_hz - poles[0]
+    xi = evanescent_decay_lengths(model, K_LAUNCH, poles, sector="even")[0, 0]
+    assert 1.3 < delta < 1.6 and 110 < xi < 130
+    k2 = [1.84, 0.0]
+    g2 = [g for g in sector_projected_bands(model, k2)["even"].gaps if g.bands_below == 2][0]
+    (_, _, p2), = surface_state_frequencies(model, k2, "fixed", gaps_hz=[(g2.lower_hz, g2.upper_hz)], sector="even")
+    xi2 = evanescent_decay_lengths(model, k2, p2, sector="even")[0, 0]
+    assert xi2 * np.sqrt(g2.upper_hz - p2[0]) == pytest.approx(xi * np.sqrt(delta), rel=0.02)
+
+
+def test_fixed_termination_poles_are_found_and_agree_with_a_thick_slab(model):
+    """The fixed state in the 2-3 gap at (0.984077, 0.457883) pi/a: its pole and its crossing count cancel."""
+    k = [0.984077, 0.457883]
+    (_, _, poles), = surface_state_frequencies(model, k, "fixed", gaps_hz=[(119.6e3, 124e3)])
+    assert len(poles) == 1
+    slab = Slab(120, top="fixed", bottom="fixed", model=model).finalized()
+    modes = solve(slab, k, (120.3, 120.5), vectors=False)
+    assert len(modes.frequencies_hz) == 2  # the top/bottom pair, split far below 1e-9
+    assert np.allclose(modes.frequencies_hz, poles[0], rtol=1e-10)
+    assert abs(poles[0] - 120404.0) < 0.5
+
+
+def test_poles_carry_their_sector(model):
+    rows = surface_state_sectors(model, K_LAUNCH, "free")
+    gap = [r for r in rows if r[0] > 130e3 and r[1] < 150e3][0]
+    assert np.allclose(gap[2] / 1e3, [140.95583, 141.18238], atol=1e-5)
+    assert list(gap[3]) == ["even", "odd"]
+    with pytest.raises(ParameterError, match="unknown option"):
+        surface_state_sectors(model, K_LAUNCH, "free", grid=3)
+
+
+def test_thin_slab_hybridised_pair_is_a_surface_pair(model):
+    slab = Slab(10, model=model).finalized()
+    modes = solve(slab, K_LAUNCH, (140.9, 141.0))
+    c = classify_modes(slab, K_LAUNCH, modes.frequencies_hz, modes.vectors, persistence=False)
+    assert len(c.frequencies_hz) == 2 and 5.0 < np.ptp(c.frequencies_hz) < 20.0  # split by ~10 Hz
+    assert np.allclose(c.localization.weight_top, 0.5, atol=0.01)
+    assert list(c.side) == ["both", "both"]
+    assert list(c.mode_class) == ["topological", "topological"]
+
+
+def test_one_sided_resonance_is_not_bulk(model):
+    k = [2.123609, 0.616734]
+    slab = Slab(60, top="fixed", bottom="free", model=model).finalized()
+    modes = solve(slab, k, (137.6, 137.7))
+    c = classify_modes(slab, k, modes.frequencies_hz, modes.vectors, persistence=False)
+    i = int(np.argmin(np.abs(c.frequencies_hz - 137.637e3)))
+    assert c.localization.weight_bottom[i] > 0.99
+    assert c.side[i] == "bottom" and c.mode_class[i] != "bulk" and c.binding[i] == "resonance"
+    assert c.sector[i] is None and c.in_sector_gap[i] is None  # off every mirror line
+
+
+def test_slab_json_reports_sector_and_sector_gap(capsys):
+    from slabmodes.cli import main
+
+    assert main(["slab", "--layers", "30", "--k", "1.5", "0", "--window", "130", "145", "--json"]) == 0
+    modes = json.loads(capsys.readouterr().out)["modes"]
+    assert all(m["sector"] in ("even", "odd") and isinstance(m["in_sector_gap"], bool) for m in modes)
+    bic = [m for m in modes if m["binding"] == "bound_in_continuum"]
+    assert len(bic) == 2 and all(m["sector"] == "even" and not m["in_gap"] for m in bic)
+    assert main(["slab", "--layers", "12", "--k", "1.0", "0.3", "--window", "130", "145", "--json"]) == 0
+    modes = json.loads(capsys.readouterr().out)["modes"]
+    assert all(m["sector"] is None and m["in_sector_gap"] is None for m in modes)
