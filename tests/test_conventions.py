@@ -271,3 +271,21 @@ def test_one_word_one_meaning():
 def test_wavevector_beyond_the_limit_is_refused(capsys):
     code, _, err = cli(capsys, "slab", "--layers", "6", "--k", "1e300", "0")
     assert code == 2 and "1e300" in err and len(err.strip().splitlines()) == 1
+
+
+def test_bulk_standing_waves_are_not_counted_as_surface_states():
+    from slabmodes.scene._pipeline import _sides
+
+    wt, wb = np.array([0.25, 0.9, 0.05, 0.3]), np.array([0.25, 0.05, 0.93, 0.3])
+    assert _sides(wt, wb, 0.5).tolist() == ["bulk", "top", "bottom", "bulk"]
+
+
+def test_scene_band_plot_auto_colours_top_red_and_bottom_blue(tmp_path, monkeypatch):
+    from slabmodes.io import bandplot
+
+    seen = []
+    real = bandplot.bands_figure
+    monkeypatch.setattr(bandplot, "bands_figure", lambda bands, **kw: seen.append(kw["colour_by"]) or real(bands, **kw))
+    text = SCENES["slab"][0].replace('[outputs.result]\nfile = "bands.h5"', '[outputs.band_plot]\nfile = "b.png"')
+    run_scene(parse_scene(text.split("[outputs.modes]")[0], "s.toml"), tmp_path / "o", cache_dir=None)
+    assert seen == ["side"]

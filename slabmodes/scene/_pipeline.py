@@ -235,14 +235,15 @@ class _Context:
 
 
 def _sides(wt, wb, threshold: float) -> np.ndarray:
-    """``top``/``bottom``/``both``/``bulk`` per mode: surface when wt + wb >= threshold."""
-    total = wt + wb
+    """``top``/``bottom``/``both``/``bulk`` per mode: a surface state has ``threshold`` of its energy in
+    its own side's surface layers (the classification's rule), so a bulk standing wave with 0.25 / 0.25
+    is bulk.  Degenerate top/bottom pairs were rotated apart in :func:`_reduce`; "both" needs both
+    shares above a threshold below 0.5."""
+    top, bottom = wt >= threshold, wb >= threshold
     side = np.full(len(wt), "bulk", dtype=object)
-    surface = total >= threshold
-    # Without cluster rotation a degenerate top/bottom pair mixes: call it "both" unless one side dominates.
-    side[surface & (wt >= 2 * wb)] = "top"
-    side[surface & (wb >= 2 * wt)] = "bottom"
-    side[surface & (wt < 2 * wb) & (wb < 2 * wt)] = "both"
+    side[top & ~bottom] = "top"
+    side[bottom & ~top] = "bottom"
+    side[top & bottom] = "both"
     return side
 
 

@@ -279,7 +279,7 @@ SOLVER_KEYS = {
 OUTPUT_KEYS = {
     "band_plot": {
         "file": Key(filename((".png", ".pdf", ".svg")), "bands.png"),
-        # "auto": total surface weight for equal terminations, else red top / blue bottom (slabmodes.io.bandplot).
+        # "auto" (and "class", under its markers): red top / blue bottom; "surface": total surface weight.
         "colour_by": Key(one_of(("auto", "side", "surface", "none", "class")), "auto"),
         "shade_bulk": Key(boolean(), False),
         "ylim_khz": Key(real_pair(ordered=True)),

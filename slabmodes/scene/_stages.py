@@ -89,8 +89,9 @@ def write_band_plot(ctx, options: dict, folder: Path) -> list[Path]:
     if ctx.scene.is_bulk:
         fig = bandplot.bulk_figure(ctx.scene.model, ctx.scene.bulk_path, title=ctx.scene.description or None)
         return [bandplot.write(path, fig)]
-    # "class" draws the classification markers of Bands.extra over the automatic colouring.
-    colour = "auto" if options["colour_by"] == "class" else options["colour_by"]
+    # A scene's weights come from degenerate pairs rotated apart (_pipeline._reduce), so "auto" is
+    # red top / blue bottom for every slab; "class" draws the classification markers over that.
+    colour = "side" if options["colour_by"] in ("auto", "class") else options["colour_by"]
     figures = []
     for label, bands in ctx.bands.items():
         title = (f"{label}: " if label else "") + f"N = {bands.layers}, top {bands.top}, bottom {bands.bottom}"
