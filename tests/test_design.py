@@ -187,6 +187,11 @@ def test_sweep_files_round_trip(tmp_path, suffix):
     assert [a["name"] for a in meta["axes"]] == ["poisson_ratio", "bridge_radius"] and meta["axes"][1]["log"]
     assert meta["units"]["axis_1"] == "1 (r_s / r_b)" and meta["units"]["gap_lower_hz"] == "Hz"
     assert back.shape == (2, 2)
+    from slabmodes.io import load_result, result_figure
+
+    assert json.dumps(load_result(path).records()) == before  # the one result schema, kind Sweep
+    assert meta["schema"] == "slabmodes-result/1" and meta["kind"] == "Sweep"
+    assert result_figure(load_result(path)).axes  # slabmodes plot FILE draws it
 
 
 def test_plots_are_written(tmp_path):

@@ -102,6 +102,10 @@ def result_figure(result, *, ylim_khz=None, title: str | None = None, **options)
         return spectral_figure(result, ylim_khz=ylim_khz, title=title)
     if isinstance(result, FieldMaps):
         return field_maps_figure(result, ylim_khz=ylim_khz, title=title)
+    if type(result).__name__ == "Sweep":
+        from .sweepplots import figure
+
+        return figure(result, title=title)
     if isinstance(result, Modes):
         raise ParameterError("a Modes file holds mode shapes, not bands: draw one with 'slabmodes export --from FILE'")
     raise ParameterError(f"cannot draw {type(result).__name__}")

@@ -14,6 +14,7 @@ Modes          ``export --save-modes``, scene ``modes``
 BulkBands      scene ``result`` of a bulk scene (fig1b)
 SpectralMap    ``slabmodes spectral``, scene ``spectral_map``
 FieldMaps      scene ``response`` data (fig4-launch)
+Sweep          ``slabmodes sweep -o``, scene ``sweep_result`` (record in :mod:`.sweepfile`)
 =============  ==========================================================
 """
 from __future__ import annotations
@@ -32,7 +33,7 @@ __all__ = ["SCHEMA", "KINDS", "to_record", "from_record", "ARRAY_UNITS"]
 SCHEMA = "slabmodes-result/1"
 
 #: The kinds a result file can hold.
-KINDS = ("Bands", "Modes", "BulkBands", "SpectralMap", "FieldMaps")
+KINDS = ("Bands", "Modes", "BulkBands", "SpectralMap", "FieldMaps", "Sweep")
 
 #: Units of every array a result file can hold (FieldMaps entries are named ``<array>__<tag>``).
 ARRAY_UNITS = {
@@ -74,8 +75,10 @@ def to_record(result, slab=None) -> tuple[dict, dict]:
     slab : FinalizedSlab or Slab, optional
         Required for Modes (a Modes does not know its slab); ignored otherwise.
     """
+    from ..design import Sweep
     from ..solvers import Bands, Modes
 
+    own_units = {}
     meta = {"schema": SCHEMA, "created_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
             "versions": package_versions()}
     if isinstance(result, Bands):
@@ -123,11 +126,17 @@ def to_record(result, slab=None) -> tuple[dict, dict]:
             for name, value in zip(_MAP_ARRAYS, (u, w, p)):
                 arrays[f"{name}__{tag}"] = np.asarray(value, dtype=float)
         meta.update(kind="FieldMaps", model=result.model, tags=list(result.tags), options=result.options)
+    elif isinstance(result, Sweep):
+        from .sweepfile import record
+
+        arrays, fields, own_units = record(result)
+        meta.update(kind="Sweep", **fields)
     else:
         raise ParameterError(f"can save {', '.join(KINDS)}, got {type(result).__name__}")
     meta["arrays"] = sorted(arrays)
     meta["units"] = {name: ARRAY_UNITS.get(name.split("__")[0] if "__" in name and not name.startswith(_EXTRA)
                                            else name, "1") for name in arrays}
+    meta["units"].update(own_units)  # a kind whose units depend on the record (a sweep's axes)
     return arrays, meta
 
 
@@ -297,8 +306,14 @@ def _check_fields(c: _Checker) -> None:
         c.shape(f"profile__{tag}", (u.shape[0],))
 
 
+def _check_sweep(c: _Checker) -> None:
+    from .sweepfile import check
+
+    check(c)
+
+
 _CHECKS = {"Bands": _check_bands, "Modes": _check_modes, "BulkBands": _check_bulk, "SpectralMap": _check_spectral,
-           "FieldMaps": _check_fields}
+           "FieldMaps": _check_fields, "Sweep": _check_sweep}
 
 
 def check_record(arrays: dict, meta: dict) -> None:
@@ -348,6 +363,10 @@ def from_record(arrays: dict, meta: dict):
                            termination=meta["termination"], side=meta["side"],
                            broadening_khz=float(meta["broadening_khz"]), model=meta["model"],
                            **{name: arrays.get(name) for name in _SPECTRAL_OPTIONAL})
+    if kind == "Sweep":
+        from .sweepfile import build
+
+        return build(arrays, meta)
     tags = tuple(meta["tags"])
     return FieldMaps(tags=tags, frequencies_hz=arrays["frequencies_hz"],
                      displacement_maps_m=tuple(arrays[f"displacement_map_m__{t}"] for t in tags),

@@ -1,10 +1,12 @@
-"""Design sweeps (:class:`slabmodes.design.Sweep`) in NPZ or HDF5, with units and the swept axes.
+"""Design sweeps (:class:`slabmodes.design.Sweep`) as result files: kind ``Sweep`` of the one result schema.
 
-The same conventions as the Bands/Modes result files (:mod:`.npz`, :mod:`.hdf5`):
-one named array per quantity, ``metadata_json`` with the schema, the axes
-(name, unit, linear or log), k∥, terminations, outputs, fixed knobs, the gap
-followed, package versions and the unit of every array; written atomically;
-nothing pickled.  In HDF5 every dataset carries a ``units`` attribute.
+The record (arrays, metadata, units, read-time checks) is defined here and
+stored by :mod:`.npz` / :mod:`.hdf5` like every other kind, so
+:func:`slabmodes.io.save_result`, :func:`~slabmodes.io.load_result` and
+``slabmodes plot FILE`` handle sweep files too; :func:`write` and :func:`read`
+are those two calls.  The metadata holds the axes (name, unit, linear or log),
+k∥, terminations, outputs, fixed knobs, the gap followed and the model of the
+fixed design; every array has its unit (in HDF5 also as a ``units`` attribute).
 
 Arrays (``G`` is the grid shape, ``n_1`` or ``(n_1, n_2)``):
 
@@ -23,25 +25,21 @@ name                           shape                  units
 """
 from __future__ import annotations
 
-import datetime
-import json
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import ParameterError
-from ._common import atomic_path, check_suffix, dumps, package_versions
+__all__ = ["write", "read", "read_metadata", "record", "check", "build"]
 
-__all__ = ["SCHEMA", "write", "read", "read_metadata"]
-
-SCHEMA = "slabmodes-sweep/1"
-_SUFFIXES = (".npz", ".h5", ".hdf5")
 _UNITS = {"gap_lower_hz": "Hz", "gap_upper_hz": "Hz", "band_min_hz": "Hz", "band_max_hz": "Hz",
           "state_frequency_hz": "Hz", "state_decay_length_layers": "layers (a/2)", "state_class": "1",
           "zak_phase_pi": "pi", "complete_gap_lower_hz": "Hz", "complete_gap_upper_hz": "Hz"}
 
 
-def _record(sweep) -> tuple[dict, dict]:
+def record(sweep) -> tuple[dict, dict, dict]:
+    """``(arrays, metadata fields, units)`` of a Sweep (module docstring)."""
+    from ..design import model_of
+
     arrays = {f"axis_{i}": np.asarray(a.values, dtype=float) for i, a in enumerate(sweep.axes)}
     lo, hi = sweep.gap_edges_hz()
     arrays.update(gap_lower_hz=lo, gap_upper_hz=hi,
@@ -68,79 +66,80 @@ def _record(sweep) -> tuple[dict, dict]:
     units = {name: _UNITS.get(name, "1") for name in arrays}
     for i, a in enumerate(sweep.axes):
         units[f"axis_{i}"] = a.unit
-    meta = {"schema": SCHEMA, "kind": "Sweep",
-            "created_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-            "versions": package_versions(),
-            "axes": [{"name": a.name, "unit": a.unit, "log": a.log, "array": f"axis_{i}"}
-                     for i, a in enumerate(sweep.axes)],
-            "k_pi_over_a": [float(x) for x in sweep.k_pi_over_a], "terminations": list(sweep.terminations),
-            "outputs": list(sweep.outputs), "fixed": dict(sweep.fixed), "bands_below": sweep.bands_below,
-            "side": "top", "arrays": sorted(arrays), "units": units}
-    return arrays, meta
+    fields = {"model": model_of(sweep.fixed).to_dict(),
+              "axes": [{"name": a.name, "unit": a.unit, "log": a.log, "array": f"axis_{i}"}
+                       for i, a in enumerate(sweep.axes)],
+              "k_pi_over_a": [float(x) for x in sweep.k_pi_over_a], "terminations": list(sweep.terminations),
+              "outputs": list(sweep.outputs), "fixed": dict(sweep.fixed), "bands_below": sweep.bands_below,
+              "side": "top"}
+    return arrays, fields, units
 
 
 def write(path, sweep, *, overwrite: bool = True) -> Path:
-    """Save a Sweep to ``path`` (``.npz``, ``.h5`` or ``.hdf5``), atomically."""
-    path = check_suffix(path, _SUFFIXES, "sweep result")
-    arrays, meta = _record(sweep)
-    with atomic_path(path, overwrite=overwrite) as tmp:
-        if path.suffix.lower() == ".npz":
-            with open(tmp, "wb") as fh:
-                np.savez_compressed(fh, metadata_json=np.array(dumps(meta)), **arrays)
-        else:
-            from .hdf5 import _h5py
+    """Save a Sweep to ``path`` (``.npz``, ``.h5`` or ``.hdf5``), atomically (:func:`slabmodes.io.save_result`)."""
+    from . import save_result
 
-            h5py = _h5py()
-            with h5py.File(tmp, "w") as f:
-                f.attrs["metadata_json"] = dumps(meta)
-                f.attrs["kind"] = "Sweep"
-                for name, value in arrays.items():
-                    if value.dtype.kind == "U":
-                        ds = f.create_dataset(name, data=value.astype(object), dtype=h5py.string_dtype("utf-8"))
-                    else:
-                        ds = f.create_dataset(name, data=value)
-                    ds.attrs["units"] = meta["units"][name]
-    return path
-
-
-def _load(path):
-    path = check_suffix(path, _SUFFIXES, "sweep result")
-    if path.suffix.lower() == ".npz":
-        with np.load(path, allow_pickle=False) as data:
-            if "metadata_json" not in data:
-                raise ParameterError(f"{str(path)!r} is not a slabmodes sweep file (no metadata_json)")
-            meta = json.loads(str(data["metadata_json"]))
-            arrays = {name: data[name] for name in data.files if name != "metadata_json"}
-    else:
-        from .hdf5 import _h5py
-
-        h5py = _h5py()
-        with h5py.File(path, "r") as f:
-            if "metadata_json" not in f.attrs:
-                raise ParameterError(f"{str(path)!r} is not a slabmodes sweep file (no metadata_json)")
-            meta = json.loads(f.attrs["metadata_json"])
-            arrays = {}
-            for name in f:
-                ds = f[name]
-                arrays[name] = (np.asarray(ds.asstr()[()], dtype=str) if h5py.check_string_dtype(ds.dtype)
-                                is not None else ds[()])
-    if meta.get("schema") != SCHEMA:
-        raise ParameterError(f"{str(path)!r} is not a slabmodes sweep file (schema {meta.get('schema')!r})")
-    return arrays, meta
+    return save_result(path, sweep, overwrite=overwrite)
 
 
 def read_metadata(path) -> dict:
     """The metadata of a sweep file (axes, k∥, terminations, units, versions)."""
-    return _load(path)[1]
+    from . import result_metadata
+
+    return result_metadata(path)
+
+
+def check(c) -> None:
+    """Read-time checks of a Sweep record (a :class:`slabmodes.io._records._Checker`)."""
+    axes = c.meta.get("axes")
+    if not isinstance(axes, list) or not 1 <= len(axes) <= 2:
+        c.fail(f"axes = {axes!r}, expected a list of one or two axes")
+    shape = []
+    for a in axes:
+        values = c.finite(a.get("array", ""))
+        c.shape(a["array"], (None,))
+        shape.append(len(values))
+    shape = tuple(shape)
+    terms = c.meta.get("terminations") or []
+    for name in ("gap_lower_hz", "gap_upper_hz"):
+        c.shape(name, shape)
+    for name in ("band_min_hz", "band_max_hz"):
+        c.finite(name)
+        c.shape(name, shape + (6,))
+    lo, hi = c.get("gap_lower_hz"), c.get("gap_upper_hz")
+    if np.any(np.isnan(lo) != np.isnan(hi)) or np.any(hi[np.isfinite(hi)] <= lo[np.isfinite(lo)]):
+        c.fail("gap_lower_hz and gap_upper_hz disagree (NaN in one only, or lower >= upper)")
+    f = c.shape("state_frequency_hz", shape + (len(terms), None), optional=True)
+    for name in ("state_decay_length_layers", "state_class"):
+        if name in c.arrays:
+            if f is None:
+                c.fail(f"{name} without state_frequency_hz")
+            c.shape(name, f.shape)
+    for name in ("zak_phase_pi", "complete_gap_lower_hz", "complete_gap_upper_hz"):
+        c.shape(name, shape, optional=True)
+
+
+def build(arrays: dict, meta: dict):
+    """The Sweep of a checked record."""
+    return _build(arrays, meta)
 
 
 def read(path):
-    """The :class:`slabmodes.design.Sweep` saved by :func:`write`."""
+    """The :class:`slabmodes.design.Sweep` saved by :func:`write` (:func:`slabmodes.io.load_result`)."""
+    from . import load_result
+    from ..errors import ParameterError
+
+    result = load_result(path)
+    if type(result).__name__ != "Sweep":
+        raise ParameterError(f"{str(path)!r} holds {type(result).__name__}, not a design sweep")
+    return result
+
+
+def _build(arrays: dict, meta: dict):
     import itertools
 
     from ..design import Axis, PointResult, Sweep, SurfaceState
 
-    arrays, meta = _load(path)
     axes = tuple(Axis(a["name"], arrays[a["array"]], bool(a["log"])) for a in meta["axes"])
     shape = tuple(len(a.values) for a in axes)
     n = int(np.prod(shape))
