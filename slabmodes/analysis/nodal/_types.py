@@ -2,6 +2,8 @@
 
 Every result is a frozen dataclass whose arrays are read-only copies: a new
 result is built with :func:`dataclasses.replace`, never by changing one.
+Objects holding arrays compare by identity (``eq=False``): compare their
+arrays explicitly.
 """
 from __future__ import annotations
 
@@ -25,7 +27,7 @@ def _frozen(value, dtype) -> NDArray:
     return array
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class MirrorPlane:
     """A mirror plane of the FCC zone through Γ and its action on the bead DOF.
 
@@ -88,7 +90,7 @@ MIRROR_PLANES: dict[str, MirrorPlane] = {
 }
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class NodalRing:
     """One nodal ring: an ordered closed curve of degeneracies between consecutive bands.
 
@@ -214,7 +216,7 @@ class NodalRing:
         return replace(self, k_pi_over_a=k, winding=R @ self.winding)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ChainPoint:
     """Where a ring meets a high-symmetry line or another ring (a link of a nodal chain).
 
