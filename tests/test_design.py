@@ -287,3 +287,27 @@ def test_public_names_exist():
     for name in d.__all__:
         assert hasattr(d, name), name
     assert callable(d.sweep) and callable(d.design)
+
+
+@pytest.mark.mpi
+def test_two_mpi_ranks_split_the_designs_and_equal_the_serial_sweep(tmp_path):
+    import os
+    import shutil
+    import subprocess
+    import sys
+
+    if shutil.which("mpiexec") is None:
+        pytest.skip("mpiexec not installed (openmpi-bin)")
+    pytest.importorskip("mpi4py")
+    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
+               OMPI_MCA_rmaps_base_oversubscribe="1", OPENBLAS_NUM_THREADS="1", SLABMODES_CACHE=str(tmp_path))
+    argv = ["sweep", "--vary", "poisson_ratio", "0.25", "0.45", "3", "--vary", "bridge_radius", "0.04", "0.06", "2",
+            "--k", "1.9", "0", "--outputs", "gap,states,decay", "--json"]
+    done = subprocess.run(["mpiexec", "-n", "2", "--oversubscribe", sys.executable, "-m", "slabmodes.cli", *argv],
+                          env=env, capture_output=True, text=True, timeout=240, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr[-2000:]
+    lines = done.stdout.splitlines()
+    assert len(lines) == 1  # rank 0 prints
+    serial = sweep([Axis.grid("poisson_ratio", 0.25, 0.45, 3), Axis.grid("bridge_radius", 0.04, 0.06, 2)], K,
+                   outputs=("gap", "states", "decay"), comm=None)
+    assert json.loads(lines[0]) == json.loads(json.dumps({"points": serial.records()}))

@@ -54,6 +54,8 @@ def run(args) -> int:
                         gap_above_band=args.gap_above_band, cache_dir=cache_folder(args), progress=progress)
     finally:
         progress.close()
+    if result.mpi_rank != 0:  # every rank holds the result; rank 0 writes and prints
+        return 0
     if args.json:
         print_json(result.record())
         return 0

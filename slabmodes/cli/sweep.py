@@ -76,6 +76,8 @@ def run(args) -> int:
                        cache_dir=cache_folder(args), progress=progress)
     finally:
         progress.close()
+    if result.mpi_rank != 0:  # every rank holds the result; rank 0 writes and prints
+        return 0
     written = []
     if args.output:
         from ..io import sweepfile

@@ -64,6 +64,8 @@ class DesignResult:
         Designs evaluated (the scan included).
     termination : str
     state_index : int
+    mpi_rank : int
+        As :attr:`Sweep.mpi_rank`.
     """
 
     values: dict
@@ -76,6 +78,7 @@ class DesignResult:
     evaluations: int = 0
     termination: str = "free"
     state_index: int = 0
+    mpi_rank: int = 0
 
     def record(self) -> dict:
         """JSON-ready result (kHz)."""
@@ -261,7 +264,8 @@ def design(vary, k_pi_over_a: ArrayLike = (1.9, 0.0), *, target_frequency_hz: fl
                         position_in_gap=None if f is None or best.gap_hz is None
                         else (f - best.gap_hz[0]) / (best.gap_hz[1] - best.gap_hz[0]),
                         residual_hz=None if target_frequency_hz is None or f is None else f - target_frequency_hz,
-                        sensitivity=sens, evaluations=count[0], termination=termination, state_index=state_index)
+                        sensitivity=sens, evaluations=count[0], termination=termination, state_index=state_index,
+                        mpi_rank=ev.rank)
 
 
 def _sensitivity(ev, values: dict, vary, state_of, fixed) -> dict:

@@ -196,6 +196,7 @@ class Evaluator:
             raise ParameterError(f"gap_above_band must be between 0 and 5, got {self.gap_above_band}")
         self.cache = DesignCache(cache_dir, k)
         self.comm = _world(comm)
+        self.rank = 0 if self.comm is None else self.comm.Get_rank()
         self.progress = progress
         self.basis = _kernels.Basis(k, self.terminations if "states" in self.outputs else ())
         self._computed: set = set()  # distinct designs (ratio triples) computed, not loaded, by this evaluator
@@ -368,6 +369,9 @@ class Sweep:
         In C order over the grid (last axis fastest).
     evaluated, loaded : int
         Distinct designs computed now and found in the cache.
+    mpi_rank : int
+        This process's rank when the designs were split over MPI ranks (0 otherwise): every rank
+        holds the whole result, rank 0 is the one that writes.
     """
 
     axes: tuple
@@ -379,6 +383,7 @@ class Sweep:
     points: list = field(repr=False)
     evaluated: int = 0
     loaded: int = 0
+    mpi_rank: int = 0
 
     @property
     def shape(self) -> tuple:
@@ -489,4 +494,5 @@ def sweep(axes, k_pi_over_a: ArrayLike = (1.9, 0.0), *, terminations=("free",), 
     designs = [dict(zip([a.name for a in axes], combo)) for combo in itertools.product(*[a.values for a in axes])]
     points = ev.evaluate(designs)
     return Sweep(axes=axes, k_pi_over_a=ev.k, terminations=ev.terminations, outputs=ev.outputs, fixed=ev.fixed,
-                 bands_below=ev.gap_above_band, points=points, evaluated=ev.evaluated, loaded=ev.loaded)
+                 bands_below=ev.gap_above_band, points=points, evaluated=ev.evaluated, loaded=ev.loaded,
+                 mpi_rank=ev.rank)
