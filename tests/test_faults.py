@@ -302,6 +302,28 @@ def test_full_disk_names_the_file_and_leaves_nothing(tmp_path, small_disk):
     assert sorted(p.name for p in small_disk.iterdir()) == ["filler"]
 
 
+FULL_AT_THE_PVD = """\
+import errno, os, sys
+import slabmodes.io.pvd as pvd
+def full(*args, **kwargs):
+    raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+pvd.write = full
+from slabmodes.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def test_export_failing_halfway_leaves_no_partial_set(tmp_path):
+    script = tmp_path / "full.py"
+    script.write_text(FULL_AT_THE_PVD, encoding="utf-8")
+    done = subprocess.run([sys.executable, str(script), "export", "--layers", "6", "--k", "0.3", "0.1", "--frequency",
+                           "100", "--backend", "dense", "--format", "vtu", "pvd", "--save-modes", "modes.npz",
+                           "--output", "meshes", "--name", "m", "--quiet"], cwd=tmp_path, env=ENV,
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2 and "No space left on device" in done.stderr, done.stderr
+    assert not (tmp_path / "modes.npz").exists() and not list((tmp_path / "meshes").glob("*"))
+
+
 def test_stale_staging_of_a_killed_run_is_removed_by_the_next(tmp_path):
     scene = _scene(tmp_path)
     dead = subprocess.Popen(["true"])

@@ -122,6 +122,7 @@ def _select(args):
 def run(args) -> int:
     from ..io import RESULT_FORMATS, mode_shape, pvd, render, save_result, vtu
     from ..errors import OutputError, ParameterError
+    from ..io._atomic import new_outputs_removed_on_error
     from ..scene._progress import Progress
     from ._common import check_destination, check_destinations
 
@@ -146,7 +147,9 @@ def run(args) -> int:
         raise OutputError(f"output {str(frames)!r} exists; pass --overwrite to replace it")
     overwrite = args.overwrite
     written = []
-    with Progress("write", len(destinations) + ("pvd" in targets), not args.quiet) as bar:
+    # A failure halfway (a full disk) removes the files this export created: no partial set is left.
+    with new_outputs_removed_on_error(destinations + [frames]), \
+            Progress("write", len(destinations) + ("pvd" in targets), not args.quiet) as bar:
         if args.save_modes:
             written.append(save_result(args.save_modes, modes, slab=slab, overwrite=overwrite))
             bar.advance()

@@ -30,7 +30,7 @@ import numpy as np
 from ..errors import OutputBusyError, OutputError
 
 __all__ = ["file_mode", "folder_mode", "atomic_file", "write_bytes", "npz_bytes", "savez", "named_error",
-           "remove_stale_staging", "FileLock"]
+           "remove_stale_staging", "FileLock", "new_outputs_removed_on_error"]
 
 #: Between a destination's hidden name and the writer's pid in a staging name.
 STAGING_TAG = ".partial-"
@@ -152,6 +152,28 @@ def savez(file, *, compressed: bool = False, **arrays) -> None:
         return
     with open(file, "wb") as fh:
         fh.write(data)
+
+
+@contextlib.contextmanager
+def new_outputs_removed_on_error(paths):
+    """Undo a set of outputs that failed halfway: on an exception, remove those of ``paths`` it created.
+
+    For commands that write several files (``export``): each file is atomic on
+    its own, and this keeps a failed command (a full disk at the third file) from
+    leaving the first two as a partial set.  Files that existed before are left
+    as they are (when replacing, the earlier ones already hold the new version).
+    """
+    paths = [Path(p) for p in paths]
+    existed = {p: p.exists() for p in paths}
+    try:
+        yield
+    except BaseException:
+        for p in paths:
+            if existed[p] or not p.exists():
+                continue
+            with contextlib.suppress(OSError):
+                shutil.rmtree(p) if p.is_dir() and not p.is_symlink() else p.unlink()
+        raise
 
 
 class FileLock:

@@ -6,28 +6,24 @@ failed write leaves nothing half-done.
 from __future__ import annotations
 
 import os
-import tempfile
 
 import numpy as np
 
 from ..errors import OutputError
+from ..io._atomic import atomic_file
 
 __all__ = ["write_field_png", "write_field_vtu"]
 
 
-def _atomic(path, write, suffix):
+def _atomic(path, write):
     path = os.fspath(path)
     folder = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(folder):
         raise OutputError(f"output folder does not exist: {folder}")
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=suffix, dir=folder)
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    # Staged under a pid-stamped hidden name (a killed writer's is removed by the next), given the
+    # umask's mode and named in the error of a full disk: slabmodes.io._atomic.
+    with atomic_file(path) as tmp:
+        write(str(tmp))
 
 
 def write_field_png(response, path, *, title: str | None = None, log_scale: bool = False) -> None:
@@ -62,7 +58,7 @@ def write_field_png(response, path, *, title: str | None = None, log_scale: bool
     fig.suptitle(title or (f"{ribbon.n_layers} layers, top {ribbon.top}, f = {response.frequency_khz:.3f} kHz, "
                            f"k_x = {response.source.k_x_pi_over_a:g} pi/a (a = {a * 1e3:.3g} mm)"))
     try:
-        _atomic(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"), ".png")
+        _atomic(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
     finally:
         plt.close(fig)
 
@@ -97,7 +93,7 @@ def write_field_vtu(response, path) -> None:
         meshio.write(tmp, mesh, file_format="vtu")
         _insert_field_data(tmp, field_data)
 
-    _atomic(path, write, ".vtu")
+    _atomic(path, write)
 
 
 #: Units of the point data of :func:`write_field_vtu`.
