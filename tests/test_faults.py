@@ -324,6 +324,26 @@ def test_export_failing_halfway_leaves_no_partial_set(tmp_path):
     assert not (tmp_path / "modes.npz").exists() and not list((tmp_path / "meshes").glob("*"))
 
 
+def test_full_cache_folder_is_one_warning_and_the_run_succeeds(tmp_path, small_disk):
+    """Before: ``Exception ignored in ZipFile.__del__`` tracebacks on a successful run with a full cache folder."""
+    (small_disk / "filler").write_bytes(b"\0" * 90_000)
+    done = _cli("run", _scene(tmp_path), "--output", "out", "--cache-dir", small_disk / "cache", "--quiet",
+                cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    (line,) = done.stderr.strip().splitlines()
+    assert line.startswith("slabmodes: warning: cache folder") and "No space left on device" in line, line
+    assert not list((small_disk / "cache").rglob(".tmp-*"))
+
+
+def test_cache_write_removes_a_dead_writers_temporary_file(tmp_path):
+    cache = KPointCache(tmp_path, "1" * 64)
+    cache.folder.mkdir(parents=True)
+    (cache.folder / ".tmp-deadbeef.npz").write_bytes(b"half a record")
+    cache.store([0.0, 0.0], {"frequencies_hz": np.array([1.0]), "certified_count": np.int64(1)})
+    assert sorted(p.name for p in cache.folder.iterdir() if p.name.startswith(".")) == [".lock"]
+    assert cache.load([0.0, 0.0], weights=None, vectors=False)["certified_count"] == 1
+
+
 def test_stale_staging_of_a_killed_run_is_removed_by_the_next(tmp_path):
     scene = _scene(tmp_path)
     dead = subprocess.Popen(["true"])
