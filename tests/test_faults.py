@@ -360,6 +360,14 @@ def test_stale_staging_of_a_killed_run_is_removed_by_the_next(tmp_path):
     assert _cli("path", "--layers", "6", "--points", "2", "--window", "50", "150", "--backend", "dense", "--quiet",
                 "-o", tmp_path / "p.npz", cwd=tmp_path).returncode == 0
     assert not stale.exists() and (tmp_path / "p.npz").is_file()
+    # A killed export's frame staging beside the .pvd.
+    (tmp_path / "meshes").mkdir()
+    frames = tmp_path / "meshes" / f".m_frames.partial-{dead.pid}-qrst"
+    frames.mkdir()
+    assert _cli("export", "--layers", "6", "--k", "0.3", "0.1", "--frequency", "100", "--backend", "dense",
+                "--format", "pvd", "--frames", "2", "--output", "meshes", "--name", "m", "--quiet",
+                cwd=tmp_path).returncode == 0
+    assert sorted(p.name for p in (tmp_path / "meshes").iterdir()) == ["m.pvd", "m_frames"]
 
 
 KILL_BETWEEN_RENAMES = """\

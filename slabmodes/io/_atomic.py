@@ -30,7 +30,7 @@ import numpy as np
 from ..errors import OutputBusyError, OutputError
 
 __all__ = ["file_mode", "folder_mode", "atomic_file", "write_bytes", "npz_bytes", "savez", "named_error",
-           "remove_stale_staging", "FileLock", "new_outputs_removed_on_error"]
+           "remove_stale_staging", "staging_prefix", "FileLock", "new_outputs_removed_on_error"]
 
 #: Between a destination's hidden name and the writer's pid in a staging name.
 STAGING_TAG = ".partial-"

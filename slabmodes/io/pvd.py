@@ -20,6 +20,7 @@ import numpy as np
 from .._validate import integer
 from ..errors import ParameterError
 from . import vtu
+from ._atomic import remove_stale_staging, staging_prefix
 from ._common import _umask, atomic_path, check_suffix, output_folder
 from ._shape import ModeShape
 
@@ -52,7 +53,8 @@ def write(path, shape: ModeShape, *, n_frames: int = 24, overwrite: bool = True)
         raise ParameterError(f"shape must be a ModeShape, got {type(shape).__name__}")
     folder = output_folder(path, overwrite)
     frames_dir = folder / f"{path.stem}_frames"
-    staging = Path(tempfile.mkdtemp(prefix=f".{path.stem}_frames.", dir=folder))
+    remove_stale_staging(frames_dir)  # what a killed writer left (staging and old frames, pid-stamped)
+    staging = Path(tempfile.mkdtemp(prefix=staging_prefix(frames_dir), dir=folder))
     root = ElementTree.Element("VTKFile", type="Collection", version="0.1", byte_order="LittleEndian")
     collection = ElementTree.SubElement(root, "Collection")
     try:
@@ -63,7 +65,7 @@ def write(path, shape: ModeShape, *, n_frames: int = 24, overwrite: bool = True)
                                    file=f"{frames_dir.name}/{name}")
         old = None
         if frames_dir.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{path.stem}_old.", dir=folder))
+            old = Path(tempfile.mkdtemp(prefix=staging_prefix(frames_dir), dir=folder))
             os.replace(frames_dir, old / "frames")
         os.chmod(staging, 0o777 & ~_umask())
         os.replace(staging, frames_dir)
