@@ -24,7 +24,8 @@ import functools
 import numpy as np
 from numpy.typing import NDArray
 
-from ...assembly import bulk_dynamical_matrix
+from ...assembly._bonds import bond_blocks, mass_diagonal
+from ...assembly.bulk import BULK_GAUGE
 from ...units import omega2_to_hz
 from ._symmetry import fold_to_zone
 
@@ -50,19 +51,16 @@ FREQUENCY_FLOOR_HZ = 1.0
 _HELPER_AXIS_COS = 0.9
 
 
-@functools.lru_cache(maxsize=16)
+@functools.lru_cache(maxsize=16)  # a session compares a handful of models
 def _real_blocks(model) -> tuple[NDArray, NDArray, NDArray, NDArray]:
     """k-independent parts of the real-gauge mass-scaled ``D(k)``: bonds (12, 3), D_0, C_b, S_b (6, 6).
 
     ``D(k) = D_0 + sum_b cos(pi k.d_b) C_b + sin(pi k.d_b) S_b`` with real
     blocks: the root finders call D(k) thousands of times, and real
     arithmetic on precomputed blocks is several times cheaper than the complex
-    assembly.  Taken from :func:`bulk_dynamical_matrix` itself (at k = 0 and at
-    phases of a quarter turn), so both agree to rounding (tested).
+    assembly.  Built from the bond blocks that
+    :func:`slabmodes.assembly.bulk_dynamical_matrix` sums, so both agree to rounding (tested).
     """
-    from ...assembly._bonds import bond_blocks, mass_diagonal
-    from ...assembly.bulk import BULK_GAUGE
-
     bonds, k_self, k_pair = bond_blocks(model)
     scale = BULK_GAUGE / np.sqrt(mass_diagonal(model))
     pair = np.conj(scale)[None, :, None] * k_pair * scale[None, None, :]  # (12, 6, 6) complex
