@@ -71,7 +71,8 @@ def test_inverse_iteration_matches_dense_every_termination(top, bottom):
     _, _, H, blocks = _setup(30, top, bottom)
     lo, hi = hz_to_omega2(np.array([60.0, 150.0]) * 1e3)
     w_ref, v_ref = _dense_window(H, lo, hi)
-    w, y = inverse_iteration_window(H, blocks, lo, hi, len(w_ref))
+    found = inverse_iteration_window(H, blocks, lo, hi, len(w_ref))
+    w, y = found.omega2, found.vectors
     np.testing.assert_allclose(w, w_ref, rtol=1e-11)
     # same invariant subspace (orthonormal bases: all singular values of y^T v_ref are 1)
     s = np.linalg.svd(y.T @ v_ref, compute_uv=False)
@@ -140,15 +141,16 @@ def test_thick_slab_surface_pairs():
 
 
 def test_fallback_to_lanczos_when_inverse_iteration_fails(monkeypatch):
-    import slabmodes.solvers._inverse as inverse
+    import slabmodes.solvers._scipy as scipy_backend
     from slabmodes.errors import ConvergenceError
+    from slabmodes.solvers._window import WindowResult
 
-    def gives_up(*args, **kwargs):
-        raise ConvergenceError("inertia counts not monotone", partial=(np.zeros(0), None))
+    def gives_up(H, *args, **kwargs):
+        raise ConvergenceError("inertia counts not monotone", partial=WindowResult.empty(H.shape[0], True))
 
     slab = Slab(40).finalized()
     ref = solve(slab, [1.9, 0.0], GAP_KHZ, backend="dense")
-    monkeypatch.setattr(inverse, "inverse_iteration_window", gives_up)
+    monkeypatch.setattr(scipy_backend, "inverse_iteration_window", gives_up)
     modes = solve(slab, [1.9, 0.0], GAP_KHZ, backend="scipy", method="inverse", split_sectors=False)
     assert modes.info["inverse_fallbacks"] == 1 and "ARPACK" in modes.info["method"]
     assert modes.certified_count == len(modes) == 4
@@ -161,7 +163,7 @@ def test_pivoted_finish_of_a_stalled_cluster():
     lo, hi = hz_to_omega2(np.array(GAP_KHZ) * 1e3)
     w_ref, _ = _dense_window(H, lo, hi)
     info = {}
-    w, _ = inverse_iteration_window(H, blocks, lo, hi, len(w_ref), max_iterations=0, info=info)
+    w = inverse_iteration_window(H, blocks, lo, hi, len(w_ref), max_iterations=0, info=info).omega2
     assert info["inverse_pivoted_clusters"] == info["clusters"] >= 1
     np.testing.assert_allclose(w, w_ref, rtol=1e-11)
 

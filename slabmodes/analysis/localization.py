@@ -7,54 +7,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._validate import integer, real_number
+from ..assembly.energy import layer_energy, surface_weights
 
 __all__ = ["layer_energy", "surface_weights", "decay_lengths", "Localization", "localization_metrics"]
-
-
-def layer_energy(slab, vectors: NDArray) -> NDArray[np.float64]:
-    """Share of each mode's kinetic energy carried by each layer.
-
-    The kinetic energy of DOF i is proportional to ``m_i |q_i|^2`` at a common
-    frequency, so the profile is ``sum_c m_c |q_lc|^2`` normalised per mode.
-
-    Parameters
-    ----------
-    slab : FinalizedSlab
-    vectors : ndarray, shape=(6N, n_modes)
-        Physical-gauge mode vectors (any normalisation).
-
-    Returns
-    -------
-    ndarray, shape=(n_modes, N), float64
-        Rows sum to 1.
-    """
-    q = np.asarray(vectors)
-    if q.ndim == 1:
-        q = q[:, None]
-    e = (slab.mass_diagonal[:, None] * np.abs(q) ** 2).reshape(slab.n_layers, 6, -1).sum(axis=1).T
-    total = e.sum(axis=1, keepdims=True)
-    return e / np.where(total > 0, total, 1.0)
-
-
-def surface_weights(slab, vectors: NDArray, surface_layers: int = 4) -> tuple[NDArray, NDArray]:
-    """Fraction of each mode's kinetic energy in the top and the bottom ``surface_layers`` layers.
-
-    Parameters
-    ----------
-    slab : FinalizedSlab
-    vectors : ndarray, shape=(6N, n_modes)
-    surface_layers : int
-        Layers counted as "surface" on each side (default 4); clipped to N.
-
-    Returns
-    -------
-    weight_top, weight_bottom : ndarray, shape=(n_modes,)
-        For N <= 2 s the two regions overlap.
-    """
-    s = integer("surface_layers", surface_layers, minimum=1)
-    e = layer_energy(slab, vectors)
-    s = min(s, slab.n_layers)
-    return e[:, -s:].sum(axis=1), e[:, :s].sum(axis=1)
 
 
 def decay_lengths(profile: NDArray, from_top: NDArray, *, floor: float = 1e-12) -> NDArray[np.float64]:

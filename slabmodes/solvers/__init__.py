@@ -6,6 +6,8 @@ Backends (:data:`BACKENDS`):
 ``"dense"``
     LAPACK ``eigh`` with a value window: the reference every other backend is tested against.
 ``"scipy"``
+    For slab matrices (layer blocks known): symmetry sectors (mirror components, layer-reversal
+    fold) solved by compiled Sturm bisection and Rayleigh-quotient iteration (numba).  Otherwise
     ARPACK shift-invert (``eigsh``) on an explicit LAPACK banded LU passed as ``OPinv``; the number
     of modes asked for is the window's certified count (block LDL^T inertia); wide windows are
     sliced by inertia.
@@ -16,19 +18,23 @@ Backends (:data:`BACKENDS`):
     dense for small matrices or windows holding most of the spectrum, otherwise scipy
     (:func:`choose_backend`).
 
-Every solve returns exactly the certified number of modes or raises
-:class:`~slabmodes.errors.ConvergenceError` (with the converged part) /
-:class:`~slabmodes.errors.CertificationError`.  :func:`solve_distributed` solves one slab on a
+Every backend returns a :class:`WindowResult` with exactly the certified number of modes or raises
+:class:`~slabmodes.errors.ConvergenceError` / :class:`~slabmodes.errors.CertificationError` whose
+``partial`` is a :class:`WindowResult` (from :func:`solve`: a :class:`Modes`).  :func:`solve`,
+:func:`solve_path` and :func:`solve_matrix` default to ``"auto"``; options a backend does not
+take raise :class:`~slabmodes.errors.ParameterError` naming them (:func:`accepted_options`).  :func:`solve_distributed` solves one slab on a
 PETSc matrix distributed over MPI ranks; :func:`solve_path` splits k-points over ranks under
 ``mpiexec``.
 """
 from ._result import Modes
+from ._window import ShiftInvert, WindowResult
 from ._bands import Bands, solve_path
-from ._interface import BACKENDS, residuals, solve, solve_matrix, solve_scaled
+from ._interface import BACKENDS, DEFAULT_BACKEND, accepted_options, residuals, solve, solve_matrix, solve_scaled
 from ._auto import choose_backend
 from ._batch import iter_solve
 from ._distributed import solve_distributed
 from ._scipy import WindowSolver
 
-__all__ = ["Modes", "Bands", "solve_path", "BACKENDS", "solve", "solve_matrix", "solve_scaled", "residuals",
-           "choose_backend", "iter_solve", "solve_distributed", "WindowSolver"]
+__all__ = ["Modes", "WindowResult", "ShiftInvert", "Bands", "solve_path", "BACKENDS", "DEFAULT_BACKEND",
+           "accepted_options", "solve", "solve_matrix", "solve_scaled", "residuals", "choose_backend", "iter_solve",
+           "solve_distributed", "WindowSolver"]

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from ._dense import dense_window
 from ._scipy import WindowSolver, blas_threads, certified_counts
+from ._window import WindowResult
 
 __all__ = ["auto_window", "choose_backend", "DENSE_MAX_DOF", "DENSE_SHARE", "DENSE_WIDE_MAX_DOF"]
 
@@ -37,7 +38,7 @@ def choose_backend(n: int, count: int | None) -> str:
 
 
 def auto_window(H, window_omega2, vectors: bool, *, solver: WindowSolver | None = None, blocks=None,
-                count: int | None = None, shift: float | None = None, **options):
+                count: int | None = None, shift: float | None = None, **options) -> WindowResult:
     """Backend ``"auto"``: counts the window by inertia, then runs the backend :func:`choose_backend` names.
 
     ``shift`` (omega^2) is the shift-invert target of the scipy solve (a per-solve
@@ -46,23 +47,25 @@ def auto_window(H, window_omega2, vectors: bool, *, solver: WindowSolver | None 
 
     Returns
     -------
-    omega2, y, count, info
-        ``info["chosen_backend"]`` says which backend ran.
+    WindowResult
+        ``stats["chosen_backend"]`` says which backend ran.
     """
     n = H.shape[0]
     if window_omega2 is None or n <= DENSE_MAX_DOF:
-        w, y, c = dense_window(H, window_omega2, vectors)[:3]
-        return w, y, c, {"chosen_backend": "dense"}
+        return _tagged(dense_window(H, window_omega2, vectors), "dense")
     edges_used = tuple(window_omega2)
     if count is None:
         (c_lo, c_hi), edges_used, method = certified_counts(H, list(window_omega2), blocks)
         count = int(c_hi - c_lo)
     chosen = choose_backend(n, count)
     if chosen == "dense":
-        w, y, c = dense_window(H, tuple(edges_used), vectors)[:3]
-        return w, y, c, {"chosen_backend": "dense"}
+        return _tagged(dense_window(H, tuple(edges_used), vectors), "dense")
     solver = solver if solver is not None else WindowSolver(**options)
     with blas_threads(1):
-        w, y, c, info = solver.solve(H, tuple(edges_used), vectors, blocks=blocks, count=count, shift=shift)
-    info["chosen_backend"] = "scipy"
-    return w, y, c, info
+        result = solver.solve(H, tuple(edges_used), vectors, blocks=blocks, count=count, shift=shift)
+    return _tagged(result, "scipy")
+
+
+def _tagged(result: WindowResult, chosen: str) -> WindowResult:
+    return WindowResult(result.omega2, result.vectors, result.certified_count, result.h_times_y,
+                        {**result.stats, "chosen_backend": chosen})

@@ -6,9 +6,11 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from .._validate import finite_array, integer
+from .._validate import choice, finite_array, integer, window as check_window
 from ..lattice.paths import KPath
 from ..units import KHZ
+from ._batch import solve_records
+from ._interface import BACKENDS
 
 __all__ = ["Bands", "solve_path"]
 
@@ -44,7 +46,6 @@ class Bands:
     extra : dict of str to ndarray
         Further per-mode arrays (shape (n_modes,)) such as a classification.
     """
-
     k_pi_over_a: NDArray[np.float64]
     k_index: NDArray[np.int64]
     frequencies_hz: NDArray[np.float64]
@@ -75,29 +76,6 @@ class Bands:
         return self.frequencies_hz[self.k_index == i]
 
     @classmethod
-    def from_modes(cls, slab, modes_per_k, *, surface_layers: int = 4, path: KPath | None = None,
-                   window_hz=None, backend: str = "dense") -> "Bands":
-        """Collect a list of :class:`Modes` (one per k-point, in order)."""
-        from ..analysis.localization import surface_weights
-
-        k = np.array([m.k_pi_over_a for m in modes_per_k], dtype=float).reshape(-1, 2)
-        k_index = np.concatenate([np.full(len(m), i) for i, m in enumerate(modes_per_k)] or [np.zeros(0, int)]).astype(np.int64)
-        freqs = np.concatenate([m.frequencies_hz for m in modes_per_k] or [np.zeros(0)])
-        counts = np.array([m.certified_count if m.certified_count is not None else len(m) for m in modes_per_k], dtype=np.int64)
-        with_vectors = all(m.vectors is not None for m in modes_per_k) and len(modes_per_k) > 0
-        res = wt = wb = None
-        if with_vectors:
-            res = np.concatenate([m.residuals for m in modes_per_k])
-            w = [surface_weights(slab, m.vectors, surface_layers) for m in modes_per_k]
-            wt = np.concatenate([x[0] for x in w])
-            wb = np.concatenate([x[1] for x in w])
-        d = slab.description
-        return cls(k_pi_over_a=k, k_index=k_index, frequencies_hz=freqs, certified_counts=counts, residuals=res,
-                   weight_top=wt, weight_bottom=wb, layers=d.layers, top=d.top, bottom=d.bottom,
-                   model=d.model.to_dict(), window_hz=window_hz, backend=backend,
-                   surface_layers=surface_layers, path=path)
-
-    @classmethod
     def from_records(cls, slab, records, *, surface_layers: int = 4, path: KPath | None = None,
                      window_hz=None, backend: str = "dense") -> "Bands":
         """Collect per-k records of a batch (:class:`slabmodes.solvers._batch.KRecord`, in k order)."""
@@ -119,7 +97,7 @@ class Bands:
 
 
 def solve_path(slab, k_points, window_khz=None, *, weights: bool = True, surface_layers: int = 4,
-               backend: str = "dense", progress: bool = False, on_result=None, comm="auto", **options) -> Bands:
+               backend: str = "auto", progress: bool = False, on_result=None, comm="auto", **options) -> Bands:
     """Solve a finalized slab at every k∥ of a path or list.
 
     Parameters
@@ -148,10 +126,6 @@ def solve_path(slab, k_points, window_khz=None, *, weights: bool = True, surface
     -------
     Bands
     """
-    from .._validate import choice, window as check_window
-    from ._batch import solve_records
-    from ._interface import BACKENDS
-
     path = k_points if isinstance(k_points, KPath) else None
     k = finite_array("k-points", path.k_pi_over_a if path else k_points, (2,))
     k = np.atleast_2d(k)

@@ -24,9 +24,14 @@ from typing import Callable, Iterator
 import numpy as np
 from numpy.typing import NDArray
 
+from ..assembly.energy import surface_weights
 from ..units import KHZ, hz_to_omega2
+from ._inertia import from_layer_blocks, window_counts
+from ._interface import BLOCK_BACKENDS, solve
 from ._mpienv import agree, world_communicator
 from ._result import Modes
+from ._scipy import WindowSolver, blas_threads
+from ._slepc import SlepcWindowSolver
 
 __all__ = ["iter_solve", "KRecord", "world_communicator", "ProgressBar"]
 
@@ -47,7 +52,6 @@ class KRecord:
     weight_top, weight_bottom : ndarray, shape=(n_modes,) or None
         Kinetic-energy share in the top / bottom ``surface_layers`` layers.
     """
-
     index: int
     modes: Modes
     weight_top: NDArray[np.float64] | None
@@ -56,7 +60,6 @@ class KRecord:
 
 class ProgressBar:
     """A one-line progress bar on stderr (``\\r``-redrawn), for batches over k∥."""
-
     def __init__(self, total: int, label: str = "k∥", stream=None, width: int = 30):
         self.total = max(int(total), 1)
         self.label = label
@@ -93,9 +96,9 @@ def _solver_for(backend: str, options: dict):
     if "solver" in options or backend not in ("scipy", "auto", "slepc"):
         return options
     if backend == "slepc":
-        from ._slepc import SlepcWindowSolver as solver_class
+        solver_class = SlepcWindowSolver
     else:
-        from ._scipy import WindowSolver as solver_class
+        solver_class = WindowSolver
     # The solver's own keyword arguments are whatever its constructor takes.
     keys = [k for k in inspect.signature(solver_class).parameters if k in options]
     options["solver"] = solver_class(**{k: options.pop(k) for k in keys})
@@ -104,8 +107,6 @@ def _solver_for(backend: str, options: dict):
 
 def _batched_counts(slab, k: NDArray, window_hz) -> tuple[NDArray, NDArray]:
     """Certified counts at every k-point (one vectorised inertia evaluation per chunk) and block structures."""
-    from ._inertia import from_layer_blocks, window_counts
-
     edges = hz_to_omega2(np.asarray(window_hz, dtype=float))
     counts = np.zeros(len(k), dtype=np.int64)
     moved = np.zeros(len(k), dtype=bool)
@@ -117,7 +118,7 @@ def _batched_counts(slab, k: NDArray, window_hz) -> tuple[NDArray, NDArray]:
     return counts, moved
 
 
-def iter_solve(slab, k_points: NDArray, window_khz=None, *, vectors: bool = True, backend: str = "dense",
+def iter_solve(slab, k_points: NDArray, window_khz=None, *, vectors: bool = True, backend: str = "auto",
                indices=None, progress: bool = False, surface_layers: int | None = None,
                **options) -> Iterator[tuple[int, Modes, tuple | None]]:
     """Solve a slab at many k∥, yielding results one k-point at a time, in order.
@@ -146,8 +147,6 @@ def iter_solve(slab, k_points: NDArray, window_khz=None, *, vectors: bool = True
     weights : (ndarray, ndarray) or None
         ``(weight_top, weight_bottom)`` when ``surface_layers`` is given.
     """
-    from ._interface import BLOCK_BACKENDS, solve
-
     k = np.atleast_2d(np.asarray(k_points, dtype=float))
     indices = np.arange(len(k)) if indices is None else np.asarray(indices, dtype=np.int64)
     options = _solver_for(backend, options)
@@ -163,8 +162,6 @@ def iter_solve(slab, k_points: NDArray, window_khz=None, *, vectors: bool = True
             modes = solve(slab, k[i], window_khz, vectors=vectors, backend=backend, **opts)
             weights = None
             if surface_layers is not None and modes.vectors is not None:
-                from ..analysis.localization import surface_weights
-
                 weights = surface_weights(slab, modes.vectors, surface_layers)
             yield int(i), modes, weights
             if bar is not None:
@@ -188,8 +185,6 @@ def solve_records(slab, k: NDArray, window_khz, *, vectors: bool, backend: str, 
     mine = np.arange(rank, len(k), size)
     records = []
     # One BLAS thread per process for the sparse backends (tiny BLAS calls; ranks share the cores).
-    from ._scipy import blas_threads
-
     error = None
     try:
         with blas_threads(1 if (backend != "dense" or size > 1) else None):

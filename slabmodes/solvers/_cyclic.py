@@ -30,6 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from ._window import SingularShiftError
+
 __all__ = ["CyclicPlan", "CyclicFactor", "CyclicShiftInvert", "plan_for", "reduce", "weighted_abs_row_sums",
            "SINGULAR_RTOL"]
 
@@ -379,8 +381,6 @@ class CyclicShiftInvert:
 
         Inverse iteration allows it: the solve then grows along the eigenvector, which is the point.
         """
-        from ._scipy import SingularShiftError
-
         blocks = self._blocks
         f = factor(self._plan, blocks.diagonal[0], blocks.upper[0], sigma, blocks.scale[0])
         if (f.singular and not allow_singular) or not np.isfinite(f.top_inverse).all():

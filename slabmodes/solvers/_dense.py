@@ -5,6 +5,8 @@ import numpy as np
 import scipy.linalg as sl
 import scipy.sparse as sp
 
+from ._window import WindowResult
+
 __all__ = ["dense_window"]
 
 
@@ -22,10 +24,8 @@ def dense_window(H, window_omega2, vectors: bool):
 
     Returns
     -------
-    omega2 : ndarray, shape=(m,)
-    y : ndarray, shape=(n, m) or None
-    count : int
-        Exact number of eigenvalues in the window (LAPACK's own count).
+    WindowResult
+        ``certified_count`` is LAPACK's own count of the eigenvalues in the window.
     """
     A = H.toarray() if sp.issparse(H) else np.asarray(H)
     kwargs = {} if window_omega2 is None else {"subset_by_value": tuple(window_omega2)}
@@ -33,4 +33,4 @@ def dense_window(H, window_omega2, vectors: bool):
         w, v = sl.eigh(A, check_finite=False, **kwargs)
     else:
         w, v = sl.eigh(A, eigvals_only=True, check_finite=False, **kwargs), None
-    return w, v, len(w)
+    return WindowResult(w, v, len(w), None, {"method": "dense LAPACK eigh"})

@@ -18,7 +18,9 @@ from numpy.typing import ArrayLike
 
 from .._validate import finite_array, window as check_window
 from ..units import KHZ, hz_to_omega2, omega2_to_hz
+from ..errors import ParameterError
 from ._result import Modes
+from ._slepc import SlepcWindowSolver, _Matrices, petsc_modules
 
 __all__ = ["solve_distributed", "local_rows"]
 
@@ -73,14 +75,11 @@ def solve_distributed(slab, k_pi_over_a: ArrayLike, window_khz, *, vectors: bool
     Modes
         Identical on every rank; ``info["ranks"]`` says how many shared the matrix.
     """
-    from ._slepc import SlepcWindowSolver, _Matrices, petsc_modules
-
     PETSc, _ = petsc_modules()
     comm = comm if comm is not None else PETSc.COMM_WORLD
     k = finite_array("k∥", k_pi_over_a, (2,))
     window_khz = check_window("window", window_khz)
     if window_khz is None:
-        from ..errors import ParameterError
 
         raise ParameterError("solve_distributed needs a window (f_min, f_max) in kHz")
     window_hz = (window_khz[0] * KHZ, window_khz[1] * KHZ)
@@ -94,10 +93,10 @@ def solve_distributed(slab, k_pi_over_a: ArrayLike, window_khz, *, vectors: bool
     A.setOption(PETSc.Mat.Option.SYMMETRIC, True)
     A.assemble()
     solver = SlepcWindowSolver(comm=comm, **options)
-    w, y, count, info = solver.solve_petsc(_Matrices.from_petsc(PETSc, A), tuple(hz_to_omega2(window_hz)),
-                                           vectors)
-    order = np.argsort(w)
-    w = np.asarray(w)[order]
+    result = solver.solve_petsc(_Matrices.from_petsc(PETSc, A), tuple(hz_to_omega2(window_hz)), vectors)
+    count, info, y = result.certified_count, dict(result.stats), result.vectors
+    order = np.argsort(result.omega2)
+    w = result.omega2[order]
     x = res = None
     if vectors:
         y = np.asarray(y)[:, order]

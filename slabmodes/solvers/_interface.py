@@ -1,6 +1,7 @@
 """One solve() over every backend: windows, gauge, M-orthonormal vectors and residuals."""
 from __future__ import annotations
 
+import inspect
 import time
 
 import numpy as np
@@ -11,22 +12,46 @@ from .._validate import choice, finite_array, window as check_window
 from ..errors import CertificationError, ConvergenceError, ParameterError
 from ..units import KHZ, hz_to_omega2, omega2_to_hz
 from ._auto import auto_window
+from ._cyclic import weighted_abs_row_sums
 from ._dense import dense_window
+from ._inertia import from_layer_blocks
 from ._result import Modes
-from ._scipy import scipy_window
+from ._scipy import WindowSolver, scipy_window
+from ._slepc import SlepcWindowSolver, slepc_window
+from ._window import WindowResult
 
-__all__ = ["BACKENDS", "BLOCK_BACKENDS", "solve", "solve_matrix", "solve_scaled", "residuals"]
+__all__ = ["BACKENDS", "BLOCK_BACKENDS", "DEFAULT_BACKEND", "accepted_options", "solve", "solve_matrix",
+           "solve_scaled", "residuals"]
 
-
-def slepc_window(H, window_omega2, vectors, **options):
-    """Backend ``"slepc"`` (imported on first use: slabmodes works without PETSc)."""
-    from ._slepc import slepc_window as run
-
-    return run(H, window_omega2, vectors, **options)
-
-
-#: name -> callable(H, window_omega2, vectors, **options) -> (omega2, y, certified_count, info_dict or None)
+#: name -> callable(H, window_omega2, vectors, **options) -> WindowResult.  (The slepc module
+#: imports PETSc only when a solve needs it: slabmodes works without PETSc.)
 BACKENDS = {"dense": dense_window, "scipy": scipy_window, "slepc": slepc_window, "auto": auto_window}
+
+#: What every entry point solves with unless told otherwise (the CLI, scenes and the library alike).
+DEFAULT_BACKEND = "auto"
+
+#: The solver classes whose constructor options each backend passes through.
+_SOLVER_CLASSES = {"scipy": WindowSolver, "auto": WindowSolver, "slepc": SlepcWindowSolver}
+
+
+def accepted_options(backend: str) -> tuple[str, ...]:
+    """The keyword options ``backend`` accepts (its function's and its solver class's), sorted."""
+    names = set()
+    for fn in (BACKENDS[backend], _SOLVER_CLASSES.get(backend)):
+        if fn is None:
+            continue
+        for p in inspect.signature(fn).parameters.values():
+            if p.kind == p.KEYWORD_ONLY:
+                names.add(p.name)
+    return tuple(sorted(names))
+
+
+def _check_options(backend: str, options: dict) -> None:
+    unknown = sorted(set(options) - set(accepted_options(backend)))
+    if unknown:
+        allowed = ", ".join(accepted_options(backend)) or "none"
+        raise ParameterError(f"unknown option{'s' if len(unknown) > 1 else ''} {', '.join(map(repr, unknown))} "
+                             f"for backend {backend!r}; accepted: {allowed}")
 
 #: Backends that take the slab's layer structure (``blocks=``) for their inertia counts (exact block
 #: LDL^T; slepc keeps MUMPS inertia for matrices without block structure).
@@ -96,39 +121,34 @@ def solve_scaled(H, mass_diagonal, window_hz, *, vectors: bool, backend: str, no
     info : dict
     """
     choice("backend", backend, tuple(BACKENDS))
+    _check_options(backend, options)
     m = np.asarray(mass_diagonal, dtype=float)
     lam_window = None if window_hz is None else tuple(hz_to_omega2(window_hz))
     t0 = time.perf_counter()
-    try:
-        omega2, y, count, *rest = BACKENDS[backend](H, lam_window, vectors, **options)
-    except (ConvergenceError, CertificationError) as exc:
-        # Carry the converged part in the same form as a full result.
-        if isinstance(exc.partial, tuple) and len(exc.partial) == 4:
-            w, y, count, info = exc.partial
-            exc.partial = _finish(H, m, w, y if vectors else None, count, dict(info or {}), t0, vectors, norm_k)
-        raise
-    info = dict(rest[0]) if rest and rest[0] else {}
-    return _finish(H, m, omega2, y, count, info, t0, vectors, norm_k)
+    # A backend's ConvergenceError / CertificationError carries a WindowResult as ``partial``.
+    result = BACKENDS[backend](H, lam_window, vectors, **options)
+    return _finish(H, m, result, t0, vectors, norm_k)
 
 
-def _finish(H, m, omega2, y, count, info, t0, vectors, norm_k=None):
+def _finish(H, m, result: WindowResult, t0, vectors, norm_k=None):
     """Sort, compute residuals and undo the mass scaling."""
+    info = dict(result.stats)
     info["solve_seconds"] = time.perf_counter() - t0
-    # A backend may hand over its own product H @ y (private key: not part of the result).
-    hy = info.pop("_h_times_y", None)
-    order = np.argsort(omega2)
-    omega2 = np.asarray(omega2, dtype=float)[order]
+    order = np.argsort(result.omega2)
+    omega2 = result.omega2[order]
     x = res = None
+    y = result.vectors
     if vectors and y is not None:
         y = np.asarray(y)[:, order]
+        hy = result.h_times_y
         hy = None if hy is None or hy.shape != y.shape else hy[:, order]
         res = residuals(H, m, omega2, y, h_times_y=hy, norm_k=norm_k)
         x = y / np.sqrt(m)[:, None]
-    return omega2_to_hz(omega2), x, res, count, info
+    return omega2_to_hz(omega2), x, res, result.certified_count, info
 
 
 def solve_matrix(K, mass_diagonal: ArrayLike, window_hz=None, *, vectors: bool = True,
-                 backend: str = "dense", **options):
+                 backend: str = DEFAULT_BACKEND, **options):
     """All modes of ``K x = omega^2 M x`` with frequency in ``(f_min, f_max]``.
 
     Parameters
@@ -142,7 +162,9 @@ def solve_matrix(K, mass_diagonal: ArrayLike, window_hz=None, *, vectors: bool =
     vectors : bool
         Return eigenvectors (M-orthonormal, still in K's gauge) and residuals.
     backend : str
-        A key of :data:`BACKENDS`.
+        A key of :data:`BACKENDS` (default ``"auto"``).
+    **options
+        Backend options (:func:`accepted_options`); a misspelt one raises ParameterError.
 
     Returns
     -------
@@ -155,7 +177,7 @@ def solve_matrix(K, mass_diagonal: ArrayLike, window_hz=None, *, vectors: bool =
 
 
 def solve(slab, k_pi_over_a: ArrayLike, window_khz=None, *, vectors: bool = True,
-          backend: str = "dense", **options) -> Modes:
+          backend: str = DEFAULT_BACKEND, **options) -> Modes:
     """All modes of a finalized slab at one k∥ inside a frequency window.
 
     Parameters
@@ -168,7 +190,10 @@ def solve(slab, k_pi_over_a: ArrayLike, window_khz=None, *, vectors: bool = True
     vectors : bool
         Also return eigenvectors (physical gauge, M-orthonormal) and residuals.
     backend : str
-        A key of :data:`BACKENDS`.
+        A key of :data:`BACKENDS` (default ``"auto"``: dense LAPACK for small problems, the compiled
+        sector kernels for windows of layered matrices).
+    **options
+        Backend options (:func:`accepted_options`); a misspelt one raises ParameterError.
 
     Returns
     -------
@@ -181,16 +206,17 @@ def solve(slab, k_pi_over_a: ArrayLike, window_khz=None, *, vectors: bool = True
     window_hz = None if window_khz is None else (window_khz[0] * KHZ, window_khz[1] * KHZ)
     choice("backend", backend, tuple(BACKENDS))
     if backend in BLOCK_BACKENDS and "blocks" not in options and window_hz is not None:
-        from ._inertia import from_layer_blocks
-
         options["blocks"] = from_layer_blocks(slab.layer_blocks(k[None, :]))
     norm_k = _norm_k(slab, options.get("blocks")) if vectors else None
     try:
-        f, x, res, count, info = solve_scaled(slab.mass_scaled(k), slab.mass_diagonal, window_hz,
+        H = slab.mass_scaled(k)
+        f, x, res, count, info = solve_scaled(H, slab.mass_diagonal, window_hz,
                                               vectors=vectors, backend=backend, norm_k=norm_k, **options)
     except (ConvergenceError, CertificationError) as exc:
-        if isinstance(exc.partial, tuple) and len(exc.partial) == 5:
-            exc.partial = _modes(slab, k, window_hz, backend, *exc.partial)
+        # The converged part, as a Modes like a full result (residuals included).
+        if isinstance(exc.partial, WindowResult):
+            exc.partial = _modes(slab, k, window_hz, backend,
+                                 *_finish(H, slab.mass_diagonal, exc.partial, time.perf_counter(), vectors, norm_k))
         raise
     return _modes(slab, k, window_hz, backend, f, x, res, count, info)
 
@@ -199,8 +225,6 @@ def _norm_k(slab, blocks) -> float | None:
     """``max_i sum_j |K_ij|`` of the slab from its block tables (None: let residuals() take it from H)."""
     if blocks is None or blocks.n_batch != 1 or blocks.padding:
         return None
-    from ._cyclic import weighted_abs_row_sums
-
     b = blocks.block_size
     m = np.asarray(slab.mass_diagonal, dtype=float)
     if m.size % b or not np.all(m.reshape(-1, b) == m[:b]):

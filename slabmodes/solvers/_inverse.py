@@ -35,7 +35,9 @@ from numpy.typing import NDArray
 
 from ..errors import ConvergenceError
 from ._cyclic import CyclicShiftInvert
+from ._factorizations import BandedShiftInvert
 from ._inertia import window_counts
+from ._window import SingularShiftError, WindowResult
 
 __all__ = ["isolate", "inverse_iteration_window"]
 
@@ -87,7 +89,7 @@ def isolate(blocks, lo: float, hi: float, count: int, *, sections: int = 16, rto
                 # Counts must grow with the shift; a reduction without pivoting can miscount a shift
                 # within ~1e-8 of an eigenvalue when its pivots grow.  No certificate here: give up.
                 raise ConvergenceError(f"inertia counts not monotone in ({a:.9e}, {b:.9e}]: {below.tolist()}",
-                                       partial=(np.zeros(0), None))
+                                       partial=WindowResult.empty(blocks.n, True))
             for s in range(sections):
                 m = int(below[s + 1] - below[s])
                 if m <= 0:
@@ -155,14 +157,13 @@ def inverse_iteration_window(H, blocks, lo: float, hi: float, count: int, *, tol
 
     Returns
     -------
-    omega2 : ndarray, shape=(count,)
-    y : ndarray, shape=(n, count)
-        Orthonormal eigenvectors.
+    WindowResult
+        ``omega2`` shape=(count,), orthonormal ``vectors`` shape=(n, count), and ``h_times_y``.
 
     Raises
     ------
     ConvergenceError
-        A cluster did not converge; ``partial=(omega2, y)`` holds the converged clusters.
+        A cluster did not converge; ``partial`` (a WindowResult) holds the converged clusters.
     """
     info = {} if info is None else info
     n = H.shape[0]
@@ -185,8 +186,6 @@ def inverse_iteration_window(H, blocks, lo: float, hi: float, count: int, *, tol
             # Inside a bulk band the reduction's pivots can grow and cap the residual near 1e-12:
             # finish this cluster on the pivoted banded LU (backward stable), from where it got to.
             if pivoted is None:
-                from ._scipy import BandedShiftInvert
-
                 pivoted = _PerturbedShift(BandedShiftInvert(H))
             counter["pivoted"] += 1
             accepted, _, _ = _converge_cluster(H, pivoted, X, sigma, a, b, c, slack, tol, 3, counter)
@@ -200,17 +199,17 @@ def inverse_iteration_window(H, blocks, lo: float, hi: float, count: int, *, tol
     info["inverse_solves"] = info.get("inverse_solves", 0) + solves
     info["inverse_products"] = info.get("inverse_products", 0) + products
     w, y, hy, true = _final_ritz(found_v, found_hv, n)
-    info["_h_times_y"] = hy  # a true product (per cluster, then transformed): reused for the residuals
+    # hy: a true product (per cluster, then transformed), reused for the residuals
     if len(w):
         info["inverse_max_residual"] = float(true.max() / scale)
         if true.max() > 10 * tol:
             raise ConvergenceError(f"inverse iteration: residual {true.max() / scale:.1e} above tolerance",
-                                   partial=(np.zeros(0), np.zeros((n, 0))))
+                                   partial=WindowResult.empty(n, True))
     if failed:
         missing = sum(c for _, _, c in failed)
         raise ConvergenceError(f"inverse iteration: {missing} of {count} modes in {len(failed)} clusters did not "
-                               f"converge", partial=(w, y))
-    return w, y
+                               f"converge", partial=WindowResult(w, y, count, hy))
+    return WindowResult(w, y, count, hy)
 
 
 class _PerturbedShift:
@@ -220,8 +219,6 @@ class _PerturbedShift:
         self.factorization = factorization
 
     def factor(self, H, sigma: float, allow_singular: bool = True) -> None:
-        from ._scipy import SingularShiftError
-
         for attempt in range(6):
             shifted = sigma * (1.0 + 1e-13 * attempt)
             try:
@@ -282,7 +279,7 @@ def _final_ritz(vectors: list, images: list, n: int):
     except np.linalg.LinAlgError:
         # Two clusters converged to the same vector: a count was wrong somewhere.
         raise ConvergenceError("inverse iteration: clusters returned linearly dependent vectors",
-                               partial=(np.zeros(0), np.zeros((n, 0)))) from None
+                               partial=WindowResult.empty(n, True)) from None
     R_inv = np.linalg.inv(L.T)
     T = R_inv.T @ (V.T @ np.hstack(images)) @ R_inv
     w, C = np.linalg.eigh(0.5 * (T + T.T))

@@ -40,167 +40,21 @@ from scipy.linalg import lapack
 
 from ..errors import CertificationError, ConvergenceError, ParameterError
 from . import _inertia
+from ._dense import dense_window
+from ._factorizations import FACTORIZATIONS, BandedShiftInvert, SplitShiftInvert, make_factorization
+from ._inverse import inverse_iteration_window
+from ._layered import layered_window
+from ._sectors import SectorSplit, decoupled_components
+from ._window import SingularShiftError, WindowResult, edge_tolerance, moved_shift, reconcile
 
-__all__ = ["scipy_window", "blas_threads", "reconcile", "BandedShiftInvert", "SplitShiftInvert", "WindowSolver", "certified_counts"]
+__all__ = ["scipy_window", "blas_threads", "WindowSolver", "certified_counts", "METHODS"]
 
 #: Below this order a dense LAPACK solve of a slice is cheaper than ARPACK (and ARPACK needs k < n - 1).
 DENSE_BELOW = 120
 
 
-#: Eigenvalues within this relative distance of a window edge may fall either side by rounding.
-EDGE_RTOL = 1e-11
-
-
-def edge_tolerance(lo: float, hi: float) -> float:
-    """Absolute omega^2 tolerance at the window edges: rounding of the inertia count and of the Ritz values."""
-    return EDGE_RTOL * max(abs(lo), abs(hi), hi - lo)
-
-
-def reconcile(w, v, lo: float, hi: float, count: int):
-    """Keep the found pairs in ``(lo, hi]``, deciding pairs on an edge (to rounding) by the certified count.
-
-    Parameters
-    ----------
-    w : ndarray, shape=(m,)
-        Found eigenvalues, possibly a little outside the window.
-    v : ndarray, shape=(n, m) or None
-    count : int
-        Certified count of the window.
-
-    Returns
-    -------
-    w, v
-        The pairs in the window; exactly ``count`` of them when rounding explains the difference.
-    """
-    tol = edge_tolerance(lo, hi)
-    sure = (w > lo + tol) & (w <= hi - tol)
-    near_hi = (np.abs(w - hi) <= tol)
-    near_lo = (np.abs(w - lo) <= tol) & ~near_hi
-    keep = sure.copy()
-    missing = count - int(sure.sum())
-    # (lo, hi] holds its upper edge: fill from there first, then from the lower edge.
-    for near in (near_hi, near_lo):
-        idx = np.flatnonzero(near)
-        take = idx[:max(min(missing, len(idx)), 0)]
-        keep[take] = True
-        missing -= len(take)
-    if missing < 0 or count < 0:
-        keep = (w > lo) & (w <= hi)
-    return w[keep], (None if v is None else v[:, keep])
-
-
-class SingularShiftError(ArithmeticError):
-    """The shifted matrix is singular to working precision at this shift."""
-
-
-class BandedShiftInvert:
-    """LU of ``H - sigma I`` in LAPACK band storage, for a fixed CSR pattern.
-
-    The map from CSR nonzeros to band storage is built once; a new k∥ costs one
-    scatter and one ``dgbtrf``.
-
-    Parameters
-    ----------
-    H : csr_matrix, shape=(n, n)
-        Gives the pattern (``indptr``, ``indices``) and the half-bandwidth.
-    """
-
-    name = "band"
-
-    def __init__(self, H: sp.csr_matrix):
-        n = H.shape[0]
-        rows = np.repeat(np.arange(n), np.diff(H.indptr))
-        cols = H.indices
-        self.n = n
-        self.kl = self.ku = int(np.abs(rows - cols).max()) if H.nnz else 0
-        self.ldab = 2 * self.kl + self.ku + 1
-        # Column-major (ldab, n) storage: A[i, j] -> ab[kl + ku + i - j, j] -> flat j * ldab + row.
-        self._flat = cols.astype(np.int64) * self.ldab + (self.kl + self.ku + rows - cols)
-        self._diag = np.arange(n, dtype=np.int64) * self.ldab + self.kl + self.ku
-        self._pattern = (H.indptr, H.indices)  # references (a slab hands out views of one pattern)
-        self._buffer = np.zeros(n * self.ldab)
-        self._lu = self._ipiv = None
-
-    def matches(self, H: sp.csr_matrix) -> bool:
-        """Whether ``H`` has the pattern this factorization was built for."""
-        from ._sectors import _same_memory
-
-        indptr, indices = self._pattern
-        if H.shape[0] == self.n and _same_memory(H.indptr, indptr) and _same_memory(H.indices, indices):
-            return True
-        return (H.shape[0] == self.n and len(H.indices) == len(indices)
-                and np.array_equal(H.indptr, indptr) and np.array_equal(H.indices, indices))
-
-    def factor(self, H: sp.csr_matrix, sigma: float) -> None:
-        """Factor ``H - sigma I``; raises SingularShiftError on an exactly zero pivot."""
-        buf = self._buffer
-        buf[:] = 0.0
-        buf[self._flat] = H.data
-        buf[self._diag] -= sigma
-        ab = buf.reshape(self.n, self.ldab).T  # Fortran-ordered view, no copy
-        lu, ipiv, info = lapack.dgbtrf(ab, self.kl, self.ku, overwrite_ab=1)
-        if info > 0:
-            raise SingularShiftError(f"U({info},{info}) = 0 at shift {sigma!r}")
-        if info < 0:
-            raise ValueError(f"dgbtrf: illegal argument {-info}")
-        pivots = np.abs(lu[self.kl + self.ku])
-        if not np.all(np.isfinite(pivots)) or pivots.min() <= 1e-15 * max(pivots.max(), 1e-300):
-            raise SingularShiftError(f"pivot ratio {pivots.min() / pivots.max():.1e} at shift {sigma!r}")
-        self._lu, self._ipiv = lu, ipiv
-
-    def solve(self, x: np.ndarray) -> np.ndarray:
-        """``(H - sigma I)^-1 x`` for x shape=(n,) or (n, r)."""
-        # A copy: dgbtrs overwrites its right-hand side, which must survive (Krylov bases, ARPACK's workd).
-        b = np.array(x.reshape(self.n, -1), dtype=float, order="F", copy=True)
-        y, info = lapack.dgbtrs(self._lu, self.kl, self.ku, b, self._ipiv, overwrite_b=1)
-        return y.reshape(x.shape)
-
-
-class SplitShiftInvert:
-    """``splu`` of ``H - sigma I`` with a chosen column ordering (for matrices that are not narrow-banded).
-
-    Parameters
-    ----------
-    H : sparse, shape=(n, n)
-    ordering : {"NATURAL", "COLAMD", "MMD_AT_PLUS_A", "MMD_ATA"}
-    """
-
-    def __init__(self, H: sp.csr_matrix, ordering: str = "NATURAL"):
-        self.name = f"splu-{ordering.lower()}"
-        self.ordering = ordering
-        self.n = H.shape[0]
-        self._lu = None
-
-    def matches(self, H) -> bool:
-        return H.shape[0] == self.n
-
-    def factor(self, H, sigma: float) -> None:
-        A = sp.csc_matrix(H - sigma * sp.identity(self.n, format="csr"))
-        try:
-            self._lu = spla.splu(A, permc_spec=self.ordering, diag_pivot_thresh=1.0,
-                                 options={"SymmetricMode": False})
-        except RuntimeError as exc:  # "Factor is exactly singular"
-            raise SingularShiftError(str(exc)) from None
-        u = np.abs(self._lu.U.diagonal())
-        if not np.all(np.isfinite(u)) or u.min() <= 1e-15 * max(u.max(), 1e-300):
-            raise SingularShiftError(f"pivot ratio {u.min() / u.max():.1e} at shift {sigma!r}")
-
-    def solve(self, x):
-        return self._lu.solve(np.asarray(x, dtype=float))
-
-
 #: Eigen-methods of :class:`WindowSolver`.
 METHODS = ("auto", "layered", "inverse", "arpack", "block")
-
-FACTORIZATIONS = {"band": "LAPACK banded LU", "natural": "splu NATURAL", "colamd": "splu COLAMD",
-                  "mmd_at_plus_a": "splu MMD_AT_PLUS_A"}
-
-
-def _make_factorization(H, factorization: str):
-    if factorization == "band":
-        return BandedShiftInvert(H)
-    return SplitShiftInvert(H, factorization.upper())
-
 
 def certified_counts(H, edges, blocks=None) -> tuple[np.ndarray, np.ndarray, str]:
     """``#{lambda <= edge}`` of ``H`` at every edge, by inertia.
@@ -317,7 +171,7 @@ class WindowSolver:
     # ------------------------------------------------------------------ pieces
     def _factorization_for(self, H):
         if self._factor is None or not self._factor.matches(H):
-            self._factor = _make_factorization(H, self.factorization)
+            self._factor = make_factorization(H, self.factorization)
         return self._factor
 
     def _factor_at(self, H, sigma: float, lo: float, hi: float, info: dict) -> float:
@@ -330,9 +184,9 @@ class WindowSolver:
                 info["factorizations"] += 1
                 return sigma
             except SingularShiftError:
-                # An eigenvalue sits on the shift: move by a small, irrational fraction of the width.
+                # An eigenvalue sits on the shift: move by a small fraction of the width.
                 info["shift_moves"] += 1
-                sigma = sigma + width * 0.0137 * (attempt + 1) * (-1) ** attempt
+                sigma = moved_shift(sigma, attempt, width)
         raise ConvergenceError(f"shifted matrix singular at every trial shift near {sigma!r}")
 
     def _dense_slice(self, H, lo, hi, vectors):
@@ -513,7 +367,7 @@ class WindowSolver:
             return w, v
         if depth >= self.max_depth or not b - a > 1e-9 * max(abs(a), abs(b)):
             raise ConvergenceError(f"found {len(w)} of the {m} modes in omega^2 slice ({a:.6e}, {b:.6e}]",
-                                   partial=(w, v))
+                                   partial=WindowResult(w, v, m))
         info["bisections"] += 1
         mid = 0.5 * (a + b)
         (c_a, c_mid), used, _ = certified_counts(H, [a, mid], blocks)
@@ -524,15 +378,13 @@ class WindowSolver:
             for sa, sb, sm in ((a, used[1], left), (used[1], b, m - left)):
                 parts.append(self._solve_slice(H, sa, sb, sm, vectors, blocks, info, depth + 1))
         except ConvergenceError as exc:
-            pw, pv = exc.partial
-            parts.append((pw, pv))
+            parts.append((exc.partial.omega2, exc.partial.vectors))
             w = np.concatenate([p[0] for p in parts])
-            raise ConvergenceError(str(exc), partial=(w, np.hstack([p[1] for p in parts]))) from None
+            raise ConvergenceError(str(exc), partial=WindowResult(w, np.hstack([p[1] for p in parts]), m)) from None
         return np.concatenate([p[0] for p in parts]), np.hstack([p[1] for p in parts])
 
     def _solve_sectors(self, H, window, vectors, blocks, count, info):
         """Each symmetry sector on its own solver; None when there is one sector or the counts disagree."""
-        from ._sectors import SectorSplit, decoupled_components
 
         groups = decoupled_components(blocks)
         if groups is None:
@@ -559,23 +411,22 @@ class WindowSolver:
                 sector_counts = [int(x) for x in c[:, 1] - c[:, 0]]
         parts = [solver.solve(Hs, window, vectors, blocks=bs, count=cs)
                  for solver, Hs, bs, cs in zip(self._sector_solvers, split.matrices(H), sector_blocks, sector_counts)]
-        counts = [c for _, _, c, _ in parts]
+        counts = [p.certified_count for p in parts]
         if sum(counts) != count:
             info["sector_count_mismatch"] = counts
             return None
         info["sectors"] = [len(g) for g in groups]
         info["sector_counts"] = counts
-        info["method"] = "; ".join(sorted({p[3]["method"] for p in parts if p[3].get("method")}))
+        info["method"] = "; ".join(sorted({p.stats["method"] for p in parts if p.stats.get("method")}))
         for key in ("inverse_fallbacks", "inertia_evaluations", "factorizations", "arpack_calls"):
-            total = sum(p[3].get(key, 0) for p in parts)
+            total = sum(p.stats.get(key, 0) for p in parts)
             if total:
                 info[key] = info.get(key, 0) + total
-        w = np.concatenate([p[0] for p in parts])
-        y = split.scatter([p[1] for p in parts]) if vectors else None
-        products = [p[3].get("_h_times_y") for p in parts]
-        if vectors and all(hy is not None for hy in products):
-            info["_h_times_y"] = split.scatter(products)
-        return w, y, count, info
+        w = np.concatenate([p.omega2 for p in parts])
+        y = split.scatter([p.vectors for p in parts]) if vectors else None
+        products = [p.h_times_y for p in parts]
+        hy = split.scatter(products) if vectors and all(h is not None for h in products) else None
+        return WindowResult(w, y, count, hy, info)
 
     def _use_layered(self, blocks) -> bool:
         """Whether the compiled sector kernels take this window (one unpadded layered matrix, numba present)."""
@@ -611,10 +462,7 @@ class WindowSolver:
 
         Returns
         -------
-        omega2 : ndarray, shape=(m,)
-        y : ndarray, shape=(n, m) or None
-        count : int
-        info : dict
+        WindowResult
         """
         H = sp.csr_matrix(H, dtype=float)
         info = {"factorization": FACTORIZATIONS[self.factorization], "shifts": [], "factorizations": 0,
@@ -623,11 +471,9 @@ class WindowSolver:
                 "block_solves": 0, "block_restarts": 0, "block_no_convergence": 0}
         if window_omega2 is None:
             # The whole spectrum: nothing for a sparse method to gain.
-            from ._dense import dense_window
-
-            w, y, c = dense_window(H, None, vectors)[:3]
+            whole = dense_window(H, None, vectors)
             info["method"] = "dense (whole spectrum requested)"
-            return w, y, c, info
+            return WindowResult(whole.omega2, whole.vectors, whole.certified_count, None, info)
         lo, hi = map(float, window_omega2)
         if count is None:
             (c_lo, c_hi), used, method = certified_counts(H, [lo, hi], blocks)
@@ -638,34 +484,29 @@ class WindowSolver:
         info["window_omega2"] = (lo, hi)
         n = H.shape[0]
         if count == 0:
-            return np.zeros(0), (np.zeros((n, 0)) if vectors else None), 0, info
+            return WindowResult.empty(n, vectors, 0, info)
         self._window = (lo, hi)
         if self._use_layered(blocks):
-            from ._layered import layered_window
-
             out = layered_window(blocks, lo, hi, count, vectors, info)
             if out is not None:
                 w, y, hy = out
                 info["method"] = "symmetry sectors + Sturm bisection and Rayleigh-quotient iteration (compiled)"
-                if vectors:
-                    info["_h_times_y"] = hy
-                return w, (y if vectors else None), count, info
+                return WindowResult(w, y if vectors else None, count, hy if vectors else None, info)
             info["layered_fallbacks"] = info.get("layered_fallbacks", 0) + 1
         if self.split_sectors and blocks is not None:
             split = self._solve_sectors(H, (lo, hi), vectors, blocks, count, info)
             if split is not None:
                 return split
         if self._use_inverse(blocks, count):
-            from ._inverse import inverse_iteration_window
-
             tol_edge = edge_tolerance(lo, hi)
             try:
-                w, v = inverse_iteration_window(H, blocks, lo, hi, count, tol_lo=tol_edge, tol_hi=tol_edge,
-                                                residual_tol=self.residual_tol, info=info)
+                found = inverse_iteration_window(H, blocks, lo, hi, count, tol_lo=tol_edge, tol_hi=tol_edge,
+                                                 residual_tol=self.residual_tol, info=info)
                 info["method"] = "inertia multisection + block inverse iteration (cyclic reduction)"
-                w, v = reconcile(w, v, lo, hi, count)
+                w, v = reconcile(found.omega2, found.vectors, lo, hi, count)
                 if len(w) == count:
-                    return w, (v if vectors else None), count, info
+                    hy = found.h_times_y if (vectors and len(w) == len(found)) else None
+                    return WindowResult(w, v if vectors else None, count, hy, info)
             except ConvergenceError:
                 pass
             info["inverse_fallbacks"] = info.get("inverse_fallbacks", 0) + 1
@@ -681,18 +522,18 @@ class WindowSolver:
                 ws.append(w)
                 vs.append(v)
         except ConvergenceError as exc:
-            pw, pv = exc.partial
-            w = np.concatenate(ws + [pw])
-            v = np.hstack(vs + [pv])
+            w = np.concatenate(ws + [exc.partial.omega2])
+            v = np.hstack(vs + [exc.partial.vectors])
             raise ConvergenceError(f"{exc}; {len(w)} of {count} modes in the window converged",
-                                   partial=(w, v if vectors else None, count, info)) from None
+                                   partial=WindowResult(w, v if vectors else None, count, None, info)) from None
         if info["dense_slices"] and not info["arpack_calls"] and not info["block_restarts"]:
             info["method"] = "dense LAPACK on the slices (small matrix)"
         w, v = reconcile(np.concatenate(ws), np.hstack(vs), lo, hi, count)
         if len(w) != count:
             raise CertificationError(f"scipy backend found {len(w)} modes in the window, inertia says {count}",
-                                     found=len(w), expected=count, partial=(w, v if vectors else None, count, info))
-        return w, (v if vectors else None), count, info
+                                     found=len(w), expected=count,
+                                     partial=WindowResult(w, v if vectors else None, count, None, info))
+        return WindowResult(w, v if vectors else None, count, None, info)
 
 
 def _numba_available() -> bool:
@@ -732,10 +573,7 @@ def scipy_window(H, window_omega2, vectors: bool, *, solver: WindowSolver | None
 
     Returns
     -------
-    omega2 : ndarray, shape=(m,)
-    y : ndarray, shape=(n, m) or None
-    count : int
-    info : dict
+    WindowResult
     """
     solver = solver if solver is not None else WindowSolver(**options)
     with blas_threads(blas_threads_limit):

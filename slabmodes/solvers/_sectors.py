@@ -20,6 +20,7 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from ._inertia import BlockTridiagonal
+from ._window import same_memory
 
 __all__ = ["decoupled_components", "SectorSplit"]
 
@@ -58,12 +59,6 @@ def decoupled_components(blocks: BlockTridiagonal, rtol: float = DECOUPLED_RTOL)
             seen[members] = True
             groups.append(members)
     return groups if len(groups) > 1 else None
-
-
-def _same_memory(a: NDArray, b: NDArray) -> bool:
-    """Whether two arrays are views of the same buffer with the same layout (scipy re-wraps index arrays)."""
-    return (a is b) or (a.shape == b.shape and a.dtype == b.dtype and a.strides == b.strides
-                        and a.ctypes.data == b.ctypes.data)
 
 
 class SectorSplit:
@@ -110,7 +105,7 @@ class SectorSplit:
         if not (H.shape[0] == self.n and len(groups) == len(self.groups)
                 and all(np.array_equal(a, b) for a, b in zip(groups, self.groups))):
             return False
-        if _same_memory(H.indptr, indptr) and _same_memory(H.indices, indices):
+        if same_memory(H.indptr, indptr) and same_memory(H.indices, indices):
             return True
         return (len(H.indices) == len(indices) and np.array_equal(H.indptr, indptr)
                 and np.array_equal(H.indices, indices))

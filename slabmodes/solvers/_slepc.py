@@ -27,6 +27,10 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import BackendUnavailableError, CertificationError, ConvergenceError
+from . import _inertia
+from ._dense import dense_window
+from ._mpienv import local_mpi_defaults
+from ._window import WindowResult, edge_tolerance, moved_shift, reconcile
 
 __all__ = ["petsc_modules", "slepc_window", "SlepcWindowSolver", "mumps_inertia_counts", "available"]
 
@@ -46,8 +50,6 @@ INSTALL_HINT = ("the slepc backend needs petsc4py and slepc4py built with real s
 
 def petsc_modules():
     """``(PETSc, SLEPc)``, initialised; raises BackendUnavailableError when absent or complex-valued."""
-    from ._mpienv import local_mpi_defaults
-
     local_mpi_defaults()  # before petsc4py.init() calls MPI_Init
     try:
         import petsc4py
@@ -83,7 +85,6 @@ def petsc_options(**options) -> None:
 
 class _Matrices:
     """PETSc AIJ matrix for one CSR pattern, refilled in place at every k∥."""
-
     def __init__(self, PETSc, H: sp.csr_matrix, comm):
         self.PETSc = PETSc
         self.n = H.shape[0]
@@ -127,7 +128,6 @@ class SlepcWindowSolver:
     max_slice_modes : int
         Windows holding more modes go to spectrum slicing.
     """
-
     def __init__(self, *, tol: float = 1e-13, max_it: int = 1000, max_slice_modes: int = 24, comm=None):
         self.PETSc, self.SLEPc = petsc_modules()
         self.comm = comm if comm is not None else self.PETSc.COMM_SELF
@@ -217,7 +217,6 @@ class SlepcWindowSolver:
 
     def _pairs(self, eps, mats, lo, hi, count):
         """Converged pairs in the window (vectors always gathered: they are checked), reconciled with ``count``."""
-        from ._scipy import edge_tolerance, reconcile
 
         tol = edge_tolerance(lo, hi)
         w, cols = [], []
@@ -292,14 +291,11 @@ class SlepcWindowSolver:
         tridiagonal (every slab matrix: exact, and no MUMPS null-pivot heuristics), from
         MUMPS inertia otherwise.
         """
-        from . import _inertia
-
         H = sp.csr_matrix(H, dtype=float)
         if window_omega2 is None:
-            from ._dense import dense_window
-
-            w, y, c = dense_window(H, None, vectors)[:3]
-            return w, y, c, {"method": "dense (whole spectrum requested)"}
+            whole = dense_window(H, None, vectors)
+            return WindowResult(whole.omega2, whole.vectors, whole.certified_count, None,
+                                {"method": "dense (whole spectrum requested)"})
         mats = self._matrices(H)
         inertia = None
         if count is None:
@@ -308,10 +304,11 @@ class SlepcWindowSolver:
                 c, used = _inertia.window_counts(blocks, np.asarray(window_omega2, dtype=float)[None, :])
                 count, window_omega2 = int(c[0, 1] - c[0, 0]), tuple(used[0])
                 inertia = f"block LDL^T inertia ({blocks.block_size}x{blocks.block_size} blocks)"
-        info_extra = {"inertia": inertia} if inertia else {}
-        w, y, count, info = self.solve_petsc(mats, window_omega2, vectors, count=count, shift=shift, H=H)
-        info.update(info_extra)
-        return w, y, count, info
+        result = self.solve_petsc(mats, window_omega2, vectors, count=count, shift=shift, H=H)
+        if inertia:
+            result = WindowResult(result.omega2, result.vectors, result.certified_count, None,
+                                  {**result.stats, "inertia": inertia})
+        return result
 
     def solve_petsc(self, mats, window_omega2, vectors: bool, *, count=None, shift=None, H=None):
         """Eigenpairs in the window of a wrapped PETSc matrix (``H`` for dense fall-backs and Rayleigh-Ritz).
@@ -332,15 +329,12 @@ class SlepcWindowSolver:
         if count < 0 or count > n:
             raise CertificationError(f"slepc backend: inertia count {count} of the window is impossible for an "
                                      f"{n} x {n} matrix", found=0, expected=count,
-                                     partial=(np.zeros(0), np.zeros((n, 0)) if vectors else None, 0, info))
+                                     partial=WindowResult.empty(n, vectors, 0, info))
         if count == 0:
-            return np.zeros(0), (np.zeros((n, 0)) if vectors else None), 0, info
+            return WindowResult.empty(n, vectors, 0, info)
         if H is not None and count + 2 >= n // 2:
-            from ._dense import dense_window
-            from ._scipy import reconcile
-
-            w, y, _ = dense_window(H, (lo - 1e-9 * (hi - lo), hi + 1e-9 * (hi - lo)), True)[:3]
-            w, y = reconcile(w, y, lo, hi, count)
+            dense = dense_window(H, (lo - 1e-9 * (hi - lo), hi + 1e-9 * (hi - lo)), True)
+            w, y = reconcile(dense.omega2, dense.vectors, lo, hi, count)
             info["method"] = "dense (window holds most of the spectrum)"
             return self._checked(w, y, self._residuals(mats, H, w, y), count, vectors, info)
         width = hi - lo
@@ -357,7 +351,7 @@ class SlepcWindowSolver:
                     break  # accurate but incomplete (missed copies of a degenerate pair): slicing below
                 # Singular or near-singular factorization (target on an eigenvalue, to rounding):
                 # move by a small irrational fraction of the width and solve again.
-                target = centre + width * 0.0137 * (attempt + 1) * (-1) ** attempt
+                target = moved_shift(centre, attempt, width)
         # Spectrum slicing counts with inertia itself: picks up missed copies of degenerate pairs.  The
         # interval is widened: slicing shifts at its ends, and an end on an eigenvalue (a window edge
         # put there on purpose) is a singular shift with poor pairs (relative residuals ~1e-9).
@@ -373,7 +367,7 @@ class SlepcWindowSolver:
                 break
         if found is None:
             raise ConvergenceError(f"slepc backend: every solve failed ({info.get('petsc_errors')})",
-                                   partial=(np.zeros(0), np.zeros((n, 0)) if vectors else None, count, info))
+                                   partial=WindowResult.empty(n, vectors, count, info))
         return self._checked(*found, count, vectors, info)
 
     def _checked(self, w, y, res, count, vectors, info):
@@ -384,14 +378,14 @@ class SlepcWindowSolver:
             w, y = w[good], y[:, good]
             raise ConvergenceError(f"slepc backend: {int((~good).sum())} of the pairs found have relative residual "
                                    f"above {self.residual_rtol:g} (worst {res.max():.1e}); {len(w)} of {count} modes "
-                                   "in the window converged", partial=(w, y if vectors else None, count, info))
+                                   "in the window converged", partial=WindowResult(w, y if vectors else None, count, None, info))
         if len(w) != count:
             message = f"slepc backend found {len(w)} modes in the window, inertia says {count}"
-            partial = (w, y if vectors else None, count, info)
+            partial = WindowResult(w, y if vectors else None, count, None, info)
             if len(w) < count:
                 raise ConvergenceError(message, partial=partial)
             raise CertificationError(message, found=len(w), expected=count, partial=partial)
-        return w, (y if vectors else None), count, info
+        return WindowResult(w, y if vectors else None, count, None, info)
 
 
 def _quality(found, count, bar: float) -> tuple[int, int]:
@@ -425,11 +419,8 @@ def slepc_window(H, window_omega2, vectors: bool, *, solver: SlepcWindowSolver |
 
     Returns
     -------
-    omega2 : ndarray, shape=(m,)
-    y : ndarray, shape=(n, m) or None
-    count : int
-        Certified by MUMPS inertia.
-    info : dict
+    WindowResult
+        Certified by block LDL^T inertia (slab matrices) or MUMPS inertia.
     """
     solver = solver if solver is not None else SlepcWindowSolver(**options)
     return solver.solve(H, window_omega2, vectors, count=count, shift=shift, blocks=blocks)
