@@ -52,9 +52,9 @@ def add_arguments(parser):
 
 def _comm(backend: str):
     """The PETSc world communicator when the run may be distributed, else None (no MPI start-up)."""
-    import os
+    from ..solvers._mpienv import launched_ranks  # the package's one launcher detector
 
-    launched = any(v in os.environ for v in ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "PMIX_RANK"))
+    launched = launched_ranks() is not None
     if backend == "slepc" or (backend == "auto" and launched):
         from ..finite._petsc import petsc_modules
 

@@ -6,12 +6,14 @@
   A parallel factor needs ``ICNTL(13) = 1`` (no ScaLAPACK root) for its inertia to
   be available; ``ICNTL(24) = 1`` detects null pivots, and an edge whose factor
   has one (the edge sits on an eigenvalue) is moved by a relative 1e-12 and counted again.
-* Few modes (``count <= max_shift_invert``): Krylov-Schur shift-invert at the window
-  centre asking for exactly ``count`` pairs: the ``count`` eigenvalues nearest the
-  centre of ``(lo, hi]`` are the window's.  If fewer come back in the window
-  (copies of a degenerate cluster missed), spectrum slicing follows.
-* Many modes: spectrum slicing (``EPS_ALL`` on the interval), where SLEPc itself
-  factors with MUMPS at several shifts and counts with their inertia.
+* First: spectrum slicing (``EPS_ALL`` on the window), where SLEPc itself factors with
+  MUMPS at the interval ends (and inside if needed) and counts with their inertia; the
+  window's count is the difference of the end inertias (two factorizations in all for
+  a narrow window: the count is free).
+* Fall-back (slicing failed or disagrees with its count): the edges counted by
+  :func:`inertia_counts`, then Krylov-Schur shift-invert at the window centre asking
+  for exactly ``count`` pairs (the ``count`` eigenvalues nearest the centre of
+  ``(lo, hi]`` are the window's).
 
 Vectors stay distributed: each rank keeps the rows it owns.
 """
@@ -26,7 +28,7 @@ from ._petsc import petsc_modules
 
 __all__ = ["window_eigenpairs", "inertia_counts", "EigenWindow"]
 
-#: Windows holding at most this many modes are solved by one shift-invert; wider ones by slicing.
+#: Fall-back shift-invert solves only windows holding at most this many modes.
 MAX_SHIFT_INVERT = 40
 #: EPS tolerance: relative, on the eigenvalues of the shift-inverted operator.
 EPS_TOL = 1e-12
@@ -175,8 +177,12 @@ def window_eigenpairs(A, window_omega2, *, comm=None, max_shift_invert: int = MA
                       tol: float = EPS_TOL, max_it: int = 1000) -> EigenWindow:
     """Every eigenpair of the distributed symmetric ``A`` with ``lo < lambda <= hi``.
 
-    Collective over ``comm`` (default: the matrix's).  The count is certified by MUMPS inertia;
-    the result has exactly that many pairs or an exception is raised.
+    Collective over ``comm`` (default: the matrix's).  First spectrum slicing on the window
+    itself: SLEPc factors ``A - sigma I`` with MUMPS at both ends (and inside when the interval
+    needs more shifts) and the count is the difference of those factors' inertias, so the count
+    costs no factorization of its own.  If slicing fails or returns a different number of pairs,
+    the edges are counted again by :func:`inertia_counts` (moved off eigenvalues) and a
+    shift-invert solve at the window centre (``count <= max_shift_invert``) is tried.
 
     Returns
     -------
@@ -189,46 +195,60 @@ def window_eigenpairs(A, window_omega2, *, comm=None, max_shift_invert: int = MA
     ConvergenceError
         Fewer pairs than the count converged; ``partial`` is the EigenWindow found.
     CertificationError
-        More pairs than the count (should not happen: the inertia and SLEPc disagree).
+        More pairs than the count (the inertia and SLEPc disagree).
     """
     PETSc, SLEPc = petsc_modules()
     comm = comm if comm is not None else A.getComm()
     lo, hi = map(float, window_omega2)
     info = {"ranks": comm.getSize(), "factorization": "MUMPS LDL^T (Cholesky, symmetric indefinite)"}
-    t0 = time.perf_counter()
-    (c_lo, c_hi), (lo, hi) = inertia_counts(A, [lo, hi], comm)
-    count = int(c_hi - c_lo)
-    info.update(inertia_seconds=time.perf_counter() - t0, window_omega2=(lo, hi),
-                inertia="MUMPS LDL^T inertia at both edges", count_below=int(c_lo))
     n_local = A.getLocalSize()[0]
-    if count == 0:
-        return EigenWindow(np.zeros(0), np.zeros((n_local, 0)), 0, info)
-    t1 = time.perf_counter()
-    attempts = []
-    if count <= max_shift_invert:
-        attempts.append(("Krylov-Schur shift-invert", dict(nev=count, target=0.5 * (lo + hi))))
-    width = hi - lo
-    # Slicing shifts at the interval ends: widen a little so that they do not sit on the edges' eigenvalues.
-    attempts.append(("Krylov-Schur spectrum slicing", dict(interval=(lo - 1e-3 * width, hi + 1e-3 * width))))
-    best = None
-    for method, kwargs in attempts:
+    t0 = time.perf_counter()
+    best, count = None, None
+
+    def run(method, **kwargs):
         eps = _eps(PETSc, SLEPc, A, comm, tol=tol, max_it=max_it, **kwargs)
         try:
             eps.solve()
             w, y, etol = _collect(eps, A, lo, hi)
-            its = eps.getIterationNumber()
+            record = {"method": method, "iterations": eps.getIterationNumber()}
+            if "interval" in kwargs:
+                shifts, inertias = eps.getKrylovSchurInertias()
+                record.update(shifts=[float(x) for x in shifts], inertias=[int(x) for x in inertias])
         except PETSc.Error as exc:
             info.setdefault("petsc_errors", []).append(f"{method}: {exc}")
-            continue
+            return None
         finally:
             eps.destroy()
-        w, y = _reconcile(w, y, lo, hi, count, etol)
-        info.setdefault("attempts", []).append({"method": method, "found": len(w), "iterations": its})
-        if best is None or len(w) > len(best[0]):
-            best = (w, y, method)
-        if len(w) == count:
-            break
-    info["eigensolve_seconds"] = time.perf_counter() - t1
+        return w, y, etol, record
+
+    found = run("Krylov-Schur spectrum slicing", interval=(lo, hi))
+    if found is not None:
+        w, y, etol, record = found
+        shifts, inertias = record["shifts"], record["inertias"]
+        if len(shifts) >= 2 and shifts[0] == lo and shifts[-1] == hi:
+            count = int(inertias[-1] - inertias[0])
+            info["inertia"] = "MUMPS LDL^T inertia of the slicing's factors at both edges"
+        w, y = _reconcile(w, y, lo, hi, count if count is not None else len(w), etol)
+        record["found"] = len(w)
+        info.setdefault("attempts", []).append(record)
+        best = (w, y, record["method"])
+    if count is None or best is None or len(best[0]) != count:
+        t1 = time.perf_counter()
+        (c_lo, c_hi), (lo, hi) = inertia_counts(A, [lo, hi], comm)
+        count = int(c_hi - c_lo)
+        info.update(inertia="MUMPS LDL^T inertia at both edges", inertia_seconds=time.perf_counter() - t1)
+        if count == 0:
+            best = (np.zeros(0), np.zeros((n_local, 0)), "inertia count (empty window)")
+        elif count <= max_shift_invert:
+            found = run("Krylov-Schur shift-invert", nev=count, target=0.5 * (lo + hi))
+            if found is not None:
+                w, y, etol, record = found
+                w, y = _reconcile(w, y, lo, hi, count, etol)
+                record["found"] = len(w)
+                info.setdefault("attempts", []).append(record)
+                if best is None or abs(len(w) - count) < abs(len(best[0]) - count):
+                    best = (w, y, record["method"])
+    info.update(window_omega2=(lo, hi), eigensolve_seconds=time.perf_counter() - t0)
     if best is None:
         raise ConvergenceError(f"finite solver: every SLEPc solve failed ({info.get('petsc_errors')})",
                                partial=EigenWindow(np.zeros(0), np.zeros((n_local, 0)), count, info))
