@@ -311,3 +311,71 @@ def test_two_mpi_ranks_split_the_designs_and_equal_the_serial_sweep(tmp_path):
     serial = sweep([Axis.grid("poisson_ratio", 0.25, 0.45, 3), Axis.grid("bridge_radius", 0.04, 0.06, 2)], K,
                    outputs=("gap", "states", "decay"), comm=None)
     assert json.loads(lines[0]) == json.loads(json.dumps({"points": serial.records()}))
+
+
+# ----------------------------------------------------------------------------- [sweep] scenes
+SWEEP_SCENE = """
+[scene]
+name = "tiny-sweep"
+
+[sweep]
+terminations = ["free", "wall"]
+outputs = ["gap", "states"]
+
+[[sweep.vary]]
+name = "poisson_ratio"
+start = 0.25
+stop = 0.4
+count = 3
+
+[sweep.fixed]
+bridge_radius = 0.05
+
+[outputs.sweep_result]
+file = "s.npz"
+
+[outputs.sweep_plot]
+file = "s.png"
+
+[outputs.sweep_table]
+file = "s.json"
+"""
+
+
+def test_a_sweep_scene_runs_and_equals_the_library(tmp_path):
+    from slabmodes.io import load_result
+    from slabmodes.scene import parse_scene, run_scene
+
+    scene = parse_scene(SWEEP_SCENE, "tiny.toml")
+    assert scene.sweep.axes[0].name == "poisson_ratio" and scene.sweep.fixed == {"bridge_radius": 0.05}
+    result = run_scene(scene, tmp_path / "out", cache_dir=tmp_path / "cache")
+    names = sorted(p.name for p in result.files)
+    assert names == ["s.json", "s.npz", "s.png"]
+    direct = sweep([Axis.grid("poisson_ratio", 0.25, 0.4, 3)], K, terminations=("free", "wall"),
+                   outputs=("gap", "states"), fixed={"bridge_radius": 0.05})
+    doc = json.loads((tmp_path / "out" / "s.json").read_text())
+    assert doc == json.loads(json.dumps({"points": direct.records()}))
+    assert load_result(tmp_path / "out" / "s.npz").records() == direct.records()
+    again = run_scene(scene, tmp_path / "out2", cache_dir=tmp_path / "cache")
+    assert any("3 from the cache" in n for n in again.notes)
+
+
+@pytest.mark.parametrize("old, new, needles", [
+    ('name = "poisson_ratio"', 'name = "poisson"', ["sweep.vary", "'poisson'", "did you mean 'poisson_ratio'"]),
+    ("count = 3", "count = 0", ["sweep.vary", "count", "0"]),
+    ("stop = 0.4", "stop = 0.7", ["poisson_ratio", "0.7"]),
+    ("bridge_radius = 0.05", "kn = 3e8", ["not both"]),
+    ("[sweep.fixed]", "[model]\nradius_m = 0.004\n[sweep.fixed]", ["model", "sweep.fixed"]),
+    ('file = "s.png"', 'file = "s.png"\n[outputs.band_plot]', ["band_plot", "not available for [sweep] scenes"]),
+])
+def test_bad_sweep_scenes_name_the_key(old, new, needles):
+    from slabmodes.errors import SceneError
+    from slabmodes.scene import parse_scene
+
+    assert old in SWEEP_SCENE
+    with pytest.raises(SceneError) as info:
+        parse_scene(SWEEP_SCENE.replace(old, new, 1), "tiny.toml")
+    message = str(info.value)
+    assert "\n" not in message
+    for n in needles:
+        assert n in message, message

@@ -8,10 +8,11 @@ frequency, centre it in its gap or maximise the gap, with the sensitivity
 (:class:`Evaluator`), and both use the exact scaling of every frequency with
 ``sqrt(K_N/m_b)`` (:func:`scaling_exponent`).
 """
-from ._params import PARAMETERS, Parameter, check_value, default_values, model_of, reduced_form, scaling_exponent
+from ._params import (PARAMETERS, Parameter, check_names, check_value, default_values, model_of, reduced_form,
+                      scaling_exponent)
 from ._sweep import DEFAULT_OUTPUTS, OUTPUTS, Axis, Evaluator, PointResult, SurfaceState, Sweep, sweep
 from ._inverse import DesignResult, design
 
-__all__ = ["PARAMETERS", "Parameter", "check_value", "default_values", "model_of", "reduced_form",
+__all__ = ["PARAMETERS", "Parameter", "check_names", "check_value", "default_values", "model_of", "reduced_form",
            "scaling_exponent", "OUTPUTS", "DEFAULT_OUTPUTS", "Axis", "Evaluator", "PointResult", "SurfaceState",
            "Sweep", "sweep", "DesignResult", "design"]

@@ -35,6 +35,13 @@ Keys (units in the names; every key but ``slab.layers`` has a default)::
     [outputs.nodal_lines]         ([bulk] scenes) file (.json), table (.txt),
                                   window_khz, full_zone, vtk, plane_plots, render
 
+    [sweep]     instead of [slab]/[bulk] (slabmodes.design): k_pi_over_a ([1.9, 0]),
+                terminations (["free"]), outputs (["gap", "states", "decay", "class"],
+                also "complete_gap"), gap_above_band; [[sweep.vary]] name, start,
+                stop, count, log (once or twice); [sweep.fixed] NAME = value
+    [outputs.sweep_result] file (.npz, .h5)   [outputs.sweep_table] file (.json)
+    [outputs.sweep_plot]   file (.png, .pdf, .svg), termination, state_index
+
     [outputs.response]            frequencies_khz (required), columns, k_x_pi_over_a,
                                   k_y_pi_over_a, source_depth_layers, aperture_columns,
                                   components, margin_columns, margin_loss, backend,

@@ -232,6 +232,7 @@ class _Context:
     responses: dict = field(default_factory=dict)
     response_summary: list = field(default_factory=list)
     bulk_frequencies_hz: np.ndarray | None = None
+    sweep: object = None
 
 
 def _sides(wt, wb, threshold: float) -> np.ndarray:
@@ -456,6 +457,15 @@ def run_scene(scene, output_dir=None, *, overwrite: bool = False, progress: bool
                 ctx.spectral = spectral_map(scene, scene.outputs["spectral_map"])
                 bar.advance()
             stage_seconds["spectral"] = time.perf_counter() - t0
+
+        # ---- design sweep ([sweep] scenes: bulk projection and surface poles per design, no slab)
+        if scene.sweep is not None:
+            from ._sweep_scene import compute_sweep
+
+            ctx.sweep, stage_seconds["sweep"] = compute_sweep(scene.sweep, cache_root, progress)
+            ctx.response_summary.append(
+                f"sweep: {len(ctx.sweep.points)} designs, {ctx.sweep.evaluated} computed, {ctx.sweep.loaded} "
+                f"from the cache, gap above band {ctx.sweep.bands_below}")
 
         # ---- driven response of a ribbon to the phased source (no eigen-solve)
         if "response" in scene.outputs:

@@ -338,9 +338,94 @@ OUTPUT_KEYS = {
         "plane_plots": Key(boolean(), True),
         "render": Key(boolean(), False),
     },
+    # [sweep] scenes (slabmodes.design): the Sweep result file, its line plot or maps, its JSON records.
+    "sweep_result": {"file": Key(filename((".npz", ".h5", ".hdf5")), "sweep.npz")},
+    "sweep_plot": {"file": Key(filename((".png", ".pdf", ".svg")), "sweep.png"),
+                   "termination": Key(one_of(TERMINATIONS)), "state_index": Key(integer(minimum=0), 0)},
+    "sweep_table": {"file": Key(filename((".json",)), "sweep.json")},
+}
+SWEEP_OUTPUT_NAMES = ("sweep_result", "sweep_plot", "sweep_table")
+
+TOP_KEYS = ("scene", "model", "slab", "bulk", "sweep", "k", "window", "analysis", "solver", "outputs")
+
+
+# ----------------------------------------------------------------------------- [sweep] (slabmodes.design)
+SWEEP_VARY_KEYS = {
+    "name": Key(text(), required=True),
+    "start": Key(real(), required=True),
+    "stop": Key(real(), required=True),
+    "count": Key(integer(minimum=1), required=True),
+    "log": Key(boolean(), False),
 }
 
-TOP_KEYS = ("scene", "model", "slab", "bulk", "k", "window", "analysis", "solver", "outputs")
+
+def _sweep_axes(value, where):
+    from ..design import Axis
+
+    tables = value if isinstance(value, list) else [value]
+    if not 1 <= len(tables) <= 2:
+        raise where.bad(value, "must be one or two [[sweep.vary]] tables")
+    axes = []
+    for i, t in enumerate(tables):
+        w = where.child(i) if isinstance(value, list) else where
+        v = check_table(t, w, SWEEP_VARY_KEYS)
+        try:
+            axes.append(Axis.grid(v["name"], v["start"], v["stop"], v["count"], v["log"]))
+        except ParameterError as exc:
+            raise w.error(str(exc)) from None
+    return tuple(axes)
+
+
+def _sweep_fixed(value, where):
+    from ..design import check_value
+
+    if not isinstance(value, dict):
+        raise where.bad(value, "must be a table NAME = value")
+    out = {}
+    for name, x in value.items():
+        try:
+            out[name] = check_value(name, x)
+        except ParameterError as exc:
+            raise where.child(name).error(str(exc)) from None
+    return out
+
+
+SWEEP_KEYS = {
+    "vary": Key(_sweep_axes, required=True),
+    "k_pi_over_a": Key(real_pair(), (1.9, 0.0)),
+    "terminations": Key(text_list(TERMINATIONS), ["free"]),
+    "outputs": Key(text_list(("gap", "states", "decay", "class", "complete_gap")), ["gap", "states", "decay", "class"]),
+    "fixed": Key(_sweep_fixed, {}),
+    "gap_above_band": Key(integer(minimum=0, maximum=5)),
+}
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """A validated ``[sweep]`` section: a design sweep (slabmodes.design.sweep) of one or two knobs."""
+
+    axes: tuple
+    k_pi_over_a: tuple
+    terminations: tuple
+    outputs: tuple
+    fixed: dict
+    gap_above_band: int | None
+
+
+def _sweep(raw, where: Where) -> SweepSpec:
+    from ..design import check_names
+
+    s = check_table(raw, where, SWEEP_KEYS)
+    names = [a.name for a in s["vary"]]
+    both = [n for n in names if n in s["fixed"]]
+    if both:
+        raise where.child("fixed").child(both[0]).error("is also swept (sweep.vary)")
+    try:
+        check_names(names + list(s["fixed"]))
+    except ParameterError as exc:
+        raise where.error(str(exc)) from None
+    return SweepSpec(axes=s["vary"], k_pi_over_a=tuple(s["k_pi_over_a"]), terminations=tuple(s["terminations"]),
+                     outputs=tuple(s["outputs"]), fixed=s["fixed"], gap_above_band=s["gap_above_band"])
 
 
 # ----------------------------------------------------------------------------- the validated scene
@@ -410,6 +495,7 @@ class Scene:
     classify: bool = False
     outputs: dict = field(default_factory=dict)
     modes: ModeExport | None = None
+    sweep: SweepSpec | None = None
 
     @property
     def is_bulk(self) -> bool:
@@ -520,8 +606,8 @@ def parse_scene(text_: str, source: str = "<scene>") -> Scene:
     info = check_table(raw.get("scene", {}), where.child("scene"), SCENE_KEYS)
     name = info["name"] or Path(source).stem
     model = _model(raw.get("model", {}), where.child("model"))
-    if ("slab" in raw) == ("bulk" in raw):
-        raise where.error("a scene needs exactly one of [slab] (or [[slab]] tables) and [bulk]")
+    if sum(key in raw for key in ("slab", "bulk", "sweep")) != 1:
+        raise where.error("a scene needs exactly one of [slab] (or [[slab]] tables), [bulk] and [sweep]")
     analysis = check_table(raw.get("analysis", {}), where.child("analysis"), ANALYSIS_KEYS)
     solver = check_table(raw.get("solver", {}), where.child("solver"), SOLVER_KEYS)
     if solver["backend"] not in BACKENDS:
@@ -536,7 +622,16 @@ def parse_scene(text_: str, source: str = "<scene>") -> Scene:
             raise wwin.error(f"needs f_min_khz < f_max_khz, got f_min_khz={win['f_min_khz']:g}, "
                              f"f_max_khz={win['f_max_khz']:g}")
         window = (win["f_min_khz"], win["f_max_khz"])
-    if "bulk" in raw:
+    sweep = None
+    if "sweep" in raw:
+        for key in ("model", "k", "window"):
+            if key in raw:
+                raise where.child(key).error("is not used by a [sweep] scene (fixed knobs go in sweep.fixed, "
+                                             "its k∥ is sweep.k_pi_over_a)")
+        sweep = _sweep(raw["sweep"], where.child("sweep"))
+        bulk_path, slabs, k, k_path = None, (), np.zeros((0, 2)), None
+        kind = "sweep"
+    elif "bulk" in raw:
         for key in ("k", "window"):
             if key in raw:
                 raise where.child(key).error("is not used by a [bulk] scene (its path is bulk.path)")
@@ -568,7 +663,7 @@ def parse_scene(text_: str, source: str = "<scene>") -> Scene:
     return Scene(name=name, description=info["description"], source=source, model=model, slabs=slabs,
                  bulk_path=bulk_path, k_pi_over_a=k, k_path=k_path, window_khz=window,
                  surface_layers=analysis["surface_layers"], surface_threshold=analysis["surface_threshold"],
-                 backend=solver["backend"], threads=solver["threads"], classify=analysis["classify"], outputs=outputs, modes=modes)
+                 backend=solver["backend"], threads=solver["threads"], classify=analysis["classify"], outputs=outputs, modes=modes, sweep=sweep)
 
 
 def _cross_checks(outputs: dict, where: Where, kind: str, k, k_path, slabs=()) -> None:
@@ -606,6 +701,11 @@ def _cross_checks(outputs: dict, where: Where, kind: str, k, k_path, slabs=()) -
                 f"measure the field away from the source, between the absorbing margins)")
     if kind == "slab" and "nodal_lines" in outputs:
         raise where.child("nodal_lines").error("is only available for [bulk] scenes (the rings are a bulk property)")
+    for name in outputs:
+        if (name in SWEEP_OUTPUT_NAMES) != (kind == "sweep"):
+            raise where.child(name).error("is only available for [sweep] scenes" if name in SWEEP_OUTPUT_NAMES
+                                          else f"is not available for [sweep] scenes (they write "
+                                               f"{', '.join(SWEEP_OUTPUT_NAMES)})")
     if kind == "bulk":
         for name in outputs:
             if name not in ("band_plot", "result", "nodal_lines"):

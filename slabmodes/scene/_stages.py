@@ -296,3 +296,7 @@ def write_response(ctx, options: dict, folder: Path) -> list[Path]:
 
 WRITERS = {"response": write_response, "nodal_lines": write_nodal_lines, "spectral_map": write_spectral_map, "band_plot": write_band_plot, "result": write_result, "localization_table": write_localization_table,
            "modes": write_modes}
+
+from ._sweep_scene import SWEEP_WRITERS  # noqa: E402 - [sweep] scenes (slabmodes.design)
+
+WRITERS.update(SWEEP_WRITERS)
