@@ -30,7 +30,6 @@ termination is its mirror image with the same states.
 from __future__ import annotations
 
 import itertools
-import os
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -38,6 +37,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._validate import choice, finite_array, integer
 from ..errors import ParameterError
+from ..solvers._mpienv import agree, world_communicator
 from ..units import KHZ, omega2_to_hz
 from . import _kernels
 from ._cache import DesignCache
@@ -129,17 +129,12 @@ class PointResult:
 
 
 def _world(comm):
-    """The communicator to split over: ``"auto"`` = COMM_WORLD under mpiexec with > 1 rank, else None."""
-    if comm != "auto":
-        return comm
-    launched = any(v in os.environ for v in ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "PMIX_RANK", "MPI_LOCALNRANKS"))
-    if not launched:
-        return None
-    try:
-        from mpi4py import MPI
-    except ImportError:
-        return None
-    return MPI.COMM_WORLD if MPI.COMM_WORLD.Get_size() > 1 else None
+    """The communicator to split over: ``"auto"`` = COMM_WORLD under mpiexec with > 1 rank, else None.
+
+    One launcher detector for the whole package: :func:`slabmodes.solvers._mpienv.world_communicator`
+    (which also sets Open MPI's single-node start-up defaults before MPI_Init).
+    """
+    return world_communicator(comm)
 
 
 def _nan_to_none(x) -> float | None:
@@ -228,12 +223,7 @@ class Evaluator:
                     report(name, done, len(mine))
         except BaseException as exc:  # noqa: BLE001 - re-raised on every rank below
             error = exc
-        if self.comm is not None:
-            errors = self.comm.allgather(None if error is None else f"{type(error).__name__}: {error}")
-            if error is None and any(errors):
-                raise RuntimeError(f"another MPI rank failed: {next(e for e in errors if e)}")
-        if error is not None:
-            raise error
+        agree(self.comm, error)  # every rank raises the same error (MPIRankError), printed once by rank 0
         if self.comm is not None:
             shared = self.comm.allgather({tuple(r): self.cache.load(r) for r in mine})
             for part in shared:
