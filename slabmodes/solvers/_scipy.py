@@ -484,6 +484,7 @@ class WindowSolver:
         info["window_omega2"] = (lo, hi)
         n = H.shape[0]
         if count == 0:
+            info["method"] = "inertia count (the window holds no eigenvalue)"
             return WindowResult.empty(n, vectors, 0, info)
         self._window = (lo, hi)
         if self._use_layered(blocks):

@@ -1,0 +1,229 @@
+"""The solver engine: compiled sector kernels against dense LAPACK, the typed backend contract, the import graph."""
+from __future__ import annotations
+
+import ast
+import inspect
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.linalg as sl
+from hypothesis import given, settings, strategies as st
+
+from slabmodes.assembly import Slab
+from slabmodes.errors import ConvergenceError, ParameterError
+from slabmodes.model import GranularModel, Stiffness
+from slabmodes.solvers import (DEFAULT_BACKEND, WindowResult, accepted_options, iter_solve, solve, solve_matrix,
+                               solve_path)
+from slabmodes.solvers._inertia import from_layer_blocks, window_counts
+from slabmodes.solvers._layered import layered_window, sectors_of
+from slabmodes.units import KHZ, hz_to_omega2
+
+TERMS = ("free", "wall", "fixed")
+RTOL = 1e-10
+
+
+def _dense(slab, k, window_khz):
+    H = slab.mass_scaled(np.asarray(k, float)).toarray()
+    lo, hi = hz_to_omega2(np.array(window_khz) * KHZ)
+    w, v = sl.eigh(H, subset_by_value=(lo, hi))
+    return H, w, v
+
+
+def _check_against_dense(slab, k, window_khz):
+    modes = solve(slab, k, window_khz, backend="scipy", method="layered")
+    ref = solve(slab, k, window_khz, backend="dense")
+    if len(ref):  # an empty window is settled by the inertia count alone
+        assert "Rayleigh-quotient" in modes.info["method"], modes.info
+    assert modes.certified_count == len(modes) == len(ref) == ref.certified_count
+    np.testing.assert_allclose(modes.frequencies_hz, ref.frequencies_hz, rtol=RTOL, atol=1e-6)
+    if len(modes):
+        assert modes.residuals.max() <= 1e-12
+        mass = slab.mass_diagonal
+        gram = (modes.vectors.conj().T * mass) @ modes.vectors
+        np.testing.assert_allclose(gram, np.eye(len(modes)), atol=1e-10)
+        # the same invariant subspace as LAPACK's (basis-free inside degenerate clusters)
+        p_got = modes.vectors @ (modes.vectors.conj().T * mass)
+        p_ref = ref.vectors @ (ref.vectors.conj().T * mass)
+        assert np.abs(p_got - p_ref).max() <= 1e-8 * max(np.abs(p_ref).max(), 1.0)
+    return modes
+
+
+@pytest.mark.parametrize("top", TERMS)
+@pytest.mark.parametrize("bottom", TERMS)
+def test_every_termination_pair_against_dense(top, bottom):
+    slab = Slab(31, top, bottom).finalized()
+    for k in ((1.9, 0.0), (0.0, 1.3), (0.7, 0.3)):
+        _check_against_dense(slab, k, (120.0, 150.0))
+
+
+@pytest.mark.parametrize("layers", [1, 2, 3, 4, 7, 8])
+@pytest.mark.parametrize("terms", [("free", "free"), ("fixed", "fixed"), ("wall", "free")])
+def test_thin_slabs_odd_and_even_folds(layers, terms):
+    slab = Slab(layers, *terms).finalized()
+    for k in ((1.0, 0.0), (0.4, 0.9), (0.0, 0.0)):
+        _check_against_dense(slab, k, (50.0, 220.0))
+
+
+def test_sectors_mirror_and_fold():
+    """Γ̄-X̄ with equal terminations: 2 mirror groups x 2 layer parities; unequal: 2; off the lines: 2 or 1."""
+    lo_hi = hz_to_omega2(np.array([138.5e3, 145.4e3]))
+    cases = [(Slab(40, "free", "free"), (1.9, 0.0), 4), (Slab(41, "wall", "wall"), (1.9, 0.0), 4),
+             (Slab(40, "fixed", "free"), (1.9, 0.0), 2), (Slab(40, "free", "free"), (0.7, 0.3), 2),
+             (Slab(40, "fixed", "free"), (0.7, 0.3), 1)]
+    for desc, k, n_sectors in cases:
+        slab = desc.finalized()
+        blocks = from_layer_blocks(slab.layer_blocks(np.array([k])))
+        secs = sectors_of(blocks)
+        assert len(secs) == n_sectors, (desc, k, [s.name for s in secs])
+        assert sum(s.n for s in secs) == slab.n_dof
+        # the sectors are an orthonormal change of basis: counts add up to the whole matrix's
+        (c,), _ = window_counts(blocks, lo_hi)
+        info = {}
+        out = layered_window(blocks, *lo_hi, int(c[1] - c[0]), True, info)
+        assert out is not None and sum(info["symmetry_sector_counts"]) == c[1] - c[0]
+
+
+def test_count_mismatch_is_refused_not_returned():
+    """A wrong certified count handed in makes the engine decline (the caller then falls back)."""
+    slab = Slab(40).finalized()
+    blocks = from_layer_blocks(slab.layer_blocks(np.array([[1.9, 0.0]])))
+    lo, hi = hz_to_omega2(np.array([138.5e3, 145.4e3]))
+    info = {}
+    assert layered_window(blocks, lo, hi, 5, True, info) is None
+    assert info["sector_count_mismatch"] == (4, 5)
+
+
+def test_window_edge_on_an_eigenvalue_is_half_open():
+    """(lo, hi] with hi exactly on an eigenvalue of a degenerate pair: both members in, at lo: both out."""
+    slab = Slab(60, "wall", "wall").finalized()
+    k = (1.9, 0.0)
+    ref = solve(slab, k, (138.5, 145.4), backend="dense")
+    f_pair = ref.frequencies_khz[1]  # an exactly degenerate top/bottom pair (identical terminations)
+    upper = solve(slab, k, (138.5, f_pair), backend="scipy", method="layered")
+    lower = solve(slab, k, (f_pair, 145.4), backend="scipy", method="layered")
+    assert len(upper) + len(lower) == len(ref)
+    assert len(upper) == upper.certified_count and len(lower) == lower.certified_count
+    np.testing.assert_allclose(np.concatenate([upper.frequencies_hz, lower.frequencies_hz]), ref.frequencies_hz,
+                               rtol=RTOL)
+
+
+def test_rigid_motions_at_gamma():
+    slab = Slab(24).finalized()
+    modes = solve(slab, (0.0, 0.0), (-1.0, 1.0), backend="scipy", method="layered")
+    assert modes.certified_count == len(modes) == 3
+    assert np.abs(modes.frequencies_hz).max() < 1.0  # Hz, against ~1e5 Hz for the bands
+    assert modes.residuals.max() <= 1e-12
+
+
+def test_paper_pairs_at_2000_layers():
+    slab = Slab(2000).finalized()
+    modes = solve(slab, [1.9, 0.0], (138.5, 145.4))
+    assert "Rayleigh-quotient" in modes.info["method"]
+    assert modes.certified_count == len(modes) == 4
+    np.testing.assert_allclose(modes.frequencies_khz, [140.9558, 140.9558, 141.1824, 141.1824], atol=1e-4)
+    assert modes.residuals.max() <= 1e-12
+
+
+@settings(max_examples=25, deadline=None)
+@given(layers=st.integers(2, 48), top=st.sampled_from(TERMS), bottom=st.sampled_from(TERMS),
+       kx=st.floats(-2.0, 2.0), ky=st.sampled_from([0.0, 0.37, None]), scale=st.floats(0.2, 5.0),
+       centre=st.floats(60.0, 200.0), width=st.floats(0.5, 40.0))
+def test_property_random_stiffness_k_and_window(layers, top, bottom, kx, ky, scale, centre, width):
+    s0 = GranularModel().stiffness
+    model = GranularModel(stiffness=Stiffness(normal=s0.normal * scale, shear=s0.shear, torsion=s0.torsion * scale,
+                                              bending=s0.bending / scale))
+    slab = Slab(layers, top, bottom, model).finalized()
+    k = (kx, kx * 0.5 if ky is None else ky)
+    _check_against_dense(slab, k, (centre - width / 2, centre + width / 2))
+
+
+def test_path_agrees_with_dense_and_certifies_each_k():
+    slab = Slab(30, "free", "fixed").finalized()
+    k = np.column_stack([np.linspace(0, 2, 9), np.zeros(9)])
+    bands = solve_path(slab, k, (130.0, 150.0), comm=None)
+    for i in range(len(k)):
+        _, w, _ = _dense(slab, k[i], (130.0, 150.0))
+        got = hz_to_omega2(bands.at(i))
+        assert len(got) == len(w) == bands.certified_counts[i]
+        np.testing.assert_allclose(got, w, rtol=1e-12)
+
+
+# ------------------------------------------------------------------ the contract
+def test_every_entry_point_defaults_to_auto():
+    assert DEFAULT_BACKEND == "auto"
+    for fn in (solve, solve_matrix, solve_path, iter_solve):
+        assert inspect.signature(fn).parameters["backend"].default == "auto", fn.__name__
+
+
+@pytest.mark.parametrize("backend", ["dense", "scipy", "auto", "slepc"])
+def test_misspelt_option_names_itself_and_the_accepted_ones(backend):
+    slab = Slab(20).finalized()
+    with pytest.raises(ParameterError) as caught:
+        solve(slab, [1.9, 0.0], (138.5, 145.4), backend=backend, max_slice_modez=3)
+    text = str(caught.value)
+    assert "max_slice_modez" in text and backend in text
+    if backend != "dense":
+        assert "max_slice_modes" in text or "max_it" in text
+    assert "max_slice_modes" in accepted_options("scipy") and "method" in accepted_options("auto")
+
+
+def test_backend_failure_carries_a_window_result_and_solve_a_modes():
+    slab = Slab(60).finalized()
+    H, m = slab.mass_scaled(np.array([0.3, 0.1])), slab.mass_diagonal
+    opts = dict(backend="scipy", method="arpack", maxiter=1, max_depth=0, ncv_min=4, ncv_factor=1)
+    from slabmodes.solvers import solve_scaled
+
+    with pytest.raises(ConvergenceError) as caught:
+        solve_scaled(H, m, (130e3, 150e3), vectors=True, **opts)
+    partial = caught.value.partial
+    assert isinstance(partial, WindowResult) and partial.certified_count > len(partial)
+    with pytest.raises(ConvergenceError) as caught:
+        solve(slab, [0.3, 0.1], (130, 150), **opts)
+    assert type(caught.value.partial).__name__ == "Modes"
+    with pytest.raises(TypeError):
+        partial.stats["x"] = 1  # read-only evidence
+
+
+def _imports(path: Path, package: str) -> set[str]:
+    """Every module a file imports (top level or inside functions), as absolute names."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    here = package.split(".")
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = here[:len(here) - node.level + 1]
+                mod = ".".join(base + ([node.module] if node.module else []))
+                names = [mod] if node.module else [f"{mod}.{a.name}" for a in node.names]
+            else:
+                names = [node.module]
+            out.update(names)
+        elif isinstance(node, ast.Import):
+            out.update(a.name for a in node.names)
+    return out
+
+
+def test_solver_imports_point_down():
+    """No import cycle inside slabmodes.solvers, and nothing there imports slabmodes.analysis."""
+    root = Path(__file__).resolve().parents[1] / "slabmodes" / "solvers"
+    graph = {}
+    for f in root.glob("*.py"):
+        name = f"slabmodes.solvers.{f.stem}" if f.stem != "__init__" else "slabmodes.solvers"
+        deps = _imports(f, "slabmodes.solvers")
+        assert not any(d.startswith("slabmodes.analysis") for d in deps), (f.name, deps)
+        graph[name] = {d for d in deps if d.startswith("slabmodes.solvers.")}
+    state = {}
+
+    def visit(node, stack):
+        state[node] = "open"
+        for dep in graph.get(node, ()):
+            if state.get(dep) == "open":
+                raise AssertionError(f"import cycle: {' -> '.join(stack + [dep])}")
+            if dep not in state:
+                visit(dep, stack + [dep])
+        state[node] = "done"
+
+    for node in graph:
+        if node not in state and node != "slabmodes.solvers":
+            visit(node, [node])
