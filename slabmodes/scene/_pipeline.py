@@ -1,6 +1,6 @@
 """Running a validated scene: a lazy pipeline of stages, the cache, MPI, atomic outputs (private).
 
-Stages, each timed and with its own progress bar:
+Stages, each a function of the run's context (:class:`_Run`), timed and with its own progress:
 
 ``prepare``  check the output folder (before any work) and finalize the slabs;
 ``solve``    every (slab, k∥) the outputs read, loaded from the cache or solved
@@ -16,7 +16,6 @@ gathers them and writes; the other ranks return None.
 """
 from __future__ import annotations
 
-import importlib
 import json
 import time
 from dataclasses import dataclass, field, replace
@@ -92,31 +91,12 @@ def _wants_vectors(weights_layers, keep_vectors: bool, classify) -> bool:
     return weights_layers is not None or keep_vectors or classify is not None
 
 
-def _batch_solver():
-    """``iter_solve`` of the solvers (reused solver objects and batched certified counts), or None.
-
-    Looked up at call time, so tests can count solver calls by patching
-    ``slabmodes.solvers._interface.solve``, which every path goes through.
-    """
-    solvers = importlib.import_module("slabmodes.solvers")
-    if hasattr(solvers, "iter_solve"):
-        return solvers.iter_solve
-    try:
-        return importlib.import_module("slabmodes.solvers._batch").iter_solve
-    except (ImportError, AttributeError):
-        return None
-
-
 def _solve_many(fslab, k_points, indices, window_khz, backend: str, vectors: bool):
-    """Yield ``(index, Modes)`` for the k-points ``indices``, one at a time, in order."""
-    batch = _batch_solver()
-    if batch is not None:
-        for i, modes, _ in batch(fslab, k_points, window_khz, vectors=vectors, backend=backend, indices=indices):
-            yield i, modes
-        return
-    solve = importlib.import_module("slabmodes.solvers._interface").solve
-    for i in indices:
-        yield int(i), solve(fslab, k_points[i], window_khz, vectors=vectors, backend=backend)
+    """Yield ``(index, Modes)`` for the k-points ``indices``, one at a time, in order (solver objects reused)."""
+    from ..solvers import iter_solve
+
+    for i, modes, _ in iter_solve(fslab, k_points, window_khz, vectors=vectors, backend=backend, indices=indices):
+        yield i, modes
 
 
 def scene_model(fslab) -> str:
@@ -248,6 +228,325 @@ def _sides(wt, wb, threshold: float) -> np.ndarray:
     return side
 
 
+@dataclass
+class _Run:
+    """One scene run as it goes through the stages: what they share and what each leaves for the next."""
+
+    scene: object
+    plan: dict
+    comm: object
+    rank: int
+    size: int
+    progress: bool
+    cache_root: Path | None
+    on_k_point: object = None
+    staging: object = None
+    slabs: dict = field(default_factory=dict)
+    ctx: _Context | None = None
+    stage_seconds: dict = field(default_factory=dict)
+    caches: dict = field(default_factory=dict)
+    records: dict = field(default_factory=dict)
+    missing: list = field(default_factory=list)
+    projection: dict = field(default_factory=dict)
+    solved: int = 0
+    cached: int = 0
+    counts: dict = field(default_factory=dict)
+    found: dict = field(default_factory=dict)
+    thresholds: object = None
+
+    @property
+    def weights_layers(self):
+        return self.scene.surface_layers if self.plan["weights"] else None
+
+    @property
+    def thresholds_key(self):
+        return None if self.thresholds is None else _thresholds_key(self.thresholds)
+
+    def bar(self, stage: str, total: int, *, all_ranks_report: bool = False) -> Progress:
+        return Progress(stage, total, self.progress and (self.rank == 0 or all_ranks_report))
+
+    def task_k(self, kind: str, i: int) -> np.ndarray:
+        scene = self.scene
+        return scene.k_pi_over_a[i] if kind == "path" else np.asarray(scene.modes.k_pi_over_a, dtype=float)
+
+    def wanted(self, kind: str) -> tuple:
+        """(surface_layers of the weights or None, keep vectors, thresholds key or None)."""
+        return ((self.weights_layers, False, self.thresholds_key) if kind == "path"
+                else (self.scene.surface_layers, True, None))
+
+
+def _timed(run: _Run, name: str):
+    """A context adding the wall time of a stage to ``run.stage_seconds[name]``."""
+    import contextlib
+
+    @contextlib.contextmanager
+    def timer():
+        t0 = time.perf_counter()
+        yield
+        run.stage_seconds[name] = run.stage_seconds.get(name, 0.0) + time.perf_counter() - t0
+
+    return timer()
+
+
+def _stage_prepare(run: _Run, output_dir, overwrite: bool) -> None:
+    """Lock and stage the output folder on rank 0 (before any work), then finalize the slabs."""
+    from ..assembly import Slab
+
+    scene, error = run.scene, None
+    with _timed(run, "prepare"):
+        if run.rank == 0:
+            try:
+                run.staging = _prepare_output(Path(output_dir) if output_dir is not None else default_output_dir(scene),
+                                              overwrite, owner=scene_identity(scene))
+            except Exception as exc:  # noqa: BLE001 - raised on every rank by _agree
+                error = exc
+        _agree(run.comm, error)
+        run.slabs = {s.label: Slab(s.layers, top=s.top, bottom=s.bottom, model=scene.model).finalized()
+                     for s in scene.slabs}
+        run.ctx = _Context(scene, slabs=run.slabs)
+        run.thresholds = thresholds_of(scene) if run.plan["classify"] else None
+
+
+def _tasks(run: _Run) -> list:
+    """This rank's (kind, k index) tasks; each task is one k∥ for every slab."""
+    tasks = []
+    if run.plan["path_solve"]:
+        tasks += [("path", i) for i in range(len(run.scene.k_pi_over_a))]
+    if run.plan["modes"]:
+        tasks += [("modes", 0)]
+    return tasks[run.rank::run.size]
+
+
+def _stage_load_cached(run: _Run) -> None:
+    """Records the cache holds; the rest go to ``run.missing``."""
+    scene = run.scene
+    for label, spec in zip(run.slabs, scene.slabs):
+        run.caches[("path", label)] = KPointCache(run.cache_root, slab_key(scene.model.to_dict(), spec.layers, spec.top,
+                                                                          spec.bottom, scene.window_khz, scene.backend))
+        if scene.modes is not None:
+            run.caches[("modes", label)] = KPointCache(run.cache_root, slab_key(
+                scene.model.to_dict(), spec.layers, spec.top, spec.bottom, scene.modes.window_khz, scene.backend))
+    for kind, i in _tasks(run):
+        layers, keep, classified = run.wanted(kind)
+        for label in run.slabs:
+            rec = run.caches[(kind, label)].load(run.task_k(kind, i), weights=layers, vectors=keep,
+                                                 classified=classified)
+            if rec is None:
+                run.missing.append((kind, label, i))
+            else:
+                run.records[(kind, label, i)] = rec
+                run.cached += 1
+
+
+def _stage_projection(run: _Run) -> None:
+    """Bulk bands over k_z and Zak phases, once per k∥ shared by every slab, only where modes are
+    classified and not cached."""
+    if run.thresholds is None:
+        return
+    from ..analysis import projected_bands, zak_phases
+
+    scene = run.scene
+    todo = sorted({i for kind, _, i in run.missing if kind == "path"})
+    if not todo:
+        return
+    store = ObjectCache(run.cache_root, "projected_bands+zak_phases", scene.model.to_dict())
+    with _timed(run, "projection"), run.bar("projection", len(todo)) as bar:
+        for i in todo:
+            k = scene.k_pi_over_a[i]
+            pair = store.load(k)
+            if pair is None:
+                pair = (projected_bands(scene.model, k), zak_phases(scene.model, k))
+                try:
+                    store.store(k, pair)
+                except OSError:
+                    store.folder = None
+            run.projection[i] = (run.thresholds, *pair)
+            bar.advance()
+
+
+def _stage_solve(run: _Run) -> None:
+    """Solve (and reduce, and cache) what the cache did not hold, one batch per (kind, slab)."""
+    if not run.missing:
+        return
+    scene = run.scene
+    groups: dict = {}
+    for kind, label, i in run.missing:  # one batch per (slab, kind): the solver objects are reused
+        groups.setdefault((kind, label), []).append(i)
+    with _timed(run, "solve"), _thread_limit(scene, run.size), run.bar("solve", len(run.missing)) as bar:
+        for (kind, label), indices in groups.items():
+            layers, keep, _ = run.wanted(kind)
+            window = scene.window_khz if kind == "path" else scene.modes.window_khz
+            k_points = scene.k_pi_over_a if kind == "path" else np.atleast_2d(run.task_k(kind, 0))
+            classify = run.thresholds is not None and kind == "path"
+            for i, modes in _solve_many(run.slabs[label], k_points, indices, window, scene.backend,
+                                        _wants_vectors(layers, keep, run.thresholds if classify else None)):
+                rec = _reduce(run.slabs[label], run.task_k(kind, i), modes, layers, keep,
+                              classify=run.projection.get(i) if classify else None)
+                cache = run.caches[(kind, label)]
+                try:
+                    cache.store(run.task_k(kind, i), rec)
+                except OSError:
+                    cache.folder = None  # an unwritable cache only costs the resume
+                run.records[(kind, label, i)] = rec
+                run.solved += 1
+                bar.advance()
+                if run.on_k_point is not None and kind == "path":
+                    run.on_k_point(label, i)
+
+
+def _stage_gather(run: _Run) -> bool:
+    """Under MPI, rank 0 gathers every rank's records; True on the ranks that stop here."""
+    if run.comm is None:
+        return False
+    gathered = run.comm.gather((run.records, run.solved, run.cached, run.stage_seconds), root=0)
+    if run.rank != 0:
+        return True
+    run.records, run.solved, run.cached = {}, 0, 0
+    for r, n_solved, n_cached, seconds in gathered:
+        run.records.update(r)
+        run.solved += n_solved
+        run.cached += n_cached
+        for name, value in seconds.items():  # the slowest rank sets the pace
+            run.stage_seconds[name] = max(run.stage_seconds.get(name, 0.0), value)
+    return False
+
+
+def bands_from_records(slab, spec, scene, recs: list, *, weights: bool):
+    """The :class:`Bands` of one slab from its per-k cached records (in k order), through
+    :meth:`Bands.from_records` like every other path solve."""
+    from ..solvers import Bands, Modes
+    from ..solvers._batch import KRecord
+    from ..units import KHZ
+
+    window_hz = None if scene.window_khz is None else tuple(KHZ * x for x in scene.window_khz)
+    krecords = [KRecord(index=i, modes=Modes(frequencies_hz=r["frequencies_hz"], vectors=None,
+                                             residuals=r["residuals"] if weights else None,
+                                             certified_count=int(r["certified_count"]), backend=scene.backend,
+                                             k_pi_over_a=np.asarray(k, dtype=float), window_hz=window_hz, info={}),
+                        weight_top=r["weight_top"] if weights else None,
+                        weight_bottom=r["weight_bottom"] if weights else None)
+                for i, (k, r) in enumerate(zip(scene.k_pi_over_a, recs))]
+    return Bands.from_records(slab, krecords, surface_layers=scene.surface_layers, path=scene.k_path,
+                              window_hz=window_hz, backend=scene.backend)
+
+
+def _stage_collect(run: _Run) -> None:
+    """Per slab: Bands (with the classification, when asked), sides and surface counts; the mode sets."""
+    from ..solvers import Modes
+    from ..units import KHZ
+
+    scene, ctx, plan = run.scene, run.ctx, run.plan
+    if plan["path_solve"]:
+        for label, spec in zip(run.slabs, scene.slabs):
+            recs = [run.records[("path", label, i)] for i in range(len(scene.k_pi_over_a))]
+            b = bands_from_records(run.slabs[label], spec, scene, recs, weights=plan["weights"])
+            if plan["classify"]:
+                extra = {name: np.concatenate([r[name] for r in recs])
+                         for name in ("mode_class", "side", "in_gap", "zak_phase_pi", "decay_length_layers")}
+                extra["class"] = extra.pop("mode_class")
+                b = replace(b, extra=extra)
+                ctx.sides[label] = extra["side"]
+                run.counts[label] = {f"{c} {side}": int(np.sum((extra["class"] == c) & (extra["side"] == side)))
+                                     for c in ("topological", "trivial") for side in ("top", "bottom")}
+            elif plan["weights"]:
+                side = _sides(b.weight_top, b.weight_bottom, scene.surface_threshold)
+                ctx.sides[label] = side
+                run.counts[label] = {s: int(np.sum(side == s)) for s in ("top", "bottom", "both")}
+            ctx.bands[label] = b
+            run.found[label] = len(b.frequencies_hz)
+    if plan["modes"]:
+        window_hz = tuple(KHZ * x for x in scene.modes.window_khz)
+        for label in run.slabs:
+            rec = dict(run.records[("modes", label, 0)])
+            total = rec["weight_top"] + rec["weight_bottom"]
+            rec["selected"] = (total >= scene.surface_threshold if scene.modes.select == "surface"
+                               else np.ones(len(total), bool))
+            ctx.mode_records[label] = rec
+            ctx.mode_sets[label] = Modes(frequencies_hz=rec["frequencies_hz"], vectors=rec["vectors"],
+                                         residuals=rec["residuals"], certified_count=int(rec["certified_count"]),
+                                         backend=scene.backend,
+                                         k_pi_over_a=np.asarray(scene.modes.k_pi_over_a, dtype=float),
+                                         window_hz=window_hz, info={})
+
+
+def _stage_spectral(run: _Run) -> None:
+    """Spectral function of the semi-infinite surface (no slab solve)."""
+    if not run.plan["spectral"]:
+        return
+    from ._stages import spectral_map
+
+    with _timed(run, "spectral"), run.bar("spectral", 1) as bar:
+        run.ctx.spectral = spectral_map(run.scene, run.scene.outputs["spectral_map"])
+        bar.advance()
+
+
+def _stage_sweep(run: _Run) -> None:
+    """Design sweep ([sweep] scenes: bulk projection and surface poles per design, no slab)."""
+    if run.scene.sweep is None:
+        return
+    from ._sweep_scene import compute_sweep
+
+    ctx = run.ctx
+    ctx.sweep, run.stage_seconds["sweep"] = compute_sweep(run.scene.sweep, run.cache_root, run.progress)
+    ctx.response_summary.append(
+        f"sweep: {len(ctx.sweep.points)} designs, {ctx.sweep.evaluated} computed, {ctx.sweep.loaded} "
+        f"from the cache, gap above band {ctx.sweep.bands_below}")
+
+
+def _stage_response(run: _Run) -> None:
+    """Driven response of a ribbon to the phased source (no eigen-solve)."""
+    if "response" not in run.scene.outputs:
+        return
+    from ._stages import driven_responses
+
+    with _timed(run, "response"), run.bar("response", 1) as bar:
+        run.ctx.responses = driven_responses(run.scene, run.slabs, run.scene.outputs["response"])
+        bar.advance()
+
+
+def _stage_nodal(run: _Run) -> None:
+    """Nodal rings of the bulk (bulk scenes)."""
+    if "nodal_lines" not in run.scene.outputs:
+        return
+    from ..analysis.nodal import find_nodal_rings
+
+    o = run.scene.outputs["nodal_lines"]
+    with _timed(run, "nodal"), run.bar("nodal", 1) as bar:
+        run.ctx.nodal = find_nodal_rings(run.scene.model, tuple(o["window_khz"]), full_zone=o["full_zone"])
+        bar.advance()
+    run.found["nodal rings"] = len(run.ctx.nodal.rings)
+
+
+def _stage_bulk(run: _Run) -> None:
+    """Bulk bands of a bulk scene."""
+    scene = run.scene
+    if not (scene.is_bulk and any(name in scene.outputs for name in ("band_plot", "result"))):
+        return
+    from ..assembly import bulk_modes
+
+    with _timed(run, "bulk"), run.bar("bulk", 1) as bar:
+        run.ctx.bulk_frequencies_hz = bulk_modes(scene.model, scene.bulk_path.k_pi_over_a)
+        bar.advance()
+
+
+def _stage_write(run: _Run) -> list:
+    """Every output into the staging folder, then the swap into place; the files written."""
+    files, staging = [], run.staging
+    with _timed(run, "write"), run.bar("write", len(run.scene.outputs)) as bar:
+        for name, options in run.scene.outputs.items():
+            try:
+                files += WRITERS[name](run.ctx, options, staging.folder)
+            except OSError as exc:  # a full disk: name the output file, not its staging copy
+                raise write_error(staging, exc) from exc
+            bar.advance()
+        _commit(staging, scene_identity(run.scene))
+    return [staging.final / Path(f).relative_to(staging.folder) for f in files]
+
+
+#: The stages after the solve, in order; each reads and fills the run's context.
+_AFTER_SOLVE = (_stage_collect, _stage_spectral, _stage_sweep, _stage_response, _stage_nodal, _stage_bulk)
+
+
 def run_scene(scene, output_dir=None, *, overwrite: bool = False, progress: bool = False,
               cache_dir=_USE_DEFAULT, on_k_point=None) -> RunResult | None:
     """Compute exactly what the outputs of ``scene`` need and write them.
@@ -264,7 +563,7 @@ def run_scene(scene, output_dir=None, *, overwrite: bool = False, progress: bool
     overwrite : bool
         Replace an output folder another scene run wrote (only once the new one is complete).
     progress : bool
-        Progress bars on stderr (drawn only when stderr is a terminal).
+        Progress on stderr: a bar per stage on a terminal, one status line per stage otherwise.
     cache_dir : path or None
         Per-k-point cache; default :func:`default_cache_dir`; None disables it.
     on_k_point : callable, optional
@@ -274,246 +573,29 @@ def run_scene(scene, output_dir=None, *, overwrite: bool = False, progress: bool
     -------
     RunResult, or None on MPI ranks other than 0.
     """
-    from ..assembly import Slab, bulk_modes
-    from ..solvers import Bands, Modes
-
     comm = _world()
     rank, size = (0, 1) if comm is None else (comm.Get_rank(), comm.Get_size())
-    stage_seconds: dict = {}
-    plan = needs(scene)
     cache_root = default_cache_dir() if cache_dir is _USE_DEFAULT else (None if cache_dir is None else Path(cache_dir))
-
-    t0 = time.perf_counter()
-    staging, error = None, None
-    if rank == 0:
-        try:
-            staging = _prepare_output(Path(output_dir) if output_dir is not None else default_output_dir(scene),
-                                      overwrite, owner=scene_identity(scene))
-        except Exception as exc:  # noqa: BLE001 - raised on every rank by _agree
-            error = exc
-    _agree(comm, error)
+    run = _Run(scene, needs(scene), comm, rank, size, progress, cache_root, on_k_point)
     try:
-        slabs = {s.label: Slab(s.layers, top=s.top, bottom=s.bottom, model=scene.model).finalized()
-                 for s in scene.slabs}
-        ctx = _Context(scene, slabs=slabs)
-        stage_seconds["prepare"] = time.perf_counter() - t0
-
-        # ---- which (slab, k∥) records the outputs read; each task is one k∥ for every slab
-        solved = cached = 0
-        weights_layers = scene.surface_layers if plan["weights"] else None
-        th = thresholds_of(scene) if plan["classify"] else None
-        th_key = None if th is None else _thresholds_key(th)
-        tasks = []
-        if plan["path_solve"]:
-            tasks += [("path", i) for i in range(len(scene.k_pi_over_a))]
-        if plan["modes"]:
-            tasks += [("modes", 0)]
-        mine = tasks[rank::size]
-        caches = {}
-        for label, spec in zip(slabs, scene.slabs):
-            caches[("path", label)] = KPointCache(cache_root, slab_key(scene.model.to_dict(), spec.layers, spec.top,
-                                                                      spec.bottom, scene.window_khz, scene.backend))
-            if scene.modes is not None:
-                caches[("modes", label)] = KPointCache(cache_root, slab_key(
-                    scene.model.to_dict(), spec.layers, spec.top, spec.bottom, scene.modes.window_khz, scene.backend))
-
-        def task_k(kind, i):
-            return scene.k_pi_over_a[i] if kind == "path" else np.asarray(scene.modes.k_pi_over_a, dtype=float)
-
-        def wanted(kind):
-            """(surface_layers of the weights or None, keep vectors, thresholds key or None)."""
-            return ((weights_layers, False, th_key) if kind == "path" else (scene.surface_layers, True, None))
-
-        records, missing = {}, []
+        _stage_prepare(run, output_dir, overwrite)
         error = None
         try:
-            for kind, i in mine:
-                layers, keep, classified = wanted(kind)
-                for label in slabs:
-                    rec = caches[(kind, label)].load(task_k(kind, i), weights=layers, vectors=keep,
-                                                     classified=classified)
-                    if rec is None:
-                        missing.append((kind, label, i))
-                    else:
-                        records[(kind, label, i)] = rec
-                        cached += 1
-
-            # ---- projection: bulk bands over k_z and Zak phases, once per k∥ shared by every slab,
-            # only where modes are classified and not cached
-            projection = {}
-            if th is not None:
-                from ..analysis import projected_bands, zak_phases
-
-                todo = sorted({i for kind, _, i in missing if kind == "path"})
-                store = ObjectCache(cache_root, "projected_bands+zak_phases", scene.model.to_dict())
-                t0 = time.perf_counter()
-                with Progress("projection", len(todo), progress and rank == 0) as bar:
-                    for i in todo:
-                        k = scene.k_pi_over_a[i]
-                        pair = store.load(k)
-                        if pair is None:
-                            pair = (projected_bands(scene.model, k), zak_phases(scene.model, k))
-                            try:
-                                store.store(k, pair)
-                            except OSError:
-                                store.folder = None
-                        projection[i] = (th, *pair)
-                        bar.advance()
-                if todo:
-                    stage_seconds["projection"] = time.perf_counter() - t0
-
-            # ---- solve what the cache did not hold
-            t0 = time.perf_counter()
-            groups: dict = {}
-            for kind, label, i in missing:  # one batch per (slab, kind): the solver objects are reused
-                groups.setdefault((kind, label), []).append(i)
-            with _thread_limit(scene, size), Progress("solve", len(missing), progress and rank == 0) as bar:
-                for (kind, label), indices in groups.items():
-                    layers, keep, _ = wanted(kind)
-                    window = scene.window_khz if kind == "path" else scene.modes.window_khz
-                    k_points = scene.k_pi_over_a if kind == "path" else np.atleast_2d(task_k(kind, 0))
-                    classify = th is not None and kind == "path"
-                    for i, modes in _solve_many(slabs[label], k_points, indices, window, scene.backend,
-                                                _wants_vectors(layers, keep, th if classify else None)):
-                        rec = _reduce(slabs[label], task_k(kind, i), modes, layers, keep,
-                                      classify=projection.get(i) if classify else None)
-                        cache = caches[(kind, label)]
-                        try:
-                            cache.store(task_k(kind, i), rec)
-                        except OSError:
-                            cache.folder = None  # an unwritable cache only costs the resume
-                        records[(kind, label, i)] = rec
-                        solved += 1
-                        bar.advance()
-                        if on_k_point is not None and kind == "path":
-                            on_k_point(label, i)
-            if missing:
-                stage_seconds["solve"] = time.perf_counter() - t0
+            _stage_load_cached(run)
+            _stage_projection(run)
+            _stage_solve(run)
         except BaseException as exc:  # noqa: BLE001 - re-raised on every rank by _agree
             error = exc
         _agree(comm, error)
-        if comm is not None:
-            gathered = comm.gather((records, solved, cached, stage_seconds), root=0)
-            if rank != 0:
-                return None
-            records, solved, cached = {}, 0, 0
-            for r, n_solved, n_cached, seconds in gathered:
-                records.update(r)
-                solved += n_solved
-                cached += n_cached
-                for name, value in seconds.items():  # the slowest rank sets the pace
-                    stage_seconds[name] = max(stage_seconds.get(name, 0.0), value)
-
-        # ---- collect per slab
-        counts, found = {}, {}
-        if plan["path_solve"]:
-            for label, spec in zip(slabs, scene.slabs):
-                recs = [records[("path", label, i)] for i in range(len(scene.k_pi_over_a))]
-                k_index = np.concatenate([np.full(len(r["frequencies_hz"]), i) for i, r in enumerate(recs)]).astype(np.int64)
-                w = plan["weights"]
-                b = Bands(k_pi_over_a=np.asarray(scene.k_pi_over_a, dtype=float), k_index=k_index,
-                          frequencies_hz=np.concatenate([r["frequencies_hz"] for r in recs]),
-                          certified_counts=np.array([r["certified_count"] for r in recs], dtype=np.int64),
-                          residuals=np.concatenate([r["residuals"] for r in recs]) if w else None,
-                          weight_top=np.concatenate([r["weight_top"] for r in recs]) if w else None,
-                          weight_bottom=np.concatenate([r["weight_bottom"] for r in recs]) if w else None,
-                          layers=spec.layers, top=spec.top, bottom=spec.bottom, model=scene.model.to_dict(),
-                          window_hz=None if scene.window_khz is None else tuple(1e3 * x for x in scene.window_khz),
-                          backend=scene.backend, surface_layers=scene.surface_layers, path=scene.k_path)
-                if plan["classify"]:
-                    extra = {name: np.concatenate([r[name] for r in recs])
-                             for name in ("mode_class", "side", "in_gap", "zak_phase_pi", "decay_length_layers")}
-                    extra["class"] = extra.pop("mode_class")
-                    b = replace(b, extra=extra)
-                    ctx.sides[label] = extra["side"]
-                    counts[label] = {f"{c} {side}": int(np.sum((extra["class"] == c) & (extra["side"] == side)))
-                                     for c in ("topological", "trivial") for side in ("top", "bottom")}
-                elif w:
-                    side = _sides(b.weight_top, b.weight_bottom, scene.surface_threshold)
-                    ctx.sides[label] = side
-                    counts[label] = {s: int(np.sum(side == s)) for s in ("top", "bottom", "both")}
-                ctx.bands[label] = b
-                found[label] = len(b.frequencies_hz)
-        if plan["modes"]:
-            for label in slabs:
-                rec = dict(records[("modes", label, 0)])
-                total = rec["weight_top"] + rec["weight_bottom"]
-                rec["selected"] = (total >= scene.surface_threshold if scene.modes.select == "surface"
-                                   else np.ones(len(total), bool))
-                ctx.mode_records[label] = rec
-                window_hz = tuple(1e3 * x for x in scene.modes.window_khz)
-                ctx.mode_sets[label] = Modes(frequencies_hz=rec["frequencies_hz"], vectors=rec["vectors"],
-                                             residuals=rec["residuals"], certified_count=int(rec["certified_count"]),
-                                             backend=scene.backend,
-                                             k_pi_over_a=np.asarray(scene.modes.k_pi_over_a, dtype=float),
-                                             window_hz=window_hz, info={})
-
-        # ---- spectral function of the semi-infinite surface (no slab solve)
-        if plan["spectral"]:
-            from ._stages import spectral_map
-
-            t0 = time.perf_counter()
-            with Progress("spectral", 1, progress) as bar:
-                ctx.spectral = spectral_map(scene, scene.outputs["spectral_map"])
-                bar.advance()
-            stage_seconds["spectral"] = time.perf_counter() - t0
-
-        # ---- design sweep ([sweep] scenes: bulk projection and surface poles per design, no slab)
-        if scene.sweep is not None:
-            from ._sweep_scene import compute_sweep
-
-            ctx.sweep, stage_seconds["sweep"] = compute_sweep(scene.sweep, cache_root, progress)
-            ctx.response_summary.append(
-                f"sweep: {len(ctx.sweep.points)} designs, {ctx.sweep.evaluated} computed, {ctx.sweep.loaded} "
-                f"from the cache, gap above band {ctx.sweep.bands_below}")
-
-        # ---- driven response of a ribbon to the phased source (no eigen-solve)
-        if "response" in scene.outputs:
-            from ._stages import driven_responses
-
-            t0 = time.perf_counter()
-            with Progress("response", 1, progress) as bar:
-                ctx.responses = driven_responses(scene, slabs, scene.outputs["response"])
-                bar.advance()
-            stage_seconds["response"] = time.perf_counter() - t0
-
-        # ---- nodal rings of the bulk (bulk scenes)
-        if "nodal_lines" in scene.outputs:
-            from ..analysis.nodal import find_nodal_rings
-
-            o = scene.outputs["nodal_lines"]
-            t0 = time.perf_counter()
-            with Progress("nodal", 1, progress) as bar:
-                ctx.nodal = find_nodal_rings(scene.model, tuple(o["window_khz"]), full_zone=o["full_zone"])
-                bar.advance()
-            stage_seconds["nodal"] = time.perf_counter() - t0
-            found["nodal rings"] = len(ctx.nodal.rings)
-
-        # ---- bulk scene
-        if scene.is_bulk and any(name in scene.outputs for name in ("band_plot", "result")):
-            t0 = time.perf_counter()
-            with Progress("bulk", 1, progress) as bar:
-                ctx.bulk_frequencies_hz = bulk_modes(scene.model, scene.bulk_path.k_pi_over_a)
-                bar.advance()
-            stage_seconds["bulk"] = time.perf_counter() - t0
-
-        # ---- write
-        t0 = time.perf_counter()
-        files = []
-        with Progress("write", len(scene.outputs), progress) as bar:
-            for name, options in scene.outputs.items():
-                try:
-                    files += WRITERS[name](ctx, options, staging.folder)
-                except OSError as exc:  # a full disk: name the output file, not its staging copy
-                    raise write_error(staging, exc) from exc
-                bar.advance()
-        _commit(staging, scene_identity(scene))
-        stage_seconds["write"] = time.perf_counter() - t0
+        if _stage_gather(run):
+            return None
+        for stage in _AFTER_SOLVE:
+            stage(run)
+        files = _stage_write(run)
     except BaseException:
-        if staging is not None:
-            _abort(staging)
+        if run.staging is not None:
+            _abort(run.staging)
         raise
-    files = [staging.final / Path(f).relative_to(staging.folder) for f in files]
-    return RunResult(output_dir=staging.final, files=files, stage_seconds=stage_seconds, solved=solved,
-                     cached=cached, bands=ctx.bands, surface_counts=counts, modes_found=found,
-                     bulk_frequencies_hz=ctx.bulk_frequencies_hz, notes=ctx.response_summary)
+    return RunResult(output_dir=run.staging.final, files=files, stage_seconds=run.stage_seconds, solved=run.solved,
+                     cached=run.cached, bands=run.ctx.bands, surface_counts=run.counts, modes_found=run.found,
+                     bulk_frequencies_hz=run.ctx.bulk_frequencies_hz, notes=run.ctx.response_summary)
