@@ -38,8 +38,18 @@ EDGE_MOVE = 1e-12
 EDGE_RTOL = 1e-10
 
 
+#: MUMPS controls of every factorization here (each overridable in the options database under its
+#: prefix): ICNTL(13) = 1 keeps the root front off ScaLAPACK so that a parallel factor has an
+#: inertia; ICNTL(24) = 1 detects null pivots; ICNTL(14) = 40 % more workspace than estimated;
+#: ICNTL(7) = 4 orders with PORD: the Debian MUMPS here has no METIS/SCOTCH, and its automatic
+#: choice (AMF) fills a 3D box ~10x more (16 x 16 x 12 planes: 17.1 against 1.6 Gflop, 9.2 against
+#: 3.3 M factor entries).  With METIS, ICNTL(7) = 5 is better still (docs/finite.md).
+MUMPS_CONTROLS = (("mat_mumps_icntl_13", 1), ("mat_mumps_icntl_24", 1), ("mat_mumps_icntl_14", 40),
+                  ("mat_mumps_icntl_7", 4))
+
+
 def _mumps_options(opts, prefix: str) -> None:
-    for key, value in (("mat_mumps_icntl_13", 1), ("mat_mumps_icntl_24", 1), ("mat_mumps_icntl_14", 40)):
+    for key, value in MUMPS_CONTROLS:
         if not opts.hasName(f"{prefix}{key}"):
             opts.setValue(f"-{prefix}{key}", value)
 
@@ -121,7 +131,6 @@ def _eps(PETSc, SLEPc, A, comm, *, nev=None, target=None, interval=None, tol=EPS
             if not opts.hasName(f"{prefix}{key}"):
                 opts.setValue(f"-{prefix}{key}", value)
         _mumps_options(opts, prefix + "st_")
-        _mumps_options(opts, "")  # the slicing's own subsolvers read the unprefixed database too
         eps.setInterval(*interval)
         eps.setWhichEigenpairs(SLEPc.EPS.Which.ALL)
     else:

@@ -1,0 +1,217 @@
+"""Benchmark the distributed finite-sample solver; append/replace ``## Finite samples`` in BENCHMARKS.md.
+
+Problem: boxes of n x n x NZ planes (top free, bottom fixed, free sides: the drumhead geometry),
+paper parameters, a narrow window centred at 141.0 kHz whose width is chosen for about
+``--modes`` modes (the measured density of box modes there is ~0.0123 per kHz per DOF).  Every case
+runs in its own ``mpiexec -n P`` process (P = 1 and 2 in the same command: the strong-scaling
+ratio is measured back to back on the same machine state) and reports the solver's own timings,
+its certified count and the peak RSS of every rank.  With ``--factor-stats`` (default on), the
+P = 1 run also factors ``H - sigma I`` once more and reports MUMPS's operation count (RINFOG(1))
+and factor entries (INFOG(29)), the quantities the projection to 1e8 DOF extrapolates.
+
+Usage::
+
+    python scripts/bench_finite.py                       # sizes 16 24 32 40, P = 1 2, writes BENCHMARKS.md
+    python scripts/bench_finite.py --sizes 16 24 --no-write
+    python scripts/bench_finite.py --worker ...          # (internal: one case under mpiexec)
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SECTION = "## Finite samples"
+#: Modes per kHz per DOF near 141 kHz in boxes with a free top and a fixed bottom (measured: 212 modes in
+#: 140.9-141.3 kHz for 43 200 DOF); sets the window width for a wanted number of modes.
+MODE_DENSITY_PER_KHZ_DOF = 0.0123
+CENTRE_KHZ = 141.0
+
+
+def worker(args) -> int:
+    import numpy as np
+
+    from slabmodes.assembly.box import Box
+    from slabmodes.finite import solve_box
+    from slabmodes.finite._petsc import distributed_matrix, petsc_modules
+
+    PETSc, _ = petsc_modules()
+    comm = PETSc.COMM_WORLD
+    box = Box((args.n, args.n, args.nz), faces={"top": "free", "bottom": "fixed"})
+    n_dof = box.finalized().n_dof
+    half = 0.5 * args.modes / (MODE_DENSITY_PER_KHZ_DOF * n_dof)
+    window = (CENTRE_KHZ - half, CENTRE_KHZ + half)
+    t0 = time.perf_counter()
+    modes = solve_box(box, window, backend="slepc", comm=comm, vectors=False)
+    wall = time.perf_counter() - t0
+    out = {"n": args.n, "nz": args.nz, "n_dof": n_dof, "ranks": comm.getSize(), "window_khz": window,
+           "count": modes.certified_count, "seconds": wall, "assembly_seconds": modes.info["assembly_seconds"],
+           "eigensolve_seconds": modes.info["eigensolve_seconds"], "method": modes.info["method"],
+           "max_residual": float(modes.residuals.max()) if len(modes) else 0.0,
+           "peak_rss_mb_per_rank": modes.info["peak_rss_mb_per_rank"],
+           "slicing_factorizations": len(modes.info["attempts"][0].get("shifts", [])) if modes.info.get("attempts")
+           else None}
+    if args.factor_stats:
+        local = distributed_matrix(box.finalized(), comm)
+        shifted = local.A.duplicate(copy=True)
+        shifted.shift(-(2 * np.pi * CENTRE_KHZ * 1e3) ** 2)
+        ksp = PETSc.KSP().create(comm=comm)
+        ksp.setType("preonly")
+        pc = ksp.getPC()
+        pc.setType("cholesky")
+        pc.setFactorSolverType("mumps")
+        ksp.setOperators(shifted)
+        t1 = time.perf_counter()
+        ksp.setUp()
+        factor = pc.getFactorMatrix()
+        out.update(factor_seconds=time.perf_counter() - t1, factor_flops=float(factor.getMumpsRinfog(1)),
+                   factor_entries=int(factor.getMumpsInfog(29)),
+                   factor_peak_mb_total=int(factor.getMumpsInfog(22)))
+        ksp.destroy()
+        shifted.destroy()
+        local.destroy()
+    if comm.getRank() == 0:
+        print("RESULT " + json.dumps(out))
+    return 0
+
+
+def run_case(n, nz, ranks, modes, factor_stats, bind) -> dict:
+    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
+               OMPI_MCA_rmaps_base_oversubscribe="1", OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
+    cmd = [shutil.which("mpiexec") or "mpiexec", "-n", str(ranks), "--oversubscribe", "--bind-to", bind,
+           sys.executable, __file__, "--worker", "--n", str(n), "--nz", str(nz), "--modes", str(modes)]
+    if factor_stats:
+        cmd.append("--factor-stats")
+    t0 = time.perf_counter()
+    done = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True)
+    if done.returncode != 0:
+        raise RuntimeError(f"case n={n} P={ranks} failed:\n{done.stderr[-2000:]}")
+    line = [s for s in done.stdout.splitlines() if s.startswith("RESULT ")][-1]
+    out = json.loads(line[len("RESULT "):])
+    out["process_seconds"] = time.perf_counter() - t0
+    return out
+
+
+def _fit(x, y):
+    import numpy as np
+
+    if len(x) < 2:
+        return float("nan")
+    return float(np.polyfit(np.log(x), np.log(y), 1)[0])
+
+
+def section(results, args, started, total) -> str:
+    import numpy as np
+
+    load = os.getloadavg()
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
+                            text=True).stdout.strip()
+    lines = [SECTION, "",
+             f"Generated by `scripts/bench_finite.py{' ' + ' '.join(args.argv) if args.argv else ''}` on "
+             f"{started:%Y-%m-%d %H:%M} (UTC), total {total:.0f} s, commit {commit}; "
+             f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, load average (1 min) "
+             f"{args.load_start:.2f} at start, {load[0]:.2f} at end (a shared machine: compare ratios "
+             "measured in the same run). MUMPS here is linked against the reference (netlib) BLAS of "
+             "Debian's `libblas3`: the flop rates below are those of that BLAS.",
+             "",
+             f"Problem: box of n x n x {args.nz} planes (top free, bottom fixed, free sides), paper parameters; "
+             f"window centred at {CENTRE_KHZ} kHz, about {args.modes} modes (width from the measured mode "
+             "density); backend `slepc` (each rank assembles its own rows; SLEPc spectrum slicing with MUMPS "
+             "LDL^T, count certified by the inertias of the slicing's factors). `time` is the whole "
+             "`solve_box` (assembly + factorizations + Lanczos + residuals + shares); `factor` is one more "
+             "MUMPS factorization of H - sigma I on its own (P = 1 rank) with its operation count and factor "
+             "size.", "",
+             "| n x n x nz | DOF | ranks | modes | time (s) | assembly (s) | speed-up 1->2 | peak RSS per rank (MB) "
+             "| factor (s) | factor Gflop | factor entries (M) | max residual |",
+             "| --- | ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: | ---: | ---: | ---: |"]
+    by_key = {(r["n"], r["ranks"]): r for r in results}
+    for r in results:
+        one = by_key.get((r["n"], 1))
+        speed = f"{one['seconds'] / r['seconds']:.2f}" if one and r["ranks"] > 1 else ""
+        rss = " / ".join(f"{x:.0f}" for x in r["peak_rss_mb_per_rank"])
+        fs = (f"{r['factor_seconds']:.2f} | {r['factor_flops'] / 1e9:.1f} | {r['factor_entries'] / 1e6:.1f}"
+              if "factor_seconds" in r else " | | ")
+        lines.append(f"| {r['n']} x {r['n']} x {r['nz']} | {r['n_dof']} | {r['ranks']} | {r['count']} | "
+                     f"{r['seconds']:.2f} | {r['assembly_seconds']:.2f} | {speed} | {rss} | {fs} | "
+                     f"{r['max_residual']:.1e} |")
+    lines.append("")
+    ones = [r for r in results if r["ranks"] == 1]
+    if len(ones) >= 2:
+        dof = np.array([r["n_dof"] for r in ones], float)
+        fits = {"time": _fit(dof, [r["seconds"] for r in ones]),
+                "peak RSS": _fit(dof, [max(r["peak_rss_mb_per_rank"]) for r in ones])}
+        if all("factor_flops" in r for r in ones):
+            fits["factor flops"] = _fit(dof, [r["factor_flops"] for r in ones])
+            fits["factor entries"] = _fit(dof, [r["factor_entries"] for r in ones])
+            rate = [r["factor_flops"] / r["factor_seconds"] / 1e9 for r in ones]
+            lines.append(f"Factorization rate (P = 1): {min(rate):.2f}-{max(rate):.2f} Gflop/s.")
+        lines.append("Measured growth with DOF at fixed thickness (log-log slope, P = 1): "
+                     + ", ".join(f"{k} ~ DOF^{v:.2f}" for k, v in fits.items()) + ".")
+        lines.append("")
+    lines.append("The plan past this machine (cluster recipe, projection to 1e8 DOF, direct against "
+                 "iterative) is `docs/finite.md`.")
+    return "\n".join(lines) + "\n"
+
+
+def write_section(text: str) -> None:
+    """Replace this script's section of BENCHMARKS.md (up to the next ``## `` heading) and put it at the end."""
+    path = ROOT / "BENCHMARKS.md"
+    old = path.read_text(encoding="utf-8") if path.exists() else ""
+    at = old.find(SECTION + "\n")
+    if at >= 0 and (at == 0 or old[at - 1] == "\n"):
+        nxt = old.find("\n## ", at + len(SECTION))
+        old = old[:at] + (old[nxt + 1:] if nxt >= 0 else "")
+    old = old.rstrip("\n")
+    path.write_text((old + "\n\n" if old else "") + text, encoding="utf-8")
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
+    p.add_argument("--n", type=int, help=argparse.SUPPRESS)
+    p.add_argument("--sizes", type=int, nargs="+", default=[16, 24, 32, 40], help="lateral sizes n (planes)")
+    p.add_argument("--nz", type=int, default=12, help="planes along z (default 12)")
+    p.add_argument("--ranks", type=int, nargs="+", default=[1, 2], help="rank counts (default 1 2)")
+    p.add_argument("--modes", type=int, default=20, help="modes per window (default 20)")
+    p.add_argument("--factor-stats", dest="factor_stats", action="store_true", default=None)
+    p.add_argument("--no-factor-stats", dest="factor_stats", action="store_false")
+    p.add_argument("--bind-to", default="none", help="mpiexec --bind-to (default none: a shared machine)")
+    p.add_argument("--no-write", action="store_true", help="print the section instead of writing BENCHMARKS.md")
+    raw = list(sys.argv[1:] if argv is None else argv)
+    args = p.parse_args(raw)
+    if args.worker:
+        args.factor_stats = bool(args.factor_stats)
+        return worker(args)
+    args.argv = raw
+    args.load_start = os.getloadavg()[0]
+    started = datetime.now(timezone.utc)
+    t0 = time.perf_counter()
+    results = []
+    for n in args.sizes:
+        for ranks in args.ranks:
+            stats = (args.factor_stats is not False) and ranks == 1
+            r = run_case(n, args.nz, ranks, args.modes, stats, args.bind_to)
+            results.append(r)
+            print(f"n={n} DOF={r['n_dof']} P={ranks}: {r['count']} modes, {r['seconds']:.2f} s, "
+                  f"RSS {r['peak_rss_mb_per_rank']} MB" + (f", factor {r['factor_seconds']:.2f} s "
+                                                          f"{r['factor_flops'] / 1e9:.1f} Gflop" if stats else ""),
+                  flush=True)
+    text = section(results, args, started, time.perf_counter() - t0)
+    if args.no_write:
+        print(text)
+    else:
+        write_section(text)
+        print(f"wrote {SECTION!r} in BENCHMARKS.md")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
