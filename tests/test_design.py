@@ -310,7 +310,15 @@ def test_two_mpi_ranks_split_the_designs_and_equal_the_serial_sweep(tmp_path):
     assert len(lines) == 1  # rank 0 prints
     serial = sweep([Axis.grid("poisson_ratio", 0.25, 0.45, 3), Axis.grid("bridge_radius", 0.04, 0.06, 2)], K,
                    outputs=("gap", "states", "decay"), comm=None)
-    assert json.loads(lines[0]) == json.loads(json.dumps({"points": serial.records()}))
+    got, want = json.loads(lines[0])["points"], serial.records()
+    assert [p["params"] for p in got] == [p["params"] for p in want]
+    # Same numbers up to rounding (the subprocess runs BLAS on one thread, this process may not).
+    np.testing.assert_allclose([p["gap_khz"] for p in got], [p["gap_khz"] for p in want], rtol=1e-12)
+    for p, q in zip(got, want):
+        assert [s["frequency_khz"] for s in p["surface_states"]] == pytest.approx(
+            [s["frequency_khz"] for s in q["surface_states"]], rel=1e-12)
+        assert [s["decay_length_layers"] for s in p["surface_states"]] == pytest.approx(
+            [s["decay_length_layers"] for s in q["surface_states"]], rel=1e-8)
 
 
 # ----------------------------------------------------------------------------- [sweep] scenes

@@ -72,6 +72,8 @@ def shrink(argv: list[str]) -> list[str]:
         argv = _set(argv, "--length", ["100"])
         argv = _set(argv, "--margin", ["30"])
         argv = _set(argv, "--aperture", ["10"])
+    if command == "sweep":  # every --vary COUNT capped at 3 (41 x 41 with classes is a minute)
+        argv = [("3" if i >= 4 and argv[i - 4] == "--vary" and int(w) > 3 else w) for i, w in enumerate(argv)]
     if command == "run" and len(argv) > 1 and not argv[1].startswith("-"):
         pass  # a named scene: the README names only small ones
     return argv

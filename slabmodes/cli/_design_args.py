@@ -16,7 +16,7 @@ def add_design_arguments(parser) -> None:
                         help="follow the projected gap above bulk band N (1-5; default: the gap open at most points)")
     parser.add_argument("--no-cache", action="store_true",
                         help="do not read or write the per-design cache ($SLABMODES_CACHE/design)")
-    parser.add_argument("--progress", action="store_true", help="progress bar on stderr (when it is a terminal)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar on stderr (drawn only on a terminal)")
 
 
 def fixed_values(pairs) -> dict:
@@ -53,8 +53,10 @@ def cache_folder(args):
 class StageProgress:
     """``progress(stage, done, total)`` callback drawing one bar per stage (scene progress bars)."""
 
-    def __init__(self, enabled: bool):
-        self.enabled = enabled
+    def __init__(self, quiet: bool):
+        import sys
+
+        self.enabled = not quiet and sys.stderr.isatty()  # as slabmodes path: no status lines in logs
         self.bar = None
         self.stage = None
 

@@ -46,7 +46,7 @@ def run(args) -> int:
         vary.append((name, *bounds))
     if args.state < 0:
         raise ParameterError(f"--state must be >= 0, got {args.state}")
-    progress = StageProgress(args.progress)
+    progress = StageProgress(args.quiet)
     try:
         result = design(vary, args.k, target_frequency_hz=None if args.target_frequency is None
                         else args.target_frequency * 1e3, centre=args.centre, maximize_gap=args.maximize_gap,

@@ -69,7 +69,7 @@ def run(args) -> int:
     for path in (args.output, args.plot):
         if path:
             check_destination(path)
-    progress = StageProgress(args.progress)
+    progress = StageProgress(args.quiet)
     try:
         result = sweep(axes, args.k, terminations=terminations(args.terminations), outputs=outputs,
                        fixed=fixed_values(args.set), gap_above_band=args.gap_above_band,
