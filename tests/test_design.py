@@ -79,16 +79,17 @@ def test_sweep_points_equal_the_analysis_functions():
     assert [x.frequency_hz for x in paper.states if x.termination == "fixed"] == []  # no bound state (README)
 
 
-def test_sweep_point_equals_a_slab_solve():
+@pytest.mark.parametrize("k", [K, (2.0, 0.0)])  # at X̄ the interlayer coupling is singular
+def test_sweep_point_equals_a_slab_solve(k):
     from slabmodes.analysis import classify_modes
     from slabmodes.assembly import Slab
     from slabmodes.solvers import solve
 
-    p = sweep([Axis("poisson_ratio", np.array([0.35]))], K).points[0]
+    p = sweep([Axis("poisson_ratio", np.array([0.35]))], k).points[0]
     slab = Slab(60, model=model_of(p.params)).finalized()
     lo, hi = p.gap_hz
-    modes = solve(slab, K, (lo / 1e3, hi / 1e3), vectors=True)
-    c = classify_modes(slab, K, modes.frequencies_hz, modes.vectors, persistence=False)
+    modes = solve(slab, k, (lo / 1e3, hi / 1e3), vectors=True)
+    c = classify_modes(slab, k, modes.frequencies_hz, modes.vectors, persistence=False)
     top = c.side == "top"
     assert top.sum() == len(p.states) == 2
     np.testing.assert_allclose(np.sort(c.frequencies_hz[top]), [s.frequency_hz for s in p.states], rtol=1e-10)

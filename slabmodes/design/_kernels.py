@@ -54,6 +54,8 @@ PROFILE_LAYERS = 60
 #: Gap edges are pulled in by this relative amount, where the decimation slows down (as in analysis.greens).
 EDGE_RTOL = 1e-9
 _GOLDEN = 0.5 * (np.sqrt(5.0) - 1.0)
+#: Condition number above which the interlayer coupling counts as singular (as analysis.greens.evanescent_decay_lengths).
+_SINGULAR_COUPLING = 1e12
 
 
 def canonical_stiffness(ratios) -> NDArray[np.float64]:
@@ -324,12 +326,31 @@ def decay_lengths_of_states(blocks: NDArray, omega2: NDArray, *, layers: int = P
     w, v = np.linalg.eigh(F)
     u0 = v[np.arange(n), :, np.argmin(np.abs(w), axis=1)]  # the surface layer of the state
     D0, V = blocks[:, 1], blocks[:, 2]  # V: layer l (rows) to layer l+1 (columns)
-    Vinv = np.linalg.inv(V)
-    companion = np.zeros((n, 12, 12))
-    companion[:, :6, 6:] = np.eye(6)
-    companion[:, 6:, :6] = -Vinv @ np.swapaxes(V, -1, -2)
-    companion[:, 6:, 6:] = -Vinv @ (D0 - omega2[:, None, None] * np.eye(6))
-    lam, vec = np.linalg.eig(companion)
+    shifted = D0 - omega2[:, None, None] * np.eye(6)
+    # Channels u_l = lambda^l phi of V^T u_{l-1} + (D0 - z) u_l + V u_{l+1} = 0: the pencil
+    # A x = lambda B x, x = (u_l, u_{l+1}), B = diag(1, V).  Where V is invertible (k∥ = 1.9 pi/a:
+    # cond 60) it is the batched companion matrix; where it is singular (X̄: cond 1e31) the pencil is
+    # solved row by row, its infinite eigenvalues (no channel) last and lambda = 0 channels first.
+    singular = np.linalg.cond(V) > _SINGULAR_COUPLING
+    lam = np.empty((n, 12), complex)
+    vec = np.empty((n, 12, 12), complex)
+    regular = np.flatnonzero(~singular)
+    if regular.size:
+        Vinv = np.linalg.inv(V[regular])
+        companion = np.zeros((regular.size, 12, 12))
+        companion[:, :6, 6:] = np.eye(6)
+        companion[:, 6:, :6] = -Vinv @ np.swapaxes(V[regular], -1, -2)
+        companion[:, 6:, 6:] = -Vinv @ shifted[regular]
+        lam[regular], vec[regular] = np.linalg.eig(companion)
+    if singular.any():
+        from scipy.linalg import eig
+
+        for i in np.flatnonzero(singular):
+            A = np.block([[np.zeros((6, 6)), np.eye(6)], [-V[i].T, -shifted[i]]])
+            Bm = np.block([[np.eye(6), np.zeros((6, 6))], [np.zeros((6, 6)), V[i]]])
+            w_, v_ = eig(A, Bm)
+            lam[i] = np.where(np.isfinite(w_), w_, np.inf)
+            vec[i] = v_
     order = np.argsort(np.abs(lam), axis=1)[:, :6]  # the six channels decaying inward
     lam = np.take_along_axis(lam, order, axis=1)
     phi = np.take_along_axis(vec[:, :6, :], order[:, None, :], axis=2)  # (n, 6, 6): u_0 of each channel
