@@ -166,6 +166,16 @@ def test_inverse_design_centre_and_widest_gap():
     assert nu == 0.45  # the gap at 1.9 pi/a widens with Poisson's ratio all the way to the bound
 
 
+def test_two_knobs_meet_two_conditions():
+    r = design([("bridge_radius", 0.03, 0.08), ("poisson_ratio", 0.2, 0.49)], K, target_frequency_hz=120e3,
+               centre=True)
+    assert abs(r.residual_hz) < 1e-9 * 120e3
+    assert r.position_in_gap == pytest.approx(0.5, abs=1e-8)
+    p = sweep([Axis("bridge_radius", np.array([r.values["bridge_radius"]]))], K, outputs=("gap", "states"),
+              fixed={"poisson_ratio": r.values["poisson_ratio"]}).points[0]
+    assert p.states[0].frequency_hz == pytest.approx(120e3, rel=1e-9)
+
+
 def test_unreachable_target_is_an_error_naming_the_range():
     with pytest.raises(ParameterError, match="not reached.*spans"):
         design([("stiffness_scale", 0.9, 1.1)], K, target_frequency_hz=100e3)

@@ -34,8 +34,9 @@ from ._sweep import Evaluator
 
 __all__ = ["DesignResult", "design"]
 
-#: Grid points per knob of the starting scan (one batch): brackets the roots of a monotone state.
-SCAN_POINTS = 17
+#: Grid points per knob of the starting scan (one batch), by number of knobs: brackets the roots of a
+#: monotone state in one knob, a start near the answer in two.
+SCAN_POINTS = {1: 17, 2: 9}
 #: Relative step of the finite-difference sensitivities: far above the 1e-13 accuracy of the poles.
 SENSITIVITY_STEP = 1e-4
 
@@ -183,7 +184,7 @@ def design(vary, k_pi_over_a: ArrayLike = (1.9, 0.0), *, target_frequency_hz: fl
     def width(p):
         return 0.0 if p.gap_hz is None else (p.gap_hz[1] - p.gap_hz[0]) / p.gap_hz[1]
 
-    scan_u = [np.array(u) for u in itertools.product(np.linspace(0, 1, SCAN_POINTS), repeat=len(vary))]
+    scan_u = [np.array(u) for u in itertools.product(np.linspace(0, 1, SCAN_POINTS[len(vary)]), repeat=len(vary))]
     scan = evaluate(scan_u)
     objective = "+".join(equations + (["maximize_gap"] if maximize_gap else []))
 
