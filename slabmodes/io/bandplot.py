@@ -13,8 +13,17 @@ mixtures (docs/model.md §10.4), so by default (``"auto"``) such a slab is
 coloured by the total surface weight ``wt + wb`` only, which does not depend
 on the mixing.  Without weights (bands solved without vectors) the dots are
 black.  Where ``Bands.extra["class"]`` is present, topological
-surface states get a star and trivial ones an open triangle.  The projected
-bulk bands (all k_z at each k∥) are shaded grey, as in the paper's Fig. 2.
+surface states get a star and trivial ones a triangle, filled red when the
+state is on the top surface, blue on the bottom one and purple for a
+hybridised pair (``Bands.extra["side"]``), so that each panel says which
+surface a marker belongs to; a state bound only in its own mirror sector
+(``Bands.extra["binding"] == "bound_in_continuum"``, when present) is ringed.
+The projected bulk bands (all k_z at each k∥) are shaded grey, as in the
+paper's Fig. 2; on a mirror line of the surface zone (Γ̄-X̄) they are shaded
+per mirror sector (docs/model.md §8): blue where only even bulk states exist,
+orange where only odd ones, grey where both, so that a sector gap inside the
+other sector's continuum shows.  A straight path gets a numbered k axis in
+pi/a on top.
 """
 from __future__ import annotations
 
@@ -36,6 +45,10 @@ BOTTOM_RGB = np.array([0.12, 0.35, 0.80])
 SURFACE_RGB = np.array([0.80, 0.10, 0.35])
 BULK_RGB = np.array([0.45, 0.45, 0.45])
 SHADE_RGB = (0.87, 0.87, 0.87)
+#: Sector shades: only even bulk states / only odd ones (grey where both sectors have states).
+EVEN_RGB = (0.72, 0.83, 0.96)
+ODD_RGB = (0.99, 0.82, 0.62)
+BOTH_SIDES_RGB = np.array([0.55, 0.2, 0.65])
 
 
 def _style(fig):
@@ -95,8 +108,59 @@ def _distance(bands):
     return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(k, axis=0), axis=1))])
 
 
+def _sector_line(k_pi_over_a):
+    """The mirror line holding every k∥ (None if they are not all on one)."""
+    from ..analysis.sectors import mirror_line
+
+    lines = [mirror_line(k) for k in np.atleast_2d(k_pi_over_a)]
+    if lines and all(line is not None and line.name == lines[0].name for line in lines):
+        return lines[0]
+    return None
+
+
+def _shade_sectors(ax, x, model, k, n_kz, ylim_khz):
+    """Even-only, odd-only and both-sector bulk continua as three colours; returns legend handles."""
+    from matplotlib.patches import Patch
+
+    from ..analysis import projected_band_ranges
+
+    f = np.linspace(ylim_khz[0], ylim_khz[1], 600)
+    inside = {}
+    for s in ("even", "odd"):
+        lo, hi = projected_band_ranges(model, k, n_kz=n_kz, sector=s)
+        inside[s] = np.any((f[None, :, None] >= lo[:, None, :] / KHZ) & (f[None, :, None] <= hi[:, None, :] / KHZ),
+                           axis=2)  # (n_k, n_f)
+    image = np.ones(inside["even"].shape + (3,))
+    image[inside["even"] & ~inside["odd"]] = EVEN_RGB
+    image[inside["odd"] & ~inside["even"]] = ODD_RGB
+    image[inside["even"] & inside["odd"]] = SHADE_RGB
+    ax.imshow(np.swapaxes(image, 0, 1), origin="lower", aspect="auto", interpolation="nearest", zorder=0,
+              extent=(x[0], x[-1] if x[-1] > x[0] else x[0] + 1, ylim_khz[0], ylim_khz[1]))
+    return [Patch(color=SHADE_RGB, label="bulk, both sectors"), Patch(color=EVEN_RGB, label="bulk, even only"),
+            Patch(color=ODD_RGB, label="bulk, odd only")]
+
+
+def _numbered_k_axis(ax, bands, x):
+    """k in pi/a on a top axis when the path is one straight segment (k_x along Γ̄-X̄)."""
+    k = np.asarray(bands.k_pi_over_a, dtype=float)
+    if len(k) < 2:
+        return
+    step = k[-1] - k[0]
+    length = np.linalg.norm(step)
+    if length == 0 or np.max(np.abs((k - k[0]) - np.outer((x - x[0]) / length, step))) > 1e-9 * max(length, 1):
+        return
+    unit = step / length
+    along_x = abs(unit[0]) > 1 - 1e-12
+    start = k[0, 0] if along_x else np.linalg.norm(k[0])
+    sign = np.sign(unit[0]) if along_x else 1.0
+    top = ax.secondary_xaxis("top", functions=(lambda d: start + sign * (d - x[0]),
+                                               lambda v: x[0] + sign * (v - start)))
+    top.set_xlabel(r"$k_x$ ($\pi/a$)" if along_x else r"$|k_\parallel|$ ($\pi/a$)", fontsize=9)
+    top.tick_params(direction="in", labelsize=8)
+
+
 def bands_figure(bands, *, projected: bool = True, colour_by: str = "auto", n_kz: int = 128, ylim_khz=None,
-                 title: str | None = None, figsize=(4.2, 4.8)):
+                 title: str | None = None, figsize=(4.2, 4.8), sectors: str | bool = "auto"):
     """Slab bands along their k-path, coloured by surface weight, over the shaded projected bulk.
 
     Parameters
@@ -115,6 +179,9 @@ def bands_figure(bands, *, projected: bool = True, colour_by: str = "auto", n_kz
         Default: layers and terminations.
     figsize : (float, float)
         Inches.
+    sectors : {"auto", True, False}
+        Shade the projected bulk per mirror sector (default "auto": when every k∥ lies on one
+        mirror line of the surface zone).
 
     Returns
     -------
@@ -135,7 +202,15 @@ def bands_figure(bands, *, projected: bool = True, colour_by: str = "auto", n_kz
         else:
             ylim_khz = (min(0.0, f_khz.min(initial=0.0)), 1.02 * f_khz.max(initial=1.0))
     handles = []
-    if projected:
+    if sectors not in ("auto", True, False):
+        raise ParameterError(f"sectors must be 'auto', True or False, got {sectors!r}")
+    line = _sector_line(bands.k_pi_over_a) if projected and sectors is not False else None
+    if sectors is True and line is None:
+        raise ParameterError("sectors=True needs every k∥ on one mirror line of the surface zone")
+    if projected and line is not None:
+        handles += _shade_sectors(ax, x, GranularModel.from_dict(bands.model), np.atleast_2d(bands.k_pi_over_a),
+                                  n_kz, ylim_khz)
+    elif projected:
         lo, hi = projected_bulk_edges(GranularModel.from_dict(bands.model), bands.k_pi_over_a, n_kz=n_kz)
         for b in range(6):
             ax.fill_between(x, lo[:, b] / KHZ, hi[:, b] / KHZ, color=SHADE_RGB, linewidth=0, zorder=0)
@@ -168,14 +243,31 @@ def bands_figure(bands, *, projected: bool = True, colour_by: str = "auto", n_kz
     classes = bands.extra.get("class")
     if classes is not None:
         classes = np.asarray(classes).astype(str)
-        topo = classes == "topological"
-        trivial = classes == "trivial"
-        ax.scatter(xm[topo], f_khz[topo], marker="*", s=46, facecolors="gold", edgecolors="k", linewidths=0.5,
-                   zorder=4)
-        ax.scatter(xm[trivial], f_khz[trivial], marker="^", s=22, facecolors="none", edgecolors="k", linewidths=0.7,
-                   zorder=3)
-        handles += [Line2D([], [], ls="", marker="*", ms=8, mfc="gold", mec="k", mew=0.5, label="topological"),
-                    Line2D([], [], ls="", marker="^", ms=5, mfc="none", mec="k", label="trivial surface")]
+        side = bands.extra.get("side")
+        side = np.asarray(side).astype(str) if side is not None else np.full(classes.shape, "none")
+        face = {"top": TOP_RGB, "bottom": BOTTOM_RGB, "both": BOTH_SIDES_RGB}
+        for cls, marker, size in (("topological", "*", 52), ("trivial", "^", 24)):
+            for s, rgb in face.items():
+                pick = (classes == cls) & (side == s)
+                ax.scatter(xm[pick], f_khz[pick], marker=marker, s=size, color=rgb, edgecolors="k",
+                           linewidths=0.4, zorder=4 if cls == "topological" else 3)
+            unsided = (classes == cls) & ~np.isin(side, list(face))
+            ax.scatter(xm[unsided], f_khz[unsided], marker=marker, s=size, facecolors="gold", edgecolors="k",
+                       linewidths=0.4, zorder=3)
+        binding = bands.extra.get("binding")
+        if binding is not None:
+            bic = np.asarray(binding).astype(str) == "bound_in_continuum"
+            ax.scatter(xm[bic], f_khz[bic], marker="o", s=70, facecolors="none", edgecolors="k", linewidths=0.6,
+                       zorder=5)
+            if bic.any():
+                handles.append(Line2D([], [], ls="", marker="o", ms=7, mfc="none", mec="k",
+                                      label="bound in other sector's continuum"))
+        present = set(side[np.isin(classes, ("topological", "trivial"))])
+        handles += [Line2D([], [], ls="", marker="*", ms=8, mfc="0.6", mec="k", mew=0.4, label="topological"),
+                    Line2D([], [], ls="", marker="^", ms=5, mfc="0.6", mec="k", mew=0.4, label="trivial surface")]
+        handles += [Line2D([], [], ls="", marker="s", ms=5, color=face[s],
+                           label=f"marker colour: {s} surface" + (f" ({getattr(bands, s)})" if s != "both" else ""))
+                    for s in ("top", "bottom", "both") if s in present]
     if bands.path is not None and len(bands.path.tick_distance):
         ticks = bands.path.tick_distance
         ax.set_xticks(ticks, [_tick_label(t) for t in bands.path.tick_labels])
@@ -184,14 +276,15 @@ def bands_figure(bands, *, projected: bool = True, colour_by: str = "auto", n_kz
         ax.set_xlabel(r"$k_\parallel$")
     else:
         ax.set_xlabel(r"path length ($\pi/a$)")
+    _numbered_k_axis(ax, bands, x)
     ax.set_xlim(x[0], x[-1] if x[-1] > x[0] else x[0] + 1)
     ax.set_ylim(*ylim_khz)
     ax.set_ylabel("Frequency (kHz)")
     if title is None:
         title = f"N = {bands.layers}, top {bands.top}, bottom {bands.bottom}"
     ax.set_title(title, fontsize=10)
-    ax.legend(handles=handles, loc="lower left", fontsize=7, frameon=True, framealpha=0.9, handletextpad=0.3,
-              borderpad=0.4)
+    # Legend outside the axes: it must not hide data.
+    fig.legend(handles=handles, loc="outside lower center", ncol=2, fontsize=7, frameon=False, handletextpad=0.3)
     _style(fig)
     return fig
 

@@ -1,0 +1,51 @@
+"""Band plots on a mirror line: sector shading, markers coloured by surface, a numbered k axis."""
+import dataclasses
+
+import numpy as np
+import pytest
+
+from slabmodes import Slab, solve_path, surface_path
+from slabmodes.io import bandplot
+from slabmodes.io.bandplot import BOTTOM_RGB, EVEN_RGB, ODD_RGB
+
+
+@pytest.fixture(scope="module")
+def fixed_top_bands():
+    """A 16-layer slab, fixed top, free bottom, along Γ̄-X̄."""
+    slab = Slab(16, top="fixed", bottom="free").finalized()
+    path = surface_path("Γ̄-X̄", n_points=7)
+    return slab, solve_path(slab, path, (60.0, 160.0))
+
+
+def _present(image, rgb, tol=0.02):
+    return np.any(np.all(np.abs(image[..., :3] - np.asarray(rgb)) < tol, axis=-1))
+
+
+def test_mirror_line_plot_shades_each_sector(tmp_path, fixed_top_bands):
+    _, b = fixed_top_bands
+    image = bandplot.read(bandplot.write(tmp_path / "s.png", b, dpi=80, figsize=(4.0, 5.0)))
+    assert image.shape == (400, 320, 4)
+    assert _present(image, EVEN_RGB) and _present(image, ODD_RGB)  # even-only and odd-only continua
+    grey = bandplot.read(bandplot.write(tmp_path / "g.png", b, dpi=80, figsize=(4.0, 5.0), sectors=False))
+    assert not _present(grey, EVEN_RGB) and not _present(grey, ODD_RGB)
+
+
+def test_markers_say_which_surface_they_belong_to(tmp_path, fixed_top_bands):
+    _, b = fixed_top_bands
+    side = np.where(b.weight_bottom > 0.6, "bottom", np.where(b.weight_top > 0.6, "top", "none"))
+    classes = np.where(side != "none", "trivial", "bulk")
+    marked = dataclasses.replace(b, extra={"class": classes, "side": side})
+    image = bandplot.read(bandplot.write(tmp_path / "m.png", marked, dpi=100, figsize=(4.0, 5.0), sectors=False))
+    assert _present(image, BOTTOM_RGB, tol=0.03)  # the free bottom's states are blue
+    # A fixed top has no state below the bulk bands: nothing is marked red there.
+    assert "top" not in set(side[b.frequencies_hz < 90e3])
+
+
+def test_off_mirror_paths_keep_grey_shading(tmp_path):
+    slab = Slab(8).finalized()
+    path = surface_path("X̄-M̄", n_points=5)
+    b = solve_path(slab, path, (60.0, 160.0))
+    image = bandplot.read(bandplot.write(tmp_path / "x.png", b, dpi=60, figsize=(3.0, 4.0)))
+    assert not _present(image, EVEN_RGB)
+    with pytest.raises(ValueError, match="mirror line"):
+        bandplot.bands_figure(b, sectors=True)
