@@ -282,3 +282,27 @@ def test_two_ranks_equal_the_serial_run_and_write_a_parallel_vtu(tmp_path):
     assert len(pvtu.piece_paths(tmp_path / "m.pvtu", 2)) == 2 and shape.n_beads == Box((8, 6, 7)).finalized().n_beads
     np.testing.assert_allclose(shape.kinetic_energy_share.sum(), 1.0, rtol=1e-12)
     np.testing.assert_allclose(shape.frequency_hz / 1e3, ref.frequencies_khz[3], rtol=1e-10)
+
+
+def test_box_scene_validates_and_runs(tmp_path):
+    from slabmodes.errors import SceneError
+    from slabmodes.scene import load_scene, parse_scene, run_scene
+
+    assert load_scene("finite-drumhead").box.size == (24, 24, 12)
+    text = ('[box]\nsize = [6, 4, 6]\nfaces = { bottom = "fixed", xmin = "wall" }\n'
+            '[window]\nf_min_khz = 140.0\nf_max_khz = 141.5\n'
+            '[outputs.finite_table]\nfile = "t.json"\n[outputs.finite_mode]\nvtk = "m.vtu"\n')
+    result = run_scene(parse_scene(text, "box.toml"), tmp_path / "out", cache_dir=None)
+    table = json.loads((result.output_dir / "t.json").read_text())
+    ref = solve_box_dense(Box((6, 4, 6), faces={"bottom": "fixed", "xmin": "wall"}), (140.0, 141.5))
+    assert table["certified_count"] == ref.certified_count == len(table["modes"])
+    assert (result.output_dir / "m.vtu").is_file()
+    with pytest.raises(SceneError, match="ymin"):
+        parse_scene(text.replace('xmin = "wall"', 'ymin = "wall"').replace("[box]\n", "[box]\nk_y_pi_over_a = 0.5\n"),
+                    "box.toml")
+
+
+def solve_box_dense(box, window):
+    from slabmodes.finite import solve_box
+
+    return solve_box(box, window, backend="dense")

@@ -345,8 +345,15 @@ OUTPUT_KEYS = {
     "sweep_table": {"file": Key(filename((".json",)), "sweep.json")},
 }
 SWEEP_OUTPUT_NAMES = ("sweep_result", "sweep_plot", "sweep_table")
+# [box] scenes (slabmodes.finite): the table of modes with their face/edge/bulk shares, one mode in 3D.
+OUTPUT_KEYS["finite_table"] = {"file": Key(filename((".json",)), "finite.json")}
+OUTPUT_KEYS["finite_mode"] = {"vtk": Key(filename((".vtu", ".pvtu")), "mode.vtu"), "render": Key(filename((".png",))),
+                              "index": Key(integer(minimum=0)),
+                              "surface": Key(one_of(("auto", "top", "bottom", "all")), "top"),
+                              "depth_layers": Key(integer(minimum=1), 4)}
+FINITE_OUTPUT_NAMES = ("finite_table", "finite_mode")
 
-TOP_KEYS = ("scene", "model", "slab", "bulk", "sweep", "k", "window", "analysis", "solver", "outputs")
+TOP_KEYS = ("scene", "model", "slab", "bulk", "sweep", "box", "k", "window", "analysis", "solver", "outputs")
 
 
 # ----------------------------------------------------------------------------- [sweep] (slabmodes.design)
@@ -428,6 +435,41 @@ def _sweep(raw, where: Where) -> SweepSpec:
                      outputs=tuple(s["outputs"]), fixed=s["fixed"], gap_above_band=s["gap_above_band"])
 
 
+# ----------------------------------------------------------------------------- [box] (slabmodes.finite)
+def _int_triple(value, where):
+    if not isinstance(value, list) or len(value) != 3:
+        raise where.bad(value, "must be [n_x, n_y, n_z] (bead planes, integers >= 1)")
+    return tuple(integer(minimum=1)(v, where) for v in value)
+
+
+def _faces_table(value, where):
+    from ..assembly.box import FACES
+
+    if not isinstance(value, dict):
+        raise where.bad(value, f"must be a table FACE = termination ({', '.join(FACES)})")
+    for face, term in value.items():
+        if face not in FACES:
+            raise where.child(face).error(f"unknown face{_did_you_mean(face, FACES)} (faces: {', '.join(FACES)})")
+        one_of(TERMINATIONS)(term, where.child(face))
+    return dict(value)
+
+
+BOX_KEYS = {"size": Key(_int_triple, required=True), "faces": Key(_faces_table, {}),
+            "k_y_pi_over_a": Key(real())}
+
+
+def _box(raw, where: Where, model):
+    from ._box_scene import BoxSpec
+
+    b = check_table(raw, where, BOX_KEYS)
+    spec = BoxSpec(b["size"], b["faces"], b["k_y_pi_over_a"])
+    try:
+        spec.box(model)
+    except ParameterError as exc:  # a combination the box rejects (odd n_y when periodic, ...)
+        raise where.error(str(exc)) from None
+    return spec
+
+
 # ----------------------------------------------------------------------------- the validated scene
 @dataclass(frozen=True)
 class SlabSpec:
@@ -496,6 +538,7 @@ class Scene:
     outputs: dict = field(default_factory=dict)
     modes: ModeExport | None = None
     sweep: SweepSpec | None = None
+    box: object = None
 
     @property
     def is_bulk(self) -> bool:
@@ -606,8 +649,8 @@ def parse_scene(text_: str, source: str = "<scene>") -> Scene:
     info = check_table(raw.get("scene", {}), where.child("scene"), SCENE_KEYS)
     name = info["name"] or Path(source).stem
     model = _model(raw.get("model", {}), where.child("model"))
-    if sum(key in raw for key in ("slab", "bulk", "sweep")) != 1:
-        raise where.error("a scene needs exactly one of [slab] (or [[slab]] tables), [bulk] and [sweep]")
+    if sum(key in raw for key in ("slab", "bulk", "sweep", "box")) != 1:
+        raise where.error("a scene needs exactly one of [slab] (or [[slab]] tables), [bulk], [sweep] and [box]")
     analysis = check_table(raw.get("analysis", {}), where.child("analysis"), ANALYSIS_KEYS)
     solver = check_table(raw.get("solver", {}), where.child("solver"), SOLVER_KEYS)
     if solver["backend"] not in BACKENDS:
@@ -622,8 +665,16 @@ def parse_scene(text_: str, source: str = "<scene>") -> Scene:
             raise wwin.error(f"needs f_min_khz < f_max_khz, got f_min_khz={win['f_min_khz']:g}, "
                              f"f_max_khz={win['f_max_khz']:g}")
         window = (win["f_min_khz"], win["f_max_khz"])
-    sweep = None
-    if "sweep" in raw:
+    sweep = box = None
+    if "box" in raw:
+        if "k" in raw:
+            raise where.child("k").error("is not used by a [box] scene (a periodic box takes box.k_y_pi_over_a)")
+        if window is None:
+            raise where.error("a [box] scene needs a [window] (f_min_khz, f_max_khz)")
+        box = _box(raw["box"], where.child("box"), model)
+        bulk_path, slabs, k, k_path = None, (), np.zeros((0, 2)), None
+        kind = "box"
+    elif "sweep" in raw:
         for key in ("model", "k", "window"):
             if key in raw:
                 raise where.child(key).error("is not used by a [sweep] scene (fixed knobs go in sweep.fixed, "
@@ -663,7 +714,8 @@ def parse_scene(text_: str, source: str = "<scene>") -> Scene:
     return Scene(name=name, description=info["description"], source=source, model=model, slabs=slabs,
                  bulk_path=bulk_path, k_pi_over_a=k, k_path=k_path, window_khz=window,
                  surface_layers=analysis["surface_layers"], surface_threshold=analysis["surface_threshold"],
-                 backend=solver["backend"], threads=solver["threads"], classify=analysis["classify"], outputs=outputs, modes=modes, sweep=sweep)
+                 backend=solver["backend"], threads=solver["threads"], classify=analysis["classify"], outputs=outputs, modes=modes, sweep=sweep,
+                 box=box)
 
 
 def _cross_checks(outputs: dict, where: Where, kind: str, k, k_path, slabs=()) -> None:
@@ -706,6 +758,11 @@ def _cross_checks(outputs: dict, where: Where, kind: str, k, k_path, slabs=()) -
             raise where.child(name).error("is only available for [sweep] scenes" if name in SWEEP_OUTPUT_NAMES
                                           else f"is not available for [sweep] scenes (they write "
                                                f"{', '.join(SWEEP_OUTPUT_NAMES)})")
+    for name in outputs:
+        if (name in FINITE_OUTPUT_NAMES) != (kind == "box"):
+            raise where.child(name).error("is only available for [box] scenes" if name in FINITE_OUTPUT_NAMES
+                                          else f"is not available for [box] scenes (they write "
+                                               f"{', '.join(FINITE_OUTPUT_NAMES)})")
     if kind == "bulk":
         for name in outputs:
             if name not in ("band_plot", "result", "nodal_lines"):

@@ -26,7 +26,7 @@ def missing_dependency(name: str, options: dict) -> str | None:
     """Why output ``name`` with ``options`` needs an optional package that is not installed, or None."""
     if name == "result" and Path(options["file"]).suffix.lower() in (".h5", ".hdf5") and not _installed("h5py"):
         return "HDF5 result files need h5py (pip install h5py); use a .npz file"
-    if name in ("modes", "nodal_lines") and options.get("render") and not _installed("pyvista"):
+    if name in ("modes", "nodal_lines", "finite_mode") and options.get("render") and not _installed("pyvista"):
         return f"{name}.render needs pyvista (pip install 'slabmodes[render]')"
     return None
 
@@ -300,3 +300,7 @@ WRITERS = {"response": write_response, "nodal_lines": write_nodal_lines, "spectr
 from ._sweep_scene import SWEEP_WRITERS  # noqa: E402 - [sweep] scenes (slabmodes.design)
 
 WRITERS.update(SWEEP_WRITERS)
+
+from ._box_scene import BOX_WRITERS  # noqa: E402 - [box] scenes (slabmodes.finite)
+
+WRITERS.update(BOX_WRITERS)
