@@ -176,6 +176,33 @@ LATER_CASES = {
         case(["spectral", "--points", "3", "--nf", "11", "--termination", "glue"], "glue"),
         case(["spectral", "--points", "2", "--nf", "3", "--window", "140", "141", "--output", f"{UNDER_FILE}"], A_FILE),
     ],
+    "sweep": [
+        case(["sweep", "--vary", "bridge_radus", "0.04", "0.05", "2", "--k", "1.9", "0"], "'bridge_radus'"),
+        case(["sweep", "--vary", "bridge_radius", "-0.04", "0.05", "2", "--k", "1.9", "0"], "-0.04"),
+        case(["sweep", "--vary", "youngs_modulus", "0", "1e11", "2", "--k", "1.9", "0"], "youngs_modulus"),
+        case(["sweep", "--vary", "bridge_radius", "0.04", "0.05", "0", "--k", "1.9", "0"], "'0'"),
+        case(["sweep", "--vary", "bridge_radius", "0.04", "0.05", "two", "--k", "1.9", "0"], "'two'"),
+        case(["sweep", "--vary", "poisson_ratio", "0.3", "0.6", "2", "--k", "1.9", "0"], "0.6"),
+        case(["sweep", "--vary", "density", "nan", "8e3", "2", "--k", "1.9", "0"], "nan"),
+        case(["sweep", "--vary", "density", "7e3", "8e3", "2", "--k", "nan", "0"], "nan"),
+        case(["sweep", "--vary", "density", "7e3", "8e3", "2", "--k", "1.9", "0", "--terminations", "free,glue"],
+             "glue"),
+        case(["sweep", "--vary", "density", "7e3", "8e3", "2", "--k", "1.9", "0", "--outputs", "gap,colour"],
+             "colour"),
+        case(["sweep", "--vary", "kn", "1e8", "2e8", "2", "--k", "1.9", "0", "--set", "poisson_ratio", "0.3"],
+             "not both"),
+        case(["sweep", "--vary", "density", "7e3", "8e3", "2", "--k", "1.9", "0", "-o", "s.txt"], "s.txt"),
+        case(["sweep", "--vary", "density", "7e3", "8e3", "2", "--k", "1.9", "0", "-o", f"{UNDER_FILE}.npz"], A_FILE),
+    ],
+    "design": [
+        case(["design", "--target-frequency", "100", "--vary", "stiffness_scale", "2", "1"], "LOW < HIGH"),
+        case(["design", "--target-frequency", "-5", "--vary", "stiffness_scale", "0.5", "2"], "-5"),
+        case(["design", "--vary", "stiffness_scale", "0.5", "2"], "objective"),
+        case(["design", "--target-frequency", "100", "--vary", "stiffnes_scale", "0.5", "2"], "'stiffnes_scale'"),
+        case(["design", "--target-frequency", "100", "--vary", "bead_radius", "0", "1e-2"], "bead_radius"),
+        case(["design", "--target-frequency", "10", "--vary", "stiffness_scale", "0.9", "1.1", "--no-cache"],
+             "not reached"),
+    ],
 }
 
 SURVEYED = {"bulk", "slab", "export", "plot", "run", *LATER_CASES}

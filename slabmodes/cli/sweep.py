@@ -1,6 +1,9 @@
 """``slabmodes sweep``: the projected gap and its surface states over a grid of one or two design knobs."""
 from __future__ import annotations
 
+from pathlib import Path
+
+from ..errors import ParameterError
 from ._common import finite_float, print_json
 from ._design_args import StageProgress, add_design_arguments, cache_folder, fixed_values, terminations
 
@@ -26,6 +29,7 @@ def add_arguments(parser):
     add_design_arguments(parser)
     parser.add_argument("-o", "--output", metavar="FILE", help="result file (.npz, .h5)")
     parser.add_argument("--plot", metavar="FILE", help="line plot or 2-D maps (.png, .pdf, .svg)")
+    parser.add_argument("--overwrite", action="store_true", help="replace the --output and --plot files if they exist")
     parser.add_argument("--json", action="store_true",
                         help='print {"points": [{"params", "gap_khz", "surface_states": [...]}]}')
 
@@ -62,13 +66,17 @@ def axes_of(vary, log: bool):
 
 def run(args) -> int:
     from ..design import sweep
-    from ._common import check_destination
+    from ..io import RESULT_FORMATS
+    from ._common import check_destinations
 
     axes = axes_of(args.vary, args.log)
     outputs = tuple(o.strip() for o in args.outputs.split(",") if o.strip())
-    for path in (args.output, args.plot):
-        if path:
-            check_destination(path)
+    if args.output and Path(args.output).suffix.lower() not in RESULT_FORMATS:
+        raise ParameterError(f"--output must be a result file ending in {', '.join(RESULT_FORMATS)}, "
+                             f"got {args.output!r}")
+    if args.plot and Path(args.plot).suffix.lower() not in (".png", ".pdf", ".svg"):
+        raise ParameterError(f"--plot must end in .png, .pdf or .svg, got {args.plot!r}")
+    check_destinations([p for p in (args.output, args.plot) if p], overwrite=args.overwrite)
     progress = StageProgress(args.quiet)
     try:
         result = sweep(axes, args.k, terminations=terminations(args.terminations), outputs=outputs,
@@ -82,11 +90,11 @@ def run(args) -> int:
     if args.output:
         from ..io import sweepfile
 
-        written.append(sweepfile.write(args.output, result))
+        written.append(sweepfile.write(args.output, result, overwrite=args.overwrite))
     if args.plot:
         from ..io import sweepplots
 
-        written.append(sweepplots.write(args.plot, result))
+        written.append(sweepplots.write(args.plot, result, overwrite=args.overwrite))
     if args.json:
         print_json({"points": result.records()})
         return 0
