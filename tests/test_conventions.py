@@ -289,3 +289,57 @@ def test_scene_band_plot_auto_colours_top_red_and_bottom_blue(tmp_path, monkeypa
     text = SCENES["slab"][0].replace('[outputs.result]\nfile = "bands.h5"', '[outputs.band_plot]\nfile = "b.png"')
     run_scene(parse_scene(text.split("[outputs.modes]")[0], "s.toml"), tmp_path / "o", cache_dir=None)
     assert seen == ["side"]
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["slab", "--layers", "100000000000", "--k", "1.9", "0", "--window", "138", "145"], "GB"),
+    (["slab", "--layers", "6", "--surface-layers", "50", "--k", "1.9", "0"], "more than half"),
+    (["path", "--layers", "6", "--surface-layers", "4", "--window", "100", "150", "--points", "2"], "more than half"),
+    (["slab", "--layers", "20000", "--k", "1.9", "0", "--window", "0", "300"], "120000 modes"),
+    (["plot", "--layers", "2000", "--points", "2", "--quiet"], "12000 modes"),
+])
+def test_fuzz_inputs_are_refused_up_front_in_one_line(tmp_path, capsys, monkeypatch, argv, words):
+    monkeypatch.chdir(tmp_path)
+    code, out, err = cli(capsys, *argv)
+    assert code == 2 and words in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_scene_too_large_for_memory_is_refused_with_the_numbers(tmp_path):
+    text = SCENES["slab"][0].replace("layers = 6", "layers = 1000000000000")
+    with pytest.raises(ParameterError, match=r"1e\+12-layer slab needs about .* GB"):
+        run_scene(parse_scene(text, "huge.toml"), tmp_path / "o", cache_dir=None)
+
+
+def test_thickness_says_when_the_state_is_far_from_the_asked_frequency(capsys):
+    code, out, _ = cli(capsys, "thickness", "--k", "1.9", "0", "--frequency", "50")
+    assert code == 0 and out.startswith("note: no surface state near 50 kHz; the nearest is 69.45")
+    code, out, _ = cli(capsys, "thickness", "--k", "1.9", "0", "--frequency", "141", "--json")
+    assert json.loads(out)["distance_khz"] < 0.1 and not out.startswith("note")
+
+
+def test_a_rerun_does_not_remake_outputs_whose_inputs_did_not_change(tmp_path, monkeypatch):
+    from slabmodes.scene import _stages
+
+    drawn = []
+    real = _stages.WRITERS["band_plot"]
+    monkeypatch.setitem(_stages.WRITERS, "band_plot", lambda ctx, o, f: drawn.append(o["file"]) or real(ctx, o, f))
+    text = SCENES["slab"][0].split("[outputs.modes]")[0] + '\n[outputs.band_plot]\nfile = "b.png"\n'
+    out, cache = tmp_path / "out", tmp_path / "cache"
+    first = run_scene(parse_scene(text, "s.toml"), out, cache_dir=cache)
+    png = (out / "b.png").stat()
+    second = run_scene(parse_scene(text, "s.toml"), out, cache_dir=cache)
+    assert drawn == ["b.png"] and "solve" not in second.stage_seconds  # nothing solved, nothing drawn again
+    assert (out / "b.png").stat().st_mtime_ns == png.st_mtime_ns and (out / "bands.h5").is_file()
+    assert sorted(p.name for p in second.files) == sorted(p.name for p in first.files)
+    assert any("not remade: result, band_plot" in line for line in second.summary())
+    # A changed option remakes that output only; a file changed by hand is remade; --no-cache remakes all.
+    run_scene(parse_scene(text.replace('file = "b.png"', 'file = "b.png"\nylim_khz = [100.0, 150.0]'), "s.toml"),
+              out, cache_dir=cache)
+    assert drawn == ["b.png", "b.png"]
+    (out / "b.png").write_bytes(b"edited")
+    run_scene(parse_scene(text.replace('file = "b.png"', 'file = "b.png"\nylim_khz = [100.0, 150.0]'), "s.toml"),
+              out, cache_dir=cache)
+    assert len(drawn) == 3 and (out / "b.png").read_bytes() != b"edited"
+    run_scene(parse_scene(text, "s.toml"), out, cache_dir=None)
+    assert len(drawn) == 4

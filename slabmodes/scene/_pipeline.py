@@ -253,6 +253,9 @@ class _Run:
     counts: dict = field(default_factory=dict)
     found: dict = field(default_factory=dict)
     thresholds: object = None
+    full_scene: object = None
+    keys: dict = field(default_factory=dict)
+    reused: dict = field(default_factory=dict)
 
     @property
     def weights_layers(self):
@@ -305,6 +308,34 @@ def _stage_prepare(run: _Run, output_dir, overwrite: bool) -> None:
                      for s in scene.slabs}
         run.ctx = _Context(scene, slabs=run.slabs)
         run.thresholds = thresholds_of(scene) if run.plan["classify"] else None
+
+
+def _stage_reuse(run: _Run) -> None:
+    """Outputs the previous run into this folder made from the same inputs are taken over, not remade
+    (:mod:`._reuse`); the stages only they read are then skipped.  Only with a cache (``--no-cache``
+    recomputes everything)."""
+    from . import _reuse
+
+    run.full_scene = run.scene
+    if run.cache_root is None:
+        return
+    run.keys = _reuse.output_keys(run.scene, run.plan)
+    reused = {}
+    if run.rank == 0 and run.staging.final.is_dir():
+        reused = _reuse.reusable(_reuse.manifest_path(run.cache_root, run.staging.final), run.staging.final,
+                                 run.keys)
+    if run.comm is not None:
+        reused = run.comm.bcast(reused, root=0)
+    if not reused:
+        return
+    run.reused = reused
+    full = run.plan
+    run.scene = replace(run.scene, outputs={n: o for n, o in run.scene.outputs.items() if n not in reused})
+    run.ctx.scene = run.scene
+    run.plan = dict(needs(run.scene))
+    if run.plan["path_solve"]:  # what the remaining outputs hold must not depend on which were reused
+        run.plan.update(weights=full["weights"], classify=full["classify"])
+    run.thresholds = thresholds_of(run.scene) if run.plan["classify"] else None
 
 
 def _tasks(run: _Run) -> list:
@@ -530,17 +561,31 @@ def _stage_bulk(run: _Run) -> None:
 
 
 def _stage_write(run: _Run) -> list:
-    """Every output into the staging folder, then the swap into place; the files written."""
-    files, staging = [], run.staging
-    with _timed(run, "write"), run.bar("write", len(run.scene.outputs)) as bar:
-        for name, options in run.scene.outputs.items():
+    """Every output into the staging folder (taken over from the previous run where unchanged), the
+    manifest of their keys, then the swap into place; the files written."""
+    from . import _reuse
+
+    staging, per_output = run.staging, {}
+    with _timed(run, "write"), run.bar("write", len(run.full_scene.outputs)) as bar:
+        for name, options in run.full_scene.outputs.items():
             try:
-                files += WRITERS[name](run.ctx, options, staging.folder)
+                if name in run.reused:
+                    per_output[name] = _reuse.adopt(staging.final, staging.folder, run.reused[name])
+                else:
+                    per_output[name] = WRITERS[name](run.ctx, options, staging.folder)
             except OSError as exc:  # a full disk: name the output file, not its staging copy
                 raise write_error(staging, exc) from exc
             bar.advance()
-        _commit(staging, scene_identity(run.scene))
-    return [staging.final / Path(f).relative_to(staging.folder) for f in files]
+        _commit(staging, scene_identity(run.full_scene))
+        if run.keys:  # after the swap: a manifest never names a folder that did not come into place
+            _reuse.write_manifest(_reuse.manifest_path(run.cache_root, staging.final), staging.final,
+                                  staging.final, run.keys,
+                                  {name: [staging.final / Path(f).relative_to(staging.folder) for f in files]
+                                   for name, files in per_output.items()})
+    if run.reused:
+        names = [name for name in run.full_scene.outputs if name in run.reused]
+        run.ctx.response_summary.append(f"unchanged since the last run, not remade: {', '.join(names)}")
+    return [staging.final / Path(f).relative_to(staging.folder) for files in per_output.values() for f in files]
 
 
 #: The stages after the solve, in order; each reads and fills the run's context.
@@ -579,6 +624,7 @@ def run_scene(scene, output_dir=None, *, overwrite: bool = False, progress: bool
     run = _Run(scene, needs(scene), comm, rank, size, progress, cache_root, on_k_point)
     try:
         _stage_prepare(run, output_dir, overwrite)
+        _stage_reuse(run)
         error = None
         try:
             _stage_load_cached(run)
