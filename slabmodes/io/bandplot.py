@@ -13,8 +13,9 @@ mixtures (docs/model.md §10.4), so by default (``"auto"``) such a slab is
 coloured by the total surface weight ``wt + wb`` only, which does not depend
 on the mixing.  Without weights (bands solved without vectors) the dots are
 black.  Where ``Bands.extra["class"]`` is present, topological
-surface states get a star and trivial ones a triangle, filled red when the
-state is on the top surface, blue on the bottom one and purple for a
+surface states get a star and trivial ones a triangle, its left half filled
+red when the state is on the top surface, its right half blue on the bottom
+one (a degenerate top/bottom pair fills both halves), purple for a
 hybridised pair (``Bands.extra["side"]``), so that each panel says which
 surface a marker belongs to; a state bound only in its own mirror sector
 (``Bands.extra["binding"] == "bound_in_continuum"``, when present) is ringed.
@@ -246,14 +247,17 @@ def bands_figure(bands, *, projected: bool = True, colour_by: str = "auto", n_kz
         side = bands.extra.get("side")
         side = np.asarray(side).astype(str) if side is not None else np.full(classes.shape, "none")
         face = {"top": TOP_RGB, "bottom": BOTTOM_RGB, "both": BOTH_SIDES_RGB}
-        for cls, marker, size in (("topological", "*", 52), ("trivial", "^", 24)):
+        # Top states fill the left half of their marker, bottom states the right half: a degenerate
+        # top/bottom pair of a symmetric slab shows as one marker with both halves filled.
+        fill = {"top": "left", "bottom": "right", "both": "full"}
+        for cls, marker, size in (("topological", "*", 8.5), ("trivial", "^", 5.5)):
             for s, rgb in face.items():
                 pick = (classes == cls) & (side == s)
-                ax.scatter(xm[pick], f_khz[pick], marker=marker, s=size, color=rgb, edgecolors="k",
-                           linewidths=0.4, zorder=4 if cls == "topological" else 3)
+                ax.plot(xm[pick], f_khz[pick], ls="", marker=marker, ms=size, fillstyle=fill[s], mfc=rgb,
+                        mfcalt="none", mec="k", mew=0.4, zorder=4 if cls == "topological" else 3)
             unsided = (classes == cls) & ~np.isin(side, list(face))
-            ax.scatter(xm[unsided], f_khz[unsided], marker=marker, s=size, facecolors="gold", edgecolors="k",
-                       linewidths=0.4, zorder=3)
+            ax.plot(xm[unsided], f_khz[unsided], ls="", marker=marker, ms=size, mfc="gold", mec="k", mew=0.4,
+                    zorder=3)
         binding = bands.extra.get("binding")
         if binding is not None:
             bic = np.asarray(binding).astype(str) == "bound_in_continuum"
@@ -265,8 +269,9 @@ def bands_figure(bands, *, projected: bool = True, colour_by: str = "auto", n_kz
         present = set(side[np.isin(classes, ("topological", "trivial"))])
         handles += [Line2D([], [], ls="", marker="*", ms=8, mfc="0.6", mec="k", mew=0.4, label="topological"),
                     Line2D([], [], ls="", marker="^", ms=5, mfc="0.6", mec="k", mew=0.4, label="trivial surface")]
-        handles += [Line2D([], [], ls="", marker="s", ms=5, color=face[s],
-                           label=f"marker colour: {s} surface" + (f" ({getattr(bands, s)})" if s != "both" else ""))
+        handles += [Line2D([], [], ls="", marker="o", ms=6, fillstyle=fill[s], mfc=face[s], mfcalt="none", mec="k",
+                           mew=0.4, label=(f"{s} surface ({getattr(bands, s)}): {fill[s]} half" if s != "both"
+                                           else "hybridised top + bottom pair"))
                     for s in ("top", "bottom", "both") if s in present]
     if bands.path is not None and len(bands.path.tick_distance):
         ticks = bands.path.tick_distance
