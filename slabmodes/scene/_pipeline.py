@@ -333,6 +333,7 @@ def _stage_reuse(run: _Run) -> None:
     run.scene = replace(run.scene, outputs={n: o for n, o in run.scene.outputs.items() if n not in reused})
     run.ctx.scene = run.scene
     run.plan = dict(needs(run.scene))
+    run.plan["modes"] = run.plan["modes"] and "modes" in run.scene.outputs
     if run.plan["path_solve"]:  # what the remaining outputs hold must not depend on which were reused
         run.plan.update(weights=full["weights"], classify=full["classify"])
     run.thresholds = thresholds_of(run.scene) if run.plan["classify"] else None
