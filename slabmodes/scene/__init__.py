@@ -47,7 +47,11 @@ Keys (units in the names; every key but ``slab.layers`` has a default)::
                                   components, margin_columns, margin_loss, backend,
                                   folder, data (.npz), vtk, log_scale
 
-An output whose library module is missing is refused with "not available yet".
+An output that needs an optional package which is not installed (h5py for .h5
+results, pyvista for renders) is refused at validation, naming the package.
+A rerun into a folder the scene wrote remakes only the outputs whose inputs
+changed (the others are taken over from the previous run; ``--no-cache`` remakes
+everything).
 
 Examples
 --------

@@ -2,8 +2,8 @@
 
 Every check names the key (``slab.layers``, ``slab[2].top``), the TOML line
 where it is written, the bad value and what is allowed; an unknown key gets a
-did-you-mean from :mod:`difflib`.  Outputs whose library module has not landed
-yet fail here with "not available yet" instead of being silently skipped.
+did-you-mean from :mod:`difflib`.  Outputs that need an optional package which is
+not installed (h5py, pyvista) fail here, naming it, instead of being silently skipped.
 """
 from __future__ import annotations
 
