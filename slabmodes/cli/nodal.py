@@ -23,6 +23,7 @@ def add_arguments(parser):
                         help="write nodal.json, nodal.txt, rings.vtu (VTK), chains_3d.png and plane_001.png, plane_110.png")
     parser.add_argument("--no-render", action="store_true", help="with --output: skip the pyvista 3D PNG")
     parser.add_argument("--overwrite", action="store_true", help="replace files in --output that exist")
+    parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
 
 def run(args) -> int:
@@ -34,7 +35,11 @@ def run(args) -> int:
         check_destination(args.output, folder=True)
         for name in ("nodal.json", "nodal.txt", "rings.vtu", "plane_001.png", "plane_110.png", "chains_3d.png"):
             check_destination(Path(args.output) / name, overwrite=args.overwrite)
-    report = find_nodal_rings(model, tuple(args.window), spacing=args.spacing, full_zone=not args.planes_only)
+    from ..scene._progress import Progress
+
+    with Progress("nodal search", 1, not args.quiet) as bar:
+        report = find_nodal_rings(model, tuple(args.window), spacing=args.spacing, full_zone=not args.planes_only)
+        bar.advance()
     doc = report.to_dict()
     if args.output:
         written = _write_outputs(Path(args.output), report, doc, render=not args.no_render)
