@@ -8,7 +8,7 @@
   followed surface state inside its gap, ``(f - lower)/(upper - lower)`` from 0
   (lower edge) to 1 (upper edge), blank where there is none; the gap-closing
   contour (zero gap width, from the signed band separation, which is smooth
-  through the closing) is drawn on both.
+  through the closing) is drawn on both, and dashed where the followed state leaves the gap.
 """
 from __future__ import annotations
 
@@ -105,13 +105,16 @@ def figure(sweep, *, termination: str | None = None, state_index: int = 0, title
         fig.colorbar(mesh, ax=ax, label=label)
         if np.nanmin(signed) < 0 < np.nanmax(signed):
             ax.contour(X, Y, signed, levels=[0.0], colors="k", linewidths=1.2)
+        present = np.isfinite(position).astype(float)
+        if 0 < present.sum() < present.size and min(present.shape) > 1:
+            ax.contour(X, Y, present, levels=[0.5], colors="0.3", linewidths=1.0, linestyles="--")
         if ax0.log:
             ax.set_xscale("log")
         if ax1.log:
             ax.set_yscale("log")
         ax.set_xlabel(_label(ax0))
         ax.set_ylabel(_label(ax1))
-        ax.set_title(head + ("; black: gap closes" if i == 0 else ""), fontsize=8)
+        ax.set_title(head + ("; black: gap closes" if i == 0 else "; dashed: state leaves the gap"), fontsize=8)
     fig.tight_layout()
     return fig
 
