@@ -343,3 +343,21 @@ def test_a_rerun_does_not_remake_outputs_whose_inputs_did_not_change(tmp_path, m
     assert len(drawn) == 3 and (out / "b.png").read_bytes() != b"edited"
     run_scene(parse_scene(text, "s.toml"), out, cache_dir=None)
     assert len(drawn) == 4
+
+
+@pytest.mark.parametrize("argv, stages", [
+    (["spectral", "--points", "2", "--nf", "5", "--poles"], ["spectral: 2/2 done", "poles: 2/2 done"]),
+    (["drive", "--layers", "6", "--length", "90", "--margin", "30", "--aperture", "10", "--frequency", "141"],
+     ["drive: 1/1 done"]),
+    (["export", "--layers", "6", "--k", "1.9", "0", "--frequency", "141", "--format", "vtu"],
+     ["solve: 1/1 done", "write: 1/1 done"]),
+])
+def test_long_jobs_print_one_status_line_per_stage_off_a_terminal(tmp_path, capsys, monkeypatch, argv, stages):
+    monkeypatch.chdir(tmp_path)
+    code, _, err = cli(capsys, *argv, "-o", tmp_path / ("x.npz" if argv[0] == "spectral" else "out"))
+    assert code == 0, err
+    assert "\r" not in err
+    for stage in stages:
+        assert any(line.startswith(stage) for line in err.splitlines()), (stage, err)
+    code, _, err = cli(capsys, *argv, "-o", tmp_path / ("y.npz" if argv[0] == "spectral" else "out2"), "--quiet")
+    assert code == 0 and err == ""
