@@ -361,3 +361,12 @@ def test_long_jobs_print_one_status_line_per_stage_off_a_terminal(tmp_path, caps
         assert any(line.startswith(stage) for line in err.splitlines()), (stage, err)
     code, _, err = cli(capsys, *argv, "-o", tmp_path / ("y.npz" if argv[0] == "spectral" else "out2"), "--quiet")
     assert code == 0 and err == ""
+
+
+def test_two_slabs_never_give_their_outputs_one_name():
+    from slabmodes import SceneError
+
+    text = '[[slab]]\nlabel = "Free"\nlayers = 6\n\n[[slab]]\nlabel = "free"\nlayers = 6\ntop = "wall"\n\n' \
+           '[outputs.result]\nfile = "bands.npz"\n'
+    with pytest.raises(SceneError, match="file names"):
+        parse_scene(text, "two.toml")

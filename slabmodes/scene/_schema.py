@@ -602,6 +602,11 @@ def _slabs(raw, where: Where) -> tuple:
     labels = [s.label for s in slabs]
     if len(set(labels)) != len(labels):
         raise where.error(f"slab labels must differ, got {labels}")
+    from ._stages import _slug
+
+    slugs = [_slug(label) for label in labels]
+    if len(slabs) > 1 and len(set(slugs)) != len(slugs):  # the file names of per-slab outputs come from these
+        raise where.error(f"slab labels must differ in their letters and digits (file names {slugs}), got {labels}")
     return tuple(slabs)
 
 
