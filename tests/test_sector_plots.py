@@ -49,3 +49,24 @@ def test_off_mirror_paths_keep_grey_shading(tmp_path):
     assert not _present(image, EVEN_RGB)
     with pytest.raises(ValueError, match="mirror line"):
         bandplot.bands_figure(b, sectors=True)
+
+
+def test_mode_characters_follow_the_eigenvectors():
+    """Near Γ along [010]: two transverse and one longitudinal acoustic band, then rotations."""
+    from slabmodes.model import GranularModel
+
+    labels = bandplot.mode_character(GranularModel(), [[0.0, 0.05, 0.0], [0.0, 0.0, 0.0]])
+    assert list(labels[0]) == ["TR", "TR", "L", "RT", "RT", "R"]
+    assert list(labels[1]) == [""] * 6  # no direction at Γ
+
+
+def test_bulk_figure_marks_the_crossings(tmp_path):
+    fig = bandplot.bulk_figure(figsize=(6.0, 3.5))
+    ax = fig.axes[0]
+    crossings = [line for line in ax.lines if line.get_label() == "crossing points"][0]
+    lo, hi = bandplot.CROSSING_WINDOW_KHZ
+    y = crossings.get_ydata()
+    assert len(y) >= 5 and np.all((y > lo) & (y < hi))
+    assert {"L", "TR", "R", "RT"} <= {t.get_text() for t in ax.texts}
+    image = bandplot.read(bandplot.write(tmp_path / "b.png", fig, dpi=50))
+    assert image.shape == (175, 300, 4)

@@ -38,7 +38,8 @@ from ..errors import ParameterError
 from ..units import KHZ
 from ._common import atomic_path, check_suffix, read_png
 
-__all__ = ["write", "read", "bands_figure", "bulk_figure", "projected_bulk_edges"]
+__all__ = ["write", "read", "bands_figure", "bulk_figure", "projected_bulk_edges", "mode_character",
+           "CROSSING_WINDOW_KHZ"]
 
 _SUFFIXES = (".png", ".pdf")
 TOP_RGB = np.array([0.84, 0.15, 0.16])
@@ -294,8 +295,36 @@ def bands_figure(bands, *, projected: bool = True, colour_by: str = "auto", n_kz
     return fig
 
 
+#: Frequency band the paper's Fig. 1b highlights: the accidental crossings near 150 kHz (kHz).
+CROSSING_WINDOW_KHZ = (145.0, 158.0)
+#: Two bands closer than this (relative) on the sampled path are marked as a crossing point.
+CROSSING_RTOL = 2e-3
+
+
+def mode_character(model, k_pi_over_a) -> NDArray:
+    """The paper's labels of bulk modes from the eigenvector: L, TR, R or RT, shape=(n_k, 6).
+
+    Translation-dominated modes (over half of the kinetic energy in u) are ``"L"`` when u is
+    mostly along k and ``"TR"`` otherwise; rotation-dominated ones are ``"R"`` when w is mostly
+    along k and ``"RT"`` otherwise.  At k = 0, where there is no direction, ``""``.
+    """
+    from ..assembly import bulk_modes
+
+    k = np.atleast_2d(np.asarray(k_pi_over_a, dtype=float))
+    _, vec = bulk_modes(model, k, vectors=True)  # mass-scaled: |y|^2 is the kinetic-energy share
+    norm = np.linalg.norm(k, axis=1)
+    khat = k / np.where(norm > 0, norm, 1.0)[:, None]
+    u, w = vec[:, :3, :], vec[:, 3:, :]
+    translation = np.sum(np.abs(u) ** 2, axis=1)
+    along_u = np.abs(np.einsum("ki,kib->kb", khat, u)) ** 2 / np.maximum(translation, 1e-300)
+    along_w = np.abs(np.einsum("ki,kib->kb", khat, w)) ** 2 / np.maximum(1 - translation, 1e-300)
+    label = np.where(translation > 0.5, np.where(along_u > 0.5, "L", "TR"), np.where(along_w > 0.5, "R", "RT"))
+    label[norm == 0] = ""
+    return label
+
+
 def bulk_figure(model=None, path=None, *, figsize=(6.4, 4.0), title: str | None = "FCC bulk bands",
-                frequencies_hz=None):
+                frequencies_hz=None, annotate: bool = True):
     """The six bulk bands along an FCC path (the paper's Fig. 1b).
 
     Parameters
@@ -306,6 +335,10 @@ def bulk_figure(model=None, path=None, *, figsize=(6.4, 4.0), title: str | None 
         Default :func:`slabmodes.lattice.fcc_path` (Γ-X-W-K-Γ-L-U-W-L-K|U-X).
     frequencies_hz : ndarray, shape=(n_k, 6), optional
         The bands at ``path``'s k-points, already computed (a saved BulkBands); default: computed from ``model``.
+    annotate : bool
+        Shade the crossing region near 150 kHz the paper highlights (:data:`CROSSING_WINDOW_KHZ`),
+        mark the sampled crossing points in it, and label each band on every path segment by
+        its eigenvector character (:func:`mode_character`: L, TR, R, RT; default True).
 
     Returns
     -------
@@ -325,13 +358,45 @@ def bulk_figure(model=None, path=None, *, figsize=(6.4, 4.0), title: str | None 
     jumps = np.flatnonzero(np.diff(x) == 0) + 1
     for seg in np.split(np.arange(len(x)), jumps):
         ax.plot(x[seg], f_khz[seg], color="k", lw=1.1)
+    if annotate:
+        lo, hi = CROSSING_WINDOW_KHZ
+        ax.axhspan(lo, hi, color=(1.0, 0.93, 0.75), zorder=0, lw=0)
+        ax.text(x[-1], hi, "crossings near 150 kHz ", ha="right", va="bottom", fontsize=7, color=(0.6, 0.35, 0.0))
+        gap = np.diff(f_khz, axis=1) / np.maximum(f_khz[:, 1:], 1e-9)
+        near = (gap < CROSSING_RTOL) & (f_khz[:, 1:] > lo) & (f_khz[:, 1:] < hi)
+        # Local minima of each neighbouring-band gap along the path, one marker per crossing; a
+        # degeneracy along a whole segment (symmetry-enforced, e.g. the transverse pair on Γ-X) is
+        # not a crossing: the gap must open three samples away on at least one side (a band that
+        # crosses a degenerate pair leaves the gap closed on the other side).
+        is_min = np.zeros_like(near)
+        is_min[3:-3] = ((gap[3:-3] <= gap[2:-4]) & (gap[3:-3] <= gap[4:-2])
+                        & ((gap[:-6] > CROSSING_RTOL) | (gap[6:] > CROSSING_RTOL)))
+        ki, bi = np.nonzero(near & is_min)
+        ax.plot(x[ki], 0.5 * (f_khz[ki, bi] + f_khz[ki, bi + 1]), ls="", marker="o", ms=5, mfc="none",
+                mec=(0.85, 0.1, 0.1), mew=1.0, zorder=3, label="crossing points")
+        labels = mode_character(model, path.k_pi_over_a)
+        ticks = np.asarray(path.tick_distance)
+        for a, b in zip(ticks[:-1], ticks[1:]):
+            if b - a < 1e-9:
+                continue
+            i = int(np.argmin(np.abs(x - 0.5 * (a + b))))
+            order = np.argsort(f_khz[i])
+            last = -np.inf
+            for band in order:
+                y = f_khz[i, band]
+                if labels[i, band] and y - last > 0.035 * f_khz.max():  # no overlapping labels
+                    ax.text(x[i], y, labels[i, band], fontsize=6, ha="center", va="bottom", color=(0.1, 0.3, 0.6),
+                            zorder=4)
+                    last = y
+        ax.legend(loc="lower right", fontsize=7, frameon=True, framealpha=0.9)
     ax.set_xticks(path.tick_distance, [_tick_label(t) for t in path.tick_labels])
     for t in path.tick_distance[1:-1]:
         ax.axvline(t, color="0.6", lw=0.6, zorder=0)
     ax.set_xlim(x[0], x[-1])
     ax.set_ylim(0, 1.04 * f_khz.max())
     ax.set_ylabel("Frequency (kHz)")
-    ax.set_xlabel(r"$\mathbf{k}$")
+    ax.set_xlabel(r"$\mathbf{k}$ along the FCC path (labels: L longitudinal, TR transverse, R rotational, "
+                  r"RT rotational-transverse)", fontsize=8)
     if title:
         ax.set_title(title, fontsize=10)
     _style(fig)
