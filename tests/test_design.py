@@ -223,6 +223,15 @@ def test_transitions_find_where_the_gap_closes():
     assert "gap opens" in kinds
     opens = next(e for e in events if e["event"] == "gap opens")
     assert opens["between"][0] < opens["estimate"] < opens["between"][1]
+    from slabmodes.design import locate_transitions
+
+    located = locate_transitions(s)
+    at = next(e["at"] for e in located if e["event"] == "gap opens")
+    near = sweep([Axis("poisson_ratio", np.array([at * (1 - 1e-6), at * (1 + 1e-6)]))], K, outputs=("gap",),
+                 gap_above_band=3)
+    assert [p.gap_hz is None for p in near.points] == [True, False]  # closed just below, open just above
+    enters = [e["at"] for e in located if "enters" in e["event"]]
+    assert len(enters) == 2 and all(0.1 < x < 0.3 for x in enters)
 
 
 # ----------------------------------------------------------------------------- CLI

@@ -112,9 +112,11 @@ def run(args) -> int:
                            for s in p.states)
         print("  ".join(f"{p.params[n]:14.6g}" for n in names) + f"  {gap:>21}  {states or '-'}")
     if len(result.axes) == 1:
-        for e in result.transitions():
-            est = "" if e["estimate"] is None else f" (about {e['estimate']:.6g})"
-            print(f"{e['event']} between {names[0]} = {e['between'][0]:.6g} and {e['between'][1]:.6g}{est}")
+        from ..design import locate_transitions
+
+        for e in locate_transitions(result, cache_dir=cache_folder(args)):
+            print(f"{e['event']} at {names[0]} = {e['at']:.9g} (between {e['between'][0]:.6g} and "
+                  f"{e['between'][1]:.6g})")
     for path in written:
         print(f"wrote {path}")
     return 0

@@ -11,8 +11,8 @@ frequency, centre it in its gap or maximise the gap, with the sensitivity
 from ._params import (PARAMETERS, Parameter, check_names, check_value, default_values, model_of, reduced_form,
                       scaling_exponent)
 from ._sweep import DEFAULT_OUTPUTS, OUTPUTS, Axis, Evaluator, PointResult, SurfaceState, Sweep, sweep
-from ._inverse import DesignResult, design
+from ._inverse import DesignResult, design, locate_transitions
 
 __all__ = ["PARAMETERS", "Parameter", "check_names", "check_value", "default_values", "model_of", "reduced_form",
            "scaling_exponent", "OUTPUTS", "DEFAULT_OUTPUTS", "Axis", "Evaluator", "PointResult", "SurfaceState",
-           "Sweep", "sweep", "DesignResult", "design"]
+           "Sweep", "sweep", "DesignResult", "design", "locate_transitions"]

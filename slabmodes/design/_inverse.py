@@ -32,7 +32,7 @@ from ..units import KHZ
 from ._params import check_names, check_value, scaling_exponent
 from ._sweep import Evaluator
 
-__all__ = ["DesignResult", "design"]
+__all__ = ["DesignResult", "design", "locate_transitions"]
 
 #: Grid points per knob of the starting scan (one batch), by number of knobs: brackets the roots of a
 #: monotone state in one knob, a start near the answer in two.
@@ -288,4 +288,57 @@ def _sensitivity(ev, values: dict, vary, state_of, fixed) -> dict:
         out[name] = {"state_hz_per_unit": d_state, "gap_lower_hz_per_unit": d_lo, "gap_upper_hz_per_unit": d_hi,
                      "log_derivative": None if d_state is None or not f0 else d_state * x / f0,
                      "exact_log_derivative": scaling_exponent(name, {**fixed, **values})}
+    return out
+
+
+def locate_transitions(sweep, *, cache_dir=None, comm="auto", xtol: float = 1e-10) -> list[dict]:
+    """The events of a 1-D sweep (:meth:`Sweep.transitions`) located between their grid values.
+
+    Where the gap opens or closes, Brent's method on the signed band separation (smooth through
+    the closing); where a surface state leaves or enters the gap, bisection on the number of states
+    of that termination.  Same cached evaluations as the sweep.
+
+    Returns
+    -------
+    list of dict
+        Each event of :meth:`Sweep.transitions` with ``at`` (the knob value, to ``xtol`` relative).
+    """
+    from scipy.optimize import brentq
+
+    events = sweep.transitions()
+    if not events:
+        return []
+    axis = sweep.axes[0]
+    ev = Evaluator(sweep.k_pi_over_a, sweep.terminations, ("gap", "states"), fixed=sweep.fixed,
+                   gap_above_band=sweep.bands_below, cache_dir=cache_dir, comm=comm)
+    n = sweep.bands_below
+
+    def point(x):
+        return ev.evaluate([{axis.name: x}])[0]
+
+    def separation(x):
+        p = point(x)
+        return p.band_min_hz[n] - (0.0 if n == 0 else p.band_max_hz[n - 1])
+
+    out = []
+    for e in events:
+        a, b = e["between"]
+        if e["event"].startswith("gap"):
+            at = brentq(separation, a, b, xtol=xtol * max(abs(a), abs(b)), rtol=4 * np.finfo(float).eps)
+            out.append({**e, "at": float(at)})
+            continue
+        t = e["event"].split(":")[0]
+        count = lambda x: sum(s.termination == t for s in point(x).states)  # noqa: E731
+        ca, cb = count(a), count(b)
+        step = 1 if cb > ca else -1
+        # One location per state: where the count first reaches ca + j (states cross one at a time).
+        for level in range(ca + step, cb + step, step):
+            lo, hi = a, b
+            while abs(hi - lo) > xtol * max(abs(lo), abs(hi)):
+                m = 0.5 * (lo + hi)
+                if (count(m) - level) * step >= 0:
+                    hi = m
+                else:
+                    lo = m
+            out.append({**e, "at": float(0.5 * (lo + hi))})
     return out
