@@ -70,3 +70,16 @@ def test_bulk_figure_marks_the_crossings(tmp_path):
     assert {"L", "TR", "R", "RT"} <= {t.get_text() for t in ax.texts}
     image = bandplot.read(bandplot.write(tmp_path / "b.png", fig, dpi=50))
     assert image.shape == (175, 300, 4)
+
+
+def test_nodal_ring_projections_on_the_mirror_line():
+    """Even and odd bulk bands cross in the k_y = 0 mirror plane: at Γ̄ the Γ-X chain point 149.758 kHz."""
+    from slabmodes.model import GranularModel
+
+    c = bandplot.mirror_plane_crossings(GranularModel(), [[0.0, 0.0], [0.5, 0.0], [0.98, 0.46]],
+                                        window_khz=(140.0, 160.0), n_kz=2048)
+    at_gamma = c[c[:, 0] == 0]
+    assert len(at_gamma) == 2 and np.allclose(at_gamma[:, 2], 149.758e3, atol=5.0)  # +-k_z, one chain point
+    ring = np.sort(c[c[:, 0] == 1, 2])
+    assert len(ring) == 4 and 146.0e3 < ring[0] < 147.5e3 and 151.0e3 < ring[-1] < 152.0e3
+    assert not np.any(c[:, 0] == 2)  # off every mirror line: nothing

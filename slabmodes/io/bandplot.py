@@ -39,7 +39,7 @@ from ..units import KHZ
 from ._common import atomic_path, check_suffix, read_png
 
 __all__ = ["write", "read", "bands_figure", "bulk_figure", "projected_bulk_edges", "mode_character",
-           "CROSSING_WINDOW_KHZ"]
+           "mirror_plane_crossings", "CROSSING_WINDOW_KHZ"]
 
 _SUFFIXES = (".png", ".pdf")
 TOP_RGB = np.array([0.84, 0.15, 0.16])
@@ -138,8 +138,51 @@ def _shade_sectors(ax, x, model, k, n_kz, ylim_khz):
     image[inside["even"] & inside["odd"]] = SHADE_RGB
     ax.imshow(np.swapaxes(image, 0, 1), origin="lower", aspect="auto", interpolation="nearest", zorder=0,
               extent=(x[0], x[-1] if x[-1] > x[0] else x[0] + 1, ylim_khz[0], ylim_khz[1]))
-    return [Patch(color=SHADE_RGB, label="bulk, both sectors"), Patch(color=EVEN_RGB, label="bulk, even only"),
-            Patch(color=ODD_RGB, label="bulk, odd only")]
+    return [Patch(color=SHADE_RGB, label="bulk: both sectors"), Patch(color=EVEN_RGB, label="bulk: even only"),
+            Patch(color=ODD_RGB, label="bulk: odd only")]
+
+
+def mirror_plane_crossings(model, k_pi_over_a, *, n_kz: int = 512, window_khz=(0.0, np.inf)) -> NDArray:
+    """Where an even and an odd bulk band cross along k_z above each k∥ of a mirror line.
+
+    On a mirror line of the surface zone the plane spanned by it and k_z is a mirror plane of
+    the bulk, and a band of one sector crossing a band of the other is protected: these are
+    the nodal rings lying in that plane, and the points are their projections on the band
+    plot (the paper's red circles in Fig. 2).  Sign changes of ``f_even,i - f_odd,j`` between
+    k_z samples, located by linear interpolation (``n_kz`` samples over the period).
+
+    Returns
+    -------
+    ndarray, shape=(n_points, 3)
+        ``(index into k_pi_over_a, k_z in pi/a, frequency in Hz)`` of every crossing.
+    """
+    from ..analysis.projected import KZ_PERIOD_PI_OVER_A
+    from ..analysis.sectors import mirror_line
+    from ..assembly import bulk_dynamical_matrix
+    from ..units import omega2_to_hz
+
+    k = np.atleast_2d(np.asarray(k_pi_over_a, dtype=float))
+    kz = np.arange(n_kz + 1) * (KZ_PERIOD_PI_OVER_A / n_kz)
+    out = []
+    for i, kp in enumerate(k):
+        line = mirror_line(kp)
+        if line is None:
+            continue
+        kk = np.column_stack([np.full(kz.shape, kp[0]), np.full(kz.shape, kp[1]), kz])
+        D = bulk_dynamical_matrix(model, kk)
+        f = {s: omega2_to_hz(np.linalg.eigvalsh(line.project(D, s))) for s in ("even", "odd")}
+        diff = f["even"][:, :, None] - f["odd"][:, None, :]  # (n_kz+1, 3, 3)
+        # Bands of the two sectors degenerate along the whole line (the transverse pair on the
+        # k_z axis at Γ̄) change sign by rounding only: a crossing must separate the bands again.
+        apart = np.abs(diff) > 1e-6 * np.abs(f["even"]).max()
+        a, b, c = np.nonzero((np.sign(diff[1:]) * np.sign(diff[:-1]) < 0) & (apart[1:] | apart[:-1]))
+        for j, be, bo in zip(a, b, c):
+            d0, d1 = diff[j, be, bo], diff[j + 1, be, bo]
+            s = d0 / (d0 - d1)
+            freq = (1 - s) * f["even"][j, be] + s * f["even"][j + 1, be]
+            if window_khz[0] * 1e3 <= freq <= window_khz[1] * 1e3:
+                out.append((i, kz[j] + s * (kz[j + 1] - kz[j]), freq))
+    return np.array(out).reshape(-1, 3)
 
 
 def _numbered_k_axis(ax, bands, x):
@@ -162,7 +205,8 @@ def _numbered_k_axis(ax, bands, x):
 
 
 def bands_figure(bands, *, projected: bool = True, colour_by: str = "auto", n_kz: int = 128, ylim_khz=None,
-                 title: str | None = None, figsize=(4.2, 4.8), sectors: str | bool = "auto"):
+                 title: str | None = None, figsize=(4.2, 4.8), sectors: str | bool = "auto",
+                 nodal_window_khz=(140.0, 160.0)):
     """Slab bands along their k-path, coloured by surface weight, over the shaded projected bulk.
 
     Parameters
@@ -184,6 +228,10 @@ def bands_figure(bands, *, projected: bool = True, colour_by: str = "auto", n_kz
     sectors : {"auto", True, False}
         Shade the projected bulk per mirror sector (default "auto": when every k∥ lies on one
         mirror line of the surface zone).
+    nodal_window_khz : (float, float) or None
+        On a mirror line, mark where the nodal rings of the bulk mirror plane above the line
+        project (:func:`mirror_plane_crossings`, the paper's red circles) in this window
+        (default 140-160 kHz, the rings of Fig. 1d); None: not drawn.
 
     Returns
     -------
@@ -217,6 +265,14 @@ def bands_figure(bands, *, projected: bool = True, colour_by: str = "auto", n_kz
         for b in range(6):
             ax.fill_between(x, lo[:, b] / KHZ, hi[:, b] / KHZ, color=SHADE_RGB, linewidth=0, zorder=0)
         handles.append(Patch(color=SHADE_RGB, label="projected bulk"))
+    if projected and line is not None and nodal_window_khz is not None:
+        cross = mirror_plane_crossings(GranularModel.from_dict(bands.model), bands.k_pi_over_a,
+                                       window_khz=nodal_window_khz)
+        if len(cross):
+            ax.plot(x[cross[:, 0].astype(int)], cross[:, 2] / KHZ, ls="", marker="o", ms=3.5, mfc="none",
+                    mec=(0.85, 0.1, 0.1), mew=0.7, zorder=1)
+            handles.append(Line2D([], [], ls="", marker="o", ms=4, mfc="none", mec=(0.85, 0.1, 0.1),
+                                  label="nodal rings (projected)"))
     xm = x[bands.k_index]
     choice("colour_by", colour_by, ("auto", "side", "surface", "none"))
     if colour_by == "auto":
@@ -232,7 +288,7 @@ def bands_figure(bands, *, projected: bool = True, colour_by: str = "auto", n_kz
         else:
             rgb = (1 - surface)[:, None] * BULK_RGB + surface[:, None] * SURFACE_RGB
             handles.append(Line2D([], [], ls="", marker="o", ms=4, color=SURFACE_RGB,
-                                  label=f"surface ({bands.surface_layers} layers each side)"))
+                                  label=f"surface ({bands.surface_layers} layers)"))
         handles.append(Line2D([], [], ls="", marker="o", ms=2, color=BULK_RGB, label="bulk-like"))
         order = np.argsort(surface)  # surface states drawn last, on top
         # Area grows with the surface weight so that the few surface states stand out of
@@ -266,13 +322,13 @@ def bands_figure(bands, *, projected: bool = True, colour_by: str = "auto", n_kz
                        zorder=5)
             if bic.any():
                 handles.append(Line2D([], [], ls="", marker="o", ms=7, mfc="none", mec="k",
-                                      label="bound in other sector's continuum"))
+                                      label="bound in continuum"))
         present = set(side[np.isin(classes, ("topological", "trivial"))])
         handles += [Line2D([], [], ls="", marker="*", ms=8, mfc="0.6", mec="k", mew=0.4, label="topological"),
                     Line2D([], [], ls="", marker="^", ms=5, mfc="0.6", mec="k", mew=0.4, label="trivial surface")]
         handles += [Line2D([], [], ls="", marker="o", ms=6, fillstyle=fill[s], mfc=face[s], mfcalt="none", mec="k",
-                           mew=0.4, label=(f"{s} surface ({getattr(bands, s)}): {fill[s]} half" if s != "both"
-                                           else "hybridised top + bottom pair"))
+                           mew=0.4, label=(f"{s} = {getattr(bands, s)}: {fill[s]} half" if s != "both"
+                                           else "top + bottom pair"))
                     for s in ("top", "bottom", "both") if s in present]
     if bands.path is not None and len(bands.path.tick_distance):
         ticks = bands.path.tick_distance
