@@ -194,6 +194,18 @@ LATER_CASES = {
         case(["sweep", "--vary", "density", "7e3", "8e3", "2", "--k", "1.9", "0", "-o", "s.txt"], "s.txt"),
         case(["sweep", "--vary", "density", "7e3", "8e3", "2", "--k", "1.9", "0", "-o", f"{UNDER_FILE}.npz"], A_FILE),
     ],
+    "finite": [
+        case(["finite", "--size", "0", "4", "4"], "'0'"),
+        case(["finite", "--size", "4", "4", "1"], "n_z"),
+        case(["finite", "--size", "4", "4", "4", "--faces", "front=free"], "front=free"),
+        case(["finite", "--size", "4", "4", "4", "--faces", "top=glue"], "top=glue"),
+        case(["finite", "--size", "4", "4", "4", "--window", "142", "141"], "FMIN"),
+        case(["finite", "--size", "4", "4", "4", "--window", "nan", "141"], "nan"),
+        case(["finite", "--size", "4", "3", "4", "--k-y", "0.5"], "n_y"),
+        case(["finite", "--size", "4", "2", "4", "--k-y", "0.5", "--faces", "ymin=wall"], "ymin"),
+        case(["finite", "--size", "4", "4", "4", "--vtu", "mode.txt"], "mode.txt"),
+        case(["finite", "--size", "4", "4", "4", "--vtu", f"{UNDER_FILE}/m.vtu"], A_FILE),
+    ],
     "design": [
         case(["design", "--target-frequency", "100", "--vary", "stiffness_scale", "2", "1"], "LOW < HIGH"),
         case(["design", "--target-frequency", "-5", "--vary", "stiffness_scale", "0.5", "2"], "-5"),

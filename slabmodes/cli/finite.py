@@ -71,9 +71,15 @@ def run(args) -> int:
     if not args.window[0] < args.window[1]:
         raise ValueError(f"--window needs FMIN < FMAX, got FMIN={args.window[0]:g}, FMAX={args.window[1]:g}")
     if args.vtu is not None:
+        from pathlib import Path
+
+        if Path(args.vtu).suffix.lower() not in (".vtu", ".pvtu"):
+            raise ValueError(f"--vtu must end in .vtu or .pvtu (one piece per rank), got {args.vtu!r}")
         check_destination(args.vtu)
     box = Box(tuple(args.size), faces=dict(args.faces), model=model_from_args(args), k_y_pi_over_a=args.k_y)
     comm = _comm(args.backend)
+    if args.vtu is not None and comm is not None and comm.getSize() > 1 and args.vtu.lower().endswith(".vtu"):
+        raise ValueError(f"{comm.getSize()} ranks write a parallel .pvtu (one piece per rank), got --vtu {args.vtu!r}")
     modes = solve_box(box, tuple(args.window), backend=args.backend, comm=comm, vectors=args.vtu is not None)
     rank = 0 if comm is None else comm.getRank()
     written = None
