@@ -208,3 +208,19 @@ def test_sheets_survive_changes_that_keep_one_tensor(model, rng, crossing_segmen
 def test_no_structure_without_positive_rho_squared():
     with pytest.raises(ParameterError, match="not positive"):
         sheet_structure(GranularModel(stiffness=Stiffness(3.9e8, 1.5e8, 0.0, 1e4)))
+
+
+def test_sheet_points_lie_on_the_sheets_and_the_figure_is_drawn(model, tmp_path):
+    from slabmodes.io import bandplot
+    from slabmodes.io.sheet_plots import sheet_points, sheets_figure
+
+    for j in range(3):
+        k, f = sheet_points(model, j, n=16)
+        assert len(k) > 50
+        assert np.all(np.abs(k) <= 2 + 1e-9) and np.all(np.abs(k).sum(axis=1) <= 3 + 1e-9)
+        # Linear interpolation on a 16^3 grid: the bands 2j+1, 2j+2 nearly meet there, at f*.
+        w = np.sqrt(np.linalg.eigvalsh(bulk_dynamical_matrix(model, k))) / (2 * np.pi)
+        assert np.median((w[:, 2 * j + 1] - w[:, 2 * j]) / w[:, 2 * j + 1]) < 2e-2
+    image = bandplot.read(bandplot.write(tmp_path / "sheets.png", sheets_figure(model, n=12, figsize=(9, 3)),
+                                         dpi=40))
+    assert image.shape == (120, 360, 4) and image[..., :3].std() > 0.05
