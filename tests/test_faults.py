@@ -80,6 +80,7 @@ def _same_result(a, b) -> None:
 # ----------------------------------------------------------------------------- 1. MPI: a failed rank ends the job
 FAIL_ON_RANK_1 = """\
 import os, sys
+import slabmodes.solvers._batch as batch
 import slabmodes.solvers._interface as interface
 from slabmodes.errors import ConvergenceError
 real = interface.solve
@@ -88,6 +89,7 @@ def solve(*args, **kwargs):
         raise ConvergenceError("injected failure of rank 1")
     return real(*args, **kwargs)
 interface.solve = solve
+batch.solve = solve  # where the batch looks it up, if it imported it at the top
 from slabmodes.cli import main
 sys.exit(main(sys.argv[1:]))
 """
