@@ -198,3 +198,24 @@ def test_slab_json_reports_sector_and_sector_gap(capsys):
     assert main(["slab", "--layers", "12", "--k", "1.0", "0.3", "--window", "130", "145", "--json"]) == 0
     modes = json.loads(capsys.readouterr().out)["modes"]
     assert all(m["sector"] is None and m["in_sector_gap"] is None for m in modes)
+
+
+def test_a_wall_state_sharing_a_count_cell_with_a_clamped_pole_is_found(model):
+    """Wall state 119.79 kHz and the clamped-chain pole 120.404 kHz in one cell: the old count cancelled."""
+    from slabmodes.analysis.greens import _negative_count
+    from slabmodes.units import hz_to_omega2
+
+    k = [0.984077, 0.457883]
+    gap = [(119.5334e3, 124.1163e3)]
+    (_, _, fine), = surface_state_frequencies(model, k, "wall", gaps_hz=gap, n_grid=64)
+    (_, _, one_cell), = surface_state_frequencies(model, k, "wall", gaps_hz=gap, n_grid=2)
+    assert len(fine) == 1 and np.allclose(one_cell, fine, rtol=1e-12)
+    # The bare count of F's negative eigenvalues does not move across that cell:
+    ends = hz_to_omega2(np.array([119.54e3, 124.11e3]))[None]
+    n_minus = _negative_count(surface_blocks(model, k, "wall"), ends, tol=1e-14, max_iter=200)[0]
+    assert n_minus[0] == n_minus[1]
+    # A 120-layer wall/wall slab: the top/bottom pair, split by 0.7 mHz, centred on the pole.
+    slab = Slab(120, top="wall", bottom="wall", model=model).finalized()
+    modes = solve(slab, k, (119.7, 119.9), vectors=False)
+    assert len(modes.frequencies_hz) == 2 and np.allclose(modes.frequencies_hz, fine[0], rtol=1e-8)
+    assert abs(modes.frequencies_hz.mean() - fine[0]) < 1e-10 * fine[0]

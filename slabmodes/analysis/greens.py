@@ -264,18 +264,35 @@ def _clamped_determinant(blocks: SurfaceBlocks, omega2: float, previous: NDArray
     return np.linalg.det(basis[n:]), basis
 
 
+#: Smallest overlap ``|det(Z_a^T Z_b)|`` of the decaying subspaces at two neighbouring samples for
+#: which carrying the orientation from one to the other is trusted; below it the step is halved.
+MIN_SUBSPACE_OVERLAP = 0.5
+#: Samples of the oriented determinant per gap at least, whatever the count grid.
+MIN_CLAMPED_SAMPLES = 64
+
+
 def _clamped_states(blocks: SurfaceBlocks, lo: float, hi: float, n_grid: int, rtol: float) -> NDArray:
-    """omega^2 of the clamped-chain states in (lo, hi): sign changes of the oriented determinant."""
-    grid = np.linspace(lo, hi, n_grid)
-    values, bases, previous = [], [], None
-    for z in grid:
-        d, previous = _clamped_determinant(blocks, z, previous)
-        values.append(d)
-        bases.append(previous)
+    """omega^2 of the clamped-chain states in (lo, hi): sign changes of the oriented determinant.
+
+    The orientation is carried from sample to sample only where the two decaying subspaces
+    overlap well (:data:`MIN_SUBSPACE_OVERLAP`); a step where they do not is halved until
+    they do, so a sign change is never an artefact of a flipped basis.
+    """
+    grid = list(np.linspace(lo, hi, max(n_grid, MIN_CLAMPED_SAMPLES)))
+    d, basis = _clamped_determinant(blocks, grid[0])
+    zs, values, bases = [grid[0]], [d], [basis]
+    pending = grid[1:][::-1]
+    while pending:
+        z = pending.pop()
+        d, b = _clamped_determinant(blocks, z, bases[-1])
+        if abs(np.linalg.det(bases[-1].T @ b)) < MIN_SUBSPACE_OVERLAP and (z - zs[-1]) > rtol * z:
+            pending += [z, 0.5 * (zs[-1] + z)]  # halve the step, come back to z afterwards
+            continue
+        zs.append(z), values.append(d), bases.append(b)
     values = np.array(values)
     roots = []
     for c in np.flatnonzero(np.sign(values[1:]) * np.sign(values[:-1]) < 0):
-        a, b, sa, ref = grid[c], grid[c + 1], np.sign(values[c]), bases[c]
+        a, b, sa, ref = zs[c], zs[c + 1], np.sign(values[c]), bases[c]
         while (b - a) > rtol * b:
             mid = 0.5 * (a + b)
             d, _ = _clamped_determinant(blocks, mid, ref)
