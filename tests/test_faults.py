@@ -214,6 +214,22 @@ def test_read_only_cache_folder_is_said_once(tmp_path):
     assert result.solved == 6 and len(caught) == 1
 
 
+def test_read_only_cache_dir_on_the_command_line_is_said(tmp_path):
+    """A read-only file system (as root, the only read-only there is): one warning line, the run succeeds."""
+    where = tmp_path / "ro"
+    where.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "ro,size=64k", "tmpfs", str(where)],
+                      capture_output=True).returncode != 0:
+        pytest.skip("cannot mount a read-only tmpfs here")
+    try:
+        done = _cli("run", _scene(tmp_path), "--output", "out", "--cache-dir", where, "--quiet", cwd=tmp_path)
+    finally:
+        subprocess.run(["umount", "-l", str(where)], capture_output=True)
+    assert done.returncode == 0, done.stderr
+    (line,) = done.stderr.strip().splitlines()
+    assert line.startswith("slabmodes: warning: cache folder") and "Read-only file system" in line, line
+
+
 def test_unwritable_cache_record_folder_is_said_once(tmp_path, monkeypatch):
     """As root a read-only folder is writable: make every record write fail instead."""
     from slabmodes.scene import _cache
