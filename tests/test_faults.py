@@ -135,6 +135,22 @@ def test_one_launcher_detector():
     assert launcher_rank({"OMPI_COMM_WORLD_RANK": "3"}) == 3 and launcher_rank({}) == 0
 
 
+def test_a_job_script_without_mpi4py_runs_serially(monkeypatch):
+    """SLURM_NTASKS alone (a plain process in a batch script) is no launcher: serial, even without mpi4py."""
+    from slabmodes.errors import BackendUnavailableError
+    from slabmodes.solvers._mpienv import world_communicator
+
+    for var in ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "MPI_LOCALNRANKS", "PMIX_RANK"):
+        monkeypatch.delenv(var, raising=False)
+    monkeypatch.setenv("OMPI_MCA_pml", "ob1")  # so local_mpi_defaults leaves os.environ alone
+    monkeypatch.setitem(sys.modules, "mpi4py", None)  # import fails
+    monkeypatch.setenv("SLURM_NTASKS", "4")
+    assert world_communicator("auto") is None
+    monkeypatch.setenv("OMPI_COMM_WORLD_SIZE", "4")
+    with pytest.raises(BackendUnavailableError, match="mpi4py is not installed"):
+        world_communicator("auto")
+
+
 # ----------------------------------------------------------------------------- 3. damaged cache records
 def _cached_run(tmp_path, out, cache):
     return run_scene(load_scene(str(_scene(tmp_path))), tmp_path / out, cache_dir=cache)

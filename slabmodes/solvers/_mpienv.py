@@ -30,6 +30,8 @@ __all__ = ["local_mpi_defaults", "launched_ranks", "launcher_rank", "world_commu
 _OTHER_LAUNCHERS = ("PMI_SIZE", "PMIX_RANK", "SLURM_NTASKS", "MPI_LOCALNRANKS")
 #: Variables holding the number of ranks (Open MPI, MPICH/Intel PMI, MPICH hydra, Slurm).
 _SIZE_VARIABLES = ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "MPI_LOCALNRANKS", "SLURM_NTASKS")
+#: Variables only a launcher sets for the processes it starts (``SLURM_NTASKS`` is also set in a job script).
+_STARTED_BY_A_LAUNCHER = ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "MPI_LOCALNRANKS", "PMIX_RANK")
 #: Variables holding this process's rank, same launchers (PMIx has a rank but no size variable).
 _RANK_VARIABLES = ("OMPI_COMM_WORLD_RANK", "PMI_RANK", "PMIX_RANK", "SLURM_PROCID")
 
@@ -100,6 +102,8 @@ def world_communicator(comm="auto"):
         try:
             from mpi4py import MPI
         except ImportError:
+            if not any(var in os.environ for var in _STARTED_BY_A_LAUNCHER):
+                return None  # only Slurm's allocation size: a plain process inside a job script, not srun
             from ..errors import BackendUnavailableError
 
             raise BackendUnavailableError(f"started by an MPI launcher ({size or 'several'} ranks) but mpi4py is "
