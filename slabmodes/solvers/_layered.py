@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ._inertia import BlockTridiagonal
+from ._inertia import BlockTridiagonal, window_counts
 from ._sectors import DECOUPLED_RTOL, decoupled_components
 
 __all__ = ["Sector", "sectors_of", "layered_window", "block_matmul", "FOLD_RTOL"]
@@ -44,6 +44,8 @@ CLUSTER_RTOL = 1e-12
 SEED = 20261214
 #: Off-diagonal Gram entries above this send a group of vectors through Rayleigh-Ritz.
 ORTHOGONALITY_RTOL = 1e-12
+#: Largest sector order handed to LAPACK when the kernels fail (beyond it the engine declines).
+LAPACK_MAX_ORDER = 4000
 #: Below this order the sectors are solved one after the other (thread hand-off costs more).
 PARALLEL_MIN_DOF = 600
 
@@ -66,6 +68,11 @@ class Sector:
         Which sector ("components (0, 2, 4), even under layer reversal", ...).
     group : tuple of int
         The block components the sector is made of.
+    blocks : BlockTridiagonal or None
+        The sector in block form (its certified inertia counts come from here).
+    layout : tuple
+        ``(L, b, components, sign S or None, parity, kept middle components or None)``: how
+        :meth:`scatter` puts sector vectors back in natural order.
     """
 
     ab: NDArray[np.float64]
@@ -74,22 +81,34 @@ class Sector:
     coefficients: NDArray[np.float64]
     name: str
     group: tuple = ()
+    blocks: BlockTridiagonal | None = None
+    layout: tuple = ()
 
     @property
     def n(self) -> int:
         return self.ab.shape[1]
 
     def scatter(self, x: NDArray, out: NDArray) -> None:
-        """Write the sector vectors ``x`` (n_s, m) into ``out`` (n, m) in natural DOF order.
+        """Write the sector vectors ``x`` (n_s, m) into ``out`` (n, m, zero on entry) in natural DOF order.
 
-        The DOFs of one sector are distinct (a layer and its mirror image), and different
-        sectors of one matrix touch disjoint DOFs or, for the two parities of a fold, the
-        same pairs: so ``out`` must start at zero and the writes add.
+        Strided copies per layer range (no index arrays): the sector is the components ``g`` of
+        every layer, or of layers 0..p-1 combined with their mirror images (and the middle layer).
         """
-        folded = self.rows[:, 1] != self.rows[:, 0]
-        out[self.rows[:, 0]] += self.coefficients[:, :1] * x
-        if folded.any():
-            out[self.rows[folded, 1]] += self.coefficients[folded, 1:] * x[folded]
+        L, b, g, S, parity, keep = self.layout
+        m = x.shape[1]
+        out3 = out.reshape(L, b, m)
+        g = np.asarray(g)
+        bg = len(g)
+        if S is None:
+            out3[:, g, :] = x.reshape(L, bg, m)
+            return
+        p = L // 2
+        inv = 1.0 / np.sqrt(2.0)
+        pairs = x[:p * bg].reshape(p, bg, m)
+        out3[:p, g, :] = inv * pairs
+        out3[L - p:, g, :] = (parity * inv * S[None, :, None] * pairs)[::-1]
+        if keep is not None and len(keep):
+            out3[p, g[keep], :] = x[p * bg:]
 
 
 def _band(n: int, kd: int, r: NDArray, c: NDArray, v: NDArray) -> NDArray:
@@ -188,21 +207,50 @@ def sectors_of(blocks: BlockTridiagonal, *, fold: bool = True) -> list[Sector]:
         S = _reflection_sign(D, dtype, U, ltype, FOLD_RTOL * scale) if (fold and L >= 2) else None
         label = f"components {tuple(int(c) for c in g)}"
         if S is None:
-            r, c, v = _uniform_coo(dtype, D, ltype, U, bg)
             n = L * bg
             dof = (np.arange(L)[:, None] * b + g[None, :]).ravel()
-            out.append(Sector(_band(n, 2 * bg - 1, r, c, v), 2 * bg - 1, np.stack([dof, dof], 1),
-                              np.stack([np.ones(n), np.zeros(n)], 1), label,
-                              tuple(int(c) for c in g)))
+            out.append(_sector(D, dtype, U, ltype, 0, scale, np.stack([dof, dof], 1),
+                               np.stack([np.ones(n), np.zeros(n)], 1), label, g, (L, b, g, None, 1.0, None)))
             continue
-        p = L // 2
         for parity in (1.0, -1.0):
-            out.append(_folded_sector(D, dtype, U, ltype, S, parity, g, b, L, p, label))
+            out.append(_folded_sector(D, dtype, U, ltype, S, parity, g, b, L, scale, label))
     return out
 
 
-def _folded_sector(D, dtype, U, ltype, S, parity, g, b, L, p, label) -> Sector:
+def _sector(D, types, U, ltypes, padding, scale, rows, coefficients, name, g, layout) -> Sector:
+    """A sector from its block tables: the block form (for certified counts) and its band storage."""
+    blocks = BlockTridiagonal(D[None], np.asarray(types, dtype=np.int64), U[None],
+                              np.asarray(ltypes, dtype=np.int64), int(padding), np.array([scale]))
+    return Sector(_band_of(blocks), 2 * D.shape[-1] - 1, rows, coefficients, name, tuple(int(x) for x in g),
+                  blocks, layout)
+
+
+def _band_of(blocks: BlockTridiagonal) -> NDArray:
+    """Lower band storage (half-bandwidth 2b - 1) of one block-tridiagonal matrix, padding dropped.
+
+    Column ``l b + c`` holds ``D_l[c + d, c]`` for ``c + d < b`` and ``U_l[c, c + d - b]`` below
+    (the lower coupling block is U^T): (2b) x b strided copies over all layers at once.
+    """
+    b = blocks.block_size
+    L = len(blocks.diagonal_type)
+    DL = blocks.diagonal[0][blocks.diagonal_type]  # (L, b, b)
+    UL = blocks.upper[0][blocks.link_type]  # (L-1, b, b)
+    ab = np.zeros((2 * b, L, b))
+    for d in range(2 * b):
+        for c in range(b):
+            r = c + d
+            if r < b:
+                ab[d, :, c] = DL[:, r, c]
+            elif r < 2 * b and L > 1:
+                ab[d, :L - 1, c] = UL[:, c, r - b]
+    n = L * b - blocks.padding
+    return np.ascontiguousarray(ab.reshape(2 * b, L * b)[:, :n])
+
+
+def _folded_sector(D, dtype, U, ltype, S, parity, g, b, L, scale, label) -> Sector:
+    """One parity of the layer-reversal fold: layers 0..p-1 paired with their mirror images."""
     bg = len(g)
+    p = L // 2
     inv = 1.0 / np.sqrt(2.0)
     n_pair = p * bg
     layer = np.arange(p)
@@ -210,35 +258,30 @@ def _folded_sector(D, dtype, U, ltype, S, parity, g, b, L, p, label) -> Sector:
     mirror = ((L - 1 - layer)[:, None] * b + g[None, :]).ravel()
     rows = [np.stack([dof, mirror], 1)]
     coef = [np.stack([np.full(n_pair, inv), parity * np.tile(S, p) * inv], 1)]
+    name = f"{label}, {'even' if parity > 0 else 'odd'} under layer reversal"
     if L % 2 == 0:
         # layers 0..p-1; the last couples to its own mirror image: D + parity * U S
         types = dtype[:p].copy()
         last = D[types[-1]] + parity * U[ltype[p - 1]] * S[None, :]
         types[-1] = len(D)
-        r, c, v = _uniform_coo(types, np.concatenate([D, last[None]]), ltype[:p - 1], U, bg)
-        n = n_pair
-    else:
-        # the middle layer p keeps the components whose sign equals the parity
-        keep = np.flatnonzero(S == parity)
-        r, c, v = _uniform_coo(dtype[:p], D, ltype[:p - 1], U, bg) if p else (np.zeros(0, int),) * 2 + (np.zeros(0),)
-        Dm = D[dtype[p]][np.ix_(keep, keep)]
-        i, j = np.tril_indices(len(keep))
-        r = np.concatenate([r, n_pair + i])
-        c = np.concatenate([c, n_pair + j])
-        v = np.concatenate([v, Dm[i, j]])
-        if p:
-            Um = np.sqrt(2.0) * U[ltype[p - 1]][:, keep]  # rows: layer p-1, columns: middle
-            ii, jj = np.indices(Um.shape)
-            r = np.concatenate([r, n_pair + jj.ravel()])
-            c = np.concatenate([c, (p - 1) * bg + ii.ravel()])
-            v = np.concatenate([v, Um.ravel()])
-        mid = p * b + g[keep]
-        rows.append(np.stack([mid, mid], 1))
-        coef.append(np.stack([np.ones(len(keep)), np.zeros(len(keep))], 1))
-        n = n_pair + len(keep)
-    name = f"{label}, {'even' if parity > 0 else 'odd'} under layer reversal"
-    return Sector(_band(n, 2 * bg - 1, r, c, v), 2 * bg - 1, np.concatenate(rows), np.concatenate(coef), name,
-                  tuple(int(x) for x in g))
+        return _sector(np.concatenate([D, last[None]]), types, U, ltype[:p - 1], 0, scale, rows[0], coef[0],
+                       name, g, (L, b, g, S, parity, None))
+    # odd N: the middle layer p keeps the components whose sign equals the parity (the others are
+    # padded with a huge diagonal, so block counts never see them, and left out of the band)
+    keep = np.flatnonzero(S == parity)
+    k = len(keep)
+    middle = np.zeros((bg, bg))
+    middle[:k, :k] = D[dtype[p]][np.ix_(keep, keep)]
+    middle[k:, k:] = np.eye(bg - k) * 1e30 * scale
+    link = np.zeros((bg, bg))
+    link[:, :k] = np.sqrt(2.0) * U[ltype[p - 1]][:, keep]  # rows: layer p-1, columns: middle
+    types = np.concatenate([dtype[:p], [len(D)]])
+    ltypes = np.concatenate([ltype[:p - 1], [len(U)]])
+    mid = p * b + g[keep]
+    rows.append(np.stack([mid, mid], 1))
+    coef.append(np.stack([np.ones(k), np.zeros(k)], 1))
+    return _sector(np.concatenate([D, middle[None]]), types, np.concatenate([U, link[None]]), ltypes, bg - k,
+                   scale, np.concatenate(rows), np.concatenate(coef), name, g, (L, b, g, S, parity, keep))
 
 
 def block_matmul(blocks: BlockTridiagonal, y: NDArray) -> NDArray:
@@ -282,11 +325,13 @@ def _norm1(ab: NDArray, kd: int) -> float:
     return float(col.max())
 
 
-def _sector_window(K, sec: Sector, lo: float, hi: float, vectors: bool, stats: dict):
-    """Every pair of one sector in (lo, hi]: compiled kernels, LAPACK on failure."""
+def _sector_window(K, sec: Sector, lo: float, hi: float, c_lo: int, c_hi: int, vectors: bool, stats: dict):
+    """Every pair of one sector in (lo, hi] (certified counts ``c_lo``, ``c_hi`` below the edges).
+
+    Compiled kernels first; LAPACK when they fail on a small sector; nothing (a count of 0,
+    which the caller's sum check turns into a refusal) on a large one.
+    """
     work = np.empty_like(sec.ab)
-    c_lo = int(K.count_below(sec.ab, sec.kd, lo, work)[0])
-    c_hi = int(K.count_below(sec.ab, sec.kd, hi, work)[0])
     m = c_hi - c_lo
     n = sec.n
     if m == 0:
@@ -301,6 +346,10 @@ def _sector_window(K, sec: Sector, lo: float, hi: float, vectors: bool, stats: d
     if status == 0 and found == m:
         stats["rqi_sectors"] += 1
         return lam, V, HV, m
+    if n > LAPACK_MAX_ORDER:
+        # LAPACK's band reduction is O(n^2) and its windowed vectors need an n x n transformation.
+        stats["failed_sectors"] = stats.get("failed_sectors", 0) + 1
+        return lam[:0], V[:, :0], HV[:, :0], 0
     stats["lapack_sectors"] += 1
     return _lapack_sector(K, sec, lo, hi, norm, m, work)
 
@@ -395,12 +444,26 @@ def layered_window(blocks: BlockTridiagonal, lo: float, hi: float, count: int, v
     K = kernels()
     secs = sectors_of(blocks)
     stats = {"rqi_sectors": 0, "lapack_sectors": 0, "calls": np.zeros(4, np.int64)}
+    # Certified counts of every sector first (block LDL^T by cyclic reduction): they must add up to
+    # the whole matrix's count before any pair is computed (and size every allocation).
+    edges = np.array([lo, hi])
+    counts = []
+    for sec in secs:
+        (c,), used = window_counts(sec.blocks, edges[None, :])
+        if np.any(used != edges):
+            info["sector_count_mismatch"] = "a window edge sits on a sector eigenvalue"
+            return None
+        counts.append((int(c[0]), int(c[1])))
+    if sum(b - a for a, b in counts) != count:
+        info["sector_count_mismatch"] = (sum(b - a for a, b in counts), count)
+        return None
     # The kernels release the GIL: sectors run side by side on the machine's cores.
     pool = _pool()
-    jobs = [pool.submit(_sector_window, K, s, lo, hi, vectors, stats) for s in secs] if pool is not None and \
+    work = [(K, s, lo, hi, c[0], c[1], vectors, stats) for s, c in zip(secs, counts)]
+    jobs = [pool.submit(_sector_window, *w) for w in work] if pool is not None and \
         len(secs) > 1 and blocks.n >= PARALLEL_MIN_DOF else None
     parts = [(job.result(), s) for job, s in zip(jobs, secs)] if jobs is not None else \
-        [(_sector_window(K, s, lo, hi, vectors, stats), s) for s in secs]
+        [(_sector_window(*w), s) for w, s in zip(work, secs)]
     parts = [(_orthogonalized(*p), s) for p, s in parts]
     found = sum(p[0][3] for p in parts)
     info["symmetry_sectors"] = [s.name for s in secs]
