@@ -86,6 +86,33 @@ def analysis_point(values):
     return gap, surface_state_frequencies(m, K, "free", gaps_hz=[(gap.lower_hz, gap.upper_hz)])[0][2]
 
 
+def knob_table() -> list[str]:
+    """``d ln f / d ln p`` of the gap edges and the lower free state, and the shift of its position in the gap,
+    for every knob at the paper's design (central differences, relative step 1e-3): the README's table."""
+    from slabmodes.design import Evaluator, default_values, model_of
+
+    ev = Evaluator(K, ("free",), ("gap", "states"), comm=None)
+    knobs = dict(default_values())
+    knobs.update(zip(("kn", "ks", "gt", "gb"), model_of({}).stiffness.as_tuple()))
+    h = 1e-3
+    dlog = np.log(1 + h) - np.log(1 - h)
+    rows = ["| knob | lower edge | upper edge | state | position in gap | gap width |",
+            "| --- | ---: | ---: | ---: | ---: | ---: |"]
+    for name, x in knobs.items():
+        pts = ev.evaluate([{name: x * (1 - h)}, {name: x * (1 + h)}])
+        lo, hi = (np.array([p.gap_hz[i] for p in pts]) for i in (0, 1))
+        f = np.array([p.states[0].frequency_hz for p in pts])
+        pos = (f - lo) / (hi - lo)
+        d = [round(np.diff(np.log(v))[0] / dlog, 4) + 0.0 for v in (lo, hi, f)]  # + 0.0: no "-0.0000"
+        rows.append(f"| {name} | {d[0]:.4f} | {d[1]:.4f} | {d[2]:.4f} | {round(np.diff(pos)[0] / dlog, 4) + 0.0:+.4f} | "
+                    f"{np.diff(np.log(hi - lo))[0] / dlog:.4f} |")
+    p = ev.evaluate([{}])[0]
+    position = (p.states[0].frequency_hz - p.gap_hz[0]) / (p.gap_hz[1] - p.gap_hz[0])
+    return ["Which knobs move what, at the paper's design (d ln f / d ln p of the gap edges, of the lower "
+            f"free-surface state and of the gap width; the change of the state's position in the gap, "
+            f"0 = lower edge, 1 = upper, per unit of ln p; paper position {position:.4f}):", ""] + rows + [""]
+
+
 def main(argv=None) -> int:
     from slabmodes.design import Axis, sweep
 
@@ -186,7 +213,7 @@ def main(argv=None) -> int:
               "- surface states vs slab: no design with states in both."), "",
              f"In the bridge_radius × poisson_ratio map the gap above band 3 is open at {open_points} of "
              f"{n_points} designs ({closing}, depending on the bridge radius) and "
-             f"holds {states_found} free-surface states in all.", ""]
+             f"holds {states_found} free-surface states in all.", ""] + knob_table()
     section = "\n".join(lines)
     if args.out or n != 41:
         with open(out_path, "w", encoding="utf-8") as fh:

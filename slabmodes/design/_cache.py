@@ -52,6 +52,10 @@ class DesignCache:
         self._memory[key] = rec
         return rec
 
+    def remember(self, ratios, record: dict) -> None:
+        """Hold a record computed elsewhere (another MPI rank, which wrote the file) in memory."""
+        self._memory[tuple(ratios)] = record
+
     def update(self, ratios, fields: dict) -> None:
         """Add ``fields`` to a record and write it (temporary file, then rename)."""
         rec = dict(self.load(ratios))

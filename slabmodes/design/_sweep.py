@@ -228,7 +228,7 @@ class Evaluator:
             shared = self.comm.allgather({tuple(r): self.cache.load(r) for r in mine})
             for part in shared:
                 for r, rec in part.items():
-                    self.cache._memory[r] = rec
+                    self.cache.remember(r, rec)
         self._computed.update(tuple(r) for r in todo)
 
     def _bands(self, chunk):
