@@ -195,6 +195,9 @@ def test_slab_json_reports_sector_and_sector_gap(capsys):
     assert all(m["sector"] in ("even", "odd") and isinstance(m["in_sector_gap"], bool) for m in modes)
     bic = [m for m in modes if m["binding"] == "bound_in_continuum"]
     assert len(bic) == 2 and all(m["sector"] == "even" and not m["in_gap"] for m in bic)
+    # Evidence from the even sector's semi-infinite chain: free and wall keep a state in that
+    # sector gap (137.860 and 138.704 kHz), fixed does not.
+    assert all(m["gap_terminations"] == ["free", "wall"] for m in bic)
     assert main(["slab", "--layers", "12", "--k", "1.0", "0.3", "--window", "130", "145", "--json"]) == 0
     modes = json.loads(capsys.readouterr().out)["modes"]
     assert all(m["sector"] is None and m["in_sector_gap"] is None for m in modes)

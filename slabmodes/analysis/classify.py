@@ -44,6 +44,7 @@ from numpy.typing import ArrayLike, NDArray
 from .._validate import finite_array, integer, real_number
 from ..errors import ParameterError
 from .cluster import separate_surfaces
+from .greens import surface_state_frequencies
 from .localization import Localization, localization_metrics
 from .projected import ProjectedBands, projected_bands, sector_projected_bands
 from .sectors import mirror_line, mode_parity, mode_sectors
@@ -130,7 +131,9 @@ class Classification:
         outside gaps or where undefined.
     persistence : dict or None
         ``{termination: {gap_index: surface-state frequencies (Hz)}}`` of a semi-infinite
-        crystal (Green's function poles), for the gaps that hold localized modes.
+        crystal (Green's function poles), for the gaps that hold localized modes; for bound
+        states in the continuum also ``{(sector, sector gap index): frequencies}`` of that
+        sector's chain.
     projected : ProjectedBands
     zak : ZakPhases
     thresholds : Thresholds
@@ -184,7 +187,9 @@ class Classification:
             # Terminations whose semi-infinite surface has a state in this mode's gap (evidence of
             # robustness), for localized in-gap modes when persistence was computed.
             persists = None
-            if self.persistence is not None and self.side[i] != "none" and g >= 0 and g in self.persistence.get("free", {}):
+            if self.sector_projected is not None and g < 0 and self.in_sector_gap[i]:
+                g = (self.sector[i], int(self.sector_projected[self.sector[i]].gap_index(self.frequencies_hz[i])))
+            if self.persistence is not None and self.side[i] != "none" and g in self.persistence.get("free", {}):
                 persists = [t for t, by_gap in self.persistence.items() if len(by_gap.get(g, ())) > 0]
             out.append({"class": str(self.mode_class[i]), "side": str(self.side[i]),
                         "decay_length_layers": float(xi) if np.isfinite(xi) else None,
@@ -300,6 +305,15 @@ def classify_modes(slab, k_pi_over_a: ArrayLike, frequencies_hz: ArrayLike, vect
         evidence = {t: {g: states[t][i] for i, g in enumerate(used)} for t in states}
         for i in np.flatnonzero(localized & in_gap):
             persists[i] = all(len(evidence[t][int(gap[i])]) > 0 for t in evidence)
+        # Bound states in the continuum: the same evidence in their own sector's gap, keyed
+        # (sector, sector gap index), from the sector's semi-infinite chain.
+        bic = [i for i in np.flatnonzero(localized & ~in_gap) if in_sector_gap[i]]
+        for s, g in sorted(set((sector[i], int(sector_pb[sector[i]].gap_index(f[i]))) for i in bic)):
+            sg = sector_pb[s].gaps[g]
+            bounded = [(sg.lower_hz, sg.upper_hz if np.isfinite(sg.upper_hz) else 2.0 * sg.lower_hz)]
+            for term in evidence:
+                evidence[term][(s, g)] = surface_state_frequencies(slab.model, k, term, side="top", gaps_hz=bounded,
+                                                                   sector=s)[0][2]
     topo = localized & in_gap & np.array([z == 1.0 for z in zak_of_mode], bool)
     if line is not None:
         # Outside the full gap but inside its own sector's gap (a bound state in the other
