@@ -163,6 +163,7 @@ def write_plane_plot(path, report, plane_name: str, *, overwrite: bool = True) -
     ax.plot(*np.vstack([section, section[:1]]).T, color="0.5", lw=1)
     lo, hi = report.window_khz
     scatter = None
+    labels = []
     for index, ring in enumerate(report.rings):
         if ring.plane != plane_name:
             continue
@@ -177,7 +178,8 @@ def write_plane_plot(path, report, plane_name: str, *, overwrite: bool = True) -
             scatter = ax.scatter(image[:, 0], image[:, 1], c=np.append(ring.frequency_khz, ring.frequency_khz[0])
                                  if close else ring.frequency_khz, s=4, cmap="viridis", vmin=lo, vmax=hi,
                                  zorder=2)
-        ax.annotate(str(index), uv.mean(axis=0), fontsize=8, ha="center")
+        labels.append((index, uv))
+    _label_rings(ax, labels)
     for name, k in FCC_POINTS_PI_OVER_A.items():
         if abs(k @ plane.normal) < 1e-9:
             u, v = plane.to_uv(k[None])[0]
@@ -188,13 +190,36 @@ def write_plane_plot(path, report, plane_name: str, *, overwrite: bool = True) -
     ax.set_aspect("equal")
     ax.set_xlabel("k · e1 (π/a), e1 = " + _vec(plane.e1))
     ax.set_ylabel("k · e2 (π/a), e2 = " + _vec(plane.e2))
-    ax.set_title(f"nodal rings in the {plane.name} mirror plane ({plane.equation}), {lo:g}-{hi:g} kHz")
+    # Two lines, so that the title never runs past the figure.
+    ax.set_title(f"nodal rings in the {plane.name} mirror plane ({plane.equation})\n{lo:g}-{hi:g} kHz, "
+                 "labels: ring index", fontsize=10)
     ax.set_xlim(-3.2, 3.2)
     ax.set_ylim(-3.2, 3.2)
+    fig.tight_layout()
     with atomic_path(path, overwrite=overwrite) as tmp:
         fig.savefig(tmp, dpi=110)
     plt.close(fig)
     return path
+
+
+def _label_rings(ax, labels, min_separation: float = 0.22) -> None:
+    """Ring indices at a point of each ring, moved along the ring until no two labels overlap.
+
+    Concentric rings share a centre, so the mean of the points (the old label position) put
+    their labels on top of each other; a point on the curve itself, the first one far enough
+    (``min_separation`` pi/a) from every label already placed, keeps them apart.
+    """
+    placed = []
+    for index, uv in labels:
+        order = np.argsort(-uv[:, 0] - 0.3 * uv[:, 1])  # start on the right-hand side of the ring
+        spot = uv[order[0]]
+        for i in order:
+            if all(np.linalg.norm(uv[i] - q) >= min_separation for q in placed):
+                spot = uv[i]
+                break
+        placed.append(spot)
+        ax.annotate(str(index), spot, textcoords="offset points", xytext=(2, 2), fontsize=7, ha="left",
+                    color="0.15", zorder=3)
 
 
 def _plane_symmetries(plane) -> list[np.ndarray]:
