@@ -227,3 +227,16 @@ def test_solver_imports_point_down():
     for node in graph:
         if node not in state and node != "slabmodes.solvers":
             visit(node, [node])
+
+
+@pytest.mark.parametrize("terms,k", [(("free", "free"), (1.9, 0.0)), (("wall", "fixed"), (0.3, 0.8)),
+                                     (("fixed", "fixed"), (0.0, 0.0))])
+def test_whole_spectrum_by_sectors_equals_dense(terms, k):
+    slab = Slab(45, *terms).finalized()
+    got = solve(slab, k, None)
+    ref = solve(slab, k, None, backend="dense")
+    assert "sectors" in got.info["method"] and len(got) == got.certified_count == slab.n_dof
+    np.testing.assert_allclose(got.frequencies_hz, ref.frequencies_hz, rtol=1e-10, atol=1e-3)
+    assert got.residuals.max() <= 1e-12
+    gram = (got.vectors.conj().T * slab.mass_diagonal) @ got.vectors
+    np.testing.assert_allclose(gram, np.eye(slab.n_dof), atol=1e-10)

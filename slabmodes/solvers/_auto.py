@@ -51,6 +51,10 @@ def auto_window(H, window_omega2, vectors: bool, *, solver: WindowSolver | None 
         ``stats["chosen_backend"]`` says which backend ran.
     """
     n = H.shape[0]
+    if window_omega2 is None and blocks is not None and n > DENSE_MAX_DOF:
+        # the whole spectrum of a layered matrix: its symmetry sectors, each dense
+        solver = solver if solver is not None else WindowSolver(**options)
+        return _tagged(solver.solve(H, None, vectors, blocks=blocks), "scipy")
     if window_omega2 is None or n <= DENSE_MAX_DOF:
         return _tagged(dense_window(H, window_omega2, vectors), "dense")
     edges_used = tuple(window_omega2)

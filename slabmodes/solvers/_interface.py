@@ -205,7 +205,7 @@ def solve(slab, k_pi_over_a: ArrayLike, window_khz=None, *, vectors: bool = True
     window_khz = check_window("window", window_khz)
     window_hz = None if window_khz is None else (window_khz[0] * KHZ, window_khz[1] * KHZ)
     choice("backend", backend, tuple(BACKENDS))
-    if backend in BLOCK_BACKENDS and "blocks" not in options and window_hz is not None:
+    if backend in BLOCK_BACKENDS and "blocks" not in options:
         options["blocks"] = from_layer_blocks(slab.layer_blocks(k[None, :]))
     norm_k = _norm_k(slab, options.get("blocks")) if vectors else None
     try:

@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 from ._inertia import BlockTridiagonal, window_counts
 from ._sectors import DECOUPLED_RTOL, decoupled_components
 
-__all__ = ["Sector", "sectors_of", "layered_window", "block_matmul", "FOLD_RTOL"]
+__all__ = ["Sector", "sectors_of", "layered_window", "layered_spectrum", "block_matmul", "FOLD_RTOL"]
 
 #: The reflection symmetry must hold to this relative size of the blocks (rounding of the gauge).
 FOLD_RTOL = 1e-13
@@ -493,3 +493,56 @@ def layered_window(blocks: BlockTridiagonal, lo: float, hi: float, count: int, v
     # to (DECOUPLED_RTOL, FOLD_RTOL of the largest entry), or recomputed from the blocks.
     hy = block_matmul(blocks, y) if hy is None else hy[:, order]
     return w, y, hy
+
+
+def layered_spectrum(blocks: BlockTridiagonal, vectors: bool, info: dict):
+    """The whole spectrum, sector by sector (dense LAPACK on each sector's small matrix).
+
+    Four sectors of N/2 x 3 components cost about 4 x (1/4)^3 = 1/16 of one dense solve of
+    the whole matrix; the count of each sector is its order, so the result is complete.
+
+    Returns
+    -------
+    omega2 : ndarray, shape=(n,)
+    y : ndarray, shape=(n, n) or None
+    h_times_y : ndarray, shape=(n, n) or None
+    """
+    import scipy.linalg as sl
+
+    secs = sectors_of(blocks)
+    n = blocks.n
+    ws, parts = [], []
+    for sec in secs:
+        A = _dense_of(sec)
+        if vectors:
+            w, v = sl.eigh(A, check_finite=False, driver="evd")
+            parts.append((v, A @ v))
+        else:
+            w = sl.eigh(A, eigvals_only=True, check_finite=False, driver="evd")
+        ws.append(w)
+    info["symmetry_sectors"] = [s.name for s in secs]
+    info["symmetry_sector_counts"] = [len(w) for w in ws]
+    w = np.concatenate(ws)
+    order = np.argsort(w, kind="stable")
+    if not vectors:
+        return w[order], None, None
+    y = np.zeros((n, n))
+    hy = np.zeros((n, n))
+    col = 0
+    for (v, av), sec in zip(parts, secs):
+        m = v.shape[1]
+        sec.scatter(v, y[:, col:col + m])
+        sec.scatter(av, hy[:, col:col + m])
+        col += m
+    return w[order], y[:, order], hy[:, order]
+
+
+def _dense_of(sec: Sector) -> NDArray:
+    """The sector matrix as a dense symmetric array (from its band storage)."""
+    n, kd = sec.n, sec.kd
+    A = np.zeros((n, n))
+    for d in range(min(kd, n - 1) + 1):
+        idx = np.arange(n - d)
+        A[idx + d, idx] = sec.ab[d, :n - d]
+        A[idx, idx + d] = sec.ab[d, :n - d]
+    return A

@@ -43,7 +43,7 @@ from . import _inertia
 from ._dense import dense_window
 from ._factorizations import FACTORIZATIONS, BandedShiftInvert, SplitShiftInvert, make_factorization
 from ._inverse import inverse_iteration_window
-from ._layered import layered_window
+from ._layered import layered_spectrum, layered_window
 from ._sectors import SectorSplit, decoupled_components
 from ._window import SingularShiftError, WindowResult, edge_tolerance, moved_shift, reconcile
 
@@ -469,6 +469,11 @@ class WindowSolver:
                 "shift_moves": 0, "arpack_calls": 0, "arpack_no_convergence": 0, "arpack_errors": 0,
                 "bisections": 0, "dense_slices": 0, "inertia_evaluations": 0,
                 "block_solves": 0, "block_restarts": 0, "block_no_convergence": 0}
+        if window_omega2 is None and self._use_layered(blocks):
+            # The whole spectrum of a layered matrix: dense LAPACK on each symmetry sector.
+            w, y, hy = layered_spectrum(blocks, vectors, info)
+            info["method"] = "symmetry sectors + dense LAPACK on each (whole spectrum)"
+            return WindowResult(w, y, len(w), hy, info)
         if window_omega2 is None:
             # The whole spectrum: nothing for a sparse method to gain.
             whole = dense_window(H, None, vectors)
