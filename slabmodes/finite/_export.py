@@ -15,7 +15,8 @@ import numpy as np
 
 from .._validate import integer, real_number
 from ..assembly.box import FACES
-from ..errors import ParameterError
+from ..errors import OutputError, ParameterError
+from ..io import ModeShape, pvtu, vtu
 
 __all__ = ["box_mode_shape", "write_mode"]
 
@@ -34,8 +35,6 @@ def box_mode_shape(modes, index: int = 0, *, amplitude_m: float | None = None, a
     allreduce_max, allreduce_sum : callable, optional
         Reductions over ranks (None: serial).
     """
-    from ..io import ModeShape
-
     if modes.vectors is None:
         raise ParameterError("the modes were solved without vectors; solve again with vectors=True to export a mode")
     index = integer("mode index", index, minimum=0)
@@ -83,8 +82,6 @@ def write_mode(path, modes, index: int = 0, *, comm=None, amplitude_m: float | N
     Path
         The file to open in ParaView.
     """
-    from ..io import pvtu, vtu
-
     path = Path(path)
     size = 1 if comm is None else comm.getSize()
     rank = 0 if comm is None else comm.getRank()
@@ -102,8 +99,6 @@ def write_mode(path, modes, index: int = 0, *, comm=None, amplitude_m: float | N
         return vtu.write(path, shape, overwrite=overwrite)
     pieces = pvtu.piece_paths(path, size)
     if rank == 0 and not overwrite and path.exists():
-        from ..errors import OutputError
-
         raise OutputError(f"output {str(path)!r} exists (pass overwrite=True to replace it)")
     vtu.write(pieces[rank], shape, overwrite=True)
     if size > 1:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import BackendUnavailableError
+from ..solvers._mpienv import local_mpi_defaults
 
 __all__ = ["petsc_modules", "distributed_matrix", "LocalRows"]
 
@@ -18,8 +19,6 @@ INSTALL_HINT = ("the distributed finite-sample solver needs petsc4py and slepc4p
 
 def petsc_modules():
     """``(PETSc, SLEPc)``, initialised; BackendUnavailableError when absent or built with complex scalars."""
-    from ..solvers._mpienv import local_mpi_defaults
-
     local_mpi_defaults()  # before MPI_Init: shared-memory transport when every rank is on this node
     try:
         import petsc4py

@@ -9,6 +9,7 @@ import numpy as np
 from .._validate import choice, window as check_window
 from ..assembly.box import Box, FinalizedBox
 from ..errors import ParameterError
+from ..solvers import solve_matrix
 from ..units import KHZ, hz_to_omega2, omega2_to_hz
 from ._result import FiniteModes
 from ._shares import energy_shares, fix_cluster_bases
@@ -79,8 +80,6 @@ def solve_box(box, window_khz, *, backend: str = "auto", vectors: bool = True, c
 
 
 def _serial(fbox, window_hz, vectors, backend, t0) -> FiniteModes:
-    from ..solvers import solve_matrix
-
     K = fbox.stiffness()
     t_assembly = time.perf_counter() - t0
     f, x, res, count, info = solve_matrix(K, fbox.mass_diagonal, window_hz, vectors=True, backend=backend)

@@ -11,6 +11,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ..assembly.box import FACES, Box
+from ..errors import SceneError
+from ..finite import DENSE_MAX_DOF, FINITE_BACKENDS, box_mode_shape, solve_box, write_mode
+from ..io._common import atomic_path, dumps
+
 __all__ = ["BoxSpec", "BOX_WRITERS", "box_modes"]
 
 
@@ -21,8 +26,6 @@ class BoxSpec:
         self.size, self.faces, self.k_y_pi_over_a = tuple(size), dict(faces), k_y_pi_over_a
 
     def box(self, model):
-        from ..assembly.box import Box
-
         return Box(self.size, faces=self.faces, model=model, k_y_pi_over_a=self.k_y_pi_over_a)
 
     def __repr__(self) -> str:
@@ -34,8 +37,6 @@ def box_modes(ctx):
     found = ctx.__dict__.get("_finite_modes")
     if found is not None:
         return found
-    from ..finite import FINITE_BACKENDS, DENSE_MAX_DOF, solve_box
-
     scene = ctx.scene
     box = scene.box.box(scene.model)
     backend = scene.backend if scene.backend in FINITE_BACKENDS else "auto"
@@ -53,9 +54,6 @@ def box_modes(ctx):
 
 
 def write_finite_table(ctx, options, folder: Path) -> list[Path]:
-    from ..assembly.box import FACES
-    from ..io._common import atomic_path, dumps
-
     modes = box_modes(ctx)
     box = modes.box
     data = {"kind": "slabmodes.finite", "size": list(box.size), "faces": dict(zip(FACES, box.faces)),
@@ -70,9 +68,6 @@ def write_finite_table(ctx, options, folder: Path) -> list[Path]:
 
 
 def write_finite_mode(ctx, options, folder: Path) -> list[Path]:
-    from ..errors import SceneError
-    from ..finite import box_mode_shape, write_mode
-
     modes = box_modes(ctx)
     if len(modes) == 0:
         raise SceneError(f"{ctx.scene.source}: outputs.finite_mode: the window holds no mode of the box")
