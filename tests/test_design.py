@@ -81,23 +81,27 @@ def test_sweep_points_equal_the_analysis_functions():
 
 @pytest.mark.parametrize("k", [K, (2.0, 0.0)])  # at X̄ the interlayer coupling is singular
 def test_sweep_point_equals_a_slab_solve(k):
-    from slabmodes.analysis import classify_modes
+    from slabmodes.analysis import classify_modes, localization_metrics, separate_surfaces
     from slabmodes.assembly import Slab
     from slabmodes.solvers import solve
 
     p = sweep([Axis("poisson_ratio", np.array([0.35]))], k).points[0]
     slab = Slab(60, model=model_of(p.params)).finalized()
     lo, hi = p.gap_hz
-    modes = solve(slab, k, (lo / 1e3, hi / 1e3), vectors=True)
-    c = classify_modes(slab, k, modes.frequencies_hz, modes.vectors, persistence=False)
-    top = c.side == "top"
+    modes = solve(slab, k, (lo / 1e3, hi / 1e3), vectors=True, backend="dense")  # 360 DOF
+    f, q, _ = separate_surfaces(slab, modes.frequencies_hz, modes.vectors)
+    loc = localization_metrics(slab, q)
+    top = loc.side == "top"
+    order = np.argsort(f[top])
     assert top.sum() == len(p.states) == 2
-    np.testing.assert_allclose(np.sort(c.frequencies_hz[top]), [s.frequency_hz for s in p.states], rtol=1e-10)
-    assert all(s.mode_class == "topological" for s in p.states) and set(c.mode_class[top]) == {"topological"}
+    np.testing.assert_allclose(f[top][order], [s.frequency_hz for s in p.states], rtol=1e-10)
     # Decay lengths: the same fit on the exact semi-infinite profile and on the slab mode.
-    np.testing.assert_allclose([s.decay_length_layers for s in p.states],
-                               np.sort(c.decay_length_layers[top])[np.argsort(np.argsort(c.frequencies_hz[top]))],
+    np.testing.assert_allclose([s.decay_length_layers for s in p.states], loc.decay_length_layers[top][order],
                                rtol=0.03)
+    assert all(s.mode_class == "topological" for s in p.states)
+    if k == K:  # the slab's own classification (its Zak phases at X̄ take seconds: not repeated there)
+        c = classify_modes(slab, k, modes.frequencies_hz, modes.vectors, persistence=False)
+        assert set(c.mode_class[c.side == "top"]) == {"topological"}
 
 
 # ----------------------------------------------------------------------------- cache and resume
@@ -225,7 +229,7 @@ def test_transitions_find_where_the_gap_closes():
     assert opens["between"][0] < opens["estimate"] < opens["between"][1]
     from slabmodes.design import locate_transitions
 
-    located = locate_transitions(s)
+    located = locate_transitions(s, xtol=1e-8)
     at = next(e["at"] for e in located if e["event"] == "gap opens")
     near = sweep([Axis("poisson_ratio", np.array([at * (1 - 1e-6), at * (1 + 1e-6)]))], K, outputs=("gap",),
                  gap_above_band=3)
