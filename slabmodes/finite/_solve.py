@@ -8,7 +8,7 @@ import numpy as np
 
 from .._validate import choice, window as check_window
 from ..assembly.box import Box, FinalizedBox
-from ..errors import ParameterError
+from ..errors import CertificationError, ParameterError
 from ..solvers import solve_matrix
 from ..units import KHZ, hz_to_omega2, omega2_to_hz
 from ._result import FiniteModes
@@ -84,7 +84,8 @@ def _serial(fbox, window_hz, vectors, backend, t0) -> FiniteModes:
     t_assembly = time.perf_counter() - t0
     f, x, res, count, info = solve_matrix(K, fbox.mass_diagonal, window_hz, vectors=True, backend=backend)
     if len(f) != count:
-        raise ParameterError(f"{backend} solve returned {len(f)} modes for a count of {count}")
+        raise CertificationError(f"{backend} solve returned {len(f)} modes for a certified count of {count}",
+                                 found=len(f), expected=count)
     y = x * np.sqrt(fbox.mass_diagonal)[:, None]
     regions = fbox.regions()
     y, cluster = fix_cluster_bases(hz_to_omega2(f), y, regions.get("top"))
