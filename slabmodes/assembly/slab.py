@@ -129,7 +129,16 @@ class Slab:
             raise ParameterError(f"model must be a GranularModel, got {self.model!r}")
 
     def finalized(self) -> "FinalizedSlab":
-        """Build the k-independent data once; the description is left unchanged."""
+        """Build the k-independent data once; the description is left unchanged.
+
+        Raises
+        ------
+        ParameterError
+            The slab would not fit in memory (estimated before allocating, :mod:`slabmodes._memory`).
+        """
+        from .._memory import check_layers_fit
+
+        check_layers_fit(self.layers)
         return FinalizedSlab(self)
 
 

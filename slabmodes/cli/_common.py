@@ -11,7 +11,8 @@ import numpy as np
 
 from ..errors import MPIRankError, SlabmodesError
 
-__all__ = ["OneLineParser", "report_errors", "interrupted", "EXIT_INTERRUPTED", "check_destination", "check_destinations", "wavevector", "K_MAX_PI_OVER_A", "finite_float", "positive_int", "add_model_arguments",
+__all__ = ["OneLineParser", "report_errors", "interrupted", "EXIT_INTERRUPTED", "check_destination", "check_destinations", "wavevector", "K_MAX_PI_OVER_A", "MAX_WINDOW_MODES", "check_window", "window_mode_count",
+           "check_surface_layers", "finite_float", "positive_int", "add_model_arguments",
            "model_from_args", "print_json", "fail"]
 
 
@@ -49,6 +50,10 @@ def report_errors(run, args) -> int:
         return fail(str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
     except OSError as exc:
         return fail(f"{exc.strerror or exc}: {exc.filename}" if exc.filename else str(exc))
+    except MemoryError as exc:  # the estimates refuse known sizes first; this is the backstop
+        return fail(f"out of memory: {str(exc).splitlines()[0] if str(exc) else 'the problem is too large'}")
+    except OverflowError as exc:
+        return fail(f"a number overflowed: {exc}")
     except KeyboardInterrupt:
         return interrupted()
 
@@ -127,6 +132,63 @@ def wavevector(text: str) -> float:
         raise argparse.ArgumentTypeError(f"wavevector component {text!r} pi/a is beyond +-{K_MAX_PI_OVER_A:g}: the "
                                          "Bloch phase would lose its digits; reduce it into the zone (period 2 or 4)")
     return k
+
+
+#: Most modes one window may hold at one k∥.  The full spectrum of a 1,667-layer slab (10,000 modes)
+#: takes minutes on two cores and ~2 GB; more is refused with the count, so narrow the window.
+MAX_WINDOW_MODES = 10_000
+
+#: Windows holding more modes than this are announced on stderr before the solve starts.
+ANNOUNCE_WINDOW_MODES = 1_000
+
+#: k-points sampled by the up-front count of a path (the solve itself certifies every one).
+_COUNT_SAMPLES = 9
+
+
+def window_mode_count(fslab, k_points, window_khz) -> tuple[int, int]:
+    """``(most modes in the window at one k∥, its index)`` by Sylvester inertia, before any solve.
+
+    ``window_khz`` None means every mode (6N).  A path is sampled at a few k∥.
+    """
+    from ..solvers._inertia import counts_below, from_layer_blocks
+    from ..units import KHZ, hz_to_omega2
+
+    k = np.atleast_2d(np.asarray(k_points, dtype=float))
+    if window_khz is None:
+        return 6 * fslab.n_layers, 0
+    picks = np.unique(np.linspace(0, len(k) - 1, min(len(k), _COUNT_SAMPLES)).round().astype(int))
+    shifts = hz_to_omega2(np.asarray(window_khz, dtype=float) * KHZ)
+    counts = [int(np.diff(counts_below(from_layer_blocks(fslab.layer_blocks(k[i][None])), shifts)[0][0])[0])
+              for i in picks]
+    j = int(np.argmax(counts))
+    return counts[j], int(picks[j])
+
+
+def check_window(fslab, k_points, window_khz, *, announce: bool = True) -> int:
+    """Refuse, before solving, a window above :data:`MAX_WINDOW_MODES` modes; announce a large one."""
+    from ..errors import ParameterError
+
+    n, i = window_mode_count(fslab, k_points, window_khz)
+    k = np.atleast_2d(np.asarray(k_points, dtype=float))[i]
+    where = "every mode" if window_khz is None else f"the window ({window_khz[0]:g}, {window_khz[1]:g}] kHz"
+    if n > MAX_WINDOW_MODES:
+        raise ParameterError(f"{where} holds {n} modes at k∥ = ({k[0]:g}, {k[1]:g}) pi/a (inertia count), above the "
+                             f"limit of {MAX_WINDOW_MODES} per k∥: narrow --window")
+    if announce and n > ANNOUNCE_WINDOW_MODES:
+        sys.stderr.write(f"{where} holds up to {n} modes per k∥ (inertia count)\n")
+    return n
+
+
+def check_surface_layers(surface_layers: int | None, layers: int) -> int:
+    """``--surface-layers`` (default 4): a value the user gave must leave the top and bottom regions apart."""
+    from ..errors import ParameterError
+
+    if surface_layers is None:
+        return 4
+    if 2 * surface_layers > layers:
+        raise ParameterError(f"--surface-layers {surface_layers} is more than half of the {layers}-layer slab: the top "
+                             f"and bottom surface regions would overlap (at most {max(layers // 2, 1)})")
+    return surface_layers
 
 
 def positive_float(text: str) -> float:

@@ -9,7 +9,8 @@ import json
 import sys
 from pathlib import Path
 
-from ._common import _jsonable, add_model_arguments, check_destination, finite_float, model_from_args, positive_int
+from ._common import (_jsonable, add_model_arguments, check_destination, check_surface_layers, check_window, finite_float,
+                      model_from_args, positive_int)
 
 COMMAND = "path"
 HELP = "modes of an N-layer slab in a window (kHz) along a surface k-path; JSON or NPZ with surface weights"
@@ -29,7 +30,7 @@ def add_arguments(parser):
     parser.add_argument("--window", nargs=2, type=finite_float, required=True, metavar=("FMIN", "FMAX"),
                         help="frequency window in kHz, (FMIN, FMAX]")
     parser.add_argument("--backend", choices=tuple(BACKENDS), default="auto", help="eigensolver (default auto)")
-    parser.add_argument("--surface-layers", type=positive_int, default=4, metavar="S",
+    parser.add_argument("--surface-layers", type=positive_int, default=None, metavar="S",
                         help="layers counted as surface on each side (default 4)")
     parser.add_argument("--no-weights", action="store_true",
                         help="frequencies only (no eigenvectors: no surface weights, no residuals)")
@@ -101,8 +102,11 @@ def run(args) -> int:
         check_destination(output, overwrite=args.overwrite)
     comm = world_communicator("auto")
     rank = comm.Get_rank() if comm is not None else 0
+    surface_layers = check_surface_layers(args.surface_layers, args.layers)
     slab = Slab(args.layers, top=args.top, bottom=args.bottom, model=model_from_args(args)).finalized()
     kpath = surface_path(args.path, n_points=args.points)
+    if rank == 0:
+        check_window(slab, kpath.k_pi_over_a, tuple(args.window), announce=not args.quiet)
 
     on_result = None
     if args.stream:
@@ -113,7 +117,7 @@ def run(args) -> int:
 
     progress = not args.quiet and sys.stderr.isatty()
     bands = solve_path(slab, kpath, tuple(args.window), weights=not args.no_weights,
-                       surface_layers=args.surface_layers, backend=args.backend, progress=progress,
+                       surface_layers=surface_layers, backend=args.backend, progress=progress,
                        on_result=on_result, comm=comm)
     if rank != 0:
         return 0

@@ -11,7 +11,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ._common import add_model_arguments, check_destinations, finite_float, model_from_args, positive_int, print_json
+from ._common import (add_model_arguments, check_destinations, check_surface_layers, check_window, finite_float,
+                      model_from_args, positive_int, print_json)
 
 COMMAND = "plot"
 HELP = "plot a saved result file (RESULT .npz/.h5), the bulk bands (--bulk) or a fresh slab solve (--layers N) to PNG/PDF"
@@ -41,7 +42,7 @@ def add_arguments(parser):
     g.add_argument("--path", default="Γ̄-X̄", help="surface path, e.g. 'G-X' or 'G-X-M-G' (default Γ̄-X̄)")
     g.add_argument("--points", type=positive_int, default=101, metavar="NK", help="k-points on the path (default 101)")
     g.add_argument("--window", nargs=2, type=finite_float, metavar=("FMIN", "FMAX"), help="window in kHz (default all)")
-    g.add_argument("--surface-layers", type=positive_int, default=4, metavar="S", help="surface layers (default 4)")
+    g.add_argument("--surface-layers", type=positive_int, default=None, metavar="S", help="surface layers (default 4)")
     g.add_argument("--backend", choices=tuple(BACKENDS), default="dense", help="eigensolver (default dense)")
     g.add_argument("--save", metavar="RESULT", help="save the solved bands (.npz/.h5)")
     add_model_arguments(parser)
@@ -93,11 +94,14 @@ def run(args) -> int:
         check_destinations(outputs + ([Path(args.save)] if args.save else []), overwrite=args.overwrite)
         if args.save:
             _format(args.save)
+        surface_layers = check_surface_layers(args.surface_layers, args.layers)
         slab = Slab(args.layers, top=args.top, bottom=args.bottom, model=model_from_args(args)).finalized()
         path = surface_path(args.path, n_points=max(args.points, 2))
+        check_window(slab, path.k_pi_over_a, None if args.window is None else tuple(args.window),
+                     announce=not args.quiet)
         # Surface weights are the only eigenvector quantity drawn: without them, no vectors.
         bands = solve_path(slab, path, args.window, weights=args.colour_by != "none",
-                           surface_layers=args.surface_layers, backend=args.backend, progress=not args.quiet)
+                           surface_layers=surface_layers, backend=args.backend, progress=not args.quiet)
         solved = True
         if args.save:
             written.append(save_result(args.save, bands, overwrite=args.overwrite))

@@ -1,7 +1,8 @@
 """``slabmodes slab``: all modes of an N-layer slab at one k∥ inside a window."""
 from __future__ import annotations
 
-from ._common import wavevector, add_model_arguments, finite_float, model_from_args, positive_int, print_json
+from ._common import (add_model_arguments, check_surface_layers, check_window, finite_float, model_from_args, positive_int,
+                      print_json, wavevector)
 
 COMMAND = "slab"
 HELP = "modes of an N-layer (001) slab at one k∥ (pi/a) inside a frequency window (kHz)"
@@ -18,7 +19,7 @@ def add_arguments(parser):
     parser.add_argument("--bottom", choices=TERMINATIONS, default="free", help="bottom termination (default free)")
     parser.add_argument("--window", nargs=2, type=finite_float, metavar=("FMIN", "FMAX"),
                         help="frequency window in kHz (default: all modes)")
-    parser.add_argument("--surface-layers", type=positive_int, default=4, metavar="S",
+    parser.add_argument("--surface-layers", type=positive_int, default=None, metavar="S",
                         help="layers counted as surface on each side (default 4)")
     parser.add_argument("--backend", choices=tuple(BACKENDS), default="auto",
                         help="eigensolver: slepc, scipy, dense or auto (default auto: dense when small, else scipy)")
@@ -33,12 +34,14 @@ def run(args) -> int:
 
     if args.window is not None and not args.window[0] < args.window[1]:
         raise ValueError(f"--window needs FMIN < FMAX, got FMIN={args.window[0]:g}, FMAX={args.window[1]:g}")
+    surface_layers = check_surface_layers(args.surface_layers, args.layers)
     slab = Slab(args.layers, top=args.top, bottom=args.bottom, model=model_from_args(args)).finalized()
+    check_window(slab, [args.k], args.window, announce=not args.json)
     modes = solve(slab, args.k, args.window, vectors=True, backend=args.backend)
     # Surface metrics after rotating degenerate top/bottom pairs apart (analysis.cluster), with the
     # class, side, decay length, in-gap flag and Zak phase of each mode (analysis.classify).
     evidence = classify_modes(slab, args.k, modes.frequencies_hz, modes.vectors,
-                              thresholds=Thresholds(surface_layers=args.surface_layers)).records()
+                              thresholds=Thresholds(surface_layers=surface_layers)).records()
     rows = [{"frequency_khz": f, **e, "residual": r}
             for f, e, r in zip(modes.frequencies_khz, evidence, modes.residuals)]
     if args.json:

@@ -8,6 +8,10 @@ HELP = ("thinnest slab whose surface state near a frequency (kHz) at k∥ (pi/a)
         "of the semi-infinite crystal")
 
 
+#: A surface state farther than this from --frequency is named as such in the answer (kHz).
+FAR_KHZ = 1.0
+
+
 def add_arguments(parser):
     from ..assembly import TERMINATIONS
 
@@ -32,8 +36,11 @@ def run(args) -> int:
 
     choice = choose_thickness(model_from_args(args), args.k, args.frequency * 1e3, args.rtol, top=args.top,
                               bottom=args.bottom, calibration_layers=tuple(args.calibration), check=args.check)
+    distance_khz = abs(choice.reference_hz / 1e3 - args.frequency)
+    far = distance_khz > FAR_KHZ
     if args.json:
-        print_json({"layers": choice.layers, "predicted_layers": choice.predicted_layers,
+        print_json({"frequency_asked_khz": args.frequency, "distance_khz": distance_khz,
+                    "layers": choice.layers, "predicted_layers": choice.predicted_layers,
                     "target_rtol": choice.target_rtol, "reference_khz": choice.reference_hz / 1e3,
                     "decay_length_layers": choice.decay_length_layers, "prefactor": choice.prefactor,
                     "calibration_layers": list(choice.calibration_layers),
@@ -42,6 +49,9 @@ def run(args) -> int:
                     "gap_khz": [g / 1e3 for g in choice.gap_hz], "k_pi_over_a": choice.k_pi_over_a,
                     "top": choice.top, "bottom": choice.bottom})
         return 0
+    if far:
+        print(f"note: no surface state near {args.frequency:g} kHz; the nearest is {choice.reference_hz / 1e3:.6f} kHz, "
+              f"{distance_khz:.3f} kHz away: the answer is about that state")
     print(f"surface state {choice.reference_hz / 1e3:.9f} kHz (semi-infinite, gap "
           f"{choice.gap_hz[0] / 1e3:.4f}-{choice.gap_hz[1] / 1e3:.4f} kHz) at k = ({args.k[0]:g}, {args.k[1]:g}) pi/a, "
           f"top {choice.top}, bottom {choice.bottom}")
