@@ -36,7 +36,8 @@ class FiniteModes:
     vectors : ndarray, shape=(6 (end_bead - first_bead), m) or None
         Displacements and rotations of the beads ``[first_bead, end_bead)`` (this rank's rows;
         all beads in a serial run), M-orthonormal over the whole box; complex for a y-periodic
-        box at k_y != 0, else real.
+        box at k_y != 0 (Bloch amplitudes: the bead at height y moves as ``q exp(i pi k_y y / a)``),
+        else real.
     first_bead, end_bead : int
     info : dict
         Ranks, method, timings, peak memory.
