@@ -47,7 +47,9 @@ ORTHOGONALITY_RTOL = 1e-12
 #: Largest sector order handed to LAPACK when the kernels fail (beyond it the engine declines).
 LAPACK_MAX_ORDER = 4000
 #: Below this order the sectors are solved one after the other (thread hand-off costs more).
-PARALLEL_MIN_DOF = 600
+PARALLEL_MIN_DOF = 20000
+#: Largest multiplier of the unpivoted LDL^T whose negative-pivot count is taken as it is.
+COUNT_GROWTH_MAX = 1e6
 
 
 @dataclass(frozen=True)
@@ -325,6 +327,27 @@ def _norm1(ab: NDArray, kd: int) -> float:
     return float(col.max())
 
 
+def _sector_counts(K, sec: Sector, lo: float, hi: float):
+    """Eigenvalues of the sector below ``lo`` and ``hi``, or None when an edge sits on one of them.
+
+    The compiled unpivoted LDL^T count is used when its multipliers stay small (then it is a
+    congruence computed stably enough for Sylvester's law); otherwise block cyclic reduction
+    with diagonalised pivot blocks.  Either way the caller checks that the sector counts add up
+    to the certified count of the whole matrix.
+    """
+    work = np.empty_like(sec.ab)
+    out = []
+    for edge in (lo, hi):
+        neg, smallest, growth = K.count_below(sec.ab, sec.kd, edge, work)
+        if growth > COUNT_GROWTH_MAX or smallest <= 1e-13 * max(abs(edge), float(sec.blocks.scale[0])):
+            (c,), used = window_counts(sec.blocks, np.array([[edge]]))
+            if used[0, 0] != edge:
+                return None
+            neg = int(c[0])
+        out.append(int(neg))
+    return tuple(out)
+
+
 def _sector_window(K, sec: Sector, lo: float, hi: float, c_lo: int, c_hi: int, vectors: bool, stats: dict):
     """Every pair of one sector in (lo, hi] (certified counts ``c_lo``, ``c_hi`` below the edges).
 
@@ -446,14 +469,10 @@ def layered_window(blocks: BlockTridiagonal, lo: float, hi: float, count: int, v
     stats = {"rqi_sectors": 0, "lapack_sectors": 0, "calls": np.zeros(4, np.int64)}
     # Certified counts of every sector first (block LDL^T by cyclic reduction): they must add up to
     # the whole matrix's count before any pair is computed (and size every allocation).
-    edges = np.array([lo, hi])
-    counts = []
-    for sec in secs:
-        (c,), used = window_counts(sec.blocks, edges[None, :])
-        if np.any(used != edges):
-            info["sector_count_mismatch"] = "a window edge sits on a sector eigenvalue"
-            return None
-        counts.append((int(c[0]), int(c[1])))
+    counts = [_sector_counts(K, sec, lo, hi) for sec in secs]
+    if any(c is None for c in counts):
+        info["sector_count_mismatch"] = "a window edge sits on a sector eigenvalue"
+        return None
     if sum(b - a for a, b in counts) != count:
         info["sector_count_mismatch"] = (sum(b - a for a, b in counts), count)
         return None
