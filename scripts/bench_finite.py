@@ -11,7 +11,7 @@ and factor entries (INFOG(29)), the quantities the projection to 1e8 DOF extrapo
 
 Usage::
 
-    python scripts/bench_finite.py                       # sizes 16 24 32 40, P = 1 2, writes BENCHMARKS.md
+    python scripts/bench_finite.py                       # sizes 16 24 32, P = 1 2, writes BENCHMARKS.md
     python scripts/bench_finite.py --sizes 16 24 --no-write
     python scripts/bench_finite.py --worker ...          # (internal: one case under mpiexec)
 """
@@ -36,11 +36,68 @@ MODE_DENSITY_PER_KHZ_DOF = 0.0123
 CENTRE_KHZ = 141.0
 
 
+def estimate_worker(args) -> int:
+    """Assemble and start one MUMPS factorization with verbose output; the parent stops it after the analysis."""
+    import numpy as np
+
+    from slabmodes.assembly.box import Box
+    from slabmodes.finite._eigs import _factor_ksp
+    from slabmodes.finite._petsc import distributed_matrix, petsc_modules
+
+    PETSc, _ = petsc_modules()
+    box = Box((args.n, args.n_y or args.n, args.nz), faces={"top": "free", "bottom": "fixed"}).finalized()
+    print(f"ESTIMATE_DOF {box.n_dof}", flush=True)
+    local = distributed_matrix(box, PETSc.COMM_WORLD)
+    local.A.shift(-(2 * np.pi * CENTRE_KHZ * 1e3) ** 2)
+    PETSc.Options().setValue("-bench_finite_estimate_mat_mumps_icntl_4", 2)
+    ksp = _factor_ksp(PETSc, PETSc.COMM_WORLD, "bench_finite_estimate_")
+    ksp.setOperators(local.A)
+    ksp.setUp()  # the parent reads the analysis report and stops the process before this returns
+    return 0
+
+
+#: What the MUMPS analysis report says, by line pattern.
+_ESTIMATES = {"factor_entries": r"entries in factors \(estim\.\)\s*=\s*(\d+)",
+              "factor_flops": r"RINFOG\(1\) Operations during elimination \(estim\)\s*=\s*([0-9.D+E-]+)",
+              "in_core_mb": r"IC factorization\s*\(INFOG\(17\)\):\s*(\d+)",
+              "out_of_core_mb": r"OOC factorization\s*\(INFOG\(27\)\):\s*(\d+)"}
+
+
+def run_estimate(n, n_y, nz) -> dict:
+    """MUMPS's own estimates of one factorization (analysis only: seconds even where factoring takes hours)."""
+    import re
+
+    cmd = [sys.executable, __file__, "--worker", "--estimate", "--n", str(n), "--n-y", str(n_y), "--nz", str(nz)]
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    out = {"n": n, "n_y": n_y, "nz": nz}
+    try:
+        for line in proc.stdout:
+            if line.startswith("ESTIMATE_DOF"):
+                out["n_dof"] = int(line.split()[1])
+            for key, pattern in _ESTIMATES.items():
+                m = re.search(pattern, line)
+                if m:
+                    out[key] = float(m.group(1).replace("D", "E"))
+            if "Elapsed time in analysis driver" in line:
+                break
+    finally:
+        proc.kill()  # our own child, by its handle: the factorization itself is not wanted
+        proc.wait()
+    out["analysis_seconds"] = time.perf_counter() - t0
+    missing = [k for k in ("n_dof", *_ESTIMATES) if k not in out]
+    if missing:
+        raise RuntimeError(f"estimate {n}x{n_y}x{nz}: MUMPS report lacks {missing}")
+    return out
+
+
 def worker(args) -> int:
     import numpy as np
 
     from slabmodes.assembly.box import Box
     from slabmodes.finite import solve_box
+    from slabmodes.finite._eigs import _factor_ksp
     from slabmodes.finite._petsc import distributed_matrix, petsc_modules
 
     PETSc, _ = petsc_modules()
@@ -63,11 +120,8 @@ def worker(args) -> int:
         local = distributed_matrix(box.finalized(), comm)
         shifted = local.A.duplicate(copy=True)
         shifted.shift(-(2 * np.pi * CENTRE_KHZ * 1e3) ** 2)
-        ksp = PETSc.KSP().create(comm=comm)
-        ksp.setType("preonly")
+        ksp = _factor_ksp(PETSc, comm, "bench_finite_stats_")  # the solver's own MUMPS controls (PORD)
         pc = ksp.getPC()
-        pc.setType("cholesky")
-        pc.setFactorSolverType("mumps")
         ksp.setOperators(shifted)
         t1 = time.perf_counter()
         ksp.setUp()
@@ -85,7 +139,11 @@ def worker(args) -> int:
 
 def run_case(n, nz, ranks, modes, factor_stats, bind) -> dict:
     env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
-               OMPI_MCA_rmaps_base_oversubscribe="1", OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
+               OMPI_MCA_rmaps_base_oversubscribe="1", OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1",
+               # A waiting rank yields its core instead of busy-polling: on a loaded (oversubscribed)
+               # machine the polling rank steals the CPU the computing one needs (2 ranks, 16x16x12:
+               # one factorization 4.5 s polling against 1.6 s yielding, measured back to back).
+               OMPI_MCA_mpi_yield_when_idle="1")
     cmd = [shutil.which("mpiexec") or "mpiexec", "-n", str(ranks), "--oversubscribe", "--bind-to", bind,
            sys.executable, __file__, "--worker", "--n", str(n), "--nz", str(nz), "--modes", str(modes)]
     if factor_stats:
@@ -156,6 +214,21 @@ def section(results, args, started, total) -> str:
         lines.append("Measured growth with DOF at fixed thickness (log-log slope, P = 1): "
                      + ", ".join(f"{k} ~ DOF^{v:.2f}" for k, v in fits.items()) + ".")
         lines.append("")
+    if args.estimates:
+        lines += ["Larger boxes, MUMPS analysis only (its own estimates of one factorization of H - sigma I, "
+                  "PORD ordering, 1 rank; seconds to obtain, where the factorization itself would take the time "
+                  "in the last column at the rate measured above):", "",
+                  "| box (planes) | DOF | factor entries (M) | factor Tflop | in-core memory (GB) | out-of-core (GB) "
+                  "| fits this machine in core | factorization time at 1.3 Gflop/s |",
+                  "| --- | ---: | ---: | ---: | ---: | ---: | --- | ---: |"]
+        ram_gb = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2**30
+        for e in args.estimates:
+            fits = "yes" if e["in_core_mb"] / 1024 < 0.9 * ram_gb else "no"
+            lines.append(f"| {e['n']} x {e['n_y']} x {e['nz']} | {e['n_dof']} | {e['factor_entries'] / 1e6:.0f} | "
+                         f"{e['factor_flops'] / 1e12:.2f} | {e['in_core_mb'] / 1024:.1f} | "
+                         f"{e['out_of_core_mb'] / 1024:.1f} | {fits} ({ram_gb:.1f} GB RAM) | "
+                         f"{e['factor_flops'] / 1.3e9 / 60:.0f} min |")
+        lines.append("")
     lines.append("The plan past this machine (cluster recipe, projection to 1e8 DOF, direct against "
                  "iterative) is `docs/finite.md`.")
     return "\n".join(lines) + "\n"
@@ -177,7 +250,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     p.add_argument("--n", type=int, help=argparse.SUPPRESS)
-    p.add_argument("--sizes", type=int, nargs="+", default=[16, 24, 32, 40], help="lateral sizes n (planes)")
+    p.add_argument("--sizes", type=int, nargs="*", default=[16, 24, 32], help="lateral sizes n (planes)")
     p.add_argument("--nz", type=int, default=12, help="planes along z (default 12)")
     p.add_argument("--ranks", type=int, nargs="+", default=[1, 2], help="rank counts (default 1 2)")
     p.add_argument("--modes", type=int, default=20, help="modes per window (default 20)")
@@ -185,9 +258,15 @@ def main(argv=None) -> int:
     p.add_argument("--no-factor-stats", dest="factor_stats", action="store_false")
     p.add_argument("--bind-to", default="none", help="mpiexec --bind-to (default none: a shared machine)")
     p.add_argument("--no-write", action="store_true", help="print the section instead of writing BENCHMARKS.md")
+    p.add_argument("--estimate", action="store_true", help=argparse.SUPPRESS)
+    p.add_argument("--n-y", type=int, default=None, help=argparse.SUPPRESS)
+    p.add_argument("--estimate-boxes", nargs="*", default=["64x64x12", "128x128x12", "64x64x64"], metavar="NXxNYxNZ",
+                   help="boxes whose MUMPS analysis estimates are reported (default 64x64x12 128x128x12 64x64x64)")
     raw = list(sys.argv[1:] if argv is None else argv)
     args = p.parse_args(raw)
     if args.worker:
+        if args.estimate:
+            return estimate_worker(args)
         args.factor_stats = bool(args.factor_stats)
         return worker(args)
     args.argv = raw
@@ -204,6 +283,13 @@ def main(argv=None) -> int:
                   f"RSS {r['peak_rss_mb_per_rank']} MB" + (f", factor {r['factor_seconds']:.2f} s "
                                                           f"{r['factor_flops'] / 1e9:.1f} Gflop" if stats else ""),
                   flush=True)
+    args.estimates = []
+    for spec in args.estimate_boxes:
+        n, n_y, nz = (int(x) for x in spec.lower().split("x"))
+        e = run_estimate(n, n_y, nz)
+        args.estimates.append(e)
+        print(f"estimate {spec}: {e['n_dof']} DOF, {e['factor_flops'] / 1e12:.2f} Tflop, "
+              f"{e['in_core_mb'] / 1024:.1f} GB in core", flush=True)
     text = section(results, args, started, time.perf_counter() - t0)
     if args.no_write:
         print(text)
