@@ -240,3 +240,17 @@ def test_whole_spectrum_by_sectors_equals_dense(terms, k):
     assert got.residuals.max() <= 1e-12
     gram = (got.vectors.conj().T * slab.mass_diagonal) @ got.vectors
     np.testing.assert_allclose(gram, np.eye(slab.n_dof), atol=1e-10)
+
+
+@pytest.mark.parametrize("backend", ["dense", "scipy", "auto", "slepc"])
+def test_degenerate_cluster_on_a_window_edge_is_whole_in_every_backend(backend):
+    """A 108-fold flat band at k∥ = (0, 2) whose frequency is the window edge: in whole at the upper
+    edge, out whole at the lower one, the same for every backend (the edge rule of _window)."""
+    slab = Slab(110, "free", "wall").finalized()
+    edge = 97.71127875477268
+    below = solve(slab, [0.0, 2.0], (0.0, edge), backend=backend, vectors=False)
+    above = solve(slab, [0.0, 2.0], (edge, 120.0), backend=backend, vectors=False)
+    everything = solve(slab, [0.0, 2.0], (0.0, 120.0), backend="dense", vectors=False)
+    assert len(below) == below.certified_count == 114
+    assert len(below) + len(above) == len(everything) and len(above) == above.certified_count
+    assert np.all(above.frequencies_khz > edge * (1 + 1e-12))

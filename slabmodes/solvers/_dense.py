@@ -5,7 +5,7 @@ import numpy as np
 import scipy.linalg as sl
 import scipy.sparse as sp
 
-from ._window import WindowResult
+from ._window import WindowResult, edge_tolerance
 
 __all__ = ["dense_window"]
 
@@ -18,7 +18,8 @@ def dense_window(H, window_omega2, vectors: bool):
     H : sparse or ndarray, shape=(n, n), float64
         Mass-scaled real-gauge Bloch matrix.
     window_omega2 : (float, float) or None
-        Half-open interval of eigenvalues; None for all.
+        Half-open interval ``(lo, hi]`` of eigenvalues; None for all.  Eigenvalues within
+        :func:`~._window.edge_tolerance` of an edge are taken as on it (in at ``hi``, out at ``lo``).
     vectors : bool
         Compute eigenvectors (otherwise eigenvalues only, much cheaper).
 
@@ -28,7 +29,14 @@ def dense_window(H, window_omega2, vectors: bool):
         ``certified_count`` is LAPACK's own count of the eigenvalues in the window.
     """
     A = H.toarray() if sp.issparse(H) else np.asarray(H)
-    kwargs = {} if window_omega2 is None else {"subset_by_value": tuple(window_omega2)}
+    kwargs = {}
+    if window_omega2 is not None:
+        # The edge rule of every backend: an eigenvalue within edge_tolerance of an edge (a
+        # degenerate cluster sitting on it, to rounding) counts as on the edge, so it is inside
+        # at the upper edge and outside at the lower one, whole.
+        lo, hi = map(float, window_omega2)
+        tol = edge_tolerance(lo, hi)
+        kwargs["subset_by_value"] = (lo + tol, hi + tol)
     if vectors:
         w, v = sl.eigh(A, check_finite=False, **kwargs)
     else:
