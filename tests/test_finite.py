@@ -306,3 +306,15 @@ def solve_box_dense(box, window):
     from slabmodes.finite import solve_box
 
     return solve_box(box, window, backend="dense")
+
+
+def test_empty_window_and_rigid_modes_inside_a_window():
+    from slabmodes.finite import solve_box
+
+    box = Box((5, 4, 4))
+    for backend in ("dense",) + (("slepc",) if _slepc_available() else ()):
+        empty = solve_box(box, (1000.0, 1001.0), backend=backend)
+        assert len(empty) == empty.certified_count == 0 and set(empty.shares) >= {"top", "bulk"}
+        # f_min below 0: the six rigid modes (omega^2 ~ +-1e-16 ||H||) are inside.
+        rigid = solve_box(box, (-1.0, 30.0), backend=backend)
+        assert np.sum(np.abs(rigid.frequencies_khz) < 1e-3) == 6

@@ -38,7 +38,8 @@ def clusters(omega2: NDArray, rtol: float = CLUSTER_RTOL) -> NDArray[np.int64]:
 def bead_energy(local_vectors: NDArray) -> NDArray[np.float64]:
     """Kinetic energy per local bead (unnormalised), shape=(n_local_beads, m)."""
     y = np.asarray(local_vectors)
-    return np.einsum("bcm,bcm->bm", y.reshape(-1, 6, y.shape[1]), np.conj(y.reshape(-1, 6, y.shape[1]))).real
+    y = y.reshape(y.shape[0] // 6, 6, y.shape[1])
+    return np.einsum("bcm,bcm->bm", y, np.conj(y)).real
 
 
 def fix_cluster_bases(omega2: NDArray, local_vectors: NDArray, top_mask: NDArray, allreduce=None):

@@ -42,6 +42,9 @@ def solve_box(box, window_khz, *, backend: str = "auto", vectors: bool = True, c
     ----------
     box : Box or FinalizedBox
     window_khz : (float, float)
+        ``(f_min, f_max]`` in kHz.  An edge on an eigenvalue is decided by rounding: a box with no
+        wall or fixed face has six rigid modes at 0, so give ``f_min`` slightly below 0 to include
+        them and slightly above to exclude them (``f_min = 0`` counts an arbitrary subset).
     backend : {"auto", "dense", "scipy", "slepc"}
         ``dense``: LAPACK on the whole matrix (the reference; exact count).  ``scipy``: the
         project's serial sparse solver (:func:`slabmodes.solvers.solve_matrix`).  ``slepc``: the
