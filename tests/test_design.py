@@ -79,6 +79,30 @@ def test_sweep_points_equal_the_analysis_functions():
     assert [x.frequency_hz for x in paper.states if x.termination == "fixed"] == []  # no bound state (README)
 
 
+def test_random_stiffness_sets_equal_the_analysis_functions(rng):
+    """The batched kernels are linear in the four stiffnesses: any set, given directly, at any k∥."""
+    from slabmodes.design import PointResult  # noqa: F401 - the type the evaluator returns
+
+    base = np.array(model_of({}).stiffness.as_tuple())
+    for _ in range(3):
+        kn, ks, gt, gb = base * rng.uniform(0.5, 1.5, 4)
+        k = (rng.uniform(1.6, 2.0), rng.uniform(0.0, 0.2))
+        ev = Evaluator(k, ("free", "fixed"), ("gap", "states"), comm=None)
+        p = ev.evaluate([{"kn": kn, "ks": ks, "gt": gt, "gb": gb, "density": rng.uniform(5e3, 9e3)}])[0]
+        m = model_of(p.params)
+        pb = projected_bands(m, k)
+        np.testing.assert_allclose(p.band_min_hz, pb.band_min_hz, rtol=1e-8)
+        np.testing.assert_allclose(p.band_max_hz, pb.band_max_hz, rtol=1e-8)
+        if p.gap_hz is not None:
+            for t in ("free", "fixed"):
+                ref = surface_state_frequencies(m, k, t, gaps_hz=[p.gap_hz])[0][2]
+                # 1e-10: the fixed state here is found by a golden-section search on min |eig F| (its zero
+                # of F coincides with a pole of eps_s, the count cannot see it; the analysis function's
+                # grid happened to split them), the others by bisection to 1e-13.
+                np.testing.assert_allclose([x.frequency_hz for x in p.states if x.termination == t], ref,
+                                           rtol=1e-10)
+
+
 @pytest.mark.parametrize("k", [K, (2.0, 0.0)])  # at X̄ the interlayer coupling is singular
 def test_sweep_point_equals_a_slab_solve(k):
     from slabmodes.analysis import classify_modes, localization_metrics, separate_surfaces

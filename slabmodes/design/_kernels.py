@@ -14,9 +14,14 @@ whose spectrum is the design's times one known factor (:mod:`._params`).
   extreme is refined by a golden-section search on its best grid minima (a
   kink where two bands touch does not stop it), all designs in one batch.
 * Surface: the semi-infinite decimation of Lopez Sancho, Lopez Sancho and Rubio
-  (as in :mod:`slabmodes.analysis.greens`) on the batched blocks; the number of
-  negative eigenvalues of ``F(z) = z - eps_s(z)`` inside a gap counts the
-  surface states below z, and one bisection per state finds each pole.
+  (as in :mod:`slabmodes.analysis.greens`) on the batched blocks.  The number of
+  negative eigenvalues of ``F(z) = z - eps_s(z)`` drops by one at each surface
+  state, but it also rises by one at each pole of ``eps_s`` (a state of the
+  crystal below the surface layer), so it is sampled on a grid and each drop is
+  bisected; states whose zero of F coincides with such a pole (all states of the
+  fixed termination, whose surface block equals the bulk block, so that
+  ``F = G_s^-1``) leave the count unchanged and are found as zeros of
+  ``min |eig F|`` instead (:func:`_hidden_zeros`).
 * Decay: the state's surface-layer vector is the null vector of ``F`` at the pole;
   below the surface it is a sum of the six bulk channels that decay inward
   (``u_l = Phi Lambda^l c``), so its layer-energy profile over 60 layers is built
@@ -232,6 +237,16 @@ def _decimate(blocks: NDArray, z: NDArray, *, tol: float = 1e-14, max_iter: int 
                            "designs (a gap edge too close to the searched frequency?)")
 
 
+def _f_eigenvalues(blocks: NDArray, z: NDArray) -> NDArray:
+    """Eigenvalues of ``F(z) = z - eps_s(z)`` (ascending), shape=(n, 6); NaN where the decimation fails."""
+    eps = _decimate(blocks, z, strict=False)
+    bad = np.isnan(eps).any(axis=(1, 2))
+    F = np.asarray(z)[:, None, None] * np.eye(6) - np.where(bad[:, None, None], 0.0, eps)
+    mu = np.linalg.eigvalsh(F)
+    mu[bad] = np.nan
+    return mu
+
+
 def _negative_count(blocks: NDArray, z: NDArray) -> NDArray[np.int64]:
     """Surface states below z (negative eigenvalues of ``z - eps_s(z)``), z inside a gap; shape=(n,).
 
@@ -241,6 +256,19 @@ def _negative_count(blocks: NDArray, z: NDArray) -> NDArray[np.int64]:
     bad = np.isnan(eps).any(axis=(1, 2))
     F = np.asarray(z)[:, None, None] * np.eye(6) - np.where(bad[:, None, None], 0.0, eps)
     return np.where(bad, -1, np.sum(np.linalg.eigvalsh(F) < 0, axis=-1))
+
+
+#: Uniform count samples across a gap (as analysis.greens.surface_state_frequencies) ...
+GRID_POINTS = 64
+#: ... and samples at these fractions of the gap from each edge (states and poles crowd the edges).
+EDGE_FRACTIONS = 10.0 ** -np.arange(2, 10)
+
+
+def _count_grid(lo: NDArray, hi: NDArray) -> NDArray:
+    """Sorted count samples in [lo, hi] per design, shape=(n, GRID_POINTS + 2 len(EDGE_FRACTIONS))."""
+    u = np.concatenate([np.linspace(0.0, 1.0, GRID_POINTS), EDGE_FRACTIONS, 1.0 - EDGE_FRACTIONS])
+    u = np.sort(u)
+    return lo[:, None] + (hi - lo)[:, None] * u[None, :]
 
 
 def surface_poles(blocks: NDArray, gap_omega2: NDArray, *, rtol: float = 1e-13) -> tuple[list[NDArray], NDArray]:
@@ -273,33 +301,100 @@ def surface_poles(blocks: NDArray, gap_omega2: NDArray, *, rtol: float = 1e-13) 
     hi = gap_omega2[ok, 1] - EDGE_RTOL * gap_omega2[ok, 1]
     good = hi > lo
     ok, lo, hi = ok[good], lo[good], hi[good]
-    both = _negative_count(np.concatenate([blocks[ok], blocks[ok]]), np.concatenate([lo, hi]))
-    c_lo, c_hi = both[:ok.size], both[ok.size:]
-    leak = (c_lo < 0) | (c_hi < 0)
+    # The count is not monotone across a gap: it drops by one at each surface state (a zero of F)
+    # and rises by one at each pole of eps_s (a state of the crystal below the surface layer), and
+    # such a pole can sit just inside a band edge, next to a state (k∥ = (1.99, 0.14) pi/a with
+    # random stiffnesses: a state 3.6e-6 and a pole < 1e-7 below the upper edge, relative).  So the
+    # count is sampled on a grid (uniform, as analysis.greens, plus points at 10^-2 ... 10^-9 of the
+    # gap from each edge) and every drop between neighbours is bisected.
+    grid = _count_grid(lo, hi)  # (n_ok, n_grid)
+    n_grid = grid.shape[1]
+    mu = _f_eigenvalues(np.repeat(blocks[ok], n_grid, axis=0), grid.reshape(-1)).reshape(ok.size, n_grid, 6)
+    count = np.where(np.isnan(mu[..., 0]), -1, np.sum(mu < 0, axis=2))
+    leak = np.any(count < 0, axis=1)
     continuum[ok[leak]] = True
-    c_lo, c_hi = np.where(leak, 0, c_lo), np.where(leak, 0, c_hi)
-    # One bisection per state: the j-th state is the smallest z with count <= count(lo) - j.
-    n_states = np.maximum(c_lo - c_hi, 0)
-    row = np.repeat(np.arange(ok.size), n_states)
-    j = np.concatenate([np.arange(1, m + 1) for m in n_states]) if row.size else np.zeros(0, int)
-    target = c_lo[row] - j
-    left, right = lo[row].copy(), hi[row].copy()
+    drop = np.where(leak[:, None], 0, np.maximum(count[:, :-1] - count[:, 1:], 0))  # (n_ok, n_grid - 1)
+    design_of, cell = np.nonzero(drop)
+    m = drop[design_of, cell]
+    row = np.repeat(design_of, m)
+    cell = np.repeat(cell, m)
+    j = np.concatenate([np.arange(1, k + 1) for k in m]) if m.size else np.zeros(0, int)
+    # One bisection per state: the j-th state of a cell is the smallest z with count <= count(left) - j.
+    target = count[row, cell] - j
+    left, right = grid[row, cell].copy(), grid[row, cell + 1].copy()
     rows_blocks = blocks[ok[row]]
     active = np.arange(row.size)
     while active.size:
         mid = 0.5 * (left[active] + right[active])
-        count = _negative_count(rows_blocks[active], mid)
-        if np.any(count < 0):
-            continuum[ok[row[active[count < 0]]]] = True
-        below = count <= target[active]
+        c = _negative_count(rows_blocks[active], mid)
+        if np.any(c < 0):
+            continuum[ok[row[active[c < 0]]]] = True
+        below = c <= target[active]
         right[active] = np.where(below, mid, right[active])
         left[active] = np.where(below, left[active], mid)
         active = active[(right[active] - left[active]) > rtol * right[active]]
     roots = 0.5 * (left + right)
+    hidden_row, hidden = _hidden_zeros(blocks[ok], grid, mu, drop, leak)
     for i in range(ok.size):
         if not continuum[ok[i]]:
-            out[ok[i]] = np.sort(roots[row == i])
+            counted, extra = roots[row == i], np.unique(hidden[hidden_row == i])
+            # A hidden zero that a bisection also found is that state (a degenerate pair found by the
+            # count stays a pair).
+            new = [z for z in extra if not np.any(np.abs(counted - z) <= HIDDEN_MERGE_RTOL * z)]
+            out[ok[i]] = np.sort(np.concatenate([counted, new]))
     return out, continuum
+
+
+#: A minimum of min |eig F| below this fraction of omega^2 is a state (F is singular there); the
+#: golden-section search ends ~1e-13 from the zero, where min |eig F| ~ 1e-13 omega^2 (dF/dz >= 1).
+HIDDEN_ACCEPT = 1e-9
+#: Roots closer than this (relative) are one state.
+HIDDEN_MERGE_RTOL = 1e-9
+
+
+def _hidden_zeros(blocks: NDArray, grid: NDArray, mu: NDArray, drop: NDArray, leak: NDArray):
+    """States the count cannot see: a zero of F at the same z as a pole of eps_s (net count change 0).
+
+    This is every state of a surface whose block equals the bulk block (the fixed termination: the
+    surface crystal is the crystal below it, so F = G_s^-1 and each pole of G_s is also a pole of
+    eps_s), and near-coincidences elsewhere.  They are the zeros of h(z) = min_i |eig_i F(z)|: every
+    local minimum of h on the grid, away from cells where the count already dropped, is refined by a
+    golden-section search and kept if h vanishes there.
+
+    Returns
+    -------
+    design_index, omega2 : ndarray
+    """
+    h = np.abs(mu).min(axis=2)  # (n, n_grid)
+    n, n_grid = h.shape
+    interior = (h[:, 1:-1] <= h[:, :-2]) & (h[:, 1:-1] <= h[:, 2:])
+    explained = np.zeros_like(interior)
+    explained |= drop[:, :-1] > 0
+    explained |= drop[:, 1:] > 0
+    d, i = np.nonzero(interior & ~explained & ~leak[:, None])
+    i = i + 1
+    if d.size == 0:
+        return np.zeros(0, int), np.zeros(0)
+    rows = blocks[d]
+    a, b = grid[d, i - 1].copy(), grid[d, i + 1].copy()
+
+    def hz(z):
+        m = _f_eigenvalues(rows, z)
+        return np.where(np.isnan(m[:, 0]), np.inf, np.abs(m).min(axis=1))
+
+    x1, x2 = b - _GOLDEN * (b - a), a + _GOLDEN * (b - a)
+    f1, f2 = hz(x1), hz(x2)
+    for _ in range(60):  # 0.618^60 ~ 3e-13 of a cell
+        left = f1 < f2
+        b = np.where(left, x2, b)
+        a = np.where(left, a, x1)
+        x_new = np.where(left, b - _GOLDEN * (b - a), a + _GOLDEN * (b - a))
+        f_new = hz(x_new)
+        x1, x2 = np.where(left, x_new, x2), np.where(left, x1, x_new)
+        f1, f2 = np.where(left, f_new, f2), np.where(left, f1, f_new)
+    z = np.where(f1 < f2, x1, x2)
+    accept = np.minimum(f1, f2) < HIDDEN_ACCEPT * np.abs(z)
+    return d[accept], z[accept]
 
 
 def decay_lengths_of_states(blocks: NDArray, omega2: NDArray, *, layers: int = PROFILE_LAYERS) -> NDArray:
