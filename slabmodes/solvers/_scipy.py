@@ -51,6 +51,8 @@ __all__ = ["scipy_window", "blas_threads", "WindowSolver", "certified_counts", "
 
 #: Below this order a dense LAPACK solve of a slice is cheaper than ARPACK (and ARPACK needs k < n - 1).
 DENSE_BELOW = 120
+#: Largest order solved densely when the compiled sector kernels decline (6000 DOF: ~0.3 GB, ~20 s).
+DENSE_FALLBACK_MAX_DOF = 6000
 
 
 #: Eigen-methods of :class:`WindowSolver`.
@@ -499,6 +501,14 @@ class WindowSolver:
                 info["method"] = "symmetry sectors + Sturm bisection and Rayleigh-quotient iteration (compiled)"
                 return WindowResult(w, y if vectors else None, count, hy if vectors else None, info)
             info["layered_fallbacks"] = info.get("layered_fallbacks", 0) + 1
+            if n <= DENSE_FALLBACK_MAX_DOF:
+                # The sectors disagreed with the count (an edge within rounding of a cluster): the
+                # reference solve of a matrix this small settles it, reconciled with the count.
+                dense = dense_window(H, (lo, hi), vectors)
+                w, v = reconcile(dense.omega2, dense.vectors, lo, hi, count)
+                if len(w) == count:
+                    info["method"] = "dense LAPACK (the symmetry sectors disagreed with the certified count)"
+                    return WindowResult(w, v, count, None, info)
         if self.split_sectors and blocks is not None:
             split = self._solve_sectors(H, (lo, hi), vectors, blocks, count, info)
             if split is not None:

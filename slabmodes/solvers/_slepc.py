@@ -40,6 +40,8 @@ __all__ = ["petsc_modules", "slepc_window", "SlepcWindowSolver", "mumps_inertia_
 RESIDUAL_RTOL = 1e-12
 #: Shift-invert targets tried (besides the first) before falling back to spectrum slicing.
 MAX_TARGET_MOVES = 3
+#: SLEPc's default number of eigenpairs kept per slicing shift.
+SLICE_DEFAULT_NEV = 40
 #: Spectrum-slicing intervals tried, as the window widened on both sides by these fractions of its width.
 SLICE_WIDENINGS = (0.0137, 0.0529)
 
@@ -183,7 +185,7 @@ class SlepcWindowSolver:
         return np.array(out), np.array(used)
 
     # ------------------------------------------------------------------ eigensolves
-    def _eps(self, mats, *, nev=None, target=None, interval=None):
+    def _eps(self, mats, *, nev=None, target=None, interval=None, count=None):
         PETSc, SLEPc = self.PETSc, self.SLEPc
         eps = SLEPc.EPS().create(comm=self.comm)
         eps.setOperators(mats.A)
@@ -207,6 +209,11 @@ class SlepcWindowSolver:
             opts.setValue("-mat_mumps_icntl_13", 1)
             eps.setInterval(*interval)
             eps.setWhichEigenpairs(SLEPc.EPS.Which.ALL)
+            if count is not None and count > SLICE_DEFAULT_NEV:
+                # SLEPc's slicing keeps nev (default 40) eigenpairs per shift: a cluster of more nearly
+                # equal eigenvalues than that inside one sub-interval crashed SLEPc 3.18 (SEGV in
+                # EPSSolve with ~300 eigenvalues within 1e-8 relative).  Give every shift room for all.
+                eps.setKrylovSchurDimensions(nev=count + 8, ncv=PETSc.DECIDE, mpd=count + 8)
         else:
             eps.setTarget(target)
             eps.setWhichEigenpairs(SLEPc.EPS.Which.TARGET_MAGNITUDE)
@@ -268,7 +275,7 @@ class SlepcWindowSolver:
         """
         PETSc = self.PETSc
         if target is None:
-            eps = self._eps(mats, interval=(lo - widen, hi + widen))
+            eps = self._eps(mats, interval=(lo - widen, hi + widen), count=count)
         else:
             eps = self._eps(mats, nev=count, target=target)
         try:
