@@ -12,7 +12,8 @@
    pole at small k_y, its peak and its intrinsic width (with the broadening removed).
 5. A phased source at the pole (optional, ``--drive``; ~10 s per frequency).
 
-Run: .venv/bin/python scripts/bic_fixed_145.py [--drive]
+Run: .venv/bin/python scripts/bic_fixed_145.py [--drive] [--quick]
+(``--quick``: one 200-layer slab, three k_x and two k_y, for the README test.)
 """
 from __future__ import annotations
 
@@ -35,7 +36,7 @@ def sector_gaps(model, k, sector):
     return pb, [(g.lower_hz, g.upper_hz if np.isfinite(g.upper_hz) else 2 * g.lower_hz) for g in pb.gaps]
 
 
-def main(drive: bool = False) -> None:
+def main(drive: bool = False, quick: bool = False) -> None:
     model = GranularModel()
     print(f"1. sectors at k∥ = {K} pi/a")
     for s in ("even", "odd"):
@@ -54,7 +55,7 @@ def main(drive: bool = False) -> None:
 
     print("\n2. pole against its sector's band edge along Γ̄-X̄ (even sector, fixed top)")
     print(f"  {'k_x':>6} {'pole kHz':>11} {'gap kHz':>19} {'delta Hz':>9} {'xi layers':>10} {'xi*sqrt(delta)':>14}")
-    for kx in (1.80, 1.84, 1.88, 1.90, 1.92, 1.96, 2.0):
+    for kx in (1.84, 1.90, 1.96) if quick else (1.80, 1.84, 1.88, 1.90, 1.92, 1.96, 2.0):
         k = (kx, 0.0)
         pb, gaps = sector_gaps(model, k, "even")
         found = surface_state_frequencies(model, k, "fixed", gaps_hz=gaps, sector="even")
@@ -68,7 +69,7 @@ def main(drive: bool = False) -> None:
                       f"{xi * np.sqrt(delta):14.1f}")
 
     print("\n3. finite slabs, fixed top, free bottom")
-    for n in (200, 400):
+    for n in (200,) if quick else (200, 400):
         slab = Slab(n, top="fixed", bottom="free").finalized()
         modes = solve(slab, K, (f_pole / 1e3 - 0.01, f_pole / 1e3 + 0.01))
         c = classify_modes(slab, K, modes.frequencies_hz, modes.vectors, persistence=False)
@@ -80,7 +81,7 @@ def main(drive: bool = False) -> None:
 
     print("\n4. off the mirror line: fixed-surface spectral function near the pole")
     broadening = 0.01  # Hz: far below the widths measured (the peak is resolved on a 2 mHz grid)
-    for ky in (0.0, 0.01, 0.02, 0.05, 0.1):
+    for ky in (0.0, 0.02) if quick else (0.0, 0.01, 0.02, 0.05, 0.1):
         k = (1.9, ky)
         coarse = np.linspace(f_pole - 30.0, f_pole + 30.0, 601)
         A = spectral_function(model, k, coarse, "fixed", broadening_hz=0.2)[0]
@@ -108,4 +109,4 @@ def main(drive: bool = False) -> None:
                       f"centroid depth {s['centroid_depth_a']:.2f} a")
 
 if __name__ == "__main__":
-    main(drive="--drive" in sys.argv[1:])
+    main(drive="--drive" in sys.argv[1:], quick="--quick" in sys.argv[1:])
