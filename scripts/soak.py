@@ -102,9 +102,12 @@ def soak(work, *, slabs: int = 1, rounds: int = 4, seed: int = 19, budget_s: flo
     work = Path(work)
     rng = random.Random(seed)
     t_start = time.monotonic()
-    report = {"rounds": 0, "killed": 0, "completed": 0, "damaged_records": 0, "mismatches": 0, "leftovers": [],
+    report = {"slabs": 0, "rounds": 0, "killed": 0, "completed": 0, "damaged_records": 0, "mismatches": 0, "leftovers": [],
               "failures": []}
     for s in range(slabs):
+        if s and time.monotonic() - t_start > budget_s:
+            break
+        report["slabs"] = s + 1
         folder = work / f"slab{s}"
         folder.mkdir(parents=True)
         scene = folder / "soak.toml"
