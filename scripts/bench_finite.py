@@ -217,17 +217,19 @@ def section(results, args, started, total) -> str:
     if args.estimates:
         lines += ["Larger boxes, MUMPS analysis only (its own estimates of one factorization of H - sigma I, "
                   "PORD ordering, 1 rank; seconds to obtain, where the factorization itself would take the time "
-                  "in the last column at the rate measured above):", "",
+                  "in the last column at the fastest rate measured above):", "",
                   "| box (planes) | DOF | factor entries (M) | factor Tflop | in-core memory (GB) | out-of-core (GB) "
-                  "| fits this machine in core | factorization time at 1.3 Gflop/s |",
+                  f"| fits this machine in core | factorization time at {rate / 1e9:.2f} Gflop/s |",
                   "| --- | ---: | ---: | ---: | ---: | ---: | --- | ---: |"]
         ram_gb = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2**30
+        rates = [r["factor_flops"] / r["factor_seconds"] for r in results if "factor_seconds" in r]
+        rate = max(rates) if rates else 1.0e9  # the fastest factorization of this run (1 Gflop/s if none ran)
         for e in args.estimates:
             fits = "yes" if e["in_core_mb"] / 1024 < 0.9 * ram_gb else "no"
             lines.append(f"| {e['n']} x {e['n_y']} x {e['nz']} | {e['n_dof']} | {e['factor_entries'] / 1e6:.0f} | "
                          f"{e['factor_flops'] / 1e12:.2f} | {e['in_core_mb'] / 1024:.1f} | "
                          f"{e['out_of_core_mb'] / 1024:.1f} | {fits} ({ram_gb:.1f} GB RAM) | "
-                         f"{e['factor_flops'] / 1.3e9 / 60:.0f} min |")
+                         f"{e['factor_flops'] / rate / 60:.0f} min |")
         lines.append("")
     lines.append("The plan past this machine (cluster recipe, projection to 1e8 DOF, direct against "
                  "iterative) is `docs/finite.md`.")
@@ -235,13 +237,15 @@ def section(results, args, started, total) -> str:
 
 
 def write_section(text: str) -> None:
-    """Replace this script's section of BENCHMARKS.md (up to the next ``## `` heading) and put it at the end."""
+    """Replace this script's section of BENCHMARKS.md in place (up to the next ``## `` heading), or append it."""
     path = ROOT / "BENCHMARKS.md"
     old = path.read_text(encoding="utf-8") if path.exists() else ""
     at = old.find(SECTION + "\n")
     if at >= 0 and (at == 0 or old[at - 1] == "\n"):
         nxt = old.find("\n## ", at + len(SECTION))
-        old = old[:at] + (old[nxt + 1:] if nxt >= 0 else "")
+        rest = old[nxt + 1:] if nxt >= 0 else ""
+        path.write_text(old[:at] + text + ("\n" + rest if rest else ""), encoding="utf-8")
+        return
     old = old.rstrip("\n")
     path.write_text((old + "\n\n" if old else "") + text, encoding="utf-8")
 
