@@ -50,7 +50,7 @@ def test_bands_round_trip(tmp_path, bands, suffix):
     assert_same(bands, back)
     assert back.extra["class"].dtype.kind == "U"
     meta = result_metadata(path)
-    assert (meta["layers"], meta["top"], meta["bottom"], meta["backend"]) == (8, "fixed", "free", "dense")
+    assert (meta["layers"], meta["top"], meta["bottom"], meta["backend"]) == (8, "fixed", "free", "auto")  # the default backend
     assert meta["model"] == bands.model and meta["window_hz"] == list(bands.window_hz)
     assert {"slabmodes", "numpy", "python"} <= set(meta["versions"])
     assert set(meta["units"]) == set(meta["arrays"])  # every array has its unit

@@ -60,8 +60,9 @@ def solver_calls(monkeypatch):
         calls.append((tuple(np.asarray(k, dtype=float)), kwargs.get("vectors")))
         return solve(slab, k, *args, **kwargs)
 
-    # Every solve of the pipeline (per k-point or batched) goes through slabmodes.solvers._interface.solve.
+    # Every solve of the pipeline (per k-point, or batched by _batch.iter_solve) is solvers._interface.solve.
     monkeypatch.setattr(importlib.import_module("slabmodes.solvers._interface"), "solve", counting)
+    monkeypatch.setattr(importlib.import_module("slabmodes.solvers._batch"), "solve", counting)
     return calls
 
 
