@@ -42,6 +42,12 @@ Keys (units in the names; every key but ``slab.layers`` has a default)::
     [outputs.sweep_result] file (.npz, .h5)   [outputs.sweep_table] file (.json)
     [outputs.sweep_plot]   file (.png, .pdf, .svg), termination, state_index
 
+    [box]       instead of [slab]/[bulk]/[sweep] (slabmodes.finite): size = [NX, NY, NZ] (bead
+                planes), faces = {xmin, xmax, ymin, ymax, bottom, top = "free"/"wall"/"fixed"},
+                k_y_pi_over_a (Bloch-periodic along y); needs a [window]
+    [outputs.finite_table] file (.json)   [outputs.finite_mode] vtk (.vtu, .pvtu), render (.png),
+                                          index (default: the largest top share), surface, depth_layers
+
     [outputs.response]            frequencies_khz (required), columns, k_x_pi_over_a,
                                   k_y_pi_over_a, source_depth_layers, aperture_columns,
                                   components, margin_columns, margin_loss, backend,
