@@ -254,3 +254,23 @@ def test_degenerate_cluster_on_a_window_edge_is_whole_in_every_backend(backend):
     assert len(below) == below.certified_count == 114
     assert len(below) + len(above) == len(everything) and len(above) == above.certified_count
     assert np.all(above.frequencies_khz > edge * (1 + 1e-12))
+
+
+@pytest.mark.slow
+def test_slepc_refuses_a_huge_flat_cluster_without_crashing():
+    """600 layers, ~300 eigenvalues within 1e-8 relative: SLEPc 3.18's slicing crashed (SEGV, exit 59)."""
+    import subprocess
+    import sys
+
+    from slabmodes.solvers._slepc import available
+
+    if not available():
+        pytest.skip("PETSc/SLEPc not installed")
+    cmd = [sys.executable, "-m", "slabmodes.cli", "slab", "--layers", "600", "--k", "-1", "-1", "--top", "free",
+           "--bottom", "fixed", "--window", "5877.490742860155", "5877.49079632848", "--stiffness",
+           "7703072.103672637", "151038108.3456631", "170249.94816479628", "5462042.084469994", "--backend", "slepc"]
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert out.returncode in (0, 2), out.stderr[-2000:]
+    assert "SEGV" not in out.stderr
+    if out.returncode == 2:
+        assert len(out.stderr.strip().splitlines()) == 1  # one line, naming what went wrong
