@@ -31,6 +31,9 @@ __all__ = ["kernels", "count_below", "window_pairs", "vectors_for", "ldl", "ldl_
 
 #: Status codes of :func:`window_pairs`.
 OK, FAILED = 0, 1
+#: Residual (relative to ||A||) at which a Rayleigh-quotient iterate gets its final inverse-iteration
+#: solve on the same factorization (which squares its error); the pair is accepted at ``rtol`` only.
+RQI_LOOSE = 1e-8
 
 _jit = numba.njit(cache=True, nogil=True, fastmath=False)
 
@@ -38,6 +41,10 @@ _jit = numba.njit(cache=True, nogil=True, fastmath=False)
 @_jit
 def ldl(ab, kd, sigma, work):
     """Unpivoted LDL^T of ``A - sigma I`` into ``work`` (L below, D on row 0).
+
+    ``A`` is block tridiagonal with ``b = (kd + 1) / 2`` components per layer, so column
+    ``j`` reaches only ``kd - j mod b`` rows below the diagonal, and LDL^T fills nothing
+    outside that profile (a third fewer flops than the full band).
 
     Returns (number of negative pivots, smallest |pivot|, largest |L| entry).
     """
@@ -60,7 +67,7 @@ def ldl(ab, kd, sigma, work):
         if dj == 0.0:
             dj = 1e-300
             work[0, j] = dj
-        m = min(kd, n - 1 - j)
+        m = min(kd - j % ((kd + 1) // 2), n - 1 - j)
         for i in range(1, m + 1):
             li = work[i, j] / dj
             if abs(li) > growth:
@@ -76,14 +83,14 @@ def ldl_solve(work, kd, x):
     """Solve ``(L D L^T) z = x`` in place."""
     n = work.shape[1]
     for j in range(n):
-        m = min(kd, n - 1 - j)
+        m = min(kd - j % ((kd + 1) // 2), n - 1 - j)
         xj = x[j]
         for i in range(1, m + 1):
             x[j + i] -= work[i, j] * xj
     for j in range(n):
         x[j] /= work[0, j]
     for j in range(n - 1, -1, -1):
-        m = min(kd, n - 1 - j)
+        m = min(kd - j % ((kd + 1) // 2), n - 1 - j)
         s = x[j]
         for i in range(1, m + 1):
             s -= work[i, j] * x[j + i]
@@ -218,7 +225,7 @@ def _rqi(ab, kd, a, b, na, norm, rtol, seed, x, y, work, max_steps, calls):
             t = y[i] - rho * x[i]
             r += t * t
         r = np.sqrt(r)
-        if r <= rtol * norm and lo < rho <= hi:
+        if r <= RQI_LOOSE * norm and lo < rho <= hi:
             # one more solve on the same factorization squares the vector's error, so
             # vectors of close eigenvalues come out orthogonal to rounding
             ldl_solve(work, kd, x)
@@ -231,7 +238,11 @@ def _rqi(ab, kd, a, b, na, norm, rtol, seed, x, y, work, max_steps, calls):
             for i in range(n):
                 t = y[i] - rho * x[i]
                 r += t * t
-            return OK, rho, np.sqrt(r)
+            r = np.sqrt(r)
+            if r <= rtol * norm and lo < rho <= hi:
+                return OK, rho, r
+            sigma = rho if lo < rho < hi else 0.5 * (lo + hi)
+            continue
         # the count at sigma halves the bracket around the one eigenvalue
         if neg > na:
             hi = min(hi, sigma)
