@@ -6,10 +6,8 @@ matrix never exists on any one rank.
 """
 from __future__ import annotations
 
-import numpy as np
 
-from ..errors import BackendUnavailableError
-from ..solvers._mpienv import local_mpi_defaults
+from ..solvers._slepc import petsc_modules as _solver_petsc_modules
 
 __all__ = ["petsc_modules", "distributed_matrix", "LocalRows"]
 
@@ -18,21 +16,8 @@ INSTALL_HINT = ("the distributed finite-sample solver needs petsc4py and slepc4p
 
 
 def petsc_modules():
-    """``(PETSc, SLEPc)``, initialised; BackendUnavailableError when absent or built with complex scalars."""
-    local_mpi_defaults()  # before MPI_Init: shared-memory transport when every rank is on this node
-    try:
-        import petsc4py
-        import slepc4py
-
-        petsc4py.init()
-        slepc4py.init()
-        from petsc4py import PETSc
-        from slepc4py import SLEPc
-    except ImportError as exc:
-        raise BackendUnavailableError(f"{INSTALL_HINT} ({exc})") from None
-    if np.dtype(PETSc.ScalarType) != np.float64:
-        raise BackendUnavailableError(f"PETSc is built with {np.dtype(PETSc.ScalarType)} scalars; {INSTALL_HINT}")
-    return PETSc, SLEPc
+    """``(PETSc, SLEPc)``, initialised (the slepc backend's start-up, with this solver's install hint)."""
+    return _solver_petsc_modules(INSTALL_HINT)
 
 
 class LocalRows:

@@ -190,6 +190,20 @@ def vectors_for(ab, kd, lam, cluster_gap, norm, rtol, seed, V, HV, res, work, ca
     return OK
 
 @_jit
+def _rayleigh(ab, kd, x, y):
+    """Rayleigh quotient and residual norm of the unit vector x; y = A x on return."""
+    matvec(ab, kd, x, y)
+    rho = 0.0
+    for i in range(x.shape[0]):
+        rho += x[i] * y[i]
+    r = 0.0
+    for i in range(x.shape[0]):
+        t = y[i] - rho * x[i]
+        r += t * t
+    return rho, np.sqrt(r)
+
+
+@_jit
 def _rqi(ab, kd, a, b, na, norm, rtol, seed, x, y, work, max_steps, calls):
     """One eigenpair in (a, b] (holding exactly one eigenvalue; ``na`` below a): safeguarded RQI.
 
@@ -216,29 +230,13 @@ def _rqi(ab, kd, a, b, na, norm, rtol, seed, x, y, work, max_steps, calls):
         s = _normalize(x)
         if not np.isfinite(s):
             return FAILED, rho, r
-        matvec(ab, kd, x, y)
-        rho = 0.0
-        for i in range(n):
-            rho += x[i] * y[i]
-        r = 0.0
-        for i in range(n):
-            t = y[i] - rho * x[i]
-            r += t * t
-        r = np.sqrt(r)
+        rho, r = _rayleigh(ab, kd, x, y)
         if r <= RQI_LOOSE * norm and lo < rho <= hi:
             # one more solve on the same factorization squares the vector's error, so
             # vectors of close eigenvalues come out orthogonal to rounding
             ldl_solve(work, kd, x)
             _normalize(x)
-            matvec(ab, kd, x, y)
-            rho = 0.0
-            for i in range(n):
-                rho += x[i] * y[i]
-            r = 0.0
-            for i in range(n):
-                t = y[i] - rho * x[i]
-                r += t * t
-            r = np.sqrt(r)
+            rho, r = _rayleigh(ab, kd, x, y)
             if r <= rtol * norm and lo < rho <= hi:
                 return OK, rho, r
             sigma = rho if lo < rho < hi else 0.5 * (lo + hi)

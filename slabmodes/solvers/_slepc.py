@@ -50,8 +50,10 @@ INSTALL_HINT = ("the slepc backend needs petsc4py and slepc4py built with real s
                 "real PETSc build), or use backend='scipy'")
 
 
-def petsc_modules():
-    """``(PETSc, SLEPc)``, initialised; raises BackendUnavailableError when absent or complex-valued."""
+def petsc_modules(install_hint: str = INSTALL_HINT):
+    """``(PETSc, SLEPc)``, initialised; raises BackendUnavailableError (with ``install_hint``) when absent
+    or built with complex scalars."""
+    INSTALL_HINT = install_hint  # noqa: N806 - the message of this call
     local_mpi_defaults()  # before petsc4py.init() calls MPI_Init
     try:
         import petsc4py
