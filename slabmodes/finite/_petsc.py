@@ -6,7 +6,6 @@ matrix never exists on any one rank.
 """
 from __future__ import annotations
 
-
 from ..solvers._slepc import petsc_modules as _solver_petsc_modules
 
 __all__ = ["petsc_modules", "distributed_matrix", "LocalRows"]
