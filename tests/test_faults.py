@@ -276,6 +276,19 @@ def test_extreme_parameters_are_refused_naming_the_input(tmp_path, option, named
     assert line.startswith("slabmodes: error:") and named in line and "outside" in line
 
 
+def test_json_at_the_edge_of_the_range_holds_only_finite_numbers(tmp_path):
+    def refuse(name):
+        raise AssertionError(f"non-finite number {name} in the JSON")
+
+    model = GranularModel(stiffness=Stiffness(1e72, 4e71, 1e67, 1e67))
+    f_max_khz = 3e-3 * model.rotational_gamma_hz
+    done = _cli("slab", "--layers", "6", "--k", "0.3", "0.1", "--window", "0", repr(f_max_khz), "--backend", "dense",
+                "--stiffness", "1e72", "4e71", "1e67", "1e67", "--json", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    doc = json.loads(done.stdout, parse_constant=refuse)
+    assert doc
+
+
 def test_scene_with_huge_stiffnesses_is_refused(tmp_path):
     text = SCENE.format(name="huge", n_k=3) + "\n[model.stiffness]\nK_N = 1e300\nK_S = 1e300\nG_T = 1e300\nG_B = 1e300\n"
     scene = tmp_path / "huge.toml"
