@@ -1,7 +1,7 @@
 """Compiled kernels for real symmetric banded matrices: Sturm counts, inverse iteration, windows.
 
-Everything here works on the transpose of LAPACK's lower band storage, ``ab[j, d] = A[j + d, j]``
-(``d = 0 … kd``, one row of memory per column of the matrix) of one real symmetric matrix, and is compiled by numba into its
+Everything here works on LAPACK's lower band storage ``ab[d, j] = A[j + d, j]``
+(``d = 0 … kd``) of one real symmetric matrix, and is compiled by numba into its
 on-disk cache (``__pycache__``): the first process after a change compiles for a
 few seconds, later ones load the machine code.  This module imports numba, so the
 package imports it only when a solve needs it (:func:`._layered.layered_window`).
@@ -40,7 +40,7 @@ _jit = numba.njit(cache=True, nogil=True, fastmath=False)
 
 @_jit
 def ldl(ab, kd, sigma, work):
-    """Unpivoted LDL^T of ``A - sigma I`` into ``work`` (L in columns 1.., D in column 0).
+    """Unpivoted LDL^T of ``A - sigma I`` into ``work`` (L below, D on row 0).
 
     ``A`` is block tridiagonal with ``b = (kd + 1) / 2`` components per layer, so column
     ``j`` reaches only ``kd - j mod b`` rows below the diagonal, and LDL^T fills nothing
@@ -48,16 +48,17 @@ def ldl(ab, kd, sigma, work):
 
     Returns (number of negative pivots, smallest |pivot|, largest |L| entry).
     """
-    n = ab.shape[0]
-    work[:, :] = ab
+    n = ab.shape[1]
+    for d in range(kd + 1):
+        for j in range(n):
+            work[d, j] = ab[d, j]
     for j in range(n):
-        work[j, 0] -= sigma
+        work[0, j] -= sigma
     neg = 0
     smallest = np.inf
     growth = 0.0
-    b = (kd + 1) // 2
     for j in range(n):
-        dj = work[j, 0]
+        dj = work[0, j]
         if dj < 0.0:
             neg += 1
         a = abs(dj)
@@ -65,55 +66,47 @@ def ldl(ab, kd, sigma, work):
             smallest = a
         if dj == 0.0:
             dj = 1e-300
-            work[j, 0] = dj
-        m = min(kd - j % b, n - 1 - j)
+            work[0, j] = dj
+        m = min(kd - j % ((kd + 1) // 2), n - 1 - j)
         for i in range(1, m + 1):
-            li = work[j, i] / dj
+            li = work[i, j] / dj
             if abs(li) > growth:
                 growth = abs(li)
-            # A[j+p, j+i] -= l_p l_i d_j = t_p l_i, with t_p = work[j, p] still undivided (p >= i)
+            # A[j+p, j+i] -= l_p l_i d_j = t_p l_i, with t_p = work[p, j] still undivided (p >= i)
             for p in range(i, m + 1):
-                work[j + i, p - i] -= work[j, p] * li
-            work[j, i] = li
+                work[p - i, j + i] -= work[p, j] * li
+            work[i, j] = li
     return neg, smallest, growth
-
 
 @_jit
 def ldl_solve(work, kd, x):
     """Solve ``(L D L^T) z = x`` in place."""
-    n = work.shape[0]
-    b = (kd + 1) // 2
+    n = work.shape[1]
     for j in range(n):
-        m = min(kd - j % b, n - 1 - j)
+        m = min(kd - j % ((kd + 1) // 2), n - 1 - j)
         xj = x[j]
         for i in range(1, m + 1):
-            x[j + i] -= work[j, i] * xj
+            x[j + i] -= work[i, j] * xj
     for j in range(n):
-        x[j] /= work[j, 0]
+        x[j] /= work[0, j]
     for j in range(n - 1, -1, -1):
-        m = min(kd - j % b, n - 1 - j)
+        m = min(kd - j % ((kd + 1) // 2), n - 1 - j)
         s = x[j]
         for i in range(1, m + 1):
-            s -= work[j, i] * x[j + i]
+            s -= work[i, j] * x[j + i]
         x[j] = s
-
 
 @_jit
 def matvec(ab, kd, x, y):
     """``y = A x`` for one vector."""
-    n = ab.shape[0]
+    n = ab.shape[1]
     for j in range(n):
-        y[j] = ab[j, 0] * x[j]
-    for j in range(n):
-        m = min(kd, n - 1 - j)
-        xj = x[j]
-        s = 0.0
-        for d in range(1, m + 1):
-            a = ab[j, d]
-            y[j + d] += a * xj
-            s += a * x[j + d]
-        y[j] += s
-
+        y[j] = ab[0, j] * x[j]
+    for d in range(1, kd + 1):
+        for j in range(n - d):
+            a = ab[d, j]
+            y[j + d] += a * x[j]
+            y[j] += a * x[j + d]
 
 @_jit
 def count_below(ab, kd, sigma, work):
@@ -157,7 +150,7 @@ def vectors_for(ab, kd, lam, cluster_gap, norm, rtol, seed, V, HV, res, work, ca
     Eigenvalues closer than ``cluster_gap`` form a cluster whose vectors are kept
     orthogonal (as LAPACK's ``dstein``).  Returns OK or FAILED.
     """
-    n = ab.shape[0]
+    n = ab.shape[1]
     m = lam.shape[0]
     rng_state = seed
     x = np.empty(n)
@@ -216,7 +209,7 @@ def _rqi(ab, kd, a, b, na, norm, rtol, seed, x, y, work, max_steps, calls):
 
     Returns (status, eigenvalue, residual); x holds the unit vector, y = A x.
     """
-    n = ab.shape[0]
+    n = ab.shape[1]
     rng_state = seed
     for i in range(n):
         rng_state = (rng_state * 6364136223846793005 + 1442695040888963407) & 0x7FFFFFFFFFFFFFFF
@@ -269,7 +262,7 @@ def window_pairs(ab, kd, lo, hi, c_lo, c_hi, norm, rtol, cluster_rtol, seed, max
     (then its eigenvalues are the interval's midpoint and their vectors come from
     :func:`vectors_for`).  Returns (status, number found).
     """
-    n = ab.shape[0]
+    n = ab.shape[1]
     m = c_hi - c_lo
     if m > max_modes:
         return FAILED, 0

@@ -87,15 +87,6 @@ class Sector:
     layout: tuple = ()
 
     @property
-    def ab_t(self) -> NDArray[np.float64]:
-        """The band storage transposed, shape=(n_s, kd + 1), C order: what the compiled kernels take."""
-        cached = self.__dict__.get("_ab_t")
-        if cached is None:
-            cached = np.ascontiguousarray(self.ab.T)
-            object.__setattr__(self, "_ab_t", cached)
-        return cached
-
-    @property
     def n(self) -> int:
         return self.ab.shape[1]
 
@@ -344,10 +335,10 @@ def _sector_counts(K, sec: Sector, lo: float, hi: float):
     with diagonalised pivot blocks.  Either way the caller checks that the sector counts add up
     to the certified count of the whole matrix.
     """
-    work = np.empty_like(sec.ab_t)
+    work = np.empty_like(sec.ab)
     out = []
     for edge in (lo, hi):
-        neg, smallest, growth = K.count_below(sec.ab_t, sec.kd, edge, work)
+        neg, smallest, growth = K.count_below(sec.ab, sec.kd, edge, work)
         if growth > COUNT_GROWTH_MAX or smallest <= 1e-13 * max(abs(edge), float(sec.blocks.scale[0])):
             (c,), used = window_counts(sec.blocks, np.array([[edge]]))
             if used[0, 0] != edge:
@@ -363,7 +354,7 @@ def _sector_window(K, sec: Sector, lo: float, hi: float, c_lo: int, c_hi: int, v
     Compiled kernels first; LAPACK when they fail on a small sector; nothing (a count of 0,
     which the caller's sum check turns into a refusal) on a large one.
     """
-    work = np.empty_like(sec.ab_t)
+    work = np.empty_like(sec.ab)
     m = c_hi - c_lo
     n = sec.n
     if m == 0:
@@ -373,7 +364,7 @@ def _sector_window(K, sec: Sector, lo: float, hi: float, c_lo: int, c_hi: int, v
     V = np.empty((n, m))
     HV = np.empty((n, m))
     res = np.empty(m)
-    status, found = K.window_pairs(sec.ab_t, sec.kd, lo, hi, c_lo, c_hi, norm, RESIDUAL_RTOL, CLUSTER_RTOL,
+    status, found = K.window_pairs(sec.ab, sec.kd, lo, hi, c_lo, c_hi, norm, RESIDUAL_RTOL, CLUSTER_RTOL,
                                    SEED, m, lam, V, HV, res, work, stats["calls"])
     if status == 0 and found == m:
         stats["rqi_sectors"] += 1
@@ -396,7 +387,7 @@ def _lapack_sector(K, sec: Sector, lo, hi, norm, m, work):
     V = np.zeros((n, len(lam)))
     HV = np.empty((n, len(lam)))
     res = np.empty(len(lam))
-    status = K.vectors_for(sec.ab_t, sec.kd, lam, 1e-3 * norm, norm, 1e3 * RESIDUAL_RTOL, SEED, V, HV, res, work, np.zeros(4, np.int64)) \
+    status = K.vectors_for(sec.ab, sec.kd, lam, 1e-3 * norm, norm, 1e3 * RESIDUAL_RTOL, SEED, V, HV, res, work, np.zeros(4, np.int64)) \
         if len(lam) else 0
     if status != 0:
         w, v = sl.eig_banded(sec.ab, lower=True, select="v", select_range=(lo, hi), check_finite=False)
