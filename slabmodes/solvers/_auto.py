@@ -58,10 +58,12 @@ def auto_window(H, window_omega2, vectors: bool, *, solver: WindowSolver | None 
     if window_omega2 is None or n <= DENSE_MAX_DOF:
         return _tagged(dense_window(H, window_omega2, vectors), "dense")
     edges_used = tuple(window_omega2)
-    if count is None:
+    layered = blocks is not None and n > DENSE_WIDE_MAX_DOF
+    if count is None and not layered:
         (c_lo, c_hi), edges_used, method = certified_counts(H, list(window_omega2), blocks)
         count = int(c_hi - c_lo)
-    chosen = choose_backend(n, count)
+    # (a layered matrix above DENSE_WIDE_MAX_DOF goes to the sector kernels, which certify the window)
+    chosen = "scipy" if layered else choose_backend(n, count)
     if chosen == "dense":
         return _tagged(dense_window(H, tuple(edges_used), vectors), "dense")
     solver = solver if solver is not None else WindowSolver(**options)

@@ -62,10 +62,6 @@ class Sector:
         Lower band storage of the sector matrix.
     kd : int
         Half-bandwidth.
-    rows : ndarray, shape=(n_s, 2), int
-        The natural DOFs each sector DOF combines (equal twice when not folded).
-    coefficients : ndarray, shape=(n_s, 2)
-        Their coefficients: ``e_s = c0 e_rows0 + c1 e_rows1`` (orthonormal columns).
     name : str
         Which sector ("components (0, 2, 4), even under layer reversal", ...).
     group : tuple of int
@@ -79,8 +75,6 @@ class Sector:
 
     ab: NDArray[np.float64]
     kd: int
-    rows: NDArray[np.int64]
-    coefficients: NDArray[np.float64]
     name: str
     group: tuple = ()
     blocks: BlockTridiagonal | None = None
@@ -111,50 +105,6 @@ class Sector:
         out3[L - p:, g, :] = (parity * inv * S[None, :, None] * pairs)[::-1]
         if keep is not None and len(keep):
             out3[p, g[keep], :] = x[p * bg:]
-
-
-def _band(n: int, kd: int, r: NDArray, c: NDArray, v: NDArray) -> NDArray:
-    """Lower band storage from COO triplets of the lower triangle (r >= c)."""
-    ab = np.zeros((kd + 1, n))
-    ab[r - c, c] = v  # every entry is written once
-    return ab
-
-
-def _layered_coo(diag: list, upper: list, offsets: NDArray):
-    """Lower-triangle COO of a block-tridiagonal matrix with blocks of varying size.
-
-    ``diag[l]`` (b_l, b_l), ``upper[l]`` (b_l, b_{l+1}), ``offsets[l]`` first row of block l.
-    """
-    rs, cs, vs = [], [], []
-    for l, D in enumerate(diag):
-        i, j = np.tril_indices(D.shape[0])
-        rs.append(offsets[l] + i)
-        cs.append(offsets[l] + j)
-        vs.append(D[i, j])
-    for l, U in enumerate(upper):
-        i, j = np.indices(U.shape)  # rows of block l, columns of block l+1: lower entry (l+1, l) = U^T
-        rs.append(offsets[l + 1] + j.ravel())
-        cs.append(offsets[l] + i.ravel())
-        vs.append(U.ravel())
-    return np.concatenate(rs), np.concatenate(cs), np.concatenate(vs)
-
-
-def _uniform_coo(types: NDArray, diag_tables: NDArray, link_types: NDArray, upper_tables: NDArray, b: int):
-    """Lower-triangle COO of a block-tridiagonal matrix with uniform b x b blocks (vectorised over layers)."""
-    L = len(types)
-    i, j = np.tril_indices(b)
-    layer = np.arange(L)
-    r = (layer[:, None] * b + i[None, :]).ravel()
-    c = (layer[:, None] * b + j[None, :]).ravel()
-    v = diag_tables[types][:, i, j].ravel()
-    if L > 1:
-        ii, jj = np.indices((b, b))
-        lk = np.arange(L - 1)
-        r2 = ((lk[:, None] + 1) * b + jj.ravel()[None, :]).ravel()
-        c2 = (lk[:, None] * b + ii.ravel()[None, :]).ravel()
-        v2 = upper_tables[link_types].reshape(L - 1, -1).ravel()
-        r, c, v = np.concatenate([r, r2]), np.concatenate([c, c2]), np.concatenate([v, v2])
-    return r, c, v
 
 
 def _mirror_pairs(types: NDArray) -> list:
@@ -209,21 +159,18 @@ def sectors_of(blocks: BlockTridiagonal, *, fold: bool = True) -> list[Sector]:
         S = _reflection_sign(D, dtype, U, ltype, FOLD_RTOL * scale) if (fold and L >= 2) else None
         label = f"components {tuple(int(c) for c in g)}"
         if S is None:
-            n = L * bg
-            dof = (np.arange(L)[:, None] * b + g[None, :]).ravel()
-            out.append(_sector(D, dtype, U, ltype, 0, scale, np.stack([dof, dof], 1),
-                               np.stack([np.ones(n), np.zeros(n)], 1), label, g, (L, b, g, None, 1.0, None)))
+            out.append(_sector(D, dtype, U, ltype, 0, scale, label, g, (L, b, g, None, 1.0, None)))
             continue
         for parity in (1.0, -1.0):
             out.append(_folded_sector(D, dtype, U, ltype, S, parity, g, b, L, scale, label))
     return out
 
 
-def _sector(D, types, U, ltypes, padding, scale, rows, coefficients, name, g, layout) -> Sector:
+def _sector(D, types, U, ltypes, padding, scale, name, g, layout) -> Sector:
     """A sector from its block tables: the block form (for certified counts) and its band storage."""
     blocks = BlockTridiagonal(D[None], np.asarray(types, dtype=np.int64), U[None],
                               np.asarray(ltypes, dtype=np.int64), int(padding), np.array([scale]))
-    return Sector(_band_of(blocks), 2 * D.shape[-1] - 1, rows, coefficients, name, tuple(int(x) for x in g),
+    return Sector(_band_of(blocks), 2 * D.shape[-1] - 1, name, tuple(int(x) for x in g),
                   blocks, layout)
 
 
@@ -253,21 +200,14 @@ def _folded_sector(D, dtype, U, ltype, S, parity, g, b, L, scale, label) -> Sect
     """One parity of the layer-reversal fold: layers 0..p-1 paired with their mirror images."""
     bg = len(g)
     p = L // 2
-    inv = 1.0 / np.sqrt(2.0)
-    n_pair = p * bg
-    layer = np.arange(p)
-    dof = (layer[:, None] * b + g[None, :]).ravel()
-    mirror = ((L - 1 - layer)[:, None] * b + g[None, :]).ravel()
-    rows = [np.stack([dof, mirror], 1)]
-    coef = [np.stack([np.full(n_pair, inv), parity * np.tile(S, p) * inv], 1)]
     name = f"{label}, {'even' if parity > 0 else 'odd'} under layer reversal"
     if L % 2 == 0:
         # layers 0..p-1; the last couples to its own mirror image: D + parity * U S
         types = dtype[:p].copy()
         last = D[types[-1]] + parity * U[ltype[p - 1]] * S[None, :]
         types[-1] = len(D)
-        return _sector(np.concatenate([D, last[None]]), types, U, ltype[:p - 1], 0, scale, rows[0], coef[0],
-                       name, g, (L, b, g, S, parity, None))
+        return _sector(np.concatenate([D, last[None]]), types, U, ltype[:p - 1], 0, scale, name, g,
+                       (L, b, g, S, parity, None))
     # odd N: the middle layer p keeps the components whose sign equals the parity (the others are
     # padded with a huge diagonal, so block counts never see them, and left out of the band)
     keep = np.flatnonzero(S == parity)
@@ -279,11 +219,8 @@ def _folded_sector(D, dtype, U, ltype, S, parity, g, b, L, scale, label) -> Sect
     link[:, :k] = np.sqrt(2.0) * U[ltype[p - 1]][:, keep]  # rows: layer p-1, columns: middle
     types = np.concatenate([dtype[:p], [len(D)]])
     ltypes = np.concatenate([ltype[:p - 1], [len(U)]])
-    mid = p * b + g[keep]
-    rows.append(np.stack([mid, mid], 1))
-    coef.append(np.stack([np.ones(k), np.zeros(k)], 1))
     return _sector(np.concatenate([D, middle[None]]), types, np.concatenate([U, link[None]]), ltypes, bg - k,
-                   scale, np.concatenate(rows), np.concatenate(coef), name, g, (L, b, g, S, parity, keep))
+                   scale, name, g, (L, b, g, S, parity, keep))
 
 
 def block_matmul(blocks: BlockTridiagonal, y: NDArray) -> NDArray:
@@ -411,26 +348,20 @@ def _orthogonalized(lam, V, HV, m):
         return lam, V, HV, m
     import scipy.linalg as sl
 
-    # groups: connected components of the few offending pairs (union-find over them)
-    parent = list(range(m))
-
-    def root(i):
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
-    for i, j in zip(*np.nonzero(np.triu(bad, 1))):
-        parent[root(i)] = root(j)
-    roots = np.array([root(i) for i in range(m)])
+    # groups: the index ranges spanned by offending pairs, merged where they overlap (the pairs are
+    # eigenvalue neighbours in ascending order, so a range is a cluster; a superset is harmless)
+    pairs = np.argwhere(np.triu(bad, 1))
+    spans = sorted((int(i), int(j)) for i, j in pairs) + [(int(i), int(i)) for i in np.flatnonzero(np.diag(bad))]
+    spans.sort()
+    merged = []
+    for i, j in spans:
+        if merged and i <= merged[-1][1]:
+            merged[-1][1] = max(merged[-1][1], j)
+        else:
+            merged.append([i, j])
     lam, V, HV = lam.copy(), V.copy(), HV.copy()
-    for r in np.unique(roots):
-        idx = np.flatnonzero(roots == r)
-        if len(idx) == 1:
-            scale = 1.0 / np.sqrt(G[idx[0], idx[0]])
-            V[:, idx] *= scale
-            HV[:, idx] *= scale
-            continue
+    for i, j in merged:
+        idx = np.arange(i, j + 1)
         A = V[:, idx].T @ HV[:, idx]
         theta, C = sl.eigh(0.5 * (A + A.T), G[np.ix_(idx, idx)])
         lam[idx], V[:, idx], HV[:, idx] = theta, V[:, idx] @ C, HV[:, idx] @ C
@@ -452,8 +383,13 @@ def _pool():
 _POOL = None
 
 
-def layered_window(blocks: BlockTridiagonal, lo: float, hi: float, count: int, vectors: bool, info: dict):
+def layered_window(blocks: BlockTridiagonal, lo: float, hi: float, count: int | None, vectors: bool, info: dict):
     """Every eigenpair of the layered matrix in (lo, hi], or None when the sectors disagree with ``count``.
+
+    ``count`` is the certified count of the whole matrix when known (it is then checked against
+    the sum of the sector counts); None certifies the window by the sector counts alone (each a
+    Sylvester count of an exact orthogonal block of the matrix), and ``info["certified_count"]``
+    says how many that is.
 
     Returns
     -------
@@ -473,6 +409,10 @@ def layered_window(blocks: BlockTridiagonal, lo: float, hi: float, count: int, v
     if any(c is None for c in counts):
         info["sector_count_mismatch"] = "a window edge sits on a sector eigenvalue"
         return None
+    if count is None:
+        count = sum(b - a for a, b in counts)
+        info["certified_count"] = count
+        info["inertia"] = "LDL^T inertia of the symmetry sectors"
     if sum(b - a for a, b in counts) != count:
         info["sector_count_mismatch"] = (sum(b - a for a, b in counts), count)
         return None
@@ -491,7 +431,9 @@ def layered_window(blocks: BlockTridiagonal, lo: float, hi: float, count: int, v
     if len(groups) > 1:  # mirror sectors: sizes and counts per component group (both parities)
         info["sectors"] = [len(g) for g in groups]
         info["sector_counts"] = [sum(int(p[0][3]) for p, s in zip(parts, secs) if s.group == g) for g in groups]
-    info.update(stats)
+    info.update({key: value for key, value in stats.items() if key != "calls"})
+    info["factorizations_per_kind"] = {kind: int(c) for kind, c in zip(("bisection", "rayleigh", "inverse"),
+                                                                        stats["calls"][:3])}
     if found != count:
         info["sector_count_mismatch"] = (found, count)
         return None

@@ -482,6 +482,13 @@ class WindowSolver:
             info["method"] = "dense (whole spectrum requested)"
             return WindowResult(whole.omega2, whole.vectors, whole.certified_count, None, info)
         lo, hi = map(float, window_omega2)
+        if count is None and self._use_layered(blocks):
+            # the symmetry sectors certify the window themselves (their Sylvester counts add up)
+            out = layered_window(blocks, lo, hi, None, vectors, info)
+            if out is not None:
+                w, y, hy = out
+                info["method"] = "symmetry sectors + Sturm bisection and Rayleigh-quotient iteration (compiled)"
+                return WindowResult(w, y if vectors else None, info["certified_count"], hy if vectors else None, info)
         if count is None:
             (c_lo, c_hi), used, method = certified_counts(H, [lo, hi], blocks)
             info["inertia_evaluations"] += 2
