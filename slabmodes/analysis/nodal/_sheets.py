@@ -1,26 +1,29 @@
 """Nodal sheets: where a degenerate pair does not couple, and a degeneracy is a surface (private).
 
 The one place that decides "sheet or line" for the finder (face sections,
-census, ring classification, off-plane seeds).  Today the test is numerical:
+census, ring classification, off-plane seeds).  It used to be numerical:
 the first-order coupling of the pair, ``sigma_2 / sigma_1`` of the Jacobian of
-the two-band ``(dz, dx)``.  The closed form of the sheets is
-:mod:`slabmodes.analysis.sheets` (bands 2j-1, 2j touch on a sheet where
-``mu_j(k) = 0``, at ``f*(k)``); it replaces :func:`on_sheet` here and nothing
-else changes.  Measured before the swap, on the 3,233 ring points of the
-default search: "lower band odd and ``|f - f*(k)| <= 1e-6 f``" agrees with
-:func:`on_sheet` at every point.
+the two-band ``(dz, dx)``.  Since the closed form of the sheets is known
+(:mod:`slabmodes.analysis.sheets`: bands 2j-1, 2j touch on a sheet where
+``mu_j(k) = 0``, at ``f*(k)``), :func:`on_sheet` uses it; the coupling ratio
+stays for diagnostics.  Measured before the swap, on the 3,233 ring points of
+the default search, the two tests agreed at every point.
 """
 from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
 
+from ..sheets import sheet_frequency_hz
 from ._core import dynamical, dynamical_gradient, pair_frames
 
 #: sigma_2 / sigma_1 of the (dz, dx) Jacobian below which a degenerate pair is decoupled to first
 #: order (a nodal *sheet*).  Measured: 1e-13 to 1e-9 on sheets (finite-difference noise of dD/dk),
 #: 1e-2 to 0.9 on isolated lines.
 SHEET_RATIO = 1e-6
+#: A degenerate point of a pair 2j-1, 2j this close (relative) to the sheet frequency f*(k) is on the
+#: sheet: the points come from a refinement to ~1e-9 in frequency, the next pair is >1e-3 away.
+SHEET_FREQUENCY_RTOL = 1e-6
 #: Guard of the ratio at a point where the whole Jacobian vanishes (then sigma_2 = 0 as well).
 _TINY = 1e-300
 
@@ -56,8 +59,20 @@ def coupling_ratio(model, k: NDArray, lower_band: NDArray) -> NDArray:
 
 
 def on_sheet(model, k: NDArray, lower_band: NDArray) -> NDArray:
-    """Whether each degenerate point of bands n, n+1 (0-based) lies on a nodal sheet, shape=(n,) bool."""
-    return coupling_ratio(model, k, lower_band) < SHEET_RATIO
+    """Whether each degenerate point of bands n, n+1 (0-based) lies on a nodal sheet, shape=(n,) bool.
+
+    The closed form (:mod:`slabmodes.analysis.sheets`, docs/model.md §9): only the pairs 2j-1, 2j
+    (1-based; ``n`` even) can meet on a sheet, and they do where the pair sits at the sheet
+    frequency ``f*(k)``; a degenerate point of such a pair within ``SHEET_FREQUENCY_RTOL`` of
+    ``f*`` is on the sheet.  (The first-order coupling test, :func:`coupling_ratio`, agreed with
+    this at every ring point of the default search.)
+    """
+    k = np.atleast_2d(np.asarray(k, dtype=float))
+    lower_band = np.broadcast_to(np.asarray(lower_band, dtype=int), (len(k),))
+    lam = np.linalg.eigvalsh(dynamical(model, k))
+    f = np.sqrt(np.abs(lam[np.arange(len(k)), lower_band])) / (2 * np.pi)
+    f_star = np.atleast_1d(sheet_frequency_hz(model, k))
+    return (lower_band % 2 == 0) & (np.abs(f - f_star) <= SHEET_FREQUENCY_RTOL * f)
 
 
 def decoupled(singular_values: NDArray) -> bool:
