@@ -4,7 +4,10 @@
 set -eu
 cd "$(dirname "$0")/.."
 
-PKGS="python3-venv python3-petsc4py python3-slepc4py python3-mpi4py python3-petsc4py-real python3-slepc4py-real libosmesa6 openmpi-bin"
+# libopenblas0-pthread: Debian's BLAS/LAPACK alternatives then point PETSc, MUMPS and SLEPc at OpenBLAS
+# instead of the reference BLAS (finite-sample factorizations 2.6x faster, same results; numpy and scipy
+# in the venv keep their own bundled OpenBLAS).
+PKGS="python3-venv python3-petsc4py python3-slepc4py python3-mpi4py python3-petsc4py-real python3-slepc4py-real libosmesa6 openmpi-bin libopenblas0-pthread"
 missing=""
 for p in $PKGS; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "ok installed" || missing="$missing $p"

@@ -45,6 +45,11 @@ def local_mpi_defaults(environ=None) -> bool:
         The environment to edit (default ``os.environ``, read by MPI_Init in this process).
     """
     env = os.environ if environ is None else environ
+    local_ranks = env.get("OMPI_COMM_WORLD_LOCAL_SIZE", "")
+    if local_ranks.isdigit() and int(local_ranks) > 1 and "OPENBLAS_NUM_THREADS" not in env:
+        # PETSc's BLAS (OpenBLAS through Debian's alternatives) is loaded after this: one thread per
+        # rank when several ranks share the node, or their threads fight over the cores.
+        env["OPENBLAS_NUM_THREADS"] = "1"
     if "OMPI_MCA_pml" in env or "OMPI_MCA_mtl" in env:
         return False
     size, local = env.get("OMPI_COMM_WORLD_SIZE"), env.get("OMPI_COMM_WORLD_LOCAL_SIZE")
