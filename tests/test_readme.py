@@ -79,7 +79,9 @@ def shrink(argv: list[str]) -> list[str]:
     return argv
 
 
-SCRIPT_OPTIONS = {"settle_fixed_claim.py": ["--layers", "12", "--step-hz", "25", "--fine-step-hz", "5"]}
+#: The small run of each script the README names (a script without an entry runs as written).
+SCRIPT_OPTIONS = {"settle_fixed_claim.py": ["--layers", "12", "--step-hz", "25", "--fine-step-hz", "5"],
+                  "bic_fixed_145.py": ["--quick"]}
 
 
 def test_the_readme_has_the_command_blocks_this_test_runs():
