@@ -105,8 +105,8 @@ def run(args) -> int:
     surface_layers = check_surface_layers(args.surface_layers, args.layers)
     slab = Slab(args.layers, top=args.top, bottom=args.bottom, model=model_from_args(args)).finalized()
     kpath = surface_path(args.path, n_points=args.points)
-    if rank == 0:
-        check_window(slab, kpath.k_pi_over_a, tuple(args.window), announce=not args.quiet)
+    # Every rank counts (a few k∥, cheap), so a refused window stops them all before any collective call.
+    check_window(slab, kpath.k_pi_over_a, tuple(args.window), announce=rank == 0 and not args.quiet)
 
     on_result = None
     if args.stream:
