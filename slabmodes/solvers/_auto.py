@@ -1,19 +1,18 @@
-"""The ``auto`` backend: picks dense or scipy from the size and the certified count of the window.
+"""The ``auto`` backend: the default of every entry point; picks dense or the sector engine.
 
-The rule (measured by ``scripts/bench_solvers.py --auto``; see the issue #3 closing note):
+The rule (measured by ``scripts/bench_engine.py`` and ``scripts/bench_solvers.py --auto``):
 
-* whole spectrum (no window): ``dense``;
-* small matrices (``n <= DENSE_MAX_DOF``): ``dense`` (LAPACK's windowed ``eigh`` beats
-  factorization + Lanczos set-up there);
-* windows holding a large share of the spectrum (``count > DENSE_SHARE * n`` and
-  ``n <= DENSE_WIDE_MAX_DOF``): ``dense``;
-* otherwise ``scipy`` (certified by block inertia; inside it, mirror sectors are solved
-  separately, windows of at most 16 modes in matrices of at least 6000 DOF go to inertia
-  multisection + inverse iteration on the cyclic reduction, the rest to ARPACK on the
-  banded LU: ``scripts/bench_solvers.py --crossover``).  SLEPc is
-  several times slower per solve at these sizes (MUMPS set-up) and is never
-  chosen automatically; ask for it, or use the distributed solver, for matrices
-  that do not fit one process.
+* small matrices (``n <= DENSE_MAX_DOF``): ``dense`` (LAPACK's windowed ``eigh`` beats any set-up there);
+* a layered (slab) matrix above ``DENSE_WIDE_MAX_DOF``: the scipy backend's compiled sector engine
+  (mirror sectors x layer-reversal fold, Sturm bisection + Rayleigh-quotient iteration), which
+  certifies the window by the Sylvester counts of its sectors; the whole spectrum (no window) is dense
+  LAPACK on each sector;
+* otherwise the window is counted by block inertia first: windows holding a large share of the
+  spectrum of a small matrix (``count > DENSE_SHARE * n`` and ``n <= DENSE_WIDE_MAX_DOF``) go to
+  ``dense``, the rest to ``scipy``.
+
+SLEPc is never chosen automatically (MUMPS set-up makes each solve several times slower at these
+sizes); ask for it, or use the distributed solvers, for matrices that do not fit one process.
 """
 from __future__ import annotations
 
