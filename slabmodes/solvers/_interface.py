@@ -1,6 +1,7 @@
 """One solve() over every backend: windows, gauge, M-orthonormal vectors and residuals."""
 from __future__ import annotations
 
+import functools
 import inspect
 import time
 
@@ -34,6 +35,7 @@ DEFAULT_BACKEND = "auto"
 _SOLVER_CLASSES = {"scipy": WindowSolver, "auto": WindowSolver, "slepc": SlepcWindowSolver}
 
 
+@functools.lru_cache(maxsize=None)
 def accepted_options(backend: str) -> tuple[str, ...]:
     """The keyword options ``backend`` accepts (its function's and its solver class's), sorted."""
     names = set()

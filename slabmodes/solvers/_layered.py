@@ -359,6 +359,8 @@ def _orthogonalized(lam, V, HV, m):
             merged[-1][1] = max(merged[-1][1], j)
         else:
             merged.append([i, j])
+    if len(merged) > 1:  # one Rayleigh-Ritz over the span of all groups costs less than several
+        merged = [[merged[0][0], merged[-1][1]]]
     lam, V, HV = lam.copy(), V.copy(), HV.copy()
     for i, j in merged:
         idx = np.arange(i, j + 1)
