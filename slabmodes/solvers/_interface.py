@@ -12,12 +12,13 @@ from numpy.typing import ArrayLike, NDArray
 from .._validate import choice, finite_array, window as check_window
 from ..errors import CertificationError, ConvergenceError, ParameterError
 from ..units import KHZ, hz_to_omega2, omega2_to_hz
-from ._auto import auto_window
+from ._auto import DENSE_WIDE_MAX_DOF, auto_window
 from ._cyclic import weighted_abs_row_sums
 from ._dense import dense_window
 from ._inertia import from_layer_blocks
 from ._result import Modes
-from ._scipy import WindowSolver, scipy_window
+from ._layered import layered_window
+from ._scipy import WindowSolver, _numba_available, scipy_window
 from ._slepc import SlepcWindowSolver, slepc_window
 from ._window import WindowResult
 
@@ -210,6 +211,9 @@ def solve(slab, k_pi_over_a: ArrayLike, window_khz=None, *, vectors: bool = True
     if backend in BLOCK_BACKENDS and "blocks" not in options:
         options["blocks"] = from_layer_blocks(slab.layer_blocks(k[None, :]))
     norm_k = _norm_k(slab, options.get("blocks")) if vectors else None
+    direct = _sector_engine_solve(slab, backend, window_hz, vectors, norm_k, options)
+    if direct is not None:  # the sector engine needs no sparse matrix (44 ms to build at 1e5 layers)
+        return _modes(slab, k, window_hz, backend, *direct)
     try:
         H = slab.mass_scaled(k)
         f, x, res, count, info = solve_scaled(H, slab.mass_diagonal, window_hz,
@@ -221,6 +225,37 @@ def solve(slab, k_pi_over_a: ArrayLike, window_khz=None, *, vectors: bool = True
                                  *_finish(H, slab.mass_diagonal, exc.partial, time.perf_counter(), vectors, norm_k))
         raise
     return _modes(slab, k, window_hz, backend, f, x, res, count, info)
+
+
+def _sector_engine_solve(slab, backend, window_hz, vectors, norm_k, options):
+    """The window straight from the layer blocks when auto/scipy would give it to the sector engine.
+
+    That is: a window, a slab above ``DENSE_WIDE_MAX_DOF``, numba present, and no option but the
+    batch's own (``blocks``, ``count``, ``solver``, ``shift``, ``blas_threads_limit``).  Returns the
+    :func:`_finish` tuple, or None to take the ordinary path (which also handles the engine declining).
+    """
+    blocks = options.get("blocks")
+    if (window_hz is None or backend not in ("auto", "scipy") or blocks is None or blocks.n_batch != 1
+            or slab.n_dof <= DENSE_WIDE_MAX_DOF or not _numba_available()):
+        return None
+    if set(options) - {"blocks", "count", "solver", "shift", "blas_threads_limit"} or (vectors and norm_k is None):
+        return None
+    solver = options.get("solver")
+    if solver is not None and getattr(solver, "method", "auto") not in ("auto", "layered"):
+        return None
+    t0 = time.perf_counter()
+    lo, hi = hz_to_omega2(np.asarray(window_hz, dtype=float))
+    info = {}
+    out = layered_window(blocks, float(lo), float(hi), options.get("count"), vectors, info)
+    if out is None:
+        return None
+    w, y, hy = out
+    count = options.get("count", info.get("certified_count"))
+    info["method"] = "symmetry sectors + Sturm bisection and Rayleigh-quotient iteration (compiled)"
+    if backend == "auto":
+        info["chosen_backend"] = "scipy"
+    result = WindowResult(w, y if vectors else None, count, hy if vectors else None, info)
+    return _finish(None, np.asarray(slab.mass_diagonal, dtype=float), result, t0, vectors, norm_k)
 
 
 def _norm_k(slab, blocks) -> float | None:
