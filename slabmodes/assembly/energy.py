@@ -29,7 +29,8 @@ def layer_energy(slab, vectors: NDArray) -> NDArray[np.float64]:
     q = np.asarray(vectors)
     if q.ndim == 1:
         q = q[:, None]
-    e = (slab.mass_diagonal[:, None] * np.abs(q) ** 2).reshape(slab.n_layers, 6, -1).sum(axis=1).T
+    power = q.real ** 2 + q.imag ** 2 if np.iscomplexobj(q) else q ** 2  # |q|^2 without the square root
+    e = (slab.mass_diagonal[:, None] * power).reshape(slab.n_layers, 6, -1).sum(axis=1).T
     total = e.sum(axis=1, keepdims=True)
     return e / np.where(total > 0, total, 1.0)
 

@@ -137,7 +137,8 @@ def _finish(H, m, result: WindowResult, t0, vectors, norm_k=None):
     """Sort, compute residuals and undo the mass scaling."""
     info = dict(result.stats)
     info["solve_seconds"] = time.perf_counter() - t0
-    order = np.argsort(result.omega2)
+    ordered = bool(np.all(np.diff(result.omega2) >= 0))  # the sector engine hands them over sorted
+    order = slice(None) if ordered else np.argsort(result.omega2)
     omega2 = result.omega2[order]
     x = res = None
     y = result.vectors
