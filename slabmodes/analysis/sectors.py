@@ -108,11 +108,15 @@ def mode_parity(slab, vectors: NDArray, line: MirrorLine) -> NDArray[np.float64]
     if q.ndim == 1:
         q = q[:, None]
     n = slab.n_layers
-    m = slab.mass_diagonal.reshape(n, 6)[:, :, None]
+    m = slab.mass_diagonal.reshape(n, 6)
     qb = q.reshape(n, 6, -1)
-    Pq = np.einsum("ij,ljm->lim", line.operator, qb)
-    num = np.sum(m * np.conj(qb) * Pq, axis=(0, 1)).real
-    den = np.sum(m * np.abs(qb) ** 2, axis=(0, 1))
+    # <q, P q>_M = sum_l q_l^H (M P) q_l: one (6 x 6) product per layer, all layers in one GEMM
+    # (the 6 x 6 mass-weighted operator acts on the component axis; no (n, 6, m) temporaries)
+    mq = np.conj(qb) * m[:, :, None]
+    panel = qb.transpose(1, 0, 2).reshape(6, -1)
+    Pq = (line.operator @ panel).reshape(6, n, -1)
+    num = np.einsum("clm,lcm->m", Pq, mq).real
+    den = np.einsum("lcm,lcm->m", mq, qb).real
     return num / np.where(den > 0, den, 1.0)
 
 
