@@ -1,10 +1,13 @@
-"""The ``scipy`` backend: certified windows by inertia, then inverse iteration or ARPACK shift-invert.
+"""The ``scipy`` backend: certified windows by inertia; the sector engine, inverse iteration or ARPACK.
 
-Data flow of :meth:`WindowSolver.solve`: count the window (block inertia) -> split into
-mirror sectors if the blocks decouple components (:mod:`._sectors`) -> few modes in a
+Data flow of :meth:`WindowSolver.solve`: a slab matrix (layer blocks known) goes to the
+sector engine (:mod:`._layered`: mirror sectors x layer-reversal fold, compiled Sturm
+bisection + Rayleigh-quotient iteration, certified by the sector counts) -> if it declines:
+count the window (block inertia) -> dense LAPACK for matrices of at most 6000 DOF -> split
+into mirror sectors if the blocks decouple components (:mod:`._sectors`) -> few modes in a
 large matrix: inertia multisection + block inverse iteration on the typed cyclic
 reduction (:mod:`._inverse`) -> otherwise (or if that gives up) spectrum slices, each by
-ARPACK on the banded LU below.
+ARPACK on the banded LU (:mod:`._factorizations`).
 
 Why this shape (scripts/bench_solvers.py and shared/MEASUREMENTS.md):
 
