@@ -109,22 +109,29 @@ def surface_blocks(model, k_pi_over_a: ArrayLike, termination: str = "free", sid
     return SurfaceBlocks(blocks.diagonal[:, _BOTTOM], blocks.diagonal[:, _INTERIOR], blocks.upper)
 
 
-def _decimate(blocks: SurfaceBlocks, z: NDArray, *, tol: float, max_iter: int) -> NDArray:
-    """``eps_s(z)`` of the decimation, shape=(n_k, n_z, n, n) for n x n blocks; z has shape (n_k, n_z) (real or complex).
+def decimation_rows(eps_s: NDArray, eps: NDArray, alpha: NDArray, z: NDArray, scale, *, tol: float,
+                    max_iter: int) -> tuple[NDArray, NDArray]:
+    """The surface decimation recursion on a batch of rows, each with its own blocks and z.
 
-    Converged entries are dropped from the active set so that slow points (near band
-    edges) do not make the whole batch pay.
+    Parameters
+    ----------
+    eps_s, eps, alpha : ndarray, shape=(n_rows, b, b)
+        Surface block, bulk block and inward coupling of each row (changed in place).
+    z : ndarray, shape=(n_rows,), real or complex
+    scale : float or ndarray, shape=(n_rows,)
+        Size of the bulk block, for the convergence test ``|alpha| + |beta| <= tol * scale``.
+
+    Returns
+    -------
+    eps_s : ndarray, shape=(n_rows, b, b)
+        The effective surface block ``eps_s(z)``.
+    unconverged : ndarray of int
+        Rows still active after ``max_iter`` steps (z on the bulk continuum).  Converged rows
+        leave the active set, so slow points (near band edges) do not make the batch pay.
     """
-    n_k, n_z = z.shape
-    dtype = np.result_type(z.dtype, blocks.surface.dtype)
-    n = blocks.surface.shape[-1]
-    shape = (n_k, n_z, n, n)
-    eps_s = np.broadcast_to(blocks.surface[:, None], shape).astype(dtype).reshape(-1, n, n)
-    eps = np.broadcast_to(blocks.bulk[:, None], shape).astype(dtype).reshape(-1, n, n)
-    alpha = np.broadcast_to(blocks.inward[:, None], shape).astype(dtype).reshape(-1, n, n)
     beta = np.swapaxes(alpha, -1, -2).copy()  # Hermitian structure: real gauge, so a transpose
-    zz = z.reshape(-1)[:, None, None] * np.eye(n)
-    scale = np.abs(blocks.bulk).max()
+    zz = np.asarray(z)[:, None, None] * np.eye(eps.shape[-1])
+    scale = np.broadcast_to(np.asarray(scale, dtype=float), (eps.shape[0],))
     active = np.arange(eps_s.shape[0])
     for _ in range(max_iter):
         if active.size == 0:
@@ -138,12 +145,29 @@ def _decimate(blocks: SurfaceBlocks, z: NDArray, *, tol: float, max_iter: int) -
         alpha[active] = ag @ a
         beta[active] = bg @ b
         size = np.abs(alpha[active]).max(axis=(1, 2)) + np.abs(beta[active]).max(axis=(1, 2))
-        active = active[size > tol * scale]
-    else:
-        if active.size:
-            raise ConvergenceError(f"surface decimation did not converge in {max_iter} steps at "
-                                   f"{active.size} of {eps_s.shape[0]} points (z on the bulk continuum "
-                                   "with zero broadening?)")
+        active = active[size > tol * scale[active]]
+    return eps_s, active
+
+
+def _decimate(blocks: SurfaceBlocks, z: NDArray, *, tol: float, max_iter: int) -> NDArray:
+    """``eps_s(z)`` of the decimation, shape=(n_k, n_z, n, n) for n x n blocks; z has shape (n_k, n_z) (real or complex).
+
+    Converged entries are dropped from the active set so that slow points (near band
+    edges) do not make the whole batch pay.
+    """
+    n_k, n_z = z.shape
+    dtype = np.result_type(z.dtype, blocks.surface.dtype)
+    n = blocks.surface.shape[-1]
+    shape = (n_k, n_z, n, n)
+    eps_s = np.broadcast_to(blocks.surface[:, None], shape).astype(dtype).reshape(-1, n, n)
+    eps = np.broadcast_to(blocks.bulk[:, None], shape).astype(dtype).reshape(-1, n, n)
+    alpha = np.broadcast_to(blocks.inward[:, None], shape).astype(dtype).reshape(-1, n, n)
+    eps_s, unconverged = decimation_rows(eps_s, eps, alpha, z.reshape(-1), np.abs(blocks.bulk).max(),
+                                         tol=tol, max_iter=max_iter)
+    if unconverged.size:
+        raise ConvergenceError(f"surface decimation did not converge in {max_iter} steps at "
+                               f"{unconverged.size} of {eps_s.shape[0]} points (z on the bulk continuum "
+                               "with zero broadening?)")
     return eps_s.reshape(shape)
 
 

@@ -37,6 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from ..analysis.greens import decimation_rows
 from ..errors import ConvergenceError
 
 __all__ = ["CANONICAL", "canonical_model", "canonical_stiffness", "Basis", "band_extremes", "surface_poles",
@@ -210,26 +211,11 @@ def _decimate(blocks: NDArray, z: NDArray, *, tol: float = 1e-14, max_iter: int 
     continuum: ConvergenceError, or with ``strict=False`` its ``eps_s`` is NaN.
     """
     n = blocks.shape[0]
-    eps_s = blocks[:, 0].copy()
-    eps = blocks[:, 1].copy()
-    alpha = blocks[:, 2].copy()
-    beta = np.swapaxes(alpha, -1, -2).copy()  # real gauge: the outward coupling is the transpose
-    zz = np.asarray(z, dtype=float)[:, None, None] * np.eye(6)
-    scale = np.abs(blocks[:, 1]).max(axis=(1, 2))
-    active = np.arange(n)
-    for _ in range(max_iter):
-        if active.size == 0:
-            return eps_s
-        g = np.linalg.inv(zz[active] - eps[active])
-        a, b = alpha[active], beta[active]
-        ag, bg = a @ g, b @ g
-        agb, bga = ag @ b, bg @ a
-        eps_s[active] += agb
-        eps[active] += agb + bga
-        alpha[active] = ag @ a
-        beta[active] = bg @ b
-        size = np.abs(alpha[active]).max(axis=(1, 2)) + np.abs(beta[active]).max(axis=(1, 2))
-        active = active[size > tol * scale[active]]
+    eps_s, active = decimation_rows(blocks[:, 0].copy(), blocks[:, 1].copy(), blocks[:, 2].copy(),
+                                    np.asarray(z, dtype=float), np.abs(blocks[:, 1]).max(axis=(1, 2)),
+                                    tol=tol, max_iter=max_iter)
+    if not active.size:
+        return eps_s
     if not strict:
         eps_s[active] = np.nan
         return eps_s
