@@ -24,6 +24,7 @@ import time
 import numpy as np
 
 from ..errors import CertificationError, ConvergenceError
+from ..solvers._slepc import mumps_shift_invert
 from ._petsc import petsc_modules
 
 __all__ = ["window_eigenpairs", "inertia_counts", "EigenWindow"]
@@ -136,13 +137,7 @@ def _eps(PETSc, SLEPc, A, comm, *, nev=None, target=None, interval=None, tol=EPS
     else:
         prefix = "slabmodes_finite_sinvert_"
         eps.setOptionsPrefix(prefix)
-        st = eps.getST()
-        st.setType(SLEPc.ST.Type.SINVERT)
-        ksp = st.getKSP()
-        ksp.setType(PETSc.KSP.Type.PREONLY)
-        pc = ksp.getPC()
-        pc.setType(PETSc.PC.Type.CHOLESKY)
-        pc.setFactorSolverType("mumps")
+        mumps_shift_invert(PETSc, SLEPc, eps)
         _mumps_options(opts, prefix + "st_")
         eps.setTarget(target)
         eps.setWhichEigenpairs(SLEPc.EPS.Which.TARGET_MAGNITUDE)

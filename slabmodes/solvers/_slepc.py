@@ -70,6 +70,17 @@ def petsc_modules(install_hint: str = INSTALL_HINT):
     return PETSc, SLEPc
 
 
+def mumps_shift_invert(PETSc, SLEPc, eps) -> None:
+    """Shift-and-invert of ``eps`` with one MUMPS Cholesky (LDL^T) factorization per shift."""
+    st = eps.getST()
+    st.setType(SLEPc.ST.Type.SINVERT)
+    ksp = st.getKSP()
+    ksp.setType(PETSc.KSP.Type.PREONLY)
+    pc = ksp.getPC()
+    pc.setType(PETSc.PC.Type.CHOLESKY)
+    pc.setFactorSolverType("mumps")
+
+
 def available() -> bool:
     """Whether the slepc backend can run here."""
     try:
@@ -193,13 +204,7 @@ class SlepcWindowSolver:
         eps.setOperators(mats.A)
         eps.setProblemType(SLEPc.EPS.ProblemType.HEP)
         eps.setType(SLEPc.EPS.Type.KRYLOVSCHUR)
-        st = eps.getST()
-        st.setType(SLEPc.ST.Type.SINVERT)
-        ksp = st.getKSP()
-        ksp.setType(PETSc.KSP.Type.PREONLY)
-        pc = ksp.getPC()
-        pc.setType(PETSc.PC.Type.CHOLESKY)
-        pc.setFactorSolverType("mumps")
+        mumps_shift_invert(PETSc, SLEPc, eps)
         if interval is not None:
             # Slicing builds inner solvers from the options database: give them MUMPS there.
             eps.setOptionsPrefix("slabmodes_slice_")
