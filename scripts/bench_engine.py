@@ -240,7 +240,7 @@ def report(r, info):
              f"one solve of its 300-DOF sector, about {fl['fixed_flops_per_k'] / 1e6:.2f} Mflop per k∥ "
              f"({fl['fixed_floor_ms_at_1gflops']:.2f} ms at 1 Gflop/s, the rate of these short band loops): the "
              f"measured {a['per_k_ms']:.1f} ms/k∥ is {a['per_k_ms'] / fl['fixed_floor_ms_at_1gflops']:.0f}× that floor "
-             "(the safeguarded Rayleigh-quotient iteration takes 5-6 factorizations per mode, plus the per-k∥ Python "
+             "(the safeguarded Rayleigh-quotient iteration takes about 3.6 factorizations per mode, plus the per-k∥ Python "
              f"work of assembly, inertia and surface weights). C needs four {3 * c['layers'] // 2}-DOF factorizations "
              f"({fl['thick_flops_per_k'] / 1e6:.0f} Mflop, {fl['thick_floor_ms_at_1gflops']:.0f} ms) and writes "
              f"{fl['thick_vector_mb']:.0f} MB of complex vectors; the measured {1e3 * c['per_k_s']:.0f} ms is "

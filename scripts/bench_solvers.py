@@ -180,7 +180,7 @@ def bench_mpi(n_layers=200, n_points=201, backend="scipy", repeat=3, bind="none"
 
 def bench_orderings(layers=(1000, 10000)):
     from slabmodes.assembly import Slab
-    from slabmodes.solvers._scipy import BandedShiftInvert, SplitShiftInvert
+    from slabmodes.solvers._factorizations import BandedShiftInvert, SplitShiftInvert
     from slabmodes.units import hz_to_omega2
 
     sigma = float(np.mean(hz_to_omega2(np.array(WINDOW) * 1e3)))

@@ -17,7 +17,7 @@ from ._cyclic import weighted_abs_row_sums
 from ._dense import dense_window
 from ._inertia import from_layer_blocks
 from ._result import Modes
-from ._layered import layered_window
+from ._layered import layered_result
 from ._scipy import WindowSolver, _numba_available, scipy_window
 from ._slepc import SlepcWindowSolver, slepc_window
 from ._window import WindowResult
@@ -246,16 +246,10 @@ def _sector_engine_solve(slab, backend, window_hz, vectors, norm_k, options):
         return None
     t0 = time.perf_counter()
     lo, hi = hz_to_omega2(np.asarray(window_hz, dtype=float))
-    info = {}
-    out = layered_window(blocks, float(lo), float(hi), options.get("count"), vectors, info)
-    if out is None:
+    info = {"chosen_backend": "scipy"} if backend == "auto" else {}
+    result = layered_result(blocks, float(lo), float(hi), options.get("count"), vectors, info)
+    if result is None:
         return None
-    w, y, hy = out
-    count = options.get("count", info.get("certified_count"))
-    info["method"] = "symmetry sectors + Sturm bisection and Rayleigh-quotient iteration (compiled)"
-    if backend == "auto":
-        info["chosen_backend"] = "scipy"
-    result = WindowResult(w, y if vectors else None, count, hy if vectors else None, info)
     return _finish(None, np.asarray(slab.mass_diagonal, dtype=float), result, t0, vectors, norm_k)
 
 

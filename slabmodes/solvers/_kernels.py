@@ -271,14 +271,11 @@ def window_pairs(ab, kd, lo, hi, c_lo, c_hi, norm, rtol, cluster_rtol, seed, max
     sb = np.empty(4 * m + 8)
     ca = np.empty(4 * m + 8, dtype=np.int64)
     cb = np.empty(4 * m + 8, dtype=np.int64)
-    top = 0
     sa[0], sb[0], ca[0], cb[0] = lo, hi, c_lo, c_hi
     top = 1
     x = np.empty(n)
     y = np.empty(n)
     found = 0
-    one = np.empty(1)
-    Vc = np.empty((n, 1))
     while top > 0:
         top -= 1
         a, b, na, nb = sa[top], sb[top], ca[top], cb[top]

@@ -30,9 +30,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._inertia import BlockTridiagonal, window_counts
-from ._sectors import DECOUPLED_RTOL, decoupled_components
+from ._sectors import decoupled_components
+from ._window import WindowResult
 
-__all__ = ["Sector", "sectors_of", "layered_window", "layered_spectrum", "block_matmul", "FOLD_RTOL"]
+__all__ = ["Sector", "sectors_of", "layered_window", "layered_result", "layered_spectrum", "block_matmul",
+           "FOLD_RTOL", "METHOD"]
 
 #: The reflection symmetry must hold to this relative size of the blocks (rounding of the gauge).
 FOLD_RTOL = 1e-13
@@ -40,6 +42,8 @@ FOLD_RTOL = 1e-13
 RESIDUAL_RTOL = 1e-13
 #: Eigenvalues closer than this times ||H|| are treated as one cluster (orthogonalised together).
 CLUSTER_RTOL = 1e-12
+#: What ``info["method"]`` says of a window this engine solved.
+METHOD = "symmetry sectors + Sturm bisection and Rayleigh-quotient iteration (compiled)"
 #: Fixed seed of the start vectors: results are reproducible run to run.
 SEED = 20261214
 #: Off-diagonal Gram entries above this send a group of vectors through Rayleigh-Ritz.
@@ -152,7 +156,6 @@ def sectors_of(blocks: BlockTridiagonal, *, fold: bool = True) -> list[Sector]:
     scale = float(blocks.scale[0])
     out = []
     for g in groups:
-        bg = len(g)
         D = blocks.diagonal[0][:, g][:, :, g]
         U = blocks.upper[0][:, g][:, :, g]
         dtype, ltype = blocks.diagonal_type, blocks.link_type
@@ -456,6 +459,18 @@ def layered_window(blocks: BlockTridiagonal, lo: float, hi: float, count: int | 
     # to (DECOUPLED_RTOL, FOLD_RTOL of the largest entry), or recomputed from the blocks.
     hy = block_matmul(blocks, y) if hy is None else hy[:, order]
     return w, y, hy
+
+
+def layered_result(blocks: BlockTridiagonal, lo: float, hi: float, count: int | None, vectors: bool,
+                   info: dict) -> WindowResult | None:
+    """:func:`layered_window` as a backend result (``info`` becomes its stats), or None when it declines."""
+    out = layered_window(blocks, lo, hi, count, vectors, info)
+    if out is None:
+        return None
+    w, y, hy = out
+    info["method"] = METHOD
+    certified = info["certified_count"] if count is None else count
+    return WindowResult(w, y if vectors else None, certified, hy if vectors else None, info)
 
 
 def layered_spectrum(blocks: BlockTridiagonal, vectors: bool, info: dict):

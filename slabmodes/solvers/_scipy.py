@@ -39,14 +39,13 @@ import threadpoolctl
 import scipy.linalg as sl
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
-from scipy.linalg import lapack
 
 from ..errors import CertificationError, ConvergenceError, ParameterError
 from . import _inertia
 from ._dense import dense_window
-from ._factorizations import FACTORIZATIONS, BandedShiftInvert, SplitShiftInvert, make_factorization
+from ._factorizations import FACTORIZATIONS, make_factorization
 from ._inverse import inverse_iteration_window
-from ._layered import layered_spectrum, layered_window
+from ._layered import layered_result, layered_spectrum
 from ._sectors import SectorSplit, decoupled_components
 from ._window import SingularShiftError, WindowResult, edge_tolerance, moved_shift, reconcile
 
@@ -485,13 +484,13 @@ class WindowSolver:
             info["method"] = "dense (whole spectrum requested)"
             return WindowResult(whole.omega2, whole.vectors, whole.certified_count, None, info)
         lo, hi = map(float, window_omega2)
+        layered_declined = False
         if count is None and self._use_layered(blocks):
             # the symmetry sectors certify the window themselves (their Sylvester counts add up)
-            out = layered_window(blocks, lo, hi, None, vectors, info)
-            if out is not None:
-                w, y, hy = out
-                info["method"] = "symmetry sectors + Sturm bisection and Rayleigh-quotient iteration (compiled)"
-                return WindowResult(w, y if vectors else None, info["certified_count"], hy if vectors else None, info)
+            result = layered_result(blocks, lo, hi, None, vectors, info)
+            if result is not None:
+                return result
+            layered_declined = True  # an edge on a sector eigenvalue: it would decline again below
         if count is None:
             (c_lo, c_hi), used, method = certified_counts(H, [lo, hi], blocks)
             info["inertia_evaluations"] += 2
@@ -505,11 +504,9 @@ class WindowSolver:
             return WindowResult.empty(n, vectors, 0, info)
         self._window = (lo, hi)
         if self._use_layered(blocks):
-            out = layered_window(blocks, lo, hi, count, vectors, info)
-            if out is not None:
-                w, y, hy = out
-                info["method"] = "symmetry sectors + Sturm bisection and Rayleigh-quotient iteration (compiled)"
-                return WindowResult(w, y if vectors else None, count, hy if vectors else None, info)
+            result = None if layered_declined else layered_result(blocks, lo, hi, count, vectors, info)
+            if result is not None:
+                return result
             info["layered_fallbacks"] = info.get("layered_fallbacks", 0) + 1
             if n <= DENSE_FALLBACK_MAX_DOF:
                 # The sectors disagreed with the count (an edge within rounding of a cluster): the
