@@ -245,7 +245,7 @@ def report(r, info):
              f"({fl['thick_flops_per_k'] / 1e6:.0f} Mflop, {fl['thick_floor_ms_at_1gflops']:.0f} ms) and writes "
              f"{fl['thick_vector_mb']:.0f} MB of complex vectors; the measured {1e3 * c['per_k_s']:.0f} ms is "
              f"{1e3 * c['per_k_s'] / fl['thick_floor_ms_at_1gflops']:.0f}× that floor (6-7 factorizations per sector, "
-             "block tables, the CSR matrix, residuals and the complex physical-gauge vectors). "
+             "block tables, sector set-up, residuals and the complex physical-gauge vectors). "
              "Method: mirror sectors × layer-reversal fold (4 sectors on Γ̄–X̄ with equal terminations), each "
              "solved by compiled Sturm bisection + safeguarded Rayleigh-quotient iteration (numba), counts "
              "certified by block LDL^T inertia per sector (they must add up to the whole matrix's count).", ""]
