@@ -274,3 +274,17 @@ def test_slepc_refuses_a_huge_flat_cluster_without_crashing():
     assert "SEGV" not in out.stderr
     if out.returncode == 2:
         assert len(out.stderr.strip().splitlines()) == 1  # one line, naming what went wrong
+
+
+@pytest.mark.parametrize("also_inverse_iteration_fails", [False, True])
+def test_lapack_fallback_of_a_sector_agrees_with_dense(monkeypatch, also_inverse_iteration_fails):
+    """When the compiled window kernel gives up, LAPACK (band reduction, then compiled inverse iteration
+    or LAPACK's own vectors with H y recomputed from the blocks) finishes the sector."""
+    import slabmodes.solvers._kernels as kernels
+
+    monkeypatch.setattr(kernels, "window_pairs", lambda *args: (kernels.FAILED, 0))
+    if also_inverse_iteration_fails:
+        monkeypatch.setattr(kernels, "vectors_for", lambda *args: kernels.FAILED)
+    slab = Slab(40, "wall", "free").finalized()
+    modes = _check_against_dense(slab, (1.2, 0.0), (130.0, 150.0))
+    assert modes.info["lapack_sectors"] == 2 and modes.info["rqi_sectors"] == 0
