@@ -11,16 +11,19 @@ rotation vector there too.)
 from __future__ import annotations
 
 import functools
+from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
-from .._validate import finite_array
+from .._validate import choice, finite_array
+from ..errors import ParameterError
 from ..lattice.cuts import SurfaceCut, surface_cut
 from ..model.materials import GranularModel
 from ._bonds import bond_blocks, mass_diagonal
 
-__all__ = ["cut_bond_blocks", "wall_block", "layer_couplings"]
+__all__ = ["cut_bond_blocks", "wall_block", "layer_couplings", "FinalizedCutSlab", "CutLayerBlocks", "check_cut_fits"]
 
 
 def _rotation6(cut: SurfaceCut) -> NDArray:
@@ -97,3 +100,274 @@ def layer_couplings(model: GranularModel, cut, k_pi_over_a: ArrayLike, *, mass_s
         s = 1.0 / np.sqrt(mass_diagonal(model))
         B = B * (s[:, None] * s[None, :])
     return B
+
+
+# ---------------------------------------------------------------------------- the finalized cut slab
+
+def _diagonal_type(depth_bottom, depth_top, J):
+    """Index of the diagonal block of a layer ``depth_bottom`` layers above layer 0 and ``depth_top`` below
+    layer N-1 (both clipped at J): 0 is the interior; for J = 1 the order is interior, bottom, top, single
+    as in :class:`~slabmodes.assembly.slab.FinalizedSlab`."""
+    return (J - np.minimum(depth_top, J)) * (J + 1) + (J - np.minimum(depth_bottom, J))
+
+
+def _cut_tables(model: GranularModel, cut: SurfaceCut, top: str, bottom: str) -> tuple[NDArray, NDArray]:
+    """In-plane offsets (units of a) and block table (physical gauge, SI), complex.
+
+    Returns
+    -------
+    offsets_a : ndarray, shape=(n_off, 2)
+    table : ndarray, shape=(n_off, (J+1)^2 + 2J+1, 6, 6)
+        Types ``< (J+1)^2``: diagonal blocks by distance to the two surfaces (:func:`_diagonal_type`);
+        type ``(J+1)^2 + J + m``: the coupling of layer l to layer l+m (m != 0; the m = 0 slot stays zero).
+    """
+    bonds, k_self, k_pair = cut_bond_blocks(model, cut)
+    J, jumps = cut.max_jump, cut.jumps
+    n_diag = (J + 1) ** 2
+    planar = np.vstack([[0.0, 0.0], bonds[:, :2]])
+    _, first, inverse = np.unique(np.round(planar, 12), axis=0, return_index=True, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    offsets = planar[first]  # exact representatives (the rounding only groups equal offsets)
+    zero, bond_offset = inverse[0], inverse[1:]
+    table = np.zeros((len(offsets), n_diag + 2 * J + 1, 6, 6), dtype=complex)
+    # Interior diagonal: every bond's K_aa at offset 0, in-layer bonds' K_ab at their offsets.
+    in_layer = jumps == 0
+    table[zero, :n_diag] += k_self.sum(axis=0)
+    np.add.at(table, (bond_offset[in_layer], slice(0, n_diag)), k_pair[in_layer][:, None])
+    between = ~in_layer
+    np.add.at(table, (bond_offset[between], n_diag + J + jumps[between]), k_pair[between])
+
+    def correction(side: str, depth: int) -> NDArray:
+        # A layer `depth` layers inside the surface loses the bonds that would cross it and gets what
+        # the termination adds: fixed keeps their K_aa (u_b = w_b = 0 beyond), a wall is one contact
+        # with a rigid plane at r_b, touched by the outermost layer only (docs/model.md §5b, §6).
+        missing = jumps > depth if side == "top" else jumps < -depth
+        term = top if side == "top" else bottom
+        lost = k_self[missing].sum(axis=0)
+        if term == "fixed":
+            return np.zeros((6, 6))
+        if term == "wall" and depth == 0:
+            return wall_block(model, cut, side) - lost
+        return -lost
+
+    depth = np.arange(J + 1)
+    for b in depth:  # (J+1)^2 <= 9 small 6x6 sums, once per slab
+        for t in depth:
+            table[zero, _diagonal_type(b, t, J)] += correction("bottom", b) + correction("top", t)
+    return offsets, table
+
+
+@dataclass(frozen=True)
+class CutLayerBlocks:
+    """Block-tridiagonal data of a cut slab's ``H`` at a batch of k∥ (for the inertia counts and solvers).
+
+    Layers are grouped ``J`` at a time (J = ``cut.max_jump``) into block rows of size ``b = 6 J``, so
+    that only neighbouring block rows couple; the last one is padded when J does not divide N.
+
+    Attributes
+    ----------
+    diagonal : ndarray, shape=(n_k, T, b, b)
+        Distinct diagonal blocks (padded DOFs: ``padding_value`` on the diagonal, uncoupled).
+    upper : ndarray, shape=(n_k, b, b), or (n_k, 2, b, b) when padded
+        Coupling of block row s (rows) to s+1 (columns), the same for every s (with padding the last
+        link, ``link_type`` 1, has the columns of the padded DOFs zeroed).
+    layer_type : ndarray, shape=(L,), int
+        Index into ``diagonal`` of every block row (L = ceil(N / J)).
+    link_type : ndarray, shape=(L-1,), int
+        Index into ``upper`` of every link (all zeros without padding).
+    padding : int
+        Trailing padded DOFs.
+    scale : ndarray, shape=(n_k,)
+        Largest entry of the unpadded blocks (for singularity tests).
+    """
+
+    diagonal: NDArray
+    upper: NDArray
+    layer_type: NDArray
+    link_type: NDArray
+    padding: int
+    scale: NDArray
+
+
+def check_cut_fits(layers: int, surface: str) -> None:
+    """Refuse a cut slab whose estimated solve memory exceeds what the machine has, naming both numbers.
+
+    The (001) estimate per layer (:data:`slabmodes._memory.BYTES_PER_LAYER`, 18 nonzeros per row) scaled by
+    the cut's nonzeros per row (6 (2J+1)) and by 2 for complex values.
+    """
+    from .._memory import BYTES_PER_LAYER, available_bytes
+
+    cut = surface_cut(surface)
+    per_layer = BYTES_PER_LAYER * (2 * cut.max_jump + 1) / 3.0 * (2.0 if cut.name == "111" else 1.0)
+    need, have = per_layer * float(layers), available_bytes()
+    if need > have:
+        raise ParameterError(f"a {layers:g}-layer ({cut.name}) slab needs about {need / 1e9:.3g} GB "
+                             f"({per_layer / 1e3:.3g} kB per layer) but {have / 1e9:.3g} GB are available")
+
+
+#: Diagonal of padded DOFs relative to the largest entry: above any shift, never counted.
+PADDING_VALUE = 1.0e30
+
+
+class FinalizedCutSlab:
+    """An assembled slab of any cut: produces ``K(k∥)`` cheaply for any k∥ (docs/model.md §5b).
+
+    ``K(k∥) = sum_d exp(i pi k∥.d) K_d`` over the cut's in-plane bond offsets d, each ``K_d`` gathered
+    from a small table of distinct 6x6 blocks through a k-independent CSR pattern.  DOFs are in natural
+    order, index ``6 l + c`` for layer l and component c of (u_x, u_y, u_z, w_x, w_y, w_z) in the
+    surface frame.  The working gauge (``gauge="real"``) is ``U^H K U`` with ``U = diag(i, i, 1, i, i, 1)``
+    per bead for (001) and (110), real symmetric by C2 about the normal with time reversal; the (111)
+    slab has no such axis and stays complex Hermitian in the physical gauge (``is_complex``).
+
+    Parameters
+    ----------
+    slab : Slab
+        The description, with ``surface`` one of :data:`~slabmodes.lattice.cuts.CUTS`.
+    """
+
+    def __init__(self, slab):
+        from .slab import SLAB_GAUGE
+
+        self.description = slab
+        self.model = slab.model
+        self.surface = cut = surface_cut(slab.surface)
+        self.n_layers = n = slab.layers
+        self.top, self.bottom = slab.top, slab.bottom
+        self.n_dof = 6 * n
+        self.is_complex = cut.name == "111"
+        self.max_jump = J = cut.max_jump
+        self.offsets_a, table = _cut_tables(slab.model, cut, slab.top, slab.bottom)
+        bead_mass = mass_diagonal(slab.model)
+        bead_gauge = np.ones(6, dtype=complex) if self.is_complex else SLAB_GAUGE
+        self.mass_diagonal = np.tile(bead_mass, n)
+        self.gauge = np.tile(bead_gauge, n)
+        self.dof_layer = np.repeat(np.arange(n), 6)
+        self.dof_component = np.tile(np.arange(6), n)
+        g, s = bead_gauge, 1.0 / np.sqrt(bead_mass)
+        self._table = {"physical": table,
+                       "physical_scaled": s[:, None] * table * s[None, :],
+                       "real": np.conj(g)[:, None] * table * g[None, :],
+                       "real_scaled": np.conj(g * s)[:, None] * table * (g * s)[None, :]}
+        layer = np.arange(n)
+        self._layer_type = _diagonal_type(layer, n - 1 - layer, J).astype(np.int32)
+        self._build_pattern()
+
+    def _build_pattern(self):
+        # Rows of layer l hold the columns of layers l-J..l+J inside the slab, in ascending order,
+        # so the CSR arrays come straight out of one broadcast and one boolean mask (no sort).
+        n, J = self.n_layers, self.max_jump
+        n_diag = (J + 1) ** 2
+        c = np.arange(6, dtype=np.int32)
+        jump = np.arange(-J, J + 1, dtype=np.int32)
+        layer = np.arange(n, dtype=np.int32)
+        inside = (layer[:, None] + jump[None, :] >= 0) & (layer[:, None] + jump[None, :] < n)  # (n, 2J+1)
+        block = np.where(jump[None, :] == 0, self._layer_type[:, None], n_diag + J + jump[None, :]).astype(np.int32)
+        mask = np.broadcast_to(inside[:, None, :, None], (n, 6, 2 * J + 1, 6))
+        cols = 6 * (layer[:, None, None, None] + jump[None, None, :, None]) + c[None, None, None, :]
+        src = block[:, None, :, None] * 36 + (6 * c)[None, :, None, None] + c[None, None, None, :]
+        self.indices = np.broadcast_to(cols, mask.shape)[mask]
+        self._source = np.broadcast_to(src, mask.shape)[mask]
+        row_nnz = np.repeat(6 * inside.sum(axis=1, dtype=np.int64), 6)
+        self.indptr = np.concatenate([[0], np.cumsum(row_nnz)]).astype(np.int64 if row_nnz.sum() >= 2**31 else np.int32)
+        self.nnz = len(self.indices)
+
+    # ------------------------------------------------------------------ k-dependence
+    def _phases(self, k_pi_over_a: ArrayLike) -> NDArray:
+        k = finite_array("k∥", k_pi_over_a, (2,))
+        return np.exp(1j * np.pi * np.atleast_2d(k) @ self.offsets_a.T)  # (n_k, n_off)
+
+    def _real(self, which: str) -> bool:
+        return which.startswith("real") and not self.is_complex
+
+    def _block_values(self, k_pi_over_a, which: str) -> NDArray:
+        """Values of every block type at one k∥, flattened, shape=(n_types*36,)."""
+        p = self._phases(k_pi_over_a)
+        if p.shape[0] != 1:
+            raise ParameterError(f"k∥ must be a single point (kx, ky), got shape {np.shape(k_pi_over_a)}")
+        values = np.tensordot(p[0], self._table[which], axes=(0, 0)).reshape(-1)
+        return values.real.copy() if self._real(which) else values
+
+    def _csr(self, values: NDArray) -> sp.csr_matrix:
+        return sp.csr_matrix((values[self._source], self.indices, self.indptr), shape=(self.n_dof, self.n_dof))
+
+    def stiffness(self, k_pi_over_a: ArrayLike, *, gauge: str = "real") -> sp.csr_matrix:
+        """Stiffness ``K(k∥)`` in SI units, CSR, shape=(6N, 6N).
+
+        ``gauge="real"``: the working gauge (float64 for (001)/(110), complex128 Hermitian for (111),
+        where it is the physical gauge); ``"physical"``: complex Hermitian, frame components.
+        """
+        choice("gauge", gauge, ("real", "physical"))
+        return self._csr(self._block_values(k_pi_over_a, gauge))
+
+    def mass_scaled(self, k_pi_over_a: ArrayLike) -> sp.csr_matrix:
+        """``H = M^-1/2 K M^-1/2`` in the working gauge, CSR (float64, or complex128 when ``is_complex``)."""
+        return self._csr(self._block_values(k_pi_over_a, "real_scaled"))
+
+    def offset_matrices(self, *, gauge: str = "physical") -> list[sp.csr_matrix]:
+        """The k-independent ``K_d`` with ``K(k∥) = sum_d exp(i pi k∥.d) K_d``, one per row of ``offsets_a``."""
+        choice("gauge", gauge, ("real", "physical"))
+        return [self._csr(t.reshape(-1)) for t in self._table[gauge]]
+
+    def layer_blocks(self, k_pi_over_a: ArrayLike, *, mass_scaled: bool = True, gauge: str = "real") -> CutLayerBlocks:
+        """Block rows of ``J`` layers at a batch of k∥ (shape=(n_k, 2)), for inertia counts and layer recursions."""
+        choice("gauge", gauge, ("real", "physical"))
+        which = gauge + ("_scaled" if mass_scaled else "")
+        blocks = np.einsum("kd,dtij->ktij", self._phases(k_pi_over_a), self._table[which])  # (n_k, types, 6, 6)
+        if self._real(which):
+            blocks = blocks.real
+        n, J = self.n_layers, self.max_jump
+        n_diag = (J + 1) ** 2
+        n_rows = -(-n // J)
+        padding = 6 * (n_rows * J - n)
+        per_layer = np.concatenate([self._layer_type, np.full(n_rows * J - n, -1, np.int32)]).reshape(n_rows, J)
+        row_kinds, layer_type = np.unique(per_layer, axis=0, return_inverse=True)
+        b = 6 * J
+        n_k = blocks.shape[0]
+        scale = np.abs(blocks).max(axis=(1, 2, 3))
+        diagonal = np.zeros((n_k, len(row_kinds), b, b), dtype=blocks.dtype)
+        upper = np.zeros((n_k, b, b), dtype=blocks.dtype)
+        for i in range(J):  # J^2 <= 4 sub-blocks of the grouped rows
+            for j in range(J):
+                m = j - i
+                if m:
+                    present = (row_kinds[:, i] >= 0) & (row_kinds[:, j] >= 0)
+                    diagonal[:, present, 6 * i:6 * i + 6, 6 * j:6 * j + 6] = blocks[:, n_diag + J + m][:, None]
+                if J + j - i <= J:
+                    upper[:, 6 * i:6 * i + 6, 6 * j:6 * j + 6] = blocks[:, n_diag + J + (J + j - i)]
+            kind = row_kinds[:, i]
+            diagonal[:, kind >= 0, 6 * i:6 * i + 6, 6 * i:6 * i + 6] = blocks[:, kind[kind >= 0]]
+            pad = np.flatnonzero(kind < 0)
+            if len(pad):
+                idx = np.arange(6 * i, 6 * i + 6)
+                diagonal[:, pad[:, None], idx, idx] = PADDING_VALUE * scale[:, None, None]
+        link_type = np.zeros(max(n_rows - 1, 0), dtype=np.int64)
+        if padding:  # the last link must not reach the padded DOFs: a second coupling type
+            last = upper.copy()
+            last[:, :, b - padding:] = 0.0
+            upper = np.stack([upper, last], axis=1)
+            link_type[-1:] = 1
+        return CutLayerBlocks(diagonal=diagonal, upper=upper, layer_type=layer_type.reshape(-1).astype(np.int64),
+                              link_type=link_type, padding=padding, scale=scale)
+
+    # ------------------------------------------------------------------ maps
+    def to_physical(self, vectors_real_scaled: NDArray) -> NDArray[np.complex128]:
+        """Map eigenvectors ``y`` of ``H`` (working gauge, mass-scaled) to displacements ``q = U M^-1/2 y``."""
+        y = np.asarray(vectors_real_scaled)
+        f = self.gauge / np.sqrt(self.mass_diagonal)
+        return f[:, None] * y if y.ndim == 2 else f * y
+
+    def bead_positions(self) -> NDArray[np.float64]:
+        """Positions of the reference bead of each layer in metres, surface frame, shape=(N, 3).
+
+        Layer l sits at ``(l * layer_shift folded into the cell, l h)``.
+        """
+        cut = self.surface
+        layer = np.arange(self.n_layers)
+        planar = layer[:, None] * cut.layer_shift_a[None, :]
+        frac = planar @ np.linalg.inv(cut.cell_a)
+        planar = (frac - np.floor(frac + 1e-9)) @ cut.cell_a
+        return self.model.lattice_constant * np.column_stack([planar, cut.spacing_a * layer])
+
+    def __repr__(self) -> str:
+        return (f"FinalizedCutSlab(surface={self.surface.name!r}, layers={self.n_layers}, top={self.top!r}, "
+                f"bottom={self.bottom!r}, nnz={self.nnz})")

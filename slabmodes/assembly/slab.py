@@ -104,7 +104,7 @@ class LayerBlocks:
 
 @dataclass(frozen=True)
 class Slab:
-    """Description of an N-layer (001) slab; call :meth:`finalized` to assemble.
+    """Description of an N-layer slab of one surface cut; call :meth:`finalized` to assemble.
 
     Parameters
     ----------
@@ -114,22 +114,31 @@ class Slab:
         Terminations of layer N-1 and layer 0 (docs/model.md §6).
     model : GranularModel
         Beads and contacts; default the paper's.
+    surface : {"001", "110", "111"}
+        The cut (docs/model.md §5b); "001" is the slab of :class:`FinalizedSlab`.
     """
 
     layers: int
     top: str = "free"
     bottom: str = "free"
     model: GranularModel = field(default_factory=GranularModel)
+    surface: str = "001"
 
     def __post_init__(self):
+        from ..lattice.cuts import surface_cut
+
         object.__setattr__(self, "layers", integer("layers", self.layers, minimum=1))
         choice("top termination", self.top, TERMINATIONS)
         choice("bottom termination", self.bottom, TERMINATIONS)
         if not isinstance(self.model, GranularModel):
             raise ParameterError(f"model must be a GranularModel, got {self.model!r}")
+        object.__setattr__(self, "surface", surface_cut(self.surface).name)
 
-    def finalized(self) -> "FinalizedSlab":
+    def finalized(self):
         """Build the k-independent data once; the description is left unchanged.
+
+        Returns a :class:`FinalizedSlab` for the (001) surface and a
+        :class:`~slabmodes.assembly.cut.FinalizedCutSlab` for the others (same interface).
 
         Raises
         ------
@@ -138,6 +147,11 @@ class Slab:
         """
         from .._memory import check_layers_fit
 
+        if self.surface != "001":
+            from .cut import FinalizedCutSlab, check_cut_fits
+
+            check_cut_fits(self.layers, self.surface)
+            return FinalizedCutSlab(self)
         check_layers_fit(self.layers)
         return FinalizedSlab(self)
 
@@ -151,8 +165,12 @@ class FinalizedSlab:
     """
 
     def __init__(self, slab: Slab):
+        from ..lattice.cuts import surface_cut
+
         self.description = slab
         self.model = slab.model
+        self.surface = surface_cut("001")
+        self.is_complex = False
         self.n_layers = n = slab.layers
         self.top, self.bottom = slab.top, slab.bottom
         self.n_dof = 6 * n
