@@ -6,8 +6,8 @@ cd "$(dirname "$0")/.."
 
 # libopenblas0-pthread: Debian's BLAS/LAPACK alternatives then point PETSc, MUMPS and SLEPc at OpenBLAS
 # instead of the reference BLAS (finite-sample factorizations 2.6x faster, same results; numpy and scipy
-# in the venv keep their own bundled OpenBLAS).
-PKGS="python3-venv python3-petsc4py python3-slepc4py python3-mpi4py python3-petsc4py-real python3-slepc4py-real libosmesa6 openmpi-bin libopenblas0-pthread"
+# in the venv keep their own bundled OpenBLAS). gcc builds the sector kernels (slabmodes/solvers/_ckernels.c).
+PKGS="gcc python3-venv python3-petsc4py python3-slepc4py python3-mpi4py python3-petsc4py-real python3-slepc4py-real libosmesa6 openmpi-bin libopenblas0-pthread"
 missing=""
 for p in $PKGS; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "ok installed" || missing="$missing $p"
@@ -41,3 +41,6 @@ if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ]; then
     touch "$stamp"
 fi
 .venv/bin/python -c "import slabmodes, petsc4py.PETSc, slepc4py.SLEPc; print('setup: slabmodes', slabmodes.__version__, 'with PETSc/SLEPc', petsc4py.__version__)"
+# The compiled sector kernels: built once here (a C compiler is on every machine of this kind);
+# without one, slabmodes falls back to numba's build of the same kernels.
+.venv/bin/python -c "from slabmodes.solvers._native import library; print('setup: C kernels', 'built' if library() else 'not built (numba fallback)')"

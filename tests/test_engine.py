@@ -280,11 +280,64 @@ def test_slepc_refuses_a_huge_flat_cluster_without_crashing():
 def test_lapack_fallback_of_a_sector_agrees_with_dense(monkeypatch, also_inverse_iteration_fails):
     """When the compiled window kernel gives up, LAPACK (band reduction, then compiled inverse iteration
     or LAPACK's own vectors with H y recomputed from the blocks) finishes the sector."""
-    import slabmodes.solvers._kernels as kernels
+    from slabmodes.solvers._native import kernels as compiled
 
+    kernels = compiled()  # the C build, or numba's where no compiler is
     monkeypatch.setattr(kernels, "window_pairs", lambda *args: (kernels.FAILED, 0))
     if also_inverse_iteration_fails:
         monkeypatch.setattr(kernels, "vectors_for", lambda *args: kernels.FAILED)
     slab = Slab(40, "wall", "free").finalized()
     modes = _check_against_dense(slab, (1.2, 0.0), (130.0, 150.0))
     assert modes.info["lapack_sectors"] == 2 and modes.info["rqi_sectors"] == 0
+
+
+def test_c_and_numba_kernels_agree_to_the_last_bit():
+    """The C build of the sector kernels (_ckernels.c) and numba's (_kernels.py) are one algorithm with
+    one arithmetic order: every count, eigenvalue, vector and residual is bit-identical."""
+    from slabmodes.solvers import _kernels as numba_build
+    from slabmodes.solvers._inertia import from_layer_blocks
+    from slabmodes.solvers._layered import sectors_of
+    from slabmodes.solvers._native import _CKernels, library
+
+    lib = library()
+    if lib is None:
+        pytest.skip("no C compiler here: numba's build is the only one")
+    c_build = _CKernels(lib)
+    slab = Slab(61, "wall", "fixed").finalized()
+    lo, hi = (2 * np.pi * np.array([120e3, 150e3])) ** 2
+    for k in ((1.3, 0.0), (0.7, 0.4)):
+        for sec in sectors_of(from_layer_blocks(slab.layer_blocks(np.array([k])))):
+            out = []
+            for K in (numba_build, c_build):
+                work = np.empty_like(sec.ab)
+                c_lo, c_hi = (K.count_below(sec.ab, sec.kd, e, work)[0] for e in (lo, hi))
+                m = c_hi - c_lo
+                lam, V, HV, res = np.empty(m), np.empty((sec.n, m)), np.empty((sec.n, m)), np.empty(m)
+                calls = np.zeros(4, np.int64)
+                status, found = K.window_pairs(sec.ab, sec.kd, lo, hi, c_lo, c_hi, 1e6 * hi, 1e-12, 1e-10, 5, m,
+                                        lam, V, HV, res, work, calls)
+                out.append((status, found == m, c_lo, c_hi, lam, V, HV, res, calls))
+            (s1, *a1), (s2, *a2) = out
+            assert s1 == s2 == 0 and a1[0] and a2[0]
+            for x, y in zip(a1, a2):
+                assert np.array_equal(x, y)
+
+
+def test_numba_build_is_the_fallback(monkeypatch):
+    """Without the C build (SLABMODES_KERNELS=numba, or no compiler) the same window comes from numba's kernels."""
+    from slabmodes.solvers import _native
+
+    slab = Slab(120, "free", "free").finalized()
+    c_modes = solve(slab, (1.9, 0.0), (138.5, 145.4))
+    monkeypatch.setenv("SLABMODES_KERNELS", "numba")
+    _native.library.cache_clear()
+    _native.kernels.cache_clear()
+    try:
+        assert _native.library() is None
+        n_modes = solve(slab, (1.9, 0.0), (138.5, 145.4))
+    finally:
+        monkeypatch.delenv("SLABMODES_KERNELS")
+        _native.library.cache_clear()
+        _native.kernels.cache_clear()
+    assert "compiled" in n_modes.info["method"]
+    assert np.array_equal(c_modes.frequencies_hz, n_modes.frequencies_hz)

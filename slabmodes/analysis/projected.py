@@ -119,23 +119,54 @@ def _bulk_frequencies(model, k_par: NDArray, kz: NDArray, projector=None) -> NDA
     return omega2_to_hz(np.linalg.eigvalsh(D))
 
 
-def _refine(model, k_par, kz, f, band, sign, step, projector=None):
-    """Extreme of ``sign * f_band`` near every local extreme of the grid, the best one kept."""
-    g = sign * f[:, band]
-    local = np.flatnonzero((g <= np.roll(g, 1)) & (g <= np.roll(g, -1)))
-    # Only candidates that could still beat the best grid value after refinement.
-    spread = np.abs(np.diff(g, append=g[:1])).max()
-    local = local[g[local] <= g.min() + spread]
-    best_kz, best = kz[np.argmin(g)], g.min()
-    from scipy.optimize import minimize_scalar  # imported here: it is 0.1 s of every start-up
+#: Golden-section steps of the edge refinement: the bracket of 2 grid steps shrinks by 0.618 each,
+#: to below 1e-11 pi/a (the former bounded Brent search's tolerance) for grids of 8 points or more.
+_GOLDEN_STEPS = 56
 
-    for i in local:
-        res = minimize_scalar(lambda x: sign * _bulk_frequencies(model, k_par, np.array([x]), projector)[0, band],
-                              bounds=(kz[i] - step, kz[i] + step), method="bounded",
-                              options={"xatol": 1e-11})
-        if res.fun < best:
-            best_kz, best = res.x, res.fun
-    return best_kz % KZ_PERIOD_PI_OVER_A, sign * best
+
+def _refine_edges(model, k_par, kz, f, sign, step, projector=None):
+    """Extremes of ``sign * f_band`` for every band: each local extreme of the grid refined, the best kept.
+
+    All candidates of all bands are refined together by golden-section search (one batched
+    ``eigvalsh`` per step), so the cost is ~56 small batched eigen-solves whatever the number of
+    candidates.  Returns shape=(n_bands, 2): (k_z of the extreme mod the period, frequency).
+    """
+    n_bands = f.shape[1]
+    g = sign * f
+    best_at, best = kz[np.argmin(g, axis=0)], g.min(axis=0)
+    local = (g <= np.roll(g, 1, axis=0)) & (g <= np.roll(g, -1, axis=0))
+    # Only candidates that could still beat the best grid value after refinement.
+    spread = np.abs(np.diff(g, axis=0, append=g[:1])).max(axis=0)
+    local &= g <= (g.min(axis=0) + spread)[None, :]
+    at, band = np.nonzero(local)
+    if at.size:
+        a, b = kz[at] - step, kz[at] + step
+        ratio = 0.5 * (np.sqrt(5.0) - 1.0)
+        c, d = b - ratio * (b - a), a + ratio * (b - a)
+
+        def value(x):
+            return sign * _bulk_frequencies(model, k_par, x, projector)[np.arange(x.size), band]
+
+        fc, fd = value(c), value(d)
+        for _ in range(_GOLDEN_STEPS):
+            left = fc < fd  # the minimum is in [a, d]
+            b = np.where(left, d, b)
+            a = np.where(left, a, c)
+            keep_c, keep_d = np.where(left, c, d), np.where(left, fc, fd)
+            c = np.where(left, b - ratio * (b - a), keep_c)
+            d = np.where(left, keep_c, a + ratio * (b - a))
+            new = value(np.where(left, c, d))
+            fc, fd = np.where(left, new, keep_d), np.where(left, keep_d, new)
+            # (on the left branch the old c becomes the new d; on the right the old d the new c)
+        x = np.where(fc < fd, c, d)
+        fx = np.minimum(fc, fd)
+        for j in range(n_bands):
+            mine = np.flatnonzero(band == j)
+            if mine.size:
+                i = mine[np.argmin(fx[mine])]
+                if fx[i] < best[j]:
+                    best_at[j], best[j] = x[i], fx[i]
+    return np.column_stack([best_at % KZ_PERIOD_PI_OVER_A, sign * best])
 
 
 def projected_bands(model, k_pi_over_a: ArrayLike, *, n_kz: int = 256, gap_rtol: float = 1e-6,
@@ -179,8 +210,8 @@ def projected_bands(model, k_pi_over_a: ArrayLike, *, n_kz: int = 256, gap_rtol:
     f = _bulk_frequencies(model, k, kz, projector)
     n_bands = f.shape[1]
     step = KZ_PERIOD_PI_OVER_A / n_kz
-    lo = np.array([_refine(model, k, kz, f, j, +1.0, step, projector) for j in range(n_bands)])
-    hi = np.array([_refine(model, k, kz, f, j, -1.0, step, projector) for j in range(n_bands)])
+    lo = _refine_edges(model, k, kz, f, +1.0, step, projector)
+    hi = _refine_edges(model, k, kz, f, -1.0, step, projector)
     band_min, band_max = lo[:, 1], hi[:, 1]
     gaps = [ProjectedGap(0.0, float(band_min[0]), 0)]
     for j in range(n_bands - 1):

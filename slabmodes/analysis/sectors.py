@@ -110,6 +110,13 @@ def mode_parity(slab, vectors: NDArray, line: MirrorLine) -> NDArray[np.float64]
     n = slab.n_layers
     m = slab.mass_diagonal.reshape(n, 6)
     qb = q.reshape(n, 6, -1)
+    P = line.operator
+    if not np.any(P - np.diag(np.diag(P))):
+        # A diagonal P (the mirrors y -> -y and x -> -x): <q, P q>_M = sum_c P_cc sum_l m_lc |q_lc|^2,
+        # one pass over |q|^2 (memory-bound: 0.02 s at 1e5 layers against 0.25 s for the GEMM)
+        weight = np.einsum("lc,lcm->cm", m, (qb.real ** 2 + qb.imag ** 2) if np.iscomplexobj(qb) else qb ** 2)
+        den = weight.sum(axis=0)
+        return np.diag(P) @ weight / np.where(den > 0, den, 1.0)
     # <q, P q>_M = sum_l q_l^H (M P) q_l: one (6 x 6) product per layer, all layers in one GEMM
     # (the 6 x 6 mass-weighted operator acts on the component axis; no (n, 6, m) temporaries)
     mq = np.conj(qb) * m[:, :, None]

@@ -4,7 +4,8 @@ Everything here works on LAPACK's lower band storage ``ab[d, j] = A[j + d, j]``
 (``d = 0 … kd``) of one real symmetric matrix, and is compiled by numba into its
 on-disk cache (``__pycache__``): the first process after a change compiles for a
 few seconds, later ones load the machine code.  This module imports numba, so the
-package imports it only when a solve needs it (:func:`._layered.layered_window`).
+package imports it only when a solve needs it and the C build of the same kernels
+(``_ckernels.c``, loaded by :mod:`._native`, bit-identical results) is not there.
 
 Why these kernels and not LAPACK's ``dsbevx``: a window of m eigenvalues of a
 banded matrix of order n costs LAPACK a band reduction of about ``6 n^2 kd``

@@ -403,7 +403,7 @@ def layered_window(blocks: BlockTridiagonal, lo: float, hi: float, count: int | 
     h_times_y : ndarray, shape=(n, m)
         Recomputed from the unsplit blocks (the residuals' evidence).
     """
-    from ._kernels import kernels
+    from ._native import kernels
 
     K = kernels()
     secs = sectors_of(blocks)

@@ -1,0 +1,273 @@
+/* Compiled kernels for real symmetric banded matrices: Sturm counts, inverse iteration, windows.
+ *
+ * The C twin of _kernels.py (same algorithms, same arithmetic order, same random starts), loaded
+ * through ctypes by _native.py.  It exists because a process that solves one window pays about
+ * 0.4 s to import numba and load its cache, more than the solve itself at 1e5 layers; a shared
+ * library loads in a millisecond.  _kernels.py documents the algorithms; the comments here say
+ * only where C differs.
+ *
+ * Storage: LAPACK's lower band ``ab[d * n + j] = A[j + d, j]`` (d = 0 .. kd), row-major (kd+1, n)
+ * as numpy holds it; eigenvector blocks V, HV are row-major (n, ldv).
+ * Build: cc -O3 -ffp-contract=off (no FMA contraction: results equal the numba kernels').
+ */
+#include <math.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define OK 0
+#define FAILED 1
+#define RQI_LOOSE 1e-8
+
+static inline int64_t imin(int64_t a, int64_t b) { return a < b ? a : b; }
+
+int64_t sm_ldl(const double *ab, int64_t n, int64_t kd, double sigma, double *work,
+               double *smallest_out, double *growth_out)
+{
+    int64_t neg = 0, b = (kd + 1) / 2;
+    double smallest = INFINITY, growth = 0.0;
+    memcpy(work, ab, sizeof(double) * (size_t)((kd + 1) * n));
+    for (int64_t j = 0; j < n; j++) work[j] -= sigma;
+    for (int64_t j = 0; j < n; j++) {
+        double dj = work[j];
+        if (dj < 0.0) neg++;
+        double a = fabs(dj);
+        if (a < smallest) smallest = a;
+        if (dj == 0.0) { dj = 1e-300; work[j] = dj; }
+        int64_t m = imin(kd - j % b, n - 1 - j);
+        for (int64_t i = 1; i <= m; i++) {
+            double li = work[i * n + j] / dj;
+            if (fabs(li) > growth) growth = fabs(li);
+            for (int64_t p = i; p <= m; p++)
+                work[(p - i) * n + j + i] -= work[p * n + j] * li;
+            work[i * n + j] = li;
+        }
+    }
+    *smallest_out = smallest;
+    *growth_out = growth;
+    return neg;
+}
+
+void sm_ldl_solve(const double *work, int64_t n, int64_t kd, double *x)
+{
+    int64_t b = (kd + 1) / 2;
+    for (int64_t j = 0; j < n; j++) {
+        int64_t m = imin(kd - j % b, n - 1 - j);
+        double xj = x[j];
+        for (int64_t i = 1; i <= m; i++) x[j + i] -= work[i * n + j] * xj;
+    }
+    for (int64_t j = 0; j < n; j++) x[j] /= work[j];
+    for (int64_t j = n - 1; j >= 0; j--) {
+        int64_t m = imin(kd - j % b, n - 1 - j);
+        double s = x[j];
+        for (int64_t i = 1; i <= m; i++) s -= work[i * n + j] * x[j + i];
+        x[j] = s;
+    }
+}
+
+void sm_matvec(const double *ab, int64_t n, int64_t kd, const double *x, double *y)
+{
+    for (int64_t j = 0; j < n; j++) y[j] = ab[j] * x[j];
+    for (int64_t d = 1; d <= kd; d++) {
+        const double *row = ab + d * n;
+        for (int64_t j = 0; j < n - d; j++) {
+            double a = row[j];
+            y[j + d] += a * x[j];
+            y[j] += a * x[j + d];
+        }
+    }
+}
+
+static double normalize(double *x, int64_t n)
+{
+    double s = 0.0;
+    for (int64_t i = 0; i < n; i++) s += x[i] * x[i];
+    s = sqrt(s);
+    for (int64_t i = 0; i < n; i++) x[i] /= s;
+    return s;
+}
+
+/* Modified Gram-Schmidt of x against columns first..last-1 of V (twice). */
+static void orthogonalize(double *x, const double *V, int64_t ldv, int64_t n, int64_t first, int64_t last)
+{
+    for (int r = 0; r < 2; r++)
+        for (int64_t c = first; c < last; c++) {
+            double s = 0.0;
+            for (int64_t i = 0; i < n; i++) s += V[i * ldv + c] * x[i];
+            for (int64_t i = 0; i < n; i++) x[i] -= s * V[i * ldv + c];
+        }
+}
+
+static double residual(const double *ab, int64_t n, int64_t kd, const double *x, double lam, double *y)
+{
+    sm_matvec(ab, n, kd, x, y);
+    double r = 0.0;
+    for (int64_t i = 0; i < n; i++) { double t = y[i] - lam * x[i]; r += t * t; }
+    return sqrt(r);
+}
+
+/* The LCG of _kernels.py: int64 arithmetic that wraps, masked to 63 bits. */
+static void random_start(double *x, int64_t n, int64_t *state)
+{
+    uint64_t s = (uint64_t)*state;
+    for (int64_t i = 0; i < n; i++) {
+        s = (s * 6364136223846793005ULL + 1442695040888963407ULL) & 0x7FFFFFFFFFFFFFFFULL;
+        x[i] = (double)(s >> 11) / 4503599627370496.0 - 1.0;
+    }
+    *state = (int64_t)s;
+}
+
+int64_t sm_vectors_for(const double *ab, int64_t n, int64_t kd, const double *lam, int64_t m,
+                       double cluster_gap, double norm, double rtol, int64_t seed,
+                       double *V, double *HV, int64_t ldv, double *res, double *work, int64_t *calls)
+{
+    int64_t state = seed, first = 0;
+    double smallest, growth;
+    double *x = malloc(sizeof(double) * (size_t)n), *y = malloc(sizeof(double) * (size_t)n);
+    int64_t status = OK;
+    if (!x || !y) { status = FAILED; goto done; }
+    for (int64_t c = 0; c < m; c++) {
+        if (c > 0 && lam[c] - lam[c - 1] > cluster_gap) first = c;
+        double sigma = lam[c] + (double)(c - first) * 1e-15 * norm;
+        calls[2]++;
+        sm_ldl(ab, n, kd, sigma, work, &smallest, &growth);
+        if (growth > 1e8) { status = FAILED; goto done; }
+        random_start(x, n, &state);
+        orthogonalize(x, V, ldv, n, first, c);
+        normalize(x, n);
+        int ok = 0;
+        double r = 0.0;
+        for (int it = 0; it < 6; it++) {
+            sm_ldl_solve(work, n, kd, x);
+            orthogonalize(x, V, ldv, n, first, c);
+            double s = normalize(x, n);
+            if (!isfinite(s)) { status = FAILED; goto done; }
+            r = residual(ab, n, kd, x, lam[c], y);
+            if (r <= rtol * norm && it >= 1) { ok = 1; break; }
+        }
+        if (!ok) { status = FAILED; goto done; }
+        for (int64_t i = 0; i < n; i++) { V[i * ldv + c] = x[i]; HV[i * ldv + c] = y[i]; }
+        res[c] = r;
+    }
+done:
+    free(x);
+    free(y);
+    return status;
+}
+
+static double rayleigh(const double *ab, int64_t n, int64_t kd, const double *x, double *y, double *r_out)
+{
+    sm_matvec(ab, n, kd, x, y);
+    double rho = 0.0, r = 0.0;
+    for (int64_t i = 0; i < n; i++) rho += x[i] * y[i];
+    for (int64_t i = 0; i < n; i++) { double t = y[i] - rho * x[i]; r += t * t; }
+    *r_out = sqrt(r);
+    return rho;
+}
+
+/* One eigenpair in (a, b] holding exactly one eigenvalue (na below a): safeguarded RQI. */
+static int64_t rqi(const double *ab, int64_t n, int64_t kd, double a, double b, int64_t na, double norm,
+                   double rtol, int64_t seed, double *x, double *y, double *work, int64_t max_steps,
+                   int64_t *calls, double *rho_out, double *r_out)
+{
+    int64_t state = seed;
+    random_start(x, n, &state);
+    normalize(x, n);
+    double sigma = 0.5 * (a + b), lo = a, hi = b, rho = sigma, r = INFINITY, smallest, growth;
+    for (int64_t step = 0; step < max_steps; step++) {
+        calls[1]++;
+        int64_t neg = sm_ldl(ab, n, kd, sigma, work, &smallest, &growth);
+        if (growth > 1e8) { sigma = lo + 0.37 * (hi - lo); continue; }
+        sm_ldl_solve(work, n, kd, x);
+        double s = normalize(x, n);
+        if (!isfinite(s)) { *rho_out = rho; *r_out = r; return FAILED; }
+        rho = rayleigh(ab, n, kd, x, y, &r);
+        if (r <= RQI_LOOSE * norm && lo < rho && rho <= hi) {
+            sm_ldl_solve(work, n, kd, x);
+            normalize(x, n);
+            rho = rayleigh(ab, n, kd, x, y, &r);
+            if (r <= rtol * norm && lo < rho && rho <= hi) { *rho_out = rho; *r_out = r; return OK; }
+            sigma = (lo < rho && rho < hi) ? rho : 0.5 * (lo + hi);
+            continue;
+        }
+        if (neg > na) hi = hi < sigma ? hi : sigma;
+        else lo = lo > sigma ? lo : sigma;
+        sigma = (lo < rho && rho < hi) ? rho : 0.5 * (lo + hi);
+    }
+    *rho_out = rho;
+    *r_out = r;
+    return FAILED;
+}
+
+int64_t sm_window_pairs(const double *ab, int64_t n, int64_t kd, double lo, double hi, int64_t c_lo, int64_t c_hi,
+                        double norm, double rtol, double cluster_rtol, int64_t seed, int64_t max_modes,
+                        double *lam_out, double *V, double *HV, int64_t ldv, double *res, double *work,
+                        int64_t *calls, int64_t *found_out)
+{
+    int64_t m = c_hi - c_lo, found = 0, status = OK, top = 1, cap = 4 * m + 8;
+    *found_out = 0;
+    if (m > max_modes) return FAILED;
+    double *sa = malloc(sizeof(double) * (size_t)cap), *sb = malloc(sizeof(double) * (size_t)cap);
+    int64_t *ca = malloc(sizeof(int64_t) * (size_t)cap), *cb = malloc(sizeof(int64_t) * (size_t)cap);
+    double *x = malloc(sizeof(double) * (size_t)n), *y = malloc(sizeof(double) * (size_t)n);
+    double *Vk = NULL, *HVk = NULL, *rk = NULL, *lamk = NULL;
+    double smallest, growth;
+    if (!sa || !sb || !ca || !cb || !x || !y) { status = FAILED; goto done; }
+    sa[0] = lo; sb[0] = hi; ca[0] = c_lo; cb[0] = c_hi;
+    while (top > 0) {
+        top--;
+        double a = sa[top], b = sb[top];
+        int64_t na = ca[top], nb = cb[top], k = nb - na;
+        if (k == 0) continue;
+        if (k == 1) {
+            double rho, r;
+            if (rqi(ab, n, kd, a, b, na, norm, rtol, seed + 7919 * found, x, y, work, 60, calls, &rho, &r) != OK) {
+                status = FAILED; goto done;
+            }
+            lam_out[found] = rho;
+            res[found] = r;
+            for (int64_t i = 0; i < n; i++) { V[i * ldv + found] = x[i]; HV[i * ldv + found] = y[i]; }
+            found++;
+            continue;
+        }
+        if (b - a <= cluster_rtol * norm) {
+            double mid = 0.5 * (a + b);
+            lamk = malloc(sizeof(double) * (size_t)k);
+            Vk = calloc((size_t)(n * k), sizeof(double));
+            HVk = malloc(sizeof(double) * (size_t)(n * k));
+            rk = malloc(sizeof(double) * (size_t)k);
+            if (!lamk || !Vk || !HVk || !rk) { status = FAILED; goto done; }
+            for (int64_t c = 0; c < k; c++) lamk[c] = mid;
+            if (sm_vectors_for(ab, n, kd, lamk, k, 2.0 * (b - a) + 1e-300, norm, 1e3 * rtol, seed + found,
+                               Vk, HVk, k, rk, work, calls) != OK) { status = FAILED; goto done; }
+            for (int64_t c = 0; c < k; c++) {
+                lam_out[found] = mid;
+                res[found] = rk[c];
+                for (int64_t i = 0; i < n; i++) {
+                    V[i * ldv + found] = Vk[i * k + c];
+                    HV[i * ldv + found] = HVk[i * k + c];
+                }
+                found++;
+            }
+            free(lamk); free(Vk); free(HVk); free(rk);
+            lamk = Vk = HVk = rk = NULL;
+            continue;
+        }
+        double mid = 0.5 * (a + b);
+        calls[0]++;
+        int64_t nm = sm_ldl(ab, n, kd, mid, work, &smallest, &growth);
+        if (growth > 1e8 || nm < na || nm > nb) {
+            mid = a + 0.61803 * (b - a);
+            nm = sm_ldl(ab, n, kd, mid, work, &smallest, &growth);
+            if (growth > 1e8 || nm < na || nm > nb) { status = FAILED; goto done; }
+        }
+        if (top + 2 > cap) { status = FAILED; goto done; }
+        sa[top] = mid; sb[top] = b; ca[top] = nm; cb[top] = nb; top++;
+        sa[top] = a; sb[top] = mid; ca[top] = na; cb[top] = nm; top++;
+    }
+done:
+    *found_out = found;
+    free(sa); free(sb); free(ca); free(cb); free(x); free(y);
+    free(lamk); free(Vk); free(HVk); free(rk);
+    return status;
+}
