@@ -91,7 +91,9 @@ def test_spectral_command_writes_npz_and_png(tmp_path, capsys):
     data = load_result(result)
     assert isinstance(data, SpectralMap) and data.termination == "fixed" and data.broadening_khz == 0.02
     assert data.spectral_function_per_hz.shape == (1, 91) and np.all(data.spectral_function_per_hz > 0)
-    assert data.surface_state_frequency_hz.size == 0  # no bound state in the gap (fixed)
+    # No state in the full gap (fixed); the one pole is the even state bound in its own sector's gap
+    # inside the odd continuum (each sector is searched in its own gaps on a mirror line).
+    assert np.allclose(data.surface_state_frequency_hz, [145921.7476], atol=1e-3)
     png = (tmp_path / "out" / "fixed.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
     assert main(["spectral", "--k", "1.9", "0", "--broadening-khz", "-1", "-o", str(tmp_path / "bad.npz")]) == 2

@@ -222,3 +222,30 @@ def test_a_wall_state_sharing_a_count_cell_with_a_clamped_pole_is_found(model):
     modes = solve(slab, k, (119.7, 119.9), vectors=False)
     assert len(modes.frequencies_hz) == 2 and np.allclose(modes.frequencies_hz, fine[0], rtol=1e-8)
     assert abs(modes.frequencies_hz.mean() - fine[0]) < 1e-10 * fine[0]
+
+
+def test_spectral_poles_carry_the_labels_of_slab_json(tmp_path, capsys):
+    """`spectral --poles` labels every pole as `slab --json` labels the modes (docs/model.md §10.3, §10.5)."""
+    from slabmodes.cli import main
+
+    def poles(*args):
+        assert main(["spectral", "--quiet", "--json", "--poles", "--nf", "41", "-o", str(tmp_path / "s.npz"),
+                     "--overwrite", *args]) == 0
+        return json.loads(capsys.readouterr().out)["surface_states"]
+
+    free = poles("--k", "1.9", "0", "--window", "135", "150")
+    assert np.allclose([p["frequency_khz"] for p in free], [140.95583, 141.18238], atol=1e-5)
+    assert main(["slab", "--layers", "30", "--k", "1.9", "0", "--window", "138.5", "145.4", "--json"]) == 0
+    modes = json.loads(capsys.readouterr().out)["modes"]
+    for p in free:
+        same = [m for m in modes if abs(m["frequency_khz"] - p["frequency_khz"]) < 1e-3]
+        assert same and all(m["sector"] == p["sector"] and m["in_sector_gap"] == p["in_sector_gap"]
+                            and m["in_gap"] == p["in_gap"] and m["binding"] == p["binding"] for m in same)
+    # The fixed surface's even state inside the odd continuum is found (its own sector's gap is searched)
+    (bic,) = poles("--termination", "fixed", "--k", "1.9", "0", "--window", "135", "150")
+    assert abs(bic["frequency_khz"] - 145.9217) < 1e-4
+    assert (bic["sector"], bic["in_sector_gap"], bic["in_gap"], bic["binding"]) == \
+        ("even", True, False, "bound_in_continuum")
+    # Off every mirror line: no sector, as in slab --json.
+    (off,) = poles("--termination", "fixed", "--k", "0.984077", "0.457883", "--window", "119.6", "124")
+    assert (off["sector"], off["in_sector_gap"], off["in_gap"], off["binding"]) == (None, None, True, "bound")

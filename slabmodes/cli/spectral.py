@@ -44,7 +44,7 @@ def add_arguments(parser):
 
 
 def run(args) -> int:
-    from ..analysis import projected_band_ranges, spectral_function, surface_state_frequencies
+    from ..analysis import projected_band_ranges, spectral_function
     from ..errors import ParameterError
     from ..io import RESULT_FORMATS, SpectralMap, bandplot, save_result
     from ..io._figures import spectral_figure
@@ -83,15 +83,18 @@ def run(args) -> int:
     band_min, band_max = projected_band_ranges(model, k)
     idx = freq = None
     if args.poles:
-        idx, freq = [], []
+        # On mirror lines each sector is searched in its own gaps: every pole carries its sector,
+        # in_sector_gap, in_gap and binding, as the modes of `slab --json` do (analysis.poles).
+        from ..analysis.poles import labelled_surface_poles
+
+        poles = []
         with Progress("poles", len(k), not args.quiet) as bar:
             for i, kk in enumerate(k):
-                for lo, hi, states in surface_state_frequencies(model, kk, args.termination, side=args.side):
-                    keep = (states >= f_hz[0]) & (states <= f_hz[-1])
-                    idx += [i] * int(keep.sum())
-                    freq += list(states[keep])
+                poles += [(i, p) for p in labelled_surface_poles(model, kk, args.termination, side=args.side,
+                                                                 window_hz=(f_hz[0], f_hz[-1]))]
                 bar.advance()
-        idx, freq = np.array(idx, dtype=np.int64), np.array(freq, dtype=float)
+        idx = np.array([i for i, _ in poles], dtype=np.int64)
+        freq = np.array([p.frequency_hz for _, p in poles], dtype=float)
     result = SpectralMap(k_pi_over_a=k, distance_pi_over_a=np.asarray(distance, dtype=float),
                          tick_distance_pi_over_a=np.asarray(ticks, dtype=float), tick_labels=tuple(labels),
                          frequencies_hz=f_hz, spectral_function_per_hz=A, termination=args.termination,
@@ -103,14 +106,14 @@ def run(args) -> int:
     summary = {"result": str(result_path), "png": str(png_path), "n_k": len(k), "n_f": len(f_hz),
                "termination": args.termination, "side": args.side, "broadening_khz": args.broadening_khz}
     if idx is not None:
-        summary["surface_states"] = [{"k_pi_over_a": k[i].tolist(), "frequency_khz": float(p) / KHZ}
-                                     for i, p in zip(idx, freq)]
+        summary["surface_states"] = [{"k_pi_over_a": k[i].tolist(), **p.record()} for i, p in poles]
     if args.json:
         print_json(summary)
     else:
         print(f"wrote {result_path} and {png_path} ({len(k)} k-points x {len(f_hz)} frequencies)")
         if idx is not None and args.k is not None:
-            print("surface states (kHz): " + ", ".join(f"{p / KHZ:.6f}" for p in freq))
+            print("surface states (kHz): " + ", ".join(
+                f"{p.frequency_hz / KHZ:.6f}" + (f" ({p.sector}, {p.binding})" if p.sector else "") for _, p in poles))
     return 0
 
 
