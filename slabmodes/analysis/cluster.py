@@ -82,18 +82,27 @@ def separate_surfaces(slab, frequencies_hz: ArrayLike, vectors: NDArray, rtol: f
     if q.ndim != 2 or q.shape != (slab.n_dof, f.size):
         raise ParameterError(f"vectors must have shape ({slab.n_dof}, {f.size}), got {q.shape}")
     cluster = degenerate_clusters(f, rtol)
-    q = q.astype(complex, copy=True)
-    f = f.copy()
-    top = (slab.dof_layer >= slab.n_layers / 2) * slab.mass_diagonal
     sizes = np.bincount(cluster)
+    q = q.astype(complex, copy=True) if np.any(sizes > 1) or not np.iscomplexobj(q) else q.copy()
+    f = f.copy()
+    top_rows, top_mass = _top_half(slab)
     omega2 = np.sign(f) * f ** 2
     for c in np.flatnonzero(sizes > 1):
         idx = np.flatnonzero(cluster == c)
         Q = q[:, idx]
-        W = Q.conj().T @ (top[:, None] * Q)
+        Qt = Q[top_rows]
+        W = Qt.conj().T @ (top_mass[:, None] * Qt)
         w, C = np.linalg.eigh(0.5 * (W + W.conj().T))
         C = C[:, ::-1]  # top-most first
         q[:, idx] = Q @ C
         lam = (np.abs(C) ** 2).T @ omega2[idx]
         f[idx] = np.sign(lam) * np.sqrt(np.abs(lam))
     return f, q, cluster
+
+
+def _top_half(slab):
+    """The DOFs of the layers ``l >= N/2`` (a slice when they are the trailing ones) and their masses."""
+    mask = slab.dof_layer >= slab.n_layers / 2
+    first = int(np.argmax(mask)) if mask.any() else mask.size
+    rows = slice(first, None) if mask[first:].all() else np.flatnonzero(mask)
+    return rows, np.asarray(slab.mass_diagonal)[rows]

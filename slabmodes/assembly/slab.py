@@ -191,7 +191,17 @@ class FinalizedSlab:
             self._layer_type[0] = SINGLE
         else:
             self._layer_type[0], self._layer_type[-1] = BOTTOM, TOP
-        self._build_pattern()
+        # The CSR pattern is built on first use: the sector engine solves windows from the block
+        # tables alone, and at 1e5 layers the pattern is 0.1 s and 130 MB.
+
+    _PATTERN = ("indices", "indptr", "_source", "nnz")
+
+    def __getattr__(self, name):
+        # only reached when ``name`` is not set yet
+        if name in FinalizedSlab._PATTERN and "_table" in self.__dict__:
+            self._build_pattern()
+            return self.__dict__[name]
+        raise AttributeError(f"{type(self).__name__!s} object has no attribute {name!r}")
 
     def _build_pattern(self):
         # Rows of layer l hold the columns of layers l-1, l, l+1 in ascending order, so the
