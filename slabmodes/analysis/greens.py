@@ -39,7 +39,7 @@ share a determinant and each pole is reported with its sector.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -59,23 +59,34 @@ _INTERIOR, _BOTTOM, _TOP = 0, 1, 2
 
 @dataclass(frozen=True)
 class SurfaceBlocks:
-    """The three 6x6 blocks of a semi-infinite (001) crystal at a batch of k∥.
+    """The three blocks of a semi-infinite crystal at a batch of k∥.
 
-    Mass-scaled real gauge (eigenvalues omega^2 in rad^2/s^2).
+    One block row is one layer (6 DOFs) for (001) and (111), and ``J = cut.max_jump``
+    layers for a cut whose bonds reach J layers ((110): two layers, 12x12 blocks), so
+    that only neighbouring block rows couple.  Mass-scaled working gauge of the slab
+    (real for (001) and (110), complex Hermitian for (111); eigenvalues omega^2 in
+    rad^2/s^2).
 
     Attributes
     ----------
-    surface : ndarray, shape=(n_k, 6, 6)
-        Diagonal block of the surface layer (termination included).
-    bulk : ndarray, shape=(n_k, 6, 6)
-        Diagonal block of every deeper layer.
-    inward : ndarray, shape=(n_k, 6, 6)
-        Coupling of a layer (rows) to the next layer away from the surface (columns).
+    surface : ndarray, shape=(n_k, b, b)
+        Diagonal block of the surface block row (termination included).
+    bulk : ndarray, shape=(n_k, b, b)
+        Diagonal block of every deeper block row.
+    inward : ndarray, shape=(n_k, b, b)
+        Coupling of a block row (rows) to the next one away from the surface (columns).
+    outer : slice
+        The DOFs of the outermost layer inside a block row (all of them for one layer per row).
     """
 
-    surface: NDArray[np.float64]
-    bulk: NDArray[np.float64]
-    inward: NDArray[np.float64]
+    surface: NDArray
+    bulk: NDArray
+    inward: NDArray
+    outer: slice = field(default_factory=lambda: slice(None))
+
+    @property
+    def is_complex(self) -> bool:
+        return np.iscomplexobj(self.bulk)
 
     def sector(self, basis: NDArray) -> "SurfaceBlocks":
         """The blocks of one mirror sector, ``S^T X S`` with ``basis`` S of shape=(6, m)."""
@@ -84,9 +95,22 @@ class SurfaceBlocks:
 
         return SurfaceBlocks(project(self.surface), project(self.bulk), project(self.inward))
 
+    def real_embedding(self) -> "SurfaceBlocks":
+        """The real chain ``[[Re X, -Im X], [Im X, Re X]]`` of twice the size (an algebra map).
 
-def surface_blocks(model, k_pi_over_a: ArrayLike, termination: str = "free", side: str = "top") -> SurfaceBlocks:
-    """Blocks of the semi-infinite crystal under one surface, from :meth:`FinalizedSlab.layer_blocks`.
+        A complex Hermitian chain and its embedding have the same states, each twice in the
+        embedding (the state and its complex conjugate), so every real-arithmetic count of
+        this module applies to it unchanged and its roots come in exact pairs.
+        """
+        def embed(x):
+            return np.block([[x.real, -x.imag], [x.imag, x.real]])
+
+        return SurfaceBlocks(embed(self.surface), embed(self.bulk), embed(self.inward))
+
+
+def surface_blocks(model, k_pi_over_a: ArrayLike, termination: str = "free", side: str = "top",
+                   surface="001") -> SurfaceBlocks:
+    """Blocks of the semi-infinite crystal under one surface, from the slab's ``layer_blocks``.
 
     Parameters
     ----------
@@ -94,19 +118,43 @@ def surface_blocks(model, k_pi_over_a: ArrayLike, termination: str = "free", sid
     k_pi_over_a : array_like, shape=(n_k, 2) or (2,)
     termination : {"free", "wall", "fixed"}
     side : {"top", "bottom"}
-        ``"top"``: the crystal fills z below the surface; ``"bottom"``: above it.
+        ``"top"``: the crystal fills the half-space below the surface; ``"bottom"``: above it.
+    surface : {"001", "110", "111"}
+        The cut (default "001").  For (110) a block row is two layers.
     """
     from ..assembly import Slab, TERMINATIONS
+    from ..lattice.cuts import surface_cut
 
     choice("termination", termination, TERMINATIONS)
     choice("side", side, SIDES)
+    cut = surface_cut(surface)
     k = np.atleast_2d(finite_array("k∥", k_pi_over_a, (2,)))
-    blocks = Slab(3, top=termination, bottom=termination, model=model).finalized().layer_blocks(k)
+    if cut.name == "001":
+        blocks = Slab(3, top=termination, bottom=termination, model=model).finalized().layer_blocks(k)
+        if side == "top":
+            # The top layer couples to the layer below it through the transpose of the upward block.
+            return SurfaceBlocks(blocks.diagonal[:, _TOP], blocks.diagonal[:, _INTERIOR],
+                                 np.swapaxes(blocks.upper, -1, -2))
+        return SurfaceBlocks(blocks.diagonal[:, _BOTTOM], blocks.diagonal[:, _INTERIOR], blocks.upper)
+    J = cut.max_jump
+    # Four block rows of J layers (no padding): rows 1 and 2 are interior, rows 0 and 3 the surfaces.
+    slab = Slab(4 * J, top=termination, bottom=termination, model=model, surface=cut.name).finalized()
+    blocks = slab.layer_blocks(k)
+    diagonal = blocks.diagonal[:, blocks.layer_type]  # (n_k, 4, b, b), one per block row
+    upper = blocks.upper
     if side == "top":
-        # The top layer couples to the layer below it through the transpose of the upward block.
-        return SurfaceBlocks(blocks.diagonal[:, _TOP], blocks.diagonal[:, _INTERIOR],
-                             np.swapaxes(blocks.upper, -1, -2))
-    return SurfaceBlocks(blocks.diagonal[:, _BOTTOM], blocks.diagonal[:, _INTERIOR], blocks.upper)
+        # The outermost layer N-1 is the last of the top block row.
+        return SurfaceBlocks(diagonal[:, -1], diagonal[:, 1], np.conj(np.swapaxes(upper, -1, -2)),
+                             _outer_layer(cut, side))
+    return SurfaceBlocks(diagonal[:, 0], diagonal[:, 1], upper, _outer_layer(cut, side))
+
+
+def _outer_layer(surface, side: str) -> slice:
+    """DOFs of the outermost layer in the surface block row (layers ascend inside a row)."""
+    from ..lattice.cuts import surface_cut
+
+    J = surface_cut(surface).max_jump
+    return slice(6 * (J - 1), 6 * J) if side == "top" else slice(0, 6)
 
 
 def decimation_rows(eps_s: NDArray, eps: NDArray, alpha: NDArray, z: NDArray, scale, *, tol: float,
@@ -129,7 +177,7 @@ def decimation_rows(eps_s: NDArray, eps: NDArray, alpha: NDArray, z: NDArray, sc
         Rows still active after ``max_iter`` steps (z on the bulk continuum).  Converged rows
         leave the active set, so slow points (near band edges) do not make the batch pay.
     """
-    beta = np.swapaxes(alpha, -1, -2).copy()  # Hermitian structure: real gauge, so a transpose
+    beta = np.conj(np.swapaxes(alpha, -1, -2))  # Hermitian chain (a transpose in a real gauge; a copy)
     zz = np.asarray(z)[:, None, None] * np.eye(eps.shape[-1])
     scale = np.broadcast_to(np.asarray(scale, dtype=float), (eps.shape[0],))
     active = np.arange(eps_s.shape[0])
@@ -149,7 +197,7 @@ def decimation_rows(eps_s: NDArray, eps: NDArray, alpha: NDArray, z: NDArray, sc
     return eps_s, active
 
 
-def _decimate(blocks: SurfaceBlocks, z: NDArray, *, tol: float, max_iter: int) -> NDArray:
+def _decimate(blocks: SurfaceBlocks, z: NDArray, *, tol: float, max_iter: int, strict: bool = True) -> NDArray:
     """``eps_s(z)`` of the decimation, shape=(n_k, n_z, n, n) for n x n blocks; z has shape (n_k, n_z) (real or complex).
 
     Converged entries are dropped from the active set so that slow points (near band
@@ -164,7 +212,7 @@ def _decimate(blocks: SurfaceBlocks, z: NDArray, *, tol: float, max_iter: int) -
     alpha = np.broadcast_to(blocks.inward[:, None], shape).astype(dtype).reshape(-1, n, n)
     eps_s, unconverged = decimation_rows(eps_s, eps, alpha, z.reshape(-1), np.abs(blocks.bulk).max(),
                                          tol=tol, max_iter=max_iter)
-    if unconverged.size:
+    if unconverged.size and strict:
         raise ConvergenceError(f"surface decimation did not converge in {max_iter} steps at "
                                f"{unconverged.size} of {eps_s.shape[0]} points (z on the bulk continuum "
                                "with zero broadening?)")
@@ -173,7 +221,7 @@ def _decimate(blocks: SurfaceBlocks, z: NDArray, *, tol: float, max_iter: int) -
 
 def surface_green(model, k_pi_over_a: ArrayLike, frequencies_hz: ArrayLike, termination: str = "free", *,
                   side: str = "top", broadening_hz: float = 10.0, tol: float = 1e-13,
-                  max_iter: int = 200) -> NDArray[np.complex128]:
+                  max_iter: int = 200, surface="001") -> NDArray[np.complex128]:
     """Surface-layer block of the resolvent of the semi-infinite crystal.
 
     ``G_s(f) = (z - H)^-1`` restricted to the surface layer, with
@@ -194,29 +242,33 @@ def surface_green(model, k_pi_over_a: ArrayLike, frequencies_hz: ArrayLike, term
         Decimation stops when the remaining couplings are below ``tol`` times the bulk block.
     max_iter : int
         Doubling steps (each doubles the decimated depth; 200 is far beyond need).
+    surface : {"001", "110", "111"}
+        The cut (default "001").
 
     Returns
     -------
-    ndarray, shape=(n_k, n_f, 6, 6), complex128
-        Mass-scaled real gauge (units s^2/rad^2).
+    ndarray, shape=(n_k, n_f, b, b), complex128
+        Surface block row (b = 6, or 12 for (110): two layers), mass-scaled working gauge
+        of the slab (units s^2/rad^2).
     """
     f = np.atleast_1d(finite_array("frequencies_hz", frequencies_hz, ()))
     if f.ndim != 1 or np.any(f <= 0):
         raise ParameterError("frequencies_hz must be a 1-D array of positive frequencies")
     gamma = TWO_PI * real_number("broadening_hz", broadening_hz, nonnegative=True)
-    blocks = surface_blocks(model, k_pi_over_a, termination, side)
+    blocks = surface_blocks(model, k_pi_over_a, termination, side, surface)
     omega = TWO_PI * f
     z = np.broadcast_to(omega ** 2 + 2j * omega * gamma, (blocks.surface.shape[0], f.size))
     eps_s = _decimate(blocks, z, tol=tol, max_iter=integer("max_iter", max_iter, minimum=1))
-    return np.linalg.inv(z[..., None, None] * np.eye(6) - eps_s)
+    return np.linalg.inv(z[..., None, None] * np.eye(eps_s.shape[-1]) - eps_s)
 
 
 def spectral_function(model, k_pi_over_a: ArrayLike, frequencies_hz: ArrayLike, termination: str = "free", *,
                       side: str = "top", broadening_hz: float = 10.0, tol: float = 1e-13,
-                      max_iter: int = 200) -> NDArray[np.float64]:
+                      max_iter: int = 200, surface="001") -> NDArray[np.float64]:
     """Surface spectral function ``A(k∥, f) = -(1/pi) Im Tr G_s * d(omega^2)/df`` in 1/Hz.
 
-    The trace is over the six mass-scaled DOFs of the surface layer, so A is the
+    The trace is over the six mass-scaled DOFs of the outermost layer (for every cut, also
+    (110), whose block rows are two layers), so A is the
     kinetic-energy-weighted local density of states of that layer: a surface state
     whose surface layer carries the energy share w adds a Lorentzian of area w;
     the bulk continuum adds a smooth background.
@@ -231,10 +283,11 @@ def spectral_function(model, k_pi_over_a: ArrayLike, frequencies_hz: ArrayLike, 
         Non-negative (to rounding), 1/Hz.
     """
     G = surface_green(model, k_pi_over_a, frequencies_hz, termination, side=side,
-                      broadening_hz=broadening_hz, tol=tol, max_iter=max_iter)
+                      broadening_hz=broadening_hz, tol=tol, max_iter=max_iter, surface=surface)
     f = np.atleast_1d(np.asarray(frequencies_hz, dtype=float))
     d_omega2_df = 2.0 * TWO_PI ** 2 * f  # d(omega^2)/df = 2 omega * 2 pi
-    return -np.trace(G, axis1=-2, axis2=-1).imag / np.pi * d_omega2_df[None, :]
+    outer = _outer_layer(surface, side)
+    return -np.trace(G[..., outer, outer], axis1=-2, axis2=-1).imag / np.pi * d_omega2_df[None, :]
 
 
 def _negative_count(blocks: SurfaceBlocks, omega2: NDArray, *, tol: float, max_iter: int) -> NDArray:
@@ -328,10 +381,78 @@ def _clamped_states(blocks: SurfaceBlocks, lo: float, hi: float, n_grid: int, rt
     return np.array(roots)
 
 
+def _decaying_basis_complex(blocks: SurfaceBlocks, omega2: float, previous: NDArray | None = None) -> NDArray:
+    """Orthonormal complex basis of the decaying Bloch solutions of a complex Hermitian chain, shape=(2n, n).
+
+    As :func:`_decaying_basis` (complex QZ; the coupling to the layer inward is ``T^H``), with
+    the U(1) freedom of the basis fixed by parallel transport: ``det(previous^H basis)`` is
+    made real and positive, so ``det`` of any fixed linear image of it is continuous in z.
+    """
+    from scipy.linalg import ordqz
+
+    scale = np.abs(blocks.bulk[0]).max()
+    D0, T = blocks.bulk[0] / scale, np.conj(np.swapaxes(blocks.inward[0], 0, 1)) / scale  # T: coupling outward
+    n = D0.shape[0]
+    eye, zero = np.eye(n), np.zeros((n, n))
+    A = np.block([[zero, eye], [-np.conj(T.T), (omega2 / scale) * eye - D0]])
+    B = np.block([[eye, zero], [zero, T]])
+    *_, Z = ordqz(A, B, sort="ouc", output="complex")
+    basis = Z[:, :n]
+    if previous is not None:
+        overlap = np.linalg.det(np.conj(previous.T) @ basis)
+        basis = basis.copy()
+        basis[:, 0] *= np.conj(overlap) / max(abs(overlap), 1e-300)
+    return basis
+
+
+#: Smallest singular value of the outer half of the orthonormal decaying basis accepted as a zero.
+CLAMPED_ZERO_TOL = 1e-6
+
+
+def _clamped_states_complex(blocks: SurfaceBlocks, lo: float, hi: float, n_grid: int, rtol: float) -> NDArray:
+    """omega^2 of the clamped-chain states of a complex Hermitian chain in (lo, hi).
+
+    With the basis carried by parallel transport, ``d(z) = det Z_out(z)`` is a continuous
+    complex function; at a clamped-chain state it passes through zero linearly, so its
+    phase turns by pi between the two sides.  Steps are halved as in :func:`_clamped_states`
+    (neighbouring subspaces overlapping by less than :data:`MIN_SUBSPACE_OVERLAP`); a step
+    whose ``Re(d_b conj(d_a)) < 0`` is bisected on that sign, and the root is kept only if
+    ``Z_out`` is singular there (smallest singular value below :data:`CLAMPED_ZERO_TOL`), so
+    a fast turn of the phase without a zero is not counted.
+    """
+    n = blocks.bulk.shape[-1]
+    grid = list(np.linspace(lo, hi, max(n_grid, MIN_CLAMPED_SAMPLES)))
+    basis = _decaying_basis_complex(blocks, grid[0])
+    zs, values, bases = [grid[0]], [np.linalg.det(basis[n:])], [basis]
+    pending = grid[1:][::-1]
+    while pending:
+        z = pending.pop()
+        b = _decaying_basis_complex(blocks, z, bases[-1])
+        if abs(np.linalg.det(np.conj(bases[-1].T) @ b)) < MIN_SUBSPACE_OVERLAP and (z - zs[-1]) > rtol * z:
+            pending += [z, 0.5 * (zs[-1] + z)]
+            continue
+        zs.append(z), values.append(np.linalg.det(b[n:])), bases.append(b)
+    values = np.array(values)
+    roots = []
+    for c in np.flatnonzero((values[1:] * np.conj(values[:-1])).real < 0):
+        a, b, da, ref = zs[c], zs[c + 1], values[c], bases[c]
+        while (b - a) > rtol * b:
+            mid = 0.5 * (a + b)
+            basis = _decaying_basis_complex(blocks, mid, ref)
+            if (np.linalg.det(basis[n:]) * np.conj(da)).real > 0:
+                a = mid
+            else:
+                b = mid
+        basis = _decaying_basis_complex(blocks, 0.5 * (a + b), ref)
+        if np.linalg.svd(basis[n:], compute_uv=False)[-1] < CLAMPED_ZERO_TOL:
+            roots.append(0.5 * (a + b))
+    return np.array(roots)
+
+
 def surface_state_frequencies(model, k_pi_over_a: ArrayLike, termination: str = "free", *, side: str = "top",
                               gaps_hz=None, n_grid: int = 64, rtol: float = 1e-14, edge_rtol: float = 1e-9,
                               tol: float = 1e-14, max_iter: int = 200,
-                              sector: str | None = None) -> list[tuple[float, float, NDArray]]:
+                              sector: str | None = None, surface="001") -> list[tuple[float, float, NDArray]]:
     """Every surface-state frequency inside the projected gaps at one k∥ (poles of ``G_s``).
 
     Counts ``n_-(F(z)) - P(z)`` (module docstring: negative eigenvalues of
@@ -361,7 +482,11 @@ def surface_state_frequencies(model, k_pi_over_a: ArrayLike, termination: str = 
         On a mirror line: only the states of that mirror sector (:mod:`.sectors`).  None
         (default) searches each sector separately there and merges them (everywhere
         else, the whole problem).  A gap given in ``gaps_hz`` may be a gap of one sector
-        only; then only that sector can be searched in it.
+        only; then only that sector can be searched in it.  Sectors: (001) only.
+    surface : {"001", "110", "111"}
+        The cut (default "001").  (110) block rows are two layers; the complex Hermitian
+        (111) chain is counted through its real embedding (:meth:`SurfaceBlocks.real_embedding`,
+        every state twice, the pairs merged).
 
     Returns
     -------
@@ -370,7 +495,8 @@ def surface_state_frequencies(model, k_pi_over_a: ArrayLike, termination: str = 
         a degenerate pair repeated).
     """
     return [(lo, hi, f) for lo, hi, f, _ in _surface_states(model, k_pi_over_a, termination, side, gaps_hz,
-                                                             n_grid, rtol, edge_rtol, tol, max_iter, sector)]
+                                                             n_grid, rtol, edge_rtol, tol, max_iter, sector,
+                                                             surface)]
 
 
 def surface_state_sectors(model, k_pi_over_a: ArrayLike, termination: str = "free", *, side: str = "top",
@@ -383,32 +509,37 @@ def surface_state_sectors(model, k_pi_over_a: ArrayLike, termination: str = "fre
         ``sectors`` is an object array of ``"even"`` / ``"odd"`` (None off mirror lines),
         aligned with ``frequencies_hz``.
     """
-    keys = ("n_grid", "rtol", "edge_rtol", "tol", "max_iter", "sector")
+    keys = ("n_grid", "rtol", "edge_rtol", "tol", "max_iter", "sector", "surface")
     unknown = set(options) - set(keys)
     if unknown:
         raise ParameterError(f"unknown option(s) {sorted(unknown)}; expected some of {keys}")
-    o = {"n_grid": 64, "rtol": 1e-14, "edge_rtol": 1e-9, "tol": 1e-14, "max_iter": 200, "sector": None, **options}
+    o = {"n_grid": 64, "rtol": 1e-14, "edge_rtol": 1e-9, "tol": 1e-14, "max_iter": 200, "sector": None,
+         "surface": "001", **options}
     return _surface_states(model, k_pi_over_a, termination, side, gaps_hz, *(o[key] for key in keys))
 
 
 def _surface_states(model, k_pi_over_a, termination, side, gaps_hz, n_grid, rtol, edge_rtol, tol, max_iter,
-                    sector):
-    from .projected import projected_bands
+                    sector, surface="001"):
+    from ..lattice.cuts import surface_cut
+    from .projected import _sectors_need_001, projected_bands
     from .sectors import SECTORS, mirror_line
 
     k = finite_array("k∥", k_pi_over_a, (2,))
     if k.ndim != 1:
         raise ParameterError(f"k∥ must be one point (kx, ky), got shape {k.shape}")
     n_grid = integer("n_grid", n_grid, minimum=2)
-    line = mirror_line(k)
+    cut = surface_cut(surface)
+    # Mirror sectors are those of the (001) zone (docs/model.md §8); other cuts search the whole problem.
+    line = mirror_line(k) if cut.name == "001" else None
     if sector is not None:
+        _sectors_need_001(cut)
         choice("sector", sector, SECTORS)
         if line is None:
             raise ParameterError(f"k∥ = {tuple(k)} pi/a is on no mirror line: it has no sector {sector!r}")
     if gaps_hz is None:
         gaps_hz = [(g.lower_hz, g.upper_hz if np.isfinite(g.upper_hz) else 2.0 * g.lower_hz)
-                   for g in projected_bands(model, k).gaps]
-    full = surface_blocks(model, k, termination, side)
+                   for g in projected_bands(model, k, surface=cut).gaps]
+    full = surface_blocks(model, k, termination, side, cut)
     if line is None:
         parts = [(None, full)]
     else:
@@ -426,13 +557,53 @@ def _surface_states(model, k_pi_over_a, termination, side, gaps_hz, n_grid, rtol
     return found
 
 
+#: Largest pull-in of a gap edge (relative) tried when the decimation overflows next to it.
+MAX_EDGE_RTOL = 1e-5
+
+
+def _decimating_edges(blocks: SurfaceBlocks, lo: float, hi: float, edge_rtol: float, tol: float, max_iter: int):
+    """The gap ``(lo, hi)`` (omega^2) pulled in by ``edge_rtol``, and further (x10 per try, up to
+    :data:`MAX_EDGE_RTOL`) where the real-z decimation overflows next to an edge: with the
+    decay length of the slowest channel diverging there, the (110) two-layer chain overflows
+    at 1e-9 (the (001) chain never needs more).  A state closer than that to an edge is not reported."""
+    def finite(z):
+        eps_s = _decimate(blocks.real_embedding() if blocks.is_complex else blocks, np.array([[z]]),
+                          tol=tol, max_iter=max_iter, strict=False)
+        return bool(np.isfinite(eps_s).all())
+
+    pull = edge_rtol
+    with np.errstate(all="ignore"):
+        while pull < MAX_EDGE_RTOL and not finite(lo + pull * hi):
+            pull *= 10.0
+        low = lo + pull * hi
+        pull = edge_rtol
+        while pull < MAX_EDGE_RTOL and not finite(hi - pull * hi):
+            pull *= 10.0
+        high = hi - pull * hi
+    return low, high
+
+
 def _states_in(blocks: SurfaceBlocks, lower: float, upper: float, n_grid, rtol, edge_rtol, tol, max_iter):
-    """Surface-state frequencies (Hz) of one (sector's) semi-infinite chain in one gap."""
+    """Surface-state frequencies (Hz) of one (sector's) semi-infinite chain in one gap.
+
+    A complex Hermitian chain ((111)) is counted through its real embedding, where every
+    state appears twice: its clamped-chain states come from the complex chain itself
+    (:func:`_clamped_states_complex`), repeated, and the roots found are merged in pairs.
+    """
     lo, hi = hz_to_omega2([max(lower, 0.0), upper])
-    lo, hi = lo + edge_rtol * hi, hi - edge_rtol * hi
+    lo, hi = _decimating_edges(blocks, lo, hi, edge_rtol, tol, max_iter)
     if not hi > lo:
         return np.zeros(0)
-    clamped = _clamped_states(blocks, lo, hi, n_grid, rtol)
+    if blocks.is_complex:
+        clamped = np.repeat(_clamped_states_complex(blocks, lo, hi, n_grid, rtol), 2)
+        found = _states_in_real(blocks.real_embedding(), lo, hi, clamped, n_grid, rtol, tol, max_iter)
+        return found[::2]
+    return _states_in_real(blocks, lo, hi, _clamped_states(blocks, lo, hi, n_grid, rtol), n_grid, rtol, tol,
+                           max_iter)
+
+
+def _states_in_real(blocks: SurfaceBlocks, lo: float, hi: float, clamped: NDArray, n_grid, rtol, tol, max_iter):
+    """Surface-state frequencies (Hz) of a real chain in ``(lo, hi)`` (omega^2), given its clamped states."""
     if np.array_equal(blocks.surface, blocks.bulk):
         # Fixed termination: the chain under the surface layer is the chain itself, so its
         # states are exactly the clamped-chain states (bisecting the count instead would

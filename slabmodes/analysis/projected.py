@@ -1,15 +1,17 @@
-"""Bulk bands projected on the (001) surface: band ranges over k_z, refined edges, gaps.
+"""Bulk bands projected on a surface: band ranges along the normal, refined edges, gaps.
 
-Layers sit ``a/2`` apart, so at fixed k∥ the bulk is a 1-D chain of layers with
-period ``4 pi/a`` in k_z:
+At fixed k∥ the bulk under a cut is a 1-D chain of layers, one bead each
+(:mod:`._chain`, docs/model.md §10.1):
 
-    D(k∥, k_z) = D0(k∥) + T(k∥) exp(i k_z a/2) + T(k∥)^H exp(-i k_z a/2),
+    D(k∥, kappa) = sum_m B_m(k∥) exp(i pi kappa h m),   period 2/(h/a) pi/a in kappa,
 
-with ``D0`` the slab's interior diagonal block and ``T`` its upward coupling
-(checked against :func:`bulk_dynamical_matrix` in the tests).  The projection of
-band j is the interval ``[min_kz f_j, max_kz f_j]``; edges are located on a grid
-and refined by bounded Brent minimisation of each band (they may sit at a kink
-where two bands touch: Brent's golden-section steps still converge there).
+which for (001) (layers a/2 apart, period ``4 pi/a`` in k_z) is
+``D0(k∥) + T(k∥) exp(i k_z a/2) + T(k∥)^H exp(-i k_z a/2)``, with ``D0`` the slab's
+interior diagonal block and ``T`` its upward coupling (checked against
+:func:`bulk_dynamical_matrix` in the tests).  The projection of band j is the
+interval ``[min f_j, max f_j]`` over kappa; edges are located on a grid and refined
+by a batched golden-section search (they may sit at a kink where two bands touch:
+golden-section steps still converge there).
 
 On a mirror line of the surface zone (:mod:`.sectors`) the bulk chain splits into
 an ``"even"`` and an ``"odd"`` sector of three bands each, and ``sector=`` projects
@@ -69,7 +71,7 @@ class ProjectedBands:
     ----------
     k_pi_over_a : ndarray, shape=(2,)
     kz_pi_over_a : ndarray, shape=(n_kz,)
-        Sample grid over one period ``[0, 4)``.
+        Sample grid over one period along the normal, ``[0, 2 / (h/a))`` (``[0, 4)`` for (001)).
     frequencies_hz : ndarray, shape=(n_kz, n_bands)
         Bulk bands on that grid, ascending per row (6 bands, or 3 in one sector).
     band_min_hz, band_max_hz : ndarray, shape=(n_bands,)
@@ -82,6 +84,8 @@ class ProjectedBands:
         ``"even"`` / ``"odd"`` for a sector projection (:mod:`.sectors`), None for all six bands.
     mirror : str or None
         Name of the mirror whose sector this is.
+    surface : str
+        The cut (``"001"``, ``"110"``, ``"111"``); ``kz_pi_over_a`` runs along its normal.
     """
 
     k_pi_over_a: NDArray[np.float64]
@@ -94,6 +98,7 @@ class ProjectedBands:
     gaps: tuple
     sector: str | None = None
     mirror: str | None = None
+    surface: str = "001"
 
     def gap_index(self, frequency_hz: ArrayLike) -> NDArray[np.int64]:
         """Index into :attr:`gaps` of each frequency, -1 where it lies on a bulk band, shape of input."""
@@ -109,22 +114,12 @@ def gap_of(gaps, frequency_hz: ArrayLike) -> NDArray[np.int64]:
     return out
 
 
-def _bulk_frequencies(model, k_par: NDArray, kz: NDArray, projector=None) -> NDArray:
-    from ..assembly import bulk_dynamical_matrix
-
-    k = np.column_stack([np.broadcast_to(k_par[0], kz.shape), np.broadcast_to(k_par[1], kz.shape), kz])
-    D = bulk_dynamical_matrix(model, k)
-    if projector is not None:  # S^T D S: one mirror sector (the mirror commutes with the gauge)
-        D = np.einsum("ia,kij,jb->kab", projector, D, projector)
-    return omega2_to_hz(np.linalg.eigvalsh(D))
-
-
 #: Golden-section steps of the edge refinement: the bracket of 2 grid steps shrinks by 0.618 each,
 #: to below 1e-11 pi/a (the former bounded Brent search's tolerance) for grids of 8 points or more.
 _GOLDEN_STEPS = 56
 
 
-def _refine_edges(model, k_par, kz, f, sign, step, projector=None):
+def _refine_edges(chain, kz, f, sign, step, projector=None):
     """Extremes of ``sign * f_band`` for every band: each local extreme of the grid refined, the best kept.
 
     All candidates of all bands are refined together by golden-section search (one batched
@@ -145,7 +140,7 @@ def _refine_edges(model, k_par, kz, f, sign, step, projector=None):
         c, d = b - ratio * (b - a), a + ratio * (b - a)
 
         def value(x):
-            return sign * _bulk_frequencies(model, k_par, x, projector)[np.arange(x.size), band]
+            return sign * chain.frequencies(x, projector)[np.arange(x.size), band]
 
         fc, fd = value(c), value(d)
         for _ in range(_GOLDEN_STEPS):
@@ -166,12 +161,12 @@ def _refine_edges(model, k_par, kz, f, sign, step, projector=None):
                 i = mine[np.argmin(fx[mine])]
                 if fx[i] < best[j]:
                     best_at[j], best[j] = x[i], fx[i]
-    return np.column_stack([best_at % KZ_PERIOD_PI_OVER_A, sign * best])
+    return np.column_stack([best_at % chain.period_pi_over_a, sign * best])
 
 
 def projected_bands(model, k_pi_over_a: ArrayLike, *, n_kz: int = 256, gap_rtol: float = 1e-6,
-                    sector: str | None = None) -> ProjectedBands:
-    """Bulk bands over k_z in ``[0, 4 pi/a)`` at one k∥, with refined edges and the gaps.
+                    sector: str | None = None, surface="001") -> ProjectedBands:
+    """Bulk bands over the normal wavevector (one period) at one k∥, with refined edges and the gaps.
 
     Parameters
     ----------
@@ -185,12 +180,16 @@ def projected_bands(model, k_pi_over_a: ArrayLike, *, n_kz: int = 256, gap_rtol:
         refined edges can disagree by ~1e-9 relative, which must not open a fake gap).
     sector : {None, "even", "odd"}
         Project only the bands of one mirror sector (k∥ must lie on a mirror line,
-        :func:`slabmodes.analysis.sectors.mirror_line`); default all six bands.
+        :func:`slabmodes.analysis.sectors.mirror_line`); default all six bands.  (001) only.
+    surface : {"001", "110", "111"}
+        The cut whose normal the bands are projected along (default "001"; docs/model.md §10.1):
+        the period is ``2 / (h/a)`` pi/a, one layer.
 
     Returns
     -------
     ProjectedBands
     """
+    from ._chain import bulk_chain
     from .sectors import SECTORS, mirror_line
 
     k = finite_array("k∥", k_pi_over_a, (2,))
@@ -202,16 +201,19 @@ def projected_bands(model, k_pi_over_a: ArrayLike, *, n_kz: int = 256, gap_rtol:
     if sector is not None:
         if sector not in SECTORS:
             raise ParameterError(f"sector must be one of {SECTORS} or None, got {sector!r}")
+        _sectors_need_001(surface)
         line = mirror_line(k)
         if line is None:
             raise ParameterError(f"k∥ = {tuple(k)} pi/a is on no mirror line: there are no sectors to project")
         projector, mirror = line.bases[sector], line.name
-    kz = np.arange(n_kz) * (KZ_PERIOD_PI_OVER_A / n_kz)
-    f = _bulk_frequencies(model, k, kz, projector)
+    chain = bulk_chain(model, k, surface)
+    period = chain.period_pi_over_a
+    kz = np.arange(n_kz) * (period / n_kz)
+    f = chain.frequencies(kz, projector)
     n_bands = f.shape[1]
-    step = KZ_PERIOD_PI_OVER_A / n_kz
-    lo = _refine_edges(model, k, kz, f, +1.0, step, projector)
-    hi = _refine_edges(model, k, kz, f, -1.0, step, projector)
+    step = period / n_kz
+    lo = _refine_edges(chain, kz, f, +1.0, step, projector)
+    hi = _refine_edges(chain, kz, f, -1.0, step, projector)
     band_min, band_max = lo[:, 1], hi[:, 1]
     gaps = [ProjectedGap(0.0, float(band_min[0]), 0)]
     for j in range(n_bands - 1):
@@ -220,7 +222,14 @@ def projected_bands(model, k_pi_over_a: ArrayLike, *, n_kz: int = 256, gap_rtol:
     gaps.append(ProjectedGap(float(band_max[-1]), np.inf, n_bands))
     return ProjectedBands(k_pi_over_a=k, kz_pi_over_a=kz, frequencies_hz=f, band_min_hz=band_min,
                           band_max_hz=band_max, band_min_kz=lo[:, 0], band_max_kz=hi[:, 0], gaps=tuple(gaps),
-                          sector=sector, mirror=mirror)
+                          sector=sector, mirror=mirror, surface=chain.cut.name)
+
+
+def _sectors_need_001(surface) -> None:
+    from ..lattice.cuts import surface_cut
+
+    if surface_cut(surface).name != "001":
+        raise ParameterError(f"mirror sectors are defined for the (001) surface only, got surface={surface!r}")
 
 
 def sector_projected_bands(model, k_pi_over_a: ArrayLike, **options) -> dict | None:
@@ -236,7 +245,7 @@ def sector_projected_bands(model, k_pi_over_a: ArrayLike, **options) -> dict | N
 
 
 def projected_band_ranges(model, k_pi_over_a: ArrayLike, *, n_kz: int = 128,
-                          sector: str | None = None) -> tuple[NDArray, NDArray]:
+                          sector: str | None = None, surface="001") -> tuple[NDArray, NDArray]:
     """Grid-sampled band ranges at many k∥ (for shading maps; use :func:`projected_bands` for edges).
 
     Parameters
@@ -244,7 +253,9 @@ def projected_band_ranges(model, k_pi_over_a: ArrayLike, *, n_kz: int = 128,
     k_pi_over_a : array_like, shape=(n_k, 2)
     sector : {None, "even", "odd"}
         Only that mirror sector's three bands; every k∥ must lie on one mirror line
-        (the one of the first point).
+        (the one of the first point).  (001) only.
+    surface : {"001", "110", "111"}
+        The cut (default "001").
 
     Returns
     -------
@@ -252,16 +263,16 @@ def projected_band_ranges(model, k_pi_over_a: ArrayLike, *, n_kz: int = 128,
     """
     from .sectors import SECTORS, mirror_line
 
+    from ._chain import chain_matrices, normal_period_pi_over_a
+
     k = np.atleast_2d(finite_array("k∥", k_pi_over_a, (2,)))
     n_kz = integer("n_kz", n_kz, minimum=8)
-    kz = np.arange(n_kz) * (KZ_PERIOD_PI_OVER_A / n_kz)
-    from ..assembly import bulk_dynamical_matrix
-
-    kk = np.concatenate([np.repeat(k, n_kz, axis=0), np.tile(kz, len(k))[:, None]], axis=1)
-    D = bulk_dynamical_matrix(model, kk)
+    kz = np.arange(n_kz) * (normal_period_pi_over_a(surface) / n_kz)
+    D = chain_matrices(model, surface, k, kz).reshape(-1, 6, 6)
     if sector is not None:
         if sector not in SECTORS:
             raise ParameterError(f"sector must be one of {SECTORS} or None, got {sector!r}")
+        _sectors_need_001(surface)
         lines = [mirror_line(p) for p in k]
         if any(line is None or line.name != lines[0].name for line in lines):
             raise ParameterError("sector band ranges need every k∥ on one mirror line")

@@ -1,23 +1,22 @@
-"""Zak (Berry) phase along k_z of the bulk band groups, by a discrete Wilson loop.
+"""Zak (Berry) phase along the surface normal of the bulk band groups, by a discrete Wilson loop.
 
-At fixed k∥ the bulk is a chain of layers with period ``4 pi/a`` in k_z
-(:mod:`.projected`).  In the bulk real gauge ``U = diag(i, i, i, 1, 1, 1)``
-(inversion x time reversal, docs/model.md §7) the mass-scaled ``D(k)`` is
-real symmetric, its eigenvectors are real and the Wilson loop of the lowest
-``n`` bands,
+At fixed k∥ the bulk under a cut is a chain of layers, one bead each, with period
+``2/(h/a)`` pi/a along the normal (``4 pi/a`` in k_z for (001); :mod:`._chain`).  In the
+bulk real gauge ``U = diag(i, i, i, 1, 1, 1)`` (inversion x time reversal,
+docs/model.md §7; it holds in every frame) the mass-scaled ``D`` is real symmetric,
+its eigenvectors are real and the Wilson loop of the lowest ``n`` bands,
 
-    W = prod_j U_j^T U_{j+1},   U_j = eigenvectors of bands 0..n-1 at k_z,j,  U_M = U_0,
+    W = prod_j U_j^T U_{j+1},   U_j = eigenvectors of bands 0..n-1 at kappa_j,  U_M = U_0,
 
-has ``det W = +-1``: the Zak phase is quantised to 0 or pi.  Closing the loop
-with the same matrix at ``k_z = 0`` and ``4 pi/a`` is exact because
-``bulk_dynamical_matrix`` uses bond vectors (the bead is the origin) and
-``D(k + 4 pi/a z) = D(k)``.
+has ``det W = +-1``: the Zak phase is quantised to 0 or pi.  Closing the loop with
+the same matrix at both ends of the period is exact because the chain uses bond
+vectors (the bead is the origin) and ``D`` is exactly periodic.
 
 The origin matters (docs/model.md §10.2): measured from the bead the phase
-differs by ``n pi`` from the one measured from the termination plane, a quarter
-period (``a/4``) away, because shifting the origin by ``dz`` adds
-``n G_z dz = n (4 pi/a)(a/4)``.  The termination-plane value is the one that
-predicts surface states; it is the default.
+differs by ``n pi`` from the one measured from the termination plane, half a layer
+(``h/2``) outside the surface layer, because shifting the origin by ``dz`` adds
+``n G dz = n (2 pi/h)(h/2)``, for every cut.  The termination-plane value is the
+one that predicts surface states; it is the default.
 
 The loop is sampled adaptively: an interval whose overlap matrix has a singular
 value below ``min_overlap`` is bisected, so avoided crossings with tiny gaps are
@@ -35,7 +34,6 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._validate import choice, finite_array, integer, real_number
 from ..errors import ParameterError
-from .projected import KZ_PERIOD_PI_OVER_A
 
 __all__ = ["ZAK_ORIGINS", "ZakPhases", "zak_phases", "zak_phase"]
 
@@ -59,6 +57,8 @@ class ZakPhases:
         ``"termination"`` (midway between layers, default) or ``"bead"``.
     n_kz : int
         Points of the final adaptive loop.
+    surface : str
+        The cut whose normal the loop runs along.
     """
 
     k_pi_over_a: NDArray[np.float64]
@@ -66,26 +66,21 @@ class ZakPhases:
     min_direct_gap_hz: NDArray[np.float64]
     origin: str
     n_kz: int
+    surface: str = "001"
 
     def below(self, bands_below: int):
         """Zak phase (units of pi, or None) of the group under a gap with ``bands_below`` bands under it."""
         return self.phase_pi[integer("bands_below", bands_below, minimum=0)]
 
 
-def _eig(model, k_par, kz, projector=None):
-    from ..assembly import bulk_dynamical_matrix
-
-    k = np.column_stack([np.full(kz.shape, k_par[0]), np.full(kz.shape, k_par[1]), kz])
-    D = bulk_dynamical_matrix(model, k)
-    if projector is not None:  # one mirror sector, S^T D S (real: the mirror commutes with the gauge)
-        D = np.einsum("ia,kij,jb->kab", projector, D, projector)
-    w, v = np.linalg.eigh(D)
+def _eig(chain, kz, projector=None):
+    w, v = np.linalg.eigh(chain.matrices(kz, projector))
     return w, v
 
 
 def zak_phases(model, k_pi_over_a: ArrayLike, *, origin: str = "termination", n_kz: int = 128,
                min_overlap: float = 0.9, kz_tol: float = 1e-7, gap_rtol: float = 1e-7,
-               max_points: int = 200_000, sector: str | None = None) -> ZakPhases:
+               max_points: int = 200_000, sector: str | None = None, surface="001") -> ZakPhases:
     """Zak phases along k_z of every group of lowest bands at one k∥ (module docstring).
 
     Parameters
@@ -108,7 +103,10 @@ def zak_phases(model, k_pi_over_a: ArrayLike, *, origin: str = "termination", n_
     sector : {None, "even", "odd"}
         On a mirror line (:mod:`.sectors`): the three bands of that mirror sector only;
         ``phase_pi`` then has 4 entries (groups of 0 ... 3 bands).  The phases of the two
-        sectors add up (mod 2) to the phase of the full group where both are defined.
+        sectors add up (mod 2) to the phase of the full group where both are defined.  (001) only.
+    surface : {"001", "110", "111"}
+        The cut: the loop runs along its normal over one period ``2 / (h/a)`` pi/a (one layer),
+        and the termination plane lies h/2 outside the surface layer (default "001").
 
     Returns
     -------
@@ -122,17 +120,23 @@ def zak_phases(model, k_pi_over_a: ArrayLike, *, origin: str = "termination", n_
     min_overlap = real_number("min_overlap", min_overlap, positive=True)
     kz_tol = real_number("kz_tol", kz_tol, positive=True)
     gap_rtol = real_number("gap_rtol", gap_rtol, nonnegative=True)
+    from ._chain import bulk_chain
+
+    chain = bulk_chain(model, k, surface)
+    period = chain.period_pi_over_a
     projector = None
     if sector is not None:
+        from .projected import _sectors_need_001
         from .sectors import SECTORS, mirror_line
 
         choice("sector", sector, SECTORS)
+        _sectors_need_001(surface)
         line = mirror_line(k)
         if line is None:
             raise ParameterError(f"k∥ = {tuple(k)} pi/a is on no mirror line: it has no sector {sector!r}")
         projector = line.bases[sector]
-    kz = np.arange(n_kz) * (KZ_PERIOD_PI_OVER_A / n_kz)
-    w, v = _eig(model, k, kz, projector)
+    kz = np.arange(n_kz) * (period / n_kz)
+    w, v = _eig(chain, kz, projector)
     n_bands = w.shape[1]
     groups = np.arange(1, n_bands)
     from ..units import omega2_to_hz
@@ -149,7 +153,7 @@ def zak_phases(model, k_pi_over_a: ArrayLike, *, origin: str = "termination", n_
         overlap = np.einsum("kia,kib->kab", v, v[nxt])  # (n_kz, 6, 6), U_j^T U_{j+1}
         # Smallest singular value of each group's leading n x n block, per interval.
         smin = np.stack([np.linalg.svd(overlap[:, :n, :n], compute_uv=False)[:, -1] for n in groups], axis=1)
-        width = np.diff(np.append(kz, KZ_PERIOD_PI_OVER_A))
+        width = np.diff(np.append(kz, period))
         bad = (smin < min_overlap) & ~closed[None, :]
         closed |= np.any(bad & (width[:, None] < kz_tol), axis=0)
         refine = np.any(bad & ~closed[None, :], axis=1)
@@ -157,7 +161,7 @@ def zak_phases(model, k_pi_over_a: ArrayLike, *, origin: str = "termination", n_
             closed |= np.any((smin < min_overlap), axis=0) & (len(kz) > max_points)
             break
         mid = kz[refine] + 0.5 * width[refine]
-        w_mid, v_mid = _eig(model, k, mid, projector)
+        w_mid, v_mid = _eig(chain, mid, projector)
         closed |= touching(w_mid)
         order = np.argsort(np.concatenate([kz, mid]))
         kz = np.concatenate([kz, mid])[order]
@@ -176,7 +180,8 @@ def zak_phases(model, k_pi_over_a: ArrayLike, *, origin: str = "termination", n_
         bead = 0.0 if sign > 0 else 1.0
         phases.append(float((bead + (n if origin == "termination" else 0)) % 2))
     phases.append(0.0)
-    return ZakPhases(k_pi_over_a=k, phase_pi=tuple(phases), min_direct_gap_hz=gap, origin=origin, n_kz=len(kz))
+    return ZakPhases(k_pi_over_a=k, phase_pi=tuple(phases), min_direct_gap_hz=gap, origin=origin, n_kz=len(kz),
+                     surface=chain.cut.name)
 
 
 def zak_phase(model, k_pi_over_a: ArrayLike, bands_below: int, **options):
