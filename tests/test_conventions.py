@@ -234,8 +234,8 @@ def test_abbreviated_options_are_rejected_by_every_parser(capsys):
     assert set(sub.choices) == set(subcommands())
     for name, p in sub.choices.items():
         assert p.allow_abbrev is False, name
-    code, _, err = cli(capsys, "slab", "--surface", "2", "--layers", "6", "--k", "0", "0")
-    assert code == 2 and "unrecognized arguments: --surface" in err
+    code, _, err = cli(capsys, "slab", "--surface-lay", "2", "--layers", "6", "--k", "0", "0")
+    assert code == 2 and "unrecognized arguments: --surface-lay" in err
     code, _, err = cli(capsys, "bulk", "--k", "0", "0", "0", "--js")
     assert code == 2 and "--js" in err
 
@@ -255,7 +255,10 @@ def test_bare_command_prints_usage_and_ctrl_c_exits_130(tmp_path, capsys, monkey
 
 
 def test_one_word_one_meaning():
-    """--k is two numbers everywhere it exists; broadening is in kHz with the unit in its name."""
+    """--k is two numbers (or, on the slab commands, a named point) everywhere it exists; broadening is in kHz
+    with the unit in its name."""
+    from slabmodes.cli._common import _KPointAction
+
     parser = build_parser()
     sub = next(a for a in parser._actions if a.dest == "command")
     for name, p in sub.choices.items():
@@ -263,7 +266,7 @@ def test_one_word_one_meaning():
         assert "--kx" not in options and "--ky" not in options and "--broadening" not in options, name
         assert "--output-dir" not in options and "--no-overwrite" not in options, name
         if "--k" in options and name != "bulk":
-            assert options["--k"].nargs == 2, name
+            assert options["--k"].nargs == 2 or isinstance(options["--k"], _KPointAction), name
         if "--output" in options and name not in ("run",):
             assert "--overwrite" in options, name
 

@@ -13,7 +13,7 @@ from ..errors import MPIRankError, SlabmodesError
 
 __all__ = ["OneLineParser", "report_errors", "interrupted", "EXIT_INTERRUPTED", "check_destination", "check_destinations", "wavevector", "K_MAX_PI_OVER_A", "MAX_WINDOW_MODES", "check_window", "window_mode_count",
            "check_surface_layers", "finite_float", "positive_int", "add_model_arguments",
-           "model_from_args", "print_json", "fail"]
+           "model_from_args", "print_json", "fail", "add_surface_argument", "add_k_argument", "k_from_args"]
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -132,6 +132,55 @@ def wavevector(text: str) -> float:
         raise argparse.ArgumentTypeError(f"wavevector component {text!r} pi/a is beyond +-{K_MAX_PI_OVER_A:g}: the "
                                          "Bloch phase would lose its digits; reduce it into the zone (period 2 or 4)")
     return k
+
+
+def add_surface_argument(parser) -> None:
+    """``--surface 001|110|111`` (default 001): the cut of the slab (docs/model.md §5b)."""
+    from ..lattice.cuts import CUTS
+
+    parser.add_argument("--surface", choices=CUTS, default="001",
+                        help="surface cut: 001, 110 or 111 (default 001; frames in docs/model.md)")
+
+
+class _KPointAction(argparse.Action):
+    """``--k KX KY`` (pi/a) or ``--k NAME`` (a named point of the cut, resolved with ``--surface``)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        if len(values) == 2:
+            try:
+                value = tuple(wavevector(v) for v in values)
+            except argparse.ArgumentTypeError as exc:
+                parser.error(f"argument {option_string}: {exc}")
+        elif len(values) == 1 and not _is_number(values[0]):
+            value = values[0]
+        else:
+            parser.error(f"argument {option_string}: expected KX KY (pi/a) or a named point such as G, X, K; "
+                         f"got {' '.join(values)!r}")
+        setattr(namespace, self.dest, value)
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def add_k_argument(parser, *, required: bool = False, default=None, help: str = "in-plane wavevector") -> None:
+    """``--k KX KY`` in pi/a, or ``--k NAME`` for a named point of the surface zone (``G``, ``X``, ``K``, ...)."""
+    parser.add_argument("--k", nargs="+", action=_KPointAction, required=required, default=default,
+                        metavar="KX KY | NAME", help=f"{help}: KX KY in units of pi/a, or a named point of the "
+                                                     "surface zone (001: G X Y M; 110: G X Y S; 111: G K M)")
+
+
+def k_from_args(value, surface: str = "001") -> tuple[float, float] | None:
+    """The ``--k`` value as ``(kx, ky)`` pi/a: numbers as given, a name looked up among the cut's points."""
+    from ..lattice.surface import surface_point
+
+    if value is None or not isinstance(value, str):
+        return None if value is None else (float(value[0]), float(value[1]))
+    return tuple(float(x) for x in surface_point(value, surface))
 
 
 #: Most modes one window may hold at one k∥.  The full spectrum of a 1,667-layer slab (10,000 modes)

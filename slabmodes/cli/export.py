@@ -10,13 +10,31 @@ import math
 import re
 from pathlib import Path
 
-from ._common import (add_model_arguments, wavevector, finite_float, model_from_args, nonnegative_float, positive_float, positive_int,
-                      print_json)
+import argparse
+
+from ._common import (add_k_argument, add_model_arguments, finite_float, k_from_args, model_from_args, nonnegative_float,
+                      positive_float, positive_int, print_json)
 
 COMMAND = "export"
 HELP = "export one slab mode (by k∥ and frequency or index) to .vtu / .pvd / .png (default folder meshes/)"
 
 FORMATS = ("vtu", "pvd", "png")
+
+
+class _CutOrSide(argparse.Action):
+    """``--surface`` names the cut (001, 110, 111) or the side of a degenerate pair (top, bottom); both may be given."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from ..lattice.cuts import CUTS
+
+        for v in values:
+            if v in CUTS:
+                namespace.cut = v
+            elif v in ("top", "bottom"):
+                namespace.surface = v
+            else:
+                parser.error(f"argument {option_string}: expected a cut ({', '.join(CUTS)}) and/or a side (top, bottom); "
+                             f"got {v!r}")
 
 
 def add_arguments(parser):
@@ -27,12 +45,14 @@ def add_arguments(parser):
     src.add_argument("--layers", type=positive_int, metavar="N", help="number of layers N >= 1 (solve a slab)")
     src.add_argument("--from", dest="source", metavar="RESULT",
                      help="take the mode from a saved Modes file (.npz/.h5) instead of solving")
-    src.add_argument("--k", nargs=2, type=wavevector, metavar=("KX", "KY"), help="in-plane wavevector, pi/a")
+    add_k_argument(src)
     pick = src.add_mutually_exclusive_group(required=True)
     pick.add_argument("--frequency", type=nonnegative_float, metavar="F", help="the mode nearest to F kHz (>= 0)")
     pick.add_argument("--index", type=int, metavar="I", help="the I-th mode from the lowest (0-based)")
-    src.add_argument("--surface", choices=("top", "bottom"),
-                     help="inside a degenerate top/bottom pair, take the one on this surface")
+    src.add_argument("--surface", nargs="+", action=_CutOrSide, default=None, metavar="CUT|SIDE",
+                     help="the cut 001, 110 or 111 (default 001) and/or, inside a degenerate top/bottom pair, "
+                          "the side to take (top, bottom): e.g. --surface 111 top")
+    parser.set_defaults(cut="001")
     src.add_argument("--top", choices=TERMINATIONS, default="free", help="top termination (default free)")
     src.add_argument("--bottom", choices=TERMINATIONS, default="free", help="bottom termination (default free)")
     src.add_argument("--half-width", type=positive_float, default=0.5, metavar="DF",
@@ -71,7 +91,8 @@ def _stem(shape, args) -> str:
     """Default file stem; the --surface or --index asked for is part of it, so the two members of a
     degenerate top/bottom pair (equal frequencies) never get the same name."""
     kx, ky = shape.k_pi_over_a
-    text = f"mode_N{shape.layers}_{shape.top}-{shape.bottom}_k{kx:.4g}_{ky:.4g}_f{shape.frequency_khz:.3f}kHz"
+    cut = "" if shape.surface == "001" else f"{shape.surface}_"
+    text = f"mode_{cut}N{shape.layers}_{shape.top}-{shape.bottom}_k{kx:.4g}_{ky:.4g}_f{shape.frequency_khz:.3f}kHz"
     if args.surface is not None:
         text += f"_{args.surface}"
     if args.index is not None:
@@ -113,7 +134,8 @@ def _select(args):
         raise ParameterError("--k KX KY is needed with --layers")
     if args.index is not None and args.index < 0:
         raise ParameterError(f"--index must be >= 0, got {args.index}")
-    slab = Slab(args.layers, top=args.top, bottom=args.bottom, model=model_from_args(args)).finalized()
+    args.k = k_from_args(args.k, args.cut)
+    slab = Slab(args.layers, top=args.top, bottom=args.bottom, model=model_from_args(args), surface=args.cut).finalized()
     modes, chosen = select_mode(slab, args.k, frequency_khz=args.frequency, index=args.index,
                                 half_width_khz=args.half_width, surface=args.surface, backend=args.backend)
     return slab, modes, chosen
@@ -166,7 +188,8 @@ def run(args) -> int:
             bar.advance()
     info = shape.info
     if args.json:
-        print_json({"frequency_khz": shape.frequency_khz, "k_pi_over_a": shape.k_pi_over_a, "layers": shape.layers,
+        print_json({"frequency_khz": shape.frequency_khz, "k_pi_over_a": shape.k_pi_over_a, "surface": shape.surface,
+                    "layers": shape.layers,
                     "top": shape.top, "bottom": shape.bottom, "beads": shape.n_beads,
                     "weight_top": info.get("weight_top"), "weight_bottom": info.get("weight_bottom"),
                     "solved_window_khz": None if modes.window_hz is None else [w / 1e3 for w in modes.window_hz],

@@ -9,8 +9,8 @@ import json
 import sys
 from pathlib import Path
 
-from ._common import (_jsonable, add_model_arguments, check_destination, check_surface_layers, check_window, finite_float,
-                      model_from_args, positive_int)
+from ._common import (_jsonable, add_model_arguments, add_surface_argument, check_destination, check_surface_layers,
+                      check_window, finite_float, model_from_args, positive_int)
 
 COMMAND = "path"
 HELP = "modes of an N-layer slab in a window (kHz) along a surface k-path; JSON or NPZ with surface weights"
@@ -23,8 +23,10 @@ def add_arguments(parser):
     parser.add_argument("--layers", type=positive_int, required=True, metavar="N", help="number of layers N >= 1")
     parser.add_argument("--top", choices=TERMINATIONS, default="free", help="top termination (default free)")
     parser.add_argument("--bottom", choices=TERMINATIONS, default="free", help="bottom termination (default free)")
-    parser.add_argument("--path", default="Γ̄-X̄", metavar="SPEC",
-                        help="surface path through named points, e.g. 'Γ̄-X̄' or 'G-X-M-G' (default Γ̄-X̄)")
+    add_surface_argument(parser)
+    parser.add_argument("--path", default=None, metavar="SPEC",
+                        help="surface path through named points of the cut, e.g. 'Γ̄-X̄' or 'G-X-M-G' "
+                             "(111: 'G-K-M-G'; default Γ̄-X̄, for 111 Γ̄-K̄)")
     parser.add_argument("--points", type=positive_int, default=201, metavar="N_K",
                         help="number of k-points along the path (default 201)")
     parser.add_argument("--window", nargs=2, type=finite_float, required=True, metavar=("FMIN", "FMAX"),
@@ -103,8 +105,8 @@ def run(args) -> int:
     comm = world_communicator("auto")
     rank = comm.Get_rank() if comm is not None else 0
     surface_layers = check_surface_layers(args.surface_layers, args.layers)
-    slab = Slab(args.layers, top=args.top, bottom=args.bottom, model=model_from_args(args)).finalized()
-    kpath = surface_path(args.path, n_points=args.points)
+    kpath = surface_path(args.path, n_points=args.points, surface=args.surface)
+    slab = Slab(args.layers, top=args.top, bottom=args.bottom, model=model_from_args(args), surface=args.surface).finalized()
     # Every rank counts (a few k∥, cheap), so a refused window stops them all before any collective call.
     check_window(slab, kpath.k_pi_over_a, tuple(args.window), announce=rank == 0 and not args.quiet)
 
@@ -124,7 +126,7 @@ def run(args) -> int:
     if output is not None:
         write_bands(output, bands, overwrite=args.overwrite)
     elif not args.stream:
-        print_json(bands_to_json(bands))
+        print_json(bands_to_json(bands) | {"surface": args.surface})
     return 0
 
 

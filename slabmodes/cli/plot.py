@@ -11,8 +11,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ._common import (add_model_arguments, check_destinations, check_surface_layers, check_window, finite_float,
-                      model_from_args, positive_int, print_json)
+from ._common import (add_model_arguments, add_surface_argument, check_destinations, check_surface_layers, check_window,
+                      finite_float, model_from_args, positive_int, print_json)
 
 COMMAND = "plot"
 HELP = "plot a saved result file (RESULT .npz/.h5), the bulk bands (--bulk) or a fresh slab solve (--layers N) to PNG/PDF"
@@ -39,7 +39,9 @@ def add_arguments(parser):
     g.add_argument("--layers", type=positive_int, metavar="N", help="number of layers")
     g.add_argument("--top", choices=TERMINATIONS, default="free", help="top termination (default free)")
     g.add_argument("--bottom", choices=TERMINATIONS, default="free", help="bottom termination (default free)")
-    g.add_argument("--path", default="Γ̄-X̄", help="surface path, e.g. 'G-X' or 'G-X-M-G' (default Γ̄-X̄)")
+    add_surface_argument(g)
+    g.add_argument("--path", default=None,
+                   help="surface path, e.g. 'G-X' or 'G-X-M-G' (111: 'G-K-M-G'; default Γ̄-X̄, for 111 Γ̄-K̄)")
     g.add_argument("--points", type=positive_int, default=101, metavar="NK", help="k-points on the path (default 101)")
     g.add_argument("--window", nargs=2, type=finite_float, metavar=("FMIN", "FMAX"), help="window in kHz (default all)")
     g.add_argument("--surface-layers", type=positive_int, default=None, metavar="S", help="surface layers (default 4)")
@@ -95,8 +97,9 @@ def run(args) -> int:
         if args.save:
             _format(args.save)
         surface_layers = check_surface_layers(args.surface_layers, args.layers)
-        slab = Slab(args.layers, top=args.top, bottom=args.bottom, model=model_from_args(args)).finalized()
-        path = surface_path(args.path, n_points=max(args.points, 2))
+        path = surface_path(args.path, n_points=max(args.points, 2), surface=args.surface)
+        slab = Slab(args.layers, top=args.top, bottom=args.bottom, model=model_from_args(args),
+                    surface=args.surface).finalized()
         check_window(slab, path.k_pi_over_a, None if args.window is None else tuple(args.window),
                      announce=not args.quiet)
         # Surface weights are the only eigenvector quantity drawn: without them, no vectors.

@@ -1,11 +1,11 @@
 """``slabmodes slab``: all modes of an N-layer slab at one k∥ inside a window."""
 from __future__ import annotations
 
-from ._common import (add_model_arguments, check_surface_layers, check_window, finite_float, model_from_args, positive_int,
-                      print_json, wavevector)
+from ._common import (add_k_argument, add_model_arguments, add_surface_argument, check_surface_layers, check_window,
+                      finite_float, k_from_args, model_from_args, positive_int, print_json)
 
 COMMAND = "slab"
-HELP = "modes of an N-layer (001) slab at one k∥ (pi/a) inside a frequency window (kHz)"
+HELP = "modes of an N-layer (001), (110) or (111) slab at one k∥ (pi/a) inside a frequency window (kHz)"
 
 
 def add_arguments(parser):
@@ -13,8 +13,8 @@ def add_arguments(parser):
     from ..solvers import BACKENDS
 
     parser.add_argument("--layers", type=positive_int, required=True, metavar="N", help="number of layers N >= 1")
-    parser.add_argument("--k", nargs=2, type=wavevector, required=True, metavar=("KX", "KY"),
-                        help="in-plane wavevector in units of pi/a")
+    add_k_argument(parser, required=True)
+    add_surface_argument(parser)
     parser.add_argument("--top", choices=TERMINATIONS, default="free", help="top termination (default free)")
     parser.add_argument("--bottom", choices=TERMINATIONS, default="free", help="bottom termination (default free)")
     parser.add_argument("--window", nargs=2, type=finite_float, metavar=("FMIN", "FMAX"),
@@ -35,7 +35,8 @@ def run(args) -> int:
     if args.window is not None and not args.window[0] < args.window[1]:
         raise ValueError(f"--window needs FMIN < FMAX, got FMIN={args.window[0]:g}, FMAX={args.window[1]:g}")
     surface_layers = check_surface_layers(args.surface_layers, args.layers)
-    slab = Slab(args.layers, top=args.top, bottom=args.bottom, model=model_from_args(args)).finalized()
+    args.k = k_from_args(args.k, args.surface)
+    slab = Slab(args.layers, top=args.top, bottom=args.bottom, model=model_from_args(args), surface=args.surface).finalized()
     check_window(slab, [args.k], args.window, announce=not args.json)
     modes = solve(slab, args.k, args.window, vectors=True, backend=args.backend)
     # Surface metrics after rotating degenerate top/bottom pairs apart (analysis.cluster), with the
@@ -45,11 +46,12 @@ def run(args) -> int:
     rows = [{"frequency_khz": f, **e, "residual": r}
             for f, e, r in zip(modes.frequencies_khz, evidence, modes.residuals)]
     if args.json:
-        print_json({"layers": args.layers, "k_pi_over_a": list(args.k), "top": args.top, "bottom": args.bottom,
+        print_json({"layers": args.layers, "surface": args.surface, "k_pi_over_a": list(args.k), "top": args.top,
+                    "bottom": args.bottom,
                     "window_khz": args.window, "backend": modes.backend,
                     "certified_count": modes.certified_count, "modes": rows})
     else:
-        print(f"{args.layers}-layer slab, top {args.top}, bottom {args.bottom}, k∥ = ({args.k[0]:g}, {args.k[1]:g}) pi/a, "
+        print(f"{args.layers}-layer ({args.surface}) slab, top {args.top}, bottom {args.bottom}, k∥ = ({args.k[0]:g}, {args.k[1]:g}) pi/a, "
               f"{len(rows)} modes ({modes.backend})")
         print(f"{'f (kHz)':>14} {'top':>7} {'bottom':>7} {'residual':>9} {'class':>11} {'side':>6} {'sector':>6} "
               f"{'binding':>18}")

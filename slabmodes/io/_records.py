@@ -56,7 +56,13 @@ _MAP_ARRAYS = ("displacement_map_m", "rotation_map_rad", "profile")
 
 def _slab_metadata(slab) -> dict:
     d = getattr(slab, "description", slab)
-    return {"layers": d.layers, "top": d.top, "bottom": d.bottom, "model": d.model.to_dict()}
+    meta = {"layers": d.layers, "top": d.top, "bottom": d.bottom, "model": d.model.to_dict()}
+    return meta | _surface_metadata(getattr(d, "surface", "001"))
+
+
+def _surface_metadata(surface: str) -> dict:
+    # (001) records stay as they were; other cuts say which they are
+    return {} if surface == "001" else {"surface": surface}
 
 
 def _array(x):
@@ -95,7 +101,7 @@ def to_record(result, slab=None) -> tuple[dict, dict]:
         meta.update(kind="Bands", layers=result.layers, top=result.top, bottom=result.bottom, model=result.model,
                     window_hz=result.window_hz, backend=result.backend, surface_layers=result.surface_layers,
                     path_tick_labels=list(result.path.tick_labels) if result.path is not None else None,
-                    extra=list(result.extra))
+                    extra=list(result.extra), **_surface_metadata(getattr(result, "surface", "001")))
     elif isinstance(result, Modes):
         if slab is None:
             raise ParameterError("saving Modes needs the slab they belong to (slab=...)")
@@ -344,7 +350,8 @@ def from_record(arrays: dict, meta: dict):
                      frequencies_hz=arrays["frequencies_hz"], certified_counts=arrays["certified_counts"],
                      **{name: arrays.get(name) for name in _BANDS_OPTIONAL}, layers=int(meta["layers"]),
                      top=meta["top"], bottom=meta["bottom"], model=meta["model"], window_hz=_window(meta["window_hz"]),
-                     backend=meta["backend"], surface_layers=int(meta["surface_layers"]), path=path, extra=extra)
+                     backend=meta["backend"], surface_layers=int(meta["surface_layers"]), path=path, extra=extra,
+                     surface=str(meta.get("surface", "001")))
     if kind == "Modes":
         return Modes(frequencies_hz=arrays["frequencies_hz"], vectors=arrays.get("vectors"),
                      residuals=arrays.get("residuals"), certified_count=meta["certified_count"],
@@ -380,4 +387,5 @@ def slab_from_metadata(meta: dict):
     from ..assembly import Slab
     from ..model import GranularModel
 
-    return Slab(int(meta["layers"]), top=meta["top"], bottom=meta["bottom"], model=GranularModel.from_dict(meta["model"]))
+    return Slab(int(meta["layers"]), top=meta["top"], bottom=meta["bottom"], model=GranularModel.from_dict(meta["model"]),
+                surface=str(meta.get("surface", "001")))

@@ -6,7 +6,9 @@ at in-plane position r moves as ``q_l exp(i pi k∥.r)`` (r in units of a, k∥ 
 pi/a), and copies one lattice vector R apart differ by ``exp(i pi k∥.R)``.  The
 patch is ``n_x x n_y`` conventional square cells of side a along x and y, each
 holding two beads per layer (at in-plane offsets 0 and (a/2, a/2)): a
-rectangular patch, the view one has of the (001) face.
+rectangular patch, the view one has of the (001) face.  The other cuts use
+rectangular cells of their own (docs/model.md §5b), in the surface frame: (110)
+a/√2 x a with one bead per layer, (111) a/√2 x a√(3/2) with two.
 """
 from __future__ import annotations
 
@@ -19,10 +21,17 @@ from .._validate import finite_array, integer, real_number
 from ..errors import ParameterError
 from ..units import KHZ
 
-__all__ = ["ModeShape", "mode_shape", "select_mode", "SUBLATTICE_A"]
+__all__ = ["ModeShape", "mode_shape", "select_mode", "SUBLATTICE_A", "PATCH_CELLS_A"]
 
 #: In-plane offsets (units of a) of the two beads of a layer inside one conventional square cell.
 SUBLATTICE_A = np.array([[0.0, 0.0], [0.5, 0.5]])
+
+#: Rectangular patch cell of each cut: (side along x, side along y) and the bead offsets in it, units of a.
+PATCH_CELLS_A = {
+    "001": (np.array([1.0, 1.0]), SUBLATTICE_A),
+    "110": (np.array([1 / np.sqrt(2.0), 1.0]), np.array([[0.0, 0.0]])),
+    "111": (np.array([1 / np.sqrt(2.0), np.sqrt(1.5)]), np.array([[0.0, 0.0], [0.5 / np.sqrt(2.0), 0.5 * np.sqrt(1.5)]])),
+}
 
 
 @dataclass(frozen=True)
@@ -41,7 +50,8 @@ class ModeShape:
     layer : ndarray, shape=(n_beads,), int32
         Layer index (0 = bottom).
     cell : ndarray, shape=(n_beads, 2), int32
-        Conventional cell (i, j) of the bead: its position is shifted by ``(i a, j a, 0)``.
+        Conventional cell (i, j) of the bead: its position is shifted by ``(i a, j a, 0)`` for (001),
+        by ``(i L_x, j L_y, 0)`` with the cut's :data:`PATCH_CELLS_A` sides otherwise.
     kinetic_energy_share : ndarray, shape=(n_beads,), float64
         Fraction of the patch's kinetic energy carried by the bead (sums to 1).
     frequency_hz : float
@@ -57,6 +67,8 @@ class ModeShape:
         Largest bead amplitude ``max(|u|, r_b |w|)`` over the patch, metres.
     info : dict
         Provenance (mode index, backend, residual, solve window).
+    surface : str
+        The cut; positions, displacements and rotations are in its surface frame (x, y, normal).
     """
 
     positions_m: NDArray[np.float64]
@@ -74,6 +86,7 @@ class ModeShape:
     cells: tuple
     amplitude_m: float
     info: dict = field(default_factory=dict)
+    surface: str = "001"
 
     @property
     def n_beads(self) -> int:
@@ -92,12 +105,14 @@ class ModeShape:
         return (self.displacement_m * p).real, (self.rotation_rad * p).real
 
 
-def _patch(n_layers: int, cells: tuple[int, int]):
+def _patch(n_layers: int, cells: tuple[int, int], surface: str = "001"):
     """Layer, cell and in-plane offset (units of a) of every bead of the patch, vectorised."""
     n_x, n_y = cells
-    layer, i, j, s = np.meshgrid(np.arange(n_layers), np.arange(n_x), np.arange(n_y), np.arange(2), indexing="ij")
+    sides, sublattice = PATCH_CELLS_A[surface]
+    layer, i, j, s = np.meshgrid(np.arange(n_layers), np.arange(n_x), np.arange(n_y), np.arange(len(sublattice)),
+                                 indexing="ij")
     layer, i, j, s = (x.ravel() for x in (layer, i, j, s))
-    offset_a = np.column_stack([i, j]).astype(float) + SUBLATTICE_A[s]
+    offset_a = np.column_stack([i, j]).astype(float) * sides + sublattice[s]
     return layer.astype(np.int32), np.column_stack([i, j]).astype(np.int32), offset_a
 
 
@@ -134,7 +149,8 @@ def mode_shape(slab, modes, index: int = 0, *, cells=(6, 6), amplitude_m: float 
     k = np.asarray(modes.k_pi_over_a, dtype=float)
     q = np.asarray(modes.vectors[:, index]).reshape(slab.n_layers, 6)
 
-    layer, cell, offset_a = _patch(slab.n_layers, (n_x, n_y))
+    surface = getattr(getattr(slab, "surface", None), "name", "001")
+    layer, cell, offset_a = _patch(slab.n_layers, (n_x, n_y), surface)
     a = slab.model.lattice_constant
     base = slab.bead_positions()[layer]
     positions = base + np.column_stack([offset_a * a, np.zeros(len(layer))])
@@ -157,7 +173,7 @@ def mode_shape(slab, modes, index: int = 0, *, cells=(6, 6), amplitude_m: float 
     return ModeShape(positions_m=positions, displacement_m=scale * u, rotation_rad=scale * w, layer=layer, cell=cell,
                      kinetic_energy_share=energy / energy.sum(), frequency_hz=float(modes.frequencies_hz[index]),
                      k_pi_over_a=k.copy(), layers=slab.n_layers, top=d.top, bottom=d.bottom, model=d.model.to_dict(),
-                     cells=(n_x, n_y), amplitude_m=amplitude_m, info=info)
+                     cells=(n_x, n_y), amplitude_m=amplitude_m, info=info, surface=surface)
 
 
 def _bracket_by_inertia(slab, k, index: int, *, sections: int = 64, rtol: float = 1e-9):

@@ -79,7 +79,7 @@ def _new_figure(figsize):
     return fig
 
 
-def projected_bulk_edges(model, k_parallel_pi_over_a, *, n_kz: int = 128) -> tuple[NDArray, NDArray]:
+def projected_bulk_edges(model, k_parallel_pi_over_a, *, n_kz: int = 128, surface="001") -> tuple[NDArray, NDArray]:
     """Lowest and highest frequency of each bulk band over k_z at each k∥, Hz, for shading.
 
     The bulk D(k) on a grid of ``n_kz`` k_z over one period, in one vectorised batch
@@ -92,6 +92,8 @@ def projected_bulk_edges(model, k_parallel_pi_over_a, *, n_kz: int = 128) -> tup
     model : GranularModel
     k_parallel_pi_over_a : array_like, shape=(n_k, 2)
     n_kz : int
+    surface : {"001", "110", "111"}
+        The cut whose normal k_z runs along.
 
     Returns
     -------
@@ -99,8 +101,9 @@ def projected_bulk_edges(model, k_parallel_pi_over_a, *, n_kz: int = 128) -> tup
     """
     from ..analysis import projected_band_ranges
 
+    options = {} if surface == "001" else {"surface": surface}
     return projected_band_ranges(model, np.atleast_2d(np.asarray(k_parallel_pi_over_a, dtype=float)),
-                                 n_kz=integer("n_kz", n_kz, minimum=8))
+                                 n_kz=integer("n_kz", n_kz, minimum=8), **options)
 
 
 def _distance(bands):
@@ -254,14 +257,15 @@ def bands_figure(bands, *, projected: bool = True, colour_by: str = "auto", n_kz
     handles = []
     if sectors not in ("auto", True, False):
         raise ParameterError(f"sectors must be 'auto', True or False, got {sectors!r}")
-    line = _sector_line(bands.k_pi_over_a) if projected and sectors is not False else None
+    cut = getattr(bands, "surface", "001")  # mirror sectors are (001) only
+    line = _sector_line(bands.k_pi_over_a) if projected and sectors is not False and cut == "001" else None
     if sectors is True and line is None:
         raise ParameterError("sectors=True needs every k∥ on one mirror line of the surface zone")
     if projected and line is not None:
         handles += _shade_sectors(ax, x, GranularModel.from_dict(bands.model), np.atleast_2d(bands.k_pi_over_a),
                                   n_kz, ylim_khz)
     elif projected:
-        lo, hi = projected_bulk_edges(GranularModel.from_dict(bands.model), bands.k_pi_over_a, n_kz=n_kz)
+        lo, hi = projected_bulk_edges(GranularModel.from_dict(bands.model), bands.k_pi_over_a, n_kz=n_kz, surface=cut)
         for b in range(6):
             ax.fill_between(x, lo[:, b] / KHZ, hi[:, b] / KHZ, color=SHADE_RGB, linewidth=0, zorder=0)
         handles.append(Patch(color=SHADE_RGB, label="projected bulk"))

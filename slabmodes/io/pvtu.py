@@ -75,4 +75,5 @@ def read(path) -> ModeShape:
                      rotation_rad=cat("rotation_rad"), layer=cat("layer"), cell=cat("cell"),
                      kinetic_energy_share=cat("kinetic_energy_share"), frequency_hz=first.frequency_hz,
                      k_pi_over_a=first.k_pi_over_a, layers=first.layers, top=first.top, bottom=first.bottom,
-                     model=first.model, cells=first.cells, amplitude_m=first.amplitude_m, info=first.info)
+                     model=first.model, cells=first.cells, amplitude_m=first.amplitude_m, info=first.info,
+                     surface=first.surface)

@@ -22,7 +22,9 @@ cell                      (n, 2) int      conventional cell (i, j) of the patch
 Field data: ``frequency_hz``, ``frequency_khz``, ``k_pi_over_a``, ``phase_rad``,
 ``layers``, ``cells``, ``top_termination`` / ``bottom_termination`` (codes
 0 free, 1 wall, 2 fixed), ``model_si`` (r_b, rho, K_N, K_S, G_T, G_B),
-``lattice_constant_m``, ``amplitude_m``, and ``metadata_json`` (UTF-8 bytes of a
+``lattice_constant_m``, ``amplitude_m``, for a (110) or (111) slab ``surface_frame``
+(3x3, rows x, y, n of the surface frame in cubic coordinates: points, displacements and
+rotations are components in that frame), and ``metadata_json`` (UTF-8 bytes of a
 JSON object with everything above by name, the units of every array and the
 package versions).  In ParaView: *Warp By Vector* with ``displacement`` and
 *Glyph* (sphere, scale radius r_b) shows the beads.
@@ -54,7 +56,7 @@ def _metadata(shape: ModeShape, phase_rad: float) -> dict:
             "time_dependence": "exp(-i omega t); field at phase phi = Re(amplitude exp(i (phase - phi)))",
             "units": {**POINT_DATA_UNITS, "points": "m", "frequency_hz": "Hz", "k_pi_over_a": "pi/a",
                       "phase_rad": "rad", "amplitude_m": "m"},
-            "versions": package_versions()}
+            "versions": package_versions()} | ({} if shape.surface == "001" else {"surface": shape.surface})
 
 
 def to_mesh(shape: ModeShape, phase_rad: float = 0.0):
@@ -84,6 +86,10 @@ def to_mesh(shape: ModeShape, phase_rad: float = 0.0):
         "amplitude_m": np.array([shape.amplitude_m]),
         "metadata_json": np.frombuffer(dumps(_metadata(shape, phase_rad)).encode("utf-8"), dtype=np.uint8),
     }
+    if shape.surface != "001":
+        from ..lattice.cuts import surface_cut
+
+        field_data["surface_frame"] = np.asarray(surface_cut(shape.surface).frame, dtype=float)
     cells = [("vertex", np.arange(shape.n_beads, dtype=np.int64)[:, None])]
     return meshio.Mesh(np.asarray(shape.positions_m, dtype=float), cells, point_data=point_data, field_data=field_data)
 
@@ -162,4 +168,5 @@ def read(path) -> ModeShape:
                      kinetic_energy_share=np.asarray(pd["kinetic_energy_share"], dtype=float).reshape(-1),
                      frequency_hz=float(meta["frequency_hz"]), k_pi_over_a=np.asarray(meta["k_pi_over_a"], dtype=float),
                      layers=int(meta["layers"]), top=meta["top"], bottom=meta["bottom"], model=meta["model"],
-                     cells=tuple(meta["cells"]), amplitude_m=float(meta["amplitude_m"]), info=meta["info"])
+                     cells=tuple(meta["cells"]), amplitude_m=float(meta["amplitude_m"]), info=meta["info"],
+                     surface=str(meta.get("surface", "001")))

@@ -1,6 +1,7 @@
 """Piecewise-linear paths through named k-points, and arbitrary user paths."""
 from __future__ import annotations
 
+import unicodedata
 from dataclasses import dataclass
 
 import numpy as np
@@ -9,7 +10,7 @@ from numpy.typing import NDArray
 from .._validate import finite_array, integer, real_number
 from ..errors import ParameterError
 
-__all__ = ["KPath", "path_through"]
+__all__ = ["KPath", "path_through", "named_point"]
 
 _ASCII = {"G": "Γ", "Gamma": "Γ", "GAMMA": "Γ"}
 
@@ -48,11 +49,23 @@ class KPath:
         return cls(k, d, np.array([d[0], d[-1]]), ("", ""))
 
 
-def _resolve(name: str, points: dict) -> tuple[str, NDArray]:
-    for candidate in (name, _ASCII.get(name, name), _ASCII.get(name, name) + "\u0304", name + "\u0304"):
-        if candidate in points:
-            return candidate, points[candidate]
+def named_point(name: str, points: dict) -> tuple[str, NDArray]:
+    """``(canonical name, point)`` of ``name`` in ``points``; ASCII (``G``, ``K``) and unbarred names accepted.
+
+    Raises
+    ------
+    ParameterError
+        ``name`` is none of ``points`` (the message names the allowed ones).
+    """
+    if isinstance(name, str):
+        # NFC: "Y" + combining macron is the precomposed "Ȳ" (U+0232) that the tables hold
+        canonical = {unicodedata.normalize("NFC", key): key for key in points}
+        for candidate in (name, _ASCII.get(name, name), _ASCII.get(name, name) + "\u0304", name + "\u0304"):
+            key = canonical.get(unicodedata.normalize("NFC", candidate))
+            if key is not None:
+                return key, points[key]
     raise ParameterError(f"unknown k-point {name!r}; allowed: {', '.join(points)}")
+
 
 
 def path_through(spec: str, points: dict, density: float = 40.0, *, n_points: int | None = None) -> KPath:
@@ -72,7 +85,7 @@ def path_through(spec: str, points: dict, density: float = 40.0, *, n_points: in
     if not isinstance(spec, str) or not spec.strip():
         raise ParameterError(f"path must be a string like 'Γ-X-W', got {spec!r}")
     density = real_number("points per pi/a", density, positive=True)
-    pieces = [[_resolve(n.strip(), points) for n in part.split("-")] for part in spec.split("|")]
+    pieces = [[named_point(n.strip(), points) for n in part.split("-")] for part in spec.split("|")]
     legs = [(a, b) for piece in pieces for a, b in zip(piece[:-1], piece[1:])]
     if not legs:
         raise ParameterError(f"path {spec!r} needs at least two points")

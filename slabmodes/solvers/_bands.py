@@ -45,6 +45,8 @@ class Bands:
         Distances and labels when the k-points form a path.
     extra : dict of str to ndarray
         Further per-mode arrays (shape (n_modes,)) such as a classification.
+    surface : str
+        The slab's cut, ``"001"``, ``"110"`` or ``"111"`` (k∥ in its surface frame).
     """
     k_pi_over_a: NDArray[np.float64]
     k_index: NDArray[np.int64]
@@ -62,6 +64,7 @@ class Bands:
     surface_layers: int = 4
     path: KPath | None = None
     extra: dict = field(default_factory=dict)
+    surface: str = "001"
 
     @property
     def frequencies_khz(self) -> NDArray[np.float64]:
@@ -93,7 +96,7 @@ class Bands:
         return cls(k_pi_over_a=k, k_index=k_index, frequencies_hz=freqs, certified_counts=counts, residuals=res,
                    weight_top=wt, weight_bottom=wb, layers=d.layers, top=d.top, bottom=d.bottom,
                    model=d.model.to_dict(), window_hz=window_hz, backend=backend,
-                   surface_layers=surface_layers, path=path)
+                   surface_layers=surface_layers, path=path, surface=getattr(d, "surface", "001"))
 
 
 def solve_path(slab, k_points, window_khz=None, *, weights: bool = True, surface_layers: int = 4,
