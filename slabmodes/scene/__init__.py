@@ -14,10 +14,11 @@ Keys (units in the names; every key but ``slab.layers`` has a default)::
                 [model.stiffness] K_N, K_S (N/m), G_T, G_B (N m/rad)
                 or [model.material] young_modulus_pa, poisson_ratio,
                 bridge_radius_ratio, bridge_length_ratio (default: the paper)
-    [slab]      layers, top, bottom ("free", "wall", "fixed"), label;
+    [slab]      layers, top, bottom ("free", "wall", "fixed"), label, surface
+                ("001", "110", "111": the cut, docs/model.md §5b; one per scene);
                 several [[slab]] tables are computed and plotted side by side
     [bulk]      path (FCC points, default the standard path), points_per_pi_over_a
-    [k]         path ("Γ̄-X̄", ASCII "G-X" works) with n_points or
+    [k]         path ("Γ̄-X̄", ASCII "G-X" works; the cut's points, 111: "G-K-M-G") with n_points or
                 points_per_pi_over_a; or points = [[kx, ky], ...]; or
                 grid = {n, extent_pi_over_a}  (k in pi/a)
     [window]    f_min_khz, f_max_khz (absent: every mode)

@@ -86,14 +86,18 @@ def _digest(obj) -> str:
     return hashlib.sha256(json.dumps(obj, sort_keys=True, default=repr).encode()).hexdigest()
 
 
-def slab_key(model_dict: dict, layers: int, top: str, bottom: str, window_khz, backend: str) -> str:
-    """Hash of everything a slab's per-k-point spectrum depends on, except k∥."""
+def slab_key(model_dict: dict, layers: int, top: str, bottom: str, window_khz, backend: str, *,
+             surface: str = "001") -> str:
+    """Hash of everything a slab's per-k-point spectrum depends on, except k∥ ((001) keys as before)."""
     from .. import __version__
     from ._schema import SCHEMA_VERSION
 
-    return _digest({"model": {k: float(v).hex() for k, v in model_dict.items()}, "layers": layers, "top": top,
-                    "bottom": bottom, "window_khz": None if window_khz is None else [float(w).hex() for w in window_khz],
-                    "backend": backend, "version": __version__, "record": SCHEMA_VERSION})
+    fields = {"model": {k: float(v).hex() for k, v in model_dict.items()}, "layers": layers, "top": top,
+              "bottom": bottom, "window_khz": None if window_khz is None else [float(w).hex() for w in window_khz],
+              "backend": backend, "version": __version__, "record": SCHEMA_VERSION}
+    if surface != "001":
+        fields["surface"] = surface
+    return _digest(fields)
 
 
 class KPointCache:

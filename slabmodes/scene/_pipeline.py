@@ -304,7 +304,7 @@ def _stage_prepare(run: _Run, output_dir, overwrite: bool) -> None:
             except Exception as exc:  # noqa: BLE001 - raised on every rank by _agree
                 error = exc
         _agree(run.comm, error)
-        run.slabs = {s.label: Slab(s.layers, top=s.top, bottom=s.bottom, model=scene.model).finalized()
+        run.slabs = {s.label: Slab(s.layers, top=s.top, bottom=s.bottom, model=scene.model, surface=s.surface).finalized()
                      for s in scene.slabs}
         run.ctx = _Context(scene, slabs=run.slabs)
         run.thresholds = thresholds_of(scene) if run.plan["classify"] else None
@@ -354,10 +354,12 @@ def _stage_load_cached(run: _Run) -> None:
     scene = run.scene
     for label, spec in zip(run.slabs, scene.slabs):
         run.caches[("path", label)] = KPointCache(run.cache_root, slab_key(scene.model.to_dict(), spec.layers, spec.top,
-                                                                          spec.bottom, scene.window_khz, scene.backend))
+                                                                          spec.bottom, scene.window_khz, scene.backend,
+                                                                          surface=spec.surface))
         if scene.modes is not None:
             run.caches[("modes", label)] = KPointCache(run.cache_root, slab_key(
-                scene.model.to_dict(), spec.layers, spec.top, spec.bottom, scene.modes.window_khz, scene.backend))
+                scene.model.to_dict(), spec.layers, spec.top, spec.bottom, scene.modes.window_khz, scene.backend,
+                surface=spec.surface))
     for kind, i in _tasks(run):
         layers, keep, classified = run.wanted(kind)
         for label in run.slabs:

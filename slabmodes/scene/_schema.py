@@ -220,6 +220,7 @@ def check_table(value, where: Where, schema: dict[str, Key]) -> dict:
 
 # ----------------------------------------------------------------------------- the schema
 TERMINATIONS = ("free", "wall", "fixed")
+CUTS = ("001", "110", "111")  # slabmodes.lattice.cuts.CUTS (tested equal; kept literal so the schema imports nothing)
 
 SCENE_KEYS = {"name": Key(text()), "description": Key(text(), "")}
 
@@ -246,6 +247,8 @@ SLAB_KEYS = {
     "top": Key(one_of(TERMINATIONS), "free"),
     "bottom": Key(one_of(TERMINATIONS), "free"),
     "label": Key(text()),
+    # The cut (docs/model.md §5b); every slab of a scene shares it (its k-points are in one surface zone).
+    "surface": Key(one_of(CUTS), "001"),
 }
 BULK_KEYS = {
     "path": Key(text(), "Γ-X-W-K-Γ-L-U-W-L-K|U-X"),
@@ -479,6 +482,7 @@ class SlabSpec:
     top: str
     bottom: str
     label: str
+    surface: str = "001"
 
 
 @dataclass(frozen=True)
@@ -564,7 +568,7 @@ def _model(raw: dict, where: Where):
         raise where.error(str(exc)) from None
 
 
-def _k_points(raw: dict, where: Where):
+def _k_points(raw: dict, where: Where, surface: str = "001"):
     from ..lattice import KPath, surface_grid, surface_path
 
     k = check_table(raw, where, K_KEYS)
@@ -579,7 +583,7 @@ def _k_points(raw: dict, where: Where):
             raise where.error("give n_points or points_per_pi_over_a, not both")
         try:
             path = surface_path(k["path"], k["points_per_pi_over_a"] or 10.0,
-                                n_points=k["n_points"] if k["points_per_pi_over_a"] is None else None)
+                                n_points=k["n_points"] if k["points_per_pi_over_a"] is None else None, surface=surface)
         except ParameterError as exc:
             raise where.child("path").error(str(exc)) from None
         return path.k_pi_over_a, path
@@ -598,7 +602,10 @@ def _slabs(raw, where: Where) -> tuple:
         w = where.child(i) if isinstance(raw, list) else where
         s = check_table(t, w, SLAB_KEYS)
         label = s["label"] or (f"top {s['top']}, bottom {s['bottom']}" if len(tables) > 1 else "")
-        slabs.append(SlabSpec(s["layers"], s["top"], s["bottom"], label))
+        slabs.append(SlabSpec(s["layers"], s["top"], s["bottom"], label, s["surface"]))
+    if len({s.surface for s in slabs}) > 1:
+        raise where.error(f"every slab of a scene needs the same surface (one surface zone for the k-points), "
+                          f"got {', '.join(s.surface for s in slabs)}")
     labels = [s.label for s in slabs]
     if len(set(labels)) != len(labels):
         raise where.error(f"slab labels must differ, got {labels}")
@@ -701,8 +708,12 @@ def parse_scene(text_: str, source: str = "<scene>") -> Scene:
     else:
         bulk_path = None
         slabs = _slabs(raw["slab"], where.child("slab"))
-        k, k_path = _k_points(raw["k"], where.child("k")) if "k" in raw else (np.zeros((0, 2)), None)
+        k, k_path = _k_points(raw["k"], where.child("k"), slabs[0].surface) if "k" in raw else (np.zeros((0, 2)), None)
         kind = "slab"
+        if slabs[0].surface != "001" and "response" in raw.get("outputs", {}):
+            raise where.child("outputs").child("response").error(
+                f"the driven response (a ribbon of the slab) is built for the (001) surface only, got surface = "
+                f"{slabs[0].surface!r}")
     outputs = _outputs(raw.get("outputs", {}), where.child("outputs"), kind)
     _cross_checks(outputs, where.child("outputs"), kind, k, k_path, slabs)
     if "spectral_map" in outputs and outputs["spectral_map"]["window_khz"] is None:
