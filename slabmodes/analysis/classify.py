@@ -207,13 +207,15 @@ class Classification:
         return out
 
 
-def surface_states_by_termination(model, k_pi_over_a: ArrayLike, gaps, *, side: str = "top") -> dict:
+def surface_states_by_termination(model, k_pi_over_a: ArrayLike, gaps, *, side: str = "top",
+                                  surface="001") -> dict:
     """Surface-state frequencies (Hz) in each gap for every termination, by the Green's function.
 
     Parameters
     ----------
     gaps : sequence of ProjectedGap
     side : {"top", "bottom"}
+    surface : {"001", "110", "111"}
 
     Returns
     -------
@@ -224,7 +226,8 @@ def surface_states_by_termination(model, k_pi_over_a: ArrayLike, gaps, *, side: 
     from .greens import surface_state_frequencies
 
     bounded = [(g.lower_hz, g.upper_hz if np.isfinite(g.upper_hz) else 2.0 * g.lower_hz) for g in gaps]
-    return {t: [f for _, _, f in surface_state_frequencies(model, k_pi_over_a, t, side=side, gaps_hz=bounded)]
+    return {t: [f for _, _, f in surface_state_frequencies(model, k_pi_over_a, t, side=side, gaps_hz=bounded,
+                                                            surface=surface)]
             for t in TERMINATIONS}
 
 
@@ -235,7 +238,9 @@ def classify_modes(slab, k_pi_over_a: ArrayLike, frequencies_hz: ArrayLike, vect
 
     Parameters
     ----------
-    slab : FinalizedSlab
+    slab : FinalizedSlab or FinalizedCutSlab
+        Its ``surface`` decides the projected bulk, the Zak phases and the Green's function used;
+        mirror sectors are those of the (001) zone and are used for (001) slabs only.
     k_pi_over_a : array_like, shape=(2,)
     frequencies_hz : array_like, shape=(n_modes,)
         Ascending (as :func:`slabmodes.solvers.solve` returns them).
@@ -257,13 +262,15 @@ def classify_modes(slab, k_pi_over_a: ArrayLike, frequencies_hz: ArrayLike, vect
     if not isinstance(th, Thresholds):
         raise ParameterError(f"thresholds must be a Thresholds, got {th!r}")
     k = finite_array("k∥", k_pi_over_a, (2,))
-    line = mirror_line(k)
+    cut = getattr(slab, "surface", None)
+    cut = "001" if cut is None else cut.name
+    line = mirror_line(k) if cut == "001" else None
     f, q = _separate(slab, frequencies_hz, vectors, th.cluster_rtol, line)
     loc = localization_metrics(slab, q, surface_layers=th.surface_layers, surface_weight=th.surface_weight)
-    pb = projected_bands(slab.model, k) if projected is None else projected
+    pb = projected_bands(slab.model, k, surface=cut) if projected is None else projected
     gap = pb.gap_index(f)
     in_gap = gap >= 0
-    zk = zak_phases(slab.model, k) if zak is None else zak
+    zk = zak_phases(slab.model, k, surface=cut) if zak is None else zak
     zak_of_mode = np.array([zk.below(pb.gaps[g].bands_below) if g >= 0 else None for g in gap], dtype=object)
     side = np.where(_localized(slab, loc, th), loc.side, "none")
     side = _hybridised_pairs(slab, f, q, side, loc, th, line)
@@ -301,7 +308,7 @@ def classify_modes(slab, k_pi_over_a: ArrayLike, frequencies_hz: ArrayLike, vect
         used = sorted(set(int(g) for g in gap[localized & in_gap]))
         # One side suffices: the top and bottom surfaces of a termination are mirror images with
         # the same surface states (tests/test_greens.py).
-        states = surface_states_by_termination(slab.model, k, [pb.gaps[g] for g in used], side="top")
+        states = surface_states_by_termination(slab.model, k, [pb.gaps[g] for g in used], side="top", surface=cut)
         evidence = {t: {g: states[t][i] for i, g in enumerate(used)} for t in states}
         for i in np.flatnonzero(localized & in_gap):
             persists[i] = all(len(evidence[t][int(gap[i])]) > 0 for t in evidence)
@@ -342,18 +349,28 @@ def _separate(slab, frequencies_hz, vectors, rtol, line):
     q = np.asarray(vectors)
     if line is None or f.size == 0:
         return separate_surfaces(slab, f, q, rtol)[:2]
-    q = q.astype(complex, copy=True)
     cluster = degenerate_clusters(f, rtol)
+    multiple = np.flatnonzero(np.bincount(cluster) > 1)
+    q = q.astype(complex, copy=True) if multiple.size or not np.iscomplexobj(q) else q
     n = slab.n_layers
-    for c in np.flatnonzero(np.bincount(cluster) > 1):
+    P = line.operator
+    diagonal = not np.any(P - np.diag(np.diag(P)))
+    # M P per DOF when P is diagonal (y -> -y, x -> -x): one weighted Gram matrix, no (n, 6, m) product
+    mp = slab.mass_diagonal * np.tile(np.diag(P), n) if diagonal else None
+    for c in multiple:
         idx = np.flatnonzero(cluster == c)
         Q = q[:, idx]
-        PQ = np.einsum("ij,ljm->lim", line.operator, Q.reshape(n, 6, -1)).reshape(Q.shape)
-        W = Q.conj().T @ (slab.mass_diagonal[:, None] * PQ)
+        if diagonal:
+            W = Q.conj().T @ (mp[:, None] * Q)
+        else:
+            PQ = np.einsum("ij,ljm->lim", P, Q.reshape(n, 6, -1)).reshape(Q.shape)
+            W = Q.conj().T @ (slab.mass_diagonal[:, None] * PQ)
         _, C = np.linalg.eigh(0.5 * (W + W.conj().T))
         q[:, idx] = Q @ C
     parity = mode_parity(slab, q, line)
-    f_out, q_out = f.copy(), q.copy()
+    f_out, q_out = f.copy(), np.empty_like(q)
+    mixed = ~(parity >= 0) & ~(parity < 0)  # (a NaN parity: kept as it is)
+    q_out[:, mixed] = q[:, mixed]
     for mask in (parity >= 0, parity < 0):
         idx = np.flatnonzero(mask)
         if idx.size:

@@ -21,8 +21,13 @@
 
 static inline int64_t imin(int64_t a, int64_t b) { return a < b ? a : b; }
 
-int64_t sm_ldl(const double *ab, int64_t n, int64_t kd, double sigma, double *work,
-               double *smallest_out, double *growth_out)
+/* The bodies are inlined with kd a compile-time constant where it is one of the slabs' sector widths
+ * (kd = 5: three components per layer; kd = 11: six), so the short inner loops unroll; the results
+ * are the same operations in the same order. */
+#define SM_INLINE static inline __attribute__((always_inline))
+
+SM_INLINE int64_t ldl_body(const double *ab, int64_t n, int64_t kd, double sigma, double *work,
+                           double *smallest_out, double *growth_out)
 {
     int64_t neg = 0, b = (kd + 1) / 2;
     double smallest = INFINITY, growth = 0.0;
@@ -48,7 +53,15 @@ int64_t sm_ldl(const double *ab, int64_t n, int64_t kd, double sigma, double *wo
     return neg;
 }
 
-void sm_ldl_solve(const double *work, int64_t n, int64_t kd, double *x)
+int64_t sm_ldl(const double *ab, int64_t n, int64_t kd, double sigma, double *work,
+               double *smallest_out, double *growth_out)
+{
+    if (kd == 5) return ldl_body(ab, n, 5, sigma, work, smallest_out, growth_out);
+    if (kd == 11) return ldl_body(ab, n, 11, sigma, work, smallest_out, growth_out);
+    return ldl_body(ab, n, kd, sigma, work, smallest_out, growth_out);
+}
+
+SM_INLINE void ldl_solve_body(const double *work, int64_t n, int64_t kd, double *x)
 {
     int64_t b = (kd + 1) / 2;
     for (int64_t j = 0; j < n; j++) {
@@ -65,7 +78,14 @@ void sm_ldl_solve(const double *work, int64_t n, int64_t kd, double *x)
     }
 }
 
-void sm_matvec(const double *ab, int64_t n, int64_t kd, const double *x, double *y)
+void sm_ldl_solve(const double *work, int64_t n, int64_t kd, double *x)
+{
+    if (kd == 5) ldl_solve_body(work, n, 5, x);
+    else if (kd == 11) ldl_solve_body(work, n, 11, x);
+    else ldl_solve_body(work, n, kd, x);
+}
+
+SM_INLINE void matvec_body(const double *ab, int64_t n, int64_t kd, const double *x, double *y)
 {
     for (int64_t j = 0; j < n; j++) y[j] = ab[j] * x[j];
     for (int64_t d = 1; d <= kd; d++) {
@@ -76,6 +96,13 @@ void sm_matvec(const double *ab, int64_t n, int64_t kd, const double *x, double 
             y[j] += a * x[j + d];
         }
     }
+}
+
+void sm_matvec(const double *ab, int64_t n, int64_t kd, const double *x, double *y)
+{
+    if (kd == 5) matvec_body(ab, n, 5, x, y);
+    else if (kd == 11) matvec_body(ab, n, 11, x, y);
+    else matvec_body(ab, n, kd, x, y);
 }
 
 static double normalize(double *x, int64_t n)
