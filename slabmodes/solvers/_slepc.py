@@ -1,5 +1,9 @@
-"""The ``slepc`` backend: Krylov-Schur shift-invert (or spectrum slicing) with MUMPS, certified by MUMPS inertia.
+"""The ``slepc`` backend: SLEPc Krylov-Schur shift-invert (or spectrum slicing), certified by inertia.
 
+* Slab (layered) matrices, the default: SLEPc on each exact symmetry sector, factorized by
+  PETSc's own banded Cholesky (no MUMPS), certified by the sectors' Sylvester counts
+  (:mod:`._slepc_sectors`); the whole spectrum is LAPACK on each sector.  ``sectors=False``,
+  complex or distributed matrices, and any window that route declines take the MUMPS path below.
 * Narrow windows: ``EPSKRYLOVSCHUR``, ``EPS_HEP``, ``STSINVERT`` with the target at
   the window centre, ``KSPPREONLY`` + ``PCCHOLESKY`` factored by MUMPS; ``nev`` is
   the inertia count of the window (asking for more drags Krylov into the bulk
@@ -26,13 +30,16 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from .._validate import choice
 from ..errors import BackendUnavailableError, CertificationError, ConvergenceError
 from . import _inertia
 from ._dense import dense_window
+from ._layered import layered_spectrum
 from ._mpienv import local_mpi_defaults
+from ._slepc_sectors import FACTORIZATIONS, sectors_window, usable
 from ._window import WindowResult, edge_tolerance, moved_shift, reconcile
 
-__all__ = ["petsc_modules", "slepc_window", "SlepcWindowSolver", "mumps_inertia_counts", "available"]
+__all__ = ["petsc_modules", "slepc_window", "slepc_blocks", "SlepcWindowSolver", "mumps_inertia_counts", "available"]
 
 #: Largest accepted ``||H y - omega^2 y|| / (||H||_inf ||y||)`` of a returned pair.  Converged pairs after
 #: Rayleigh-Ritz sit near 1e-15; a singular shift gives 1e-8..1e-6 (the mass-weighted residual of
@@ -141,9 +148,18 @@ class SlepcWindowSolver:
         EPS tolerance (default 1e-13, relative, on the eigenvalues of the inverted operator).
     max_it : int
     max_slice_modes : int
-        Windows holding more modes go to spectrum slicing.
+        Windows (on the sector route: sectors) holding more modes go to spectrum slicing.
+    sectors : bool
+        Solve slab matrices sector by sector with PETSc's banded Cholesky (default); False: the
+        whole matrix with MUMPS.
+    factorization : {"petsc", "shell"}
+        The sectors' shift-invert solves: PETSc's Cholesky (default), or a PCSHELL applying the
+        compiled LDL^T of the sector engine.
     """
-    def __init__(self, *, tol: float = 1e-13, max_it: int = 1000, max_slice_modes: int = 24, comm=None):
+    def __init__(self, *, tol: float = 1e-13, max_it: int = 1000, max_slice_modes: int = 24, sectors: bool = True,
+                 factorization: str = "petsc", comm=None):
+        self.factorization = choice("factorization", factorization, FACTORIZATIONS)
+        self.sectors = bool(sectors)
         self.PETSc, self.SLEPc = petsc_modules()
         self.comm = comm if comm is not None else self.PETSc.COMM_SELF
         self.tol = float(tol)
@@ -154,6 +170,9 @@ class SlepcWindowSolver:
         self.max_slice_modes = int(max_slice_modes)
         self._mats = None
         self._inertia_ksp = None
+        self._sector_cache = {}
+        self._declined = None  # (blocks, window) the sector route declined last: not offered twice
+        self.declined = None  # why it declined
 
     def _matrices(self, H):
         if self._mats is None or not self._mats.matches(H):
@@ -305,6 +324,17 @@ class SlepcWindowSolver:
         tridiagonal (every slab matrix: exact, and no MUMPS null-pivot heuristics), from
         MUMPS inertia otherwise.
         """
+        if self._sector_route(blocks):
+            if window_omega2 is None:
+                info = {"method": "LAPACK on each symmetry sector (whole spectrum requested)"}
+                w, y, hy = layered_spectrum(blocks, vectors, info)
+                return WindowResult(w, y, len(w), hy, info)
+            found = self.solve_blocks(blocks, window_omega2, vectors, count=count, shift=shift)
+            if found is not None:
+                return found
+            declined = {"sector_route_declined": self.declined}
+        else:
+            declined = {}
         H = sp.csr_matrix(H, dtype=float)
         if window_omega2 is None:
             whole = dense_window(H, None, vectors)
@@ -319,9 +349,38 @@ class SlepcWindowSolver:
                 count, window_omega2 = int(c[0, 1] - c[0, 0]), tuple(used[0])
                 inertia = f"block LDL^T inertia ({blocks.block_size}x{blocks.block_size} blocks)"
         result = self.solve_petsc(mats, window_omega2, vectors, count=count, shift=shift, H=H)
-        if inertia:
+        if inertia or declined:
             result = WindowResult(result.omega2, result.vectors, result.certified_count, None,
-                                  {**result.stats, "inertia": inertia})
+                                  {**result.stats, **({"inertia": inertia} if inertia else {}), **declined})
+        return result
+
+    def _sector_route(self, blocks) -> bool:
+        return self.sectors and usable(blocks) and self.comm.getSize() == 1
+
+    def solve_blocks(self, blocks, window_omega2, vectors: bool, *, count=None, shift=None):
+        """The window of a layered matrix by SLEPc on its symmetry sectors (:mod:`._slepc_sectors`).
+
+        Returns a :class:`WindowResult` (``h_times_y`` included), or None when that route declines
+        (a count disagrees, a sector fails): the caller then solves the whole matrix with MUMPS.
+        """
+        window = tuple(map(float, window_omega2))
+        if not self._sector_route(blocks) or (self._declined is not None and self._declined[0] is blocks
+                                              and self._declined[1] == window):
+            return None
+        lo, hi = map(float, window_omega2)
+        info = {"factorization": f"{'PETSc' if self.factorization == 'petsc' else 'compiled (PCSHELL)'} banded "
+                                 "LDL^T per symmetry sector", "ranks": 1}
+        try:
+            result = sectors_window(self._sector_cache, self.PETSc, self.SLEPc, blocks, lo, hi, count, vectors,
+                                    shift=shift, tol=self.tol, max_it=self.max_it,
+                                    max_slice_modes=self.max_slice_modes, residual_rtol=self.residual_rtol,
+                                    factorization=self.factorization, info=info)
+        except self.PETSc.Error as exc:  # an option the sector matrices cannot take (e.g. -st_pc_type lu)
+            info["sector_route_declined"] = f"PETSc: {exc}"
+            result = None
+        if result is None:
+            self._declined = (blocks, window)
+            self.declined = info.get("sector_route_declined", "declined")
         return result
 
     def solve_petsc(self, mats, window_omega2, vectors: bool, *, count=None, shift=None, H=None):
@@ -425,6 +484,21 @@ def mumps_inertia_counts(H, edges) -> np.ndarray:
     solver = SlepcWindowSolver()
     counts, _ = solver.counts(solver._matrices(sp.csr_matrix(H, dtype=float)), edges)
     return counts
+
+
+def slepc_blocks(blocks, window_omega2, vectors: bool, options: dict):
+    """The slepc backend's sector route straight from the layer blocks (no sparse matrix), or None.
+
+    ``options`` are :func:`slepc_window`'s; a solver made here is put into ``options["solver"]``, so
+    a declined window goes to MUMPS next without being offered to the sectors again.
+    """
+    if window_omega2 is None or not usable(blocks):
+        return None
+    solver = options.get("solver")
+    if solver is None:
+        rest = {k: v for k, v in options.items() if k not in ("blocks", "count", "shift", "solver")}
+        solver = options["solver"] = SlepcWindowSolver(**rest)
+    return solver.solve_blocks(blocks, window_omega2, vectors, count=options.get("count"), shift=options.get("shift"))
 
 
 def slepc_window(H, window_omega2, vectors: bool, *, solver: SlepcWindowSolver | None = None, count=None,

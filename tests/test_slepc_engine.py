@@ -1,0 +1,174 @@
+"""The slepc backend's sector route (SLEPc Krylov-Schur per symmetry sector, PETSc banded Cholesky) against dense."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from slabmodes.assembly import Slab
+from slabmodes.errors import ParameterError
+from slabmodes.model import GranularModel, Stiffness
+from slabmodes.solvers import solve, solve_path
+
+try:
+    from slabmodes.solvers._slepc import available as _available
+
+    HAVE_SLEPC = _available()
+except Exception:  # noqa: BLE001 - any import problem means: skip
+    HAVE_SLEPC = False
+
+pytestmark = pytest.mark.skipif(not HAVE_SLEPC, reason="petsc4py/slepc4py not installed")
+
+TERMS = ("free", "wall", "fixed")
+RTOL = 1e-10
+SECTOR_METHOD = "symmetry sectors"
+
+
+def _check(slab, k, window_khz, **options):
+    """slepc (sector route) and dense agree: frequencies, counts, residuals, M-orthonormal vectors, subspace."""
+    got = solve(slab, k, window_khz, backend="slepc", **options)
+    ref = solve(slab, k, window_khz, backend="dense")
+    if len(ref):
+        assert SECTOR_METHOD in got.info["method"], got.info
+    assert got.certified_count == len(got) == len(ref) == ref.certified_count
+    np.testing.assert_allclose(got.frequencies_hz, ref.frequencies_hz, rtol=RTOL, atol=1e-6)
+    if len(got):
+        assert got.residuals.max() <= 1e-12
+        mass = slab.mass_diagonal
+        gram = (got.vectors.conj().T * mass) @ got.vectors
+        np.testing.assert_allclose(gram, np.eye(len(got)), atol=1e-10)
+        p_got = got.vectors @ (got.vectors.conj().T * mass)
+        p_ref = ref.vectors @ (ref.vectors.conj().T * mass)
+        assert np.abs(p_got - p_ref).max() <= 1e-8 * max(np.abs(p_ref).max(), 1.0)
+    return got
+
+
+@pytest.mark.parametrize("top", TERMS)
+@pytest.mark.parametrize("bottom", TERMS)
+def test_every_termination_pair_against_dense(top, bottom):
+    slab = Slab(31, top, bottom).finalized()
+    for k in ((1.9, 0.0), (0.0, 1.3), (0.7, 0.3)):
+        _check(slab, k, (120.0, 150.0))
+
+
+@pytest.mark.parametrize("layers", [1, 2, 3, 8, 40])
+def test_thin_and_thick_slabs_odd_and_even_folds(layers):
+    slab = Slab(layers, "fixed", "fixed").finalized()
+    for k in ((1.0, 0.0), (0.4, 0.9)):
+        _check(slab, k, (50.0, 220.0))
+
+
+def test_many_modes_per_sector_are_sliced_by_inertia():
+    """91 modes at N = 200 (37 per large sector): slices of at most max_slice_modes, each one shift."""
+    slab = Slab(200).finalized()
+    got = _check(slab, (1.0, 0.0), (138.5, 145.4))
+    assert got.info["symmetry_sector_counts"] == [37, 37, 9, 8]
+    assert got.info["slices"] >= 2 + 2 * 2  # the 37-mode sectors need two slices or more each
+    small = solve(slab, (1.0, 0.0), (138.5, 145.4), backend="slepc", max_slice_modes=5)
+    assert small.info["slices"] > got.info["slices"] and small.residuals.max() <= 1e-12
+    np.testing.assert_allclose(small.frequencies_hz, got.frequencies_hz, rtol=RTOL)
+
+
+def test_gap_window_thick_slab_surface_pairs():
+    slab = Slab(2000).finalized()
+    got = solve(slab, [1.9, 0.0], (138.5, 145.4), backend="slepc")
+    assert SECTOR_METHOD in got.info["method"] and "MUMPS" not in got.info["factorization"]
+    assert got.certified_count == len(got) == 4
+    np.testing.assert_allclose(got.frequencies_khz, [140.9558, 140.9558, 141.1824, 141.1824], atol=1e-4)
+    assert got.residuals.max() <= 1e-12
+
+
+def test_window_edge_on_an_eigenvalue_is_half_open():
+    """(lo, hi] with hi exactly on a degenerate pair: both members in; with lo there: both out."""
+    slab = Slab(60, "wall", "wall").finalized()
+    k = (1.9, 0.0)
+    ref = solve(slab, k, (138.5, 145.4), backend="dense")
+    f_pair = ref.frequencies_khz[1]
+    upper = solve(slab, k, (138.5, f_pair), backend="slepc")
+    lower = solve(slab, k, (f_pair, 145.4), backend="slepc")
+    assert len(upper) + len(lower) == len(ref)
+    assert len(upper) == upper.certified_count and len(lower) == lower.certified_count
+    np.testing.assert_allclose(np.concatenate([upper.frequencies_hz, lower.frequencies_hz]), ref.frequencies_hz,
+                               rtol=RTOL)
+
+
+@settings(max_examples=12, deadline=None)
+@given(layers=st.integers(2, 40), top=st.sampled_from(TERMS), bottom=st.sampled_from(TERMS),
+       kx=st.floats(-2.0, 2.0), ky=st.sampled_from([0.0, 0.37, None]), scale=st.floats(0.2, 5.0),
+       centre=st.floats(60.0, 200.0), width=st.floats(0.5, 40.0))
+def test_property_random_stiffness_k_and_window(layers, top, bottom, kx, ky, scale, centre, width):
+    s0 = GranularModel().stiffness
+    model = GranularModel(stiffness=Stiffness(normal=s0.normal * scale, shear=s0.shear, torsion=s0.torsion * scale,
+                                              bending=s0.bending / scale))
+    slab = Slab(layers, top, bottom, model).finalized()
+    _check(slab, (kx, kx * 0.5 if ky is None else ky), (centre - width / 2, centre + width / 2))
+
+
+def test_shell_factorization_and_mumps_agree_with_the_default():
+    slab = Slab(50, "free", "fixed").finalized()
+    ref = _check(slab, (1.2, 0.0), (130.0, 150.0))
+    shell = _check(slab, (1.2, 0.0), (130.0, 150.0), factorization="shell")
+    assert "PCSHELL" in shell.info["factorization"]
+    mumps = solve(slab, (1.2, 0.0), (130.0, 150.0), backend="slepc", sectors=False)
+    assert "MUMPS" in mumps.info["factorization"] and mumps.certified_count == len(mumps) == len(ref)
+    np.testing.assert_allclose(mumps.frequencies_hz, ref.frequencies_hz, rtol=RTOL)
+
+
+def test_path_reuses_the_sector_solvers_and_agrees_with_dense():
+    slab = Slab(30, "free", "free").finalized()
+    k = np.column_stack([np.linspace(0.2, 2.0, 6), np.zeros(6)])
+    bands = solve_path(slab, k, (130.0, 150.0), backend="slepc", comm=None)
+    for i in range(len(k)):
+        ref = solve(slab, k[i], (130.0, 150.0), backend="dense")
+        assert bands.certified_counts[i] == len(bands.at(i)) == len(ref)
+        np.testing.assert_allclose(bands.at(i), ref.frequencies_hz, rtol=RTOL)
+
+
+def test_whole_spectrum_by_sectors():
+    slab = Slab(12).finalized()
+    got = solve(slab, (1.9, 0.0), None, backend="slepc")
+    ref = solve(slab, (1.9, 0.0), None, backend="dense")
+    assert got.certified_count == len(got) == slab.n_dof
+    np.testing.assert_allclose(got.frequencies_hz, ref.frequencies_hz, rtol=1e-9, atol=1e-3)
+    assert got.residuals.max() <= 1e-12
+
+
+def test_options_database_is_honoured(monkeypatch):
+    """-eps_ncv from PETSc's options database reaches the sector solves (fewer Krylov vectors: more restarts)."""
+    from slabmodes.solvers._slepc import petsc_modules
+
+    PETSc, _ = petsc_modules()
+    slab = Slab(300).finalized()
+    base = solve(slab, (1.9, 0.0), (138.5, 145.4), backend="slepc")
+    opts = PETSc.Options()
+    opts["eps_ncv"] = 3
+    try:
+        small = solve(slab, (1.9, 0.0), (138.5, 145.4), backend="slepc")
+    finally:
+        opts.delValue("-eps_ncv")
+    assert small.info["iterations"] > base.info["iterations"]
+    np.testing.assert_allclose(small.frequencies_hz, base.frequencies_hz, rtol=RTOL)
+
+
+def test_an_option_the_sectors_cannot_take_falls_back_to_mumps():
+    from slabmodes.solvers._slepc import petsc_modules
+
+    PETSc, _ = petsc_modules()
+    slab = Slab(40).finalized()
+    opts = PETSc.Options()
+    opts["st_pc_type"] = "lu"  # PETSc has no LU for its symmetric (SBAIJ) sector matrices
+    try:
+        got = solve(slab, (1.9, 0.0), (138.5, 145.4), backend="slepc")
+    finally:
+        opts.delValue("-st_pc_type")
+    ref = solve(slab, (1.9, 0.0), (138.5, 145.4), backend="dense")
+    assert "sector_route_declined" in got.info and "MUMPS" in got.info["factorization"]
+    np.testing.assert_allclose(got.frequencies_hz, ref.frequencies_hz, rtol=RTOL)
+
+
+@pytest.mark.parametrize("bad, named", [(dict(max_slice_modez=3), "max_slice_modez"),
+                                        (dict(factorization="cholmod"), "cholmod")])
+def test_misspelt_option_or_value_is_a_parameter_error(bad, named):
+    with pytest.raises(ParameterError) as caught:
+        solve(Slab(20).finalized(), [1.9, 0.0], (138.5, 145.4), backend="slepc", **bad)
+    assert named in str(caught.value)
