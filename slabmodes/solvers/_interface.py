@@ -19,7 +19,7 @@ from ._inertia import from_layer_blocks
 from ._result import Modes
 from ._layered import layered_result
 from ._scipy import WindowSolver, _numba_available, scipy_window
-from ._slepc import SlepcWindowSolver, slepc_window
+from ._slepc import SlepcWindowSolver, slepc_blocks, slepc_window
 from ._window import WindowResult
 
 __all__ = ["BACKENDS", "BLOCK_BACKENDS", "DEFAULT_BACKEND", "accepted_options", "solve", "solve_matrix",
@@ -236,6 +236,13 @@ def _sector_engine_solve(slab, backend, window_hz, vectors, norm_k, options):
     :func:`_finish` tuple, or None to take the ordinary path (which also handles the engine declining).
     """
     blocks = options.get("blocks")
+    if backend == "slepc" and window_hz is not None and not (vectors and norm_k is None):
+        # slepc's sector route (SLEPc per symmetry sector, no MUMPS) from the blocks; None: MUMPS on H
+        _check_options(backend, options)
+        t0 = time.perf_counter()
+        result = slepc_blocks(blocks, tuple(hz_to_omega2(np.asarray(window_hz, dtype=float))), vectors, options)
+        return None if result is None else _finish(None, np.asarray(slab.mass_diagonal, dtype=float), result, t0,
+                                                   vectors, norm_k)
     if (window_hz is None or backend not in ("auto", "scipy") or blocks is None or blocks.n_batch != 1
             or slab.n_dof <= DENSE_WIDE_MAX_DOF or not _numba_available()):
         return None
