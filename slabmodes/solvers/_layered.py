@@ -298,7 +298,7 @@ def _sector_window(K, sec: Sector, lo: float, hi: float, c_lo: int, c_hi: int, v
     m = c_hi - c_lo
     n = sec.n
     if m == 0:
-        return np.zeros(0), np.zeros((n, 0)), np.zeros((n, 0)), 0
+        return np.zeros(0), np.zeros((n, 0)), np.zeros((n, 0)), 0, None
     norm = _norm1(sec.ab, sec.kd)
     lam = np.empty(m)
     V = np.empty((n, m))
@@ -308,13 +308,13 @@ def _sector_window(K, sec: Sector, lo: float, hi: float, c_lo: int, c_hi: int, v
                                    SEED, m, lam, V, HV, res, work, stats["calls"])
     if status == 0 and found == m:
         stats["rqi_sectors"] += 1
-        return lam, V, HV, m
+        return lam, V, HV, m, res
     if n > LAPACK_MAX_ORDER:
         # LAPACK's band reduction is O(n^2) and its windowed vectors need an n x n transformation.
         stats["failed_sectors"] = stats.get("failed_sectors", 0) + 1
-        return lam[:0], V[:, :0], HV[:, :0], 0
+        return lam[:0], V[:, :0], HV[:, :0], 0, None
     stats["lapack_sectors"] += 1
-    return _lapack_sector(K, sec, lo, hi, norm, m, work)
+    return (*_lapack_sector(K, sec, lo, hi, norm, m, work), None)
 
 
 def _lapack_sector(K, sec: Sector, lo, hi, norm, m, work):
@@ -335,15 +335,42 @@ def _lapack_sector(K, sec: Sector, lo, hi, norm, m, work):
     return lam, V, HV, len(lam)
 
 
-def _orthogonalized(lam, V, HV, m):
+def _orthogonal_by_residuals(lam, res, lo, hi) -> bool:
+    """Whether the unit vectors of a sector window are orthogonal to ORTHOGONALITY_RTOL, from residuals alone.
+
+    By the sin-theta theorem a unit vector with residual ``r = ||A x - rho x||`` makes an angle
+    of at most ``r / delta`` with its eigenvector, ``delta`` the distance from ``rho`` to the rest
+    of the spectrum: here the other eigenvalues of the window (all of them were computed, the
+    count is certified) and the window edges (no other eigenvalue lies inside).  Two vectors of
+    distinct eigenvectors then overlap by at most the sum of their two angles.  When that bound
+    holds for every vector, the Gram matrix (and the Rayleigh-Ritz step) is not needed.
+    """
+    order = np.argsort(lam)
+    rho = lam[order]
+    r = np.asarray(res)[order]
+    gap = np.minimum(rho - lo, hi - rho)
+    if rho.size > 1:
+        d = np.diff(rho)
+        gap[:-1] = np.minimum(gap[:-1], d)
+        gap[1:] = np.minimum(gap[1:], d)
+    if np.any(gap <= 0):
+        return False
+    angle = r / gap
+    return bool(angle.max() * 2.0 <= ORTHOGONALITY_RTOL)
+
+
+def _orthogonalized(lam, V, HV, m, res=None, lo=None, hi=None):
     """Rayleigh-Ritz inside groups of pairs whose vectors are not orthogonal to rounding.
 
     Isolated eigenvalues closer than residual / orthogonality (for example the
     nearly degenerate top/bottom pairs of an unfolded slab) get vectors that are
     accurate as subspaces but not mutually orthogonal; the Ritz pairs of each such
-    group are.
+    group are.  With the kernels' residuals ``res`` and the window ``(lo, hi]``, the Gram
+    matrix is formed only where :func:`_orthogonal_by_residuals` cannot rule this out.
     """
     if m < 2 or HV is None:
+        return lam, V, HV, m
+    if res is not None and _orthogonal_by_residuals(lam, res, lo, hi):
         return lam, V, HV, m
     G = V.T @ V
     bad = np.abs(G - np.eye(m)) > ORTHOGONALITY_RTOL
@@ -428,7 +455,7 @@ def layered_window(blocks: BlockTridiagonal, lo: float, hi: float, count: int | 
         len(secs) > 1 and blocks.n >= PARALLEL_MIN_DOF else None
     parts = [(job.result(), s) for job, s in zip(jobs, secs)] if jobs is not None else \
         [(_sector_window(*w), s) for w, s in zip(work, secs)]
-    parts = [(_orthogonalized(*p), s) for p, s in parts]
+    parts = [(_orthogonalized(*p, lo, hi), s) for p, s in parts]
     found = sum(p[0][3] for p in parts)
     info["symmetry_sectors"] = [s.name for s in secs]
     info["symmetry_sector_counts"] = [int(p[0][3]) for p in parts]
