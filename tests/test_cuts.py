@@ -397,3 +397,12 @@ def test_scene_surface_key(tmp_path):
         parse_scene(text.replace('"111"', '"100"'), "s.toml")
     with pytest.raises(SceneError, match="K"):
         parse_scene(text.replace('"111"', '"110"'), "s.toml")
+
+
+def test_a_cut_slab_too_large_for_memory_is_refused_before_allocating(monkeypatch):
+    import slabmodes._memory as memory
+    from slabmodes.assembly.slab import Slab
+
+    monkeypatch.setattr(memory, "available_bytes", lambda: 1e9)
+    with pytest.raises(ParameterError, match=r"\(110\) slab needs about .* GB"):
+        Slab(10**6, surface="110").finalized()

@@ -205,6 +205,8 @@ def check_cut_fits(layers: int, surface: str) -> None:
                              f"({per_layer / 1e3:.3g} kB per layer) but {have / 1e9:.3g} GB are available")
 
 
+_PAD = np.iinfo(np.int32).max  # layer type of a padded slot (sorts after every real type)
+
 #: Diagonal of padded DOFs relative to the largest entry: above any shift, never counted.
 PADDING_VALUE = 1.0e30
 
@@ -250,24 +252,49 @@ class FinalizedCutSlab:
                        "real_scaled": np.conj(g * s)[:, None] * table * (g * s)[None, :]}
         layer = np.arange(n)
         self._layer_type = _diagonal_type(layer, n - 1 - layer, J).astype(np.int32)
-        self._build_pattern()
+        # The CSR pattern is built on first use, as in FinalizedSlab: the layered solvers work from
+        # the block tables alone.
+
+    _PATTERN = ("indices", "indptr", "_source", "nnz")
+
+    def __getattr__(self, name):
+        # only reached when ``name`` is not set yet
+        if name in FinalizedCutSlab._PATTERN and "_table" in self.__dict__:
+            self._build_pattern()
+            return self.__dict__[name]
+        raise AttributeError(f"{type(self).__name__!s} object has no attribute {name!r}")
 
     def _build_pattern(self):
         # Rows of layer l hold the columns of layers l-J..l+J inside the slab, in ascending order,
-        # so the CSR arrays come straight out of one broadcast and one boolean mask (no sort).
+        # so the CSR arrays come straight out of broadcasting (no sort): the interior layers all have
+        # the same row of blocks, shifted by 6 per layer; the <= 2J layers near a surface are masked.
         n, J = self.n_layers, self.max_jump
         n_diag = (J + 1) ** 2
         c = np.arange(6, dtype=np.int32)
         jump = np.arange(-J, J + 1, dtype=np.int32)
-        layer = np.arange(n, dtype=np.int32)
-        inside = (layer[:, None] + jump[None, :] >= 0) & (layer[:, None] + jump[None, :] < n)  # (n, 2J+1)
-        block = np.where(jump[None, :] == 0, self._layer_type[:, None], n_diag + J + jump[None, :]).astype(np.int32)
-        mask = np.broadcast_to(inside[:, None, :, None], (n, 6, 2 * J + 1, 6))
-        cols = 6 * (layer[:, None, None, None] + jump[None, None, :, None]) + c[None, None, None, :]
-        src = block[:, None, :, None] * 36 + (6 * c)[None, :, None, None] + c[None, None, None, :]
-        self.indices = np.broadcast_to(cols, mask.shape)[mask]
-        self._source = np.broadcast_to(src, mask.shape)[mask]
-        row_nnz = np.repeat(6 * inside.sum(axis=1, dtype=np.int64), 6)
+        offsets = (6 * jump[None, None, :, None] + c[None, None, None, :]).astype(np.int32)  # (1, 1, 2J+1, 6)
+
+        def rows(layer):
+            layer = layer.astype(np.int32)
+            block = np.where(jump[None, :] == 0, self._layer_type[layer][:, None], n_diag + J + jump[None, :])
+            src = (block[:, None, :, None] * 36 + (6 * c)[None, :, None, None] + c[None, None, None, :]).astype(np.int32)
+            cols = np.broadcast_to(6 * layer[:, None, None, None] + offsets, src.shape)
+            inside = (layer[:, None] + jump[None, :] >= 0) & (layer[:, None] + jump[None, :] < n)
+            mask = np.broadcast_to(inside[:, None, :, None], src.shape)
+            return cols[mask], src[mask], 6 * inside.sum(axis=1)
+
+        layer = np.arange(n)
+        edge = (layer < J) | (layer > n - 1 - J)
+        lo, hi = rows(layer[edge & (layer < J)]), rows(layer[edge & (layer >= J)])
+        interior = layer[~edge].astype(np.int32)
+        cols = (6 * interior[:, None, None, None] + offsets + np.zeros((1, 6, 1, 1), np.int32)).reshape(-1)
+        src0 = (np.where(jump == 0, 0, n_diag + J + jump)[None, :, None] * 36 + (6 * c)[:, None, None]
+                + c[None, None, :]).astype(np.int32)  # (6, 2J+1, 6): interior type 0
+        src = np.broadcast_to(src0, (len(interior),) + src0.shape).reshape(-1)
+        self.indices = np.concatenate([lo[0], cols, hi[0]])
+        self._source = np.concatenate([lo[1], src, hi[1]])
+        per_layer = np.concatenate([lo[2], np.full(len(interior), 6 * (2 * J + 1)), hi[2]])
+        row_nnz = np.repeat(per_layer.astype(np.int64), 6)
         self.indptr = np.concatenate([[0], np.cumsum(row_nnz)]).astype(np.int64 if row_nnz.sum() >= 2**31 else np.int32)
         self.nnz = len(self.indices)
 
@@ -319,8 +346,14 @@ class FinalizedCutSlab:
         n_diag = (J + 1) ** 2
         n_rows = -(-n // J)
         padding = 6 * (n_rows * J - n)
-        per_layer = np.concatenate([self._layer_type, np.full(n_rows * J - n, -1, np.int32)]).reshape(n_rows, J)
-        row_kinds, layer_type = np.unique(per_layer, axis=0, return_inverse=True)
+        per_layer = np.concatenate([self._layer_type, np.full(n_rows * J - n, _PAD, np.int32)]).reshape(n_rows, J)
+        # Only the block rows within J layers of a surface differ from the interior (kind 0, all zeros).
+        edge = np.flatnonzero(per_layer.any(axis=1))
+        row_kinds, inverse = np.unique(np.vstack([np.zeros((1, J), np.int32), per_layer[edge]]), axis=0,
+                                       return_inverse=True)
+        layer_type = np.zeros(n_rows, dtype=np.int64)
+        layer_type[edge] = inverse.reshape(-1)[1:]
+        row_kinds = np.where(row_kinds == _PAD, -1, row_kinds)
         b = 6 * J
         n_k = blocks.shape[0]
         scale = np.abs(blocks).max(axis=(1, 2, 3))
