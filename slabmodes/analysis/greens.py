@@ -632,7 +632,7 @@ def _states_in_real(blocks: SurfaceBlocks, lo: float, hi: float, clamped: NDArra
 
 
 def evanescent_decay_lengths(model, k_pi_over_a: ArrayLike, frequencies_hz: ArrayLike, *,
-                             sector: str | None = None) -> NDArray[np.float64]:
+                             sector: str | None = None, surface="001") -> NDArray[np.float64]:
     """Amplitude decay lengths (layers) of the bulk evanescent channels at each frequency.
 
     Solutions ``u_l = lambda^l u`` of the layer chain obey
@@ -647,11 +647,14 @@ def evanescent_decay_lengths(model, k_pi_over_a: ArrayLike, frequencies_hz: Arra
     k_pi_over_a : array_like, shape=(2,)
     frequencies_hz : array_like, shape=(n_f,)
     sector : {None, "even", "odd"}
-        On a mirror line: only the channels of that mirror sector (three per frequency).
+        On a mirror line: only the channels of that mirror sector (three per frequency).  (001) only.
+    surface : {"001", "110", "111"}
+        The cut (default "001").  For (110) the chain of two-layer block rows is used and its
+        lengths are converted to layers (a block-row factor Lambda = lambda^2).
 
     Returns
     -------
-    ndarray, shape=(n_f, 6) (or (n_f, 3) for one sector)
+    ndarray, shape=(n_f, 6 J) (or (n_f, 3) for one sector; J = 2 for (110), else 1)
         The distinct decay lengths per frequency (each |lambda| and 1/|lambda| give the
         same length), longest first; inf for a propagating channel (on a bulk band).
     """
@@ -659,29 +662,34 @@ def evanescent_decay_lengths(model, k_pi_over_a: ArrayLike, frequencies_hz: Arra
     if k.ndim != 1:
         raise ParameterError(f"k∥ must be one point (kx, ky), got shape {k.shape}")
     f = np.atleast_1d(finite_array("frequencies_hz", frequencies_hz, ()))
-    blocks = surface_blocks(model, k)
+    from ..lattice.cuts import surface_cut
+
+    cut = surface_cut(surface)
+    blocks = surface_blocks(model, k, surface=cut)
     if sector is not None:
+        from .projected import _sectors_need_001
         from .sectors import SECTORS, mirror_line
 
         choice("sector", sector, SECTORS)
+        _sectors_need_001(cut)
         line = mirror_line(k)
         if line is None:
             raise ParameterError(f"k∥ = {tuple(k)} pi/a is on no mirror line: it has no sector {sector!r}")
         blocks = blocks.sector(line.bases[sector])
-    D0, T = blocks.bulk[0], np.swapaxes(blocks.inward[0], 0, 1)  # T couples layer l to l+1
+    D0, T = blocks.bulk[0], np.conj(np.swapaxes(blocks.inward[0], 0, 1))  # T couples row l to l+1
     n = D0.shape[0]
     if np.linalg.cond(T) > 1e12:
         raise ParameterError(f"the interlayer coupling is singular at k∥ = {tuple(k)}; "
                              "evanescent channels need an invertible T")
     Tinv = np.linalg.inv(T)
     z = (TWO_PI * f) ** 2
-    companion = np.zeros((f.size, 2 * n, 2 * n))
+    companion = np.zeros((f.size, 2 * n, 2 * n), dtype=np.result_type(T, float))
     companion[:, :n, n:] = np.eye(n)
-    companion[:, n:, :n] = -Tinv @ T.T
+    companion[:, n:, :n] = -Tinv @ np.conj(T.T)
     companion[:, n:, n:] = -(Tinv @ D0)[None] + z[:, None, None] * Tinv[None]
     rate = np.abs(np.log(np.abs(np.linalg.eigvals(companion))))
     rate = np.sort(rate, axis=1)  # pairs lambda, 1/lambda* share a rate
     with np.errstate(divide="ignore"):
-        length = 1.0 / rate[:, ::2]
+        length = cut.max_jump / rate[:, ::2]  # rates per block row of J layers
     length[rate[:, ::2] < 1e-9] = np.inf
     return np.sort(length, axis=1)[:, ::-1]

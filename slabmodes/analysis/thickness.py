@@ -71,6 +71,8 @@ class ThicknessChoice:
         The projected gap holding the state.
     k_pi_over_a : ndarray, shape=(2,)
     top, bottom : str
+    surface : str
+        The cut of the slab (``"001"``, ``"110"``, ``"111"``).
     """
 
     layers: int
@@ -86,6 +88,7 @@ class ThicknessChoice:
     k_pi_over_a: NDArray[np.float64]
     top: str
     bottom: str
+    surface: str = "001"
 
     def predicted_rtol(self, layers: int) -> float:
         """The calibrated model ``A exp(-N / xi_err)`` at ``layers``."""
@@ -93,7 +96,7 @@ class ThicknessChoice:
 
 
 def surface_state_reference(model, k_pi_over_a: ArrayLike, frequency_hz: float, *, top: str = "free",
-                            bottom: str = "free") -> tuple[float, NDArray[np.float64], tuple]:
+                            bottom: str = "free", surface="001") -> tuple[float, NDArray[np.float64], tuple]:
     """The semi-infinite surface state nearest ``frequency_hz`` and every pole of its gap.
 
     Parameters
@@ -103,6 +106,8 @@ def surface_state_reference(model, k_pi_over_a: ArrayLike, frequency_hz: float, 
     frequency_hz : float
         Inside a projected gap at k∥.
     top, bottom : {"free", "wall", "fixed"}
+    surface : {"001", "110", "111"}
+        The cut (default "001").
 
     Returns
     -------
@@ -122,13 +127,14 @@ def surface_state_reference(model, k_pi_over_a: ArrayLike, frequency_hz: float, 
     f0 = real_number("frequency_hz", frequency_hz, positive=True)
     choice("top termination", top, TERMINATIONS)
     choice("bottom termination", bottom, TERMINATIONS)
-    gaps = [g for g in projected_bands(model, k).gaps if g.lower_hz < f0 < g.upper_hz]
+    gaps = [g for g in projected_bands(model, k, surface=surface).gaps if g.lower_hz < f0 < g.upper_hz]
     if not gaps:
         raise ParameterError(f"frequency_hz={f0!r} ({f0 / KHZ:g} kHz) is not inside a projected bulk gap at k∥={k.tolist()}: "
                              "there is no surface state to converge")
     gap = gaps[0]
     upper = gap.upper_hz if math.isfinite(gap.upper_hz) else 2.0 * max(gap.lower_hz, f0)
-    poles = [surface_state_frequencies(model, k, term, side=side, gaps_hz=[(gap.lower_hz, upper)])[0][2]
+    poles = [surface_state_frequencies(model, k, term, side=side, gaps_hz=[(gap.lower_hz, upper)],
+                                       surface=surface)[0][2]
              for term, side in ((top, "top"), (bottom, "bottom"))]
     poles_hz = np.sort(np.concatenate(poles))
     if poles_hz.size == 0:
@@ -139,7 +145,8 @@ def surface_state_reference(model, k_pi_over_a: ArrayLike, frequency_hz: float, 
 
 
 def surface_state_error(model, k_pi_over_a: ArrayLike, layers: int, reference_hz: float, poles_hz: ArrayLike,
-                        gap_hz: tuple, *, top: str = "free", bottom: str = "free", backend: str = "auto") -> float:
+                        gap_hz: tuple, *, top: str = "free", bottom: str = "free", backend: str = "auto",
+                        surface="001") -> float:
     """Relative error of the slab states belonging to one semi-infinite pole.
 
     The slab states in the gap are matched to the poles in ascending order when
@@ -160,6 +167,7 @@ def surface_state_error(model, k_pi_over_a: ArrayLike, layers: int, reference_hz
     top, bottom : str
     backend : str
         Solver for the slab (``"auto"``: dense for thin slabs).
+    surface : {"001", "110", "111"}
 
     Returns
     -------
@@ -170,7 +178,7 @@ def surface_state_error(model, k_pi_over_a: ArrayLike, layers: int, reference_hz
     from ..solvers import solve
 
     poles = np.sort(np.asarray(poles_hz, dtype=float))
-    slab = Slab(integer("layers", layers, minimum=1), top, bottom, model=model).finalized()
+    slab = Slab(integer("layers", layers, minimum=1), top, bottom, model=model, surface=surface).finalized()
     f = solve(slab, k_pi_over_a, (gap_hz[0] / KHZ, gap_hz[1] / KHZ), vectors=False, backend=backend).frequencies_hz
     f = f[f < gap_hz[1]]
     mine = np.abs(poles - reference_hz) <= _SAME_POLE_RTOL * reference_hz
@@ -185,7 +193,8 @@ def surface_state_error(model, k_pi_over_a: ArrayLike, layers: int, reference_hz
 
 def choose_thickness(model, k_pi_over_a: ArrayLike, frequency_hz: float, target_rtol: float, *,
                      top: str = "free", bottom: str = "free", calibration_layers: tuple = (12, 20),
-                     check: bool = False, max_layers: int = 100_000, backend: str = "auto") -> ThicknessChoice:
+                     check: bool = False, max_layers: int = 100_000, backend: str = "auto",
+                     surface="001") -> ThicknessChoice:
     """The thinnest slab whose surface-state frequency near ``frequency_hz`` is within ``target_rtol``.
 
     Parameters
@@ -213,6 +222,8 @@ def choose_thickness(model, k_pi_over_a: ArrayLike, frequency_hz: float, target_
         Refuse predictions thicker than this.
     backend : str
         Solver for the calibration slabs.
+    surface : {"001", "110", "111"}
+        The cut of the slab and of the semi-infinite reference (default "001").
 
     Returns
     -------
@@ -237,14 +248,17 @@ def choose_thickness(model, k_pi_over_a: ArrayLike, frequency_hz: float, target_
         raise ParameterError(f"calibration_layers needs N1 < N2, got {calibration_layers!r}")
     max_layers = integer("max_layers", max_layers, minimum=1)
     k = finite_array("k∥", k_pi_over_a, (2,))
-    reference, poles, gap = surface_state_reference(model, k, frequency_hz, top=top, bottom=bottom)
+    from ..lattice.cuts import surface_cut
+
+    surface = surface_cut(surface).name
+    reference, poles, gap = surface_state_reference(model, k, frequency_hz, top=top, bottom=bottom, surface=surface)
 
     cache: dict[int, float] = {}
 
     def error(n: int) -> float:
         if n not in cache:
             cache[n] = surface_state_error(model, k, n, reference, poles, gap, top=top, bottom=bottom,
-                                           backend=backend)
+                                           backend=backend, surface=surface)
         return cache[n]
 
     # Keep the calibration inside the exponential regime: states resolved at N1 (error well below
@@ -285,4 +299,4 @@ def choose_thickness(model, k_pi_over_a: ArrayLike, frequency_hz: float, target_
     return ThicknessChoice(layers=chosen, predicted_layers=predicted, target_rtol=target, reference_hz=reference,
                            decay_length_layers=decay, prefactor=prefactor, calibration_layers=(n1, n2),
                            calibration_rtol=(e1, e2), measured_rtol=dict(sorted(cache.items())), gap_hz=gap, k_pi_over_a=k,
-                           top=top, bottom=bottom)
+                           top=top, bottom=bottom, surface=surface)

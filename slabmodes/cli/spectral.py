@@ -5,6 +5,11 @@ semi-infinite crystal (Sancho-Rubio decimation, :mod:`slabmodes.analysis.greens`
 slab, no finite-size artefacts.  Surface states show as sharp lines of width set by
 ``--broadening-khz``; the bulk continuum as a smooth background.  With ``--poles`` the exact
 surface-state frequencies inside the projected gaps are found (no broadening) and drawn.
+
+With ``--frequency F`` the map is instead A(k∥, F) over the whole surface zone of the cut
+(``--grid N`` points per axis, :mod:`slabmodes.analysis.isofrequency`), with the zone, its
+named points and the projected bulk nodal rings drawn over it; ``--slab-layers N`` adds the
+slab-mode version (surface weight of the in-gap modes of an N-layer slab), as ``STEM_slab``.
 """
 from __future__ import annotations
 
@@ -12,10 +17,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ._common import add_model_arguments, finite_float, wavevector, model_from_args, positive_int, print_json
+from ._common import (add_k_argument, add_model_arguments, add_surface_argument, finite_float, k_from_args,
+                      model_from_args, positive_int, print_json)
 
 COMMAND = "spectral"
-HELP = "surface spectral function A(k∥, f) of a semi-infinite crystal along a surface path: result file + PNG map"
+HELP = ("surface spectral function A(k∥, f) of a semi-infinite crystal along a surface path, or over the whole "
+        "surface zone at one --frequency: result file + PNG map")
 
 
 def add_arguments(parser):
@@ -23,10 +30,19 @@ def add_arguments(parser):
 
     parser.add_argument("--termination", choices=TERMINATIONS, default="free", help="surface termination (default free)")
     parser.add_argument("--side", choices=("top", "bottom"), default="top", help="which surface (default top)")
-    parser.add_argument("--path", default="Γ̄-X̄", help="surface path, e.g. 'G-X' (default Γ̄-X̄)")
+    add_surface_argument(parser)
+    parser.add_argument("--path", default=None,
+                        help="surface path, e.g. 'G-X' (default Γ̄-X̄, for (111) Γ̄-K̄)")
     parser.add_argument("--points", type=positive_int, default=81, metavar="NK", help="k-points on the path (default 81)")
-    parser.add_argument("--k", nargs=2, type=wavevector, metavar=("KX", "KY"),
-                        help="one k∥ (pi/a) instead of a path: the PNG is then A(f)")
+    add_k_argument(parser, help="one k∥ instead of a path (the PNG is then A(f))")
+    parser.add_argument("--frequency", type=finite_float, default=None, metavar="F",
+                        help="iso-frequency map: A(k∥, F) at F kHz over the whole surface zone instead of a path")
+    parser.add_argument("--grid", type=int, default=101, metavar="N",
+                        help="with --frequency: N x N k-points over the zone (default 101)")
+    parser.add_argument("--slab-layers", type=positive_int, default=None, metavar="N",
+                        help="with --frequency: also the map of the in-gap modes of an N-layer slab (STEM_slab.npz/png)")
+    parser.add_argument("--ring-window-khz", type=finite_float, default=10.0, metavar="W",
+                        help="with --frequency: draw the bulk nodal rings within W kHz of F (default 10; 0: none)")
     parser.add_argument("--window", nargs=2, type=finite_float, default=(60.0, 160.0), metavar=("FMIN", "FMAX"),
                         help="frequency range in kHz (default 60 160)")
     parser.add_argument("--nf", type=positive_int, default=601, metavar="NF", help="frequencies (default 601)")
@@ -44,11 +60,19 @@ def add_arguments(parser):
 
 
 def run(args) -> int:
+    if args.frequency is not None:
+        return run_isomap(args)
+    return run_path(args)
+
+
+def run_path(args) -> int:
+    """A(k∥, f) along a path or at one k∥."""
     from ..analysis import projected_band_ranges, spectral_function
     from ..errors import ParameterError
     from ..io import RESULT_FORMATS, SpectralMap, bandplot, save_result
     from ..io._figures import spectral_figure
     from ..lattice import surface_path
+    from ..lattice.surface import DEFAULT_SURFACE_PATHS
     from ..scene._progress import Progress
     from ..units import KHZ
     from ._common import check_destinations
@@ -65,10 +89,11 @@ def run(args) -> int:
     check_destinations([result_path, png_path], overwrite=args.overwrite)
     model = model_from_args(args)
     if args.k is not None:
-        k = np.array([args.k], dtype=float)
+        k = np.array([k_from_args(args.k, args.surface)], dtype=float)
         distance, ticks, labels = np.zeros(1), np.zeros(1), ("",)
     else:
-        path = surface_path(args.path, n_points=args.points)
+        path = surface_path(args.path or DEFAULT_SURFACE_PATHS[args.surface], n_points=args.points,
+                            surface=args.surface)
         k, distance, ticks, labels = path.k_pi_over_a, path.distance, path.tick_distance, path.tick_labels
     f_hz = np.linspace(args.window[0], args.window[1], args.nf) * KHZ
     # Chunks of k-points keep the batched 6x6 decimation within a few tens of MB.
@@ -77,10 +102,10 @@ def run(args) -> int:
     with Progress("spectral", len(k), not args.quiet) as bar:
         for i in range(0, len(k), chunk):
             parts.append(spectral_function(model, k[i:i + chunk], f_hz, args.termination, side=args.side,
-                                           broadening_hz=args.broadening_khz * KHZ))
+                                           broadening_hz=args.broadening_khz * KHZ, surface=args.surface))
             bar.advance(len(k[i:i + chunk]))
     A = np.concatenate(parts)
-    band_min, band_max = projected_band_ranges(model, k)
+    band_min, band_max = projected_band_ranges(model, k, surface=args.surface)
     idx = freq = None
     if args.poles:
         # On mirror lines each sector is searched in its own gaps: every pole carries its sector,
@@ -90,8 +115,10 @@ def run(args) -> int:
         poles = []
         with Progress("poles", len(k), not args.quiet) as bar:
             for i, kk in enumerate(k):
-                poles += [(i, p) for p in labelled_surface_poles(model, kk, args.termination, side=args.side,
-                                                                 window_hz=(f_hz[0], f_hz[-1]))]
+                found = (labelled_surface_poles(model, kk, args.termination, side=args.side,
+                                                window_hz=(f_hz[0], f_hz[-1])) if args.surface == "001"
+                         else _cut_poles(model, kk, args, (f_hz[0], f_hz[-1])))
+                poles += [(i, p) for p in found]
                 bar.advance()
         idx = np.array([i for i, _ in poles], dtype=np.int64)
         freq = np.array([p.frequency_hz for _, p in poles], dtype=float)
@@ -114,6 +141,78 @@ def run(args) -> int:
         if idx is not None and args.k is not None:
             print("surface states (kHz): " + ", ".join(
                 f"{p.frequency_hz / KHZ:.6f}" + (f" ({p.sector}, {p.binding})" if p.sector else "") for _, p in poles))
+    return 0
+
+
+def _cut_poles(model, k, args, window_hz):
+    """Poles of a (110)/(111) surface: no mirror sectors there (docs/model.md §8 is the (001) zone's)."""
+    from ..analysis import surface_state_frequencies
+    from ..analysis.poles import SurfacePole
+
+    return [SurfacePole(frequency_hz=float(f), sector=None, in_sector_gap=None, in_gap=True, binding="bound")
+            for _, _, fs in surface_state_frequencies(model, k, args.termination, side=args.side, surface=args.surface)
+            for f in fs if window_hz[0] <= f <= window_hz[1]]
+
+
+def run_isomap(args) -> int:
+    """A(k∥, F) over the whole surface zone (and the slab-mode version), NPZ + PNG."""
+    import time
+
+    from ..analysis.isofrequency import projected_rings, slab_map, spectral_map
+    from ..errors import ParameterError
+    from ..io import isomap
+    from ..units import KHZ
+    from ._common import check_destinations
+
+    if not args.frequency > 0:
+        raise ParameterError(f"--frequency must be > 0 kHz, got {args.frequency:g}")
+    if args.grid < 2:
+        raise ParameterError(f"--grid must be at least 2 (points per axis of the zone), got {args.grid}")
+    if args.broadening_khz <= 0:
+        raise ParameterError(f"--broadening-khz must be > 0, got {args.broadening_khz:g}")
+    if args.ring_window_khz < 0:
+        raise ParameterError(f"--ring-window-khz must be >= 0, got {args.ring_window_khz:g}")
+    if args.k is not None:
+        raise ParameterError("--k and --frequency exclude each other: --frequency maps the whole zone")
+    result_path = Path(args.output)
+    if result_path.suffix.lower() != ".npz":
+        raise ParameterError(f"--output must end in .npz with --frequency, got {args.output!r}")
+    paths = [result_path, result_path.with_suffix(".png")]
+    if args.slab_layers is not None:
+        if args.slab_layers < 8:
+            raise ParameterError(f"--slab-layers must be at least 8 (4 surface layers per side), got {args.slab_layers}")
+        slab_stem = result_path.with_name(result_path.stem + "_slab")
+        paths += [slab_stem.with_suffix(".npz"), slab_stem.with_suffix(".png")]
+    check_destinations(paths, overwrite=args.overwrite)
+    model = model_from_args(args)
+    f_hz, eta_hz = args.frequency * KHZ, args.broadening_khz * KHZ
+    maps = [spectral_map(model, args.surface, f_hz, args.grid, args.termination, side=args.side, broadening_hz=eta_hz)]
+    if args.slab_layers is not None:
+        maps.append(slab_map(model, args.surface, f_hz, args.grid, args.slab_layers, args.termination,
+                             side=args.side, broadening_hz=eta_hz))
+    rings, ranges, ring_s = (), (), 0.0
+    if args.ring_window_khz > 0:
+        start = time.perf_counter()
+        rings, ranges = projected_rings(model, args.surface, f_hz, window_khz=args.ring_window_khz)
+        ring_s = time.perf_counter() - start
+    from dataclasses import replace
+
+    maps = [replace(m, rings=rings, ring_frequency_khz=ranges) for m in maps]
+    for m, (npz, png) in zip(maps, zip(paths[::2], paths[1::2])):
+        isomap.write(npz, m, overwrite=args.overwrite, model=model.to_dict())
+        isomap.write_png(png, m, overwrite=args.overwrite)
+    summary = {"written": [str(p) for p in paths], "surface": args.surface, "frequency_khz": args.frequency,
+               "grid": args.grid, "broadening_khz": args.broadening_khz, "termination": args.termination,
+               "side": args.side, "map_seconds": [round(m.elapsed_s, 3) for m in maps],
+               "ring_seconds": round(ring_s, 3), "ring_polylines": len(rings),
+               "max_per_khz": [float(m.values_per_hz.max() * KHZ) for m in maps]}
+    if args.json:
+        print_json(summary)
+    else:
+        print(f"wrote {', '.join(map(str, paths))}: ({args.surface}) {args.side} {args.termination} at "
+              f"{args.frequency:g} kHz, {args.grid}x{args.grid} k-points, eta = {args.broadening_khz:g} kHz, "
+              f"map {maps[0].elapsed_s:.1f} s" + (f", slab map {maps[1].elapsed_s:.1f} s" if len(maps) > 1 else "")
+              + f", {len(rings)} ring polylines ({ring_s:.1f} s)")
     return 0
 
 

@@ -1,7 +1,8 @@
 """``slabmodes thickness``: the thinnest slab whose surface-state frequency meets a target error."""
 from __future__ import annotations
 
-from ._common import wavevector, add_model_arguments, finite_float, model_from_args, positive_int, print_json
+from ._common import (add_k_argument, add_model_arguments, add_surface_argument, finite_float, k_from_args,
+                      model_from_args, positive_int, print_json)
 
 COMMAND = "thickness"
 HELP = ("thinnest slab whose surface state near a frequency (kHz) at k∥ (pi/a) is within a relative error "
@@ -15,8 +16,8 @@ FAR_KHZ = 1.0
 def add_arguments(parser):
     from ..assembly import TERMINATIONS
 
-    parser.add_argument("--k", nargs=2, type=wavevector, required=True, metavar=("KX", "KY"),
-                        help="in-plane wavevector in units of pi/a")
+    add_surface_argument(parser)
+    add_k_argument(parser, required=True)
     parser.add_argument("--frequency", type=finite_float, required=True, metavar="F",
                         help="frequency of interest in kHz, inside a projected bulk gap")
     parser.add_argument("--rtol", type=finite_float, default=1e-8, metavar="E",
@@ -34,8 +35,10 @@ def add_arguments(parser):
 def run(args) -> int:
     from ..analysis import choose_thickness
 
-    choice = choose_thickness(model_from_args(args), args.k, args.frequency * 1e3, args.rtol, top=args.top,
-                              bottom=args.bottom, calibration_layers=tuple(args.calibration), check=args.check)
+    k = k_from_args(args.k, args.surface)
+    choice = choose_thickness(model_from_args(args), k, args.frequency * 1e3, args.rtol, top=args.top,
+                              bottom=args.bottom, calibration_layers=tuple(args.calibration), check=args.check,
+                              surface=args.surface)
     distance_khz = abs(choice.reference_hz / 1e3 - args.frequency)
     far = distance_khz > FAR_KHZ
     if args.json:
@@ -47,14 +50,14 @@ def run(args) -> int:
                     "calibration_rtol": list(choice.calibration_rtol),
                     "measured_rtol": {str(n): e for n, e in choice.measured_rtol.items()},
                     "gap_khz": [g / 1e3 for g in choice.gap_hz], "k_pi_over_a": choice.k_pi_over_a,
-                    "top": choice.top, "bottom": choice.bottom})
+                    "top": choice.top, "bottom": choice.bottom, "surface": choice.surface})
         return 0
     if far:
         print(f"note: no surface state near {args.frequency:g} kHz; the nearest is {choice.reference_hz / 1e3:.6f} kHz, "
               f"{distance_khz:.3f} kHz away: the answer is about that state")
     print(f"surface state {choice.reference_hz / 1e3:.9f} kHz (semi-infinite, gap "
-          f"{choice.gap_hz[0] / 1e3:.4f}-{choice.gap_hz[1] / 1e3:.4f} kHz) at k = ({args.k[0]:g}, {args.k[1]:g}) pi/a, "
-          f"top {choice.top}, bottom {choice.bottom}")
+          f"{choice.gap_hz[0] / 1e3:.4f}-{choice.gap_hz[1] / 1e3:.4f} kHz) at k = ({k[0]:g}, {k[1]:g}) pi/a, "
+          f"({choice.surface}) surface, top {choice.top}, bottom {choice.bottom}")
     (n1, n2), (e1, e2) = choice.calibration_layers, choice.calibration_rtol
     print(f"  calibration: N={n1}: {e1:.3e}, N={n2}: {e2:.3e} -> decay length {choice.decay_length_layers:.3f} layers")
     print(f"  layers: {choice.layers} for relative error <= {choice.target_rtol:g} "
