@@ -50,6 +50,8 @@ NCV_MIN = 8
 DENSE_SHARE = 0.4
 #: Halvings (by Sylvester counts) of an interval holding one eigenvalue before its shift-invert solve.
 NARROWING_STEPS = 4
+#: Slices narrower than this (relative) are not cut further: their eigenvalues are one cluster.
+CLUSTER_RTOL = 1e-10
 #: Spectrum-slicing intervals tried, the window widened on both sides by these fractions of its width.
 SLICE_WIDENINGS = (0.0137, 0.0529)
 
@@ -306,16 +308,17 @@ def _slices(K, sec, lo, hi, c_lo, c_hi, most, shrink):
     todo, out = [(lo, hi, c_lo, c_hi)], []
     while todo:
         a, b, ca, cb = todo.pop()
-        if cb - ca <= most:
+        if cb == ca:
+            continue
+        if cb - ca <= most or b - a <= CLUSTER_RTOL * max(abs(a), abs(b)):  # (a cluster: one slice)
             if cb - ca == 1:
                 a, b = _narrowed(K, sec, a, b, ca, work, shrink)
-            if cb > ca:
-                out.append((a, b, cb - ca))
+            out.append((a, b, cb - ca))
             continue
         for frac in (most / (cb - ca), 0.5, 0.381966):
             cut = a + frac * (b - a)
             c = _count_below(K, sec, cut, work)
-            if c is not None and ca < c < cb:
+            if c is not None and ca <= c <= cb:
                 break
         else:
             return None
@@ -427,6 +430,22 @@ def _counts(K, secs, blocks, lo, hi, count):
     if any(x is None for x in counts):
         return None
     return counts, lo2, hi2, int(c[0, 1] - c[0, 0]) if count is None or (lo2, hi2) != (lo, hi) else count
+
+
+def one_blas_thread():
+    """Context limiting BLAS (numpy's and PETSc's OpenBLAS) to one thread: the sectors' dense work is
+    tiny (Krylov bases of a few dozen vectors), and two threads on a shared 2-core machine mostly wait
+    for each other (measured: a 300-DOF sector's solves 5x slower).  Made after PETSc is loaded, so its
+    BLAS is among the libraries controlled."""
+    global _CONTROLLER
+    if _CONTROLLER is None:
+        import threadpoolctl
+
+        _CONTROLLER = threadpoolctl.ThreadpoolController()
+    return _CONTROLLER.limit(limits=1, user_api="blas")
+
+
+_CONTROLLER = None
 
 
 def sectors_window(caches: dict, PETSc, SLEPc, blocks: BlockTridiagonal, lo: float, hi: float, count: int | None,
