@@ -406,3 +406,15 @@ def test_a_cut_slab_too_large_for_memory_is_refused_before_allocating(monkeypatc
     monkeypatch.setattr(memory, "available_bytes", lambda: 1e9)
     with pytest.raises(ParameterError, match=r"\(110\) slab needs about .* GB"):
         Slab(10**6, surface="110").finalized()
+
+
+def test_111_slab_is_real_on_the_gamma_k_line_in_the_mirror_gauge():
+    from slabmodes.assembly.slab import Slab
+
+    slab = Slab(7, top="wall", bottom="fixed", surface="111").finalized()
+    for k in ([1.3, 0.0], [4 * np.sqrt(2) / 3, 0.0], [-2.7, 0.0]):
+        U = np.diag(slab.real_gauge(k))
+        K = slab.stiffness(k, gauge="physical").toarray()
+        assert np.abs((U.conj().T @ K @ U).imag).max() <= 1e-15 * np.abs(K).max()
+    assert slab.real_gauge([0.5, 0.3]) is None
+    assert np.array_equal(Slab(3, surface="110").finalized().real_gauge([0.5, 0.3]), np.tile([1j, 1j, 1, 1j, 1j, 1], 3))

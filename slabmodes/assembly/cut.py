@@ -23,7 +23,8 @@ from ..lattice.cuts import SurfaceCut, surface_cut
 from ..model.materials import GranularModel
 from ._bonds import bond_blocks, mass_diagonal
 
-__all__ = ["cut_bond_blocks", "wall_block", "layer_couplings", "FinalizedCutSlab", "CutLayerBlocks", "check_cut_fits"]
+__all__ = ["cut_bond_blocks", "wall_block", "layer_couplings", "FinalizedCutSlab", "CutLayerBlocks", "check_cut_fits",
+           "MIRROR_X_GAUGE"]
 
 
 def _rotation6(cut: SurfaceCut) -> NDArray:
@@ -205,6 +206,10 @@ def check_cut_fits(layers: int, surface: str) -> None:
                              f"({per_layer / 1e3:.3g} kB per layer) but {have / 1e9:.3g} GB are available")
 
 
+#: Mirror x -> -x with time reversal makes the (111) slab real on k_y = 0 with this per-bead gauge
+#: (u_x and the in-plane-normal rotations w_y, w_z flip under the mirror: they get the factor i).
+MIRROR_X_GAUGE = np.array([1j, 1, 1, 1, 1j, 1j])
+
 _PAD = np.iinfo(np.int32).max  # layer type of a padded slot (sorts after every real type)
 
 #: Diagonal of padded DOFs relative to the largest entry: above any shift, never counted.
@@ -381,6 +386,20 @@ class FinalizedCutSlab:
             link_type[-1:] = 1
         return CutLayerBlocks(diagonal=diagonal, upper=upper, layer_type=layer_type.reshape(-1).astype(np.int64),
                               link_type=link_type, padding=padding, scale=scale)
+
+    def real_gauge(self, k_pi_over_a: ArrayLike) -> NDArray | None:
+        """A per-DOF gauge ``U`` (shape=(6N,)) making ``U^H K(k∥) U`` real at this k∥, or None.
+
+        (001) and (110): :attr:`gauge` at every k∥.  (111): on the line k_y = 0 (Γ̄–K̄) the mirror
+        x -> -x, which maps every layer onto itself, with time reversal makes the slab real with
+        ``U = diag(i, 1, 1, 1, i, i)`` per bead (docs/model.md §5b); None elsewhere.
+        """
+        k = finite_array("k∥", k_pi_over_a, (2,))
+        if not self.is_complex:
+            return self.gauge
+        if k.ndim == 1 and abs(k[1]) <= 1e-12:
+            return np.tile(MIRROR_X_GAUGE, self.n_layers)
+        return None
 
     # ------------------------------------------------------------------ maps
     def to_physical(self, vectors_real_scaled: NDArray) -> NDArray[np.complex128]:
