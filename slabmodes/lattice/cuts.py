@@ -112,8 +112,6 @@ def surface_cut(name) -> SurfaceCut:
     """
     if isinstance(name, SurfaceCut):
         return name
-    if isinstance(name, int) and not isinstance(name, bool):
-        name = f"{name:03d}"
-    if name not in CUTS:
+    if not isinstance(name, str) or name not in CUTS:
         raise ParameterError(f"surface must be one of {', '.join(CUTS)}; got {name!r}")
     return _build(name)
