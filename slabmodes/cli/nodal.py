@@ -20,8 +20,11 @@ def add_arguments(parser):
     add_model_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     parser.add_argument("--output", metavar="DIR",
-                        help="write nodal.json, nodal.txt, rings.vtu (VTK), chains_3d.png and plane_001.png, plane_110.png")
-    parser.add_argument("--no-render", action="store_true", help="with --output: skip the pyvista 3D PNG")
+                        help="write nodal.json, nodal.txt, rings.vtu (VTK), plane_001.png, plane_110.png, the paper's "
+                             "Fig. 1d one family at a time (fig1d_001.png, fig1d_110.png, fig1d_L.png, the Hopf link "
+                             "fig1d_hopf.png), the nodal sheets nodal_sheets.png and the 3D render chains_3d.png")
+    parser.add_argument("--no-render", action="store_true",
+                        help="with --output: skip the pyvista 3D PNG of every ring (chains_3d.png)")
     parser.add_argument("--overwrite", action="store_true", help="replace files in --output that exist")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
@@ -33,7 +36,10 @@ def run(args) -> int:
     model = model_from_args(args)
     if args.output:
         check_destination(args.output, folder=True)
-        for name in ("nodal.json", "nodal.txt", "rings.vtu", "plane_001.png", "plane_110.png", "chains_3d.png"):
+        from ..io.nodal_figures import FIG1D_FILES
+
+        for name in ("nodal.json", "nodal.txt", "rings.vtu", "plane_001.png", "plane_110.png", "chains_3d.png",
+                     *FIG1D_FILES):
             check_destination(Path(args.output) / name, overwrite=args.overwrite)
     from ..scene._progress import Progress
 
@@ -42,7 +48,7 @@ def run(args) -> int:
         bar.advance()
     doc = report.to_dict()
     if args.output:
-        written = _write_outputs(Path(args.output), report, doc, render=not args.no_render)
+        written = _write_outputs(Path(args.output), report, doc, model, render=not args.no_render)
         doc["files"] = written
     if args.json:
         print_json(doc)
@@ -54,9 +60,9 @@ def run(args) -> int:
     return 0
 
 
-def _write_outputs(folder: Path, report, doc: dict, *, render: bool) -> list[str]:
+def _write_outputs(folder: Path, report, doc: dict, model, *, render: bool) -> list[str]:
     """Every file is written to a temporary name and renamed: nothing half-done is left."""
-    from ..io import nodal_plots
+    from ..io import nodal_figures, nodal_plots
     from ..io._common import atomic_path
     from ..io.nodal_report import report_table
 
@@ -72,6 +78,7 @@ def _write_outputs(folder: Path, report, doc: dict, *, render: bool) -> list[str
         for name in sorted({r.plane for r in report.rings} & {"(001)", "(110)"}):
             tag = name.strip("()")
             written.append(str(nodal_plots.write_plane_plot(folder / f"plane_{tag}.png", report, name)))
+        written += [str(p) for p in nodal_figures.write_fig1d(folder, report, model)]
         if render:
             written.append(str(nodal_plots.write_render(folder / "chains_3d.png", report)))
     return written

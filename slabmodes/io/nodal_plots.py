@@ -6,8 +6,10 @@
   coloured by frequency inside the truncated-octahedron wireframe.  The
   off-screen window set-up is :mod:`slabmodes.io.render`'s.
 * :func:`write_plane_plot` — matplotlib (Agg) plot of the rings of one mirror
-  plane in in-plane coordinates, with the zone cross-section and the
-  high-symmetry points.
+  plane in in-plane coordinates, with the zone cross-section, the
+  high-symmetry points and the chain points with the paper's symbols.
+
+The readable Fig. 1d, one figure per ring family, is :mod:`.nodal_figures`.
 """
 from __future__ import annotations
 
@@ -18,7 +20,7 @@ import numpy as np
 from ..errors import ParameterError
 from ._common import atomic_path, check_suffix
 
-__all__ = ["zone_copies", "write_vtk", "write_render", "write_plane_plot"]
+__all__ = ["zone_copies", "write_vtk", "write_render", "plane_figure", "write_plane_plot"]
 
 
 def zone_copies(report) -> list[tuple[int, object]]:
@@ -136,95 +138,80 @@ def _plane_zone_section(plane) -> np.ndarray:
     return np.array(boundary)
 
 
-def write_plane_plot(path, report, plane_name: str, *, overwrite: bool = True) -> Path:
-    """2D plot (matplotlib Agg) of the rings of one mirror plane, coloured by frequency.
+def plane_figure(report, plane_name: str, *, figsize=(8.0, 8.4)):
+    """The rings of one mirror plane in its (u, v) coordinates, coloured by frequency (a Figure).
+
+    The chain points on Γ–X, Γ–K, L–U and L–K carry the paper's symbols
+    (:data:`slabmodes.io.nodal_figures.CHAIN_SYMBOLS`), named in a legend below the plot; ring
+    indices (the ``slabmodes nodal`` table's) label the rings without overlapping.
 
     Parameters
     ----------
-    path : str or Path
-        ``.png``, ``.pdf`` or ``.svg``.
     plane_name : str
         A key of :data:`slabmodes.analysis.nodal.MIRROR_PLANES`.
+    figsize : (float, float)
+        Inches at 100 dpi.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.cm import ScalarMappable
+    from matplotlib.colors import Normalize
+    from matplotlib.figure import Figure
 
     from ..analysis.nodal import MIRROR_PLANES
-    from ..lattice import FCC_POINTS_PI_OVER_A
+    from .nodal_figures import _colour_limits, _plane_panel, _ring_curves, symbol_points
 
     if plane_name not in MIRROR_PLANES:
         raise ParameterError(f"plane must be one of {', '.join(MIRROR_PLANES)}; got {plane_name!r}")
-    path = check_suffix(path, (".png", ".pdf", ".svg"), "mirror-plane plot")
     plane = MIRROR_PLANES[plane_name]
-    fig, ax = plt.subplots(figsize=(7, 6.4))
-    section = _plane_zone_section(plane)
-    ax.plot(*np.vstack([section, section[:1]]).T, color="0.5", lw=1)
+    indices = [i for i, r in enumerate(report.rings) if r.plane == plane_name]
+    points = symbol_points(report, indices)
+    curves = _ring_curves(report, indices)
+    norm = Normalize(*_colour_limits(curves, points)) if curves else Normalize(*report.window_khz)
+    fig = Figure(figsize=figsize, dpi=100)
+    FigureCanvasAgg(fig)
+    ax, handles = _plane_panel(fig, 111, report, plane_name, indices, norm, "viridis", points)
     lo, hi = report.window_khz
-    scatter = None
-    labels = []
-    for index, ring in enumerate(report.rings):
-        if ring.plane != plane_name:
-            continue
-        uv = plane.to_uv(ring.k_pi_over_a)
-        # draw every in-plane copy met in the section: mirror images of the plane and the lattice shift
-        for R in _plane_symmetries(plane):
-            image = uv @ R.T
-            close = ring.closed and not np.any(ring.winding)
-            if close:
-                image = np.vstack([image, image[:1]])
-            ax.plot(image[:, 0], image[:, 1], color="0.8", lw=0.5, zorder=1)
-            scatter = ax.scatter(image[:, 0], image[:, 1], c=np.append(ring.frequency_khz, ring.frequency_khz[0])
-                                 if close else ring.frequency_khz, s=4, cmap="viridis", vmin=lo, vmax=hi,
-                                 zorder=2)
-        labels.append((index, uv))
-    _label_rings(ax, labels)
-    for name, k in FCC_POINTS_PI_OVER_A.items():
-        if abs(k @ plane.normal) < 1e-9:
-            u, v = plane.to_uv(k[None])[0]
-            ax.plot(u, v, "k.", ms=4)
-            ax.annotate(name, (u, v), textcoords="offset points", xytext=(3, 3), fontsize=9)
-    if scatter is not None:
-        fig.colorbar(scatter, ax=ax, label="frequency (kHz)")
-    ax.set_aspect("equal")
-    ax.set_xlabel("k · e1 (π/a), e1 = " + _vec(plane.e1))
-    ax.set_ylabel("k · e2 (π/a), e2 = " + _vec(plane.e2))
     # Two lines, so that the title never runs past the figure.
-    ax.set_title(f"nodal rings in the {plane.name} mirror plane ({plane.equation})\n{lo:g}-{hi:g} kHz, "
-                 "labels: ring index", fontsize=10)
-    ax.set_xlim(-3.2, 3.2)
-    ax.set_ylim(-3.2, 3.2)
-    fig.tight_layout()
+    ax.set_title(f"nodal rings in the {plane.name} mirror plane ({plane.equation}), {lo:g}–{hi:g} kHz\n"
+                 "labels: ring index (slabmodes nodal table)", fontsize=10)
+    fig.subplots_adjust(left=0.1, right=0.86, bottom=0.08 + 0.028 * len(handles), top=0.92)
+    bar = fig.colorbar(ScalarMappable(norm=norm, cmap="viridis"), cax=fig.add_axes((0.88, 0.3, 0.02, 0.5)))
+    bar.set_label("frequency (kHz)")
+    if handles:
+        fig.legend(handles=handles, loc="lower center", ncol=1, fontsize=8, frameon=False)
+    return fig
+
+
+def write_plane_plot(path, report, plane_name: str, *, overwrite: bool = True) -> Path:
+    """Save :func:`plane_figure` (matplotlib Agg) as ``.png``, ``.pdf`` or ``.svg``, atomically."""
+    path = check_suffix(path, (".png", ".pdf", ".svg"), "mirror-plane plot")
+    fig = plane_figure(report, plane_name)
     with atomic_path(path, overwrite=overwrite) as tmp:
         fig.savefig(tmp, dpi=110)
-    plt.close(fig)
     return path
 
 
-def _label_rings(ax, labels, min_separation: float = 0.22) -> None:
+def _label_rings(ax, labels, min_separation: float = 0.22, avoid=()) -> list:
     """Ring indices at a point of each ring, moved along the ring until no two labels overlap.
 
     Concentric rings share a centre, so the mean of the points (the old label position) put
     their labels on top of each other; a point on the curve itself, the first one far enough
-    (``min_separation`` pi/a) from every label already placed, keeps them apart.
+    (``min_separation`` pi/a) from every label already placed and from every point of ``avoid``
+    (high-symmetry points, chain symbols; (u, v) pairs), keeps them apart.  Returns the annotations.
     """
-    placed = []
+    placed, texts = [], []
+    occupied = [np.asarray(q, dtype=float) for q in avoid]
     for index, uv in labels:
         order = np.argsort(-uv[:, 0] - 0.3 * uv[:, 1])  # start on the right-hand side of the ring
         spot = uv[order[0]]
         for i in order:
-            if all(np.linalg.norm(uv[i] - q) >= min_separation for q in placed):
+            if all(np.linalg.norm(uv[i] - q) >= min_separation for q in placed + occupied):
                 spot = uv[i]
                 break
         placed.append(spot)
-        ax.annotate(str(index), spot, textcoords="offset points", xytext=(2, 2), fontsize=7, ha="left",
-                    color="0.15", zorder=3)
-
-
-def _plane_symmetries(plane) -> list[np.ndarray]:
-    """Identity only: the finder already returns every in-plane mirror copy as its own ring."""
-    return [np.eye(2)]
+        texts.append(ax.annotate(str(index), spot, textcoords="offset points", xytext=(3, 3), fontsize=8,
+                                 ha="left", color="0.1", zorder=6))
+    return texts
 
 
 def _vec(v) -> str:

@@ -53,7 +53,7 @@ from ..._validate import real_number, window as check_window
 from ...errors import ParameterError
 from ...model.materials import GranularModel
 from ._copies import ring_copies
-from ._symmetry import fold_to_zone, high_symmetry_segments, in_zone, point_group, zone_wireframe
+from ._symmetry import fold_to_zone, high_symmetry_segments, in_zone, lattice_translations, point_group, zone_wireframe
 from ._types import DEFAULT_WINDOW_KHZ, DEGENERACY_RTOL, MIRROR_PLANES, ChainPoint, MirrorPlane, NodalReport, NodalRing
 from .census import degeneracy_census
 from .chains import PINNED_DISTANCE, line_crossings, ring_contacts
@@ -67,7 +67,8 @@ __all__ = ["MirrorPlane", "MIRROR_PLANES", "NodalRing", "ChainPoint", "NodalRepo
            "find_plane_rings", "find_offplane_rings", "find_face_sections", "degeneracy_census", "arc_junctions",
            "join_arcs", "classify_ring", "line_triple_points", "ring_links", "ring_berry_phases", "ring_copies",
            "DEFAULT_WINDOW_KHZ", "OFFPLANE_SLICES", "DEGENERACY_RTOL", "PINNED_DISTANCE", "L_POINT", "MAX_SPACING",
-           "fold_to_zone", "in_zone", "zone_wireframe", "high_symmetry_segments", "point_group"]
+           "fold_to_zone", "in_zone", "zone_wireframe", "high_symmetry_segments", "point_group",
+           "lattice_translations"]
 
 #: Coarser plane grids than 0.2 pi/a merge or miss the rings (the small rings around Σ are ~0.3 pi/a).
 MAX_SPACING = 0.2
