@@ -249,3 +249,48 @@ def test_spectral_poles_carry_the_labels_of_slab_json(tmp_path, capsys):
     # Off every mirror line: no sector, as in slab --json.
     (off,) = poles("--termination", "fixed", "--k", "0.984077", "0.457883", "--window", "119.6", "124")
     assert (off["sector"], off["in_sector_gap"], off["in_gap"], off["binding"]) == (None, None, True, "bound")
+
+
+def test_the_odd_drumhead_state_rests_on_the_full_gap_and_is_the_x_bar_partner_of_the_even_one(model):
+    """docs/model.md §13: at (1.9, 0) pi/a the odd 141.18 kHz state's own sector has phase 0; it is
+    topological by the full gap, and the JSON says so.  Evidence that the sector phase cannot overrule
+    the full gap here: at X̄ the even and odd states are one degenerate pair (free and wall), the two
+    sector projections coincide, and the bead-origin phases (the bulk polarisation, which the slab's
+    mode count measures) of the even 1-band and the odd 2-band groups are equal; their
+    termination-plane values differ only by the parity of the band count."""
+    from slabmodes.analysis.poles import labelled_surface_poles
+    from slabmodes.analysis.sectors import mode_parity, mode_sectors
+
+    slab = Slab(40, model=model).finalized()
+    modes = solve(slab, K_LAUNCH, (140.5, 141.5))
+    c = classify_modes(slab, K_LAUNCH, modes.frequencies_hz, modes.vectors, persistence=False)
+    rec = {(round(r["frequency_khz"], 3), r["sector"]): r for r in
+           [dict(m, frequency_khz=f / 1e3) for m, f in zip(c.records(), c.frequencies_hz)]}
+    even, odd = rec[(140.956, "even")], rec[(141.182, "odd")]
+    assert even["class"] == odd["class"] == "topological"
+    assert (even["sector_zak_phase"], even["topology_evidence"]) == (1.0, "full_gap_and_own_sector")
+    assert (odd["sector_zak_phase"], odd["topology_evidence"]) == (0.0, "full_gap_not_own_sector")
+    # at X̄: one degenerate even/odd pair of surface states, and one projected gap for both sectors
+    for term in ("free", "wall"):
+        p = [q for q in labelled_surface_poles(model, [2.0, 0.0], term, window_hz=(138e3, 145e3))]
+        assert sorted(q.sector for q in p) == ["even", "odd"]
+        assert abs(p[0].frequency_hz - p[1].frequency_hz) < 1e-9 * p[0].frequency_hz
+    sectors = sector_projected_bands(model, [2.0, 0.0])
+    gaps = [[(g.lower_hz, g.upper_hz) for g in sectors[s].gaps] for s in ("even", "odd")]
+    assert np.allclose(gaps[0], gaps[1], rtol=1e-9)
+    # bead-origin phases at (1.9, 0): equal (0) for the two groups below the drumhead gaps ...
+    bead = {s: zak_phases(model, K_LAUNCH, sector=s, origin="bead").phase_pi for s in ("even", "odd")}
+    assert bead["even"][1] == bead["odd"][2] == 0.0
+    # ... and they are the parity of the slab's mode count below each sector gap, minus n N (free and fixed)
+    sectors = sector_projected_bands(model, K_LAUNCH)
+    for top in ("free", "fixed"):
+        slab = Slab(40, top=top, bottom=top, model=model).finalized()
+        full = solve(slab, K_LAUNCH, (1.0, 250.0))
+        kind = mode_sectors(mode_parity(slab, full.vectors, mirror_line(K_LAUNCH)))
+        for s in ("even", "odd"):
+            for g in sectors[s].gaps[1:3]:
+                if not g.upper_hz > g.lower_hz:
+                    continue
+                mid = 0.5 * (g.lower_hz + g.upper_hz)
+                excess = int(np.sum(full.frequencies_hz[kind == s] < mid)) - g.bands_below * 40
+                assert excess % 2 == bead[s][g.bands_below], (top, s, g.bands_below, excess)

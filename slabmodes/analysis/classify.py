@@ -17,7 +17,9 @@ A mode is
   mode outside every full gap but inside a gap of its own mirror sector
   (:mod:`.sectors`, docs/model.md §8) is judged by the Zak phase of its sector's
   band group below that gap (the sector phase of every mode is reported as
-  evidence, ``sector_zak_phase``); with ``require_persistence`` it must
+  evidence, ``sector_zak_phase``, and ``topology_evidence`` names the phase the
+  class rests on: inside a full gap the full gap's, whatever the sector's,
+  docs/model.md §13); with ``require_persistence`` it must
   also find a surface state in the same gap for every termination (free, wall,
   fixed), counted exactly by the semi-infinite Green's function (:mod:`.greens`);
 * ``"trivial"`` otherwise (surface-localized but outside a gap, or in a gap whose
@@ -177,6 +179,29 @@ class Classification:
     def decay_length_layers(self) -> NDArray[np.float64]:
         return self.localization.decay_length_layers
 
+    def topology_evidence(self, i: int) -> str | None:
+        """Which Zak phase the class of mode ``i`` rests on (docs/model.md §13), None for bulk modes.
+
+        ``"full_gap"``: the mode lies in a gap of the full projection and that gap's band group
+        decides (off mirror lines the only invariant there is); ``"full_gap_and_own_sector"``: on
+        a mirror line its own sector's group has the same phase; ``"full_gap_not_own_sector"``:
+        its own sector's phase differs (the odd 141.18 kHz state at (1.9, 0) pi/a: its sector's
+        group has phase 0; it is exchanged with the even drumhead state by the symmetry that makes
+        the two degenerate at X̄, and the termination-plane sector phases of two such partners differ
+        by the parity of their band counts, 1 and 2); ``"own_sector"``: outside every full gap, inside
+        its own sector's gap, its sector's group decides (a bound state in the continuum).
+        """
+        if self.side[i] == "none":
+            return None
+        if self.in_gap[i]:
+            if self.sector is None or self.sector[i] is None or self.sector_zak_phase_pi[i] is None:
+                return "full_gap"
+            same = self.sector_zak_phase_pi[i] == self.zak_phase_pi[i]
+            return "full_gap_and_own_sector" if same else "full_gap_not_own_sector"
+        if self.in_sector_gap is not None and self.in_sector_gap[i]:
+            return "own_sector"
+        return None
+
     def records(self) -> list[dict]:
         """JSON-ready per-mode evidence (inf decay lengths become None)."""
         loc = self.localization
@@ -200,6 +225,7 @@ class Classification:
                         "in_sector_gap": None if self.in_sector_gap[i] is None else bool(self.in_sector_gap[i]),
                         "binding": self.binding[i],
                         "zak_phase": self.zak_phase_pi[i], "sector_zak_phase": self.sector_zak_phase_pi[i],
+                        "topology_evidence": self.topology_evidence(i),
                         "gap_terminations": persists,
                         "weight_top": float(loc.weight_top[i]), "weight_bottom": float(loc.weight_bottom[i]),
                         "translation_share": float(loc.translation_share[i]),
