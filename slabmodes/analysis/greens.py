@@ -563,13 +563,17 @@ MAX_EDGE_RTOL = 1e-5
 
 def _decimating_edges(blocks: SurfaceBlocks, lo: float, hi: float, edge_rtol: float, tol: float, max_iter: int):
     """The gap ``(lo, hi)`` (omega^2) pulled in by ``edge_rtol``, and further (x10 per try, up to
-    :data:`MAX_EDGE_RTOL`) where the real-z decimation overflows next to an edge: with the
-    decay length of the slowest channel diverging there, the (110) two-layer chain overflows
-    at 1e-9 (the (001) chain never needs more).  A state closer than that to an edge is not reported."""
-    def finite(z):
-        eps_s = _decimate(blocks.real_embedding() if blocks.is_complex else blocks, np.array([[z]]),
-                          tol=tol, max_iter=max_iter, strict=False)
-        return bool(np.isfinite(eps_s).all())
+    :data:`MAX_EDGE_RTOL`) where the real-z decimation overflows or does not converge next to an
+    edge: with the decay length of the slowest channel diverging there, the (110) two-layer chain
+    overflows at 1e-9, and the (001) chain does not converge in 200 doublings at the upper edge of
+    band 2 along X̄-M̄ (which made the pole search raise there before).  A state closer than that
+    to an edge is not reported."""
+    chain = blocks.real_embedding() if blocks.is_complex else blocks
+
+    def finite(z):  # converged, and to finite numbers
+        eps_s, active = decimation_rows(chain.surface[:1].copy(), chain.bulk[:1].copy(), chain.inward[:1].copy(),
+                                        np.array([z]), np.abs(chain.bulk).max(), tol=tol, max_iter=max_iter)
+        return active.size == 0 and bool(np.isfinite(eps_s).all())
 
     pull = edge_rtol
     with np.errstate(all="ignore"):
@@ -610,9 +614,28 @@ def _states_in_real(blocks: SurfaceBlocks, lo: float, hi: float, clamped: NDArra
         # read n_-(F) where its pole and its zero coincide, which rounding splits).
         return np.sort(omega2_to_hz(clamped))
 
+    def negatives(z):
+        try:
+            return _negative_count(blocks, z[None], tol=tol, max_iter=max_iter)[0]
+        except ConvergenceError:
+            # Within rounding of a pole of eps_s (a clamped-chain state next to a surface state, seen
+            # on the (001) zone edge X̄-M̄) the doubling can stall; a neighbour 1e-12 away answers
+            # (the count moves only at states, so this moves a root by 1e-12 relative at most).
+            out = []
+            for zi in z:
+                for shift in (0.0, 1e-12, -1e-12, 1e-11, -1e-11):
+                    try:
+                        out.append(_negative_count(blocks, np.array([[zi * (1 + shift)]]), tol=tol,
+                                                   max_iter=max_iter)[0, 0])
+                        break
+                    except ConvergenceError:
+                        continue
+                else:
+                    raise
+            return np.array(out)
+
     def count(z):  # falls by one at each surface state, never rises (module docstring)
-        return (_negative_count(blocks, z[None], tol=tol, max_iter=max_iter)[0]
-                - np.searchsorted(clamped, z, side="right"))
+        return negatives(z) - np.searchsorted(clamped, z, side="right")
 
     grid = np.linspace(lo, hi, n_grid)
     c = count(grid)
