@@ -168,8 +168,9 @@ def run_case(case: dict) -> dict:
     _runner(dict(case, N=10, count=min(case.get("count", 4), 40)), Slab(10).finalized())()
     run = _runner(case, slab)
     times = []
-    # At least two repeats below 20 s (a shared machine has load spikes), three while cheap.
-    while len(times) < 3 and (len(times) < 2 and (not times or times[0] < 20.0) or sum(times) < 1.5):
+    # At least two repeats below 20 s (a shared machine has load spikes), three (--repeats) while cheap.
+    most = max(int(case.get("repeats", 3)), 2)
+    while len(times) < most and (len(times) < 2 and (not times or times[0] < 20.0) or sum(times) < 1.5):
         t0 = time.perf_counter()
         f, res, count = run()
         times.append(time.perf_counter() - t0)
@@ -298,18 +299,26 @@ def run_path(task: dict) -> dict:
         # Pulled in by 1e-7: at X̄ a flat bulk band (N-fold degenerate) sits exactly on the upper edge.
         gaps.append((g[0].lower_hz * (1 + 1e-7) / 1e3, g[0].upper_hz * (1 - 1e-7) / 1e3) if g else None)
     tracked_idx = [i for i, g in enumerate(gaps) if g is not None]
-    solver = WindowSolver()
+    if backend == "slepc":
+        from slabmodes.solvers._slepc import SlepcWindowSolver
+
+        solver = SlepcWindowSolver()  # its sector matrices and EPS objects are reused, as solve_path does
+    else:
+        solver = WindowSolver()
     t0 = time.perf_counter()
     tracked = {}
     for i in tracked_idx:
         m = solve(slab, k[i], gaps[i], vectors=True, backend=backend,
-                  **({"solver": solver} if backend in ("scipy", "auto") else {}))
+                  **({"solver": solver} if backend in ("scipy", "auto", "slepc") else {}))
         tracked[i] = m.frequencies_hz
     t_tracked = time.perf_counter() - t0
     # numpy on every stride-th point (all of them would take minutes): per-k time and frequencies.
     stride = task["stride"]
     # Priority: points with a gap (every third), then every stride-th point, within the time budget.
     sample = list(dict.fromkeys(list(tracked_idx[::3]) + [len(k) - 1] + list(range(0, len(k), stride))))
+    peer = task.get("peer", True)
+    if not peer:  # errors only (the peer's time comes from the main path job): real dense eigvalsh, 8 points
+        sample = sample[:8]
     s = 1.0 / np.sqrt(slab.mass_diagonal)
     t_np, diff_fixed, diff_tracked = [], [], []
     np.linalg.eigh(np.eye(6 * 10))
@@ -319,8 +328,13 @@ def run_path(task: dict) -> dict:
             break
         done.append(i)
         t1 = time.perf_counter()
-        A = slab.stiffness(k[i], gauge="physical").multiply(s[:, None]).multiply(s[None, :]).toarray()
-        w = np.linalg.eigh(A)[0]
+        if peer:
+            A = slab.stiffness(k[i], gauge="physical").multiply(s[:, None]).multiply(s[None, :]).toarray()
+            w = np.linalg.eigh(A)[0]
+        else:
+            import scipy.linalg as sl
+
+            w = sl.eigh(slab.mass_scaled(k[i]).toarray(), eigvals_only=True, driver="evd")
         t_np.append(time.perf_counter() - t1)
         f = omega2_to_hz(w)
         ref = f[(f > lo * 1e3) & (f <= hi * 1e3)]
@@ -474,6 +488,47 @@ def _label(r):
     return m if r["tol"] is None else f"{m} tol={r['tol']:g}"
 
 
+def slepc_summary(rows) -> list[str]:
+    """Lines of the "slepc against the fastest backend" table: slepc (tol 1e-13) vs the fastest of
+    dense / scipy / auto at full accuracy (tol 0), per window and N, from the same run."""
+    full = {("dense", None), ("scipy", 0.0), ("auto", 0.0)}
+    ok = [r for r in rows if r.get("ok") and "per_window" in r]
+    out = ["## slepc against the fastest backend (same run)\n",
+           "`slepc` (default tol 1e-13: SLEPc Krylov-Schur per symmetry sector, PETSc banded Cholesky) against the "
+           "fastest of `dense`, `scipy` and `auto` at full accuracy (tol 0) at the same N and window; target of "
+           "issue 13: at most 1.5×. Errors against the dense reference (N ≤ 300) or the Green's-function poles "
+           "(gap window, N ≥ 1000).\n",
+           "| window | N | modes | slepc (s) | fastest (s) | which | slepc / fastest | slepc error | fastest error |",
+           "| --- | ---: | ---: | ---: | ---: | --- | ---: | ---: | ---: |"]
+    for w in WINDOWS:
+        for n in sorted({r["N"] for r in ok}):
+            sl_rows = [r for r in ok if r["method"] == "slepc" and r["tol"] == 1e-13 and r["N"] == n and r["window"] == w]
+            peers = [r for r in ok if (r["method"], r["tol"]) in full and r["N"] == n and r["window"] == w]
+            if not sl_rows or not peers:
+                continue
+            a, b = sl_rows[0], min(peers, key=lambda r: r["time_s"])
+            ea, _ = solver_error(a["per_window"][w], n)
+            eb, _ = solver_error(b["per_window"][w], n)
+            out.append(f"| {w} | {n} | {a['per_window'][w]['n_found']} | {a['time_s']:.3g} | {b['time_s']:.3g} | "
+                       f"{_label(b)} | **{a['time_s'] / b['time_s']:.2f}** | {_fmt(ea)} | {_fmt(eb)} |")
+    out.append("")
+    return out
+
+
+def _kept_sections(path_md) -> list[str]:
+    """Sections other scripts write into BENCHMARKS.md (``## Engine targets``): kept as they are."""
+    try:
+        with open(path_md) as fh:
+            text = fh.read()
+    except OSError:
+        return []
+    start = text.find("\n## Engine targets")
+    if start < 0:
+        return []
+    end = text.find("\n## ", start + 1)
+    return [text[start + 1:end if end >= 0 else len(text)].rstrip("\n") + "\n"]
+
+
 def write_report(path_md, path_png, results, extras, info, args, started, elapsed, loads):
     rows = [r for r in results if "per_window" in r or not r.get("ok")]
     numpy_time = {r["N"]: r["time_s"] for r in results if r["method"] == "numpy-eigh" and r.get("ok")}
@@ -498,6 +553,8 @@ def write_report(path_md, path_png, results, extras, info, args, started, elapse
              "thin slabs). `count differs` means a mode was missed or added. `×numpy` is how many times faster "
              "than numpy.linalg.eigh at the same N; `×eigsh` the same against scipy's eigsh.\n")
 
+    L.extend(_kept_sections(path_md))
+
     # --- main tables, one per window
     for w in WINDOWS:
         L.append(f"## Window `{w}` ({WINDOWS[w][0]}–{WINDOWS[w][1]} kHz)\n")
@@ -519,6 +576,9 @@ def write_report(path_md, path_png, results, extras, info, args, started, elapse
                      f"{_fmt(xe / t if xe else None, '.3g')} | {_fmt(e.get('err_dense'))} | {_fmt(e.get('err_gf'))} | "
                      f"{_fmt(r['residual_max'])} | {r['maxrss_kb'] / 1024:.0f} |")
         L.append("")
+
+    # --- slepc against the fastest other backend
+    L.extend(slepc_summary(rows))
 
     # --- scaling
     L.append("## Scaling of time per k∥ with N (gap window)\n")
@@ -559,6 +619,20 @@ def write_report(path_md, path_png, results, extras, info, args, started, elapse
         L.append(f"| fixed window {WINDOWS['gap'][0]}–{WINDOWS['gap'][1]} kHz (bulk modes away from X̄), with surface "
                  f"weights (every {extras.get('fixed_stride', 1)}th point, {p.get('budget_s', 0):.0f} s budget) | {p['n_fixed']} | {p['counts_min']}–{p['counts_max']} (mean {p['counts_mean']:.0f}) | "
                  f"{p['t_fixed']:.2f} s | {per_f:.3g} s | {p['numpy_per_k'] / per_f:.1f} | {_fmt(p['max_rel_diff_fixed'])} |")
+        ps = extras.get("path_slepc")
+        if ps and ps.get("ok"):
+            if ps["n_tracked"] and p["n_tracked"]:
+                per_s, per_a = ps["t_tracked"] / ps["n_tracked"], p["t_tracked"] / p["n_tracked"]
+                L.append(f"| **slepc backend**, gap tracking (same points; {per_s / per_a:.2f}× the `auto` time above) | "
+                         f"{ps['n_tracked']} | {ps['tracked_modes'] / ps['n_tracked']:.1f} | {ps['t_tracked']:.2f} s | "
+                         f"{per_s:.3g} s | {p['numpy_per_k'] / per_s:.0f} | {_fmt(ps['max_rel_diff_tracked'])} "
+                         f"({ps['n_tracked_compared']}, vs scipy eigh) |")
+            per_fs = ps["t_fixed"] / ps["n_fixed"]
+            L.append(f"| **slepc backend**, fixed window ({per_fs / per_f:.2f}× the `auto` time above) | {ps['n_fixed']} | "
+                     f"{ps['counts_min']}–{ps['counts_max']} (mean {ps['counts_mean']:.0f}) | {ps['t_fixed']:.2f} s | "
+                     f"{per_fs:.3g} s | {p['numpy_per_k'] / per_fs:.1f} | {_fmt(ps['max_rel_diff_fixed'])} (vs scipy eigh) |")
+        elif ps:
+            L.append(f"| slepc backend | failed: {ps.get('error')} | | | | | |")
         L.append("")
         ok_track = p["n_tracked"] and p["numpy_per_k"] / (p["t_tracked"] / p["n_tracked"]) >= 100 and \
             (p["max_rel_diff_tracked"] or 0) <= 1e-10
@@ -695,6 +769,8 @@ def main(argv=None) -> int:
     ap.add_argument("--commit", default=None, help="commit to report (when running from an exported tree)")
     ap.add_argument("--from-json", default=None, help="only re-render the report from a --json dump")
     ap.add_argument("--backends", nargs="*", default=None, help="subset of slabmodes backends")
+    ap.add_argument("--repeats", type=int, default=3, help="most timed repeats of a cheap case (default 3; "
+                    "more on a loaded machine, where the best of 3 is still noisy)")
     args = ap.parse_args(argv)
     args.command = "scripts/bench.py" + (" --quick" if args.quick else "")
     out = args.out or (os.path.join("/tmp", "BENCHMARKS-quick.md") if args.quick else os.path.join(REPO, "BENCHMARKS.md"))
@@ -721,6 +797,7 @@ def main(argv=None) -> int:
 
     extras = dict(ref_max=grid["ref_max"], path_N=200, path_stride=grid["path_stride"], path_backend="auto",
                   fixed_stride=grid["fixed_stride"])
+    extras["path_slepc_wanted"] = "slepc" in backends
     extras["baseline_mb"] = in_child(run_reference, dict(kind="baseline"), 60)["maxrss_kb"] / 1024
     gf = in_child(run_reference, dict(kind="greens"), 120)
     poles = np.array(gf["poles_hz"]) if gf.get("ok") else None
@@ -755,7 +832,7 @@ def main(argv=None) -> int:
             case["count"] = counts.get((case["N"], case["window"]))
             if case["count"] is None or case["count"] >= 6 * case["N"] - 1:
                 continue
-        r = in_child(run_case, case, grid["timeout"])
+        r = in_child(run_case, dict(case, repeats=args.repeats), grid["timeout"])
         r.update(case)
         results.append(r)
         log(f"[{i + 1}/{len(todo)}] {_label(r):22s} N={case['N']:<6d} {case['window']:5s} "
@@ -782,6 +859,12 @@ def side_jobs(extras, grid, log, t_start):
                                                   fixed_stride=grid["fixed_stride"], budget_s=grid["path_budget_s"]),
                               900.0)
     log(f"path: {extras['path'].get('error') or 'done'}")
+    if extras.get("path_slepc_wanted"):  # the same path by the slepc backend (its errors against dense)
+        extras["path_slepc"] = in_child(run_reference, dict(kind="path", N=extras["path_N"], points=grid["path_points"],
+                                                            stride=grid["path_stride"], backend="slepc", peer=False,
+                                                            fixed_stride=grid["fixed_stride"],
+                                                            budget_s=grid["path_budget_s"]), 900.0)
+        log(f"slepc path: {extras['path_slepc'].get('error') or 'done'}")
     targets = [1e-4, 1e-6, 1e-8, 1e-10, 1e-12]
     extras["thickness"] = []
     for label, top, bottom in (("free/free", "free", "free"), ("free top / fixed bottom", "free", "fixed")):

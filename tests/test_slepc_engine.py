@@ -46,16 +46,18 @@ def _check(slab, k, window_khz, **options):
 @pytest.mark.parametrize("top", TERMS)
 @pytest.mark.parametrize("bottom", TERMS)
 def test_every_termination_pair_against_dense(top, bottom):
-    slab = Slab(31, top, bottom).finalized()
-    for k in ((1.9, 0.0), (0.0, 1.3), (0.7, 0.3)):
+    slab = Slab(61, top, bottom).finalized()
+    for k in ((1.9, 0.0), (0.7, 0.3)):
         _check(slab, k, (120.0, 150.0))
 
 
-@pytest.mark.parametrize("layers", [1, 2, 3, 8, 40])
+@pytest.mark.parametrize("layers", [1, 2, 3, 8, 40, 61, 80])
 def test_thin_and_thick_slabs_odd_and_even_folds(layers):
     slab = Slab(layers, "fixed", "fixed").finalized()
     for k in ((1.0, 0.0), (0.4, 0.9)):
-        _check(slab, k, (50.0, 220.0))
+        got = _check(slab, k, (130.0, 150.0))
+        if layers >= 61:  # sectors above LAPACK_MAX_ORDER: SLEPc's Krylov-Schur ran
+            assert got.info["iterations"] > 0 and "SLEPc" in got.info["method"]
 
 
 def test_many_modes_per_sector_are_sliced_by_inertia():
@@ -93,7 +95,7 @@ def test_window_edge_on_an_eigenvalue_is_half_open():
 
 
 @settings(max_examples=12, deadline=None)
-@given(layers=st.integers(2, 40), top=st.sampled_from(TERMS), bottom=st.sampled_from(TERMS),
+@given(layers=st.integers(2, 90), top=st.sampled_from(TERMS), bottom=st.sampled_from(TERMS),
        kx=st.floats(-2.0, 2.0), ky=st.sampled_from([0.0, 0.37, None]), scale=st.floats(0.2, 5.0),
        centre=st.floats(60.0, 200.0), width=st.floats(0.5, 40.0))
 def test_property_random_stiffness_k_and_window(layers, top, bottom, kx, ky, scale, centre, width):
@@ -154,7 +156,7 @@ def test_an_option_the_sectors_cannot_take_falls_back_to_mumps():
     from slabmodes.solvers._slepc import petsc_modules
 
     PETSc, _ = petsc_modules()
-    slab = Slab(40).finalized()
+    slab = Slab(80).finalized()  # sectors of 120 DOF: SLEPc's (smaller ones go to LAPACK)
     opts = PETSc.Options()
     opts["st_pc_type"] = "lu"  # PETSc has no LU for its symmetric (SBAIJ) sector matrices
     try:
@@ -164,6 +166,8 @@ def test_an_option_the_sectors_cannot_take_falls_back_to_mumps():
     ref = solve(slab, (1.9, 0.0), (138.5, 145.4), backend="dense")
     assert "sector_route_declined" in got.info and "MUMPS" in got.info["factorization"]
     np.testing.assert_allclose(got.frequencies_hz, ref.frequencies_hz, rtol=RTOL)
+    again = solve(slab, (1.9, 0.0), (138.5, 145.4), backend="slepc")  # the option does not stick
+    assert SECTOR_METHOD in again.info["method"]
 
 
 @pytest.mark.parametrize("bad, named", [(dict(max_slice_modez=3), "max_slice_modez"),

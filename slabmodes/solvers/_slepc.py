@@ -487,6 +487,10 @@ def mumps_inertia_counts(H, edges) -> np.ndarray:
     return counts
 
 
+#: The solvers slepc_blocks made, by their options (reused by later solve() calls of this process).
+_PROCESS_SOLVERS: dict = {}
+
+
 def slepc_blocks(blocks, window_omega2, vectors: bool, options: dict):
     """The slepc backend's sector route straight from the layer blocks (no sparse matrix), or None.
 
@@ -498,7 +502,18 @@ def slepc_blocks(blocks, window_omega2, vectors: bool, options: dict):
     solver = options.get("solver")
     if solver is None:
         rest = {k: v for k, v in options.items() if k not in ("blocks", "count", "shift", "solver")}
-        solver = options["solver"] = SlepcWindowSolver(**rest)
+        # one solver per option set for the process: its sector matrices, factorization patterns and EPS
+        # objects are refilled by the next solve() instead of built again (15 ms per sector at 1e5 layers)
+        try:
+            key = tuple(sorted(rest.items()))
+            solver = _PROCESS_SOLVERS.get(key)
+        except TypeError:  # an unhashable option value: a solver of its own
+            key, solver = None, None
+        if solver is None:
+            solver = SlepcWindowSolver(**rest)
+            if key is not None:
+                _PROCESS_SOLVERS[key] = solver
+        options["solver"] = solver
     return solver.solve_blocks(blocks, window_omega2, vectors, count=options.get("count"), shift=options.get("shift"))
 
 

@@ -11,10 +11,16 @@ window is solved by SLEPc itself:
   matrix), ``KSPPREONLY`` + ``PCCHOLESKY`` with PETSc's own factorization in natural order:
   for a band matrix that is an O(n) banded LDL^T, with no ordering or symbolic analysis
   beyond the first k∥ (MUMPS spends 20x longer factorizing the same band);
-* ``nev`` = the sector's certified count, target at the window centre (the count nearest
-  eigenvalues of a window's centre are exactly the window's); a sector whose pairs are
-  incomplete or poor is solved again at a moved target, then by SLEPc's spectrum slicing
-  of the (slightly widened) window, which counts with the same factorization's inertia.
+* sectors of at most :data:`LAPACK_MAX_ORDER` DOF (slabs of up to about 40 layers), or whose
+  window holds most of them, go to LAPACK's windowed band solver (``dsbevx``) instead;
+* the sector's window is cut into slices of at most ``max_slice_modes`` eigenvalues by
+  Sylvester counts, and a slice holding one eigenvalue is halved :data:`NARROWING_STEPS`
+  times; each slice is one Krylov-Schur shift-invert solve (one factorization), ``nev`` =
+  its count, target at its centre (the count nearest eigenvalues of an interval's centre
+  are exactly the interval's);
+* a slice whose pairs are incomplete or poor is solved again at a moved target; a sector
+  still failing goes to SLEPc's own spectrum slicing of the (slightly widened) window,
+  which counts with the same factorization's inertia.
 
 Alternatively (``factorization="shell"``) the shift-invert solves are a ``PCPYTHON`` that
 applies the compiled unpivoted LDL^T of :mod:`._kernels` (one Python call per Krylov step).
@@ -44,14 +50,22 @@ __all__ = ["FACTORIZATIONS", "METHOD", "SectorEPS", "sectors_window", "usable"]
 FACTORIZATIONS = ("petsc", "shell")
 #: What ``info["method"]`` says of a window solved here.
 METHOD = "SLEPc Krylov-Schur shift-invert on symmetry sectors (PETSc banded LDL^T, no MUMPS)"
+#: ... and of a window whose every sector was small enough for LAPACK.
+LAPACK_METHOD = "LAPACK windowed band solver (dsbevx) on symmetry sectors (too small for SLEPc to pay)"
 #: Smallest Krylov basis asked for (SLEPc's ncv); more is ``2 nev + 1``.
 NCV_MIN = 8
 #: A sector whose window holds more than this share of its order goes to LAPACK (Krylov needs ncv < n).
 DENSE_SHARE = 0.4
+#: Sectors up to this order go to LAPACK's windowed band solver: it takes under 60 us there, less than
+#: one EPSSolve's fixed cost (about 0.3 ms: set-up, factorization, a Krylov basis of 8), measured at
+#: N = 30 (order 45); at order 150 (N = 100) LAPACK takes 0.55 ms and SLEPc wins.
+LAPACK_MAX_ORDER = 64
 #: Halvings (by Sylvester counts) of an interval holding one eigenvalue before its shift-invert solve.
 NARROWING_STEPS = 4
 #: Slices narrower than this (relative) are not cut further: their eigenvalues are one cluster.
 CLUSTER_RTOL = 1e-10
+#: Sector shapes whose PETSc objects a solver keeps (8: every sector of two slab thicknesses).
+MAX_CACHED = 8
 #: Spectrum-slicing intervals tried, the window widened on both sides by these fractions of its width.
 SLICE_WIDENINGS = (0.0137, 0.0529)
 
@@ -174,24 +188,27 @@ class SectorEPS:
         pc.setFactorOrdering(self.PETSc.Mat.OrderingType.NATURAL)
 
     def _shift_invert_eps(self):
+        """The reused EPS, set up as this route needs it (again at every solve: an options-database
+        setting of an earlier solve must not stick to the cached object)."""
+        SLEPc = self.SLEPc
         if self._eps is None:
-            SLEPc = self.SLEPc
-            eps = SLEPc.EPS().create(comm=self.PETSc.COMM_SELF)
-            eps.setProblemType(SLEPc.EPS.ProblemType.HEP)
-            eps.setType(SLEPc.EPS.Type.KRYLOVSCHUR)
-            st = eps.getST()
-            st.setType(SLEPc.ST.Type.SINVERT)
-            st.setMatMode(SLEPc.ST.MatMode.INPLACE)
-            if self.shell is None:
-                self._native_cholesky(st)
-            else:
-                ksp = st.getKSP()
-                ksp.setType(self.PETSc.KSP.Type.PREONLY)
-                pc = ksp.getPC()
+            self._eps = SLEPc.EPS().create(comm=self.PETSc.COMM_SELF)
+        eps = self._eps
+        eps.setProblemType(SLEPc.EPS.ProblemType.HEP)
+        eps.setType(SLEPc.EPS.Type.KRYLOVSCHUR)
+        st = eps.getST()
+        st.setType(SLEPc.ST.Type.SINVERT)
+        st.setMatMode(SLEPc.ST.MatMode.INPLACE)
+        if self.shell is None:
+            self._native_cholesky(st)
+        else:
+            ksp = st.getKSP()
+            ksp.setType(self.PETSc.KSP.Type.PREONLY)
+            pc = ksp.getPC()
+            if pc.getType() != self.PETSc.PC.Type.PYTHON:
                 pc.setType(self.PETSc.PC.Type.PYTHON)
                 pc.setPythonContext(self.shell)
-            self._eps = eps
-        return self._eps
+        return eps
 
     def shift_invert(self, target: float, nev: int, tol: float, max_it: int, info: dict):
         """Krylov-Schur shift-invert at ``target`` for the ``nev`` nearest eigenpairs; returns ``(w, V)``."""
@@ -381,7 +398,7 @@ def _solve_sector(cache: SectorEPS, K, sec, lo, hi, c_lo, c_hi, target, shift_gi
     PETSc = cache.PETSc
     count = c_hi - c_lo
     norm = _norm1(sec.ab, sec.kd)
-    if 2 * count + 1 >= sec.n or count > DENSE_SHARE * sec.n:
+    if 2 * count + 1 >= sec.n or count > DENSE_SHARE * sec.n or sec.n <= LAPACK_MAX_ORDER:
         info["lapack_sectors"] = info.get("lapack_sectors", 0) + 1
         return _lapack_sector(sec, lo, hi, norm, count, bar)
     cache.load(sec.ab)
@@ -496,6 +513,8 @@ def sectors_window(caches: dict, PETSc, SLEPc, blocks: BlockTridiagonal, lo: flo
             continue
         key = (i, sec.n, sec.kd)
         if key not in caches:
+            while len(caches) >= MAX_CACHED:  # the oldest shape goes (its PETSc objects with it)
+                caches.pop(next(iter(caches))).destroy()
             caches[key] = SectorEPS(PETSc, SLEPc, sec.n, sec.kd, factorization, K)
         found = _solve_sector(caches[key], K, sec, lo, hi, a, b, target, shift is not None, tol, max_it,
                               max_slice_modes, residual_rtol, info)
@@ -505,7 +524,7 @@ def sectors_window(caches: dict, PETSc, SLEPc, blocks: BlockTridiagonal, lo: flo
         w, V, HV, r = found
         worst = max(worst, r)
         parts.append(_orthogonalized(w, V, HV, m))
-    info["method"] = METHOD
+    info["method"] = METHOD if info.get("lapack_sectors", 0) < sum(p[3] > 0 for p in parts) else LAPACK_METHOD
     info["symmetry_sectors"] = [s.name for s in secs]
     info["symmetry_sector_counts"] = [int(p[3]) for p in parts]
     info["max_sector_residual"] = worst
