@@ -116,3 +116,46 @@ def test_plot_cli_rejects_bad_input(tmp_path, capsys, monkeypatch, argv):
     code = main(argv)
     assert code == 2 and len(capsys.readouterr().err.strip().splitlines()) == 1
     assert list(tmp_path.iterdir()) == []
+
+
+def _numbered_axes_and_free_legends(fig):
+    """Some axis has numeric tick labels and a label in pi/a; no legend box overlaps a data axes."""
+    renderer = fig.canvas.get_renderer()
+    fig.canvas.draw()
+    numbered = []
+    for ax in fig.axes:
+        for axis in [ax.xaxis] + [child.xaxis for child in ax.child_axes]:
+            texts = [t.get_text().replace("\u2212", "-") for t in axis.get_ticklabels()]
+            if sum(t.replace(".", "", 1).lstrip("-").isdigit() for t in texts) >= 3 and "pi/a" in axis.label.get_text():
+                numbered.append(axis)
+    assert numbered, "no numbered k axis in pi/a"
+    data_axes = [ax for ax in fig.axes if ax.get_ylabel()]
+    assert all("kHz" in ax.get_ylabel() for ax in data_axes)
+    legends = list(fig.legends) + [ax.get_legend() for ax in fig.axes if ax.get_legend() is not None]
+    for legend in legends:
+        box = legend.get_window_extent(renderer)
+        for ax in data_axes:
+            assert not box.overlaps(ax.get_window_extent(renderer)), "a legend covers the data"
+
+
+def test_every_band_plot_has_a_numbered_k_axis_units_and_a_legend_off_the_data(tmp_path, bands):
+    """Issue #15 §4: slab bands, the bulk bands (Fig. 1b) and the spectral map."""
+    from slabmodes.io import SpectralMap
+    from slabmodes.io._figures import spectral_figure
+
+    _numbered_axes_and_free_legends(bandplot.bands_figure(bands))
+    bulk = bandplot.bulk_figure(figsize=(6.4, 4.0))
+    _numbered_axes_and_free_legends(bulk)
+    assert {line.get_label() for line in bulk.axes[0].lines} >= {"square: Γ–X", "triangle: Γ–K", "diamond: L–U",
+                                                                  "hexagon: L–K"}  # the paper's symbols
+    path = surface_path("Γ̄-X̄", n_points=5)
+    f = np.linspace(60e3, 150e3, 7)
+    spectral = SpectralMap(k_pi_over_a=path.k_pi_over_a, distance_pi_over_a=path.distance,
+                           tick_distance_pi_over_a=path.tick_distance, tick_labels=tuple(path.tick_labels),
+                           frequencies_hz=f, spectral_function_per_hz=np.ones((5, 7)), termination="free",
+                           side="top", broadening_khz=0.1, model=GranularModel().to_dict(),
+                           surface_state_k_index=np.array([1, 2]), surface_state_frequency_hz=np.array([7e4, 8e4]))
+    fig = spectral_figure(spectral)
+    _numbered_axes_and_free_legends(fig)
+    image = bandplot.read(bandplot.write(tmp_path / "spectral.png", fig, dpi=50))
+    assert image.shape == (230, 280, 4) and not_blank(image)

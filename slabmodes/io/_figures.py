@@ -21,11 +21,12 @@ def _figure(figsize):
 
 def spectral_figure(result: SpectralMap, *, ylim_khz=None, title: str | None = None):
     """A(k∥, f) as a log-scale map along the path (or A(f) at a single k∥), poles as dots or lines."""
-    from .bandplot import _tick_label
+    from .bandplot import _tick_label, path_length_axis
 
     f_khz = result.frequencies_hz / KHZ
     per_khz = result.spectral_function_per_hz * KHZ
-    fig = _figure((5.6, 4.4))
+    fig = _figure((5.6, 4.6))
+    fig.set_layout_engine("constrained")  # room for the top axis and the legend below
     ax = fig.add_subplot()
     poles = result.surface_state_k_index, result.surface_state_frequency_hz
     if len(result.k_pi_over_a) > 1:
@@ -36,9 +37,12 @@ def spectral_figure(result: SpectralMap, *, ylim_khz=None, title: str | None = N
         if poles[0] is not None and len(poles[0]):
             ax.plot(result.distance_pi_over_a[poles[0]], poles[1] / KHZ, ".", ms=2, color="cyan",
                     label="surface states (poles)")
-            ax.legend(loc="lower left", fontsize=7)
+            # Below the map, outside it: the legend must not hide data.
+            fig.legend(loc="outside lower center", fontsize=7, frameon=False)
         ax.set_xticks(result.tick_distance_pi_over_a, [_tick_label(t) for t in result.tick_labels])
         ax.set_xlim(result.distance_pi_over_a[0], result.distance_pi_over_a[-1])
+        ax.set_xlabel(r"$k_\parallel$ along the surface path", fontsize=8)
+        path_length_axis(ax)
         ax.set_ylabel("Frequency (kHz)")
         if ylim_khz is not None:
             ax.set_ylim(*ylim_khz)
@@ -55,7 +59,6 @@ def spectral_figure(result: SpectralMap, *, ylim_khz=None, title: str | None = N
         ax.set_xlim(*(ylim_khz if ylim_khz is not None else (f_khz[0], f_khz[-1])))
     ax.set_title(title or f"surface spectral function, {result.side} {result.termination} "
                           f"(η = {result.broadening_khz:g} kHz)", fontsize=9)
-    fig.tight_layout()
     return fig
 
 

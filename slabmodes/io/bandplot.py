@@ -357,8 +357,6 @@ def bands_figure(bands, *, projected: bool = True, colour_by: str = "auto", n_kz
 
 #: Frequency band the paper's Fig. 1b highlights: the accidental crossings near 150 kHz (kHz).
 CROSSING_WINDOW_KHZ = (145.0, 158.0)
-#: Two bands closer than this (relative) on the sampled path are marked as a crossing point.
-CROSSING_RTOL = 2e-3
 
 
 def mode_character(model, k_pi_over_a) -> NDArray:
@@ -383,6 +381,63 @@ def mode_character(model, k_pi_over_a) -> NDArray:
     return label
 
 
+#: Sampled gap minima below this (relative) are crossing candidates: a linear crossing between two samples
+#: 1/60 pi/a apart leaves a sampled gap of up to ~3e-3 (the L-U and L-K crossings); each candidate is refined.
+CROSSING_CANDIDATE_RTOL = 6e-3
+#: A refined candidate is a crossing when its gap on a grid of _REFINE_POINTS across two samples closes below this.
+_REFINED_RTOL, _REFINE_POINTS = 2e-4, 81
+
+
+def _refined_crossings(model, path, x, ki, bi) -> tuple[NDArray, NDArray]:
+    """Crossing candidates (sample ``ki``, lower band ``bi``) refined on a fine grid between their neighbours.
+
+    Returns the path positions and frequencies (kHz) of the candidates whose gap closes there (the
+    others, avoided crossings, are dropped).
+    """
+    from ..assembly import bulk_modes
+
+    k = np.asarray(path.k_pi_over_a, dtype=float)
+    out_x, out_y = [], []
+    t = np.linspace(0.0, 1.0, _REFINE_POINTS)
+    for i, b in zip(ki, bi):
+        lo, hi = max(i - 1, 0), min(i + 1, len(x) - 1)
+        if x[hi] - x[lo] <= 0:
+            continue
+        fine = bulk_modes(model, k[lo] + t[:, None] * (k[hi] - k[lo])) / KHZ
+        gap = (fine[:, b + 1] - fine[:, b]) / fine[:, b + 1]
+        j = int(np.argmin(gap))
+        if gap[j] < _REFINED_RTOL:
+            out_x.append(x[lo] + t[j] * (x[hi] - x[lo]))
+            out_y.append(0.5 * (fine[j, b] + fine[j, b + 1]))
+    return np.array(out_x), np.array(out_y)
+
+
+def path_length_axis(ax, label: str = r"path length ($\pi/a$)"):
+    """A numbered top axis: the distance along the k-path in pi/a (the bottom one names the points)."""
+    top = ax.secondary_xaxis("top")
+    top.set_xlabel(label, fontsize=8)
+    top.tick_params(direction="in", labelsize=7)
+    return top
+
+
+#: The paper's Fig. 1b/1d symbols for crossings on these path segments (unordered end points).
+_PAPER_SYMBOLS = {frozenset(("Γ", "X")): ("s", "square: Γ–X"), frozenset(("Γ", "K")): ("^", "triangle: Γ–K"),
+                  frozenset(("L", "U")): ("D", "diamond: L–U"), frozenset(("L", "K")): ("h", "hexagon: L–K")}
+
+
+def _paper_symbols(ax, path, x, y) -> None:
+    """Overlay the paper's orange symbols on the crossing points of Γ–X, Γ–K, L–U and L–K (Fig. 1d's)."""
+    ticks = np.asarray(path.tick_distance)
+    names = [t.split("|") for t in path.tick_labels]
+    segment = np.clip(np.searchsorted(ticks, x, side="right") - 1, 0, len(ticks) - 2)
+    for key, (marker, label) in _PAPER_SYMBOLS.items():
+        # a jump tick "K|U" ends the segment before it at K and starts the next at U
+        mine = np.array([frozenset((names[s][-1], names[s + 1][0])) == key for s in segment], dtype=bool)
+        if mine.any():
+            ax.plot(x[mine], y[mine], ls="", marker=marker, ms=4.5, mfc=(1.0, 0.55, 0.0), mec="k", mew=0.5,
+                    zorder=4, label=label)
+
+
 def bulk_figure(model=None, path=None, *, figsize=(6.4, 4.0), title: str | None = "FCC bulk bands",
                 frequencies_hz=None, annotate: bool = True):
     """The six bulk bands along an FCC path (the paper's Fig. 1b).
@@ -397,7 +452,9 @@ def bulk_figure(model=None, path=None, *, figsize=(6.4, 4.0), title: str | None 
         The bands at ``path``'s k-points, already computed (a saved BulkBands); default: computed from ``model``.
     annotate : bool
         Shade the crossing region near 150 kHz the paper highlights (:data:`CROSSING_WINDOW_KHZ`),
-        mark the sampled crossing points in it, and label each band on every path segment by
+        mark the crossing points in it (sampled minima of the gaps, refined on a fine grid when
+        the bands are computed here; the paper's orange symbols on Γ–X, Γ–K, L–U and L–K, as in
+        Fig. 1d), and label each band on every path segment by
         its eigenvector character (:func:`mode_character`: L, TR, R, RT; default True).
 
     Returns
@@ -423,17 +480,22 @@ def bulk_figure(model=None, path=None, *, figsize=(6.4, 4.0), title: str | None 
         ax.axhspan(lo, hi, color=(1.0, 0.93, 0.75), zorder=0, lw=0)
         ax.text(x[-1], hi, "crossings near 150 kHz ", ha="right", va="bottom", fontsize=7, color=(0.6, 0.35, 0.0))
         gap = np.diff(f_khz, axis=1) / np.maximum(f_khz[:, 1:], 1e-9)
-        near = (gap < CROSSING_RTOL) & (f_khz[:, 1:] > lo) & (f_khz[:, 1:] < hi)
+        near = (gap < CROSSING_CANDIDATE_RTOL) & (f_khz[:, 1:] > lo) & (f_khz[:, 1:] < hi)
         # Local minima of each neighbouring-band gap along the path, one marker per crossing; a
         # degeneracy along a whole segment (symmetry-enforced, e.g. the transverse pair on Γ-X) is
         # not a crossing: the gap must open three samples away on at least one side (a band that
         # crosses a degenerate pair leaves the gap closed on the other side).
         is_min = np.zeros_like(near)
         is_min[3:-3] = ((gap[3:-3] <= gap[2:-4]) & (gap[3:-3] <= gap[4:-2])
-                        & ((gap[:-6] > CROSSING_RTOL) | (gap[6:] > CROSSING_RTOL)))
+                        & ((gap[:-6] > CROSSING_CANDIDATE_RTOL) | (gap[6:] > CROSSING_CANDIDATE_RTOL)))
         ki, bi = np.nonzero(near & is_min)
-        ax.plot(x[ki], 0.5 * (f_khz[ki, bi] + f_khz[ki, bi + 1]), ls="", marker="o", ms=5, mfc="none",
+        if frequencies_hz is None:  # the bands can be recomputed: refine every candidate on a fine grid
+            x_cross, y_cross = _refined_crossings(model, path, x, ki, bi)
+        else:
+            x_cross, y_cross = x[ki], 0.5 * (f_khz[ki, bi] + f_khz[ki, bi + 1])
+        ax.plot(x_cross, y_cross, ls="", marker="o", ms=5, mfc="none",
                 mec=(0.85, 0.1, 0.1), mew=1.0, zorder=3, label="crossing points")
+        _paper_symbols(ax, path, x_cross, y_cross)
         labels = mode_character(model, path.k_pi_over_a)
         ticks = np.asarray(path.tick_distance)
         for a, b in zip(ticks[:-1], ticks[1:]):
@@ -448,11 +510,13 @@ def bulk_figure(model=None, path=None, *, figsize=(6.4, 4.0), title: str | None 
                     ax.text(x[i], y, labels[i, band], fontsize=6, ha="center", va="bottom", color=(0.1, 0.3, 0.6),
                             zorder=4)
                     last = y
-        ax.legend(loc="lower right", fontsize=7, frameon=True, framealpha=0.9)
+        # Outside the axes, below them: the legend must not hide data.
+        fig.legend(loc="outside lower center", ncol=3, fontsize=7, frameon=False, handletextpad=0.3)
     ax.set_xticks(path.tick_distance, [_tick_label(t) for t in path.tick_labels])
     for t in path.tick_distance[1:-1]:
         ax.axvline(t, color="0.6", lw=0.6, zorder=0)
     ax.set_xlim(x[0], x[-1])
+    path_length_axis(ax)
     ax.set_ylim(0, 1.04 * f_khz.max())
     ax.set_ylabel("Frequency (kHz)")
     ax.set_xlabel(r"$\mathbf{k}$ along the FCC path (labels: L longitudinal, TR transverse, R rotational, "
