@@ -181,7 +181,10 @@ def test_sheets_are_iso_surfaces_at_the_degenerate_frequency(tmp_path):
     assert image.shape[:2] == (320, 900) and np.ptp(image[..., :3]) > 0.5
 
 
-def test_write_fig1d_writes_every_figure(report, tmp_path):
-    written = nf.write_fig1d(tmp_path, report, sheet_grid=12)
+@pytest.mark.parametrize("render", [True, False])
+def test_write_fig1d_writes_every_figure(report, tmp_path, render):
+    if render:
+        pytest.importorskip("pyvista")
+    written = nf.write_fig1d(tmp_path, report, sheet_grid=12, render=render)
     assert [p.name for p in written] == list(nf.FIG1D_FILES)
     assert all(p.stat().st_size > 20_000 for p in written)

@@ -24,7 +24,8 @@ def add_arguments(parser):
                              "Fig. 1d one family at a time (fig1d_001.png, fig1d_110.png, fig1d_L.png, the Hopf link "
                              "fig1d_hopf.png), the nodal sheets nodal_sheets.png and the 3D render chains_3d.png")
     parser.add_argument("--no-render", action="store_true",
-                        help="with --output: skip the pyvista 3D PNG of every ring (chains_3d.png)")
+                        help="with --output: no pyvista render (skip chains_3d.png; nodal_sheets.png drawn "
+                             "by matplotlib as sampled points instead of iso-surfaces)")
     parser.add_argument("--overwrite", action="store_true", help="replace files in --output that exist")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
@@ -78,7 +79,7 @@ def _write_outputs(folder: Path, report, doc: dict, model, *, render: bool) -> l
         for name in sorted({r.plane for r in report.rings} & {"(001)", "(110)"}):
             tag = name.strip("()")
             written.append(str(nodal_plots.write_plane_plot(folder / f"plane_{tag}.png", report, name)))
-        written += [str(p) for p in nodal_figures.write_fig1d(folder, report, model)]
+        written += [str(p) for p in nodal_figures.write_fig1d(folder, report, model, render=render)]
         if render:
             written.append(str(nodal_plots.write_render(folder / "chains_3d.png", report)))
     return written

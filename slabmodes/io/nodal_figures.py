@@ -561,12 +561,14 @@ def _vec(v) -> str:
     return "(" + ", ".join(f"{x:.3g}" for x in v) + ")"
 
 
-def write_fig1d(folder, report, model=None, *, overwrite: bool = True, sheet_grid: int = 48) -> list[Path]:
+def write_fig1d(folder, report, model=None, *, overwrite: bool = True, sheet_grid: int = 48,
+                render: bool = True) -> list[Path]:
     """Write :data:`FIG1D_FILES` into ``folder``: the three families, the Hopf link, the nodal sheets.
 
     A family without rings, or a report without a link, is skipped (its file is not written).  The
     sheets are the iso-surfaces of :func:`slabmodes.io.sheet_plots.write_sheets_render` (pyvista), or,
-    without pyvista, the sampled sheet points of :func:`~slabmodes.io.sheet_plots.sheets_figure`.
+    without pyvista or with ``render=False``, the sampled sheet points of
+    :func:`~slabmodes.io.sheet_plots.sheets_figure` (matplotlib).
 
     Returns
     -------
@@ -585,6 +587,8 @@ def write_fig1d(folder, report, model=None, *, overwrite: bool = True, sheet_gri
     if report.links:
         written.append(bandplot.write(folder / FIG1D_FILES[3], hopf_figure(report), dpi=100, overwrite=overwrite))
     try:
+        if not render:
+            raise BackendUnavailableError("no 3D render asked for")
         written.append(write_sheets_render(folder / FIG1D_FILES[4], model, n=sheet_grid, overwrite=overwrite))
     except BackendUnavailableError:
         written.append(bandplot.write(folder / FIG1D_FILES[4], sheets_figure(model, n=sheet_grid), dpi=100,

@@ -225,7 +225,7 @@ def write_nodal_lines(ctx, options: dict, folder: Path) -> list[Path]:
                 written.append(nodal_plots.write_plane_plot(folder / f"plane_{name.strip('()')}.png", report, name))
             from ..io.nodal_figures import write_fig1d  # Fig. 1d one family at a time, the Hopf link, the sheets
 
-            written += write_fig1d(folder, report, ctx.scene.model)
+            written += write_fig1d(folder, report, ctx.scene.model, render=options["render"])
         if options["render"]:
             written.append(nodal_plots.write_render(folder / "nodal_chains_3d.png", report))
     return written
