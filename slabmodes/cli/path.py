@@ -65,7 +65,8 @@ def bands_to_json(bands) -> dict:
             row.update(weight_top=bands.weight_top[sel], weight_bottom=bands.weight_bottom[sel],
                        residual=bands.residuals[sel])
         per_k.append(row)
-    out = {"layers": bands.layers, "top": bands.top, "bottom": bands.bottom, "model": bands.model,
+    out = {"layers": bands.layers, "surface": getattr(bands, "surface", "001"), "top": bands.top,
+           "bottom": bands.bottom, "model": bands.model,
            "backend": bands.backend, "surface_layers": bands.surface_layers,
            "window_khz": None if bands.window_hz is None else [w / 1e3 for w in bands.window_hz], "k": per_k}
     if bands.path is not None:
@@ -126,7 +127,7 @@ def run(args) -> int:
     if output is not None:
         write_bands(output, bands, overwrite=args.overwrite)
     elif not args.stream:
-        print_json(bands_to_json(bands) | {"surface": args.surface})
+        print_json(bands_to_json(bands))
     return 0
 
 
