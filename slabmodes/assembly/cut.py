@@ -168,7 +168,8 @@ class CutLayerBlocks:
     Attributes
     ----------
     diagonal : ndarray, shape=(n_k, T, b, b)
-        Distinct diagonal blocks (padded DOFs: ``padding_value`` on the diagonal, uncoupled).
+        Distinct diagonal blocks (padded DOFs: :data:`PADDING_VALUE` times ``scale`` on the diagonal,
+        uncoupled).
     upper : ndarray, shape=(n_k, b, b), or (n_k, 2, b, b) when padded
         Coupling of block row s (rows) to s+1 (columns), the same for every s (with padding the last
         link, ``link_type`` 1, has the columns of the padded DOFs zeroed).
