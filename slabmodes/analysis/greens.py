@@ -662,7 +662,8 @@ def evanescent_decay_lengths(model, k_pi_over_a: ArrayLike, frequencies_hz: Arra
     ``T^T u_{l-1} + (D0 - omega^2) u_l + T u_{l+1} = 0``: a 12x12 linear eigenproblem for
     the transfer factor lambda (companion form with ``T^-1``, batched over frequencies).
     Each channel decays over ``1 / |ln |lambda||`` layers; inside a projected gap
-    all are finite, and a surface state's tail is made of them.
+    all are finite, and a surface state's tail is made of them.  Where ``T`` is singular
+    the generalised pencil is used instead (channels that cannot propagate get length 0).
 
     Parameters
     ----------
@@ -701,16 +702,28 @@ def evanescent_decay_lengths(model, k_pi_over_a: ArrayLike, frequencies_hz: Arra
         blocks = blocks.sector(line.bases[sector])
     D0, T = blocks.bulk[0], np.conj(np.swapaxes(blocks.inward[0], 0, 1))  # T couples row l to l+1
     n = D0.shape[0]
-    if np.linalg.cond(T) > 1e12:
-        raise ParameterError(f"the interlayer coupling is singular at k∥ = {tuple(k)}; "
-                             "evanescent channels need an invertible T")
-    Tinv = np.linalg.inv(T)
     z = (TWO_PI * f) ** 2
-    companion = np.zeros((f.size, 2 * n, 2 * n), dtype=np.result_type(T, float))
-    companion[:, :n, n:] = np.eye(n)
-    companion[:, n:, :n] = -Tinv @ np.conj(T.T)
-    companion[:, n:, n:] = -(Tinv @ D0)[None] + z[:, None, None] * Tinv[None]
-    rate = np.abs(np.log(np.abs(np.linalg.eigvals(companion))))
+    if np.linalg.cond(T) > 1e12:
+        # Singular coupling (e.g. on the (001) zone edge X̄-M̄): the pencil A x = lambda B x of
+        # :func:`_decaying_basis`, which needs no inverse; its infinite and zero lambda are
+        # channels that do not propagate at all (length 0).
+        from scipy.linalg import eigvals
+
+        scale = np.abs(D0).max()
+        eye, zero = np.eye(n), np.zeros((n, n))
+        B = np.block([[eye, zero], [zero, T / scale]])
+        lam = np.array([eigvals(np.block([[zero, eye], [-np.conj(T.T) / scale, (zi * eye - D0) / scale]]), B)
+                        for zi in z])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rate = np.abs(np.log(np.abs(lam)))
+        rate[~np.isfinite(rate)] = np.inf
+    else:
+        Tinv = np.linalg.inv(T)
+        companion = np.zeros((f.size, 2 * n, 2 * n), dtype=np.result_type(T, float))
+        companion[:, :n, n:] = np.eye(n)
+        companion[:, n:, :n] = -Tinv @ np.conj(T.T)
+        companion[:, n:, n:] = -(Tinv @ D0)[None] + z[:, None, None] * Tinv[None]
+        rate = np.abs(np.log(np.abs(np.linalg.eigvals(companion))))
     rate = np.sort(rate, axis=1)  # pairs lambda, 1/lambda* share a rate
     with np.errstate(divide="ignore"):
         length = cut.max_jump / rate[:, ::2]  # rates per block row of J layers

@@ -83,8 +83,9 @@ def figure(isomap, *, title: str | None = None):
     ax.plot(zone[:, 0], zone[:, 1], color="white", lw=1.0)
     for name, p in isomap.points.items():
         ax.plot(*p, "o", ms=3, color="white")
-        ax.annotate(_tick_label(name), p, textcoords="offset points", xytext=(-12 if p[0] > 0 else 4, 4),
-                    color="white", fontsize=9, annotation_clip=False)
+        inward = (-12 if p[0] > 0 else 4, -11 if p[1] > 0 else 4)  # labels stay inside the zone
+        ax.annotate(_tick_label(name), p, textcoords="offset points", xytext=inward, color="white", fontsize=9,
+                    annotation_clip=False)
     for i, line in enumerate(isomap.rings):
         ax.plot(line[:, 0], line[:, 1], color="cyan", lw=0.7, alpha=0.8,
                 label="bulk nodal rings, projected" if i == 0 else None)
