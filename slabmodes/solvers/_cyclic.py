@@ -17,6 +17,13 @@ so it is a single matrix-matrix product over all layers of the majority type
 once: no loop over layers, and the cost per extra right-hand side is a memory
 pass, not a LAPACK call per column.
 
+Real symmetric and complex Hermitian matrices run through the same code: the
+block below the diagonal is the conjugate transpose of the one above
+(:func:`adjoint`, a plain transpose for real tables, so the real path does no
+extra work), pivot blocks are Hermitian and their ``eigh`` gives real
+eigenvalues, hence the inertia (Haynsworth additivity holds for any Hermitian
+matrix).  Complex arithmetic costs about 4x real per block operation.
+
 Pivot blocks are inverted through their eigen-decomposition (symmetric
 pivoting inside the block); the reduction itself does not pivot between layers,
 so a shift on (or within rounding of) an eigenvalue of a pivot block is
@@ -33,10 +40,21 @@ from numpy.typing import NDArray
 from ._window import SingularShiftError
 
 __all__ = ["CyclicPlan", "CyclicFactor", "CyclicShiftInvert", "plan_for", "reduce", "weighted_abs_row_sums",
-           "SINGULAR_RTOL"]
+           "SINGULAR_RTOL", "adjoint", "table_dtype"]
 
 #: A pivot eigenvalue below this times the matrix scale makes the count at that shift ambiguous.
 SINGULAR_RTOL = 1e-13
+
+
+def adjoint(a: NDArray) -> NDArray:
+    """Conjugate transpose of the last two axes (a transposed view for real arrays: no copy)."""
+    t = np.swapaxes(a, -1, -2)
+    return t.conj() if np.iscomplexobj(t) else t
+
+
+def table_dtype(*arrays) -> np.dtype:
+    """complex128 if any of the block tables is complex, else float64."""
+    return np.dtype(complex) if any(np.iscomplexobj(a) for a in arrays) else np.dtype(float)
 
 
 def _unique_rows(*columns: NDArray) -> tuple[NDArray, NDArray]:
@@ -176,7 +194,7 @@ class CyclicFactor:
     """
 
     plan: CyclicPlan
-    pivot_inverse: list   # per level, (n_odd_types, b, b)
+    pivot_inverse: list   # per level, (n_odd_types, b, b), float64 or complex128
     upper: list           # per level, the link table (n_link_types, b, b)
     top_inverse: NDArray
     negative: int
@@ -188,13 +206,14 @@ class CyclicFactor:
         return self.smallest_pivot <= SINGULAR_RTOL
 
     def solve(self, rhs: NDArray) -> NDArray:
-        """``A^-1 rhs`` for rhs shape=(n,) or (n, r), n = b * L."""
+        """``A^-1 rhs`` for rhs shape=(n,) or (n, r), n = b * L (complex if ``A`` or ``rhs`` is)."""
         b = self.top_inverse.shape[-1]
+        dtype = np.result_type(rhs, self.top_inverse)
         L = self.plan.n_layers
         squeeze = rhs.ndim == 1
         B = rhs.reshape(L, b, -1)
         r = B.shape[2]
-        x = np.ascontiguousarray(B.transpose(0, 2, 1))  # (L, r, b): one layer's r vectors per row
+        x = np.ascontiguousarray(B.transpose(0, 2, 1), dtype=dtype)  # (L, r, b): one layer's r vectors per row
         saved = []
         for level, pinv, U in zip(self.plan.levels, self.pivot_inverse, self.upper):
             n = level.n_layers
@@ -202,7 +221,7 @@ class CyclicFactor:
             even = x[0::2].copy()
             n_left = level.fwd_left.n
             if n_left:
-                even[1:1 + n_left] -= level.fwd_left.apply(np.swapaxes(U, -1, -2), z[:n_left])
+                even[1:1 + n_left] -= level.fwd_left.apply(adjoint(U), z[:n_left])
             n_right = level.fwd_right.n
             if n_right:
                 even[:n_right] -= level.fwd_right.apply(U, z[:n_right])
@@ -213,12 +232,12 @@ class CyclicFactor:
                                                reversed(self.upper), reversed(saved)):
             n = level.n_layers
             n_odd = n // 2
-            t = level.back_left.apply(np.swapaxes(U, -1, -2), x[:n_odd])
+            t = level.back_left.apply(adjoint(U), x[:n_odd])
             n_right = level.back_right.n
             if n_right:
                 t[:n_right] += level.back_right.apply(U, x[1:1 + n_right])
             x_odd = z - level.odd_rows.apply(pinv, t)
-            full = np.empty((n, r, b))
+            full = np.empty((n, r, b), dtype=dtype)
             full[0::2] = x
             full[1::2] = x_odd
             x = full
@@ -227,7 +246,7 @@ class CyclicFactor:
 
 
 def _pivots(blocks: NDArray, scale: NDArray):
-    """Inverses, negative counts and near-singularity of symmetric pivot blocks.
+    """Inverses, negative counts and near-singularity of Hermitian (real symmetric) pivot blocks.
 
     blocks shape=(P, T, b, b), scale shape=(P,); returns (P, T, b, b), (P, T) int, (P,) smallest
     |eigenvalue| / scale.
@@ -237,7 +256,7 @@ def _pivots(blocks: NDArray, scale: NDArray):
     floor = SINGULAR_RTOL * scale[:, None, None]
     small = (np.abs(w).min(axis=(1, 2)) / scale) if w.size else np.full(len(scale), np.inf)
     w_safe = np.where(np.abs(w) <= floor, np.where(w < 0, -floor, floor), w)
-    return (v / w_safe[..., None, :]) @ np.swapaxes(v, -1, -2), negative, small
+    return (v / w_safe[..., None, :]) @ adjoint(v), negative, small
 
 
 def reduce(plan: CyclicPlan, diagonal: NDArray, upper: NDArray, scale: NDArray, *, keep: bool = False):
@@ -246,9 +265,10 @@ def reduce(plan: CyclicPlan, diagonal: NDArray, upper: NDArray, scale: NDArray, 
     Parameters
     ----------
     plan : CyclicPlan
-    diagonal : ndarray, shape=(P, n_diag_types, b, b)
-        Distinct diagonal blocks of every matrix (shift already subtracted).
+    diagonal : ndarray, shape=(P, n_diag_types, b, b), float64 or complex128
+        Distinct diagonal blocks of every matrix (shift already subtracted), Hermitian.
     upper : ndarray, shape=(P, n_link_types, b, b)
+        ``A[l, l+1]``; the block below is its conjugate transpose.
     scale : ndarray, shape=(P,)
         Size of the entries, for the singularity test.
     keep : bool
@@ -262,8 +282,9 @@ def reduce(plan: CyclicPlan, diagonal: NDArray, upper: NDArray, scale: NDArray, 
         Smallest |pivot eigenvalue| / scale: below SINGULAR_RTOL the count is ambiguous.
     tables : (pivot inverses per level, links per level, top inverse) or None
     """
-    D = np.asarray(diagonal, dtype=float)
-    U = np.asarray(upper, dtype=float)
+    dtype = table_dtype(diagonal, upper)
+    D = np.asarray(diagonal, dtype=dtype)
+    U = np.asarray(upper, dtype=dtype)
     P, _, b, _ = D.shape
     scale = np.asarray(scale, dtype=float)
     negative = np.zeros(P, dtype=np.int64)
@@ -278,12 +299,12 @@ def reduce(plan: CyclicPlan, diagonal: NDArray, upper: NDArray, scale: NDArray, 
             links.append(U[0])
 
         def corrections(pairs, transpose_first):
-            out = np.zeros((P, len(pairs) + 1, b, b))  # the extra last row: "no correction" (index -1)
+            out = np.zeros((P, len(pairs) + 1, b, b), dtype=dtype)  # the extra last row: "no correction" (-1)
             valid = np.flatnonzero(pairs[:, 0] >= 0)
             if len(valid):
                 u = U[:, pairs[valid, 0]]
                 p = inv[:, pairs[valid, 1]]
-                ut = np.swapaxes(u, -1, -2)
+                ut = adjoint(u)
                 out[:, valid] = ut @ p @ u if transpose_first else u @ p @ ut
             return out
 
@@ -295,7 +316,7 @@ def reduce(plan: CyclicPlan, diagonal: NDArray, upper: NDArray, scale: NDArray, 
             lk = level.links
             U = -(U[:, lk[:, 0]] @ inv[:, lk[:, 1]] @ U[:, lk[:, 2]])
         else:
-            U = np.zeros((P, 0, b, b))
+            U = np.zeros((P, 0, b, b), dtype=dtype)
     top, neg, small = _pivots(D[:, [plan.top_type]], scale)
     negative += neg[:, 0]
     smallest = np.minimum(smallest, small)
@@ -346,7 +367,7 @@ def weighted_abs_row_sums(blocks, weight: NDArray, index: int = 0) -> NDArray:
     D = np.abs(blocks.diagonal[index]) @ weight           # (n_diag_types, b)
     U = np.abs(blocks.upper[index])
     up = U @ weight                                       # (n_link_types, b): coupling to the layer above
-    down = np.swapaxes(U, -1, -2) @ weight                # coupling to the layer below
+    down = np.swapaxes(U, -1, -2) @ weight                # coupling to the layer below (|U^H| = |U|^T)
     L = len(blocks.diagonal_type)
     sums = D[blocks.diagonal_type].copy()
     if L > 1:
@@ -393,4 +414,5 @@ class CyclicShiftInvert:
         return self._factor.negative
 
     def solve(self, x: NDArray) -> NDArray:
-        return self._factor.solve(np.asarray(x, dtype=float))
+        x = np.asarray(x)
+        return self._factor.solve(x if np.iscomplexobj(x) else np.asarray(x, dtype=float))

@@ -11,12 +11,13 @@ __all__ = ["dense_window"]
 
 
 def dense_window(H, window_omega2, vectors: bool):
-    """All eigenpairs of the real symmetric ``H`` with ``lo < omega^2 <= hi``.
+    """All eigenpairs of the Hermitian ``H`` with ``lo < omega^2 <= hi``.
 
     Parameters
     ----------
-    H : sparse or ndarray, shape=(n, n), float64
-        Mass-scaled real-gauge Bloch matrix.
+    H : sparse or ndarray, shape=(n, n), float64 or complex128
+        Mass-scaled Bloch matrix: real symmetric (a real gauge) or complex Hermitian (the (111)
+        slab, any slab in its physical gauge; LAPACK ``zheevr``, about 4x the real flops).
     window_omega2 : (float, float) or None
         Half-open interval ``(lo, hi]`` of eigenvalues; None for all.  Eigenvalues within
         :func:`~._window.edge_tolerance` of an edge are taken as on it (in at ``hi``, out at ``lo``).
@@ -26,7 +27,8 @@ def dense_window(H, window_omega2, vectors: bool):
     Returns
     -------
     WindowResult
-        ``certified_count`` is LAPACK's own count of the eigenvalues in the window.
+        ``certified_count`` is LAPACK's own count of the eigenvalues in the window; eigenvalues
+        real, vectors of ``H``'s dtype.
     """
     A = H.toarray() if sp.issparse(H) else np.asarray(H)
     kwargs = {}

@@ -1,7 +1,8 @@
 """Factorizations of ``H - sigma I`` behind the :class:`~._window.ShiftInvert` protocol.
 
-* :class:`BandedShiftInvert`: LAPACK banded LU (``dgbtrf``/``dgbtrs``) on a fixed CSR
-  pattern, several times faster than SuperLU on the slabs' half-bandwidth-11 matrices;
+* :class:`BandedShiftInvert`: LAPACK banded LU (``dgbtrf``/``dgbtrs``, ``zgbtrf``/``zgbtrs``
+  for complex Hermitian ``H``) on a fixed CSR pattern, several times faster than SuperLU on
+  the slabs' half-bandwidth-11 matrices;
 * :class:`SplitShiftInvert`: SuperLU (``splu``) with a chosen column ordering, for
   matrices that are not narrow-banded.
 
@@ -24,12 +25,12 @@ class BandedShiftInvert:
     """LU of ``H - sigma I`` in LAPACK band storage, for a fixed CSR pattern.
 
     The map from CSR nonzeros to band storage is built once; a new k∥ costs one
-    scatter and one ``dgbtrf``.
+    scatter and one ``dgbtrf`` (``zgbtrf`` when ``H`` is complex: about 4x the flops).
 
     Parameters
     ----------
-    H : csr_matrix, shape=(n, n)
-        Gives the pattern (``indptr``, ``indices``) and the half-bandwidth.
+    H : csr_matrix, shape=(n, n), float64 or complex128
+        Gives the pattern (``indptr``, ``indices``), the half-bandwidth and the arithmetic.
     """
 
     name = "band"
@@ -45,12 +46,17 @@ class BandedShiftInvert:
         self._flat = cols.astype(np.int64) * self.ldab + (self.kl + self.ku + rows - cols)
         self._diag = np.arange(n, dtype=np.int64) * self.ldab + self.kl + self.ku
         self._pattern = (H.indptr, H.indices)  # references (a slab hands out views of one pattern)
-        self._buffer = np.zeros(n * self.ldab)
+        self.dtype = np.dtype(complex) if np.iscomplexobj(H.data) else np.dtype(float)
+        self._buffer = np.zeros(n * self.ldab, dtype=self.dtype)
+        self._trf, self._trs = ((lapack.zgbtrf, lapack.zgbtrs) if self.dtype.kind == "c"
+                                else (lapack.dgbtrf, lapack.dgbtrs))
         self._lu = self._ipiv = None
 
     def matches(self, H: sp.csr_matrix) -> bool:
         """Whether ``H`` has the pattern this factorization was built for."""
         indptr, indices = self._pattern
+        if np.iscomplexobj(H.data) != (self.dtype.kind == "c"):
+            return False
         if H.shape[0] == self.n and same_memory(H.indptr, indptr) and same_memory(H.indices, indices):
             return True
         return (H.shape[0] == self.n and len(H.indices) == len(indices)
@@ -63,11 +69,11 @@ class BandedShiftInvert:
         buf[self._flat] = H.data
         buf[self._diag] -= sigma
         ab = buf.reshape(self.n, self.ldab).T  # Fortran-ordered view, no copy
-        lu, ipiv, info = lapack.dgbtrf(ab, self.kl, self.ku, overwrite_ab=1)
+        lu, ipiv, info = self._trf(ab, self.kl, self.ku, overwrite_ab=1)
         if info > 0:
             raise SingularShiftError(f"U({info},{info}) = 0 at shift {sigma!r}")
         if info < 0:
-            raise ValueError(f"dgbtrf: illegal argument {-info}")
+            raise ValueError(f"gbtrf: illegal argument {-info}")
         pivots = np.abs(lu[self.kl + self.ku])
         if not np.all(np.isfinite(pivots)) or pivots.min() <= 1e-15 * max(pivots.max(), 1e-300):
             raise SingularShiftError(f"pivot ratio {pivots.min() / pivots.max():.1e} at shift {sigma!r}")
@@ -76,8 +82,10 @@ class BandedShiftInvert:
     def solve(self, x: np.ndarray) -> np.ndarray:
         """``(H - sigma I)^-1 x`` for x shape=(n,) or (n, r)."""
         # A copy: dgbtrs overwrites its right-hand side, which must survive (Krylov bases, ARPACK's workd).
-        b = np.array(x.reshape(self.n, -1), dtype=float, order="F", copy=True)
-        y, info = lapack.dgbtrs(self._lu, self.kl, self.ku, b, self._ipiv, overwrite_b=1)
+        b = np.array(x.reshape(self.n, -1), dtype=np.result_type(x, self.dtype), order="F", copy=True)
+        if b.dtype != self.dtype:  # complex right-hand sides of a real matrix: real and imaginary parts
+            return self.solve(b.real) + 1j * self.solve(b.imag)
+        y, info = self._trs(self._lu, self.kl, self.ku, b, self._ipiv, overwrite_b=1)
         return y.reshape(x.shape)
 
 
@@ -86,7 +94,7 @@ class SplitShiftInvert:
 
     Parameters
     ----------
-    H : sparse, shape=(n, n)
+    H : sparse, shape=(n, n), float64 or complex128
     ordering : {"NATURAL", "COLAMD", "MMD_AT_PLUS_A", "MMD_ATA"}
     """
 
@@ -94,10 +102,11 @@ class SplitShiftInvert:
         self.name = f"splu-{ordering.lower()}"
         self.ordering = ordering
         self.n = H.shape[0]
+        self.dtype = np.dtype(complex) if np.iscomplexobj(H.data) else np.dtype(float)
         self._lu = None
 
     def matches(self, H) -> bool:
-        return H.shape[0] == self.n
+        return H.shape[0] == self.n and np.iscomplexobj(H.data) == (self.dtype.kind == "c")
 
     def factor(self, H, sigma: float) -> None:
         A = sp.csc_matrix(H - sigma * sp.identity(self.n, format="csr"))
@@ -111,7 +120,10 @@ class SplitShiftInvert:
             raise SingularShiftError(f"pivot ratio {u.min() / u.max():.1e} at shift {sigma!r}")
 
     def solve(self, x):
-        return self._lu.solve(np.asarray(x, dtype=float))
+        x = np.asarray(x)
+        if np.iscomplexobj(x) and self.dtype.kind != "c":  # complex right-hand sides of a real matrix
+            return self._lu.solve(np.ascontiguousarray(x.real)) + 1j * self._lu.solve(np.ascontiguousarray(x.imag))
+        return self._lu.solve(np.asarray(x, dtype=self.dtype))
 
 
 

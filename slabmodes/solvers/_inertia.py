@@ -1,9 +1,9 @@
 """Certified eigenvalue counts by Sylvester's law of inertia on block-tridiagonal matrices.
 
-The number of eigenvalues of a real symmetric ``H`` below a shift ``sigma`` is the
+The number of eigenvalues of a Hermitian ``H`` (real symmetric or complex) below a shift ``sigma`` is the
 number of negative eigenvalues of ``H - sigma I`` (Sylvester), and by
 Haynsworth's inertia additivity that is the sum of the negative counts of the
-pivot blocks of any block LDL^T factorization.  We factor by block cyclic
+pivot blocks of any block LDL^H factorization (LDL^T for real ``H``).  We factor by block cyclic
 reduction: eliminating the odd layers (mutually uncoupled in a block-tridiagonal
 matrix) leaves a block-tridiagonal Schur complement on the even layers, half as
 long; repeat until one block is left.
@@ -18,6 +18,13 @@ O(log N) block operations, so counting at N = 1e5 layers costs milliseconds and
 is vectorised over any batch of shifts and k∥ at once.  A general banded matrix
 (every block distinct) degrades gracefully to ordinary vectorised cyclic
 reduction.
+
+Complex Hermitian matrices (the (111) slab, or any slab in its physical gauge)
+use the same reduction with conjugate-transposed couplings and complex ``eigh``
+pivots (:mod:`._cyclic`); the block size is whatever makes ``H`` block
+tridiagonal (6 for one-bead layers coupled to their neighbours, 12 for the
+(110) slab's next-nearest layer couplings grouped in pairs, padded when the
+layer count is odd).
 
 Each eliminated pivot block is diagonalised (``eigh``), which is as good as
 symmetric pivoting inside the block; a pivot block with an eigenvalue within
@@ -39,16 +46,16 @@ __all__ = ["BlockTridiagonal", "from_layer_blocks", "from_sparse", "counts_below
 
 @dataclass(frozen=True)
 class BlockTridiagonal:
-    """A batch of real symmetric block-tridiagonal matrices sharing one block pattern.
+    """A batch of Hermitian block-tridiagonal matrices sharing one block pattern.
 
     Attributes
     ----------
-    diagonal : ndarray, shape=(n_batch, n_diag_types, b, b)
-        Distinct diagonal blocks.
+    diagonal : ndarray, shape=(n_batch, n_diag_types, b, b), float64 or complex128
+        Distinct diagonal blocks (Hermitian).
     diagonal_type : ndarray, shape=(L,), int
         Index into ``diagonal`` of every block row.
-    upper : ndarray, shape=(n_batch, n_link_types, b, b)
-        Distinct couplings: ``A[l, l+1] = upper[:, link_type[l]]`` (and its transpose below).
+    upper : ndarray, shape=(n_batch, n_link_types, b, b), same dtype
+        Distinct couplings: ``A[l, l+1] = upper[:, link_type[l]]`` (and its conjugate transpose below).
     link_type : ndarray, shape=(L-1,), int
     padding : int
         Trailing padded DOFs (diagonal filled so they never count); 0 for slabs.
@@ -72,6 +79,11 @@ class BlockTridiagonal:
         return self.diagonal.shape[-1]
 
     @property
+    def is_complex(self) -> bool:
+        """Complex Hermitian tables (real symmetric otherwise)."""
+        return np.iscomplexobj(self.diagonal) or np.iscomplexobj(self.upper)
+
+    @property
     def n(self) -> int:
         """Order of each matrix (without padding)."""
         return len(self.diagonal_type) * self.block_size - self.padding
@@ -84,56 +96,81 @@ class BlockTridiagonal:
 
 
 def from_layer_blocks(layer_blocks) -> BlockTridiagonal:
-    """The slab's mass-scaled real-gauge ``H`` from :meth:`FinalizedSlab.layer_blocks`.
+    """The slab's mass-scaled ``H`` from :meth:`FinalizedSlab.layer_blocks` (or any cut's equivalent).
 
     Parameters
     ----------
     layer_blocks : LayerBlocks
-        ``diagonal`` shape=(n_k, 4, 6, 6), ``upper`` shape=(n_k, 6, 6), real.
+        ``diagonal`` shape=(n_k, T, b, b) and ``layer_type`` shape=(L,): the distinct diagonal
+        blocks and which one each block row uses; ``upper`` shape=(n_k, b, b) (one coupling for
+        every link) or shape=(n_k, U, b, b) with ``link_type`` shape=(L-1,); optional ``padding``
+        (trailing padded DOFs, their diagonal above any shift).  Real (the real gauge: kept
+        float64) or complex Hermitian (the physical gauge, the (111) slab: kept complex128).
     """
-    diag = np.asarray(layer_blocks.diagonal, dtype=float)
-    upper = np.asarray(layer_blocks.upper, dtype=float)[:, None]
+    dtype = float if not (np.iscomplexobj(layer_blocks.diagonal) or np.iscomplexobj(layer_blocks.upper)) else complex
+    diag = np.asarray(layer_blocks.diagonal, dtype=dtype)
+    upper = np.asarray(layer_blocks.upper, dtype=dtype)
     n_layers = len(layer_blocks.layer_type)
-    scale = np.maximum(np.abs(diag).max(axis=(1, 2, 3)), np.abs(upper).max(axis=(1, 2, 3)))
+    link_type = getattr(layer_blocks, "link_type", None)
+    if upper.ndim == 3:
+        upper = upper[:, None]
+    if link_type is None:
+        link_type = np.zeros(max(n_layers - 1, 0), dtype=np.int64)
+    scale = getattr(layer_blocks, "scale", None)  # given by padded blocks (their pad diagonal is huge)
+    if scale is None:
+        scale = np.maximum(np.abs(diag).max(axis=(1, 2, 3)), np.abs(upper).max(axis=(1, 2, 3), initial=0.0))
     return BlockTridiagonal(diag, np.asarray(layer_blocks.layer_type, dtype=np.int64), upper,
-                            np.zeros(max(n_layers - 1, 0), dtype=np.int64), 0, scale)
+                            np.asarray(link_type, dtype=np.int64), int(getattr(layer_blocks, "padding", 0)), scale)
 
 
-def _block_size(H: sp.csr_matrix, candidates=None) -> int | None:
+#: Largest block size :func:`from_sparse` picks by itself (a wider band is "not narrow-banded").
+MAX_AUTO_BLOCK = 64
+
+
+def _block_size(coo: sp.coo_matrix, candidates=None) -> int | None:
     """First b of ``candidates`` making ``H`` block tridiagonal with b x b blocks, or None."""
-    coo = H.tocoo()
     if coo.nnz == 0:
         return 1
+    if candidates is not None:
+        b = int(candidates[0])
+        return b if np.all(np.abs(coo.row // b - coo.col // b) <= 1) else None
     bandwidth = int(np.abs(coo.row - coo.col).max())
-    for b in candidates or (6, max(bandwidth, 1)):
-        if b <= 64 and np.all(np.abs(coo.row // b - coo.col // b) <= 1):
+    for b in (6, 12, max(bandwidth, 1)):
+        if b <= MAX_AUTO_BLOCK and np.all(np.abs(coo.row // b - coo.col // b) <= 1):
             return b
     return None
 
 
 def from_sparse(H, *, block_size: int | None = None) -> BlockTridiagonal | None:
-    """Block structure of a general real symmetric sparse ``H``; None when it is not narrow-banded.
+    """Block structure of a Hermitian sparse ``H`` (real or complex); None when it is not narrow-banded.
 
     Identical blocks are found with :func:`numpy.unique`, so a slab matrix given
-    without its layer structure gets the same few block types back.
+    without its layer structure gets the same few block types back.  When the order
+    is not a multiple of the block size the last block is padded with DOFs whose
+    diagonal is far above any shift (they never count).
 
     Parameters
     ----------
-    H : sparse or ndarray, shape=(n, n)
+    H : sparse or ndarray, shape=(n, n), float64 or complex128
     block_size : int, optional
-        Default: 6 if ``H`` is block tridiagonal in 6x6 blocks, else its half-bandwidth (<= 64).
+        Any ``b >= 1`` that makes ``H`` block tridiagonal (None otherwise).  Default: the
+        first of 6 (one-bead layers), 12 (pairs of layers: the (110) slab) and the
+        half-bandwidth that does, up to ``MAX_AUTO_BLOCK``.
     """
-    H = sp.csr_matrix(H, dtype=float)
+    dtype = complex if np.iscomplexobj(H.data if sp.issparse(H) else np.asarray(H)) else float
+    H = sp.csr_matrix(H, dtype=dtype)
     n = H.shape[0]
-    b = _block_size(H, None if block_size is None else (block_size,))
+    coo = H.tocoo()
+    if block_size is not None and int(block_size) < 1:
+        raise ValueError(f"block_size must be >= 1, got {block_size!r}")
+    b = _block_size(coo, None if block_size is None else (block_size,))
     if b is None:
         return None
     n_blocks = -(-n // b)
     padding = n_blocks * b - n
-    coo = H.tocoo()
     bi, bj = coo.row // b, coo.col // b
-    diag = np.zeros((n_blocks, b, b))
-    upper = np.zeros((max(n_blocks - 1, 0), b, b))
+    diag = np.zeros((n_blocks, b, b), dtype=dtype)
+    upper = np.zeros((max(n_blocks - 1, 0), b, b), dtype=dtype)
     on = bi == bj
     np.add.at(diag, (bi[on], coo.row[on] % b, coo.col[on] % b), coo.data[on])
     up = bj == bi + 1
@@ -143,14 +180,23 @@ def from_sparse(H, *, block_size: int | None = None) -> BlockTridiagonal | None:
         # Padded DOFs get +huge on the diagonal: always above any shift, never counted.
         idx = np.arange(b - padding, b)
         diag[-1, idx, idx] = 1.0e30 * scale
-    diag_table, diag_type = np.unique(diag.reshape(n_blocks, -1), axis=0, return_inverse=True)
+    diag_table, diag_type = _unique_blocks(diag.reshape(n_blocks, -1))
     if len(upper):
-        upper_table, link_type = np.unique(upper.reshape(len(upper), -1), axis=0, return_inverse=True)
+        upper_table, link_type = _unique_blocks(upper.reshape(len(upper), -1))
     else:
-        upper_table, link_type = np.zeros((1, b * b)), np.zeros(0, dtype=np.int64)
+        upper_table, link_type = np.zeros((1, b * b), dtype=dtype), np.zeros(0, dtype=np.int64)
     return BlockTridiagonal(diag_table.reshape(1, -1, b, b), diag_type.reshape(-1).astype(np.int64),
                             upper_table.reshape(1, -1, b, b), link_type.reshape(-1).astype(np.int64),
                             padding, np.array([scale]))
+
+
+def _unique_blocks(flat: NDArray) -> tuple[NDArray, NDArray]:
+    """Distinct rows of ``flat`` (n, b*b) and the inverse map; complex rows compared as (re, im) pairs."""
+    if not np.iscomplexobj(flat):
+        return np.unique(flat, axis=0, return_inverse=True)
+    pairs = np.ascontiguousarray(flat).view(float)  # (n, 2 b^2): re, im interleaved
+    table, inverse = np.unique(pairs, axis=0, return_inverse=True)
+    return np.ascontiguousarray(table).view(complex), inverse
 
 
 def _negative_count(diagonal, diagonal_type, upper, link_type, scale):
@@ -184,7 +230,7 @@ def counts_below(blocks: BlockTridiagonal, shifts: ArrayLike) -> tuple[NDArray[n
     s = np.broadcast_to(s, (P, s.shape[-1])) if s.ndim == 1 else s
     n_shift = s.shape[1]
     b = blocks.block_size
-    eye = np.eye(b)
+    eye = np.eye(b)  # (real shifts: a complex Hermitian diagonal stays complex Hermitian)
     # Batch = (matrix, shift) pairs, matrix-major.
     diag = blocks.diagonal[:, None] - s[:, :, None, None, None] * eye
     diag = diag.reshape(P * n_shift, *blocks.diagonal.shape[1:])

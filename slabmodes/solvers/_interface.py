@@ -1,4 +1,12 @@
-"""One solve() over every backend: windows, gauge, M-orthonormal vectors and residuals."""
+"""One solve() over every backend: windows, gauge, M-orthonormal vectors and residuals.
+
+``H`` may be real symmetric (a real gauge: the (001) and (110) slabs) or complex
+Hermitian (the (111) slab, any slab in its physical gauge): dense, scipy and auto
+take either; complex matrices never go to the real-only compiled sector engine,
+and the slepc backend (real PETSc scalars) solves the real embedding
+``[[A, -B], [B, A]]`` of ``H = A + iB`` (:func:`real_embedding`), which doubles
+every eigenvalue, and maps the pairs back.
+"""
 from __future__ import annotations
 
 import functools
@@ -18,7 +26,7 @@ from ._dense import dense_window
 from ._inertia import from_layer_blocks
 from ._result import Modes
 from ._layered import layered_result
-from ._scipy import WindowSolver, _numba_available, scipy_window
+from ._scipy import WindowSolver, _numba_available, as_hermitian_csr, scipy_window
 from ._slepc import SlepcWindowSolver, slepc_blocks, slepc_window
 from ._window import WindowResult
 
@@ -63,7 +71,7 @@ BLOCK_BACKENDS = ("scipy", "auto", "slepc")
 
 def residuals(H: sp.spmatrix, mass_diagonal: NDArray, omega2: NDArray, y: NDArray, *,
               h_times_y: NDArray | None = None, norm_k: float | None = None) -> NDArray[np.float64]:
-    """Relative residuals ``||K x - omega^2 M x|| / (||K||_1 ||x||)`` of mass-scaled pairs.
+    """Relative residuals ``||K x - omega^2 M x|| / (||K||_1 ||x||)`` of mass-scaled pairs (real or complex).
 
     Computed from ``H = M^-1/2 K M^-1/2`` and ``y = M^1/2 x`` without forming K:
     ``K x - omega^2 M x = M^1/2 (H y - omega^2 y)`` and the column sums of ``|K|``
@@ -71,10 +79,10 @@ def residuals(H: sp.spmatrix, mass_diagonal: NDArray, omega2: NDArray, y: NDArra
 
     Parameters
     ----------
-    H : sparse, shape=(n, n)
+    H : sparse, shape=(n, n), float64 or complex128 (Hermitian)
     mass_diagonal : ndarray, shape=(n,)
     omega2 : ndarray, shape=(m,)
-    y : ndarray, shape=(n, m)
+    y : ndarray, shape=(n, m), float64 or complex128
     h_times_y : ndarray, shape=(n, m), optional
         ``H @ y`` if the solver has it already (it is not trusted blindly: the solver computed
         it with ``H`` itself, as a product, never from the eigen-equation).
@@ -84,7 +92,17 @@ def residuals(H: sp.spmatrix, mass_diagonal: NDArray, omega2: NDArray, y: NDArra
     if y.shape[1] == 0:
         return np.zeros(0)
     sq = np.sqrt(mass_diagonal)
-    r = np.array(H @ y if h_times_y is None else h_times_y, dtype=float)
+    hy = H @ y if h_times_y is None else h_times_y
+    if np.iscomplexobj(hy) or np.iscomplexobj(y):
+        r = np.array(hy, dtype=complex)
+        r -= y * omega2[None, :]
+        r *= sq[:, None]
+        if norm_k is None:
+            norm_k = np.max(sq * (_abs(H) @ sq))
+        y2 = y.real ** 2 + y.imag ** 2
+        x_norm = np.sqrt(np.einsum("ij,i->j", y2, 1.0 / mass_diagonal))
+        return np.sqrt(np.einsum("ij->j", r.real ** 2 + r.imag ** 2)) / (norm_k * x_norm)
+    r = np.array(hy, dtype=float)
     r -= y * omega2[None, :]
     r *= sq[:, None]
     if norm_k is None:
@@ -102,8 +120,8 @@ def _abs(H):
 
 
 def _mass_scale(K, mass_diagonal):
-    """``M^-1/2 K M^-1/2`` of a sparse K, scaled entry by entry."""
-    K = sp.csr_matrix(K, dtype=float)
+    """``M^-1/2 K M^-1/2`` of a sparse K (real or complex Hermitian), scaled entry by entry."""
+    K = as_hermitian_csr(K)
     s = 1.0 / np.sqrt(mass_diagonal)
     H = K.copy()
     rows = np.repeat(np.arange(K.shape[0]), np.diff(K.indptr))
@@ -157,8 +175,8 @@ def solve_matrix(K, mass_diagonal: ArrayLike, window_hz=None, *, vectors: bool =
 
     Parameters
     ----------
-    K : sparse or ndarray, shape=(n, n), float64
-        Real symmetric stiffness (the real gauge).
+    K : sparse or ndarray, shape=(n, n), float64 or complex128
+        Real symmetric stiffness (a real gauge) or complex Hermitian (the (111) slab, a physical gauge).
     mass_diagonal : array_like, shape=(n,)
         Positive masses and moments of inertia.
     window_hz : (float, float) or None
@@ -187,6 +205,7 @@ def solve(slab, k_pi_over_a: ArrayLike, window_khz=None, *, vectors: bool = True
     Parameters
     ----------
     slab : FinalizedSlab
+        Or any finalized cut (``FinalizedCutSlab``); ``mass_scaled(k)`` may be complex Hermitian (111).
     k_pi_over_a : array_like, shape=(2,)
         In-plane wavevector in units of pi/a.
     window_khz : (float, float) or None
@@ -244,8 +263,8 @@ def _sector_engine_solve(slab, backend, window_hz, vectors, norm_k, options):
         return None if result is None else _finish(None, np.asarray(slab.mass_diagonal, dtype=float), result, t0,
                                                    vectors, norm_k)
     if (window_hz is None or backend not in ("auto", "scipy") or blocks is None or blocks.n_batch != 1
-            or slab.n_dof <= DENSE_WIDE_MAX_DOF or not _numba_available()):
-        return None
+            or slab.n_dof <= DENSE_WIDE_MAX_DOF or blocks.is_complex or not _numba_available()):
+        return None  # (the compiled kernels are real-only: complex Hermitian blocks take the ordinary path)
     if set(options) - {"blocks", "count", "solver", "shift", "blas_threads_limit"} or (vectors and norm_k is None):
         return None
     solver = options.get("solver")

@@ -34,7 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ConvergenceError
-from ._cyclic import CyclicShiftInvert
+from ._cyclic import CyclicShiftInvert, adjoint
 from ._factorizations import BandedShiftInvert
 from ._inertia import window_counts
 from ._window import SingularShiftError, WindowResult
@@ -104,10 +104,10 @@ def isolate(blocks, lo: float, hi: float, count: int, *, sections: int = 16, rto
 def _shifted_ritz(X: NDArray, Y: NDArray, sigma: float):
     """Rayleigh-Ritz of ``H`` on span(Y), where ``(H - sigma I) Y = X``, from Gram matrices alone.
 
-    With ``Y = Q R`` (``R`` from the Cholesky factor of ``Y^T Y``), ``H Q = sigma Q + X R^-1``
-    to the solve's backward error, so ``Q^T H Q = sigma I + R^-T (Y^T X) R^-1``.  A Ritz vector
+    With ``Y = Q R`` (``R`` from the Cholesky factor of ``Y^H Y``), ``H Q = sigma Q + X R^-1``
+    to the solve's backward error, so ``Q^H H Q = sigma I + R^-H (Y^H X) R^-1``.  A Ritz vector
     ``v = Y g`` has ``H v - mu v = X g - (mu - sigma) Y g``, whose norm squared is
-    ``g^T X^T X g - (mu - sigma)^2``: a difference of terms of size ``(mu - sigma)^2``, so it
+    ``g^H X^H X g - (mu - sigma)^2``: a difference of terms of size ``(mu - sigma)^2``, so it
     resolves residuals down to ``sqrt(eps) |mu - sigma|``, far below the tolerance once the shift
     is near the cluster.  No product with ``H``, one pass over the long side per Gram matrix.
 
@@ -120,15 +120,16 @@ def _shifted_ritz(X: NDArray, Y: NDArray, sigma: float):
     residual : ndarray, shape=(p,)
         ``||H v - mu v||`` (implied by the solve).
     """
-    YY = Y.T @ Y
-    d = np.sqrt(np.maximum(np.diag(YY), 1e-300))
+    Yh = adjoint(Y)
+    YY = Yh @ Y
+    d = np.sqrt(np.maximum(np.diag(YY).real, 1e-300))
     L = np.linalg.cholesky(YY / np.outer(d, d))
-    R_inv = np.linalg.inv(L.T * d[None, :])
-    T = R_inv.T @ (Y.T @ X) @ R_inv
-    mu, C = np.linalg.eigh(0.5 * (T + T.T))
+    R_inv = np.linalg.inv(adjoint(L) * d[None, :])
+    T = adjoint(R_inv) @ (Yh @ X) @ R_inv
+    mu, C = np.linalg.eigh(0.5 * (T + adjoint(T)))
     G = R_inv @ C
-    XX = G.T @ (X.T @ X) @ G
-    residual = np.sqrt(np.maximum(np.diag(XX) - mu ** 2, 0.0))
+    XX = adjoint(G) @ (adjoint(X) @ X) @ G
+    residual = np.sqrt(np.maximum(np.diag(XX).real - mu ** 2, 0.0))
     return mu + sigma, G, residual
 
 
@@ -141,7 +142,7 @@ def inverse_iteration_window(H, blocks, lo: float, hi: float, count: int, *, tol
     Parameters
     ----------
     H : csr_matrix, shape=(n, n)
-        Real symmetric; ``blocks`` is its block-tridiagonal structure.
+        Real symmetric or complex Hermitian; ``blocks`` is its block-tridiagonal structure.
     blocks : BlockTridiagonal
     lo, hi : float
         Window (omega^2).
@@ -274,15 +275,16 @@ def _final_ritz(vectors: list, images: list, n: int):
     if not vectors:
         return np.zeros(0), np.zeros((n, 0)), np.zeros((n, 0)), np.zeros(0)
     V = np.hstack(vectors)
+    Vh = adjoint(V)
     try:
-        L = np.linalg.cholesky(V.T @ V)
+        L = np.linalg.cholesky(Vh @ V)
     except np.linalg.LinAlgError:
         # Two clusters converged to the same vector: a count was wrong somewhere.
         raise ConvergenceError("inverse iteration: clusters returned linearly dependent vectors",
                                partial=WindowResult.empty(n, True)) from None
-    R_inv = np.linalg.inv(L.T)
-    T = R_inv.T @ (V.T @ np.hstack(images)) @ R_inv
-    w, C = np.linalg.eigh(0.5 * (T + T.T))
+    R_inv = np.linalg.inv(adjoint(L))
+    T = adjoint(R_inv) @ (Vh @ np.hstack(images)) @ R_inv
+    w, C = np.linalg.eigh(0.5 * (T + adjoint(T)))
     G = R_inv @ C
     y = V @ G
     hy = np.hstack(images) @ G

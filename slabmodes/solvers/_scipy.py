@@ -28,6 +28,14 @@ Why this shape (scripts/bench_solvers.py and shared/MEASUREMENTS.md):
   single-vector Krylov method; found vectors are deflated and the solve is
   repeated until the certified count is reached, and a slice that still fails
   is bisected.
+
+Complex Hermitian ``H`` (the (111) slab; any slab in its physical gauge) takes the
+same chain minus the two real-only stages, the compiled sector engine and the
+mirror-sector split: block LDL^H inertia (complex pivots), complex cyclic reduction
+for inverse iteration, ``zgbtrf`` banded LU, and ARPACK, which scipy runs as
+``znaupd`` (Arnoldi) for a complex operator; the Ritz values of a Hermitian
+operator are real to rounding (their imaginary parts are dropped after the final
+Rayleigh-Ritz, which is Hermitian) and every projection uses conjugate transposes.
 """
 from __future__ import annotations
 
@@ -42,6 +50,7 @@ import scipy.sparse.linalg as spla
 
 from ..errors import CertificationError, ConvergenceError, ParameterError
 from . import _inertia
+from ._cyclic import adjoint
 from ._dense import dense_window
 from ._factorizations import FACTORIZATIONS, make_factorization
 from ._inverse import inverse_iteration_window
@@ -60,12 +69,18 @@ DENSE_FALLBACK_MAX_DOF = 6000
 #: Eigen-methods of :class:`WindowSolver`.
 METHODS = ("auto", "layered", "inverse", "arpack", "block")
 
+def as_hermitian_csr(H) -> sp.csr_matrix:
+    """``H`` as CSR: float64 when real, complex128 when complex (Hermitian)."""
+    data = H.data if sp.issparse(H) else np.asarray(H)
+    return sp.csr_matrix(H, dtype=complex if np.iscomplexobj(data) else float)
+
+
 def certified_counts(H, edges, blocks=None) -> tuple[np.ndarray, np.ndarray, str]:
     """``#{lambda <= edge}`` of ``H`` at every edge, by inertia.
 
     Parameters
     ----------
-    H : sparse, shape=(n, n)
+    H : sparse, shape=(n, n), real symmetric or complex Hermitian
     edges : array_like, shape=(n_edge,)
     blocks : BlockTridiagonal, optional
         One-matrix block structure of ``H`` (from the slab's layer blocks);
@@ -82,13 +97,18 @@ def certified_counts(H, edges, blocks=None) -> tuple[np.ndarray, np.ndarray, str
     edges = np.atleast_1d(np.asarray(edges, dtype=float))
     if blocks is None:
         blocks = _inertia.from_sparse(H)
+    complex_h = np.iscomplexobj(H.data if sp.issparse(H) else H)
+    if blocks is None and complex_h and H.shape[0] > 4000:
+        # MUMPS here is real-only: any band, however wide, is counted by block LDL^H.
+        blocks = _inertia.from_sparse(H, block_size=_half_bandwidth(H))
     if blocks is not None:
         counts, used = _inertia.window_counts(blocks, edges[None, :])
-        return counts[0], used[0], f"block LDL^T inertia ({blocks.block_size}x{blocks.block_size} blocks)"
+        kind = "LDL^H" if blocks.is_complex else "LDL^T"
+        return counts[0], used[0], f"block {kind} inertia ({blocks.block_size}x{blocks.block_size} blocks)"
     n = H.shape[0]
     if n <= 4000:
         # No narrow band: LDL^T with Bunch-Kaufman pivoting (dense) gives the inertia.
-        A = H.toarray() if sp.issparse(H) else np.asarray(H, dtype=float)
+        A = H.toarray() if sp.issparse(H) else np.asarray(H, dtype=complex if complex_h else float)
         counts = []
         for e in edges:
             _, d, _ = sl.ldl(A - e * np.eye(n), lower=True)
@@ -97,6 +117,12 @@ def certified_counts(H, edges, blocks=None) -> tuple[np.ndarray, np.ndarray, str
     from ._slepc import mumps_inertia_counts  # raises BackendUnavailableError without PETSc
 
     return mumps_inertia_counts(H, edges), edges, "MUMPS LDL^T inertia (matrix not narrow-banded)"
+
+
+def _half_bandwidth(H) -> int:
+    """``max |i - j|`` over the nonzeros (at least 1)."""
+    coo = sp.coo_matrix(H)
+    return max(int(np.abs(coo.row - coo.col).max()) if coo.nnz else 1, 1)
 
 
 class WindowSolver:
@@ -226,21 +252,21 @@ class WindowSolver:
                     break
                 for _pass in range(2):  # classical Gram-Schmidt, twice (full reorthogonalisation)
                     for B in basis:
-                        W -= B @ (B.T @ W)
+                        W -= B @ (adjoint(B) @ W)
                 Q, R = np.linalg.qr(W)
                 keep = np.abs(np.diag(R)) > 1e-10 * max(np.abs(np.diag(R)).max(), 1e-300)
                 if not keep.any():
                     break
                 basis.append(Q[:, keep])
             V = np.hstack(basis[:len(images)])
-            T = V.T @ np.hstack(images)[:, :V.shape[1]]
+            T = adjoint(V) @ np.hstack(images)[:, :V.shape[1]]
             # Rayleigh-Ritz of OP: the extreme theta are the eigenvalues nearest sigma, with no
             # spurious interior Ritz values (which a Rayleigh-Ritz of H itself produces here).
-            theta, C = np.linalg.eigh(0.5 * (T + T.T))
+            theta, C = np.linalg.eigh(0.5 * (T + adjoint(T)))
             order = np.argsort(-np.abs(theta))[:p]
             Y = V @ C[:, order]
             HY = H @ Y
-            mu = np.einsum("ij,ij->j", Y, HY)
+            mu = np.einsum("ij,ij->j", Y.conj() if np.iscomplexobj(Y) else Y, HY).real
             residual = np.linalg.norm(HY - Y * mu[None, :], axis=0)
             inside = (mu > lo - tol_lo) & (mu <= hi + tol_hi)
             good = inside & (residual <= tol)
@@ -253,7 +279,7 @@ class WindowSolver:
         w, Y = mu[good], Y[:, good]
         if len(w):
             q = np.linalg.qr(Y)[0]
-            w, c = np.linalg.eigh(q.T @ (H @ q))
+            w, c = np.linalg.eigh(adjoint(q) @ (H @ q))
             Y = q @ c
         return w, Y
 
@@ -273,7 +299,8 @@ class WindowSolver:
             return self._block_slice(H, lo, hi, want, info, centre, tol_lo, tol_hi)
         fac = self._factor
         rng = np.random.default_rng(n)  # deterministic start: identical results in serial and MPI runs
-        basis = np.zeros((n, 0))  # every vector found so far, in or out of the window: deflated
+        dtype = H.dtype  # float64, or complex128: scipy's eigsh then runs znaupd (Arnoldi)
+        basis = np.zeros((n, 0), dtype=dtype)  # every vector found so far, in or out of the window: deflated
         found_w, found_v = [], []
         for _round in range(4):
             k = want - sum(len(w) for w in found_w)
@@ -285,16 +312,16 @@ class WindowSolver:
             if basis.shape[1]:
                 Q = basis
 
-                def apply(x, Q=Q):
-                    x = x - Q @ (Q.T @ x)
+                def apply(x, Q=Q, Qh=adjoint(Q)):
+                    x = x - Q @ (Qh @ x)
                     y = fac.solve(x)
-                    return y - Q @ (Q.T @ y)
+                    return y - Q @ (Qh @ y)
             else:
                 apply = fac.solve
-            op = spla.LinearOperator((n, n), matvec=apply, dtype=float)
-            v0 = rng.standard_normal(n)
+            op = spla.LinearOperator((n, n), matvec=apply, dtype=dtype)
+            v0 = rng.standard_normal(n).astype(dtype)
             if basis.shape[1]:
-                v0 -= basis @ (basis.T @ v0)
+                v0 -= basis @ (adjoint(basis) @ v0)
             try:
                 theta, v = spla.eigsh(op, k=k, sigma=centre, OPinv=op, which="LM", ncv=ncv, tol=self.tol,
                                       maxiter=self.maxiter, v0=v0)
@@ -307,9 +334,10 @@ class WindowSolver:
             info["arpack_calls"] += 1
             if len(theta) == 0:
                 break
-            # eigsh already maps theta back: these are eigenvalues of H (deflated ones never appear).
+            # eigsh already maps theta back: these are eigenvalues of H (deflated ones never appear);
+            # for complex H it returned the real parts of znaupd's Ritz values.
             w = np.asarray(theta, dtype=float)
-            v = np.asarray(v, dtype=float)
+            v = np.asarray(v, dtype=dtype)
             keep = np.isfinite(w)
             w, v = w[keep], v[:, keep]
             basis = np.linalg.qr(np.hstack([basis, v]))[0] if basis.shape[1] else np.linalg.qr(v)[0]
@@ -319,13 +347,13 @@ class WindowSolver:
             if not inside.any() and len(w):
                 break  # the nearest remaining eigenvalues are outside: leave it to bisection
         if not found_w:
-            return np.zeros(0), np.zeros((n, 0))
+            return np.zeros(0), np.zeros((n, 0), dtype=dtype)
         w = np.concatenate(found_w)
         v = np.hstack(found_v)
         if len(w):
             # Rayleigh-Ritz on the slice's vectors: orthonormal, and accurate inside degenerate pairs.
             q = np.linalg.qr(v)[0]
-            w, c = np.linalg.eigh(q.T @ (H @ q))
+            w, c = np.linalg.eigh(adjoint(q) @ (H @ q))
             v = q @ c
             inside = (w > lo - tol_lo) & (w <= hi + tol_hi)
             w, v = w[inside], v[:, inside]
@@ -363,7 +391,7 @@ class WindowSolver:
 
     def _solve_slice(self, H, a, b, m, vectors, blocks, info, depth, sigma=None):
         if m == 0:
-            return np.zeros(0), np.zeros((H.shape[0], 0))
+            return np.zeros(0), np.zeros((H.shape[0], 0), dtype=H.dtype)
         tol_lo = edge_tolerance(*self._window) if a == self._window[0] else 0.0
         tol_hi = edge_tolerance(*self._window) if b == self._window[1] else 0.0
         w, v = self._arpack_slice(H, a, b, m, vectors, info, sigma=sigma, tol_lo=tol_lo, tol_hi=tol_hi)
@@ -433,8 +461,13 @@ class WindowSolver:
         return WindowResult(w, y, count, hy, info)
 
     def _use_layered(self, blocks) -> bool:
-        """Whether the compiled sector kernels take this window (one unpadded layered matrix, numba present)."""
+        """Whether the compiled sector kernels take this window (one unpadded real layered matrix, numba present).
+
+        The kernels are real-only: complex Hermitian blocks never go there.
+        """
         if self.method not in ("auto", "layered") or blocks is None or blocks.n_batch != 1 or blocks.padding:
+            return False
+        if blocks.is_complex:
             return False
         return _numba_available()
 
@@ -453,6 +486,7 @@ class WindowSolver:
         Parameters
         ----------
         H : csr_matrix, shape=(n, n)
+            Real symmetric (float64) or complex Hermitian (complex128).
         window_omega2 : (float, float) or None
         vectors : bool
         blocks : BlockTridiagonal, optional
@@ -468,7 +502,7 @@ class WindowSolver:
         -------
         WindowResult
         """
-        H = sp.csr_matrix(H, dtype=float)
+        H = as_hermitian_csr(H)
         info = {"factorization": FACTORIZATIONS[self.factorization], "shifts": [], "factorizations": 0,
                 "shift_moves": 0, "arpack_calls": 0, "arpack_no_convergence": 0, "arpack_errors": 0,
                 "bisections": 0, "dense_slices": 0, "inertia_evaluations": 0,
@@ -516,7 +550,8 @@ class WindowSolver:
                 if len(w) == count:
                     info["method"] = "dense LAPACK (the symmetry sectors disagreed with the certified count)"
                     return WindowResult(w, v, count, None, info)
-        if self.split_sectors and blocks is not None:
+        if self.split_sectors and blocks is not None and not (blocks.is_complex or np.iscomplexobj(H.data)):
+            # (the mirror sectors are those of the real gauge)
             split = self._solve_sectors(H, (lo, hi), vectors, blocks, count, info)
             if split is not None:
                 return split
@@ -535,6 +570,8 @@ class WindowSolver:
             info["inverse_fallbacks"] = info.get("inverse_fallbacks", 0) + 1
         info["method"] = "shift-invert Lanczos (ARPACK) on banded LU" if self.method != "block" else \
             "restarted block shift-invert Krylov on banded LU"
+        if np.iscomplexobj(H.data):
+            info["method"] = info["method"].replace("Lanczos (ARPACK)", "Arnoldi (ARPACK znaupd)") + " (complex)"
         slices = self._slices(lo, hi, count, H, blocks, info)
         info["slices"] = len(slices)
         ws, vs = [], []
@@ -560,11 +597,14 @@ class WindowSolver:
 
 
 def _numba_available() -> bool:
+    """Whether the compiled sector kernels exist here: the C build (:mod:`._native`) or numba's."""
     global _NUMBA
     if _NUMBA is None:
         import importlib.util
 
-        _NUMBA = importlib.util.find_spec("numba") is not None
+        from ._native import library
+
+        _NUMBA = library() is not None or importlib.util.find_spec("numba") is not None
     return _NUMBA
 
 
