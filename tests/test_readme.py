@@ -61,7 +61,9 @@ def shrink(argv: list[str]) -> list[str]:
         argv = _set(argv, "--layers", ["12"], cap=12)
     if command == "path" or (command == "plot" and "--layers" in argv):
         argv = _set(argv, "--points", ["5"])
-    if command == "spectral":
+    if command == "spectral" and "--frequency" in argv:  # an iso-frequency map: a small grid
+        argv = _set(argv, "--grid", ["15"], cap=15)
+    elif command == "spectral":
         argv = _set(argv, "--points", ["5"]) if "--k" not in argv else argv
         argv = _set(argv, "--nf", ["41"])
     if command == "export":
@@ -81,7 +83,7 @@ def shrink(argv: list[str]) -> list[str]:
 
 #: The small run of each script the README names (a script without an entry runs as written).
 SCRIPT_OPTIONS = {"settle_fixed_claim.py": ["--layers", "12", "--step-hz", "25", "--fine-step-hz", "5"],
-                  "bic_fixed_145.py": ["--quick"]}
+                  "bic_fixed_145.py": ["--quick"], "surface_table.py": ["--quick"]}
 
 
 def test_the_readme_has_the_command_blocks_this_test_runs():
