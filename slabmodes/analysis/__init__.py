@@ -9,6 +9,7 @@ from .greens import (SIDES, SurfaceBlocks, surface_blocks, surface_green, spectr
                      surface_state_sectors, evanescent_decay_lengths)
 from .classify import MODE_CLASSES, BINDINGS, Thresholds, Classification, classify_modes, surface_states_by_termination
 from .thickness import ThicknessChoice, choose_thickness
+from .isofrequency import IsoFrequencyMap, spectral_map, slab_map, projected_rings
 from .sheets import SHEET_PAIRS, SheetStructure, sheet_structure, sheet_frequency_hz, sheet_functions, sheet_pairs
 from .nodal import MIRROR_PLANES, NodalRing, ChainPoint, NodalReport, find_nodal_rings, ring_berry_phases
 
@@ -22,5 +23,6 @@ __all__ = ["layer_energy", "surface_weights", "decay_lengths", "Localization", "
            "surface_state_frequencies", "surface_state_sectors", "evanescent_decay_lengths",
            "MODE_CLASSES", "BINDINGS", "Thresholds", "Classification", "classify_modes", "surface_states_by_termination",
            "ThicknessChoice", "choose_thickness",
+           "IsoFrequencyMap", "spectral_map", "slab_map", "projected_rings",
            "SHEET_PAIRS", "SheetStructure", "sheet_structure", "sheet_frequency_hz", "sheet_functions", "sheet_pairs",
            "MIRROR_PLANES", "NodalRing", "ChainPoint", "NodalReport", "find_nodal_rings", "ring_berry_phases"]

@@ -12,6 +12,7 @@ render     ``.png``             3D picture of a mode (pyvista, off-screen)
 bandplot   ``.png`` / ``.pdf``  slab bands over projected bulk, bulk bands
 npz        ``.npz``             any result kind with metadata
 hdf5       ``.h5`` / ``.hdf5``  any result kind with metadata (h5py)
+isomap     ``.npz`` / ``.png``  an iso-frequency surface map over the zone
 =========  ===================  =============================================
 
 Every result file any command or scene writes has one schema
@@ -30,13 +31,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from . import bandplot, hdf5, npz, pvd, render, vtu
+from . import bandplot, hdf5, isomap, npz, pvd, render, vtu
 from ._kinds import BulkBands, FieldMaps, SpectralMap
 from ._records import slab_from_metadata
 from ._shape import ModeShape, mode_shape, select_mode
 from ..errors import ParameterError
 
-__all__ = ["vtu", "pvd", "render", "bandplot", "npz", "hdf5", "ModeShape", "mode_shape", "select_mode",
+__all__ = ["vtu", "pvd", "render", "bandplot", "npz", "hdf5", "isomap", "ModeShape", "mode_shape", "select_mode",
            "save_result", "load_result", "result_metadata", "slab_from_metadata", "RESULT_FORMATS", "BulkBands",
            "SpectralMap", "FieldMaps", "result_figure"]
 
