@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from slabmodes.analysis.nodal import ChainPoint, NodalReport, NodalRing
+from slabmodes.analysis.nodal import ChainPoint, NodalReport, NodalRing, point_group
 from slabmodes.assembly import bulk_dynamical_matrix
 from slabmodes.io import bandplot
 from slabmodes.io import nodal_figures as nf
@@ -103,7 +103,7 @@ def test_l_points_are_named_from_the_l_point_beside_them(report):
     assert sorted(p.line for p in linked) == ["L–K"] * 3 + ["L–U"] * 3
     for p in linked:
         end = FCC_POINTS_PI_OVER_A["U" if p.line == "L–U" else "K"]
-        images = end @ np.array([R.T for R in __import__("slabmodes.analysis.nodal", fromlist=["x"]).point_group()])
+        images = end @ point_group().transpose(0, 2, 1)
         d = (p.k_pi_over_a - L) / np.linalg.norm(p.k_pi_over_a - L)
         cos = (images - L) @ d / np.linalg.norm(images - L, axis=1)
         assert cos.max() > 1 - 1e-6
