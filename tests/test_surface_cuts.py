@@ -187,3 +187,22 @@ def test_isomap_cli_writes_npz_and_png(tmp_path, monkeypatch, capsys):
     for name in ("spectral.npz", "spectral.png", "spectral_slab.npz", "spectral_slab.png"):
         assert (tmp_path / name).is_file(), name
     assert isomap.read(tmp_path / "spectral_slab.npz").layers == 8
+
+
+def test_thickness_cli_on_a_111_surface(capsys):
+    """``thickness --surface 111``: the slab it picks meets the target against the (111) pole."""
+    import json
+
+    from slabmodes.analysis.thickness import surface_state_error
+    from slabmodes.cli import main
+
+    assert main(["thickness", "--surface", "111", "--k", "1.2", "0.3", "--frequency", "123.26", "--top", "wall",
+                 "--bottom", "wall", "--rtol", "1e-6", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["surface"] == "111"
+    assert abs(out["reference_khz"] - 123.258797) < 1e-6
+    ref = out["reference_khz"] * 1e3
+    poles = [ref, ref]  # the top and the bottom wall surface: one level
+    err = surface_state_error(MODEL, (1.2, 0.3), out["layers"], ref, poles, tuple(g * 1e3 for g in out["gap_khz"]),
+                              top="wall", bottom="wall", surface="111")
+    assert err <= 1e-6 * 1.5  # the prediction (the check is off), within its calibrated model
