@@ -1,4 +1,4 @@
-"""Semi-infinite surface Green's function by Sancho-Rubio decimation on the 6x6 layer blocks.
+"""Semi-infinite surface Green's function by Sancho-Rubio decimation on the layer blocks of any cut.
 
 The crystal below the top surface (or above the bottom one) is a semi-infinite
 chain of identical layers: on-site block ``D0(k∥)`` (the slab's interior
@@ -36,6 +36,13 @@ vanishes on the layer above the surface, a zero of the real determinant
 carried continuously along z.  On a mirror line of the surface zone everything
 is done per mirror sector (:mod:`.sectors`), so states of the two sectors never
 share a determinant and each pole is reported with its sector.
+
+Every function takes ``surface="001" | "110" | "111"`` (docs/model.md §10.7): a
+block row is J layers (J = ``cut.max_jump``; 12x12 two-layer rows for (110)), and
+the complex Hermitian (111) chain is decimated as it is (``beta = alpha^H``) and
+counted through its real embedding (:meth:`SurfaceBlocks.real_embedding`), with
+its clamped-chain states found on the complex chain (:func:`_clamped_states_complex`).
+Mirror sectors are the (001) zone's.
 """
 from __future__ import annotations
 
