@@ -206,3 +206,15 @@ def test_thickness_cli_on_a_111_surface(capsys):
     err = surface_state_error(MODEL, (1.2, 0.3), out["layers"], ref, poles, tuple(g * 1e3 for g in out["gap_khz"]),
                               top="wall", bottom="wall", surface="111")
     assert err <= 1e-6 * 1.5  # the prediction (the check is off), within its calibrated model
+
+
+def test_thickness_follows_the_envelope_of_an_oscillating_decay():
+    """At K̄ of (111) the slab error is ~1e3 larger for N = 2 mod 3 (ABC stacking): the envelope is calibrated."""
+    from slabmodes.analysis import choose_thickness
+
+    k_bar = (4 * np.sqrt(2) / 3, 0.0)
+    choice = choose_thickness(MODEL, k_bar, 141.86e3, 1e-10, surface="111", check=True)
+    assert choice.envelope_layers == 3
+    e = choice.measured_rtol
+    assert e[choice.layers] <= 1e-10 < e[choice.layers - 1]
+    assert all(e[n] <= 1e-10 for n in e if n >= choice.layers)

@@ -40,6 +40,9 @@ RTOL_FLOOR = 1e-13
 #: Calibration errors below this are too close to rounding for their ratio to measure the decay.
 CALIBRATION_FLOOR = 1e-11
 
+#: Consecutive thicknesses whose largest error calibrates an oscillating decay (3: the ABC period of (111)).
+ENVELOPE_LAYERS = 3
+
 #: Poles closer than this (relative) are one degenerate level (top and bottom of a symmetric slab).
 _SAME_POLE_RTOL = 1e-9
 
@@ -73,6 +76,9 @@ class ThicknessChoice:
     top, bottom : str
     surface : str
         The cut of the slab (``"001"``, ``"110"``, ``"111"``).
+    envelope_layers : int
+        1, or :data:`ENVELOPE_LAYERS` when the errors oscillate with N and the calibration used their
+        envelope (the largest error over that many consecutive thicknesses from N1 and from N2).
     """
 
     layers: int
@@ -89,6 +95,7 @@ class ThicknessChoice:
     top: str
     bottom: str
     surface: str = "001"
+    envelope_layers: int = 1
 
     def predicted_rtol(self, layers: int) -> float:
         """The calibrated model ``A exp(-N / xi_err)`` at ``layers``."""
@@ -274,6 +281,15 @@ def choose_thickness(model, k_pi_over_a: ArrayLike, frequency_hz: float, target_
         else:
             break
     e1, e2 = error(n1), error(n2)
+    envelope = 1
+    if not (math.isfinite(e1) and e2 > 0 and e1 > e2):
+        # The splitting can oscillate with N under an exponential envelope (a complex transfer
+        # factor of the slowest channel: at K̄ of the (111) surface the error is 1e3 larger for
+        # N = 2 mod 3, the ABC stacking); calibrate the envelope, the largest error over
+        # ENVELOPE_LAYERS consecutive thicknesses, so that every N past the prediction meets it.
+        envelope = ENVELOPE_LAYERS
+        e1 = max(error(n) for n in range(n1, n1 + envelope))
+        e2 = max(error(n) for n in range(n2, n2 + envelope))
     if not (math.isfinite(e1) and e2 > 0 and e1 > e2):
         raise ParameterError(f"the surface state near {reference / KHZ:.6f} kHz does not converge exponentially "
                              f"between {n1} and {n2} layers (errors {e1:.3e}, {e2:.3e}); try other "
@@ -299,4 +315,4 @@ def choose_thickness(model, k_pi_over_a: ArrayLike, frequency_hz: float, target_
     return ThicknessChoice(layers=chosen, predicted_layers=predicted, target_rtol=target, reference_hz=reference,
                            decay_length_layers=decay, prefactor=prefactor, calibration_layers=(n1, n2),
                            calibration_rtol=(e1, e2), measured_rtol=dict(sorted(cache.items())), gap_hz=gap, k_pi_over_a=k,
-                           top=top, bottom=bottom, surface=surface)
+                           top=top, bottom=bottom, surface=surface, envelope_layers=envelope)

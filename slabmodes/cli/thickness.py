@@ -50,7 +50,8 @@ def run(args) -> int:
                     "calibration_rtol": list(choice.calibration_rtol),
                     "measured_rtol": {str(n): e for n, e in choice.measured_rtol.items()},
                     "gap_khz": [g / 1e3 for g in choice.gap_hz], "k_pi_over_a": choice.k_pi_over_a,
-                    "top": choice.top, "bottom": choice.bottom, "surface": choice.surface})
+                    "top": choice.top, "bottom": choice.bottom, "surface": choice.surface,
+                    "envelope_layers": choice.envelope_layers})
         return 0
     if far:
         print(f"note: no surface state near {args.frequency:g} kHz; the nearest is {choice.reference_hz / 1e3:.6f} kHz, "
@@ -59,7 +60,10 @@ def run(args) -> int:
           f"{choice.gap_hz[0] / 1e3:.4f}-{choice.gap_hz[1] / 1e3:.4f} kHz) at k = ({k[0]:g}, {k[1]:g}) pi/a, "
           f"({choice.surface}) surface, top {choice.top}, bottom {choice.bottom}")
     (n1, n2), (e1, e2) = choice.calibration_layers, choice.calibration_rtol
-    print(f"  calibration: N={n1}: {e1:.3e}, N={n2}: {e2:.3e} -> decay length {choice.decay_length_layers:.3f} layers")
+    envelope = (f" (errors oscillate with N: their envelope over {choice.envelope_layers} layers)"
+                if choice.envelope_layers > 1 else "")
+    print(f"  calibration: N={n1}: {e1:.3e}, N={n2}: {e2:.3e}{envelope} -> decay length "
+          f"{choice.decay_length_layers:.3f} layers")
     print(f"  layers: {choice.layers} for relative error <= {choice.target_rtol:g} "
           f"(model predicts {choice.predicted_rtol(choice.layers):.2e})")
     return 0
