@@ -23,6 +23,7 @@ from ..units import KHZ, hz_to_omega2, omega2_to_hz
 from ._auto import DENSE_WIDE_MAX_DOF, auto_window
 from ._cyclic import weighted_abs_row_sums
 from ._dense import dense_window
+from ._embedding import embedded_window
 from ._inertia import from_layer_blocks
 from ._result import Modes
 from ._layered import layered_result
@@ -36,6 +37,10 @@ __all__ = ["BACKENDS", "BLOCK_BACKENDS", "DEFAULT_BACKEND", "accepted_options", 
 #: name -> callable(H, window_omega2, vectors, **options) -> WindowResult.  (The slepc module
 #: imports PETSc only when a solve needs it: slabmodes works without PETSc.)
 BACKENDS = {"dense": dense_window, "scipy": scipy_window, "slepc": slepc_window, "auto": auto_window}
+
+#: Backends with real arithmetic only (PETSc real scalars): a complex Hermitian H goes through its
+#: real embedding ``[[A, -B], [B, A]]`` (:mod:`._embedding`), every eigenvalue twice.
+REAL_ONLY_BACKENDS = ("slepc",)
 
 #: What every entry point solves with unless told otherwise (the CLI, scenes and the library alike).
 DEFAULT_BACKEND = "auto"
@@ -147,7 +152,10 @@ def solve_scaled(H, mass_diagonal, window_hz, *, vectors: bool, backend: str, no
     lam_window = None if window_hz is None else tuple(hz_to_omega2(window_hz))
     t0 = time.perf_counter()
     # A backend's ConvergenceError / CertificationError carries a WindowResult as ``partial``.
-    result = BACKENDS[backend](H, lam_window, vectors, **options)
+    if backend in REAL_ONLY_BACKENDS and np.iscomplexobj(H.data if sp.issparse(H) else H):
+        result = embedded_window(BACKENDS[backend], H, lam_window, vectors, **options)
+    else:
+        result = BACKENDS[backend](H, lam_window, vectors, **options)
     return _finish(H, m, result, t0, vectors, norm_k)
 
 
