@@ -501,6 +501,10 @@ def slepc_blocks(blocks, window_omega2, vectors: bool, options: dict):
         return None
     solver = options.get("solver")
     if solver is None:
+        try:  # cheap once imported (petsc_modules() costs 0.2 ms); without PETSc, say how to install
+            import petsc4py  # noqa: F401
+        except ImportError:
+            petsc_modules()
         rest = {k: v for k, v in options.items() if k not in ("blocks", "count", "shift", "solver")}
         # one solver per option set for the process: its sector matrices, factorization patterns and EPS
         # objects are refilled by the next solve() instead of built again (15 ms per sector at 1e5 layers)

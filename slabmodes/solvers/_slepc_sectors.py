@@ -41,10 +41,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._inertia import BlockTridiagonal, window_counts
-from ._layered import _orthogonalized, _sector_counts, sectors_of
+from ._layered import _norm1, _orthogonalized, _sector_counts, sectors_of
 from ._window import WindowResult, edge_tolerance, moved_shift, reconcile
 
-__all__ = ["FACTORIZATIONS", "METHOD", "SectorEPS", "sectors_window", "usable"]
+__all__ = ["FACTORIZATIONS", "METHOD", "LAPACK_MAX_ORDER", "SectorEPS", "band_matmul", "one_blas_thread",
+           "sectors_window", "usable"]
 
 #: ``factorization`` option values: PETSc's own banded Cholesky (LDL^T), or a PCSHELL applying the compiled LDL^T.
 FACTORIZATIONS = ("petsc", "shell")
@@ -112,14 +113,6 @@ def band_matmul(ab: NDArray, kd: int, V: NDArray) -> NDArray:
         out[d:] += a * V[:n - d]
         out[:n - d] += a * V[d:]
     return out
-
-
-def _norm1(ab: NDArray, kd: int) -> float:
-    n = ab.shape[1]
-    col = np.abs(ab).sum(axis=0)
-    for d in range(1, min(kd, n - 1) + 1):
-        col[d:] += np.abs(ab[d, :n - d])
-    return float(col.max())
 
 
 class _ShellLDL:
