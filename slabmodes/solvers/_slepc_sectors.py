@@ -41,7 +41,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._inertia import BlockTridiagonal, window_counts
-from ._layered import _norm1, _orthogonalized, _sector_counts, sectors_of
+from ._layered import COUNT_GROWTH_MAX, _norm1, _orthogonalized, _sector_counts, sectors_of
 from ._window import WindowResult, edge_tolerance, moved_shift, reconcile
 
 __all__ = ["FACTORIZATIONS", "METHOD", "LAPACK_MAX_ORDER", "SectorEPS", "band_matmul", "one_blas_thread",
@@ -61,8 +61,11 @@ DENSE_SHARE = 0.4
 #: one EPSSolve's fixed cost (about 0.3 ms: set-up, factorization, a Krylov basis of 8), measured at
 #: N = 30 (order 45); at order 150 (N = 100) LAPACK takes 0.55 ms and SLEPc wins.
 LAPACK_MAX_ORDER = 64
-#: Halvings (by Sylvester counts) of an interval holding one eigenvalue before its shift-invert solve.
+#: Halvings (by Sylvester counts) of an interval holding one eigenvalue before its shift-invert solve
+#: (one LDL^T count each, saving about one Krylov-Schur restart of ncv solves) ...
 NARROWING_STEPS = 4
+#: ... in sectors of at least this order (below it a count's call overhead costs more than it saves).
+NARROWING_MIN_ORDER = 2000
 #: Slices narrower than this (relative) are not cut further: their eigenvalues are one cluster.
 CLUSTER_RTOL = 1e-10
 #: Sector shapes whose PETSc objects a solver keeps (8: every sector of two slab thicknesses).
@@ -297,8 +300,6 @@ def _lapack_sector(sec, lo, hi, norm, count, bar):
 
 def _count_below(K, sec, x: float, work) -> int | None:
     """Eigenvalues of the sector below ``x`` (Sylvester), or None when ``x`` sits on one of them."""
-    from ._layered import COUNT_GROWTH_MAX
-
     neg, smallest, growth = K.count_below(sec.ab, sec.kd, x, work)
     if growth > COUNT_GROWTH_MAX or smallest <= 1e-13 * max(abs(x), float(sec.blocks.scale[0])):
         c = _sector_counts(K, sec, x, x)
@@ -402,7 +403,8 @@ def _solve_sector(cache: SectorEPS, K, sec, lo, hi, c_lo, c_hi, target, shift_gi
             if found is not None:
                 return found
     else:
-        slices = _slices(K, sec, lo, hi, c_lo, c_hi, max_slice_modes, NARROWING_STEPS)
+        narrowing = NARROWING_STEPS if sec.n >= NARROWING_MIN_ORDER else 0
+        slices = _slices(K, sec, lo, hi, c_lo, c_hi, max_slice_modes, narrowing)
         if slices is not None:
             info["slices"] = info.get("slices", 0) + len(slices)
             parts = [_shift_invert_window(cache, sec, norm, a, b, m, 0.5 * (a + b), tol, max_it, bar, info)
