@@ -12,8 +12,11 @@ Backends (:data:`BACKENDS`):
     of modes asked for is the window's certified count (block LDL^T inertia); wide windows are
     sliced by inertia.
 ``"slepc"``
-    SLEPc Krylov-Schur, shift-invert with MUMPS Cholesky, spectrum slicing for wide windows,
-    certified by MUMPS inertia; imported on first use (slabmodes works without PETSc).
+    SLEPc Krylov-Schur shift-invert.  Slab matrices: on each symmetry sector, factorized by
+    PETSc's own banded Cholesky, one shift per slice of at most ``max_slice_modes`` modes cut by
+    Sylvester counts, certified by the sector counts (:mod:`._slepc_sectors`).  Other and
+    distributed matrices (and any window that route declines): MUMPS Cholesky shift-invert or
+    spectrum slicing, certified by inertia.  Imported on first use (slabmodes works without PETSc).
 ``"auto"``
     dense for small matrices or windows holding most of the spectrum, otherwise scipy
     (:func:`choose_backend`).
