@@ -244,7 +244,10 @@ def test_sparse_solvers_agree_with_dense_on_cut_slabs(name, layers):
     slab = Slab(layers, top="free", bottom="wall", surface=name).finalized()
     k = np.array([0.5, 0.3])
     reference = solve(slab, k, (138.0, 146.0), backend="dense")
-    for backend in ("scipy", "auto"):
+    import importlib.util
+
+    backends = ("scipy", "auto") + (("slepc",) if importlib.util.find_spec("slepc4py") else ())
+    for backend in backends:
         modes = solve(slab, k, (138.0, 146.0), backend=backend)
         assert modes.certified_count == len(reference) == len(modes)
         assert np.allclose(modes.frequencies_hz, reference.frequencies_hz, rtol=1e-10, atol=0)
