@@ -302,3 +302,45 @@ def test_solve_matrix_keeps_the_imaginary_part():
         f, x, res, count, _ = solve_matrix(K, slab.mass_diagonal, (100e3, 150e3), backend=backend)
         assert count == len(f) == len(ref)
         np.testing.assert_allclose(f, ref.frequencies_hz, rtol=RTOL)
+
+
+# ------------------------------------------------------------------ the cut slabs
+@pytest.mark.parametrize("surface,layers", [("111", 25), ("111", 26), ("110", 25), ("110", 26)])
+def test_cut_slab_counts_equal_lapack(surface, layers):
+    """(111): complex 6x6 blocks; (110): real 12x12 two-layer blocks, padded for odd N."""
+    slab = Slab(layers, "free", "wall", surface=surface).finalized()
+    k = np.array([[0.5, 0.3], [1.81, 0.065], [0.0, 0.0]])
+    blocks = from_layer_blocks(slab.layer_blocks(k))
+    assert blocks.is_complex == (surface == "111")
+    assert blocks.padding == (6 if surface == "110" and layers % 2 else 0)
+    shifts = hz_to_omega2(np.linspace(1e3, 260e3, 61))
+    count, ambiguous = counts_below(blocks, shifts)
+    assert not ambiguous.any()
+    for i in range(len(k)):
+        w = np.linalg.eigvalsh(slab.mass_scaled(k[i]).toarray())
+        assert np.array_equal(count[i], (w[None, :] < shifts[:, None]).sum(axis=1))
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("terms", [("free", "free"), ("wall", "fixed")])
+def test_111_slab_every_backend_against_dense(backend, terms):
+    _backend_or_skip(backend)
+    slab = Slab(40, *terms, surface="111").finalized()
+    assert slab.is_complex
+    for k, window in (((1.81, 0.065), (134.0, 142.5)), ((0.5, 0.3), (120.0, 135.0))):
+        ref = solve(slab, k, window, backend="dense")
+        got = solve(slab, k, window, backend=backend)
+        _same_modes(got, ref, slab.mass_diagonal)
+
+
+def test_111_gap_pair_by_inverse_iteration_on_the_complex_cyclic_reduction():
+    """A 1200-layer (111) slab: the topological pair near 141.3 kHz found by the complex typed cyclic
+    reduction (inverse iteration), certified by the complex block count, equal to the degenerate pair
+    of a thinner slab's dense solve (the surface states have converged in N)."""
+    k, window = (1.81, 0.065), (134.0, 142.5)
+    thick = Slab(1200, surface="111").finalized()
+    got = solve(thick, k, window, backend="scipy", method="inverse")
+    assert "inverse iteration" in got.info["method"]
+    assert got.certified_count == len(got) == 2 and got.residuals.max() <= 1e-12
+    ref = solve(Slab(120, surface="111").finalized(), k, window, backend="dense")
+    np.testing.assert_allclose(got.frequencies_hz, ref.frequencies_hz, rtol=1e-9)

@@ -104,7 +104,9 @@ def from_layer_blocks(layer_blocks) -> BlockTridiagonal:
         ``diagonal`` shape=(n_k, T, b, b) and ``layer_type`` shape=(L,): the distinct diagonal
         blocks and which one each block row uses; ``upper`` shape=(n_k, b, b) (one coupling for
         every link) or shape=(n_k, U, b, b) with ``link_type`` shape=(L-1,); optional ``padding``
-        (trailing padded DOFs, their diagonal above any shift).  Real (the real gauge: kept
+        (trailing padded DOFs, their diagonal above any shift) and ``scale`` shape=(n_k,) (size of
+        the unpadded entries; default the largest entry).  :class:`~slabmodes.assembly.cut.CutLayerBlocks`
+        of the (110) and (111) slabs has them all.  Real (the real gauge: kept
         float64) or complex Hermitian (the physical gauge, the (111) slab: kept complex128).
     """
     dtype = float if not (np.iscomplexobj(layer_blocks.diagonal) or np.iscomplexobj(layer_blocks.upper)) else complex
@@ -117,6 +119,8 @@ def from_layer_blocks(layer_blocks) -> BlockTridiagonal:
     if link_type is None:
         link_type = np.zeros(max(n_layers - 1, 0), dtype=np.int64)
     scale = getattr(layer_blocks, "scale", None)  # given by padded blocks (their pad diagonal is huge)
+    if scale is None:
+        scale = getattr(layer_blocks, "scale", None)  # (with padding: the size of the unpadded entries)
     if scale is None:
         scale = np.maximum(np.abs(diag).max(axis=(1, 2, 3)), np.abs(upper).max(axis=(1, 2, 3), initial=0.0))
     return BlockTridiagonal(diag, np.asarray(layer_blocks.layer_type, dtype=np.int64), upper,

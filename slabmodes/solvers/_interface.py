@@ -263,7 +263,8 @@ def _sector_engine_solve(slab, backend, window_hz, vectors, norm_k, options):
     :func:`_finish` tuple, or None to take the ordinary path (which also handles the engine declining).
     """
     blocks = options.get("blocks")
-    if backend == "slepc" and window_hz is not None and not (vectors and norm_k is None):
+    if (backend == "slepc" and window_hz is not None and not (vectors and norm_k is None)
+            and not (blocks is not None and blocks.is_complex)):  # complex: the real embedding of H, below
         # slepc's sector route (SLEPc per symmetry sector, no MUMPS) from the blocks; None: MUMPS on H
         _check_options(backend, options)
         t0 = time.perf_counter()
