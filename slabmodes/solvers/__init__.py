@@ -1,5 +1,5 @@
 """Eigen-solvers behind one interface: :func:`solve` (a slab at one k∥), :func:`solve_path` (a batch over
-k∥) and :func:`solve_matrix` (any real symmetric K with diagonal M).
+k∥) and :func:`solve_matrix` (any real symmetric or complex Hermitian K with diagonal M).
 
 Backends (:data:`BACKENDS`):
 

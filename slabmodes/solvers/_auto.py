@@ -11,6 +11,11 @@ The rule (measured by ``scripts/bench_engine.py`` and ``scripts/bench_solvers.py
   spectrum of a small matrix (``count > DENSE_SHARE * n`` and ``n <= DENSE_WIDE_MAX_DOF``) go to
   ``dense``, the rest to ``scipy``.
 
+Complex Hermitian matrices (the (111) slab) follow the same rule, except that the sector engine is
+real-only: their windows go to the scipy chain (complex block LDL^H count, then inverse iteration on
+the complex cyclic reduction or ARPACK on the complex banded LU) and their whole spectrum to dense
+LAPACK.
+
 SLEPc is never chosen automatically (MUMPS set-up makes each solve several times slower at these
 sizes); ask for it, or use the distributed solvers, for matrices that do not fit one process.
 """

@@ -42,7 +42,7 @@ class WindowResult:
     ----------
     omega2 : ndarray, shape=(m,), float64
         Eigenvalues (rad^2/s^2), not necessarily sorted.
-    vectors : ndarray, shape=(n, m), float64, or None
+    vectors : ndarray, shape=(n, m), float64 (real symmetric H) or complex128 (complex Hermitian H), or None
         Orthonormal eigenvectors ``y`` (None when vectors were not asked for).
     certified_count : int
         Eigenvalues in the window by an inertia count (or LAPACK's exact dense count).
