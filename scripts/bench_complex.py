@@ -73,6 +73,18 @@ def best(fn, repeats=REPEATS):
     return min(times), out
 
 
+def rounds(cases, repeats=REPEATS):
+    """Best seconds and last result of every case, timed round-robin (a load change hits every case alike)."""
+    times = [[] for _ in cases]
+    outs = [None] * len(cases)
+    for _ in range(repeats):
+        for i, fn in enumerate(cases):
+            t0 = time.perf_counter()
+            outs[i] = fn()
+            times[i].append(time.perf_counter() - t0)
+    return [(min(t), o) for t, o in zip(times, outs)]
+
+
 def rel(got, ref) -> float:
     got, ref = np.asarray(got), np.asarray(ref)
     if len(got) != len(ref):
@@ -107,16 +119,16 @@ def gap_rows(N, reference_dense: bool):
     cplx = PhysicalGauge(real)
     s111 = Slab(N, surface="111").finalized()
     rows = []
-    t_real, m_real = best(lambda: solve(real, K_001, WINDOW))
-    t_c, m_c = best(lambda: solve(cplx, K_001, WINDOW))
-    method = "inverse" if "inverse iteration" in m_c.info.get("method", "") else "arpack"
-    t_same, m_same = best(lambda: solve(real, K_001, WINDOW, backend="scipy", method=method))
-    t_111, m_111 = best(lambda: solve(s111, K_111, WINDOW_111))
+    probe = solve(cplx, K_001, WINDOW)
+    method = "inverse" if "inverse iteration" in probe.info.get("method", "") else "arpack"
+    (t_real, m_real), (t_same, m_same), (t_c, m_c), (t_111, m_111) = rounds([
+        lambda: solve(real, K_001, WINDOW), lambda: solve(real, K_001, WINDOW, backend="scipy", method=method),
+        lambda: solve(cplx, K_001, WINDOW), lambda: solve(s111, K_111, WINDOW_111)])
     ref = solve(real, K_001, WINDOW, backend="dense") if reference_dense else m_real
     ref_111 = solve(s111, K_111, WINDOW_111, backend="dense") if reference_dense else None
     if reference_dense:
         H = cplx.mass_scaled(np.array(K_001)).toarray()
-        t_eigh = min(eigh_seconds(H) for _ in range(2))
+        t_eigh = min(eigh_seconds(H) for _ in range(REPEATS))
         eigh_note = "measured"
     else:
         t_eigh = eigh_extrapolated(cplx, np.array(K_001), 6 * N)
@@ -138,12 +150,10 @@ def full_rows(N):
     cplx = PhysicalGauge(real)
     s111 = Slab(N, surface="111").finalized()
     ref = solve(real, K_001, None, backend="dense")
-    t_real, m_real = best(lambda: solve(real, K_001, None))
-    t_same, m_same = best(lambda: solve(real, K_001, None, backend="dense"))
-    t_c, m_c = best(lambda: solve(cplx, K_001, None))
-    t_111, m_111 = best(lambda: solve(s111, K_111, None))
     H = cplx.mass_scaled(np.array(K_001)).toarray()
-    t_eigh = min(eigh_seconds(H) for _ in range(REPEATS))
+    (t_real, m_real), (t_same, m_same), (t_c, m_c), (t_111, m_111), (t_eigh, _) = rounds([
+        lambda: solve(real, K_001, None), lambda: solve(real, K_001, None, backend="dense"),
+        lambda: solve(cplx, K_001, None), lambda: solve(s111, K_111, None), lambda: np.linalg.eigh(H)])
     return [("(001) real, auto (sectors + LAPACK)", t_real, m_real, rel(m_real.frequencies_hz, ref.frequencies_hz)),
             ("(001) real, dense dsyevr (same algorithm as complex)", t_same, m_same, 0.0),
             ("(001) complex physical gauge, auto (dense zheevr)", t_c, m_c,
@@ -191,8 +201,30 @@ def fmt_rows(rows, t_eigh, eigh_note):
         res = float(m.residuals.max()) if m.residuals is not None and len(m) else float("nan")
         lines.append(f"| {name} | {t:.4f} | {len(m)} / {m.certified_count} | {res:.1e} | {err:.1e} | "
                      f"{t / peer:.2f} | {t / same:.2f} | {t_eigh / t:.1f} |")
-    lines.append(f"| `numpy.linalg.eigh`, complex, all {rows[0][2].info.get('n', '')}pairs ({eigh_note}) | "
+    lines.append(f"| `numpy.linalg.eigh`, complex, all pairs ({eigh_note}) | "
                  f"{t_eigh:.3f} | | | | {t_eigh / peer:.1f} | {t_eigh / same:.1f} | 1 |")
+    return lines
+
+
+def floor_text(counts, gap_summary) -> list[str]:
+    """What the flop floor says and how far from it the complex paths are (from this run's numbers)."""
+    N, _, _, _, _, _, _, t_fr, t_fc, t_sr, t_sc = counts[-1]
+    lines = ["**Floor.** A complex multiply-add is 4 real ones and a complex entry is 2 reals in memory: the "
+             "flop floor of a complex LU / LDL^H, triangular solve or eigensolve is 4x the real one per entry "
+             "(2x the bytes when memory-bound).  A complex/real ratio at or below 4x on the same algorithm means "
+             "the complex path costs nothing beyond its arithmetic; below 4x, fixed per-call costs (Python, "
+             "ARPACK bookkeeping) that do not scale with the arithmetic dominate both.  Measured here:",
+             f"* one typed cyclic-reduction solve (4 right-hand sides) at N = {N}: complex / real = "
+             f"{t_sc / t_sr:.1f}x (floor 4x); one typed factorization (O(log N) 6x6 block operations, "
+             f"Python-bound): {t_fc / t_fr:.1f}x;"]
+    for n, (t_real, t_same, t_c, t_111) in sorted(gap_summary.items()):
+        lines.append(f"* gap window, N = {n}: complex-gauge (001) / real (001) on the same algorithm = "
+                     f"{t_c / t_same:.2f}x (floor 4x), / the real sector engine = {t_c / t_real:.1f}x "
+                     f"(the compiled sector kernels are real-only: mirror sectors and the layer-reversal fold need "
+                     f"a real gauge, which (111) has only on the mirror lines); (111) / real sector engine = "
+                     f"{t_111 / t_real:.1f}x.")
+    lines += ["* whole spectrum: LAPACK on the whole complex matrix (zheevr), the same work as "
+              "`numpy.linalg.eigh` (no symmetry sectors without a real gauge): ~2x dsyevr on the same order.", ""]
     return lines
 
 
@@ -210,8 +242,10 @@ def main(argv=None):
            f"k∥ = {K_001}, window {WINDOW[0]}-{WINDOW[1]} kHz (the paper's gap: 4 surface modes); (111) at "
            f"k∥ = {K_111} (off every mirror line: complex in every gauge), window {WINDOW_111[0]}-"
            f"{WINDOW_111[1]} kHz (its projected gap with the topological surface pair near 141.3 kHz).", ""]
+    gap_summary = {}
     for N in sizes + ((100000,) if args.big else ()):
         rows, t_eigh, note = gap_rows(N, reference_dense=N <= 400)
+        gap_summary[N] = (rows[0][1], rows[1][1], rows[2][1], rows[3][1])
         out += [f"### Gap window, N = {N} ({6 * N} DOF)", ""] + fmt_rows(rows, t_eigh, note) + [""]
         for name, _, m, _ in rows:
             out.append(f"* {name}: {m.info.get('method', '')}")
@@ -229,7 +263,8 @@ def main(argv=None):
         out.append(f"| {N} | {cr} / {cc} / {c1} | {1e3 * t_r:.2f} | {1e3 * t_c:.2f} | {1e3 * t_1:.2f} | "
                    f"{1e3 * t_fr:.2f} | {1e3 * t_fc:.2f} | {1e3 * t_sr:.1f} | {1e3 * t_sc:.1f} |")
     out.append("")
-    print("\n".join(out[-len(counts) - 4:]), flush=True)
+    out += floor_text(counts, gap_summary)
+    print("\n".join(out[-len(counts) - 12:]), flush=True)
     if args.quick:
         return 0
     write_section("\n".join(out).rstrip() + "\n")

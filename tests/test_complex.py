@@ -212,6 +212,8 @@ def test_every_scipy_method_on_complex_h(method):
         ref = solve(real, k, window, backend="dense")
         got = solve(complex_slab, k, window, backend="scipy", method=method)
         _same_modes(got, ref, real.mass_diagonal)
+        if method == "arpack":  # znaupd's Ritz values of a Hermitian operator: real to rounding
+            assert got.info["arpack_max_imag"] <= 1e-12
 
 
 def test_complex_never_reaches_the_sector_engine(monkeypatch):

@@ -34,8 +34,9 @@ same chain minus the two real-only stages, the compiled sector engine and the
 mirror-sector split: block LDL^H inertia (complex pivots), complex cyclic reduction
 for inverse iteration, ``zgbtrf`` banded LU, and ARPACK, which scipy runs as
 ``znaupd`` (Arnoldi) for a complex operator; the Ritz values of a Hermitian
-operator are real to rounding (their imaginary parts are dropped after the final
-Rayleigh-Ritz, which is Hermitian) and every projection uses conjugate transposes.
+operator are real to rounding (``stats["arpack_max_imag"]``: their largest imaginary part
+relative to their size; the final Rayleigh-Ritz is Hermitian, so the values returned are
+real) and every projection uses conjugate transposes.
 """
 from __future__ import annotations
 
@@ -322,9 +323,12 @@ class WindowSolver:
             v0 = rng.standard_normal(n).astype(dtype)
             if basis.shape[1]:
                 v0 -= basis @ (adjoint(basis) @ v0)
+            # (eigsh hands a complex operator to eigs, znaupd, and drops the imaginary parts unseen:
+            # call eigs directly then, to record how far from real the Ritz values of H are)
+            arpack = spla.eigsh if dtype.kind != "c" else spla.eigs
             try:
-                theta, v = spla.eigsh(op, k=k, sigma=centre, OPinv=op, which="LM", ncv=ncv, tol=self.tol,
-                                      maxiter=self.maxiter, v0=v0)
+                theta, v = arpack(op, k=k, sigma=centre, OPinv=op, which="LM", ncv=ncv, tol=self.tol,
+                                  maxiter=self.maxiter, v0=v0)
             except spla.ArpackNoConvergence as exc:
                 info["arpack_no_convergence"] += 1
                 theta, v = exc.eigenvalues, exc.eigenvectors
@@ -334,8 +338,12 @@ class WindowSolver:
             info["arpack_calls"] += 1
             if len(theta) == 0:
                 break
-            # eigsh already maps theta back: these are eigenvalues of H (deflated ones never appear);
-            # for complex H it returned the real parts of znaupd's Ritz values.
+            # eigsh/eigs already map theta back: these are eigenvalues of H (deflated ones never appear).
+            if np.iscomplexobj(theta):  # Hermitian H: real to rounding (the final Rayleigh-Ritz is exact)
+                scale = max(float(np.abs(theta).max(initial=0.0)), 1e-300)
+                info["arpack_max_imag"] = max(info.get("arpack_max_imag", 0.0),
+                                              float(np.abs(np.imag(theta)).max(initial=0.0)) / scale)
+                theta = np.real(theta)
             w = np.asarray(theta, dtype=float)
             v = np.asarray(v, dtype=dtype)
             keep = np.isfinite(w)
