@@ -515,18 +515,23 @@ def slepc_summary(rows) -> list[str]:
     return out
 
 
-def _kept_sections(path_md) -> list[str]:
-    """Sections other scripts write into BENCHMARKS.md (``## Engine targets``): kept as they are."""
+#: Headings of the sections this script writes; every other ``## `` section of BENCHMARKS.md belongs to
+#: another script (bench_engine, bench_finite, bench_sweep, bench_complex, ...) and is kept as it is.
+OWN_SECTIONS = ("## Window `", "## slepc against", "## Scaling of time", "## Γ̄–X̄ path", "## Thickness control",
+                "## Plot", "## Skipped", "## Failures")
+
+
+def _kept_sections(path_md) -> tuple[list[str], list[str]]:
+    """Other scripts' sections of BENCHMARKS.md: ``(## Engine targets, every other one)`` as lists of text."""
     try:
         with open(path_md) as fh:
             text = fh.read()
     except OSError:
-        return []
-    start = text.find("\n## Engine targets")
-    if start < 0:
-        return []
-    end = text.find("\n## ", start + 1)
-    return [text[start + 1:end if end >= 0 else len(text)].rstrip("\n") + "\n"]
+        return [], []
+    parts = text.split("\n## ")[1:]
+    kept = ["## " + part.rstrip("\n") + "\n" for part in parts if not ("## " + part).startswith(OWN_SECTIONS)]
+    engine = [k for k in kept if k.startswith("## Engine targets")]
+    return engine, [k for k in kept if not k.startswith("## Engine targets")]
 
 
 def write_report(path_md, path_png, results, extras, info, args, started, elapsed, loads):
@@ -553,7 +558,8 @@ def write_report(path_md, path_png, results, extras, info, args, started, elapse
              "thin slabs). `count differs` means a mode was missed or added. `×numpy` is how many times faster "
              "than numpy.linalg.eigh at the same N; `×eigsh` the same against scipy's eigsh.\n")
 
-    L.extend(_kept_sections(path_md))
+    engine_section, other_sections = _kept_sections(path_md)
+    L.extend(engine_section)
 
     # --- main tables, one per window
     for w in WINDOWS:
@@ -684,6 +690,7 @@ def write_report(path_md, path_png, results, extras, info, args, started, elapse
         for r in failed:
             L.append(f"- {_label(r)}, N={r['N']}, window {r['window']}: {r['error']}")
         L.append("")
+    L.extend(other_sections)
     with open(path_md + ".tmp", "w") as fh:
         fh.write("\n".join(L) + "\n")
     os.replace(path_md + ".tmp", path_md)
