@@ -206,7 +206,7 @@ def fmt_rows(rows, t_eigh, eigh_note):
     return lines
 
 
-def floor_text(counts, gap_summary) -> list[str]:
+def floor_text(counts, gap_summary, full) -> list[str]:
     """What the flop floor says and how far from it the complex paths are (from this run's numbers)."""
     N, _, _, _, _, _, _, t_fr, t_fc, t_sr, t_sc = counts[-1]
     lines = ["**Floor.** A complex multiply-add is 4 real ones and a complex entry is 2 reals in memory: the "
@@ -223,8 +223,11 @@ def floor_text(counts, gap_summary) -> list[str]:
                      f"(the compiled sector kernels are real-only: mirror sectors and the layer-reversal fold need "
                      f"a real gauge, which (111) has only on the mirror lines); (111) / real sector engine = "
                      f"{t_111 / t_real:.1f}x.")
-    lines += ["* whole spectrum: LAPACK on the whole complex matrix (zheevr), the same work as "
-              "`numpy.linalg.eigh` (no symmetry sectors without a real gauge): ~2x dsyevr on the same order.", ""]
+    t_same, t_c, t_111, t_eigh = full[1][1], full[2][1], full[3][1], full[4]
+    lines += [f"* whole spectrum, N = 200: LAPACK zheevr on the whole complex matrix (no symmetry sectors without "
+              f"a real gauge), complex-gauge (001) / dsyevr = {t_c / t_same:.2f}x, (111) / dsyevr = "
+              f"{t_111 / t_same:.2f}x (floor 4x); against `numpy.linalg.eigh` (zheevd) on the same matrix, eigh time / this = "
+              f"{t_eigh / t_c:.2f}x and {t_eigh / t_111:.2f}x.", ""]
     return lines
 
 
@@ -252,6 +255,7 @@ def main(argv=None):
         out.append("")
         print("\n".join(out[-len(rows) - 12:]), flush=True)
     rows, t_eigh = full_rows(200)
+    full = rows + [t_eigh]
     out += ["### Whole spectrum, N = 200 (1200 DOF)", ""] + fmt_rows(rows, t_eigh, "measured") + [""]
     print("\n".join(out[-10:]), flush=True)
     counts = count_rows((200, 10000, 100000) if not args.quick else (200, 2000))
@@ -263,7 +267,7 @@ def main(argv=None):
         out.append(f"| {N} | {cr} / {cc} / {c1} | {1e3 * t_r:.2f} | {1e3 * t_c:.2f} | {1e3 * t_1:.2f} | "
                    f"{1e3 * t_fr:.2f} | {1e3 * t_fc:.2f} | {1e3 * t_sr:.1f} | {1e3 * t_sc:.1f} |")
     out.append("")
-    out += floor_text(counts, gap_summary)
+    out += floor_text(counts, gap_summary, full)
     print("\n".join(out[-len(counts) - 12:]), flush=True)
     if args.quick:
         return 0

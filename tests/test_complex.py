@@ -16,7 +16,7 @@ from slabmodes.solvers import iter_solve, solve, solve_matrix, solve_path
 from slabmodes.solvers._cyclic import CyclicShiftInvert
 from slabmodes.solvers._embedding import embedded_blocks, real_embedding
 from slabmodes.solvers._inertia import counts_below, from_layer_blocks, from_sparse, window_counts
-from slabmodes.units import KHZ, hz_to_omega2
+from slabmodes.units import hz_to_omega2
 
 RTOL = 1e-10
 
