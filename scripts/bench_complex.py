@@ -195,7 +195,8 @@ def count_rows(N_list):
 def fmt_rows(rows, t_eigh, eigh_note):
     peer = rows[0][1]
     same = rows[1][1]
-    lines = ["| case | time (s) | modes / certified | max residual | error vs reference | / real auto | / real same algorithm | eigh / this |",
+    lines = ["| case | time (s) | modes / certified | max residual | error vs reference | / real auto "
+             "| / real same algorithm | eigh / this |",
              "|---|---|---|---|---|---|---|---|"]
     for name, t, m, err in rows:
         res = float(m.residuals.max()) if m.residuals is not None and len(m) else float("nan")
@@ -226,8 +227,8 @@ def floor_text(counts, gap_summary, full) -> list[str]:
     t_same, t_c, t_111, t_eigh = full[1][1], full[2][1], full[3][1], full[4]
     lines += [f"* whole spectrum, N = 200: LAPACK zheevr on the whole complex matrix (no symmetry sectors without "
               f"a real gauge), complex-gauge (001) / dsyevr = {t_c / t_same:.2f}x, (111) / dsyevr = "
-              f"{t_111 / t_same:.2f}x (floor 4x); against `numpy.linalg.eigh` (zheevd) on the same matrix, eigh time / this = "
-              f"{t_eigh / t_c:.2f}x and {t_eigh / t_111:.2f}x.", ""]
+              f"{t_111 / t_same:.2f}x (floor 4x); against `numpy.linalg.eigh` (zheevd) on the same matrix, "
+              f"eigh time / this = {t_eigh / t_c:.2f}x and {t_eigh / t_111:.2f}x.", ""]
     return lines
 
 
