@@ -346,3 +346,14 @@ def test_111_gap_pair_by_inverse_iteration_on_the_complex_cyclic_reduction():
     assert got.certified_count == len(got) == 2 and got.residuals.max() <= 1e-12
     ref = solve(Slab(120, surface="111").finalized(), k, window, backend="dense")
     np.testing.assert_allclose(got.frequencies_hz, ref.frequencies_hz, rtol=1e-9)
+
+
+def test_111_path_counts_every_k_and_agrees_with_dense():
+    slab = Slab(30, "free", "fixed", surface="111").finalized()
+    k = np.column_stack([np.linspace(0.0, 1.9, 4), np.linspace(0.0, 0.3, 4)])
+    window = (130.0, 145.0)
+    bands = solve_path(slab, k, window, comm=None)
+    for i in range(len(k)):
+        ref = solve(slab, k[i], window, backend="dense", vectors=False)
+        assert bands.certified_counts[i] == len(ref)
+        np.testing.assert_allclose(bands.at(i), ref.frequencies_hz, rtol=RTOL)

@@ -27,6 +27,9 @@ finished on the pivoted banded LU) or, at extreme stiffness ratios, miscounts a
 shift within ~1e-8 of an eigenvalue (seen as counts that are not monotone).
 Anything not converged or not consistent raises ConvergenceError with the
 converged part; the caller falls back to Lanczos.
+
+Complex Hermitian ``H`` (the (111) slab) runs the same steps: the complex typed
+cyclic reduction counts and solves, and every Gram matrix uses conjugate transposes.
 """
 from __future__ import annotations
 

@@ -24,7 +24,7 @@ class Modes:
         (``q^H M q = 1``); ``None`` when vectors were not asked for.
     residuals : ndarray, shape=(n_modes,), or None
         ``||K x - omega^2 M x|| / (||K||_1 ||x||)`` of every pair (2-norms of
-        vectors, 1-norm of K, real gauge, SI units).
+        vectors, 1-norm of K, working gauge (real, or complex Hermitian for (111)), SI units).
     certified_count : int or None
         Eigenvalues inside the window by Sylvester's inertia or an exact dense
         count; equals ``n_modes`` for a certified result.
