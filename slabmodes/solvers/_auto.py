@@ -16,8 +16,11 @@ real-only: their windows go to the scipy chain (complex block LDL^H count, then 
 the complex cyclic reduction or ARPACK on the complex banded LU) and their whole spectrum to dense
 LAPACK.
 
-SLEPc is never chosen automatically (MUMPS set-up makes each solve several times slower at these
-sizes); ask for it, or use the distributed solvers, for matrices that do not fit one process.
+SLEPc is never chosen automatically: its sector route (Krylov-Schur shift-invert on the same sectors,
+PETSc's own Cholesky per sector) is certified and as accurate, but 1.1-3x slower than the compiled
+sector kernels (its shift-invert steps converge linearly, the Rayleigh-quotient iteration cubically;
+BENCHMARKS.md, "slepc against the fastest"); ask for it, or use the distributed solvers, for matrices
+that do not fit one process.
 """
 from __future__ import annotations
 
