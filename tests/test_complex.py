@@ -357,3 +357,28 @@ def test_111_path_counts_every_k_and_agrees_with_dense():
         ref = solve(slab, k[i], window, backend="dense", vectors=False)
         assert bands.certified_counts[i] == len(ref)
         np.testing.assert_allclose(bands.at(i), ref.frequencies_hz, rtol=RTOL)
+
+
+@pytest.mark.parametrize("terms", [("free", "free"), ("wall", "fixed")])
+def test_111_on_its_mirror_line_is_solved_in_its_real_gauge(terms):
+    """On k_y = 0 a per-bead gauge makes the (111) slab real: the real paths (sector engine) solve it, and
+    the physical vectors equal LAPACK's on the complex matrix; off the line the complex path stays."""
+    slab = Slab(150, *terms, surface="111").finalized()
+    mass = slab.mass_diagonal
+    for k, window in (((1.2, 0.0), (134.0, 142.5)), ((1.81, 0.0), (134.0, 142.5)), ((1.81, 0.065), (134.0, 142.5))):
+        got = solve(slab, k, window)
+        H = slab.mass_scaled(np.array(k))
+        assert np.iscomplexobj(H.data)
+        lo, hi = hz_to_omega2(np.array(window) * 1e3)
+        w, y = sl.eigh(H.toarray(), subset_by_value=(lo, hi))
+        q = y / np.sqrt(mass)[:, None]  # physical displacements (the (111) gauge is all ones)
+        assert got.certified_count == len(got) == len(w)
+        np.testing.assert_allclose(hz_to_omega2(got.frequencies_hz), w, rtol=1e-10)
+        p_got = got.vectors @ (got.vectors.conj().T * mass)
+        p_ref = q @ (q.conj().T * mass)
+        assert np.abs(p_got - p_ref).max() <= 1e-8 * np.abs(p_ref).max()
+        assert got.residuals.max() <= 1e-12
+        on_line = k[1] == 0.0
+        assert ("gauge" in got.info) == on_line
+        if on_line:
+            assert "Rayleigh-quotient" in got.info["method"]

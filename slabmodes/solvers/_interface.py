@@ -2,7 +2,9 @@
 
 ``H`` may be real symmetric (a real gauge: the (001) and (110) slabs) or complex
 Hermitian (the (111) slab, any slab in its physical gauge): dense, scipy and auto
-take either; complex matrices never go to the real-only compiled sector engine,
+take either; complex matrices never go to the real-only compiled sector engine
+(but a complex slab that a per-DOF gauge makes real at this k∥, the (111) slab on
+k_y = 0, is solved in that gauge, sector engine included: :mod:`._gauged`),
 and the slepc backend (real PETSc scalars) solves the real embedding
 ``[[A, -B], [B, A]]`` of ``H = A + iB`` (:func:`real_embedding`), which doubles
 every eigenvalue, and maps the pairs back.
@@ -24,6 +26,7 @@ from ._auto import DENSE_WIDE_MAX_DOF, auto_window
 from ._cyclic import weighted_abs_row_sums
 from ._dense import dense_window
 from ._embedding import embedded_window
+from ._gauged import RealGaugeView, real_gauge_view
 from ._inertia import from_layer_blocks
 from ._result import Modes
 from ._layered import layered_result
@@ -236,6 +239,9 @@ def solve(slab, k_pi_over_a: ArrayLike, window_khz=None, *, vectors: bool = True
     window_khz = check_window("window", window_khz)
     window_hz = None if window_khz is None else (window_khz[0] * KHZ, window_khz[1] * KHZ)
     choice("backend", backend, tuple(BACKENDS))
+    gauged = real_gauge_view(slab, k) if "blocks" not in options else None
+    if gauged is not None:  # a complex slab that a per-DOF gauge makes real here (111 on k_y = 0): the real paths
+        slab = gauged
     if backend in BLOCK_BACKENDS and "blocks" not in options:
         options["blocks"] = from_layer_blocks(slab.layer_blocks(k[None, :]))
     norm_k = _norm_k(slab, options.get("blocks")) if vectors else None
@@ -303,5 +309,7 @@ def _norm_k(slab, blocks) -> float | None:
 def _modes(slab, k, window_hz, backend, f, x, res, count, info) -> Modes:
     if x is not None:
         x = slab.gauge[:, None] * x
+    if isinstance(slab, RealGaugeView):
+        info = {**info, "gauge": "real on this k∥ (mirror with time reversal), mapped back to the physical one"}
     return Modes(frequencies_hz=f, vectors=x, residuals=res, certified_count=count, backend=backend,
                  k_pi_over_a=k, window_hz=window_hz, info=info)
