@@ -13,7 +13,8 @@ Every timed row is the best of ``REPEATS`` runs, measured in the same process as
   reduction; whole spectrum: dense LAPACK ``dsyevr`` on the whole matrix);
 * ``(001) complex gauge``: the same slab in its physical gauge (complex Hermitian, the same
   spectrum), backend ``auto``, the like-for-like complex/real ratio;
-* ``(111)``: the (111) slab, complex in every gauge, backend ``auto``;
+* ``(111)``: the (111) slab at a k∥ off the mirror lines (complex in every gauge), backend ``auto``,
+  and on the line k_y = 0, where ``solvers._gauged`` solves it in its real gauge;
 * ``numpy.linalg.eigh``: the complex Hermitian matrix, all eigenpairs (at N = 1e4 extrapolated
   as n^3 from measured sizes: a 6e4 x 6e4 complex matrix is 58 GB).
 
@@ -31,7 +32,6 @@ import sys
 import time
 
 import numpy as np
-import scipy.sparse as sp
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, REPO)
@@ -43,6 +43,8 @@ K_001 = (1.9, 0.0)
 WINDOW = (138.5, 145.4)
 K_111 = (1.81, 0.065)
 WINDOW_111 = (134.0, 142.5)
+#: The same pair on the mirror line Γ̄-K̄ (k_y = 0), where a per-bead gauge makes the (111) slab real.
+K_111_LINE = (1.81, 0.0)
 
 
 class PhysicalGauge:
@@ -54,10 +56,13 @@ class PhysicalGauge:
                      "dof_component"):
             setattr(self, name, getattr(slab, name))
         self.gauge = np.ones(slab.n_dof, dtype=complex)
-        self._scale = sp.diags(1.0 / np.sqrt(slab.mass_diagonal))
+        self._scale = 1.0 / np.sqrt(slab.mass_diagonal)
 
     def mass_scaled(self, k):
-        return sp.csr_matrix(self._scale @ self._slab.stiffness(k, gauge="physical") @ self._scale)
+        K = self._slab.stiffness(k, gauge="physical")  # complex CSR; scaled entry by entry (no sparse products)
+        rows = np.repeat(np.arange(K.shape[0]), np.diff(K.indptr))
+        K.data *= self._scale[rows] * self._scale[K.indices]
+        return K
 
     def layer_blocks(self, k, **_):
         return self._slab.layer_blocks(k, gauge="physical")
@@ -124,6 +129,7 @@ def gap_rows(N, reference_dense: bool):
     (t_real, m_real), (t_same, m_same), (t_c, m_c), (t_111, m_111) = rounds([
         lambda: solve(real, K_001, WINDOW), lambda: solve(real, K_001, WINDOW, backend="scipy", method=method),
         lambda: solve(cplx, K_001, WINDOW), lambda: solve(s111, K_111, WINDOW_111)])
+    (t_line, m_line), = rounds([lambda: solve(s111, K_111_LINE, WINDOW_111)])
     ref = solve(real, K_001, WINDOW, backend="dense") if reference_dense else m_real
     ref_111 = solve(s111, K_111, WINDOW_111, backend="dense") if reference_dense else None
     if reference_dense:
@@ -139,6 +145,9 @@ def gap_rows(N, reference_dense: bool):
     rows.append(("(001) complex physical gauge, auto", t_c, m_c, rel(m_c.frequencies_hz, ref.frequencies_hz)))
     rows.append((f"(111) k∥ = {K_111}, {WINDOW_111[0]}-{WINDOW_111[1]} kHz, auto", t_111, m_111,
                  rel(m_111.frequencies_hz, ref_111.frequencies_hz) if ref_111 is not None else float("nan")))
+    rows.append((f"(111) k∥ = {K_111_LINE} (mirror line: solved in its real gauge), auto", t_line, m_line,
+                 rel(m_line.frequencies_hz, solve(s111, K_111_LINE, WINDOW_111, backend="dense").frequencies_hz)
+                 if reference_dense else float("nan")))
     return rows, t_eigh, eigh_note
 
 
@@ -245,7 +254,9 @@ def main(argv=None):
            f"start: timings are best of {REPEATS}, ratios from the same run).  Free/free slabs; (001) at "
            f"k∥ = {K_001}, window {WINDOW[0]}-{WINDOW[1]} kHz (the paper's gap: 4 surface modes); (111) at "
            f"k∥ = {K_111} (off every mirror line: complex in every gauge), window {WINDOW_111[0]}-"
-           f"{WINDOW_111[1]} kHz (its projected gap with the topological surface pair near 141.3 kHz).", ""]
+           f"{WINDOW_111[1]} kHz (its projected gap with the topological surface pair near 141.3 kHz).  The "
+           f"complex-gauge (001) slab is the real slab's physical-gauge stiffness, mass-scaled entry by entry "
+           f"(`PhysicalGauge`).", ""]
     gap_summary = {}
     for N in sizes + ((100000,) if args.big else ()):
         rows, t_eigh, note = gap_rows(N, reference_dense=N <= 400)

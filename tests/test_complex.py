@@ -30,10 +30,13 @@ class PhysicalGauge:
                      "dof_component"):
             setattr(self, name, getattr(slab, name))
         self.gauge = np.ones(slab.n_dof, dtype=complex)
-        self._scale = sp.diags(1.0 / np.sqrt(slab.mass_diagonal))
+        self._scale = 1.0 / np.sqrt(slab.mass_diagonal)
 
     def mass_scaled(self, k):
-        return sp.csr_matrix(self._scale @ self._slab.stiffness(k, gauge="physical") @ self._scale)
+        K = self._slab.stiffness(k, gauge="physical")  # complex CSR; scaled entry by entry (no sparse products)
+        rows = np.repeat(np.arange(K.shape[0]), np.diff(K.indptr))
+        K.data *= self._scale[rows] * self._scale[K.indices]
+        return K
 
     def layer_blocks(self, k, **_):
         return self._slab.layer_blocks(k, gauge="physical")
