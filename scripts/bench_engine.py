@@ -247,7 +247,8 @@ def report(r, info):
              f"{1e3 * c['per_k_s'] / fl['thick_floor_ms_at_1gflops']:.0f}× that floor (6-7 factorizations per sector, "
              "block tables, sector set-up, residuals and the complex physical-gauge vectors). "
              "Method: mirror sectors × layer-reversal fold (4 sectors on Γ̄–X̄ with equal terminations), each "
-             "solved by compiled Sturm bisection + safeguarded Rayleigh-quotient iteration (numba), counts "
+             "solved by compiled Sturm bisection + safeguarded Rayleigh-quotient iteration (C, `_ckernels.c`; numba's "
+             "bit-identical build where no C compiler is), counts "
              "certified by block LDL^T inertia per sector (they must add up to the whole matrix's count).", ""]
     return "\n".join(lines)
 
