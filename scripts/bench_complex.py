@@ -35,6 +35,8 @@ import numpy as np
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, REPO)
+sys.path.insert(0, os.path.join(REPO, "tests"))
+from _adapters import PhysicalGauge  # noqa: E402 - the same adapter the tests use
 SECTION = "## Complex Hermitian (111)"
 REPEATS = 3
 #: (001): the paper's window and k∥ (4 surface modes in the projected gap); (111): the topological
@@ -45,27 +47,6 @@ K_111 = (1.81, 0.065)
 WINDOW_111 = (134.0, 142.5)
 #: The same pair on the mirror line Γ̄-K̄ (k_y = 0), where a per-bead gauge makes the (111) slab real.
 K_111_LINE = (1.81, 0.0)
-
-
-class PhysicalGauge:
-    """The (001) slab seen in its physical gauge: complex Hermitian ``mass_scaled``, ``gauge`` all ones."""
-
-    def __init__(self, slab):
-        self._slab = slab
-        for name in ("description", "n_layers", "n_dof", "top", "bottom", "model", "mass_diagonal", "dof_layer",
-                     "dof_component"):
-            setattr(self, name, getattr(slab, name))
-        self.gauge = np.ones(slab.n_dof, dtype=complex)
-        self._scale = 1.0 / np.sqrt(slab.mass_diagonal)
-
-    def mass_scaled(self, k):
-        K = self._slab.stiffness(k, gauge="physical")  # complex CSR; scaled entry by entry (no sparse products)
-        rows = np.repeat(np.arange(K.shape[0]), np.diff(K.indptr))
-        K.data *= self._scale[rows] * self._scale[K.indices]
-        return K
-
-    def layer_blocks(self, k, **_):
-        return self._slab.layer_blocks(k, gauge="physical")
 
 
 def best(fn, repeats=REPEATS):

@@ -11,6 +11,8 @@ import pytest
 import scipy.linalg as sl
 import scipy.sparse as sp
 
+from _adapters import PhysicalGauge
+
 from slabmodes.assembly import Slab
 from slabmodes.solvers import iter_solve, solve, solve_matrix, solve_path
 from slabmodes.solvers._cyclic import CyclicShiftInvert
@@ -19,27 +21,6 @@ from slabmodes.solvers._inertia import counts_below, from_layer_blocks, from_spa
 from slabmodes.units import hz_to_omega2
 
 RTOL = 1e-10
-
-
-class PhysicalGauge:
-    """A (001) slab seen in its physical gauge: ``mass_scaled`` complex Hermitian, ``gauge`` all ones."""
-
-    def __init__(self, slab):
-        self._slab = slab
-        for name in ("description", "n_layers", "n_dof", "top", "bottom", "model", "mass_diagonal", "dof_layer",
-                     "dof_component"):
-            setattr(self, name, getattr(slab, name))
-        self.gauge = np.ones(slab.n_dof, dtype=complex)
-        self._scale = 1.0 / np.sqrt(slab.mass_diagonal)
-
-    def mass_scaled(self, k):
-        K = self._slab.stiffness(k, gauge="physical")  # complex CSR; scaled entry by entry (no sparse products)
-        rows = np.repeat(np.arange(K.shape[0]), np.diff(K.indptr))
-        K.data *= self._scale[rows] * self._scale[K.indices]
-        return K
-
-    def layer_blocks(self, k, **_):
-        return self._slab.layer_blocks(k, gauge="physical")
 
 
 def _random_block_tridiagonal(rng, L, b, *, complex_=True, degenerate=False):

@@ -10,6 +10,8 @@ import pytest
 import scipy.linalg as sl
 from hypothesis import given, settings, strategies as st
 
+from _adapters import assert_same_window
+
 from slabmodes.assembly import Slab
 from slabmodes.errors import ConvergenceError, ParameterError
 from slabmodes.model import GranularModel, Stiffness
@@ -35,17 +37,7 @@ def _check_against_dense(slab, k, window_khz):
     ref = solve(slab, k, window_khz, backend="dense")
     if len(ref):  # an empty window is settled by the inertia count alone
         assert "Rayleigh-quotient" in modes.info["method"], modes.info
-    assert modes.certified_count == len(modes) == len(ref) == ref.certified_count
-    np.testing.assert_allclose(modes.frequencies_hz, ref.frequencies_hz, rtol=RTOL, atol=1e-6)
-    if len(modes):
-        assert modes.residuals.max() <= 1e-12
-        mass = slab.mass_diagonal
-        gram = (modes.vectors.conj().T * mass) @ modes.vectors
-        np.testing.assert_allclose(gram, np.eye(len(modes)), atol=1e-10)
-        # the same invariant subspace as LAPACK's (basis-free inside degenerate clusters)
-        p_got = modes.vectors @ (modes.vectors.conj().T * mass)
-        p_ref = ref.vectors @ (ref.vectors.conj().T * mass)
-        assert np.abs(p_got - p_ref).max() <= 1e-8 * max(np.abs(p_ref).max(), 1.0)
+    assert_same_window(modes, ref, slab, RTOL)
     return modes
 
 

@@ -5,6 +5,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
+from _adapters import assert_same_window
+
 from slabmodes.assembly import Slab
 from slabmodes.errors import ParameterError
 from slabmodes.model import GranularModel, Stiffness
@@ -30,16 +32,7 @@ def _check(slab, k, window_khz, **options):
     ref = solve(slab, k, window_khz, backend="dense")
     if len(ref):
         assert SECTOR_METHOD in got.info["method"], got.info
-    assert got.certified_count == len(got) == len(ref) == ref.certified_count
-    np.testing.assert_allclose(got.frequencies_hz, ref.frequencies_hz, rtol=RTOL, atol=1e-6)
-    if len(got):
-        assert got.residuals.max() <= 1e-12
-        mass = slab.mass_diagonal
-        gram = (got.vectors.conj().T * mass) @ got.vectors
-        np.testing.assert_allclose(gram, np.eye(len(got)), atol=1e-10)
-        p_got = got.vectors @ (got.vectors.conj().T * mass)
-        p_ref = ref.vectors @ (ref.vectors.conj().T * mass)
-        assert np.abs(p_got - p_ref).max() <= 1e-8 * max(np.abs(p_ref).max(), 1.0)
+    assert_same_window(got, ref, slab, RTOL)
     return got
 
 

@@ -22,6 +22,7 @@ from ..errors import ParameterError
 from ..lattice.cuts import SurfaceCut, surface_cut
 from ..model.materials import GranularModel
 from ._bonds import bond_blocks, mass_diagonal
+from ._pattern import LazyPattern
 
 __all__ = ["cut_bond_blocks", "wall_block", "layer_couplings", "FinalizedCutSlab", "CutLayerBlocks", "check_cut_fits",
            "MIRROR_X_GAUGE"]
@@ -217,7 +218,7 @@ _PAD = np.iinfo(np.int32).max  # layer type of a padded slot (sorts after every 
 PADDING_VALUE = 1.0e30
 
 
-class FinalizedCutSlab:
+class FinalizedCutSlab(LazyPattern):
     """An assembled slab of any cut: produces ``K(k∥)`` cheaply for any k∥ (docs/model.md §5b).
 
     ``K(k∥) = sum_d exp(i pi k∥.d) K_d`` over the cut's in-plane bond offsets d, each ``K_d`` gathered
@@ -260,15 +261,6 @@ class FinalizedCutSlab:
         self._layer_type = _diagonal_type(layer, n - 1 - layer, J).astype(np.int32)
         # The CSR pattern is built on first use, as in FinalizedSlab: the layered solvers work from
         # the block tables alone.
-
-    _PATTERN = ("indices", "indptr", "_source", "nnz")
-
-    def __getattr__(self, name):
-        # only reached when ``name`` is not set yet
-        if name in FinalizedCutSlab._PATTERN and "_table" in self.__dict__:
-            self._build_pattern()
-            return self.__dict__[name]
-        raise AttributeError(f"{type(self).__name__!s} object has no attribute {name!r}")
 
     def _build_pattern(self):
         # Rows of layer l hold the columns of layers l-J..l+J inside the slab, in ascending order,

@@ -25,6 +25,7 @@ from .._validate import choice, finite_array, integer
 from ..errors import ParameterError
 from ..model.materials import GranularModel
 from ._bonds import bond_blocks, mass_diagonal
+from ._pattern import LazyPattern
 
 __all__ = ["Slab", "FinalizedSlab", "LayerBlocks", "TERMINATIONS", "SLAB_GAUGE", "COMPONENTS"]
 
@@ -156,7 +157,7 @@ class Slab:
         return FinalizedSlab(self)
 
 
-class FinalizedSlab:
+class FinalizedSlab(LazyPattern):
     """An assembled slab: produces ``K(k∥)`` cheaply for any k∥.
 
     Matrices are in the real gauge (``U^H K U`` with ``U = diag(i, i, 1, i, i, 1)``
@@ -193,15 +194,6 @@ class FinalizedSlab:
             self._layer_type[0], self._layer_type[-1] = BOTTOM, TOP
         # The CSR pattern is built on first use: the sector engine solves windows from the block
         # tables alone, and at 1e5 layers the pattern is 0.1 s and 130 MB.
-
-    _PATTERN = ("indices", "indptr", "_source", "nnz")
-
-    def __getattr__(self, name):
-        # only reached when ``name`` is not set yet
-        if name in FinalizedSlab._PATTERN and "_table" in self.__dict__:
-            self._build_pattern()
-            return self.__dict__[name]
-        raise AttributeError(f"{type(self).__name__!s} object has no attribute {name!r}")
 
     def _build_pattern(self):
         # Rows of layer l hold the columns of layers l-1, l, l+1 in ascending order, so the

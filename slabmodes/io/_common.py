@@ -11,7 +11,8 @@ import numpy as np
 
 from ..errors import OutputError, ParameterError
 
-__all__ = ["atomic_path", "package_versions", "to_jsonable", "check_suffix", "TERMINATION_CODES", "read_png"]
+__all__ = ["atomic_path", "package_versions", "to_jsonable", "check_suffix", "TERMINATION_CODES", "read_png",
+           "zone_screenshot"]
 
 #: Integer codes of the terminations in VTK field data (VTK field data holds numbers only).
 TERMINATION_CODES = {"free": 0, "wall": 1, "fixed": 2}
@@ -120,3 +121,13 @@ def read_png(path) -> np.ndarray:
     if image.shape[2] == 3:
         image = np.concatenate([image, np.ones(image.shape[:2] + (1,))], axis=2)
     return image
+
+
+def zone_screenshot(plotter, path, *, overwrite: bool):
+    """Axes in pi/a, the camera the zone renders share, then the PNG written atomically; closes ``plotter``."""
+    plotter.add_axes(color="black", xlabel="kx", ylabel="ky", zlabel="kz")
+    plotter.camera_position = [(7.0, 5.0, 4.0), (0.0, 0.0, 0.0), (0.0, 0.0, 1.0)]
+    with atomic_path(path, overwrite=overwrite) as tmp:
+        plotter.screenshot(str(tmp))
+    plotter.close()
+    return path

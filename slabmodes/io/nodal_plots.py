@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ParameterError
-from ._common import atomic_path, check_suffix
+from ._common import atomic_path, check_suffix, zone_screenshot
 
 __all__ = ["zone_copies", "write_vtk", "write_render", "plane_figure", "write_plane_plot"]
 
@@ -116,12 +116,7 @@ def write_render(path, report, *, window_size=(1400, 1200), colormap: str = "vir
     plotter.add_mesh(wire, color="gray", line_width=2)
     plotter.add_mesh(rings.tube(radius=0.025), scalars="frequency (kHz)", cmap=colormap,
                      clim=list(report.window_khz), scalar_bar_args={"title": "frequency (kHz)", "color": "black"})
-    plotter.add_axes(color="black", xlabel="kx", ylabel="ky", zlabel="kz")
-    plotter.camera_position = [(7.0, 5.0, 4.0), (0.0, 0.0, 0.0), (0.0, 0.0, 1.0)]
-    with atomic_path(path, overwrite=overwrite) as tmp:
-        plotter.screenshot(str(tmp))
-    plotter.close()
-    return path
+    return zone_screenshot(plotter, path, overwrite=overwrite)
 
 
 def _plane_zone_section(plane) -> np.ndarray:
