@@ -42,24 +42,31 @@ from ._common import OneLineParser, interrupted, report_errors
 __all__ = ["main", "subcommands"]
 
 
-def subcommands() -> dict:
-    """``{name: module}`` of every subcommand module in this package."""
+def _module_names() -> list[str]:
+    """Names of the subcommand modules (each module's name is its ``COMMAND``), without importing them."""
+    return sorted(info.name for info in pkgutil.iter_modules(__path__) if not info.name.startswith("_"))
+
+
+def subcommands(only: str | None = None) -> dict:
+    """``{name: module}`` of every subcommand module in this package (or of the one named ``only``)."""
     found = {}
-    for info in pkgutil.iter_modules(__path__):
-        if info.name.startswith("_"):
+    for name in _module_names():
+        if only is not None and name != only:
             continue
-        module = importlib.import_module(f"{__name__}.{info.name}")
+        module = importlib.import_module(f"{__name__}.{name}")
         found[module.COMMAND] = module
     return dict(sorted(found.items()))
 
 
-def build_parser() -> OneLineParser:
+def build_parser(only: str | None = None) -> OneLineParser:
+    """The whole parser, or with ``only`` the parser of that one subcommand (a command run imports
+    its own module, not the other twelve with their libraries: 0.06-0.09 s of every start-up)."""
     from .. import __version__
 
     parser = OneLineParser(prog="slabmodes", description="Vibration eigenmodes of FCC granular slabs.")
     parser.add_argument("--version", action="version", version=f"slabmodes {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
-    for name, module in subcommands().items():
+    for name, module in subcommands(only).items():
         p = sub.add_parser(name, help=module.HELP, description=module.HELP)
         module.add_arguments(p)
         p.set_defaults(_run=module.run)
@@ -70,8 +77,8 @@ def main(argv=None) -> int:
     """Entry point of the ``slabmodes`` console script."""
     one_line_warnings()  # a discarded cache record or an unwritable cache: one line each
     try:
-        parser = build_parser()
         argv = list(sys.argv[1:] if argv is None else argv)
+        parser = build_parser(argv[0] if argv and argv[0] in _module_names() else None)
         if not argv:  # as every Unix tool: usage, not a computation
             sys.stderr.write(parser.format_help())
             return 2
