@@ -351,3 +351,33 @@ def test_window_edge_on_a_flat_band_is_kept_in_the_sector_engine():
             assert "edges_moved_by" in fast.info  # the flat band sits on this window's edge
         assert fast.certified_count == ref.certified_count == len(fast)
         np.testing.assert_allclose(fast.frequencies_hz, ref.frequencies_hz, rtol=1e-11)
+
+
+def test_no_import_cycle_between_modules_of_the_package():
+    """No module of slabmodes reaches itself through its imports (function-local ones included);
+    package ``__init__`` files, which only re-export, are not counted as modules."""
+    root = Path(__file__).resolve().parents[1] / "slabmodes"
+    modules = {}
+    for f in root.rglob("*.py"):
+        if f.name == "__init__.py":
+            continue
+        parts = f.relative_to(root.parent).with_suffix("").parts
+        modules[".".join(parts)] = f
+    graph = {}
+    for name, f in modules.items():
+        deps = _imports(f, name.rsplit(".", 1)[0])
+        graph[name] = {d for d in deps if d in modules and d != name}
+    state = {}
+
+    def visit(node, stack):
+        state[node] = "open"
+        for dep in sorted(graph[node]):
+            if state.get(dep) == "open":
+                raise AssertionError(f"import cycle: {' -> '.join(stack[stack.index(dep):] + [dep])}")
+            if dep not in state:
+                visit(dep, stack + [dep])
+        state[node] = "done"
+
+    for node in sorted(graph):
+        if node not in state:
+            visit(node, [node])

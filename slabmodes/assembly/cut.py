@@ -22,6 +22,7 @@ from ..errors import ParameterError
 from ..lattice.cuts import SurfaceCut, surface_cut
 from ..model.materials import GranularModel
 from ._bonds import bond_blocks, mass_diagonal
+from ._gauge import SLAB_GAUGE
 from ._pattern import LazyPattern
 
 __all__ = ["cut_bond_blocks", "wall_block", "layer_couplings", "FinalizedCutSlab", "CutLayerBlocks", "check_cut_fits",
@@ -235,8 +236,6 @@ class FinalizedCutSlab(LazyPattern):
     """
 
     def __init__(self, slab):
-        from .slab import SLAB_GAUGE
-
         self.description = slab
         self.model = slab.model
         self.surface = cut = surface_cut(slab.surface)

@@ -25,15 +25,12 @@ from .._validate import choice, finite_array, integer
 from ..errors import ParameterError
 from ..model.materials import GranularModel
 from ._bonds import bond_blocks, mass_diagonal
+from ._gauge import COMPONENTS, SLAB_GAUGE
 from ._pattern import LazyPattern
 
 __all__ = ["Slab", "FinalizedSlab", "LayerBlocks", "TERMINATIONS", "SLAB_GAUGE", "COMPONENTS"]
 
 TERMINATIONS = ("free", "wall", "fixed")
-COMPONENTS = ("ux", "uy", "uz", "wx", "wy", "wz")
-
-#: Time reversal x C2z makes ``U^H K U`` real with this per-bead gauge (docs/model.md §7).
-SLAB_GAUGE = np.array([1j, 1j, 1, 1j, 1j, 1])
 
 # Block types of the block-tridiagonal matrix.
 INTERIOR, BOTTOM, TOP, SINGLE, UPPER, LOWER = range(6)

@@ -292,13 +292,49 @@ def _axes_3d(fig, position, curves, norm, cmap, edges, points, *, lw: float = 1.
     return ax, handles
 
 
+def _plane_zone_section(plane) -> np.ndarray:
+    """Boundary of the zone cross-section of a plane through Γ in (u, v), shape=(n, 2)."""
+    from ..analysis.nodal import in_zone
+
+    phi = np.linspace(0, 2 * np.pi, 721)
+    r = np.linspace(0, 3.5, 3501)
+    boundary = []
+    for p in phi:
+        d = np.cos(p) * plane.e1 + np.sin(p) * plane.e2
+        inside = in_zone(r[:, None] * d[None])
+        boundary.append(r[np.flatnonzero(inside)[-1]] * np.array([np.cos(p), np.sin(p)]))
+    return np.array(boundary)
+
+
+def _label_rings(ax, labels, min_separation: float = 0.22, avoid=()) -> list:
+    """Ring indices at a point of each ring, moved along the ring until no two labels overlap.
+
+    Concentric rings share a centre, so the mean of the points (the old label position) put
+    their labels on top of each other; a point on the curve itself, the first one far enough
+    (``min_separation`` pi/a) from every label already placed and from every point of ``avoid``
+    (high-symmetry points, chain symbols; (u, v) pairs), keeps them apart.  Returns the annotations.
+    """
+    placed, texts = [], []
+    occupied = [np.asarray(q, dtype=float) for q in avoid]
+    for index, uv in labels:
+        order = np.argsort(-uv[:, 0] - 0.3 * uv[:, 1])  # start on the right-hand side of the ring
+        spot = uv[order[0]]
+        for i in order:
+            if all(np.linalg.norm(uv[i] - q) >= min_separation for q in placed + occupied):
+                spot = uv[i]
+                break
+        placed.append(spot)
+        texts.append(ax.annotate(str(index), spot, textcoords="offset points", xytext=(3, 3), fontsize=8,
+                                 ha="left", color="0.1", zorder=6))
+    return texts
+
+
 def _plane_panel(fig, position, report, plane_name, indices, norm, cmap, points):
     """The mirror plane in its own (u, v) coordinates: zone section, rings, points, symbols."""
     from matplotlib.collections import LineCollection
 
     from ..analysis.nodal import MIRROR_PLANES
     from ..lattice import FCC_POINTS_PI_OVER_A
-    from .nodal_plots import _label_rings, _plane_zone_section
 
     plane = MIRROR_PLANES[plane_name]
     ax = fig.add_subplot(position)

@@ -19,6 +19,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from ._common import atomic_path, check_suffix, zone_screenshot
+from .nodal_figures import _colour_limits, _plane_panel, _ring_curves, symbol_points
 
 __all__ = ["zone_copies", "write_vtk", "write_render", "plane_figure", "write_plane_plot"]
 
@@ -119,20 +120,6 @@ def write_render(path, report, *, window_size=(1400, 1200), colormap: str = "vir
     return zone_screenshot(plotter, path, overwrite=overwrite)
 
 
-def _plane_zone_section(plane) -> np.ndarray:
-    """Boundary of the zone cross-section of a plane through Γ in (u, v), shape=(n, 2)."""
-    from ..analysis.nodal import in_zone
-
-    phi = np.linspace(0, 2 * np.pi, 721)
-    r = np.linspace(0, 3.5, 3501)
-    boundary = []
-    for p in phi:
-        d = np.cos(p) * plane.e1 + np.sin(p) * plane.e2
-        inside = in_zone(r[:, None] * d[None])
-        boundary.append(r[np.flatnonzero(inside)[-1]] * np.array([np.cos(p), np.sin(p)]))
-    return np.array(boundary)
-
-
 def plane_figure(report, plane_name: str, *, figsize=(8.0, 8.4)):
     """The rings of one mirror plane in its (u, v) coordinates, coloured by frequency (a Figure).
 
@@ -153,7 +140,6 @@ def plane_figure(report, plane_name: str, *, figsize=(8.0, 8.4)):
     from matplotlib.figure import Figure
 
     from ..analysis.nodal import MIRROR_PLANES
-    from .nodal_figures import _colour_limits, _plane_panel, _ring_curves, symbol_points
 
     if plane_name not in MIRROR_PLANES:
         raise ParameterError(f"plane must be one of {', '.join(MIRROR_PLANES)}; got {plane_name!r}")
@@ -184,30 +170,3 @@ def write_plane_plot(path, report, plane_name: str, *, overwrite: bool = True) -
     with atomic_path(path, overwrite=overwrite) as tmp:
         fig.savefig(tmp, dpi=110)
     return path
-
-
-def _label_rings(ax, labels, min_separation: float = 0.22, avoid=()) -> list:
-    """Ring indices at a point of each ring, moved along the ring until no two labels overlap.
-
-    Concentric rings share a centre, so the mean of the points (the old label position) put
-    their labels on top of each other; a point on the curve itself, the first one far enough
-    (``min_separation`` pi/a) from every label already placed and from every point of ``avoid``
-    (high-symmetry points, chain symbols; (u, v) pairs), keeps them apart.  Returns the annotations.
-    """
-    placed, texts = [], []
-    occupied = [np.asarray(q, dtype=float) for q in avoid]
-    for index, uv in labels:
-        order = np.argsort(-uv[:, 0] - 0.3 * uv[:, 1])  # start on the right-hand side of the ring
-        spot = uv[order[0]]
-        for i in order:
-            if all(np.linalg.norm(uv[i] - q) >= min_separation for q in placed + occupied):
-                spot = uv[i]
-                break
-        placed.append(spot)
-        texts.append(ax.annotate(str(index), spot, textcoords="offset points", xytext=(3, 3), fontsize=8,
-                                 ha="left", color="0.1", zorder=6))
-    return texts
-
-
-def _vec(v) -> str:
-    return "(" + ", ".join(f"{x:.3g}" for x in v) + ")"
