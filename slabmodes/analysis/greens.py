@@ -528,8 +528,8 @@ def surface_state_sectors(model, k_pi_over_a: ArrayLike, termination: str = "fre
 def _surface_states(model, k_pi_over_a, termination, side, gaps_hz, n_grid, rtol, edge_rtol, tol, max_iter,
                     sector, surface="001"):
     from ..lattice.cuts import surface_cut
-    from .projected import _sectors_need_001, projected_bands
-    from .sectors import SECTORS, mirror_line
+    from .projected import projected_bands
+    from .sectors import SECTORS, mirror_line, sector_line
 
     k = finite_array("k∥", k_pi_over_a, (2,))
     if k.ndim != 1:
@@ -539,10 +539,7 @@ def _surface_states(model, k_pi_over_a, termination, side, gaps_hz, n_grid, rtol
     # Mirror sectors are those of the (001) zone (docs/model.md §8); other cuts search the whole problem.
     line = mirror_line(k) if cut.name == "001" else None
     if sector is not None:
-        _sectors_need_001(cut)
-        choice("sector", sector, SECTORS)
-        if line is None:
-            raise ParameterError(f"k∥ = {tuple(k)} pi/a is on no mirror line: it has no sector {sector!r}")
+        sector_line(k, sector, cut)
     if gaps_hz is None:
         gaps_hz = [(g.lower_hz, g.upper_hz if np.isfinite(g.upper_hz) else 2.0 * g.lower_hz)
                    for g in projected_bands(model, k, surface=cut).gaps]
@@ -698,15 +695,9 @@ def evanescent_decay_lengths(model, k_pi_over_a: ArrayLike, frequencies_hz: Arra
     cut = surface_cut(surface)
     blocks = surface_blocks(model, k, surface=cut)
     if sector is not None:
-        from .projected import _sectors_need_001
-        from .sectors import SECTORS, mirror_line
+        from .sectors import sector_line
 
-        choice("sector", sector, SECTORS)
-        _sectors_need_001(cut)
-        line = mirror_line(k)
-        if line is None:
-            raise ParameterError(f"k∥ = {tuple(k)} pi/a is on no mirror line: it has no sector {sector!r}")
-        blocks = blocks.sector(line.bases[sector])
+        blocks = blocks.sector(sector_line(k, sector, cut).bases[sector])
     D0, T = blocks.bulk[0], np.conj(np.swapaxes(blocks.inward[0], 0, 1))  # T couples row l to l+1
     n = D0.shape[0]
     z = (TWO_PI * f) ** 2

@@ -190,7 +190,7 @@ def projected_bands(model, k_pi_over_a: ArrayLike, *, n_kz: int = 256, gap_rtol:
     ProjectedBands
     """
     from ._chain import bulk_chain
-    from .sectors import SECTORS, mirror_line
+    from .sectors import sector_line
 
     k = finite_array("k∥", k_pi_over_a, (2,))
     if k.ndim != 1:
@@ -199,12 +199,7 @@ def projected_bands(model, k_pi_over_a: ArrayLike, *, n_kz: int = 256, gap_rtol:
     gap_rtol = real_number("gap_rtol", gap_rtol, nonnegative=True)
     projector, mirror = None, None
     if sector is not None:
-        if sector not in SECTORS:
-            raise ParameterError(f"sector must be one of {SECTORS} or None, got {sector!r}")
-        _sectors_need_001(surface)
-        line = mirror_line(k)
-        if line is None:
-            raise ParameterError(f"k∥ = {tuple(k)} pi/a is on no mirror line: there are no sectors to project")
+        line = sector_line(k, sector, surface)
         projector, mirror = line.bases[sector], line.name
     chain = bulk_chain(model, k, surface)
     period = chain.period_pi_over_a
@@ -223,13 +218,6 @@ def projected_bands(model, k_pi_over_a: ArrayLike, *, n_kz: int = 256, gap_rtol:
     return ProjectedBands(k_pi_over_a=k, kz_pi_over_a=kz, frequencies_hz=f, band_min_hz=band_min,
                           band_max_hz=band_max, band_min_kz=lo[:, 0], band_max_kz=hi[:, 0], gaps=tuple(gaps),
                           sector=sector, mirror=mirror, surface=chain.cut.name)
-
-
-def _sectors_need_001(surface) -> None:
-    from ..lattice.cuts import surface_cut
-
-    if surface_cut(surface).name != "001":
-        raise ParameterError(f"mirror sectors are defined for the (001) surface only, got surface={surface!r}")
 
 
 def sector_projected_bands(model, k_pi_over_a: ArrayLike, **options) -> dict | None:
@@ -261,20 +249,16 @@ def projected_band_ranges(model, k_pi_over_a: ArrayLike, *, n_kz: int = 128,
     -------
     band_min_hz, band_max_hz : ndarray, shape=(n_k, 6) (or (n_k, 3) for a sector)
     """
-    from .sectors import SECTORS, mirror_line
-
     from ._chain import chain_matrices, normal_period_pi_over_a
+    from .sectors import sector_line
 
     k = np.atleast_2d(finite_array("k∥", k_pi_over_a, (2,)))
     n_kz = integer("n_kz", n_kz, minimum=8)
     kz = np.arange(n_kz) * (normal_period_pi_over_a(surface) / n_kz)
     D = chain_matrices(model, surface, k, kz).reshape(-1, 6, 6)
     if sector is not None:
-        if sector not in SECTORS:
-            raise ParameterError(f"sector must be one of {SECTORS} or None, got {sector!r}")
-        _sectors_need_001(surface)
-        lines = [mirror_line(p) for p in k]
-        if any(line is None or line.name != lines[0].name for line in lines):
+        lines = [sector_line(p, sector, surface) for p in k]
+        if any(line.name != lines[0].name for line in lines):
             raise ParameterError("sector band ranges need every k∥ on one mirror line")
         S = lines[0].bases[sector]
         D = np.einsum("ia,kij,jb->kab", S, D, S)

@@ -26,7 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._validate import finite_array
 
-__all__ = ["SECTORS", "MIRROR_LINE_TOL", "MirrorLine", "mirror_line", "mode_parity", "mode_sectors"]
+__all__ = ["SECTORS", "MIRROR_LINE_TOL", "MirrorLine", "mirror_line", "sector_line", "mode_parity", "mode_sectors"]
 
 SECTORS = ("even", "odd")
 
@@ -97,6 +97,29 @@ def mirror_line(k_pi_over_a: ArrayLike, tol: float = MIRROR_LINE_TOL) -> MirrorL
         if distance(k) <= tol:
             return line
     return None
+
+
+def sector_line(k_pi_over_a: ArrayLike, sector: str, surface="001") -> MirrorLine:
+    """The mirror line whose ``sector`` ("even" or "odd") is asked for at k∥, checked.
+
+    Raises
+    ------
+    ParameterError
+        ``sector`` is not a sector name, the cut is not (001) (the sectors are those of the (001)
+        zone, docs/model.md §8), or k∥ is on no mirror line.
+    """
+    from ..errors import ParameterError
+    from ..lattice.cuts import surface_cut
+
+    if sector not in SECTORS:
+        raise ParameterError(f"sector must be one of {SECTORS} or None, got {sector!r}")
+    if surface_cut(surface).name != "001":
+        raise ParameterError(f"mirror sectors are defined for the (001) surface only, got surface={surface!r}")
+    k = finite_array("k∥", k_pi_over_a, (2,))
+    line = mirror_line(k)
+    if line is None:
+        raise ParameterError(f"k∥ = {tuple(k)} pi/a is on no mirror line: it has no sector {sector!r}")
+    return line
 
 
 def mode_parity(slab, vectors: NDArray, line: MirrorLine) -> NDArray[np.float64]:

@@ -126,15 +126,9 @@ def zak_phases(model, k_pi_over_a: ArrayLike, *, origin: str = "termination", n_
     period = chain.period_pi_over_a
     projector = None
     if sector is not None:
-        from .projected import _sectors_need_001
-        from .sectors import SECTORS, mirror_line
+        from .sectors import sector_line
 
-        choice("sector", sector, SECTORS)
-        _sectors_need_001(surface)
-        line = mirror_line(k)
-        if line is None:
-            raise ParameterError(f"k∥ = {tuple(k)} pi/a is on no mirror line: it has no sector {sector!r}")
-        projector = line.bases[sector]
+        projector = sector_line(k, sector, surface).bases[sector]
     kz = np.arange(n_kz) * (period / n_kz)
     w, v = _eig(chain, kz, projector)
     n_bands = w.shape[1]

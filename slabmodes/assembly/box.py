@@ -40,7 +40,6 @@ from numpy.typing import NDArray
 
 from .._validate import choice, integer, real_number
 from ..errors import ParameterError
-from ..lattice.fcc import fcc_bonds
 from ..model.materials import GranularModel
 from ._bonds import bond_blocks, mass_diagonal
 from .slab import TERMINATIONS

@@ -1,7 +1,7 @@
 """``slabmodes bulk``: the six bulk frequencies at one k."""
 from __future__ import annotations
 
-from ._common import wavevector, add_model_arguments, finite_float, model_from_args, print_json
+from ._common import wavevector, add_model_arguments, model_from_args, print_json
 
 COMMAND = "bulk"
 HELP = "bulk FCC frequencies at one wavevector (k in units of pi/a)"

@@ -6,7 +6,6 @@ alone (``COMM_SELF``): a box that needs several ranks runs with ``mpiexec -n P s
 """
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
