@@ -14,7 +14,6 @@ import functools
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
 from .._validate import choice, finite_array
@@ -23,7 +22,7 @@ from ..lattice.cuts import SurfaceCut, surface_cut
 from ..model.materials import GranularModel
 from ._bonds import bond_blocks, mass_diagonal
 from ._gauge import SLAB_GAUGE
-from ._pattern import LazyPattern
+from ._pattern import BlockTableSlab
 
 __all__ = ["cut_bond_blocks", "wall_block", "layer_couplings", "FinalizedCutSlab", "CutLayerBlocks", "check_cut_fits",
            "MIRROR_X_GAUGE"]
@@ -219,7 +218,7 @@ _PAD = np.iinfo(np.int32).max  # layer type of a padded slot (sorts after every 
 PADDING_VALUE = 1.0e30
 
 
-class FinalizedCutSlab(LazyPattern):
+class FinalizedCutSlab(BlockTableSlab):
     """An assembled slab of any cut: produces ``K(k∥)`` cheaply for any k∥ (docs/model.md §5b).
 
     ``K(k∥) = sum_d exp(i pi k∥.d) K_d`` over the cut's in-plane bond offsets d, each ``K_d`` gathered
@@ -295,43 +294,7 @@ class FinalizedCutSlab(LazyPattern):
         self.indptr = np.concatenate([[0], np.cumsum(row_nnz)]).astype(np.int64 if row_nnz.sum() >= 2**31 else np.int32)
         self.nnz = len(self.indices)
 
-    # ------------------------------------------------------------------ k-dependence
-    def _phases(self, k_pi_over_a: ArrayLike) -> NDArray:
-        k = finite_array("k∥", k_pi_over_a, (2,))
-        return np.exp(1j * np.pi * np.atleast_2d(k) @ self.offsets_a.T)  # (n_k, n_off)
-
-    def _real(self, which: str) -> bool:
-        return which.startswith("real") and not self.is_complex
-
-    def _block_values(self, k_pi_over_a, which: str) -> NDArray:
-        """Values of every block type at one k∥, flattened, shape=(n_types*36,)."""
-        p = self._phases(k_pi_over_a)
-        if p.shape[0] != 1:
-            raise ParameterError(f"k∥ must be a single point (kx, ky), got shape {np.shape(k_pi_over_a)}")
-        values = np.tensordot(p[0], self._table[which], axes=(0, 0)).reshape(-1)
-        return values.real.copy() if self._real(which) else values
-
-    def _csr(self, values: NDArray) -> sp.csr_matrix:
-        return sp.csr_matrix((values[self._source], self.indices, self.indptr), shape=(self.n_dof, self.n_dof))
-
-    def stiffness(self, k_pi_over_a: ArrayLike, *, gauge: str = "real") -> sp.csr_matrix:
-        """Stiffness ``K(k∥)`` in SI units, CSR, shape=(6N, 6N).
-
-        ``gauge="real"``: the working gauge (float64 for (001)/(110), complex128 Hermitian for (111),
-        where it is the physical gauge); ``"physical"``: complex Hermitian, frame components.
-        """
-        choice("gauge", gauge, ("real", "physical"))
-        return self._csr(self._block_values(k_pi_over_a, gauge))
-
-    def mass_scaled(self, k_pi_over_a: ArrayLike) -> sp.csr_matrix:
-        """``H = M^-1/2 K M^-1/2`` in the working gauge, CSR (float64, or complex128 when ``is_complex``)."""
-        return self._csr(self._block_values(k_pi_over_a, "real_scaled"))
-
-    def offset_matrices(self, *, gauge: str = "physical") -> list[sp.csr_matrix]:
-        """The k-independent ``K_d`` with ``K(k∥) = sum_d exp(i pi k∥.d) K_d``, one per row of ``offsets_a``."""
-        choice("gauge", gauge, ("real", "physical"))
-        return [self._csr(t.reshape(-1)) for t in self._table[gauge]]
-
+    # ------------------------------------------------------------------ k-dependence (BlockTableSlab)
     def layer_blocks(self, k_pi_over_a: ArrayLike, *, mass_scaled: bool = True, gauge: str = "real") -> CutLayerBlocks:
         """Block rows of ``J`` layers at a batch of k∥ (shape=(n_k, 2)), for inertia counts and layer recursions."""
         choice("gauge", gauge, ("real", "physical"))

@@ -18,15 +18,14 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
-from .._validate import choice, finite_array, integer
+from .._validate import choice, integer
 from ..errors import ParameterError
 from ..model.materials import GranularModel
 from ._bonds import bond_blocks, mass_diagonal
 from ._gauge import COMPONENTS, SLAB_GAUGE
-from ._pattern import LazyPattern
+from ._pattern import BlockTableSlab
 
 __all__ = ["Slab", "FinalizedSlab", "LayerBlocks", "TERMINATIONS", "SLAB_GAUGE", "COMPONENTS"]
 
@@ -154,7 +153,7 @@ class Slab:
         return FinalizedSlab(self)
 
 
-class FinalizedSlab(LazyPattern):
+class FinalizedSlab(BlockTableSlab):
     """An assembled slab: produces ``K(k∥)`` cheaply for any k∥.
 
     Matrices are in the real gauge (``U^H K U`` with ``U = diag(i, i, 1, i, i, 1)``
@@ -222,40 +221,7 @@ class FinalizedSlab(LazyPattern):
         self.indptr = np.concatenate([[0], np.cumsum(row_nnz, dtype=np.int64)]).astype(np.int32)
         self.nnz = len(self.indices)
 
-    # ------------------------------------------------------------------ k-dependence
-    def _phases(self, k_pi_over_a: ArrayLike) -> NDArray:
-        k = finite_array("k∥", k_pi_over_a, (2,))
-        return np.exp(1j * np.pi * np.atleast_2d(k) @ self.offsets_a.T)  # (n_k, 9)
-
-    def _block_values(self, k_pi_over_a, which: str) -> NDArray:
-        """Values of the six block types at one k∥, flattened, shape=(6*36,)."""
-        p = self._phases(k_pi_over_a)
-        if p.shape[0] != 1:
-            raise ParameterError(f"k∥ must be a single point (kx, ky), got shape {np.shape(k_pi_over_a)}")
-        values = np.tensordot(p[0], self._table[which], axes=(0, 0)).reshape(-1)
-        return values if which == "physical" else values.real
-
-    def _csr(self, values: NDArray) -> sp.csr_matrix:
-        return sp.csr_matrix((values[self._source], self.indices, self.indptr), shape=(self.n_dof, self.n_dof))
-
-    def stiffness(self, k_pi_over_a: ArrayLike, *, gauge: str = "real") -> sp.csr_matrix:
-        """Stiffness ``K(k∥)`` in SI units, CSR, shape=(6N, 6N).
-
-        Real symmetric (float64) in the real gauge, complex Hermitian in the physical one.
-        """
-        choice("gauge", gauge, ("real", "physical"))
-        return self._csr(self._block_values(k_pi_over_a, gauge))
-
-    def mass_scaled(self, k_pi_over_a: ArrayLike) -> sp.csr_matrix:
-        """``H = M^-1/2 K M^-1/2`` in the real gauge, CSR float64; eigenvalues omega^2 (rad^2/s^2)."""
-        return self._csr(self._block_values(k_pi_over_a, "real_scaled"))
-
-    def offset_matrices(self, *, gauge: str = "physical") -> list[sp.csr_matrix]:
-        """The k-independent ``K_d`` with ``K(k∥) = sum_d exp(i pi k∥.d) K_d``, one per row of ``offsets_a``."""
-        choice("gauge", gauge, ("real", "physical"))
-        table = self._table[gauge]
-        return [self._csr(table[d].reshape(-1)) for d in range(len(self.offsets_a))]
-
+    # ------------------------------------------------------------------ k-dependence (BlockTableSlab)
     def layer_blocks(self, k_pi_over_a: ArrayLike, *, mass_scaled: bool = True, gauge: str = "real") -> LayerBlocks:
         """The distinct 6x6 blocks at a batch of k∥ (shape=(n_k, 2)), for layer recursions."""
         choice("gauge", gauge, ("real", "physical"))
