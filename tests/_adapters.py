@@ -39,3 +39,13 @@ def assert_same_window(got, ref, slab, rtol):
         p_got = got.vectors @ (got.vectors.conj().T * mass)
         p_ref = ref.vectors @ (ref.vectors.conj().T * mass)
         assert np.abs(p_got - p_ref).max() <= 1e-8 * max(np.abs(p_ref).max(), 1.0)
+
+
+def rescaled_model(scale: float):
+    """The paper's beads with normal and twisting stiffness times ``scale`` and rolling divided by it
+    (the random stiffness sets of the backend property tests)."""
+    from slabmodes.model import GranularModel, Stiffness
+
+    s0 = GranularModel().stiffness
+    return GranularModel(stiffness=Stiffness(normal=s0.normal * scale, shear=s0.shear, torsion=s0.torsion * scale,
+                                             bending=s0.bending / scale))

@@ -10,11 +10,10 @@ import pytest
 import scipy.linalg as sl
 from hypothesis import given, settings, strategies as st
 
-from _adapters import assert_same_window
+from _adapters import assert_same_window, rescaled_model
 
 from slabmodes.assembly import Slab
 from slabmodes.errors import ConvergenceError, ParameterError
-from slabmodes.model import GranularModel, Stiffness
 from slabmodes.solvers import (DEFAULT_BACKEND, WindowResult, accepted_options, iter_solve, solve, solve_matrix,
                                solve_path)
 from slabmodes.solvers._inertia import from_layer_blocks, window_counts
@@ -122,9 +121,7 @@ def test_paper_pairs_at_2000_layers():
        kx=st.floats(-2.0, 2.0), ky=st.sampled_from([0.0, 0.37, None]), scale=st.floats(0.2, 5.0),
        centre=st.floats(60.0, 200.0), width=st.floats(0.5, 40.0))
 def test_property_random_stiffness_k_and_window(layers, top, bottom, kx, ky, scale, centre, width):
-    s0 = GranularModel().stiffness
-    model = GranularModel(stiffness=Stiffness(normal=s0.normal * scale, shear=s0.shear, torsion=s0.torsion * scale,
-                                              bending=s0.bending / scale))
+    model = rescaled_model(scale)
     slab = Slab(layers, top, bottom, model).finalized()
     k = (kx, kx * 0.5 if ky is None else ky)
     _check_against_dense(slab, k, (centre - width / 2, centre + width / 2))

@@ -5,11 +5,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from _adapters import assert_same_window
+from _adapters import assert_same_window, rescaled_model
 
 from slabmodes.assembly import Slab
 from slabmodes.errors import ParameterError
-from slabmodes.model import GranularModel, Stiffness
 from slabmodes.solvers import solve, solve_path
 
 try:
@@ -92,9 +91,7 @@ def test_window_edge_on_an_eigenvalue_is_half_open():
        kx=st.floats(-2.0, 2.0), ky=st.sampled_from([0.0, 0.37, None]), scale=st.floats(0.2, 5.0),
        centre=st.floats(60.0, 200.0), width=st.floats(0.5, 40.0))
 def test_property_random_stiffness_k_and_window(layers, top, bottom, kx, ky, scale, centre, width):
-    s0 = GranularModel().stiffness
-    model = GranularModel(stiffness=Stiffness(normal=s0.normal * scale, shear=s0.shear, torsion=s0.torsion * scale,
-                                              bending=s0.bending / scale))
+    model = rescaled_model(scale)
     slab = Slab(layers, top, bottom, model).finalized()
     _check(slab, (kx, kx * 0.5 if ky is None else ky), (centre - width / 2, centre + width / 2))
 
