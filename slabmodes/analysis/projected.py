@@ -29,6 +29,7 @@ from numpy.typing import ArrayLike, NDArray
 from .._validate import finite_array, integer, real_number
 from ..errors import ParameterError
 from ..units import omega2_to_hz
+from ._golden import golden_minimize
 
 __all__ = ["KZ_PERIOD_PI_OVER_A", "ProjectedGap", "ProjectedBands", "projected_bands", "projected_band_ranges",
            "gap_of", "sector_projected_bands"]
@@ -122,7 +123,7 @@ _GOLDEN_STEPS = 56
 def _refine_edges(chain, kz, f, sign, step, projector=None):
     """Extremes of ``sign * f_band`` for every band: each local extreme of the grid refined, the best kept.
 
-    All candidates of all bands are refined together by golden-section search (one batched
+    All candidates of all bands are refined together by golden-section search (:mod:`._golden`, one batched
     ``eigvalsh`` per step), so the cost is ~56 small batched eigen-solves whatever the number of
     candidates.  Returns shape=(n_bands, 2): (k_z of the extreme mod the period, frequency).
     """
@@ -135,26 +136,8 @@ def _refine_edges(chain, kz, f, sign, step, projector=None):
     local &= g <= (g.min(axis=0) + spread)[None, :]
     at, band = np.nonzero(local)
     if at.size:
-        a, b = kz[at] - step, kz[at] + step
-        ratio = 0.5 * (np.sqrt(5.0) - 1.0)
-        c, d = b - ratio * (b - a), a + ratio * (b - a)
-
-        def value(x):
-            return sign * chain.frequencies(x, projector)[np.arange(x.size), band]
-
-        fc, fd = value(c), value(d)
-        for _ in range(_GOLDEN_STEPS):
-            left = fc < fd  # the minimum is in [a, d]
-            b = np.where(left, d, b)
-            a = np.where(left, a, c)
-            keep_c, keep_d = np.where(left, c, d), np.where(left, fc, fd)
-            c = np.where(left, b - ratio * (b - a), keep_c)
-            d = np.where(left, keep_c, a + ratio * (b - a))
-            new = value(np.where(left, c, d))
-            fc, fd = np.where(left, new, keep_d), np.where(left, keep_d, new)
-            # (on the left branch the old c becomes the new d; on the right the old d the new c)
-        x = np.where(fc < fd, c, d)
-        fx = np.minimum(fc, fd)
+        x, fx = golden_minimize(lambda x: sign * chain.frequencies(x, projector)[np.arange(x.size), band],
+                                kz[at] - step, kz[at] + step, _GOLDEN_STEPS)
         for j in range(n_bands):
             mine = np.flatnonzero(band == j)
             if mine.size:

@@ -37,6 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from ..analysis._golden import golden_minimize
 from ..analysis.greens import decimation_rows
 from ..errors import ConvergenceError
 
@@ -59,7 +60,6 @@ _REFERENCE = (3.9e8, 1.5e8, 4.7, 6.1)
 PROFILE_LAYERS = 60
 #: Gap edges are pulled in by this relative amount, where the decimation slows down (as in analysis.greens).
 EDGE_RTOL = 1e-9
-_GOLDEN = 0.5 * (np.sqrt(5.0) - 1.0)
 #: Condition number above which the interlayer coupling counts as singular (as analysis.greens.evanescent_decay_lengths).
 _SINGULAR_COUPLING = 1e12
 
@@ -185,17 +185,8 @@ def band_extremes(parts: NDArray, *, n_kz: int = 256, iterations: int = 48) -> t
         def f(x):
             return sign * _bulk_omega2(rows, x[:, None])[pick, 0, band]
 
-        x1, x2 = b - _GOLDEN * (b - a), a + _GOLDEN * (b - a)
-        f1, f2 = f(x1), f(x2)
-        for _ in range(iterations):
-            left = f1 < f2
-            b = np.where(left, x2, b)
-            a = np.where(left, a, x1)
-            x_new = np.where(left, b - _GOLDEN * (b - a), a + _GOLDEN * (b - a))
-            f_new = f(x_new)
-            x1, x2 = np.where(left, x_new, x2), np.where(left, x1, x_new)
-            f1, f2 = np.where(left, f_new, f2), np.where(left, f1, f_new)
-        value = np.minimum(np.minimum(f1, f2), best[p, band, c])  # never worse than the grid
+        _, fx = golden_minimize(f, a, b, iterations)
+        value = np.minimum(fx, best[p, band, c])  # never worse than the grid
         result = np.full((n, 6), np.inf)
         np.minimum.at(result, (p, band), value)
         out.append(sign * result)
@@ -368,18 +359,8 @@ def _hidden_zeros(blocks: NDArray, grid: NDArray, mu: NDArray, drop: NDArray, le
         m = _f_eigenvalues(rows, z)
         return np.where(np.isnan(m[:, 0]), np.inf, np.abs(m).min(axis=1))
 
-    x1, x2 = b - _GOLDEN * (b - a), a + _GOLDEN * (b - a)
-    f1, f2 = hz(x1), hz(x2)
-    for _ in range(60):  # 0.618^60 ~ 3e-13 of a cell
-        left = f1 < f2
-        b = np.where(left, x2, b)
-        a = np.where(left, a, x1)
-        x_new = np.where(left, b - _GOLDEN * (b - a), a + _GOLDEN * (b - a))
-        f_new = hz(x_new)
-        x1, x2 = np.where(left, x_new, x2), np.where(left, x1, x_new)
-        f1, f2 = np.where(left, f_new, f2), np.where(left, f1, f_new)
-    z = np.where(f1 < f2, x1, x2)
-    accept = np.minimum(f1, f2) < HIDDEN_ACCEPT * np.abs(z)
+    z, fz = golden_minimize(hz, a, b, 60)  # 0.618^60 ~ 3e-13 of a cell
+    accept = fz < HIDDEN_ACCEPT * np.abs(z)
     return d[accept], z[accept]
 
 
