@@ -1,4 +1,5 @@
-"""The slepc backend's sector route (SLEPc Krylov-Schur per symmetry sector, PETSc banded Cholesky) against dense."""
+"""The slepc backend's sector route (SLEPc per symmetry sector: inverse + Rayleigh-quotient iteration for isolated
+eigenvalues, Krylov-Schur for clusters, compiled or PETSc LDL^T) against dense."""
 from __future__ import annotations
 
 import numpy as np
@@ -27,9 +28,13 @@ SECTOR_METHOD = "symmetry sectors"
 
 def _check(slab, k, window_khz, **options):
     """slepc (sector route) and dense agree: frequencies, counts, residuals, M-orthonormal vectors, subspace."""
+    from slabmodes.solvers._slepc import SMALL_DENSE_DOF
+
     got = solve(slab, k, window_khz, backend="slepc", **options)
     ref = solve(slab, k, window_khz, backend="dense")
-    if len(ref):
+    if slab.n_dof <= SMALL_DENSE_DOF:
+        assert "dense LAPACK" in got.info["method"], got.info
+    elif len(ref):
         assert SECTOR_METHOD in got.info["method"], got.info
     assert_same_window(got, ref, slab, RTOL)
     return got
@@ -125,21 +130,29 @@ def test_whole_spectrum_by_sectors():
     assert got.residuals.max() <= 1e-12
 
 
-def test_options_database_is_honoured(monkeypatch):
-    """-eps_ncv from PETSc's options database reaches the sector solves (fewer Krylov vectors: more restarts)."""
+def test_options_database_is_honoured():
+    """-eps_* options reach the sector solves: with any in the database every slice is a Krylov-Schur solve
+    configured from it (-eps_ncv 3: more restarts than -eps_ncv 12); without, isolated eigenvalues go to RQI."""
     from slabmodes.solvers._slepc import petsc_modules
 
     PETSc, _ = petsc_modules()
     slab = Slab(300).finalized()
     base = solve(slab, (1.9, 0.0), (138.5, 145.4), backend="slepc")
+    assert base.info["rqi_solves"] == 4 and "RQI" in base.info["method"]
     opts = PETSc.Options()
-    opts["eps_ncv"] = 3
+    runs = {}
     try:
-        small = solve(slab, (1.9, 0.0), (138.5, 145.4), backend="slepc")
+        for ncv in (12, 3):
+            opts["eps_ncv"] = ncv
+            runs[ncv] = solve(slab, (1.9, 0.0), (138.5, 145.4), backend="slepc")
     finally:
         opts.delValue("-eps_ncv")
-    assert small.info["iterations"] > base.info["iterations"]
-    np.testing.assert_allclose(small.frequencies_hz, base.frequencies_hz, rtol=RTOL)
+    assert runs[3].info["iterations"] > runs[12].info["iterations"]
+    for got in runs.values():
+        assert "rqi_solves" not in got.info and "Krylov-Schur" in got.info["method"]
+        np.testing.assert_allclose(got.frequencies_hz, base.frequencies_hz, rtol=RTOL)
+    again = solve(slab, (1.9, 0.0), (138.5, 145.4), backend="slepc")  # the options do not stick
+    assert again.info["rqi_solves"] == 4 and again.info["iterations"] == base.info["iterations"]
 
 
 def test_an_option_the_sectors_cannot_take_falls_back_to_mumps():

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["kernels", "library", "CFLAGS"]
+__all__ = ["kernels", "library", "CFLAGS", "address_call"]
 
 _SOURCE = Path(__file__).with_name("_ckernels.c")
 #: No FMA contraction, no fast-math: the C results equal numba's to the last bit.
@@ -172,3 +172,19 @@ def kernels():
     except ImportError:
         return None
     return numba_kernels()
+
+
+def address_call(K, name: str, argtypes, restype=None):
+    """A fresh ctypes function ``name`` of the C build behind ``K`` taking raw addresses (``c_void_p``)
+    where ``argtypes`` say so, or None when ``K`` is not the C build.
+
+    For callers that pass the same arrays many times (a PCSHELL apply per Krylov step): an integer
+    address costs about a microsecond less per argument than :func:`_dp`'s checks and casts.  The
+    callers own the checks (C-contiguous float64, the right shapes) once, when they make the arrays.
+    """
+    if not isinstance(K, _CKernels):
+        return None
+    fn = getattr(ctypes.CDLL(K._lib._name), name)
+    fn.argtypes = list(argtypes)
+    fn.restype = restype
+    return fn

@@ -52,6 +52,15 @@ SLICE_DEFAULT_NEV = 40
 #: Spectrum-slicing intervals tried, as the window widened on both sides by these fractions of its width.
 SLICE_WIDENINGS = (0.0137, 0.0529)
 
+#: Matrices up to this order go to dense LAPACK (``auto``'s rule for small matrices, its DENSE_MAX_DOF):
+#: there the whole problem costs less than one SLEPc set-up, and the sector route's Python overhead
+#: around LAPACK (every sector of such a slab is below LAPACK_MAX_ORDER) was 2-3x the dense solve
+#: (N = 10: 1.1 ms against 0.45 ms).
+SMALL_DENSE_DOF = 120
+#: What ``info["method"]`` says of those.
+SMALL_DENSE_METHOD = f"dense LAPACK (at most {SMALL_DENSE_DOF} DOF: too small for SLEPc to pay)"
+
+
 INSTALL_HINT = ("the slepc backend needs petsc4py and slepc4py built with real scalars and MUMPS; on Debian run "
                 "`sh scripts/setup.sh` (it installs python3-petsc4py-real python3-slepc4py-real and selects the "
                 "real PETSc build), or use backend='scipy'")
@@ -152,13 +161,15 @@ class SlepcWindowSolver:
     sectors : bool
         Solve slab matrices sector by sector with PETSc's banded Cholesky (default); False: the
         whole matrix with MUMPS.
-    factorization : {"petsc", "shell"}
-        The sectors' shift-invert solves: PETSc's Cholesky (default), or a PCSHELL applying the
-        compiled LDL^T of the sector engine.
+    factorization : {"shell", "petsc"}
+        The sectors' shift-invert solves: a PCSHELL applying the compiled LDL^T of the sector
+        engine, refactored lazily at the ST's shift (default), or PETSc's own Cholesky of an SBAIJ
+        copy of each sector.
     """
     def __init__(self, *, tol: float = 1e-13, max_it: int = 1000, max_slice_modes: int = 24, sectors: bool = True,
-                 factorization: str = "petsc", comm=None):
-        self.factorization = choice("factorization", factorization, FACTORIZATIONS)
+                 factorization: str = "shell", comm=None):
+        _checked_options(factorization=factorization)
+        self.factorization = factorization
         self.sectors = bool(sectors)
         self.PETSc, self.SLEPc = petsc_modules()
         self.comm = comm if comm is not None else self.PETSc.COMM_SELF
@@ -322,8 +333,11 @@ class SlepcWindowSolver:
 
         Counts come from the block LDL^T inertia of :mod:`._inertia` when ``H`` is block
         tridiagonal (every slab matrix: exact, and no MUMPS null-pivot heuristics), from
-        MUMPS inertia otherwise.
+        MUMPS inertia otherwise.  Matrices of at most :data:`SMALL_DENSE_DOF` rows on one rank
+        are dense LAPACK (:func:`small_dense`).
         """
+        if window_omega2 is not None and self.comm.getSize() == 1 and H.shape[0] <= SMALL_DENSE_DOF:
+            return small_dense(H, window_omega2, vectors)
         if self._sector_route(blocks):
             if window_omega2 is None:
                 info = {"method": "LAPACK on each symmetry sector (whole spectrum requested)"}
@@ -497,8 +511,8 @@ def slepc_blocks(blocks, window_omega2, vectors: bool, options: dict):
     ``options`` are :func:`slepc_window`'s; a solver made here is put into ``options["solver"]``, so
     a declined window goes to MUMPS next without being offered to the sectors again.
     """
-    if window_omega2 is None or not usable(blocks):
-        return None
+    if window_omega2 is None or not usable(blocks) or blocks.n <= SMALL_DENSE_DOF:
+        return None  # (small: the caller's matrix goes to small_dense through slepc_window)
     solver = options.get("solver")
     if solver is None:
         try:  # cheap once imported (petsc_modules() costs 0.2 ms); without PETSc, say how to install
@@ -530,5 +544,23 @@ def slepc_window(H, window_omega2, vectors: bool, *, solver: SlepcWindowSolver |
     WindowResult
         Certified by block LDL^T inertia (slab matrices) or MUMPS inertia.
     """
+    if solver is None and window_omega2 is not None and options.get("comm") is None and sp.issparse(H) \
+            and H.shape[0] <= SMALL_DENSE_DOF:
+        _checked_options(**options)  # (a misspelt value is still an error)
+        return small_dense(H, window_omega2, vectors)
     solver = solver if solver is not None else SlepcWindowSolver(**options)
     return solver.solve(H, window_omega2, vectors, count=count, shift=shift, blocks=blocks)
+
+
+def small_dense(H, window_omega2, vectors: bool) -> WindowResult:
+    """A small matrix's window by dense LAPACK, as ``auto`` solves it (every eigenvalue computed: the
+    count is exact)."""
+    result = dense_window(H, tuple(map(float, window_omega2)), vectors)
+    return WindowResult(result.omega2, result.vectors, result.certified_count, result.h_times_y,
+                        {**result.stats, "method": SMALL_DENSE_METHOD})
+
+
+def _checked_options(*, tol=1e-13, max_it=1000, max_slice_modes=24, sectors=True, factorization="shell",
+                     comm=None) -> None:
+    """The checks of :class:`SlepcWindowSolver`'s options that need no PETSc (bad values raise ParameterError)."""
+    choice("factorization", factorization, FACTORIZATIONS)

@@ -35,6 +35,7 @@ matrix with MUMPS instead.  PETSc's options database is honoured (``-eps_*``, ``
 from __future__ import annotations
 
 import atexit
+import ctypes
 import weakref
 
 import numpy as np
@@ -47,10 +48,11 @@ from ._window import WindowResult, edge_tolerance, moved_shift, reconcile
 __all__ = ["FACTORIZATIONS", "METHOD", "LAPACK_MAX_ORDER", "SectorEPS", "band_matmul", "one_blas_thread",
            "sectors_window", "usable"]
 
-#: ``factorization`` option values: PETSc's own banded Cholesky (LDL^T), or a PCSHELL applying the compiled LDL^T.
-FACTORIZATIONS = ("petsc", "shell")
-#: What ``info["method"]`` says of a window solved here.
-METHOD = "SLEPc Krylov-Schur shift-invert on symmetry sectors (PETSc banded LDL^T, no MUMPS)"
+#: ``factorization`` option values: a PCSHELL applying the compiled LDL^T (the default), or PETSc's own
+#: banded Cholesky (LDL^T) of an SBAIJ matrix.
+FACTORIZATIONS = ("shell", "petsc")
+#: What ``info["method"]`` says of a window solved here (followed by what ran: RQI / Krylov-Schur / LAPACK).
+METHOD = "SLEPc on symmetry sectors"
 #: ... and of a window whose every sector was small enough for LAPACK.
 LAPACK_METHOD = "LAPACK windowed band solver (dsbevx) on symmetry sectors (too small for SLEPc to pay)"
 #: Smallest Krylov basis asked for (SLEPc's ncv); more is ``2 nev + 1``.
@@ -63,13 +65,24 @@ DENSE_SHARE = 0.4
 LAPACK_MAX_ORDER = 64
 #: Halvings (by Sylvester counts) of an interval holding one eigenvalue before its shift-invert solve
 #: (one LDL^T count each, saving about one Krylov-Schur restart of ncv solves) ...
-NARROWING_STEPS = 4
+NARROWING_STEPS = 2
 #: ... in sectors of at least this order (below it a count's call overhead costs more than it saves).
-NARROWING_MIN_ORDER = 2000
+NARROWING_MIN_ORDER = 0
 #: Slices narrower than this (relative) are not cut further: their eigenvalues are one cluster.
 CLUSTER_RTOL = 1e-10
 #: Sector shapes whose PETSc objects a solver keeps (8: every sector of two slab thicknesses).
 MAX_CACHED = 8
+#: Seed of the fixed random start vector of the inverse iterations (results are reproducible run to run).
+START_SEED = 20261215
+#: Inverse iteration (SLEPc's power method at the slice centre) stops at this relative residual of the
+#: inverted operator's pair: deep enough inside the Rayleigh-quotient iteration's basin of the slice's
+#: eigenvalue (a random start gives it a weight of 1/n, so RQI straight from it lands on bulk modes
+#: outside the slice) ...
+INVERSE_TOL = 1e-3
+#: ... or after this many steps (then the slice goes to Krylov-Schur).
+INVERSE_MAX_IT = 40
+#: Steps of the Rayleigh-quotient iteration (it converges cubically: two or three).
+RQI_MAX_IT = 20
 #: Spectrum-slicing intervals tried, the window widened on both sides by these fractions of its width.
 SLICE_WIDENINGS = (0.0137, 0.0529)
 
@@ -78,6 +91,26 @@ def usable(blocks) -> bool:
     """Whether ``blocks`` is one real unpadded layered matrix (the sectors' input)."""
     return (isinstance(blocks, BlockTridiagonal) and blocks.n_batch == 1 and not blocks.padding
             and not np.iscomplexobj(blocks.diagonal) and not np.iscomplexobj(blocks.upper))
+
+
+def _address_call(K, name, argtypes, restype=None):
+    """:func:`._native.address_call` (None for the numba kernels)."""
+    try:
+        from ._native import address_call
+    except ImportError:
+        return None
+    return address_call(K.K if isinstance(K, _AddressKernels) else K, name, argtypes, restype)
+
+
+def _fast_kernels(K):
+    """:class:`_AddressKernels` over ``K``, made once per kernels object."""
+    global _FAST
+    if _FAST is None or _FAST.K is not K:
+        _FAST = _AddressKernels(K)
+    return _FAST
+
+
+_FAST = None
 
 
 def _kernels():
@@ -118,53 +151,165 @@ def band_matmul(ab: NDArray, kd: int, V: NDArray) -> NDArray:
     return out
 
 
-class _ShellLDL:
-    """``PCPYTHON`` context: applies ``(A - sigma I)^-1`` by the compiled unpivoted LDL^T."""
+_VP, _I64, _F64 = ctypes.c_void_p, ctypes.c_int64, ctypes.c_double
+
+
+class _LazyLDL:
+    """The compiled unpivoted LDL^T of one sector at the last shift a solve asked for.
+
+    Refactored only when the shift changes (SLEPc's Rayleigh-quotient iteration moves it at every
+    step and restores the first one when it converges: that restore costs nothing here).
+    ``bad`` records a factorization with multipliers above 1e8 (its solves are not to be trusted).
+    With the C build, the kernels are called with raw addresses of arrays checked once here.
+    """
 
     def __init__(self, K, kd: int):
         self.K, self.kd = K, kd
-        self.work = None
-        self.applies = 0
+        self.ab = self.work = self.sigma = None
+        self.bad = False
+        self.factorizations = self.applies = 0
+        self._solve = _address_call(K, "sm_ldl_solve", (_VP, _I64, _I64, _VP))
+        self._ldl = _address_call(K, "sm_ldl", (_VP, _I64, _I64, _F64, _VP, _VP, _VP), _I64)
+        self._smallest, self._growth = _F64(), _F64()
+        self._out = (ctypes.addressof(self._smallest), ctypes.addressof(self._growth))
 
-    def factor(self, ab: NDArray, sigma: float) -> bool:
+    def load(self, ab: NDArray) -> None:
+        self.ab, self.sigma, self.bad = np.ascontiguousarray(ab, dtype=float), None, False
         if self.work is None or self.work.shape != ab.shape:
-            self.work = np.empty_like(ab)
-        _, smallest, growth = self.K.ldl(ab, self.kd, sigma, self.work)
-        return bool(growth <= 1e8 and smallest > 0.0)
+            self.work = np.empty_like(self.ab)
+        self._addr = (self.ab.ctypes.data, self.work.ctypes.data, self.ab.shape[1])
+
+    def count_below(self, x: float):
+        """``(negative pivots, smallest |pivot|, largest multiplier)`` of A - x I (the kernels' ``ldl``)."""
+        if self._ldl is None:
+            return self.K.ldl(self.ab, self.kd, x, self.work)
+        ab, work, n = self._addr
+        neg = self._ldl(ab, n, self.kd, x, work, *self._out)
+        self.sigma = x
+        return int(neg), self._smallest.value, self._growth.value
+
+    def solve_address(self, sigma: float, x: int) -> None:
+        """``x <- (A - sigma I)^-1 x`` in place, x the address of the sector's order of float64 (C build)."""
+        if sigma != self.sigma:
+            _, smallest, growth = self.count_below(sigma)
+            self.bad = self.bad or not (growth <= 1e8 and smallest > 0.0)
+            self.factorizations += 1
+        self.applies += 1
+        self._solve(self._addr[1], self._addr[2], self.kd, x)
+
+    def solve(self, sigma: float, x: NDArray) -> None:
+        """``x <- (A - sigma I)^-1 x`` in place (x: C-contiguous float64 of the sector's order)."""
+        if self._solve is not None:
+            if not (x.shape == (self._addr[2],) and x.dtype == np.float64 and x.flags.c_contiguous
+                    and x.flags.writeable):
+                raise ValueError("solve needs a writable C-contiguous float64 vector of the sector's order")
+            return self.solve_address(sigma, x.ctypes.data)
+        if sigma != self.sigma:
+            _, smallest, growth = self.K.ldl(self.ab, self.kd, sigma, self.work)
+            self.sigma = sigma
+            self.bad = self.bad or not (growth <= 1e8 and smallest > 0.0)
+            self.factorizations += 1
+        self.applies += 1
+        self.K.ldl_solve(self.work, self.kd, x)
+
+
+class _AddressKernels:
+    """The kernels object with ``count_below``/``ldl`` of the C build called by raw addresses (after the
+    same dtype/layout checks, cheaper than :func:`._native._dp`'s casts); everything else delegated."""
+
+    def __init__(self, K):
+        self.K = K
+        self._ldl = _address_call(K, "sm_ldl", (_VP, _I64, _I64, _F64, _VP, _VP, _VP), _I64)
+        self._smallest, self._growth = _F64(), _F64()
+        self._out = (ctypes.addressof(self._smallest), ctypes.addressof(self._growth))
+
+    def count_below(self, ab, kd, x, work):
+        if self._ldl is None or not (ab.dtype == np.float64 == work.dtype and ab.shape == work.shape
+                                     and ab.flags.c_contiguous and work.flags.c_contiguous
+                                     and work.flags.writeable and ab.shape[0] == kd + 1):
+            return self.K.count_below(ab, kd, x, work)
+        neg = self._ldl(ab.ctypes.data, ab.shape[1], kd, float(x), work.ctypes.data, *self._out)
+        return int(neg), self._smallest.value, self._growth.value
+
+    ldl = count_below
+
+    def __getattr__(self, name):
+        return getattr(self.K, name)
+
+
+class _ShellPC:
+    """``PCPYTHON`` context of one ST: applies ``(A - sigma I)^-1`` at the ST's current shift."""
+
+    def __init__(self, ldl: _LazyLDL, st):
+        self.ldl, self.st = ldl, st
+        self.direct = ldl._solve is not None
 
     def apply(self, pc, x, y) -> None:
-        self.applies += 1
-        out = y.getArray()
-        out[:] = x.getArray(readonly=True)
-        self.K.ldl_solve(self.work, self.kd, out)
+        x.copy(y)
+        out = y.getArray()  # a PETSc vector of the sector's order: C-contiguous float64
+        if self.direct:
+            self.ldl.solve_address(self.st.getShift(), out.ctypes.data)
+        else:
+            self.ldl.solve(self.st.getShift(), out)
+
+
+class _BandOperator:
+    """``MATPYTHON`` context: ``y = A x`` by the compiled band product (the shell route's sector matrix)."""
+
+    def __init__(self, ldl: _LazyLDL):
+        self.ldl = ldl
+
+    def mult(self, mat, x, y) -> None:
+        self.ldl.K.matvec(self.ldl.ab, self.ldl.kd, np.ascontiguousarray(x.getArray(readonly=True)), y.getArray())
 
 
 class SectorEPS:
-    """The PETSc matrix and SLEPc solver of one sector shape, refilled at every k∥.
+    """The PETSc matrix and SLEPc solvers of one sector shape, refilled at every k∥.
 
     Parameters
     ----------
     PETSc, SLEPc : modules
     n, kd : int
         Order and half-bandwidth of the sector.
-    factorization : {"petsc", "shell"}
+    factorization : {"shell", "petsc"}
+        ``"shell"``: the sector matrix is a ``MATPYTHON`` band operator and every shift-invert
+        solve a ``PCPYTHON`` applying the compiled LDL^T (refactored lazily at the ST's shift);
+        ``"petsc"``: a ``SEQSBAIJ`` matrix factorized by PETSc's own Cholesky.
     K : kernels object
-        For ``"shell"``.
     """
 
-    def __init__(self, PETSc, SLEPc, n: int, kd: int, factorization: str = "petsc", K=None):
+    def __init__(self, PETSc, SLEPc, n: int, kd: int, factorization: str = "shell", K=None):
         self.PETSc, self.SLEPc = PETSc, SLEPc
         self.n, self.kd = n, kd
-        self.indptr, self.indices, self.take = _upper_profile(n, kd, PETSc.IntType)
-        self.A = None
-        self.x = None
+        self.ldl = _LazyLDL(K, kd) if factorization == "shell" else None
+        self.indptr = self.indices = self.take = None
+        if self.ldl is None:
+            self.indptr, self.indices, self.take = _upper_profile(n, kd, PETSc.IntType)
+        self.A = self.x = self.start = None
         self._eps = None
-        self.shell = _ShellLDL(K, kd) if factorization == "shell" else None
+        self._ks_key = None  # (nev, ncv, tol, max_it) the shell route's Krylov-Schur EPS is set up with
+        self._ks_from_options = False  # configured from the options database: rebuilt before a plain solve
+        self._power = None  # (inverse iteration, Rayleigh-quotient iteration) EPS pair, shell route
         _live(self)
+
+    @property
+    def shell(self):
+        return self.ldl
 
     def load(self, ab: NDArray) -> None:
         """Refill the matrix with the sector ``ab`` (lower band storage)."""
         PETSc = self.PETSc
+        self.ab = ab
+        if self.ldl is not None:
+            self.ldl.load(ab)
+            if self.A is None:
+                self.A = PETSc.Mat().createPython((self.n, self.n), comm=PETSc.COMM_SELF)
+                self.A.setPythonContext(_BandOperator(self.ldl))
+                self.A.setUp()
+                self.x = self.A.createVecRight()
+                self.start = self.A.createVecRight()
+                self.start.setArray(np.random.default_rng(START_SEED).uniform(-1.0, 1.0, self.n))
+            return
         data = np.ascontiguousarray(ab.T).ravel()[self.take]
         if self.A is None:
             self.A = PETSc.Mat().createSBAIJ(size=(self.n, self.n), bsize=1, csr=(self.indptr, self.indices, data),
@@ -173,7 +318,6 @@ class SectorEPS:
         else:
             self.A.setValuesCSR(self.indptr, self.indices, data)
         self.A.assemble()
-        self.ab = ab
 
     def _native_cholesky(self, st) -> None:
         ksp = st.getKSP()
@@ -183,8 +327,20 @@ class SectorEPS:
         pc.setFactorSolverType("petsc")
         pc.setFactorOrdering(self.PETSc.Mat.OrderingType.NATURAL)
 
+    def _shell_st(self, eps) -> None:
+        """Shift-and-invert by the lazy compiled LDL^T (ST_MATMODE_SHELL: the ST never copies or shifts A)."""
+        SLEPc = self.SLEPc
+        st = eps.getST()
+        st.setType(SLEPc.ST.Type.SINVERT)
+        st.setMatMode(SLEPc.ST.MatMode.SHELL)
+        ksp = st.getKSP()
+        ksp.setType(self.PETSc.KSP.Type.PREONLY)
+        pc = ksp.getPC()
+        pc.setType(self.PETSc.PC.Type.PYTHON)
+        pc.setPythonContext(_ShellPC(self.ldl, st))
+
     def _shift_invert_eps(self):
-        """The reused EPS, set up as this route needs it (again at every solve: an options-database
+        """The reused Krylov-Schur EPS of the PETSc route, set up again at every solve (an options-database
         setting of an earlier solve must not stick to the cached object)."""
         SLEPc = self.SLEPc
         if self._eps is None:
@@ -195,36 +351,114 @@ class SectorEPS:
         st = eps.getST()
         st.setType(SLEPc.ST.Type.SINVERT)
         st.setMatMode(SLEPc.ST.MatMode.INPLACE)
-        if self.shell is None:
-            self._native_cholesky(st)
-        else:
-            ksp = st.getKSP()
-            ksp.setType(self.PETSc.KSP.Type.PREONLY)
-            pc = ksp.getPC()
-            if pc.getType() != self.PETSc.PC.Type.PYTHON:
-                pc.setType(self.PETSc.PC.Type.PYTHON)
-                pc.setPythonContext(self.shell)
+        self._native_cholesky(st)
         return eps
 
-    def shift_invert(self, target: float, nev: int, tol: float, max_it: int, info: dict):
-        """Krylov-Schur shift-invert at ``target`` for the ``nev`` nearest eigenpairs; returns ``(w, V)``."""
+    def shift_invert(self, target: float, nev: int, tol: float, max_it: int, info: dict, from_options: bool = True):
+        """Krylov-Schur shift-invert at ``target`` for the ``nev`` nearest eigenpairs; returns ``(w, V)``.
+
+        ``from_options``: apply PETSc's options database (``-eps_*``, ``-st_*`` win over the settings here).
+        """
+        if self.ldl is not None:
+            return self._shell_shift_invert(target, nev, tol, max_it, info, from_options)
         eps = self._shift_invert_eps()
         eps.setOperators(self.A)
         eps.setTarget(target)
         eps.setWhichEigenpairs(self.SLEPc.EPS.Which.TARGET_MAGNITUDE)
         eps.setDimensions(nev=nev, ncv=min(max(2 * nev + 1, NCV_MIN), self.n))
         eps.setTolerances(tol, max_it)
-        eps.setFromOptions()  # -eps_* / -st_* of the options database win over the above
+        if from_options:
+            eps.setFromOptions()
         eps.setUp()
-        if self.shell is not None and not self.shell.factor(self.ab, eps.getST().getShift()):
-            return np.zeros(0), np.zeros((self.n, 0))
         eps.solve()
         info["iterations"] = info.get("iterations", 0) + eps.getIterationNumber()
         return self._converged(eps)
 
+    def _shell_shift_invert(self, target, nev, tol, max_it, info, from_options):
+        """Krylov-Schur on the shell route: set up once per (nev, ncv, tol) and moved by its shift only."""
+        SLEPc = self.SLEPc
+        key = (nev, min(max(2 * nev + 1, NCV_MIN), self.n), tol, max_it)
+        if self._eps is not None and (from_options or self._ks_from_options):
+            self._eps.destroy()  # options of this (or the last) solve: a fresh object, configured again
+            self._eps = None
+        if self._eps is None:
+            eps = self._eps = SLEPc.EPS().create(comm=self.PETSc.COMM_SELF)
+            eps.setOperators(self.A)
+            eps.setProblemType(SLEPc.EPS.ProblemType.HEP)
+            eps.setType(SLEPc.EPS.Type.KRYLOVSCHUR)
+            eps.setWhichEigenpairs(SLEPc.EPS.Which.TARGET_MAGNITUDE)
+            self._shell_st(eps)
+            self._ks_key = None
+        eps = self._eps
+        eps.setTarget(target)
+        if key != self._ks_key or from_options:
+            eps.setDimensions(nev=key[0], ncv=key[1])
+            eps.setTolerances(tol, max_it)
+            if from_options:
+                eps.setFromOptions()
+            eps.setUp()
+            self._ks_key, self._ks_from_options = key, from_options
+        eps.getST().setShift(target)
+        self.ldl.bad = False
+        eps.solve()
+        info["iterations"] = info.get("iterations", 0) + eps.getIterationNumber()
+        if self.ldl.bad:
+            return np.zeros(0), np.zeros((self.n, 0))
+        return self._converged(eps)
+
+    def _power_pair(self, tol: float):
+        """SLEPc's power method twice on the shell route: inverse iteration at a fixed shift, then RQI."""
+        SLEPc = self.SLEPc
+        if self._power is not None and self._power[2] == tol:
+            return self._power[:2]
+        if self._power is not None:
+            for eps in self._power[:2]:
+                eps.destroy()
+        pair = []
+        for shift_type, (eps_tol, its) in ((SLEPc.EPS.PowerShiftType.CONSTANT, (INVERSE_TOL, INVERSE_MAX_IT)),
+                                           (SLEPc.EPS.PowerShiftType.RAYLEIGH, (tol, RQI_MAX_IT))):
+            eps = SLEPc.EPS().create(comm=self.PETSc.COMM_SELF)
+            eps.setOperators(self.A)
+            eps.setProblemType(SLEPc.EPS.ProblemType.HEP)
+            eps.setType(SLEPc.EPS.Type.POWER)
+            eps.setPowerShiftType(shift_type)
+            eps.setWhichEigenpairs(SLEPc.EPS.Which.TARGET_MAGNITUDE)
+            eps.setDimensions(nev=1)
+            eps.setTolerances(eps_tol, its)
+            self._shell_st(eps)
+            eps.setTarget(0.0)
+            eps.setUp()
+            pair.append(eps)
+        self._power = (*pair, tol)
+        return pair
+
+    def rayleigh(self, target: float, tol: float, info: dict):
+        """The eigenpair of a one-eigenvalue slice centred on ``target``: SLEPc's inverse iteration there
+        (to a loose tolerance, from a fixed random start), then SLEPc's Rayleigh-quotient iteration from
+        its vector (cubic convergence; one compiled LDL^T per step).  Returns ``(w, V)`` (at most one pair).
+        """
+        inverse, rqi = self._power_pair(tol)
+        self.ldl.bad = False
+        inverse.getST().setShift(target)
+        inverse.setInitialSpace([self.start])
+        inverse.solve()
+        its = inverse.getIterationNumber()
+        if inverse.getConverged() < 1 or self.ldl.bad:
+            info["iterations"] = info.get("iterations", 0) + its
+            return np.zeros(0), np.zeros((self.n, 0))
+        inverse.getEigenpair(0, self.x)
+        rqi.getST().setShift(target)  # its first step reuses the factorization at the target
+        rqi.setInitialSpace([self.x])
+        rqi.solve()
+        info["iterations"] = info.get("iterations", 0) + its + rqi.getIterationNumber()
+        info["rqi_solves"] = info.get("rqi_solves", 0) + 1
+        return self._converged(rqi)
+
     def slice(self, lo: float, hi: float, count: int, tol: float, max_it: int, info: dict):
         """Every eigenpair in ``[lo, hi]`` by SLEPc's spectrum slicing (PETSc Cholesky inertia)."""
         SLEPc = self.SLEPc
+        if self.ldl is not None:  # spectrum slicing needs a factorization with inertia: PETSc's, of an SBAIJ
+            return self._sbaij().slice(lo, hi, count, tol, max_it, info)
         eps = SLEPc.EPS().create(comm=self.PETSc.COMM_SELF)
         try:
             eps.setOperators(self.A)
@@ -246,6 +480,14 @@ class SectorEPS:
         finally:
             eps.destroy()
 
+    def _sbaij(self) -> "SectorEPS":
+        """A PETSc-route twin of this shell-route sector (for spectrum slicing), loaded with the same matrix."""
+        twin = getattr(self, "_twin", None)
+        if twin is None:
+            twin = self._twin = SectorEPS(self.PETSc, self.SLEPc, self.n, self.kd, "petsc")
+        twin.load(self.ab)
+        return twin
+
     def _converged(self, eps):
         w, cols = [], []
         for i in range(eps.getConverged()):
@@ -254,10 +496,14 @@ class SectorEPS:
         return np.array(w), (np.column_stack(cols) if cols else np.zeros((self.n, 0)))
 
     def destroy(self) -> None:
-        for obj in (self._eps, self.x, self.A):
+        twin = getattr(self, "_twin", None)
+        if twin is not None:
+            twin.destroy()
+            self._twin = None
+        for obj in (self._eps, *(self._power[:2] if self._power else ()), self.x, self.start, self.A):
             if obj is not None:
                 obj.destroy()
-        self._eps = self.x = self.A = None
+        self._eps = self._power = self.x = self.start = self.A = None
 
 
 #: Every SectorEPS alive: destroyed before PETSc finalizes (a PCPYTHON context outliving it crashes the exit).
@@ -276,12 +522,30 @@ def _destroy_all() -> None:
         cache.destroy()
 
 
-def _checked(ab, kd, norm, w, V, lo, hi, count, bar):
-    """The pairs in (lo, hi] with their products, or None unless exactly ``count`` with residuals <= bar."""
+def _checked(ab, kd, norm, w, V, lo, hi, count, bar, K=None):
+    """The pairs in (lo, hi] with their products, or None unless exactly ``count`` with residuals <= bar.
+
+    The eigenvalues returned are the Rayleigh quotients of the vectors.  ``K`` (kernels): one pair is
+    checked with the compiled band product.
+    """
+    if count == 1 and len(w) == 1 and K is not None:
+        tol = edge_tolerance(lo, hi)
+        if lo + tol < w[0] <= hi - tol:
+            v = np.ascontiguousarray(V[:, 0])
+            hv = np.empty_like(v)
+            K.matvec(ab, kd, v, hv)
+            vv = float(v @ v)
+            rho = float(v @ hv) / vv
+            r = float(np.linalg.norm(hv - rho * v)) / (norm * np.sqrt(vv))
+            if not (r <= bar and lo < rho <= hi):
+                return None
+            return np.array([rho]), v[:, None], hv[:, None], r
     w, V = reconcile(w, V, lo, hi, count)
     if len(w) != count:
         return None
     HV = band_matmul(ab, kd, V)
+    # the Rayleigh quotients (SLEPc's RQI reports its last shift, one step behind the vector)
+    w = np.einsum("ij,ij->j", V, HV) / np.einsum("ij,ij->j", V, V)
     res = np.linalg.norm(HV - V * w[None, :], axis=0) / (norm * np.linalg.norm(V, axis=0))
     if not np.all(res <= bar):
         return None
@@ -351,17 +615,30 @@ def _narrowed(K, sec, a, b, below, work, steps):
     return a, b
 
 
-def _shift_invert_window(cache, sec, norm, lo, hi, count, target, tol, max_it, bar, info):
-    """One Krylov-Schur shift-invert solve of (lo, hi] (``count`` modes), a moved target on failure."""
+def _shift_invert_window(cache, sec, norm, lo, hi, count, target, tol, max_it, bar, info, plain=False):
+    """The ``count`` pairs of (lo, hi]: SLEPc's inverse + Rayleigh-quotient iteration for one eigenvalue
+    (``plain``: shell route, no options in the database), else one Krylov-Schur shift-invert solve,
+    a moved target on failure."""
     PETSc = cache.PETSc
     width = hi - lo
     centred = abs(target - 0.5 * (lo + hi)) <= 1e-12 * width
+    if plain and count == 1 and centred and cache.ldl is not None:
+        try:
+            found = _checked(sec.ab, sec.kd, norm, *cache.rayleigh(target, tol, info), lo, hi, count, bar,
+                             cache.ldl.K)
+        except PETSc.Error as exc:
+            info.setdefault("petsc_errors", []).append(f"RQI {target}: {exc}")
+            found = None
+        if found is not None:
+            return found
+        info["rqi_to_krylov_schur"] = info.get("rqi_to_krylov_schur", 0) + 1
     # off-centre targets: the count nearest eigenvalues need not all be in the window
     nev = count if centred else min(2 * count + 2, (sec.n - 1) // 2)
     t = target
     for attempt in range(2):
         try:
-            found = _checked(sec.ab, sec.kd, norm, *cache.shift_invert(t, nev, tol, max_it, info), lo, hi, count, bar)
+            found = _checked(sec.ab, sec.kd, norm, *cache.shift_invert(t, nev, tol, max_it, info, not plain),
+                             lo, hi, count, bar)
         except PETSc.Error as exc:  # a singular shift (target on an eigenvalue, to rounding)
             info.setdefault("petsc_errors", []).append(f"{t}: {exc}")
             found = None
@@ -382,7 +659,7 @@ def _joined(parts, count):
 
 
 def _solve_sector(cache: SectorEPS, K, sec, lo, hi, c_lo, c_hi, target, shift_given, tol, max_it, max_slice_modes,
-                  bar, info):
+                  bar, info, plain=False):
     """Every pair of one sector in (lo, hi] (``c_hi - c_lo`` of them), or None.
 
     Up to ``max_slice_modes`` modes: one shift-invert solve at ``target``.  More: slices of at most
@@ -399,7 +676,7 @@ def _solve_sector(cache: SectorEPS, K, sec, lo, hi, c_lo, c_hi, target, shift_gi
     width = hi - lo
     if shift_given:  # the caller's target: one solve when it can hold the window
         if count <= max_slice_modes:
-            found = _shift_invert_window(cache, sec, norm, lo, hi, count, target, tol, max_it, bar, info)
+            found = _shift_invert_window(cache, sec, norm, lo, hi, count, target, tol, max_it, bar, info, plain)
             if found is not None:
                 return found
     else:
@@ -407,7 +684,7 @@ def _solve_sector(cache: SectorEPS, K, sec, lo, hi, c_lo, c_hi, target, shift_gi
         slices = _slices(K, sec, lo, hi, c_lo, c_hi, max_slice_modes, narrowing)
         if slices is not None:
             info["slices"] = info.get("slices", 0) + len(slices)
-            parts = [_shift_invert_window(cache, sec, norm, a, b, m, 0.5 * (a + b), tol, max_it, bar, info)
+            parts = [_shift_invert_window(cache, sec, norm, a, b, m, 0.5 * (a + b), tol, max_it, bar, info, plain)
                      for a, b, m in slices]
             if all(p is not None for p in parts):
                 found = parts[0] if len(parts) == 1 else _joined(parts, count)
@@ -425,6 +702,31 @@ def _solve_sector(cache: SectorEPS, K, sec, lo, hi, c_lo, c_hi, target, shift_gi
         if found is not None:
             return found
     return None
+
+
+def _method(info: dict, busy: int) -> str:
+    """``info["method"]``: which solvers ran on how many slices / sectors."""
+    lapack = info.get("lapack_sectors", 0)
+    if busy and lapack >= busy:
+        return LAPACK_METHOD
+    rqi = info.get("rqi_solves", 0)
+    ran = []
+    if rqi:
+        ran.append(f"EPSPOWER inverse iteration then RQI (Rayleigh shifts) on {rqi} one-eigenvalue slice(s)")
+    if info.get("slices", 0) - rqi > 0 or info.get("krylov_schur_solves", 0):
+        ran.append("Krylov-Schur shift-invert")
+    if info.get("sliced_sectors", 0):
+        ran.append("Krylov-Schur spectrum slicing")
+    if lapack:
+        ran.append(f"LAPACK dsbevx on {lapack} sector(s)")
+    factor = "compiled LDL^T PCSHELL" if info.get("factorization", "").startswith("compiled") else \
+        "PETSc banded LDL^T"
+    return f"{METHOD}: {', '.join(ran) or 'nothing to solve'} ({factor}, no MUMPS)"
+
+
+def options_present(PETSc) -> bool:
+    """Whether PETSc's options database holds ``-eps_*`` or ``-st_*`` entries (then every solve reads them)."""
+    return any(key.startswith(("eps_", "st_")) for key in PETSc.Options().getAll())
 
 
 def _counts(K, secs, blocks, lo, hi, count):
@@ -485,6 +787,7 @@ def sectors_window(caches: dict, PETSc, SLEPc, blocks: BlockTridiagonal, lo: flo
     if K is None:
         info["sector_route_declined"] = "no compiled band kernels"
         return None
+    K = _fast_kernels(K)
     secs = sectors_of(blocks)
     got = _counts(K, secs, blocks, lo, hi, count)
     if got is None:
@@ -500,6 +803,7 @@ def sectors_window(caches: dict, PETSc, SLEPc, blocks: BlockTridiagonal, lo: flo
         return None
     info["window_omega2"] = (lo, hi)
     target = 0.5 * (lo + hi) if shift is None else float(shift)
+    plain = not options_present(PETSc)  # none: every EPS keeps its set-up, one-eigenvalue slices go to RQI
     parts, worst = [], 0.0
     for i, (sec, (a, b)) in enumerate(zip(secs, counts)):
         m = b - a
@@ -512,14 +816,14 @@ def sectors_window(caches: dict, PETSc, SLEPc, blocks: BlockTridiagonal, lo: flo
                 caches.pop(next(iter(caches))).destroy()
             caches[key] = SectorEPS(PETSc, SLEPc, sec.n, sec.kd, factorization, K)
         found = _solve_sector(caches[key], K, sec, lo, hi, a, b, target, shift is not None, tol, max_it,
-                              max_slice_modes, residual_rtol, info)
+                              max_slice_modes, residual_rtol, info, plain)
         if found is None:
             info["sector_route_declined"] = f"{sec.name}: no complete set of accurate pairs"
             return None
         w, V, HV, r = found
         worst = max(worst, r)
         parts.append(_orthogonalized(w, V, HV, m))
-    info["method"] = METHOD if info.get("lapack_sectors", 0) < sum(p[3] > 0 for p in parts) else LAPACK_METHOD
+    info["method"] = _method(info, sum(p[3] > 0 for p in parts))
     info["symmetry_sectors"] = [s.name for s in secs]
     info["symmetry_sector_counts"] = [int(p[3]) for p in parts]
     info["max_sector_residual"] = worst
