@@ -75,6 +75,34 @@ def test_sectors_mirror_and_fold():
         assert out is not None and sum(info["symmetry_sector_counts"]) == c[1] - c[0]
 
 
+@pytest.mark.parametrize("n_layers,top,bottom,k", [(40, "free", "free", (1.9, 0.0)), (41, "wall", "wall", (1.9, 0.0)),
+                                                   (40, "fixed", "free", (0.7, 0.3))])
+def test_residuals_inside_the_sectors_equal_the_physical_ones(n_layers, top, bottom, k, rng):
+    """The mass-weighted residual norms read in a sector equal those of the scattered physical vectors.
+
+    Random (non-eigen) sector vectors and arbitrary "eigenvalues" give O(1) residuals, so the identity
+    is tested far above rounding: the scatter is orthogonal and keeps every DOF's component.
+    """
+    from slabmodes.solvers._interface import residuals
+    from slabmodes.solvers._layered import _dense_of, _sector_residuals
+
+    slab = Slab(n_layers, top, bottom).finalized()
+    blocks = from_layer_blocks(slab.layer_blocks(np.array([k])))
+    m = np.asarray(slab.mass_diagonal)
+    norm_k = 3.7
+    for sec in sectors_of(blocks):
+        V = rng.normal(size=(sec.n, 3))
+        HV = _dense_of(sec) @ V
+        lam = rng.uniform(0.5, 2.0, 3) * float(np.abs(sec.ab).max())
+        y, hy = np.zeros((blocks.n, 3)), np.zeros((blocks.n, 3))
+        sec.scatter(V, y)
+        sec.scatter(HV, hy)
+        full = residuals(None, m, lam, y, h_times_y=hy, norm_k=norm_k)
+        inside = _sector_residuals(sec, lam, V, HV, m[:6], norm_k)
+        assert np.allclose(inside, full, rtol=1e-12, atol=0), sec.name
+        assert np.all(full > 1e-3)
+
+
 def test_count_mismatch_is_refused_not_returned():
     """A wrong certified count handed in makes the engine decline (the caller then falls back)."""
     slab = Slab(40).finalized()

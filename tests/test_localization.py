@@ -135,3 +135,39 @@ def test_fitted_decay_length_is_a_bulk_evanescent_channel(model):
         assert np.min(np.abs(lengths - xi) / lengths) < 0.05
     # On a bulk band a propagating channel appears.
     assert np.isinf(evanescent_decay_lengths(model, K_LAUNCH, [120e3])[0, 0])
+
+
+def test_weighted_gram_is_the_conjugated_product(rng):
+    """A^H diag(w) B from the interleaved real view equals the plain complex product (and the real one)."""
+    from slabmodes.analysis.cluster import weighted_gram
+
+    A = rng.normal(size=(50, 3)) + 1j * rng.normal(size=(50, 3))
+    B = rng.normal(size=(50, 2)) + 1j * rng.normal(size=(50, 2))
+    w = rng.uniform(0.5, 2.0, 50)
+    assert np.allclose(weighted_gram(A, w), A.conj().T @ (w[:, None] * A), rtol=0, atol=1e-13)
+    assert np.allclose(weighted_gram(A, w, B), A.conj().T @ (w[:, None] * B), rtol=0, atol=1e-13)
+    assert np.allclose(weighted_gram(A.real, w), A.real.T @ (w[:, None] * A.real), rtol=0, atol=1e-13)
+
+
+@pytest.mark.parametrize("top,bottom,k", [("free", "free", (1.9, 0.0)), ("free", "wall", (1.9, 0.0)),
+                                          ("free", "free", (1.2, 1.2)), ("wall", "wall", (2.0, 0.0))])
+def test_rotated_modes_keep_their_rayleigh_quotients(top, bottom, k):
+    """After the cluster rotations each reported frequency is the Rayleigh quotient of its rotated vector.
+
+    Near-degenerate pairs of a thin slab (splitting 1e-10..1e-8) are mixed first by the mirror and then
+    by the top-half rotation; the frequency must follow the vector (it was off by up to 5e-9 when only
+    the second rotation was counted).  Vectors stay M-orthonormal.
+    """
+    from slabmodes.analysis import classify_modes
+
+    slab = Slab(30, top, bottom).finalized()
+    modes = solve(slab, k, (60.0, 150.0))
+    c = classify_modes(slab, k, modes.frequencies_hz, modes.vectors, persistence=False)
+    x = c.vectors / slab.gauge[:, None]  # the slab's working gauge, where K is the stiffness matrix
+    K = slab.stiffness(k)
+    kx = np.einsum("ij,ij->j", x.conj(), K @ x).real
+    mx = np.einsum("ij,ij->j", x.conj(), slab.mass_diagonal[:, None] * x).real
+    rq = np.sqrt(kx / mx) / (2 * np.pi)
+    assert np.max(np.abs(rq - c.frequencies_hz) / rq) < 1e-12
+    gram = (c.vectors.conj().T * slab.mass_diagonal) @ c.vectors
+    assert np.abs(gram - np.eye(len(modes))).max() < 1e-10

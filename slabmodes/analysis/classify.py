@@ -43,9 +43,11 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .._blas import blas_threads
 from .._validate import finite_array, integer, real_number
 from ..errors import ParameterError
-from .cluster import separate_surfaces
+from ..assembly.energy import component_energy
+from .cluster import hermitian_eigh, rotate_clusters, weighted_gram
 from .greens import surface_state_frequencies
 from .localization import Localization, localization_metrics
 from .projected import ProjectedBands, projected_bands, sector_projected_bands
@@ -284,6 +286,11 @@ def classify_modes(slab, k_pi_over_a: ArrayLike, frequencies_hz: ArrayLike, vect
     -------
     Classification
     """
+    with blas_threads(1):  # thousands of 6 x 6 .. 12 x 12 LAPACK calls and Gram matrices of a few modes
+        return _classify(slab, k_pi_over_a, frequencies_hz, vectors, thresholds, persistence, projected, zak)
+
+
+def _classify(slab, k_pi_over_a, frequencies_hz, vectors, thresholds, persistence, projected, zak) -> Classification:
     th = Thresholds() if thresholds is None else thresholds
     if not isinstance(th, Thresholds):
         raise ParameterError(f"thresholds must be a Thresholds, got {th!r}")
@@ -291,24 +298,25 @@ def classify_modes(slab, k_pi_over_a: ArrayLike, frequencies_hz: ArrayLike, vect
     cut = getattr(slab, "surface", None)
     cut = "001" if cut is None else cut.name
     line = mirror_line(k) if cut == "001" else None
-    f, q = _separate(slab, frequencies_hz, vectors, th.cluster_rtol, line)
-    loc = localization_metrics(slab, q, surface_layers=th.surface_layers, surface_weight=th.surface_weight)
+    f, q, _ = rotate_clusters(slab, frequencies_hz, vectors, th.cluster_rtol, line)
+    energy = component_energy(slab, q)  # the one pass the metrics and the parities are read from
+    loc = localization_metrics(slab, None, surface_layers=th.surface_layers, surface_weight=th.surface_weight,
+                               energy=energy)
+    parity = np.full(f.size, np.nan) if line is None else mode_parity(slab, q, line, energy=energy)
     pb = projected_bands(slab.model, k, surface=cut) if projected is None else projected
     gap = pb.gap_index(f)
     in_gap = gap >= 0
     zk = zak_phases(slab.model, k, surface=cut) if zak is None else zak
     zak_of_mode = np.array([zk.below(pb.gaps[g].bands_below) if g >= 0 else None for g in gap], dtype=object)
     side = np.where(_localized(slab, loc, th), loc.side, "none")
-    side = _hybridised_pairs(slab, f, q, side, loc, th, line)
+    side = _hybridised_pairs(slab, f, q, side, loc, th, None if line is None else parity)
     localized = side != "none"
 
-    parity = np.full(f.size, np.nan)
     sector = np.full(f.size, None, dtype=object)
     in_sector_gap = np.full(f.size, None, dtype=object)
     sector_zak = np.full(f.size, None, dtype=object)
     sector_pb = None
     if line is not None:
-        parity = mode_parity(slab, q, line)
         sector = mode_sectors(parity)
         sector_pb = sector_projected_bands(slab.model, k)
         sector_zk = {s: zak_phases(slab.model, k, sector=s) for s in sector_pb}
@@ -363,48 +371,6 @@ def classify_modes(slab, k_pi_over_a: ArrayLike, frequencies_hz: ArrayLike, vect
                           sector_projected=sector_pb)
 
 
-def _separate(slab, frequencies_hz, vectors, rtol, line):
-    """Cluster rotation of :func:`separate_surfaces`, inside each mirror sector on mirror lines.
-
-    A cluster that holds modes of both sectors is first rotated onto eigenvectors of the
-    mirror, so that the top/bottom rotation never mixes an even mode with an odd one.
-    """
-    from .cluster import degenerate_clusters
-
-    f = np.asarray(frequencies_hz, dtype=float)
-    q = np.asarray(vectors)
-    if line is None or f.size == 0:
-        return separate_surfaces(slab, f, q, rtol)[:2]
-    cluster = degenerate_clusters(f, rtol)
-    multiple = np.flatnonzero(np.bincount(cluster) > 1)
-    q = q.astype(complex, copy=True) if multiple.size or not np.iscomplexobj(q) else q
-    n = slab.n_layers
-    P = line.operator
-    diagonal = not np.any(P - np.diag(np.diag(P)))
-    # M P per DOF when P is diagonal (y -> -y, x -> -x): one weighted Gram matrix, no (n, 6, m) product
-    mp = slab.mass_diagonal * np.tile(np.diag(P), n) if diagonal else None
-    for c in multiple:
-        idx = np.flatnonzero(cluster == c)
-        Q = q[:, idx]
-        if diagonal:
-            W = Q.conj().T @ (mp[:, None] * Q)
-        else:
-            PQ = np.einsum("ij,ljm->lim", P, Q.reshape(n, 6, -1)).reshape(Q.shape)
-            W = Q.conj().T @ (slab.mass_diagonal[:, None] * PQ)
-        _, C = np.linalg.eigh(0.5 * (W + W.conj().T))
-        q[:, idx] = Q @ C
-    parity = mode_parity(slab, q, line)
-    f_out, q_out = f.copy(), np.empty_like(q)
-    mixed = ~(parity >= 0) & ~(parity < 0)  # (a NaN parity: kept as it is)
-    q_out[:, mixed] = q[:, mixed]
-    for mask in (parity >= 0, parity < 0):
-        idx = np.flatnonzero(mask)
-        if idx.size:
-            fs, qs, _ = separate_surfaces(slab, f[idx], q[:, idx], rtol)
-            f_out[idx], q_out[:, idx] = fs, qs
-    return f_out, q_out
-
-
 def _localized(slab, loc: Localization, th: Thresholds) -> NDArray[np.bool_]:
     """Surface-localized: heavy on its side and either short-ranged or empty far from it."""
     n = slab.n_layers
@@ -415,11 +381,13 @@ def _localized(slab, loc: Localization, th: Thresholds) -> NDArray[np.bool_]:
     return (loc.side != "none") & (short | ((far < th.far_share) & (n >= 4 * th.surface_layers)))
 
 
-def _hybridised_pairs(slab, f, q, side, loc, th, line):
-    """Mark adjacent unlocalized modes that rotate into one top and one bottom state as ``"both"``."""
+def _hybridised_pairs(slab, f, q, side, loc, th, parity):
+    """Mark adjacent unlocalized modes that rotate into one top and one bottom state as ``"both"``.
+
+    ``parity`` (on mirror lines, else None): the modes' mirror parities; pairs of opposite parity are skipped.
+    """
     side = side.copy()
     top = (slab.dof_layer >= slab.n_layers / 2) * slab.mass_diagonal
-    parity = None if line is None else mode_parity(slab, q, line)
     for i in range(f.size - 1):
         j = i + 1
         if side[i] != "none" or side[j] != "none":
@@ -429,8 +397,7 @@ def _hybridised_pairs(slab, f, q, side, loc, th, line):
         if parity is not None and parity[i] * parity[j] < 0:
             continue  # different sectors: not one hybridised state
         Q = q[:, [i, j]]
-        W = Q.conj().T @ (top[:, None] * Q)
-        _, C = np.linalg.eigh(0.5 * (W + W.conj().T))
+        _, C = hermitian_eigh(weighted_gram(Q, top))
         rotated = localization_metrics(slab, Q @ C, surface_layers=th.surface_layers,
                                        surface_weight=th.surface_weight)
         sides = set(rotated.side)

@@ -51,6 +51,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .._blas import blas_threads
 from .._validate import choice, finite_array, integer, real_number
 from ..errors import ConvergenceError, ParameterError
 from ..units import TWO_PI, hz_to_omega2, omega2_to_hz
@@ -527,6 +528,13 @@ def surface_state_sectors(model, k_pi_over_a: ArrayLike, termination: str = "fre
 
 def _surface_states(model, k_pi_over_a, termination, side, gaps_hz, n_grid, rtol, edge_rtol, tol, max_iter,
                     sector, surface="001"):
+    with blas_threads(1):  # hundreds of batched 6 x 6 (12 x 12) inversions and QZ steps
+        return _surface_states_of(model, k_pi_over_a, termination, side, gaps_hz, n_grid, rtol, edge_rtol, tol,
+                                  max_iter, sector, surface)
+
+
+def _surface_states_of(model, k_pi_over_a, termination, side, gaps_hz, n_grid, rtol, edge_rtol, tol, max_iter,
+                       sector, surface):
     from ..lattice.cuts import surface_cut
     from .projected import projected_bands
     from .sectors import SECTORS, mirror_line, sector_line
@@ -603,11 +611,28 @@ def _states_in(blocks: SurfaceBlocks, lower: float, upper: float, n_grid, rtol, 
     if not hi > lo:
         return np.zeros(0)
     if blocks.is_complex:
-        clamped = np.repeat(_clamped_states_complex(blocks, lo, hi, n_grid, rtol), 2)
+        clamped = np.repeat(_clamped_cached(_clamped_states_complex, blocks, lo, hi, n_grid, rtol), 2)
         found = _states_in_real(blocks.real_embedding(), lo, hi, clamped, n_grid, rtol, tol, max_iter)
         return found[::2]
-    return _states_in_real(blocks, lo, hi, _clamped_states(blocks, lo, hi, n_grid, rtol), n_grid, rtol, tol,
-                           max_iter)
+    return _states_in_real(blocks, lo, hi, _clamped_cached(_clamped_states, blocks, lo, hi, n_grid, rtol), n_grid,
+                           rtol, tol, max_iter)
+
+
+#: Clamped-chain states kept (they depend on the bulk chain only, so the free, wall and fixed
+#: terminations of one k∥ and gap share them: the QZ scan is two thirds of a persistence check).
+CLAMPED_CACHE_SIZE = 32
+_CLAMPED: dict = {}
+
+
+def _clamped_cached(scan, blocks: SurfaceBlocks, lo: float, hi: float, n_grid: int, rtol: float) -> NDArray:
+    """``scan(blocks, lo, hi, n_grid, rtol)`` remembered by the bulk chain and the interval."""
+    key = (scan.__name__, blocks.bulk.dtype.str, blocks.bulk.shape, blocks.bulk.tobytes(), blocks.inward.tobytes(), float(lo), float(hi),
+           int(n_grid), float(rtol))
+    if key not in _CLAMPED:
+        while len(_CLAMPED) >= CLAMPED_CACHE_SIZE:
+            _CLAMPED.pop(next(iter(_CLAMPED)))
+        _CLAMPED[key] = scan(blocks, lo, hi, n_grid, rtol)
+    return _CLAMPED[key].copy()
 
 
 def _states_in_real(blocks: SurfaceBlocks, lo: float, hi: float, clamped: NDArray, n_grid, rtol, tol, max_iter):
@@ -650,12 +675,22 @@ def _states_in_real(blocks: SurfaceBlocks, lo: float, hi: float, clamped: NDArra
         for j in range(1, c[i] - c[i + 1] + 1):
             left.append(grid[i]), right.append(grid[i + 1]), target.append(c[i] - j)
     left, right, target = map(np.array, (left, right, target))
+    # Multisection: each step counts at MULTISECTION - 1 interior points of every bracket in one
+    # batched decimation (whose cost is mostly per call), and keeps the cell where the count first
+    # reaches the target: log2(MULTISECTION) bits per step instead of bisection's one.
+    frac = np.arange(1, MULTISECTION) / MULTISECTION
     while left.size and np.max((right - left) / right) > rtol:
-        mid = 0.5 * (left + right)
-        below = count(mid) <= target
-        right = np.where(below, mid, right)
-        left = np.where(below, left, mid)
+        points = left[:, None] + (right - left)[:, None] * frac[None, :]  # (n_roots, K - 1)
+        below = count(points.ravel()).reshape(points.shape) <= target[:, None]
+        first = np.where(below.any(axis=1), np.argmax(below, axis=1), points.shape[1])  # cell index 0 .. K-1
+        rows = np.arange(left.size)
+        edges = np.concatenate([left[:, None], points, right[:, None]], axis=1)
+        left, right = edges[rows, first], edges[rows, first + 1]
     return np.sort(omega2_to_hz(0.5 * (left + right))) if left.size else np.zeros(0)
+
+
+#: Cells a surface-state bracket is cut into per step (:func:`_states_in_real`).
+MULTISECTION = 16
 
 
 def evanescent_decay_lengths(model, k_pi_over_a: ArrayLike, frequencies_hz: ArrayLike, *,

@@ -7,7 +7,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._validate import integer, real_number
-from ..assembly.energy import layer_energy, surface_weights
+from ..assembly.energy import component_energy, layer_energy, surface_weights
 
 __all__ = ["layer_energy", "surface_weights", "decay_lengths", "Localization", "localization_metrics"]
 
@@ -104,8 +104,8 @@ class Localization:
     surface_weight: float
 
 
-def localization_metrics(slab, vectors: NDArray, *, surface_layers: int = 4,
-                         surface_weight: float = 0.5) -> Localization:
+def localization_metrics(slab, vectors: NDArray | None, *, surface_layers: int = 4,
+                         surface_weight: float = 0.5, energy: NDArray | None = None) -> Localization:
     """Localization of every mode (use :func:`separate_surfaces` first on symmetric slabs).
 
     Parameters
@@ -117,21 +117,23 @@ def localization_metrics(slab, vectors: NDArray, *, surface_layers: int = 4,
         Layers counted as surface on each side (default 4).
     surface_weight : float
         Share of the energy in those layers that makes a mode belong to a side (default 0.5).
+    energy : ndarray, shape=(N, 6, n_modes), optional
+        :func:`~slabmodes.assembly.energy.component_energy` of the vectors, if already
+        computed (``vectors`` is then not read).
 
     Returns
     -------
     Localization
     """
-    q = np.asarray(vectors)
-    if q.ndim == 1:
-        q = q[:, None]
     s = min(integer("surface_layers", surface_layers, minimum=1), slab.n_layers)
     threshold = real_number("surface_weight", surface_weight, positive=True)
-    energy = slab.mass_diagonal[:, None] * np.abs(q) ** 2  # (6N, n_modes)
-    total = energy.sum(axis=0)
+    if energy is None:
+        energy = component_energy(slab, vectors)
+    per_component = energy.sum(axis=0)  # (6, n_modes)
+    total = per_component.sum(axis=0)
     total = np.where(total > 0, total, 1.0)
-    translation = energy[slab.dof_component < 3].sum(axis=0) / total
-    profile = layer_energy(slab, q)
+    translation = per_component[:3].sum(axis=0) / total
+    profile = layer_energy(slab, None, energy=energy)
     top, bottom = profile[:, -s:].sum(axis=1), profile[:, :s].sum(axis=1)
     side = np.where((top >= threshold) & (top > bottom), "top",
                     np.where((bottom >= threshold) & (bottom > top), "bottom", "none"))

@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._validate import finite_array
+from ..assembly.energy import component_energy
 
 __all__ = ["SECTORS", "MIRROR_LINE_TOL", "MirrorLine", "mirror_line", "sector_line", "mode_parity", "mode_sectors"]
 
@@ -122,24 +123,27 @@ def sector_line(k_pi_over_a: ArrayLike, sector: str, surface="001") -> MirrorLin
     return line
 
 
-def mode_parity(slab, vectors: NDArray, line: MirrorLine) -> NDArray[np.float64]:
+def mode_parity(slab, vectors: NDArray | None, line: MirrorLine, *, energy: NDArray | None = None
+                ) -> NDArray[np.float64]:
     """Mirror expectation ``<q, P q>_M / <q, q>_M`` of slab modes (physical gauge), shape=(n_modes,).
 
     +1 / -1 to rounding for an eigenvector of a sector; values in between mean a mixture.
+    ``energy`` (:func:`~slabmodes.assembly.energy.component_energy` of the vectors, shape
+    (N, 6, n_modes)) is enough for the diagonal mirrors y -> -y and x -> -x; the diagonal
+    mirrors of the zone's diagonals need the vectors.
     """
+    P = line.operator
+    if not np.any(P - np.diag(np.diag(P))):
+        # A diagonal P: <q, P q>_M = sum_c P_cc sum_l m_lc |q_lc|^2, one pass over |q|^2
+        weight = (component_energy(slab, vectors) if energy is None else energy).sum(axis=0)  # (6, n_modes)
+        den = weight.sum(axis=0)
+        return np.diag(P) @ weight / np.where(den > 0, den, 1.0)
     q = np.asarray(vectors)
     if q.ndim == 1:
         q = q[:, None]
     n = slab.n_layers
     m = slab.mass_diagonal.reshape(n, 6)
     qb = q.reshape(n, 6, -1)
-    P = line.operator
-    if not np.any(P - np.diag(np.diag(P))):
-        # A diagonal P (the mirrors y -> -y and x -> -x): <q, P q>_M = sum_c P_cc sum_l m_lc |q_lc|^2,
-        # one pass over |q|^2 (memory-bound: 0.02 s at 1e5 layers against 0.25 s for the GEMM)
-        weight = np.einsum("lc,lcm->cm", m, (qb.real ** 2 + qb.imag ** 2) if np.iscomplexobj(qb) else qb ** 2)
-        den = weight.sum(axis=0)
-        return np.diag(P) @ weight / np.where(den > 0, den, 1.0)
     # <q, P q>_M = sum_l q_l^H (M P) q_l: one (6 x 6) product per layer, all layers in one GEMM
     # (the 6 x 6 mass-weighted operator acts on the component axis; no (n, 6, m) temporaries)
     mq = np.conj(qb) * m[:, :, None]

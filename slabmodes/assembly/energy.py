@@ -6,10 +6,38 @@ from numpy.typing import NDArray
 
 from .._validate import integer
 
-__all__ = ["layer_energy", "surface_weights"]
+__all__ = ["component_energy", "layer_energy", "surface_weights"]
 
 
-def layer_energy(slab, vectors: NDArray) -> NDArray[np.float64]:
+def component_energy(slab, vectors: NDArray) -> NDArray[np.float64]:
+    """Kinetic energy ``m_c |q_lc|^2`` of every DOF of every mode, shape=(N, 6, n_modes).
+
+    The one pass over the vectors that the layer profile, the surface weights, the
+    translation share and the mirror parity of a diagonal mirror are all read from.
+
+    Parameters
+    ----------
+    slab : FinalizedSlab or FinalizedCutSlab
+        Six DOFs per layer, layer-major.
+    vectors : ndarray, shape=(6N, n_modes) or (6N,)
+        Mode vectors, real or complex (any normalisation).
+    """
+    q = np.asarray(vectors)
+    if q.ndim == 1:
+        q = q[:, None]
+    m = np.asarray(slab.mass_diagonal, dtype=float).reshape(slab.n_layers, 6)
+    if np.iscomplexobj(q):
+        # |q|^2 from the interleaved real view: one pass, no square root, no temporaries
+        qv = np.ascontiguousarray(q).view(np.float64).reshape(slab.n_layers, 6, q.shape[1], 2)
+        power = np.einsum("lcmk,lcmk->lcm", qv, qv)
+    else:
+        qb = q.reshape(slab.n_layers, 6, -1)
+        power = qb * qb
+    power *= m[:, :, None]
+    return power
+
+
+def layer_energy(slab, vectors: NDArray, *, energy: NDArray | None = None) -> NDArray[np.float64]:
     """Share of each mode's kinetic energy carried by each layer.
 
     The kinetic energy of DOF i is proportional to ``m_i |q_i|^2`` at a common
@@ -19,18 +47,16 @@ def layer_energy(slab, vectors: NDArray) -> NDArray[np.float64]:
     ----------
     slab : FinalizedSlab
     vectors : ndarray, shape=(6N, n_modes)
-        Physical-gauge mode vectors (any normalisation).
+        Physical-gauge mode vectors (any normalisation); ignored when ``energy`` is given.
+    energy : ndarray, shape=(N, 6, n_modes), optional
+        :func:`component_energy` of the vectors, if already computed.
 
     Returns
     -------
     ndarray, shape=(n_modes, N), float64
         Rows sum to 1.
     """
-    q = np.asarray(vectors)
-    if q.ndim == 1:
-        q = q[:, None]
-    power = q.real ** 2 + q.imag ** 2 if np.iscomplexobj(q) else q ** 2  # |q|^2 without the square root
-    e = (slab.mass_diagonal[:, None] * power).reshape(slab.n_layers, 6, -1).sum(axis=1).T
+    e = (component_energy(slab, vectors) if energy is None else energy).sum(axis=1).T
     total = e.sum(axis=1, keepdims=True)
     return e / np.where(total > 0, total, 1.0)
 

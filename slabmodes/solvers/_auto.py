@@ -25,7 +25,8 @@ that do not fit one process.
 from __future__ import annotations
 
 from ._dense import dense_window
-from ._scipy import WindowSolver, blas_threads, certified_counts
+from .._blas import blas_threads
+from ._scipy import WindowSolver, certified_counts
 from ._window import WindowResult
 
 __all__ = ["auto_window", "choose_backend", "DENSE_MAX_DOF", "DENSE_SHARE", "DENSE_WIDE_MAX_DOF"]
@@ -81,4 +82,4 @@ def auto_window(H, window_omega2, vectors: bool, *, solver: WindowSolver | None 
 
 def _tagged(result: WindowResult, chosen: str) -> WindowResult:
     return WindowResult(result.omega2, result.vectors, result.certified_count, result.h_times_y,
-                        {**result.stats, "chosen_backend": chosen})
+                        {**result.stats, "chosen_backend": chosen}, residuals=result.residuals)

@@ -30,7 +30,8 @@ from ._inertia import from_layer_blocks, window_counts
 from ._interface import BLOCK_BACKENDS, solve
 from ._mpienv import agree, world_communicator
 from ._result import Modes
-from ._scipy import WindowSolver, blas_threads
+from .._blas import blas_threads
+from ._scipy import WindowSolver
 from ._slepc import SlepcWindowSolver
 
 __all__ = ["iter_solve", "KRecord", "world_communicator", "ProgressBar"]

@@ -162,8 +162,8 @@ def solve_scaled(H, mass_diagonal, window_hz, *, vectors: bool, backend: str, no
     return _finish(H, m, result, t0, vectors, norm_k)
 
 
-def _finish(H, m, result: WindowResult, t0, vectors, norm_k=None):
-    """Sort, compute residuals and undo the mass scaling."""
+def _finish(H, m, result: WindowResult, t0, vectors, norm_k=None, gauge=None):
+    """Sort, compute residuals and undo the mass scaling (and apply a per-DOF ``gauge``, in the same pass)."""
     info = dict(result.stats)
     info["solve_seconds"] = time.perf_counter() - t0
     ordered = bool(np.all(np.diff(result.omega2) >= 0))  # the sector engine hands them over sorted
@@ -172,11 +172,15 @@ def _finish(H, m, result: WindowResult, t0, vectors, norm_k=None):
     x = res = None
     y = result.vectors
     if vectors and y is not None:
-        y = np.asarray(y)[:, order]
-        hy = result.h_times_y
-        hy = None if hy is None or hy.shape != y.shape else hy[:, order]
-        res = residuals(H, m, omega2, y, h_times_y=hy, norm_k=norm_k)
-        x = y / np.sqrt(m)[:, None]
+        y = np.asarray(y)[:, order] if ordered else np.take(y, order, axis=1)
+        if result.residuals is not None and norm_k is not None:
+            res = np.asarray(result.residuals, dtype=float)[order]
+        else:
+            hy = result.h_times_y
+            hy = None if hy is None or hy.shape != y.shape else (hy if ordered else np.take(hy, order, axis=1))
+            res = residuals(H, m, omega2, y, h_times_y=hy, norm_k=norm_k)
+        scale = 1.0 / np.sqrt(m) if gauge is None else gauge / np.sqrt(m)
+        x = y * scale[:, None]
     return omega2_to_hz(omega2), x, res, result.certified_count, info
 
 
@@ -247,7 +251,7 @@ def solve(slab, k_pi_over_a: ArrayLike, window_khz=None, *, vectors: bool = True
     norm_k = _norm_k(slab, options.get("blocks")) if vectors else None
     direct = _sector_engine_solve(slab, backend, window_hz, vectors, norm_k, options)
     if direct is not None:  # the sector engine needs no sparse matrix (44 ms to build at 1e5 layers)
-        return _modes(slab, k, window_hz, backend, *direct)
+        return _modes(slab, k, window_hz, backend, *direct, gauged=True)
     try:
         H = slab.mass_scaled(k)
         f, x, res, count, info = solve_scaled(H, slab.mass_diagonal, window_hz,
@@ -276,7 +280,7 @@ def _sector_engine_solve(slab, backend, window_hz, vectors, norm_k, options):
         t0 = time.perf_counter()
         result = slepc_blocks(blocks, tuple(hz_to_omega2(np.asarray(window_hz, dtype=float))), vectors, options)
         return None if result is None else _finish(None, np.asarray(slab.mass_diagonal, dtype=float), result, t0,
-                                                   vectors, norm_k)
+                                                   vectors, norm_k, gauge=slab.gauge)
     if (window_hz is None or backend not in ("auto", "scipy") or blocks is None or blocks.n_batch != 1
             or slab.n_dof <= DENSE_WIDE_MAX_DOF or blocks.is_complex or not _numba_available()):
         return None  # (the compiled kernels are real-only: complex Hermitian blocks take the ordinary path)
@@ -288,10 +292,18 @@ def _sector_engine_solve(slab, backend, window_hz, vectors, norm_k, options):
     t0 = time.perf_counter()
     lo, hi = hz_to_omega2(np.asarray(window_hz, dtype=float))
     info = {"chosen_backend": "scipy"} if backend == "auto" else {}
-    result = layered_result(blocks, float(lo), float(hi), options.get("count"), vectors, info)
+    m = np.asarray(slab.mass_diagonal, dtype=float)
+    # residuals inside the sectors (no H y assembled) when every layer has the same masses
+    weights = (m[:blocks.block_size], norm_k) if vectors and _uniform_layers(m, blocks.block_size) else None
+    result = layered_result(blocks, float(lo), float(hi), options.get("count"), vectors, info, weights)
     if result is None:
         return None
-    return _finish(None, np.asarray(slab.mass_diagonal, dtype=float), result, t0, vectors, norm_k)
+    return _finish(None, m, result, t0, vectors, norm_k, gauge=slab.gauge)
+
+
+def _uniform_layers(m: NDArray, b: int) -> bool:
+    """Whether the masses repeat layer after layer (blocks of ``b``)."""
+    return m.size % b == 0 and bool(np.all(m.reshape(-1, b) == m[:b]))
 
 
 def _norm_k(slab, blocks) -> float | None:
@@ -300,14 +312,14 @@ def _norm_k(slab, blocks) -> float | None:
         return None
     b = blocks.block_size
     m = np.asarray(slab.mass_diagonal, dtype=float)
-    if m.size % b or not np.all(m.reshape(-1, b) == m[:b]):
+    if not _uniform_layers(m, b):
         return None  # beads of different masses: no per-layer weight
     sq = np.sqrt(m[:b])
     return float(np.max(weighted_abs_row_sums(blocks, sq).reshape(-1, b) * sq))
 
 
-def _modes(slab, k, window_hz, backend, f, x, res, count, info) -> Modes:
-    if x is not None:
+def _modes(slab, k, window_hz, backend, f, x, res, count, info, gauged: bool = False) -> Modes:
+    if x is not None and not gauged:
         x = slab.gauge[:, None] * x
     if isinstance(slab, RealGaugeView):
         info = {**info, "gauge": "real on this k∥ (mirror with time reversal), mapped back to the physical one"}

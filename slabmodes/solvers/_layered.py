@@ -88,6 +88,15 @@ class Sector:
     def n(self) -> int:
         return self.ab.shape[1]
 
+    def row_components(self) -> NDArray[np.int64]:
+        """The block component (0 .. b-1) of every sector row, shape=(n_s,)."""
+        L, b, g, S, parity, keep = self.layout
+        g = np.asarray(g)
+        if S is None:
+            return np.tile(g, L)
+        rows = np.tile(g, L // 2)
+        return np.concatenate([rows, g[keep]]) if keep is not None and len(keep) else rows
+
     def scatter(self, x: NDArray, out: NDArray) -> None:
         """Write the sector vectors ``x`` (n_s, m) into ``out`` (n, m, zero on entry) in natural DOF order.
 
@@ -415,7 +424,8 @@ def _pool():
 _POOL = None
 
 
-def layered_window(blocks: BlockTridiagonal, lo: float, hi: float, count: int | None, vectors: bool, info: dict):
+def layered_window(blocks: BlockTridiagonal, lo: float, hi: float, count: int | None, vectors: bool, info: dict,
+                   residual_weights=None):
     """Every eigenpair of the layered matrix in (lo, hi], or None when the sectors disagree with ``count``.
 
     ``count`` is the certified count of the whole matrix when known (it is then checked against
@@ -423,12 +433,20 @@ def layered_window(blocks: BlockTridiagonal, lo: float, hi: float, count: int | 
     Sylvester count of an exact orthogonal block of the matrix), and ``info["certified_count"]``
     says how many that is.
 
+    ``residual_weights = (mass, norm_k)``: the masses of the b block components (the same in
+    every layer) and ``||K||_1``.  Then the relative residuals ``||K x - omega^2 M x|| /
+    (||K||_1 ||x||)`` of the physical pairs are computed inside the sectors, where the vectors
+    and their products already are (the sector maps are orthogonal and keep each DOF's
+    component, so the mass-weighted norms are the same), and ``H @ y`` is not assembled.
+
     Returns
     -------
     omega2 : ndarray, shape=(m,)
     y : ndarray, shape=(n, m)
-    h_times_y : ndarray, shape=(n, m)
-        Recomputed from the unsplit blocks (the residuals' evidence).
+    h_times_y : ndarray, shape=(n, m), or None
+        From the sector products (the residuals' evidence); None with ``residual_weights``.
+    residuals : ndarray, shape=(m,), or None
+        With ``residual_weights``.
     """
     from ._native import kernels
 
@@ -479,8 +497,14 @@ def layered_window(blocks: BlockTridiagonal, lo: float, hi: float, count: int | 
         return None
     n = blocks.n
     w = np.concatenate([p[0][0] for p in parts])
+    products = all(p[0][2] is not None for p in parts)
+    res = None
+    if residual_weights is not None and products:
+        mass, norm_k = residual_weights
+        res = np.concatenate([_sector_residuals(sec, lam, V, HV, np.asarray(mass, dtype=float), norm_k)
+                              for (lam, V, HV, m), sec in parts])
     y = np.zeros((n, found))
-    hy = np.zeros((n, found)) if all(p[0][2] is not None for p in parts) else None
+    hy = np.zeros((n, found)) if products and res is None else None
     col = 0
     for (lam, V, HV, m), sec in parts:
         if m:
@@ -489,23 +513,43 @@ def layered_window(blocks: BlockTridiagonal, lo: float, hi: float, count: int | 
                 sec.scatter(HV, hy[:, col:col + m])
         col += m
     order = np.argsort(w, kind="stable")
-    w, y = w[order], y[:, order]
+    # (np.take keeps the rows contiguous; y[:, order] returns a column-major copy, 4x slower at 1e5 layers)
+    w, y = w[order], np.take(y, order, axis=1)
+    if res is not None:
+        return w, y, None, res[order]
     # H y: the sector products, exact up to the symmetry tolerances the sectors were checked
     # to (DECOUPLED_RTOL, FOLD_RTOL of the largest entry), or recomputed from the blocks.
-    hy = block_matmul(blocks, y) if hy is None else hy[:, order]
-    return w, y, hy
+    hy = block_matmul(blocks, y) if hy is None else np.take(hy, order, axis=1)
+    return w, y, hy, None
+
+
+def _sector_residuals(sec: Sector, lam, V, HV, mass, norm_k) -> NDArray:
+    """``||M^1/2 (H y - lam y)|| / (||K||_1 ||M^-1/2 y||)`` of a sector's pairs, from the sector itself.
+
+    The scatter of a sector is orthogonal and maps each row onto DOFs of one component (a
+    folded row onto a layer and its mirror image, 1/sqrt(2) each), so the mass-weighted sums of
+    squares are sums over the sector rows with the mass of the row's component.
+    """
+    if V.shape[1] == 0:
+        return np.zeros(0)
+    m = mass[sec.row_components()]
+    r = HV - V * lam[None, :]
+    num = np.sqrt(np.einsum("ij,ij,i->j", r, r, m))
+    den = np.sqrt(np.einsum("ij,ij,i->j", V, V, 1.0 / m))
+    return num / (norm_k * den)
 
 
 def layered_result(blocks: BlockTridiagonal, lo: float, hi: float, count: int | None, vectors: bool,
-                   info: dict) -> WindowResult | None:
+                   info: dict, residual_weights=None) -> WindowResult | None:
     """:func:`layered_window` as a backend result (``info`` becomes its stats), or None when it declines."""
-    out = layered_window(blocks, lo, hi, count, vectors, info)
+    out = layered_window(blocks, lo, hi, count, vectors, info, residual_weights if vectors else None)
     if out is None:
         return None
-    w, y, hy = out
+    w, y, hy, res = out
     info["method"] = METHOD
     certified = info["certified_count"] if count is None else count
-    return WindowResult(w, y if vectors else None, certified, hy if vectors else None, info)
+    return WindowResult(w, y if vectors else None, certified, hy if vectors else None, info,
+                        residuals=res if vectors else None)
 
 
 def layered_spectrum(blocks: BlockTridiagonal, vectors: bool, info: dict):
@@ -547,7 +591,7 @@ def layered_spectrum(blocks: BlockTridiagonal, vectors: bool, info: dict):
         sec.scatter(v, y[:, col:col + m])
         sec.scatter(av, hy[:, col:col + m])
         col += m
-    return w[order], y[:, order], hy[:, order]
+    return w[order], np.take(y, order, axis=1), np.take(hy, order, axis=1)
 
 
 def _dense_of(sec: Sector) -> NDArray:

@@ -40,15 +40,14 @@ real) and every projection uses conjugate transposes.
 """
 from __future__ import annotations
 
-import contextlib
 import copy
 
 import numpy as np
-import threadpoolctl
 import scipy.linalg as sl
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from .._blas import blas_threads
 from ..errors import CertificationError, ConvergenceError, ParameterError
 from . import _inertia
 from ._cyclic import adjoint
@@ -59,7 +58,7 @@ from ._layered import layered_result, layered_spectrum
 from ._sectors import SectorSplit, decoupled_components
 from ._window import SingularShiftError, WindowResult, edge_tolerance, moved_shift, reconcile
 
-__all__ = ["scipy_window", "blas_threads", "WindowSolver", "certified_counts", "METHODS"]
+__all__ = ["scipy_window", "WindowSolver", "certified_counts", "METHODS"]
 
 #: Below this order a dense LAPACK solve of a slice is cheaper than ARPACK (and ARPACK needs k < n - 1).
 DENSE_BELOW = 120
@@ -617,24 +616,6 @@ def _numba_available() -> bool:
 
 
 _NUMBA = None
-
-
-def blas_threads(n: int | None):
-    """Context limiting BLAS to ``n`` threads (None: leave as is).
-
-    The sparse path makes thousands of tiny BLAS calls (ARPACK, 6x6 blocks); with
-    several threads on a shared 2-core machine they spend their time waiting for
-    each other (measured 6x slower at N = 200).
-    """
-    if n is None:
-        return contextlib.nullcontext()
-    global _CONTROLLER
-    if _CONTROLLER is None:
-        _CONTROLLER = threadpoolctl.ThreadpoolController()
-    return _CONTROLLER.limit(limits=n, user_api="blas")
-
-
-_CONTROLLER = None
 
 
 def scipy_window(H, window_omega2, vectors: bool, *, solver: WindowSolver | None = None, blocks=None,

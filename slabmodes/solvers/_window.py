@@ -50,6 +50,10 @@ class WindowResult:
         ``H @ y`` computed by the backend as a product (reused for the residuals).
     stats : mapping
         Backend statistics (method, factorizations, timings); read-only.
+    residuals : ndarray, shape=(m,), or None
+        The relative residuals ``||K x - omega^2 M x|| / (||K||_1 ||x||)`` of the physical pairs,
+        when the backend computed them from its own products where they live (the sector
+        engine, inside the sectors); then ``h_times_y`` may be None.
     """
 
     omega2: NDArray[np.float64]
@@ -57,6 +61,7 @@ class WindowResult:
     certified_count: int
     h_times_y: NDArray[np.float64] | None = None
     stats: Mapping = field(default_factory=dict)
+    residuals: NDArray[np.float64] | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "omega2", np.asarray(self.omega2, dtype=float))
