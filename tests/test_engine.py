@@ -406,3 +406,29 @@ def test_no_import_cycle_between_modules_of_the_package():
     for node in sorted(graph):
         if node not in state:
             visit(node, [node])
+
+
+@pytest.mark.parametrize("top,bottom,k", [("free", "free", (1.9, 0.0)), ("free", "wall", (1.9, 0.0)),
+                                          ("wall", "wall", (1.95, 0.1))])
+def test_surface_window_of_a_thick_slab_from_its_surface_layers(top, bottom, k, monkeypatch):
+    """On 2400 layers the gap window's surface states come from the first layers of each sector (the
+    deeper ones clamped), accepted on their residuals in the whole sector: the same modes as the
+    whole-sector solve, certified by the same whole-sector counts; a window of bulk modes falls back."""
+    import slabmodes.solvers._layered as layered
+
+    slab = Slab(2400, top, bottom).finalized()
+    monkeypatch.setattr(layered, "LOCALIZED_MIN_LAYERS", 2000)
+    local = solve(slab, k, (138.5, 145.4), backend="auto")
+    assert local.info.get("localized_sectors", 0) > 0
+    monkeypatch.setattr(layered, "LOCALIZED_MIN_LAYERS", 10 ** 9)
+    whole = solve(slab, k, (138.5, 145.4), backend="auto")
+    assert "localized_sectors" not in whole.info
+    assert len(local) == len(whole) == local.certified_count > 0
+    assert np.allclose(local.frequencies_hz, whole.frequencies_hz, rtol=1e-13, atol=0)
+    assert local.residuals.max() < 1e-13
+    # the same subspace (degenerate top/bottom pairs may come in another basis)
+    overlap = (local.vectors.conj().T * slab.mass_diagonal) @ whole.vectors
+    assert np.allclose(np.linalg.svd(overlap, compute_uv=False), 1.0, atol=1e-10)
+    monkeypatch.setattr(layered, "LOCALIZED_MIN_LAYERS", 2000)
+    bulk = solve(slab, (1.9, 0.0), (100.0, 100.5), backend="auto")  # a bulk band: 78 modes through the slab
+    assert "localized_sectors" not in bulk.info and len(bulk) == bulk.certified_count > 50

@@ -54,6 +54,10 @@ LAPACK_MAX_ORDER = 4000
 PARALLEL_MIN_DOF = 20000
 #: Largest multiplier of the unpivoted LDL^T whose negative-pivot count is taken as it is.
 COUNT_GROWTH_MAX = 1e6
+#: Slabs of at least this many layers first look for their window's pairs near the surfaces ...
+LOCALIZED_MIN_LAYERS = 2000
+#: ... in the first this many layers (then 4x as many), :func:`_localized_pairs`.
+LOCALIZED_LAYERS = 64
 
 
 @dataclass(frozen=True)
@@ -303,12 +307,17 @@ def _sector_window(K, sec: Sector, lo: float, hi: float, c_lo: int, c_hi: int, v
     Compiled kernels first; LAPACK when they fail on a small sector; nothing (a count of 0,
     which the caller's sum check turns into a refusal) on a large one.
     """
-    work = np.empty_like(sec.ab)
     m = c_hi - c_lo
     n = sec.n
     if m == 0:
         return np.zeros(0), np.zeros((n, 0)), np.zeros((n, 0)), 0, None
     norm = _norm1(sec.ab, sec.kd)
+    if sec.layout and sec.layout[0] >= LOCALIZED_MIN_LAYERS:
+        found = _localized_pairs(K, sec, lo, hi, m, norm, stats)
+        if found is not None:
+            stats["localized_sectors"] = stats.get("localized_sectors", 0) + 1
+            return found
+    work = np.empty_like(sec.ab)
     lam = np.empty(m)
     V = np.empty((n, m))
     HV = np.empty((n, m))
@@ -324,6 +333,84 @@ def _sector_window(K, sec: Sector, lo: float, hi: float, c_lo: int, c_hi: int, v
         return lam[:0], V[:, :0], HV[:, :0], 0, None
     stats["lapack_sectors"] += 1
     return (*_lapack_sector(K, sec, lo, hi, norm, m, work), None)
+
+
+def _localized_pairs(K, sec: Sector, lo: float, hi: float, m: int, norm: float, stats: dict):
+    """The ``m`` pairs of a thick sector's window when they all live near its surfaces, or None.
+
+    A surface state decays into the slab over a few layers, so on a thick slab it is, to
+    rounding, an eigenvector of the principal submatrix of the first layers of the sector (the
+    layer pairs next to the surfaces when folded; the first and the last layers otherwise): the
+    same slab with every deeper layer clamped.  That submatrix is counted at both edges; when
+    it holds exactly the ``m`` eigenvalues the whole sector holds (more: a state of the clamped
+    cut, give up; fewer: a mode reaches deeper, take 4x the layers), its pairs are computed
+    there, padded with zeros and accepted only if their residuals in the *whole* sector pass
+    the engine's bar.  The whole sector's counts stay the certificate; the Rayleigh-quotient
+    iteration then costs O(layers) instead of O(N).
+    """
+    L, b, g, S, parity, keep = sec.layout
+    bg, n, kd = len(g), sec.n, sec.kd
+    ends = ("head",) if S is not None else ("head", "tail")  # folded: both surfaces are the head
+    scale = max(abs(lo), abs(hi), float(sec.blocks.scale[0]))
+    layers = LOCALIZED_LAYERS
+    while 4 * layers * bg * len(ends) <= n:
+        nt = layers * bg
+        pieces, total = [], 0
+        for end in ends:
+            start = 0 if end == "head" else n - nt
+            ab = np.array(sec.ab[:, start:start + nt])
+            d, j = np.ogrid[:kd + 1, :nt]
+            ab[j + d >= nt] = 0.0  # (entries of rows outside the block)
+            work = np.empty_like(ab)
+            counts = []
+            for edge in (lo, hi):
+                neg, smallest, growth = K.count_below(ab, kd, edge, work)
+                if growth > COUNT_GROWTH_MAX or smallest <= 1e-13 * scale:
+                    return None
+                counts.append(int(neg))
+            pieces.append((start, ab, work, counts))
+            total += counts[1] - counts[0]
+        if total > m:
+            return None  # the clamped cut holds a state of its own in the window
+        if total == m:
+            found = _padded_pairs(K, sec, pieces, lo, hi, nt, norm, stats)
+            if found is not None:
+                return found
+        layers *= 4
+    return None
+
+
+def _padded_pairs(K, sec, pieces, lo, hi, nt, norm, stats):
+    """The pieces' window pairs as vectors of the whole sector, with their products and residuals there."""
+    n, kd = sec.n, sec.kd
+    m = sum(c[1] - c[0] for _, _, _, c in pieces)
+    lam, V, HV = np.empty(m), np.zeros((n, m)), np.zeros((n, m))
+    col = 0
+    for start, ab, work, (c_lo, c_hi) in pieces:
+        k = c_hi - c_lo
+        if k == 0:
+            continue
+        lt, Vt, HVt, rt = np.empty(k), np.empty((nt, k)), np.empty((nt, k)), np.empty(k)
+        status, got = K.window_pairs(ab, kd, lo, hi, c_lo, c_hi, _norm1(ab, kd), RESIDUAL_RTOL, CLUSTER_RTOL,
+                                     SEED, k, lt, Vt, HVt, rt, work, stats["calls"])
+        if status != 0 or got != k:
+            return None
+        cols = slice(col, col + k)
+        lam[cols], V[start:start + nt, cols], HV[start:start + nt, cols] = lt, Vt, HVt
+        # the couplings of the block's last (first) rows to the clamped layers beyond it
+        for d in range(1, kd + 1):
+            if start == 0:  # rows nt .. nt + kd - 1 below the head block: A[j + d, j] = ab[d, j]
+                j = np.arange(max(nt - d, 0), min(nt, n - d))
+                HV[j + d, cols] += sec.ab[d, j][:, None] * Vt[j]
+            else:  # rows start - kd .. start - 1 above the tail block: A[r, r + d] = ab[d, r]
+                r = np.arange(max(start - d, 0), start)
+                HV[r, cols] += sec.ab[d, r][:, None] * Vt[r + d - start]
+        col += k
+    res = np.linalg.norm(HV - V * lam[None, :], axis=0) / (norm * np.linalg.norm(V, axis=0))
+    if not np.all(res <= RESIDUAL_RTOL) or np.any(lam <= lo) or np.any(lam > hi):
+        return None
+    order = np.argsort(lam, kind="stable")
+    return lam[order], V[:, order], HV[:, order], m, res[order]
 
 
 def _lapack_sector(K, sec: Sector, lo, hi, norm, m, work):
@@ -503,24 +590,36 @@ def layered_window(blocks: BlockTridiagonal, lo: float, hi: float, count: int | 
         mass, norm_k = residual_weights
         res = np.concatenate([_sector_residuals(sec, lam, V, HV, np.asarray(mass, dtype=float), norm_k)
                               for (lam, V, HV, m), sec in parts])
+    order = np.argsort(w, kind="stable")
+    position = np.empty(found, dtype=np.int64)
+    position[order] = np.arange(found)
+    # Each sector's vectors go straight to their columns of the sorted result (no reordering copy).
     y = np.zeros((n, found))
     hy = np.zeros((n, found)) if products and res is None else None
     col = 0
     for (lam, V, HV, m), sec in parts:
-        if m:
-            sec.scatter(V, y[:, col:col + m])
+        for a, b, p in _runs(position[col:col + m]):
+            sec.scatter(V[:, a:b], y[:, p:p + b - a])
             if hy is not None:
-                sec.scatter(HV, hy[:, col:col + m])
+                sec.scatter(HV[:, a:b], hy[:, p:p + b - a])
         col += m
-    order = np.argsort(w, kind="stable")
-    # (np.take keeps the rows contiguous; y[:, order] returns a column-major copy, 4x slower at 1e5 layers)
-    w, y = w[order], np.take(y, order, axis=1)
+    w = w[order]
     if res is not None:
         return w, y, None, res[order]
     # H y: the sector products, exact up to the symmetry tolerances the sectors were checked
     # to (DECOUPLED_RTOL, FOLD_RTOL of the largest entry), or recomputed from the blocks.
-    hy = block_matmul(blocks, y) if hy is None else np.take(hy, order, axis=1)
+    hy = block_matmul(blocks, y) if hy is None else hy
     return w, y, hy, None
+
+
+def _runs(position: NDArray):
+    """``(a, b, p)``: the columns ``a:b`` of a sector go to the result's columns ``p:p + b - a``."""
+    if not len(position):
+        return []
+    cut = np.flatnonzero(np.diff(position) != 1) + 1
+    starts = np.concatenate([[0], cut])
+    ends = np.concatenate([cut, [len(position)]])
+    return [(int(a), int(b), int(position[a])) for a, b in zip(starts, ends)]
 
 
 def _sector_residuals(sec: Sector, lam, V, HV, mass, norm_k) -> NDArray:
