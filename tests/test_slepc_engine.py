@@ -52,8 +52,9 @@ def test_every_termination_pair_against_dense(top, bottom):
 def test_thin_and_thick_slabs_odd_and_even_folds(layers):
     slab = Slab(layers, "fixed", "fixed").finalized()
     for k in ((1.0, 0.0), (0.4, 0.9)):
-        got = _check(slab, k, (130.0, 150.0))
-        if layers >= 61:  # sectors above LAPACK_MAX_ORDER: SLEPc's Krylov-Schur ran
+        _check(slab, k, (130.0, 150.0))  # (sectors of at most 200 DOF holding 20 % of the window: LAPACK)
+        if layers >= 61:  # sectors above LAPACK_MAX_ORDER, few modes each: SLEPc's iterations ran
+            got = _check(slab, k, (138.5, 145.4))
             assert got.info["iterations"] > 0 and "SLEPc" in got.info["method"]
 
 

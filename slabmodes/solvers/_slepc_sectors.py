@@ -37,12 +37,14 @@ from __future__ import annotations
 import atexit
 import ctypes
 import weakref
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ._inertia import BlockTridiagonal, window_counts
-from ._layered import COUNT_GROWTH_MAX, _norm1, _orthogonalized, _sector_counts, sectors_of
+from ._layered import (COUNT_GROWTH_MAX, LOCALIZED_LAYERS, LOCALIZED_MIN_LAYERS, PARALLEL_MIN_DOF, _dense_of, _norm1, _orthogonalized, _pool, _sector_counts,
+                       sectors_of)
 from ._window import WindowResult, edge_tolerance, moved_shift, reconcile
 
 __all__ = ["FACTORIZATIONS", "METHOD", "LAPACK_MAX_ORDER", "SectorEPS", "band_matmul", "one_blas_thread",
@@ -54,7 +56,8 @@ FACTORIZATIONS = ("shell", "petsc")
 #: What ``info["method"]`` says of a window solved here (followed by what ran: RQI / Krylov-Schur / LAPACK).
 METHOD = "SLEPc on symmetry sectors"
 #: ... and of a window whose every sector was small enough for LAPACK.
-LAPACK_METHOD = "LAPACK windowed band solver (dsbevx) on symmetry sectors (too small for SLEPc to pay)"
+LAPACK_METHOD = ("LAPACK on symmetry sectors (dsyevd of the dense sector, or the windowed band solver dsbevx: "
+                 "too small or too full for SLEPc to pay)")
 #: Smallest Krylov basis asked for (SLEPc's ncv); more is ``2 nev + 1``.
 NCV_MIN = 8
 #: A sector whose window holds more than this share of its order goes to LAPACK (Krylov needs ncv < n).
@@ -63,6 +66,14 @@ DENSE_SHARE = 0.4
 #: one EPSSolve's fixed cost (about 0.3 ms: set-up, factorization, a Krylov basis of 8), measured at
 #: N = 30 (order 45); at order 150 (N = 100) LAPACK takes 0.55 ms and SLEPc wins.
 LAPACK_MAX_ORDER = 64
+#: Windows holding at least this share of a sector are solved by the dense sector's whole spectrum
+#: (LAPACK dsyevd) rather than dsbevx; measured on one thread (order 150: dsyevd 1.6-2.7 ms whatever the
+#: count, dsbevx 0.7 ms for 1 mode, 2.5 ms for 32, 5.2 ms for 79; order 450: dsyevd 20-27 ms, dsbevx
+#: 27 ms for 94 modes, 55 ms for 240) ...
+EVD_SHARE = 0.2
+#: ... and sectors up to this order holding that share go to LAPACK at all (above it SLEPc's
+#: per-eigenvalue iterations cost less than a dense O(n^3) solve).
+SMALL_SECTOR_ORDER = 200
 #: Halvings (by Sylvester counts) of an interval holding one eigenvalue before its shift-invert solve
 #: (one LDL^T count each, saving about one Krylov-Schur restart of ncv solves) ...
 NARROWING_STEPS = 2
@@ -220,16 +231,16 @@ class _AddressKernels:
     def __init__(self, K):
         self.K = K
         self._ldl = _address_call(K, "sm_ldl", (_VP, _I64, _I64, _F64, _VP, _VP, _VP), _I64)
-        self._smallest, self._growth = _F64(), _F64()
-        self._out = (ctypes.addressof(self._smallest), ctypes.addressof(self._growth))
 
     def count_below(self, ab, kd, x, work):
         if self._ldl is None or not (ab.dtype == np.float64 == work.dtype and ab.shape == work.shape
                                      and ab.flags.c_contiguous and work.flags.c_contiguous
                                      and work.flags.writeable and ab.shape[0] == kd + 1):
             return self.K.count_below(ab, kd, x, work)
-        neg = self._ldl(ab.ctypes.data, ab.shape[1], kd, float(x), work.ctypes.data, *self._out)
-        return int(neg), self._smallest.value, self._growth.value
+        out = np.empty(2)  # (per call: sectors run on two threads)
+        neg = self._ldl(ab.ctypes.data, ab.shape[1], kd, float(x), work.ctypes.data, out.ctypes.data,
+                        out.ctypes.data + 8)
+        return int(neg), float(out[0]), float(out[1])
 
     ldl = count_below
 
@@ -480,6 +491,14 @@ class SectorEPS:
         finally:
             eps.destroy()
 
+    def piece(self, n: int) -> "SectorEPS":
+        """The solver objects of a surface piece of order ``n`` of this sector (kept with it)."""
+        pieces = self.__dict__.setdefault("_pieces", {})
+        if n not in pieces:
+            factorization = "shell" if self.ldl is not None else "petsc"
+            pieces[n] = SectorEPS(self.PETSc, self.SLEPc, n, self.kd, factorization, self.ldl.K if self.ldl else None)
+        return pieces[n]
+
     def _sbaij(self) -> "SectorEPS":
         """A PETSc-route twin of this shell-route sector (for spectrum slicing), loaded with the same matrix."""
         twin = getattr(self, "_twin", None)
@@ -496,6 +515,8 @@ class SectorEPS:
         return np.array(w), (np.column_stack(cols) if cols else np.zeros((self.n, 0)))
 
     def destroy(self) -> None:
+        for piece in self.__dict__.pop("_pieces", {}).values():
+            piece.destroy()
         twin = getattr(self, "_twin", None)
         if twin is not None:
             twin.destroy()
@@ -554,17 +575,34 @@ def _checked(ab, kd, norm, w, V, lo, hi, count, bar, K=None):
 
 
 def _lapack_sector(sec, lo, hi, norm, count, bar):
-    """A sector whose window holds most of it: LAPACK's windowed band solver (dsbevx)."""
+    """A small sector, or one whose window holds much of it, by LAPACK: the whole spectrum of the dense
+    sector (``dsyevd``) when the window holds at least :data:`EVD_SHARE` of it, else LAPACK's windowed
+    band solver (``dsbevx``: its band reduction with the orthogonal factor and one inverse iteration
+    per vector cost more than divide and conquer beyond a few dozen vectors)."""
     import scipy.linalg as sl
 
     tol = edge_tolerance(lo, hi)
-    w, V = sl.eig_banded(sec.ab, lower=True, select="v", select_range=(lo - tol, hi + tol), check_finite=False)
+    if count >= EVD_SHARE * sec.n:
+        w, V = sl.eigh(_dense_of(sec), driver="evd", check_finite=False)
+        keep = (w > lo - tol) & (w <= hi + tol)
+        w, V = w[keep], V[:, keep]
+    else:
+        w, V = sl.eig_banded(sec.ab, lower=True, select="v", select_range=(lo - tol, hi + tol), check_finite=False)
     return _checked(sec.ab, sec.kd, norm, w, V, lo, hi, count, bar)
+
+
+def _to_lapack(n: int, count: int) -> bool:
+    """Whether a sector of order ``n`` with ``count`` modes in the window goes to :func:`_lapack_sector`."""
+    return (2 * count + 1 >= n or count > DENSE_SHARE * n or n <= LAPACK_MAX_ORDER
+            or (n <= SMALL_SECTOR_ORDER and count >= EVD_SHARE * n))
 
 
 def _count_below(K, sec, x: float, work) -> int | None:
     """Eigenvalues of the sector below ``x`` (Sylvester), or None when ``x`` sits on one of them."""
     neg, smallest, growth = K.count_below(sec.ab, sec.kd, x, work)
+    if sec.blocks is None:  # a surface piece (:class:`_Piece`): its LDL^T count or nothing
+        ok = growth <= COUNT_GROWTH_MAX and smallest > 1e-13 * max(abs(x), sec.scale)
+        return int(neg) if ok else None
     if growth > COUNT_GROWTH_MAX or smallest <= 1e-13 * max(abs(x), float(sec.blocks.scale[0])):
         c = _sector_counts(K, sec, x, x)
         return None if c is None else c[0]
@@ -658,6 +696,106 @@ def _joined(parts, count):
     return w, V, np.hstack([p[2] for p in parts]), max(p[3] for p in parts)
 
 
+@dataclass(frozen=True)
+class _Piece:
+    """The principal submatrix of a sector's first (or last) layers, deeper layers clamped (band storage)."""
+
+    ab: NDArray
+    kd: int
+    start: int
+    scale: float
+    blocks: None = None
+    name: str = "surface piece"
+
+    @property
+    def n(self) -> int:
+        return self.ab.shape[1]
+
+
+def _pieces(K, sec, lo, hi, m, layers):
+    """The surface pieces of ``layers`` layers of ``sec`` with their counts at (lo, hi), or None when a
+    count is not to be trusted."""
+    L, b, g, S, parity, keep = sec.layout
+    nt = layers * len(g)
+    starts = (0,) if S is not None else (0, sec.n - nt)  # folded: both surfaces are the head
+    scale = max(abs(lo), abs(hi), float(sec.blocks.scale[0]))
+    out = []
+    for start in starts:
+        ab = np.array(sec.ab[:, start:start + nt])
+        d, j = np.ogrid[:sec.kd + 1, :nt]
+        ab[j + d >= nt] = 0.0  # (couplings to rows outside the piece)
+        piece = _Piece(ab, sec.kd, start, scale)
+        work = np.empty_like(ab)
+        c = [_count_below(K, piece, edge, work) for edge in (lo, hi)]
+        if c[0] is None or c[1] is None:
+            return None
+        out.append((piece, c[0], c[1]))
+    return out
+
+
+def _localized_sector(cache, K, sec, lo, hi, m, norm, target, shift_given, tol, max_it, max_slice_modes, bar,
+                      info, plain):
+    """The ``m`` pairs of a thick sector's window from its surface pieces, or None.
+
+    The sector engine's rule (:func:`._layered._localized_pairs`): a surface state decays over a
+    few layers, so on a thick slab it is, to rounding, an eigenvector of the principal submatrix of
+    the first layers (the clamped slab).  The pieces of :data:`LOCALIZED_LAYERS` layers (then 4x
+    as many) are counted at both edges; when they hold exactly the whole sector's ``m`` (more: a
+    state of the clamped cut, give up; fewer: a mode reaches deeper, more layers), SLEPc solves
+    each piece as it solves a sector, and the padded pairs are accepted only on their residuals
+    in the whole sector.  The whole sector's counts stay the certificate.
+    """
+    layers = LOCALIZED_LAYERS
+    bg = len(sec.layout[2])
+    ends = 1 if sec.layout[3] is not None else 2
+    while 4 * layers * bg * ends <= sec.n:
+        pieces = _pieces(K, sec, lo, hi, m, layers)
+        if pieces is None:
+            return None
+        total = sum(c_hi - c_lo for _, c_lo, c_hi in pieces)
+        if total > m:
+            return None
+        if total == m:
+            return _padded(cache, K, sec, pieces, lo, hi, m, norm, target, shift_given, tol, max_it,
+                           max_slice_modes, bar, info, plain)
+        layers *= 4
+    return None
+
+
+def _padded(cache, K, sec, pieces, lo, hi, m, norm, target, shift_given, tol, max_it, max_slice_modes, bar, info,
+            plain):
+    """The pieces' pairs (SLEPc on each) as vectors of the whole sector with their products there."""
+    n, kd = sec.n, sec.kd
+    V, HV, w = np.zeros((n, m)), np.zeros((n, m)), np.empty(m)
+    col = 0
+    for piece, c_lo, c_hi in pieces:
+        k = c_hi - c_lo
+        if k == 0:
+            continue
+        child = cache.piece(piece.n)
+        found = _solve_sector(child, K, piece, lo, hi, c_lo, c_hi, target, shift_given, tol, max_it,
+                              max_slice_modes, bar, info, plain)
+        if found is None:
+            return None
+        nt, start = piece.n, piece.start
+        # the whole sector's rows next to the piece: its band over the piece and kd rows beyond
+        a, b = max(start - kd, 0), min(start + nt + kd, n)
+        ext = np.zeros((b - a, k))
+        ext[start - a:start - a + nt] = found[1]
+        cols = slice(col, col + k)
+        V[a:b, cols] = ext
+        HV[a:b, cols] = band_matmul(np.ascontiguousarray(sec.ab[:, a:b]), kd, ext)
+        w[cols] = found[0]
+        col += k
+    w = np.einsum("ij,ij->j", V, HV) / np.einsum("ij,ij->j", V, V)  # Rayleigh quotients in the whole sector
+    res = np.linalg.norm(HV - V * w[None, :], axis=0) / (norm * np.linalg.norm(V, axis=0))
+    if not (np.all(res <= bar) and np.all(w > lo) and np.all(w <= hi)):
+        return None
+    info["localized_sectors"] = info.get("localized_sectors", 0) + 1
+    order = np.argsort(w, kind="stable")
+    return w[order], V[:, order], HV[:, order], float(res.max(initial=0.0))
+
+
 def _solve_sector(cache: SectorEPS, K, sec, lo, hi, c_lo, c_hi, target, shift_given, tol, max_it, max_slice_modes,
                   bar, info, plain=False):
     """Every pair of one sector in (lo, hi] (``c_hi - c_lo`` of them), or None.
@@ -669,7 +807,12 @@ def _solve_sector(cache: SectorEPS, K, sec, lo, hi, c_lo, c_hi, target, shift_gi
     PETSc = cache.PETSc
     count = c_hi - c_lo
     norm = _norm1(sec.ab, sec.kd)
-    if 2 * count + 1 >= sec.n or count > DENSE_SHARE * sec.n or sec.n <= LAPACK_MAX_ORDER:
+    if sec.blocks is not None and sec.layout and sec.layout[0] >= LOCALIZED_MIN_LAYERS:
+        found = _localized_sector(cache, K, sec, lo, hi, count, norm, target, shift_given, tol, max_it,
+                                  max_slice_modes, bar, info, plain)
+        if found is not None:
+            return found
+    if _to_lapack(sec.n, count):
         info["lapack_sectors"] = info.get("lapack_sectors", 0) + 1
         return _lapack_sector(sec, lo, hi, norm, count, bar)
     cache.load(sec.ab)
@@ -718,10 +861,23 @@ def _method(info: dict, busy: int) -> str:
     if info.get("sliced_sectors", 0):
         ran.append("Krylov-Schur spectrum slicing")
     if lapack:
-        ran.append(f"LAPACK dsbevx on {lapack} sector(s)")
+        ran.append(f"LAPACK (dsyevd or dsbevx) on {lapack} sector(s)")
+    if info.get("localized_sectors", 0):
+        ran.append(f"{info['localized_sectors']} sector(s) solved on their first layers (surface pieces)")
     factor = "compiled LDL^T PCSHELL" if info.get("factorization", "").startswith("compiled") else \
         "PETSc banded LDL^T"
     return f"{METHOD}: {', '.join(ran) or 'nothing to solve'} ({factor}, no MUMPS)"
+
+
+def _merge_stats(info: dict, part: dict) -> None:
+    """Add one sector's statistics (counters summed, error lists joined) into the window's."""
+    for key, value in part.items():
+        if isinstance(value, list):
+            info.setdefault(key, []).extend(value)
+        elif isinstance(value, (int, float)) and not isinstance(value, bool):
+            info[key] = info.get(key, 0) + value
+        else:
+            info[key] = value
 
 
 def options_present(PETSc) -> bool:
@@ -804,25 +960,40 @@ def sectors_window(caches: dict, PETSc, SLEPc, blocks: BlockTridiagonal, lo: flo
     info["window_omega2"] = (lo, hi)
     target = 0.5 * (lo + hi) if shift is None else float(shift)
     plain = not options_present(PETSc)  # none: every EPS keeps its set-up, one-eigenvalue slices go to RQI
-    parts, worst = [], 0.0
+    jobs = []
     for i, (sec, (a, b)) in enumerate(zip(secs, counts)):
-        m = b - a
-        if m == 0:
-            parts.append((np.zeros(0), np.zeros((sec.n, 0)), np.zeros((sec.n, 0)), 0))
+        if b == a:
             continue
         key = (i, sec.n, sec.kd)
         if key not in caches:
             while len(caches) >= MAX_CACHED:  # the oldest shape goes (its PETSc objects with it)
                 caches.pop(next(iter(caches))).destroy()
             caches[key] = SectorEPS(PETSc, SLEPc, sec.n, sec.kd, factorization, K)
-        found = _solve_sector(caches[key], K, sec, lo, hi, a, b, target, shift is not None, tol, max_it,
-                              max_slice_modes, residual_rtol, info, plain)
+        jobs.append((i, (caches[key], K, sec, lo, hi, a, b, target, shift is not None, tol, max_it,
+                         max_slice_modes, residual_rtol, {}, plain)))
+    pool = _pool() if factorization == "shell" and len(jobs) > 1 and blocks.n >= PARALLEL_MIN_DOF else None
+    if pool is not None:
+        # Two sectors at a time: slepc4py holds the GIL inside EPSSolve, so PETSc and SLEPc code never
+        # runs in both threads at once; the compiled LDL^T and solves the PCSHELL calls release it.
+        futures = [pool.submit(_solve_sector, *job) for _, job in jobs]
+        done = [f.result() for f in futures]
+    else:
+        done = [_solve_sector(*job) for _, job in jobs]
+    found_by = {}
+    for (i, job), found in zip(jobs, done):
+        _merge_stats(info, job[13])
         if found is None:
-            info["sector_route_declined"] = f"{sec.name}: no complete set of accurate pairs"
+            info["sector_route_declined"] = f"{secs[i].name}: no complete set of accurate pairs"
             return None
-        w, V, HV, r = found
+        found_by[i] = found
+    parts, worst = [], 0.0
+    for i, (sec, (a, b)) in enumerate(zip(secs, counts)):
+        if i not in found_by:
+            parts.append((np.zeros(0), np.zeros((sec.n, 0)), np.zeros((sec.n, 0)), 0))
+            continue
+        w, V, HV, r = found_by[i]
         worst = max(worst, r)
-        parts.append(_orthogonalized(w, V, HV, m))
+        parts.append(_orthogonalized(w, V, HV, b - a))
     info["method"] = _method(info, sum(p[3] > 0 for p in parts))
     info["symmetry_sectors"] = [s.name for s in secs]
     info["symmetry_sector_counts"] = [int(p[3]) for p in parts]
