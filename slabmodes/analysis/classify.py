@@ -46,7 +46,7 @@ from numpy.typing import ArrayLike, NDArray
 from .._blas import blas_threads
 from .._validate import finite_array, integer, real_number
 from ..errors import ParameterError
-from ..assembly.energy import component_energy
+from ..assembly.energy import energy_sums
 from .cluster import hermitian_eigh, rotate_clusters, weighted_gram
 from .greens import surface_state_frequencies
 from .localization import Localization, localization_metrics
@@ -261,7 +261,8 @@ def surface_states_by_termination(model, k_pi_over_a: ArrayLike, gaps, *, side: 
 
 def classify_modes(slab, k_pi_over_a: ArrayLike, frequencies_hz: ArrayLike, vectors: NDArray, *,
                    thresholds: Thresholds | None = None, persistence: bool = True,
-                   projected: ProjectedBands | None = None, zak: ZakPhases | None = None) -> Classification:
+                   projected: ProjectedBands | None = None, zak: ZakPhases | None = None,
+                   overwrite_vectors: bool = False) -> Classification:
     """Classify the modes of a slab at one k∥ (module docstring for the rules).
 
     Parameters
@@ -281,16 +282,21 @@ def classify_modes(slab, k_pi_over_a: ArrayLike, frequencies_hz: ArrayLike, vect
         about 0.1 s per gap and termination).
     projected, zak : optional
         Precomputed :func:`projected_bands` / :func:`zak_phases` at this k∥.
+    overwrite_vectors : bool
+        Rotate ``vectors`` in place (when complex and row-contiguous, as :func:`slabmodes.solvers.solve`
+        returns them): saves a copy of every mode when the caller has no further use for them.
 
     Returns
     -------
     Classification
     """
     with blas_threads(1):  # thousands of 6 x 6 .. 12 x 12 LAPACK calls and Gram matrices of a few modes
-        return _classify(slab, k_pi_over_a, frequencies_hz, vectors, thresholds, persistence, projected, zak)
+        return _classify(slab, k_pi_over_a, frequencies_hz, vectors, thresholds, persistence, projected, zak,
+                         overwrite_vectors)
 
 
-def _classify(slab, k_pi_over_a, frequencies_hz, vectors, thresholds, persistence, projected, zak) -> Classification:
+def _classify(slab, k_pi_over_a, frequencies_hz, vectors, thresholds, persistence, projected, zak,
+              overwrite_vectors) -> Classification:
     th = Thresholds() if thresholds is None else thresholds
     if not isinstance(th, Thresholds):
         raise ParameterError(f"thresholds must be a Thresholds, got {th!r}")
@@ -298,8 +304,9 @@ def _classify(slab, k_pi_over_a, frequencies_hz, vectors, thresholds, persistenc
     cut = getattr(slab, "surface", None)
     cut = "001" if cut is None else cut.name
     line = mirror_line(k) if cut == "001" else None
-    f, q, _ = rotate_clusters(slab, frequencies_hz, vectors, th.cluster_rtol, line)
-    energy = component_energy(slab, q)  # the one pass the metrics and the parities are read from
+    f, q, _ = rotate_clusters(slab, frequencies_hz, vectors, th.cluster_rtol, line,
+                              overwrite=overwrite_vectors)
+    energy = energy_sums(slab, q)  # the one pass the metrics and the parities are read from
     loc = localization_metrics(slab, None, surface_layers=th.surface_layers, surface_weight=th.surface_weight,
                                energy=energy)
     parity = np.full(f.size, np.nan) if line is None else mode_parity(slab, q, line, energy=energy)

@@ -112,7 +112,8 @@ def separate_surfaces(slab, frequencies_hz: ArrayLike, vectors: NDArray, rtol: f
     return f, (q.copy() if q is vectors else q), cluster
 
 
-def rotate_clusters(slab, frequencies_hz: ArrayLike, vectors: NDArray, rtol: float = 1e-8, line=None):
+def rotate_clusters(slab, frequencies_hz: ArrayLike, vectors: NDArray, rtol: float = 1e-8, line=None, *,
+                    overwrite: bool = False):
     """:func:`separate_surfaces` inside each mirror sector of ``line`` (None: no mirror), without copies.
 
     Inside each cluster the modes are first rotated onto eigenvectors of the mirror ``line``
@@ -122,11 +123,14 @@ def rotate_clusters(slab, frequencies_hz: ArrayLike, vectors: NDArray, rtol: flo
     matrices (mass, mirror, top half: :class:`_ClusterGrams`, one pass over the cluster's
     vectors) and applied to the vectors once.
 
+    With ``overwrite`` a complex C-contiguous ``vectors`` is rotated in place (in chunks of
+    rows, without a second copy of the modes), as scipy's ``overwrite_a``.
+
     Returns
     -------
     frequencies_hz, vectors, cluster
         As :func:`separate_surfaces`; ``vectors`` is the input array itself (complex) when no
-        cluster has two modes.
+        cluster has two modes, or when it was rotated in place.
     """
     f = np.asarray(frequencies_hz, dtype=float)
     q = np.asarray(vectors)
@@ -172,6 +176,12 @@ def rotate_clusters(slab, frequencies_hz: ArrayLike, vectors: NDArray, rtol: flo
                 lam = (np.abs(C[:, idx]) ** 2).T @ omega2[i0:i1]
                 f[i0 + idx] = np.sign(lam) * np.sqrt(np.abs(lam))
         rotations.append((i0, i1, C))
+    if overwrite and q is vectors:
+        for start in range(0, q.shape[0], ROTATION_CHUNK_ROWS):
+            rows = slice(start, start + ROTATION_CHUNK_ROWS)
+            for i0, i1, Ci in rotations:
+                q[rows, i0:i1] = q[rows, i0:i1] @ Ci
+        return f, q, cluster
     if f.size <= WHOLE_ROTATION_MAX:  # few modes: one GEMM with the block-diagonal rotation writes the result
         C = np.eye(f.size, dtype=complex)
         for i0, i1, Ci in rotations:
@@ -186,6 +196,8 @@ def rotate_clusters(slab, frequencies_hz: ArrayLike, vectors: NDArray, rtol: flo
 #: Windows of up to this many modes are rotated by one product with the whole (block-diagonal)
 #: rotation; more, cluster by cluster.
 WHOLE_ROTATION_MAX = 16
+#: Rows rotated at a time in place (a small temporary, reused).
+ROTATION_CHUNK_ROWS = 1 << 16
 
 
 class _ClusterGrams:

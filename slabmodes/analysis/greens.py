@@ -626,8 +626,8 @@ _CLAMPED: dict = {}
 
 def _clamped_cached(scan, blocks: SurfaceBlocks, lo: float, hi: float, n_grid: int, rtol: float) -> NDArray:
     """``scan(blocks, lo, hi, n_grid, rtol)`` remembered by the bulk chain and the interval."""
-    key = (scan.__name__, blocks.bulk.dtype.str, blocks.bulk.shape, blocks.bulk.tobytes(), blocks.inward.tobytes(), float(lo), float(hi),
-           int(n_grid), float(rtol))
+    key = (scan.__name__, blocks.bulk.dtype.str, blocks.bulk.shape, blocks.bulk.tobytes(), blocks.inward.tobytes(),
+           float(lo), float(hi), int(n_grid), float(rtol))
     if key not in _CLAMPED:
         while len(_CLAMPED) >= CLAMPED_CACHE_SIZE:
             _CLAMPED.pop(next(iter(_CLAMPED)))

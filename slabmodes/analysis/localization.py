@@ -7,7 +7,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._validate import integer, real_number
-from ..assembly.energy import component_energy, layer_energy, surface_weights
+from ..assembly.energy import EnergySums, energy_sums, layer_energy, surface_weights
 
 __all__ = ["layer_energy", "surface_weights", "decay_lengths", "Localization", "localization_metrics"]
 
@@ -105,7 +105,7 @@ class Localization:
 
 
 def localization_metrics(slab, vectors: NDArray | None, *, surface_layers: int = 4,
-                         surface_weight: float = 0.5, energy: NDArray | None = None) -> Localization:
+                         surface_weight: float = 0.5, energy: EnergySums | None = None) -> Localization:
     """Localization of every mode (use :func:`separate_surfaces` first on symmetric slabs).
 
     Parameters
@@ -117,9 +117,9 @@ def localization_metrics(slab, vectors: NDArray | None, *, surface_layers: int =
         Layers counted as surface on each side (default 4).
     surface_weight : float
         Share of the energy in those layers that makes a mode belong to a side (default 0.5).
-    energy : ndarray, shape=(N, 6, n_modes), optional
-        :func:`~slabmodes.assembly.energy.component_energy` of the vectors, if already
-        computed (``vectors`` is then not read).
+    energy : EnergySums, optional
+        :func:`~slabmodes.assembly.energy.energy_sums` of the vectors, if already computed
+        (``vectors`` is then not read).
 
     Returns
     -------
@@ -128,8 +128,8 @@ def localization_metrics(slab, vectors: NDArray | None, *, surface_layers: int =
     s = min(integer("surface_layers", surface_layers, minimum=1), slab.n_layers)
     threshold = real_number("surface_weight", surface_weight, positive=True)
     if energy is None:
-        energy = component_energy(slab, vectors)
-    per_component = energy.sum(axis=0)  # (6, n_modes)
+        energy = energy_sums(slab, vectors)
+    per_component = energy.component  # (6, n_modes)
     total = per_component.sum(axis=0)
     total = np.where(total > 0, total, 1.0)
     translation = per_component[:3].sum(axis=0) / total

@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._validate import finite_array
-from ..assembly.energy import component_energy
+from ..assembly.energy import EnergySums, energy_sums
 
 __all__ = ["SECTORS", "MIRROR_LINE_TOL", "MirrorLine", "mirror_line", "sector_line", "mode_parity", "mode_sectors"]
 
@@ -123,19 +123,18 @@ def sector_line(k_pi_over_a: ArrayLike, sector: str, surface="001") -> MirrorLin
     return line
 
 
-def mode_parity(slab, vectors: NDArray | None, line: MirrorLine, *, energy: NDArray | None = None
+def mode_parity(slab, vectors: NDArray | None, line: MirrorLine, *, energy: EnergySums | None = None
                 ) -> NDArray[np.float64]:
     """Mirror expectation ``<q, P q>_M / <q, q>_M`` of slab modes (physical gauge), shape=(n_modes,).
 
     +1 / -1 to rounding for an eigenvector of a sector; values in between mean a mixture.
-    ``energy`` (:func:`~slabmodes.assembly.energy.component_energy` of the vectors, shape
-    (N, 6, n_modes)) is enough for the diagonal mirrors y -> -y and x -> -x; the diagonal
-    mirrors of the zone's diagonals need the vectors.
+    ``energy`` (:func:`~slabmodes.assembly.energy.energy_sums` of the vectors) is enough for
+    the diagonal mirrors y -> -y and x -> -x; the mirrors of the zone's diagonals need the vectors.
     """
     P = line.operator
     if not np.any(P - np.diag(np.diag(P))):
         # A diagonal P: <q, P q>_M = sum_c P_cc sum_l m_lc |q_lc|^2, one pass over |q|^2
-        weight = (component_energy(slab, vectors) if energy is None else energy).sum(axis=0)  # (6, n_modes)
+        weight = (energy_sums(slab, vectors) if energy is None else energy).component  # (6, n_modes)
         den = weight.sum(axis=0)
         return np.diag(P) @ weight / np.where(den > 0, den, 1.0)
     q = np.asarray(vectors)

@@ -1,18 +1,38 @@
 """Where a mode's kinetic energy sits: per layer, and in the surface layers (the DOF map's view of a vector)."""
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from numpy.typing import NDArray
 
 from .._validate import integer
 
-__all__ = ["component_energy", "layer_energy", "surface_weights"]
+__all__ = ["EnergySums", "energy_sums", "layer_energy", "surface_weights"]
 
 
-def component_energy(slab, vectors: NDArray) -> NDArray[np.float64]:
-    """Kinetic energy ``m_c |q_lc|^2`` of every DOF of every mode, shape=(N, 6, n_modes).
+@dataclass(frozen=True)
+class EnergySums:
+    """The kinetic energy ``m_c |q_lc|^2`` of every mode summed two ways.
 
-    The one pass over the vectors that the layer profile, the surface weights, the
+    Attributes
+    ----------
+    layer : ndarray, shape=(N, n_modes)
+        Over the six DOFs of each layer.
+    component : ndarray, shape=(6, n_modes)
+        Over the layers, per DOF component (u_x, u_y, u_z, w_x, w_y, w_z).
+    """
+
+    layer: NDArray[np.float64]
+    component: NDArray[np.float64]
+
+
+#: Layers per chunk of :func:`energy_sums` (its temporaries stay small and are reused).
+ENERGY_CHUNK_LAYERS = 8192
+
+
+def energy_sums(slab, vectors: NDArray) -> EnergySums:
+    """The one pass over the mode vectors that the layer profile, the surface weights, the
     translation share and the mirror parity of a diagonal mirror are all read from.
 
     Parameters
@@ -25,19 +45,21 @@ def component_energy(slab, vectors: NDArray) -> NDArray[np.float64]:
     q = np.asarray(vectors)
     if q.ndim == 1:
         q = q[:, None]
-    m = np.asarray(slab.mass_diagonal, dtype=float).reshape(slab.n_layers, 6)
-    if np.iscomplexobj(q):
-        # |q|^2 from the interleaved real view: one pass, no square root, no temporaries
-        qv = np.ascontiguousarray(q).view(np.float64).reshape(slab.n_layers, 6, q.shape[1], 2)
-        power = np.einsum("lcmk,lcmk->lcm", qv, qv)
-    else:
-        qb = q.reshape(slab.n_layers, 6, -1)
-        power = qb * qb
-    power *= m[:, :, None]
-    return power
+    n, m = slab.n_layers, q.shape[1]
+    mass = np.asarray(slab.mass_diagonal, dtype=float).reshape(n, 6)
+    qb = q.reshape(n, 6, m)
+    layer = np.empty((n, m))
+    component = np.zeros((6, m))
+    for start in range(0, n, ENERGY_CHUNK_LAYERS):  # chunks of layers: no (N, 6, m) temporary
+        part = qb[start:start + ENERGY_CHUNK_LAYERS]
+        power = part.real ** 2 + part.imag ** 2 if np.iscomplexobj(part) else part * part  # |q|^2, no sqrt
+        power *= mass[start:start + ENERGY_CHUNK_LAYERS, :, None]
+        layer[start:start + ENERGY_CHUNK_LAYERS] = power.sum(axis=1)
+        component += power.sum(axis=0)
+    return EnergySums(layer, component)
 
 
-def layer_energy(slab, vectors: NDArray, *, energy: NDArray | None = None) -> NDArray[np.float64]:
+def layer_energy(slab, vectors: NDArray, *, energy: EnergySums | None = None) -> NDArray[np.float64]:
     """Share of each mode's kinetic energy carried by each layer.
 
     The kinetic energy of DOF i is proportional to ``m_i |q_i|^2`` at a common
@@ -48,15 +70,15 @@ def layer_energy(slab, vectors: NDArray, *, energy: NDArray | None = None) -> ND
     slab : FinalizedSlab
     vectors : ndarray, shape=(6N, n_modes)
         Physical-gauge mode vectors (any normalisation); ignored when ``energy`` is given.
-    energy : ndarray, shape=(N, 6, n_modes), optional
-        :func:`component_energy` of the vectors, if already computed.
+    energy : EnergySums, optional
+        :func:`energy_sums` of the vectors, if already computed.
 
     Returns
     -------
     ndarray, shape=(n_modes, N), float64
         Rows sum to 1.
     """
-    e = (component_energy(slab, vectors) if energy is None else energy).sum(axis=1).T
+    e = (energy_sums(slab, vectors) if energy is None else energy).layer.T
     total = e.sum(axis=1, keepdims=True)
     return e / np.where(total > 0, total, 1.0)
 

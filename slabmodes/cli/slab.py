@@ -41,7 +41,7 @@ def run(args) -> int:
     modes = solve(slab, args.k, args.window, vectors=True, backend=args.backend)
     # Surface metrics after rotating degenerate top/bottom pairs apart (analysis.cluster), with the
     # class, side, decay length, in-gap flag and Zak phase of each mode (analysis.classify).
-    evidence = classify_modes(slab, args.k, modes.frequencies_hz, modes.vectors,
+    evidence = classify_modes(slab, args.k, modes.frequencies_hz, modes.vectors, overwrite_vectors=True,
                               thresholds=Thresholds(surface_layers=surface_layers)).records()
     rows = [{"frequency_khz": f, **e, "residual": r}
             for f, e, r in zip(modes.frequencies_khz, evidence, modes.residuals)]
