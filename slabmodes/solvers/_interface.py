@@ -278,9 +278,11 @@ def _sector_engine_solve(slab, backend, window_hz, vectors, norm_k, options):
         # slepc's sector route (SLEPc per symmetry sector, no MUMPS) from the blocks; None: MUMPS on H
         _check_options(backend, options)
         t0 = time.perf_counter()
-        result = slepc_blocks(blocks, tuple(hz_to_omega2(np.asarray(window_hz, dtype=float))), vectors, options)
-        return None if result is None else _finish(None, np.asarray(slab.mass_diagonal, dtype=float), result, t0,
-                                                   vectors, norm_k, gauge=slab.gauge)
+        m = np.asarray(slab.mass_diagonal, dtype=float)
+        weights = (m[:blocks.block_size], norm_k) if vectors and _uniform_layers(m, blocks.block_size) else None
+        result = slepc_blocks(blocks, tuple(hz_to_omega2(np.asarray(window_hz, dtype=float))), vectors, options,
+                              residual_weights=weights)
+        return None if result is None else _finish(None, m, result, t0, vectors, norm_k, gauge=slab.gauge)
     if (window_hz is None or backend not in ("auto", "scipy") or blocks is None or blocks.n_batch != 1
             or slab.n_dof <= DENSE_WIDE_MAX_DOF or blocks.is_complex or not _numba_available()):
         return None  # (the compiled kernels are real-only: complex Hermitian blocks take the ordinary path)

@@ -371,7 +371,7 @@ class SlepcWindowSolver:
     def _sector_route(self, blocks) -> bool:
         return self.sectors and usable(blocks) and self.comm.getSize() == 1
 
-    def solve_blocks(self, blocks, window_omega2, vectors: bool, *, count=None, shift=None):
+    def solve_blocks(self, blocks, window_omega2, vectors: bool, *, count=None, shift=None, residual_weights=None):
         """The window of a layered matrix by SLEPc on its symmetry sectors (:mod:`._slepc_sectors`).
 
         Returns a :class:`WindowResult` (``h_times_y`` included), or None when that route declines
@@ -389,7 +389,8 @@ class SlepcWindowSolver:
                 result = sectors_window(self._sector_cache, self.PETSc, self.SLEPc, blocks, lo, hi, count, vectors,
                                         shift=shift, tol=self.tol, max_it=self.max_it,
                                         max_slice_modes=self.max_slice_modes, residual_rtol=self.residual_rtol,
-                                        factorization=self.factorization, info=info)
+                                        factorization=self.factorization, info=info,
+                                        residual_weights=residual_weights)
         except self.PETSc.Error as exc:  # an option the sector matrices cannot take (e.g. -st_pc_type lu)
             info["sector_route_declined"] = f"PETSc: {exc}"
             result = None
@@ -505,11 +506,12 @@ def mumps_inertia_counts(H, edges) -> np.ndarray:
 _PROCESS_SOLVERS: dict = {}
 
 
-def slepc_blocks(blocks, window_omega2, vectors: bool, options: dict):
+def slepc_blocks(blocks, window_omega2, vectors: bool, options: dict, residual_weights=None):
     """The slepc backend's sector route straight from the layer blocks (no sparse matrix), or None.
 
     ``options`` are :func:`slepc_window`'s; a solver made here is put into ``options["solver"]``, so
     a declined window goes to MUMPS next without being offered to the sectors again.
+    ``residual_weights``: see :func:`._slepc_sectors.sectors_window`.
     """
     if window_omega2 is None or not usable(blocks) or blocks.n <= SMALL_DENSE_DOF:
         return None  # (small: the caller's matrix goes to small_dense through slepc_window)
@@ -532,7 +534,8 @@ def slepc_blocks(blocks, window_omega2, vectors: bool, options: dict):
             if key is not None:
                 _PROCESS_SOLVERS[key] = solver
         options["solver"] = solver
-    return solver.solve_blocks(blocks, window_omega2, vectors, count=options.get("count"), shift=options.get("shift"))
+    return solver.solve_blocks(blocks, window_omega2, vectors, count=options.get("count"), shift=options.get("shift"),
+                               residual_weights=residual_weights)
 
 
 def slepc_window(H, window_omega2, vectors: bool, *, solver: SlepcWindowSolver | None = None, count=None,

@@ -43,8 +43,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._inertia import BlockTridiagonal, window_counts
-from ._layered import (COUNT_GROWTH_MAX, LOCALIZED_LAYERS, LOCALIZED_MIN_LAYERS, PARALLEL_MIN_DOF, _dense_of, _norm1, _orthogonalized, _pool, _sector_counts,
-                       sectors_of)
+from ._layered import (COUNT_GROWTH_MAX, LOCALIZED_LAYERS, LOCALIZED_MIN_LAYERS, PARALLEL_MIN_DOF, _dense_of,
+                       _norm1, _orthogonalized, _pool, _runs, _sector_counts, _sector_residuals, sectors_of)
 from ._window import WindowResult, edge_tolerance, moved_shift, reconcile
 
 __all__ = ["FACTORIZATIONS", "METHOD", "LAPACK_MAX_ORDER", "SectorEPS", "band_matmul", "one_blas_thread",
@@ -920,7 +920,8 @@ _CONTROLLER = None
 
 def sectors_window(caches: dict, PETSc, SLEPc, blocks: BlockTridiagonal, lo: float, hi: float, count: int | None,
                    vectors: bool, *, shift: float | None, tol: float, max_it: int, max_slice_modes: int,
-                   residual_rtol: float, factorization: str, info: dict) -> WindowResult | None:
+                   residual_rtol: float, factorization: str, info: dict,
+                   residual_weights=None) -> WindowResult | None:
     """Every eigenpair of the layered matrix in (lo, hi], sector by sector with SLEPc, or None (declined).
 
     Parameters
@@ -933,11 +934,15 @@ def sectors_window(caches: dict, PETSc, SLEPc, blocks: BlockTridiagonal, lo: flo
         Certified count of the whole window (checked against the sector counts), or None.
     info : dict
         Becomes the result's stats (``method``, ``symmetry_sectors``, counts, iterations).
+    residual_weights : (ndarray, float) or None
+        ``(masses of the b block components, ||K||_1)``: the physical pairs' residuals are computed
+        inside the sectors (:func:`._layered._sector_residuals`) and ``H @ y`` is not assembled.
 
     Returns
     -------
     WindowResult or None
-        ``h_times_y`` from the sector products; None when a count disagrees or a sector fails.
+        ``h_times_y`` from the sector products (or ``residuals``); None when a count disagrees or a
+        sector fails.
     """
     K = _kernels()
     if K is None:
@@ -1000,13 +1005,24 @@ def sectors_window(caches: dict, PETSc, SLEPc, blocks: BlockTridiagonal, lo: flo
     info["max_sector_residual"] = worst
     n = blocks.n
     w = np.concatenate([p[0] for p in parts])
+    order = np.argsort(w, kind="stable")
+    if not vectors:
+        return WindowResult(w[order], None, count, None, info)
+    res = None
+    if residual_weights is not None:  # the physical pairs' residuals inside the sectors (no H y assembled)
+        mass, norm_k = residual_weights
+        res = np.concatenate([_sector_residuals(sec, lam, V, HV, np.asarray(mass, dtype=float), norm_k)
+                              for (lam, V, HV, m), sec in zip(parts, secs)])[order]
+    position = np.empty(count, dtype=np.int64)
+    position[order] = np.arange(count)
+    # each sector's vectors straight to their columns of the sorted result
     y = np.zeros((n, count))
-    hy = np.zeros((n, count))
+    hy = np.zeros((n, count)) if res is None else None
     col = 0
     for (lam, V, HV, m), sec in zip(parts, secs):
-        if m:
-            sec.scatter(V, y[:, col:col + m])
-            sec.scatter(HV, hy[:, col:col + m])
+        for a, b, p in _runs(position[col:col + m]):
+            sec.scatter(V[:, a:b], y[:, p:p + b - a])
+            if hy is not None:
+                sec.scatter(HV[:, a:b], hy[:, p:p + b - a])
         col += m
-    order = np.argsort(w, kind="stable")
-    return WindowResult(w[order], y[:, order] if vectors else None, count, hy[:, order] if vectors else None, info)
+    return WindowResult(w[order], y, count, hy, info, residuals=res)
