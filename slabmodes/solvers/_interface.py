@@ -162,8 +162,12 @@ def solve_scaled(H, mass_diagonal, window_hz, *, vectors: bool, backend: str, no
     return _finish(H, m, result, t0, vectors, norm_k)
 
 
-def _finish(H, m, result: WindowResult, t0, vectors, norm_k=None, gauge=None):
-    """Sort, compute residuals and undo the mass scaling (and apply a per-DOF ``gauge``, in the same pass)."""
+def _finish(H, m, result: WindowResult, t0, vectors, norm_k=None, gauge=None, in_place: bool = False):
+    """Sort, compute residuals and undo the mass scaling (and apply a per-DOF ``gauge``, in the same pass).
+
+    ``in_place``: the result's sorted vectors are the real part of a zeroed complex buffer
+    (:func:`._layered.layered_window` with ``complex_buffer``), which is scaled in place.
+    """
     info = dict(result.stats)
     info["solve_seconds"] = time.perf_counter() - t0
     ordered = bool(np.all(np.diff(result.omega2) >= 0))  # the sector engine hands them over sorted
@@ -180,7 +184,12 @@ def _finish(H, m, result: WindowResult, t0, vectors, norm_k=None, gauge=None):
             hy = None if hy is None or hy.shape != y.shape else (hy if ordered else np.take(hy, order, axis=1))
             res = residuals(H, m, omega2, y, h_times_y=hy, norm_k=norm_k)
         scale = 1.0 / np.sqrt(m) if gauge is None else gauge / np.sqrt(m)
-        x = y * scale[:, None]
+        buffer = y.base if in_place and ordered else None
+        if buffer is not None and np.iscomplexobj(buffer) and buffer.shape == y.shape:
+            buffer *= scale[:, None]  # (its imaginary part is zero: the scaled real vectors)
+            x = buffer
+        else:
+            x = y * scale[:, None]
     return omega2_to_hz(omega2), x, res, result.certified_count, info
 
 
@@ -297,10 +306,12 @@ def _sector_engine_solve(slab, backend, window_hz, vectors, norm_k, options):
     m = np.asarray(slab.mass_diagonal, dtype=float)
     # residuals inside the sectors (no H y assembled) when every layer has the same masses
     weights = (m[:blocks.block_size], norm_k) if vectors and _uniform_layers(m, blocks.block_size) else None
-    result = layered_result(blocks, float(lo), float(hi), options.get("count"), vectors, info, weights)
+    complex_gauge = np.iscomplexobj(slab.gauge)
+    result = layered_result(blocks, float(lo), float(hi), options.get("count"), vectors, info, weights,
+                            complex_buffer=complex_gauge)
     if result is None:
         return None
-    return _finish(None, m, result, t0, vectors, norm_k, gauge=slab.gauge)
+    return _finish(None, m, result, t0, vectors, norm_k, gauge=slab.gauge, in_place=complex_gauge)
 
 
 def _uniform_layers(m: NDArray, b: int) -> bool:

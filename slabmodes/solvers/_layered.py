@@ -512,7 +512,7 @@ _POOL = None
 
 
 def layered_window(blocks: BlockTridiagonal, lo: float, hi: float, count: int | None, vectors: bool, info: dict,
-                   residual_weights=None):
+                   residual_weights=None, complex_buffer: bool = False):
     """Every eigenpair of the layered matrix in (lo, hi], or None when the sectors disagree with ``count``.
 
     ``count`` is the certified count of the whole matrix when known (it is then checked against
@@ -525,6 +525,10 @@ def layered_window(blocks: BlockTridiagonal, lo: float, hi: float, count: int | 
     (||K||_1 ||x||)`` of the physical pairs are computed inside the sectors, where the vectors
     and their products already are (the sector maps are orthogonal and keep each DOF's
     component, so the mass-weighted norms are the same), and ``H @ y`` is not assembled.
+
+    ``complex_buffer``: ``y`` is the real part of a zeroed complex array (``y.base``), so that a
+    caller who needs complex vectors (a physical gauge) can scale that array in place instead
+    of allocating a second copy of the modes.
 
     Returns
     -------
@@ -594,7 +598,7 @@ def layered_window(blocks: BlockTridiagonal, lo: float, hi: float, count: int | 
     position = np.empty(found, dtype=np.int64)
     position[order] = np.arange(found)
     # Each sector's vectors go straight to their columns of the sorted result (no reordering copy).
-    y = np.zeros((n, found))
+    y = np.zeros((n, found), dtype=complex).real if complex_buffer else np.zeros((n, found))
     hy = np.zeros((n, found)) if products and res is None else None
     col = 0
     for (lam, V, HV, m), sec in parts:
@@ -639,9 +643,10 @@ def _sector_residuals(sec: Sector, lam, V, HV, mass, norm_k) -> NDArray:
 
 
 def layered_result(blocks: BlockTridiagonal, lo: float, hi: float, count: int | None, vectors: bool,
-                   info: dict, residual_weights=None) -> WindowResult | None:
+                   info: dict, residual_weights=None, complex_buffer: bool = False) -> WindowResult | None:
     """:func:`layered_window` as a backend result (``info`` becomes its stats), or None when it declines."""
-    out = layered_window(blocks, lo, hi, count, vectors, info, residual_weights if vectors else None)
+    out = layered_window(blocks, lo, hi, count, vectors, info, residual_weights if vectors else None,
+                         complex_buffer and vectors)
     if out is None:
         return None
     w, y, hy, res = out
