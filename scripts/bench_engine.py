@@ -157,15 +157,24 @@ def _in_child(flag, n_layers):
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+#: Timed runs of the one-process case (the best is reported, every run listed).
+PROCESS_RUNS = 5
+
+
 def case_thick(n_layers):
     thick = _in_child("--thick-child", n_layers)
     peer = _in_child("--eigsh-child", n_layers)
     cli = os.path.join(os.path.dirname(sys.executable), "slabmodes")
+    # As a user runs it: Python may write its bytecode (a sandbox's PYTHONDONTWRITEBYTECODE=1 would make
+    # every process recompile the package, ~0.1 s); the first, untimed run writes it.
+    env = {key: value for key, value in os.environ.items() if key != "PYTHONDONTWRITEBYTECODE"}
+    command = ["/usr/bin/time", "-f", "%M", cli, "slab", "--layers", str(n_layers), "--k", "1.9", "0",
+               "--window", "138.5", "145.4", "--json"]
+    subprocess.run(command, capture_output=True, text=True, check=True, env=env)
     walls, rss = [], []
-    for _ in range(3):
+    for _ in range(PROCESS_RUNS):
         t0 = time.perf_counter()
-        out = subprocess.run(["/usr/bin/time", "-f", "%M", cli, "slab", "--layers", str(n_layers), "--k", "1.9", "0",
-                              "--window", "138.5", "145.4", "--json"], capture_output=True, text=True, check=True)
+        out = subprocess.run(command, capture_output=True, text=True, check=True, env=env)
         walls.append(time.perf_counter() - t0)
         rss.append(int(out.stderr.strip().splitlines()[-1]) / 1024)
         modes = json.loads(out.stdout)["modes"]
