@@ -3,8 +3,9 @@
 
 For every case (window, N) of BENCHMARKS.md's "slepc against the fastest backend" section (gap
 138.5–145.4 kHz, wide 130–150 kHz, broad 60–150 kHz at k∥ = (1.9, 0) π/a), each repeat times one
-``solve`` of every backend in turn (``slepc`` at its defaults, then ``auto``, ``scipy``, ``dense``
-at full accuracy; dense only up to N = 300), and reports the best time of each, the ratio
+``solve`` of every backend in turn (``slepc`` at its defaults, ``auto``, ``scipy``, ``dense`` at
+full accuracy; dense only up to N = 300; the order rotates from repeat to repeat), and reports the
+best time of each, the ratio
 slepc / fastest other, and the largest frequency difference of each against dense (N <= 300) or
 against the fastest other backend (larger N).
 
@@ -76,8 +77,10 @@ def main(argv=None) -> int:
         if n <= DENSE_MAX_LAYERS:
             runs.append(("dense", "dense", {}))
         best, freqs = {}, {}
-        for _ in range(args.repeats):
-            for name, backend, opts in runs:
+        for rep in range(args.repeats):
+            # the order rotates every repeat: no backend always runs right after dense (whose BLAS
+            # threads keep spinning for a while after a call and slow the next solve down)
+            for name, backend, opts in runs[rep % len(runs):] + runs[:rep % len(runs)]:
                 t0 = time.perf_counter()
                 got = solve(slab, k, window, backend=backend, **opts)
                 dt = time.perf_counter() - t0

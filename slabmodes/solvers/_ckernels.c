@@ -298,3 +298,64 @@ done:
     free(lamk); free(Vk); free(HVk); free(rk);
     return status;
 }
+
+/* ---- A PCSHELL apply for SLEPc's shift-and-invert (the slepc backend's sector route): y = (A - sigma I)^-1 x
+ * by the LDL^T above at the ST's current shift, refactored only when that shift changes.  It has no numba
+ * twin: without the C build the route applies the same kernels from Python (PCPYTHON).  PETSc and SLEPc are
+ * not needed to build this file: their functions come in as pointers (sm_shell_t), PCShellGetContext once
+ * per process (sm_shell_set_get_context). */
+typedef int (*sm_fn_get_context)(void *pc, void *ctx);
+typedef int (*sm_fn_get_shift)(void *st, double *shift);
+typedef int (*sm_fn_array_read)(void *vec, const double **a);
+typedef int (*sm_fn_array)(void *vec, double **a);
+
+/* One sector's factorization, shared by every PC applying it (their STs move the shift in turn). */
+typedef struct {
+    const double *ab;
+    double *work;
+    int64_t n, kd;
+    double sigma;
+    int64_t factored, bad, factorizations, applies;
+} sm_factor_t;
+
+/* The context of one PC: its ST (for the shift), the shared factorization, PETSc's vector accessors. */
+typedef struct {
+    sm_factor_t *f;
+    void *st;
+    sm_fn_get_shift get_shift;
+    sm_fn_array_read get_read, restore_read;
+    sm_fn_array get, restore;
+} sm_shell_t;
+
+static sm_fn_get_context sm_pc_get_context = NULL;
+
+void sm_shell_set_get_context(void *fn) { sm_pc_get_context = (sm_fn_get_context)fn; }
+
+int sm_shell_apply(void *pc, void *x, void *y)
+{
+    sm_shell_t *c = NULL;
+    if (!sm_pc_get_context) return 1;
+    int ierr = sm_pc_get_context(pc, (void *)&c);
+    if (ierr) return ierr;
+    if (!c || !c->f) return 1;
+    sm_factor_t *f = c->f;
+    double sigma;
+    if ((ierr = c->get_shift(c->st, &sigma))) return ierr;
+    if (!f->factored || sigma != f->sigma) {
+        double smallest, growth;
+        sm_ldl(f->ab, f->n, f->kd, sigma, f->work, &smallest, &growth);
+        f->sigma = sigma;
+        f->factored = 1;
+        f->factorizations++;
+        if (!(growth <= 1e8 && smallest > 0.0)) f->bad = 1;
+    }
+    const double *xa;
+    double *ya;
+    if ((ierr = c->get_read(x, &xa))) return ierr;
+    if ((ierr = c->get(y, &ya))) { c->restore_read(x, &xa); return ierr; }
+    memcpy(ya, xa, sizeof(double) * (size_t)f->n);
+    sm_ldl_solve(f->work, f->n, f->kd, ya);
+    f->applies++;
+    if ((ierr = c->restore(y, &ya))) { c->restore_read(x, &xa); return ierr; }
+    return c->restore_read(x, &xa);
+}

@@ -83,6 +83,10 @@ NARROWING_MIN_ORDER = 0
 CLUSTER_RTOL = 1e-10
 #: Sector shapes whose PETSc objects a solver keeps (8: every sector of two slab thicknesses).
 MAX_CACHED = 8
+#: Sectors up to this order apply the compiled LDL^T through a compiled PCSHELL (``sm_shell_apply``: no
+#: Python call per Krylov step); larger ones through the PCPYTHON apply, whose kernel calls release the
+#: GIL, so that two sectors' solves run side by side (slepc4py holds the GIL inside EPSSolve).
+COMPILED_SHELL_MAX_ORDER = 4000
 #: Seed of the fixed random start vector of the inverse iterations (results are reproducible run to run).
 START_SEED = 20261215
 #: Inverse iteration (SLEPc's power method at the slice centre) stops at this relative residual of the
@@ -165,63 +169,122 @@ def band_matmul(ab: NDArray, kd: int, V: NDArray) -> NDArray:
 _VP, _I64, _F64 = ctypes.c_void_p, ctypes.c_int64, ctypes.c_double
 
 
+class _Factor(ctypes.Structure):
+    """``sm_factor_t`` of ``_ckernels.c``: one sector's LDL^T work array and the shift it holds."""
+
+    _fields_ = [("ab", _VP), ("work", _VP), ("n", _I64), ("kd", _I64), ("sigma", _F64), ("factored", _I64),
+                ("bad", _I64), ("factorizations", _I64), ("applies", _I64)]
+
+
+class _CShell(ctypes.Structure):
+    """``sm_shell_t`` of ``_ckernels.c``: the context of one compiled PCSHELL."""
+
+    _fields_ = [("f", ctypes.POINTER(_Factor)), ("st", _VP), ("get_shift", _VP), ("get_read", _VP),
+                ("restore_read", _VP), ("get", _VP), ("restore", _VP)]
+
+
 class _LazyLDL:
     """The compiled unpivoted LDL^T of one sector at the last shift a solve asked for.
 
     Refactored only when the shift changes (SLEPc's Rayleigh-quotient iteration moves it at every
     step and restores the first one when it converges: that restore costs nothing here).
     ``bad`` records a factorization with multipliers above 1e8 (its solves are not to be trusted).
-    With the C build, the kernels are called with raw addresses of arrays checked once here.
+    The state lives in a ``sm_factor_t`` shared with the compiled PCSHELL apply (``sm_shell_apply``),
+    so the Python and the compiled applies see the same factorization.  With the C build, the
+    kernels are called with raw addresses of arrays checked once here.
     """
 
     def __init__(self, K, kd: int):
         self.K, self.kd = K, kd
-        self.ab = self.work = self.sigma = None
-        self.bad = False
-        self.factorizations = self.applies = 0
+        self.ab = self.work = None
+        self.state = _Factor(kd=kd)
         self._solve = _address_call(K, "sm_ldl_solve", (_VP, _I64, _I64, _VP))
         self._ldl = _address_call(K, "sm_ldl", (_VP, _I64, _I64, _F64, _VP, _VP, _VP), _I64)
         self._smallest, self._growth = _F64(), _F64()
         self._out = (ctypes.addressof(self._smallest), ctypes.addressof(self._growth))
 
+    bad = property(lambda self: bool(self.state.bad), lambda self, v: setattr(self.state, "bad", int(v)))
+    factorizations = property(lambda self: self.state.factorizations,
+                              lambda self, v: setattr(self.state, "factorizations", v))
+    applies = property(lambda self: self.state.applies, lambda self, v: setattr(self.state, "applies", v))
+
+    @property
+    def sigma(self):
+        return self.state.sigma if self.state.factored else None
+
     def load(self, ab: NDArray) -> None:
-        self.ab, self.sigma, self.bad = np.ascontiguousarray(ab, dtype=float), None, False
+        self.ab = np.ascontiguousarray(ab, dtype=float)
         if self.work is None or self.work.shape != ab.shape:
             self.work = np.empty_like(self.ab)
-        self._addr = (self.ab.ctypes.data, self.work.ctypes.data, self.ab.shape[1])
+        st = self.state
+        st.ab, st.work, st.n, st.factored, st.bad = self.ab.ctypes.data, self.work.ctypes.data, self.ab.shape[1], 0, 0
 
-    def count_below(self, x: float):
-        """``(negative pivots, smallest |pivot|, largest multiplier)`` of A - x I (the kernels' ``ldl``)."""
-        if self._ldl is None:
-            return self.K.ldl(self.ab, self.kd, x, self.work)
-        ab, work, n = self._addr
-        neg = self._ldl(ab, n, self.kd, x, work, *self._out)
-        self.sigma = x
-        return int(neg), self._smallest.value, self._growth.value
+    def _factor(self, sigma: float) -> None:
+        if self._ldl is not None:
+            self._ldl(self.state.ab, self.state.n, self.kd, sigma, self.state.work, *self._out)
+            smallest, growth = self._smallest.value, self._growth.value
+        else:
+            _, smallest, growth = self.K.ldl(self.ab, self.kd, sigma, self.work)
+        st = self.state
+        st.sigma, st.factored = sigma, 1
+        st.factorizations += 1
+        if not (growth <= 1e8 and smallest > 0.0):
+            st.bad = 1
 
     def solve_address(self, sigma: float, x: int) -> None:
         """``x <- (A - sigma I)^-1 x`` in place, x the address of the sector's order of float64 (C build)."""
-        if sigma != self.sigma:
-            _, smallest, growth = self.count_below(sigma)
-            self.bad = self.bad or not (growth <= 1e8 and smallest > 0.0)
-            self.factorizations += 1
-        self.applies += 1
-        self._solve(self._addr[1], self._addr[2], self.kd, x)
+        st = self.state
+        if not st.factored or sigma != st.sigma:
+            self._factor(sigma)
+        st.applies += 1
+        self._solve(st.work, st.n, self.kd, x)
 
     def solve(self, sigma: float, x: NDArray) -> None:
         """``x <- (A - sigma I)^-1 x`` in place (x: C-contiguous float64 of the sector's order)."""
         if self._solve is not None:
-            if not (x.shape == (self._addr[2],) and x.dtype == np.float64 and x.flags.c_contiguous
+            if not (x.shape == (self.state.n,) and x.dtype == np.float64 and x.flags.c_contiguous
                     and x.flags.writeable):
                 raise ValueError("solve needs a writable C-contiguous float64 vector of the sector's order")
             return self.solve_address(sigma, x.ctypes.data)
-        if sigma != self.sigma:
-            _, smallest, growth = self.K.ldl(self.ab, self.kd, sigma, self.work)
-            self.sigma = sigma
-            self.bad = self.bad or not (growth <= 1e8 and smallest > 0.0)
-            self.factorizations += 1
-        self.applies += 1
+        st = self.state
+        if not st.factored or sigma != st.sigma:
+            self._factor(sigma)
+        st.applies += 1
         self.K.ldl_solve(self.work, self.kd, x)
+
+
+def _compiled_shell(K, PETSc, SLEPc):
+    """``(set_apply, set_context, apply address, accessor addresses)`` for compiled PCSHELLs, or None
+    (the numba kernels, or PETSc's entry points not found: then the PCPYTHON apply is used)."""
+    global _COMPILED_SHELL
+    if _COMPILED_SHELL is None:
+        _COMPILED_SHELL = False
+        try:
+            from ._native import _CKernels
+
+            base = K.K if isinstance(K, _AddressKernels) else K
+            if isinstance(base, _CKernels):
+                lib = base._lib
+                petsc, slepc = ctypes.CDLL(PETSc.__file__), ctypes.CDLL(SLEPc.__file__)  # (their libraries' symbols)
+
+                def address(library, name):
+                    return ctypes.cast(getattr(library, name), _VP).value
+
+                set_apply, set_context = petsc.PCShellSetApply, petsc.PCShellSetContext
+                for fn in (set_apply, set_context):
+                    fn.argtypes, fn.restype = [_VP, _VP], ctypes.c_int
+                lib.sm_shell_set_get_context.argtypes, lib.sm_shell_set_get_context.restype = [_VP], None
+                lib.sm_shell_set_get_context(address(petsc, "PCShellGetContext"))
+                accessors = (address(slepc, "STGetShift"), address(petsc, "VecGetArrayRead"),
+                             address(petsc, "VecRestoreArrayRead"), address(petsc, "VecGetArray"),
+                             address(petsc, "VecRestoreArray"))
+                _COMPILED_SHELL = (set_apply, set_context, address(lib, "sm_shell_apply"), accessors)
+        except (ImportError, OSError, AttributeError):
+            _COMPILED_SHELL = False
+    return _COMPILED_SHELL or None
+
+
+_COMPILED_SHELL = None
 
 
 class _AddressKernels:
@@ -301,6 +364,7 @@ class SectorEPS:
         self._ks_key = None  # (nev, ncv, tol, max_it) the shell route's Krylov-Schur EPS is set up with
         self._ks_from_options = False  # configured from the options database: rebuilt before a plain solve
         self._power = None  # (inverse iteration, Rayleigh-quotient iteration) EPS pair, shell route
+        self._c_shells = []  # contexts of the compiled PCSHELLs
         _live(self)
 
     @property
@@ -347,8 +411,17 @@ class SectorEPS:
         ksp = st.getKSP()
         ksp.setType(self.PETSc.KSP.Type.PREONLY)
         pc = ksp.getPC()
-        pc.setType(self.PETSc.PC.Type.PYTHON)
-        pc.setPythonContext(_ShellPC(self.ldl, st))
+        compiled = _compiled_shell(self.ldl.K, self.PETSc, SLEPc) if self.n <= COMPILED_SHELL_MAX_ORDER else None
+        if compiled is None:
+            pc.setType(self.PETSc.PC.Type.PYTHON)
+            pc.setPythonContext(_ShellPC(self.ldl, st))
+            return
+        set_apply, set_context, apply, accessors = compiled
+        pc.setType(self.PETSc.PC.Type.SHELL)
+        ctx = _CShell(ctypes.pointer(self.ldl.state), st.handle, *accessors)
+        self._c_shells.append(ctx)  # (alive as long as the EPS objects using it)
+        if set_context(pc.handle, ctypes.addressof(ctx)) or set_apply(pc.handle, apply):
+            raise self.PETSc.Error(1)
 
     def _shift_invert_eps(self):
         """The reused Krylov-Schur EPS of the PETSc route, set up again at every solve (an options-database
