@@ -59,14 +59,40 @@ def test_thin_and_thick_slabs_odd_and_even_folds(layers):
 
 
 def test_many_modes_per_sector_are_sliced_by_inertia():
-    """91 modes at N = 200 (37 per large sector): slices of at most max_slice_modes, each one shift."""
+    """91 modes at N = 200 (37 per large sector): by default every eigenvalue is isolated by Sylvester counts
+    and solved by RQI; the Krylov-Schur route (PETSc factorization) takes slices of at most max_slice_modes."""
     slab = Slab(200).finalized()
     got = _check(slab, (1.0, 0.0), (138.5, 145.4))
     assert got.info["symmetry_sector_counts"] == [37, 37, 9, 8]
-    assert got.info["slices"] >= 2 + 2 * 2  # the 37-mode sectors need two slices or more each
-    small = solve(slab, (1.0, 0.0), (138.5, 145.4), backend="slepc", max_slice_modes=5)
-    assert small.info["slices"] > got.info["slices"] and small.residuals.max() <= 1e-12
+    assert got.info["slices"] == got.info["rqi_solves"] == 91 and "rqi_to_krylov_schur" not in got.info
+    ks = _check(slab, (1.0, 0.0), (138.5, 145.4), factorization="petsc")
+    assert ks.info["slices"] >= 2 + 2 * 2 and "rqi_solves" not in ks.info  # the 37-mode sectors: two slices or more
+    small = solve(slab, (1.0, 0.0), (138.5, 145.4), backend="slepc", factorization="petsc", max_slice_modes=5)
+    assert small.info["slices"] > ks.info["slices"] and small.residuals.max() <= 1e-12
     np.testing.assert_allclose(small.frequencies_hz, got.frequencies_hz, rtol=RTOL)
+
+
+@pytest.mark.parametrize("layers", [24, 30, 60])
+def test_near_degenerate_surface_pairs_in_one_sector(layers, monkeypatch):
+    """Without the layer-reversal fold, a sector holds both surfaces: their surface states form pairs split by
+    1e-8 (N = 24), 3e-10 (N = 30) or nothing (N = 60, one cluster).  Pairs apart by more than CLUSTER_RTOL are
+    cut apart by Sylvester counts and each solved by the varying-shift RQI, which must land on its own member;
+    closer ones are one Krylov-Schur slice.  Either way: exactly the window's modes, orthonormal, as dense."""
+    import functools
+
+    from slabmodes.solvers import _slepc_sectors
+    from slabmodes.solvers._layered import sectors_of
+
+    monkeypatch.setattr(_slepc_sectors, "sectors_of", functools.partial(sectors_of, fold=False))
+    slab = Slab(layers).finalized()
+    ref = solve(slab, (1.9, 0.0), (138.5, 145.4), backend="dense")
+    split = np.diff(ref.frequencies_hz).min() / ref.frequencies_hz.max()
+    got = _check(slab, (1.9, 0.0), (138.5, 145.4))
+    assert got.info["symmetry_sector_counts"] == [2, 2]
+    if split > 1e-10:
+        assert got.info["rqi_solves"] == 4 and "rqi_to_krylov_schur" not in got.info
+    else:
+        assert "Krylov-Schur" in got.info["method"]
 
 
 def test_gap_window_thick_slab_surface_pairs():

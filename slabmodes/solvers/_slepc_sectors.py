@@ -897,7 +897,9 @@ def _solve_sector(cache: SectorEPS, K, sec, lo, hi, c_lo, c_hi, target, shift_gi
                 return found
     else:
         narrowing = NARROWING_STEPS if sec.n >= NARROWING_MIN_ORDER else 0
-        slices = _slices(K, sec, lo, hi, c_lo, c_hi, max_slice_modes, narrowing)
+        # the RQI route isolates every eigenvalue (clusters stay together); Krylov-Schur takes up to max_slice_modes
+        most = 1 if plain and cache.ldl is not None else max_slice_modes
+        slices = _slices(K, sec, lo, hi, c_lo, c_hi, most, narrowing)
         if slices is not None:
             info["slices"] = info.get("slices", 0) + len(slices)
             parts = [_shift_invert_window(cache, sec, norm, a, b, m, 0.5 * (a + b), tol, max_it, bar, info, plain)
