@@ -58,6 +58,8 @@ COUNT_GROWTH_MAX = 1e6
 LOCALIZED_MIN_LAYERS = 2000
 #: ... in the first this many layers (then 4x as many), :func:`_localized_pairs`.
 LOCALIZED_LAYERS = 64
+#: Up to this many runs of consecutive sorted columns, sector vectors are scattered into place run by run.
+MAX_SCATTER_RUNS = 16
 
 
 @dataclass(frozen=True)
@@ -597,16 +599,28 @@ def layered_window(blocks: BlockTridiagonal, lo: float, hi: float, count: int | 
     order = np.argsort(w, kind="stable")
     position = np.empty(found, dtype=np.int64)
     position[order] = np.arange(found)
-    # Each sector's vectors go straight to their columns of the sorted result (no reordering copy).
-    y = np.zeros((n, found), dtype=complex).real if complex_buffer else np.zeros((n, found))
-    hy = np.zeros((n, found)) if products and res is None else None
-    col = 0
-    for (lam, V, HV, m), sec in parts:
-        for a, b, p in _runs(position[col:col + m]):
-            sec.scatter(V[:, a:b], y[:, p:p + b - a])
-            if hy is not None:
-                sec.scatter(HV[:, a:b], hy[:, p:p + b - a])
-        col += m
+    want_hy = products and res is None
+    starts = np.cumsum([0] + [p[3] for p, _ in parts])
+    runs = [_runs(position[starts[i]:starts[i + 1]]) for i in range(len(parts))]
+    if sum(len(r) for r in runs) <= MAX_SCATTER_RUNS:
+        # few runs (a gap window): each sector's vectors go straight to their sorted columns
+        y = np.zeros((n, found), dtype=complex).real if complex_buffer else np.zeros((n, found))
+        hy = np.zeros((n, found)) if want_hy else None
+        for ((lam, V, HV, m), sec), sector_runs in zip(parts, runs):
+            for a, b, p in sector_runs:
+                sec.scatter(V[:, a:b], y[:, p:p + b - a])
+                if hy is not None:
+                    sec.scatter(HV[:, a:b], hy[:, p:p + b - a])
+    else:  # sectors interleaved (bulk bands): scatter in sector order, then one reordering copy
+        y = np.zeros((n, found))
+        hy = np.zeros((n, found)) if want_hy else None
+        for ((lam, V, HV, m), sec), c in zip(parts, starts):
+            if m:
+                sec.scatter(V, y[:, c:c + m])
+                if hy is not None:
+                    sec.scatter(HV, hy[:, c:c + m])
+        y = np.take(y, order, axis=1)
+        hy = None if hy is None else np.take(hy, order, axis=1)
     w = w[order]
     if res is not None:
         return w, y, None, res[order]
