@@ -15,7 +15,8 @@ Usage::
         [--variant NAME KEY=VALUE ...]
 
 ``--variant shellks max_slice_modes=24`` adds a slepc variant with those options (values parsed as
-Python literals), e.g. to compare ``factorization=petsc``.
+Python literals), e.g. to compare ``factorization=petsc``.  ``--fresh`` times every backend of a case in
+a forked process of its own (warm-up on 10 layers, then best of R), as ``scripts/bench.py`` does.
 """
 from __future__ import annotations
 
@@ -58,6 +59,7 @@ def main(argv=None) -> int:
     ap.add_argument("--min-layers", type=int, default=0)
     ap.add_argument("--only", choices=tuple(WINDOWS), default=None)
     ap.add_argument("--variant", nargs="+", action="append", metavar=("NAME", "KEY=VALUE"))
+    ap.add_argument("--fresh", action="store_true", help="one forked process per backend and case")
     args = ap.parse_args(argv)
     from slabmodes.assembly import Slab
     from slabmodes.solvers import solve
@@ -77,7 +79,10 @@ def main(argv=None) -> int:
         if n <= DENSE_MAX_LAYERS:
             runs.append(("dense", "dense", {}))
         best, freqs = {}, {}
-        for rep in range(args.repeats):
+        if args.fresh:
+            for name, backend, opts in runs:
+                best[name], freqs[name] = _in_child(n, k, window, backend, opts, args.repeats)
+        for rep in range(0 if args.fresh else args.repeats):
             # the order rotates every repeat: no backend always runs right after dense (whose BLAS
             # threads keep spinning for a while after a call and slow the next solve down)
             for name, backend, opts in runs[rep % len(runs):] + runs[:rep % len(runs)]:
@@ -102,6 +107,33 @@ def main(argv=None) -> int:
               f"{fastest} | **{best['slepc'] / best[fastest]:.2f}** | {err('slepc')} | {err(fastest)} |", flush=True)
     print(f"# load average at end {os.getloadavg()[0]:.2f}")
     return 0
+
+
+def _in_child(n, k, window, backend, opts, repeats):
+    """``(best time, frequencies)`` of ``repeats`` solves in a forked process (after a 10-layer warm-up)."""
+    import multiprocessing as mp
+
+    def work(conn):
+        from slabmodes.assembly import Slab
+        from slabmodes.solvers import solve
+
+        solve(Slab(10).finalized(), k, window, backend=backend, **opts)
+        slab = Slab(n).finalized()
+        best = np.inf
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            got = solve(slab, k, window, backend=backend, **opts)
+            best = min(best, time.perf_counter() - t0)
+        conn.send((best, got.frequencies_hz))
+        conn.close()
+
+    ctx = mp.get_context("fork")
+    parent, child = ctx.Pipe(duplex=False)
+    proc = ctx.Process(target=work, args=(child,))
+    proc.start()
+    out = parent.recv()
+    proc.join()
+    return out
 
 
 if __name__ == "__main__":

@@ -36,7 +36,7 @@ from . import _inertia
 from ._dense import dense_window
 from ._layered import layered_spectrum
 from ._mpienv import local_mpi_defaults
-from ._slepc_sectors import FACTORIZATIONS, one_blas_thread, sectors_window, usable
+from ._slepc_sectors import FACTORIZATIONS, sectors_window, usable
 from ._window import WindowResult, edge_tolerance, moved_shift, reconcile
 
 __all__ = ["petsc_modules", "slepc_window", "slepc_blocks", "SlepcWindowSolver", "mumps_inertia_counts", "available"]
@@ -385,12 +385,11 @@ class SlepcWindowSolver:
         info = {"factorization": f"{'PETSc' if self.factorization == 'petsc' else 'compiled (PCSHELL)'} banded "
                                  "LDL^T per symmetry sector", "ranks": 1}
         try:
-            with one_blas_thread():
-                result = sectors_window(self._sector_cache, self.PETSc, self.SLEPc, blocks, lo, hi, count, vectors,
-                                        shift=shift, tol=self.tol, max_it=self.max_it,
-                                        max_slice_modes=self.max_slice_modes, residual_rtol=self.residual_rtol,
-                                        factorization=self.factorization, info=info,
-                                        residual_weights=residual_weights)
+            result = sectors_window(self._sector_cache, self.PETSc, self.SLEPc, blocks, lo, hi, count, vectors,
+                                    shift=shift, tol=self.tol, max_it=self.max_it,
+                                    max_slice_modes=self.max_slice_modes, residual_rtol=self.residual_rtol,
+                                    factorization=self.factorization, info=info,
+                                    residual_weights=residual_weights)
         except self.PETSc.Error as exc:  # an option the sector matrices cannot take (e.g. -st_pc_type lu)
             info["sector_route_declined"] = f"PETSc: {exc}"
             result = None

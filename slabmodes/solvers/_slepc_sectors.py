@@ -35,6 +35,7 @@ matrix with MUMPS instead.  PETSc's options database is honoured (``-eps_*``, ``
 from __future__ import annotations
 
 import atexit
+import contextlib
 import ctypes
 import weakref
 from dataclasses import dataclass
@@ -1052,13 +1053,18 @@ def sectors_window(caches: dict, PETSc, SLEPc, blocks: BlockTridiagonal, lo: flo
         jobs.append((i, (caches[key], K, sec, lo, hi, a, b, target, shift is not None, tol, max_it,
                          max_slice_modes, residual_rtol, {}, plain)))
     pool = _pool() if factorization == "shell" and len(jobs) > 1 and blocks.n >= PARALLEL_MIN_DOF else None
-    if pool is not None:
-        # Two sectors at a time: slepc4py holds the GIL inside EPSSolve, so PETSc and SLEPc code never
-        # runs in both threads at once; the compiled LDL^T and solves the PCSHELL calls release it.
-        futures = [pool.submit(_solve_sector, *job) for _, job in jobs]
-        done = [f.result() for f in futures]
-    else:
-        done = [_solve_sector(*job) for _, job in jobs]
+    # BLAS limited to one thread only where there is BLAS work (Krylov-Schur bases, LAPACK sectors): the
+    # RQI route makes no BLAS call worth a thread, and switching OpenBLAS's threads off and on again
+    # cost 4 ms in most solves at N = 300 (its workers spin on the other core after every switch)
+    heavy = not (plain and factorization == "shell") or any(_to_lapack(job[2].n, job[6] - job[5]) for _, job in jobs)
+    with one_blas_thread() if heavy else contextlib.nullcontext():
+        if pool is not None:
+            # Two sectors at a time: slepc4py holds the GIL inside EPSSolve, so PETSc and SLEPc code never
+            # runs in both threads at once; the compiled LDL^T and solves the PCSHELL calls release it.
+            futures = [pool.submit(_solve_sector, *job) for _, job in jobs]
+            done = [f.result() for f in futures]
+        else:
+            done = [_solve_sector(*job) for _, job in jobs]
     found_by = {}
     for (i, job), found in zip(jobs, done):
         _merge_stats(info, job[13])
