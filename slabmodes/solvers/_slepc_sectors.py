@@ -88,6 +88,9 @@ MAX_CACHED = 8
 #: Python call per Krylov step); larger ones through the PCPYTHON apply, whose kernel calls release the
 #: GIL, so that two sectors' solves run side by side (slepc4py holds the GIL inside EPSSolve).
 COMPILED_SHELL_MAX_ORDER = 4000
+#: A sector whose sorted columns fall into more runs than this is scattered once into a block, whose
+#: columns then go to their places (wide windows interleave the sectors: 61 strided scatters at N = 30).
+SCATTER_MAX_RUNS = 2
 #: Seed of the fixed random start vector of the inverse iterations (results are reproducible run to run).
 START_SEED = 20261215
 #: Inverse iteration (SLEPc's power method at the slice centre) stops at this relative residual of the
@@ -1053,11 +1056,12 @@ def sectors_window(caches: dict, PETSc, SLEPc, blocks: BlockTridiagonal, lo: flo
         jobs.append((i, (caches[key], K, sec, lo, hi, a, b, target, shift is not None, tol, max_it,
                          max_slice_modes, residual_rtol, {}, plain)))
     pool = _pool() if factorization == "shell" and len(jobs) > 1 and blocks.n >= PARALLEL_MIN_DOF else None
-    # BLAS limited to one thread only where there is BLAS work (Krylov-Schur bases, LAPACK sectors): the
-    # RQI route makes no BLAS call worth a thread, and switching OpenBLAS's threads off and on again
-    # cost 4 ms in most solves at N = 300 (its workers spin on the other core after every switch)
-    heavy = not (plain and factorization == "shell") or any(_to_lapack(job[2].n, job[6] - job[5]) for _, job in jobs)
-    with one_blas_thread() if heavy else contextlib.nullcontext():
+    # BLAS limited to one thread only on the Krylov-Schur routes (their bases of a few dozen vectors): the
+    # RQI route makes no BLAS call worth a thread, LAPACK sectors run as the dense backend runs them, and
+    # switching OpenBLAS's threads off and on again cost ~4 ms in most solves at N = 300 (its workers
+    # spin on the other core after every switch)
+    krylov_schur = not (plain and factorization == "shell")
+    with one_blas_thread() if krylov_schur else contextlib.nullcontext():
         if pool is not None:
             # Two sectors at a time: slepc4py holds the GIL inside EPSSolve, so PETSc and SLEPc code never
             # runs in both threads at once; the compiled LDL^T and solves the PCSHELL calls release it.
@@ -1101,9 +1105,17 @@ def sectors_window(caches: dict, PETSc, SLEPc, blocks: BlockTridiagonal, lo: flo
     hy = np.zeros((n, count)) if res is None else None
     col = 0
     for (lam, V, HV, m), sec in zip(parts, secs):
-        for a, b, p in _runs(position[col:col + m]):
-            sec.scatter(V[:, a:b], y[:, p:p + b - a])
-            if hy is not None:
-                sec.scatter(HV[:, a:b], hy[:, p:p + b - a])
+        runs = _runs(position[col:col + m])
+        if len(runs) > SCATTER_MAX_RUNS:  # interleaved with other sectors: one scatter, one column gather
+            for src, dst in ((V, y), (HV, hy)):
+                if dst is not None:
+                    tmp = np.zeros((n, m))
+                    sec.scatter(src, tmp)
+                    dst[:, position[col:col + m]] = tmp
+        else:
+            for a, b, p in runs:
+                sec.scatter(V[:, a:b], y[:, p:p + b - a])
+                if hy is not None:
+                    sec.scatter(HV[:, a:b], hy[:, p:p + b - a])
         col += m
     return WindowResult(w[order], y, count, hy, info, residuals=res)
