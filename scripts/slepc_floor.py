@@ -1,12 +1,14 @@
 #!/usr/bin/env python
 """Where the slepc backend's time goes on slab windows, against the fastest backend in the same run.
 
-For each N (gap window 138.5–145.4 kHz at k∥ = (1.9, 0) π/a, and the 91-mode window at
-k∥ = (1.0, 0) π/a for N = 200): the best-of-R wall time of ``auto`` and of ``slepc`` (its
-PETSc banded Cholesky, and its PCSHELL variant that applies the compiled LDL^T from Python),
-interleaved, and from PETSc's event log the per-solve cost of EPS set-up, EPS solve, the
-factorization, one shift-invert apply and one orthogonalisation; for the shell, the Python
-callback cost per apply (its PCApply minus the compiled solve it makes).
+For each case (gap window 138.5–145.4 kHz at k∥ = (1.9, 0) π/a for each N; wide 130–150 kHz and
+broad 60–150 kHz at N = 100): the best-of-R wall time of ``auto`` and of ``slepc`` (default: the
+compiled LDL^T as a PCSHELL, RQI per isolated eigenvalue), interleaved; the compiled work the slepc
+route did (LDL^T factorizations and solves, from ``info``) priced at the kernels' measured cost at
+the order it ran on (a sector, or a 64-layer surface piece on slabs of >= 2000 layers), plus the
+Sylvester counts (two per sector, two narrowing counts per slice); and from PETSc's event log the
+EPSSolve count and time.  "floor" is that compiled work; the rest is SLEPc's own bookkeeping
+(EPSSolve minus the applies) and Python.
 
 Usage::
 
@@ -24,12 +26,28 @@ import numpy as np
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, REPO)
 
-EVENTS = ("EPSSetUp", "EPSSolve", "MatCholFctrNum", "STApply", "PCApply", "MatSolve", "BVOrthogonalizeV")
+WINDOWS = {"gap": (138.5, 145.4), "wide": (130.0, 150.0), "broad": (60.0, 150.0)}
+
+
+def _kernel_costs(K, n: int, kd: int = 5, repeats: int = 30):
+    """Seconds per compiled LDL^T and per LDL^T solve of an order-``n`` band (best of ``repeats``)."""
+    ab = np.random.default_rng(1).standard_normal((kd + 1, n))
+    ab[0] += 100.0
+    work, x = np.empty_like(ab), np.ones(n)
+    t_ldl = t_solve = np.inf
+    for _ in range(repeats):
+        t = time.perf_counter()
+        K.ldl(ab, kd, 0.0, work)
+        t_ldl = min(t_ldl, time.perf_counter() - t)
+        t = time.perf_counter()
+        K.ldl_solve(work, kd, x)
+        t_solve = min(t_solve, time.perf_counter() - t)
+    return t_ldl, t_solve
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--sizes", nargs="*", type=int, default=[300, 3000, 10000, 100000])
+    ap.add_argument("--sizes", nargs="*", type=int, default=[100, 300, 1000, 3000, 10000, 30000, 100000])
     ap.add_argument("--repeats", type=int, default=7)
     args = ap.parse_args(argv)
     from slabmodes.solvers._slepc import SlepcWindowSolver, petsc_modules
@@ -38,62 +56,51 @@ def main(argv=None) -> int:
     PETSc.Log.begin()
     from slabmodes.assembly import Slab
     from slabmodes.solvers import solve
-    from slabmodes.solvers._slepc_sectors import _kernels
+    from slabmodes.solvers._layered import LOCALIZED_LAYERS, LOCALIZED_MIN_LAYERS
+    from slabmodes.solvers._slepc_sectors import NARROWING_STEPS, _kernels
 
     K = _kernels()
-    print(f"load average at start {os.getloadavg()[0]:.2f}")
-    cases = [(n, (1.9, 0.0)) for n in args.sizes] + [(200, (1.0, 0.0))]
-    for n, k in cases:
+    print(f"# load average at start {os.getloadavg()[0]:.2f}; best of {args.repeats}, interleaved")
+    print("| window | N | modes | auto (ms) | slepc (ms) | slepc / auto | LDL^T fact. + solves | counts | "
+          "order | floor (ms) | EPSSolve calls, ms | rest (ms) |")
+    print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+    cases = [("gap", n) for n in args.sizes] + [("wide", 100), ("broad", 100)]
+    k = (1.9, 0.0)
+    for win, n in cases:
         slab = Slab(n).finalized()
-        window = (138.5, 145.4)
-        solvers = {"petsc": SlepcWindowSolver(), "shell": SlepcWindowSolver(factorization="shell")}
-        best = {"auto": np.inf, "petsc": np.inf, "shell": np.inf}
-        perf = {name: {} for name in solvers}
-        modes = {}
-        for name, s in solvers.items():
-            solve(slab, k, window, backend="slepc", solver=s)  # first solve: builds the PETSc objects
+        window = WINDOWS[win]
+        solver = SlepcWindowSolver()
+        solve(slab, k, window, backend="slepc", solver=solver)  # builds the PETSc objects
         solve(slab, k, window, backend="auto")
+        best = {"auto": np.inf, "slepc": np.inf}
+        eps_calls = eps_time = 0.0
         for _ in range(args.repeats):
             t = time.perf_counter()
-            ref = solve(slab, k, window, backend="auto")
+            solve(slab, k, window, backend="auto")
             best["auto"] = min(best["auto"], time.perf_counter() - t)
-            for name, s in solvers.items():
-                before = {e: PETSc.Log.Event(e).getPerfInfo() for e in EVENTS}
-                t = time.perf_counter()
-                modes[name] = solve(slab, k, window, backend="slepc", solver=s)
-                dt = time.perf_counter() - t
-                if dt < best[name]:
-                    best[name] = dt
-                    after = {e: PETSc.Log.Event(e).getPerfInfo() for e in EVENTS}
-                    perf[name] = {e: (after[e]["count"] - before[e]["count"], after[e]["time"] - before[e]["time"])
-                                  for e in EVENTS}
-        err = max(float(np.max(np.abs(m.frequencies_hz - ref.frequencies_hz) / ref.frequencies_hz)) if len(m) else 0.0
-                  for m in modes.values())
-        print(f"\nN = {n}, k = {k}, {len(ref)} modes: auto {best['auto'] * 1e3:.2f} ms; slepc {best['petsc'] * 1e3:.2f} ms "
-              f"({best['petsc'] / best['auto']:.2f}x); slepc shell {best['shell'] * 1e3:.2f} ms "
-              f"({best['shell'] / best['auto']:.2f}x); max rel. frequency difference to auto {err:.1e}; "
-              f"slices {modes['petsc'].info.get('slices')}, Krylov-Schur restarts {modes['petsc'].info.get('iterations')}")
-        for name in solvers:
-            p = perf[name]
-            line = ", ".join(f"{e} {c} x {t / c * 1e6:.0f} us" for e, (c, t) in p.items() if c)
-            print(f"  {name}: {line}")
-        sp_, ss = perf["shell"], perf["petsc"]
-        if sp_.get("PCApply", (0, 0))[0]:
-            sec_n = 3 * n // 2
-            ab = np.random.default_rng(1).standard_normal((6, sec_n))
-            ab[0] += 100.0
-            work = np.empty_like(ab)
-            K.ldl(ab, 5, 0.0, work)
-            x = np.ones(sec_n)
+            before = PETSc.Log.Event("EPSSolve").getPerfInfo()
             t = time.perf_counter()
-            for _ in range(50):
-                K.ldl_solve(work, 5, x)
-            solve_us = (time.perf_counter() - t) / 50 * 1e6
-            c, tt = sp_["PCApply"]
-            print(f"  shell: PCApply {tt / c * 1e6:.1f} us per call, compiled LDL^T solve alone {solve_us:.1f} us: "
-                  f"Python callback {tt / c * 1e6 - solve_us:.1f} us per apply; PETSc's own MatSolve "
-                  f"{ss['MatSolve'][1] / max(ss['MatSolve'][0], 1) * 1e6:.1f} us")
-    print(f"\nload average at end {os.getloadavg()[0]:.2f}")
+            got = solve(slab, k, window, backend="slepc", solver=solver)
+            dt = time.perf_counter() - t
+            if dt < best["slepc"]:
+                best["slepc"] = dt
+                after = PETSc.Log.Event("EPSSolve").getPerfInfo()
+                eps_calls, eps_time = after["count"] - before["count"], after["time"] - before["time"]
+                info = got.info
+        sectors = len(info.get("symmetry_sector_counts", [])) or 1
+        order = slab.n_dof // sectors
+        if n >= LOCALIZED_MIN_LAYERS and info.get("localized_sectors"):
+            order = LOCALIZED_LAYERS * 3  # the surface pieces (the whole-sector counts stay at full order)
+        t_ldl, t_solve = _kernel_costs(K, order)
+        t_count_full = _kernel_costs(K, slab.n_dof // sectors, repeats=5)[0]
+        fact, solves = info.get("ldl_factorizations", 0), info.get("ldl_solves", 0)
+        counts = 2 * sectors + NARROWING_STEPS * info.get("slices", 0)
+        floor = fact * t_ldl + solves * t_solve + 2 * sectors * t_count_full \
+            + NARROWING_STEPS * info.get("slices", 0) * t_ldl
+        print(f"| {win} | {n} | {len(got)} | {best['auto'] * 1e3:.3f} | {best['slepc'] * 1e3:.3f} | "
+              f"{best['slepc'] / best['auto']:.2f} | {fact} + {solves} | {counts} | {order} | {floor * 1e3:.3f} | "
+              f"{eps_calls:.0f}, {eps_time * 1e3:.3f} | {(best['slepc'] - floor) * 1e3:.3f} |", flush=True)
+    print(f"# load average at end {os.getloadavg()[0]:.2f}")
     return 0
 
 

@@ -12,9 +12,10 @@ Backends (:data:`BACKENDS`):
     of modes asked for is the window's certified count (block LDL^T inertia); wide windows are
     sliced by inertia.
 ``"slepc"``
-    SLEPc Krylov-Schur shift-invert.  Slab matrices: on each symmetry sector, factorized by
-    PETSc's own banded Cholesky, one shift per slice of at most ``max_slice_modes`` modes cut by
-    Sylvester counts, certified by the sector counts (:mod:`._slepc_sectors`).  Other and
+    SLEPc.  Slab matrices: on each symmetry sector, SLEPc's inverse iteration then Rayleigh-quotient
+    iteration (``EPSPOWER``) on every eigenvalue isolated by Sylvester counts, Krylov-Schur on
+    clusters, shift-and-invert by the compiled banded LDL^T as a PCSHELL, certified by the sector
+    counts (:mod:`._slepc_sectors`); up to 120 DOF dense LAPACK.  Other and
     distributed matrices (and any window that route declines): MUMPS Cholesky shift-invert or
     spectrum slicing, certified by inertia.  Imported on first use (slabmodes works without PETSc).
 ``"auto"``

@@ -1,9 +1,12 @@
 """The ``slepc`` backend: SLEPc Krylov-Schur shift-invert (or spectrum slicing), certified by inertia.
 
-* Slab (layered) matrices, the default: SLEPc on each exact symmetry sector, factorized by
-  PETSc's own banded Cholesky (no MUMPS), certified by the sectors' Sylvester counts
+* Slab (layered) matrices, the default: SLEPc on each exact symmetry sector (inverse iteration
+  then Rayleigh-quotient iteration per count-isolated eigenvalue, Krylov-Schur for clusters), the
+  compiled banded LDL^T as a PCSHELL (no MUMPS), certified by the sectors' Sylvester counts
   (:mod:`._slepc_sectors`); the whole spectrum is LAPACK on each sector.  ``sectors=False``,
   complex or distributed matrices, and any window that route declines take the MUMPS path below.
+* Matrices of at most :data:`SMALL_DENSE_DOF` rows (slabs of up to 20 layers) on one rank: dense
+  LAPACK, as ``auto`` solves them (no SLEPc set-up pays there).
 * Narrow windows: ``EPSKRYLOVSCHUR``, ``EPS_HEP``, ``STSINVERT`` with the target at
   the window centre, ``KSPPREONLY`` + ``PCCHOLESKY`` factored by MUMPS; ``nev`` is
   the inertia count of the window (asking for more drags Krylov into the bulk

@@ -1,36 +1,44 @@
-"""The slepc backend on layered matrices: SLEPc's Krylov-Schur on each symmetry sector, no MUMPS.
+"""The slepc backend on layered matrices: SLEPc on each symmetry sector, no MUMPS.
 
 A slab matrix splits exactly into symmetry sectors (mirror components x layer-reversal
 fold, :func:`._layered.sectors_of`), each a real symmetric band matrix of half-bandwidth
 ``2 b - 1`` (on Γ̄–X̄ at N = 200: four of order 300).  Each sector with modes in the
-window is solved by SLEPc itself:
+window is solved by SLEPc itself (default ``factorization="shell"``):
 
-* the sector is a PETSc ``SEQSBAIJ`` matrix (upper profile of the band, pattern built once
-  per sector shape and refilled at every k∥);
-* ``EPSKRYLOVSCHUR``, ``EPS_HEP``, ``STSINVERT`` (``ST_MATMODE_INPLACE``: no copy of the
-  matrix), ``KSPPREONLY`` + ``PCCHOLESKY`` with PETSc's own factorization in natural order:
-  for a band matrix that is an O(n) banded LDL^T, with no ordering or symbolic analysis
-  beyond the first k∥ (MUMPS spends 20x longer factorizing the same band);
-* sectors of at most :data:`LAPACK_MAX_ORDER` DOF (slabs of up to about 40 layers), or whose
-  window holds most of them, go to LAPACK's windowed band solver (``dsbevx``) instead;
-* the sector's window is cut into slices of at most ``max_slice_modes`` eigenvalues by
-  Sylvester counts, and a slice holding one eigenvalue is halved :data:`NARROWING_STEPS`
-  times; each slice is one Krylov-Schur shift-invert solve (one factorization), ``nev`` =
-  its count, target at its centre (the count nearest eigenvalues of an interval's centre
-  are exactly the interval's);
-* a slice whose pairs are incomplete or poor is solved again at a moved target; a sector
-  still failing goes to SLEPc's own spectrum slicing of the (slightly widened) window,
-  which counts with the same factorization's inertia.
+* the sector is a ``MATPYTHON`` band operator; every shift-and-invert solve is a PCSHELL
+  applying the compiled unpivoted LDL^T of the sector engine (:mod:`._native`), refactored
+  lazily when the ST's shift changes (``ST_MATMODE_SHELL``: the ST never copies or shifts
+  the matrix).  Sectors up to :data:`COMPILED_SHELL_MAX_ORDER` use a compiled PCSHELL apply
+  (``sm_shell_apply``), larger ones a ``PCPYTHON`` whose kernel calls release the GIL, so that
+  sectors above ``PARALLEL_MIN_DOF`` run two at a time (slepc4py holds the GIL in EPSSolve);
+* the sector's window is cut by Sylvester counts into slices of one eigenvalue each (clusters
+  within :data:`CLUSTER_RTOL` stay together), each halved :data:`NARROWING_STEPS` more times;
+* a one-eigenvalue slice: SLEPc's power method twice, ``EPSPOWER`` with a constant shift at the
+  slice centre (inverse iteration to :data:`INVERSE_TOL`, from a fixed random start), then
+  ``EPSPOWER`` with ``EPS_POWER_SHIFT_RAYLEIGH`` (Rayleigh-quotient iteration, cubic: two or
+  three factorizations) from its vector.  A random start gives the wanted eigenvector a weight
+  of 1/n, so RQI straight from it drifts to bulk modes outside the slice: the inverse iteration
+  is what keeps it inside.  Accepted only on the slice's count and the residual;
+* a cluster, or a slice RQI failed: one Krylov-Schur shift-invert solve (``nev`` = its count,
+  target at its centre), again at a moved target; a sector still failing goes to SLEPc's own
+  spectrum slicing of the (slightly widened) window (PETSc Cholesky inertia of an SBAIJ copy);
+* thick slabs (``LOCALIZED_MIN_LAYERS``): the window's pairs are first sought on the sectors'
+  surface pieces (their first layers), the sector engine's rule (:func:`_localized_sector`);
+* sectors of at most :data:`LAPACK_MAX_ORDER` DOF, or whose window holds much of them, go to
+  LAPACK (``dsyevd`` of the dense sector, or the windowed band solver ``dsbevx``).
 
-Alternatively (``factorization="shell"``) the shift-invert solves are a ``PCPYTHON`` that
-applies the compiled unpivoted LDL^T of :mod:`._kernels` (one Python call per Krylov step).
+``factorization="petsc"``: the sector is a PETSc ``SEQSBAIJ`` matrix factorized by PETSc's own
+Cholesky in natural order (an O(n) banded LDL^T, 5x the compiled one's time at 150k DOF), and
+every slice of up to ``max_slice_modes`` modes is one Krylov-Schur solve.  With ``-eps_*`` or
+``-st_*`` entries in PETSc's options database every slice is a Krylov-Schur solve configured
+from it (``setFromOptions``); without them no EPS reads the database and each keeps its set-up.
 
 Certification is the sector engine's: Sylvester counts of every sector at both edges
 (:func:`._layered._sector_counts`), whose sum must equal the whole matrix's certified count
 (with none given, the sum is the certificate).  Every pair is accepted only on its residual
-``||A v - lambda v|| <= bar ||A||_1`` in its sector, and ``H @ y`` comes from the sector products.
-Anything this route cannot finish makes it decline (None), and the caller solves the whole
-matrix with MUMPS instead.  PETSc's options database is honoured (``-eps_*``, ``-st_*``).
+``||A v - lambda v|| <= bar ||A||_1`` in its sector (eigenvalues: the vectors' Rayleigh
+quotients), and ``H @ y`` or the physical residuals come from the sector products.  Anything this
+route cannot finish makes it decline (None), and the caller solves the whole matrix with MUMPS.
 """
 from __future__ import annotations
 
@@ -877,10 +885,26 @@ def _solve_sector(cache: SectorEPS, K, sec, lo, hi, c_lo, c_hi, target, shift_gi
                   bar, info, plain=False):
     """Every pair of one sector in (lo, hi] (``c_hi - c_lo`` of them), or None.
 
-    Up to ``max_slice_modes`` modes: one shift-invert solve at ``target``.  More: slices of at most
-    that many modes cut by Sylvester counts, one shift-invert solve at the centre of each (one
-    factorization per slice).  Last resort: SLEPc's own spectrum slicing of the widened window.
+    The RQI route (``plain``, shell factorization): one slice per eigenvalue (see the module
+    docstring).  Otherwise up to ``max_slice_modes`` modes: one Krylov-Schur shift-invert solve
+    at ``target``; more: slices of at most that many modes cut by Sylvester counts, one solve at
+    the centre of each.  Last resort: SLEPc's own spectrum slicing of the widened window.
+    ``info["ldl_factorizations"]``, ``info["ldl_solves"]``: the compiled LDL^T's work (shell).
     """
+    ldl = cache.ldl
+    before = (ldl.factorizations, ldl.applies) if ldl is not None else None
+    try:
+        return _sector_pairs(cache, K, sec, lo, hi, c_lo, c_hi, target, shift_given, tol, max_it, max_slice_modes,
+                             bar, info, plain)
+    finally:
+        if before is not None:
+            info["ldl_factorizations"] = info.get("ldl_factorizations", 0) + ldl.factorizations - before[0]
+            info["ldl_solves"] = info.get("ldl_solves", 0) + ldl.applies - before[1]
+
+
+def _sector_pairs(cache: SectorEPS, K, sec, lo, hi, c_lo, c_hi, target, shift_given, tol, max_it, max_slice_modes,
+                  bar, info, plain=False):
+    """:func:`_solve_sector`'s work."""
     PETSc = cache.PETSc
     count = c_hi - c_lo
     norm = _norm1(sec.ab, sec.kd)
