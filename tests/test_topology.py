@@ -133,3 +133,20 @@ def test_slab_json_carries_the_classification(capsys):
     assert [m["side"] for m in surface] == ["top", "bottom"] * 5
     # Robustness evidence: free and wall surfaces keep states in both gaps, fixed in neither.
     assert all(m["gap_terminations"] == ["free", "wall"] for m in surface)
+
+
+def test_bulk_evidence_computed_apart_gives_the_same_classification():
+    """The k∥-only evidence (projected bands, Zak phases, both per sector) handed in equals computing it inside;
+    evidence for another k∥ or cut is refused by name."""
+    from slabmodes.analysis import bulk_evidence
+
+    slab = Slab(40).finalized()
+    modes = solve(slab, (1.9, 0.0), (60.0, 150.0))
+    inside = classify_modes(slab, (1.9, 0.0), modes.frequencies_hz, modes.vectors)
+    bulk = bulk_evidence(slab.model, (1.9, 0.0))
+    assert bulk.sector_projected is not None and set(bulk.sector_zak) == {"even", "odd"}
+    apart = classify_modes(slab, (1.9, 0.0), modes.frequencies_hz, modes.vectors, bulk=bulk)
+    assert apart.records() == inside.records()
+    assert bulk_evidence(slab.model, (0.7, 0.3)).sector_projected is None  # off the mirror lines
+    with pytest.raises(ParameterError, match="bulk evidence is for"):
+        classify_modes(slab, (1.9, 0.0), modes.frequencies_hz, modes.vectors, bulk=bulk_evidence(slab.model, (1.8, 0.0)))

@@ -7,7 +7,8 @@ from .projected import (KZ_PERIOD_PI_OVER_A, ProjectedGap, ProjectedBands, proje
 from .zak import ZAK_ORIGINS, ZakPhases, zak_phases, zak_phase
 from .greens import (SIDES, SurfaceBlocks, surface_blocks, surface_green, spectral_function, surface_state_frequencies,
                      surface_state_sectors, evanescent_decay_lengths)
-from .classify import MODE_CLASSES, BINDINGS, Thresholds, Classification, classify_modes, surface_states_by_termination
+from .classify import (MODE_CLASSES, BINDINGS, Thresholds, Classification, BulkEvidence, bulk_evidence, classify_modes,
+                       surface_states_by_termination)
 from .thickness import ThicknessChoice, choose_thickness
 from .isofrequency import IsoFrequencyMap, spectral_map, slab_map, projected_rings
 from .sheets import SHEET_PAIRS, SheetStructure, sheet_structure, sheet_frequency_hz, sheet_functions, sheet_pairs
@@ -21,7 +22,8 @@ __all__ = ["layer_energy", "surface_weights", "decay_lengths", "Localization", "
            "ZAK_ORIGINS", "ZakPhases", "zak_phases", "zak_phase",
            "SIDES", "SurfaceBlocks", "surface_blocks", "surface_green", "spectral_function",
            "surface_state_frequencies", "surface_state_sectors", "evanescent_decay_lengths",
-           "MODE_CLASSES", "BINDINGS", "Thresholds", "Classification", "classify_modes", "surface_states_by_termination",
+           "MODE_CLASSES", "BINDINGS", "Thresholds", "Classification", "BulkEvidence", "bulk_evidence", "classify_modes",
+           "surface_states_by_termination",
            "ThicknessChoice", "choose_thickness",
            "IsoFrequencyMap", "spectral_map", "slab_map", "projected_rings",
            "SHEET_PAIRS", "SheetStructure", "sheet_structure", "sheet_frequency_hz", "sheet_functions", "sheet_pairs",

@@ -54,7 +54,8 @@ from .projected import ProjectedBands, projected_bands, sector_projected_bands
 from .sectors import mirror_line, mode_parity, mode_sectors
 from .zak import ZakPhases, zak_phases
 
-__all__ = ["MODE_CLASSES", "BINDINGS", "Thresholds", "Classification", "classify_modes",
+__all__ = ["MODE_CLASSES", "BINDINGS", "Thresholds", "Classification", "BulkEvidence", "bulk_evidence",
+           "classify_modes",
            "surface_states_by_termination"]
 
 MODE_CLASSES = ("bulk", "trivial", "topological")
@@ -259,10 +260,47 @@ def surface_states_by_termination(model, k_pi_over_a: ArrayLike, gaps, *, side: 
             for t in TERMINATIONS}
 
 
+@dataclass(frozen=True)
+class BulkEvidence:
+    """What the classification reads of the bulk at one k∥: it depends on the model, k∥ and the cut only.
+
+    Attributes
+    ----------
+    projected : ProjectedBands
+    zak : ZakPhases
+    sector_projected, sector_zak : dict or None
+        ``{"even": ..., "odd": ...}`` of the mirror sectors on a mirror line of the (001) zone, else None.
+    """
+
+    projected: ProjectedBands
+    zak: ZakPhases
+    sector_projected: dict | None = None
+    sector_zak: dict | None = None
+
+
+def bulk_evidence(model, k_pi_over_a: ArrayLike, surface="001") -> BulkEvidence:
+    """The projected bulk bands and Zak phases at one k∥ (and per mirror sector on a mirror line).
+
+    Independent of the slab's solution, so it can be computed while the slab is solved
+    (``slabmodes slab`` does) and handed to :func:`classify_modes` as ``bulk``.
+    """
+    from ..lattice.cuts import surface_cut
+
+    k = finite_array("k∥", k_pi_over_a, (2,))
+    cut = surface_cut(surface).name
+    with blas_threads(1):
+        pb = projected_bands(model, k, surface=cut)
+        zk = zak_phases(model, k, surface=cut)
+        if cut != "001" or mirror_line(k) is None:
+            return BulkEvidence(pb, zk)
+        sector_pb = sector_projected_bands(model, k)
+        return BulkEvidence(pb, zk, sector_pb, {s: zak_phases(model, k, sector=s) for s in sector_pb})
+
+
 def classify_modes(slab, k_pi_over_a: ArrayLike, frequencies_hz: ArrayLike, vectors: NDArray, *,
                    thresholds: Thresholds | None = None, persistence: bool = True,
                    projected: ProjectedBands | None = None, zak: ZakPhases | None = None,
-                   overwrite_vectors: bool = False) -> Classification:
+                   bulk: BulkEvidence | None = None, overwrite_vectors: bool = False) -> Classification:
     """Classify the modes of a slab at one k∥ (module docstring for the rules).
 
     Parameters
@@ -282,6 +320,8 @@ def classify_modes(slab, k_pi_over_a: ArrayLike, frequencies_hz: ArrayLike, vect
         about 0.1 s per gap and termination).
     projected, zak : optional
         Precomputed :func:`projected_bands` / :func:`zak_phases` at this k∥.
+    bulk : BulkEvidence, optional
+        All of the bulk evidence at this k∥ (:func:`bulk_evidence`), sectors included.
     overwrite_vectors : bool
         Rotate ``vectors`` in place (when complex and row-contiguous, as :func:`slabmodes.solvers.solve`
         returns them): saves a copy of every mode when the caller has no further use for them.
@@ -292,10 +332,10 @@ def classify_modes(slab, k_pi_over_a: ArrayLike, frequencies_hz: ArrayLike, vect
     """
     with blas_threads(1):  # thousands of 6 x 6 .. 12 x 12 LAPACK calls and Gram matrices of a few modes
         return _classify(slab, k_pi_over_a, frequencies_hz, vectors, thresholds, persistence, projected, zak,
-                         overwrite_vectors)
+                         bulk, overwrite_vectors)
 
 
-def _classify(slab, k_pi_over_a, frequencies_hz, vectors, thresholds, persistence, projected, zak,
+def _classify(slab, k_pi_over_a, frequencies_hz, vectors, thresholds, persistence, projected, zak, bulk,
               overwrite_vectors) -> Classification:
     th = Thresholds() if thresholds is None else thresholds
     if not isinstance(th, Thresholds):
@@ -304,6 +344,13 @@ def _classify(slab, k_pi_over_a, frequencies_hz, vectors, thresholds, persistenc
     cut = getattr(slab, "surface", None)
     cut = "001" if cut is None else cut.name
     line = mirror_line(k) if cut == "001" else None
+    if bulk is not None:
+        if not isinstance(bulk, BulkEvidence):
+            raise ParameterError(f"bulk must be a BulkEvidence, got {type(bulk).__name__}")
+        if not np.array_equal(bulk.projected.k_pi_over_a, k) or bulk.projected.surface != cut:
+            raise ParameterError(f"bulk evidence is for k∥ = {tuple(bulk.projected.k_pi_over_a)} on "
+                                 f"({bulk.projected.surface}), the slab's modes for k∥ = {tuple(k)} on ({cut})")
+        projected, zak = bulk.projected, bulk.zak
     f, q, _ = rotate_clusters(slab, frequencies_hz, vectors, th.cluster_rtol, line,
                               overwrite=overwrite_vectors)
     energy = energy_sums(slab, q)  # the one pass the metrics and the parities are read from
@@ -325,8 +372,11 @@ def _classify(slab, k_pi_over_a, frequencies_hz, vectors, thresholds, persistenc
     sector_pb = None
     if line is not None:
         sector = mode_sectors(parity)
-        sector_pb = sector_projected_bands(slab.model, k)
-        sector_zk = {s: zak_phases(slab.model, k, sector=s) for s in sector_pb}
+        if bulk is not None and bulk.sector_projected is not None:
+            sector_pb, sector_zk = bulk.sector_projected, bulk.sector_zak
+        else:
+            sector_pb = sector_projected_bands(slab.model, k)
+            sector_zk = {s: zak_phases(slab.model, k, sector=s) for s in sector_pb}
         for i, s in enumerate(sector):
             if s is None:
                 continue
