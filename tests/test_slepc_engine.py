@@ -95,6 +95,30 @@ def test_near_degenerate_surface_pairs_in_one_sector(layers, monkeypatch):
         assert "Krylov-Schur" in got.info["method"]
 
 
+def test_python_shell_apply_agrees_with_dense(monkeypatch):
+    """The PCPYTHON apply (sectors above COMPILED_SHELL_MAX_ORDER, or no C build) gives the same windows."""
+    from slabmodes.solvers import _slepc_sectors
+    from slabmodes.solvers._slepc import SlepcWindowSolver
+
+    monkeypatch.setattr(_slepc_sectors, "COMPILED_SHELL_MAX_ORDER", 0)
+    slab = Slab(80, "free", "wall").finalized()
+    for window in ((138.5, 145.4), (120.0, 150.0)):
+        got = _check(slab, (1.9, 0.0), window, solver=SlepcWindowSolver())
+        assert got.info["ldl_solves"] > 0
+
+
+def test_bulk_modes_of_a_thick_slab_on_two_threads():
+    """Bulk modes of a 3400-layer slab (20400 DOF: sectors two at a time, PCPYTHON applies; no surface piece
+    holds them) against the sector engine, which the other tests hold to dense."""
+    slab = Slab(3400).finalized()
+    for window in ((100.0, 100.01), (120.0, 120.02)):
+        ref = solve(slab, (1.9, 0.0), window, backend="auto")
+        got = solve(slab, (1.9, 0.0), window, backend="slepc")
+        assert got.certified_count == len(got) == len(ref) >= 2 and "localized_sectors" not in got.info
+        np.testing.assert_allclose(got.frequencies_hz, ref.frequencies_hz, rtol=RTOL)
+        assert got.residuals.max() <= 1e-12
+
+
 def test_gap_window_thick_slab_surface_pairs():
     slab = Slab(2000).finalized()
     got = solve(slab, [1.9, 0.0], (138.5, 145.4), backend="slepc")
