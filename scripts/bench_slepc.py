@@ -4,7 +4,7 @@
 For every case (window, N) of BENCHMARKS.md's "slepc against the fastest backend" section (gap
 138.5–145.4 kHz, wide 130–150 kHz, broad 60–150 kHz at k∥ = (1.9, 0) π/a), each repeat times one
 ``solve`` of every backend in turn (``slepc`` at its defaults, ``auto``, ``scipy``, ``dense`` at
-full accuracy; dense only up to N = 300; the order rotates from repeat to repeat), and reports the
+full accuracy; dense only up to N = 300; in a fresh random order every repeat), and reports the
 best time of each, the ratio
 slepc / fastest other, and the largest frequency difference of each against dense (N <= 300) or
 against the fastest other backend (larger N).
@@ -70,6 +70,7 @@ def main(argv=None) -> int:
     print("| window | N | modes | " + " | ".join(f"{name} (ms)" for name, _, _ in slepcs)
           + " | auto (ms) | scipy (ms) | dense (ms) | fastest | slepc / fastest | slepc error | fastest error |")
     print("| --- | ---: | ---: |" + " ---: |" * len(slepcs) + " ---: | ---: | ---: | --- | ---: | ---: | ---: |")
+    best_all = []
     for win, n in CASES:
         if args.only and win != args.only or not args.min_layers <= n <= args.max_layers:
             continue
@@ -82,15 +83,18 @@ def main(argv=None) -> int:
         if args.fresh:
             for name, backend, opts in runs:
                 best[name], freqs[name] = _in_child(n, k, window, backend, opts, args.repeats)
+        rng = np.random.default_rng(len(best_all))
         for rep in range(0 if args.fresh else args.repeats):
-            # the order rotates every repeat: no backend always runs right after dense (whose BLAS
-            # threads keep spinning for a while after a call and slow the next solve down)
-            for name, backend, opts in runs[rep % len(runs):] + runs[:rep % len(runs)]:
+            # a fresh order every repeat: no backend always runs right after dense (whose BLAS threads
+            # keep spinning for a while after a call and slow the next solve down)
+            for j in rng.permutation(len(runs)):
+                name, backend, opts = runs[j]
                 t0 = time.perf_counter()
                 got = solve(slab, k, window, backend=backend, **opts)
                 dt = time.perf_counter() - t0
                 best[name] = min(best.get(name, np.inf), dt)
                 freqs[name] = got.frequencies_hz
+        best_all.append(best)
         others = {name: t for name, t in best.items() if not name.startswith("slepc")}
         fastest = min(others, key=others.get)
         ref = freqs["dense"] if "dense" in freqs else freqs[fastest]
