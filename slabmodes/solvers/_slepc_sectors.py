@@ -376,6 +376,7 @@ class SectorEPS:
         self._ks_key = None  # (nev, ncv, tol, max_it) the shell route's Krylov-Schur EPS is set up with
         self._ks_from_options = False  # configured from the options database: rebuilt before a plain solve
         self._power = None  # (inverse iteration, Rayleigh-quotient iteration) EPS pair, shell route
+        self._power_st = None
         self._c_shells = []  # contexts of the compiled PCSHELLs
         _live(self)
 
@@ -526,6 +527,7 @@ class SectorEPS:
             eps.setUp()
             pair.append(eps)
         self._power = (*pair, tol)
+        self._power_st = tuple(eps.getST() for eps in pair)
         return pair
 
     def rayleigh(self, target: float, tol: float, info: dict):
@@ -534,21 +536,25 @@ class SectorEPS:
         its vector (cubic convergence; one compiled LDL^T per step).  Returns ``(w, V)`` (at most one pair).
         """
         inverse, rqi = self._power_pair(tol)
-        self.ldl.bad = False
-        inverse.getST().setShift(target)
+        st_inverse, st_rqi = self._power_st
+        self.ldl.state.bad = 0
+        st_inverse.setShift(target)
         inverse.setInitialSpace([self.start])
         inverse.solve()
         its = inverse.getIterationNumber()
-        if inverse.getConverged() < 1 or self.ldl.bad:
+        if inverse.getConverged() < 1 or self.ldl.state.bad:
             info["iterations"] = info.get("iterations", 0) + its
             return np.zeros(0), np.zeros((self.n, 0))
         inverse.getEigenpair(0, self.x)
-        rqi.getST().setShift(target)  # its first step reuses the factorization at the target
+        st_rqi.setShift(target)  # its first step reuses the factorization at the target
         rqi.setInitialSpace([self.x])
         rqi.solve()
         info["iterations"] = info.get("iterations", 0) + its + rqi.getIterationNumber()
         info["rqi_solves"] = info.get("rqi_solves", 0) + 1
-        return self._converged(rqi)
+        if rqi.getConverged() < 1:
+            return np.zeros(0), np.zeros((self.n, 0))
+        lam = rqi.getEigenpair(0, self.x).real
+        return np.array([lam]), self.x.getArray().copy()[:, None]
 
     def slice(self, lo: float, hi: float, count: int, tol: float, max_it: int, info: dict):
         """Every eigenpair in ``[lo, hi]`` by SLEPc's spectrum slicing (PETSc Cholesky inertia)."""
@@ -609,7 +615,7 @@ class SectorEPS:
         for obj in (self._eps, *(self._power[:2] if self._power else ()), self.x, self.start, self.A):
             if obj is not None:
                 obj.destroy()
-        self._eps = self._power = self.x = self.start = self.A = None
+        self._eps = self._power = self._power_st = self.x = self.start = self.A = None
 
 
 #: Every SectorEPS alive: destroyed before PETSc finalizes (a PCPYTHON context outliving it crashes the exit).
@@ -703,6 +709,8 @@ def _slices(K, sec, lo, hi, c_lo, c_hi, most, shrink):
     eigenvalue than any other, and Krylov-Schur converges in a few steps.  None when a count fails.
     """
     work = np.empty_like(sec.ab)
+    if c_hi - c_lo == 1:
+        return [(*_narrowed(K, sec, lo, hi, c_lo, work, shrink), 1)]
     todo, out = [(lo, hi, c_lo, c_hi)], []
     while todo:
         a, b, ca, cb = todo.pop()
