@@ -647,6 +647,8 @@ def _checked(ab, kd, norm, w, V, lo, hi, count, bar, K=None):
             hv = np.empty_like(v)
             K.matvec(ab, kd, v, hv)
             vv = float(v @ v)
+            if not (np.isfinite(vv) and vv > 0.0):  # (a breakdown of the iteration)
+                return None
             rho = float(v @ hv) / vv
             r = float(np.linalg.norm(hv - rho * v)) / (norm * np.sqrt(vv))
             if not (r <= bar and lo < rho <= hi):
