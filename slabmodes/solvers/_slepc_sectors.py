@@ -667,7 +667,7 @@ def _checked(ab, kd, norm, w, V, lo, hi, count, bar, K=None):
     return w[order], V[:, order], HV[:, order], float(res.max(initial=0.0))
 
 
-def _lapack_sector(sec, lo, hi, norm, count, bar):
+def _lapack_sector(sec, lo, hi, norm, count, bar, K=None):
     """A small sector, or one whose window holds much of it, by LAPACK: the whole spectrum of the dense
     sector (``dsyevd``) when the window holds at least :data:`EVD_SHARE` of it, else LAPACK's windowed
     band solver (``dsbevx``: its band reduction with the orthogonal factor and one inverse iteration
@@ -681,7 +681,7 @@ def _lapack_sector(sec, lo, hi, norm, count, bar):
         w, V = w[keep], V[:, keep]
     else:
         w, V = sl.eig_banded(sec.ab, lower=True, select="v", select_range=(lo - tol, hi + tol), check_finite=False)
-    return _checked(sec.ab, sec.kd, norm, w, V, lo, hi, count, bar)
+    return _checked(sec.ab, sec.kd, norm, w, V, lo, hi, count, bar, K)
 
 
 def _to_lapack(n: int, count: int) -> bool:
@@ -925,7 +925,7 @@ def _sector_pairs(cache: SectorEPS, K, sec, lo, hi, c_lo, c_hi, target, shift_gi
             return found
     if _to_lapack(sec.n, count):
         info["lapack_sectors"] = info.get("lapack_sectors", 0) + 1
-        return _lapack_sector(sec, lo, hi, norm, count, bar)
+        return _lapack_sector(sec, lo, hi, norm, count, bar, K)
     cache.load(sec.ab)
     width = hi - lo
     if shift_given:  # the caller's target: one solve when it can hold the window
