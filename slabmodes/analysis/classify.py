@@ -281,8 +281,8 @@ class BulkEvidence:
 def bulk_evidence(model, k_pi_over_a: ArrayLike, surface="001") -> BulkEvidence:
     """The projected bulk bands and Zak phases at one k∥ (and per mirror sector on a mirror line).
 
-    Independent of the slab's solution, so it can be computed while the slab is solved
-    (``slabmodes slab`` does) and handed to :func:`classify_modes` as ``bulk``.
+    Independent of the slab: computed once, it serves the classification of every slab at this
+    k∥ and cut (other thicknesses, other terminations) as :func:`classify_modes`'s ``bulk``.
     """
     from ..lattice.cuts import surface_cut
 

@@ -28,9 +28,7 @@ def add_arguments(parser):
 
 
 def run(args) -> int:
-    import concurrent.futures
-
-    from ..analysis import Thresholds, bulk_evidence, classify_modes
+    from ..analysis import Thresholds, classify_modes
     from ..assembly import Slab
     from ..solvers import solve
 
@@ -40,16 +38,11 @@ def run(args) -> int:
     args.k = k_from_args(args.k, args.surface)
     slab = Slab(args.layers, top=args.top, bottom=args.bottom, model=model_from_args(args), surface=args.surface).finalized()
     check_window(slab, [args.k], args.window, announce=not args.json)
-    # The bulk evidence depends on k∥ only: it is computed while the slab is solved (whose compiled
-    # kernels and large array operations leave the interpreter free).
-    with concurrent.futures.ThreadPoolExecutor(max_workers=1) as pool:
-        bulk = pool.submit(bulk_evidence, slab.model, args.k, args.surface)
-        modes = solve(slab, args.k, args.window, vectors=True, backend=args.backend)
-        bulk = bulk.result()
+    modes = solve(slab, args.k, args.window, vectors=True, backend=args.backend)
     # Surface metrics after rotating degenerate top/bottom pairs apart (analysis.cluster), with the
     # class, side, decay length, in-gap flag and Zak phase of each mode (analysis.classify).
     evidence = classify_modes(slab, args.k, modes.frequencies_hz, modes.vectors, overwrite_vectors=True,
-                              thresholds=Thresholds(surface_layers=surface_layers), bulk=bulk).records()
+                              thresholds=Thresholds(surface_layers=surface_layers)).records()
     rows = [{"frequency_khz": f, **e, "residual": r}
             for f, e, r in zip(modes.frequencies_khz, evidence, modes.residuals)]
     if args.json:
