@@ -202,7 +202,8 @@ def _band_of(blocks: BlockTridiagonal) -> NDArray:
     L = len(blocks.diagonal_type)
     DL = blocks.diagonal[0][blocks.diagonal_type]  # (L, b, b)
     UL = blocks.upper[0][blocks.link_type]  # (L-1, b, b)
-    ab = np.zeros((2 * b, L, b))
+    band = np.zeros((2 * b, L * b))
+    ab = band.reshape(2 * b, L, b)  # (a view: filled in place)
     for d in range(2 * b):
         for c in range(b):
             r = c + d
@@ -211,7 +212,7 @@ def _band_of(blocks: BlockTridiagonal) -> NDArray:
             elif r < 2 * b and L > 1:
                 ab[d, :L - 1, c] = UL[:, c, r - b]
     n = L * b - blocks.padding
-    return np.ascontiguousarray(ab.reshape(2 * b, L * b)[:, :n])
+    return band if n == L * b else np.ascontiguousarray(band[:, :n])
 
 
 def _folded_sector(D, dtype, U, ltype, S, parity, g, b, L, scale, label) -> Sector:
