@@ -432,3 +432,21 @@ def test_surface_window_of_a_thick_slab_from_its_surface_layers(top, bottom, k, 
     monkeypatch.setattr(layered, "LOCALIZED_MIN_LAYERS", 2000)
     bulk = solve(slab, (1.9, 0.0), (100.0, 100.5), backend="auto")  # a bulk band: 78 modes through the slab
     assert "localized_sectors" not in bulk.info and len(bulk) == bulk.certified_count > 50
+
+
+def test_a_thick_slab_surface_window_runs_without_scipy():
+    """`slabmodes slab` on a thick slab's gap window (sector engine, classification, Green's-function
+    evidence) never imports scipy: its import is 80-100 ms of a process's start-up (slabmodes._lazy)."""
+    import subprocess
+    import sys
+
+    code = ("import contextlib, io, json, sys\n"
+            "from slabmodes.cli import main\n"
+            "out = io.StringIO()\n"
+            "with contextlib.redirect_stdout(out):\n"
+            "    main(['slab', '--layers', '3000', '--k', '1.9', '0', '--window', '138.5', '145.4', '--json'])\n"
+            "modes = json.loads(out.getvalue())['modes']\n"
+            "print(len(modes), sorted({m['class'] for m in modes}), "
+            "sorted(name for name in sys.modules if name.split('.')[0] == 'scipy'))\n")
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert run.stdout.split("\n")[0] == "4 ['topological'] []", run.stdout + run.stderr

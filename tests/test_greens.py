@@ -98,3 +98,35 @@ def test_spectral_command_writes_npz_and_png(tmp_path, capsys):
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
     assert main(["spectral", "--k", "1.9", "0", "--broadening-khz", "-1", "-o", str(tmp_path / "bad.npz")]) == 2
     assert not (tmp_path / "bad.npz").exists()
+
+
+def test_growing_subspace_from_numpy_is_the_ordered_qz_one(model):
+    """Inside every projected gap the decaying-solution subspace read from numpy's eigenvectors equals
+    scipy's ordered-QZ one (principal angles ~ 0); an ill-conditioned coupling is declined."""
+    from scipy.linalg import ordqz, subspace_angles
+
+    from slabmodes.analysis import projected_bands
+    from slabmodes.analysis.greens import _growing_subspace, surface_blocks
+    from slabmodes.units import hz_to_omega2
+
+    checked = 0
+    for k in [(1.9, 0.0), (1.95, 0.1), (2.0, 1.0), (1.0, 0.5)]:
+        blocks = surface_blocks(model, k)
+        scale = np.abs(blocks.bulk[0]).max()
+        D0, T = blocks.bulk[0] / scale, np.swapaxes(blocks.inward[0], 0, 1) / scale
+        n = D0.shape[0]
+        eye, zero = np.eye(n), np.zeros((n, n))
+        gaps = [g for g in projected_bands(model, k).gaps if g.lower_hz > 0 and np.isfinite(g.upper_hz)]
+        for f in [g.lower_hz + x * (g.upper_hz - g.lower_hz) for g in gaps for x in (0.01, 0.5, 0.99)]:
+            A = np.block([[zero, eye], [-T.T, (hz_to_omega2(f) / scale) * eye - D0]])
+            mine = _growing_subspace(A, T)
+            *_, Z = ordqz(A, np.block([[eye, zero], [zero, T]]), sort="ouc", output="real")
+            if mine is None:
+                continue  # (the caller then takes the QZ itself)
+            assert np.allclose(mine.T @ mine, np.eye(n), atol=1e-12)
+            assert np.max(subspace_angles(mine, Z[:, :n])) < 1e-9, (k, f)
+            checked += 1
+    assert checked >= 12
+    singular = np.diag([1.0, 1.0, 1.0, 1.0, 1.0, 1e-12])
+    A = np.block([[np.zeros((6, 6)), np.eye(6)], [-singular, np.eye(6)]])
+    assert _growing_subspace(A, singular) is None

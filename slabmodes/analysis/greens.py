@@ -316,30 +316,63 @@ def _decaying_basis(blocks: SurfaceBlocks, omega2: float, previous: NDArray | No
     orientation is flipped to agree with ``previous`` (the basis at a nearby z), which
     makes ``det`` of any fixed linear image of it continuous in z.
     """
-    from scipy.linalg import ordqz  # imported here: scipy.linalg costs start-up time
-
     scale = np.abs(blocks.bulk[0]).max()  # the second block row is ~1e12 against 1: balance it
     D0, T = blocks.bulk[0] / scale, np.swapaxes(blocks.inward[0], 0, 1) / scale  # T: coupling outward
     n = D0.shape[0]
     eye, zero = np.eye(n), np.zeros((n, n))
     A = np.block([[zero, eye], [-T.T, (omega2 / scale) * eye - D0]])
-    B = np.block([[eye, zero], [zero, T]])
-    try:
-        *_, Z = ordqz(A, B, sort="ouc", output="real")
-        basis = Z[:, :n]  # columns of x_l = (u_{l-1}, u_l): relabelled (u_surface, u_outside)
-    except ValueError:
-        # LAPACK refused to reorder (ill-conditioned swap): span the same real subspace from
-        # the eigenvectors instead (complex pairs give their real and imaginary parts).
-        from scipy.linalg import eig
+    basis = _growing_subspace(A, T)
+    if basis is None:
+        from scipy.linalg import ordqz  # imported here: scipy.linalg costs start-up time
 
-        lam, vec = eig(A, B)
-        grow = vec[:, ~(np.abs(lam) <= 1.0)]  # |lam| > 1, infinite lam included
-        u, _, _ = np.linalg.svd(np.hstack([grow.real, grow.imag]), full_matrices=False)
-        basis = u[:, :n]
+        B = np.block([[eye, zero], [zero, T]])
+        try:
+            *_, Z = ordqz(A, B, sort="ouc", output="real")
+            basis = Z[:, :n]  # columns of x_l = (u_{l-1}, u_l): relabelled (u_surface, u_outside)
+        except ValueError:
+            # LAPACK refused to reorder (ill-conditioned swap): span the same real subspace from
+            # the eigenvectors instead (complex pairs give their real and imaginary parts).
+            from scipy.linalg import eig
+
+            lam, vec = eig(A, B)
+            grow = vec[:, ~(np.abs(lam) <= 1.0)]  # |lam| > 1, infinite lam included
+            u, _, _ = np.linalg.svd(np.hstack([grow.real, grow.imag]), full_matrices=False)
+            basis = u[:, :n]
     if previous is not None and np.linalg.det(previous.T @ basis) < 0:
         basis = basis.copy()
         basis[:, 0] *= -1
     return basis
+
+
+#: Largest condition number of the outward coupling T for which the pencil is reduced to B^-1 A.
+TRANSFER_COND_MAX = 1e6
+#: The growing eigenvectors must span exactly n real dimensions to this relative singular value.
+SUBSPACE_RANK_RTOL = 1e-9
+
+
+def _growing_subspace(A: NDArray, T: NDArray) -> NDArray | None:
+    """Orthonormal real basis of the ``|lam| > 1`` solutions of ``A x = lam diag(I, T) x`` with numpy alone.
+
+    When T is well conditioned the pencil is the ordinary eigenproblem of ``diag(I, T)^-1 A``;
+    inside a gap exactly half its eigenvalues grow.  The real and imaginary parts of their
+    eigenvectors (complex ones come in conjugate pairs) span the n-dimensional real invariant
+    subspace; an SVD gives it an orthonormal basis.  None (the caller then uses scipy's ordered
+    QZ) when T is ill conditioned, the growing count is not n, or the span is not clearly of
+    rank n (eigenvectors too close to parallel for the subspace to be read from them).
+    """
+    n = T.shape[0]
+    if not np.linalg.cond(T) <= TRANSFER_COND_MAX:
+        return None
+    M = A.copy()
+    M[n:] = np.linalg.solve(T, A[n:])
+    lam, vec = np.linalg.eig(M)
+    grow = np.abs(lam) > 1.0
+    if int(grow.sum()) != n:
+        return None
+    u, sv, _ = np.linalg.svd(np.hstack([vec[:, grow].real, vec[:, grow].imag]), full_matrices=False)
+    if not (sv[n - 1] > SUBSPACE_RANK_RTOL ** 0.5 * sv[0] and sv[n] <= SUBSPACE_RANK_RTOL * sv[0]):
+        return None
+    return u[:, :n]
 
 
 def _clamped_determinant(blocks: SurfaceBlocks, omega2: float, previous: NDArray | None = None):

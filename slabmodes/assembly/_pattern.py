@@ -2,9 +2,9 @@
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
+from .._lazy import scipy_sparse as sp
 from .._validate import choice, finite_array
 from ..errors import ParameterError
 

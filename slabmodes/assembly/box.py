@@ -35,9 +35,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import NDArray
 
+from .._lazy import scipy_sparse as sp
 from .._validate import choice, integer, real_number
 from ..errors import ParameterError
 from ..model.materials import GranularModel

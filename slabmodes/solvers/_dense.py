@@ -2,9 +2,9 @@
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg as sl
-import scipy.sparse as sp
 
+from .._lazy import scipy_linalg as sl
+from .._lazy import scipy_sparse as sp
 from ._window import WindowResult, edge_tolerance
 
 __all__ = ["dense_window"]

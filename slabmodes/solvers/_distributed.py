@@ -13,9 +13,9 @@ with ``vectors=False``).
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import ArrayLike
 
+from .._lazy import scipy_sparse as sp
 from .._validate import finite_array, window as check_window
 from ..units import KHZ, hz_to_omega2, omega2_to_hz
 from ..errors import ParameterError

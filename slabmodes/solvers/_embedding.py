@@ -16,9 +16,9 @@ at twice the order (a real LU of ``R`` costs what a complex LU of ``H`` does).
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import NDArray
 
+from .._lazy import scipy_sparse as sp
 from ._cyclic import adjoint
 from ._window import WindowResult
 

@@ -12,10 +12,10 @@ factorization implement the same two hooks.)
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse as sp
-import scipy.sparse.linalg as spla
-from scipy.linalg import lapack
 
+from .._lazy import scipy_lapack as lapack
+from .._lazy import scipy_sparse as sp
+from .._lazy import scipy_sparse_linalg as spla
 from ._window import SingularShiftError, same_memory
 
 __all__ = ["BandedShiftInvert", "SplitShiftInvert", "FACTORIZATIONS", "make_factorization"]

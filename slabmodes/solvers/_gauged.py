@@ -10,8 +10,9 @@ from __future__ import annotations
 from types import SimpleNamespace
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import NDArray
+
+from .._lazy import scipy_sparse as sp
 
 __all__ = ["RealGaugeView", "real_gauge_view", "IMAG_RTOL"]
 

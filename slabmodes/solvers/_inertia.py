@@ -36,9 +36,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
+from .._lazy import scipy_sparse as sp
 from ._cyclic import SINGULAR_RTOL, plan_for, reduce
 
 __all__ = ["BlockTridiagonal", "from_layer_blocks", "from_sparse", "counts_below", "window_counts"]

@@ -16,9 +16,9 @@ import inspect
 import time
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
+from .._lazy import scipy_sparse as sp
 from .._validate import choice, finite_array, window as check_window
 from ..errors import CertificationError, ConvergenceError, ParameterError
 from ..units import KHZ, hz_to_omega2, omega2_to_hz

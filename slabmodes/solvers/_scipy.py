@@ -43,10 +43,10 @@ from __future__ import annotations
 import copy
 
 import numpy as np
-import scipy.linalg as sl
-import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
+from .._lazy import scipy_linalg as sl
+from .._lazy import scipy_sparse as sp
+from .._lazy import scipy_sparse_linalg as spla
 from .._blas import blas_threads
 from ..errors import CertificationError, ConvergenceError, ParameterError
 from . import _inertia

@@ -16,9 +16,9 @@ up to the count of the whole matrix.
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import NDArray
 
+from .._lazy import scipy_sparse as sp
 from ._inertia import BlockTridiagonal
 from ._window import same_memory
 

@@ -31,8 +31,8 @@ backend without it raises :class:`BackendUnavailableError` saying how to install
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse as sp
 
+from .._lazy import scipy_sparse as sp
 from .._validate import choice
 from ..errors import BackendUnavailableError, CertificationError, ConvergenceError
 from . import _inertia
