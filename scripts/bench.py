@@ -494,7 +494,9 @@ def slepc_summary(rows) -> list[str]:
     full = {("dense", None), ("scipy", 0.0), ("auto", 0.0)}
     ok = [r for r in rows if r.get("ok") and "per_window" in r]
     out = ["## slepc against the fastest backend (same run)\n",
-           "`slepc` (default tol 1e-13: SLEPc Krylov-Schur per symmetry sector, PETSc banded Cholesky) against the "
+           "`slepc` (default tol 1e-13: SLEPc per symmetry sector, each eigenvalue isolated by Sylvester counts "
+           "and solved by SLEPc's power method, inverse iteration then Rayleigh-quotient shifts, through a PCSHELL "
+           "applying the compiled banded LDL^T; Krylov-Schur for clusters) against the "
            "fastest of `dense`, `scipy` and `auto` at full accuracy (tol 0) at the same N and window; target of "
            "issue 13: at most 1.5×. Errors against the dense reference (N ≤ 300) or the Green's-function poles "
            "(gap window, N ≥ 1000).\n",

@@ -16,10 +16,11 @@ real-only: their windows go to the scipy chain (complex block LDL^H count, then 
 the complex cyclic reduction or ARPACK on the complex banded LU) and their whole spectrum to dense
 LAPACK.
 
-SLEPc is never chosen automatically: its sector route (Krylov-Schur shift-invert on the same sectors,
-PETSc's own Cholesky per sector) is certified and as accurate, but 1.1-3x slower than the compiled
-sector kernels (its shift-invert steps converge linearly, the Rayleigh-quotient iteration cubically;
-BENCHMARKS.md, "slepc against the fastest"); ask for it, or use the distributed solvers, for matrices
+SLEPc is never chosen automatically: its sector route (each eigenvalue of a sector isolated by the
+same Sylvester counts, then SLEPc's power method with Rayleigh-quotient shifts through a PCSHELL
+applying the compiled LDL^T; Krylov-Schur for clusters) is certified and as accurate, and 0.5-1.4x
+the time of the fastest backend (1.6x on the smallest slab; BENCHMARKS.md, "slepc against the
+fastest"); ask for it, or use the distributed solvers, for matrices
 that do not fit one process.
 """
 from __future__ import annotations
