@@ -22,7 +22,7 @@ from .._lazy import scipy_sparse as sp
 from .._validate import choice, finite_array, window as check_window
 from ..errors import CertificationError, ConvergenceError, ParameterError
 from ..units import KHZ, hz_to_omega2, omega2_to_hz
-from ._auto import DENSE_WIDE_MAX_DOF, auto_window
+from ._auto import DENSE_MAX_DOF, DENSE_WIDE_MAX_DOF, auto_window
 from ._cyclic import weighted_abs_row_sums
 from ._dense import dense_window
 from ._embedding import embedded_window
@@ -31,7 +31,7 @@ from ._inertia import from_layer_blocks
 from ._result import Modes
 from ._layered import layered_result
 from ._scipy import WindowSolver, _numba_available, as_hermitian_csr, scipy_window
-from ._slepc import SlepcWindowSolver, slepc_blocks, slepc_window
+from ._slepc import SMALL_DENSE_DOF, SlepcWindowSolver, slepc_blocks, slepc_window
 from ._window import WindowResult
 
 __all__ = ["BACKENDS", "BLOCK_BACKENDS", "DEFAULT_BACKEND", "accepted_options", "solve", "solve_matrix",
@@ -71,6 +71,10 @@ def _check_options(backend: str, options: dict) -> None:
         allowed = ", ".join(accepted_options(backend)) or "none"
         raise ParameterError(f"unknown option{'s' if len(unknown) > 1 else ''} {', '.join(map(repr, unknown))} "
                              f"for backend {backend!r}; accepted: {allowed}")
+
+#: Slabs of at most this many DOF that a backend hands to dense LAPACK whatever the window: their
+#: block tables are not built (60 us of a 0.4 ms solve at 10 layers).
+_DENSE_AT_MOST = {"auto": DENSE_MAX_DOF, "slepc": SMALL_DENSE_DOF}
 
 #: Backends that take the slab's layer structure (``blocks=``) for their inertia counts (exact block
 #: LDL^T; slepc keeps MUMPS inertia for matrices without block structure).
@@ -255,7 +259,7 @@ def solve(slab, k_pi_over_a: ArrayLike, window_khz=None, *, vectors: bool = True
     gauged = real_gauge_view(slab, k) if "blocks" not in options else None
     if gauged is not None:  # a complex slab that a per-DOF gauge makes real here (111 on k_y = 0): the real paths
         slab = gauged
-    if backend in BLOCK_BACKENDS and "blocks" not in options:
+    if backend in BLOCK_BACKENDS and "blocks" not in options and slab.n_dof > _DENSE_AT_MOST.get(backend, 0):
         options["blocks"] = from_layer_blocks(slab.layer_blocks(k[None, :]))
     norm_k = _norm_k(slab, options.get("blocks")) if vectors else None
     direct = _sector_engine_solve(slab, backend, window_hz, vectors, norm_k, options)
