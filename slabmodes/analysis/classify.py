@@ -288,7 +288,7 @@ def bulk_evidence(model, k_pi_over_a: ArrayLike, surface="001") -> BulkEvidence:
 
     k = finite_array("k∥", k_pi_over_a, (2,))
     cut = surface_cut(surface).name
-    with blas_threads(1):
+    with blas_threads(1, scipy=False):
         pb = projected_bands(model, k, surface=cut)
         zk = zak_phases(model, k, surface=cut)
         if cut != "001" or mirror_line(k) is None:
@@ -330,7 +330,7 @@ def classify_modes(slab, k_pi_over_a: ArrayLike, frequencies_hz: ArrayLike, vect
     -------
     Classification
     """
-    with blas_threads(1):  # thousands of 6 x 6 .. 12 x 12 LAPACK calls and Gram matrices of a few modes
+    with blas_threads(1, scipy=False):  # thousands of 6 x 6 .. 12 x 12 LAPACK calls, Gram matrices of a few modes
         return _classify(slab, k_pi_over_a, frequencies_hz, vectors, thresholds, persistence, projected, zak,
                          bulk, overwrite_vectors)
 

@@ -561,7 +561,7 @@ def surface_state_sectors(model, k_pi_over_a: ArrayLike, termination: str = "fre
 
 def _surface_states(model, k_pi_over_a, termination, side, gaps_hz, n_grid, rtol, edge_rtol, tol, max_iter,
                     sector, surface="001"):
-    with blas_threads(1):  # hundreds of batched 6 x 6 (12 x 12) inversions and QZ steps
+    with blas_threads(1, scipy=False):  # hundreds of batched 6 x 6 (12 x 12) inversions and QZ steps
         return _surface_states_of(model, k_pi_over_a, termination, side, gaps_hz, n_grid, rtol, edge_rtol, tol,
                                   max_iter, sector, surface)
 

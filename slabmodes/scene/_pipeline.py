@@ -71,6 +71,8 @@ def _thread_limit(scene, mpi_size: int):
         from threadpoolctl import threadpool_limits
     except ImportError:  # optional in effect: only speed depends on it
         return contextlib.nullcontext()
+    import scipy.linalg  # noqa: F401  (scipy's own OpenBLAS, imported lazily elsewhere, must exist to be limited)
+
     return threadpool_limits(limits=threads)
 
 

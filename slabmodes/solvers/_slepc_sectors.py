@@ -51,6 +51,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from .._blas import blas_threads
 from ._inertia import BlockTridiagonal, window_counts
 from ._layered import (COUNT_GROWTH_MAX, LOCALIZED_LAYERS, LOCALIZED_MIN_LAYERS, PARALLEL_MIN_DOF, _dense_of,
                        _norm1, _orthogonalized, _pool, _runs, _sector_counts, _sector_residuals, sectors_of)
@@ -1016,19 +1017,11 @@ def _counts(K, secs, blocks, lo, hi, count):
 
 
 def one_blas_thread():
-    """Context limiting BLAS (numpy's and PETSc's OpenBLAS) to one thread: the sectors' dense work is
-    tiny (Krylov bases of a few dozen vectors), and two threads on a shared 2-core machine mostly wait
-    for each other (measured: a 300-DOF sector's solves 5x slower).  Made after PETSc is loaded, so its
-    BLAS is among the libraries controlled."""
-    global _CONTROLLER
-    if _CONTROLLER is None:
-        import threadpoolctl
-
-        _CONTROLLER = threadpoolctl.ThreadpoolController()
-    return _CONTROLLER.limit(limits=1, user_api="blas")
-
-
-_CONTROLLER = None
+    """Context limiting BLAS (numpy's, scipy's and PETSc's OpenBLAS) to one thread: the sectors' dense work
+    is tiny (Krylov bases of a few dozen vectors), and two threads on a shared 2-core machine mostly wait
+    for each other (measured: a 300-DOF sector's solves 5x slower).  :func:`slabmodes._blas.blas_threads`
+    looks the libraries up again once PETSc is loaded, so its BLAS is among those controlled."""
+    return blas_threads(1)
 
 
 def sectors_window(caches: dict, PETSc, SLEPc, blocks: BlockTridiagonal, lo: float, hi: float, count: int | None,
