@@ -18,9 +18,9 @@ LAPACK.
 
 SLEPc is never chosen automatically: its sector route (each eigenvalue of a sector isolated by the
 same Sylvester counts, then SLEPc's power method with Rayleigh-quotient shifts through a PCSHELL
-applying the compiled LDL^T; Krylov-Schur for clusters) is certified and as accurate, and 0.5-1.4x
-the time of the fastest backend (1.6x on the smallest slab; BENCHMARKS.md, "slepc against the
-fastest"); ask for it, or use the distributed solvers, for matrices
+applying the compiled LDL^T; Krylov-Schur for clusters) is certified and as accurate, and 0.5-1.2x
+the time of the fastest backend (up to 1.6x on slabs of 10-30 layers; BENCHMARKS.md, "slepc against
+the fastest"); ask for it, or use the distributed solvers, for matrices
 that do not fit one process.
 """
 from __future__ import annotations
