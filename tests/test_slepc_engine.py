@@ -230,3 +230,26 @@ def test_misspelt_option_or_value_is_a_parameter_error(bad, named):
     with pytest.raises(ParameterError) as caught:
         solve(Slab(20).finalized(), [1.9, 0.0], (138.5, 145.4), backend="slepc", **bad)
     assert named in str(caught.value)
+
+
+def test_sectors_too_small_for_slepc_go_to_the_compiled_engine():
+    """A 30-layer slab's four 45-DOF sectors: the window comes from the sector engine's compiled kernels (the
+    scipy backend's path), equal to dense; with -eps_* options in the database SLEPc itself runs them."""
+    from slabmodes.solvers._slepc import petsc_modules
+
+    slab = Slab(30).finalized()
+    window = (130.0, 150.0)
+    ref = solve(slab, (1.9, 0.0), window, backend="dense")
+    got = solve(slab, (1.9, 0.0), window, backend="slepc")
+    assert "sector engine" in got.info["method"] and got.certified_count == len(ref) == 66
+    np.testing.assert_allclose(got.frequencies_hz, ref.frequencies_hz, rtol=RTOL)
+    assert got.residuals.max() <= 1e-12
+    PETSc, _ = petsc_modules()
+    opts = PETSc.Options()
+    try:
+        opts["eps_ncv"] = 12
+        told = solve(slab, (1.9, 0.0), window, backend="slepc")
+    finally:
+        opts.delValue("-eps_ncv")
+    assert "sector engine" not in told.info["method"]
+    np.testing.assert_allclose(told.frequencies_hz, ref.frequencies_hz, rtol=RTOL)

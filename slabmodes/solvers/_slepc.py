@@ -35,11 +35,11 @@ import numpy as np
 from .._lazy import scipy_sparse as sp
 from .._validate import choice
 from ..errors import BackendUnavailableError, CertificationError, ConvergenceError
-from . import _inertia
+from . import _inertia, _slepc_sectors
 from ._dense import dense_window
-from ._layered import layered_spectrum
+from ._layered import layered_result, layered_spectrum
 from ._mpienv import local_mpi_defaults
-from ._slepc_sectors import FACTORIZATIONS, sectors_window, usable
+from ._slepc_sectors import FACTORIZATIONS, LAPACK_MAX_ORDER, options_present, sectors_window, usable
 from ._window import WindowResult, edge_tolerance, moved_shift, reconcile
 
 __all__ = ["petsc_modules", "slepc_window", "slepc_blocks", "SlepcWindowSolver", "mumps_inertia_counts", "available"]
@@ -62,6 +62,12 @@ SLICE_WIDENINGS = (0.0137, 0.0529)
 SMALL_DENSE_DOF = 120
 #: What ``info["method"]`` says of those.
 SMALL_DENSE_METHOD = f"dense LAPACK (at most {SMALL_DENSE_DOF} DOF: too small for SLEPc to pay)"
+#: Slab matrices up to this order whose symmetry sectors all have at most LAPACK_MAX_ORDER DOF are solved
+#: by the sector engine's compiled kernels, as the scipy backend solves them: SLEPc would not be called on
+#: such sectors anyway (LAPACK took them), and LAPACK plus this route's checks cost 1.6x the engine at N = 30.
+SMALL_ENGINE_DOF = 4 * LAPACK_MAX_ORDER
+SMALL_ENGINE_METHOD = ("symmetry sectors + the sector engine's compiled kernels (every sector at most 64 DOF: "
+                       "too small for SLEPc to pay)")
 
 
 INSTALL_HINT = ("the slepc backend needs petsc4py and slepc4py built with real scalars and MUMPS; on Debian run "
@@ -517,6 +523,14 @@ def slepc_blocks(blocks, window_omega2, vectors: bool, options: dict, residual_w
     """
     if window_omega2 is None or not usable(blocks) or blocks.n <= SMALL_DENSE_DOF:
         return None  # (small: the caller's matrix goes to small_dense through slepc_window)
+    if (blocks.n <= SMALL_ENGINE_DOF and not _eps_options_given()
+            and max(sec.n for sec in _slepc_sectors.sectors_of(blocks)) <= LAPACK_MAX_ORDER):  # (this route's sectors)
+        lo, hi = map(float, window_omega2)
+        info = {"ranks": 1}
+        result = layered_result(blocks, lo, hi, options.get("count"), vectors, info, residual_weights)
+        if result is not None:
+            return WindowResult(result.omega2, result.vectors, result.certified_count, result.h_times_y,
+                                {**result.stats, "method": SMALL_ENGINE_METHOD}, residuals=result.residuals)
     solver = options.get("solver")
     if solver is None:
         try:  # cheap once imported (petsc_modules() costs 0.2 ms); without PETSc, say how to install
@@ -555,6 +569,12 @@ def slepc_window(H, window_omega2, vectors: bool, *, solver: SlepcWindowSolver |
         return small_dense(H, window_omega2, vectors)
     solver = solver if solver is not None else SlepcWindowSolver(**options)
     return solver.solve(H, window_omega2, vectors, count=count, shift=shift, blocks=blocks)
+
+
+def _eps_options_given() -> bool:
+    """Whether PETSc's options database holds ``-eps_*`` / ``-st_*`` entries (then SLEPc must run: they are honoured)."""
+    PETSc, _ = petsc_modules()
+    return options_present(PETSc)
 
 
 def small_dense(H, window_omega2, vectors: bool) -> WindowResult:
