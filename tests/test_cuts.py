@@ -112,17 +112,22 @@ def test_cut_slab_equals_reference_from_bead_positions(name, top, bottom):
     from slabmodes.assembly.cut import FinalizedCutSlab
     from slabmodes.assembly.slab import Slab
 
-    rng = np.random.default_rng(abs(hash((name, top, bottom))) % 2**32)
+    import zlib
+
+    # (a seed that is the same in every process: hash() of a str is salted per interpreter)
+    rng = np.random.default_rng(zlib.crc32(f"{name}-{top}-{bottom}".encode()))
     for layers in (1, 2, 3, 6):
         slab = FinalizedCutSlab(Slab(layers, top=top, bottom=bottom, surface=name))
-        k = rng.uniform(-3, 3, 2)
-        expected = _reference_stiffness(slab.surface, layers, top, bottom, k)
-        scale = np.abs(expected).max()
-        physical = slab.stiffness(k, gauge="physical").toarray()
-        assert np.abs(physical - expected).max() <= 1e-13 * scale
-        working = slab.stiffness(k).toarray()
-        U = np.diag(slab.gauge)
-        assert np.abs(working - U.conj().T @ expected @ U).max() <= 1e-13 * scale
+        for k in rng.uniform(-3, 3, (3, 2)):
+            expected = _reference_stiffness(slab.surface, layers, top, bottom, k)
+            scale = np.abs(expected).max()
+            # Both sum the same contact blocks in another order; a diagonal entry cancels terms ~10x its
+            # size, so rounding reaches a few 1e-13 of the largest entry (3.4e-13 seen at one k for (110)).
+            physical = slab.stiffness(k, gauge="physical").toarray()
+            assert np.abs(physical - expected).max() <= 1e-12 * scale
+            working = slab.stiffness(k).toarray()
+            U = np.diag(slab.gauge)
+            assert np.abs(working - U.conj().T @ expected @ U).max() <= 1e-12 * scale
         assert working.dtype == (np.complex128 if name == "111" else np.float64)
         H = slab.mass_scaled(k).toarray()
         s = 1 / np.sqrt(slab.mass_diagonal)
