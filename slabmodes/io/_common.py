@@ -12,7 +12,7 @@ import numpy as np
 from ..errors import OutputError, ParameterError
 
 __all__ = ["atomic_path", "package_versions", "to_jsonable", "check_suffix", "TERMINATION_CODES", "read_png",
-           "zone_screenshot"]
+           "screenshot", "zone_screenshot", "zone_view"]
 
 #: Integer codes of the terminations in VTK field data (VTK field data holds numbers only).
 TERMINATION_CODES = {"free": 0, "wall": 1, "fixed": 2}
@@ -123,11 +123,21 @@ def read_png(path) -> np.ndarray:
     return image
 
 
-def zone_screenshot(plotter, path, *, overwrite: bool):
-    """Axes in pi/a, the camera the zone renders share, then the PNG written atomically; closes ``plotter``."""
+def zone_view(plotter) -> None:
+    """Axes in pi/a and the camera every Brillouin-zone render shares, on the current (sub)plot."""
     plotter.add_axes(color="black", xlabel="kx", ylabel="ky", zlabel="kz")
     plotter.camera_position = [(7.0, 5.0, 4.0), (0.0, 0.0, 0.0), (0.0, 0.0, 1.0)]
+
+
+def screenshot(plotter, path, *, overwrite: bool):
+    """The PNG written atomically; closes ``plotter``."""
     with atomic_path(path, overwrite=overwrite) as tmp:
         plotter.screenshot(str(tmp))
     plotter.close()
     return path
+
+
+def zone_screenshot(plotter, path, *, overwrite: bool):
+    """:func:`zone_view`, then :func:`screenshot`."""
+    zone_view(plotter)
+    return screenshot(plotter, path, overwrite=overwrite)

@@ -174,7 +174,7 @@ def write_sheets_render(path, model=None, *, n: int = 64, window_size=(1800, 640
     """
     from ..analysis.nodal import zone_wireframe
     from ..analysis.sheets import SHEET_PAIRS
-    from ._common import atomic_path, check_suffix
+    from ._common import check_suffix, screenshot, zone_view
     from .render import _pyvista
 
     path = check_suffix(path, (".png",), "nodal-sheet render")
@@ -198,9 +198,5 @@ def write_sheets_render(path, model=None, *, n: int = 64, window_size=(1800, 640
                                               "width": 0.6, "height": 0.06, "title_font_size": 12,
                                               "label_font_size": 12, "fmt": "%.1f"})
         plotter.add_text(title, font_size=9, color="black", position="upper_edge")
-        plotter.add_axes(color="black", xlabel="kx", ylabel="ky", zlabel="kz")
-        plotter.camera_position = [(7.0, 5.0, 4.0), (0.0, 0.0, 0.0), (0.0, 0.0, 1.0)]
-    with atomic_path(path, overwrite=overwrite) as tmp:
-        plotter.screenshot(str(tmp))
-    plotter.close()
-    return path
+        zone_view(plotter)
+    return screenshot(plotter, path, overwrite=overwrite)

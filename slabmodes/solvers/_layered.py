@@ -33,7 +33,8 @@ from ._inertia import BlockTridiagonal, window_counts
 from ._sectors import decoupled_components
 from ._window import WindowResult, edge_tolerance
 
-__all__ = ["Sector", "sectors_of", "layered_window", "layered_result", "layered_spectrum", "block_matmul",
+__all__ = ["Sector", "SurfacePiece", "sectors_of", "surface_pieces", "padded", "band_matmul", "layered_window",
+           "layered_result", "layered_spectrum", "block_matmul",
            "FOLD_RTOL", "METHOD"]
 
 #: The reflection symmetry must hold to this relative size of the blocks (rounding of the gauge).
@@ -338,76 +339,130 @@ def _sector_window(K, sec: Sector, lo: float, hi: float, c_lo: int, c_hi: int, v
     return (*_lapack_sector(K, sec, lo, hi, norm, m, work), None)
 
 
-def _localized_pairs(K, sec: Sector, lo: float, hi: float, m: int, norm: float, stats: dict):
-    """The ``m`` pairs of a thick sector's window when they all live near its surfaces, or None.
+@dataclass(frozen=True)
+class SurfacePiece:
+    """The principal submatrix of a thick sector's first (or last) layers, deeper layers clamped.
+
+    Attributes
+    ----------
+    ab, kd : band storage and half-bandwidth of the piece
+    start : int
+        Its first row in the sector.
+    scale : float
+        Size of the matrix and window, for trusting an LDL^T count.
+    c_lo, c_hi : int
+        Its eigenvalues below the window's edges.
+    """
+
+    ab: NDArray[np.float64]
+    kd: int
+    start: int
+    scale: float
+    c_lo: int
+    c_hi: int
+    blocks: None = None  # (a piece has no block form: its counts are its own LDL^T's)
+    name: str = "surface piece"
+
+    @property
+    def n(self) -> int:
+        return self.ab.shape[1]
+
+
+def surface_pieces(K, sec: Sector, lo: float, hi: float, m: int):
+    """The surface pieces of a thick sector that count exactly its ``m`` window eigenvalues, size by size.
 
     A surface state decays into the slab over a few layers, so on a thick slab it is, to
     rounding, an eigenvector of the principal submatrix of the first layers of the sector (the
     layer pairs next to the surfaces when folded; the first and the last layers otherwise): the
-    same slab with every deeper layer clamped.  That submatrix is counted at both edges; when
-    it holds exactly the ``m`` eigenvalues the whole sector holds (more: a state of the clamped
-    cut, give up; fewer: a mode reaches deeper, take 4x the layers), its pairs are computed
-    there, padded with zeros and accepted only if their residuals in the *whole* sector pass
-    the engine's bar.  The whole sector's counts stay the certificate; the Rayleigh-quotient
-    iteration then costs O(layers) instead of O(N).
+    same slab with every deeper layer clamped.  Pieces of :data:`LOCALIZED_LAYERS` layers, then 4x
+    as many, are counted at both edges; every size whose pieces hold exactly the ``m`` eigenvalues
+    of the whole sector is yielded (a list of :class:`SurfacePiece`).  It stops at a count it cannot
+    trust, or when the pieces hold more (a state of the clamped cut).  The callers solve the pieces,
+    pad the pairs (:func:`padded`) and accept them only on their residuals in the whole sector,
+    whose counts stay the certificate.
     """
     L, b, g, S, parity, keep = sec.layout
     bg, n, kd = len(g), sec.n, sec.kd
-    ends = ("head",) if S is not None else ("head", "tail")  # folded: both surfaces are the head
+    ends = 1 if S is not None else 2  # folded: both surfaces are the head
     scale = max(abs(lo), abs(hi), float(sec.blocks.scale[0]))
     layers = LOCALIZED_LAYERS
-    while 4 * layers * bg * len(ends) <= n:
+    while 4 * layers * bg * ends <= n:
         nt = layers * bg
-        pieces, total = [], 0
-        for end in ends:
-            start = 0 if end == "head" else n - nt
+        pieces = []
+        for start in (0, n - nt)[:ends]:
             ab = np.array(sec.ab[:, start:start + nt])
             d, j = np.ogrid[:kd + 1, :nt]
-            ab[j + d >= nt] = 0.0  # (entries of rows outside the block)
+            ab[j + d >= nt] = 0.0  # (entries of rows outside the piece)
             work = np.empty_like(ab)
             counts = []
             for edge in (lo, hi):
                 neg, smallest, growth = K.count_below(ab, kd, edge, work)
                 if growth > COUNT_GROWTH_MAX or smallest <= 1e-13 * scale:
-                    return None
+                    return
                 counts.append(int(neg))
-            pieces.append((start, ab, work, counts))
-            total += counts[1] - counts[0]
+            pieces.append(SurfacePiece(ab, kd, start, scale, *counts))
+        total = sum(p.c_hi - p.c_lo for p in pieces)
         if total > m:
-            return None  # the clamped cut holds a state of its own in the window
+            return
         if total == m:
-            found = _padded_pairs(K, sec, pieces, lo, hi, nt, norm, stats)
-            if found is not None:
-                return found
+            yield pieces
         layers *= 4
+
+
+def padded(sec: Sector, piece: SurfacePiece, V: NDArray):
+    """A piece's vectors as vectors of the whole sector on the rows they reach: ``(rows, V rows, A V rows)``.
+
+    The rows are the piece's and ``kd`` more on each side, where its couplings to the clamped
+    layers land; the product there is the whole sector's band over those rows.
+    """
+    a, b = max(piece.start - sec.kd, 0), min(piece.start + piece.n + sec.kd, sec.n)
+    ext = np.zeros((b - a, V.shape[1]))
+    ext[piece.start - a:piece.start - a + piece.n] = V
+    return slice(a, b), ext, band_matmul(np.ascontiguousarray(sec.ab[:, a:b]), sec.kd, ext)
+
+
+def band_matmul(ab: NDArray, kd: int, V: NDArray) -> NDArray:
+    """``A @ V`` for a symmetric band matrix in lower band storage, V shape=(n, m)."""
+    n = ab.shape[1]
+    out = ab[0][:, None] * V
+    for d in range(1, min(kd, n - 1) + 1):
+        a = ab[d, :n - d][:, None]
+        out[d:] += a * V[:n - d]
+        out[:n - d] += a * V[d:]
+    return out
+
+
+def _localized_pairs(K, sec: Sector, lo: float, hi: float, m: int, norm: float, stats: dict):
+    """The ``m`` pairs of a thick sector's window from its surface pieces (:func:`surface_pieces`), or None.
+
+    Each piece is solved by the compiled kernels; the padded pairs are accepted only if their
+    residuals in the *whole* sector pass the engine's bar (else the next, larger pieces are
+    tried).  The Rayleigh-quotient iteration then costs O(layers) instead of O(N).
+    """
+    for pieces in surface_pieces(K, sec, lo, hi, m):
+        found = _padded_pairs(K, sec, pieces, lo, hi, m, norm, stats)
+        if found is not None:
+            return found
     return None
 
 
-def _padded_pairs(K, sec, pieces, lo, hi, nt, norm, stats):
+def _padded_pairs(K, sec, pieces, lo, hi, m, norm, stats):
     """The pieces' window pairs as vectors of the whole sector, with their products and residuals there."""
-    n, kd = sec.n, sec.kd
-    m = sum(c[1] - c[0] for _, _, _, c in pieces)
-    lam, V, HV = np.empty(m), np.zeros((n, m)), np.zeros((n, m))
+    lam, V, HV = np.empty(m), np.zeros((sec.n, m)), np.zeros((sec.n, m))
     col = 0
-    for start, ab, work, (c_lo, c_hi) in pieces:
-        k = c_hi - c_lo
+    for piece in pieces:
+        k = piece.c_hi - piece.c_lo
         if k == 0:
             continue
-        lt, Vt, HVt, rt = np.empty(k), np.empty((nt, k)), np.empty((nt, k)), np.empty(k)
-        status, got = K.window_pairs(ab, kd, lo, hi, c_lo, c_hi, _norm1(ab, kd), RESIDUAL_RTOL, CLUSTER_RTOL,
-                                     SEED, k, lt, Vt, HVt, rt, work, stats["calls"])
+        lt, Vt, HVt, rt = np.empty(k), np.empty((piece.n, k)), np.empty((piece.n, k)), np.empty(k)
+        status, got = K.window_pairs(piece.ab, piece.kd, lo, hi, piece.c_lo, piece.c_hi, _norm1(piece.ab, piece.kd),
+                                     RESIDUAL_RTOL, CLUSTER_RTOL, SEED, k, lt, Vt, HVt, rt, np.empty_like(piece.ab),
+                                     stats["calls"])
         if status != 0 or got != k:
             return None
+        rows, ext, hext = padded(sec, piece, Vt)
         cols = slice(col, col + k)
-        lam[cols], V[start:start + nt, cols], HV[start:start + nt, cols] = lt, Vt, HVt
-        # the couplings of the block's last (first) rows to the clamped layers beyond it
-        for d in range(1, kd + 1):
-            if start == 0:  # rows nt .. nt + kd - 1 below the head block: A[j + d, j] = ab[d, j]
-                j = np.arange(max(nt - d, 0), min(nt, n - d))
-                HV[j + d, cols] += sec.ab[d, j][:, None] * Vt[j]
-            else:  # rows start - kd .. start - 1 above the tail block: A[r, r + d] = ab[d, r]
-                r = np.arange(max(start - d, 0), start)
-                HV[r, cols] += sec.ab[d, r][:, None] * Vt[r + d - start]
+        lam[cols], V[rows, cols], HV[rows, cols] = lt, ext, hext
         col += k
     res = np.linalg.norm(HV - V * lam[None, :], axis=0) / (norm * np.linalg.norm(V, axis=0))
     if not np.all(res <= RESIDUAL_RTOL) or np.any(lam <= lo) or np.any(lam > hi):

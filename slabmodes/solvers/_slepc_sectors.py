@@ -46,15 +46,15 @@ import atexit
 import contextlib
 import ctypes
 import weakref
-from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .._blas import blas_threads
 from ._inertia import BlockTridiagonal, window_counts
-from ._layered import (COUNT_GROWTH_MAX, LOCALIZED_LAYERS, LOCALIZED_MIN_LAYERS, PARALLEL_MIN_DOF, _dense_of,
-                       _norm1, _orthogonalized, _pool, _runs, _sector_counts, _sector_residuals, sectors_of)
+from ._layered import (COUNT_GROWTH_MAX, LOCALIZED_MIN_LAYERS, PARALLEL_MIN_DOF, _dense_of, _norm1, _orthogonalized,
+                       _pool, _runs, _sector_counts, _sector_residuals, band_matmul, padded, sectors_of,
+                       surface_pieces)
 from ._window import WindowResult, edge_tolerance, moved_shift, reconcile
 
 __all__ = ["FACTORIZATIONS", "METHOD", "LAPACK_MAX_ORDER", "SectorEPS", "band_matmul", "one_blas_thread",
@@ -166,17 +166,6 @@ def _upper_profile(n: int, kd: int, int_type):
     indptr = np.concatenate([[0], np.cumsum(mask.sum(axis=1))]).astype(int_type)
     indices = (j[:, None] + d[None, :])[mask].astype(int_type)
     return indptr, indices, np.flatnonzero(mask.ravel())
-
-
-def band_matmul(ab: NDArray, kd: int, V: NDArray) -> NDArray:
-    """``A @ V`` for a symmetric band matrix in lower band storage, V shape=(n, m)."""
-    n = ab.shape[1]
-    out = ab[0][:, None] * V
-    for d in range(1, min(kd, n - 1) + 1):
-        a = ab[d, :n - d][:, None]
-        out[d:] += a * V[:n - d]
-        out[:n - d] += a * V[d:]
-    return out
 
 
 _VP, _I64, _F64 = ctypes.c_void_p, ctypes.c_int64, ctypes.c_double
@@ -694,7 +683,7 @@ def _to_lapack(n: int, count: int) -> bool:
 def _count_below(K, sec, x: float, work) -> int | None:
     """Eigenvalues of the sector below ``x`` (Sylvester), or None when ``x`` sits on one of them."""
     neg, smallest, growth = K.count_below(sec.ab, sec.kd, x, work)
-    if sec.blocks is None:  # a surface piece (:class:`_Piece`): its LDL^T count or nothing
+    if sec.blocks is None:  # a surface piece (:class:`._layered.SurfacePiece`): its LDL^T count or nothing
         ok = growth <= COUNT_GROWTH_MAX and smallest > 1e-13 * max(abs(x), sec.scale)
         return int(neg) if ok else None
     if growth > COUNT_GROWTH_MAX or smallest <= 1e-13 * max(abs(x), float(sec.blocks.scale[0])):
@@ -792,96 +781,37 @@ def _joined(parts, count):
     return w, V, np.hstack([p[2] for p in parts]), max(p[3] for p in parts)
 
 
-@dataclass(frozen=True)
-class _Piece:
-    """The principal submatrix of a sector's first (or last) layers, deeper layers clamped (band storage)."""
-
-    ab: NDArray
-    kd: int
-    start: int
-    scale: float
-    blocks: None = None
-    name: str = "surface piece"
-
-    @property
-    def n(self) -> int:
-        return self.ab.shape[1]
-
-
-def _pieces(K, sec, lo, hi, m, layers):
-    """The surface pieces of ``layers`` layers of ``sec`` with their counts at (lo, hi), or None when a
-    count is not to be trusted."""
-    L, b, g, S, parity, keep = sec.layout
-    nt = layers * len(g)
-    starts = (0,) if S is not None else (0, sec.n - nt)  # folded: both surfaces are the head
-    scale = max(abs(lo), abs(hi), float(sec.blocks.scale[0]))
-    out = []
-    for start in starts:
-        ab = np.array(sec.ab[:, start:start + nt])
-        d, j = np.ogrid[:sec.kd + 1, :nt]
-        ab[j + d >= nt] = 0.0  # (couplings to rows outside the piece)
-        piece = _Piece(ab, sec.kd, start, scale)
-        work = np.empty_like(ab)
-        c = [_count_below(K, piece, edge, work) for edge in (lo, hi)]
-        if c[0] is None or c[1] is None:
-            return None
-        out.append((piece, c[0], c[1]))
-    return out
-
-
 def _localized_sector(cache, K, sec, lo, hi, m, norm, target, shift_given, tol, max_it, max_slice_modes, bar,
                       info, plain):
     """The ``m`` pairs of a thick sector's window from its surface pieces, or None.
 
-    The sector engine's rule (:func:`._layered._localized_pairs`): a surface state decays over a
-    few layers, so on a thick slab it is, to rounding, an eigenvector of the principal submatrix of
-    the first layers (the clamped slab).  The pieces of :data:`LOCALIZED_LAYERS` layers (then 4x
-    as many) are counted at both edges; when they hold exactly the whole sector's ``m`` (more: a
-    state of the clamped cut, give up; fewer: a mode reaches deeper, more layers), SLEPc solves
-    each piece as it solves a sector, and the padded pairs are accepted only on their residuals
-    in the whole sector.  The whole sector's counts stay the certificate.
+    The sector engine's rule (:func:`._layered.surface_pieces`, which finds and counts the pieces):
+    SLEPc solves each piece as it solves a sector, and the padded pairs (:func:`._layered.padded`)
+    are accepted only on their residuals in the whole sector, whose counts stay the certificate.
     """
-    layers = LOCALIZED_LAYERS
-    bg = len(sec.layout[2])
-    ends = 1 if sec.layout[3] is not None else 2
-    while 4 * layers * bg * ends <= sec.n:
-        pieces = _pieces(K, sec, lo, hi, m, layers)
-        if pieces is None:
-            return None
-        total = sum(c_hi - c_lo for _, c_lo, c_hi in pieces)
-        if total > m:
-            return None
-        if total == m:
-            return _padded(cache, K, sec, pieces, lo, hi, m, norm, target, shift_given, tol, max_it,
-                           max_slice_modes, bar, info, plain)
-        layers *= 4
+    for pieces in surface_pieces(K, sec, lo, hi, m):
+        return _padded(cache, K, sec, pieces, lo, hi, m, norm, target, shift_given, tol, max_it,
+                       max_slice_modes, bar, info, plain)
     return None
 
 
 def _padded(cache, K, sec, pieces, lo, hi, m, norm, target, shift_given, tol, max_it, max_slice_modes, bar, info,
             plain):
     """The pieces' pairs (SLEPc on each) as vectors of the whole sector with their products there."""
-    n, kd = sec.n, sec.kd
-    V, HV, w = np.zeros((n, m)), np.zeros((n, m)), np.empty(m)
+    V, HV, w = np.zeros((sec.n, m)), np.zeros((sec.n, m)), np.empty(m)
     col = 0
-    for piece, c_lo, c_hi in pieces:
-        k = c_hi - c_lo
+    for piece in pieces:
+        k = piece.c_hi - piece.c_lo
         if k == 0:
             continue
         child = cache.piece(piece.n)
-        found = _solve_sector(child, K, piece, lo, hi, c_lo, c_hi, target, shift_given, tol, max_it,
+        found = _solve_sector(child, K, piece, lo, hi, piece.c_lo, piece.c_hi, target, shift_given, tol, max_it,
                               max_slice_modes, bar, info, plain)
         if found is None:
             return None
-        nt, start = piece.n, piece.start
-        # the whole sector's rows next to the piece: its band over the piece and kd rows beyond
-        a, b = max(start - kd, 0), min(start + nt + kd, n)
-        ext = np.zeros((b - a, k))
-        ext[start - a:start - a + nt] = found[1]
+        rows, ext, hext = padded(sec, piece, found[1])
         cols = slice(col, col + k)
-        V[a:b, cols] = ext
-        HV[a:b, cols] = band_matmul(np.ascontiguousarray(sec.ab[:, a:b]), kd, ext)
-        w[cols] = found[0]
+        V[rows, cols], HV[rows, cols], w[cols] = ext, hext, found[0]
         col += k
     w = np.einsum("ij,ij->j", V, HV) / np.einsum("ij,ij->j", V, V)  # Rayleigh quotients in the whole sector
     res = np.linalg.norm(HV - V * w[None, :], axis=0) / (norm * np.linalg.norm(V, axis=0))
