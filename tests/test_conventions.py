@@ -284,7 +284,7 @@ def test_bulk_standing_waves_are_not_counted_as_surface_states():
 
 
 def test_scene_band_plot_auto_colours_top_red_and_bottom_blue(tmp_path, monkeypatch):
-    from slabmodes.io import bandplot
+    from slabmodes.plots import bandplot
 
     seen = []
     real = bandplot.bands_figure

@@ -226,7 +226,8 @@ def test_sweep_files_round_trip(tmp_path, suffix):
     assert [a["name"] for a in meta["axes"]] == ["poisson_ratio", "bridge_radius"] and meta["axes"][1]["log"]
     assert meta["units"]["axis_1"] == "1 (r_s / r_b)" and meta["units"]["gap_lower_hz"] == "Hz"
     assert back.shape == (2, 2)
-    from slabmodes.io import load_result, result_figure
+    from slabmodes.io import load_result
+    from slabmodes.plots import result_figure
 
     assert json.dumps(load_result(path).records()) == before  # the one result schema, kind Sweep
     assert meta["schema"] == "slabmodes-result/1" and meta["kind"] == "Sweep"
@@ -234,7 +235,7 @@ def test_sweep_files_round_trip(tmp_path, suffix):
 
 
 def test_plots_are_written(tmp_path):
-    from slabmodes.io import sweepplots
+    from slabmodes.plots import sweepplots
 
     one = sweep([Axis.grid("poisson_ratio", 0.0, 0.4, 5)], K, outputs=("gap", "states"))
     two = sweep([Axis.grid("poisson_ratio", 0.0, 0.4, 3), Axis.grid("bridge_radius", 0.04, 0.06, 3)], K,

@@ -13,9 +13,9 @@ import pytest
 
 from slabmodes.analysis.nodal import ChainPoint, NodalReport, NodalRing, point_group
 from slabmodes.assembly import bulk_dynamical_matrix
-from slabmodes.io import bandplot
-from slabmodes.io import nodal_figures as nf
-from slabmodes.io.nodal_plots import plane_figure
+from slabmodes.plots import bandplot
+from slabmodes.plots import nodal_figures as nf
+from slabmodes.plots.nodal_plots import plane_figure
 from slabmodes.model import GranularModel
 from slabmodes.units import omega2_to_hz
 
@@ -164,7 +164,7 @@ def test_hopf_link_on_its_own(report, tmp_path):
 def test_sheets_are_iso_surfaces_at_the_degenerate_frequency(tmp_path):
     """Vertices of the drawn sheets: bands 2j-1, 2j degenerate there, at f*, inside the zone."""
     pytest.importorskip("pyvista")
-    from slabmodes.io.sheet_plots import sheet_surfaces, write_sheets_render
+    from slabmodes.plots.sheet_plots import sheet_surfaces, write_sheets_render
 
     model = GranularModel()
     rng = np.random.default_rng(7)

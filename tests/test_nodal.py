@@ -151,7 +151,7 @@ def test_report_json_and_table(plane_rings):
 def test_vtk_round_trip_and_plane_plot(plane_rings, tmp_path):
     import meshio
 
-    from slabmodes.io import nodal_plots
+    from slabmodes.plots import nodal_plots
 
     rings = plane_rings["(110)"][:1]
     report = NodalReport(rings, [], [], [{"linking": None, "unlinked": None}], (140.0, 160.0))
@@ -165,10 +165,10 @@ def test_vtk_round_trip_and_plane_plot(plane_rings, tmp_path):
 
 
 def test_render_3d(plane_rings, tmp_path):
-    from slabmodes.io import nodal_plots
+    from slabmodes.plots import nodal_plots
 
     try:
-        from slabmodes.io.render import _pyvista
+        from slabmodes.plots.render import _pyvista
 
         _pyvista()
     except Exception as exc:  # pragma: no cover - depends on the machine

@@ -8,7 +8,8 @@ import pytest
 
 from slabmodes import GranularModel, Slab, solve, solve_path, surface_path
 from slabmodes.cli import main
-from slabmodes.io import bandplot, save_result
+from slabmodes.io import save_result
+from slabmodes.plots import bandplot
 
 
 @pytest.fixture
@@ -141,7 +142,7 @@ def _numbered_axes_and_free_legends(fig):
 def test_every_band_plot_has_a_numbered_k_axis_units_and_a_legend_off_the_data(tmp_path, bands):
     """Issue #15 §4: slab bands, the bulk bands (Fig. 1b) and the spectral map."""
     from slabmodes.io import SpectralMap
-    from slabmodes.io._figures import spectral_figure
+    from slabmodes.plots._figures import spectral_figure
 
     _numbered_axes_and_free_legends(bandplot.bands_figure(bands))
     bulk = bandplot.bulk_figure(figsize=(6.4, 4.0))

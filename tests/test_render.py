@@ -3,7 +3,8 @@ import numpy as np
 import pytest
 
 from slabmodes import OutputError, ParameterError, Slab
-from slabmodes.io import mode_shape, render, select_mode
+from slabmodes.io import mode_shape, select_mode
+from slabmodes.plots import render
 
 
 def _renderer_or_reason():

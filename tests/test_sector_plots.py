@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from slabmodes import Slab, solve_path, surface_path
-from slabmodes.io import bandplot
-from slabmodes.io.bandplot import BOTTOM_RGB, EVEN_RGB, ODD_RGB
+from slabmodes.plots import bandplot
+from slabmodes.plots.bandplot import BOTTOM_RGB, EVEN_RGB, ODD_RGB
 
 
 @pytest.fixture(scope="module")

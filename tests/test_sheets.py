@@ -211,8 +211,8 @@ def test_no_structure_without_positive_rho_squared():
 
 
 def test_sheet_points_lie_on_the_sheets_and_the_figure_is_drawn(model, tmp_path):
-    from slabmodes.io import bandplot
-    from slabmodes.io.sheet_plots import sheet_points, sheets_figure
+    from slabmodes.plots import bandplot
+    from slabmodes.plots.sheet_plots import sheet_points, sheets_figure
 
     for j in range(3):
         k, f = sheet_points(model, j, n=16)

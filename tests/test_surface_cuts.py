@@ -156,7 +156,9 @@ def test_iso_map_npz_round_trip(tmp_path):
     np.testing.assert_array_equal(back.values_per_hz, m.values_per_hz)
     np.testing.assert_array_equal(back.rings[0], ring)
     assert list(back.points) == list(m.points)
-    isomap.write_png(tmp_path / "m.png", back)
+    from slabmodes.plots import isomap as isomap_plot
+
+    isomap_plot.write_png(tmp_path / "m.png", back)
     assert (tmp_path / "m.png").stat().st_size > 1000
 
 

@@ -18,7 +18,7 @@ Drumhead states fill the region of the zone bounded by the projection of a bulk
 nodal ring; :func:`projected_rings` projects the rings of
 :mod:`slabmodes.analysis.nodal` near the frequency along the normal into the
 surface frame (``k∥ = (k.x, k.y)``) and folds them into the first surface zone,
-so that they can be drawn over the maps (:mod:`slabmodes.io.isomap`).
+so that they can be drawn over the maps (:mod:`slabmodes.plots.isomap`).
 """
 from __future__ import annotations
 

@@ -142,7 +142,8 @@ def _select(args):
 
 
 def run(args) -> int:
-    from ..io import RESULT_FORMATS, mode_shape, pvd, render, save_result, vtu
+    from ..io import RESULT_FORMATS, mode_shape, pvd, save_result, vtu
+    from ..plots import render
     from ..errors import OutputError, ParameterError
     from ..io._atomic import new_outputs_removed_on_error
     from ..scene._progress import Progress

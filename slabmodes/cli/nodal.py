@@ -37,7 +37,7 @@ def run(args) -> int:
     model = model_from_args(args)
     if args.output:
         check_destination(args.output, folder=True)
-        from ..io.nodal_figures import FIG1D_FILES
+        from ..plots.nodal_figures import FIG1D_FILES
 
         for name in ("nodal.json", "nodal.txt", "rings.vtu", "plane_001.png", "plane_110.png", "chains_3d.png",
                      *FIG1D_FILES):
@@ -63,7 +63,7 @@ def run(args) -> int:
 
 def _write_outputs(folder: Path, report, doc: dict, model, *, render: bool) -> list[str]:
     """Every file is written to a temporary name and renamed: nothing half-done is left."""
-    from ..io import nodal_figures, nodal_plots
+    from ..plots import nodal_figures, nodal_plots
     from ..io._common import atomic_path
     from ..io.nodal_report import report_table
 

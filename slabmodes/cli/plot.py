@@ -61,7 +61,8 @@ def _outputs(args, default_stem: Path) -> list[Path]:
 
 def run(args) -> int:
     from ..errors import ParameterError
-    from ..io import _format, bandplot, load_result, result_figure, save_result
+    from ..io import _format, load_result, save_result
+    from ..plots import bandplot, result_figure
     from ..scene._progress import Progress
     from ..solvers import Bands
 

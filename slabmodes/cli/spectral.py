@@ -69,8 +69,9 @@ def run_path(args) -> int:
     """A(k∥, f) along a path or at one k∥."""
     from ..analysis import projected_band_ranges, spectral_function
     from ..errors import ParameterError
-    from ..io import RESULT_FORMATS, SpectralMap, bandplot, save_result
-    from ..io._figures import spectral_figure
+    from ..io import RESULT_FORMATS, SpectralMap, save_result
+    from ..plots import bandplot
+    from ..plots._figures import spectral_figure
     from ..lattice import surface_path
     from ..lattice.surface import DEFAULT_SURFACE_PATHS
     from ..scene._progress import Progress
@@ -161,6 +162,7 @@ def run_isomap(args) -> int:
     from ..analysis.isofrequency import projected_rings, slab_map, spectral_map
     from ..errors import ParameterError
     from ..io import isomap
+    from ..plots import isomap as isomap_plot
     from ..units import KHZ
     from ._common import check_destinations
 
@@ -200,7 +202,7 @@ def run_isomap(args) -> int:
     maps = [replace(m, rings=rings, ring_frequency_khz=ranges) for m in maps]
     for m, (npz, png) in zip(maps, zip(paths[::2], paths[1::2])):
         isomap.write(npz, m, overwrite=args.overwrite, model=model.to_dict())
-        isomap.write_png(png, m, overwrite=args.overwrite)
+        isomap_plot.write_png(png, m, overwrite=args.overwrite)
     summary = {"written": [str(p) for p in paths], "surface": args.surface, "frequency_khz": args.frequency,
                "grid": args.grid, "broadening_khz": args.broadening_khz, "termination": args.termination,
                "side": args.side, "map_seconds": [round(m.elapsed_s, 3) for m in maps],

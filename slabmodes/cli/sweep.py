@@ -92,7 +92,7 @@ def run(args) -> int:
 
         written.append(sweepfile.write(args.output, result, overwrite=args.overwrite))
     if args.plot:
-        from ..io import sweepplots
+        from ..plots import sweepplots
 
         written.append(sweepplots.write(args.plot, result, overwrite=args.overwrite))
     if args.json:

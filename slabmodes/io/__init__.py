@@ -1,4 +1,4 @@
-"""What people look at: VTK mode shapes, 3D renders, band plots and result files.
+"""Files: VTK mode shapes and result files (the figures are in :mod:`slabmodes.plots`).
 
 One module per output format, each with the same two verbs ``write(path, obj,
 ...)`` and ``read(path)``:
@@ -8,11 +8,9 @@ module     file                 holds
 =========  ===================  =============================================
 vtu        ``.vtu``             one mode on an n_x x n_y patch (meshio)
 pvd        ``.pvd`` + frames    one period of that mode, a ParaView series
-render     ``.png``             3D picture of a mode (pyvista, off-screen)
-bandplot   ``.png`` / ``.pdf``  slab bands over projected bulk, bulk bands
 npz        ``.npz``             any result kind with metadata
 hdf5       ``.h5`` / ``.hdf5``  any result kind with metadata (h5py)
-isomap     ``.npz`` / ``.png``  an iso-frequency surface map over the zone
+isomap     ``.npz``             an iso-frequency surface map over the zone
 =========  ===================  =============================================
 
 Every result file any command or scene writes has one schema
@@ -21,7 +19,7 @@ with the kind (Bands, Modes, :class:`BulkBands`, :class:`SpectralMap`,
 :class:`FieldMaps`), the model, the units of every array and the package
 versions.  :func:`load_result` reads every kind back and checks the arrays
 against each other (shapes, index ranges, finite values) first;
-:func:`result_figure` draws any of them (``slabmodes plot RESULT``).
+:func:`slabmodes.plots.result_figure` draws any of them (``slabmodes plot RESULT``).
 
 :func:`select_mode` solves only what an export needs (one k∥, a narrow
 window); :func:`mode_shape` unfolds a slab mode over the patch with its Bloch
@@ -31,15 +29,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from . import bandplot, hdf5, isomap, npz, pvd, render, vtu
+from . import hdf5, isomap, npz, pvd, vtu
 from ._kinds import BulkBands, FieldMaps, SpectralMap
 from ._records import slab_from_metadata
 from ._shape import ModeShape, mode_shape, select_mode
 from ..errors import ParameterError
 
-__all__ = ["vtu", "pvd", "render", "bandplot", "npz", "hdf5", "isomap", "ModeShape", "mode_shape", "select_mode",
+__all__ = ["vtu", "pvd", "npz", "hdf5", "isomap", "ModeShape", "mode_shape", "select_mode",
            "save_result", "load_result", "result_metadata", "slab_from_metadata", "RESULT_FORMATS", "BulkBands",
-           "SpectralMap", "FieldMaps", "result_figure"]
+           "SpectralMap", "FieldMaps"]
 
 #: Result-file suffix -> module.
 RESULT_FORMATS = {".npz": npz, ".h5": hdf5, ".hdf5": hdf5}
@@ -80,17 +78,19 @@ def load_result(path):
     return _read(path, "read")
 
 
-def result_figure(result, **options):
-    """A matplotlib figure of any result kind except Modes (export those with ``slabmodes export --from``).
-
-    ``options`` go to :func:`bandplot.bands_figure` for Bands (``colour_by``, ``ylim_khz``, ``title``,
-    ``projected``); the other kinds take ``ylim_khz`` and ``title``.
-    """
-    from ._figures import result_figure as figure
-
-    return figure(result, **options)
-
-
 def result_metadata(path) -> dict:
     """Metadata of a result file: parameters, slab, window, backend, versions, units."""
     return _read(path, "read_metadata")
+
+
+#: Names that moved to :mod:`slabmodes.plots`, still reachable here for code written against the old
+#: paths (looked up lazily: the plots import this package, so an eager import would be a circle).
+_MOVED_TO_PLOTS = ("bandplot", "render", "result_figure")
+
+
+def __getattr__(name):
+    if name in _MOVED_TO_PLOTS:
+        from .. import plots
+
+        return getattr(plots, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -78,7 +78,7 @@ def write_finite_mode(ctx, options, folder: Path) -> list[Path]:
                          f"{len(modes)} modes")
     files = [write_mode(folder / options["vtk"], modes, index)]
     if options["render"]:
-        from ..io import render
+        from ..plots import render
 
         shape = box_mode_shape(modes, index)
         share = modes.shares["top"][index]

@@ -42,7 +42,7 @@ def needs(scene) -> dict:
         bulk projection and Zak phases at every k-point), ``path_solve`` (any
         output reads the k-point spectra), ``modes`` (mode export at its own
         k-point, with vectors).  The band plot's grey projected bulk is drawn by
-        :mod:`slabmodes.io.bandplot` from the bulk D(k) alone, only when asked.
+        :mod:`slabmodes.plots.bandplot` from the bulk D(k) alone, only when asked.
     """
     o = scene.outputs
     classify = scene.classify or ("band_plot" in o and o["band_plot"]["colour_by"] == "class")
@@ -83,7 +83,7 @@ def _side_by_side(figures, path: Path) -> None:
 
 
 def write_band_plot(ctx, options: dict, folder: Path) -> list[Path]:
-    from ..io import bandplot
+    from ..plots import bandplot
 
     path = folder / options["file"]
     if ctx.scene.is_bulk:
@@ -154,7 +154,8 @@ def write_localization_table(ctx, options: dict, folder: Path) -> list[Path]:
 
 def write_modes(ctx, options: dict, folder: Path) -> list[Path]:
     """Selected modes at the export k∥: an NPZ of the Modes, and per mode a VTU and/or a PNG render."""
-    from ..io import mode_shape, render, save_result, vtu
+    from ..io import mode_shape, save_result, vtu
+    from ..plots import render
 
     export = ctx.scene.modes
     out = folder / export.folder
@@ -189,8 +190,9 @@ def spectral_map(scene, options: dict):
 
 def write_spectral_map(ctx, options: dict, folder: Path) -> list[Path]:
     """A(k∥, f) of the semi-infinite surface as a log-scale map (PNG/PDF) and its result file (SpectralMap)."""
-    from ..io import SpectralMap, bandplot, save_result
-    from ..io._figures import spectral_figure
+    from ..io import SpectralMap, save_result
+    from ..plots import bandplot
+    from ..plots._figures import spectral_figure
 
     f_hz, A = ctx.spectral
     kp = ctx.scene.k_path
@@ -216,14 +218,14 @@ def write_nodal_lines(ctx, options: dict, folder: Path) -> list[Path]:
     table.write_text(report_table(report) + "\n", encoding="utf-8")
     written = [path, table]
     if report.rings:
-        from ..io import nodal_plots
+        from ..plots import nodal_plots
 
         if options["vtk"]:
             written.append(nodal_plots.write_vtk(folder / "nodal_rings.vtu", report))
         if options["plane_plots"]:
             for name in sorted({r.plane for r in report.rings} & {"(001)", "(110)"}):
                 written.append(nodal_plots.write_plane_plot(folder / f"plane_{name.strip('()')}.png", report, name))
-            from ..io.nodal_figures import write_fig1d  # Fig. 1d one family at a time, the Hopf link, the sheets
+            from ..plots.nodal_figures import write_fig1d  # Fig. 1d one family at a time, the Hopf link, the sheets
 
             written += write_fig1d(folder, report, ctx.scene.model, render=options["render"])
         if options["render"]:

@@ -55,7 +55,7 @@ def _write_result(ctx, options, folder: Path):
 
 
 def _write_plot(ctx, options, folder: Path):
-    from ..io import sweepplots
+    from ..plots import sweepplots
 
     return [sweepplots.write(folder / options["file"], ctx.sweep, termination=options["termination"],
                              state_index=options["state_index"])]

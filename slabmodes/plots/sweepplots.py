@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._common import atomic_path, check_suffix
+from ..io._common import atomic_path, check_suffix
 
 __all__ = ["figure", "write"]
 

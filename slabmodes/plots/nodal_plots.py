@@ -4,7 +4,7 @@
   point data ``frequency_khz`` and ``ring``; the zone wireframe as a second file.
 * :func:`write_render` — off-screen pyvista PNG of the same scene, rings
   coloured by frequency inside the truncated-octahedron wireframe.  The
-  off-screen window set-up is :mod:`slabmodes.io.render`'s.
+  off-screen window set-up is :mod:`slabmodes.plots.render`'s.
 * :func:`write_plane_plot` — matplotlib (Agg) plot of the rings of one mirror
   plane in in-plane coordinates, with the zone cross-section, the
   high-symmetry points and the chain points with the paper's symbols.
@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ParameterError
-from ._common import atomic_path, check_suffix, zone_screenshot
+from ..io._common import atomic_path, check_suffix, zone_screenshot
 from .nodal_figures import _colour_limits, _plane_panel, _ring_curves, symbol_points
 
 __all__ = ["zone_copies", "write_vtk", "write_render", "plane_figure", "write_plane_plot"]
@@ -124,7 +124,7 @@ def plane_figure(report, plane_name: str, *, figsize=(8.0, 8.4)):
     """The rings of one mirror plane in its (u, v) coordinates, coloured by frequency (a Figure).
 
     The chain points on Γ–X, Γ–K, L–U and L–K carry the paper's symbols
-    (:data:`slabmodes.io.nodal_figures.CHAIN_SYMBOLS`), named in a legend below the plot; ring
+    (:data:`slabmodes.plots.nodal_figures.CHAIN_SYMBOLS`), named in a legend below the plot; ring
     indices (the ``slabmodes nodal`` table's) label the rings without overlapping.
 
     Parameters

@@ -16,7 +16,7 @@ rings around L.  Here each of these points is a refined ring crossing of that li
 * :func:`hopf_figure` — a linked pair of rings (:attr:`NodalReport.links`) on its
   own, from two directions, with its Gauss linking number.
 * :func:`write_fig1d` — all of them, plus the nodal sheets
-  (:func:`slabmodes.io.sheet_plots.sheets_figure`), as PNG files.
+  (:func:`slabmodes.plots.sheet_plots.sheets_figure`), as PNG files.
 """
 from __future__ import annotations
 
@@ -602,9 +602,9 @@ def write_fig1d(folder, report, model=None, *, overwrite: bool = True, sheet_gri
     """Write :data:`FIG1D_FILES` into ``folder``: the three families, the Hopf link, the nodal sheets.
 
     A family without rings, or a report without a link, is skipped (its file is not written).  The
-    sheets are the iso-surfaces of :func:`slabmodes.io.sheet_plots.write_sheets_render` (pyvista), or,
+    sheets are the iso-surfaces of :func:`slabmodes.plots.sheet_plots.write_sheets_render` (pyvista), or,
     without pyvista or with ``render=False``, the sampled sheet points of
-    :func:`~slabmodes.io.sheet_plots.sheets_figure` (matplotlib).
+    :func:`~slabmodes.plots.sheet_plots.sheets_figure` (matplotlib).
 
     Returns
     -------

@@ -5,7 +5,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..units import KHZ
-from ._kinds import BulkBands, FieldMaps, SpectralMap
+from ..io._kinds import BulkBands, FieldMaps, SpectralMap
 
 __all__ = ["result_figure", "spectral_figure", "field_maps_figure"]
 

@@ -174,7 +174,7 @@ def write_sheets_render(path, model=None, *, n: int = 64, window_size=(1800, 640
     """
     from ..analysis.nodal import zone_wireframe
     from ..analysis.sheets import SHEET_PAIRS
-    from ._common import check_suffix, screenshot, zone_view
+    from ..io._common import check_suffix, screenshot, zone_view
     from .render import _pyvista
 
     path = check_suffix(path, (".png",), "nodal-sheet render")

@@ -22,8 +22,8 @@ from numpy.typing import NDArray
 
 from .._validate import choice, integer, real_number
 from ..errors import BackendUnavailableError, OutputError, ParameterError
-from ._common import atomic_path, check_suffix, read_png
-from ._shape import ModeShape
+from ..io._common import atomic_path, check_suffix, read_png
+from ..io._shape import ModeShape
 
 __all__ = ["write", "read", "OFFSCREEN_WINDOW"]
 

@@ -36,7 +36,7 @@ from numpy.typing import NDArray
 from .._validate import choice, integer
 from ..errors import ParameterError
 from ..units import KHZ
-from ._common import atomic_path, check_suffix, read_png
+from ..io._common import atomic_path, check_suffix, read_png
 
 __all__ = ["write", "read", "bands_figure", "bulk_figure", "projected_bulk_edges", "mode_character",
            "mirror_plane_crossings", "CROSSING_WINDOW_KHZ"]
