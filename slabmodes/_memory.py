@@ -8,7 +8,7 @@ from .errors import ParameterError
 __all__ = ["BYTES_PER_LAYER", "available_bytes", "check_layers_fit"]
 
 #: Peak resident memory per slab layer of a certified window solve: 0.5 GB at 1e5 layers for the
-#: gap window 138.5-145.4 kHz (scripts/bench_solvers.py, README); the finalized slab alone takes
+#: gap window 138.5-145.4 kHz (benchmarks/bench_solvers.py, README); the finalized slab alone takes
 #: 1.8 kB per layer.  Windows holding many modes need more (their vectors: 48 N bytes per mode).
 BYTES_PER_LAYER = 5.5e3
 

@@ -1,29 +1,10 @@
-"""Helpers shared by tests and benchmarks: a slab seen in its physical gauge, and the check of a window
-against the dense reference."""
+"""Helpers shared by the tests: the check of a window against the dense reference (the physical-gauge view
+lives in ``slabmodes._testing``, shared with the benchmarks)."""
 from __future__ import annotations
 
 import numpy as np
 
-
-class PhysicalGauge:
-    """A (001) slab seen in its physical gauge: ``mass_scaled`` complex Hermitian, ``gauge`` all ones."""
-
-    def __init__(self, slab):
-        self._slab = slab
-        for name in ("description", "n_layers", "n_dof", "top", "bottom", "model", "mass_diagonal", "dof_layer",
-                     "dof_component"):
-            setattr(self, name, getattr(slab, name))
-        self.gauge = np.ones(slab.n_dof, dtype=complex)
-        self._scale = 1.0 / np.sqrt(slab.mass_diagonal)
-
-    def mass_scaled(self, k):
-        K = self._slab.stiffness(k, gauge="physical")  # complex CSR; scaled entry by entry (no sparse products)
-        rows = np.repeat(np.arange(K.shape[0]), np.diff(K.indptr))
-        K.data *= self._scale[rows] * self._scale[K.indices]
-        return K
-
-    def layer_blocks(self, k, **_):
-        return self._slab.layer_blocks(k, gauge="physical")
+from slabmodes._testing import PhysicalGauge  # noqa: F401 - re-exported for the tests
 
 
 def assert_same_window(got, ref, slab, rtol):

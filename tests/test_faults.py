@@ -3,7 +3,7 @@
 A failed MPI rank ends the whole job; a damaged cache record is recomputed; extreme
 parameters are refused by name; a full disk names the file; killed runs leave
 nothing that lasts; concurrent runs into one folder are refused; outputs get the
-umask; a scene reruns into its own folder.  ``scripts/soak.py`` is the long soak.
+umask; a scene reruns into its own folder.  ``_soak.py`` holds the soak (short here, long when slow).
 """
 import json
 import os
@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
+import _soak
 
 import slabmodes
 from slabmodes.errors import CacheWarning, NonFiniteError, OutputBusyError, OutputError
@@ -545,14 +547,17 @@ def test_folder_no_scene_wrote_is_never_replaced(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["home"]
 
 
-# ----------------------------------------------------------------------------- soak (short; scripts/soak.py is long)
+# ----------------------------------------------------------------------------- soak (short; the slow one is long)
 def test_soak_random_kills_and_corruptions_give_the_uninterrupted_result(tmp_path):
     """Kill `run` at random moments and damage random cache records; every completed output equals the reference."""
-    sys.path.insert(0, str(ROOT / "scripts"))
-    try:
-        import soak
-    finally:
-        sys.path.pop(0)
-    report = soak.soak(tmp_path, rounds=8, seed=19, budget_s=35.0)
+    report = _soak.soak(tmp_path, rounds=8, seed=19, budget_s=35.0)
     assert report["completed"] >= 1 and report["mismatches"] == 0, report
     assert report["leftovers"] == [], report
+
+
+@pytest.mark.slow
+def test_long_soak_of_random_slabs(tmp_path):
+    """The long soak of issue 19: 200 random slab scenes, 3 kill/damage rounds each (about an hour here)."""
+    report = _soak.soak(tmp_path, slabs=200, rounds=3, seed=19, budget_s=3600.0)
+    assert report["completed"] >= report["slabs"] and report["mismatches"] == 0, report
+    assert report["leftovers"] == [] and report["failures"] == [], report

@@ -33,7 +33,7 @@ sector's continuum (it leaks into the bulk; only a finite slab holds it).
 
 Persistence is reported as evidence by default and not required, because in
 this model the drumhead state at k_x = 1.9 pi/a leaves the gap for the fixed
-termination (see ``scripts/settle_fixed_claim.py``).  All thresholds live in
+termination (see ``examples/settle_fixed_claim.py``).  All thresholds live in
 :class:`Thresholds`.
 """
 from __future__ import annotations

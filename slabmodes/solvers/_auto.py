@@ -1,6 +1,6 @@
 """The ``auto`` backend: the default of every entry point; picks dense or the sector engine.
 
-The rule (measured by ``scripts/bench_engine.py`` and ``scripts/bench_solvers.py --auto``):
+The rule (measured by ``benchmarks/bench_engine.py`` and ``benchmarks/bench_solvers.py --auto``):
 
 * small matrices (``n <= DENSE_MAX_DOF``): ``dense`` (LAPACK's windowed ``eigh`` beats any set-up there);
 * a layered (slab) matrix above ``DENSE_WIDE_MAX_DOF``: the scipy backend's compiled sector engine

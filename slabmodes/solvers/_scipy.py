@@ -9,7 +9,7 @@ large matrix: inertia multisection + block inverse iteration on the typed cyclic
 reduction (:mod:`._inverse`) -> otherwise (or if that gives up) spectrum slices, each by
 ARPACK on the banded LU (:mod:`._factorizations`).
 
-Why this shape (scripts/bench_solvers.py and shared/MEASUREMENTS.md):
+Why this shape (benchmarks/bench_solvers.py and shared/MEASUREMENTS.md):
 
 * ``H`` is block tridiagonal with 6x6 layer blocks (half-bandwidth 11).  LAPACK's
   banded LU (``dgbtrf``/``dgbtrs``) factors it several times faster than
@@ -163,7 +163,7 @@ class WindowSolver:
     inverse_min_dof : int
         Smallest order that ``"auto"`` gives to inverse iteration (below it ARPACK on
         the banded LU is faster: measured crossover near N = 1000 layers, see
-        scripts/bench_solvers.py --crossover).
+        benchmarks/bench_solvers.py --crossover).
     guard_vectors, krylov_blocks, max_restarts, residual_tol
         Settings of the block method (residuals relative to the largest row sum of ``|H|``).
     """

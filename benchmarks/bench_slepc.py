@@ -11,12 +11,12 @@ against the fastest other backend (larger N).
 
 Usage::
 
-    .venv/bin/python scripts/bench_slepc.py [--repeats 7] [--max-layers 100000] [--only gap]
+    .venv/bin/python benchmarks/bench_slepc.py [--repeats 7] [--max-layers 100000] [--only gap]
         [--variant NAME KEY=VALUE ...]
 
 ``--variant shellks max_slice_modes=24`` adds a slepc variant with those options (values parsed as
 Python literals), e.g. to compare ``factorization=petsc``.  ``--fresh`` times every backend of a case in
-a forked process of its own (warm-up on 10 layers, then best of R), as ``scripts/bench.py`` does.
+a forked process of its own (warm-up on 10 layers, then best of R), as ``benchmarks/bench.py`` does.
 """
 from __future__ import annotations
 

@@ -12,7 +12,7 @@ EPSSolve count and time.  "floor" is that compiled work; the rest is SLEPc's own
 
 Usage::
 
-    .venv/bin/python scripts/slepc_floor.py [--sizes 300 3000 10000 100000] [--repeats 7]
+    .venv/bin/python benchmarks/slepc_floor.py [--sizes 300 3000 10000 100000] [--repeats 7]
 """
 from __future__ import annotations
 

@@ -11,8 +11,8 @@ termination on both sides is solved around the pole and the mode nearest it is c
 (:func:`slabmodes.analysis.classify_modes`: decay length fitted to its profile, class by the
 Zak phase along the cut's normal from the termination plane of the band group under its gap).
 
-    .venv/bin/python scripts/surface_table.py            # the README table (a few minutes)
-    .venv/bin/python scripts/surface_table.py --quick    # 7 k-points per path (the README test)
+    .venv/bin/python examples/surface_table.py            # the README table (a few minutes)
+    .venv/bin/python examples/surface_table.py --quick    # 7 k-points per path (the README test)
 """
 from __future__ import annotations
 

@@ -26,8 +26,8 @@ PNG (``benchmarks.png``).  ``--quick`` runs a small grid for development.
 
 Usage::
 
-    .venv/bin/python scripts/bench.py --quick        # ~1-2 minutes, writes to /tmp unless --out
-    .venv/bin/python scripts/bench.py                # full grid: BENCHMARKS.md + benchmarks.png
+    .venv/bin/python benchmarks/bench.py --quick        # ~1-2 minutes, writes to /tmp unless --out
+    .venv/bin/python benchmarks/bench.py                # full grid: BENCHMARKS.md + benchmarks.png
 """
 from __future__ import annotations
 
@@ -781,7 +781,7 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=3, help="most timed repeats of a cheap case (default 3; "
                     "more on a loaded machine, where the best of 3 is still noisy)")
     args = ap.parse_args(argv)
-    args.command = "scripts/bench.py" + (" --quick" if args.quick else "")
+    args.command = "benchmarks/bench.py" + (" --quick" if args.quick else "")
     out = args.out or (os.path.join("/tmp", "BENCHMARKS-quick.md") if args.quick else os.path.join(REPO, "BENCHMARKS.md"))
     png = args.png or os.path.join(os.path.dirname(os.path.abspath(out)), "benchmarks.png")
     os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)

@@ -12,7 +12,7 @@
    pole at small k_y, its peak and its intrinsic width (with the broadening removed).
 5. A phased source at the pole (optional, ``--drive``; ~10 s per frequency).
 
-Run: .venv/bin/python scripts/bic_fixed_145.py [--drive] [--quick]
+Run: .venv/bin/python examples/bic_fixed_145.py [--drive] [--quick]
 (``--quick``: one 200-layer slab, three k_x and two k_y, for the README test.)
 """
 from __future__ import annotations

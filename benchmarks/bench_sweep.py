@@ -21,8 +21,8 @@ the section to another file instead.
 
 Usage::
 
-    .venv/bin/python scripts/bench_sweep.py            # ~2-4 minutes on 2 shared cores
-    .venv/bin/python scripts/bench_sweep.py --n 11     # a quick run (11 x 11), to /tmp unless --out
+    .venv/bin/python benchmarks/bench_sweep.py            # ~2-4 minutes on 2 shared cores
+    .venv/bin/python benchmarks/bench_sweep.py --n 11     # a quick run (11 x 11), to /tmp unless --out
 """
 from __future__ import annotations
 
@@ -179,7 +179,7 @@ def main(argv=None) -> int:
         return f"{x:.1f} s" if x < 600 else f"{x / 60:.1f} min" if x < 7200 else f"{x / 3600:.1f} h"
 
     lines = [HEADING, "",
-             f"Made by `scripts/bench_sweep.py` on {datetime.date.today().isoformat()} ({platform.machine()}, "
+             f"Made by `benchmarks/bench_sweep.py` on {datetime.date.today().isoformat()} ({platform.machine()}, "
              f"{os.cpu_count()} cores shared with other jobs: ratios from the same run are the numbers to trust). "
              f"{n} x {n} = {n_points} designs at k∥ = (1.9, 0) π/a, outputs: edges of the projected gap above "
              "band 3 and the free-surface state frequencies in it (no Zak phases, no decay lengths).", "",

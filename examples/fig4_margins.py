@@ -1,16 +1,16 @@
 #!/usr/bin/env python
-"""The paper's Fig. 4: launch surface states with a phased source, four cases, plus solver timings.
+"""The paper's Fig. 4 beyond `slabmodes drive`: what the absorbing margins reflect, and the two backends.
 
-Usage::
+The four driven cases themselves are ``slabmodes drive --output fig4`` (PNG maps, VTU fields,
+summary.json).  This example measures what the README quotes about them::
 
-    .venv/bin/python scripts/fig4_launch.py [--layers 40] [--length 400] [--output DIR] [--compare-backends]
-                                            [--reflection]
+    .venv/bin/python examples/fig4_margins.py [--layers 40] [--length 400] [--output DIR]
+                                              [--reflection] [--compare-backends]
 
-Writes ``<case>_field.png``, ``<case>.vtu`` and ``summary.json`` in DIR (default ``fig4``) and prints
-one line per case (frequency, surface share, confinement, penetration depth, time and memory per
-frequency).  ``--compare-backends`` also times the PETSc/MUMPS real block form against SciPy's complex
-SuperLU on the same system in the same run (ratios, since the machine is shared); ``--reflection``
-measures what the absorbing margins reflect against margins four times wider.
+``--reflection`` drives each case against margins four times wider and prints what the margins
+reflect; ``--compare-backends`` times the PETSc/MUMPS real block form against SciPy's complex SuperLU
+on the same system in the same run (ratios, since the machine is shared).  Writes
+``fig4_report.json`` in DIR (default ``fig4``).
 """
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ import time
 import numpy as np
 
 from slabmodes.response import AbsorbingMargins, PhasedSource, Ribbon, drive, margin_reflection, sweep
-from slabmodes.response.cases import CASES, choose_case_frequency, drive_cases
+from slabmodes.response.cases import CASES, choose_case_frequency
 
 
 def main(argv=None) -> int:
@@ -36,16 +36,7 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     os.makedirs(args.output, exist_ok=True)
     t0 = time.perf_counter()
-    rows = drive_cases(tuple(CASES), layers=args.layers, columns=args.length, output_dir=args.output)
-    report = {"cases": rows, "wall_seconds": time.perf_counter() - t0}
-    for r in rows:
-        decay = "-" if r["decay_length_a"] is None else f"{r['decay_length_a']:.3f} a"
-        print(f"{r['case']:<18} {r['frequency_khz']:9.3f} kHz  top-4 share {r['surface_fraction_top']:.4f} "
-              f"(slab mode {r['slab_top_weight']:.4f})  near-source {r['source_confinement']:.3f}  decay {decay}  "
-              f"centroid {r['centroid_depth_a']:.3f} a  residual {r['relative_residual']:.1e}  "
-              f"factor {r['factor_seconds']:.2f} s  solve {r['solve_seconds']:.2f} s  "
-              f"factors {r['factor_megabytes']:.0f} MB  peak RSS {r['peak_rss_megabytes']:.0f} MB")
-        print(f"{'':<18} {r['choice']}")
+    report = {}
     ribbon = Ribbon(args.layers, args.length, top="free").finalized()
     f_top = choose_case_frequency("free-topological", args.layers).frequency_hz
     if args.compare_backends:
@@ -62,7 +53,7 @@ def main(argv=None) -> int:
         report["backends"] = timing
     if args.reflection:
         out = {}
-        for name in ("free-topological", "free-trivial", "fixed-topological", "fixed-trivial"):
+        for name in CASES:
             pick = choose_case_frequency(name, args.layers)
             m = AbsorbingMargins()
             r = drive(Ribbon(args.layers, args.length, top=pick.top), pick.frequency_hz, PhasedSource(), m)
@@ -71,6 +62,7 @@ def main(argv=None) -> int:
             out[name] = margin_reflection(r, ref)
             print(f"margin reflection {name:<18} {out[name]:.2e}")
         report["margin_reflection"] = out
+    report["wall_seconds"] = time.perf_counter() - t0
     with open(os.path.join(args.output, "fig4_report.json"), "w") as fh:
         json.dump(report, fh, indent=1, default=lambda x: x.item() if isinstance(x, np.generic) else str(x))
     return 0

@@ -11,7 +11,7 @@ At k∥ = (1.9, 0) pi/a, for the free, wall and fixed terminations of the top su
 4. the strongest peaks of the surface spectral function between 135 and 150 kHz, with
    small broadening, and for a peak inside the bulk continuum its intrinsic width.
 
-Run: .venv/bin/python scripts/settle_fixed_claim.py   (--layers, --step-hz, --fine-step-hz: a smaller, coarser run)
+Run: .venv/bin/python examples/settle_fixed_claim.py   (--layers, --step-hz, --fine-step-hz: a smaller, coarser run)
 """
 from __future__ import annotations
 

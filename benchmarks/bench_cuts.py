@@ -3,7 +3,7 @@
 Best of ``--repeat`` runs each (the machine is shared: compare rows of one run, not runs), with today's
 (001) ``FinalizedSlab`` as the peer.  Also prints the imaginary part of each cut's matrix in its working gauge.
 
-    .venv/bin/python scripts/bench_cuts.py [--layers 10000] [--repeat 5]
+    .venv/bin/python benchmarks/bench_cuts.py [--layers 10000] [--repeat 5]
 """
 from __future__ import annotations
 

@@ -1,8 +1,8 @@
 """Complex Hermitian solves (the (111) slab, the (001) slab in its physical gauge) against the real case and eigh.
 
-    .venv/bin/python scripts/bench_complex.py            # N = 200 and 1e4 (and 1e5 counts); writes the section
-    .venv/bin/python scripts/bench_complex.py --quick    # N = 200 and 2000 only, prints, writes nothing
-    .venv/bin/python scripts/bench_complex.py --big      # also the 1e5-layer gap window
+    .venv/bin/python benchmarks/bench_complex.py            # N = 200 and 1e4 (and 1e5 counts); writes the section
+    .venv/bin/python benchmarks/bench_complex.py --quick    # N = 200 and 2000 only, prints, writes nothing
+    .venv/bin/python benchmarks/bench_complex.py --big      # also the 1e5-layer gap window
 
 Every timed row is the best of ``REPEATS`` runs, measured in the same process as its peers:
 
@@ -35,8 +35,7 @@ import numpy as np
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, REPO)
-sys.path.insert(0, os.path.join(REPO, "tests"))
-from _adapters import PhysicalGauge  # noqa: E402 - the same adapter the tests use
+from slabmodes._testing import PhysicalGauge  # noqa: E402 - the same view the tests use
 SECTION = "## Complex Hermitian (111)"
 REPEATS = 3
 #: (001): the paper's window and k∥ (4 surface modes in the projected gap); (111): the topological
@@ -231,7 +230,7 @@ def main(argv=None):
     started = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
     load = os.getloadavg()[0]
     out = [SECTION, "",
-           f"`scripts/bench_complex.py` ({started}, {platform.machine()}, 2 shared cores, load {load:.1f} at the "
+           f"`benchmarks/bench_complex.py` ({started}, {platform.machine()}, 2 shared cores, load {load:.1f} at the "
            f"start: timings are best of {REPEATS}, ratios from the same run).  Free/free slabs; (001) at "
            f"k∥ = {K_001}, window {WINDOW[0]}-{WINDOW[1]} kHz (the paper's gap: 4 surface modes); (111) at "
            f"k∥ = {K_111} (off every mirror line: complex in every gauge), window {WINDOW_111[0]}-"

@@ -17,7 +17,7 @@ Sections (all by default, or pick with flags):
              window from N = 200 to 5000 (the ``inverse_min_dof`` rule).
 
 The machine is shared: run when ``uptime`` shows a low load, and read ratios, not absolute times.
-Usage: .venv/bin/python scripts/bench_solvers.py [--path] [--thickness] [--mpi] [--orderings] [--auto]
+Usage: .venv/bin/python benchmarks/bench_solvers.py [--path] [--thickness] [--mpi] [--orderings] [--auto]
        [--crossover]
 """
 from __future__ import annotations

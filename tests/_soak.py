@@ -2,17 +2,13 @@
 
 Every output folder a run completes must equal the uninterrupted run's (bit for
 bit), and nothing may be left behind (staging folders, old copies, locks,
-temporary cache files).  ``tests/test_faults.py`` runs a few rounds; the long
-soak of issue 19 is::
+temporary cache files).  ``tests/test_faults.py`` runs a few rounds, and the long soak of issue 19
+(200 random slabs, 3 rounds each) as a slow test::
 
-    .venv/bin/python scripts/soak.py --slabs 200 --rounds 3
-
-Prints one line per round and a JSON summary; exit 1 on any mismatch or leftover.
+    .venv/bin/python -m pytest tests/test_faults.py -m slow -k soak
 """
 from __future__ import annotations
 
-import argparse
-import json
 import os
 import random
 import signal
@@ -159,23 +155,3 @@ def soak(work, *, slabs: int = 1, rounds: int = 4, seed: int = 19, budget_s: flo
         report["leftovers"] += _leftovers(folder, cache)
     report["seconds"] = round(time.monotonic() - t_start, 1)
     return report
-
-
-def main(argv=None) -> int:
-    import tempfile
-
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
-    parser.add_argument("--slabs", type=int, default=200, help="random slab scenes (default 200)")
-    parser.add_argument("--rounds", type=int, default=3, help="kill/damage rounds per slab (default 3)")
-    parser.add_argument("--seed", type=int, default=19)
-    parser.add_argument("--budget", type=float, default=3600.0, help="stop starting rounds after this many seconds")
-    args = parser.parse_args(argv)
-    with tempfile.TemporaryDirectory(prefix="slabmodes-soak-") as work:
-        report = soak(work, slabs=args.slabs, rounds=args.rounds, seed=args.seed, budget_s=args.budget,
-                      log=lambda line: print(line, flush=True))
-    print(json.dumps(report))
-    return 0 if report["mismatches"] == 0 and not report["leftovers"] and not report["failures"] else 1
-
-
-if __name__ == "__main__":
-    sys.exit(main())
