@@ -129,7 +129,7 @@ def test_one_failed_mpi_rank_ends_every_rank_with_one_message(tmp_path, command)
 
 def test_one_launcher_detector():
     from slabmodes.solvers import _batch
-    from slabmodes.solvers._mpienv import launched_ranks, launcher_rank, world_communicator
+    from slabmodes._mpi import launched_ranks, launcher_rank, world_communicator
 
     assert _batch.world_communicator is world_communicator
     assert launched_ranks({}) is None and launched_ranks({"OMPI_COMM_WORLD_SIZE": "4"}) == 4
@@ -140,7 +140,7 @@ def test_one_launcher_detector():
 def test_a_job_script_without_mpi4py_runs_serially(monkeypatch):
     """SLURM_NTASKS alone (a plain process in a batch script) is no launcher: serial, even without mpi4py."""
     from slabmodes.errors import BackendUnavailableError
-    from slabmodes.solvers._mpienv import world_communicator
+    from slabmodes._mpi import world_communicator
 
     for var in ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "MPI_LOCALNRANKS", "PMIX_RANK"):
         monkeypatch.delenv(var, raising=False)

@@ -79,7 +79,7 @@ def test_one_distributed_petsc_matrix_across_two_ranks(tmp_path):
 
 
 def test_local_mpi_defaults_only_for_one_node():
-    from slabmodes.solvers._mpienv import local_mpi_defaults
+    from slabmodes._mpi import local_mpi_defaults
 
     one_node = {"OMPI_COMM_WORLD_SIZE": "2", "OMPI_COMM_WORLD_LOCAL_SIZE": "2"}
     assert local_mpi_defaults(one_node) and one_node["OMPI_MCA_pml"] == "ob1"

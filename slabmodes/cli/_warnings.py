@@ -9,7 +9,7 @@ import sys
 import warnings
 
 from ..errors import SlabmodesWarning
-from ..solvers._mpienv import launched_ranks, launcher_rank
+from .._mpi import launched_ranks, launcher_rank
 
 __all__ = ["one_line_warnings"]
 

@@ -52,7 +52,7 @@ def add_arguments(parser):
 
 def _comm(backend: str):
     """The PETSc world communicator when the run may be distributed, else None (no MPI start-up)."""
-    from ..solvers._mpienv import launched_ranks  # the package's one launcher detector
+    from .._mpi import launched_ranks  # the package's one launcher detector
 
     launched = launched_ranks() is not None
     if backend == "slepc" or (backend == "auto" and launched):

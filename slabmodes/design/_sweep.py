@@ -37,7 +37,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._validate import choice, finite_array, integer
 from ..errors import ParameterError
-from ..solvers._mpienv import agree, world_communicator
+from .._mpi import agree, world_communicator
 from ..units import KHZ, omega2_to_hz
 from . import _kernels
 from ._cache import DesignCache
@@ -131,7 +131,7 @@ class PointResult:
 def _world(comm):
     """The communicator to split over: ``"auto"`` = COMM_WORLD under mpiexec with > 1 rank, else None.
 
-    One launcher detector for the whole package: :func:`slabmodes.solvers._mpienv.world_communicator`
+    One launcher detector for the whole package: :func:`slabmodes._mpi.world_communicator`
     (which also sets Open MPI's single-node start-up defaults before MPI_Init).
     """
     return world_communicator(comm)

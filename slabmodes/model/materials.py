@@ -4,7 +4,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from .._finite import check_model_scales, check_scale
+from .._numeric_range import check_model_scales, check_scale
 from .._validate import real_number
 
 __all__ = ["Material", "Bridge", "Stiffness", "GranularModel", "paper_model"]
@@ -131,7 +131,7 @@ class GranularModel:
             object.__setattr__(self, "stiffness", Stiffness.from_bridge(Material(), self.radius))
         elif not isinstance(self.stiffness, Stiffness):
             raise _err(f"stiffness must be a Stiffness, got {self.stiffness!r}")
-        # Scales beyond about 1e+-75 overflow or underflow inside the solvers (slabmodes._finite).
+        # Scales beyond about 1e+-75 overflow or underflow inside the solvers (slabmodes._numeric_range).
         check_model_scales(self.radius, self.density, self.stiffness)
 
     @classmethod

@@ -23,8 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .._finite import check_finite
-from ..solvers._mpienv import agree as _agree, world_communicator
+from .._numeric_range import check_finite
+from .._mpi import agree as _agree, world_communicator
 from ._cache import KPointCache, ObjectCache, default_cache_dir, slab_key
 from ._output import abort, commit, prepare_output, scene_identity, write_error
 from ._progress import Progress
@@ -42,7 +42,7 @@ def default_output_dir(scene) -> Path:
 
 # ----------------------------------------------------------------------------- MPI
 def _world():
-    """COMM_WORLD when launched by mpiexec with more than one rank, else None (slabmodes.solvers._mpienv)."""
+    """COMM_WORLD when launched by mpiexec with more than one rank, else None (slabmodes._mpi)."""
     return world_communicator("auto")
 
 

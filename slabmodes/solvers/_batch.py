@@ -10,7 +10,7 @@ keeps what it did.
 Under ``mpiexec -n P`` (detected from the environment) the k-points are dealt
 round-robin to the ranks, each solving its own on a self communicator, and the
 per-k records are gathered in k order: the result equals the serial one.  A
-rank whose share fails says so before the gather (``_mpienv.agree``), and every
+rank whose share fails says so before the gather (``slabmodes._mpi.agree``), and every
 rank raises the same error instead of waiting for it.
 """
 from __future__ import annotations
@@ -28,7 +28,7 @@ from ..assembly.energy import surface_weights
 from ..units import KHZ, hz_to_omega2
 from ._inertia import from_layer_blocks, window_counts
 from ._interface import BLOCK_BACKENDS, solve
-from ._mpienv import agree, world_communicator
+from .._mpi import agree, world_communicator
 from ._result import Modes
 from .._blas import blas_threads
 from ._scipy import WindowSolver

@@ -38,7 +38,7 @@ from ..errors import BackendUnavailableError, CertificationError, ConvergenceErr
 from . import _inertia, _slepc_sectors
 from ._dense import dense_window
 from ._layered import layered_result, layered_spectrum
-from ._mpienv import local_mpi_defaults
+from .._mpi import local_mpi_defaults
 from ._slepc_sectors import FACTORIZATIONS, LAPACK_MAX_ORDER, options_present, sectors_window, usable
 from ._window import WindowResult, edge_tolerance, moved_shift, reconcile
 
