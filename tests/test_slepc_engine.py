@@ -12,14 +12,9 @@ from slabmodes.assembly import Slab
 from slabmodes.errors import ParameterError
 from slabmodes.solvers import solve, solve_path
 
-try:
-    from slabmodes.solvers._slepc import available as _available
+from slabmodes.solvers._slepc import available
 
-    HAVE_SLEPC = _available()
-except Exception:  # noqa: BLE001 - any import problem means: skip
-    HAVE_SLEPC = False
-
-pytestmark = pytest.mark.skipif(not HAVE_SLEPC, reason="petsc4py/slepc4py not installed")
+pytestmark = pytest.mark.skipif(not available(), reason="petsc4py/slepc4py not installed")
 
 TERMS = ("free", "wall", "fixed")
 RTOL = 1e-10
