@@ -2,6 +2,27 @@ import numpy as np
 import pytest
 
 from slabmodes.model import GranularModel
+from slabmodes.solvers import BACKENDS
+from slabmodes.solvers._slepc import available as slepc_available
+
+#: Every registered backend, in the order the tests report them (the dense one is the reference).
+ALL_BACKENDS = tuple(BACKENDS)
+
+#: petsc4py/slepc4py importable here.  ``available`` answers False only for the backend's own
+#: BackendUnavailableError (the modules absent); any other exception, a bug in the package, fails
+#: the collection instead of skipping the slepc tests.
+HAVE_SLEPC = slepc_available()
+
+
+@pytest.fixture(params=ALL_BACKENDS)
+def backend(request):
+    """A backend name: every registered backend, or the subset a test names with
+    ``@pytest.mark.parametrize("backend", [...], indirect=True)``; slepc skipped only when absent."""
+    if request.param not in BACKENDS:
+        raise ValueError(f"backend={request.param!r} is not registered (registered: {', '.join(BACKENDS)})")
+    if request.param == "slepc" and not HAVE_SLEPC:
+        pytest.skip("petsc4py/slepc4py not installed")
+    return request.param
 
 
 @pytest.fixture

@@ -346,8 +346,6 @@ def _later_params():
 
 @pytest.mark.parametrize("argv,needle", _later_params())
 def test_bad_command_line_newer_commands(argv, needle, workdir, capsys):
-    if argv[0] not in cli.subcommands():
-        pytest.skip(f"slabmodes {argv[0]} is not installed in this checkout")
     _check(argv, needle, workdir, capsys)
 
 

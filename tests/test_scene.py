@@ -542,21 +542,14 @@ def test_progress_bar_on_a_terminal_one_status_line_per_stage_otherwise():
     assert quiet.getvalue() == ""
 
 
-@pytest.mark.parametrize("backend", [b for b in ("scipy", "slepc", "auto")])
+@pytest.mark.parametrize("backend", ["scipy", "slepc", "auto"], indirect=True)
 def test_every_registered_backend_gives_the_dense_result(tmp_path, backend):
-    from slabmodes.solvers import BACKENDS
-
-    if backend not in BACKENDS:
-        pytest.skip(f"backend {backend} not registered")
     gap = SMALL.replace("f_min_khz = 50.0", "f_min_khz = 138.5").replace("f_max_khz = 150.0", "f_max_khz = 145.4")
     gap = gap.replace('n_points = 9\n', '').replace('path = "G-X"', 'points = [[1.7, 0.0], [1.8, 0.0], [1.9, 0.0]]')
     gap = gap.replace('[outputs.band_plot]\nfile = "bands.png"\n', "")
     dense = run_scene(_small(tmp_path, gap), tmp_path / "dense", cache_dir=None).bands[""]
-    try:
-        other = run_scene(_small(tmp_path, gap + f'\n[solver]\nbackend = "{backend}"\n'), tmp_path / backend,
-                          cache_dir=None).bands[""]
-    except ImportError as exc:  # BackendUnavailableError: e.g. no PETSc on this machine
-        pytest.skip(str(exc))
+    other = run_scene(_small(tmp_path, gap + f'\n[solver]\nbackend = "{backend}"\n'), tmp_path / backend,
+                      cache_dir=None).bands[""]
     np.testing.assert_array_equal(other.certified_counts, dense.certified_counts)
     np.testing.assert_allclose(other.frequencies_hz, dense.frequencies_hz, rtol=1e-10)
     np.testing.assert_allclose(other.weight_top + other.weight_bottom, dense.weight_top + dense.weight_bottom,
