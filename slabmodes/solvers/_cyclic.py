@@ -27,7 +27,9 @@ matrix).  Complex arithmetic costs about 4x real per block operation.
 Pivot blocks are inverted through their eigen-decomposition (symmetric
 pivoting inside the block); the reduction itself does not pivot between layers,
 so a shift on (or within rounding of) an eigenvalue of a pivot block is
-reported as singular and the caller moves the shift.  Callers check the
+reported as singular and the caller moves the shift, and the growth of the factors is
+returned so that a count that rounding may have changed is redone with pivoting
+(:func:`._inertia.counts_below`).  Callers check the
 residual of the solve where accuracy matters.
 """
 from __future__ import annotations
@@ -280,6 +282,10 @@ def reduce(plan: CyclicPlan, diagonal: NDArray, upper: NDArray, scale: NDArray, 
         Negative eigenvalues (Haynsworth: the sum over the pivot blocks).
     smallest : ndarray, shape=(P,)
         Smallest |pivot eigenvalue| / scale: below SINGULAR_RTOL the count is ambiguous.
+    growth : ndarray, shape=(P,)
+        Largest entry of the block L factor (``U^H P^-1``, dimensionless) or of a Schur complement
+        (relative to ``scale``): the reduction does not pivot between layers, so a large growth means
+        rounding may have changed the count (:data:`._inertia.COUNT_GROWTH_MAX`).
     tables : (pivot inverses per level, links per level, top inverse) or None
     """
     dtype = table_dtype(diagonal, upper)
@@ -289,6 +295,7 @@ def reduce(plan: CyclicPlan, diagonal: NDArray, upper: NDArray, scale: NDArray, 
     scale = np.asarray(scale, dtype=float)
     negative = np.zeros(P, dtype=np.int64)
     smallest = np.full(P, np.inf)
+    growth = np.zeros(P)
     pivots, links = [], []
     for level in plan.levels:
         inv, neg, small = _pivots(D[:, level.odd_types], scale)
@@ -305,13 +312,16 @@ def reduce(plan: CyclicPlan, diagonal: NDArray, upper: NDArray, scale: NDArray, 
                 u = U[:, pairs[valid, 0]]
                 p = inv[:, pairs[valid, 1]]
                 ut = adjoint(u)
-                out[:, valid] = ut @ p @ u if transpose_first else u @ p @ ut
+                multiplier = ut @ p if transpose_first else u @ p  # the block L factor's entries
+                np.maximum(growth, np.abs(multiplier).max(axis=(1, 2, 3)), out=growth)
+                out[:, valid] = multiplier @ u if transpose_first else multiplier @ ut
             return out
 
         left = corrections(level.left_pairs, True)
         right = corrections(level.right_pairs, False)
         t = level.triples
         D = D[:, t[:, 0]] - left[:, t[:, 1]] - right[:, t[:, 2]]
+        np.maximum(growth, np.abs(D).max(axis=(1, 2, 3)) / scale, out=growth)  # Schur complements
         if len(level.links):
             lk = level.links
             U = -(U[:, lk[:, 0]] @ inv[:, lk[:, 1]] @ U[:, lk[:, 2]])
@@ -320,7 +330,8 @@ def reduce(plan: CyclicPlan, diagonal: NDArray, upper: NDArray, scale: NDArray, 
     top, neg, small = _pivots(D[:, [plan.top_type]], scale)
     negative += neg[:, 0]
     smallest = np.minimum(smallest, small)
-    return negative, smallest, ((pivots, links, top[0, 0]) if keep else None)
+    np.maximum(growth, np.abs(D).max(axis=(1, 2, 3)) / scale, out=growth)
+    return negative, smallest, growth, ((pivots, links, top[0, 0]) if keep else None)
 
 
 def factor(plan: CyclicPlan, diagonal: NDArray, upper: NDArray, sigma: float, scale: float) -> CyclicFactor:
@@ -336,7 +347,7 @@ def factor(plan: CyclicPlan, diagonal: NDArray, upper: NDArray, sigma: float, sc
     """
     b = diagonal.shape[-1]
     scale = max(float(scale), abs(float(sigma)))
-    negative, smallest, (pivots, links, top) = reduce(plan, (diagonal - sigma * np.eye(b))[None],
+    negative, smallest, _, (pivots, links, top) = reduce(plan, (diagonal - sigma * np.eye(b))[None],
                                                       np.asarray(upper)[None], np.array([scale]), keep=True)
     return CyclicFactor(plan, pivots, links, top, int(negative[0]), float(smallest[0]))
 

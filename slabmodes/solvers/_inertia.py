@@ -38,10 +38,12 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .._lazy import scipy_linalg as sl
 from .._lazy import scipy_sparse as sp
 from ._cyclic import SINGULAR_RTOL, plan_for, reduce
 
-__all__ = ["BlockTridiagonal", "from_layer_blocks", "from_sparse", "counts_below", "window_counts"]
+__all__ = ["BlockTridiagonal", "from_layer_blocks", "from_sparse", "counts_below", "window_counts",
+           "pivoted_counts_below", "COUNT_GROWTH_MAX", "PIVOTED_INERTIA_MAX_DOF"]
 
 
 @dataclass(frozen=True)
@@ -203,17 +205,50 @@ def _unique_blocks(flat: NDArray) -> tuple[NDArray, NDArray]:
     return np.ascontiguousarray(table).view(complex), inverse
 
 
-def _negative_count(diagonal, diagonal_type, upper, link_type, scale):
-    """Negative eigenvalues of each matrix of the batch by typed block cyclic reduction.
+#: Block cyclic reduction does not pivot between layers: when an entry of its block L factor
+#: (``U^H P^-1``) or of a Schur complement (relative to the matrix scale) exceeds this, rounding may
+#: have changed the count, and the count is taken from a pivoted LDL^T instead.  Measured: a random
+#: complex 12x12-block matrix of 17 layers miscounted (unflagged) at a shift 1e-9 relative from an
+#: eigenvalue with growth 6.8e4 under OpenBLAS's Haswell kernels; slab matrices at 3,200 random
+#: (k∥, shift) pairs have growth below 5e2 in 99 % of them (tests/test_complex.py, test_solvers.py).
+COUNT_GROWTH_MAX = 1e4
 
-    Returns (P,) int counts and (P,) bool flags "a pivot was singular to rounding".
-    """
-    negative, smallest, _ = reduce(plan_for(diagonal_type, link_type), diagonal, upper, scale)
-    return negative, smallest <= SINGULAR_RTOL
+#: Largest order whose unsafe counts are taken from a dense Bunch-Kaufman LDL^T (LAPACK ``?sytrf`` /
+#: ``?hetrf``; 4,000 DOF: 0.13 GB, about a second); above it such a count is reported ambiguous and
+#: the caller moves the shift, as for a singular pivot.
+PIVOTED_INERTIA_MAX_DOF = 4000
+
+
+def _dense_matrix(blocks: BlockTridiagonal, index: int) -> NDArray:
+    """Matrix ``index`` of the batch as a dense array (padding dropped), vectorised over layers."""
+    b = blocks.block_size
+    L = len(blocks.diagonal_type)
+    A = np.zeros((L, b, L, b), dtype=blocks.diagonal.dtype if not blocks.is_complex else complex)
+    layers = np.arange(L)
+    A[layers, :, layers, :] = blocks.diagonal[index][blocks.diagonal_type]
+    if L > 1:
+        up = blocks.upper[index][blocks.link_type]
+        A[layers[:-1], :, layers[1:], :] = up
+        A[layers[1:], :, layers[:-1], :] = np.swapaxes(up, -1, -2).conj()
+    n = blocks.n
+    return A.reshape(L * b, L * b)[:n, :n]
+
+
+def pivoted_counts_below(A: NDArray, shifts: ArrayLike) -> NDArray[np.int64]:
+    """Eigenvalues of the dense Hermitian ``A`` below each shift by Bunch-Kaufman LDL^T (Sylvester)."""
+    n = A.shape[0]
+    out = []
+    for sigma in np.atleast_1d(shifts):
+        _, d, _ = sl.ldl(A - sigma * np.eye(n), lower=True, hermitian=True, check_finite=False)
+        out.append(int((np.linalg.eigvalsh(d) < 0).sum()))  # d: 1x1 and 2x2 Hermitian pivots
+    return np.array(out, dtype=np.int64)
 
 
 def counts_below(blocks: BlockTridiagonal, shifts: ArrayLike) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
     """Eigenvalues below each shift, for every matrix of the batch.
+
+    Typed block cyclic reduction; a count whose factorization grew beyond :data:`COUNT_GROWTH_MAX`
+    is redone by a pivoted dense LDL^T (orders up to :data:`PIVOTED_INERTIA_MAX_DOF`) or flagged.
 
     Parameters
     ----------
@@ -227,7 +262,8 @@ def counts_below(blocks: BlockTridiagonal, shifts: ArrayLike) -> tuple[NDArray[n
     count : ndarray, shape=(n_batch, n_shift), int
         Number of eigenvalues ``< shift`` (equal to ``<= shift`` unless flagged).
     ambiguous : ndarray, shape=(n_batch, n_shift), bool
-        A pivot was singular to rounding: an eigenvalue may sit on the shift; move it.
+        A pivot was singular to rounding (an eigenvalue may sit on the shift), or the reduction grew
+        on a matrix too large for the pivoted count: move the shift.
     """
     P = blocks.n_batch
     s = np.asarray(shifts, dtype=float)
@@ -240,8 +276,17 @@ def counts_below(blocks: BlockTridiagonal, shifts: ArrayLike) -> tuple[NDArray[n
     diag = diag.reshape(P * n_shift, *blocks.diagonal.shape[1:])
     upper = np.repeat(blocks.upper, n_shift, axis=0)
     scale = np.maximum(blocks.scale[:, None], np.abs(s)).reshape(-1)
-    neg, sing = _negative_count(diag, blocks.diagonal_type, upper, blocks.link_type, scale)
-    return neg.reshape(P, n_shift), sing.reshape(P, n_shift)
+    negative, smallest, growth, _ = reduce(plan_for(blocks.diagonal_type, blocks.link_type), diag, upper, scale)
+    count = negative.reshape(P, n_shift)
+    ambiguous = (smallest <= SINGULAR_RTOL).reshape(P, n_shift)
+    unsafe = (growth > COUNT_GROWTH_MAX).reshape(P, n_shift) & ~ambiguous
+    if unsafe.any() and blocks.n > PIVOTED_INERTIA_MAX_DOF:
+        ambiguous = ambiguous | unsafe
+    elif unsafe.any():
+        for i in np.flatnonzero(unsafe.any(axis=1)):
+            cols = np.flatnonzero(unsafe[i])
+            count[i, cols] = pivoted_counts_below(_dense_matrix(blocks, int(i)), s[i, cols])
+    return count, ambiguous
 
 
 def window_counts(blocks: BlockTridiagonal, edges: ArrayLike, *, max_moves: int = 8):
