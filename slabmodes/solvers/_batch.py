@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import inspect
 import sys
-import time
 from dataclasses import dataclass
 from typing import Callable, Iterator
 
@@ -31,10 +30,11 @@ from ._interface import BLOCK_BACKENDS, solve
 from .._mpi import agree, world_communicator
 from ._result import Modes
 from .._blas import blas_threads
+from .._status import Progress
 from ._scipy import WindowSolver
 from ._slepc import SlepcWindowSolver
 
-__all__ = ["iter_solve", "KRecord", "world_communicator", "ProgressBar"]
+__all__ = ["iter_solve", "KRecord", "world_communicator"]
 
 #: Inertia of at most this many k-points is evaluated in one vectorised call (bounds memory).
 INERTIA_CHUNK = 256
@@ -57,38 +57,6 @@ class KRecord:
     modes: Modes
     weight_top: NDArray[np.float64] | None
     weight_bottom: NDArray[np.float64] | None
-
-
-class ProgressBar:
-    """A one-line progress bar on stderr (``\\r``-redrawn), for batches over k∥."""
-    def __init__(self, total: int, label: str = "k∥", stream=None, width: int = 30):
-        self.total = max(int(total), 1)
-        self.label = label
-        self.stream = stream if stream is not None else sys.stderr
-        self.width = width
-        self.done = 0
-        self.t0 = time.perf_counter()
-        self._last = 0.0
-
-    def update(self, n: int = 1) -> None:
-        self.done += n
-        now = time.perf_counter()
-        if self.done < self.total and now - self._last < 0.1:
-            return
-        self._last = now
-        fill = int(self.width * self.done / self.total)
-        elapsed = now - self.t0
-        eta = elapsed / self.done * (self.total - self.done) if self.done else 0.0
-        self.stream.write(f"\r[{'#' * fill}{'.' * (self.width - fill)}] {self.done}/{self.total} {self.label} "
-                          f"{elapsed:6.1f} s, {eta:5.1f} s left")
-        if self.done >= self.total:
-            self.stream.write("\n")
-        self.stream.flush()
-
-    def close(self) -> None:
-        if self.done < self.total:
-            self.stream.write("\n")
-            self.stream.flush()
 
 
 def _solver_for(backend: str, options: dict):
@@ -154,7 +122,7 @@ def iter_solve(slab, k_points: NDArray, window_khz=None, *, vectors: bool = True
     counts = moved = None
     if backend in BLOCK_BACKENDS and window_khz is not None and len(indices):
         counts, moved = _batched_counts(slab, k[indices], (window_khz[0] * KHZ, window_khz[1] * KHZ))
-    bar = ProgressBar(len(indices)) if progress else None
+    bar = Progress("solve k∥", len(indices), True).__enter__() if progress else None
     try:
         for j, i in enumerate(indices):
             opts = dict(options)
@@ -166,10 +134,10 @@ def iter_solve(slab, k_points: NDArray, window_khz=None, *, vectors: bool = True
                 weights = surface_weights(slab, modes.vectors, surface_layers)
             yield int(i), modes, weights
             if bar is not None:
-                bar.update()
+                bar.advance()
     finally:
         if bar is not None:
-            bar.close()
+            bar.close(failed=sys.exc_info()[0] is not None)
 
 
 def solve_records(slab, k: NDArray, window_khz, *, vectors: bool, backend: str, surface_layers: int,
