@@ -15,6 +15,7 @@ BulkBands      scene ``result`` of a bulk scene (fig1b)
 SpectralMap    ``slabmodes spectral``, scene ``spectral_map``
 FieldMaps      scene ``response`` data (fig4-launch)
 Sweep          ``slabmodes sweep -o``, scene ``sweep_result`` (record in :mod:`.sweepfile`)
+Transient      ``slabmodes transient -o``, scene ``transient`` (record in :mod:`slabmodes.transient._result`)
 =============  ==========================================================
 """
 from __future__ import annotations
@@ -33,7 +34,7 @@ __all__ = ["SCHEMA", "KINDS", "to_record", "from_record", "ARRAY_UNITS"]
 SCHEMA = "slabmodes-result/1"
 
 #: The kinds a result file can hold.
-KINDS = ("Bands", "Modes", "BulkBands", "SpectralMap", "FieldMaps", "Sweep")
+KINDS = ("Bands", "Modes", "BulkBands", "SpectralMap", "FieldMaps", "Sweep", "Transient")
 
 #: Units of every array a result file can hold (FieldMaps entries are named ``<array>__<tag>``).
 ARRAY_UNITS = {
@@ -137,6 +138,11 @@ def to_record(result, slab=None) -> tuple[dict, dict]:
 
         arrays, fields, own_units = record(result)
         meta.update(kind="Sweep", **fields)
+    elif type(result).__name__ == "TransientResult":  # slabmodes.transient, imported only when used
+        from ..transient._result import record as transient_record
+
+        arrays, fields, own_units = transient_record(result)
+        meta.update(kind="Transient", **fields)
     else:
         raise ParameterError(f"can save {', '.join(KINDS)}, got {type(result).__name__}")
     meta["arrays"] = sorted(arrays)
@@ -318,8 +324,14 @@ def _check_sweep(c: _Checker) -> None:
     check(c)
 
 
+def _check_transient(c: _Checker) -> None:
+    from ..transient._result import check
+
+    check(c)
+
+
 _CHECKS = {"Bands": _check_bands, "Modes": _check_modes, "BulkBands": _check_bulk, "SpectralMap": _check_spectral,
-           "FieldMaps": _check_fields, "Sweep": _check_sweep}
+           "FieldMaps": _check_fields, "Sweep": _check_sweep, "Transient": _check_transient}
 
 
 def check_record(arrays: dict, meta: dict) -> None:
@@ -370,6 +382,10 @@ def from_record(arrays: dict, meta: dict):
                            termination=meta["termination"], side=meta["side"],
                            broadening_khz=float(meta["broadening_khz"]), model=meta["model"],
                            **{name: arrays.get(name) for name in _SPECTRAL_OPTIONAL})
+    if kind == "Transient":
+        from ..transient._result import build as transient_build
+
+        return transient_build(arrays, meta)
     if kind == "Sweep":
         from .sweepfile import build
 
