@@ -287,8 +287,9 @@ def test_scene_band_plot_auto_colours_top_red_and_bottom_blue(tmp_path, monkeypa
     from slabmodes.plots import bandplot
 
     seen = []
-    real = bandplot.bands_figure
-    monkeypatch.setattr(bandplot, "bands_figure", lambda bands, **kw: seen.append(kw["colour_by"]) or real(bands, **kw))
+    real = bandplot.bands_panels_figure
+    monkeypatch.setattr(bandplot, "bands_panels_figure",
+                        lambda bands, **kw: seen.append(kw["colour_by"]) or real(bands, **kw))
     text = SCENES["slab"][0].replace('[outputs.result]\nfile = "bands.h5"', '[outputs.band_plot]\nfile = "b.png"')
     run_scene(parse_scene(text.split("[outputs.modes]")[0], "s.toml"), tmp_path / "o", cache_dir=None)
     assert seen == ["side"]

@@ -5,26 +5,27 @@ state), so the library never opens a window.  :func:`write` picks PNG or PDF
 by the suffix and writes atomically.
 
 Slab modes are dots coloured by their surface weights.  With ``colour_by=
-"side"`` the colour mixes grey (bulk), red (kinetic energy in the top
-``surface_layers`` layers) and blue (bottom): ``rgb = (1 - wt - wb) grey + wt
-red + wb blue``.  A slab with the same termination on both sides has exactly
-or nearly degenerate top/bottom pairs whose solver eigenvectors are arbitrary
-mixtures (docs/model.md §10.4), so by default (``"auto"``) such a slab is
-coloured by the total surface weight ``wt + wb`` only, which does not depend
-on the mixing.  Without weights (bands solved without vectors) the dots are
-black.  Where ``Bands.extra["class"]`` is present, topological
-surface states get a star and trivial ones a triangle, its left half filled
-red when the state is on the top surface, its right half blue on the bottom
-one (a degenerate top/bottom pair fills both halves), purple for a
-hybridised pair (``Bands.extra["side"]``), so that each panel says which
-surface a marker belongs to; a state bound only in its own mirror sector
-(``Bands.extra["binding"] == "bound_in_continuum"``, when present) is ringed.
-The projected bulk bands (all k_z at each k∥) are shaded grey, as in the
-paper's Fig. 2; on a mirror line of the surface zone (Γ̄-X̄) they are shaded
-per mirror sector (docs/model.md §8): blue where only even bulk states exist,
-orange where only odd ones, grey where both, so that a sector gap inside the
-other sector's continuum shows.  A straight path gets a numbered k axis in
-pi/a on top.
+"side"`` the colour mixes grey (bulk), red (top) and blue (bottom) by how far
+each side's weight in the ``surface_layers`` layers is above a bulk mode's
+share (:func:`_side_excess`), so that bulk dots stay the legend's grey.  A
+degenerate top/bottom pair of a symmetric slab (within :data:`PAIR_RTOL`, the
+pair the cluster rotation separated, docs/model.md §10.4) and a mode with
+much weight on both sides are one state of both surfaces: one dot, its left
+half red and its right half blue.  ``"surface"`` colours by the total surface
+weight only; without weights (bands solved without vectors) the dots are
+black.  Where ``Bands.extra["class"]`` is present, topological surface states
+get a star and trivial ones a triangle, filled red (top), blue (bottom) or
+half and half (both surfaces, pairs drawn once); a state bound only in its own
+mirror sector (``Bands.extra["binding"] == "bound_in_continuum"``, when
+present) is ringed.  Marker sizes follow the spacing of the k-points on the
+canvas.  The projected bulk bands (all k_z at each k∥) are shaded grey, as in
+the paper's Fig. 2; on a mirror line of the surface zone (Γ̄-X̄) they are
+shaded per mirror sector (docs/model.md §8): blue where only even bulk states
+exist, orange where only odd ones, grey where both, so that a sector gap
+inside the other sector's continuum shows.  A single slab with topological
+states gets a second panel zoomed on their gap; several slabs share one
+frequency axis and one legend (:func:`bands_panels_figure`).  A straight path
+gets a numbered k axis in pi/a on top.
 """
 from __future__ import annotations
 
@@ -38,7 +39,7 @@ from ..errors import ParameterError
 from ..units import KHZ
 from ..io._common import atomic_path, check_suffix, read_png
 
-__all__ = ["write", "read", "bands_figure", "bulk_figure", "projected_bulk_edges", "mode_character",
+__all__ = ["write", "read", "bands_figure", "bands_panels_figure", "degenerate_pairs", "bulk_figure", "projected_bulk_edges", "mode_character",
            "mirror_plane_crossings", "CROSSING_WINDOW_KHZ"]
 
 _SUFFIXES = (".png", ".pdf")
@@ -50,7 +51,8 @@ SHADE_RGB = (0.87, 0.87, 0.87)
 #: Sector shades: only even bulk states / only odd ones (grey where both sectors have states).
 EVEN_RGB = (0.72, 0.83, 0.96)
 ODD_RGB = (0.99, 0.82, 0.62)
-BOTH_SIDES_RGB = np.array([0.55, 0.2, 0.65])
+#: The projected nodal rings (the paper's red circles).
+RING_RGB = (0.85, 0.1, 0.1)
 
 
 def _style(fig):
@@ -207,133 +209,188 @@ def _numbered_k_axis(ax, bands, x):
     top.tick_params(direction="in", labelsize=8)
 
 
-def bands_figure(bands, *, projected: bool = True, colour_by: str = "auto", n_kz: int = 128, ylim_khz=None,
-                 title: str | None = None, figsize=(4.2, 4.8), sectors: str | bool = "auto",
-                 nodal_window_khz=(140.0, 160.0)):
-    """Slab bands along their k-path, coloured by surface weight, over the shaded projected bulk.
+#: Two modes at one k∥ closer than this (relative) with one on each surface are one degenerate pair
+#: of a symmetric slab: the cluster tolerance of :func:`slabmodes.analysis.separate_surfaces`, which
+#: rotated them apart, so that either order of the pair is the solver's arbitrary choice.
+PAIR_RTOL = 1e-8
+#: Largest and smallest marker sizes (points) of classified states; between them the size follows
+#: the spacing of the k-points on the canvas, so that neighbouring markers touch but do not merge.
+_MARKER_PT = (3.0, 8.0)
+#: A mode with more than this much of full surface colour on each side is a state of both surfaces.
+BOTH_SIDES_SHARE = 0.35
+
+
+def _side_excess(weight, uniform):
+    """How far a surface weight is above a bulk mode's share of the surface layers, 0..1.
+
+    A bulk mode of an N-layer slab holds about ``uniform = layers / N`` of its energy in the
+    surface layers of each side; colouring by the raw weight would tint every bulk dot.
+    Full colour at a weight of 0.5, the default surface threshold.
+    """
+    return np.clip((weight - uniform) / max(0.5 - uniform, 1e-9), 0.0, 1.0)
+
+
+def degenerate_pairs(k_index, frequencies_hz, on_top, on_bottom, rtol: float = PAIR_RTOL):
+    """Index pairs ``(i, j)`` of modes at one k∥ within ``rtol`` that are one top and one bottom state.
 
     Parameters
     ----------
-    bands : Bands
-    projected : bool
-        Shade the projected bulk bands (computed from the bulk D(k), no slab solve).
-    colour_by : {"auto", "side", "surface", "none"}
-        "side": red top, blue bottom; "surface": total surface weight; "auto": "surface"
-        when both terminations are equal, else "side"; "none": black dots.
-    n_kz : int
-        k_z samples of the projection.
-    ylim_khz : (float, float), optional
-        Frequency range; default the solve window or the data range.
-    title : str, optional
-        Default: layers and terminations.
-    figsize : (float, float)
-        Inches.
-    sectors : {"auto", True, False}
-        Shade the projected bulk per mirror sector (default "auto": when every k∥ lies on one
-        mirror line of the surface zone).
-    nodal_window_khz : (float, float) or None
-        On a mirror line, mark where the nodal rings of the bulk mirror plane above the line
-        project (:func:`mirror_plane_crossings`, the paper's red circles) in this window
-        (default 140-160 kHz, the rings of Fig. 1d); None: not drawn.
+    k_index, frequencies_hz : ndarray, shape=(n_modes,)
+    on_top, on_bottom : ndarray of bool, shape=(n_modes,)
+        Which modes belong to each surface.
 
     Returns
     -------
-    matplotlib.figure.Figure
+    ndarray of int, shape=(n_pairs, 2)
     """
+    k_index = np.asarray(k_index)
+    f = np.asarray(frequencies_hz, dtype=float)
+    order = np.lexsort((f, k_index))
+    a, b = order[:-1], order[1:]
+    close = (k_index[a] == k_index[b]) & (np.abs(f[b] - f[a]) <= rtol * np.maximum(np.abs(f[a]), np.abs(f[b])))
+    opposite = (on_top[a] & on_bottom[b]) | (on_bottom[a] & on_top[b])
+    pick = np.flatnonzero(close & opposite)
+    # a mode in two pairs (three modes within rtol) keeps its first
+    taken = np.zeros(f.size, bool)
+    pairs = []
+    for n in pick:
+        if not (taken[a[n]] or taken[b[n]]):
+            taken[a[n]] = taken[b[n]] = True
+            pairs.append((a[n], b[n]))
+    return np.array(pairs, dtype=int).reshape(-1, 2)
+
+
+def _k_spacing_pt(ax, x, xlim):
+    """Distance between neighbouring k-points on the canvas, points."""
+    fig = ax.get_figure()
+    width_pt = ax.get_position().width * fig.get_size_inches()[0] * 72.0
+    steps = np.diff(np.unique(x))
+    step = np.median(steps) if steps.size else 1.0
+    return width_pt * step / max(xlim[1] - xlim[0], 1e-12)
+
+
+def _zoom_window(bands, x, f_khz, classes):
+    """The k and frequency range of the topological states, padded: the gap panel (None if there are none)."""
+    topo = classes == "topological"
+    if not topo.any():
+        return None
+    xs, fs = x[bands.k_index][topo], f_khz[topo]
+    span_x = max(xs.max() - xs.min(), 0.1 * (x[-1] - x[0]))
+    span_f = max(fs.max() - fs.min(), 2.0)
+    xlim = (max(x[0], xs.min() - 0.15 * span_x), min(x[-1], xs.max() + 0.15 * span_x))
+    if xlim[1] - xlim[0] < 1e-9:
+        return None
+    return xlim, (fs.min() - 0.3 * span_f, fs.max() + 0.6 * span_f)
+
+
+def _draw_slab_bands(ax, bands, *, x, f_khz, xlim, ylim, colour_by, projected, line, n_kz, crossings, model):
+    """One panel of slab bands; returns the legend handles (label -> handle)."""
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
-    from ..model import GranularModel
-
-    fig = _new_figure(figsize)
-    ax = fig.add_subplot()
-    x = _distance(bands)
-    f_khz = bands.frequencies_hz / KHZ
-    if ylim_khz is None:
-        if bands.window_hz is not None:
-            ylim_khz = (max(bands.window_hz[0] / KHZ, min(0.0, f_khz.min(initial=0.0))), bands.window_hz[1] / KHZ)
-        else:
-            ylim_khz = (min(0.0, f_khz.min(initial=0.0)), 1.02 * f_khz.max(initial=1.0))
-    handles = []
-    if sectors not in ("auto", True, False):
-        raise ParameterError(f"sectors must be 'auto', True or False, got {sectors!r}")
-    cut = getattr(bands, "surface", "001")  # mirror sectors are (001) only
-    line = _sector_line(bands.k_pi_over_a) if projected and sectors is not False and cut == "001" else None
-    if sectors is True and line is None:
-        raise ParameterError("sectors=True needs every k∥ on one mirror line of the surface zone")
+    handles = {}
+    spacing = _k_spacing_pt(ax, x, xlim)
+    ms = float(np.clip(0.9 * spacing, *_MARKER_PT))
+    dot = float(np.clip(0.6 * spacing, 1.2, 3.5))  # diameter of a full-weight dot, points
     if projected and line is not None:
-        handles += _shade_sectors(ax, x, GranularModel.from_dict(bands.model), np.atleast_2d(bands.k_pi_over_a),
-                                  n_kz, ylim_khz)
+        for h in _shade_sectors(ax, x, model, np.atleast_2d(bands.k_pi_over_a), n_kz, ylim):
+            handles[h.get_label()] = h
     elif projected:
-        lo, hi = projected_bulk_edges(GranularModel.from_dict(bands.model), bands.k_pi_over_a, n_kz=n_kz, surface=cut)
+        lo, hi = projected_bulk_edges(model, bands.k_pi_over_a, n_kz=n_kz, surface=getattr(bands, "surface", "001"))
         for b in range(6):
             ax.fill_between(x, lo[:, b] / KHZ, hi[:, b] / KHZ, color=SHADE_RGB, linewidth=0, zorder=0)
-        handles.append(Patch(color=SHADE_RGB, label="projected bulk"))
-    if projected and line is not None and nodal_window_khz is not None:
-        cross = mirror_plane_crossings(GranularModel.from_dict(bands.model), bands.k_pi_over_a,
-                                       window_khz=nodal_window_khz)
-        if len(cross):
-            ax.plot(x[cross[:, 0].astype(int)], cross[:, 2] / KHZ, ls="", marker="o", ms=3.5, mfc="none",
-                    mec=(0.85, 0.1, 0.1), mew=0.7, zorder=1)
-            handles.append(Line2D([], [], ls="", marker="o", ms=4, mfc="none", mec=(0.85, 0.1, 0.1),
-                                  label="nodal rings (projected)"))
+        handles["projected bulk"] = Patch(color=SHADE_RGB, label="projected bulk")
+    if crossings is not None and len(crossings):
+        ring = dict(ls="", marker="o", ms=max(1.2, 0.35 * ms), mfc=RING_RGB, mec="none", zorder=1.5, alpha=0.8)
+        ax.plot(x[crossings[:, 0].astype(int)], crossings[:, 2] / KHZ, **ring)
+        handles["nodal rings (projected)"] = Line2D([], [], **{**ring, "ms": 3}, label="nodal rings (projected)")
     xm = x[bands.k_index]
-    choice("colour_by", colour_by, ("auto", "side", "surface", "none"))
-    if colour_by == "auto":
-        colour_by = "surface" if bands.top == bands.bottom else "side"
+    classes = bands.extra.get("class")
+    classes = np.asarray(classes).astype(str) if classes is not None else None
+    side = bands.extra.get("side")
+    side = np.asarray(side).astype(str) if side is not None else None
+    marked = np.isin(classes, ("topological", "trivial")) if classes is not None else np.zeros(xm.size, bool)
     if bands.weight_top is not None and colour_by != "none":
+        uniform = (bands.surface_layers or 4) / max(bands.layers, 1)
         wt = np.clip(bands.weight_top, 0, 1)
         wb = np.clip(bands.weight_bottom, 0, 1)
-        surface = np.clip(wt + wb, 0, 1)
         if colour_by == "side":
-            rgb = (1 - surface)[:, None] * BULK_RGB + wt[:, None] * TOP_RGB + wb[:, None] * BOTTOM_RGB
-            handles += [Line2D([], [], ls="", marker="o", ms=4, color=TOP_RGB, label="top surface"),
-                        Line2D([], [], ls="", marker="o", ms=4, color=BOTTOM_RGB, label="bottom surface")]
+            et, eb = _side_excess(wt, uniform), _side_excess(wb, uniform)
+            total = np.maximum(et + eb, 1.0)
+            et, eb = et / total, eb / total
+            rgb = (1 - et - eb)[:, None] * BULK_RGB + et[:, None] * TOP_RGB + eb[:, None] * BOTTOM_RGB
+            strength = et + eb
+            pairs = degenerate_pairs(bands.k_index, bands.frequencies_hz, (et > 0.5) & (et > eb),
+                                     (eb > 0.5) & (eb > et))
+            # A mode with much of its energy on each surface (a hybridised pair of a symmetric slab,
+            # split by more than PAIR_RTOL) is one state of both surfaces too, drawn like a pair.
+            both_sides = (et > BOTH_SIDES_SHARE) & (eb > BOTH_SIDES_SHARE)
+            alone = ~marked & ~both_sides
+            alone[pairs.ravel()] = False
+            if np.any(alone & (et > 0.5)):
+                handles["top"] = _colour_key("top")
+            if np.any(alone & (eb > 0.5)):
+                handles["bottom"] = _colour_key("bottom")
         else:
-            rgb = (1 - surface)[:, None] * BULK_RGB + surface[:, None] * SURFACE_RGB
-            handles.append(Line2D([], [], ls="", marker="o", ms=4, color=SURFACE_RGB,
-                                  label=f"surface ({bands.surface_layers} layers)"))
-        handles.append(Line2D([], [], ls="", marker="o", ms=2, color=BULK_RGB, label="bulk-like"))
-        order = np.argsort(surface)  # surface states drawn last, on top
-        # Area grows with the surface weight so that the few surface states stand out of
-        # the dense bulk continuum of a thick slab.
-        ax.scatter(xm[order], f_khz[order], s=0.5 + 6.0 * surface[order] ** 2, c=np.clip(rgb[order], 0, 1),
-                   linewidths=0, zorder=2, rasterized=len(order) > 20000)
+            strength = _side_excess(np.clip(wt + wb, 0, 1), 2 * uniform)
+            rgb = (1 - strength)[:, None] * BULK_RGB + strength[:, None] * SURFACE_RGB
+            pairs = np.zeros((0, 2), int)
+            both_sides = np.zeros(xm.size, bool)
+            handles["surface"] = Line2D([], [], ls="", marker="o", ms=4, color=SURFACE_RGB,
+                                        label=f"surface ({bands.surface_layers} layers)")
+        handles["bulk-like"] = Line2D([], [], ls="", marker="o", ms=2, color=BULK_RGB, label="bulk-like")
+        single = ~marked & ~both_sides
+        single[pairs.ravel()] = False
+        order = np.flatnonzero(single)[np.argsort(strength[single])]  # surface states drawn last, on top
+        # Area grows with the surface weight so that the few surface states stand out of the
+        # dense bulk continuum of a thick slab.
+        size = (0.45 * dot + 0.55 * dot * strength[order]) ** 2
+        ax.scatter(xm[order], f_khz[order], s=size, c=np.clip(rgb[order], 0, 1), linewidths=0, zorder=2,
+                   rasterized=len(order) > 20000)
+        dots = np.concatenate([pairs[~marked[pairs[:, 0]] & ~marked[pairs[:, 1]], 0],
+                               np.flatnonzero(both_sides & ~marked)])
+        if len(dots):
+            # One state of both surfaces: one dot, its left half red (top), its right half blue.
+            ax.plot(xm[dots], f_khz[dots], ls="", marker="o", ms=dot, fillstyle="left", mfc=TOP_RGB,
+                    mfcalt=BOTTOM_RGB, mec="none", zorder=2.5)
+            handles["both"] = _colour_key("both")
     else:
         ax.scatter(xm, f_khz, s=1.5, c="k", linewidths=0, zorder=2, rasterized=len(xm) > 20000)
-        handles.append(Line2D([], [], ls="", marker="o", ms=2.5, color="k", label="slab modes"))
-    classes = bands.extra.get("class")
+        handles["slab modes"] = Line2D([], [], ls="", marker="o", ms=2.5, color="k", label="slab modes")
     if classes is not None:
-        classes = np.asarray(classes).astype(str)
-        side = bands.extra.get("side")
-        side = np.asarray(side).astype(str) if side is not None else np.full(classes.shape, "none")
-        face = {"top": TOP_RGB, "bottom": BOTTOM_RGB, "both": BOTH_SIDES_RGB}
-        # Top states fill the left half of their marker, bottom states the right half: a degenerate
-        # top/bottom pair of a symmetric slab shows as one marker with both halves filled.
-        fill = {"top": "left", "bottom": "right", "both": "full"}
-        for cls, marker, size in (("topological", "*", 8.5), ("trivial", "^", 5.5)):
-            for s, rgb in face.items():
-                pick = (classes == cls) & (side == s)
-                ax.plot(xm[pick], f_khz[pick], ls="", marker=marker, ms=size, fillstyle=fill[s], mfc=rgb,
-                        mfcalt="none", mec="k", mew=0.4, zorder=4 if cls == "topological" else 3)
-            unsided = (classes == cls) & ~np.isin(side, list(face))
-            ax.plot(xm[unsided], f_khz[unsided], ls="", marker=marker, ms=size, mfc="gold", mec="k", mew=0.4,
+        if side is None:
+            side = np.full(classes.shape, "none")
+        side = side.copy()
+        # A degenerate pair of marked states is drawn once, as a state of both surfaces.
+        pairs = degenerate_pairs(bands.k_index, bands.frequencies_hz, marked & (side == "top"),
+                                 marked & (side == "bottom"))
+        side[pairs[:, 0]] = "both"
+        shown = marked.copy()
+        shown[pairs[:, 1]] = False
+        style = {"top": dict(mfc=TOP_RGB), "bottom": dict(mfc=BOTTOM_RGB),
+                 "both": dict(fillstyle="left", mfc=TOP_RGB, mfcalt=BOTTOM_RGB)}
+        for cls, marker, scale in (("topological", "*", 1.25), ("trivial", "^", 0.85)):
+            for s, kw in style.items():
+                pick = shown & (classes == cls) & (side == s)
+                ax.plot(xm[pick], f_khz[pick], ls="", marker=marker, ms=scale * ms, mec="k", mew=0.3,
+                        zorder=4 if cls == "topological" else 3, **kw)
+            unsided = shown & (classes == cls) & ~np.isin(side, list(style))
+            ax.plot(xm[unsided], f_khz[unsided], ls="", marker=marker, ms=scale * ms, mfc="gold", mec="k", mew=0.3,
                     zorder=3)
+        handles["topological surface state"] = Line2D([], [], ls="", marker="*", ms=8, mfc="0.6", mec="k", mew=0.4,
+                                                      label="topological surface state")
+        handles["trivial surface state"] = Line2D([], [], ls="", marker="^", ms=5, mfc="0.6", mec="k", mew=0.4,
+                                                  label="trivial surface state")
+        for s in ("top", "bottom", "both"):
+            if s in set(side[shown]):
+                handles[s] = _colour_key(s)
         binding = bands.extra.get("binding")
         if binding is not None:
-            bic = np.asarray(binding).astype(str) == "bound_in_continuum"
-            ax.scatter(xm[bic], f_khz[bic], marker="o", s=70, facecolors="none", edgecolors="k", linewidths=0.6,
-                       zorder=5)
+            bic = shown & (np.asarray(binding).astype(str) == "bound_in_continuum")
             if bic.any():
-                handles.append(Line2D([], [], ls="", marker="o", ms=7, mfc="none", mec="k",
-                                      label="bound in continuum"))
-        present = set(side[np.isin(classes, ("topological", "trivial"))])
-        handles += [Line2D([], [], ls="", marker="*", ms=8, mfc="0.6", mec="k", mew=0.4, label="topological"),
-                    Line2D([], [], ls="", marker="^", ms=5, mfc="0.6", mec="k", mew=0.4, label="trivial surface")]
-        handles += [Line2D([], [], ls="", marker="o", ms=6, fillstyle=fill[s], mfc=face[s], mfcalt="none", mec="k",
-                           mew=0.4, label=(f"{s} = {getattr(bands, s)}: {fill[s]} half" if s != "both"
-                                           else "top + bottom pair"))
-                    for s in ("top", "bottom", "both") if s in present]
+                ax.plot(xm[bic], f_khz[bic], ls="", marker="o", ms=1.9 * ms, mfc="none", mec="k", mew=0.5, zorder=5)
+                handles["bound in its sector's gap (BIC)"] = Line2D(
+                    [], [], ls="", marker="o", ms=7, mfc="none", mec="k", label="bound in its sector's gap (BIC)")
     if bands.path is not None and len(bands.path.tick_distance):
         ticks = bands.path.tick_distance
         ax.set_xticks(ticks, [_tick_label(t) for t in bands.path.tick_labels])
@@ -343,16 +400,162 @@ def bands_figure(bands, *, projected: bool = True, colour_by: str = "auto", n_kz
     else:
         ax.set_xlabel(r"path length ($\pi/a$)")
     _numbered_k_axis(ax, bands, x)
-    ax.set_xlim(x[0], x[-1] if x[-1] > x[0] else x[0] + 1)
-    ax.set_ylim(*ylim_khz)
-    ax.set_ylabel("Frequency (kHz)")
-    if title is None:
-        title = f"N = {bands.layers}, top {bands.top}, bottom {bands.bottom}"
-    ax.set_title(title, fontsize=10)
-    # Legend outside the axes: it must not hide data.
-    fig.legend(handles=handles, loc="outside lower center", ncol=2, fontsize=7, frameon=False, handletextpad=0.3)
+    ax.set_xlim(*xlim)
+    ax.set_ylim(*ylim)
+    return handles
+
+
+def _colour_key(side):
+    """The legend's colour key: a square red (top), blue (bottom) or half and half (both surfaces)."""
+    from matplotlib.lines import Line2D
+
+    style = {"top": dict(mfc=TOP_RGB), "bottom": dict(mfc=BOTTOM_RGB),
+             "both": dict(fillstyle="left", mfc=TOP_RGB, mfcalt=BOTTOM_RGB)}[side]
+    label = {"top": "top surface", "bottom": "bottom surface", "both": "both surfaces (degenerate or split pair)"}
+    return Line2D([], [], ls="", marker="s", ms=6, mec="none", label=label[side], **style)
+
+
+#: Legend order: what is shaded, then the colours (which surface), then the shapes (which class).
+_LEGEND_ORDER = ("bulk: both sectors", "bulk: even only", "bulk: odd only", "projected bulk", "nodal rings (projected)",
+                 "top", "bottom", "both", "surface", "topological surface state", "trivial surface state",
+                 "bound in its sector's gap (BIC)", "bulk-like", "slab modes")
+
+
+def _legend_handles(handles):
+    """The handles in :data:`_LEGEND_ORDER` (the dict keys name them; labels may repeat no entry)."""
+    return [handles[k] for k in _LEGEND_ORDER if k in handles] + [h for k, h in handles.items()
+                                                                  if k not in _LEGEND_ORDER]
+
+
+def bands_panels_figure(bands_list, *, titles=None, projected: bool = True, colour_by: str = "auto",
+                        n_kz: int = 128, ylim_khz=None, sectors: str | bool = "auto",
+                        nodal_window_khz=(140.0, 160.0), zoom="auto", figsize=None, suptitle: str | None = None):
+    """Slab bands of one or more slabs side by side, sharing the frequency axis and one legend.
+
+    Every panel is drawn as :func:`bands_figure` draws its one; with ``zoom`` a single slab gets a
+    second panel on the gap that holds its topological states (``"auto"``: the k and frequency
+    span of the states classified topological, padded; a pair ``((x0, x1), (f0, f1))`` in path
+    length (pi/a) and kHz; None: no zoom).  Several slabs get no zoom panel.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from matplotlib.patches import Rectangle
+
+    from ..model import GranularModel
+
+    bands_list = list(bands_list)
+    if not bands_list:
+        raise ParameterError("bands_panels_figure needs at least one Bands")
+    choice("colour_by", colour_by, ("auto", "side", "surface", "none"))
+    if sectors not in ("auto", True, False):
+        raise ParameterError(f"sectors must be 'auto', True or False, got {sectors!r}")
+    titles = list(titles) if titles is not None else [None] * len(bands_list)
+    window = None
+    if len(bands_list) == 1 and zoom is not None:
+        b = bands_list[0]
+        classes = b.extra.get("class")
+        if isinstance(zoom, str):
+            choice("zoom", zoom, ("auto",))
+            window = (_zoom_window(b, _distance(b), b.frequencies_hz / KHZ, np.asarray(classes).astype(str))
+                      if classes is not None else None)
+        else:
+            (x0, x1), (f0, f1) = zoom
+            window = ((float(x0), float(x1)), (float(f0), float(f1)))
+    n_panels = len(bands_list) + (window is not None)
+    if figsize is None:
+        figsize = (4.2 * n_panels if n_panels > 1 else 4.2, 5.0 if n_panels > 1 else 4.8)
+    fig = _new_figure(figsize)
+    axes = fig.subplots(1, n_panels, squeeze=False)[0]
+    handles = {}
+    for i, b in enumerate(bands_list):
+        model = GranularModel.from_dict(b.model)
+        x = _distance(b)
+        f_khz = b.frequencies_hz / KHZ
+        ylim = ylim_khz
+        if ylim is None:
+            if b.window_hz is not None:
+                ylim = (max(b.window_hz[0] / KHZ, min(0.0, f_khz.min(initial=0.0))), b.window_hz[1] / KHZ)
+            else:
+                ylim = (min(0.0, f_khz.min(initial=0.0)), 1.02 * f_khz.max(initial=1.0))
+        cut = getattr(b, "surface", "001")  # mirror sectors are (001) only
+        line = _sector_line(b.k_pi_over_a) if projected and sectors is not False and cut == "001" else None
+        if sectors is True and line is None:
+            raise ParameterError("sectors=True needs every k∥ on one mirror line of the surface zone")
+        crossings = None
+        if projected and line is not None and nodal_window_khz is not None:
+            crossings = mirror_plane_crossings(model, b.k_pi_over_a, window_khz=nodal_window_khz)
+        colour = colour_by
+        if colour == "auto":
+            colour = "surface" if b.top == b.bottom else "side"
+        xlim = (x[0], x[-1] if x[-1] > x[0] else x[0] + 1)
+        common = dict(x=x, f_khz=f_khz, colour_by=colour, projected=projected, line=line, n_kz=n_kz,
+                      crossings=crossings, model=model)
+        handles.update(_draw_slab_bands(axes[i], b, xlim=xlim, ylim=ylim, **common))
+        title = titles[i] if titles[i] is not None else f"N = {b.layers}, top {b.top}, bottom {b.bottom}"
+        axes[i].set_title(title, fontsize=10)
+        if i == 0:
+            axes[i].set_ylabel("Frequency (kHz)")
+        if window is not None:
+            zx, zf = window
+            axes[i].add_patch(Rectangle((zx[0], zf[0]), zx[1] - zx[0], zf[1] - zf[0], fill=False, ec="k", lw=0.8,
+                                        ls="--", zorder=6))
+            zax = axes[i + 1]
+            handles.update(_draw_slab_bands(zax, b, xlim=zx, ylim=zf, **common))
+            zax.set_title(f"dashed box zoomed: the gap, {zf[0]:.0f}–{zf[1]:.0f} kHz", fontsize=10)
+            zax.set_ylabel("Frequency (kHz)")
+            for spine in zax.spines.values():
+                spine.set_linestyle("--")
+    # One legend for every panel, below them, outside the data.
+    fig.legend(handles=_legend_handles(handles), loc="outside lower center", ncol=2 if n_panels == 1 else 3,
+               fontsize=7 if n_panels == 1 else 8, frameon=False, handletextpad=0.3, columnspacing=1.0)
+    if suptitle:
+        fig.suptitle(suptitle, fontsize=11)
     _style(fig)
     return fig
+
+
+def bands_figure(bands, *, projected: bool = True, colour_by: str = "auto", n_kz: int = 128, ylim_khz=None,
+                 title: str | None = None, figsize=None, sectors: str | bool = "auto",
+                 nodal_window_khz=(140.0, 160.0), zoom="auto"):
+    """Slab bands along their k-path, coloured by surface weight, over the shaded projected bulk.
+
+    Parameters
+    ----------
+    bands : Bands
+    projected : bool
+        Shade the projected bulk bands (computed from the bulk D(k), no slab solve).
+    colour_by : {"auto", "side", "surface", "none"}
+        "side": red top, blue bottom (a degenerate top/bottom pair as one dot, half red, half
+        blue); "surface": total surface weight; "auto": "surface" when both terminations are
+        equal, else "side"; "none": black dots.
+    n_kz : int
+        k_z samples of the projection.
+    ylim_khz : (float, float), optional
+        Frequency range; default the solve window or the data range.
+    title : str, optional
+        Default: layers and terminations.
+    figsize : (float, float), optional
+        Inches; default (4.2, 4.8), (8.4, 5.0) with a zoom panel.
+    sectors : {"auto", True, False}
+        Shade the projected bulk per mirror sector (default "auto": when every k∥ lies on one
+        mirror line of the surface zone).
+    nodal_window_khz : (float, float) or None
+        On a mirror line, mark where the nodal rings of the bulk mirror plane above the line
+        project (:func:`mirror_plane_crossings`, the paper's red circles, here small dots that
+        leave the bands readable) in this window (default 140-160 kHz, the rings of Fig. 1d);
+        None: not drawn.
+    zoom : "auto", ((x0, x1), (f0, f1)) or None
+        A second panel on the gap of the topological states (:func:`bands_panels_figure`).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    return bands_panels_figure([bands], titles=[title], projected=projected, colour_by=colour_by, n_kz=n_kz,
+                               ylim_khz=ylim_khz, sectors=sectors, nodal_window_khz=nodal_window_khz, zoom=zoom,
+                               figsize=figsize)
 
 
 #: Frequency band the paper's Fig. 1b highlights: the accidental crossings near 150 kHz (kHz).

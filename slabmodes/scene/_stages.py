@@ -69,19 +69,6 @@ def per_slab_names(file: str, labels: list[str]) -> list[str]:
 
 
 # ----------------------------------------------------------------------------- writers
-def _side_by_side(figures, path: Path) -> None:
-    """Several band figures of equal height as one PNG, left to right (the paper's Fig. 3 layout)."""
-    import matplotlib.image
-
-    images = []
-    for fig in figures:
-        fig.canvas.draw()
-        images.append(np.asarray(fig.canvas.buffer_rgba()))
-    height = max(im.shape[0] for im in images)
-    padded = [np.pad(im, ((0, height - im.shape[0]), (0, 0), (0, 0)), constant_values=255) for im in images]
-    matplotlib.image.imsave(path, np.concatenate(padded, axis=1))
-
-
 def write_band_plot(ctx, options: dict, folder: Path) -> list[Path]:
     from ..plots import bandplot
 
@@ -92,18 +79,14 @@ def write_band_plot(ctx, options: dict, folder: Path) -> list[Path]:
     # A scene's weights come from degenerate pairs rotated apart (_pipeline._reduce), so "auto" is
     # red top / blue bottom for every slab; "class" draws the classification markers over that.
     colour = "side" if options["colour_by"] in ("auto", "class") else options["colour_by"]
-    figures = []
-    for label, bands in ctx.bands.items():
-        title = (f"{label}: " if label else "") + f"N = {bands.layers}, top {bands.top}, bottom {bands.bottom}"
-        figures.append(bandplot.bands_figure(bands, projected=options["shade_bulk"], colour_by=colour,
-                                             ylim_khz=options["ylim_khz"], title=title))
-    if len(figures) == 1:
-        return [bandplot.write(path, figures[0])]
-    if path.suffix.lower() == ".png":
-        _side_by_side(figures, path)
-        return [path]
-    return [bandplot.write(folder / name, fig) for name, fig in zip(per_slab_names(options["file"], list(ctx.bands)),
-                                                                    figures)]
+    labels = list(ctx.bands)
+    titles = [(f"{label}: " if label else "") + f"N = {b.layers}, top {b.top}, bottom {b.bottom}"
+              for label, b in ctx.bands.items()]
+    # Several slabs: one figure, panels side by side on one frequency axis with one legend (Fig. 3).
+    fig = bandplot.bands_panels_figure([ctx.bands[label] for label in labels], titles=titles,
+                                       projected=options["shade_bulk"], colour_by=colour,
+                                       ylim_khz=options["ylim_khz"])
+    return [bandplot.write(path, fig)]
 
 
 def write_result(ctx, options: dict, folder: Path) -> list[Path]:
