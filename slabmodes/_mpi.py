@@ -97,7 +97,7 @@ def world_communicator(comm="auto"):
         return None
     if isinstance(comm, str):
         if comm != "auto":
-            from ..errors import ParameterError
+            from .errors import ParameterError
 
             raise ParameterError(f"comm must be 'auto', None or an mpi4py communicator, got {comm!r}")
         size = launched_ranks()
@@ -109,7 +109,7 @@ def world_communicator(comm="auto"):
         except ImportError:
             if not any(var in os.environ for var in _STARTED_BY_A_LAUNCHER):
                 return None  # only Slurm's allocation size: a plain process inside a job script, not srun
-            from ..errors import BackendUnavailableError
+            from .errors import BackendUnavailableError
 
             raise BackendUnavailableError(f"started by an MPI launcher ({size or 'several'} ranks) but mpi4py is "
                                           "not installed: install mpi4py or run without mpiexec") from None
@@ -146,7 +146,7 @@ def agree(comm, error: BaseException | None) -> None:
         return
     if error is not None and not isinstance(error, Exception):
         raise error
-    from ..errors import MPIRankError
+    from .errors import MPIRankError
 
     rank, text = failed[0]
     raise MPIRankError(f"{text} (on MPI rank {rank} of {comm.Get_size()})", rank=rank,
