@@ -215,6 +215,17 @@ LATER_CASES = {
         case(["design", "--target-frequency", "10", "--vary", "stiffness_scale", "0.9", "1.1", "--no-cache"],
              "not reached"),
     ],
+    "transient": [
+        case(["transient", "--layers", "6", "--dt-us", "100", "--quiet"], "stability limit"),
+        case(["transient", "--size", "20", "2", "6", "--k-y", "0", "--aperture", "4", "--source-layer", "9", "--quiet"], "9"),
+        case(["transient", "--size", "20", "2", "6", "--k-y", "0", "--aperture", "4", "--source-k", "2.5", "--quiet"], "2.5"),
+        case(["transient", "--size", "20", "2", "6", "--k-y", "0", "--quiet"], "aperture"),
+        case(["transient", "--layers", "6", "--source-k", "1.0", "--quiet"], "source k_x"),
+        case(["transient", "--layers", "6", "--duration-ms", "1e9", "--quiet"], "GB"),
+        case(["transient", "--layers", "6", "--duration-ms", "0"], "'0'"),
+        case(["transient", "--size", "20", "2", "6", "--k-y", "0", "--aperture", "4", "--record-layer", "7", "--quiet"], "7"),
+        case(["transient", "--size", "20", "2", "6", "--k-y", "0", "--aperture", "4", "-o", f"{UNDER_FILE}/r.npz"], A_FILE),
+    ],
 }
 
 SURVEYED = {"bulk", "slab", "export", "plot", "run", *LATER_CASES}

@@ -73,7 +73,7 @@ class Integration:
 
 
 def integrate(op, steps: int, dt_s: float, *, source_dofs: NDArray, source_force: NDArray, profile,
-              damping: NDArray | None, record_dofs: NDArray, record_every: int,
+              damping: NDArray | None, record_dofs: NDArray, record_every: int, record_start: int = 0,
               snapshot_steps: NDArray | None = None, progress=None) -> Integration:
     """Run ``steps`` steps from rest (``y(0) = y(-dt) = 0``) on this rank's DOFs.
 
@@ -87,6 +87,8 @@ def integrate(op, steps: int, dt_s: float, *, source_dofs: NDArray, source_force
     damping : ndarray, shape=(n_local,), or None
         ``c`` per DOF (1/s).
     record_dofs : ndarray of local indices
+    record_every, record_start : int
+        Record the steps ``record_start + j record_every`` (step 0 is t = 0).
     snapshot_steps : ndarray of int, optional
         Steps at which the whole local state is kept.
     progress : callable(done_steps), optional
@@ -112,7 +114,7 @@ def integrate(op, steps: int, dt_s: float, *, source_dofs: NDArray, source_force
     else:
         damped = None
     energy_every = max(1, steps // ENERGY_SAMPLES)
-    n_samples = steps // record_every + 1
+    n_samples = 0 if record_start > steps else (steps - record_start) // record_every + 1
     rec = np.asarray(record_dofs, dtype=np.intp)
     recorded = np.zeros((n_samples, len(rec)))
     snap_steps = np.zeros(0, np.int64) if snapshot_steps is None else np.asarray(snapshot_steps, dtype=np.int64)
@@ -154,8 +156,9 @@ def integrate(op, steps: int, dt_s: float, *, source_dofs: NDArray, source_force
             e_work.append(op.reduce_sum(work))
             if not np.isfinite(e_vals[-1]):
                 raise NonFiniteError(f"the state became non-finite at step {step + 1} (t = {(step + 1) * dt_s:.4g} s)")
-        if (step + 1) % record_every == 0:
-            recorded[(step + 1) // record_every] = y_next[rec]
+        done = step + 1 - record_start
+        if done >= 0 and done % record_every == 0:
+            recorded[done // record_every] = y_next[rec]
         if step + 1 in snap_at:
             snapshots[snap_at[step + 1]] = y_next
         prev, cur = cur, prev

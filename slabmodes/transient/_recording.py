@@ -3,7 +3,8 @@
 ``line`` (default): the beads of one layer (default the top) along x at the middle of y -- one bead
 per column, a zig-zag between two neighbouring y rows of the FCC lattice -- the line a vibrometer
 scans and the paper Fourier-transforms.  ``layer``: every bead of that layer.  ``all``: every bead.
-All six components of the chosen beads are kept every ``every`` steps (the first sample is t = 0).
+All six components of the chosen beads are kept every ``every`` steps from ``start_s`` on (the first
+sample is the first step at or after it; t = 0 by default).
 """
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._memory import available_bytes
-from .._validate import choice, integer
+from .._validate import choice, integer, real_number
 from ..errors import ParameterError
 
 __all__ = ["Recording", "RECORD_KINDS", "memory_estimate"]
@@ -34,17 +35,21 @@ class Recording:
         Layer of ``line``/``layer`` (0 = bottom); None: the top layer.
     every : int
         Record every ``every`` steps, >= 1 (default 1).
+    start_s : float
+        Record from this time on (s, default 0): a steady state without its ramp.
     """
 
     what: str = "line"
     layer: int | None = None
     every: int = 1
+    start_s: float = 0.0
 
     def __post_init__(self):
         choice("record", self.what, RECORD_KINDS)
         if self.layer is not None:
             object.__setattr__(self, "layer", integer("record layer", self.layer, minimum=0))
         object.__setattr__(self, "every", integer("record every (steps)", self.every, minimum=1))
+        object.__setattr__(self, "start_s", real_number("record start (s)", self.start_s, nonnegative=True))
 
     def recorded_layer(self, sample) -> int:
         layer = sample.n_layers - 1 if self.layer is None else self.layer
@@ -68,11 +73,15 @@ class Recording:
             raise ParameterError(f"no bead to record on layer {layer}")
         return beads
 
-    def n_samples(self, steps: int) -> int:
-        return steps // self.every + 1
+    def first_step(self, dt_s: float) -> int:
+        return int(np.ceil(self.start_s / dt_s - 1e-9))
+
+    def n_samples(self, steps: int, dt_s: float = 1.0) -> int:
+        first = self.first_step(dt_s)
+        return 0 if first > steps else (steps - first) // self.every + 1
 
     def to_dict(self) -> dict:
-        return {"what": self.what, "layer": self.layer, "every": self.every}
+        return {"what": self.what, "layer": self.layer, "every": self.every, "start_s": self.start_s}
 
 
 def memory_estimate(n_dof: int, nnz: int, n_recorded_dof: int, n_samples: int, *, snapshots_dof: int = 0) -> dict:

@@ -22,13 +22,15 @@ from ._result import COMPONENT_NAMES, TransientResult
 from ._sample import TransientSample
 from ._source import LineSource
 from ._spectrum import space_time_spectrum
-from ._stability import stability_limit
+from ._stability import SAFETY_FACTOR, stability_limit
 
 __all__ = ["simulate", "NNZ_PER_ROW_BOUND"]
 
 #: Up-front memory estimates assume this many nonzeros per row of H: the FCC contact blocks leave
 #: 33-34 per row in a box interior (docs/model.md §2; measured, MEASUREMENTS of the project), a slab 18.
 NNZ_PER_ROW_BOUND = 36
+#: Beads whose rows are assembled first for a lower bound of lambda_max (their diagonal entries).
+PROBE_BEADS = 64
 
 
 def _rounded_down(x: float, digits: int = 4) -> float:
@@ -91,18 +93,27 @@ def simulate(sample: TransientSample, source: LineSource, duration_s: float, *, 
     rec_beads = recording.beads(sample)
     rec_dofs = (6 * rec_beads[:, None] + np.arange(6)[None, :]).ravel()
 
-    # Memory, up front: with the default dt the step count is bounded through Gershgorin-free
-    # physics only after the Lanczos estimate, so a first estimate uses the given dt or a lower bound.
+    # Memory, up front, before the matrix is assembled: with the default dt the step count is bounded
+    # from below through a diagonal entry of H (a Rayleigh quotient, so <= lambda_max) of a few beads.
     def estimate(dt):
         steps = int(math.ceil(duration_s / dt))
         est = memory_estimate(sample.n_dof, NNZ_PER_ROW_BOUND * sample.n_dof, len(rec_dofs),
-                              recording.n_samples(steps), snapshots_dof=snapshots * sample.n_dof)
+                              recording.n_samples(steps, dt), snapshots_dof=snapshots * sample.n_dof)
         est["matrix_bytes"] *= 2  # H and A' coexist while A' is built
         est["total_bytes"] += est["matrix_bytes"] / 2
         return steps, est
 
-    if dt_s is not None:
-        check_fits(estimate(dt_s)[1], f"a run of {duration_s * 1e3:g} ms recording {len(rec_beads)} beads")
+    what = f"a run of {duration_s * 1e3:g} ms recording {len(rec_beads)} beads every {recording.every} steps"
+    if dt_s is None:
+        middle = sample.n_beads // 2
+        probe = sample.rows(middle, min(middle + PROBE_BEADS, sample.n_beads))
+        diagonal = probe[np.arange(probe.shape[0]), 6 * middle + np.arange(probe.shape[0])]
+        lambda_lower = float(np.max(diagonal))
+        if lambda_lower > 0:
+            steps_lower, est = estimate(SAFETY_FACTOR * 2.0 / np.sqrt(lambda_lower))
+            check_fits(est, f"{what} (at least {steps_lower} steps)")
+    else:
+        check_fits(estimate(dt_s)[1], what)
     distributed = comm is not None
     rank, size = (comm.getRank(), comm.getSize()) if distributed else (0, 1)
     first_bead, end_bead = sample.bead_range(rank, size)
@@ -130,8 +141,7 @@ def simulate(sample: TransientSample, source: LineSource, duration_s: float, *, 
     else:
         limit.check(dt_s)
     steps, est = estimate(dt_s)
-    check_fits(est, f"a run of {duration_s * 1e3:g} ms ({steps} steps of {dt_s * 1e6:.4g} us) recording "
-                    f"{len(rec_beads)} beads every {recording.every} steps")
+    check_fits(est, f"{what} ({steps} steps of {dt_s * 1e6:.4g} us)")
     a_rows = step_matrix(h_rows, dt_s, first_dof)
     nnz_h = h_rows.nnz
     del h_rows
@@ -152,7 +162,7 @@ def simulate(sample: TransientSample, source: LineSource, duration_s: float, *, 
     report = None if progress is None else (lambda done: progress(done, steps))
     run = integrate(op, steps, dt_s, source_dofs=src_local, source_force=src_force[src_in],
                     profile=source.profile, damping=c, record_dofs=rec_local, record_every=recording.every,
-                    snapshot_steps=snap_steps, progress=report)
+                    record_start=recording.first_step(dt_s), snapshot_steps=snap_steps, progress=report)
     seconds = op.reduce_max(run.seconds)
     # Gather the record in global DOF order (ranks own contiguous DOF ranges in rank order).
     recorded = run.recorded
@@ -170,7 +180,7 @@ def simulate(sample: TransientSample, source: LineSource, duration_s: float, *, 
             len(snap_steps), sample.n_beads, 6)
     else:
         snaps = None
-    time_s = dt_s * recording.every * np.arange(len(field))
+    time_s = dt_s * (recording.first_step(dt_s) + recording.every * np.arange(len(field)))
     ci = COMPONENT_NAMES.index(fft_component)
     if sample.kind == "slab":
         disp = space_time_spectrum(field[:, :1, ci] if len(rec_beads) == 1 else field[:, :, ci].sum(axis=1)[:, None],

@@ -1,0 +1,86 @@
+"""Field snapshots of a transient run as a ParaView time series: one ``.vtu`` per time and a ``.pvd`` (private).
+
+Each frame is a :class:`slabmodes.io.ModeShape` of the real field at that time (imaginary parts
+zero, so the VTU ``displacement`` at phase 0 is the displacement itself, in metres; *Warp By
+Vector* with a scale factor shows it) written by :func:`slabmodes.io.vtu.write`.  The frames are
+written to a hidden staging folder and moved into place before the ``.pvd`` is written atomically,
+as :func:`slabmodes.io.pvd.write` does for mode animations: an interrupted run leaves the previous
+series or nothing.  PVD time values are in microseconds.
+"""
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import tempfile
+from pathlib import Path
+from xml.etree import ElementTree
+
+import numpy as np
+
+from ..errors import ParameterError
+from ..io import ModeShape, vtu
+from ..io._atomic import folder_mode, remove_stale_staging, staging_prefix
+from ..io._common import atomic_path, check_suffix, output_folder
+
+__all__ = ["snapshot_shape", "write_series"]
+
+
+def snapshot_shape(result, sample, index: int) -> ModeShape:
+    """Snapshot ``index`` of ``result`` (with snapshots) as a ModeShape over the whole sample."""
+    if result.snapshots is None or not 0 <= index < len(result.snapshots):
+        raise ParameterError(f"snapshot index must be in 0..{0 if result.snapshots is None else len(result.snapshots) - 1}"
+                             f" (run with snapshots > 0), got {index}")
+    q = result.snapshots[index]
+    ijl = sample.bead_coordinates()
+    amplitude = float(max(np.max(np.linalg.norm(q[:, :3], axis=1), initial=0.0),
+                          sample.model.radius * np.max(np.linalg.norm(q[:, 3:], axis=1), initial=0.0)))
+    energy = (sample.bead_mass[None, :] * q * q).sum(axis=1)
+    share = energy / max(float(energy.sum()), np.finfo(float).tiny)
+    meta = result.sample
+    top = meta.get("top", meta.get("faces", {}).get("top", "free"))
+    bottom = meta.get("bottom", meta.get("faces", {}).get("bottom", "free"))
+    return ModeShape(positions_m=sample.bead_positions(), displacement_m=q[:, :3].astype(complex),
+                     rotation_rad=q[:, 3:].astype(complex), layer=ijl[:, 2].astype(np.int32),
+                     cell=ijl[:, :2].astype(np.int32), kinetic_energy_share=share,
+                     frequency_hz=float(result.source["profile"]["frequency_hz"]),
+                     k_pi_over_a=np.array([result.source["k_x_pi_over_a"], 0.0]), layers=sample.n_layers, top=top,
+                     bottom=bottom, model=result.model, cells=(sample.n_columns, 1), amplitude_m=amplitude,
+                     info={"kind": "slabmodes.transient", "time_s": float(result.snapshot_time_s[index]),
+                           "share_means": "share of sum m q^2 (a displacement snapshot, not a mode)",
+                           "cell_means": "(i, j) plane indices of the bead, units of a/2"})
+
+
+def write_series(path, result, sample, *, overwrite: bool = True) -> Path:
+    """Write every snapshot of ``result`` as ``<stem>_frames/<stem>_NNNN.vtu`` and the ``.pvd`` at ``path``."""
+    path = check_suffix(path, (".pvd",), "ParaView series")
+    if result.snapshots is None or len(result.snapshots) == 0:
+        raise ParameterError("the run kept no snapshots (snapshots > 0)")
+    folder = output_folder(path, overwrite)
+    frames_dir = folder / f"{path.stem}_frames"
+    remove_stale_staging(frames_dir)
+    staging = Path(tempfile.mkdtemp(prefix=staging_prefix(frames_dir), dir=folder))
+    root = ElementTree.Element("VTKFile", type="Collection", version="0.1", byte_order="LittleEndian")
+    collection = ElementTree.SubElement(root, "Collection")
+    try:
+        for j in range(len(result.snapshots)):
+            name = f"{path.stem}_{j:04d}.vtu"
+            vtu.write(staging / name, snapshot_shape(result, sample, j))
+            ElementTree.SubElement(collection, "DataSet", timestep=repr(float(result.snapshot_time_s[j]) * 1e6),
+                                   group="", part="0", file=f"{frames_dir.name}/{name}")
+        old = None
+        if frames_dir.exists():
+            old = Path(tempfile.mkdtemp(prefix=staging_prefix(frames_dir), dir=folder))
+            os.replace(frames_dir, old / "frames")
+        os.chmod(staging, folder_mode())
+        os.replace(staging, frames_dir)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            shutil.rmtree(staging)
+        raise
+    ElementTree.indent(root)
+    with atomic_path(path) as tmp:
+        ElementTree.ElementTree(root).write(tmp, encoding="utf-8", xml_declaration=True)
+    return path
