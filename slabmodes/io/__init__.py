@@ -57,7 +57,8 @@ def save_result(path, result, *, slab=None, overwrite: bool = True) -> Path:
 
 def _read(path, verb):
     """Run a format's reader; a file that exists but cannot be parsed is named in one line."""
-    reader = getattr(_format(path), verb)
+    # An iso-frequency map (`spectral --frequency`) has its own layout in an .npz.
+    reader = getattr(isomap if isomap.holds_isomap(path) else _format(path), verb)
     try:
         return reader(path)
     except (FileNotFoundError, IsADirectoryError, PermissionError, ParameterError):
@@ -68,7 +69,8 @@ def _read(path, verb):
 
 
 def load_result(path):
-    """Load the result of a file (NPZ or HDF5): Bands, Modes, BulkBands, SpectralMap or FieldMaps.
+    """Load the result of a file (NPZ or HDF5): Bands, Modes, BulkBands, SpectralMap, FieldMaps, Sweep,
+    TransientResult, or an IsoFrequencyMap (``.npz`` of ``slabmodes spectral --frequency``).
 
     Raises
     ------

@@ -15,7 +15,7 @@ from ..errors import ParameterError
 from ._atomic import savez
 from ._common import atomic_path, check_suffix, dumps, package_versions
 
-__all__ = ["write", "read"]
+__all__ = ["write", "read", "holds_isomap"]
 
 _KIND = "isofrequency_map"
 
@@ -40,6 +40,27 @@ def write(path, isomap, *, overwrite: bool = True, model: dict | None = None) ->
         with open(tmp, "wb") as fh:
             savez(fh, compressed=True, metadata_json=np.array(dumps(meta)), **arrays)
     return path
+
+
+def holds_isomap(path) -> bool:
+    """Whether ``path`` is an ``.npz`` written by :func:`write` (its metadata says so; nothing else is read)."""
+    path = Path(path)
+    if path.suffix.lower() != ".npz" or not path.is_file():
+        return False
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            if "metadata_json" not in data.files:
+                return False
+            return json.loads(str(data["metadata_json"])).get("kind") == _KIND
+    except (OSError, ValueError):
+        return False  # not an archive: the result readers name the problem
+
+
+def read_metadata(path) -> dict:
+    """The metadata of a map written by :func:`write`."""
+    path = check_suffix(path, (".npz",), "iso-frequency map")
+    with np.load(path, allow_pickle=False) as data:
+        return json.loads(str(data["metadata_json"]))
 
 
 def read(path):

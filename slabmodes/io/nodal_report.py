@@ -1,13 +1,16 @@
 """The readable text table of a nodal-ring search (:class:`slabmodes.analysis.nodal.NodalReport`).
 
-``slabmodes nodal`` prints it and writes it as ``nodal.txt``; scenes write it
-as ``outputs.nodal_lines.table``.  The JSON form is ``NodalReport.to_dict()``.
+``slabmodes nodal`` prints it; ``nodal --output`` and a scene's ``outputs.nodal_lines`` write it as
+:data:`TABLE_FILE` beside the JSON form ``NodalReport.to_dict()`` (:data:`REPORT_FILE`).
 """
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["report_table"]
+__all__ = ["report_table", "REPORT_FILE", "TABLE_FILE"]
+
+#: File names of the report, the same whichever command writes it (``nodal --output``, a scene).
+REPORT_FILE, TABLE_FILE = "nodal_rings.json", "nodal_rings.txt"
 
 #: A Berry phase is printed "pi" within this of pi (phases are exactly 0.0 or pi by construction).
 _PI_TOLERANCE = 1e-9

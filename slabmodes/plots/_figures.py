@@ -108,6 +108,14 @@ def result_figure(result, *, ylim_khz=None, title: str | None = None, **options)
     if type(result).__name__ == "Sweep":
         from .sweepplots import figure
 
+        if ylim_khz is not None:
+            raise ParameterError("--ylim does not apply to a sweep")
+        return figure(result, title=title)
+    if type(result).__name__ == "IsoFrequencyMap":
+        from .isomap import figure
+
+        if ylim_khz is not None:
+            raise ParameterError("--ylim does not apply to an iso-frequency map (it is at one frequency)")
         return figure(result, title=title)
     if isinstance(result, Modes):
         raise ParameterError("a Modes file holds mode shapes, not bands: draw one with 'slabmodes export --from FILE'")

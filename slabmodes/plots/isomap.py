@@ -20,7 +20,8 @@ __all__ = ["figure", "write_png"]
 
 def figure(isomap, *, title: str | None = None):
     """log10 of the map over the surface zone, with the zone, its named points and the projected rings."""
-    fig = _figure((5.6, 4.8))
+    fig = _figure((5.6, 5.2))
+    fig.set_layout_engine("constrained")  # room for the legend below the map
     ax = fig.add_subplot()
     per_khz = isomap.values_per_hz * 1e3
     floor = max(per_khz.max(initial=0.0) * 1e-6, np.finfo(float).tiny)
@@ -41,17 +42,18 @@ def figure(isomap, *, title: str | None = None):
     if isomap.rings:
         lo = min(r[0] for r in isomap.ring_frequency_khz)
         hi = max(r[1] for r in isomap.ring_frequency_khz)
-        ax.legend(loc="lower left", fontsize=7, title=f"rings span {lo:.1f}-{hi:.1f} kHz", title_fontsize=7)
-    ax.set_xlabel("k_x (π/a)")
-    ax.set_ylabel("k_y (π/a)")
+        # Below the map, outside it: the legend must not hide data.
+        fig.legend(loc="outside lower center", fontsize=8, frameon=False,
+                   title=f"rings span {lo:.1f}–{hi:.1f} kHz", title_fontsize=8)
+    ax.set_xlabel(r"$k_x$ ($\pi/a$)")
+    ax.set_ylabel(r"$k_y$ ($\pi/a$)")
     ax.set_aspect("equal")
     pad = 0.03 * np.ptp(isomap.kx_pi_over_a)
     ax.set_xlim(isomap.kx_pi_over_a[0] - pad, isomap.kx_pi_over_a[-1] + pad)
     ax.set_ylim(isomap.ky_pi_over_a[0] - pad, isomap.ky_pi_over_a[-1] + pad)
     what = "semi-infinite A(k∥, f)" if isomap.kind == "green" else f"{isomap.layers}-layer slab, in-gap modes"
     ax.set_title(title or f"({isomap.surface}) {isomap.side} {isomap.termination}, {what} at "
-                          f"{isomap.frequency_hz / 1e3:g} kHz (η = {isomap.broadening_hz:g} Hz)", fontsize=8)
-    fig.tight_layout()
+                          f"{isomap.frequency_hz / 1e3:g} kHz (η = {isomap.broadening_hz:g} Hz)", fontsize=9)
     return fig
 
 

@@ -21,7 +21,10 @@ from ..errors import ParameterError
 from ..io._common import atomic_path, check_suffix, zone_screenshot
 from .nodal_figures import _colour_limits, _plane_panel, _ring_curves, symbol_points
 
-__all__ = ["zone_copies", "write_vtk", "write_render", "plane_figure", "write_plane_plot"]
+__all__ = ["zone_copies", "write_vtk", "write_render", "plane_figure", "write_plane_plot", "VTK_FILE", "RENDER_FILE"]
+
+#: File names of the rings' VTK file and the 3D render, the same whichever command writes them.
+VTK_FILE, RENDER_FILE = "nodal_rings.vtu", "nodal_chains_3d.png"
 
 
 def zone_copies(report) -> list[tuple[int, object]]:

@@ -204,7 +204,7 @@ def write_nodal_lines(ctx, options: dict, folder: Path) -> list[Path]:
         from ..plots import nodal_plots
 
         if options["vtk"]:
-            written.append(nodal_plots.write_vtk(folder / "nodal_rings.vtu", report))
+            written.append(nodal_plots.write_vtk(folder / nodal_plots.VTK_FILE, report))
         if options["plane_plots"]:
             for name in sorted({r.plane for r in report.rings} & {"(001)", "(110)"}):
                 written.append(nodal_plots.write_plane_plot(folder / f"plane_{name.strip('()')}.png", report, name))
@@ -212,7 +212,7 @@ def write_nodal_lines(ctx, options: dict, folder: Path) -> list[Path]:
 
             written += write_fig1d(folder, report, ctx.scene.model, render=options["render"])
         if options["render"]:
-            written.append(nodal_plots.write_render(folder / "nodal_chains_3d.png", report))
+            written.append(nodal_plots.write_render(folder / nodal_plots.RENDER_FILE, report))
     return written
 
 
