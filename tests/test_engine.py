@@ -362,8 +362,8 @@ def test_numba_build_is_the_fallback(monkeypatch):
 
 def test_window_edge_on_a_flat_band_is_kept_in_the_sector_engine():
     """At X̄ the lower edge of the projected gap is a flat bulk band: a whole cluster of slab
-    eigenvalues sits on the window's edge.  The engine applies the edge rule (cluster on hi inside,
-    on lo outside) and certifies the window itself, equal to dense, instead of handing it to LAPACK."""
+    eigenvalues sits on the window's edge.  The edge rule (cluster on hi inside, on lo outside) holds
+    and the engine certifies the window itself, equal to dense, instead of handing it to LAPACK."""
     from slabmodes.analysis.projected import projected_bands
 
     slab = Slab(120).finalized()
@@ -372,8 +372,6 @@ def test_window_edge_on_a_flat_band_is_kept_in_the_sector_engine():
         fast = solve(slab, (2.0, 0.0), window)
         ref = solve(slab, (2.0, 0.0), window, backend="dense")
         assert "compiled" in fast.info["method"]
-        if window[0] == gap.lower_hz / 1e3:
-            assert "edges_moved_by" in fast.info  # the flat band sits on this window's edge
         assert fast.certified_count == ref.certified_count == len(fast)
         np.testing.assert_allclose(fast.frequencies_hz, ref.frequencies_hz, rtol=1e-11)
 

@@ -232,3 +232,48 @@ def test_path_without_weights_gives_frequencies_only():
     got = solve_path(slab, [[1.9, 0.0], [2.0, 0.0]], (138.5, 145.4), weights=False, backend="scipy", comm=None)
     assert got.weight_top is None and got.residuals is None
     assert got.certified_counts.tolist() == [4, 4]
+
+
+# ---------------------------------------------------------------------------------------------- the edge rule
+def _edge_rule_cases():
+    """(cut, layers, top, bottom, k, kind) drawn once from a fixed seed: every cut, sizes on both sides of the
+    sector engine's threshold (600 DOF) for the (001) slab."""
+    rng = np.random.default_rng(25)
+    cases = []
+    for cut, sizes in (("001", (14, 110)), ("110", (17, 40)), ("111", (13, 36))):
+        for layers in sizes:
+            top, bottom = (str(t) for t in rng.choice(TERMINATIONS, 2))
+            k = tuple(float(x) for x in np.round(rng.uniform(-2, 2, 2), 4))
+            for kind in ("on", "1e-9 off"):
+                cases.append((cut, layers, top, bottom, k, kind))
+    return cases
+
+
+@pytest.mark.parametrize("cut,layers,top,bottom,k,kind", _edge_rule_cases())
+def test_window_edges_on_and_next_to_eigenvalues_follow_the_edge_rule_on_every_backend(
+        backend, cut, layers, top, bottom, k, kind):
+    """Edges exactly on (and 1e-9 relative from) eigenvalues of a random slab: every backend returns the modes
+    the rule puts in (f_min, f_max] (within 1e-11 relative of an edge: inside at f_max, outside at f_min, a
+    degenerate cluster whole), counted from an independent dense eigvalsh, and certifies that many."""
+    slab = Slab(layers, top, bottom, surface=cut).finalized()
+    lam = np.linalg.eigvalsh(slab.mass_scaled(k).toarray())
+    f_khz = np.sqrt(np.abs(lam)) / (2e3 * np.pi)
+    rng = np.random.default_rng(layers)
+    first = int(rng.integers(len(lam) // 3, len(lam) // 2))
+    pairs = [(first, first + int(rng.integers(1, 9))) for _ in range(2)]
+    for i, j in pairs:
+        if kind == "on":
+            windows = [(f_khz[i], f_khz[j])]
+        else:  # 1e-9 relative in omega^2 on either side of each edge
+            windows = [(f_khz[i] * np.sqrt(1 + s * 1e-9), f_khz[j] * np.sqrt(1 + t * 1e-9))
+                       for s in (-1, 1) for t in (-1, 1)]
+        for window in windows:
+            lo, hi = hz_to_omega2(np.array(window) * 1e3)
+            # the rule, on the reference spectrum: within 1e-11 relative of an edge is on it
+            tol = 1e-11 * max(abs(lo), abs(hi), hi - lo)
+            expected = lam[(lam > lo + tol) & (lam <= hi + tol)]
+            got = solve(slab, k, window, backend=backend, vectors=False)
+            assert got.certified_count == len(got) == len(expected), (window, got.info.get("method"))
+            # eigenvalues to a few eps * ||H|| (||H|| is lam[-1]): 1e-12 of it is far above rounding
+            np.testing.assert_allclose(hz_to_omega2(got.frequencies_hz), expected, rtol=0,
+                                       atol=1e-12 * lam[-1])

@@ -33,6 +33,7 @@ from .._blas import blas_threads
 from .._status import Progress
 from ._scipy import WindowSolver
 from ._slepc import SlepcWindowSolver
+from ._window import apply_edge_rule
 
 __all__ = ["iter_solve", "KRecord", "world_communicator"]
 
@@ -76,7 +77,7 @@ def _solver_for(backend: str, options: dict):
 
 def _batched_counts(slab, k: NDArray, window_hz) -> tuple[NDArray, NDArray]:
     """Certified counts at every k-point (one vectorised inertia evaluation per chunk) and block structures."""
-    edges = hz_to_omega2(np.asarray(window_hz, dtype=float))
+    edges = np.array(apply_edge_rule(hz_to_omega2(np.asarray(window_hz, dtype=float))))  # as solve() counts
     counts = np.zeros(len(k), dtype=np.int64)
     moved = np.zeros(len(k), dtype=bool)
     for start in range(0, len(k), INERTIA_CHUNK):

@@ -5,7 +5,7 @@ import numpy as np
 
 from .._lazy import scipy_linalg as sl
 from .._lazy import scipy_sparse as sp
-from ._window import WindowResult, edge_tolerance
+from ._window import WindowResult
 
 __all__ = ["dense_window"]
 
@@ -19,8 +19,8 @@ def dense_window(H, window_omega2, vectors: bool):
         Mass-scaled Bloch matrix: real symmetric (a real gauge) or complex Hermitian (the (111)
         slab, any slab in its physical gauge; LAPACK ``zheevr``, about 4x the real flops).
     window_omega2 : (float, float) or None
-        Half-open interval ``(lo, hi]`` of eigenvalues; None for all.  Eigenvalues within
-        :func:`~._window.edge_tolerance` of an edge are taken as on it (in at ``hi``, out at ``lo``).
+        Half-open interval ``(lo, hi]`` of eigenvalues, solved as given (the entry points have
+        applied the edge rule, :func:`~._window.apply_edge_rule`); None for all.
     vectors : bool
         Compute eigenvectors (otherwise eigenvalues only, much cheaper).
 
@@ -33,12 +33,7 @@ def dense_window(H, window_omega2, vectors: bool):
     A = H.toarray() if sp.issparse(H) else np.asarray(H)
     kwargs = {}
     if window_omega2 is not None:
-        # The edge rule of every backend: an eigenvalue within edge_tolerance of an edge (a
-        # degenerate cluster sitting on it, to rounding) counts as on the edge, so it is inside
-        # at the upper edge and outside at the lower one, whole.
-        lo, hi = map(float, window_omega2)
-        tol = edge_tolerance(lo, hi)
-        kwargs["subset_by_value"] = (lo + tol, hi + tol)
+        kwargs["subset_by_value"] = tuple(map(float, window_omega2))
     if vectors:
         w, v = sl.eigh(A, check_finite=False, **kwargs)
     else:

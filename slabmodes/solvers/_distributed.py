@@ -21,6 +21,7 @@ from ..units import KHZ, hz_to_omega2, omega2_to_hz
 from ..errors import ParameterError
 from ._result import Modes
 from ._slepc import SlepcWindowSolver, _Matrices, petsc_modules
+from ._window import apply_edge_rule, certify
 
 __all__ = ["solve_distributed", "local_rows"]
 
@@ -93,7 +94,8 @@ def solve_distributed(slab, k_pi_over_a: ArrayLike, window_khz, *, vectors: bool
     A.setOption(PETSc.Mat.Option.SYMMETRIC, True)
     A.assemble()
     solver = SlepcWindowSolver(comm=comm, **options)
-    result = solver.solve_petsc(_Matrices.from_petsc(PETSc, A), tuple(hz_to_omega2(window_hz)), vectors)
+    result = certify(solver.solve_petsc(_Matrices.from_petsc(PETSc, A), apply_edge_rule(hz_to_omega2(window_hz)),
+                                        vectors), "slepc-distributed")
     count, info, y = result.certified_count, dict(result.stats), result.vectors
     order = np.argsort(result.omega2)
     w = result.omega2[order]

@@ -32,7 +32,7 @@ from ._result import Modes
 from ._layered import layered_result
 from ._scipy import WindowSolver, _numba_available, as_hermitian_csr, scipy_window
 from ._slepc import SMALL_DENSE_DOF, SlepcWindowSolver, slepc_blocks, slepc_window
-from ._window import WindowResult
+from ._window import WindowResult, apply_edge_rule, certify
 
 __all__ = ["BACKENDS", "BLOCK_BACKENDS", "DEFAULT_BACKEND", "accepted_options", "solve", "solve_matrix",
            "solve_scaled", "residuals"]
@@ -156,22 +156,33 @@ def solve_scaled(H, mass_diagonal, window_hz, *, vectors: bool, backend: str, no
     choice("backend", backend, tuple(BACKENDS))
     _check_options(backend, options)
     m = np.asarray(mass_diagonal, dtype=float)
-    lam_window = None if window_hz is None else tuple(hz_to_omega2(window_hz))
+    lam_window = _counting_window(window_hz)
     t0 = time.perf_counter()
     # A backend's ConvergenceError / CertificationError carries a WindowResult as ``partial``.
     if backend in REAL_ONLY_BACKENDS and np.iscomplexobj(H.data if sp.issparse(H) else H):
         result = embedded_window(BACKENDS[backend], H, lam_window, vectors, **options)
     else:
         result = BACKENDS[backend](H, lam_window, vectors, **options)
-    return _finish(H, m, result, t0, vectors, norm_k)
+    return _finish(H, m, result, t0, vectors, norm_k, backend=backend)
 
 
-def _finish(H, m, result: WindowResult, t0, vectors, norm_k=None, gauge=None, in_place: bool = False):
-    """Sort, compute residuals and undo the mass scaling (and apply a per-DOF ``gauge``, in the same pass).
+def _counting_window(window_hz):
+    """The omega^2 interval every strategy counts and solves: the edge rule applied to ``window_hz``."""
+    return apply_edge_rule(None if window_hz is None else tuple(hz_to_omega2(np.asarray(window_hz, dtype=float))))
 
+
+def _finish(H, m, result: WindowResult, t0, vectors, norm_k=None, gauge=None, in_place: bool = False,
+            backend: str | None = None):
+    """Certify, sort, compute residuals and undo the mass scaling (and apply a per-DOF ``gauge``, in the
+    same pass).
+
+    ``backend``: raise :class:`~slabmodes.errors.CertificationError` (the result as ``partial``) unless
+    the result holds exactly its certified count (None: a partial result, finished as it is).
     ``in_place``: the result's sorted vectors are the real part of a zeroed complex buffer
     (:func:`._layered.layered_window` with ``complex_buffer``), which is scaled in place.
     """
+    if backend is not None:
+        certify(result, backend)
     info = dict(result.stats)
     info["solve_seconds"] = time.perf_counter() - t0
     ordered = bool(np.all(np.diff(result.omega2) >= 0))  # the sector engine hands them over sorted
@@ -262,18 +273,21 @@ def solve(slab, k_pi_over_a: ArrayLike, window_khz=None, *, vectors: bool = True
     if backend in BLOCK_BACKENDS and "blocks" not in options and slab.n_dof > _DENSE_AT_MOST.get(backend, 0):
         options["blocks"] = from_layer_blocks(slab.layer_blocks(k[None, :]))
     norm_k = _norm_k(slab, options.get("blocks")) if vectors else None
-    direct = _sector_engine_solve(slab, backend, window_hz, vectors, norm_k, options)
-    if direct is not None:  # the sector engine needs no sparse matrix (44 ms to build at 1e5 layers)
-        return _modes(slab, k, window_hz, backend, *direct, gauged=True)
+    H = None
     try:
+        direct = _sector_engine_solve(slab, backend, window_hz, vectors, norm_k, options)
+        if direct is not None:  # the sector engine needs no sparse matrix (44 ms to build at 1e5 layers)
+            return _modes(slab, k, window_hz, backend, *direct, gauged=True)
         H = slab.mass_scaled(k)
         f, x, res, count, info = solve_scaled(H, slab.mass_diagonal, window_hz,
                                               vectors=vectors, backend=backend, norm_k=norm_k, **options)
     except (ConvergenceError, CertificationError) as exc:
         # The converged part, as a Modes like a full result (residuals included).
         if isinstance(exc.partial, WindowResult):
-            exc.partial = _modes(slab, k, window_hz, backend,
-                                 *_finish(H, slab.mass_diagonal, exc.partial, time.perf_counter(), vectors, norm_k))
+            direct_path = H is None  # (the sector engine's vectors are in the physical gauge already)
+            finished = _finish(H, slab.mass_diagonal, exc.partial, time.perf_counter(), vectors, norm_k,
+                               gauge=slab.gauge if direct_path else None)
+            exc.partial = _modes(slab, k, window_hz, backend, *finished, gauged=direct_path)
         raise
     return _modes(slab, k, window_hz, backend, f, x, res, count, info)
 
@@ -293,9 +307,9 @@ def _sector_engine_solve(slab, backend, window_hz, vectors, norm_k, options):
         t0 = time.perf_counter()
         m = np.asarray(slab.mass_diagonal, dtype=float)
         weights = (m[:blocks.block_size], norm_k) if vectors and _uniform_layers(m, blocks.block_size) else None
-        result = slepc_blocks(blocks, tuple(hz_to_omega2(np.asarray(window_hz, dtype=float))), vectors, options,
-                              residual_weights=weights)
-        return None if result is None else _finish(None, m, result, t0, vectors, norm_k, gauge=slab.gauge)
+        result = slepc_blocks(blocks, _counting_window(window_hz), vectors, options, residual_weights=weights)
+        return None if result is None else _finish(None, m, result, t0, vectors, norm_k, gauge=slab.gauge,
+                                                   backend=backend)
     if (window_hz is None or backend not in ("auto", "scipy") or blocks is None or blocks.n_batch != 1
             or slab.n_dof <= DENSE_WIDE_MAX_DOF or blocks.is_complex or not _numba_available()):
         return None  # (the compiled kernels are real-only: complex Hermitian blocks take the ordinary path)
@@ -305,7 +319,7 @@ def _sector_engine_solve(slab, backend, window_hz, vectors, norm_k, options):
     if solver is not None and getattr(solver, "method", "auto") not in ("auto", "layered"):
         return None
     t0 = time.perf_counter()
-    lo, hi = hz_to_omega2(np.asarray(window_hz, dtype=float))
+    lo, hi = _counting_window(window_hz)
     info = {"chosen_backend": "scipy"} if backend == "auto" else {}
     m = np.asarray(slab.mass_diagonal, dtype=float)
     # residuals inside the sectors (no H y assembled) when every layer has the same masses
@@ -315,7 +329,7 @@ def _sector_engine_solve(slab, backend, window_hz, vectors, norm_k, options):
                             complex_buffer=complex_gauge)
     if result is None:
         return None
-    return _finish(None, m, result, t0, vectors, norm_k, gauge=slab.gauge, in_place=complex_gauge)
+    return _finish(None, m, result, t0, vectors, norm_k, gauge=slab.gauge, in_place=complex_gauge, backend=backend)
 
 
 def _uniform_layers(m: NDArray, b: int) -> bool:

@@ -31,7 +31,7 @@ from numpy.typing import NDArray
 
 from ._inertia import BlockTridiagonal, window_counts
 from ._sectors import decoupled_components
-from ._window import WindowResult, edge_tolerance
+from ._window import WindowResult
 
 __all__ = ["Sector", "SurfacePiece", "sectors_of", "surface_pieces", "padded", "band_matmul", "layered_window",
            "layered_result", "layered_spectrum", "block_matmul",
@@ -604,15 +604,9 @@ def layered_window(blocks: BlockTridiagonal, lo: float, hi: float, count: int | 
     stats = {"rqi_sectors": 0, "lapack_sectors": 0, "calls": np.zeros(4, np.int64)}
     # Certified counts of every sector first (block LDL^T by cyclic reduction): they must add up to
     # the whole matrix's count before any pair is computed (and size every allocation).
+    # (lo, hi] has the edge rule applied already (_window.apply_edge_rule): an edge within rounding
+    # of a sector eigenvalue here is one at 1e-11 from the user's edge; the caller's counts move it.
     counts = [_sector_counts(K, sec, lo, hi) for sec in secs]
-    if any(c is None for c in counts):
-        # An edge on an eigenvalue (say a flat band at a projected gap edge): the edge rule of every
-        # backend (_window.edge_tolerance) puts it inside at hi and outside at lo, i.e. the window
-        # (lo + tol, hi + tol]; counted there, the cluster is away from both cuts.
-        tol = edge_tolerance(lo, hi)
-        lo, hi = lo + tol, hi + tol
-        counts = [_sector_counts(K, sec, lo, hi) for sec in secs]
-        info["edges_moved_by"] = tol
     if any(c is None for c in counts):
         info["sector_count_mismatch"] = "a window edge sits on a sector eigenvalue"
         return None

@@ -7,8 +7,15 @@
 * :class:`ShiftInvert`: the protocol of the factorizations of ``H - sigma I``
   (banded LU, SuperLU, typed cyclic reduction), two hooks in the spirit of
   Kwant's ``SparseSolver``;
-* the window-edge rule (:func:`edge_tolerance`, :func:`reconcile`) and the one way
-  a singular shift is moved (:func:`moved_shift`).
+* the window-edge rule (:func:`apply_edge_rule`: every entry point applies it once, and every
+  strategy then counts and solves the plain half-open interval it returns; :func:`reconcile`
+  settles found pairs within rounding of those edges by the certified count;
+  :func:`certify`: the number of pairs returned is the certified count, or
+  :class:`~slabmodes.errors.CertificationError`) and the one way a singular shift is moved
+  (:func:`moved_shift`, for slabs and boxes alike).
+
+Imports only :mod:`slabmodes.errors` (the package's lowest layer), so any solver, the finite-box
+solvers included, can use the rule without an import circle.
 """
 from __future__ import annotations
 
@@ -19,10 +26,15 @@ from typing import Mapping, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["WindowResult", "ShiftInvert", "SingularShiftError", "EDGE_RTOL", "edge_tolerance", "reconcile",
-           "moved_shift", "SHIFT_STEP_FRACTION", "same_memory"]
+from ..errors import CertificationError
 
-#: Eigenvalues within this relative distance of a window edge may fall either side by rounding.
+__all__ = ["WindowResult", "ShiftInvert", "SingularShiftError", "EDGE_RTOL", "edge_tolerance", "apply_edge_rule",
+           "in_window", "reconcile", "certify", "moved_shift", "SHIFT_STEP_FRACTION", "same_memory"]
+
+#: The edge rule: an eigenvalue within this relative distance of a window edge counts as on it (inside
+#: at ``f_max``, outside at ``f_min``, a degenerate cluster whole).  Computed eigenvalues and inertia
+#: counts are accurate to a few ``eps * ||H||`` (``||H||`` at most about 4x the gap windows' omega^2),
+#: so 1e-11 is far above rounding and far below any physical splitting the slabs show.
 EDGE_RTOL = 1e-11
 
 #: A singular shift moves by this fraction of its scale, alternating sides, growing with the attempt:
@@ -103,6 +115,51 @@ def same_memory(a: NDArray, b: NDArray) -> bool:
 def edge_tolerance(lo: float, hi: float) -> float:
     """Absolute omega^2 tolerance at the window edges: rounding of the inertia count and of the Ritz values."""
     return EDGE_RTOL * max(abs(lo), abs(hi), hi - lo)
+
+
+def apply_edge_rule(window_omega2):
+    """The edge rule as the interval every strategy counts and solves: ``(lo + tol, hi + tol]``.
+
+    ``tol`` is :func:`edge_tolerance`.  An eigenvalue on the upper edge (to within ``tol``) is then
+    clearly inside, one on the lower edge clearly outside, and a degenerate cluster sitting on an edge
+    (split by rounding only) falls whole on one side, whatever the CPU's rounding: the counts at
+    these edges are far from every eigenvalue that sat on the original ones.  Applied once, where a
+    window enters the solvers (:func:`~slabmodes.solvers.solve`, ``solve_matrix``, the batches,
+    the distributed and finite-box solvers); a strategy given the result solves ``(a, b]`` exactly.
+
+    Parameters
+    ----------
+    window_omega2 : (float, float) or None
+        The user's window ``(lo, hi]`` in omega^2.
+
+    Returns
+    -------
+    (float, float) or None
+    """
+    if window_omega2 is None:
+        return None
+    lo, hi = map(float, window_omega2)
+    tol = edge_tolerance(lo, hi)
+    return lo + tol, hi + tol
+
+
+def in_window(w: NDArray, window_omega2) -> NDArray[np.bool_]:
+    """Which eigenvalues the edge rule puts in the user's window ``(lo, hi]``, shape=w.shape."""
+    a, b = apply_edge_rule(window_omega2)
+    w = np.asarray(w, dtype=float)
+    return (w > a) & (w <= b)
+
+
+def certify(result: "WindowResult", backend: str) -> "WindowResult":
+    """``result`` unchanged when it holds exactly ``certified_count`` pairs; else CertificationError.
+
+    The error carries ``result`` as ``partial`` (the pairs found, the count that certifies them).
+    """
+    if len(result) != result.certified_count:
+        raise CertificationError(f"{backend} backend returned {len(result)} modes for a window whose certified "
+                                 f"count is {result.certified_count}", found=len(result),
+                                 expected=result.certified_count, partial=result)
+    return result
 
 
 def moved_shift(sigma: float, attempt: int, scale: float) -> float:
