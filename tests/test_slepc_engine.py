@@ -248,3 +248,20 @@ def test_sectors_too_small_for_slepc_go_to_the_compiled_engine():
         opts.delValue("-eps_ncv")
     assert "sector engine" not in told.info["method"]
     np.testing.assert_allclose(told.frequencies_hz, ref.frequencies_hz, rtol=RTOL)
+
+
+@pytest.mark.parametrize("layers", [10, 300])
+def test_an_option_slepc_rejects_is_a_one_line_error_with_exit_status_2(layers):
+    """PETSC_OPTIONS="-eps_type bogus" crashed the sector route (SEGV destroying the EPS that had read it):
+    the CLI must say what PETSc said, in one line, and exit 2, for small and large slabs alike."""
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "PETSC_OPTIONS": "-eps_type bogus"}
+    run = subprocess.run([sys.executable, "-m", "slabmodes.cli", "slab", "--layers", str(layers), "--k", "1.9", "0",
+                          "--window", "138.5", "145.4", "--backend", "slepc"], env=env, capture_output=True,
+                         text=True, timeout=300)
+    assert run.returncode == 2, run.stderr
+    message = run.stderr.strip().splitlines()
+    assert len(message) == 1 and "Unknown EPS type given: bogus" in message[0], run.stderr

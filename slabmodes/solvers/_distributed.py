@@ -20,7 +20,7 @@ from .._validate import finite_array, window as check_window
 from ..units import KHZ, hz_to_omega2, omega2_to_hz
 from ..errors import ParameterError
 from ._result import Modes
-from ._slepc import SlepcWindowSolver, _Matrices, petsc_modules
+from ._slepc import SlepcWindowSolver, _Matrices, check_options_database, petsc_modules
 from ._window import apply_edge_rule, certify
 
 __all__ = ["solve_distributed", "local_rows"]
@@ -93,6 +93,7 @@ def solve_distributed(slab, k_pi_over_a: ArrayLike, window_khz, *, vectors: bool
                                    rows.data), comm=comm)
     A.setOption(PETSc.Mat.Option.SYMMETRIC, True)
     A.assemble()
+    check_options_database()
     solver = SlepcWindowSolver(comm=comm, **options)
     result = certify(solver.solve_petsc(_Matrices.from_petsc(PETSc, A), apply_edge_rule(hz_to_omega2(window_hz)),
                                         vectors), "slepc-distributed")

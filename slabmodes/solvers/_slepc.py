@@ -34,7 +34,7 @@ import numpy as np
 
 from .._lazy import scipy_sparse as sp
 from .._validate import choice
-from ..errors import BackendUnavailableError, CertificationError, ConvergenceError
+from ..errors import BackendUnavailableError, CertificationError, ConvergenceError, ParameterError
 from . import _inertia, _slepc_sectors
 from ._dense import dense_window
 from ._layered import layered_result, layered_spectrum
@@ -523,6 +523,7 @@ def slepc_blocks(blocks, window_omega2, vectors: bool, options: dict, residual_w
     """
     if window_omega2 is None or not usable(blocks) or blocks.n <= SMALL_DENSE_DOF:
         return None  # (small: the caller's matrix goes to small_dense through slepc_window)
+    check_options_database()
     if (blocks.n <= SMALL_ENGINE_DOF and not _eps_options_given()
             and max(sec.n for sec in _slepc_sectors.sectors_of(blocks)) <= LAPACK_MAX_ORDER):  # (this route's sectors)
         lo, hi = map(float, window_omega2)
@@ -563,12 +564,39 @@ def slepc_window(H, window_omega2, vectors: bool, *, solver: SlepcWindowSolver |
     WindowResult
         Certified by block LDL^T inertia (slab matrices) or MUMPS inertia.
     """
+    check_options_database()
     if solver is None and window_omega2 is not None and options.get("comm") is None and sp.issparse(H) \
             and H.shape[0] <= SMALL_DENSE_DOF:
         _checked_options(**options)  # (a misspelt value is still an error)
         return small_dense(H, window_omega2, vectors)
     solver = solver if solver is not None else SlepcWindowSolver(**options)
     return solver.solve(H, window_omega2, vectors, count=count, shift=shift, blocks=blocks)
+
+
+def check_options_database() -> None:
+    """Refuse an ``-eps_*`` / ``-st_*`` entry of PETSc's options database that SLEPc rejects (a misspelt
+    type, a bad value) with ParameterError and PETSc's own message, before any solver object reads it
+    (an EPS configured by the sector route and then failing ``setFromOptions`` crashes when destroyed).
+    """
+    PETSc, SLEPc = petsc_modules()
+    if not options_present(PETSc):
+        return
+    probe = SLEPc.EPS().create(comm=PETSc.COMM_SELF)
+    try:
+        probe.setFromOptions()
+        probe.getST().setFromOptions()
+    except PETSc.Error as exc:
+        lines = [line.split("]", 1)[-1].strip() for line in str(exc).splitlines()]
+        reason = next((line for line in reversed(lines) if line), f"error code {exc.ierr}")
+        raise ParameterError(f"PETSc options database ({', '.join(_option_entries(PETSc))}): {reason}") from None
+    finally:
+        probe.destroy()
+
+
+def _option_entries(PETSc) -> list[str]:
+    """``-eps_type bogus``-style strings of the database's SLEPc entries."""
+    return [f"-{key} {value}".strip() for key, value in sorted(PETSc.Options().getAll().items())
+            if key.startswith(("eps_", "st_"))]
 
 
 def _eps_options_given() -> bool:
