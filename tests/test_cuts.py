@@ -195,8 +195,13 @@ def test_free_slab_has_exactly_the_three_translations_as_zero_modes_at_gamma(nam
             # rigid rotations are no Bloch waves at k∥ = 0 (u = w x r grows across the plane): only translations
             assert zero.sum() == 3 and lam[3] > 1e-3 * lam.max()
             x = slab.to_physical(vec[:, :3]).reshape(6, 6, 3)
-            assert np.allclose(x[:, 3:], 0, atol=1e-12 * np.abs(x).max())  # no rotation
-            assert np.allclose(x[:, :3], x[:1, :3], atol=1e-10 * np.abs(x).max())  # the same in every layer
+            u, w = x[:, :3], x[:, 3:]
+            # Each quantity in its own unit: a rotation w (rad) moves the contact point by w r_b (m), compared
+            # with the translations u (m).  Rounding leaves eps ||H|| / lam[3] (about 1.4e-14, lam[3] being
+            # 1.6-4 % of ||H||) in the mass-scaled vectors; the mass map multiplies a rotation by
+            # sqrt(m_b / I_b) r_b = 1.6 of that: observed up to 1.1e-14 over the OpenBLAS core types.
+            assert np.abs(w).max() * slab.model.radius <= 1e-12 * np.abs(u).max()  # no rotation
+            assert np.abs(u - u[:1]).max() <= 1e-10 * np.abs(u).max()  # the same in every layer
         else:
             assert zero.sum() == 0  # a wall or a fixed side pins the translations
 
