@@ -182,7 +182,8 @@ def test_slepc_equals_dense_with_certified_counts_and_shares():
     from slabmodes.finite import solve_box
 
     box = Box((6, 6, 7), faces={"bottom": "fixed", "xmin": "wall", "ymax": "fixed"})
-    for window in ((140.0, 141.5), (60.0, 150.0)):  # shift-invert, then spectrum slicing
+    slices = []
+    for window in ((140.0, 141.5), (60.0, 150.0)):  # one slice, then several
         dense = solve_box(box, window, backend="dense")
         sl = solve_box(box, window, backend="slepc")
         assert sl.certified_count == dense.certified_count == len(sl) == len(dense)
@@ -190,7 +191,11 @@ def test_slepc_equals_dense_with_certified_counts_and_shares():
         for name in dense.shares:
             np.testing.assert_allclose(sl.shares[name], dense.shares[name], atol=1e-7, err_msg=name)
         assert sl.residuals.max() < 1e-12 and dense.residuals.max() < 1e-12
-    assert "slicing" in sl.info["method"]
+        (whole,) = sl.info["sectors"]  # no mirror symmetry: one matrix
+        slices.append(len(whole["slices"]))
+        # Two edges, the interior slice edges and one centre per slice: nothing else is factored.
+        assert whole["factorizations"] == 2 + 2 * slices[-1] - 1
+    assert slices[1] > slices[0] >= 1  # slices sized by the measured factorization cost
 
 
 @needs_slepc

@@ -282,7 +282,24 @@ class FinalizedBox:
         end_bead = integer("end_bead", end_bead, minimum=first_bead)
         if end_bead > self.n_beads:
             raise ParameterError(f"end_bead must be <= n_beads={self.n_beads}, got {end_bead}")
-        beads = np.arange(first_bead, end_bead, dtype=np.int64)
+        return self.bead_rows(np.arange(first_bead, end_bead, dtype=np.int64), mass_scaled=mass_scaled)
+
+    def bead_rows(self, beads: NDArray, *, mass_scaled: bool = True) -> sp.csr_matrix:
+        """Rows of any set of beads (row block ``r`` is bead ``beads[r]``), as :meth:`rows` builds them.
+
+        Parameters
+        ----------
+        beads : ndarray of int, shape=(n,)
+            Bead indices, each in ``[0, n_beads)`` (the symmetry sectors of a box need the rows of
+            mirror-image beads, which are not one contiguous range).
+
+        Returns
+        -------
+        csr_matrix, shape=(6 n, n_dof), float64
+        """
+        beads = np.asarray(beads, dtype=np.int64)
+        if beads.size and (beads.min() < 0 or beads.max() >= self.n_beads):
+            raise ParameterError(f"bead indices must lie in [0, {self.n_beads}), got {beads.min()}..{beads.max()}")
         n_local = len(beads)
         ijl = self.bead_coordinates(beads)
         nx, ny, nz = self.size
@@ -311,7 +328,7 @@ class FinalizedBox:
             if np.any(present):
                 block = g_row[:, None] * self._k_pair[b] * g_col[None, :]  # (6, 6)
                 src, dst = beads[present], neighbour[present]
-                rows.append(((src - first_bead)[:, None, None] * 6 + r6[None]).ravel())
+                rows.append((np.flatnonzero(present)[:, None, None] * 6 + r6[None]).ravel())
                 cols.append((dst[:, None, None] * 6 + c6[None]).ravel())
                 if complex_values:
                     # Real by the mirror x time-reversal gauge (module text) once the two bonds

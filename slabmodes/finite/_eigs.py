@@ -1,73 +1,91 @@
-"""Every eigenpair of a distributed H in a window: MUMPS inertia count, SLEPc shift-invert or slicing (private).
+"""Every eigenpair of a distributed H in a window: two inertias at the edges, one shift-invert factor inside (private).
 
-* Count: ``#{lambda < sigma}`` is the number of negative pivots of the MUMPS LDL^T
-  (Cholesky of a symmetric indefinite matrix) factorization of ``H - sigma I``
-  (Sylvester), read with ``MatGetInertia`` of the factor at both window edges.
-  A parallel factor needs ``ICNTL(13) = 1`` (no ScaLAPACK root) for its inertia to
-  be available; ``ICNTL(24) = 1`` detects null pivots, and an edge whose factor
-  has one (the edge sits on an eigenvalue) is moved by a relative 1e-12 and counted again.
-* First: spectrum slicing (``EPS_ALL`` on the window), where SLEPc itself factors with
-  MUMPS at the interval ends (and inside if needed) and counts with their inertia; the
-  window's count is the difference of the end inertias (two factorizations in all for
-  a narrow window: the count is free).
-* Fall-back (slicing failed or disagrees with its count): the edges counted by
-  :func:`inertia_counts`, then Krylov-Schur shift-invert at the window centre asking
-  for exactly ``count`` pairs (the ``count`` eigenvalues nearest the centre of
-  ``(lo, hi]`` are the window's).
+For a window ``(lo, hi]`` of a (distributed) symmetric PETSc matrix:
 
-Vectors stay distributed: each rank keeps the rows it owns.
+1. **Count.**  MUMPS LDL^T of ``H - lo I`` and ``H - hi I`` (one KSP, so MUMPS's analysis runs
+   once); the window holds ``n(hi) - n(lo)`` eigenvalues, ``n`` the negative pivots (Sylvester).
+   An edge on an eigenvalue (null pivot) is moved inside the slab solver's edge band
+   (:func:`~slabmodes.solvers._window.moved_shift` by :func:`~slabmodes.solvers._window.edge_tolerance`):
+   an eigenvalue that close to an edge may fall either side by rounding anyway.
+2. **Slices.**  A window holding many modes is cut into slices at interior edges (each counted
+   the same way) when that is cheaper: a slice costs one more factorization, and saves the
+   orthogonalisation of a basis that grows with its modes (:func:`slice_count`, from the measured
+   factorization's flops).
+3. **Pairs.**  One more factorization at the centre of each slice; block Lanczos on it
+   (:mod:`._lanczos`) until the slice's ``count`` pairs have residual ``<= RESIDUAL_RTOL``
+   ``||H||_inf``; the centre's inertia splits the count and checks it.  If the Lanczos run
+   falls short, it is repeated once with a block of ``count + 8`` columns (the cluster guard the
+   slab solver gives SLEPc: any multiplicity up to the count is then resolved).
+4. **Edges.**  The pairs are reconciled with the count by the slab solver's rule
+   (:func:`~slabmodes.solvers._window.reconcile`).
+
+Vectors stay distributed: each rank keeps the rows it owns.  The result is a
+:class:`~slabmodes.solvers._window.WindowResult` (``vectors``: this rank's rows), and so is
+the ``partial`` of every error raised here.
 """
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
 
 from ..errors import CertificationError, ConvergenceError
-from ..solvers._slepc import mumps_shift_invert
+from ..solvers._window import SingularShiftError, WindowResult, edge_tolerance, reconcile
+from ._lanczos import DEFAULT_BLOCK, block_lanczos
+from ._mumps import ShiftedFactor
 from ._petsc import petsc_modules
 
-__all__ = ["window_eigenpairs", "inertia_counts", "EigenWindow"]
+__all__ = ["window_eigenpairs", "inertia_counts", "slice_count", "RESIDUAL_RTOL", "CLUSTER_GUARD"]
 
-#: Fall-back shift-invert solves only windows holding at most this many modes.
-MAX_SHIFT_INVERT = 40
-#: EPS tolerance: relative, on the eigenvalues of the shift-inverted operator.
-EPS_TOL = 1e-12
-#: Relative move of a window edge that sits on an eigenvalue (a null pivot in the factor).
-EDGE_MOVE = 1e-12
-#: Ritz values this close (relative to the window scale) to an edge are decided by the count.
-EDGE_RTOL = 1e-10
-
-
-#: MUMPS controls of every factorization here (each overridable in the options database under its
-#: prefix): ICNTL(13) = 1 keeps the root front off ScaLAPACK so that a parallel factor has an
-#: inertia; ICNTL(24) = 1 detects null pivots; ICNTL(14) = 40 % more workspace than estimated;
-#: ICNTL(7) = 4 orders with PORD: the Debian MUMPS here has no METIS/SCOTCH, and its automatic
-#: choice (AMF) fills a 3D box ~10x more (16 x 16 x 12 planes: 17.1 against 1.6 Gflop, 9.2 against
-#: 3.3 M factor entries).  With METIS, ICNTL(7) = 5 is better still (docs/finite.md).
-MUMPS_CONTROLS = (("mat_mumps_icntl_13", 1), ("mat_mumps_icntl_24", 1), ("mat_mumps_icntl_14", 40),
-                  ("mat_mumps_icntl_7", 4))
+#: Largest accepted ``||H y - omega^2 y|| / (||H||_inf ||y||)`` (the slab solver's bar).
+RESIDUAL_RTOL = 1e-12
+#: The retry's block is ``count + CLUSTER_GUARD`` columns (the slab solver's nev = mpd = count + 8).
+CLUSTER_GUARD = 8
+#: Seed of the starting blocks (the same global vectors on any number of ranks).
+START_SEED = 20261222
+#: Orthogonalisation flops of a slice of k modes, per DOF and k^2: classical Gram-Schmidt twice
+#: over a basis of BASIS_PER_MODE k columns grown a block at a time (4 m^2 per row, m ~ 7.6 k measured).
+ORTH_FLOPS_PER_DOF_MODE2 = 4 * 7.6 ** 2
 
 
-def _mumps_options(opts, prefix: str) -> None:
-    for key, value in MUMPS_CONTROLS:
-        if not opts.hasName(f"{prefix}{key}"):
-            opts.setValue(f"-{prefix}{key}", value)
+def slice_count(count: int, n_dof: int, factor_flops: float, max_slices: int = 64) -> int:
+    """Slices of a window of ``count`` modes that minimise factorizations plus orthogonalisation.
+
+    ``S`` slices cost ``2 S - 1`` factorizations more than the two edges (a centre each, and the
+    interior edges) and ``S`` orthogonalisations of ``count / S`` modes; both are measured in
+    flops (``factor_flops``: MUMPS's RINFOG(1) of one factorization of this matrix), so the
+    optimum does not depend on the machine.
+    """
+    best, best_cost = 1, math.inf
+    for s in range(1, max(1, min(max_slices, count)) + 1):
+        cost = (2 * s - 1) * factor_flops + s * ORTH_FLOPS_PER_DOF_MODE2 * n_dof * (count / s) ** 2
+        if cost < best_cost:
+            best, best_cost = s, cost
+    return best
 
 
-def _factor_ksp(PETSc, comm, prefix: str):
-    ksp = PETSc.KSP().create(comm=comm)
-    ksp.setOptionsPrefix(prefix)
-    ksp.setType(PETSc.KSP.Type.PREONLY)
-    pc = ksp.getPC()
-    pc.setType(PETSc.PC.Type.CHOLESKY)
-    pc.setFactorSolverType("mumps")
-    _mumps_options(PETSc.Options(), prefix)
-    ksp.setFromOptions()
-    return ksp
+class _Products:
+    """``H Y`` for blocks of this rank's rows (one PETSc MatMatMult)."""
+
+    def __init__(self, PETSc, A):
+        self.PETSc, self.A = PETSc, A
+        self.n_local, self.n = A.getLocalSize()[0], A.getSize()[0]
+
+    def __call__(self, Y):
+        PETSc = self.PETSc
+        B = PETSc.Mat().createDense(((self.n_local, self.n), (None, Y.shape[1])),
+                                    array=np.asfortranarray(Y, dtype=float), comm=self.A.getComm())
+        B.assemble()
+        C = self.A.matMult(B)
+        try:
+            return np.array(C.getDenseArray(), order="F", copy=True)
+        finally:
+            B.destroy()
+            C.destroy()
 
 
-def inertia_counts(A, edges, comm=None) -> tuple[np.ndarray, np.ndarray]:
+def inertia_counts(A, edges, scale: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``#{lambda < edge}`` of a (distributed) symmetric PETSc matrix by MUMPS LDL^T inertia.
 
     Parameters
@@ -75,6 +93,8 @@ def inertia_counts(A, edges, comm=None) -> tuple[np.ndarray, np.ndarray]:
     A : petsc4py.PETSc.Mat
     edges : array_like, shape=(m,)
         Shifts (omega^2).
+    scale : float, optional
+        Move of a singular edge (default: the edge tolerance of the span of ``edges``).
 
     Returns
     -------
@@ -82,186 +102,155 @@ def inertia_counts(A, edges, comm=None) -> tuple[np.ndarray, np.ndarray]:
     edges_used : ndarray, shape=(m,)
         The shifts actually factored (moved off eigenvalues where a null pivot appeared).
     """
-    PETSc, _ = petsc_modules()
-    comm = comm if comm is not None else A.getComm()
-    ksp = _factor_ksp(PETSc, comm, "slabmodes_finite_inertia_")
-    shifted = A.duplicate(copy=True)
-    out, used = [], []
+    edges = np.atleast_1d(np.asarray(edges, dtype=float))
+    scale = edge_tolerance(edges.min(), edges.max()) if scale is None else float(scale)
+    factor = ShiftedFactor(A, "slabmodes_box_inertia_")
     try:
-        for edge in np.atleast_1d(np.asarray(edges, dtype=float)):
-            e = float(edge)
-            for attempt in range(8):
-                A.copy(shifted, structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
-                shifted.shift(-e)
-                ksp.setOperators(shifted)
-                ksp.setUp()
-                nneg, nzero, _ = ksp.getPC().getFactorMatrix().getInertia()
-                if nzero == 0:
-                    break
-                e += EDGE_MOVE * 10 ** attempt * max(abs(e), 1.0)
-            out.append(int(nneg))
-            used.append(e)
+        done = [factor.factor(e, scale) for e in edges]
     finally:
-        ksp.destroy()
-        shifted.destroy()
-    return np.array(out, dtype=np.int64), np.array(used)
+        factor.destroy()
+    return np.array([c for _, c in done], dtype=np.int64), np.array([s for s, _ in done])
 
 
-class EigenWindow:
-    """The pairs of one window: eigenvalues (omega^2), local vector rows, count, method, timings."""
-
-    def __init__(self, omega2, local_vectors, count, info):
-        self.omega2 = omega2
-        self.local_vectors = local_vectors
-        self.count = count
-        self.info = info
+def _start_block(n: int, first_row: int, n_local: int, columns: int, seed: int) -> np.ndarray:
+    """This rank's rows of a seeded global random block (the same vectors on any number of ranks)."""
+    return np.asfortranarray(np.random.default_rng(seed).standard_normal((n, columns))[first_row:first_row + n_local])
 
 
-def _eps(PETSc, SLEPc, A, comm, *, nev=None, target=None, interval=None, tol=EPS_TOL, max_it=1000):
-    eps = SLEPc.EPS().create(comm=comm)
-    eps.setOperators(A)
-    eps.setProblemType(SLEPc.EPS.ProblemType.HEP)
-    eps.setType(SLEPc.EPS.Type.KRYLOVSCHUR)
-    opts = PETSc.Options()
-    if interval is not None:
-        # Slicing builds its inner solvers from the options database: MUMPS with inertia there.
-        prefix = "slabmodes_finite_slice_"
-        eps.setOptionsPrefix(prefix)
-        for key, value in (("st_type", "sinvert"), ("st_ksp_type", "preonly"), ("st_pc_type", "cholesky"),
-                           ("st_pc_factor_mat_solver_type", "mumps")):
-            if not opts.hasName(f"{prefix}{key}"):
-                opts.setValue(f"-{prefix}{key}", value)
-        _mumps_options(opts, prefix + "st_")
-        eps.setInterval(*interval)
-        eps.setWhichEigenpairs(SLEPc.EPS.Which.ALL)
-    else:
-        prefix = "slabmodes_finite_sinvert_"
-        eps.setOptionsPrefix(prefix)
-        mumps_shift_invert(PETSc, SLEPc, eps)
-        _mumps_options(opts, prefix + "st_")
-        eps.setTarget(target)
-        eps.setWhichEigenpairs(SLEPc.EPS.Which.TARGET_MAGNITUDE)
-        eps.setDimensions(nev=nev, ncv=max(2 * nev + 1, nev + 16))
-    eps.setTolerances(tol, max_it)
-    eps.setFromOptions()
-    return eps
+def window_eigenpairs(A, window_omega2, *, first_row: int = 0, block: int = DEFAULT_BLOCK,
+                      rtol: float = RESIDUAL_RTOL, max_slice_modes: int | None = None) -> WindowResult:
+    """Every eigenpair of the distributed symmetric ``A`` with ``lo < lambda <= hi`` (collective).
 
-
-def _collect(eps, A, lo, hi):
-    """Converged pairs with lambda in the window widened by the edge tolerance; local rows of the vectors."""
-    tol = EDGE_RTOL * max(abs(lo), abs(hi), hi - lo)
-    w, cols = [], []
-    x = A.createVecRight()
-    for i in range(eps.getConverged()):
-        lam = float(np.real(eps.getEigenpair(i, x)))
-        if lo - tol < lam <= hi + tol:
-            w.append(lam)
-            cols.append(x.getArray().copy())
-    x.destroy()
-    n_local = A.getLocalSize()[0]
-    y = np.column_stack(cols) if cols else np.zeros((n_local, 0))
-    return np.array(w), y, tol
-
-
-def _reconcile(w, y, lo, hi, count, tol):
-    """Keep pairs in ``(lo, hi]``; Ritz values within ``tol`` of an edge are decided by the count."""
-    sure = (w > lo + tol) & (w <= hi - tol)
-    keep = sure.copy()
-    missing = count - int(sure.sum())
-    for near in (np.abs(w - hi) <= tol, (np.abs(w - lo) <= tol) & ~(np.abs(w - hi) <= tol)):
-        idx = np.flatnonzero(near & ~keep)
-        take = idx[:max(min(missing, len(idx)), 0)]
-        keep[take] = True
-        missing -= len(take)
-    order = np.argsort(w[keep])
-    return w[keep][order], y[:, keep][:, order]
-
-
-def window_eigenpairs(A, window_omega2, *, comm=None, max_shift_invert: int = MAX_SHIFT_INVERT,
-                      tol: float = EPS_TOL, max_it: int = 1000) -> EigenWindow:
-    """Every eigenpair of the distributed symmetric ``A`` with ``lo < lambda <= hi``.
-
-    Collective over ``comm`` (default: the matrix's).  First spectrum slicing on the window
-    itself: SLEPc factors ``A - sigma I`` with MUMPS at both ends (and inside when the interval
-    needs more shifts) and the count is the difference of those factors' inertias, so the count
-    costs no factorization of its own.  If slicing fails or returns a different number of pairs,
-    the edges are counted again by :func:`inertia_counts` (moved off eigenvalues) and a
-    shift-invert solve at the window centre (``count <= max_shift_invert``) is tried.
+    Parameters
+    ----------
+    A : petsc4py.PETSc.Mat
+    window_omega2 : (float, float)
+    first_row : int
+        Global index of this rank's first row (the starting vectors are global).
+    block : int
+        Columns per block solve.
+    rtol : float
+        Residual bar, relative to ``||H||_inf``.
+    max_slice_modes : int, optional
+        At most this many modes per slice (default: chosen by :func:`slice_count`).
 
     Returns
     -------
-    EigenWindow
-        ``omega2`` shape=(m,), ``local_vectors`` shape=(n_local, m) (this rank's rows,
-        orthonormal columns over all ranks), ``count``, ``info``.
+    WindowResult
+        ``omega2`` shape=(m,) ascending, ``vectors`` shape=(n_local, m) (this rank's rows,
+        orthonormal over all ranks), ``certified_count``, ``residuals`` (relative to ``||H||_inf``),
+        ``stats`` (factorizations with their flops and seconds, right-hand sides, slices).
 
     Raises
     ------
     ConvergenceError
-        Fewer pairs than the count converged; ``partial`` is the EigenWindow found.
+        Fewer pairs than the count met the residual bar; ``partial`` is the WindowResult of the good ones.
     CertificationError
-        More pairs than the count (the inertia and SLEPc disagree).
+        More pairs than the count (cannot happen with orthonormal pairs; kept as the contract).
     """
-    PETSc, SLEPc = petsc_modules()
-    comm = comm if comm is not None else A.getComm()
+    PETSc, _ = petsc_modules()
+    comm = A.getComm()
+    mpi = comm.tompi4py() if comm.getSize() > 1 else None
+
+    def allreduce(a):
+        return mpi.allreduce(a) if mpi is not None else a
+
     lo, hi = map(float, window_omega2)
-    info = {"ranks": comm.getSize(), "factorization": "MUMPS LDL^T (Cholesky, symmetric indefinite)"}
-    n_local = A.getLocalSize()[0]
+    n_local, n = A.getLocalSize()[0], A.getSize()[0]
+    tol = edge_tolerance(lo, hi)
     t0 = time.perf_counter()
-    best, count = None, None
-
-    def run(method, **kwargs):
-        eps = _eps(PETSc, SLEPc, A, comm, tol=tol, max_it=max_it, **kwargs)
+    stats = {"ranks": comm.getSize(), "factorization": "MUMPS LDL^T (Cholesky, symmetric indefinite), PORD",
+             "method": "MUMPS inertia at the edges + block Lanczos on one shift-invert factor per slice"}
+    factor = ShiftedFactor(A)
+    products = _Products(PETSc, A)
+    norm_h = max(float(A.norm(PETSc.NormType.INFINITY)), 1e-300)
+    try:
         try:
-            eps.solve()
-            w, y, etol = _collect(eps, A, lo, hi)
-            record = {"method": method, "iterations": eps.getIterationNumber()}
-            if "interval" in kwargs:
-                shifts, inertias = eps.getKrylovSchurInertias()
-                record.update(shifts=[float(x) for x in shifts], inertias=[int(x) for x in inertias])
-        except PETSc.Error as exc:
-            info.setdefault("petsc_errors", []).append(f"{method}: {exc}")
-            return None
-        finally:
-            eps.destroy()
-        return w, y, etol, record
-
-    found = run("Krylov-Schur spectrum slicing", interval=(lo, hi))
-    if found is not None:
-        w, y, etol, record = found
-        shifts, inertias = record["shifts"], record["inertias"]
-        if len(shifts) >= 2 and shifts[0] == lo and shifts[-1] == hi:
-            count = int(inertias[-1] - inertias[0])
-            info["inertia"] = "MUMPS LDL^T inertia of the slicing's factors at both edges"
-        w, y = _reconcile(w, y, lo, hi, count if count is not None else len(w), etol)
-        record["found"] = len(w)
-        info.setdefault("attempts", []).append(record)
-        best = (w, y, record["method"])
-    if count is None or best is None or len(best[0]) != count:
-        t1 = time.perf_counter()
-        (c_lo, c_hi), (lo, hi) = inertia_counts(A, [lo, hi], comm)
-        count = int(c_hi - c_lo)
-        info.update(inertia="MUMPS LDL^T inertia at both edges", inertia_seconds=time.perf_counter() - t1)
+            (lo_used, n_lo), (hi_used, n_hi) = factor.factor(lo, tol), factor.factor(hi, tol)
+        except SingularShiftError as exc:
+            raise ConvergenceError(f"finite solver: {exc}", partial=WindowResult.empty(n_local, True, 0, stats)) from None
+        count = n_hi - n_lo
+        stats.update(window_omega2=(lo_used, hi_used), inertia="MUMPS LDL^T inertia at both edges")
+        if count < 0 or count > n:
+            raise CertificationError(f"finite solver: inertia count {count} of the window is impossible for an "
+                                     f"{n} x {n} matrix", found=0, expected=count,
+                                     partial=WindowResult.empty(n_local, True, 0, stats))
         if count == 0:
-            best = (np.zeros(0), np.zeros((n_local, 0)), "inertia count (empty window)")
-        elif count <= max_shift_invert:
-            found = run("Krylov-Schur shift-invert", nev=count, target=0.5 * (lo + hi))
-            if found is not None:
-                w, y, etol, record = found
-                w, y = _reconcile(w, y, lo, hi, count, etol)
-                record["found"] = len(w)
-                info.setdefault("attempts", []).append(record)
-                if best is None or abs(len(w) - count) < abs(len(best[0]) - count):
-                    best = (w, y, record["method"])
-    info.update(window_omega2=(lo, hi), eigensolve_seconds=time.perf_counter() - t0)
-    if best is None:
-        raise ConvergenceError(f"finite solver: every SLEPc solve failed ({info.get('petsc_errors')})",
-                               partial=EigenWindow(np.zeros(0), np.zeros((n_local, 0)), count, info))
-    w, y, info["method"] = best
-    result = EigenWindow(w, y, count, info)
-    if len(w) < count:
+            return _result([], count, factor, stats, t0, n_local, rhs=0, slices=[])
+        flops = factor.costs[-1].flops
+        slices = slice_count(count, n, flops)
+        if max_slice_modes is not None:
+            slices = max(slices, math.ceil(count / max(1, int(max_slice_modes))))
+        edges, below = [lo_used], [n_lo]
+        for i in range(1, slices):
+            e, c = factor.factor(lo + (hi - lo) * i / slices, tol)
+            edges.append(e)
+            below.append(c)
+        edges.append(hi_used)
+        below.append(n_hi)
+        found, rhs, record = [], 0, []
+        for a, b, na, nb in zip(edges[:-1], edges[1:], below[:-1], below[1:]):
+            k = nb - na
+            if k == 0:
+                continue
+            try:
+                centre, n_c = factor.factor(0.5 * (a + b), b - a)
+            except SingularShiftError as exc:
+                raise ConvergenceError(f"finite solver: {exc}", partial=_partial(found, count, n_local, stats)) from None
+            pairs = None
+            for columns, seed in ((block, START_SEED), (k + CLUSTER_GUARD, START_SEED + 1)):
+                start = _start_block(n, first_row, n_local, columns, seed + len(record))
+                pairs = block_lanczos(factor.solve, products, centre, a, b, k, start, allreduce=allreduce,
+                                      norm_h=norm_h, rtol=rtol, block=columns, edge_tol=tol)
+                rhs += pairs.rhs
+                record.append({"slice_omega2": (a, b), "count": k, "below_centre": n_c - na, "block": columns,
+                               "rhs": pairs.rhs, "basis": pairs.basis, "restarts": pairs.restarts,
+                               "converged": pairs.converged})
+                if pairs.converged:
+                    break
+            w, index = reconcile(pairs.omega2, np.arange(len(pairs.omega2))[None, :], a, b, k)
+            y, res = pairs.vectors[:, index[0]], pairs.residuals[index[0]]
+            found.append((w, y, res))
+            good = int(np.sum(res <= rtol))
+            if good < k or not pairs.converged:
+                stats["slices"] = record
+                raise ConvergenceError(f"finite solver: {good} of the {k} modes in {a:.6g}-{b:.6g} (rad/s)^2 met the "
+                                       f"residual bar {rtol:g}", partial=_partial(found, count, n_local, stats))
+            # The centre's inertia splits the slice's count: the pairs below it must number exactly that.
+            if int(np.sum(w < centre)) != n_c - na:
+                stats["slices"] = record
+                raise CertificationError(f"finite solver: {int(np.sum(w < centre))} pairs below the centre "
+                                         f"{centre:.9g}, its inertia says {n_c - na}", found=len(w), expected=k,
+                                         partial=_partial(found, count, n_local, stats))
+        return _result(found, count, factor, stats, t0, n_local, rhs=rhs, slices=record)
+    finally:
+        factor.destroy()
+
+
+def _stack(found, n_local):
+    if not found:
+        return np.zeros(0), np.zeros((n_local, 0)), np.zeros(0)
+    w = np.concatenate([f[0] for f in found])
+    y = np.hstack([f[1] for f in found])
+    res = np.concatenate([f[2] for f in found])
+    order = np.argsort(w, kind="stable")
+    return w[order], y[:, order], res[order]
+
+
+def _partial(found, count, n_local, stats) -> WindowResult:
+    w, y, res = _stack(found, n_local)
+    return WindowResult(w, y, count, None, stats, res)
+
+
+def _result(found, count, factor, stats, t0, n_local, *, rhs, slices) -> WindowResult:
+    w, y, res = _stack(found, n_local)
+    costs = factor.costs
+    stats = {**stats, "slices": slices, "rhs": rhs, "factorizations": len(costs),
+             "factor_seconds": [c.seconds for c in costs], "factor_flops": [c.flops for c in costs],
+             "factor_entries": costs[0].entries if costs else 0,
+             "factor_memory_mb": max((c.memory_mb for c in costs), default=0),
+             "eigensolve_seconds": time.perf_counter() - t0}
+    if len(w) != count:
         raise ConvergenceError(f"finite solver: {len(w)} of the {count} modes of the window converged",
-                               partial=result)
-    if len(w) > count:
-        raise CertificationError(f"finite solver found {len(w)} modes in the window, MUMPS inertia says {count}",
-                                 found=len(w), expected=count, partial=result)
-    return result
+                               partial=WindowResult(w, y, count, None, stats, res))
+    return WindowResult(w, y, count, None, stats, res)

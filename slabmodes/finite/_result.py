@@ -41,6 +41,9 @@ class FiniteModes:
     first_bead, end_bead : int
     info : dict
         Ranks, method, timings, peak memory.
+    sectors : ndarray of str, shape=(m,)
+        The symmetry sector of every mode (``"x+y-"``, ``"z2-d+"``...: the signs of the box's mirror
+        operations, see :mod:`slabmodes.finite._sectors`), ``"whole"`` for a box solved unsplit.
     """
 
     box: object
@@ -55,6 +58,11 @@ class FiniteModes:
     first_bead: int = 0
     end_bead: int = 0
     info: dict = field(default_factory=dict)
+    sectors: NDArray | None = None
+
+    def __post_init__(self):
+        if self.sectors is None:
+            object.__setattr__(self, "sectors", np.full(len(self.frequencies_hz), "whole"))
 
     @property
     def frequencies_khz(self) -> NDArray[np.float64]:
@@ -65,8 +73,8 @@ class FiniteModes:
         return len(self.frequencies_hz)
 
     def records(self) -> list[dict]:
-        """One dict per mode: ``frequency_khz``, ``residual``, ``cluster`` and every region's share."""
+        """One dict per mode: ``frequency_khz``, ``residual``, ``cluster``, ``sector`` and every region's share."""
         names = list(self.shares)
-        return [{"frequency_khz": float(f), "residual": float(r), "cluster": int(c),
+        return [{"frequency_khz": float(f), "residual": float(r), "cluster": int(c), "sector": str(self.sectors[i]),
                  **{n: float(self.shares[n][i]) for n in names}}
                 for i, (f, r, c) in enumerate(zip(self.frequencies_khz, self.residuals, self.cluster))]

@@ -12,7 +12,7 @@ from ..errors import CertificationError, ParameterError
 from ..solvers import solve_matrix
 from ..units import KHZ, hz_to_omega2, omega2_to_hz
 from ._result import FiniteModes
-from ._shares import energy_shares, fix_cluster_bases
+from ._shares import clusters, energy_shares, fix_cluster_bases
 
 __all__ = ["solve_box", "FINITE_BACKENDS", "DENSE_MAX_DOF"]
 
@@ -34,7 +34,7 @@ def peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def solve_box(box, window_khz, *, backend: str = "auto", vectors: bool = True, comm=None,
+def solve_box(box, window_khz, *, backend: str = "auto", vectors: bool = True, comm=None, sectors: bool = True,
               **options) -> FiniteModes:
     """Every mode of a finite box with frequency in ``(f_min, f_max]`` kHz, with energy shares and residuals.
 
@@ -48,14 +48,18 @@ def solve_box(box, window_khz, *, backend: str = "auto", vectors: bool = True, c
     backend : {"auto", "dense", "scipy", "slepc"}
         ``dense``: LAPACK on the whole matrix (the reference; exact count).  ``scipy``: the
         project's serial sparse solver (:func:`slabmodes.solvers.solve_matrix`).  ``slepc``: the
-        distributed PETSc matrix, MUMPS inertia count and SLEPc shift-invert/spectrum slicing,
-        over ``comm`` (default ``PETSc.COMM_WORLD``: every rank of ``mpiexec`` calls this).
+        distributed PETSc matrix of every symmetry sector, MUMPS LDL^T inertia at the window edges and
+        block Lanczos on one MUMPS shift-invert factor inside (:mod:`._eigs`), over ``comm``
+        (default ``PETSc.COMM_WORLD``: every rank of ``mpiexec`` calls this).
         ``auto`` (default): dense up to :data:`DENSE_MAX_DOF` DOF in a single process, else slepc.
     vectors : bool
         Keep the (local rows of the) eigenvectors in the result.
     comm : petsc4py communicator, optional
+    sectors : bool
+        ``slepc``: split a mirror-symmetric box into its exact symmetry sectors, each factored on its
+        own (:mod:`._sectors`; default True); the sector of every mode is ``FiniteModes.sectors``.
     **options
-        ``slepc``: ``tol``, ``max_it``, ``max_shift_invert`` (see :func:`window_eigenpairs`).
+        ``slepc``: ``rtol``, ``block``, ``max_slice_modes`` (see :func:`window_eigenpairs`).
 
     Returns
     -------
@@ -68,7 +72,7 @@ def solve_box(box, window_khz, *, backend: str = "auto", vectors: bool = True, c
     if window_khz is None:
         raise ParameterError("solve_box needs a window (f_min, f_max) in kHz")
     window_hz = (window_khz[0] * KHZ, window_khz[1] * KHZ)
-    unknown = set(options) - {"tol", "max_it", "max_shift_invert"}
+    unknown = set(options) - {"rtol", "block", "max_slice_modes"}
     if unknown:
         raise ParameterError(f"unknown solve_box option(s): {', '.join(sorted(unknown))}")
     if backend == "auto":
@@ -76,7 +80,7 @@ def solve_box(box, window_khz, *, backend: str = "auto", vectors: bool = True, c
         backend = "dense" if fbox.n_dof <= DENSE_MAX_DOF and not several else "slepc"
     t0 = time.perf_counter()
     if backend == "slepc":
-        return _slepc(fbox, window_hz, vectors, comm, t0, **options)
+        return _slepc(fbox, window_hz, vectors, comm, t0, sectors=bool(sectors), **options)
     if options:
         raise ParameterError(f"option(s) {', '.join(sorted(options))} apply to the slepc backend only")
     return _serial(fbox, window_hz, vectors, backend, t0)
@@ -101,63 +105,101 @@ def _serial(fbox, window_hz, vectors, backend, t0) -> FiniteModes:
                        window_hz=window_hz, vectors=q, first_bead=0, end_bead=fbox.n_beads, info=info)
 
 
-def _slepc(fbox, window_hz, vectors, comm, t0, **options) -> FiniteModes:
+def _slepc(fbox, window_hz, vectors, comm, t0, sectors=True, **options) -> FiniteModes:
     from ._eigs import window_eigenpairs
-    from ._petsc import distributed_matrix, petsc_modules
+    from ._petsc import petsc_modules, sector_matrix
+    from ._sectors import Sector, box_sectors
 
     PETSc, _ = petsc_modules()
     comm = comm if comm is not None else PETSc.COMM_WORLD
     mpi = comm.tompi4py()
+    rank, size = comm.getRank(), comm.getSize()
 
     def allreduce(a):
-        return mpi.allreduce(a) if comm.getSize() > 1 else a
+        return mpi.allreduce(a) if size > 1 else a
 
-    local = distributed_matrix(fbox, comm)
+    def allgather_rows(y):
+        return np.vstack(mpi.allgather(y)) if size > 1 else y
+
+    first_bead, end_bead = fbox.bead_range(rank, size)
+    own = slice(6 * first_bead, 6 * end_bead)
+    box_rows = fbox.rows(first_bead, end_bead, mass_scaled=True)
+    parts = box_sectors(fbox) if sectors else [Sector("whole", None)]
     t_assembly = time.perf_counter() - t0
-    try:
-        found = window_eigenpairs(local.A, tuple(hz_to_omega2(window_hz)), comm=comm, **options)
-        res = _residuals(local, fbox, found.omega2, found.local_vectors, mpi)
-    finally:
-        local.destroy()
-    beads = slice(local.first_bead, local.end_bead)
-    regions = fbox.regions(beads)
-    y, cluster = fix_cluster_bases(found.omega2, found.local_vectors, regions.get("top"), allreduce)
+    window_omega2 = tuple(hz_to_omega2(window_hz))
+    omega2, local_y, labels, sector_stats, count = [], [], [], [], 0
+    for part in parts:
+        t1 = time.perf_counter()
+        local = sector_matrix(fbox, part.basis, comm, box_rows=box_rows if part.basis is None else None)
+        t_sector_assembly = time.perf_counter() - t1
+        try:
+            found = window_eigenpairs(local.A, window_omega2, first_row=local.first_row, **options)
+        finally:
+            local.destroy()
+        sector_stats.append({"sector": part.label, "n_dof": local.n, "count": found.certified_count,
+                             "assembly_seconds": t_sector_assembly, **found.stats})
+        copies = [(part.label, None)] + list(part.copies)
+        if part.basis is None:
+            images = [found.vectors]
+        else:
+            full = allgather_rows(found.vectors)  # the sector's vectors, every row (n_s x m)
+            box_vectors = part.basis @ full
+            images = [box_vectors[own]] + [(op @ box_vectors)[own] for _, op in part.copies]
+        for (label, _), y in zip(copies, images):
+            # Rotate degenerate clusters inside the sector: the vectors keep their symmetry.
+            regions = fbox.regions(slice(first_bead, end_bead))
+            y, _ = fix_cluster_bases(found.omega2, y, regions.get("top"), allreduce)
+            omega2.append(found.omega2)
+            local_y.append(y)
+            labels += [label] * len(found.omega2)
+            count += found.certified_count
+    omega2 = np.concatenate(omega2) if omega2 else np.zeros(0)
+    order = np.argsort(omega2, kind="stable")
+    omega2 = omega2[order]
+    y = np.hstack(local_y)[:, order] if local_y else np.zeros((box_rows.shape[0], 0))
+    labels = np.array(labels, dtype=object)[order].astype(str) if labels else np.zeros(0, dtype=str)
+    res = _residuals(box_rows, fbox, omega2, y, first_bead, allreduce, allgather_rows, mpi)
+    regions = fbox.regions(slice(first_bead, end_bead))
     shares = energy_shares(y, regions, allreduce)
     rss = peak_rss_mb()
-    info = {**found.info, "assembly_seconds": t_assembly, "seconds": time.perf_counter() - t0,
-            "peak_rss_mb": rss, "peak_rss_mb_per_rank": mpi.allgather(rss) if comm.getSize() > 1 else [rss],
-            "n_dof": fbox.n_dof, "local_beads": (local.first_bead, local.end_bead)}
+    info = {"ranks": size, "method": sector_stats[0]["method"] if sector_stats else "",
+            "factorization": sector_stats[0].get("factorization") if sector_stats else "",
+            "sectors": sector_stats, "factorizations": sum(st.get("factorizations", 0) for st in sector_stats),
+            "rhs": sum(st.get("rhs", 0) for st in sector_stats),
+            "eigensolve_seconds": sum(st.get("eigensolve_seconds", 0.0) for st in sector_stats),
+            "assembly_seconds": t_assembly + sum(st["assembly_seconds"] for st in sector_stats),
+            "seconds": time.perf_counter() - t0, "peak_rss_mb": rss,
+            "peak_rss_mb_per_rank": mpi.allgather(rss) if size > 1 else [rss], "n_dof": fbox.n_dof,
+            "local_beads": (first_bead, end_bead)}
     q = fbox.to_physical(y) if vectors else None
-    return FiniteModes(box=fbox.description, frequencies_hz=omega2_to_hz(found.omega2), residuals=res,
-                       certified_count=found.count, shares=shares, cluster=cluster, backend="slepc",
-                       window_hz=window_hz, vectors=q, first_bead=local.first_bead, end_bead=local.end_bead,
-                       info=info)
+    return FiniteModes(box=fbox.description, frequencies_hz=omega2_to_hz(omega2), residuals=res,
+                       certified_count=count, shares=shares, cluster=clusters(omega2), backend="slepc",
+                       window_hz=window_hz, vectors=q, first_bead=first_bead, end_bead=end_bead, info=info,
+                       sectors=labels)
 
 
-def _residuals(local, fbox, omega2, y, mpi) -> np.ndarray:
-    """``||K x - w M x|| / (||K||_1 ||x||)`` of distributed pairs, from H, without forming K (collective)."""
+#: Modes per batch of the residual products (bounds the gathered vectors' memory).
+RESIDUAL_BATCH = 16
+
+
+def _residuals(box_rows, fbox, omega2, y, first_bead, allreduce, allgather_rows, mpi) -> np.ndarray:
+    """``||K x - w M x|| / (||K||_1 ||x||)`` of distributed pairs, from this rank's rows of H (collective)."""
     from mpi4py import MPI
 
     m = len(omega2)
     sq_bead = np.sqrt(fbox.bead_mass)
-    rows = local.rows
     # Row sums of |K| = sqrt(m_i) sum_j |H_ij| sqrt(m_j); every bead has the same six masses.
-    abs_rows = abs(rows)
-    abs_rows.data *= sq_bead[rows.indices % 6]
-    sq_local = np.tile(sq_bead, local.n_local_dof // 6)
-    local_norm = float(np.max(sq_local * np.asarray(abs_rows.sum(axis=1)).ravel())) if rows.shape[0] else 0.0
-    norm_k = mpi.allreduce(local_norm, op=MPI.MAX)
-    if m == 0:
-        return np.zeros(0)
-    x, r = local.A.createVecs()
+    abs_rows = abs(box_rows)
+    abs_rows.data *= sq_bead[abs_rows.indices % 6]
+    sq_local = np.tile(sq_bead, box_rows.shape[0] // 6)
+    local_norm = float(np.max(sq_local * np.asarray(abs_rows.sum(axis=1)).ravel())) if box_rows.shape[0] else 0.0
+    norm_k = mpi.allreduce(local_norm, op=MPI.MAX) if mpi.Get_size() > 1 else local_norm
     out = np.zeros((2, m))
-    for j in range(m):
-        x.setArray(y[:, j])
-        local.A.mult(x, r)
-        diff = sq_local * (r.getArray() - omega2[j] * y[:, j])
-        out[0, j] = diff @ diff
-        out[1, j] = np.sum((y[:, j] / sq_local) ** 2)
-    x.destroy()
-    r.destroy()
-    out = mpi.allreduce(out)
-    return np.sqrt(out[0]) / (norm_k * np.sqrt(out[1]))
+    for j0 in range(0, m, RESIDUAL_BATCH):
+        cols = slice(j0, min(m, j0 + RESIDUAL_BATCH))
+        full = allgather_rows(y[:, cols])
+        diff = sq_local[:, None] * (box_rows @ full - omega2[cols][None, :] * y[:, cols])
+        out[0, cols] = np.einsum("ij,ij->j", diff, diff)
+        out[1, cols] = np.einsum("ij,ij->j", y[:, cols] / sq_local[:, None], y[:, cols] / sq_local[:, None])
+    out = allreduce(out)
+    return np.sqrt(out[0]) / (norm_k * np.sqrt(out[1])) if m else np.zeros(0)
