@@ -1,7 +1,8 @@
 """``slabmodes plot``: band diagrams (PNG/PDF) from a saved result file, the bulk bands, or a fresh solve.
 
-* ``slabmodes plot RESULT`` re-draws any saved result file (.npz/.h5: slab bands, bulk bands,
-  a spectral map, driven field maps) without solving.
+* ``slabmodes plot RESULT`` re-draws any saved result file without solving (.npz/.h5: slab bands,
+  bulk bands, a spectral map, driven field maps, a sweep, a transient's space-time FFT, and the
+  iso-frequency map of ``spectral --frequency``).
 * ``slabmodes plot --bulk`` draws the bulk bands over the FCC path (the paper's Fig. 1b).
 * ``slabmodes plot --layers N ...`` solves a slab along a surface path first; with
   ``--colour-by none`` it solves without eigenvectors (nothing drawn needs them),
@@ -69,6 +70,9 @@ def run(args) -> int:
     sources = sum([args.result is not None, args.bulk, args.layers is not None])
     if sources != 1:
         raise ParameterError("give exactly one of RESULT, --bulk and --layers N")
+    from .. import _limits
+
+    _limits.figure_pixels(*_limits.SMALLEST_FIGURE_IN, args.dpi)  # before any solve (sizes: slabmodes._limits)
     if args.ylim is not None and not args.ylim[0] < args.ylim[1]:
         raise ParameterError(f"--ylim needs FMIN < FMAX, got {args.ylim[0]:g} {args.ylim[1]:g}")
     written, solved = [], False
@@ -111,6 +115,7 @@ def run(args) -> int:
             written.append(save_result(args.save, bands, overwrite=args.overwrite))
         fig = bandplot.bands_figure(bands, projected=not args.no_projected, colour_by=args.colour_by,
                                     ylim_khz=args.ylim, title=args.title)
+    _limits.figure_pixels(*fig.get_size_inches(), args.dpi)
     with Progress("draw", len(outputs), not args.quiet) as bar:
         for p in outputs:
             written.append(bandplot.write(p, fig, dpi=args.dpi, overwrite=args.overwrite))

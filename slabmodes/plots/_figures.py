@@ -85,7 +85,11 @@ def field_maps_figure(result: FieldMaps, *, ylim_khz=None, title: str | None = N
 
 
 def result_figure(result, *, ylim_khz=None, title: str | None = None, **options):
-    """The figure of any result kind but Modes; ``options`` go to :func:`bandplot.bands_figure` for Bands."""
+    """The figure of any result kind but Modes; ``options`` go to :func:`bandplot.bands_figure` for Bands.
+
+    Kinds: Bands, BulkBands, SpectralMap, FieldMaps, Sweep, TransientResult (its space-time FFT band
+    diagram, :func:`slabmodes.transient.dispersion_figure`) and IsoFrequencyMap.
+    """
     from ..model import GranularModel
     from ..solvers import Bands, Modes
     from . import bandplot
@@ -111,6 +115,10 @@ def result_figure(result, *, ylim_khz=None, title: str | None = None, **options)
         if ylim_khz is not None:
             raise ParameterError("--ylim does not apply to a sweep")
         return figure(result, title=title)
+    if type(result).__name__ == "TransientResult":
+        from ..transient import dispersion_figure
+
+        return dispersion_figure(result, ylim_khz=ylim_khz, title=title)
     if type(result).__name__ == "IsoFrequencyMap":
         from .isomap import figure
 
