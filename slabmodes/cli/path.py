@@ -19,6 +19,7 @@ HELP = "modes of an N-layer slab in a window (kHz) along a surface k-path; JSON 
 def add_arguments(parser):
     from ..assembly import TERMINATIONS
     from ..solvers import BACKENDS
+    from ..solvers._auto import AUTO_RULE
 
     parser.add_argument("--layers", type=positive_int, required=True, metavar="N", help="number of layers N >= 1")
     parser.add_argument("--top", choices=TERMINATIONS, default="free", help="top termination (default free)")
@@ -31,7 +32,7 @@ def add_arguments(parser):
                         help="number of k-points along the path (default 201)")
     parser.add_argument("--window", nargs=2, type=finite_float, required=True, metavar=("FMIN", "FMAX"),
                         help="frequency window in kHz, (FMIN, FMAX]")
-    parser.add_argument("--backend", choices=tuple(BACKENDS), default="auto", help="eigensolver (default auto)")
+    parser.add_argument("--backend", choices=tuple(BACKENDS), default="auto", help=f"eigensolver (default auto: {AUTO_RULE})")
     parser.add_argument("--surface-layers", type=positive_int, default=None, metavar="S",
                         help="layers counted as surface on each side (default 4)")
     parser.add_argument("--no-weights", action="store_true",

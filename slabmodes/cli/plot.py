@@ -22,6 +22,7 @@ HELP = "plot a saved result file (RESULT .npz/.h5), the bulk bands (--bulk) or a
 def add_arguments(parser):
     from ..assembly import TERMINATIONS
     from ..solvers import BACKENDS
+    from ..solvers._auto import AUTO_RULE
 
     parser.add_argument("result", nargs="?", metavar="RESULT",
                         help="a saved result file (.npz/.h5) of any command or scene")
@@ -46,7 +47,7 @@ def add_arguments(parser):
     g.add_argument("--points", type=positive_int, default=101, metavar="NK", help="k-points on the path (default 101)")
     g.add_argument("--window", nargs=2, type=finite_float, metavar=("FMIN", "FMAX"), help="window in kHz (default all)")
     g.add_argument("--surface-layers", type=positive_int, default=None, metavar="S", help="surface layers (default 4)")
-    g.add_argument("--backend", choices=tuple(BACKENDS), default="dense", help="eigensolver (default dense)")
+    g.add_argument("--backend", choices=tuple(BACKENDS), default="auto", help=f"eigensolver (default auto: {AUTO_RULE})")
     g.add_argument("--save", metavar="RESULT", help="save the solved bands (.npz/.h5)")
     add_model_arguments(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")

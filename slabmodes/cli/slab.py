@@ -11,6 +11,7 @@ HELP = "modes of an N-layer (001), (110) or (111) slab at one k∥ (pi/a) inside
 def add_arguments(parser):
     from ..assembly import TERMINATIONS
     from ..solvers import BACKENDS
+    from ..solvers._auto import AUTO_RULE
 
     parser.add_argument("--layers", type=positive_int, required=True, metavar="N", help="number of layers N >= 1")
     add_k_argument(parser, required=True)
@@ -22,7 +23,7 @@ def add_arguments(parser):
     parser.add_argument("--surface-layers", type=positive_int, default=None, metavar="S",
                         help="layers counted as surface on each side (default 4)")
     parser.add_argument("--backend", choices=tuple(BACKENDS), default="auto",
-                        help="eigensolver: slepc, scipy, dense or auto (default auto: dense when small, else scipy)")
+                        help=f"eigensolver: slepc, scipy, dense or auto (default auto: {AUTO_RULE})")
     add_model_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 

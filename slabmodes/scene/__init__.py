@@ -23,7 +23,7 @@ Keys (units in the names; every key but ``slab.layers`` has a default)::
                 grid = {n, extent_pi_over_a}  (k in pi/a)
     [window]    f_min_khz, f_max_khz (absent: every mode)
     [analysis]  surface_layers (4), surface_threshold (0.5), classify (false)
-    [solver]    backend (a key of slabmodes.solvers.BACKENDS, default "dense"),
+    [solver]    backend (a key of slabmodes.solvers.BACKENDS, default "auto"),
                 threads (BLAS threads while solving; 0 = automatic)
     [outputs.band_plot]           file (.png/.pdf/.svg), colour_by ("auto", "side",
                                   "surface", "none", "class"), shade_bulk, ylim_khz

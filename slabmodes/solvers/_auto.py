@@ -30,11 +30,16 @@ from .._blas import blas_threads
 from ._scipy import WindowSolver, certified_counts
 from ._window import WindowResult
 
-__all__ = ["auto_window", "choose_backend", "DENSE_MAX_DOF", "DENSE_SHARE", "DENSE_WIDE_MAX_DOF"]
+__all__ = ["auto_window", "choose_backend", "DENSE_MAX_DOF", "DENSE_SHARE", "DENSE_WIDE_MAX_DOF", "AUTO_RULE"]
 
 DENSE_MAX_DOF = 240
 DENSE_SHARE = 0.4
 DENSE_WIDE_MAX_DOF = 600
+
+#: What ``auto`` does, in one line for help texts (the CLI's ``--backend`` and the scene schema).
+AUTO_RULE = (f"dense LAPACK up to {DENSE_MAX_DOF} DOF ({DENSE_MAX_DOF // 6} layers) and for the whole spectrum; "
+             f"above, the sector engine (symmetry sectors, compiled Sturm counts and Rayleigh-quotient "
+             f"iteration; complex (111) windows: block-inertia count, then inverse iteration or ARPACK)")
 
 
 def choose_backend(n: int, count: int | None) -> str:
