@@ -69,3 +69,72 @@ def window(name: str, value) -> tuple[float, float] | None:
     if not lo < hi:
         raise ParameterError(f"{name} needs f_min < f_max, got f_min={lo!r}, f_max={hi!r}")
     return lo, hi
+
+
+# ----------------------------------------------------------------------------- checks shared by the CLI and scenes
+# Each takes the names the caller's user sees (``--surface-layers`` on the command line,
+# ``analysis.surface_layers`` in a scene), so one rule gives both their messages.
+
+#: Projected gaps a design sweep can follow: above bulk band 1 ... 5 of the six (band 6 has no gap above).
+GAP_BANDS = (1, 5)
+
+
+def surface_layers(value: int, layers: int, *, name: str = "surface_layers", slab: str = "the slab") -> int:
+    """``value`` surface layers on each side of a ``layers``-layer slab: the top and bottom regions must stay apart."""
+    n = integer(name, value, minimum=1)
+    if 2 * n > layers:
+        raise ParameterError(f"{name} {n} is more than half of {slab} ({layers} layers): the top and bottom "
+                             f"surface regions would overlap (at most {max(layers // 2, 1)})")
+    return n
+
+
+def gap_above_band(value, *, name: str = "gap_above_band") -> int | None:
+    """The bulk band (1-5) whose projected gap above a sweep follows, or None (chosen from the data)."""
+    if value is None:
+        return None
+    n = integer(name, value)
+    if not GAP_BANDS[0] <= n <= GAP_BANDS[1]:
+        raise ParameterError(f"{name} must be a bulk band {GAP_BANDS[0]}-{GAP_BANDS[1]} (the gap above it), got {n}")
+    return n
+
+
+def increasing_range(name: str, start: float, stop: float, *, start_name: str = "START",
+                     stop_name: str = "STOP") -> None:
+    """A sweep range runs from low to high: a reversed one is a typo (the grid would be walked backwards)."""
+    if not start < stop:
+        raise ParameterError(f"{name}: {start_name} must be below {stop_name}, got {start_name} {start:g}, "
+                             f"{stop_name} {stop:g}" + ("" if start != stop else " (use COUNT 1 for one value)"))
+
+
+def nonempty_list(name: str, items, allowed) -> tuple:
+    """A list option the user gave must name at least one thing."""
+    items = tuple(items)
+    if not items:
+        raise ParameterError(f"{name} is empty; give at least one of {', '.join(allowed)}")
+    return items
+
+
+def member_of_list(name: str, value, list_name: str, items) -> None:
+    """``value`` (e.g. the plotted termination) must be one of ``items`` (the computed ones)."""
+    if value is not None and value not in items:
+        raise ParameterError(f"{name} {value!r} is not among {list_name} ({', '.join(map(str, items))}): it was "
+                             "not computed")
+
+
+def exclusive(first: str, second: str, given_first: bool, given_second: bool, why: str = "") -> None:
+    """Two options that contradict each other: refuse both given."""
+    if given_first and given_second:
+        raise ParameterError(f"{first} and {second} exclude each other" + (f": {why}" if why else ""))
+
+
+def only_with(option: str, given: bool, needed: str, present: bool, why: str = "") -> None:
+    """An option that does nothing unless another is given: refuse it alone."""
+    if given and not present:
+        raise ParameterError(f"{option} has no effect without {needed}" + (f" ({why})" if why else ""))
+
+
+def once(option: str, values) -> None:
+    """A choice given twice (``--surface top bottom``) would let the last one win silently: refuse it."""
+    values = list(values)
+    if len(values) > 1:
+        raise ParameterError(f"{option} given {len(values)} values ({' '.join(map(str, values))}); give one")

@@ -212,7 +212,7 @@ LATER_CASES = {
         case(["design", "--vary", "stiffness_scale", "0.5", "2"], "objective"),
         case(["design", "--target-frequency", "100", "--vary", "stiffnes_scale", "0.5", "2"], "'stiffnes_scale'"),
         case(["design", "--target-frequency", "100", "--vary", "bead_radius", "0", "1e-2"], "bead_radius"),
-        case(["design", "--target-frequency", "10", "--vary", "stiffness_scale", "0.9", "1.1", "--no-cache"],
+        case(["design", "--target-frequency", "10", "--vary", "stiffness_scale", "0.9", "1.1", "--no-cache", "--quiet"],
              "not reached"),
     ],
     "transient": [

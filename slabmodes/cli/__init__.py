@@ -73,8 +73,57 @@ def build_parser(only: str | None = None) -> OneLineParser:
     return parser
 
 
+def _subparser(parser: OneLineParser, name: str):
+    for action in parser._subparsers._group_actions:  # argparse keeps its subparsers on the action
+        if name in getattr(action, "choices", {}):
+            return action.choices[name]
+    return None
+
+
+def _misspelt_option(parser: OneLineParser, argv: list[str]) -> None:
+    """Refuse an option the subcommand does not have, with a did-you-mean (``--windw`` -> ``--window``).
+
+    Checked before argparse parses: a misspelt required option would otherwise be reported as
+    missing (``the following arguments are required: --window``) without naming what was typed.
+    """
+    import difflib
+
+    sub = _subparser(parser, argv[0])
+    if sub is None:
+        return
+    known = [o for o in sub._option_string_actions if o.startswith("--")]
+    for token in argv[1:]:
+        if token == "--":
+            break
+        option = token.split("=", 1)[0]
+        if option.startswith("--") and len(option) > 2 and option not in sub._option_string_actions:
+            close = difflib.get_close_matches(option, known, n=1, cutoff=0.6)
+            sub.error(f"unrecognized option {option}" + (f"; did you mean {close[0]}?" if close else
+                                                         f" (slabmodes {argv[0]} --help lists them)"))
+
+
+def _unknown_command(parser: OneLineParser, word: str) -> None:
+    import difflib
+
+    names = _module_names()
+    close = difflib.get_close_matches(word, names, n=1, cutoff=0.6)
+    parser.error(f"unknown command {word!r}" + (f"; did you mean {close[0]!r}?" if close else "")
+                 + f" (commands: {', '.join(names)})")
+
+
 def main(argv=None) -> int:
     """Entry point of the ``slabmodes`` console script."""
+    from ._common import broken_pipe
+
+    try:
+        code = _main(argv)
+        sys.stdout.flush()  # here, not at interpreter exit, so that a closed pipe is handled
+    except BrokenPipeError:  # slabmodes ... | head: the reader has what it wanted
+        return broken_pipe()
+    return code
+
+
+def _main(argv) -> int:
     one_line_warnings()  # a discarded cache record or an unwritable cache: one line each
     try:
         argv = list(sys.argv[1:] if argv is None else argv)
@@ -82,6 +131,9 @@ def main(argv=None) -> int:
         if not argv:  # as every Unix tool: usage, not a computation
             sys.stderr.write(parser.format_help())
             return 2
+        if not argv[0].startswith("-") and argv[0] not in _module_names():
+            _unknown_command(parser, argv[0])
+        _misspelt_option(parser, argv)
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help / --version (0), or a bad argument already reported in one line (2)
         return exc.code if isinstance(exc.code, int) else 0

@@ -11,7 +11,7 @@ import numpy as np
 
 from ..errors import MPIRankError, SlabmodesError
 
-__all__ = ["OneLineParser", "report_errors", "interrupted", "EXIT_INTERRUPTED", "check_destination", "check_destinations", "wavevector", "K_MAX_PI_OVER_A", "MAX_WINDOW_MODES", "check_window", "window_mode_count",
+__all__ = ["OneLineParser", "report_errors", "interrupted", "EXIT_INTERRUPTED", "EXIT_BROKEN_PIPE", "broken_pipe", "check_destination", "check_destinations", "wavevector", "K_MAX_PI_OVER_A", "MAX_WINDOW_MODES", "check_window", "window_mode_count",
            "check_surface_layers", "finite_float", "positive_int", "add_model_arguments",
            "model_from_args", "print_json", "fail", "add_surface_argument", "add_k_argument", "k_from_args"]
 
@@ -48,6 +48,8 @@ def report_errors(run, args) -> int:
         return 2 if exc.silent else fail(str(exc))
     except (SlabmodesError, ValueError) as exc:
         return fail(str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
+    except BrokenPipeError:
+        return broken_pipe()
     except OSError as exc:
         return fail(f"{exc.strerror or exc}: {exc.filename}" if exc.filename else str(exc))
     except MemoryError as exc:  # the estimates refuse known sizes first; this is the backstop
@@ -62,19 +64,41 @@ def report_errors(run, args) -> int:
 EXIT_INTERRUPTED = 130
 
 
+#: Exit code of a command whose reader went away (``slabmodes ... | head``): 128 + SIGPIPE, as a shell
+#: reports a tool that the closed pipe ended; nothing is printed, as such a tool prints nothing.
+EXIT_BROKEN_PIPE = 141
+
+
+def broken_pipe() -> int:
+    """Silence stdout (its reader is gone; the interpreter's last flush must not fail) and return
+    :data:`EXIT_BROKEN_PIPE`."""
+    import os
+
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):  # stdout is not a file (captured in tests)
+        pass
+    return EXIT_BROKEN_PIPE
+
+
 def interrupted() -> int:
     """Say so on stderr and return :data:`EXIT_INTERRUPTED`."""
     sys.stderr.write("slabmodes: interrupted\n")
     return EXIT_INTERRUPTED
 
 
-def check_destination(path, *, folder: bool = False, overwrite: bool | None = None) -> None:
+def check_destination(path, *, folder: bool = False, overwrite: bool | None = None,
+                      parent_created: bool = False) -> None:
     """Refuse, before any work, an output that cannot be written.
 
     ``path`` is a file to write (or, with ``folder=True``, a folder to create).
     Its nearest existing ancestor must be a writable folder, and an existing
     ``path`` must be of the right kind; with ``overwrite=False`` an existing
-    file is refused (the user did not ask to replace it).  Nothing is created.
+    file is refused (the user did not ask to replace it).  A file's folder must
+    exist, unless ``parent_created`` (the command creates that folder itself:
+    ``export``, ``drive``, ``nodal`` outputs).  Nothing is created.
     """
     import os
     from pathlib import Path
@@ -92,12 +116,17 @@ def check_destination(path, *, folder: bool = False, overwrite: bool | None = No
         ancestor = ancestor.parent
     if ancestor.exists() and not ancestor.is_dir():
         raise ValueError(f"cannot write output {str(path)!r}: {str(ancestor)!r} is not a folder")
+    if not folder and not parent_created and not path.parent.is_dir():
+        # As cp and every Unix tool: a file goes into a folder that exists (a typo must not create a tree).
+        raise OutputError(f"cannot write output {str(path)!r}: folder {str(path.parent)!r} does not exist "
+                          "(create it first)")
     if ancestor.exists() and not os.access(ancestor, os.W_OK | os.X_OK):
         raise OutputError(f"cannot write output {str(path)!r}: folder {str(ancestor)!r} is not writable")
 
 
-def check_destinations(paths, *, overwrite: bool) -> None:
-    """:func:`check_destination` of every file a command will write, and no two of them the same."""
+def check_destinations(paths, *, overwrite: bool, created_folder=None) -> None:
+    """:func:`check_destination` of every file a command will write, and no two of them the same;
+    files directly in ``created_folder`` (the command's output folder, made if missing) need not find it."""
     from pathlib import Path
 
     seen = {}
@@ -106,7 +135,8 @@ def check_destinations(paths, *, overwrite: bool) -> None:
         if key in seen:
             raise ValueError(f"two outputs would both be written to {str(p)!r}")
         seen[key] = p
-        check_destination(p, overwrite=overwrite)
+        check_destination(p, overwrite=overwrite, parent_created=created_folder is not None
+                          and Path(p).parent == Path(created_folder))
 
 
 def finite_float(text: str) -> float:
@@ -229,15 +259,13 @@ def check_window(fslab, k_points, window_khz, *, announce: bool = True) -> int:
 
 
 def check_surface_layers(surface_layers: int | None, layers: int) -> int:
-    """``--surface-layers`` (default 4): a value the user gave must leave the top and bottom regions apart."""
-    from ..errors import ParameterError
+    """``--surface-layers`` (default 4): a value the user gave must leave the top and bottom regions apart
+    (the rule of the scene key ``analysis.surface_layers`` too: :func:`slabmodes._validate.surface_layers`)."""
+    from .._validate import surface_layers as checked
 
     if surface_layers is None:
         return 4
-    if 2 * surface_layers > layers:
-        raise ParameterError(f"--surface-layers {surface_layers} is more than half of the {layers}-layer slab: the top "
-                             f"and bottom surface regions would overlap (at most {max(layers // 2, 1)})")
-    return surface_layers
+    return checked(surface_layers, layers, name="--surface-layers", slab="the slab")
 
 
 def positive_float(text: str) -> float:
@@ -257,11 +285,17 @@ def nonnegative_float(text: str) -> float:
 
 
 def positive_int(text: str) -> int:
-    """argparse type: an integer >= 1."""
+    """argparse type: an integer >= 1 (``1e9`` is read as 1000000000, so that the size check can name it)."""
     try:
         n = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
+        try:
+            x = float(text)
+        except ValueError:
+            x = math.nan
+        if not (math.isfinite(x) and x.is_integer() and "e" in text.lower()):
+            raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
+        n = int(x)
     if n < 1:
         raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
     return n

@@ -1,9 +1,9 @@
-"""Arguments shared by ``slabmodes sweep`` and ``slabmodes design``: knobs, fixed values, progress (private)."""
+"""Arguments shared by ``slabmodes sweep`` and ``slabmodes design``: knobs, fixed values, the cache (private)."""
 from __future__ import annotations
 
 from ._common import finite_float
 
-__all__ = ["add_design_arguments", "fixed_values", "terminations", "StageProgress", "cache_folder"]
+__all__ = ["add_design_arguments", "fixed_values", "terminations", "cache_folder"]
 
 
 def add_design_arguments(parser) -> None:
@@ -16,7 +16,8 @@ def add_design_arguments(parser) -> None:
                         help="follow the projected gap above bulk band N (1-5; default: the gap open at most points)")
     parser.add_argument("--no-cache", action="store_true",
                         help="do not read or write the per-design cache ($SLABMODES_CACHE/design)")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar on stderr (drawn only on a terminal)")
+    parser.add_argument("--quiet", action="store_true",
+                        help="no progress on stderr (a bar on a terminal, one status line per stage otherwise)")
 
 
 def fixed_values(pairs) -> dict:
@@ -48,28 +49,3 @@ def cache_folder(args):
     from ..scene import default_cache_dir
 
     return default_cache_dir()
-
-
-class StageProgress:
-    """``progress(stage, done, total)`` callback drawing one bar per stage (scene progress bars)."""
-
-    def __init__(self, quiet: bool):
-        import sys
-
-        self.enabled = not quiet and sys.stderr.isatty()  # as slabmodes path: no status lines in logs
-        self.bar = None
-        self.stage = None
-
-    def __call__(self, stage: str, done: int, total: int) -> None:
-        from ..scene._progress import Progress
-
-        if stage != self.stage:
-            self.close()
-            self.stage = stage
-            self.bar = Progress(stage, total, self.enabled).__enter__()
-        self.bar.advance(done - self.bar.done)
-
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.__exit__(None, None, None)
-            self.bar = None

@@ -3,7 +3,8 @@ or maximise the gap, with the sensitivity d f / d parameter."""
 from __future__ import annotations
 
 from ._common import finite_float, print_json
-from ._design_args import StageProgress, add_design_arguments, cache_folder, fixed_values
+from .._status import Stages
+from ._design_args import add_design_arguments, cache_folder, fixed_values
 
 COMMAND = "design"
 HELP = ("inverse design: knob values (within bounds) that put a surface state at --target-frequency (kHz), "
@@ -44,9 +45,12 @@ def run(args) -> int:
             except Exception:
                 raise ParameterError(f"--vary {name}: {label} must be a finite number, got {text!r}") from None
         vary.append((name, *bounds))
+    from .._validate import gap_above_band
+
+    gap_above_band(args.gap_above_band, name="--gap-above-band")
     if args.state < 0:
         raise ParameterError(f"--state must be >= 0, got {args.state}")
-    progress = StageProgress(args.quiet)
+    progress = Stages(not args.quiet)  # a bar per stage on a terminal, status lines in a log
     try:
         result = design(vary, args.k, target_frequency_hz=None if args.target_frequency is None
                         else args.target_frequency * 1e3, centre=args.centre, maximize_gap=args.maximize_gap,

@@ -60,6 +60,9 @@ def run(args) -> int:
     from ..scene._progress import Progress
     from ._common import check_destination, check_destinations
 
+    from .. import _limits
+
+    _limits.ribbon(args.layers, args.length, f"--layers {args.layers} --length {args.length}")
     model = model_from_args(args)
     k_x, k_y = args.k
     source = PhasedSource(k_x_pi_over_a=k_x, layer=args.source_layer, aperture_columns=args.aperture,
@@ -80,7 +83,7 @@ def run(args) -> int:
         folder = Path(args.output)
         check_destination(folder, folder=True)
         check_destinations([folder / f for n in names for f in (f"{n}_field.png", f"{n}.vtu")]
-                           + [folder / "summary.json"], overwrite=args.overwrite)
+                           + [folder / "summary.json"], overwrite=args.overwrite, created_folder=folder)
         folder.mkdir(parents=True, exist_ok=True)
     with Progress("drive", len(names), not args.quiet) as bar:
         if args.frequency is not None:

@@ -27,14 +27,26 @@ class _CutOrSide(argparse.Action):
     def __call__(self, parser, namespace, values, option_string=None):
         from ..lattice.cuts import CUTS
 
+        cuts = list(getattr(namespace, "_cuts_given", []))
+        sides = list(getattr(namespace, "_sides_given", []))
         for v in values:
             if v in CUTS:
-                namespace.cut = v
+                cuts.append(v)
             elif v in ("top", "bottom"):
-                namespace.surface = v
+                sides.append(v)
             else:
                 parser.error(f"argument {option_string}: expected a cut ({', '.join(CUTS)}) and/or a side (top, bottom); "
                              f"got {v!r}")
+        # One cut and one side at most: with two, the last one would win silently.
+        for kind, given in (("cut", cuts), ("side", sides)):
+            if len(given) > 1:
+                parser.error(f"argument {option_string}: two {kind}s given ({' and '.join(given)}); give one "
+                             f"{kind}" + (" and at most one side" if kind == "cut" else " and at most one cut"))
+        namespace._cuts_given, namespace._sides_given = cuts, sides
+        if cuts:
+            namespace.cut = cuts[0]
+        if sides:
+            namespace.surface = sides[0]
 
 
 def add_arguments(parser):
@@ -136,9 +148,56 @@ def _select(args):
         raise ParameterError(f"--index must be >= 0, got {args.index}")
     args.k = k_from_args(args.k, args.cut)
     slab = Slab(args.layers, top=args.top, bottom=args.bottom, model=model_from_args(args), surface=args.cut).finalized()
+    if args.frequency is not None:
+        _check_mode_near(slab, args.k, args.frequency, args.half_width)
     modes, chosen = select_mode(slab, args.k, frequency_khz=args.frequency, index=args.index,
                                 half_width_khz=args.half_width, surface=args.surface, backend=args.backend)
     return slab, modes, chosen
+
+
+#: ``--frequency F`` picks the mode nearest to F; when every mode of the slab lies more than this many
+#: ``--half-width`` below F there is no mode near it (``--frequency 1e6`` found the 163.7 kHz top mode).
+NEAR_HALF_WIDTHS = 10
+
+
+def _check_mode_near(slab, k, frequency_khz: float, half_width_khz: float) -> None:
+    """Refuse, by inertia count before solving, a ``--frequency`` above the whole spectrum of the slab at k∥."""
+    import numpy as np
+
+    from ..errors import ParameterError
+    from ..solvers._inertia import counts_below, from_layer_blocks
+    from ..units import KHZ, hz_to_omega2
+
+    below = max(frequency_khz - NEAR_HALF_WIDTHS * half_width_khz, 0.0)
+    shifts = hz_to_omega2(np.array([below * KHZ]))
+    n = int(counts_below(from_layer_blocks(slab.layer_blocks(np.asarray(k, dtype=float)[None])), shifts)[0][0][0])
+    if n >= slab.n_dof:
+        raise ParameterError(f"--frequency {frequency_khz:g} kHz: no mode near it, every one of the {slab.n_dof} modes "
+                             f"of the slab at k∥ = ({k[0]:g}, {k[1]:g}) pi/a is below {below:g} kHz "
+                             f"({NEAR_HALF_WIDTHS} x --half-width under F)")
+
+
+def _check_render(args) -> None:
+    """The PNG's optional package and its pixels, before any work (no solve, no folder)."""
+    import importlib.util
+
+    from .. import _limits
+    from ..errors import ParameterError
+
+    if "png" in args.formats:
+        if importlib.util.find_spec("pyvista") is None:
+            raise ParameterError("--format png needs pyvista (pip install 'slabmodes[render]'); "
+                                 "or leave png out of --format")
+        _limits.render_pixels(*args.window_size)
+
+
+def _check_sizes(args, layers: int) -> None:
+    """The unfolded patch (cells x layers beads) and the animation (frames x beads), before they are made."""
+    from .. import _limits
+
+    beads = _limits.export_shape(args.cells, layers)
+    if "pvd" in args.formats:
+        _limits.pvd_frames(args.frames, beads, args.output)
 
 
 def run(args) -> int:
@@ -155,16 +214,21 @@ def run(args) -> int:
         check_name(args.name)
     if args.save_modes is not None and Path(args.save_modes).suffix.lower() not in RESULT_FORMATS:
         raise ParameterError(f"--save-modes must end in {', '.join(RESULT_FORMATS)}, got {args.save_modes!r}")
+    _check_render(args)
+    if args.layers is not None:  # a saved mode's layers are known once it is read (no solve either way)
+        _check_sizes(args, args.layers)
     with Progress("solve", 1, not args.quiet) as bar:
         slab, modes, chosen = _select(args)
         bar.advance()
+    if args.layers is None:
+        _check_sizes(args, slab.n_layers)
     shape = mode_shape(slab, modes, chosen, cells=tuple(args.cells), amplitude_m=args.amplitude)
     stem = args.name or _stem(shape, args)
     phase = math.radians(args.phase)
     targets = {fmt: folder / f"{stem}.{fmt}" for fmt in args.formats}
     destinations = list(targets.values()) + ([Path(args.save_modes)] if args.save_modes else [])
     # Every destination is checked before anything is written: a refused one leaves no partial export.
-    check_destinations(destinations, overwrite=args.overwrite)
+    check_destinations(destinations, overwrite=args.overwrite, created_folder=folder)
     frames = folder / f"{stem}_frames"  # the animation's frames, beside the .pvd
     if "pvd" in targets and frames.exists() and not args.overwrite:
         raise OutputError(f"output {str(frames)!r} exists; pass --overwrite to replace it")

@@ -20,11 +20,11 @@ def add_arguments(parser):
     add_model_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     parser.add_argument("--output", metavar="DIR",
-                        help="write nodal.json, nodal.txt, rings.vtu (VTK), plane_001.png, plane_110.png, the paper's "
+                        help="write nodal_rings.json, nodal_rings.txt, nodal_rings.vtu (VTK), plane_001.png, plane_110.png, the paper's "
                              "Fig. 1d one family at a time (fig1d_001.png, fig1d_110.png, fig1d_L.png, the Hopf link "
-                             "fig1d_hopf.png), the nodal sheets nodal_sheets.png and the 3D render chains_3d.png")
+                             "fig1d_hopf.png), the nodal sheets nodal_sheets.png and the 3D render nodal_chains_3d.png (the names a scene uses)")
     parser.add_argument("--no-render", action="store_true",
-                        help="with --output: no pyvista render (skip chains_3d.png; nodal_sheets.png drawn "
+                        help="with --output: no pyvista render (skip nodal_chains_3d.png; nodal_sheets.png drawn "
                              "by matplotlib as sampled points instead of iso-surfaces)")
     parser.add_argument("--overwrite", action="store_true", help="replace files in --output that exist")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
@@ -34,14 +34,19 @@ def run(args) -> int:
     from ..analysis.nodal import find_nodal_rings
     from ..io.nodal_report import report_table
 
+    from .. import _limits
+
+    if args.spacing > 0:  # the search names a spacing <= 0 itself
+        _limits.nodal_grid(args.spacing, args.planes_only)
     model = model_from_args(args)
     if args.output:
         check_destination(args.output, folder=True)
+        from ..io.nodal_report import REPORT_FILE, TABLE_FILE
         from ..plots.nodal_figures import FIG1D_FILES
+        from ..plots.nodal_plots import RENDER_FILE, VTK_FILE
 
-        for name in ("nodal.json", "nodal.txt", "rings.vtu", "plane_001.png", "plane_110.png", "chains_3d.png",
-                     *FIG1D_FILES):
-            check_destination(Path(args.output) / name, overwrite=args.overwrite)
+        for name in (REPORT_FILE, TABLE_FILE, VTK_FILE, "plane_001.png", "plane_110.png", RENDER_FILE, *FIG1D_FILES):
+            check_destination(Path(args.output) / name, overwrite=args.overwrite, parent_created=True)
     from ..scene._progress import Progress
 
     with Progress("nodal search", 1, not args.quiet) as bar:
@@ -65,23 +70,23 @@ def _write_outputs(folder: Path, report, doc: dict, model, *, render: bool) -> l
     """Every file is written to a temporary name and renamed: nothing half-done is left."""
     from ..plots import nodal_figures, nodal_plots
     from ..io._common import atomic_path
-    from ..io.nodal_report import report_table
+    from ..io.nodal_report import REPORT_FILE, TABLE_FILE, report_table
 
     written = []
-    with atomic_path(folder / "nodal.json") as tmp:
+    with atomic_path(folder / REPORT_FILE) as tmp:
         tmp.write_text(json.dumps(doc, allow_nan=False, default=float) + "\n")
-    written.append(str(folder / "nodal.json"))
-    with atomic_path(folder / "nodal.txt") as tmp:
+    written.append(str(folder / REPORT_FILE))
+    with atomic_path(folder / TABLE_FILE) as tmp:
         tmp.write_text(report_table(report) + "\n")
-    written.append(str(folder / "nodal.txt"))
+    written.append(str(folder / TABLE_FILE))
     if report.rings:
-        written.append(str(nodal_plots.write_vtk(folder / "rings.vtu", report)))
+        written.append(str(nodal_plots.write_vtk(folder / nodal_plots.VTK_FILE, report)))
         for name in sorted({r.plane for r in report.rings} & {"(001)", "(110)"}):
             tag = name.strip("()")
             written.append(str(nodal_plots.write_plane_plot(folder / f"plane_{tag}.png", report, name)))
         written += [str(p) for p in nodal_figures.write_fig1d(folder, report, model, render=render)]
         if render:
-            written.append(str(nodal_plots.write_render(folder / "chains_3d.png", report)))
+            written.append(str(nodal_plots.write_render(folder / nodal_plots.RENDER_FILE, report)))
     return written
 
 

@@ -97,8 +97,13 @@ def run(args) -> int:
     from ..solvers._batch import world_communicator
     from ._common import print_json
 
+    from .. import _limits, _validate
+
     if not args.window[0] < args.window[1]:
         raise ValueError(f"--window needs FMIN < FMAX, got FMIN={args.window[0]:g}, FMAX={args.window[1]:g}")
+    _validate.only_with("--overwrite", args.overwrite, "--output FILE", args.output is not None,
+                        "the JSON goes to stdout")
+    _limits.path_points(args.points, args.layers)
     output = Path(args.output) if args.output else None
     if output is not None:
         if output.suffix.lower() not in (".json", ".npz", ".h5", ".hdf5"):
@@ -119,7 +124,7 @@ def run(args) -> int:
                                         default=_jsonable, allow_nan=False) + "\n")
             sys.stdout.flush()
 
-    progress = not args.quiet and sys.stderr.isatty()
+    progress = not args.quiet  # a bar on a terminal, status lines in a log (slabmodes._status)
     bands = solve_path(slab, kpath, tuple(args.window), weights=not args.no_weights,
                        surface_layers=surface_layers, backend=args.backend, progress=progress,
                        on_result=on_result, comm=comm)
@@ -127,6 +132,8 @@ def run(args) -> int:
         return 0
     if output is not None:
         write_bands(output, bands, overwrite=args.overwrite)
+        if not args.quiet:  # a status line: stdout stays the data (--stream's JSON lines)
+            sys.stderr.write(f"wrote {output} ({bands.n_k} k-points, {len(bands.frequencies_khz)} modes)\n")
     elif not args.stream:
         print_json(bands_to_json(bands))
     return 0

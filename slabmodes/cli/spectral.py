@@ -33,19 +33,20 @@ def add_arguments(parser):
     add_surface_argument(parser)
     parser.add_argument("--path", default=None,
                         help="surface path, e.g. 'G-X' (default Γ̄-X̄, for (111) Γ̄-K̄)")
-    parser.add_argument("--points", type=positive_int, default=81, metavar="NK", help="k-points on the path (default 81)")
+    parser.add_argument("--points", type=positive_int, default=None, metavar="NK",
+                        help="k-points on the path (default 81)")
     add_k_argument(parser, help="one k∥ instead of a path (the PNG is then A(f))")
     parser.add_argument("--frequency", type=finite_float, default=None, metavar="F",
                         help="iso-frequency map: A(k∥, F) at F kHz over the whole surface zone instead of a path")
-    parser.add_argument("--grid", type=int, default=101, metavar="N",
+    parser.add_argument("--grid", type=int, default=None, metavar="N",
                         help="with --frequency: N x N k-points over the zone (default 101)")
     parser.add_argument("--slab-layers", type=positive_int, default=None, metavar="N",
                         help="with --frequency: also the map of the in-gap modes of an N-layer slab (STEM_slab.npz/png)")
-    parser.add_argument("--ring-window-khz", type=finite_float, default=10.0, metavar="W",
+    parser.add_argument("--ring-window-khz", type=finite_float, default=None, metavar="W",
                         help="with --frequency: draw the bulk nodal rings within W kHz of F (default 10; 0: none)")
-    parser.add_argument("--window", nargs=2, type=finite_float, default=(60.0, 160.0), metavar=("FMIN", "FMAX"),
+    parser.add_argument("--window", nargs=2, type=finite_float, default=None, metavar=("FMIN", "FMAX"),
                         help="frequency range in kHz (default 60 160)")
-    parser.add_argument("--nf", type=positive_int, default=601, metavar="NF", help="frequencies (default 601)")
+    parser.add_argument("--nf", type=positive_int, default=None, metavar="NF", help="frequencies (default 601)")
     parser.add_argument("--broadening-khz", type=finite_float, default=0.1, metavar="ETA",
                         help="Lorentzian half-width in kHz (default 0.1)")
     parser.add_argument("--poles", action="store_true",
@@ -59,7 +60,31 @@ def add_arguments(parser):
     parser.add_argument("--json", action="store_true", help="print a JSON summary")
 
 
+#: Defaults of the options that belong to one mode (a path map or a zone map at --frequency): None in the
+#: parser, so that an option given in the other mode, where it would do nothing, is refused by name.
+PATH_DEFAULTS = {"points": 81, "window": (60.0, 160.0), "nf": 601}
+ISOMAP_DEFAULTS = {"grid": 101, "ring_window_khz": 10.0}
+_OPTION = {"points": "--points", "window": "--window", "nf": "--nf", "path": "--path", "poles": "--poles",
+           "grid": "--grid", "ring_window_khz": "--ring-window-khz", "slab_layers": "--slab-layers"}
+
+
+def check_mode_options(args) -> None:
+    """Options of the other mode are errors naming both (``--frequency 141 --points 5``; ``--grid 5`` alone)."""
+    from .._validate import exclusive, only_with
+
+    given = lambda name: getattr(args, name) not in (None, False)  # noqa: E731
+    for name in ("path", "points", "window", "nf", "poles"):
+        exclusive("--frequency", _OPTION[name], args.frequency is not None, given(name),
+                  "--frequency maps the whole zone at one frequency instead of a path")
+    for name in ("grid", "slab_layers", "ring_window_khz"):
+        only_with(_OPTION[name], given(name), "--frequency", args.frequency is not None, "it sets the zone map")
+    for name, value in {**PATH_DEFAULTS, **ISOMAP_DEFAULTS}.items():
+        if getattr(args, name) is None:
+            setattr(args, name, value)
+
+
 def run(args) -> int:
+    check_mode_options(args)
     if args.frequency is not None:
         return run_isomap(args)
     return run_path(args)
@@ -88,6 +113,10 @@ def run_path(args) -> int:
                              f"got {args.output!r}")
     png_path = result_path.with_suffix(".png")
     check_destinations([result_path, png_path], overwrite=args.overwrite)
+    from .. import _limits
+
+    _limits.spectral_path(1 if args.k is not None else args.points, args.nf,
+                          f"--nf {args.nf}" if args.k is not None else f"--points {args.points} x --nf {args.nf}")
     model = model_from_args(args)
     if args.k is not None:
         k = np.array([k_from_args(args.k, args.surface)], dtype=float)
@@ -155,6 +184,25 @@ def _cut_poles(model, k, args, window_hz):
             for f in fs if window_hz[0] <= f <= window_hz[1]]
 
 
+#: A zone map above every bulk band is empty (and far above, (2 pi F)^2 overflows into a map of NaN):
+#: F may exceed the highest bulk frequency found at sampled k by this factor (the sampled maximum can
+#: sit a little below the true band top; surface states of a stiffer surface lie above it).
+ABOVE_BANDS_FACTOR = 2.0
+
+
+def _check_frequency_in_bands(model, frequency_khz: float) -> None:
+    """Refuse a ``--frequency`` far above the model's bulk bands (their top from 64 sampled k, all named points)."""
+    from ..assembly import bulk_modes
+    from ..errors import ParameterError
+
+    named = np.array([[0, 0, 0], [2, 0, 0], [1, 1, 1], [2, 1, 0], [1.5, 1.5, 0]], dtype=float)
+    sampled = np.random.default_rng(31).uniform(-2.0, 2.0, size=(59, 3))
+    top_khz = float(np.max(bulk_modes(model, np.vstack([named, sampled])))) / 1e3
+    if frequency_khz > ABOVE_BANDS_FACTOR * top_khz:
+        raise ParameterError(f"--frequency {frequency_khz:g} kHz is above every bulk band of the model (the highest "
+                             f"is about {top_khz:.4g} kHz; at most {ABOVE_BANDS_FACTOR:g}x that): the map would be empty")
+
+
 def run_isomap(args) -> int:
     """A(k∥, F) over the whole surface zone (and the slab-mode version), NPZ + PNG."""
     import time
@@ -174,8 +222,9 @@ def run_isomap(args) -> int:
         raise ParameterError(f"--broadening-khz must be > 0, got {args.broadening_khz:g}")
     if args.ring_window_khz < 0:
         raise ParameterError(f"--ring-window-khz must be >= 0, got {args.ring_window_khz:g}")
-    if args.k is not None:
-        raise ParameterError("--k and --frequency exclude each other: --frequency maps the whole zone")
+    from .._validate import exclusive
+
+    exclusive("--k", "--frequency", args.k is not None, True, "--frequency maps the whole zone")
     result_path = Path(args.output)
     if result_path.suffix.lower() != ".npz":
         raise ParameterError(f"--output must end in .npz with --frequency, got {args.output!r}")
@@ -186,7 +235,11 @@ def run_isomap(args) -> int:
         slab_stem = result_path.with_name(result_path.stem + "_slab")
         paths += [slab_stem.with_suffix(".npz"), slab_stem.with_suffix(".png")]
     check_destinations(paths, overwrite=args.overwrite)
+    from .. import _limits
+
+    _limits.isofrequency_grid(args.grid, args.slab_layers, f"--grid {args.grid}")
     model = model_from_args(args)
+    _check_frequency_in_bands(model, args.frequency)
     f_hz, eta_hz = args.frequency * KHZ, args.broadening_khz * KHZ
     maps = [spectral_map(model, args.surface, f_hz, args.grid, args.termination, side=args.side, broadening_hz=eta_hz)]
     if args.slab_layers is not None:

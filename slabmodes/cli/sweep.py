@@ -4,8 +4,9 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import ParameterError
-from ._common import finite_float, print_json
-from ._design_args import StageProgress, add_design_arguments, cache_folder, fixed_values, terminations
+from ._common import finite_float, positive_int, print_json
+from .._status import Stages
+from ._design_args import add_design_arguments, cache_folder, fixed_values, terminations
 
 COMMAND = "sweep"
 HELP = ("projected gap edges and surface states at one k∥ (pi/a) over a grid of one or two design knobs "
@@ -35,11 +36,13 @@ def add_arguments(parser):
 
 
 def axes_of(vary, log: bool):
-    """Axis objects of the --vary options; a bad value is named in one line."""
+    """Axis objects of the --vary options; a bad value is named in one line, a grid too large is refused
+    (:func:`slabmodes._limits.sweep_points`) before any of it is made."""
+    from .. import _limits, _validate
     from ..design import Axis, PARAMETERS
     from ..errors import ParameterError
 
-    axes = []
+    grids = []
     for name, start, stop, count in vary:
         if name not in PARAMETERS:
             from ..design import check_value
@@ -52,16 +55,28 @@ def axes_of(vary, log: bool):
             except Exception:
                 raise ParameterError(f"--vary {name}: {label} must be a finite number, got {text!r}") from None
         try:
-            n = int(count)
-        except ValueError:
+            n = positive_int(count)
+        except Exception:
             raise ParameterError(f"--vary {name}: COUNT must be an integer >= 1, got {count!r}") from None
-        if n < 1:
-            raise ParameterError(f"--vary {name}: COUNT must be an integer >= 1, got {count!r}")
+        if n > 1:
+            _validate.increasing_range(f"--vary {name}", values[0], values[1])
+        grids.append((name, values[0], values[1], n))
+    _limits.sweep_points([(name, n) for name, _, _, n in grids])
+    axes = []
+    for name, start, stop, n in grids:
         try:
-            axes.append(Axis.grid(name, values[0], values[1], n, log))
+            axes.append(Axis.grid(name, start, stop, n, log))
         except ParameterError as exc:
             raise ParameterError(f"--vary {name}: {exc}") from None
     return axes
+
+
+def outputs_of(text: str) -> tuple:
+    """``--outputs a,b``: known names, at least one (an empty list would compute nothing)."""
+    from .._validate import nonempty_list
+    from ..design import OUTPUTS
+
+    return nonempty_list("--outputs", (o.strip() for o in text.split(",") if o.strip()), OUTPUTS)
 
 
 def run(args) -> int:
@@ -69,15 +84,18 @@ def run(args) -> int:
     from ..io import RESULT_FORMATS
     from ._common import check_destinations
 
+    from .._validate import gap_above_band
+
     axes = axes_of(args.vary, args.log)
-    outputs = tuple(o.strip() for o in args.outputs.split(",") if o.strip())
+    outputs = outputs_of(args.outputs)
+    gap_above_band(args.gap_above_band, name="--gap-above-band")
     if args.output and Path(args.output).suffix.lower() not in RESULT_FORMATS:
         raise ParameterError(f"--output must be a result file ending in {', '.join(RESULT_FORMATS)}, "
                              f"got {args.output!r}")
     if args.plot and Path(args.plot).suffix.lower() not in (".png", ".pdf", ".svg"):
         raise ParameterError(f"--plot must end in .png, .pdf or .svg, got {args.plot!r}")
     check_destinations([p for p in (args.output, args.plot) if p], overwrite=args.overwrite)
-    progress = StageProgress(args.quiet)
+    progress = Stages(not args.quiet)  # a bar per stage on a terminal, status lines in a log
     try:
         result = sweep(axes, args.k, terminations=terminations(args.terminations), outputs=outputs,
                        fixed=fixed_values(args.set), gap_above_band=args.gap_above_band,
