@@ -200,22 +200,79 @@ class Key:
 
 
 def check_table(value, where: Where, schema: dict[str, Key]) -> dict:
-    """Validate one table: unknown keys (with did-you-mean), required keys, every value."""
+    """Validate one table: unknown keys (with did-you-mean), required keys, every value.
+
+    Every problem of the table is reported at once, in one line (a scene with two bad keys
+    names both, not the first and then the second on the next run).
+    """
     if not isinstance(value, dict):
         raise where.bad(value, "must be a table")
-    for key in value:
-        if key not in schema:
-            raise where.child(key).error(f"unknown key{_did_you_mean(key, schema)} "
-                                         f"(allowed here: {', '.join(schema)})")
-    out = {}
+    unknown = [key for key in value if key not in schema]
+    if unknown:
+        raise joined([where.child(key).error(f"unknown key{_did_you_mean(key, schema)}") for key in unknown],
+                     f" (allowed here: {', '.join(schema)})")
+    out, problems = {}, []
     for key, spec in schema.items():
-        if key in value:
-            out[key] = spec.check(value[key], where.child(key))
-        elif spec.required:
-            raise where.error(f"missing required key {key!r}")
-        else:
-            out[key] = spec.default
+        try:
+            if key in value:
+                out[key] = spec.check(value[key], where.child(key))
+            elif spec.required:
+                raise where.error(f"missing required key {key!r}")
+            else:
+                out[key] = spec.default
+        except SceneError as exc:
+            problems.append(exc)
+    if problems:
+        raise joined(problems)
     return out
+
+
+def joined(problems: list, suffix: str = "") -> SceneError:
+    """One SceneError of several problems, one line: ``a.toml line 3: x: ...; line 5: y: ...``."""
+    if len(problems) == 1:
+        return SceneError(f"{problems[0]}{suffix}")
+    texts = [str(p) for p in problems]
+    source = texts[0].split(":", 1)[0].split(" line ")[0]
+    short = [t[len(source) + 1:].lstrip() if t.startswith(source + " ") else t for t in texts]
+    return SceneError(f"{source}: {len(problems)} problems: " + "; ".join(short))
+
+
+def unknown_keys(raw: dict, where: Where) -> None:
+    """Every unknown key and output name of a whole scene, reported together before any value is checked."""
+    tables = {("scene",): SCENE_KEYS, ("model",): MODEL_KEYS, ("model", "stiffness"): STIFFNESS_KEYS,
+              ("model", "material"): MATERIAL_KEYS, ("slab",): SLAB_KEYS, ("bulk",): BULK_KEYS, ("k",): K_KEYS,
+              ("k", "grid"): GRID_KEYS, ("window",): WINDOW_KEYS, ("analysis",): ANALYSIS_KEYS,
+              ("solver",): SOLVER_KEYS, ("sweep",): SWEEP_KEYS, ("sweep", "vary"): SWEEP_VARY_KEYS,
+              ("box",): BOX_KEYS}
+    problems = []
+
+    def walk(value, path: tuple, w: Where) -> None:
+        schema = tables.get(path)
+        for i, table in (enumerate(value) if isinstance(value, list) else [(None, value)]):
+            if schema is None or not isinstance(table, dict):
+                continue
+            wt = w if i is None else w.child(i)
+            for key, sub in table.items():
+                if key not in schema:
+                    problems.append(wt.child(key).error(f"unknown key{_did_you_mean(key, schema)}"))
+                else:
+                    walk(sub, path + (key,), wt.child(key))
+
+    for key, value in raw.items():
+        if key not in TOP_KEYS:
+            problems.append(where.child(key).error(f"unknown key{_did_you_mean(key, TOP_KEYS)}"))
+        elif key == "outputs" and isinstance(value, dict):
+            for name, options in value.items():
+                w = where.child(key).child(name)
+                if name not in OUTPUT_KEYS:
+                    problems.append(w.error(f"unknown output{_did_you_mean(name, OUTPUT_KEYS)}"))
+                elif isinstance(options, dict):
+                    problems += [w.child(k).error(f"unknown key{_did_you_mean(k, OUTPUT_KEYS[name])}")
+                                 for k in options if k not in OUTPUT_KEYS[name]]
+        else:
+            walk(value, (key,), where.child(key))
+    if problems:
+        raise joined(problems)
 
 
 # ----------------------------------------------------------------------------- the schema
@@ -274,7 +331,7 @@ ANALYSIS_KEYS = {
     "classify": Key(boolean(), False),
 }
 SOLVER_KEYS = {
-    "backend": Key(text(), "auto"),  # (slabmodes.solvers._auto.AUTO_RULE)
+    "backend": Key(text(), "dense"),
     # BLAS/OpenMP threads while solving; 0 means: 1 for small dense problems and under MPI, else no limit.
     "threads": Key(integer(minimum=0), 0),
 }
@@ -375,15 +432,44 @@ def _sweep_axes(value, where):
     tables = value if isinstance(value, list) else [value]
     if not 1 <= len(tables) <= 2:
         raise where.bad(value, "must be one or two [[sweep.vary]] tables")
-    axes = []
+    from .. import _limits, _validate
+
+    checked = []
     for i, t in enumerate(tables):
         w = where.child(i) if isinstance(value, list) else where
         v = check_table(t, w, SWEEP_VARY_KEYS)
+        try:  # the CLI's rules (slabmodes sweep --vary): a reversed range is a typo
+            if v["count"] > 1:
+                _validate.increasing_range(w.name, v["start"], v["stop"], start_name="start", stop_name="stop")
+        except ParameterError as exc:
+            raise w.error(str(exc).split(": ", 1)[1]) from None
+        checked.append((w, v))
+    try:  # before any grid is made: 1e9 points are refused, not allocated
+        _limits.sweep_points([(v["name"], v["count"]) for _, v in checked],
+                             what=" x ".join(f"count = {v['count']} ({v['name']})" for _, v in checked))
+    except ParameterError as exc:
+        raise where.error(str(exc)) from None
+    axes = []
+    for w, v in checked:
         try:
             axes.append(Axis.grid(v["name"], v["start"], v["stop"], v["count"], v["log"]))
         except ParameterError as exc:
             raise w.error(str(exc)) from None
     return tuple(axes)
+
+
+def _shared(where: Where, rule, *args, **kwargs):
+    """A rule of :mod:`slabmodes._validate` (the command line's too), its ParameterError located in the scene."""
+    try:
+        return rule(*args, **kwargs)
+    except ParameterError as exc:
+        raise where.error(str(exc)) from None
+
+
+def _gap_above_band(value, name):
+    from .._validate import gap_above_band
+
+    return gap_above_band(value, name=name)
 
 
 def _sweep_fixed(value, where):
@@ -406,7 +492,7 @@ SWEEP_KEYS = {
     "terminations": Key(text_list(TERMINATIONS), ["free"]),
     "outputs": Key(text_list(("gap", "states", "decay", "class", "complete_gap")), ["gap", "states", "decay", "class"]),
     "fixed": Key(_sweep_fixed, {}),
-    "gap_above_band": Key(integer(minimum=0, maximum=5)),
+    "gap_above_band": Key(lambda v, w: _shared(w, _gap_above_band, v, name="gap_above_band")),
 }
 
 
@@ -568,7 +654,7 @@ def _model(raw: dict, where: Where):
         raise where.error(str(exc)) from None
 
 
-def _k_points(raw: dict, where: Where, surface: str = "001"):
+def _k_points(raw: dict, where: Where, surface: str = "001", layers: int = 1):
     from ..lattice import KPath, surface_grid, surface_path
 
     k = check_table(raw, where, K_KEYS)
@@ -581,6 +667,18 @@ def _k_points(raw: dict, where: Where, surface: str = "001"):
     if k["path"] is not None:
         if k["n_points"] is not None and k["points_per_pi_over_a"] is not None:
             raise where.error("give n_points or points_per_pi_over_a, not both")
+        from .. import _limits
+
+        try:
+            if k["n_points"] is not None:
+                n, key = k["n_points"], "n_points"
+            else:  # the count a density makes, from the length of the path (a 2-point probe)
+                density = k["points_per_pi_over_a"] or 10.0
+                n = int(math.ceil(surface_path(k["path"], n_points=2, surface=surface).distance[-1] * density)) + 1
+                key = "points_per_pi_over_a"
+        except ParameterError as exc:
+            raise where.child("path").error(str(exc)) from None
+        _shared(where.child(key), _limits.path_points, n, layers, option=f"{key} ({n} k-points)")
         try:
             path = surface_path(k["path"], k["points_per_pi_over_a"] or 10.0,
                                 n_points=k["n_points"] if k["points_per_pi_over_a"] is None else None, surface=surface)
@@ -655,9 +753,7 @@ def parse_scene(text_: str, source: str = "<scene>") -> Scene:
 
     raw = parse_toml(text_, source)
     where = Where(source, key_lines(text_))
-    for key in raw:
-        if key not in TOP_KEYS:
-            raise where.child(key).error(f"unknown key{_did_you_mean(key, TOP_KEYS)} (allowed: {', '.join(TOP_KEYS)})")
+    unknown_keys(raw, where)
     info = check_table(raw.get("scene", {}), where.child("scene"), SCENE_KEYS)
     name = info["name"] or Path(source).stem
     model = _model(raw.get("model", {}), where.child("model"))
@@ -708,7 +804,8 @@ def parse_scene(text_: str, source: str = "<scene>") -> Scene:
     else:
         bulk_path = None
         slabs = _slabs(raw["slab"], where.child("slab"))
-        k, k_path = _k_points(raw["k"], where.child("k"), slabs[0].surface) if "k" in raw else (np.zeros((0, 2)), None)
+        k, k_path = (_k_points(raw["k"], where.child("k"), slabs[0].surface, max(s.layers for s in slabs))
+                     if "k" in raw else (np.zeros((0, 2)), None))
         kind = "slab"
         if slabs[0].surface != "001" and "response" in raw.get("outputs", {}):
             raise where.child("outputs").child("response").error(
@@ -716,6 +813,7 @@ def parse_scene(text_: str, source: str = "<scene>") -> Scene:
                 f"{slabs[0].surface!r}")
     outputs = _outputs(raw.get("outputs", {}), where.child("outputs"), kind)
     _cross_checks(outputs, where.child("outputs"), kind, k, k_path, slabs)
+    _shared_checks(outputs, where, analysis, slabs, sweep, "surface_layers" in raw.get("analysis", {}))
     if "spectral_map" in outputs and outputs["spectral_map"]["window_khz"] is None:
         if window is None:
             raise where.child("outputs").child("spectral_map").error("needs window_khz (or a scene [window])")
@@ -732,6 +830,35 @@ def parse_scene(text_: str, source: str = "<scene>") -> Scene:
                  surface_layers=analysis["surface_layers"], surface_threshold=analysis["surface_threshold"],
                  backend=solver["backend"], threads=solver["threads"], classify=analysis["classify"], outputs=outputs, modes=modes, sweep=sweep,
                  box=box)
+
+
+def _shared_checks(outputs: dict, where: Where, analysis: dict, slabs, sweep, surface_layers_given: bool) -> None:
+    """The command line's rules for the same quantities (:mod:`slabmodes._validate`), located in the scene.
+
+    ``surface_layers`` is checked against every slab when the scene gives it, as ``--surface-layers`` is
+    (the default 4 stays usable on thin slabs, as on the command line).
+    """
+    from .. import _validate
+
+    w = where.child("analysis").child("surface_layers")
+    for i, spec in enumerate(slabs if surface_layers_given else ()):
+        label = f"slab[{i + 1}]" if len(slabs) > 1 else "the slab"
+        _shared(w, _validate.surface_layers, analysis["surface_layers"], spec.layers, name="surface_layers",
+                slab=label)
+    from .. import _limits
+
+    layers = max((s.layers for s in slabs), default=0)
+    if "response" in outputs and layers:
+        o = outputs["response"]
+        _shared(where.child("outputs").child("response").child("columns"), _limits.ribbon, layers, o["columns"],
+                f"columns = {o['columns']} on {layers} layers")
+    if "modes" in outputs and layers:
+        cells = outputs["modes"]["cells"]
+        _shared(where.child("outputs").child("modes").child("cells"), _limits.export_shape, cells, layers,
+                option="cells =")
+    if sweep is not None and "sweep_plot" in outputs:
+        _shared(where.child("outputs").child("sweep_plot").child("termination"), _validate.member_of_list,
+                "termination", outputs["sweep_plot"]["termination"], "sweep.terminations", sweep.terminations)
 
 
 def _cross_checks(outputs: dict, where: Where, kind: str, k, k_path, slabs=()) -> None:
