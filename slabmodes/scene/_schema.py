@@ -412,6 +412,35 @@ OUTPUT_KEYS["finite_mode"] = {"vtk": Key(filename((".vtu", ".pvtu")), "mode.vtu"
                               "surface": Key(one_of(("auto", "top", "bottom", "all")), "top"),
                               "depth_layers": Key(integer(minimum=1), 4)}
 FINITE_OUTPUT_NAMES = ("finite_table", "finite_mode")
+# Slab scenes (slabmodes.transient, written by _transient_scene): the paper's Fig. 2 by its time-domain method.
+OUTPUT_KEYS["transient"] = {
+    "file": Key(filename((".png", ".pdf")), "transient.png"),
+    "data": Key(filename((".npz", ".h5", ".hdf5")), "transient.npz"),
+    "columns": Key(integer(minimum=8), 400),
+    "duration_ms": Key(real(positive=True), 2.0),
+    "profile": Key(one_of(("pulse", "burst")), "pulse"),
+    "frequency_khz": Key(real(minimum=0.0), 110.0),
+    "bandwidth_khz": Key(real(positive=True), 180.0),
+    "cycles": Key(real(positive=True), 5.0),
+    # A single line (aperture 1) excites every k_x at once; its phase gradient does not matter then.
+    "k_x_pi_over_a": Key(real(minimum=-2.0, maximum=2.0), 0.0),
+    "aperture_columns": Key(integer(minimum=1), 1),
+    # Layers below the top surface of the driven layer: 2 = the ante-penultimate (the paper's).
+    "source_depth_layers": Key(integer(minimum=0), 2),
+    "components": Key(text_list(("fx", "fy", "fz", "mx", "my", "mz")), ["fz"]),
+    "component": Key(one_of(("ux", "uy", "uz", "wx", "wy", "wz")), "uz"),
+    "ylim_khz": Key(real_pair(ordered=True)),
+    "margin_columns": Key(integer(minimum=0), 0),
+    "margin_loss": Key(real(minimum=0.0), 0.03),
+    # The burst of the VTU series: launched at burst_frequency_khz with phase profile burst_k_x_pi_over_a.
+    "burst_frequency_khz": Key(real(positive=True)),
+    "burst_k_x_pi_over_a": Key(real(minimum=-2.0, maximum=2.0), 1.9),
+    "burst_cycles": Key(real(positive=True), 10.0),
+    "burst_aperture_columns": Key(integer(minimum=1), 40),
+    "burst_duration_ms": Key(real(positive=True), 0.5),
+    "snapshots": Key(integer(minimum=2), 12),
+    "vtk": Key(boolean(), True),
+}
 
 TOP_KEYS = ("scene", "model", "slab", "bulk", "sweep", "box", "k", "window", "analysis", "solver", "outputs")
 

@@ -292,3 +292,7 @@ WRITERS.update(SWEEP_WRITERS)
 from ._box_scene import BOX_WRITERS  # noqa: E402 - [box] scenes (slabmodes.finite)
 
 WRITERS.update(BOX_WRITERS)
+
+from ._transient_scene import TRANSIENT_WRITERS  # noqa: E402 - slab scenes' transient output (slabmodes.transient)
+
+WRITERS.update(TRANSIENT_WRITERS)
