@@ -64,7 +64,7 @@ def _equal(a: Path, b: Path) -> bool:
 
 def _damage(cache: Path, rng: random.Random) -> int:
     """Truncate, flip a byte of, or overwrite a few random cache records; returns how many."""
-    records = sorted(cache.rglob("*.npz")) + sorted(cache.rglob("*.pkl"))
+    records = sorted(cache.rglob("*.npz"))
     victims = rng.sample(records, min(len(records), rng.randint(0, 3)))
     for path in victims:
         data = path.read_bytes()
@@ -82,7 +82,7 @@ def _damage(cache: Path, rng: random.Random) -> int:
 
 def _leftovers(work: Path, cache: Path) -> list[str]:
     found = [p.name for p in work.iterdir() if p.name.startswith(".out.")]
-    found += [str(p) for p in cache.rglob(".tmp-*")] if cache.exists() else []
+    found += [str(p) for p in cache.rglob(".*.partial-*")] if cache.exists() else []
     return found
 
 

@@ -5,12 +5,14 @@ parameters are refused by name; a full disk names the file; killed runs leave
 nothing that lasts; concurrent runs into one folder are refused; outputs get the
 umask; a scene reruns into its own folder.  ``_soak.py`` holds the soak (short here, long when slow).
 """
+import contextlib
 import json
 import os
 import signal
 import stat
 import subprocess
 import sys
+import tempfile
 import time
 import warnings
 from pathlib import Path
@@ -26,7 +28,7 @@ from slabmodes.io._atomic import FileLock, savez
 from slabmodes.model import GranularModel, Stiffness
 from slabmodes.scene import load_scene, run_scene
 from slabmodes.scene import _output
-from slabmodes.scene._cache import KPointCache, ObjectCache
+from slabmodes.scene._cache import KPointCache, ProjectionCache
 
 ROOT = Path(slabmodes.__file__).resolve().parent.parent
 ENV = dict(os.environ, PYTHONPATH=str(ROOT), OPENBLAS_NUM_THREADS="1", OMPI_ALLOW_RUN_AS_ROOT="1",
@@ -208,27 +210,68 @@ def test_record_with_inconsistent_arrays_is_discarded(tmp_path):
     assert not list(tmp_path.rglob("*.npz"))
 
 
-def test_flipped_pickle_byte_is_caught_by_the_checksum(tmp_path):
-    store = ObjectCache(tmp_path, "test", GranularModel().to_dict())
-    store.store([0.5, 0.0], (np.arange(4.0), "zak"))
-    (record,) = [p for p in tmp_path.rglob("*.pkl")]
+def _projection_pair(k=(0.5, 0.0)):
+    from slabmodes.analysis import projected_bands, zak_phases
+
+    model = GranularModel()
+    return projected_bands(model, k), zak_phases(model, k)
+
+
+def test_projection_record_round_trips_to_equal_objects(tmp_path):
+    bulk, zak = _projection_pair()
+    store = ProjectionCache(tmp_path, GranularModel().to_dict())
+    store.store([0.5, 0.0], (bulk, zak))
+    got_bulk, got_zak = store.load([0.5, 0.0])
+    for name in ("k_pi_over_a", "kz_pi_over_a", "frequencies_hz", "band_min_hz", "band_max_hz", "band_min_kz",
+                 "band_max_kz"):
+        np.testing.assert_array_equal(getattr(got_bulk, name), getattr(bulk, name))
+    assert (got_bulk.gaps, got_bulk.sector, got_bulk.mirror, got_bulk.surface) == \
+        (bulk.gaps, bulk.sector, bulk.mirror, bulk.surface)
+    assert got_zak.phase_pi == zak.phase_pi and (got_zak.origin, got_zak.n_kz, got_zak.surface) == \
+        (zak.origin, zak.n_kz, zak.surface)
+    np.testing.assert_array_equal(got_zak.min_direct_gap_hz, zak.min_direct_gap_hz)
+
+
+def test_flipped_record_byte_is_caught(tmp_path):
+    store = ProjectionCache(tmp_path, GranularModel().to_dict())
+    store.store([0.5, 0.0], _projection_pair())
+    (record,) = [p for p in tmp_path.rglob("*.npz")]
     data = bytearray(record.read_bytes())
-    data[-10] ^= 0x01
+    data[len(data) // 2] ^= 0x01
     record.write_bytes(bytes(data))
-    with pytest.warns(CacheWarning, match="checksum"):
+    with pytest.warns(CacheWarning, match="discarded an unreadable cache record"):
         assert store.load([0.5, 0.0]) is None
+    assert not record.exists()
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders")
-def test_read_only_cache_folder_is_said_once(tmp_path):
-    cache = tmp_path / "cache"
-    cache.mkdir()
-    cache.chmod(0o555)
+@contextlib.contextmanager
+def _unprivileged():
+    """Root writes into read-only folders: as root (CI), run the block with the effective ids of nobody."""
+    if os.geteuid() != 0:
+        yield
+        return
+    os.setegid(65534)
+    os.seteuid(65534)
     try:
-        with pytest.warns(CacheWarning, match="cannot be written") as caught:
-            result = _cached_run(tmp_path, "a", cache)
+        yield
     finally:
-        cache.chmod(0o755)
+        os.seteuid(0)
+        os.setegid(0)
+
+
+def test_read_only_cache_folder_is_said_once():
+    with tempfile.TemporaryDirectory() as work:  # (under /tmp: nobody can reach it, unlike tmp_path)
+        work = Path(work)
+        work.chmod(0o777)
+        cache = work / "cache"
+        cache.mkdir()
+        cache.chmod(0o555)
+        scene = load_scene(str(_scene(work)))
+        try:
+            with _unprivileged(), pytest.warns(CacheWarning, match="cannot be written") as caught:
+                result = run_scene(scene, work / "a", cache_dir=cache)
+        finally:
+            cache.chmod(0o755)
     assert result.solved == 6 and len(caught) == 1
 
 
@@ -250,12 +293,12 @@ def test_read_only_cache_dir_on_the_command_line_is_said(tmp_path):
 
 def test_unwritable_cache_record_folder_is_said_once(tmp_path, monkeypatch):
     """As root a read-only folder is writable: make every record write fail instead."""
-    from slabmodes.scene import _cache
+    from slabmodes.io import _cache
 
     def refuse(*args, **kwargs):
         raise PermissionError(13, "Permission denied")
 
-    monkeypatch.setattr(_cache, "_write_locked", refuse)
+    monkeypatch.setattr(_cache, "write_bytes", refuse)
     monkeypatch.setattr(_cache, "_UNWRITABLE", set())
     with pytest.warns(CacheWarning, match="cannot be written.*not cached") as caught:
         result = _cached_run(tmp_path, "a", tmp_path / "cache")
@@ -381,15 +424,21 @@ def test_full_cache_folder_is_one_warning_and_the_run_succeeds(tmp_path, small_d
     assert done.returncode == 0, done.stderr
     (line,) = done.stderr.strip().splitlines()
     assert line.startswith("slabmodes: warning: cache folder") and "No space left on device" in line, line
-    assert not list((small_disk / "cache").rglob(".tmp-*"))
+    assert not list((small_disk / "cache").rglob(".*.partial-*"))
+
+
+def _dead_pid() -> int:
+    child = subprocess.Popen([sys.executable, "-c", "pass"])
+    child.wait()
+    return child.pid
 
 
 def test_cache_write_removes_a_dead_writers_temporary_file(tmp_path):
     cache = KPointCache(tmp_path, "1" * 64)
     cache.folder.mkdir(parents=True)
-    (cache.folder / ".tmp-deadbeef.npz").write_bytes(b"half a record")
+    (cache.folder / f".0123abcd.npz.partial-{_dead_pid()}-xyz.npz").write_bytes(b"half a record")
     cache.store([0.0, 0.0], {"frequencies_hz": np.array([1.0]), "certified_count": np.int64(1)})
-    assert sorted(p.name for p in cache.folder.iterdir() if p.name.startswith(".")) == [".lock"]
+    assert [p.name for p in cache.folder.iterdir() if p.name.startswith(".")] == []
     assert cache.load([0.0, 0.0], weights=None, vectors=False)["certified_count"] == 1
 
 
@@ -422,7 +471,7 @@ def test_stale_staging_of_a_killed_run_is_removed_by_the_next(tmp_path):
 KILL_BETWEEN_RENAMES = """\
 import os, signal, sys
 from slabmodes.scene import _output
-_output._exchange = lambda a, b: False            # the two-rename swap (no renameat2)
+_output.exchange = lambda a, b: False             # the two-rename swap (no renameat2)
 _output._between_renames = lambda: os.kill(os.getpid(), signal.SIGKILL)
 from slabmodes.cli import main
 sys.exit(main(sys.argv[1:]))

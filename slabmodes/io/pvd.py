@@ -8,10 +8,6 @@ go to ``<stem>_frames/`` beside the ``.pvd``; ParaView's *Play* button (with
 """
 from __future__ import annotations
 
-import contextlib
-import os
-import shutil
-import tempfile
 from pathlib import Path
 from xml.etree import ElementTree
 
@@ -20,8 +16,8 @@ import numpy as np
 from .._validate import integer
 from ..errors import ParameterError
 from . import vtu
-from ._atomic import remove_stale_staging, staging_prefix
-from ._common import _umask, atomic_path, check_suffix, output_folder
+from ._atomic import atomic_folder
+from ._common import atomic_path, check_suffix, output_folder
 from ._shape import ModeShape
 
 __all__ = ["write", "read"]
@@ -53,28 +49,14 @@ def write(path, shape: ModeShape, *, n_frames: int = 24, overwrite: bool = True)
         raise ParameterError(f"shape must be a ModeShape, got {type(shape).__name__}")
     folder = output_folder(path, overwrite)
     frames_dir = folder / f"{path.stem}_frames"
-    remove_stale_staging(frames_dir)  # what a killed writer left (staging and old frames, pid-stamped)
-    staging = Path(tempfile.mkdtemp(prefix=staging_prefix(frames_dir), dir=folder))
     root = ElementTree.Element("VTKFile", type="Collection", version="0.1", byte_order="LittleEndian")
     collection = ElementTree.SubElement(root, "Collection")
-    try:
+    with atomic_folder(frames_dir) as staging:  # swapped in whole, or (inside an output set) with the .pvd
         for j in range(n_frames):
             name = f"{path.stem}_{j:04d}.vtu"
             vtu.write(staging / name, shape, phase_rad=2.0 * np.pi * j / n_frames)
             ElementTree.SubElement(collection, "DataSet", timestep=repr(j / n_frames), group="", part="0",
                                    file=f"{frames_dir.name}/{name}")
-        old = None
-        if frames_dir.exists():
-            old = Path(tempfile.mkdtemp(prefix=staging_prefix(frames_dir), dir=folder))
-            os.replace(frames_dir, old / "frames")
-        os.chmod(staging, 0o777 & ~_umask())
-        os.replace(staging, frames_dir)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            shutil.rmtree(staging)
-        raise
     ElementTree.indent(root)
     with atomic_path(path) as tmp:
         ElementTree.ElementTree(root).write(tmp, encoding="utf-8", xml_declaration=True)

@@ -1,77 +1,50 @@
 """Per-k-point result cache, keyed by a hash of the inputs that matter (private).
 
-One small NPZ file per (slab, window, solver, k∥): a run killed halfway keeps
+One small record per (slab, window, solver, k∥): a run killed halfway keeps
 every k-point it finished, and the next run loads them instead of solving.
 The key holds everything the numbers depend on (model parameters, layers,
 terminations, window, backend, k∥ to the last bit, the package version and
 the record format), never what only changes the presentation.
 
-Damaged records
-    A record is written to a temporary file and renamed, under the folder's
-    lock (so concurrent runs never interleave, and under the lock any temporary
-    file is a dead writer's, removed).  A record that still does not read back
-    whole (a full disk or a crash of the machine mid-write, flipped bytes: a bad
-    ZIP, a bad CRC, a missing or inconsistent array) is deleted with a one-line
-    :class:`slabmodes.errors.CacheWarning` and solved again.  A cache folder
-    that cannot be written is said once (a warning) and the run goes on uncached.
+Records, their format (arrays in NPZ, metadata in JSON, no pickle), atomic
+writes and the one damage rule (an unreadable or inconsistent record is
+deleted with a one-line :class:`slabmodes.errors.CacheWarning` and solved
+again) are :mod:`slabmodes.io._cache`'s; this module says what a k-point record
+and a bulk projection hold and checks them.
 """
 from __future__ import annotations
 
-import contextlib
-import hashlib
-import json
 import os
-import tempfile
-import warnings
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import CacheWarning
-from ..io._atomic import FileLock, npz_bytes
+from ..io._cache import RecordStore, digest as _digest
 
-__all__ = ["default_cache_dir", "KPointCache", "ObjectCache", "slab_key"]
+__all__ = ["default_cache_dir", "KPointCache", "ProjectionCache", "slab_key"]
 
 #: Arrays of a record with one entry per mode (their lengths must agree with ``frequencies_hz``).
 _PER_MODE = ("residuals", "weight_top", "weight_bottom", "mode_class", "side", "in_gap", "zak_phase_pi",
              "decay_length_layers")
-_TEMPORARY = ".tmp-"
-#: Cache roots already reported as unwritable in this process (say it once, not per record).
-_UNWRITABLE: set = set()
 
 
-def _discard(path: Path, reason) -> None:
-    """Delete an unreadable record, with a one-line warning."""
-    warnings.warn(f"discarded an unreadable cache record {path} ({reason}); it will be computed again",
-                  CacheWarning, stacklevel=3)
-    with contextlib.suppress(OSError):
-        path.unlink()
+def _k_item(k) -> list:
+    return [float(x).hex() for x in np.asarray(k, dtype=float)]
 
 
-def _unwritable(root, exc: OSError) -> None:
-    key = str(root)
-    if key not in _UNWRITABLE:
-        _UNWRITABLE.add(key)
-        warnings.warn(f"cache folder {root} cannot be written ({exc.strerror or exc}); "
-                      f"results of this run are not cached", CacheWarning, stacklevel=3)
+class _Records:
+    """A cache over one :class:`RecordStore`; setting ``folder`` to None stops caching."""
 
+    _store: RecordStore
 
-def _write_locked(folder: Path, target: Path, data: bytes, suffix: str) -> None:
-    """Write ``data`` to ``target`` through a temporary file, holding the folder's lock."""
-    folder.mkdir(parents=True, exist_ok=True)
-    with FileLock(folder / ".lock", f"cache folder {folder}", blocking=True):
-        for stale in folder.glob(_TEMPORARY + "*"):  # under the lock nobody else is writing
-            with contextlib.suppress(OSError):
-                stale.unlink()
-        fd, tmp = tempfile.mkstemp(dir=folder, prefix=_TEMPORARY, suffix=suffix)
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                fh.write(data)
-            os.replace(tmp, target)
-        except BaseException:
-            with contextlib.suppress(OSError):
-                os.unlink(tmp)
-            raise
+    @property
+    def folder(self) -> Path | None:
+        """The records' folder (None: not cached)."""
+        return self._store.folder
+
+    @folder.setter
+    def folder(self, value) -> None:
+        self._store.folder = value
 
 
 def default_cache_dir() -> Path:
@@ -80,10 +53,6 @@ def default_cache_dir() -> Path:
         return Path(os.environ["SLABMODES_CACHE"])
     base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
     return Path(base) / "slabmodes"
-
-
-def _digest(obj) -> str:
-    return hashlib.sha256(json.dumps(obj, sort_keys=True, default=repr).encode()).hexdigest()
 
 
 def slab_key(model_dict: dict, layers: int, top: str, bottom: str, window_khz, backend: str, *,
@@ -100,7 +69,7 @@ def slab_key(model_dict: dict, layers: int, top: str, bottom: str, window_khz, b
     return _digest(fields)
 
 
-class KPointCache:
+class KPointCache(_Records):
     """A folder of per-k-point records for one slab key; ``None`` folder disables caching.
 
     A record holds ``frequencies_hz`` and ``certified_count`` and, when they
@@ -109,12 +78,8 @@ class KPointCache:
     """
 
     def __init__(self, root: Path | None, key: str):
-        self.folder = None if root is None else Path(root) / key[:2] / key[2:24]
         self.key = key
-
-    def _file(self, k) -> Path:
-        kk = [float(x).hex() for x in np.asarray(k, dtype=float)]
-        return self.folder / (_digest([self.key, kk])[:24] + ".npz")
+        self._store = RecordStore(root, "kpoints", key)
 
     def load(self, k, *, weights: int | None, vectors: bool, classified: str | None = None) -> dict | None:
         """The record at ``k`` if it holds what is needed, else None.
@@ -122,21 +87,10 @@ class KPointCache:
         ``weights`` is the ``surface_layers`` the weights must use (None: not needed);
         ``classified`` the thresholds (JSON) a classification must have used (None: not needed).
         """
-        if self.folder is None:
+        found = self._store.load(_k_item(k), lambda arrays, _: _damage(arrays))
+        if found is None:
             return None
-        path = self._file(k)
-        try:
-            with np.load(path, allow_pickle=False) as z:
-                rec = {name: z[name] for name in z.files}
-        except FileNotFoundError:
-            return None
-        except Exception as exc:  # noqa: BLE001 - any damage (BadZipFile, bad CRC, bad header) means: solve again
-            _discard(path, f"{type(exc).__name__}: {exc}")
-            return None
-        problem = _damage(rec)
-        if problem:
-            _discard(path, problem)
-            return None
+        rec = found[0]
         if weights is not None and ("weight_top" not in rec or int(rec["surface_layers"]) != weights):
             return None
         if vectors and "vectors" not in rec:
@@ -147,19 +101,9 @@ class KPointCache:
         return rec
 
     def store(self, k, record: dict) -> None:
-        """Write one record atomically (temporary file, then rename, under the folder's lock).
-
-        A folder that cannot be written is reported once (:class:`CacheWarning`) and
-        caching stops for this object; nothing is raised.
-        """
-        if self.folder is None:
-            return
-        data = npz_bytes({k_: v for k_, v in record.items() if v is not None})
-        try:
-            _write_locked(self.folder, self._file(k), data, ".npz")
-        except OSError as exc:
-            _unwritable(self.folder.parent.parent, exc)
-            self.folder = None
+        """Write one record atomically; a folder that cannot be written is reported once
+        (:class:`CacheWarning`) and caching stops for this object; nothing is raised."""
+        self._store.store(_k_item(k), record)
 
 
 def _damage(rec: dict) -> str | None:
@@ -179,60 +123,72 @@ def _damage(rec: dict) -> str | None:
     return None
 
 
-class ObjectCache:
-    """Pickled per-k-point objects (bulk projection and Zak phases), keyed like :class:`KPointCache`.
+class ProjectionCache(_Records):
+    """The bulk projection and Zak phases per k∥ (:func:`projected_bands`, :func:`zak_phases`).
 
     They depend on the model and k∥ only, so they are shared by every slab and
-    every scene with the same beads.  The cache is the user's own folder, written
-    only by slabmodes, so unpickling it is no more trusting than running the code.
+    every scene with the same beads.  Stored as arrays and JSON like every
+    record (:mod:`slabmodes.io._cache`), rebuilt into the same objects.
     """
 
-    def __init__(self, root: Path | None, what: str, model_dict: dict):
+    def __init__(self, root: Path | None, model_dict: dict):
         from .. import __version__
         from ._schema import SCHEMA_VERSION
 
-        self.key = _digest({"what": what, "model": {k: float(v).hex() for k, v in model_dict.items()},
-                            "version": __version__, "record": SCHEMA_VERSION, "format": "sha256+pickle"})
-        self.folder = None if root is None else Path(root) / "objects" / self.key[:24]
-
-    def _file(self, k) -> Path:
-        return self.folder / (_digest([self.key, [float(x).hex() for x in np.asarray(k, dtype=float)]])[:24] + ".pkl")
+        self._store = RecordStore(root, "projection", {
+            "model": {k: float(v).hex() for k, v in model_dict.items()}, "version": __version__,
+            "record": SCHEMA_VERSION})
 
     def load(self, k):
-        """The object stored at ``k``, or None (absent; or damaged: then deleted with a warning)."""
-        import pickle
+        """``(ProjectedBands, ZakPhases)`` at ``k``, or None (absent; or damaged: deleted with a warning)."""
+        found = self._store.load(_k_item(k), _projection_damage)
+        return None if found is None else _projection_from_record(*found)
 
-        if self.folder is None:
-            return None
-        path = self._file(k)
-        try:
-            blob = path.read_bytes()
-        except FileNotFoundError:
-            return None
-        except OSError as exc:
-            _discard(path, exc.strerror or exc)
-            return None
-        # The file is the payload's SHA-256 then the payload: a pickle with flipped bytes may still
-        # load (as a wrong object), so damage is found by the digest, not by the unpickler.
-        digest, payload = blob[:32], blob[32:]
-        if hashlib.sha256(payload).digest() != digest:
-            _discard(path, "checksum mismatch")
-            return None
-        try:
-            return pickle.loads(payload)
-        except Exception as exc:  # noqa: BLE001 - written by another version of the code
-            _discard(path, f"{type(exc).__name__}: {exc}")
-            return None
+    def store(self, k, pair) -> None:
+        """Write ``(ProjectedBands, ZakPhases)`` at ``k``; an unwritable folder is reported once."""
+        self._store.store(_k_item(k), *_projection_record(*pair))
 
-    def store(self, k, obj) -> None:
-        """Write one object atomically; an unwritable folder is reported once and caching stops."""
-        import pickle
 
-        if self.folder is None:
-            return
-        payload = pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
-        try:
-            _write_locked(self.folder, self._file(k), hashlib.sha256(payload).digest() + payload, ".pkl")
-        except OSError as exc:
-            _unwritable(self.folder.parent.parent, exc)
-            self.folder = None
+def _projection_record(bulk, zak) -> tuple[dict, dict]:
+    """Arrays and metadata of a projection: every field, gaps and Zak phases as parallel arrays."""
+    arrays = {f"bulk_{name}": getattr(bulk, name) for name in
+              ("k_pi_over_a", "kz_pi_over_a", "frequencies_hz", "band_min_hz", "band_max_hz", "band_min_kz",
+               "band_max_kz")}
+    arrays["gap_lower_hz"] = np.array([g.lower_hz for g in bulk.gaps], dtype=float)
+    arrays["gap_upper_hz"] = np.array([g.upper_hz for g in bulk.gaps], dtype=float)
+    arrays["gap_bands_below"] = np.array([g.bands_below for g in bulk.gaps], dtype=np.int64)
+    arrays["zak_k_pi_over_a"] = zak.k_pi_over_a
+    arrays["zak_phase_pi"] = np.array([np.nan if p is None else p for p in zak.phase_pi], dtype=float)
+    arrays["zak_phase_defined"] = np.array([p is not None for p in zak.phase_pi], dtype=bool)
+    arrays["zak_min_direct_gap_hz"] = zak.min_direct_gap_hz
+    metadata = {"sector": bulk.sector, "mirror": bulk.mirror, "surface": bulk.surface, "zak_origin": zak.origin,
+                "zak_n_kz": zak.n_kz, "zak_surface": zak.surface}
+    return arrays, metadata
+
+
+def _projection_damage(arrays: dict, metadata: dict) -> str | None:
+    n_gaps = arrays.get("gap_lower_hz", np.empty(0)).shape
+    for name in ("gap_upper_hz", "gap_bands_below"):
+        if name not in arrays or arrays[name].shape != n_gaps:
+            return f"{name} missing or of another length than gap_lower_hz"
+    if "zak_phase_defined" not in arrays or arrays["zak_phase_defined"].shape != arrays.get("zak_phase_pi",
+                                                                                            np.empty(0)).shape:
+        return "zak_phase_pi and zak_phase_defined disagree"
+    missing = {"sector", "mirror", "surface", "zak_origin", "zak_n_kz", "zak_surface"} - set(metadata)
+    return f"metadata lacks {sorted(missing)}" if missing else None
+
+
+def _projection_from_record(arrays: dict, metadata: dict):
+    from ..analysis.projected import ProjectedBands, ProjectedGap
+    from ..analysis.zak import ZakPhases
+
+    gaps = tuple(ProjectedGap(float(lo), float(hi), int(below)) for lo, hi, below in
+                 zip(arrays["gap_lower_hz"], arrays["gap_upper_hz"], arrays["gap_bands_below"]))
+    bulk = ProjectedBands(**{name[len("bulk_"):]: a for name, a in arrays.items() if name.startswith("bulk_")},
+                          gaps=gaps, sector=metadata["sector"], mirror=metadata["mirror"], surface=metadata["surface"])
+    phases = tuple(float(p) if defined else None for p, defined in zip(arrays["zak_phase_pi"],
+                                                                       arrays["zak_phase_defined"]))
+    zak = ZakPhases(k_pi_over_a=arrays["zak_k_pi_over_a"], phase_pi=phases,
+                    min_direct_gap_hz=arrays["zak_min_direct_gap_hz"], origin=metadata["zak_origin"],
+                    n_kz=int(metadata["zak_n_kz"]), surface=metadata["zak_surface"])
+    return bulk, zak

@@ -17,17 +17,25 @@ The swap
 
 Leftovers
     Under the lock every ``.NAME.partial-*`` and ``.NAME.old-*`` belongs to a dead
-    run: they are removed (after the recovery above) before new work starts.
+    run: they are removed (after the recovery above) before new work starts;
+    links of those names (never made by slabmodes) are unlinked, never followed.
 
 Reruns
-    The marker names the scene that wrote the folder.  Running that scene again
-    into it replaces its own earlier outputs; a folder another scene wrote needs
-    ``overwrite``; a non-empty folder without the marker is never replaced.
+    The marker names the scene that wrote the folder and, one per line, the
+    entries it wrote (its products).  Running that scene again into it replaces
+    its own earlier products; a folder another scene wrote needs ``overwrite``; a
+    non-empty folder without the marker is never replaced.  Everything else in
+    the folder (a user's ``notes.txt``, ``mydata/``) is moved into the new folder
+    as it is; an entry of the user's that a new product would replace is refused
+    unless ``overwrite``.  A kill between the swap and that move is repaired by
+    the next run (:func:`recover` moves them from the previous folder).
+
+An output folder that is a symbolic link to a folder is written where it points
+(the link stays); the lock and the staging folder are made beside the target.
 """
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import os
 import shutil
 import tempfile
@@ -35,7 +43,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import OutputError
-from ..io._atomic import STAGING_TAG, FileLock, folder_mode, named_error, staging_prefix
+from ..io._atomic import STAGING_TAG, FileLock, exchange, folder_mode, named_error, staging_prefix
 
 __all__ = ["MARKER", "Staging", "prepare_output", "commit", "abort", "recover", "scene_identity"]
 
@@ -52,6 +60,7 @@ class Staging:
     folder: Path
     created: list = field(default_factory=list)
     lock: FileLock | None = None
+    overwrite: bool = False
 
 
 def scene_identity(scene) -> str:
@@ -60,11 +69,28 @@ def scene_identity(scene) -> str:
     return str(source.resolve()) if source.is_file() else str(scene.source)
 
 
-def _marker_owner(folder: Path) -> str | None:
-    try:
-        return (folder / MARKER).read_text(encoding="utf-8").splitlines()[0].strip()
-    except (OSError, IndexError, UnicodeDecodeError):
+def _marker_lines(folder: Path) -> list[str] | None:
+    marker = folder / MARKER
+    if marker.is_symlink():
         return None
+    try:
+        lines = marker.read_text(encoding="utf-8").splitlines()
+    except (OSError, UnicodeDecodeError):
+        return None
+    return lines or None
+
+
+def _marker_owner(folder: Path) -> str | None:
+    lines = _marker_lines(folder)
+    return None if lines is None else lines[0].strip()
+
+
+def _marker_products(folder: Path) -> set | None:
+    """The entries the run that wrote ``folder`` made, or None (no marker, or one from before the list)."""
+    lines = _marker_lines(folder)
+    if lines is None or len(lines) < 2 or lines[1] != "products:":
+        return None
+    return set(lines[2:])
 
 
 def _siblings(final: Path, tag: str) -> list[Path]:
@@ -73,6 +99,23 @@ def _siblings(final: Path, tag: str) -> list[Path]:
     except OSError:
         return []
     return sorted(found, key=lambda p: p.stat().st_mtime)
+
+
+def _unlink_planted_links(final: Path) -> None:
+    """Links named like staging or old folders: never made by slabmodes; unlinked, not followed."""
+    with contextlib.suppress(OSError):
+        for tag in (STAGING_TAG, _OLD_TAG):
+            for p in final.parent.glob(f".{final.name}{tag}*"):
+                if p.is_symlink():
+                    p.unlink()
+
+
+def _carry_user_entries(previous: Path, final: Path, names) -> None:
+    """Move the user's entries ``names`` from the previous folder into the new one."""
+    for name in names:
+        source, target = previous / name, final / name
+        if (source.exists() or source.is_symlink()) and not (target.exists() or target.is_symlink()):
+            os.replace(source, target)
 
 
 def recover(final: Path) -> str | None:
@@ -90,7 +133,14 @@ def recover(final: Path) -> str | None:
         os.replace(source, final)
         done = "finished" if complete else "restored"
     for p in _siblings(final, _OLD_TAG) + _siblings(final, STAGING_TAG):
+        # A previous folder whose user entries a killed run had not moved yet: move them now.
+        products = _marker_products(p)
+        if products is not None and final.is_dir():
+            with contextlib.suppress(OSError):
+                _carry_user_entries(p, final, [q.name for q in p.iterdir()
+                                               if q.name != MARKER and q.name not in products])
         shutil.rmtree(p, ignore_errors=True)
+    _unlink_planted_links(final)
     return done
 
 
@@ -120,6 +170,11 @@ def prepare_output(final, overwrite: bool, owner: str | None = None) -> Staging:
         Another run is writing it.
     """
     final = Path(final).expanduser().absolute()
+    if final.is_symlink():  # written where it points: the link stays (the lock and staging go beside the target)
+        target = final.resolve()
+        if not target.is_dir():
+            raise OutputError(f"output folder {final} is a link to {target}, which is not a folder")
+        final = target
     parent = final.parent
     missing = []
     while not parent.exists():
@@ -150,7 +205,7 @@ def prepare_output(final, overwrite: bool, owner: str | None = None) -> Staging:
         if isinstance(exc, OSError) and not isinstance(exc, OutputError):
             raise OutputError(f"cannot write output folder {final}: {exc.strerror or exc}") from None
         raise
-    return Staging(final, staging, created, lock)
+    return Staging(final, staging, created, lock, overwrite)
 
 
 def _check_replaceable(final: Path, overwrite: bool, owner: str | None) -> None:
@@ -170,28 +225,40 @@ def _check_replaceable(final: Path, overwrite: bool, owner: str | None) -> None:
                           f"pass --overwrite to replace them or --output DIR")
 
 
-def _exchange(a: Path, b: Path) -> bool:
-    """Swap two paths in one step (Linux ``renameat2`` with ``RENAME_EXCHANGE``); False where unavailable."""
-    try:
-        libc = ctypes.CDLL(None, use_errno=True)
-        renameat2 = libc.renameat2
-    except (OSError, AttributeError):
-        return False
-    at_fdcwd, rename_exchange = -100, 2
-    renameat2.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
-    if renameat2(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), rename_exchange) == 0:
-        return True
-    return False  # e.g. EINVAL on a file system without it: fall back to two renames
+def _user_entries(st: Staging) -> list[str]:
+    """What in the existing output folder this run keeps: entries no slabmodes run wrote there.
+
+    Refuses (unless ``overwrite``) when a new product would replace one of them.
+    """
+    if not st.final.is_dir():
+        return []
+    old_products = _marker_products(st.final)
+    new_products = {p.name for p in st.folder.iterdir()}
+    keep = []
+    for entry in sorted(st.final.iterdir()):
+        name = entry.name
+        if name == MARKER or (old_products is not None and name in old_products):
+            continue
+        if name in new_products:
+            if old_products is not None and not st.overwrite:
+                raise OutputError(f"output folder {st.final} holds {name!r}, which no slabmodes run wrote and this "
+                                  f"run would replace; move it, or pass --overwrite to replace it")
+            continue  # (a folder from before the product list: its outputs had these names)
+        keep.append(name)
+    return keep
 
 
 def commit(st: Staging, owner: str = "") -> None:
-    """Write the marker, swap the staging folder into place, remove the old folder, release the lock."""
+    """Write the marker, swap the staging folder into place, move the user's entries across, remove the
+    old folder, release the lock."""
+    keep = _user_entries(st)
+    products = sorted(p.name for p in st.folder.iterdir())
     try:
-        (st.folder / MARKER).write_text(f"{owner}\n", encoding="utf-8")
+        (st.folder / MARKER).write_text("\n".join([owner, "products:", *products]) + "\n", encoding="utf-8")
     except OSError as exc:
         raise named_error(exc, st.final / MARKER) from exc
     if st.final.exists():
-        if _exchange(st.folder, st.final):
+        if exchange(st.folder, st.final):
             old = st.folder  # now holds the previous outputs
         else:
             old = st.final.with_name(f".{st.final.name}{_OLD_TAG}{os.getpid()}")
@@ -202,6 +269,7 @@ def commit(st: Staging, owner: str = "") -> None:
             except BaseException:  # put the old folder back (a kill here is repaired by recover())
                 os.replace(old, st.final)
                 raise
+        _carry_user_entries(old, st.final, keep)  # renames within one folder: no space needed
         shutil.rmtree(old, ignore_errors=True)
     else:
         os.replace(st.folder, st.final)

@@ -25,7 +25,9 @@ import numpy as np
 
 from .._numeric_range import check_finite
 from .._mpi import agree as _agree, world_communicator
-from ._cache import KPointCache, ObjectCache, default_cache_dir, slab_key
+from ..errors import OutputError
+from ..io._atomic import direct_writes, path_component_problem
+from ._cache import KPointCache, ProjectionCache, default_cache_dir, slab_key
 from ._output import abort, commit, prepare_output, scene_identity, write_error
 from ._progress import Progress
 from ._stages import WRITERS, needs
@@ -36,7 +38,10 @@ _USE_DEFAULT = object()
 
 
 def default_output_dir(scene) -> Path:
-    """``./slabmodes-output/<scene name>``."""
+    """``./slabmodes-output/<scene name>``; the name must be one folder name (no separator, not ``..``)."""
+    problem = path_component_problem(scene.name)
+    if problem:
+        raise OutputError(f"scene name {scene.name!r} {problem} (it names the folder slabmodes-output/<name>)")
     return Path("slabmodes-output") / scene.name
 
 
@@ -385,7 +390,7 @@ def _stage_projection(run: _Run) -> None:
     todo = sorted({i for kind, _, i in run.missing if kind == "path"})
     if not todo:
         return
-    store = ObjectCache(run.cache_root, "projected_bands+zak_phases", scene.model.to_dict())
+    store = ProjectionCache(run.cache_root, scene.model.to_dict())
     with _timed(run, "projection"), run.bar("projection", len(todo)) as bar:
         for i in todo:
             k = scene.k_pi_over_a[i]
@@ -571,7 +576,8 @@ def _stage_write(run: _Run) -> list:
     from . import _reuse
 
     staging, per_output = run.staging, {}
-    with _timed(run, "write"), run.bar("write", len(run.full_scene.outputs)) as bar:
+    # Written straight into the staging folder, which is swapped in whole (even inside a command's output set).
+    with _timed(run, "write"), run.bar("write", len(run.full_scene.outputs)) as bar, direct_writes():
         for name, options in run.full_scene.outputs.items():
             try:
                 if name in run.reused:

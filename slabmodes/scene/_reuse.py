@@ -23,6 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..io._atomic import write_bytes
+
 __all__ = ["manifest_path", "output_keys", "reusable", "adopt", "write_manifest"]
 
 
@@ -127,8 +129,6 @@ def write_manifest(manifest: Path, final: Path, staging: Path, keys: dict, files
     manifest = Path(manifest)
     try:
         manifest.parent.mkdir(parents=True, exist_ok=True)
-        tmp = manifest.with_name(f".{manifest.name}.{os.getpid()}")
-        tmp.write_text(json.dumps(doc, indent=1, sort_keys=True) + "\n", encoding="utf-8")
-        os.replace(tmp, manifest)
+        write_bytes(manifest, (json.dumps(doc, indent=1, sort_keys=True) + "\n").encode())
     except OSError:
         pass
