@@ -39,6 +39,8 @@ SECTION = "## Transient (time domain, issue 28)"
 CASES = {"box-24": ((24, 24, 12), None), "ribbon-400x40": ((400, 2, 40), 0.0), "box-48": ((48, 48, 16), None),
          "box-96": ((96, 96, 18), None)}
 BIG = (120, 120, 24)
+#: Energy measured every 50 steps in the blocks, as in a 1e4-step run (ENERGY_SAMPLES = 200 per run).
+ENERGY_EVERY = 50
 FACES = {"top": "free", "bottom": "fixed"}
 
 
@@ -102,7 +104,7 @@ def ratio_worker(args) -> dict:
             _sparsetools.csr_matvec(a.shape[0], a.shape[1], a.indptr, a.indices, a.data, x, out)
         best["inplace"] = min(best["inplace"], (time.perf_counter() - t) / block)
         run = integrate(op, block, limit.dt_s, source_dofs=dofs, source_force=force, profile=source.profile,
-                        damping=None, record_dofs=line, record_every=1)
+                        damping=None, record_dofs=line, record_every=1, energy_every=ENERGY_EVERY)
         best["step"] = min(best["step"], run.seconds / block)
     del y
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024.0
@@ -195,7 +197,9 @@ def section(ratios, big, mpi, serial_small) -> str:
     if ratios:
         lines += ["### Steps per second against one CSR product of the same matrix (same process)", "",
                   "Best of interleaved blocks. `A' @ x`: scipy's product (allocates its output), the bound of the "
-                  "issue; in place: the `csr_matvec` kernel the loop calls.", "",
+                  "issue; in place: the `csr_matvec` kernel the loop calls. A step: the product into the negated "
+                  "previous state, the source on its DOFs, one recorded line, the energy every 50 steps (as in a "
+                  "1e4-step run).", "",
                   "| sample | DOF | nnz/row | product `A' @ x` | in place | step | steps/s | ratio to `A' @ x` | "
                   "ratio to in place | CSR B/DOF | peak RSS B/DOF | load |",
                   "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |"]

@@ -74,7 +74,7 @@ class Integration:
 
 def integrate(op, steps: int, dt_s: float, *, source_dofs: NDArray, source_force: NDArray, profile,
               damping: NDArray | None, record_dofs: NDArray, record_every: int, record_start: int = 0,
-              snapshot_steps: NDArray | None = None, progress=None) -> Integration:
+              snapshot_steps: NDArray | None = None, energy_every: int | None = None, progress=None) -> Integration:
     """Run ``steps`` steps from rest (``y(0) = y(-dt) = 0``) on this rank's DOFs.
 
     Parameters
@@ -91,6 +91,8 @@ def integrate(op, steps: int, dt_s: float, *, source_dofs: NDArray, source_force
         Record the steps ``record_start + j record_every`` (step 0 is t = 0).
     snapshot_steps : ndarray of int, optional
         Steps at which the whole local state is kept.
+    energy_every : int, optional
+        Measure E every this many steps (default: :data:`ENERGY_SAMPLES` times per run, and the last step).
     progress : callable(done_steps), optional
     """
     n = op.n_local
@@ -113,7 +115,7 @@ def integrate(op, steps: int, dt_s: float, *, source_dofs: NDArray, source_force
         c_d = damping[damped]
     else:
         damped = None
-    energy_every = max(1, steps // ENERGY_SAMPLES)
+    energy_every = max(1, steps // ENERGY_SAMPLES) if energy_every is None else max(1, int(energy_every))
     n_samples = 0 if record_start > steps else (steps - record_start) // record_every + 1
     rec = np.asarray(record_dofs, dtype=np.intp)
     recorded = np.zeros((n_samples, len(rec)))
