@@ -49,6 +49,8 @@ SIZES = [  # issue 31.3: every size a user can type, refused before the work wit
     case(["drive", "--layers", "100000", "--length", "100000", "--frequency", "141"], "--layers 100000"),
     case(["nodal", "--spacing", "1e-6"], "--spacing 1e-06"),
     case(["nodal", "--spacing", "1e-4", "--planes-only"], "--spacing 0.0001"),
+    case(["plot", "--layers", "6", "--points", "1e9"], "--points 1000000000"),
+    case(["slab", "--layers", "1e9", "--k", "1.9", "0"], "1e+09-layer"),
     case(["plot", "--bulk", "--dpi", "100000"], "--dpi 100000"),
     case(["plot", "--layers", "4", "--points", "3", "--dpi", "100000"], "--dpi 100000"),
     case(["plot", "--bulk", "--dpi", "50000"], "--dpi 50000"),

@@ -103,6 +103,7 @@ def run(args) -> int:
         if args.save:
             _format(args.save)
         surface_layers = check_surface_layers(args.surface_layers, args.layers)
+        _limits.path_points(args.points, args.layers)
         path = surface_path(args.path, n_points=max(args.points, 2), surface=args.surface)
         slab = Slab(args.layers, top=args.top, bottom=args.bottom, model=model_from_args(args),
                     surface=args.surface).finalized()
