@@ -290,3 +290,20 @@ def test_two_ranks_equal_the_serial_run(tmp_path):
     assert mpi.dt_s == serial.dt_s and mpi.steps == serial.steps
     scale = np.abs(serial.recorded_field).max()
     assert np.abs(mpi.recorded_field - serial.recorded_field).max() <= 1e-12 * scale
+
+
+def test_public_names_exist():
+    import slabmodes.transient as transient
+
+    ns = {}
+    exec("from slabmodes.transient import *", ns)
+    assert {k for k in ns if k != "__builtins__"} == set(transient.__all__)
+    for name in transient.__all__:
+        assert hasattr(transient, name), name
+
+
+def test_default_time_step_is_rounded_down_to_four_digits():
+    from slabmodes.transient._run import _rounded_down
+
+    assert _rounded_down(1.4719949781381943e-06) == 1.471e-06 and repr(_rounded_down(1.4719949e-06)) == "1.471e-06"
+    assert _rounded_down(0.9999) == 0.9999 and _rounded_down(2.0) == 2.0

@@ -36,7 +36,7 @@ PROBE_BEADS = 64
 def _rounded_down(x: float, digits: int = 4) -> float:
     """``x`` rounded down to ``digits`` significant digits: the same dt whatever the rank layout's rounding."""
     e = math.floor(math.log10(x)) - digits + 1
-    return math.floor(x / 10.0**e) * 10.0**e
+    return float(f"{math.floor(x / 10.0**e) * 10.0**e:.{digits}g}")  # 1.471e-06, not 1.4710000000000002e-06
 
 
 def simulate(sample: TransientSample, source: LineSource, duration_s: float, *, dt_s: float | None = None,
