@@ -183,6 +183,15 @@ def test_export_png_without_pyvista_refused_before_the_solve(workdir, capsys, mo
     assert not (workdir / "renders").exists()
 
 
+def test_nodal_render_without_pyvista_refused_before_the_search(workdir, capsys, monkeypatch):
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "pyvista" else real(name, *a))
+    _check(["nodal", "--output", "rings"], "--no-render", workdir, capsys)
+    assert not (workdir / "rings").exists()
+
+
 # ----------------------------------------------------------------------------- scenes: the same rules
 SLAB_SCENE = """\
 [scene]

@@ -50,14 +50,12 @@ def run(args) -> int:
     gap_above_band(args.gap_above_band, name="--gap-above-band")
     if args.state < 0:
         raise ParameterError(f"--state must be >= 0, got {args.state}")
-    progress = Stages(not args.quiet)  # a bar per stage on a terminal, status lines in a log
-    try:
+    # a bar per stage on a terminal, status lines in a log; a failed stage leaves only the error line
+    with Stages(not args.quiet) as progress:
         result = design(vary, args.k, target_frequency_hz=None if args.target_frequency is None
                         else args.target_frequency * 1e3, centre=args.centre, maximize_gap=args.maximize_gap,
                         termination=args.termination, state_index=args.state, fixed=fixed_values(args.set),
                         gap_above_band=args.gap_above_band, cache_dir=cache_folder(args), progress=progress)
-    finally:
-        progress.close()
     if result.mpi_rank != 0:  # every rank holds the result; rank 0 writes and prints
         return 0
     if args.json:

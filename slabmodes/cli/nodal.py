@@ -39,6 +39,14 @@ def run(args) -> int:
     if args.spacing > 0:  # the search names a spacing <= 0 itself
         _limits.nodal_grid(args.spacing, args.planes_only)
     model = model_from_args(args)
+    if args.output and not args.no_render:
+        import importlib.util
+
+        from ..errors import ParameterError
+
+        if importlib.util.find_spec("pyvista") is None:  # before the search, not after it
+            raise ParameterError("--output renders the chains with pyvista, which is not installed (pip install "
+                                 "'slabmodes[render]'); add --no-render")
     if args.output:
         check_destination(args.output, folder=True)
         from ..io.nodal_report import REPORT_FILE, TABLE_FILE

@@ -42,7 +42,8 @@ def add_arguments(parser):
     parser.add_argument("--overwrite", action="store_true", help="replace FILE if it exists")
     parser.add_argument("--stream", action="store_true",
                         help="print one JSON line per k-point on stdout as soon as it is solved")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
+    parser.add_argument("--quiet", action="store_true",
+                        help="no status on stderr (progress: a bar on a terminal, lines in a log; the 'wrote' line)")
     add_model_arguments(parser)
 
 

@@ -95,13 +95,11 @@ def run(args) -> int:
     if args.plot and Path(args.plot).suffix.lower() not in (".png", ".pdf", ".svg"):
         raise ParameterError(f"--plot must end in .png, .pdf or .svg, got {args.plot!r}")
     check_destinations([p for p in (args.output, args.plot) if p], overwrite=args.overwrite)
-    progress = Stages(not args.quiet)  # a bar per stage on a terminal, status lines in a log
-    try:
+    # a bar per stage on a terminal, status lines in a log; a failed stage leaves only the error line
+    with Stages(not args.quiet) as progress:
         result = sweep(axes, args.k, terminations=terminations(args.terminations), outputs=outputs,
                        fixed=fixed_values(args.set), gap_above_band=args.gap_above_band,
                        cache_dir=cache_folder(args), progress=progress)
-    finally:
-        progress.close()
     if result.mpi_rank != 0:  # every rank holds the result; rank 0 writes and prints
         return 0
     written = []
