@@ -86,6 +86,7 @@ def test_spectral_command_writes_npz_and_png(tmp_path, capsys):
     from slabmodes.io import SpectralMap, load_result
 
     result = tmp_path / "out" / "fixed.npz"
+    result.parent.mkdir()  # the CLI writes into existing folders only
     assert main(["spectral", "--k", "1.9", "0", "--termination", "fixed", "--window", "138", "147",
                  "--nf", "91", "--broadening-khz", "0.02", "--poles", "-o", str(result), "--json"]) == 0
     data = load_result(result)
@@ -100,33 +101,51 @@ def test_spectral_command_writes_npz_and_png(tmp_path, capsys):
     assert not (tmp_path / "bad.npz").exists()
 
 
-def test_growing_subspace_from_numpy_is_the_ordered_qz_one(model):
-    """Inside every projected gap the decaying-solution subspace read from numpy's eigenvectors equals
-    scipy's ordered-QZ one (principal angles ~ 0); an ill-conditioned coupling is declined."""
+def test_decaying_basis_from_numpy_is_the_ordered_qz_one(model):
+    """Inside every projected gap the decaying-solution subspace read from numpy's batched eigenvectors
+    equals scipy's ordered-QZ one (principal angles ~ 0); an ill-conditioned coupling takes the QZ route."""
     from scipy.linalg import ordqz, subspace_angles
 
     from slabmodes.analysis import projected_bands
-    from slabmodes.analysis.greens import _growing_subspace, surface_blocks
+    from slabmodes.analysis._transfer import ScaledChains, decaying_bases
+    from slabmodes.analysis.greens import surface_blocks
     from slabmodes.units import hz_to_omega2
 
     checked = 0
     for k in [(1.9, 0.0), (1.95, 0.1), (2.0, 1.0), (1.0, 0.5)]:
         blocks = surface_blocks(model, k)
-        scale = np.abs(blocks.bulk[0]).max()
-        D0, T = blocks.bulk[0] / scale, np.swapaxes(blocks.inward[0], 0, 1) / scale
+        gaps = [g for g in projected_bands(model, k).gaps if g.lower_hz > 0 and np.isfinite(g.upper_hz)]
+        f = np.array([g.lower_hz + x * (g.upper_hz - g.lower_hz) for g in gaps for x in (0.01, 0.5, 0.99)])
+        if f.size == 0:
+            continue
+        rows = np.zeros(f.size, int)
+        chains = ScaledChains(blocks.surface[rows], blocks.bulk[rows], blocks.inward[rows])
+        mine, continuum = decaying_bases(chains, hz_to_omega2(f) / chains.scale)
+        assert not continuum.any()
+        D0, T = chains.bulk[0], chains.outward[0]
         n = D0.shape[0]
         eye, zero = np.eye(n), np.zeros((n, n))
-        gaps = [g for g in projected_bands(model, k).gaps if g.lower_hz > 0 and np.isfinite(g.upper_hz)]
-        for f in [g.lower_hz + x * (g.upper_hz - g.lower_hz) for g in gaps for x in (0.01, 0.5, 0.99)]:
-            A = np.block([[zero, eye], [-T.T, (hz_to_omega2(f) / scale) * eye - D0]])
-            mine = _growing_subspace(A, T)
+        for basis, z in zip(mine, hz_to_omega2(f) / chains.scale):
+            A = np.block([[zero, eye], [-T.T, z * eye - D0]])
             *_, Z = ordqz(A, np.block([[eye, zero], [zero, T]]), sort="ouc", output="real")
-            if mine is None:
-                continue  # (the caller then takes the QZ itself)
-            assert np.allclose(mine.T @ mine, np.eye(n), atol=1e-12)
-            assert np.max(subspace_angles(mine, Z[:, :n])) < 1e-9, (k, f)
+            assert np.allclose(basis.T @ basis, np.eye(n), atol=1e-12)
+            assert np.max(subspace_angles(basis, Z[:, :n])) < 1e-9, (k, z)
             checked += 1
     assert checked >= 12
-    singular = np.diag([1.0, 1.0, 1.0, 1.0, 1.0, 1e-12])
-    A = np.block([[np.zeros((6, 6)), np.eye(6)], [-singular, np.eye(6)]])
-    assert _growing_subspace(A, singular) is None
+
+
+def test_decimation_failures_are_counted_through_the_decaying_basis(model):
+    """Where the doubling cannot converge in floating point (it is stopped after one step here) the count
+    of negative eigenvalues of F comes from the decaying basis, and equals the decimation's own count."""
+    from slabmodes.analysis import projected_bands
+    from slabmodes.analysis.greens import _negative_count, surface_blocks
+    from slabmodes.units import hz_to_omega2
+
+    for k, term in [((1.9, 0.0), "free"), ((1.0, 0.5), "wall"), ((1.2222, 0.7778), "free")]:
+        blocks = surface_blocks(model, k, term)
+        g = [g for g in projected_bands(model, k).gaps if np.isfinite(g.upper_hz)][-1]
+        z = hz_to_omega2(np.linspace(g.lower_hz, g.upper_hz, 41)[1:-1])[None]
+        full = _negative_count(blocks, z, tol=1e-14, max_iter=200)
+        transfer = _negative_count(blocks, z, tol=1e-14, max_iter=1)  # every point "fails": basis route
+        assert np.array_equal(full, transfer), (k, term)
+        assert full.max() > 0  # the grid crosses states: the comparison is not vacuous

@@ -55,6 +55,7 @@ from .._blas import blas_threads
 from .._validate import choice, finite_array, integer, real_number
 from ..errors import ConvergenceError, ParameterError
 from ..units import TWO_PI, hz_to_omega2, omega2_to_hz
+from ._transfer import ScaledChains, clamped_states, transfer_negative_count
 
 __all__ = ["SIDES", "SurfaceBlocks", "surface_blocks", "surface_green", "spectral_function",
            "surface_state_frequencies", "surface_state_sectors", "evanescent_decay_lengths"]
@@ -169,40 +170,58 @@ def decimation_rows(eps_s: NDArray, eps: NDArray, alpha: NDArray, z: NDArray, sc
                     max_iter: int) -> tuple[NDArray, NDArray]:
     """The surface decimation recursion on a batch of rows, each with its own blocks and z.
 
+    A row has converged when its remaining couplings are below ``tol`` times its own bulk
+    block (``|alpha| + |beta| <= tol * scale``), or when a step no longer changes its
+    effective blocks in floating point (the update below machine epsilon times the blocks'
+    own size): both are relative to the row's own scale, so the test does not depend on the
+    last bits of a BLAS kernel.  A row whose blocks become non-finite (a doubling step met a
+    nearly singular ``z - eps``, next to a clamped-chain state) leaves the batch as failed.
+
     Parameters
     ----------
     eps_s, eps, alpha : ndarray, shape=(n_rows, b, b)
         Surface block, bulk block and inward coupling of each row (changed in place).
     z : ndarray, shape=(n_rows,), real or complex
     scale : float or ndarray, shape=(n_rows,)
-        Size of the bulk block, for the convergence test ``|alpha| + |beta| <= tol * scale``.
+        Size of each row's bulk block.
 
     Returns
     -------
     eps_s : ndarray, shape=(n_rows, b, b)
         The effective surface block ``eps_s(z)``.
-    unconverged : ndarray of int
-        Rows still active after ``max_iter`` steps (z on the bulk continuum).  Converged rows
-        leave the active set, so slow points (near band edges) do not make the batch pay.
+    failed : ndarray of int
+        Rows not converged after ``max_iter`` steps or gone non-finite (z on the bulk continuum,
+        or next to a clamped-chain state: :func:`_negative_count` then counts them through the
+        decaying basis).  Converged rows leave the active set, so slow points do not make the
+        batch pay.
     """
     beta = np.conj(np.swapaxes(alpha, -1, -2))  # Hermitian chain (a transpose in a real gauge; a copy)
     zz = np.asarray(z)[:, None, None] * np.eye(eps.shape[-1])
     scale = np.broadcast_to(np.asarray(scale, dtype=float), (eps.shape[0],))
     active = np.arange(eps_s.shape[0])
-    for _ in range(max_iter):
-        if active.size == 0:
-            break
-        g = np.linalg.inv(zz[active] - eps[active])
-        a, b = alpha[active], beta[active]
-        ag, bg = a @ g, b @ g
-        agb, bga = ag @ b, bg @ a
-        eps_s[active] += agb
-        eps[active] += agb + bga
-        alpha[active] = ag @ a
-        beta[active] = bg @ b
-        size = np.abs(alpha[active]).max(axis=(1, 2)) + np.abs(beta[active]).max(axis=(1, 2))
-        active = active[size > tol * scale[active]]
-    return eps_s, active
+    failed = []
+    rounding = np.finfo(float).eps
+    with np.errstate(all="ignore"):
+        for _ in range(max_iter):
+            if active.size == 0:
+                break
+            g = np.linalg.inv(zz[active] - eps[active])
+            a, b = alpha[active], beta[active]
+            ag, bg = a @ g, b @ g
+            agb, bga = ag @ b, bg @ a
+            eps_s[active] += agb
+            eps[active] += agb + bga
+            alpha[active] = ag @ a
+            beta[active] = bg @ b
+            size = np.abs(alpha[active]).max(axis=(1, 2)) + np.abs(beta[active]).max(axis=(1, 2))
+            update = np.abs(agb).max(axis=(1, 2)) + np.abs(bga).max(axis=(1, 2))
+            own = np.abs(eps[active]).max(axis=(1, 2))
+            finite = np.isfinite(size) & np.isfinite(own)
+            failed.append(active[~finite])
+            done = (size <= tol * scale[active]) | (update <= rounding * own)
+            active = active[finite & ~done]
+    failed.append(active)
+    return eps_s, np.sort(np.concatenate(failed)).astype(np.int64)
 
 
 def _decimate(blocks: SurfaceBlocks, z: NDArray, *, tol: float, max_iter: int, strict: bool = True) -> NDArray:
@@ -218,8 +237,8 @@ def _decimate(blocks: SurfaceBlocks, z: NDArray, *, tol: float, max_iter: int, s
     eps_s = np.broadcast_to(blocks.surface[:, None], shape).astype(dtype).reshape(-1, n, n)
     eps = np.broadcast_to(blocks.bulk[:, None], shape).astype(dtype).reshape(-1, n, n)
     alpha = np.broadcast_to(blocks.inward[:, None], shape).astype(dtype).reshape(-1, n, n)
-    eps_s, unconverged = decimation_rows(eps_s, eps, alpha, z.reshape(-1), np.abs(blocks.bulk).max(),
-                                         tol=tol, max_iter=max_iter)
+    scale = np.repeat(np.abs(blocks.bulk).max(axis=(1, 2)), n_z)  # each k∥'s own bulk block
+    eps_s, unconverged = decimation_rows(eps_s, eps, alpha, z.reshape(-1), scale, tol=tol, max_iter=max_iter)
     if unconverged.size and strict:
         raise ConvergenceError(f"surface decimation did not converge in {max_iter} steps at "
                                f"{unconverged.size} of {eps_s.shape[0]} points (z on the bulk continuum "
@@ -299,127 +318,36 @@ def spectral_function(model, k_pi_over_a: ArrayLike, frequencies_hz: ArrayLike, 
 
 
 def _negative_count(blocks: SurfaceBlocks, omega2: NDArray, *, tol: float, max_iter: int) -> NDArray:
-    """Negative eigenvalues of ``z - eps_s(z)`` at real z inside a gap; omega2 shape=(n_k, n_z)."""
-    eps_s = _decimate(blocks, omega2, tol=tol, max_iter=max_iter)
-    F = omega2[..., None, None] * np.eye(eps_s.shape[-1]) - eps_s
-    return np.sum(np.linalg.eigvalsh(F) < 0, axis=-1)
+    """Negative eigenvalues of ``z - eps_s(z)`` at real z inside a gap; omega2 shape=(n_k, n_z) (real chains)."""
+    n_k, n_z = omega2.shape
+    rows = np.repeat(np.arange(n_k), n_z)
+    count = _row_counts(blocks, ScaledChains(blocks.surface, blocks.bulk, blocks.inward), rows, omega2.reshape(-1),
+                        tol=tol, max_iter=max_iter)
+    if np.any(count < 0):
+        raise ConvergenceError(f"{int(np.sum(count < 0))} of {count.size} points lie on the bulk continuum "
+                               "(a propagating channel: no surface count at zero broadening)")
+    return count.reshape(n_k, n_z)
 
 
-def _decaying_basis(blocks: SurfaceBlocks, omega2: float, previous: NDArray | None = None) -> NDArray:
-    """Orthonormal real basis of the Bloch solutions decaying into the crystal, shape=(2n, n).
+def _row_counts(blocks: SurfaceBlocks, scaled: ScaledChains, rows: NDArray, z: NDArray, *, tol: float,
+                max_iter: int) -> NDArray:
+    """``n_-(F(z_i))`` of chain ``rows[i]`` for every i, -1 where z_i is on the bulk continuum.
 
-    Rows ``[:n]`` are the surface layer's amplitudes, rows ``[n:]`` those of the (absent)
-    layer outside it on the continued chain.  With layer l+1 outward of layer l and
-    ``T`` the outward coupling, ``T^T u_{l-1} + (D0 - z) u_l + T u_{l+1} = 0``; the
-    pencil ``A x = lam B x`` on ``x_l = (u_{l-1}, u_l)`` has ``x_{l+1} = lam x_l``, so
-    decay into the crystal (towards l -> -inf) is growth outward, ``|lam| > 1``.  Its
-    orientation is flipped to agree with ``previous`` (the basis at a nearby z), which
-    makes ``det`` of any fixed linear image of it continuous in z.
+    The decimation answers almost everywhere; where it does not converge in floating point
+    (next to a clamped-chain state a doubling step meets a nearly singular block, and which
+    points do depends on the BLAS kernel's rounding) the inertia is read from the decaying
+    basis instead (:func:`._transfer.transfer_negative_count`, the same matrix up to a
+    congruence), and only a point with a propagating channel is on the continuum.
     """
-    scale = np.abs(blocks.bulk[0]).max()  # the second block row is ~1e12 against 1: balance it
-    D0, T = blocks.bulk[0] / scale, np.swapaxes(blocks.inward[0], 0, 1) / scale  # T: coupling outward
-    n = D0.shape[0]
-    eye, zero = np.eye(n), np.zeros((n, n))
-    A = np.block([[zero, eye], [-T.T, (omega2 / scale) * eye - D0]])
-    basis = _growing_subspace(A, T)
-    if basis is None:
-        from scipy.linalg import ordqz  # imported here: scipy.linalg costs start-up time
-
-        B = np.block([[eye, zero], [zero, T]])
-        try:
-            *_, Z = ordqz(A, B, sort="ouc", output="real")
-            basis = Z[:, :n]  # columns of x_l = (u_{l-1}, u_l): relabelled (u_surface, u_outside)
-        except ValueError:
-            # LAPACK refused to reorder (ill-conditioned swap): span the same real subspace from
-            # the eigenvectors instead (complex pairs give their real and imaginary parts).
-            from scipy.linalg import eig
-
-            lam, vec = eig(A, B)
-            grow = vec[:, ~(np.abs(lam) <= 1.0)]  # |lam| > 1, infinite lam included
-            u, _, _ = np.linalg.svd(np.hstack([grow.real, grow.imag]), full_matrices=False)
-            basis = u[:, :n]
-    if previous is not None and np.linalg.det(previous.T @ basis) < 0:
-        basis = basis.copy()
-        basis[:, 0] *= -1
-    return basis
-
-
-#: Largest condition number of the outward coupling T for which the pencil is reduced to B^-1 A.
-TRANSFER_COND_MAX = 1e6
-#: The growing eigenvectors must span exactly n real dimensions to this relative singular value.
-SUBSPACE_RANK_RTOL = 1e-9
-
-
-def _growing_subspace(A: NDArray, T: NDArray) -> NDArray | None:
-    """Orthonormal real basis of the ``|lam| > 1`` solutions of ``A x = lam diag(I, T) x`` with numpy alone.
-
-    When T is well conditioned the pencil is the ordinary eigenproblem of ``diag(I, T)^-1 A``;
-    inside a gap exactly half its eigenvalues grow.  The real and imaginary parts of their
-    eigenvectors (complex ones come in conjugate pairs) span the n-dimensional real invariant
-    subspace; an SVD gives it an orthonormal basis.  None (the caller then uses scipy's ordered
-    QZ) when T is ill conditioned, the growing count is not n, or the span is not clearly of
-    rank n (eigenvectors too close to parallel for the subspace to be read from them).
-    """
-    n = T.shape[0]
-    if not np.linalg.cond(T) <= TRANSFER_COND_MAX:
-        return None
-    M = A.copy()
-    M[n:] = np.linalg.solve(T, A[n:])
-    lam, vec = np.linalg.eig(M)
-    grow = np.abs(lam) > 1.0
-    if int(grow.sum()) != n:
-        return None
-    u, sv, _ = np.linalg.svd(np.hstack([vec[:, grow].real, vec[:, grow].imag]), full_matrices=False)
-    if not (sv[n - 1] > SUBSPACE_RANK_RTOL ** 0.5 * sv[0] and sv[n] <= SUBSPACE_RANK_RTOL * sv[0]):
-        return None
-    return u[:, :n]
-
-
-def _clamped_determinant(blocks: SurfaceBlocks, omega2: float, previous: NDArray | None = None):
-    """``(det Z_out, basis)``: zero where a decaying solution vanishes on the outside layer."""
-    basis = _decaying_basis(blocks, omega2, previous)
-    n = blocks.bulk.shape[-1]
-    return np.linalg.det(basis[n:]), basis
-
-
-#: Smallest overlap ``|det(Z_a^T Z_b)|`` of the decaying subspaces at two neighbouring samples for
-#: which carrying the orientation from one to the other is trusted; below it the step is halved.
-MIN_SUBSPACE_OVERLAP = 0.5
-#: Samples of the oriented determinant per gap at least, whatever the count grid.
-MIN_CLAMPED_SAMPLES = 64
-
-
-def _clamped_states(blocks: SurfaceBlocks, lo: float, hi: float, n_grid: int, rtol: float) -> NDArray:
-    """omega^2 of the clamped-chain states in (lo, hi): sign changes of the oriented determinant.
-
-    The orientation is carried from sample to sample only where the two decaying subspaces
-    overlap well (:data:`MIN_SUBSPACE_OVERLAP`); a step where they do not is halved until
-    they do, so a sign change is never an artefact of a flipped basis.
-    """
-    grid = list(np.linspace(lo, hi, max(n_grid, MIN_CLAMPED_SAMPLES)))
-    d, basis = _clamped_determinant(blocks, grid[0])
-    zs, values, bases = [grid[0]], [d], [basis]
-    pending = grid[1:][::-1]
-    while pending:
-        z = pending.pop()
-        d, b = _clamped_determinant(blocks, z, bases[-1])
-        if abs(np.linalg.det(bases[-1].T @ b)) < MIN_SUBSPACE_OVERLAP and (z - zs[-1]) > rtol * z:
-            pending += [z, 0.5 * (zs[-1] + z)]  # halve the step, come back to z afterwards
-            continue
-        zs.append(z), values.append(d), bases.append(b)
-    values = np.array(values)
-    roots = []
-    for c in np.flatnonzero(np.sign(values[1:]) * np.sign(values[:-1]) < 0):
-        a, b, sa, ref = zs[c], zs[c + 1], np.sign(values[c]), bases[c]
-        while (b - a) > rtol * b:
-            mid = 0.5 * (a + b)
-            d, _ = _clamped_determinant(blocks, mid, ref)
-            if np.sign(d) == sa:
-                a = mid
-            else:
-                b = mid
-        roots.append(0.5 * (a + b))
-    return np.array(roots)
+    z = np.asarray(z, dtype=float)
+    eps_s, failed = decimation_rows(blocks.surface[rows].copy(), blocks.bulk[rows].copy(),
+                                    blocks.inward[rows].copy(), z, scaled.scale[rows], tol=tol, max_iter=max_iter)
+    eps_s[failed] = 0.0
+    F = z[:, None, None] * np.eye(eps_s.shape[-1]) - eps_s
+    count = np.sum(np.linalg.eigvalsh(F) < 0, axis=-1)
+    if failed.size:
+        count[failed], _ = transfer_negative_count(scaled.rows(rows[failed]), z[failed] / scaled.scale[rows[failed]])
+    return count
 
 
 def _decaying_basis_complex(blocks: SurfaceBlocks, omega2: float, previous: NDArray | None = None) -> NDArray:
@@ -602,34 +530,148 @@ def _surface_states_of(model, k_pi_over_a, termination, side, gaps_hz, n_grid, r
     return found
 
 
-#: Largest pull-in of a gap edge (relative) tried when the decimation overflows next to it.
+#: Largest pull-in of a gap edge (relative) tried where the count cannot be made next to it.
 MAX_EDGE_RTOL = 1e-5
+#: Cells a surface-state bracket is cut into per step (:func:`chain_poles`).
+MULTISECTION = 16
 
 
-def _decimating_edges(blocks: SurfaceBlocks, lo: float, hi: float, edge_rtol: float, tol: float, max_iter: int):
-    """The gap ``(lo, hi)`` (omega^2) pulled in by ``edge_rtol``, and further (x10 per try, up to
-    :data:`MAX_EDGE_RTOL`) where the real-z decimation overflows or does not converge next to an
-    edge: with the decay length of the slowest channel diverging there, the (110) two-layer chain
-    overflows at 1e-9, and the (001) chain does not converge in 200 doublings at the upper edge of
-    band 2 along X̄-M̄ (which made the pole search raise there before).  A state closer than that
-    to an edge is not reported."""
-    chain = blocks.real_embedding() if blocks.is_complex else blocks
+def _countable_edges(blocks: SurfaceBlocks, scaled: ScaledChains, lo: NDArray, hi: NDArray, edge_rtol: float,
+                     tol: float, max_iter: int) -> tuple[NDArray, NDArray]:
+    """Every row's gap ``(lo, hi)`` (omega^2) pulled in by ``edge_rtol``, and further (x10 per try, up to
+    :data:`MAX_EDGE_RTOL`) where even the decaying basis finds a propagating channel at the edge (the
+    slowest channel's decay length diverges there).  A state closer than that to an edge is not reported."""
+    out = []
+    for sign, edge in ((1.0, lo), (-1.0, hi)):
+        pull = np.full(lo.shape, float(edge_rtol))
+        todo = np.arange(lo.size)
+        while todo.size:
+            bad = _row_counts(blocks, scaled, todo, edge[todo] + sign * pull[todo] * hi[todo], tol=tol,
+                              max_iter=max_iter) < 0
+            todo = todo[bad]
+            todo = todo[pull[todo] * 10.0 < MAX_EDGE_RTOL * (1 + 1e-9)]
+            pull[todo] *= 10.0
+        out.append(edge + sign * pull * hi)
+    return out[0], out[1]
 
-    def finite(z):  # converged, and to finite numbers
-        eps_s, active = decimation_rows(chain.surface[:1].copy(), chain.bulk[:1].copy(), chain.inward[:1].copy(),
-                                        np.array([z]), np.abs(chain.bulk).max(), tol=tol, max_iter=max_iter)
-        return active.size == 0 and bool(np.isfinite(eps_s).all())
 
-    pull = edge_rtol
-    with np.errstate(all="ignore"):
-        while pull < MAX_EDGE_RTOL and not finite(lo + pull * hi):
-            pull *= 10.0
-        low = lo + pull * hi
-        pull = edge_rtol
-        while pull < MAX_EDGE_RTOL and not finite(hi - pull * hi):
-            pull *= 10.0
-        high = hi - pull * hi
-    return low, high
+def _clamped_below(clamped: list, rows: NDArray, z: NDArray) -> NDArray:
+    """``P(z_i)``: clamped-chain states of chain ``rows[i]`` at or below ``z_i``."""
+    out = np.zeros(z.shape, np.int64)
+    for i in np.unique(rows):
+        mine = rows == i
+        out[mine] = np.searchsorted(clamped[i], z[mine], side="right")
+    return out
+
+
+def real_clamped_states(blocks: SurfaceBlocks, lo: NDArray, hi: NDArray, n_grid: int = 64,
+                        rtol: float = 1e-14) -> list[NDArray]:
+    """omega^2 of the clamped-chain states of every real chain (row) in its ``(lo, hi)``."""
+    scaled = ScaledChains(blocks.surface, blocks.bulk, blocks.inward)
+    found = clamped_states(scaled, lo / scaled.scale, hi / scaled.scale, n_grid, rtol)
+    return [f * s for f, s in zip(found, scaled.scale)]
+
+
+def chain_poles(blocks: SurfaceBlocks, lo: NDArray, hi: NDArray, *, clamped=None, n_grid: int = 64,
+                rtol: float = 1e-14, edge_rtol: float = 1e-9, tol: float = 1e-14,
+                max_iter: int = 200, edges_pulled: bool = False) -> tuple[list[NDArray], NDArray]:
+    """Surface states of a batch of real semi-infinite chains, one gap per chain: the pole search.
+
+    This is the one pole finder of the package: :func:`surface_state_frequencies` calls it with
+    one chain (one k∥, one sector), the design sweeps (:mod:`slabmodes.design`) with one chain per
+    design.  It counts ``n_-(F(z)) - P(z)`` (module docstring) on ``n_grid`` points across every
+    gap, all chains in one batched decimation, and multisects every drop of the count, all
+    brackets of all chains at once.
+
+    Parameters
+    ----------
+    blocks : SurfaceBlocks
+        Real blocks, one chain per row (``n_rows``).
+    lo, hi : ndarray, shape=(n_rows,)
+        Gap edges, omega^2 (pulled in by ``edge_rtol`` here, :func:`_countable_edges`).
+    clamped : list of ndarray or None
+        The clamped-chain states (omega^2) of every row inside its pulled gap, if known (the
+        complex (111) chain supplies those of the complex chain for its real embedding); None:
+        found here (:func:`real_clamped_states`).
+    n_grid, rtol, edge_rtol, tol, max_iter
+        As :func:`surface_state_frequencies`.
+    edges_pulled : bool
+        ``lo``, ``hi`` are already pulled in (:func:`_countable_edges`): use them as given.
+
+    Returns
+    -------
+    poles : list of ndarray
+        Per row, the ascending omega^2 of its surface states (a degenerate pair repeated).
+    continuum : ndarray of bool, shape=(n_rows,)
+        Rows with a propagating channel inside the given gap (the gap is not a gap there: a band
+        extreme was missed); they get no states.
+    """
+    lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+    r = lo.size
+    scaled = ScaledChains(blocks.surface, blocks.bulk, blocks.inward)
+    poles = [np.zeros(0) for _ in range(r)]
+    continuum = np.zeros(r, bool)
+    usable = np.flatnonzero(np.isfinite(lo) & np.isfinite(hi) & (hi > lo))
+    if usable.size == 0:
+        return poles, continuum
+    lo, hi = lo.copy(), hi.copy()
+    if not edges_pulled:
+        lo[usable], hi[usable] = _countable_edges(blocks, scaled, lo[usable], hi[usable], edge_rtol, tol, max_iter)
+    usable = usable[hi[usable] > lo[usable]]
+    if clamped is None:
+        clamped = [np.zeros(0) for _ in range(r)]
+        if usable.size:
+            sub = SurfaceBlocks(blocks.surface[usable], blocks.bulk[usable], blocks.inward[usable])
+            for i, f in zip(usable, _clamped_cached(_batch_clamped, sub, lo[usable], hi[usable], n_grid, rtol)):
+                clamped[i] = f
+    # Fixed termination: the chain under the surface layer is the chain itself, so its states are
+    # exactly the clamped-chain states (the count would read n_-(F) where its pole and its zero
+    # coincide, which rounding splits).
+    fixed = np.array([np.array_equal(blocks.surface[i], blocks.bulk[i]) for i in usable], bool)
+    for i in usable[fixed]:
+        poles[i] = np.sort(clamped[i])
+    idx = usable[~fixed]
+    if idx.size == 0:
+        return poles, continuum
+    grid = lo[idx, None] + (hi - lo)[idx, None] * np.linspace(0.0, 1.0, n_grid)[None, :]
+    rows = np.repeat(idx, n_grid)
+    raw = _row_counts(blocks, scaled, rows, grid.ravel(), tol=tol, max_iter=max_iter)
+    count = (raw - _clamped_below(clamped, rows, grid.ravel())).reshape(idx.size, n_grid)
+    leak = np.any(raw.reshape(idx.size, n_grid) < 0, axis=1)
+    continuum[idx[leak]] = True
+    # A drop of the count by m across a cell is m surface states: one bracket per state, all run at
+    # once (target: the smallest z with count <= count_left - j).
+    drop = np.where(leak[:, None], 0, np.maximum(count[:, :-1] - count[:, 1:], 0))
+    row_of, cell = np.nonzero(drop)
+    m = drop[row_of, cell]
+    row_of, cell = np.repeat(row_of, m), np.repeat(cell, m)
+    j = np.concatenate([np.arange(1, k + 1) for k in m]) if m.size else np.zeros(0, np.int64)
+    target = count[row_of, cell] - j
+    left, right = grid[row_of, cell].copy(), grid[row_of, cell + 1].copy()
+    chain_of = idx[row_of]
+    # Multisection: each step counts at MULTISECTION - 1 interior points of every bracket in one
+    # batched decimation (whose cost is mostly per call), and keeps the cell where the count first
+    # reaches the target: log2(MULTISECTION) bits per step instead of bisection's one.
+    frac = np.arange(1, MULTISECTION) / MULTISECTION
+    active = np.flatnonzero((right - left) > rtol * right)
+    while active.size:
+        points = left[active, None] + (right - left)[active, None] * frac[None, :]
+        on = np.repeat(chain_of[active], frac.size)
+        raw = _row_counts(blocks, scaled, on, points.ravel(), tol=tol, max_iter=max_iter)
+        bad = np.any(raw.reshape(points.shape) < 0, axis=1)
+        continuum[chain_of[active[bad]]] = True
+        below = (raw - _clamped_below(clamped, on, points.ravel())).reshape(points.shape) <= target[active, None]
+        first = np.where(below.any(axis=1), np.argmax(below, axis=1), frac.size)  # cell index 0 .. K-1
+        edges = np.concatenate([left[active, None], points, right[active, None]], axis=1)
+        rows_a = np.arange(active.size)
+        left[active], right[active] = edges[rows_a, first], edges[rows_a, first + 1]
+        active = active[~bad]
+        active = active[(right[active] - left[active]) > rtol * right[active]]
+    roots = 0.5 * (left + right)
+    for i in idx[~leak]:
+        if not continuum[i]:
+            poles[i] = np.sort(roots[chain_of == i])
+    return poles, continuum
 
 
 def _states_in(blocks: SurfaceBlocks, lower: float, upper: float, n_grid, rtol, edge_rtol, tol, max_iter):
@@ -640,90 +682,51 @@ def _states_in(blocks: SurfaceBlocks, lower: float, upper: float, n_grid, rtol, 
     (:func:`_clamped_states_complex`), repeated, and the roots found are merged in pairs.
     """
     lo, hi = hz_to_omega2([max(lower, 0.0), upper])
-    lo, hi = _decimating_edges(blocks, lo, hi, edge_rtol, tol, max_iter)
+    chain = blocks.real_embedding() if blocks.is_complex else blocks
+    scaled = ScaledChains(chain.surface, chain.bulk, chain.inward)
+    low, high = _countable_edges(chain, scaled, np.array([lo]), np.array([hi]), edge_rtol, tol, max_iter)
+    lo, hi = float(low[0]), float(high[0])
     if not hi > lo:
         return np.zeros(0)
     if blocks.is_complex:
         clamped = np.repeat(_clamped_cached(_clamped_states_complex, blocks, lo, hi, n_grid, rtol), 2)
-        found = _states_in_real(blocks.real_embedding(), lo, hi, clamped, n_grid, rtol, tol, max_iter)
-        return found[::2]
-    return _states_in_real(blocks, lo, hi, _clamped_cached(_clamped_states, blocks, lo, hi, n_grid, rtol), n_grid,
-                           rtol, tol, max_iter)
+    else:
+        clamped = _clamped_cached(_clamped_states, blocks, lo, hi, n_grid, rtol)
+    (found,), continuum = chain_poles(chain, np.array([lo]), np.array([hi]), clamped=[clamped], n_grid=n_grid,
+                                      rtol=rtol, tol=tol, max_iter=max_iter, edges_pulled=True)
+    if continuum[0]:
+        raise ConvergenceError(f"the gap {lower:.9g}-{upper:.9g} Hz holds a propagating bulk channel (a band "
+                               "extreme inside it): it is not a projected gap, no surface count there")
+    f = omega2_to_hz(found)
+    return f[::2] if blocks.is_complex else f
+
+
+def _clamped_states(blocks: SurfaceBlocks, lo: float, hi: float, n_grid: int, rtol: float) -> NDArray:
+    """omega^2 of the clamped-chain states of one real chain in (lo, hi) (:func:`._transfer.clamped_states`)."""
+    return real_clamped_states(blocks, np.array([lo]), np.array([hi]), n_grid, rtol)[0]
 
 
 #: Clamped-chain states kept (they depend on the bulk chain only, so the free, wall and fixed
-#: terminations of one k∥ and gap share them: the QZ scan is two thirds of a persistence check).
+#: terminations of one k∥ and gap share them, and so do the terminations of one batch of designs:
+#: the scan is two thirds of a persistence check).
 CLAMPED_CACHE_SIZE = 32
 _CLAMPED: dict = {}
 
 
-def _clamped_cached(scan, blocks: SurfaceBlocks, lo: float, hi: float, n_grid: int, rtol: float) -> NDArray:
-    """``scan(blocks, lo, hi, n_grid, rtol)`` remembered by the bulk chain and the interval."""
+def _clamped_cached(scan, blocks: SurfaceBlocks, lo, hi, n_grid: int, rtol: float):
+    """``scan(blocks, lo, hi, n_grid, rtol)`` remembered by the bulk chains and the intervals."""
     key = (scan.__name__, blocks.bulk.dtype.str, blocks.bulk.shape, blocks.bulk.tobytes(), blocks.inward.tobytes(),
-           float(lo), float(hi), int(n_grid), float(rtol))
+           np.asarray(lo, dtype=float).tobytes(), np.asarray(hi, dtype=float).tobytes(), int(n_grid), float(rtol))
     if key not in _CLAMPED:
         while len(_CLAMPED) >= CLAMPED_CACHE_SIZE:
             _CLAMPED.pop(next(iter(_CLAMPED)))
         _CLAMPED[key] = scan(blocks, lo, hi, n_grid, rtol)
-    return _CLAMPED[key].copy()
+    found = _CLAMPED[key]
+    return [f.copy() for f in found] if isinstance(found, list) else found.copy()
 
 
-def _states_in_real(blocks: SurfaceBlocks, lo: float, hi: float, clamped: NDArray, n_grid, rtol, tol, max_iter):
-    """Surface-state frequencies (Hz) of a real chain in ``(lo, hi)`` (omega^2), given its clamped states."""
-    if np.array_equal(blocks.surface, blocks.bulk):
-        # Fixed termination: the chain under the surface layer is the chain itself, so its
-        # states are exactly the clamped-chain states (bisecting the count instead would
-        # read n_-(F) where its pole and its zero coincide, which rounding splits).
-        return np.sort(omega2_to_hz(clamped))
-
-    def negatives(z):
-        try:
-            return _negative_count(blocks, z[None], tol=tol, max_iter=max_iter)[0]
-        except ConvergenceError:
-            # Within rounding of a pole of eps_s (a clamped-chain state next to a surface state, seen
-            # on the (001) zone edge X̄-M̄) the doubling can stall; a neighbour 1e-12 away answers
-            # (the count moves only at states, so this moves a root by 1e-12 relative at most).
-            out = []
-            for zi in z:
-                for shift in (0.0, 1e-12, -1e-12, 1e-11, -1e-11):
-                    try:
-                        out.append(_negative_count(blocks, np.array([[zi * (1 + shift)]]), tol=tol,
-                                                   max_iter=max_iter)[0, 0])
-                        break
-                    except ConvergenceError:
-                        continue
-                else:
-                    raise
-            return np.array(out)
-
-    def count(z):  # falls by one at each surface state, never rises (module docstring)
-        return negatives(z) - np.searchsorted(clamped, z, side="right")
-
-    grid = np.linspace(lo, hi, n_grid)
-    c = count(grid)
-    # A drop of the count by m across a cell is m surface states: one bisection per state,
-    # all run at once (target: the smallest z with count <= count_left - j).
-    left, right, target = [], [], []
-    for i in np.flatnonzero(c[1:] < c[:-1]):
-        for j in range(1, c[i] - c[i + 1] + 1):
-            left.append(grid[i]), right.append(grid[i + 1]), target.append(c[i] - j)
-    left, right, target = map(np.array, (left, right, target))
-    # Multisection: each step counts at MULTISECTION - 1 interior points of every bracket in one
-    # batched decimation (whose cost is mostly per call), and keeps the cell where the count first
-    # reaches the target: log2(MULTISECTION) bits per step instead of bisection's one.
-    frac = np.arange(1, MULTISECTION) / MULTISECTION
-    while left.size and np.max((right - left) / right) > rtol:
-        points = left[:, None] + (right - left)[:, None] * frac[None, :]  # (n_roots, K - 1)
-        below = count(points.ravel()).reshape(points.shape) <= target[:, None]
-        first = np.where(below.any(axis=1), np.argmax(below, axis=1), points.shape[1])  # cell index 0 .. K-1
-        rows = np.arange(left.size)
-        edges = np.concatenate([left[:, None], points, right[:, None]], axis=1)
-        left, right = edges[rows, first], edges[rows, first + 1]
-    return np.sort(omega2_to_hz(0.5 * (left + right))) if left.size else np.zeros(0)
-
-
-#: Cells a surface-state bracket is cut into per step (:func:`_states_in_real`).
-MULTISECTION = 16
+def _batch_clamped(blocks: SurfaceBlocks, lo: NDArray, hi: NDArray, n_grid: int, rtol: float) -> list[NDArray]:
+    return real_clamped_states(blocks, lo, hi, n_grid, rtol)
 
 
 def evanescent_decay_lengths(model, k_pi_over_a: ArrayLike, frequencies_hz: ArrayLike, *,

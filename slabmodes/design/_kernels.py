@@ -13,16 +13,12 @@ whose spectrum is the design's times one known factor (:mod:`._params`).
   in the bulk real gauge.  Bands are sampled on a k_z grid and every band
   extreme is refined by a golden-section search on its best grid minima (a
   kink where two bands touch does not stop it), all designs in one batch.
-* Surface: the semi-infinite decimation of Lopez Sancho, Lopez Sancho and Rubio
-  (as in :mod:`slabmodes.analysis.greens`) on the batched blocks.  The number of
-  negative eigenvalues of ``F(z) = z - eps_s(z)`` drops by one at each surface
-  state, but it also rises by one at each pole of ``eps_s`` (a state of the
-  crystal below the surface layer), so it is sampled on a grid and each drop is
-  bisected; states whose zero of F coincides with such a pole (all states of the
-  fixed termination, whose surface block equals the bulk block, so that
-  ``F = G_s^-1``) leave the count unchanged and are found as zeros of
-  ``min |eig F|`` instead (:func:`_hidden_zeros`).
-* Decay: the state's surface-layer vector is the null vector of ``F`` at the pole;
+* Surface: the pole search of :func:`slabmodes.analysis.greens.chain_poles`, the
+  one :func:`~slabmodes.analysis.surface_state_frequencies` and ``spectral --poles``
+  run (the count ``n_-(F) - P`` of docs/model.md §10.3), with one chain per design
+  and all designs in one batch.
+* Decay: the state's surface-layer vector is the null vector of ``F`` at the pole
+  (read from the decaying basis, :func:`_surface_vectors`);
   below the surface it is a sum of the six bulk channels that decay inward
   (``u_l = Phi Lambda^l c``), so its layer-energy profile over 60 layers is built
   exactly and fitted by :func:`slabmodes.analysis.decay_lengths`, the fit the slab
@@ -38,8 +34,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..analysis._golden import golden_minimize
-from ..analysis.greens import decimation_rows
-from ..errors import ConvergenceError
 
 __all__ = ["CANONICAL", "canonical_model", "canonical_stiffness", "Basis", "band_extremes", "surface_poles",
            "decay_lengths_of_states", "complete_band_ranges"]
@@ -58,8 +52,6 @@ CANONICAL = _Canonical()
 _REFERENCE = (3.9e8, 1.5e8, 4.7, 6.1)
 #: Layers of the profile a decay length is fitted to (the slab thickness the README quotes them for).
 PROFILE_LAYERS = 60
-#: Gap edges are pulled in by this relative amount, where the decimation slows down (as in analysis.greens).
-EDGE_RTOL = 1e-9
 #: Condition number above which the interlayer coupling counts as singular (as analysis.greens.evanescent_decay_lengths).
 _SINGULAR_COUPLING = 1e12
 
@@ -193,63 +185,20 @@ def band_extremes(parts: NDArray, *, n_kz: int = 256, iterations: int = 48) -> t
     return tuple(out)
 
 
-def _decimate(blocks: NDArray, z: NDArray, *, tol: float = 1e-14, max_iter: int = 200,
-              strict: bool = True) -> NDArray:
-    """``eps_s(z)`` of the semi-infinite decimation, one design per row; blocks shape=(n, 3, 6, 6), z (n,) real.
+def _chains(blocks: NDArray):
+    """The :class:`~slabmodes.analysis.greens.SurfaceBlocks` of a batch of designs (one chain per row)."""
+    from ..analysis.greens import SurfaceBlocks
 
-    The recursion of :mod:`slabmodes.analysis.greens`, batched over rows that each have their own
-    blocks; converged rows leave the active set.  A row that does not converge has z on the bulk
-    continuum: ConvergenceError, or with ``strict=False`` its ``eps_s`` is NaN.
-    """
-    n = blocks.shape[0]
-    eps_s, active = decimation_rows(blocks[:, 0].copy(), blocks[:, 1].copy(), blocks[:, 2].copy(),
-                                    np.asarray(z, dtype=float), np.abs(blocks[:, 1]).max(axis=(1, 2)),
-                                    tol=tol, max_iter=max_iter)
-    if not active.size:
-        return eps_s
-    if not strict:
-        eps_s[active] = np.nan
-        return eps_s
-    raise ConvergenceError(f"surface decimation did not converge in {max_iter} steps at {active.size} of {n} "
-                           "designs (a gap edge too close to the searched frequency?)")
+    return SurfaceBlocks(blocks[:, 0], blocks[:, 1], blocks[:, 2])
 
 
-def _f_eigenvalues(blocks: NDArray, z: NDArray) -> NDArray:
-    """Eigenvalues of ``F(z) = z - eps_s(z)`` (ascending), shape=(n, 6); NaN where the decimation fails."""
-    eps = _decimate(blocks, z, strict=False)
-    bad = np.isnan(eps).any(axis=(1, 2))
-    F = np.asarray(z)[:, None, None] * np.eye(6) - np.where(bad[:, None, None], 0.0, eps)
-    mu = np.linalg.eigvalsh(F)
-    mu[bad] = np.nan
-    return mu
-
-
-def _negative_count(blocks: NDArray, z: NDArray) -> NDArray[np.int64]:
-    """Surface states below z (negative eigenvalues of ``z - eps_s(z)``), z inside a gap; shape=(n,).
-
-    -1 where the decimation does not converge (z on the bulk continuum).
-    """
-    eps = _decimate(blocks, z, strict=False)
-    bad = np.isnan(eps).any(axis=(1, 2))
-    F = np.asarray(z)[:, None, None] * np.eye(6) - np.where(bad[:, None, None], 0.0, eps)
-    return np.where(bad, -1, np.sum(np.linalg.eigvalsh(F) < 0, axis=-1))
-
-
-#: Uniform count samples across a gap (as analysis.greens.surface_state_frequencies) ...
-GRID_POINTS = 64
-#: ... and samples at these fractions of the gap from each edge (states and poles crowd the edges).
-EDGE_FRACTIONS = 10.0 ** -np.arange(2, 10)
-
-
-def _count_grid(lo: NDArray, hi: NDArray) -> NDArray:
-    """Sorted count samples in [lo, hi] per design, shape=(n, GRID_POINTS + 2 len(EDGE_FRACTIONS))."""
-    u = np.concatenate([np.linspace(0.0, 1.0, GRID_POINTS), EDGE_FRACTIONS, 1.0 - EDGE_FRACTIONS])
-    u = np.sort(u)
-    return lo[:, None] + (hi - lo)[:, None] * u[None, :]
-
-
-def surface_poles(blocks: NDArray, gap_omega2: NDArray, *, rtol: float = 1e-13) -> tuple[list[NDArray], NDArray]:
+def surface_poles(blocks: NDArray, gap_omega2: NDArray) -> tuple[list[NDArray], NDArray]:
     """Every surface-state omega^2 strictly inside one gap per design (the poles of ``G_s``).
+
+    The pole search of :func:`slabmodes.analysis.greens.chain_poles` (the one that
+    :func:`~slabmodes.analysis.surface_state_frequencies` runs, with its defaults), one chain per
+    design, all designs in one batch: the sweep, ``spectral --poles`` and the slab
+    classification report the same states.
 
     Parameters
     ----------
@@ -257,114 +206,65 @@ def surface_poles(blocks: NDArray, gap_omega2: NDArray, *, rtol: float = 1e-13) 
         From :meth:`Basis.surface_parts`.
     gap_omega2 : ndarray, shape=(n, 2)
         Gap edges in omega^2; rows with NaN (gap closed) get no states.
-    rtol : float
-        Relative bisection tolerance on omega^2 (1e-13: half that on the frequency).
 
     Returns
     -------
     poles : list of ndarray
         Per design, the ascending omega^2 of its states.
     continuum : ndarray of bool, shape=(n,)
-        Designs whose decimation did not converge inside the given gap: bulk states lie there (a band
+        Designs with a propagating bulk channel inside the given gap: bulk states lie there (a band
         extreme the k_z grid missed), so the gap is not a gap and no states are reported.
     """
-    n = blocks.shape[0]
-    out = [np.zeros(0) for _ in range(n)]
-    continuum = np.zeros(n, bool)
-    ok = np.flatnonzero(np.all(np.isfinite(gap_omega2), axis=1) & (gap_omega2[:, 1] > gap_omega2[:, 0]))
-    if ok.size == 0:
-        return out, continuum
-    lo = gap_omega2[ok, 0] + EDGE_RTOL * gap_omega2[ok, 1]
-    hi = gap_omega2[ok, 1] - EDGE_RTOL * gap_omega2[ok, 1]
-    good = hi > lo
-    ok, lo, hi = ok[good], lo[good], hi[good]
-    # The count is not monotone across a gap: it drops by one at each surface state (a zero of F)
-    # and rises by one at each pole of eps_s (a state of the crystal below the surface layer), and
-    # such a pole can sit just inside a band edge, next to a state (k∥ = (1.99, 0.14) pi/a with
-    # random stiffnesses: a state 3.6e-6 and a pole < 1e-7 below the upper edge, relative).  So the
-    # count is sampled on a grid (uniform, as analysis.greens, plus points at 10^-2 ... 10^-9 of the
-    # gap from each edge) and every drop between neighbours is bisected.
-    grid = _count_grid(lo, hi)  # (n_ok, n_grid)
-    n_grid = grid.shape[1]
-    mu = _f_eigenvalues(np.repeat(blocks[ok], n_grid, axis=0), grid.reshape(-1)).reshape(ok.size, n_grid, 6)
-    count = np.where(np.isnan(mu[..., 0]), -1, np.sum(mu < 0, axis=2))
-    leak = np.any(count < 0, axis=1)
-    continuum[ok[leak]] = True
-    drop = np.where(leak[:, None], 0, np.maximum(count[:, :-1] - count[:, 1:], 0))  # (n_ok, n_grid - 1)
-    design_of, cell = np.nonzero(drop)
-    m = drop[design_of, cell]
-    row = np.repeat(design_of, m)
-    cell = np.repeat(cell, m)
-    j = np.concatenate([np.arange(1, k + 1) for k in m]) if m.size else np.zeros(0, int)
-    # One bisection per state: the j-th state of a cell is the smallest z with count <= count(left) - j.
-    target = count[row, cell] - j
-    left, right = grid[row, cell].copy(), grid[row, cell + 1].copy()
-    rows_blocks = blocks[ok[row]]
-    active = np.arange(row.size)
-    while active.size:
-        mid = 0.5 * (left[active] + right[active])
-        c = _negative_count(rows_blocks[active], mid)
-        if np.any(c < 0):
-            continuum[ok[row[active[c < 0]]]] = True
-        below = c <= target[active]
-        right[active] = np.where(below, mid, right[active])
-        left[active] = np.where(below, left[active], mid)
-        active = active[(right[active] - left[active]) > rtol * right[active]]
-    roots = 0.5 * (left + right)
-    hidden_row, hidden = _hidden_zeros(blocks[ok], grid, mu, drop, leak)
-    for i in range(ok.size):
-        if not continuum[ok[i]]:
-            counted, extra = roots[row == i], np.unique(hidden[hidden_row == i])
-            # A hidden zero that a bisection also found is that state (a degenerate pair found by the
-            # count stays a pair).
-            new = [z for z in extra if not np.any(np.abs(counted - z) <= HIDDEN_MERGE_RTOL * z)]
-            out[ok[i]] = np.sort(np.concatenate([counted, new]))
-    return out, continuum
+    from ..analysis.greens import chain_poles
+
+    gap = np.asarray(gap_omega2, dtype=float)
+    return chain_poles(_chains(blocks), gap[:, 0], gap[:, 1])
 
 
-#: A minimum of min |eig F| below this fraction of omega^2 is a state (F is singular there); the
-#: golden-section search ends ~1e-13 from the zero, where min |eig F| ~ 1e-13 omega^2 (dF/dz >= 1).
-HIDDEN_ACCEPT = 1e-9
-#: Roots closer than this (relative) are one state.
-HIDDEN_MERGE_RTOL = 1e-9
+#: Singular values of ``(D0 - D_s) Z_s + T Z_out`` below this fraction of the largest span a state's null space.
+_NULL_RTOL = 1e-7
 
 
-def _hidden_zeros(blocks: NDArray, grid: NDArray, mu: NDArray, drop: NDArray, leak: NDArray):
-    """States the count cannot see: a zero of F at the same z as a pole of eps_s (net count change 0).
+def _surface_vectors(blocks: NDArray, omega2: NDArray, mirror: NDArray | None = None) -> NDArray:
+    """The surface-layer amplitude of each state, shape=(n, 6), from the decaying basis (no decimation).
 
-    This is every state of a surface whose block equals the bulk block (the fixed termination: the
-    surface crystal is the crystal below it, so F = G_s^-1 and each pole of G_s is also a pole of
-    eps_s), and near-coincidences elsewhere.  They are the zeros of h(z) = min_i |eig_i F(z)|: every
-    local minimum of h on the grid, away from cells where the count already dropped, is refined by a
-    golden-section search and kept if h vanishes there.
-
-    Returns
-    -------
-    design_index, omega2 : ndarray
+    A decaying solution ``(u_in, u_s) = Y c`` is a state where ``F u_s = (z - D_s) u_s - T^T u_in``
+    vanishes (:func:`slabmodes.analysis._transfer.surface_matrix`): ``c`` is a null vector of
+    ``F Y_s``.  This holds on the poles of ``eps_s`` too (every fixed state), where ``F`` itself
+    cannot be formed.  A degenerate pole (listed once per state, consecutive rows with equal blocks
+    and omega^2) has a null space of that dimension: its states take its vectors in turn, rotated
+    onto eigenvectors of the per-bead ``mirror`` when given (the pair at X̄ is one even and one odd
+    state, as the slab's cluster rotation makes them).
     """
-    h = np.abs(mu).min(axis=2)  # (n, n_grid)
-    n, n_grid = h.shape
-    interior = (h[:, 1:-1] <= h[:, :-2]) & (h[:, 1:-1] <= h[:, 2:])
-    explained = np.zeros_like(interior)
-    explained |= drop[:, :-1] > 0
-    explained |= drop[:, 1:] > 0
-    d, i = np.nonzero(interior & ~explained & ~leak[:, None])
-    i = i + 1
-    if d.size == 0:
-        return np.zeros(0, int), np.zeros(0)
-    rows = blocks[d]
-    a, b = grid[d, i - 1].copy(), grid[d, i + 1].copy()
+    from ..analysis._transfer import ScaledChains, decaying_bases, surface_matrix
 
-    def hz(z):
-        m = _f_eigenvalues(rows, z)
-        return np.where(np.isnan(m[:, 0]), np.inf, np.abs(m).min(axis=1))
+    chains = ScaledChains(blocks[:, 0], blocks[:, 1], blocks[:, 2])
+    z = omega2 / chains.scale
+    basis, _ = decaying_bases(chains, z)
+    Zs, M = surface_matrix(chains, z, basis)
+    # Only combinations with a surface-layer amplitude are states (a solution vanishing on the
+    # surface layer, at a clamped-chain state, is not).
+    _, zs, zt = np.linalg.svd(Zs)
+    same = np.zeros(len(omega2), bool)
+    same[1:] = (np.abs(np.diff(omega2)) <= 1e-12 * np.abs(omega2[1:])) & np.all(blocks[1:] == blocks[:-1], axis=(1, 2, 3))
+    turn = np.zeros(len(omega2), int)
+    for i in np.flatnonzero(same):  # degenerate poles only: a few rows
+        turn[i] = turn[i - 1] + 1
+    u = np.empty((len(omega2), 6))
+    for i in range(len(omega2)):
+        Q = zt[i, zs[i] > _NULL_RTOL * zs[i, 0]].T  # (6, rank Z_s)
+        _, sv, vt = np.linalg.svd(M[i] @ Q)
+        d = max(int(np.sum(sv <= _NULL_RTOL * sv[0])), 1) if (same[i] or (i + 1 < len(same) and same[i + 1])) else 1
+        U = Zs[i] @ Q @ vt[-d:].T  # (6, d): the null space on the surface layer
+        if mirror is not None and d > 1:
+            w, c = np.linalg.eig(np.linalg.pinv(U) @ mirror @ U)
+            U = U @ c[:, np.argsort(-w.real)].real
+        u[i] = U[:, min(turn[i], d - 1)]
+    return u
 
-    z, fz = golden_minimize(hz, a, b, 60)  # 0.618^60 ~ 3e-13 of a cell
-    accept = fz < HIDDEN_ACCEPT * np.abs(z)
-    return d[accept], z[accept]
 
-
-def decay_lengths_of_states(blocks: NDArray, omega2: NDArray, *, layers: int = PROFILE_LAYERS) -> NDArray:
+def decay_lengths_of_states(blocks: NDArray, omega2: NDArray, *, layers: int = PROFILE_LAYERS,
+                            mirror: NDArray | None = None) -> NDArray:
     """Amplitude decay length (layers) of each surface state, from its exact profile (module docstring).
 
     Parameters
@@ -372,7 +272,10 @@ def decay_lengths_of_states(blocks: NDArray, omega2: NDArray, *, layers: int = P
     blocks : ndarray, shape=(n, 3, 6, 6)
         The blocks of each state's design.
     omega2 : ndarray, shape=(n,)
-        Each state's pole.
+        Each state's pole (a degenerate pole once per state, consecutively).
+    mirror : ndarray, shape=(6, 6), optional
+        The per-bead mirror at k∥ on a mirror line (:class:`slabmodes.analysis.MirrorLine`): the
+        states of a degenerate pole are taken as mirror eigenvectors.
 
     Returns
     -------
@@ -384,9 +287,7 @@ def decay_lengths_of_states(blocks: NDArray, omega2: NDArray, *, layers: int = P
     n = blocks.shape[0]
     if n == 0:
         return np.zeros(0)
-    F = omega2[:, None, None] * np.eye(6) - _decimate(blocks, omega2)
-    w, v = np.linalg.eigh(F)
-    u0 = v[np.arange(n), :, np.argmin(np.abs(w), axis=1)]  # the surface layer of the state
+    u0 = _surface_vectors(blocks, omega2, mirror)
     D0, V = blocks[:, 1], blocks[:, 2]  # V: layer l (rows) to layer l+1 (columns)
     shifted = D0 - omega2[:, None, None] * np.eye(6)
     # Channels u_l = lambda^l phi of V^T u_{l-1} + (D0 - z) u_l + V u_{l+1} = 0: the pencil

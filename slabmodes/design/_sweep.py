@@ -38,6 +38,7 @@ from numpy.typing import ArrayLike, NDArray
 from .._validate import choice, finite_array, integer
 from ..errors import ParameterError
 from .._mpi import agree, world_communicator
+from ..analysis.sectors import mirror_line
 from ..units import KHZ, omega2_to_hz
 from . import _kernels
 from ._cache import DesignCache
@@ -194,6 +195,8 @@ class Evaluator:
         self.rank = 0 if self.comm is None else self.comm.Get_rank()
         self.progress = progress
         self.basis = _kernels.Basis(k, self.terminations if "states" in self.outputs else ())
+        line = mirror_line(k)
+        self.mirror = None if line is None else line.operator  # degenerate states split by parity
         self._computed: set = set()  # distinct designs (ratio triples) computed, not loaded, by this evaluator
         self.loaded = 0
 
@@ -255,7 +258,7 @@ class Evaluator:
                    for p, c in zip(poles, continuum)]
             if decay:
                 rows = np.repeat(np.arange(len(chunk)), [len(p) for p in poles])
-                xi = _kernels.decay_lengths_of_states(blocks[rows], np.concatenate(poles))
+                xi = _kernels.decay_lengths_of_states(blocks[rows], np.concatenate(poles), mirror=self.mirror)
                 for i, rec in enumerate(out):
                     rec[f"decay_{termination}_{n}"] = xi[rows == i]
             return out
