@@ -307,3 +307,14 @@ def test_default_time_step_is_rounded_down_to_four_digits():
 
     assert _rounded_down(1.4719949781381943e-06) == 1.471e-06 and repr(_rounded_down(1.4719949e-06)) == "1.471e-06"
     assert _rounded_down(0.9999) == 0.9999 and _rounded_down(2.0) == 2.0
+
+
+def test_png_frames_of_the_snapshots(tmp_path):
+    from slabmodes.transient import write_png_frames
+
+    s = _small_ribbon()
+    r = simulate(s, LineSource(aperture_columns=10), 0.1e-3, snapshots=3)
+    frames = write_png_frames(tmp_path / "frames", r, s)
+    assert [p.name for p in frames] == ["frame_0000.png", "frame_0001.png", "frame_0002.png"]
+    assert all(p.stat().st_size > 1000 for p in frames)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["frames"]  # no staging folder left

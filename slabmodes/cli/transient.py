@@ -77,6 +77,7 @@ def add_arguments(parser):
     o.add_argument("--figure", metavar="PNG", help="the band diagram: |S(k, f)| with the slab's eigen bands and projected bulk")
     o.add_argument("--ylim", nargs=2, type=finite_float, metavar=("FMIN", "FMAX"), help="figure frequency range, kHz")
     o.add_argument("--vtu", metavar="PVD", help="the snapshots as a ParaView series (.pvd + <stem>_frames/*.vtu)")
+    o.add_argument("--png-frames", metavar="DIR", help="the snapshots as a PNG sequence of u_z in the x-z plane (folder)")
     o.add_argument("--overwrite", action="store_true", help="replace output files that exist")
     o.add_argument("--quiet", action="store_true", help="no progress on stderr")
     add_model_arguments(parser)
@@ -121,11 +122,12 @@ def run(args) -> int:
         raise ValueError(f"--ylim needs FMIN < FMAX, got {args.ylim[0]:g} {args.ylim[1]:g}")
     if args.snapshots < 0:
         raise ValueError(f"--snapshots must be >= 0, got {args.snapshots}")
-    if args.vtu is not None and args.snapshots == 0:
-        raise ValueError("--vtu writes the snapshots: give --snapshots N (N >= 1)")
+    for name, value in (("--vtu", args.vtu), ("--png-frames", args.png_frames)):
+        if value is not None and args.snapshots == 0:
+            raise ValueError(f"{name} writes the snapshots: give --snapshots N (N >= 1)")
     if args.margin < 0:
         raise ValueError(f"--margin must be >= 0 columns, got {args.margin}")
-    outputs = [Path(p) for p in (args.output, args.figure, args.vtu) if p is not None]
+    outputs = [Path(p) for p in (args.output, args.figure, args.vtu, args.png_frames) if p is not None]
     for p, suffixes, what in ((args.output, (".npz", ".h5", ".hdf5"), "-o"), (args.figure, (".png", ".pdf"), "--figure"),
                               (args.vtu, (".pvd",), "--vtu")):
         if p is not None and Path(p).suffix.lower() not in suffixes:
@@ -190,6 +192,11 @@ def run(args) -> int:
         from ..transient._snapshots import write_series
 
         written.append(str(write_series(args.vtu, result, sample, overwrite=args.overwrite)))
+    if args.png_frames is not None:
+        from ..transient import write_png_frames
+
+        frames = write_png_frames(args.png_frames, result, sample)
+        written.append(f"{args.png_frames}/ ({len(frames)} PNG frames)")
     summary = result.summary() | {"files": written}
     if args.json:
         print_json(summary)

@@ -6,7 +6,7 @@ along y at k_y = 0) is driven from rest by a line of beads along y at the ante-p
 along x is recorded and Fourier-transformed in space and time (slabmodes.transient).  Written: the
 result file (kind Transient, ``slabmodes plot`` draws it), the band diagram with the slab's eigen
 bands and the projected bulk overlaid, and optionally a tone burst launched with a phase profile
-``k_x`` as a ParaView series of snapshots (``burst_frequency_khz``).  Its keys are ``OUTPUT_KEYS["transient"]`` of :mod:`._schema`.
+``k_x`` as snapshots (``burst_frequency_khz``): a ParaView series (``vtk``) and a PNG sequence of u_z.  Its keys are ``OUTPUT_KEYS["transient"]`` of :mod:`._schema`.
 """
 from __future__ import annotations
 
@@ -55,7 +55,7 @@ def _runs(ctx, options):
 def write_transient(ctx, options: dict, folder: Path) -> list[Path]:
     from ..io import save_result
     from ..plots import bandplot
-    from ..transient import dispersion_figure, write_series
+    from ..transient import dispersion_figure, write_png_frames, write_series
     from ._stages import _slug, per_slab_names
 
     labels = [s.label for s in ctx.scene.slabs]
@@ -72,9 +72,11 @@ def write_transient(ctx, options: dict, folder: Path) -> list[Path]:
         ctx.response_summary.append(
             f"{spec.label or 'slab'}: {sample.n_dof} DOF, {result.steps} steps of {result.dt_s * 1e6:.3g} us in "
             f"{t['seconds']:.1f} s ({t['steps_per_s']:.0f} steps/s), energy drift {result.energy_drift:.1e}")
-        if burst is not None and options["vtk"]:
+        if burst is not None:
             prefix = f"{_slug(spec.label)}-" if len(labels) > 1 else ""
-            written.append(write_series(folder / f"{prefix}burst.pvd", burst, sample))
+            if options["vtk"]:
+                written.append(write_series(folder / f"{prefix}burst.pvd", burst, sample))
+            written += write_png_frames(folder / f"{prefix}burst-frames", burst, sample)
             written.append(save_result(folder / f"{prefix}burst.npz", burst))
     return written
 

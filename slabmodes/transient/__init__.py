@@ -18,8 +18,9 @@ from ._spectrum import Dispersion, space_time_spectrum
 from ._result import TransientResult
 from ._run import simulate
 from ._figure import dispersion_figure
-from ._snapshots import write_series
+from ._snapshots import write_series, write_png_frames
 
 __all__ = ["TransientSample", "box_sample", "ribbon_sample", "slab_sample", "SAMPLE_KINDS", "StabilityLimit",
            "stability_limit", "TimeProfile", "LineSource", "PROFILES", "Recording", "RECORD_KINDS", "Damping",
-           "Dispersion", "space_time_spectrum", "TransientResult", "simulate", "dispersion_figure", "write_series"]
+           "Dispersion", "space_time_spectrum", "TransientResult", "simulate", "dispersion_figure", "write_series",
+           "write_png_frames"]

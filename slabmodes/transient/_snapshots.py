@@ -6,6 +6,9 @@ Vector* with a scale factor shows it) written by :func:`slabmodes.io.vtu.write`.
 written to a hidden staging folder and moved into place before the ``.pvd`` is written atomically,
 as :func:`slabmodes.io.pvd.write` does for mode animations: an interrupted run leaves the previous
 series or nothing.  PVD time values are in microseconds.
+
+:func:`write_png_frames` draws the same snapshots as a PNG sequence (matplotlib): ``u_z`` on the
+x-z grid of the beads of the recorded line's y rows, one colour scale for every frame.
 """
 from __future__ import annotations
 
@@ -23,7 +26,7 @@ from ..io import ModeShape, vtu
 from ..io._atomic import folder_mode, remove_stale_staging, staging_prefix
 from ..io._common import atomic_path, check_suffix, output_folder
 
-__all__ = ["snapshot_shape", "write_series"]
+__all__ = ["snapshot_shape", "write_series", "write_png_frames"]
 
 
 def snapshot_shape(result, sample, index: int) -> ModeShape:
@@ -84,3 +87,64 @@ def write_series(path, result, sample, *, overwrite: bool = True) -> Path:
     with atomic_path(path) as tmp:
         ElementTree.ElementTree(root).write(tmp, encoding="utf-8", xml_declaration=True)
     return path
+
+
+def _section(sample):
+    """Beads of the x-z section (the line rows at mid y: one bead per (column, layer)) and their grid indices."""
+    ijl = sample.bead_coordinates()
+    if sample.kind == "box" and not sample.finalized.periodic_y:
+        row = (sample.finalized.size[1] - 1) // 2
+        keep = np.flatnonzero((ijl[:, 1] == row) | (ijl[:, 1] == row + 1))
+    else:
+        keep = np.arange(sample.n_beads)
+    return keep, ijl[keep, 2], ijl[keep, 0]
+
+
+def write_png_frames(folder, result, sample, *, component: int = 2, dpi: int = 120) -> list[Path]:
+    """The snapshots as ``frame_NNNN.png`` in ``folder`` (created, written atomically as a whole), u_z by default.
+
+    Returns the frame paths (time order).
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    if result.snapshots is None or len(result.snapshots) == 0:
+        raise ParameterError("the run kept no snapshots (snapshots > 0)")
+    folder = Path(folder)
+    parent = folder.parent if str(folder.parent) else Path(".")
+    remove_stale_staging(folder)
+    staging = Path(tempfile.mkdtemp(prefix=staging_prefix(folder), dir=parent))
+    beads, layer, column = _section(sample)
+    grid = np.full((sample.n_layers, sample.n_columns), np.nan)
+    scale = float(np.max(np.abs(result.snapshots[:, beads, component]), initial=0.0)) or 1.0
+    names = []
+    try:
+        for j, t in enumerate(result.snapshot_time_s):
+            grid[layer, column] = result.snapshots[j, beads, component]
+            fig = Figure(figsize=(10, 1.2 + 8.0 * max(0.12, sample.n_layers / max(sample.n_columns, 1))))
+            FigureCanvasAgg(fig)
+            ax = fig.add_subplot()
+            extent = (-0.25, (sample.n_columns - 0.5) / 2, -0.25, (sample.n_layers - 0.5) / 2)
+            im = ax.imshow(grid, origin="lower", extent=extent, aspect="auto", cmap="RdBu_r", vmin=-scale, vmax=scale,
+                           interpolation="nearest")
+            fig.colorbar(im, ax=ax, label=f"{('ux', 'uy', 'uz', 'wx', 'wy', 'wz')[component]} (m)")
+            ax.set_xlabel("x / a")
+            ax.set_ylabel("z / a")
+            ax.set_title(f"t = {t * 1e6:.1f} us", fontsize=9)
+            fig.tight_layout()
+            name = f"frame_{j:04d}.png"
+            fig.savefig(staging / name, dpi=dpi)
+            names.append(name)
+        old = None
+        if folder.exists():
+            old = Path(tempfile.mkdtemp(prefix=staging_prefix(folder), dir=parent))
+            os.replace(folder, old / "frames")
+        os.chmod(staging, folder_mode())
+        os.replace(staging, folder)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            shutil.rmtree(staging)
+        raise
+    return [folder / n for n in names]
