@@ -41,9 +41,16 @@ def fail(message: str) -> int:
 
 
 def report_errors(run, args) -> int:
-    """Run a subcommand; library errors and OS errors become one line and exit 2."""
+    """Run a subcommand; library errors and OS errors become one line and exit 2.
+
+    Every file the command writes is put in place only once all of them are written
+    (:func:`slabmodes.io._atomic.output_set`): a failure leaves the previous files, not part of a set.
+    """
+    from ..io._atomic import output_set
+
     try:
-        return int(run(args) or 0)
+        with output_set():
+            return int(run(args) or 0)
     except MPIRankError as exc:  # raised on every rank of a failed MPI job: rank 0 says it once
         return 2 if exc.silent else fail(str(exc))
     except (SlabmodesError, ValueError) as exc:

@@ -37,7 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import CacheWarning
-from ._atomic import npz_bytes, remove_dead_staging_in, write_bytes
+from ._atomic import direct_writes, npz_bytes, remove_dead_staging_in, write_bytes
 
 __all__ = ["FORMAT", "digest", "RecordStore"]
 
@@ -160,7 +160,8 @@ class RecordStore:
             if not self._swept:  # a killed writer's staging files: removed once per store
                 remove_dead_staging_in(self.folder)
                 self._swept = True
-            write_bytes(self.path(item), data)
+            with direct_writes():  # in place at once, even inside a command's output set: a kill keeps it
+                write_bytes(self.path(item), data)
         except OSError as exc:
             _warn_unwritable(self.root, getattr(exc, "__cause__", None) or exc)
             self.folder = None

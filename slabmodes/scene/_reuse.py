@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..io._atomic import write_bytes
+from ..io._atomic import direct_writes, write_bytes
 
 __all__ = ["manifest_path", "output_keys", "reusable", "adopt", "write_manifest"]
 
@@ -129,6 +129,7 @@ def write_manifest(manifest: Path, final: Path, staging: Path, keys: dict, files
     manifest = Path(manifest)
     try:
         manifest.parent.mkdir(parents=True, exist_ok=True)
-        write_bytes(manifest, (json.dumps(doc, indent=1, sort_keys=True) + "\n").encode())
+        with direct_writes():  # the cache's, not the command's output
+            write_bytes(manifest, (json.dumps(doc, indent=1, sort_keys=True) + "\n").encode())
     except OSError:
         pass
