@@ -76,8 +76,11 @@ def check_mode_options(args) -> None:
     for name in ("path", "points", "window", "nf", "poles"):
         exclusive("--frequency", _OPTION[name], args.frequency is not None, given(name),
                   "--frequency maps the whole zone at one frequency instead of a path")
+    for name in ("path", "points"):
+        exclusive("--k", _OPTION[name], args.k is not None, given(name), "--k draws A(f) at one k∥, not along a path")
     for name in ("grid", "slab_layers", "ring_window_khz"):
         only_with(_OPTION[name], given(name), "--frequency", args.frequency is not None, "it sets the zone map")
+    args.given = {name for name in _OPTION if given(name)}  # the messages name what was typed
     for name, value in {**PATH_DEFAULTS, **ISOMAP_DEFAULTS}.items():
         if getattr(args, name) is None:
             setattr(args, name, value)
@@ -115,8 +118,9 @@ def run_path(args) -> int:
     check_destinations([result_path, png_path], overwrite=args.overwrite)
     from .. import _limits
 
-    _limits.spectral_path(1 if args.k is not None else args.points, args.nf,
-                          f"--nf {args.nf}" if args.k is not None else f"--points {args.points} x --nf {args.nf}")
+    n_k = 1 if args.k is not None else args.points
+    typed = [f"{_OPTION[n]} {getattr(args, n)}" for n in ("points", "nf") if n in args.given]
+    _limits.spectral_path(n_k, args.nf, " x ".join(typed) or f"--points {n_k} x --nf {args.nf}")
     model = model_from_args(args)
     if args.k is not None:
         k = np.array([k_from_args(args.k, args.surface)], dtype=float)
