@@ -30,13 +30,14 @@ import time
 
 import numpy as np
 
-from ..errors import CertificationError, ConvergenceError
+from .._validate import choice
+from ..errors import CertificationError, ConvergenceError, ParameterError
 from ..solvers._window import SingularShiftError, WindowResult, edge_tolerance, reconcile
 from ._lanczos import DEFAULT_BLOCK, block_lanczos
 from ._mumps import ShiftedFactor
 from ._petsc import petsc_modules
 
-__all__ = ["window_eigenpairs", "inertia_counts", "slice_count", "RESIDUAL_RTOL", "CLUSTER_GUARD"]
+__all__ = ["window_eigenpairs", "inertia_counts", "slice_count", "RESIDUAL_RTOL", "CLUSTER_GUARD", "ORDERINGS"]
 
 #: Largest accepted ``||H y - omega^2 y|| / (||H||_inf ||y||)`` (the slab solver's bar).
 RESIDUAL_RTOL = 1e-12
@@ -117,8 +118,34 @@ def _start_block(n: int, first_row: int, n_local: int, columns: int, seed: int) 
     return np.asfortranarray(np.random.default_rng(seed).standard_normal((n, columns))[first_row:first_row + n_local])
 
 
+#: Orderings of the factorizations: ``metis`` (serial only: METIS nested dissection through MUMPS's own
+#: interface, :mod:`._mumps_direct`), ``pord`` (MUMPS's PORD through PETSc; every run on several ranks),
+#: ``auto`` (metis where it can run, else pord).
+ORDERINGS = ("auto", "metis", "pord")
+
+
+def _factor(A, rows, ordering: str, groups=None):
+    """The factorization object of a window: METIS through MUMPS directly, or PORD through PETSc."""
+    from ._ordering import metis_available
+
+    serial = A.getComm().getSize() == 1
+    if ordering == "metis" and not (serial and rows is not None):
+        raise ParameterError("ordering='metis' runs on one rank with the matrix's rows given (MUMPS through "
+                             "PETSc takes no user ordering)")
+    if ordering == "metis" or (ordering == "auto" and serial and rows is not None and metis_available()):
+        from ._mumps_direct import DirectFactor, available
+        from ._ordering import nested_dissection
+
+        if available():
+            return DirectFactor(rows, nested_dissection(rows, groups)), "MUMPS LDL^T (symmetric indefinite), METIS nested dissection"
+        if ordering == "metis":
+            raise ParameterError("ordering='metis' needs libdmumps 5.5 (MUMPS's C interface)")
+    return ShiftedFactor(A), "MUMPS LDL^T (Cholesky, symmetric indefinite) through PETSc, PORD"
+
+
 def window_eigenpairs(A, window_omega2, *, first_row: int = 0, block: int = DEFAULT_BLOCK,
-                      rtol: float = RESIDUAL_RTOL, max_slice_modes: int | None = None) -> WindowResult:
+                      rtol: float = RESIDUAL_RTOL, max_slice_modes: int | None = None, rows=None,
+                      groups=None, ordering: str = "auto") -> WindowResult:
     """Every eigenpair of the distributed symmetric ``A`` with ``lo < lambda <= hi`` (collective).
 
     Parameters
@@ -133,6 +160,12 @@ def window_eigenpairs(A, window_omega2, *, first_row: int = 0, block: int = DEFA
         Residual bar, relative to ``||H||_inf``.
     max_slice_modes : int, optional
         At most this many modes per slice (default: chosen by :func:`slice_count`).
+    rows : scipy.sparse matrix, optional
+        The whole matrix as scipy CSR (one rank): lets ``ordering`` use METIS.
+    groups : ndarray of int, shape=(n,), optional
+        Rows METIS keeps together (see :func:`._ordering.nested_dissection`).
+    ordering : {"auto", "metis", "pord"}
+        See :data:`ORDERINGS`.
 
     Returns
     -------
@@ -159,9 +192,10 @@ def window_eigenpairs(A, window_omega2, *, first_row: int = 0, block: int = DEFA
     n_local, n = A.getLocalSize()[0], A.getSize()[0]
     tol = edge_tolerance(lo, hi)
     t0 = time.perf_counter()
-    stats = {"ranks": comm.getSize(), "factorization": "MUMPS LDL^T (Cholesky, symmetric indefinite), PORD",
+    choice("ordering", ordering, ORDERINGS)
+    factor, factorization = _factor(A, rows, ordering, groups)
+    stats = {"ranks": comm.getSize(), "factorization": factorization,
              "method": "MUMPS inertia at the edges + block Lanczos on one shift-invert factor per slice"}
-    factor = ShiftedFactor(A)
     products = _Products(PETSc, A)
     norm_h = max(float(A.norm(PETSc.NormType.INFINITY)), 1e-300)
     try:

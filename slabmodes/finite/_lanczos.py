@@ -73,13 +73,25 @@ def _project_out(W, V, allreduce):
     return W - V @ again, coef + again
 
 
+#: The block is projected and orthonormalised a second time when the first pass shrank a direction by
+#: more than this factor: the rounding left along the basis (~1e-16 of the block's norm before the
+#: projection) is then magnified by the factor in the normalised columns.
+REORTH_SHRINK = 1e2
+
+
 def _extend(W, V, allreduce):
-    """``W = V coef + Q R`` with ``Q`` orthonormal and orthogonal to ``V``: projection and SVQB, each
-    twice.  One SVQB of a block whose directions span 1e10 in norm (a Krylov block after the
-    converged directions are projected out) leaves its columns orthonormal only to ~1e-6, which
-    capped the residuals of the Ritz pairs near 1e-11 ``||H||``; the second pass restores 1e-16."""
+    """``W = V coef + Q R`` with ``Q`` orthonormal and orthogonal to ``V``: projection and SVQB, and
+    both again when the projection cancelled most of a direction.  One SVQB of a block whose
+    directions span 1e10 in norm (a Krylov block after the converged directions are projected
+    out) left its columns orthonormal only to ~1e-6, which capped the residuals of the Ritz pairs
+    near 1e-11 ``||H||``; the second pass restores 1e-16.  (Each pass reads the whole basis twice:
+    the memory-bound part of the iteration, so it runs only where it is needed.)"""
+    before = float(np.sqrt(allreduce(np.einsum("ij,ij->j", W, W)).max(initial=0.0)))
     W, coef = _project_out(W, V, allreduce)
     Q, R = _orthonormal(W, allreduce)
+    smallest = np.linalg.svd(R, compute_uv=False)[-1] if R.size else 0.0
+    if smallest > 0 and before <= REORTH_SHRINK * smallest:
+        return Q, coef, R
     Q, more = _project_out(Q, V, allreduce)
     Q, R2 = _orthonormal(Q, allreduce)
     return Q, coef + more @ R, R2 @ R
@@ -159,6 +171,10 @@ def block_lanczos(solve, apply_h, centre: float, lo: float, hi: float, count: in
             best = _pairs(V[:, :m], s[:, top], apply_h, allreduce, norm_h)
             if np.all(best[2] <= rtol):
                 return KrylovPairs(*best, rhs=rhs, basis=m, restarts=restarts, converged=True)
+            refined = _rayleigh_ritz_h(V[:, :m], apply_h, allreduce, norm_h, lo - edge_tol, hi + edge_tol, want,
+                                       rtol)
+            if refined is not None:
+                return KrylovPairs(*refined, rhs=rhs, basis=m, restarts=restarts, converged=True)
         if m + Qn.shape[1] > m_max:
             if restarts == MAX_RESTARTS:
                 break
@@ -189,3 +205,33 @@ def _pairs(V, s, apply_h, allreduce, norm_h):
     diff = HY - Y * rho
     res = np.sqrt(allreduce(np.einsum("ij,ij->j", diff, diff)) / sums[1]) / norm_h
     return rho, Y, res
+
+
+#: Columns of the basis multiplied by H at a time in the Rayleigh-Ritz refinement (bounds its memory).
+RR_CHUNK = 64
+
+
+def _rayleigh_ritz_h(V, apply_h, allreduce, norm_h, lo, hi, want, rtol):
+    """Rayleigh-Ritz with H itself on the basis, for pairs that met the S-residual bound but not the bar.
+
+    ``T`` is the projection of the computed (backward-stable, not exact) inverse: its Ritz vectors
+    of an eigenvalue far from the shift, relative to the basis's largest ``|theta|``, carry the solve
+    error magnified by that ratio (a window-edge pair stalled at 4e-12 ``||H||`` when another
+    eigenvalue sat 1/400 of the window from the centre).  ``V^T H V`` has exact products: its pairs
+    in the window are as good as the basis, and the spurious interior ones it can also have are
+    told apart by their residuals.  Returns ``(omega2, vectors, residuals)`` of ``want`` pairs, or None.
+    """
+    m = V.shape[1]
+    G = np.zeros((m, m))
+    for j in range(0, m, RR_CHUNK):
+        cols = slice(j, min(m, j + RR_CHUNK))
+        G[:, cols] = allreduce(V.T @ apply_h(V[:, cols]))
+    w, c = np.linalg.eigh(0.5 * (G + G.T))
+    inside = np.flatnonzero((w > lo) & (w <= hi))
+    if len(inside) < want:
+        return None
+    rho, Y, res = _pairs(V, c[:, inside], apply_h, allreduce, norm_h)
+    good = np.flatnonzero(res <= rtol)
+    if len(good) != want:
+        return None
+    return rho[good], np.asfortranarray(Y[:, good]), res[good]

@@ -14,9 +14,15 @@ INSTALL_HINT = ("the distributed finite-sample solver needs petsc4py and slepc4p
                 "MUMPS (Debian: python3-petsc4py-real python3-slepc4py-real; see scripts/setup.sh)")
 
 
+_MODULES = []
+
+
 def petsc_modules():
-    """``(PETSc, SLEPc)``, initialised (the slepc backend's start-up, with this solver's install hint)."""
-    return _solver_petsc_modules(INSTALL_HINT)
+    """``(PETSc, SLEPc)``, initialised (the slepc backend's start-up, with this solver's install hint; once
+    per process: each start-up call costs ~20 ms)."""
+    if not _MODULES:
+        _MODULES.append(_solver_petsc_modules(INSTALL_HINT))
+    return _MODULES[0]
 
 
 class LocalRows:
@@ -99,7 +105,10 @@ def sector_matrix(box, basis, comm, *, box_rows=None) -> SectorRows:
     columns = basis[:, r0:r1].tocsc()
     dofs = np.unique(columns.indices)
     beads = np.unique(dofs // 6)
-    h = box.bead_rows(beads, mass_scaled=True)  # rows of the beads touched, shape=(6 len(beads), n_dof)
+    if box_rows is not None and box_rows.shape[0] == box.n_dof and len(beads) == box.n_beads:
+        h = box_rows  # one rank: every orbit is its own, and H is already built
+    else:
+        h = box.bead_rows(beads, mass_scaled=True)  # rows of the beads touched, shape=(6 len(beads), n_dof)
     bt = columns.T.tocsr()[:, (6 * beads[:, None] + np.arange(6)).ravel()]  # (r1 - r0, 6 len(beads))
     local = (bt @ h @ basis).tocsr()
     local.sum_duplicates()

@@ -79,6 +79,7 @@ class Sector:
     label: str
     basis: sp.csr_matrix
     copies: tuple = ()
+    groups: NDArray | None = None  # orbit of every basis column (rows eliminated together)
 
     @property
     def n_dof(self) -> int | None:
@@ -141,7 +142,8 @@ def _orbits(ops: list[Symmetry], n_beads: int) -> NDArray[np.int64]:
 
 
 def _basis(ops: list[Symmetry], signs: tuple[int, ...]) -> sp.csr_matrix:
-    """Orthonormal basis of one sector, CSR shape=(n_dof, n_s), columns ordered by orbit."""
+    """Orthonormal basis of one sector, CSR shape=(n_dof, n_s), columns ordered by orbit, and the orbit
+    of every column, shape=(n_s,)."""
     n_beads = len(ops[0].image)
     P = _projector(ops, signs)
     reps = np.flatnonzero(_orbits(ops, n_beads) == np.arange(n_beads))
@@ -161,7 +163,7 @@ def _basis(ops: list[Symmetry], signs: tuple[int, ...]) -> sp.csr_matrix:
                       shape=(6 * len(reps), n_cols))
     B = (P[:, cols] @ C).tocsr()
     B.eliminate_zeros()
-    return B
+    return B, orbit
 
 
 def box_sectors(fbox) -> list[Sector]:
@@ -179,12 +181,15 @@ def box_sectors(fbox) -> list[Sector]:
         if "d" in syms and names == ["x", "y"]:
             if signs[0] == signs[1]:
                 for sd in (1, -1):
-                    out.append(Sector(f"{label}d{'+' if sd > 0 else '-'}", _basis(ops + [syms["d"]], (*signs, sd))))
+                    basis, groups = _basis(ops + [syms["d"]], (*signs, sd))
+                    out.append(Sector(f"{label}d{'+' if sd > 0 else '-'}", basis, groups=groups))
                 continue
             if signs[0] < 0:
                 continue  # x-y+ = d (x+y-): solved with it
             twin = "x-y+"
-            out.append(Sector(label, _basis(ops, signs), ((twin, syms["d"].operator()),)))
+            basis, groups = _basis(ops, signs)
+            out.append(Sector(label, basis, ((twin, syms["d"].operator()),), groups=groups))
             continue
-        out.append(Sector(label, _basis(ops, signs)))
+        basis, groups = _basis(ops, signs)
+        out.append(Sector(label, basis, groups=groups))
     return [s for s in out if s.n_dof > 0]

@@ -59,7 +59,8 @@ def solve_box(box, window_khz, *, backend: str = "auto", vectors: bool = True, c
         ``slepc``: split a mirror-symmetric box into its exact symmetry sectors, each factored on its
         own (:mod:`._sectors`; default True); the sector of every mode is ``FiniteModes.sectors``.
     **options
-        ``slepc``: ``rtol``, ``block``, ``max_slice_modes`` (see :func:`window_eigenpairs`).
+        ``slepc``: ``rtol``, ``block``, ``max_slice_modes``, ``ordering`` (see
+        :func:`~slabmodes.finite._eigs.window_eigenpairs`).
 
     Returns
     -------
@@ -72,7 +73,7 @@ def solve_box(box, window_khz, *, backend: str = "auto", vectors: bool = True, c
     if window_khz is None:
         raise ParameterError("solve_box needs a window (f_min, f_max) in kHz")
     window_hz = (window_khz[0] * KHZ, window_khz[1] * KHZ)
-    unknown = set(options) - {"rtol", "block", "max_slice_modes"}
+    unknown = set(options) - {"rtol", "block", "max_slice_modes", "ordering"}
     if unknown:
         raise ParameterError(f"unknown solve_box option(s): {', '.join(sorted(unknown))}")
     if backend == "auto":
@@ -130,10 +131,13 @@ def _slepc(fbox, window_hz, vectors, comm, t0, sectors=True, **options) -> Finit
     omega2, local_y, labels, sector_stats, count = [], [], [], [], 0
     for part in parts:
         t1 = time.perf_counter()
-        local = sector_matrix(fbox, part.basis, comm, box_rows=box_rows if part.basis is None else None)
+        local = sector_matrix(fbox, part.basis, comm, box_rows=box_rows)
         t_sector_assembly = time.perf_counter() - t1
         try:
-            found = window_eigenpairs(local.A, window_omega2, first_row=local.first_row, **options)
+            found = window_eigenpairs(local.A, window_omega2, first_row=local.first_row,
+                                      rows=local.rows if size == 1 else None,
+                                      groups=(np.arange(local.n) // 6) if part.basis is None else part.groups,
+                                      **options)
         finally:
             local.destroy()
         sector_stats.append({"sector": part.label, "n_dof": local.n, "count": found.certified_count,
