@@ -7,6 +7,8 @@ cd "$(dirname "$0")/.."
 # libopenblas0-pthread: Debian's BLAS/LAPACK alternatives then point PETSc, MUMPS and SLEPc at OpenBLAS
 # instead of the reference BLAS (finite-sample factorizations 2.6x faster, same results; numpy and scipy
 # in the venv keep their own bundled OpenBLAS). gcc builds the sector kernels (slabmodes/solvers/_ckernels.c).
+# The finite-box solver calls MUMPS 5.5 (libmumps-5.5, a petsc4py dependency) directly with a METIS ordering
+# from pymetis (a wheel, installed by pip from pyproject.toml below).
 PKGS="gcc python3-venv python3-petsc4py python3-slepc4py python3-mpi4py python3-petsc4py-real python3-slepc4py-real libosmesa6 openmpi-bin libopenblas0-pthread"
 missing=""
 for p in $PKGS; do
