@@ -162,7 +162,7 @@ def big_worker(args) -> dict:
         np.save(args.save, result.recorded_field)
     t = result.timing
     return {"dof": sample.n_dof, "nnz": t["nnz"], "ranks": t["ranks"], "steps": result.steps, "dt_s": result.dt_s,
-            "loop_s": t["seconds"], "steps_per_s": t["steps_per_s"], "assembly_s": t["assembly_seconds"],
+            "loop_s": t["seconds"], "loop_cpu_s": t.get("cpu_seconds"), "steps_per_s": t["steps_per_s"], "assembly_s": t["assembly_seconds"],
             "lanczos_s": t["stability_seconds"], "simulate_s": t["total_seconds"],
             "wall_s": time.perf_counter() - t_start, "energy_drift": result.energy_drift,
             "peak_rss_bytes": t["peak_rss_bytes"], "bytes_per_dof": t["bytes_per_dof"],
@@ -216,7 +216,9 @@ def section(ratios, big, mpi, serial_small) -> str:
                   f"- {big['dof']:,} DOF, {big['nnz']:,} nonzeros; {big['steps']} steps of {big['dt_s'] * 1e6:.4g} us "
                   f"({big['steps'] * big['dt_s'] * 1e3:.3g} ms simulated)",
                   f"- wall {big['wall_s']:.0f} s for the whole process ({big['simulate_s']:.0f} s in `simulate`: "
-                  f"assembly {big['assembly_s']:.1f} s, Lanczos {big['lanczos_s']:.1f} s, loop {big['loop_s']:.0f} s)",
+                  f"assembly {big['assembly_s']:.1f} s, Lanczos {big['lanczos_s']:.1f} s, loop {big['loop_s']:.0f} s"
+                  + (f", of which {big['loop_cpu_s']:.0f} s CPU time of the process" if big.get("loop_cpu_s") else "")
+                  + ")",
                   f"- {big['steps_per_s']:.1f} steps/s; one `A' @ x` {p[0] * 1e3:.1f} ms before and {p[1] * 1e3:.1f} ms "
                   f"after the run: ratio {big['steps_per_s'] * bound:.2f} to the faster",
                   f"- energy drift {big['energy_drift']:.1e}; peak RSS {big['peak_rss_bytes'] / 1e9:.2f} GB = "

@@ -54,6 +54,8 @@ class Integration:
         Source work minus dissipation up to step n.
     seconds : float
         Wall time of the loop.
+    cpu_seconds : float
+        CPU time of this process in the loop (on a shared machine: the work, whatever the load).
     """
 
     recorded: NDArray[np.float64]
@@ -63,6 +65,7 @@ class Integration:
     energy: NDArray[np.float64]
     work: NDArray[np.float64]
     seconds: float
+    cpu_seconds: float = float("nan")
 
     @property
     def energy_drift(self) -> float:
@@ -126,7 +129,7 @@ def integrate(op, steps: int, dt_s: float, *, source_dofs: NDArray, source_force
         snapshots[snap_at[0]] = 0.0
     e_steps, e_vals, e_work = [], [], []
     work = 0.0
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     for step in range(steps):
         y_prev, y_cur = buffers[prev], buffers[cur]
         measure = step % energy_every == 0 or step == steps - 1
@@ -166,10 +169,11 @@ def integrate(op, steps: int, dt_s: float, *, source_dofs: NDArray, source_force
         prev, cur = cur, prev
         if progress is not None and (step + 1) % 256 == 0:
             progress(step + 1)
-    seconds = time.perf_counter() - t0
+    seconds, cpu_seconds = time.perf_counter() - t0, time.process_time() - cpu0
     return Integration(recorded=recorded, snapshots=snapshots, snapshot_steps=snap_steps,
                        energy_steps=np.array(e_steps, dtype=np.int64), energy=np.array(e_vals),
-                       work=np.array(e_work), seconds=seconds)
+                       work=np.array(e_work), seconds=seconds,
+                       cpu_seconds=cpu_seconds)
 
 
 def _energy(op, y_next, y_cur, y_prev, dt_s, damped, a_d, src, g) -> float:

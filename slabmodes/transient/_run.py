@@ -199,6 +199,7 @@ def simulate(sample: TransientSample, source: LineSource, duration_s: float, *, 
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024.0
     peak = op.reduce_sum(rss) if distributed else rss
     timing = {"seconds": seconds, "steps_per_s": steps / seconds if seconds > 0 else float("inf"),
+              "cpu_seconds": op.reduce_max(run.cpu_seconds) if distributed else run.cpu_seconds,
               "assembly_seconds": assembly_seconds, "stability_seconds": stability_seconds,
               "total_seconds": time.perf_counter() - t_start, "ranks": size, "dof": sample.n_dof, "nnz": int(nnz),
               "peak_rss_bytes": peak, "bytes_per_dof": peak / sample.n_dof,
