@@ -47,17 +47,24 @@ def spectral_figure(result: SpectralMap, *, ylim_khz=None, title: str | None = N
         if ylim_khz is not None:
             ax.set_ylim(*ylim_khz)
     else:
-        ax.semilogy(f_khz, np.maximum(per_khz[0], np.finfo(float).tiny), lw=0.8)
+        ax.semilogy(f_khz, np.maximum(per_khz[0], np.finfo(float).tiny), lw=0.8, color="k",
+                    label="A(f) of the surface layer")
         if result.band_min_hz is not None:
-            for lo, hi in zip(result.band_min_hz[0], result.band_max_hz[0]):
-                ax.axvspan(lo / KHZ, hi / KHZ, color="0.85", lw=0)
+            for i, (lo, hi) in enumerate(zip(result.band_min_hz[0], result.band_max_hz[0])):
+                ax.axvspan(lo / KHZ, hi / KHZ, color="0.85", lw=0, label="projected bulk bands" if i == 0 else None)
         if poles[1] is not None:
-            for p in poles[1]:
-                ax.axvline(p / KHZ, color="C3", lw=0.6)
+            for i, p in enumerate(poles[1]):
+                ax.axvline(p / KHZ, color="C3", lw=0.8, label="surface-state poles" if i == 0 else None)
         ax.set_xlabel("Frequency (kHz)")
         ax.set_ylabel("A (1/kHz)")
         ax.set_xlim(*(ylim_khz if ylim_khz is not None else (f_khz[0], f_khz[-1])))
-    ax.set_title(title or f"surface spectral function, {result.side} {result.termination} "
+        # Below the plot, outside it: the legend must not hide data.
+        fig.legend(loc="outside lower center", ncol=3, fontsize=7, frameon=False)
+    at_k = ""
+    if len(result.k_pi_over_a) == 1:
+        kx, ky = np.asarray(result.k_pi_over_a, dtype=float)[0][:2]
+        at_k = f" at k∥ = ({kx:g}, {ky:g}) π/a"
+    ax.set_title(title or f"surface spectral function{at_k}, {result.side} {result.termination} "
                           f"(η = {result.broadening_khz:g} kHz)", fontsize=9)
     return fig
 
