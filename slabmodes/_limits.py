@@ -23,7 +23,7 @@ from ._memory import BYTES_PER_LAYER, available_bytes
 from .errors import ParameterError
 
 __all__ = ["MAX_SECONDS", "time_limit_seconds", "check_estimate", "sweep_points", "path_points", "spectral_path",
-           "isofrequency_grid", "export_shape", "pvd_frames", "render_pixels", "ribbon", "nodal_grid",
+           "isofrequency_grid", "export_shape", "pvd_frames", "render_pixels", "ribbon", "nodal_grid", "slab_layers",
            "figure_pixels", "MAX_RENDER_SIDE", "MAX_FIGURE_SIDE", "SMALLEST_FIGURE_IN"]
 
 #: Share of the available memory a job may plan to use: the estimates are rough (a factor of about two)
@@ -213,6 +213,12 @@ def isofrequency_grid(grid: int, slab_layers: int | None, what: str) -> None:
         check_estimate(f"--slab-layers {slab_layers}", memory_bytes=batch * dof * dof * 16.0 * 2,
                        seconds=points * dof ** 3 / DENSE_FLOP_PER_SECOND,
                        basis=f"{points:.3g} dense {int(dof)} x {int(dof)} eigenproblems, {int(batch)} at a time")
+
+
+def slab_layers(layers: int, option: str = "--layers") -> None:
+    """Refuse a slab whose finalized form and solve do not fit (:data:`slabmodes._memory.BYTES_PER_LAYER`)."""
+    check_estimate(f"{option} {layers}", memory_bytes=float(layers) * BYTES_PER_LAYER,
+                   basis=f"{_bytes(BYTES_PER_LAYER)} per layer")
 
 
 def export_shape(cells, layers: int, option: str = "--cells") -> int:

@@ -138,3 +138,9 @@ def once(option: str, values) -> None:
     values = list(values)
     if len(values) > 1:
         raise ParameterError(f"{option} given {len(values)} values ({' '.join(map(str, values))}); give one")
+
+
+def at_most(name: str, value, what: str, limit) -> None:
+    """``value`` may not exceed ``limit`` (``--depth-layers`` beyond the slab's layers draws nothing more)."""
+    if value > limit:
+        raise ParameterError(f"{name} {value} is more than {what}; give at most {limit}")

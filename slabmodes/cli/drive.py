@@ -61,8 +61,13 @@ def run(args) -> int:
     from ._common import check_destination, check_destinations
 
     from .. import _limits
+    from .._validate import at_most
 
     _limits.ribbon(args.layers, args.length, f"--layers {args.layers} --length {args.length}")
+    interior = args.length - 2 * args.margin
+    if args.margin >= 0 and interior > 0:  # a margin that leaves no interior is named by the library
+        at_most("--aperture", args.aperture, f"the {interior} columns between the margins (--length {args.length} "
+                f"minus 2 x --margin {args.margin})", interior)
     model = model_from_args(args)
     k_x, k_y = args.k
     source = PhasedSource(k_x_pi_over_a=k_x, layer=args.source_layer, aperture_columns=args.aperture,

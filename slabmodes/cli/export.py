@@ -85,12 +85,13 @@ def add_arguments(parser):
                      help="conventional cells of the in-plane patch (default 6 6)")
     out.add_argument("--phase", type=finite_float, default=0.0, metavar="DEG",
                      help="phase omega*t in degrees of the real displacement in the .vtu and .png (default 0)")
-    out.add_argument("--frames", type=positive_int, default=24, metavar="M", help="frames per period in the .pvd (default 24)")
+    out.add_argument("--frames", type=positive_int, default=None, metavar="M",
+                     help="frames per period in the .pvd (default 24)")
     out.add_argument("--amplitude", type=positive_float, metavar="A",
                      help="largest bead amplitude in m (default 0.4 bead radii)")
-    out.add_argument("--window-size", nargs=2, type=positive_int, default=(1600, 1200), metavar=("W", "H"),
+    out.add_argument("--window-size", nargs=2, type=positive_int, default=None, metavar=("W", "H"),
                      help="PNG size in pixels (default 1600 1200)")
-    out.add_argument("--depth-layers", type=positive_int, default=6, metavar="L",
+    out.add_argument("--depth-layers", type=positive_int, default=None, metavar="L",
                      help="layers shown below the surface in the PNG (default 6)")
     out.add_argument("--rotations", action="store_true", help="draw rotation-vector arrows in the PNG")
     out.add_argument("--save-modes", metavar="RESULT", help="also save the solved window as a Modes file (.npz/.h5)")
@@ -177,12 +178,26 @@ def _check_mode_near(slab, k, frequency_khz: float, half_width_khz: float) -> No
                              f"({NEAR_HALF_WIDTHS} x --half-width under F)")
 
 
+#: Defaults of the options that belong to one format: None in the parser, so that one given for a format
+#: not written (``--frames`` without pvd), where it would do nothing, is refused by name.
+FORMAT_OPTIONS = {"frames": ("--frames", "pvd", 24), "window_size": ("--window-size", "png", (1600, 1200)),
+                  "depth_layers": ("--depth-layers", "png", 6), "rotations": ("--rotations", "png", False)}
+
+
 def _check_render(args) -> None:
-    """The PNG's optional package and its pixels, before any work (no solve, no folder)."""
+    """Options of formats not written, the PNG's optional package and its pixels, before any work."""
     import importlib.util
 
     from .. import _limits
+    from .._validate import only_with
     from ..errors import ParameterError
+
+    args.given = {name for name in FORMAT_OPTIONS if getattr(args, name) not in (None, False)}
+    for name, (option, fmt, default) in FORMAT_OPTIONS.items():
+        only_with(option, getattr(args, name) not in (None, False), f"--format {fmt}", fmt in args.formats,
+                  f"it sets the .{fmt}")
+        if getattr(args, name) is None:
+            setattr(args, name, default)
 
     if "png" in args.formats:
         if importlib.util.find_spec("pyvista") is None:
@@ -194,7 +209,11 @@ def _check_render(args) -> None:
 def _check_sizes(args, layers: int) -> None:
     """The unfolded patch (cells x layers beads) and the animation (frames x beads), before they are made."""
     from .. import _limits
+    from .._validate import at_most
 
+    _limits.slab_layers(layers)
+    if "depth_layers" in args.given:  # the default 6 is the whole of a thinner slab
+        at_most("--depth-layers", args.depth_layers, f"the {layers} layers of the slab", layers)
     beads = _limits.export_shape(args.cells, layers)
     if "pvd" in args.formats:
         _limits.pvd_frames(args.frames, beads, args.output)
