@@ -131,6 +131,16 @@ def choose_case_frequency(name: str, layers: int = 40, bottom: str = "free", k_x
                           f"kHz is {weights.max():.3f}")
 
 
+def _what_is_driven(pick: CaseChoice, state: str) -> str:
+    """What the driving frequency of a case is, in the words of the summary (a title must not say
+    "topological" where no such state exists)."""
+    if pick.slab_top_weight > 0.5:
+        return f"a {state} surface state"
+    if state == "topological":
+        return "no surface state here; a resonance of the bulk continuum is driven"
+    return "no surface state at this frequency"
+
+
 def paper_cases(layers: int = 40, bottom: str = "free", k_x_pi_over_a: float = 1.9, model=None,
                 names=tuple(CASES)) -> list[CaseChoice]:
     """The :class:`CaseChoice` of each named case (default all four)."""
@@ -208,8 +218,8 @@ def drive_cases(names=tuple(CASES), *, layers: int = 40, columns: int = 400, bot
                "slab_surface_modes_khz": pick.candidates_khz, "choice": pick.reason}
         if output_dir is not None:
             write_field_png(response, os.path.join(output_dir, f"{name}_field.png"),
-                            title=f"{name}: top {pick.top}, {response.frequency_khz:.3f} kHz, "
-                                  f"k_x = {source.k_x_pi_over_a:g} pi/a")
+                            title=f"the paper's {name} case: top {pick.top}, {response.frequency_khz:.3f} kHz, "
+                                  f"k_x = {source.k_x_pi_over_a:g} π/a\n{_what_is_driven(pick, state=CASES[name][1])}")
             write_field_vtu(response, os.path.join(output_dir, f"{name}.vtu"))
         results.append(row)
     return results

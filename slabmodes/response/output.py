@@ -29,7 +29,10 @@ def _atomic(path, write):
 def write_field_png(response, path, *, title: str | None = None, log_scale: bool = False) -> None:
     """Maps of ``|u|`` and ``|w|`` per bead in the x-z plane, one panel each (matplotlib Agg).
 
-    Dashed lines mark the inner edges of the absorbing margins, white ticks the driven beads.
+    Dashed lines mark the inner edges of the absorbing margins; the source is marked outside the
+    map, where it cannot hide the field it drives (a field confined at the source is the answer at
+    72 kHz): a bar above the map over the driven columns and a triangle beside it at the driven
+    layer.  A key below the maps names both.
     """
     import matplotlib
 
@@ -43,6 +46,12 @@ def write_field_png(response, path, *, title: str | None = None, log_scale: bool
     maps = [(response.displacement_map(), "|u| (m)"), (response.rotation_map(), "|w| (rad)")]
     fig, axes = plt.subplots(2, 1, figsize=(11, 1.2 + 2 * max(1.2, 6.0 * ribbon.n_layers / ribbon.n_columns) + 2),
                              constrained_layout=True)
+    from matplotlib.lines import Line2D
+    from matplotlib.transforms import blended_transform_factory
+
+    src_cols = response.source.driven_columns(ribbon)
+    layer = response.source.driven_layer(ribbon)
+    source_rgb = (0.1, 0.75, 0.3)
     for ax, (m, label) in zip(axes, maps):
         data = np.log10(np.maximum(m, m.max() * 1e-8)) if log_scale and m.max() > 0 else m
         im = ax.imshow(data, origin="lower", extent=extent, aspect="auto", cmap="inferno", interpolation="nearest")
@@ -50,13 +59,19 @@ def write_field_png(response, path, *, title: str | None = None, log_scale: bool
         w = response.margins.columns
         for col in (w - 0.5, ribbon.n_columns - w - 0.5):
             ax.axvline(col * half, color="cyan", ls="--", lw=0.8)
-        src_cols = response.source.driven_columns(ribbon)
-        layer = response.source.driven_layer(ribbon)
-        ax.plot(src_cols * half, np.full(len(src_cols), layer * half), "|", color="white", ms=3)
+        above = blended_transform_factory(ax.transData, ax.transAxes)
+        ax.plot([src_cols.min() * half, src_cols.max() * half], [1.04, 1.04], transform=above, color=source_rgb,
+                lw=3, solid_capstyle="butt", clip_on=False)
+        beside = blended_transform_factory(ax.transAxes, ax.transData)
+        ax.plot([1.008], [layer * half], transform=beside, marker="<", ms=6, color=source_rgb, clip_on=False)
         ax.set_xlabel("x / a")
         ax.set_ylabel("z / a")
+    keys = [Line2D([], [], color="cyan", ls="--", lw=0.8, label="inner edges of the absorbing margins"),
+            Line2D([], [], color=source_rgb, lw=3, label=f"phased source: driven columns (bar above the map), "
+                                                          f"layer z = {layer * half:g} a (triangle at the right)")]
+    fig.legend(handles=keys, loc="outside lower center", ncol=2, fontsize=8, frameon=False)
     fig.suptitle(title or (f"{ribbon.n_layers} layers, top {ribbon.top}, f = {response.frequency_khz:.3f} kHz, "
-                           f"k_x = {response.source.k_x_pi_over_a:g} pi/a (a = {a * 1e3:.3g} mm)"))
+                           f"k_x = {response.source.k_x_pi_over_a:g} π/a (a = {a * 1e3:.3g} mm)"), fontsize=10)
     try:
         _atomic(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
     finally:

@@ -259,8 +259,8 @@ def write_response(ctx, options: dict, folder: Path) -> list[Path]:
             depth = penetration_depth(r)
             share = surface_fraction(r, ctx.scene.surface_layers)
             title = (f"{label or 'slab'}: {r.ribbon.n_layers} layers, top {r.ribbon.top}, "
-                     f"f = {r.frequency_khz:.3f} kHz, k_x = {r.source.k_x_pi_over_a:g} π/a; "
-                     f"top-{ctx.scene.surface_layers} share {share:.2f}")
+                     f"f = {r.frequency_khz:.3f} kHz, k_x = {r.source.k_x_pi_over_a:g} π/a\n"
+                     f"share of the field's energy in the top {ctx.scene.surface_layers} layers: {share:.2f}")
             png = out / f"{tag}.png"
             write_field_png(r, png, title=title, log_scale=options["log_scale"])
             written.append(png)
