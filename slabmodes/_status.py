@@ -45,9 +45,12 @@ class Progress:
         False prints nothing.
     stream : file-like, optional
         Default ``sys.stderr``; a terminal (``isatty()``) gets the bar.
+    only_if_slow : bool
+        Say nothing about a stage that ends within :data:`FIRST_LINE_S` (a quick command such as
+        ``slab`` stays silent; the same command on a thick slab shows its status).
     """
 
-    def __init__(self, stage: str, total: int, enabled: bool, stream=None):
+    def __init__(self, stage: str, total: int, enabled: bool, stream=None, *, only_if_slow: bool = False):
         self.stream = stream if stream is not None else sys.stderr
         self.stage, self.total, self.done = stage, max(int(total), 0), 0
         self.enabled = bool(enabled) and self.total > 0
@@ -58,11 +61,13 @@ class Progress:
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread = None
+        self.only_if_slow = only_if_slow
+        self._shown = False  # a line or a frame has been written
 
     # ------------------------------------------------------------------ the context
     def __enter__(self) -> "Progress":
         self.t0 = time.perf_counter()
-        if self.tty:
+        if self.tty and not self.only_if_slow:
             self._draw(force=True)
         if self.enabled:
             self._thread = threading.Thread(target=self._tick, name=f"slabmodes-status-{self.stage}", daemon=True)
@@ -75,7 +80,7 @@ class Progress:
     def advance(self, n: int = 1) -> None:
         """``n`` more units done."""
         self.done += n
-        if self.tty:
+        if self.tty and (self._shown or not self.only_if_slow):
             self._draw()
 
     def close(self, failed: bool = False) -> None:
@@ -88,6 +93,8 @@ class Progress:
         if not self.enabled:
             return
         self.enabled = False  # close once
+        if self.only_if_slow and not self._shown and self._elapsed() < FIRST_LINE_S:
+            return  # quick: nothing to say (a computation holding the GIL may have kept the clock from ticking)
         with self._lock:
             try:
                 if self.tty:
@@ -117,6 +124,7 @@ class Progress:
             return
         with self._lock:
             self._last_draw = now
+            self._shown = True
             try:
                 self._frame()
                 self.stream.flush()
@@ -128,6 +136,7 @@ class Progress:
         left = (f", about {elapsed / self.done * (self.total - self.done):.0f} s left"
                 if 0 < self.done < self.total else "")
         with self._lock:
+            self._shown = True
             try:
                 self.stream.write(f"{self.stage}: running, {self.done}/{self.total} after {elapsed:.0f} s{left}\n")
                 self.stream.flush()
@@ -137,6 +146,8 @@ class Progress:
     def _tick(self) -> None:
         """The clock of a running stage: the bar's redraw, or the log's first line and heartbeats."""
         if self.tty:
+            if self.only_if_slow and self._stop.wait(FIRST_LINE_S):
+                return
             while not self._stop.wait(_TICK_S):
                 self._draw(force=True)
             return

@@ -315,6 +315,23 @@ def test_status_off_a_terminal_says_a_long_stage_runs_without_carriage_returns(m
     assert quick.getvalue().startswith("draw: 2/2 done in ") and len(quick.getvalue().splitlines()) == 1
 
 
+def test_status_of_a_quick_command_only_when_it_is_slow(monkeypatch):
+    import time
+
+    from slabmodes import _status
+
+    quick = io.StringIO()
+    with _status.Progress("solve", 1, True, stream=quick, only_if_slow=True) as bar:
+        bar.advance()
+    assert quick.getvalue() == ""
+    monkeypatch.setattr(_status, "FIRST_LINE_S", 0.05)
+    slow = _Terminal()
+    with _status.Progress("solve", 1, True, stream=slow, only_if_slow=True) as bar:
+        time.sleep(0.2)
+        bar.advance()
+    assert "\r" in slow.getvalue() and slow.getvalue().endswith("\n")
+
+
 def test_status_on_a_terminal_is_a_bar_and_quiet_is_silent():
     from slabmodes._status import Progress, Stages
 

@@ -25,6 +25,7 @@ def add_arguments(parser):
     parser.add_argument("--backend", choices=tuple(BACKENDS), default="auto",
                         help=f"eigensolver: slepc, scipy, dense or auto (default auto: {AUTO_RULE})")
     add_model_arguments(parser)
+    parser.add_argument("--quiet", action="store_true", help="no status on stderr (shown only when the solve is long)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -39,11 +40,15 @@ def run(args) -> int:
     args.k = k_from_args(args.k, args.surface)
     slab = Slab(args.layers, top=args.top, bottom=args.bottom, model=model_from_args(args), surface=args.surface).finalized()
     check_window(slab, [args.k], args.window, announce=not args.json)
-    modes = solve(slab, args.k, args.window, vectors=True, backend=args.backend)
-    # Surface metrics after rotating degenerate top/bottom pairs apart (analysis.cluster), with the
-    # class, side, decay length, in-gap flag and Zak phase of each mode (analysis.classify).
-    evidence = classify_modes(slab, args.k, modes.frequencies_hz, modes.vectors, overwrite_vectors=True,
-                              thresholds=Thresholds(surface_layers=surface_layers)).records()
+    from .._status import Progress
+
+    with Progress("solve", 1, not args.quiet, only_if_slow=True) as bar:  # a thick slab takes seconds
+        modes = solve(slab, args.k, args.window, vectors=True, backend=args.backend)
+        # Surface metrics after rotating degenerate top/bottom pairs apart (analysis.cluster), with the
+        # class, side, decay length, in-gap flag and Zak phase of each mode (analysis.classify).
+        evidence = classify_modes(slab, args.k, modes.frequencies_hz, modes.vectors, overwrite_vectors=True,
+                                  thresholds=Thresholds(surface_layers=surface_layers)).records()
+        bar.advance()
     rows = [{"frequency_khz": f, **e, "residual": r}
             for f, e, r in zip(modes.frequencies_khz, evidence, modes.residuals)]
     if args.json:

@@ -29,16 +29,21 @@ def add_arguments(parser):
     parser.add_argument("--check", action="store_true",
                         help="also solve the chosen slab and its neighbours and step until exact")
     add_model_arguments(parser)
+    parser.add_argument("--quiet", action="store_true", help="no status on stderr (shown only when it is long)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
 def run(args) -> int:
     from ..analysis import choose_thickness
 
+    from .._status import Progress
+
     k = k_from_args(args.k, args.surface)
-    choice = choose_thickness(model_from_args(args), k, args.frequency * 1e3, args.rtol, top=args.top,
-                              bottom=args.bottom, calibration_layers=tuple(args.calibration), check=args.check,
-                              surface=args.surface)
+    with Progress("thickness", 1, not args.quiet, only_if_slow=True) as bar:
+        choice = choose_thickness(model_from_args(args), k, args.frequency * 1e3, args.rtol, top=args.top,
+                                  bottom=args.bottom, calibration_layers=tuple(args.calibration), check=args.check,
+                                  surface=args.surface)
+        bar.advance()
     distance_khz = abs(choice.reference_hz / 1e3 - args.frequency)
     far = distance_khz > FAR_KHZ
     if args.json:
