@@ -1,19 +1,29 @@
-"""Benchmark the distributed finite-sample solver; append/replace ``## Finite samples`` in BENCHMARKS.md.
+"""Benchmark the finite-sample solver end to end; write ``## Finite samples`` in BENCHMARKS.md.
 
-Problem: boxes of n x n x NZ planes (top free, bottom fixed, free sides: the drumhead geometry),
-paper parameters, a narrow window centred at 141.0 kHz whose width is chosen for about
-``--modes`` modes (the measured density of box modes there is ~0.0123 per kHz per DOF).  Every case
-runs in its own ``mpiexec -n P`` process (P = 1 and 2 in the same command: the strong-scaling
-ratio is measured back to back on the same machine state) and reports the solver's own timings,
-its certified count and the peak RSS of every rank.  With ``--factor-stats`` (default on), the
-P = 1 run also factors ``H - sigma I`` once more and reports MUMPS's operation count (RINFOG(1))
-and factor entries (INFOG(29)), the quantities the projection to 1e8 DOF extrapolates.
+Problem: boxes of n x n x 12 planes (top free, bottom fixed, free sides: the drumhead geometry,
+mirror-symmetric: 4 sectors), paper parameters, a window centred at 141.0 kHz holding about
+``--modes`` modes (width from the measured mode density), or 140.95-141.05 kHz for the 24 x 24 x 12
+box (the issue's 22-mode window).  Every case runs in its own process (``mpiexec -n P``), and its
+result (times, certified count, residuals, factorizations, right-hand sides, peak RSS per rank,
+the load average when it ran) is stored in ``benchmarks/bench_finite.json``; the section is made
+from every stored result, so the biggest case can be run once on its own and kept.
+
+Cases (``--cases``):
+
+``unit-N``      one factorization of the whole N x N x 12 box at the window centre: MUMPS through
+                its C interface with METIS, and through PETSc with PORD (the time unit of the targets),
+                and one 8-column block solve;
+``solve-N``     ``solve_box`` as a user runs it (sectors, METIS);  ``whole-N``: ``sectors=False``;
+``pord-N``      sectors, PORD through PETSc (what the ranks run);  ``mpi2-N``: 2 ranks;
+``scipy-N``     scipy ``eigsh(k = count + 4, sigma = centre)`` with its SuperLU factorization (the peer);
+``orders-N``    MUMPS analysis with every ordering (PORD, METIS, AMD, QAMD, AMF; PETSc's own orderings
+                do not reach MUMPS through PETSc 3.18), whole box;  N may be ``NxNYxNZ``.
 
 Usage::
 
-    python benchmarks/bench_finite.py                       # sizes 16 24 32, P = 1 2, writes BENCHMARKS.md
-    python benchmarks/bench_finite.py --sizes 16 24 --no-write
-    python benchmarks/bench_finite.py --worker ...          # (internal: one case under mpiexec)
+    python benchmarks/bench_finite.py --cases unit-24 solve-24 whole-24 scipy-24   # run, store, write
+    python benchmarks/bench_finite.py --cases solve-128 &                           # the big one, once
+    python benchmarks/bench_finite.py --write-only                                  # section from the store
 """
 from __future__ import annotations
 
@@ -29,210 +39,283 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+STORE = Path(__file__).with_name("bench_finite.json")
 SECTION = "## Finite samples"
-#: Modes per kHz per DOF near 141 kHz in boxes with a free top and a fixed bottom (measured: 212 modes in
+#: Modes per kHz per DOF near 141 kHz in boxes with a free top and a fixed bottom (212 modes in
 #: 140.9-141.3 kHz for 43 200 DOF); sets the window width for a wanted number of modes.
 MODE_DENSITY_PER_KHZ_DOF = 0.0123
 CENTRE_KHZ = 141.0
+#: The issue's window of the 24 x 24 x 12 box (22 modes).
+WINDOW_24 = (140.95, 141.05)
+FACES = {"top": "free", "bottom": "fixed"}
 
 
-def estimate_worker(args) -> int:
-    """Assemble and start one MUMPS factorization with verbose output; the parent stops it after the analysis."""
-    import numpy as np
-
-    from slabmodes.assembly.box import Box
-    from slabmodes.finite._eigs import _factor_ksp
-    from slabmodes.finite._petsc import distributed_matrix, petsc_modules
-
-    PETSc, _ = petsc_modules()
-    box = Box((args.n, args.n_y or args.n, args.nz), faces={"top": "free", "bottom": "fixed"}).finalized()
-    print(f"ESTIMATE_DOF {box.n_dof}", flush=True)
-    local = distributed_matrix(box, PETSc.COMM_WORLD)
-    local.A.shift(-(2 * np.pi * CENTRE_KHZ * 1e3) ** 2)
-    PETSc.Options().setValue("-bench_finite_estimate_mat_mumps_icntl_4", 2)
-    ksp = _factor_ksp(PETSc, PETSc.COMM_WORLD, "bench_finite_estimate_")
-    ksp.setOperators(local.A)
-    ksp.setUp()  # the parent reads the analysis report and stops the process before this returns
-    return 0
+def _size(spec: str) -> tuple[int, int, int]:
+    parts = [int(x) for x in spec.lower().split("x")]
+    return (parts[0], parts[0], 12) if len(parts) == 1 else tuple(parts)
 
 
-#: What the MUMPS analysis report says, by line pattern.
-_ESTIMATES = {"factor_entries": r"entries in factors \(estim\.\)\s*=\s*(\d+)",
-              "factor_flops": r"RINFOG\(1\) Operations during elimination \(estim\)\s*=\s*([0-9.D+E-]+)",
-              "in_core_mb": r"IC factorization\s*\(INFOG\(17\)\):\s*(\d+)",
-              "out_of_core_mb": r"OOC factorization\s*\(INFOG\(27\)\):\s*(\d+)"}
+def _window(size, modes: int):
+    if size == (24, 24, 12):
+        return WINDOW_24
+    n_dof = 6 * (size[0] * size[1] * size[2] // 2)
+    half = 0.5 * modes / (MODE_DENSITY_PER_KHZ_DOF * n_dof)
+    return (CENTRE_KHZ - half, CENTRE_KHZ + half)
 
 
-def run_estimate(n, n_y, nz) -> dict:
-    """MUMPS's own estimates of one factorization (analysis only: seconds even where factoring takes hours)."""
-    import re
-
-    cmd = [sys.executable, __file__, "--worker", "--estimate", "--n", str(n), "--n-y", str(n_y), "--nz", str(nz)]
-    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
-    t0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    out = {"n": n, "n_y": n_y, "nz": nz}
-    try:
-        for line in proc.stdout:
-            if line.startswith("ESTIMATE_DOF"):
-                out["n_dof"] = int(line.split()[1])
-            for key, pattern in _ESTIMATES.items():
-                m = re.search(pattern, line)
-                if m:
-                    out[key] = float(m.group(1).replace("D", "E"))
-            if "Elapsed time in analysis driver" in line:
-                break
-    finally:
-        proc.kill()  # our own child, by its handle: the factorization itself is not wanted
-        proc.wait()
-    out["analysis_seconds"] = time.perf_counter() - t0
-    missing = [k for k in ("n_dof", *_ESTIMATES) if k not in out]
-    if missing:
-        raise RuntimeError(f"estimate {n}x{n_y}x{nz}: MUMPS report lacks {missing}")
-    return out
+def _load() -> float:
+    return os.getloadavg()[0]
 
 
-def worker(args) -> int:
+# ---------------------------------------------------------------------------------------------- workers
+def worker_solve(size, modes, options) -> dict:
     import numpy as np
 
     from slabmodes.assembly.box import Box
     from slabmodes.finite import solve_box
-    from slabmodes.finite._eigs import _factor_ksp
-    from slabmodes.finite._petsc import distributed_matrix, petsc_modules
+    from slabmodes.finite._petsc import petsc_modules
 
     PETSc, _ = petsc_modules()
     comm = PETSc.COMM_WORLD
-    box = Box((args.n, args.n, args.nz), faces={"top": "free", "bottom": "fixed"})
-    n_dof = box.finalized().n_dof
-    half = 0.5 * args.modes / (MODE_DENSITY_PER_KHZ_DOF * n_dof)
-    window = (CENTRE_KHZ - half, CENTRE_KHZ + half)
+    box = Box(size, faces=FACES)
+    window = _window(size, modes)
+    load = _load()
     t0 = time.perf_counter()
-    modes = solve_box(box, window, backend="slepc", comm=comm, vectors=False)
+    found = solve_box(box, window, backend="slepc", comm=comm, vectors=False, **options)
     wall = time.perf_counter() - t0
-    out = {"n": args.n, "nz": args.nz, "n_dof": n_dof, "ranks": comm.getSize(), "window_khz": window,
-           "count": modes.certified_count, "seconds": wall, "assembly_seconds": modes.info["assembly_seconds"],
-           "eigensolve_seconds": modes.info["eigensolve_seconds"], "method": modes.info["method"],
-           "max_residual": float(modes.residuals.max()) if len(modes) else 0.0,
-           "peak_rss_mb_per_rank": modes.info["peak_rss_mb_per_rank"],
-           "slicing_factorizations": len(modes.info["attempts"][0].get("shifts", [])) if modes.info.get("attempts")
-           else None}
-    if args.factor_stats:
-        local = distributed_matrix(box.finalized(), comm)
-        shifted = local.A.duplicate(copy=True)
-        shifted.shift(-(2 * np.pi * CENTRE_KHZ * 1e3) ** 2)
-        ksp = _factor_ksp(PETSc, comm, "bench_finite_stats_")  # the solver's own MUMPS controls (PORD)
-        pc = ksp.getPC()
-        ksp.setOperators(shifted)
-        t1 = time.perf_counter()
-        ksp.setUp()
-        factor = pc.getFactorMatrix()
-        out.update(factor_seconds=time.perf_counter() - t1, factor_flops=float(factor.getMumpsRinfog(1)),
-                   factor_entries=int(factor.getMumpsInfog(29)),
-                   factor_peak_mb_total=int(factor.getMumpsInfog(22)))
-        ksp.destroy()
-        shifted.destroy()
-        local.destroy()
-    if comm.getRank() == 0:
-        print("RESULT " + json.dumps(out))
-    return 0
+    info = found.info
+    sectors = info["sectors"]
+    return {"n_dof": info["n_dof"], "ranks": comm.getSize(), "window_khz": window, "count": found.certified_count,
+            "found": len(found), "seconds": wall, "assembly_seconds": info["assembly_seconds"],
+            "eigensolve_seconds": info["eigensolve_seconds"], "max_residual": float(found.residuals.max(initial=0.0)),
+            "factorizations": info["factorizations"], "rhs": info["rhs"],
+            "factor_flops": float(sum(sum(s["factor_flops"]) for s in sectors)),
+            "factor_seconds": float(sum(sum(s["factor_seconds"]) for s in sectors)),
+            "sectors": [{k: s[k] for k in ("sector", "n_dof", "count", "rhs", "factorizations", "factorization")}
+                        for s in sectors],
+            "frequencies_khz": [float(f) for f in found.frequencies_khz], "peak_rss_mb_per_rank": info["peak_rss_mb_per_rank"],
+            "load_start": load, "load_end": _load(), "options": options,
+            "sector_labels": sorted(set(str(s) for s in found.sectors))}
 
 
-def run_case(n, nz, ranks, modes, factor_stats, bind) -> dict:
-    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
-               OMPI_MCA_rmaps_base_oversubscribe="1", OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1",
-               # A waiting rank yields its core instead of busy-polling: on a loaded (oversubscribed)
-               # machine the polling rank steals the CPU the computing one needs (2 ranks, 16x16x12:
-               # one factorization 4.5 s polling against 1.6 s yielding, measured back to back).
-               OMPI_MCA_mpi_yield_when_idle="1")
-    cmd = [shutil.which("mpiexec") or "mpiexec", "-n", str(ranks), "--oversubscribe", "--bind-to", bind,
-           sys.executable, __file__, "--worker", "--n", str(n), "--nz", str(nz), "--modes", str(modes)]
-    if factor_stats:
-        cmd.append("--factor-stats")
+def worker_unit(size) -> dict:
+    """One factorization of the whole box at the window centre, both routes, and one block solve."""
+    import numpy as np
+
+    from slabmodes.assembly.box import Box
+    from slabmodes.finite._mumps import ShiftedFactor
+    from slabmodes.finite._mumps_direct import DirectFactor
+    from slabmodes.finite._ordering import nested_dissection
+    from slabmodes.finite._petsc import distributed_matrix, petsc_modules
+
+    PETSc, _ = petsc_modules()
+    fbox = Box(size, faces=FACES).finalized()
+    sigma = (2 * np.pi * CENTRE_KHZ * 1e3) ** 2
+    load = _load()
     t0 = time.perf_counter()
-    done = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True)
-    if done.returncode != 0:
-        raise RuntimeError(f"case n={n} P={ranks} failed:\n{done.stderr[-2000:]}")
-    line = [s for s in done.stdout.splitlines() if s.startswith("RESULT ")][-1]
-    out = json.loads(line[len("RESULT "):])
-    out["process_seconds"] = time.perf_counter() - t0
+    local = distributed_matrix(fbox, PETSc.COMM_SELF)
+    assembly = time.perf_counter() - t0
+    out = {"n_dof": fbox.n_dof, "assembly_seconds": assembly, "load_start": load}
+    t0 = time.perf_counter()
+    order = nested_dissection(local.rows, np.arange(fbox.n_dof) // 6)
+    out["metis_seconds"] = time.perf_counter() - t0
+    X = np.random.default_rng(0).standard_normal((fbox.n_dof, 8))
+    for name, make in (("metis", lambda: DirectFactor(local.rows, order)), ("pord", lambda: ShiftedFactor(local.A))):
+        f = make()
+        f.factor(sigma, 1.0)
+        f.factor(sigma * (1 + 1e-9), 1.0)  # the numerical refactorization alone (analysis kept)
+        t0 = time.perf_counter()
+        f.solve(X)
+        solve8 = time.perf_counter() - t0
+        first, again = f.costs
+        out[name] = {"first_seconds": first.seconds, "numeric_seconds": again.seconds, "flops": first.flops,
+                     "entries": first.entries, "memory_mb": first.memory_mb, "solve8_seconds": solve8}
+        f.destroy()
+    out["load_end"] = _load()
     return out
 
 
-def _fit(x, y):
+def worker_scipy(size, modes, count) -> dict:
+    import numpy as np
+    import scipy.sparse.linalg as sla
+
+    from slabmodes.assembly.box import Box
+
+    fbox = Box(size, faces=FACES).finalized()
+    window = _window(size, modes)
+    lo, hi = ((2 * np.pi * f * 1e3) ** 2 for f in window)
+    load = _load()
+    t0 = time.perf_counter()
+    H = fbox.stiffness(mass_scaled=True)
+    w, y = sla.eigsh(H, k=count + 4, sigma=0.5 * (lo + hi), which="LM")
+    wall = time.perf_counter() - t0
+    inside = (w > lo) & (w <= hi)
+    res = np.linalg.norm(H @ y - y * w, axis=0) / abs(H).sum(axis=1).max()
+    return {"n_dof": fbox.n_dof, "seconds": wall, "k": count + 4, "in_window": int(inside.sum()),
+            "max_residual": float(res.max()), "load_start": load, "load_end": _load(),
+            "frequencies_khz": sorted(float(np.sqrt(x) / (2 * np.pi) / 1e3) for x in w[inside])}
+
+
+def worker_orders(size) -> dict:
     import numpy as np
 
-    if len(x) < 2:
-        return float("nan")
-    return float(np.polyfit(np.log(x), np.log(y), 1)[0])
+    from slabmodes.assembly.box import Box
+    from slabmodes.finite._mumps_direct import analyse
+    from slabmodes.finite._ordering import nested_dissection
+
+    fbox = Box(size, faces=FACES).finalized()
+    H = fbox.stiffness(mass_scaled=True)
+    sigma = (2 * np.pi * CENTRE_KHZ * 1e3) ** 2
+    out = {"n_dof": fbox.n_dof, "load_start": _load()}
+    t0 = time.perf_counter()
+    order = nested_dissection(H, np.arange(fbox.n_dof) // 6)
+    out["metis_seconds"] = time.perf_counter() - t0
+    for name, kw in (("PORD", {"ordering": 4}), ("METIS", {"ordering": 1, "perm": order}), ("AMD", {"ordering": 0}),
+                     ("QAMD", {"ordering": 6}), ("AMF", {"ordering": 2})):
+        out[name] = analyse(H, sigma, **kw)
+    out["load_end"] = _load()
+    return out
 
 
-def section(results, args, started, total) -> str:
-    import numpy as np
+def worker(args) -> int:
+    size = _size(args.size)
+    kind = args.kind
+    if kind == "solve":
+        out = worker_solve(size, args.modes, json.loads(args.options))
+    elif kind == "unit":
+        out = worker_unit(size)
+    elif kind == "scipy":
+        out = worker_scipy(size, args.modes, args.count)
+    elif kind == "orders":
+        out = worker_orders(size)
+    else:
+        raise SystemExit(f"unknown worker kind {kind!r}")
+    from slabmodes.finite._petsc import petsc_modules
 
-    load = os.getloadavg()
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
-                            text=True).stdout.strip()
+    if petsc_modules()[0].COMM_WORLD.getRank() == 0:
+        print("RESULT " + json.dumps(out), flush=True)
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------- driver
+def run_case(case: str, modes: int, store: dict) -> dict:
+    kind, _, spec = case.partition("-")
+    size = _size(spec)
+    ranks = 2 if kind == "mpi2" else 1
+    options = {"solve": {}, "whole": {"sectors": False}, "pord": {"ordering": "pord"}, "mpi2": {}}.get(kind)
+    worker_kind = "solve" if options is not None else kind
+    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
+               OMPI_MCA_rmaps_base_oversubscribe="1", OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1",
+               OMPI_MCA_mpi_yield_when_idle="1")
+    cmd = [sys.executable, __file__, "--worker", worker_kind, "--size", spec, "--modes", str(modes),
+           "--options", json.dumps(options or {})]
+    if kind == "scipy":
+        ref = store.get(f"solve-{spec}")
+        cmd += ["--count", str(ref["count"] if ref else modes)]
+    if ranks > 1 or kind in ("solve", "whole", "pord"):
+        cmd = [shutil.which("mpiexec") or "mpiexec", "-n", str(ranks), "--oversubscribe", "--bind-to", "none", *cmd]
+    uptime = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
+    t0 = time.perf_counter()
+    done = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True)
+    if done.returncode != 0:
+        raise RuntimeError(f"case {case} failed:\n{done.stderr[-3000:]}")
+    line = [s for s in done.stdout.splitlines() if s.startswith("RESULT ")][-1]
+    out = json.loads(line[len("RESULT "):])
+    out.update(case=case, process_seconds=time.perf_counter() - t0, uptime=uptime,
+               when=datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M"),
+               commit=subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
+                                     text=True).stdout.strip())
+    return out
+
+
+def _f(x, fmt=".2f"):
+    return "" if x is None else format(x, fmt)
+
+
+def section(store: dict) -> str:
     lines = [SECTION, "",
-             f"Generated by `benchmarks/bench_finite.py{' ' + ' '.join(args.argv) if args.argv else ''}` on "
-             f"{started:%Y-%m-%d %H:%M} (UTC), total {total:.0f} s, commit {commit}; "
-             f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, load average (1 min) "
-             f"{args.load_start:.2f} at start, {load[0]:.2f} at end (a shared machine: compare ratios "
-             "measured in the same run). MUMPS here is linked against the reference (netlib) BLAS of "
-             "Debian's `libblas3`: the flop rates below are those of that BLAS.",
-             "",
-             f"Problem: box of n x n x {args.nz} planes (top free, bottom fixed, free sides), paper parameters; "
-             f"window centred at {CENTRE_KHZ} kHz, about {args.modes} modes (width from the measured mode "
-             "density); backend `slepc` (each rank assembles its own rows; SLEPc spectrum slicing with MUMPS "
-             "LDL^T, count certified by the inertias of the slicing's factors). `time` is the whole "
-             "`solve_box` (assembly + factorizations + Lanczos + residuals + shares); `factor` is one more "
-             "MUMPS factorization of H - sigma I on its own (P = 1 rank) with its operation count and factor "
-             "size.", "",
-             "| n x n x nz | DOF | ranks | modes | time (s) | assembly (s) | speed-up 1->2 | peak RSS per rank (MB) "
-             "| factor (s) | factor Gflop | factor entries (M) | max residual |",
-             "| --- | ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: | ---: | ---: | ---: |"]
-    by_key = {(r["n"], r["ranks"]): r for r in results}
-    for r in results:
-        one = by_key.get((r["n"], 1))
-        speed = f"{one['seconds'] / r['seconds']:.2f}" if one and r["ranks"] > 1 else ""
-        rss = " / ".join(f"{x:.0f}" for x in r["peak_rss_mb_per_rank"])
-        fs = (f"{r['factor_seconds']:.2f} | {r['factor_flops'] / 1e9:.1f} | {r['factor_entries'] / 1e6:.1f}"
-              if "factor_seconds" in r else " | | ")
-        lines.append(f"| {r['n']} x {r['n']} x {r['nz']} | {r['n_dof']} | {r['ranks']} | {r['count']} | "
-                     f"{r['seconds']:.2f} | {r['assembly_seconds']:.2f} | {speed} | {rss} | {fs} | "
-                     f"{r['max_residual']:.1e} |")
-    lines.append("")
-    ones = [r for r in results if r["ranks"] == 1]
-    if len(ones) >= 2:
-        dof = np.array([r["n_dof"] for r in ones], float)
-        fits = {"time": _fit(dof, [r["seconds"] for r in ones]),
-                "peak RSS": _fit(dof, [max(r["peak_rss_mb_per_rank"]) for r in ones])}
-        if all("factor_flops" in r for r in ones):
-            fits["factor flops"] = _fit(dof, [r["factor_flops"] for r in ones])
-            fits["factor entries"] = _fit(dof, [r["factor_entries"] for r in ones])
-            rate = [r["factor_flops"] / r["factor_seconds"] / 1e9 for r in ones]
-            lines.append(f"Factorization rate (P = 1): {min(rate):.2f}-{max(rate):.2f} Gflop/s.")
-        lines.append("Measured growth with DOF at fixed thickness (log-log slope, P = 1): "
-                     + ", ".join(f"{k} ~ DOF^{v:.2f}" for k, v in fits.items()) + ".")
+             f"Made by `benchmarks/bench_finite.py` from the results stored in `benchmarks/bench_finite.json` "
+             f"({platform.machine()}, {os.cpu_count()} cores shared with other jobs: every row names its load average; "
+             "compare ratios measured in the same run). MUMPS 5.5 with OpenBLAS; one thread per rank. "
+             "Boxes of n x n x 12 planes, top free, bottom fixed, free sides (mirror-symmetric: 4 sectors "
+             "`z2±d±`), paper parameters; residuals are `||Kx - w^2 Mx|| / (||K||_1 ||x||)`.", ""]
+    units = {k[5:]: v for k, v in store.items() if k.startswith("unit-")}
+    if units:
+        lines += ["### One factorization of the whole box (the unit of the targets)", "",
+                  "| box | DOF | METIS (s) | METIS numeric only (s) | METIS Gflop | METIS factor entries (M) | PORD via PETSc (s) "
+                  "| PORD numeric (s) | PORD Gflop | PORD entries (M) | 8-column solve METIS / PORD (ms) | load |",
+                  "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | --- |"]
+        for spec, u in sorted(units.items(), key=lambda kv: kv[1]["n_dof"]):
+            m, p = u["metis"], u["pord"]
+            lines.append(f"| {spec} | {u['n_dof']} | {m['first_seconds'] + u['metis_seconds']:.2f} | "
+                         f"{m['numeric_seconds']:.2f} | {m['flops'] / 1e9:.1f} | {m['entries'] / 1e6:.1f} | "
+                         f"{p['first_seconds']:.2f} | {p['numeric_seconds']:.2f} | {p['flops'] / 1e9:.1f} | "
+                         f"{p['entries'] / 1e6:.1f} | {1e3 * m['solve8_seconds']:.0f} / {1e3 * p['solve8_seconds']:.0f} | "
+                         f"{u['load_start']:.1f}-{u['load_end']:.1f} |")
         lines.append("")
-    if args.estimates:
-        lines += ["Larger boxes, MUMPS analysis only (its own estimates of one factorization of H - sigma I, "
-                  "PORD ordering, 1 rank; seconds to obtain, where the factorization itself would take the time "
-                  "in the last column at the fastest rate measured above):", "",
-                  "| box (planes) | DOF | factor entries (M) | factor Tflop | in-core memory (GB) | out-of-core (GB) "
-                  f"| fits this machine in core | factorization time at {rate / 1e9:.2f} Gflop/s |",
-                  "| --- | ---: | ---: | ---: | ---: | ---: | --- | ---: |"]
-        ram_gb = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2**30
-        rates = [r["factor_flops"] / r["factor_seconds"] for r in results if "factor_seconds" in r]
-        rate = max(rates) if rates else 1.0e9  # the fastest factorization of this run (1 Gflop/s if none ran)
-        for e in args.estimates:
-            fits = "yes" if e["in_core_mb"] / 1024 < 0.9 * ram_gb else "no"
-            lines.append(f"| {e['n']} x {e['n_y']} x {e['nz']} | {e['n_dof']} | {e['factor_entries'] / 1e6:.0f} | "
-                         f"{e['factor_flops'] / 1e12:.2f} | {e['in_core_mb'] / 1024:.1f} | "
-                         f"{e['out_of_core_mb'] / 1024:.1f} | {fits} ({ram_gb:.1f} GB RAM) | "
-                         f"{e['factor_flops'] / rate / 60:.0f} min |")
+    solves = [v for k, v in store.items() if k.split("-")[0] in ("solve", "whole", "pord", "mpi2")]
+    if solves:
+        lines += ["### Certified windows end to end", "",
+                  "`time` is the whole `solve_box` (assembly of every sector, METIS, factorizations, Lanczos, "
+                  "residuals, shares); `in F` divides it by one factorization of the whole box from the table above "
+                  "(METIS, analysis included); `factorizations` counts every MUMPS factorization of every sector "
+                  "(2 edges + 1 centre per sector for a narrow window).", "",
+                  "| case | box | DOF | ranks | route | modes (certified) | time (s) | in F | factorizations | factor "
+                  "Gflop (all) | right-hand sides | max residual | peak RSS per rank (MB) | load | when |",
+                  "| --- | --- | ---: | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | --- | --- |"]
+        for r in sorted(solves, key=lambda r: (r["n_dof"], r["case"])):
+            spec = r["case"].split("-", 1)[1]
+            unit = units.get(spec)
+            in_f = r["seconds"] / (unit["metis"]["first_seconds"] + unit["metis_seconds"]) if unit else None
+            route = (f"{len(r['sectors'])} sectors" if r["sectors"][0]["sector"] != "whole" else "whole box") + \
+                (", PORD" if "PORD" in r["sectors"][0]["factorization"] else ", METIS")
+            lines.append(f"| {r['case']} | {spec} | {r['n_dof']} | {r['ranks']} | {route} | {r['count']} | "
+                         f"{r['seconds']:.2f} | {_f(in_f)} | {r['factorizations']} | {r['factor_flops'] / 1e9:.1f} | "
+                         f"{r['rhs']} | {r['max_residual']:.1e} | "
+                         f"{' / '.join(f'{x:.0f}' for x in r['peak_rss_mb_per_rank'])} | "
+                         f"{r['load_start']:.1f}-{r['load_end']:.1f} | {r['when']} |")
         lines.append("")
-    lines.append("The plan past this machine (cluster recipe, projection to 1e8 DOF, direct against "
-                 "iterative) is `docs/finite.md`.")
+        for spec in sorted({r["case"].split("-", 1)[1] for r in solves}):
+            serial, pord, two = store.get(f"solve-{spec}"), store.get(f"pord-{spec}"), store.get(f"mpi2-{spec}")
+            peer = store.get(f"scipy-{spec}")
+            if serial and peer:
+                lines.append(f"- {spec}: scipy `eigsh(k={peer['k']})` + SuperLU {peer['seconds']:.2f} s "
+                             f"({peer['in_window']} of its pairs in the window, max residual {peer['max_residual']:.1e}, "
+                             f"load {peer['load_start']:.1f}) against {serial['seconds']:.2f} s: "
+                             f"**{peer['seconds'] / serial['seconds']:.1f}x**.")
+            if two and (pord or serial):
+                base = pord or serial
+                import numpy as np
+
+                diff = (np.max(np.abs(np.array(two["frequencies_khz"]) - np.array(base["frequencies_khz"])) /
+                               np.array(base["frequencies_khz"])) if len(two["frequencies_khz"]) == len(base["frequencies_khz"])
+                        else float("nan"))
+                lines.append(f"- {spec}: 2 ranks {two['seconds']:.2f} s against 1 rank {base['seconds']:.2f} s with the "
+                             f"same ordering (PORD): speed-up **{base['seconds'] / two['seconds']:.2f}x**"
+                             + (f" ({serial['seconds'] / two['seconds']:.2f}x against the serial default, METIS)"
+                                if serial and pord else "")
+                             + f"; frequencies equal to {diff:.1e} (relative); loads {base['load_start']:.1f} / "
+                             f"{two['load_start']:.1f}.")
+        lines.append("")
+    orders = {k[7:]: v for k, v in store.items() if k.startswith("orders-")}
+    if orders:
+        lines += ["### Orderings (MUMPS analysis of the whole box at 141 kHz, one process)", "",
+                  "Estimated factorization flops and factor entries (RINFOG(1), INFOG(20)); METIS is nested "
+                  "dissection of the bead graph (pymetis) given to MUMPS as `perm_in` (ICNTL(7) = 1) through MUMPS's "
+                  "C interface: PETSc 3.18's MUMPS interface ignores PETSc's own orderings (`-pc_factor_mat_ordering_type "
+                  "nd|rcm|qmd|natural` leave INFOG(7) at MUMPS's choice, measured) and Debian's MUMPS has no "
+                  "METIS/SCOTCH.", "",
+                  "| box | DOF | PORD Gflop / M entries / analysis s | METIS (incl. METIS s) | AMD | QAMD | AMF | best |",
+                  "| --- | ---: | --- | --- | --- | --- | --- | --- |"]
+        for spec, o in sorted(orders.items(), key=lambda kv: kv[1]["n_dof"]):
+            cells, best = [], min(("PORD", "METIS", "AMD", "QAMD", "AMF"), key=lambda k: o[k]["estimated_flops"])
+            for k in ("PORD", "METIS", "AMD", "QAMD", "AMF"):
+                extra = o["metis_seconds"] if k == "METIS" else 0.0
+                cells.append(f"{o[k]['estimated_flops'] / 1e9:.1f} / {o[k]['estimated_entries'] / 1e6:.1f} / "
+                             f"{o[k]['analysis_seconds'] + extra:.2f}")
+            lines.append(f"| {spec} | {o['n_dof']} | " + " | ".join(cells) + f" | {best} |")
+        lines.append("")
+    lines.append("How the solver works and the plan past this machine: `docs/finite.md`.")
     return "\n".join(lines) + "\n"
 
 
@@ -252,49 +335,25 @@ def write_section(text: str) -> None:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
-    p.add_argument("--n", type=int, help=argparse.SUPPRESS)
-    p.add_argument("--sizes", type=int, nargs="*", default=[16, 24, 32], help="lateral sizes n (planes)")
-    p.add_argument("--nz", type=int, default=12, help="planes along z (default 12)")
-    p.add_argument("--ranks", type=int, nargs="+", default=[1, 2], help="rank counts (default 1 2)")
+    p.add_argument("--worker", default=None, help=argparse.SUPPRESS)
+    p.add_argument("--size", default="24", help=argparse.SUPPRESS)
+    p.add_argument("--options", default="{}", help=argparse.SUPPRESS)
+    p.add_argument("--count", type=int, default=20, help=argparse.SUPPRESS)
+    p.add_argument("--cases", nargs="*", default=[], help="cases to run (see the module text)")
     p.add_argument("--modes", type=int, default=20, help="modes per window (default 20)")
-    p.add_argument("--factor-stats", dest="factor_stats", action="store_true", default=None)
-    p.add_argument("--no-factor-stats", dest="factor_stats", action="store_false")
-    p.add_argument("--bind-to", default="none", help="mpiexec --bind-to (default none: a shared machine)")
+    p.add_argument("--write-only", action="store_true", help="only make the section from the stored results")
     p.add_argument("--no-write", action="store_true", help="print the section instead of writing BENCHMARKS.md")
-    p.add_argument("--estimate", action="store_true", help=argparse.SUPPRESS)
-    p.add_argument("--n-y", type=int, default=None, help=argparse.SUPPRESS)
-    p.add_argument("--estimate-boxes", nargs="*", default=["64x64x12", "128x128x12", "64x64x64"], metavar="NXxNYxNZ",
-                   help="boxes whose MUMPS analysis estimates are reported (default 64x64x12 128x128x12 64x64x64)")
-    raw = list(sys.argv[1:] if argv is None else argv)
-    args = p.parse_args(raw)
+    args = p.parse_args(argv)
     if args.worker:
-        if args.estimate:
-            return estimate_worker(args)
-        args.factor_stats = bool(args.factor_stats)
+        args.kind = args.worker
         return worker(args)
-    args.argv = raw
-    args.load_start = os.getloadavg()[0]
-    started = datetime.now(timezone.utc)
-    t0 = time.perf_counter()
-    results = []
-    for n in args.sizes:
-        for ranks in args.ranks:
-            stats = (args.factor_stats is not False) and ranks == 1
-            r = run_case(n, args.nz, ranks, args.modes, stats, args.bind_to)
-            results.append(r)
-            print(f"n={n} DOF={r['n_dof']} P={ranks}: {r['count']} modes, {r['seconds']:.2f} s, "
-                  f"RSS {r['peak_rss_mb_per_rank']} MB" + (f", factor {r['factor_seconds']:.2f} s "
-                                                          f"{r['factor_flops'] / 1e9:.1f} Gflop" if stats else ""),
-                  flush=True)
-    args.estimates = []
-    for spec in args.estimate_boxes:
-        n, n_y, nz = (int(x) for x in spec.lower().split("x"))
-        e = run_estimate(n, n_y, nz)
-        args.estimates.append(e)
-        print(f"estimate {spec}: {e['n_dof']} DOF, {e['factor_flops'] / 1e12:.2f} Tflop, "
-              f"{e['in_core_mb'] / 1024:.1f} GB in core", flush=True)
-    text = section(results, args, started, time.perf_counter() - t0)
+    store = json.loads(STORE.read_text()) if STORE.exists() else {}
+    for case in ([] if args.write_only else args.cases):
+        r = run_case(case, args.modes, store)
+        store[case] = r
+        STORE.write_text(json.dumps(store, indent=1, sort_keys=True) + "\n")
+        print(f"{case}: {json.dumps({k: r[k] for k in r if k in ('seconds', 'count', 'max_residual', 'factorizations', 'rhs', 'peak_rss_mb_per_rank', 'n_dof')})} ({r['uptime']})", flush=True)
+    text = section(store)
     if args.no_write:
         print(text)
     else:

@@ -113,6 +113,29 @@ def inertia_counts(A, edges, scale: float | None = None) -> tuple[np.ndarray, np
     return np.array([c for _, c in done], dtype=np.int64), np.array([s for s, _ in done])
 
 
+#: Bytes per row of the Lanczos basis per column, and columns per mode (the basis grows to ~10 per mode).
+BASIS_BYTES_PER_ENTRY = 8
+
+
+def check_factor_fits(factor_bytes: float, n_local: int, block: int, modes: int = 0) -> None:
+    """Refuse a factorization whose MUMPS estimate (plus the Lanczos basis) exceeds the memory available.
+
+    Raises
+    ------
+    ParameterError
+        Naming MUMPS's estimate, the basis and the memory available.
+    """
+    from .._memory import available_bytes
+    from ._lanczos import BASIS_PER_MODE
+
+    basis = BASIS_BYTES_PER_ENTRY * n_local * (BASIS_PER_MODE * max(modes, 1) + 8 * block)
+    have = available_bytes()
+    if factor_bytes + basis > have:
+        raise ParameterError(f"the factorization of this box needs about {factor_bytes / 1e9:.3g} GB (MUMPS analysis "
+                             f"estimate, in core) plus {basis / 1e9:.3g} GB of Lanczos basis, but "
+                             f"{have / 1e9:.3g} GB are available")
+
+
 def _start_block(n: int, first_row: int, n_local: int, columns: int, seed: int) -> np.ndarray:
     """This rank's rows of a seeded global random block (the same vectors on any number of ranks)."""
     return np.asfortranarray(np.random.default_rng(seed).standard_normal((n, columns))[first_row:first_row + n_local])
@@ -194,6 +217,12 @@ def window_eigenpairs(A, window_omega2, *, first_row: int = 0, block: int = DEFA
     t0 = time.perf_counter()
     choice("ordering", ordering, ORDERINGS)
     factor, factorization = _factor(A, rows, ordering, groups)
+    if hasattr(factor, "analyse"):
+        try:
+            check_factor_fits(factor.analyse(), n_local, block)
+        except ParameterError:
+            factor.destroy()
+            raise
     stats = {"ranks": comm.getSize(), "factorization": factorization,
              "method": "MUMPS inertia at the edges + block Lanczos on one shift-invert factor per slice"}
     products = _Products(PETSc, A)

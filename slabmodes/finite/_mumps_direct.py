@@ -202,6 +202,17 @@ class DirectFactor:
         self.lib.dmumps_c(ctypes.byref(self.s))
         return int(self.s.infog[0])
 
+    def analyse(self) -> int:
+        """MUMPS's analysis (ordering given, symbolic factorization), once; returns its estimate of the
+        factorization's memory in bytes (INFOG(17): in core, all processes, with ICNTL(14)'s margin)."""
+        if not self.analysed:
+            s = self.s
+            s.job = 1
+            if self._call() < 0:
+                raise RuntimeError(f"MUMPS analysis failed: INFOG(1) = {s.infog[0]}, INFOG(2) = {s.infog[1]}")
+            self.analysed = True
+        return int(self.s.infog[16]) * 10**6
+
     def _factor_at(self, sigma: float) -> tuple[int, int]:
         s = self.s
         self._a[:] = self._values
@@ -209,10 +220,7 @@ class DirectFactor:
         t0 = time.perf_counter()
         first = not self.analysed
         if first:
-            s.job = 1
-            if self._call() < 0:
-                raise RuntimeError(f"MUMPS analysis failed: INFOG(1) = {s.infog[0]}, INFOG(2) = {s.infog[1]}")
-            self.analysed = True
+            self.analyse()
         s.job = 2
         status = self._call()
         self.costs.append(self._cost_type(time.perf_counter() - t0, float(s.rinfog[2]), int(s.infog[28]),

@@ -29,6 +29,44 @@ def _finalized(box) -> FinalizedBox:
     raise ParameterError(f"box must be a Box or FinalizedBox, got {type(box).__name__}")
 
 
+#: Peak bytes per DOF of assembling a box's rows (COO triplets, then CSR: 3.9 kB measured on 82 944 DOF).
+ASSEMBLY_BYTES_PER_DOF = 4.0e3
+#: Bytes per entry of a dense LAPACK solve (the matrix, its copy inside eigh, the eigenvectors).
+DENSE_BYTES_PER_ENTRY = 24
+
+
+def memory_estimate(fbox, backend: str, ranks: int = 1) -> dict:
+    """What a solve of ``fbox`` needs before anything large is allocated, in bytes per rank.
+
+    ``assembly``: the rows of H (:data:`ASSEMBLY_BYTES_PER_DOF`); ``front``: a lower bound of the
+    factor, the dense front of the first nested-dissection separator (a plane across the longest
+    side: ``3 d1 d2`` DOF for the two shorter sides ``d1, d2`` in planes, ``s^2 / 2`` entries), which
+    MUMPS's analysis then replaces by its own estimate; ``dense``: LAPACK on the whole matrix.
+    """
+    d1, d2, _ = sorted(fbox.size)
+    front = 3.0 * d1 * d2
+    out = {"assembly": ASSEMBLY_BYTES_PER_DOF * fbox.n_dof / ranks, "front": 8.0 * front * front / 2 / ranks}
+    if backend in ("dense", "scipy"):
+        out["dense"] = DENSE_BYTES_PER_ENTRY * float(fbox.n_dof) ** 2 if backend == "dense" else 0.0
+    return out
+
+
+def check_box_fits(fbox, backend: str, ranks: int = 1) -> None:
+    """Refuse a box whose solve cannot fit in memory, before assembling it (ParameterError naming both numbers)."""
+    from .._memory import available_bytes
+
+    need = memory_estimate(fbox, backend, ranks)
+    have = available_bytes()
+    what = f"a {' x '.join(map(str, fbox.size))} box ({fbox.n_dof} DOF)"
+    if need.get("dense", 0.0) > have:
+        raise ParameterError(f"{what}: dense LAPACK needs about {need['dense'] / 1e9:.3g} GB ({fbox.n_dof}^2 entries) but "
+                             f"{have / 1e9:.3g} GB are available; use backend='slepc'")
+    if max(need["assembly"], need["front"]) > have:
+        raise ParameterError(f"{what}: its matrix needs about {need['assembly'] / 1e9:.3g} GB to assemble and its "
+                             f"factor at least {need['front'] / 1e9:.3g} GB (the first separator's dense front) per rank, "
+                             f"but {have / 1e9:.3g} GB are available")
+
+
 def peak_rss_mb() -> float:
     """Peak resident memory of this process in MB (Linux ``ru_maxrss`` is in kB)."""
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
@@ -79,6 +117,7 @@ def solve_box(box, window_khz, *, backend: str = "auto", vectors: bool = True, c
     if backend == "auto":
         several = comm is not None and comm.getSize() > 1
         backend = "dense" if fbox.n_dof <= DENSE_MAX_DOF and not several else "slepc"
+    check_box_fits(fbox, backend, 1 if comm is None else comm.getSize())
     t0 = time.perf_counter()
     if backend == "slepc":
         return _slepc(fbox, window_hz, vectors, comm, t0, sectors=bool(sectors), **options)
