@@ -842,7 +842,7 @@ def parse_scene(text_: str, source: str = "<scene>") -> Scene:
                 f"{slabs[0].surface!r}")
     outputs = _outputs(raw.get("outputs", {}), where.child("outputs"), kind)
     _cross_checks(outputs, where.child("outputs"), kind, k, k_path, slabs)
-    _shared_checks(outputs, where, analysis, slabs, sweep, "surface_layers" in raw.get("analysis", {}))
+    _shared_checks(outputs, where, analysis, slabs, sweep, "surface_layers" in raw.get("analysis", {}), len(k))
     if "spectral_map" in outputs and outputs["spectral_map"]["window_khz"] is None:
         if window is None:
             raise where.child("outputs").child("spectral_map").error("needs window_khz (or a scene [window])")
@@ -861,7 +861,8 @@ def parse_scene(text_: str, source: str = "<scene>") -> Scene:
                  box=box)
 
 
-def _shared_checks(outputs: dict, where: Where, analysis: dict, slabs, sweep, surface_layers_given: bool) -> None:
+def _shared_checks(outputs: dict, where: Where, analysis: dict, slabs, sweep, surface_layers_given: bool,
+                   n_k: int = 0) -> None:
     """The command line's rules for the same quantities (:mod:`slabmodes._validate`), located in the scene.
 
     ``surface_layers`` is checked against every slab when the scene gives it, as ``--surface-layers`` is
@@ -881,6 +882,10 @@ def _shared_checks(outputs: dict, where: Where, analysis: dict, slabs, sweep, su
         o = outputs["response"]
         _shared(where.child("outputs").child("response").child("columns"), _limits.ribbon, layers, o["columns"],
                 f"columns = {o['columns']} on {layers} layers")
+    if "spectral_map" in outputs and n_k:
+        n_f = outputs["spectral_map"]["n_frequencies"]
+        _shared(where.child("outputs").child("spectral_map").child("n_frequencies"), _limits.spectral_path, n_k, n_f,
+                f"n_frequencies = {n_f} at {n_k} k-points")
     if "modes" in outputs and layers:
         cells = outputs["modes"]["cells"]
         _shared(where.child("outputs").child("modes").child("cells"), _limits.export_shape, cells, layers,
