@@ -268,6 +268,10 @@ SCENE_CASES = [
     ("unknown key and unknown output", SLAB_SCENE, 'file = "bands.npz"',
      'file = "bands.npz"\nfiel = "x"\n[outputs.band_plots]', ["2 problems", "fiel", "band_plots"]),
     ("two bad values in one table", SLAB_SCENE, "layers = 4", 'layers = -4\ntop = "glue"', ["2 problems", "-4", "glue"]),
+    ("response columns huge", SLAB_SCENE, 'file = "bands.npz"',
+     'file = "bands.npz"\n[outputs.response]\nfrequencies_khz = [141.0]\ncolumns = 100000000', ["columns", "100000000"]),
+    ("spectral map too large", SLAB_SCENE.replace("n_points = 3", "n_points = 100000"), 'file = "bands.npz"',
+     'file = "bands.npz"\n[outputs.spectral_map]\nn_frequencies = 20000', ["n_frequencies", "100000 k-points"]),
     ("modes cells huge", SLAB_SCENE, 'file = "bands.npz"',
      'file = "bands.npz"\n[outputs.modes]\nk = [1.9, 0.0]\ncells = [100000, 100000]', ["cells", "100000"]),
 ]

@@ -4,24 +4,32 @@ Every subcommand is one module of this package (``bulk.py``, ``slab.py``, ...)
 exposing ``COMMAND``, ``HELP``, ``add_arguments(parser)``, ``run(args) -> int``
 and ``main(argv=None) -> int``.  Modules whose names start with ``_`` are
 helpers.  Library exceptions become one line on stderr and exit code 2;
-Ctrl-C exits with 130; ``slabmodes`` without arguments prints usage (exit 2).
+Ctrl-C exits with 130; a reader that closes the pipe (``slabmodes ... | head``)
+ends the command silently with 141, as the shell reports a tool ended by
+SIGPIPE; ``slabmodes`` without arguments prints usage (exit 2).  A misspelt
+option or command is refused with a did-you-mean.  Sizes are checked against
+an estimate of their memory and time before any work (:mod:`slabmodes._limits`),
+and options that conflict or do nothing in the mode given are refused naming
+both (the rules shared with scenes live in :mod:`slabmodes._validate`).
 
 One meaning per option word, in every subcommand and scene key:
 
 ==================  ===========================================================
 ``--output``, -o    where the results go: the FILE for commands that write one
                     result (``path``, ``spectral``: its PNG goes beside it with
-                    the same stem; ``plot``: one or more PNG/PDF files), the
-                    FOLDER, created if missing, for commands that write a set
-                    (``run``, ``drive``, ``export``, ``nodal``)
+                    the same stem; ``plot``: one or more PNG/PDF files; its
+                    folder must exist), the FOLDER, created if missing, for
+                    commands that write a set (``run``, ``drive``, ``export``,
+                    ``nodal``)
 ``--overwrite``     replace outputs that exist; without it an existing file is
                     never replaced (the command stops before any work)
 ``--k KX KY``       in-plane wavevector k∥ in pi/a (|k| <= 1e6)
 ``--window A B``    frequency window in kHz, (A, B]
 ``--colour-by``     band-dot colours (scene key ``colour_by``)
 ``--broadening-khz`` Lorentzian half-width in kHz (scene key ``broadening_khz``)
-``--quiet``         no progress on stderr (a bar on a terminal, one status
-                    line per stage otherwise)
+``--quiet``         no status on stderr (a bar on a terminal; off it a line
+                    per stage, and for a stage past 2 s a line when it runs
+                    and every 30 s: :mod:`slabmodes._status`)
 ``--json``          one JSON object on stdout instead of text
 ==================  ===========================================================
 
