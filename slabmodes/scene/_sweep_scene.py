@@ -24,27 +24,14 @@ __all__ = ["compute_sweep", "SWEEP_WRITERS"]
 
 def compute_sweep(spec, cache_root, progress: bool):
     """The Sweep of a scene (on this process: the scene pipeline runs it on rank 0), and its seconds."""
+    from .._status import Stages
     from ..design import sweep
-    from ._progress import Progress
-
-    bars = {}
-
-    def report(stage, done, total):
-        if stage not in bars:
-            for bar in bars.values():
-                bar.__exit__(None, None, None)
-            bars.clear()
-            bars[stage] = Progress(stage, total, progress).__enter__()
-        bars[stage].advance(done - bars[stage].done)
 
     t0 = time.perf_counter()
-    try:
+    with Stages(progress) as report:  # one bar or status line per stage of the sweep (slabmodes._status)
         result = sweep(spec.axes, spec.k_pi_over_a, terminations=spec.terminations, outputs=spec.outputs,
                        fixed=spec.fixed, gap_above_band=spec.gap_above_band, cache_dir=cache_root, comm=None,
                        progress=report)
-    finally:
-        for bar in bars.values():
-            bar.__exit__(None, None, None)
     return result, time.perf_counter() - t0
 
 
