@@ -52,6 +52,13 @@ def _shown_layers(shape: ModeShape, surface: str, depth: int) -> tuple[NDArray, 
     return (np.arange(n - depth, n) if surface == "top" else np.arange(depth)), surface
 
 
+#: Displacement arrows: red, which viridis (the beads' colours) never is; rotations magenta.
+ARROW_RGB, ROTATION_RGB = (0.9, 0.05, 0.05), (0.85, 0.0, 0.85)
+#: Arrows are drawn on the beads moving with more than this share of the largest amplitude.
+ARROW_MIN_SHARE = 0.1
+#: Margin of the corner texts from the image edge, as a share of its smaller side.
+TEXT_MARGIN = 0.015
+
 #: Where the scene goes in the frame, normalised device coordinates (x, y in [-1, 1]): clear of
 #: the title above and the colour bar below.
 _FRAME_X = (-0.95, 0.95)
@@ -147,22 +154,23 @@ def write(path, shape: ModeShape, *, phase_rad: float = 0.0, window_size=(1600, 
 
     def add_arrows(vectors, length, color):
         norm = np.linalg.norm(vectors, axis=1)
-        big = norm > 1e-3 * max(norm.max(initial=0.0), np.finfo(float).tiny)
+        # Arrows on the beads that move (a forest of stubs on the still ones hides the pattern).
+        big = norm > ARROW_MIN_SHARE * max(norm.max(initial=0.0), np.finfo(float).tiny)
         if not np.any(big):
             return
         cloud = pv.PolyData(centres[big])
         cloud["vectors"] = vectors[big] * (length / norm.max())
-        glyph = pv.Arrow(tip_length=0.3, tip_radius=0.11, shaft_radius=0.045)
+        glyph = pv.Arrow(tip_length=0.35, tip_radius=0.2, shaft_radius=0.085)
         plotter.add_mesh(cloud.glyph(orient="vectors", scale="vectors", factor=1.0, geom=glyph), color=color,
                          smooth_shading=True)
 
     legend = []
     if arrows:
-        add_arrows(u, 1.9 * r_b, "black")
-        legend.append("black arrows: displacement")
+        add_arrows(u, 2.2 * r_b, ARROW_RGB)
+        legend.append("red arrows: displacement")
     if rotations:
-        add_arrows(w, 1.4 * r_b, "darkorange")
-        legend.append("orange arrows: rotation vector")
+        add_arrows(w, 1.6 * r_b, ROTATION_RGB)
+        legend.append("magenta arrows: rotation vector")
 
     # Oblique view from above the surface (below it for the bottom), off the x axis so the
     # wave fronts along x and the depth profile on the side face are both visible.
@@ -185,10 +193,19 @@ def write(path, shape: ModeShape, *, phase_rad: float = 0.0, window_size=(1600, 
         kx, ky = shape.k_pi_over_a
         title = (f"f = {shape.frequency_khz:.3f} kHz,  k = ({kx:.3g}, {ky:.3g}) pi/a\n"
                  f"N = {shape.layers} (top {shape.top}, bottom {shape.bottom}), {side} {len(layers)} layers")
-    plotter.add_text(title, position="upper_left", font_size=max(8, height // 80), color="black")
+    # Corner texts anchored in pixels with a margin: VTK's "upper_left"/"lower_right" put the glyphs
+    # flush with the edge, where the first line and the last characters were cut off (the font has
+    # no π: "pi").
+    margin = int(TEXT_MARGIN * min(width, height))
+    corner = plotter.add_text(title, position=(margin, height - margin), font_size=max(8, height // 80),
+                              color="black")
+    corner.GetTextProperty().SetVerticalJustificationToTop()  # anchored at its top-left corner
     plotter.add_axes(color="black", line_width=3, labels_off=False)
     if legend:
-        plotter.add_text("\n".join(legend), position="lower_right", font_size=max(7, height // 100), color="black")
+        key = plotter.add_text("\n".join(legend), position=(width - margin, margin),
+                               font_size=max(7, height // 100), color=ARROW_RGB)
+        key.GetTextProperty().SetJustificationToRight()  # anchored at its bottom-right corner
+        key.GetTextProperty().SetVerticalJustificationToBottom()
     plotter.enable_anti_aliasing("ssaa")
     try:
         with atomic_path(path, overwrite=overwrite) as tmp:
