@@ -176,14 +176,16 @@ def test_thin_slab_hybridised_pair_is_a_surface_pair(model):
     assert list(c.mode_class) == ["topological", "topological"]
 
 
-def test_one_sided_resonance_is_not_bulk(model):
+def test_one_sided_resonance_is_bulk_held_at_its_side(model):
+    """A mode inside the continuum is bulk (it leaks), and one held at a surface says where and how."""
     k = [2.123609, 0.616734]
     slab = Slab(60, top="fixed", bottom="free", model=model).finalized()
     modes = solve(slab, k, (137.6, 137.7))
     c = classify_modes(slab, k, modes.frequencies_hz, modes.vectors, persistence=False)
     i = int(np.argmin(np.abs(c.frequencies_hz - 137.637e3)))
     assert c.localization.weight_bottom[i] > 0.99
-    assert c.side[i] == "bottom" and c.mode_class[i] != "bulk" and c.binding[i] == "resonance"
+    assert c.side[i] == "bottom" and c.mode_class[i] == "bulk" and c.binding[i] == "resonance"
+    assert c.evidence(i)["rule"] == "continuum_resonance" and not c.in_gap[i]
     assert c.sector[i] is None and c.in_sector_gap[i] is None  # off every mirror line
 
 

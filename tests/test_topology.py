@@ -104,9 +104,16 @@ def test_paper_states_on_a_free_surface(free_classification, model):
 def test_fixed_termination_has_no_in_gap_surface_state(model):
     slab = Slab(40, top="fixed", bottom="fixed", model=model).finalized()
     modes = solve(slab, K_LAUNCH, (60.0, 150.0))
-    c = classify_modes(slab, K_LAUNCH, modes.frequencies_hz, modes.vectors, persistence=False)
-    assert set(c.mode_class) == {"bulk"}
+    c = classify_modes(slab, K_LAUNCH, modes.frequencies_hz, modes.vectors)
     assert not np.any(c.in_gap)
+    # The one mode in a gap open to it is the even state 1.44 Hz under the top of the 54 Hz even gap
+    # (docs/model.md §13): it decays over ~50-120 layers, so 40 layers cannot hold it, and the label
+    # says so, with the semi-infinite pole it tends to and the layers it needs.
+    held = c.mode_class != "bulk"
+    assert list(c.mode_class[held]) == ["thickness_limited"] and list(c.binding[held]) == ["bound_in_continuum"]
+    ev = c.evidence(int(np.flatnonzero(held)[0]))
+    assert ev["rule"] == "in_sector_gap_too_thin" and abs(ev["pole_khz"] - 145.9217476) < 1e-6
+    assert ev["layers_needed"] > 4 * slab.n_layers
 
 
 def test_thresholds_are_checked():
@@ -124,7 +131,8 @@ def test_slab_json_carries_the_classification(capsys):
     assert main(["slab", "--layers", "30", "--k", "1.9", "0", "--window", "60", "142", "--json"]) == 0
     modes = json.loads(capsys.readouterr().out)["modes"]
     for m in modes:
-        assert m["class"] in ("bulk", "trivial", "topological") and m["side"] in ("top", "bottom", "none")
+        assert m["class"] in ("bulk", "trivial", "topological", "thickness_limited")
+        assert m["side"] in ("top", "bottom", "none") and m["evidence"]["rule"]
         assert isinstance(m["in_gap"], bool)
         assert m["zak_phase"] in (0.0, 1.0, None)
         assert m["decay_length_layers"] is None or m["decay_length_layers"] > 0

@@ -1,35 +1,44 @@
-"""Bulk, trivial surface or topological surface: a classification of slab modes with its evidence.
+"""Bulk, surface (trivial or topological) or thickness-limited: a classification of slab modes from its evidence.
 
-A mode is
+The rule (docs/model.md §10.5), applied after the cluster rotation of :mod:`.cluster`:
 
-* ``"bulk"`` unless it is surface-localized: its own side (after the cluster
-  rotation of :mod:`.cluster`) holds at least ``surface_weight`` of its kinetic
-  energy in ``surface_layers`` layers, and either its decay length is at most
-  ``max_decay_fraction`` of the slab or less than ``far_share`` of its energy is
-  in the half of the slab away from its side (a resonance whose profile falls
-  many decades and then meets a weak bulk plateau is localized, though a tail
-  fit reads the plateau); two modes closer than ``pair_rtol`` that together
-  make one top and one bottom state (the bonding and antibonding combinations
-  of a thin slab) are a hybridised surface pair, side ``"both"``;
-* ``"topological"`` if it is surface-localized, lies inside a projected bulk gap
-  (:mod:`.projected`) and the band group below that gap has Zak phase pi measured
-  from the termination plane (:mod:`.zak`); on a mirror line of the surface zone a
-  mode outside every full gap but inside a gap of its own mirror sector
-  (:mod:`.sectors`, docs/model.md §8) is judged by the Zak phase of its sector's
-  band group below that gap (the sector phase of every mode is reported as
-  evidence, ``sector_zak_phase``, and ``topology_evidence`` names the phase the
-  class rests on: inside a full gap the full gap's, whatever the sector's,
-  docs/model.md §13); with ``require_persistence`` it must
-  also find a surface state in the same gap for every termination (free, wall,
-  fixed), counted exactly by the semi-infinite Green's function (:mod:`.greens`);
-* ``"trivial"`` otherwise (surface-localized but outside a gap, or in a gap whose
-  group has Zak phase 0).
+* a mode is a **surface state** when it lies in a gap of the projected bulk that is
+  open to it -- a gap of the full projection (:mod:`.projected`), or on a mirror
+  line of the cut a gap of its own mirror sector's projection (:mod:`.sectors`,
+  docs/model.md §8) -- and its profile decays into the slab: the decay length
+  fitted to its layer-energy profile from the side of its heavier half, plus twice
+  the fit's standard error, is at most ``max_decay_fraction`` of the layer count.
+  Its side, decay length (with the error) and depth (the layers from its side that
+  hold 99 % of its energy) are reported however deep it is.  It is
+  ``"topological"`` if the band group below its gap has Zak phase pi measured from
+  the termination plane (:mod:`.zak`; for a state outside every full gap, inside
+  its own sector's gap, the sector's group decides), else ``"trivial"``; with
+  ``require_persistence`` it must also find a surface state in the same gap for
+  every termination (free, wall, fixed), counted exactly by the semi-infinite
+  Green's function (:mod:`.greens`).  Two modes closer than ``pair_rtol`` that
+  rotate into one decaying top and one decaying bottom state (the bonding and
+  antibonding combinations of a thin slab) are a hybridised surface pair, side
+  ``"both"``;
+* it is ``"thickness_limited"`` when it lies in such a gap but does not decay within
+  the slab: the slab is too thin to hold it.  The evidence says how many layers
+  it needs (``layers_needed``: the slowest evanescent bulk channel of its sector at
+  its frequency, :func:`.greens.evanescent_decay_lengths`, divided by
+  ``max_decay_fraction``) and, when the poles were computed, the nearest pole of
+  the semi-infinite crystal with that side's termination;
+* it is ``"bulk"`` inside the continuum of its sector (of the full projection off
+  mirror lines).  A bulk mode whose energy nevertheless sits at one surface (at
+  least ``surface_weight`` in ``surface_layers`` layers, and short-ranged or
+  empty far from it: ``far_share``) is reported with that side and binding
+  ``"resonance"``: it leaks into the continuum, only a finite slab holds it.
 
-Every localized mode also says how it is bound (``binding``): ``"bound"`` inside
-a gap of the full projection, ``"bound_in_continuum"`` inside a gap of its own
-sector but in the other sector's continuum (a symmetry-protected bound state in
-the continuum: the mirror forbids the leak), ``"resonance"`` inside its own
-sector's continuum (it leaks into the bulk; only a finite slab holds it).
+Every mode says how it is bound (``binding``): ``"bound"`` inside a gap of the full
+projection, ``"bound_in_continuum"`` inside a gap of its own sector but in the other
+sector's continuum (a symmetry-protected bound state in the continuum: the mirror
+forbids the leak), ``"resonance"`` as above, None for the other bulk modes.  And
+every label carries the evidence it rests on (:meth:`Classification.evidence`:
+which rule, the gap, the fitted decay length and its error against the bound, the
+depth, the evanescent channel, the semi-infinite pole), as ``topology_evidence``
+names the Zak phase the topological label rests on.
 
 Persistence is reported as evidence by default and not required, because in
 this model the drumhead state at k_x = 1.9 pi/a leaves the gap for the fixed
@@ -48,19 +57,22 @@ from .._validate import finite_array, integer, real_number
 from ..errors import ParameterError
 from ..assembly.energy import energy_sums
 from .cluster import hermitian_eigh, rotate_clusters, weighted_gram
-from .greens import surface_state_frequencies
+from .greens import evanescent_decay_lengths, surface_state_frequencies
 from .localization import Localization, localization_metrics
 from .projected import ProjectedBands, projected_bands, sector_projected_bands
 from .sectors import mirror_line, mode_parity, mode_sectors
 from .zak import ZakPhases, zak_phases
 
-__all__ = ["MODE_CLASSES", "BINDINGS", "Thresholds", "Classification", "BulkEvidence", "bulk_evidence",
+__all__ = ["MODE_CLASSES", "BINDINGS", "DEPTH_SHARE", "Thresholds", "Classification", "BulkEvidence", "bulk_evidence",
            "classify_modes",
            "surface_states_by_termination"]
 
-MODE_CLASSES = ("bulk", "trivial", "topological")
+MODE_CLASSES = ("bulk", "trivial", "topological", "thickness_limited")
 
-#: How a localized mode is held at its surface (module docstring); None for bulk modes.
+#: Energy share that defines a surface state's depth: the layers from its side holding this much.
+DEPTH_SHARE = 0.99
+
+#: How a mode is held at its surface (module docstring); None for bulk modes at no surface.
 BINDINGS = ("bound", "bound_in_continuum", "resonance")
 
 
@@ -71,19 +83,22 @@ class Thresholds:
     Attributes
     ----------
     surface_layers : int
-        Layers counted as surface on each side (default 4).
+        Layers counted as surface on each side by the resonance test and the reported weights (default 4).
     surface_weight : float
-        Kinetic-energy share in those layers that makes a mode surface-localized (default 0.5;
-        the paper's states at 72 and 141 kHz carry > 0.99, bulk modes of a 60-layer slab < 0.5).
+        Kinetic-energy share in those layers that makes a mode in the continuum a resonance
+        (default 0.5; the paper's states at 72 and 141 kHz carry > 0.99, bulk modes of a 60-layer slab < 0.5).
     max_decay_fraction : float
-        Largest decay length, as a fraction of the layer count, of a localized mode (default 0.25).
+        Largest fitted decay length (plus twice its standard error), as a fraction of the layer count,
+        of a surface state (default 0.25: the state then has e^-2 of its amplitude, e^-4 of its
+        energy density, at a quarter of the slab, and its top/bottom splitting ~e^-N/xi is below
+        e^-4 of the gap scale; a deeper in-gap mode is thickness-limited).
     cluster_rtol : float
         Relative frequency tolerance of a degenerate cluster (default 1e-8).
     require_persistence : bool
         Also require an in-gap surface state for all three terminations (default False).
     far_share : float
-        A mode with less than this share of its energy in the half of the slab away from
-        its side is localized whatever its fitted decay length (default 1e-3: the 137.637
+        A mode in the continuum with less than this share of its energy in the half of the slab
+        away from its side is a resonance whatever its fitted decay length (default 1e-3: the 137.637
         kHz resonance of a 60-layer fixed/free slab at (2.123609, 0.616734) pi/a has 3e-3
         outside its 4 surface layers and ~1e-6 in the far half; a bulk mode has ~1/2).
     pair_rtol : float
@@ -118,9 +133,10 @@ class Classification:
     Attributes
     ----------
     mode_class : ndarray of str
-        ``"bulk"``, ``"trivial"`` or ``"topological"``.
+        ``"bulk"``, ``"trivial"``, ``"topological"`` or ``"thickness_limited"`` (module docstring).
     side : ndarray of str
-        ``"top"``, ``"bottom"``, ``"both"`` (a hybridised surface pair) or ``"none"``.
+        ``"top"``, ``"bottom"``, ``"both"`` (a hybridised surface pair) or ``"none"``: the side of
+        a surface state, a thickness-limited mode or a resonance.
     frequencies_hz : ndarray
         Rayleigh-quotient frequencies after the cluster rotation (equal to the input to
         within ``cluster_rtol``).
@@ -153,9 +169,20 @@ class Classification:
     sector_zak_phase_pi : ndarray of object
         Zak phase of the mode's sector's bands below that gap (None where undefined).
     binding : ndarray of object
-        ``"bound"``, ``"bound_in_continuum"``, ``"resonance"`` for localized modes, else None.
+        ``"bound"``, ``"bound_in_continuum"`` for modes in a gap open to them, ``"resonance"`` for
+        a bulk mode held at a surface, else None.
     sector_projected : dict or None
         ``{"even": ProjectedBands, "odd": ProjectedBands}`` on mirror lines.
+    rule : ndarray of str
+        The rule each label follows (:meth:`evidence`).
+    depth_layers : ndarray of int
+        Layers from the mode's side (or heavier half) holding :data:`DEPTH_SHARE` of its energy.
+    channel_decay_layers : ndarray of float
+        Slowest evanescent bulk channel of the mode's sector at its frequency (layers), for modes
+        in a gap open to them; NaN elsewhere.
+    pole_hz : ndarray of float
+        Nearest surface pole of the semi-infinite crystal with the termination of the mode's side,
+        in the mode's gap (from ``persistence``); NaN where not computed or none.
     """
 
     mode_class: NDArray
@@ -177,6 +204,10 @@ class Classification:
     sector_zak_phase_pi: NDArray | None = None
     binding: NDArray | None = None
     sector_projected: dict | None = None
+    rule: NDArray | None = None
+    depth_layers: NDArray | None = None
+    channel_decay_layers: NDArray | None = None
+    pole_hz: NDArray | None = None
 
     @property
     def decay_length_layers(self) -> NDArray[np.float64]:
@@ -194,7 +225,7 @@ class Classification:
         by the parity of their band counts, 1 and 2); ``"own_sector"``: outside every full gap, inside
         its own sector's gap, its sector's group decides (a bound state in the continuum).
         """
-        if self.side[i] == "none":
+        if self.mode_class[i] not in ("trivial", "topological"):
             return None
         if self.in_gap[i]:
             if self.sector is None or self.sector[i] is None or self.sector_zak_phase_pi[i] is None:
@@ -204,6 +235,32 @@ class Classification:
         if self.in_sector_gap is not None and self.in_sector_gap[i]:
             return "own_sector"
         return None
+
+    def evidence(self, i: int) -> dict:
+        """What the label of mode ``i`` rests on (module docstring), JSON-ready.
+
+        ``rule``: ``"in_gap_decays"`` / ``"in_sector_gap_decays"`` (surface state: in a gap of the
+        full / own-sector projection, fitted decay length plus twice its error at most
+        ``max_decay_layers``), ``"hybridised_pair"``, ``"in_gap_too_thin"`` /
+        ``"in_sector_gap_too_thin"`` (thickness-limited), ``"continuum"`` (bulk),
+        ``"continuum_resonance"`` (bulk, held at a surface).
+        """
+        loc, th = self.localization, self.thresholds
+        n = loc.layer_energy.shape[1]
+
+        def number(x):
+            return float(x) if x is not None and np.isfinite(x) else None
+
+        err = None if loc.decay_length_error_layers is None else number(loc.decay_length_error_layers[i])
+        out = {"rule": str(self.rule[i]), "decay_length_layers": number(loc.decay_length_layers[i]),
+               "decay_length_error_layers": err, "max_decay_layers": th.max_decay_fraction * n,
+               "depth_layers": int(self.depth_layers[i]),
+               "channel_decay_length_layers": number(self.channel_decay_layers[i]),
+               "pole_khz": number(self.pole_hz[i] / 1e3)}
+        if self.mode_class[i] == "thickness_limited":
+            xi = self.channel_decay_layers[i]
+            out["layers_needed"] = int(np.ceil(xi / th.max_decay_fraction)) if np.isfinite(xi) else None
+        return out
 
     def records(self) -> list[dict]:
         """JSON-ready per-mode evidence (inf decay lengths become None)."""
@@ -217,11 +274,13 @@ class Classification:
             persists = None
             if self.sector_projected is not None and g < 0 and self.in_sector_gap[i]:
                 g = (self.sector[i], int(self.sector_projected[self.sector[i]].gap_index(self.frequencies_hz[i])))
-            if self.persistence is not None and self.side[i] != "none" and g in self.persistence.get("free", {}):
+            if self.persistence is not None and self.binding[i] in ("bound", "bound_in_continuum") \
+                    and g in self.persistence.get("free", {}):
                 persists = [t for t, by_gap in self.persistence.items() if len(by_gap.get(g, ())) > 0]
             out.append({"class": str(self.mode_class[i]), "side": str(self.side[i]),
                         "decay_length_layers": float(xi) if np.isfinite(xi) else None,
                         "decay_length_m": float(loc.decay_length_m[i]) if np.isfinite(xi) else None,
+                        "depth_layers": int(self.depth_layers[i]),
                         "in_gap": bool(self.in_gap[i]),
                         "sector": self.sector[i], "mirror": self.mirror,
                         "parity": None if self.mirror is None else float(self.parity[i]),
@@ -229,6 +288,7 @@ class Classification:
                         "binding": self.binding[i],
                         "zak_phase": self.zak_phase_pi[i], "sector_zak_phase": self.sector_zak_phase_pi[i],
                         "topology_evidence": self.topology_evidence(i),
+                        "evidence": self.evidence(i),
                         "gap_terminations": persists,
                         "weight_top": float(loc.weight_top[i]), "weight_bottom": float(loc.weight_bottom[i]),
                         "translation_share": float(loc.translation_share[i]),
@@ -269,7 +329,7 @@ class BulkEvidence:
     projected : ProjectedBands
     zak : ZakPhases
     sector_projected, sector_zak : dict or None
-        ``{"even": ..., "odd": ...}`` of the mirror sectors on a mirror line of the (001) zone, else None.
+        ``{"even": ..., "odd": ...}`` of the mirror sectors on a mirror line of the cut's zone, else None.
     """
 
     projected: ProjectedBands
@@ -291,10 +351,10 @@ def bulk_evidence(model, k_pi_over_a: ArrayLike, surface="001") -> BulkEvidence:
     with blas_threads(1, scipy=False):
         pb = projected_bands(model, k, surface=cut)
         zk = zak_phases(model, k, surface=cut)
-        if cut != "001" or mirror_line(k) is None:
+        if mirror_line(k, surface=cut) is None:
             return BulkEvidence(pb, zk)
-        sector_pb = sector_projected_bands(model, k)
-        return BulkEvidence(pb, zk, sector_pb, {s: zak_phases(model, k, sector=s) for s in sector_pb})
+        sector_pb = sector_projected_bands(model, k, surface=cut)
+        return BulkEvidence(pb, zk, sector_pb, {s: zak_phases(model, k, sector=s, surface=cut) for s in sector_pb})
 
 
 def classify_modes(slab, k_pi_over_a: ArrayLike, frequencies_hz: ArrayLike, vectors: NDArray, *,
@@ -306,8 +366,8 @@ def classify_modes(slab, k_pi_over_a: ArrayLike, frequencies_hz: ArrayLike, vect
     Parameters
     ----------
     slab : FinalizedSlab or FinalizedCutSlab
-        Its ``surface`` decides the projected bulk, the Zak phases and the Green's function used;
-        mirror sectors are those of the (001) zone and are used for (001) slabs only.
+        Its ``surface`` decides the projected bulk, the Zak phases, the Green's function and the
+        mirror sectors used (those of the cut's zone, :func:`.sectors.mirror_line`).
     k_pi_over_a : array_like, shape=(2,)
     frequencies_hz : array_like, shape=(n_modes,)
         Ascending (as :func:`slabmodes.solvers.solve` returns them).
@@ -317,7 +377,8 @@ def classify_modes(slab, k_pi_over_a: ArrayLike, frequencies_hz: ArrayLike, vect
         Default ``Thresholds()``.
     persistence : bool
         Count the surface states of every termination in the gaps that hold modes (default True;
-        about 0.1 s per gap and termination).
+        about 0.1 s per gap and termination); the nearest pole of each mode's own side is read
+        from them.
     projected, zak : optional
         Precomputed :func:`projected_bands` / :func:`zak_phases` at this k∥.
     bulk : BulkEvidence, optional
@@ -343,7 +404,7 @@ def _classify(slab, k_pi_over_a, frequencies_hz, vectors, thresholds, persistenc
     k = finite_array("k∥", k_pi_over_a, (2,))
     cut = getattr(slab, "surface", None)
     cut = "001" if cut is None else cut.name
-    line = mirror_line(k) if cut == "001" else None
+    line = mirror_line(k, surface=cut)
     if bulk is not None:
         if not isinstance(bulk, BulkEvidence):
             raise ParameterError(f"bulk must be a BulkEvidence, got {type(bulk).__name__}")
@@ -362,12 +423,10 @@ def _classify(slab, k_pi_over_a, frequencies_hz, vectors, thresholds, persistenc
     in_gap = gap >= 0
     zk = zak_phases(slab.model, k, surface=cut) if zak is None else zak
     zak_of_mode = np.array([zk.below(pb.gaps[g].bands_below) if g >= 0 else None for g in gap], dtype=object)
-    side = np.where(_localized(slab, loc, th), loc.side, "none")
-    side = _hybridised_pairs(slab, f, q, side, loc, th, None if line is None else parity)
-    localized = side != "none"
 
     sector = np.full(f.size, None, dtype=object)
     in_sector_gap = np.full(f.size, None, dtype=object)
+    sector_gap = np.full(f.size, -1)
     sector_zak = np.full(f.size, None, dtype=object)
     sector_pb = None
     if line is not None:
@@ -375,57 +434,92 @@ def _classify(slab, k_pi_over_a, frequencies_hz, vectors, thresholds, persistenc
         if bulk is not None and bulk.sector_projected is not None:
             sector_pb, sector_zk = bulk.sector_projected, bulk.sector_zak
         else:
-            sector_pb = sector_projected_bands(slab.model, k)
-            sector_zk = {s: zak_phases(slab.model, k, sector=s) for s in sector_pb}
+            sector_pb = sector_projected_bands(slab.model, k, surface=cut)
+            sector_zk = {s: zak_phases(slab.model, k, sector=s, surface=cut) for s in sector_pb}
         for i, s in enumerate(sector):
             if s is None:
                 continue
             g = int(sector_pb[s].gap_index(f[i]))
+            sector_gap[i] = g
             in_sector_gap[i] = g >= 0
             if g >= 0:
                 sector_zak[i] = sector_zk[s].below(sector_pb[s].gaps[g].bands_below)
+    own_gap = in_sector_gap == True  # noqa: E712 - an object array of True / False / None
+    gapped = in_gap | own_gap  # in a gap open to the mode: it cannot propagate into the bulk
+
+    # The profile decays into the slab: fitted length plus twice its error within the bound.
+    n = slab.n_layers
+    bound_layers = th.max_decay_fraction * n
+    xi, xi_error = loc.decay_length_layers, loc.decay_length_error_layers
+    decays = np.isfinite(xi) & (xi + 2.0 * np.where(np.isfinite(xi_error), xi_error, np.inf) <= bound_layers)
+    heavy = np.where(loc.half_top >= 0.5, "top", "bottom")
+    surface = gapped & decays
+    side = np.where(surface, heavy, "none")
+    rule = np.where(surface, np.where(in_gap, "in_gap_decays", "in_sector_gap_decays"),
+                    np.where(gapped, np.where(in_gap, "in_gap_too_thin", "in_sector_gap_too_thin"), "continuum"))
+    side, rule = _hybridised_pairs(slab, f, q, side, rule, gapped, th, None if line is None else parity)
+    surface = np.isin(rule, ("in_gap_decays", "in_sector_gap_decays", "hybridised_pair"))
+    thin = gapped & ~surface
+    side = np.where(thin, heavy, side)
+    resonance = ~gapped & _localized(slab, loc, th)
+    side = np.where(resonance, loc.side, side)
+    rule = np.where(resonance, "continuum_resonance", rule)
     binding = np.full(f.size, None, dtype=object)
-    for i in np.flatnonzero(localized):
-        if in_gap[i]:
-            binding[i] = "bound"
-        elif in_sector_gap[i]:
-            binding[i] = "bound_in_continuum"
-        else:
-            binding[i] = "resonance"
+    binding[gapped & in_gap] = "bound"
+    binding[gapped & ~in_gap] = "bound_in_continuum"
+    binding[resonance] = "resonance"
+
+    channel = np.full(f.size, np.nan)
+    for s in (set(sector[gapped]) if line is not None else {None}):
+        mine = np.flatnonzero(gapped & (sector == s)) if s is not None else np.flatnonzero(gapped)
+        if mine.size:
+            channel[mine] = evanescent_decay_lengths(slab.model, k, f[mine], sector=s, surface=cut)[:, 0]
 
     evidence = None
     persists = np.ones(f.size, bool)
+    pole = np.full(f.size, np.nan)
     if persistence or th.require_persistence:
-        used = sorted(set(int(g) for g in gap[localized & in_gap]))
+        used = sorted(set(int(g) for g in gap[gapped & in_gap]))
         # One side suffices: the top and bottom surfaces of a termination are mirror images with
         # the same surface states (tests/test_greens.py).
         states = surface_states_by_termination(slab.model, k, [pb.gaps[g] for g in used], side="top", surface=cut)
         evidence = {t: {g: states[t][i] for i, g in enumerate(used)} for t in states}
-        for i in np.flatnonzero(localized & in_gap):
-            persists[i] = all(len(evidence[t][int(gap[i])]) > 0 for t in evidence)
         # Bound states in the continuum: the same evidence in their own sector's gap, keyed
         # (sector, sector gap index), from the sector's semi-infinite chain.
-        bic = [i for i in np.flatnonzero(localized & ~in_gap) if in_sector_gap[i]]
-        for s, g in sorted(set((sector[i], int(sector_pb[sector[i]].gap_index(f[i]))) for i in bic)):
+        bic = np.flatnonzero(gapped & ~in_gap)
+        for s, g in sorted(set((sector[i], int(sector_gap[i])) for i in bic)):
             sg = sector_pb[s].gaps[g]
             bounded = [(sg.lower_hz, sg.upper_hz if np.isfinite(sg.upper_hz) else 2.0 * sg.lower_hz)]
             for term in evidence:
                 evidence[term][(s, g)] = surface_state_frequencies(slab.model, k, term, side="top", gaps_hz=bounded,
-                                                                   sector=s)[0][2]
-    topo = localized & in_gap & np.array([z == 1.0 for z in zak_of_mode], bool)
-    if line is not None:
-        # Outside the full gap but inside its own sector's gap (a bound state in the other
-        # sector's continuum), the mode's own sector decides: its band group's Zak phase.
-        topo |= localized & ~in_gap & np.array([z == 1.0 for z in sector_zak], bool)
+                                                                   sector=s, surface=cut)[0][2]
+        termination = {"top": slab.description.top, "bottom": slab.description.bottom} \
+            if hasattr(slab, "description") else {"top": "free", "bottom": "free"}
+        for i in np.flatnonzero(gapped):
+            key = int(gap[i]) if in_gap[i] else (sector[i], int(sector_gap[i]))
+            persists[i] = all(len(evidence[t][key]) > 0 for t in evidence)
+            own = evidence[termination[heavy[i]]][key]
+            if len(own):
+                pole[i] = own[np.argmin(np.abs(own - f[i]))]
+    zak_decides = np.where(in_gap, zak_of_mode, sector_zak)
+    topo = surface & np.array([z == 1.0 for z in zak_decides], bool)
     if th.require_persistence:
         topo &= persists & in_gap
-    mode_class = np.where(topo, "topological", np.where(localized, "trivial", "bulk"))
+    mode_class = np.where(topo, "topological", np.where(surface, "trivial", np.where(thin, "thickness_limited", "bulk")))
+    depth = _depth(loc, np.where(side == "top", True, np.where(side == "bottom", False, loc.half_top >= 0.5)))
     return Classification(mode_class=mode_class, side=side, frequencies_hz=f, vectors=q, localization=loc,
                           in_gap=in_gap, gap_index=gap, zak_phase_pi=zak_of_mode, persistence=evidence,
                           projected=pb, zak=zk, thresholds=th, mirror=None if line is None else line.name,
                           parity=parity, sector=sector,
                           in_sector_gap=in_sector_gap, sector_zak_phase_pi=sector_zak, binding=binding,
-                          sector_projected=sector_pb)
+                          sector_projected=sector_pb, rule=rule, depth_layers=depth, channel_decay_layers=channel,
+                          pole_hz=pole)
+
+
+def _depth(loc: Localization, from_top: NDArray) -> NDArray[np.int64]:
+    """Layers from each mode's side that hold :data:`DEPTH_SHARE` of its energy."""
+    e = np.where(from_top[:, None], loc.layer_energy[:, ::-1], loc.layer_energy)
+    return 1 + np.argmax(np.cumsum(e, axis=1) >= DEPTH_SHARE * e.sum(axis=1, keepdims=True), axis=1)
 
 
 def _localized(slab, loc: Localization, th: Thresholds) -> NDArray[np.bool_]:
@@ -438,16 +532,18 @@ def _localized(slab, loc: Localization, th: Thresholds) -> NDArray[np.bool_]:
     return (loc.side != "none") & (short | ((far < th.far_share) & (n >= 4 * th.surface_layers)))
 
 
-def _hybridised_pairs(slab, f, q, side, loc, th, parity):
-    """Mark adjacent unlocalized modes that rotate into one top and one bottom state as ``"both"``.
+def _hybridised_pairs(slab, f, q, side, rule, gapped, th, parity):
+    """Mark adjacent in-gap modes that do not decay but rotate into one decaying top and one decaying
+    bottom state as a hybridised surface pair (side ``"both"``, rule ``"hybridised_pair"``).
 
     ``parity`` (on mirror lines, else None): the modes' mirror parities; pairs of opposite parity are skipped.
     """
-    side = side.copy()
+    side, rule = side.copy(), rule.copy()
     top = (slab.dof_layer >= slab.n_layers / 2) * slab.mass_diagonal
+    bound_layers = th.max_decay_fraction * slab.n_layers
     for i in range(f.size - 1):
         j = i + 1
-        if side[i] != "none" or side[j] != "none":
+        if not (gapped[i] and gapped[j]) or side[i] != "none" or side[j] != "none":
             continue
         if abs(f[j] - f[i]) > th.pair_rtol * max(abs(f[i]), abs(f[j])):
             continue
@@ -457,7 +553,9 @@ def _hybridised_pairs(slab, f, q, side, loc, th, parity):
         _, C = hermitian_eigh(weighted_gram(Q, top))
         rotated = localization_metrics(slab, Q @ C, surface_layers=th.surface_layers,
                                        surface_weight=th.surface_weight)
-        sides = set(rotated.side)
-        if sides == {"top", "bottom"} and np.all(_localized(slab, rotated, th)):
+        error = np.where(np.isfinite(rotated.decay_length_error_layers), rotated.decay_length_error_layers, np.inf)
+        decays = np.isfinite(rotated.decay_length_layers) & (rotated.decay_length_layers + 2 * error <= bound_layers)
+        if set(np.where(rotated.half_top >= 0.5, "top", "bottom")) == {"top", "bottom"} and decays.all():
             side[i] = side[j] = "both"
-    return side
+            rule[i] = rule[j] = "hybridised_pair"
+    return side, rule

@@ -34,7 +34,7 @@ of the interlayer coupling): a clamped-chain state is a decaying solution that
 vanishes on the layer above the surface, a zero of the real determinant
 ``det Z_up(z)`` of an orthonormal basis of that subspace whose orientation is
 carried continuously along z.  On a mirror line of the surface zone everything
-is done per mirror sector (:mod:`.sectors`), so states of the two sectors never
+is done per mirror sector (:mod:`.sectors`, every cut), so states of the two sectors never
 share a determinant and each pole is reported with its sector.
 
 Every function takes ``surface="001" | "110" | "111"`` (docs/model.md §10.7): a
@@ -42,7 +42,6 @@ block row is J layers (J = ``cut.max_jump``; 12x12 two-layer rows for (110)), an
 the complex Hermitian (111) chain is decimated as it is (``beta = alpha^H``) and
 counted through its real embedding (:meth:`SurfaceBlocks.real_embedding`), with
 its clamped-chain states found on the complex chain (:func:`_clamped_states_complex`).
-Mirror sectors are the (001) zone's.
 """
 from __future__ import annotations
 
@@ -55,7 +54,8 @@ from .._blas import blas_threads
 from .._validate import choice, finite_array, integer, real_number
 from ..errors import ConvergenceError, ParameterError
 from ..units import TWO_PI, hz_to_omega2, omega2_to_hz
-from ._transfer import ScaledChains, clamped_states, transfer_negative_count
+from ._transfer import (MIN_CLAMPED_SAMPLES, MIN_SUBSPACE_OVERLAP, ScaledChains, clamped_states,
+                        transfer_negative_count)
 
 __all__ = ["SIDES", "SurfaceBlocks", "surface_blocks", "surface_green", "spectral_function",
            "surface_state_frequencies", "surface_state_sectors", "evanescent_decay_lengths"]
@@ -451,7 +451,8 @@ def surface_state_frequencies(model, k_pi_over_a: ArrayLike, termination: str = 
         On a mirror line: only the states of that mirror sector (:mod:`.sectors`).  None
         (default) searches each sector separately there and merges them (everywhere
         else, the whole problem).  A gap given in ``gaps_hz`` may be a gap of one sector
-        only; then only that sector can be searched in it.  Sectors: (001) only.
+        only; then only that sector can be searched in it.  Every cut has its mirror lines
+        (:func:`.sectors.mirror_line`).
     surface : {"001", "110", "111"}
         The cut (default "001").  (110) block rows are two layers; the complex Hermitian
         (111) chain is counted through its real embedding (:meth:`SurfaceBlocks.real_embedding`,
@@ -505,8 +506,8 @@ def _surface_states_of(model, k_pi_over_a, termination, side, gaps_hz, n_grid, r
         raise ParameterError(f"k∥ must be one point (kx, ky), got shape {k.shape}")
     n_grid = integer("n_grid", n_grid, minimum=2)
     cut = surface_cut(surface)
-    # Mirror sectors are those of the (001) zone (docs/model.md §8); other cuts search the whole problem.
-    line = mirror_line(k) if cut.name == "001" else None
+    # On a mirror line of the cut's zone every sector is searched on its own (docs/model.md §8).
+    line = mirror_line(k, surface=cut)
     if sector is not None:
         sector_line(k, sector, cut)
     if gaps_hz is None:
@@ -516,7 +517,7 @@ def _surface_states_of(model, k_pi_over_a, termination, side, gaps_hz, n_grid, r
     if line is None:
         parts = [(None, full)]
     else:
-        parts = [(s, full.sector(line.bases[s])) for s in (SECTORS if sector is None else (sector,))]
+        parts = [(s, full.sector(line.row_basis(s, cut.max_jump))) for s in (SECTORS if sector is None else (sector,))]
     found = []
     for lower, upper in gaps_hz:
         freqs, labels = [], []
@@ -746,7 +747,7 @@ def evanescent_decay_lengths(model, k_pi_over_a: ArrayLike, frequencies_hz: Arra
     k_pi_over_a : array_like, shape=(2,)
     frequencies_hz : array_like, shape=(n_f,)
     sector : {None, "even", "odd"}
-        On a mirror line: only the channels of that mirror sector (three per frequency).  (001) only.
+        On a mirror line of the cut: only the channels of that mirror sector (three per layer of a block row).
     surface : {"001", "110", "111"}
         The cut (default "001").  For (110) the chain of two-layer block rows is used and its
         lengths are converted to layers (a block-row factor Lambda = lambda^2).
@@ -768,7 +769,7 @@ def evanescent_decay_lengths(model, k_pi_over_a: ArrayLike, frequencies_hz: Arra
     if sector is not None:
         from .sectors import sector_line
 
-        blocks = blocks.sector(sector_line(k, sector, cut).bases[sector])
+        blocks = blocks.sector(sector_line(k, sector, cut).row_basis(sector, cut.max_jump))
     D0, T = blocks.bulk[0], np.conj(np.swapaxes(blocks.inward[0], 0, 1))  # T couples row l to l+1
     n = D0.shape[0]
     z = (TWO_PI * f) ** 2

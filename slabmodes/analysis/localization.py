@@ -9,11 +9,18 @@ from numpy.typing import NDArray
 from .._validate import integer, real_number
 from ..assembly.energy import EnergySums, energy_sums, layer_energy, surface_weights
 
-__all__ = ["layer_energy", "surface_weights", "decay_lengths", "Localization", "localization_metrics"]
+__all__ = ["layer_energy", "surface_weights", "decay_lengths", "decay_length_fits", "Localization",
+           "localization_metrics"]
 
 
 def decay_lengths(profile: NDArray, from_top: NDArray, *, floor: float = 1e-12) -> NDArray[np.float64]:
-    """Amplitude decay length in layers fitted to layer-energy profiles.
+    """Amplitude decay length in layers fitted to layer-energy profiles (:func:`decay_length_fits`)."""
+    return decay_length_fits(profile, from_top, floor=floor)[0]
+
+
+def decay_length_fits(profile: NDArray, from_top: NDArray, *,
+                      floor: float = 1e-12) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Amplitude decay length in layers fitted to layer-energy profiles, with its standard error.
 
     The mode amplitude is taken to decay like ``exp(-d/xi)`` with depth d (layers)
     from its surface, so the energy decays like ``exp(-2 d/xi)``.  Oscillations
@@ -38,8 +45,13 @@ def decay_lengths(profile: NDArray, from_top: NDArray, *, floor: float = 1e-12) 
 
     Returns
     -------
-    ndarray, shape=(n_modes,)
+    xi : ndarray, shape=(n_modes,)
         ``xi`` in layers; inf when the profile does not decay (bulk-like).
+    error : ndarray, shape=(n_modes,)
+        Standard error of ``xi`` from the scatter of ``log S_d`` about the fitted line
+        (``2 sigma_slope / slope^2``); inf where ``xi`` is, or where fewer than three depths
+        were fitted (no scatter to read).  Oscillations of the profile and a second decay
+        channel show up here as a larger error.
     """
     e = np.where(np.asarray(from_top, bool)[:, None], profile[:, ::-1], profile)
     n_modes, n = e.shape
@@ -57,12 +69,19 @@ def decay_lengths(profile: NDArray, from_top: NDArray, *, floor: float = 1e-12) 
     cov = (w * (depth - mean_d[:, None]) * (y - mean_y[:, None])).sum(axis=1)
     var = (w * (depth - mean_d[:, None]) ** 2).sum(axis=1)
     slope = np.where(var > 0, cov / np.where(var > 0, var, 1.0), 0.0)
+    residual = np.where(use, y - mean_y[:, None] - slope[:, None] * (depth - mean_d[:, None]), 0.0)
+    scatter = (residual ** 2).sum(axis=1) / np.maximum(count - 2, 1)
+    slope_error = np.sqrt(scatter / np.where(var > 0, var, 1.0))
     xi = np.full(n_modes, np.inf)
+    error = np.full(n_modes, np.inf)
     ok = (count >= 2) & (slope < 0)
     xi[ok] = -2.0 / slope[ok]
+    fitted = ok & (count >= 3)
+    error[fitted] = 2.0 * slope_error[fitted] / slope[fitted] ** 2
     # A fitted length beyond the slab says "does not decay here".
-    xi[xi > n] = np.inf
-    return xi
+    far = xi > n
+    xi[far], error[far] = np.inf, np.inf
+    return xi, error
 
 
 @dataclass(frozen=True)
@@ -79,10 +98,15 @@ class Localization:
         ``"top"`` or ``"bottom"`` when that side's weight is at least ``surface_weight``
         (and larger than the other side's), else ``"none"``.
     decay_length_layers : ndarray, shape=(n_modes,)
-        Amplitude decay length from the mode's side (or from the heavier side when
-        ``side == "none"``), :func:`decay_lengths`; inf if it does not decay.
+        Amplitude decay length from the side of the heavier half of the slab,
+        :func:`decay_length_fits`; inf if it does not decay.
     decay_length_m : ndarray, shape=(n_modes,)
-        The same in metres (layer spacing a/2).
+        The same in metres (layer spacing h: a/2 for (001)).
+    decay_length_error_layers : ndarray, shape=(n_modes,)
+        Standard error of the fitted decay length (:func:`decay_length_fits`).
+    half_top : ndarray, shape=(n_modes,)
+        Kinetic-energy share in the top half of the slab (the middle layer of an odd slab
+        split evenly); the decay length is fitted from the heavier half's side.
     translation_share, rotation_share : ndarray, shape=(n_modes,)
         Kinetic energy in displacements (u) and in rotations (w); they sum to 1.
     inverse_participation : ndarray, shape=(n_modes,)
@@ -102,6 +126,8 @@ class Localization:
     inverse_participation: NDArray[np.float64]
     surface_layers: int
     surface_weight: float
+    decay_length_error_layers: NDArray[np.float64] | None = None
+    half_top: NDArray[np.float64] | None = None
 
 
 def localization_metrics(slab, vectors: NDArray | None, *, surface_layers: int = 4,
@@ -137,9 +163,15 @@ def localization_metrics(slab, vectors: NDArray | None, *, surface_layers: int =
     top, bottom = profile[:, -s:].sum(axis=1), profile[:, :s].sum(axis=1)
     side = np.where((top >= threshold) & (top > bottom), "top",
                     np.where((bottom >= threshold) & (bottom > top), "bottom", "none"))
-    xi = decay_lengths(profile, top >= bottom)
+    n = profile.shape[1]
+    half_top = profile[:, n - n // 2:].sum(axis=1) + (0.5 * profile[:, n // 2] if n % 2 else 0.0)
+    # Fitted from the side that holds more of the energy: the outer layers of a state that
+    # decays over tens of layers hold little of it (docs/model.md §10.5).
+    xi, xi_error = decay_length_fits(profile, half_top >= 0.5)
+    cut = getattr(slab, "surface", None)  # a cut slab's layers are h apart (docs/model.md §5b), (001)'s a/2
+    spacing = slab.model.lattice_constant * (0.5 if cut is None else cut.spacing_a)
     return Localization(layer_energy=profile, weight_top=top, weight_bottom=bottom, side=side,
-                        decay_length_layers=xi, decay_length_m=xi * 0.5 * slab.model.lattice_constant,
+                        decay_length_layers=xi, decay_length_m=xi * spacing,
                         translation_share=translation, rotation_share=1.0 - translation,
                         inverse_participation=(profile ** 2).sum(axis=1), surface_layers=s,
-                        surface_weight=threshold)
+                        surface_weight=threshold, decay_length_error_layers=xi_error, half_top=half_top)

@@ -62,7 +62,7 @@ def _bounded(gaps) -> list[tuple[float, float]]:
 
 
 def labelled_surface_poles(model, k_pi_over_a: ArrayLike, termination: str = "free", *, side: str = "top",
-                           window_hz: tuple[float, float] | None = None) -> list[SurfacePole]:
+                           window_hz: tuple[float, float] | None = None, surface="001") -> list[SurfacePole]:
     """Every surface pole at one k∥ with its sector, ``in_sector_gap``, ``in_gap`` and binding.
 
     Parameters
@@ -73,6 +73,8 @@ def labelled_surface_poles(model, k_pi_over_a: ArrayLike, termination: str = "fr
     side : {"top", "bottom"}
     window_hz : (float, float) or None
         Keep only poles with ``lo <= f <= hi`` (None: all).
+    surface : {"001", "110", "111"}
+        The cut (default "001"); its own mirror lines decide the sectors.
 
     Returns
     -------
@@ -84,15 +86,16 @@ def labelled_surface_poles(model, k_pi_over_a: ArrayLike, termination: str = "fr
     from .sectors import mirror_line
 
     k = finite_array("k∥", k_pi_over_a, (2,))
-    full = projected_bands(model, k)
-    if mirror_line(k) is None:
-        found = [(f, None) for _, _, fs in surface_state_frequencies(model, k, termination, side=side)
+    full = projected_bands(model, k, surface=surface)
+    if mirror_line(k, surface=surface) is None:
+        found = [(f, None) for _, _, fs in surface_state_frequencies(model, k, termination, side=side,
+                                                                     surface=surface)
                  for f in fs]
     else:
         found = []
-        for sector, pb in sector_projected_bands(model, k).items():
+        for sector, pb in sector_projected_bands(model, k, surface=surface).items():
             for _, _, fs in surface_state_frequencies(model, k, termination, side=side,
-                                                      gaps_hz=_bounded(pb.gaps), sector=sector):
+                                                      gaps_hz=_bounded(pb.gaps), sector=sector, surface=surface):
                 found += [(f, sector) for f in fs]
     poles = []
     for f, sector in sorted(found, key=lambda item: item[0]):

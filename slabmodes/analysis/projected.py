@@ -163,7 +163,7 @@ def projected_bands(model, k_pi_over_a: ArrayLike, *, n_kz: int = 256, gap_rtol:
         refined edges can disagree by ~1e-9 relative, which must not open a fake gap).
     sector : {None, "even", "odd"}
         Project only the bands of one mirror sector (k∥ must lie on a mirror line,
-        :func:`slabmodes.analysis.sectors.mirror_line`); default all six bands.  (001) only.
+        :func:`slabmodes.analysis.sectors.mirror_line` of the cut); default all six bands.
     surface : {"001", "110", "111"}
         The cut whose normal the bands are projected along (default "001"; docs/model.md §10.1):
         the period is ``2 / (h/a)`` pi/a, one layer.
@@ -210,7 +210,7 @@ def sector_projected_bands(model, k_pi_over_a: ArrayLike, **options) -> dict | N
     """
     from .sectors import SECTORS, mirror_line
 
-    if mirror_line(finite_array("k∥", k_pi_over_a, (2,))) is None:
+    if mirror_line(finite_array("k∥", k_pi_over_a, (2,)), surface=options.get("surface", "001")) is None:
         return None
     return {s: projected_bands(model, k_pi_over_a, sector=s, **options) for s in SECTORS}
 
@@ -224,7 +224,7 @@ def projected_band_ranges(model, k_pi_over_a: ArrayLike, *, n_kz: int = 128,
     k_pi_over_a : array_like, shape=(n_k, 2)
     sector : {None, "even", "odd"}
         Only that mirror sector's three bands; every k∥ must lie on one mirror line
-        (the one of the first point).  (001) only.
+        of the cut (the one of the first point).
     surface : {"001", "110", "111"}
         The cut (default "001").
 

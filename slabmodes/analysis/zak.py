@@ -103,7 +103,7 @@ def zak_phases(model, k_pi_over_a: ArrayLike, *, origin: str = "termination", n_
     sector : {None, "even", "odd"}
         On a mirror line (:mod:`.sectors`): the three bands of that mirror sector only;
         ``phase_pi`` then has 4 entries (groups of 0 ... 3 bands).  The phases of the two
-        sectors add up (mod 2) to the phase of the full group where both are defined.  (001) only.
+        sectors add up (mod 2) to the phase of the full group where both are defined.  Every cut.
     surface : {"001", "110", "111"}
         The cut: the loop runs along its normal over one period ``2 / (h/a)`` pi/a (one layer),
         and the termination plane lies h/2 outside the surface layer (default "001").

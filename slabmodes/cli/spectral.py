@@ -149,9 +149,8 @@ def run_path(args) -> int:
         poles = []
         with Progress("poles", len(k), not args.quiet) as bar:
             for i, kk in enumerate(k):
-                found = (labelled_surface_poles(model, kk, args.termination, side=args.side,
-                                                window_hz=(f_hz[0], f_hz[-1])) if args.surface == "001"
-                         else _cut_poles(model, kk, args, (f_hz[0], f_hz[-1])))
+                found = labelled_surface_poles(model, kk, args.termination, side=args.side,
+                                               window_hz=(f_hz[0], f_hz[-1]), surface=args.surface)
                 poles += [(i, p) for p in found]
                 bar.advance()
         idx = np.array([i for i, _ in poles], dtype=np.int64)
@@ -176,16 +175,6 @@ def run_path(args) -> int:
             print("surface states (kHz): " + ", ".join(
                 f"{p.frequency_hz / KHZ:.6f}" + (f" ({p.sector}, {p.binding})" if p.sector else "") for _, p in poles))
     return 0
-
-
-def _cut_poles(model, k, args, window_hz):
-    """Poles of a (110)/(111) surface: no mirror sectors there (docs/model.md §8 is the (001) zone's)."""
-    from ..analysis import surface_state_frequencies
-    from ..analysis.poles import SurfacePole
-
-    return [SurfacePole(frequency_hz=float(f), sector=None, in_sector_gap=None, in_gap=True, binding="bound")
-            for _, _, fs in surface_state_frequencies(model, k, args.termination, side=args.side, surface=args.surface)
-            for f in fs if window_hz[0] <= f <= window_hz[1]]
 
 
 #: A zone map above every bulk band is empty (and far above, (2 pi F)^2 overflows into a map of NaN):
