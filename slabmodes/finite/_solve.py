@@ -8,7 +8,7 @@ import numpy as np
 
 from .._validate import choice, window as check_window
 from ..assembly.box import Box, FinalizedBox
-from ..errors import CertificationError, ParameterError
+from ..errors import CertificationError, ConvergenceError, ParameterError
 from ..solvers import solve_matrix
 from ..units import KHZ, hz_to_omega2, omega2_to_hz
 from ._result import FiniteModes
@@ -146,8 +146,7 @@ def _serial(fbox, window_hz, vectors, backend, t0) -> FiniteModes:
 
 
 def _slepc(fbox, window_hz, vectors, comm, t0, sectors=True, **options) -> FiniteModes:
-    from ._eigs import window_eigenpairs
-    from ._petsc import petsc_modules, sector_matrix
+    from ._petsc import petsc_modules
     from ._sectors import Sector, box_sectors
 
     PETSc, _ = petsc_modules()
@@ -167,35 +166,19 @@ def _slepc(fbox, window_hz, vectors, comm, t0, sectors=True, **options) -> Finit
     parts = box_sectors(fbox) if sectors else [Sector("whole", None)]
     t_assembly = time.perf_counter() - t0
     window_omega2 = tuple(hz_to_omega2(window_hz))
-    omega2, local_y, labels, sector_stats, count = [], [], [], [], 0
-    for part in parts:
-        t1 = time.perf_counter()
-        local = sector_matrix(fbox, part.basis, comm, box_rows=box_rows)
-        t_sector_assembly = time.perf_counter() - t1
-        try:
-            found = window_eigenpairs(local.A, window_omega2, first_row=local.first_row,
-                                      rows=local.rows if size == 1 else None,
-                                      groups=(np.arange(local.n) // 6) if part.basis is None else part.groups,
-                                      **options)
-        finally:
-            local.destroy()
-        sector_stats.append({"sector": part.label, "n_dof": local.n, "count": found.certified_count,
-                             "assembly_seconds": t_sector_assembly, **found.stats})
-        copies = [(part.label, None)] + list(part.copies)
-        if part.basis is None:
-            images = [found.vectors]
-        else:
-            full = allgather_rows(found.vectors)  # the sector's vectors, every row (n_s x m)
-            box_vectors = part.basis @ full
-            images = [box_vectors[own]] + [(op @ box_vectors)[own] for _, op in part.copies]
-        for (label, _), y in zip(copies, images):
-            # Rotate degenerate clusters inside the sector: the vectors keep their symmetry.
-            regions = fbox.regions(slice(first_bead, end_bead))
-            y, _ = fix_cluster_bases(found.omega2, y, regions.get("top"), allreduce)
-            omega2.append(found.omega2)
-            local_y.append(y)
-            labels += [label] * len(found.omega2)
-            count += found.certified_count
+    if size > 1 and len(parts) > 1:
+        blocks = _sectors_over_ranks(fbox, parts, window_omega2, comm, options)
+    else:
+        blocks = [b for part in parts
+                  for b in _sector_blocks(fbox, part, window_omega2, comm, box_rows, own, allreduce, allgather_rows,
+                                          options)]
+    omega2 = [b[1] for b in blocks]
+    local_y = [b[2] for b in blocks]
+    labels = [lab for b in blocks for lab in [b[0]] * len(b[1])]
+    sector_stats = [b[3] for b in blocks if b[3] is not None]
+    # Each sector's pairs number exactly its inertia count (window_eigenpairs raises otherwise); a copy
+    # (the d-image of x+y-) has the same count.
+    count = sum(st["count"] * (1 + len(st["copies"])) for st in sector_stats)
     omega2 = np.concatenate(omega2) if omega2 else np.zeros(0)
     order = np.argsort(omega2, kind="stable")
     omega2 = omega2[order]
@@ -219,6 +202,86 @@ def _slepc(fbox, window_hz, vectors, comm, t0, sectors=True, **options) -> Finit
                        certified_count=count, shares=shares, cluster=clusters(omega2), backend="slepc",
                        window_hz=window_hz, vectors=q, first_bead=first_bead, end_bead=end_bead, info=info,
                        sectors=labels)
+
+
+def _sector_blocks(fbox, part, window_omega2, comm, box_rows, own, allreduce, allgather_rows, options):
+    """Solve one sector over ``comm`` (each rank its rows); ``[(label, omega2, own box rows of the vectors,
+    stats or None)]`` for the sector and its copies (the stats ride on the first)."""
+    from ._eigs import window_eigenpairs
+    from ._petsc import sector_matrix
+
+    serial = comm.getSize() == 1
+    t1 = time.perf_counter()
+    local = sector_matrix(fbox, part.basis, comm, box_rows=box_rows)
+    t_sector_assembly = time.perf_counter() - t1
+    try:
+        found = window_eigenpairs(local.A, window_omega2, first_row=local.first_row, rows=local.rows if serial else None,
+                                  groups=(np.arange(local.n) // 6) if part.basis is None else part.groups, **options)
+    finally:
+        local.destroy()
+    stats = {"sector": part.label, "n_dof": local.n, "count": found.certified_count,
+             "copies": [label for label, _ in part.copies],
+             "assembly_seconds": t_sector_assembly, **found.stats}
+    if part.basis is None:
+        images = [found.vectors]
+        first_bead = own.start // 6
+        regions = fbox.regions(slice(first_bead, first_bead + found.vectors.shape[0] // 6))
+    else:
+        full = allgather_rows(found.vectors)  # the sector's vectors, every row (n_s x m)
+        box_vectors = part.basis @ full
+        images = [box_vectors[own]] + [(op @ box_vectors)[own] for _, op in part.copies]
+        regions = fbox.regions(slice(own.start // 6, own.stop // 6))
+    out = []
+    for i, ((label, _), y) in enumerate(zip([(part.label, None)] + list(part.copies), images)):
+        # Degenerate clusters are rotated inside the sector: the vectors keep their symmetry.
+        y, _ = fix_cluster_bases(found.omega2, y, regions.get("top"), allreduce)
+        out.append((label, found.omega2, y, stats if i == 0 else None))
+    return out
+
+
+def _sectors_over_ranks(fbox, parts, window_omega2, comm, options):
+    """Several ranks and several sectors: each rank solves whole sectors alone (one process each, METIS),
+    then every rank receives its rows of every mode.  Sectors are independent, so nothing is
+    communicated while they are solved (the per-step reductions of a distributed Lanczos dominated
+    2-rank runs on a loaded machine).  Sectors go to ranks by decreasing DOF^2, to the least loaded."""
+    PETSc = petsc_modules_finite()
+    mpi = comm.tompi4py()
+    rank, size = comm.getRank(), comm.getSize()
+    load, owner = [0.0] * size, [0] * len(parts)
+    for i in sorted(range(len(parts)), key=lambda i: -parts[i].n_dof):
+        owner[i] = int(np.argmin(load))
+        load[owner[i]] += float(parts[i].n_dof) ** 2
+    whole_rows = None
+    mine, error = {}, None
+    try:
+        for i, part in enumerate(parts):
+            if owner[i] != rank:
+                continue
+            if whole_rows is None:
+                whole_rows = fbox.rows(0, fbox.n_beads, mass_scaled=True)
+            mine[i] = _sector_blocks(fbox, part, window_omega2, PETSc.COMM_SELF, whole_rows, slice(0, fbox.n_dof),
+                                     lambda a: a, lambda y: y, options)
+    except Exception as exc:  # every rank must learn of it before the exchange below, or it waits forever
+        error = exc
+    errors = mpi.allgather(None if error is None else f"{type(error).__name__}: {error}")
+    if error is not None:
+        raise error
+    failed = [(r, e) for r, e in enumerate(errors) if e is not None]
+    if failed:
+        raise ConvergenceError(f"finite solver: rank {failed[0][0]} failed on its sectors ({failed[0][1]})")
+    ranges = [fbox.bead_range(r, size) for r in range(size)]
+    outgoing = [{i: [(lab, w, y[6 * a:6 * b], st) for lab, w, y, st in blocks] for i, blocks in mine.items()}
+                for a, b in ranges]
+    received = {}
+    for part_blocks in mpi.alltoall(outgoing):
+        received.update(part_blocks)
+    return [b for i in range(len(parts)) for b in received[i]]
+
+
+def petsc_modules_finite():
+    from ._petsc import petsc_modules
+
+    return petsc_modules()[0]
 
 
 #: Modes per batch of the residual products (bounds the gathered vectors' memory).
