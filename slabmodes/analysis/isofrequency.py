@@ -226,7 +226,7 @@ def slab_map(model, surface, frequency_hz: float, n_grid: int, layers: int, term
         f = omega2_to_hz(lam)  # (n_k, 6N)
         # kinetic energy of DOF d is m_d |q_d|^2 = |y_d|^2 for the orthonormal y of H = M^-1/2 K M^-1/2
         share = np.einsum("d,kdm->km", outer.astype(float), np.abs(y) ** 2)
-        lo, hi = projected_band_ranges(model, kk, surface=surface)  # (n_k, 6)
+        lo, hi = projected_band_ranges(model, kk, n_kz=128, surface=surface, refine=False)  # (n_k, 6), a map: sampled
         on_band = np.any((f[:, :, None] >= lo[:, None, :]) & (f[:, :, None] <= hi[:, None, :]), axis=2)
         lorentz = (eta / np.pi) / ((f - f0) ** 2 + eta ** 2)
         values[i:i + CHUNK_SLAB] = np.sum(np.where(on_band, 0.0, share * lorentz), axis=1)

@@ -215,35 +215,101 @@ def sector_projected_bands(model, k_pi_over_a: ArrayLike, **options) -> dict | N
     return {s: projected_bands(model, k_pi_over_a, sector=s, **options) for s in SECTORS}
 
 
-def projected_band_ranges(model, k_pi_over_a: ArrayLike, *, n_kz: int = 128,
-                          sector: str | None = None, surface="001") -> tuple[NDArray, NDArray]:
-    """Grid-sampled band ranges at many k∥ (for shading maps; use :func:`projected_bands` for edges).
+def projected_band_ranges(model, k_pi_over_a: ArrayLike, *, n_kz: int = 256, sector: str | None = None,
+                          surface="001", refine: bool = True) -> tuple[NDArray, NDArray]:
+    """Projected band ranges at many k∥: what result files store and band plots shade.
+
+    Every k∥ is sampled on ``n_kz`` points over one period of the normal wavevector, all k∥ in
+    one batch, and (``refine``, the default) every candidate extreme is refined by the batched
+    golden-section search of :func:`projected_bands`, all candidates of all k∥ together, so the
+    edges are those :func:`projected_bands` finds (to ~1e-10 relative) and not the grid's (which
+    can be short by 3e-5 relative under a gap: (110) at (1.2, 0) pi/a, band 2).
 
     Parameters
     ----------
     k_pi_over_a : array_like, shape=(n_k, 2)
+    n_kz : int
+        Grid over one period (default 256, as :func:`projected_bands`).
     sector : {None, "even", "odd"}
-        Only that mirror sector's three bands; every k∥ must lie on one mirror line
-        of the cut (the one of the first point).
+        Only that mirror sector's three bands; every k∥ must lie on one mirror line of the cut
+        (the one of the first point).
     surface : {"001", "110", "111"}
         The cut (default "001").
+    refine : bool
+        Refine the extremes off the grid (default True); False: grid-sampled inner bounds, for
+        maps of thousands of k∥ that only shade.
 
     Returns
     -------
     band_min_hz, band_max_hz : ndarray, shape=(n_k, 6) (or (n_k, 3) for a sector)
     """
-    from ._chain import chain_matrices, normal_period_pi_over_a
+    from ._chain import normal_period_pi_over_a
     from .sectors import sector_line
 
     k = np.atleast_2d(finite_array("k∥", k_pi_over_a, (2,)))
     n_kz = integer("n_kz", n_kz, minimum=8)
-    kz = np.arange(n_kz) * (normal_period_pi_over_a(surface) / n_kz)
-    D = chain_matrices(model, surface, k, kz).reshape(-1, 6, 6)
+    period = normal_period_pi_over_a(surface)
+    S = None
     if sector is not None:
         lines = [sector_line(p, sector, surface) for p in k]
         if any(line.name != lines[0].name for line in lines):
             raise ParameterError("sector band ranges need every k∥ on one mirror line")
         S = lines[0].bases[sector]
-        D = np.einsum("ia,kij,jb->kab", S, D, S)
-    f = omega2_to_hz(np.linalg.eigvalsh(D)).reshape(len(k), n_kz, D.shape[-1])
-    return f.min(axis=1), f.max(axis=1)
+    lo, hi = [], []
+    for start in range(0, len(k), _RANGE_CHUNK):
+        part = k[start:start + _RANGE_CHUNK]
+        matrices = _pair_matrices(model, surface, part, S)
+        kz = np.arange(n_kz) * (period / n_kz)
+        f = omega2_to_hz(np.linalg.eigvalsh(matrices(np.repeat(np.arange(len(part)), n_kz), np.tile(kz, len(part)))))
+        f = f.reshape(len(part), n_kz, -1)
+        if not refine:
+            lo.append(f.min(axis=1)), hi.append(f.max(axis=1))
+            continue
+        lo.append(_refined_extremes(matrices, kz, f, +1.0, period / n_kz))
+        hi.append(_refined_extremes(matrices, kz, f, -1.0, period / n_kz))
+    return np.concatenate(lo), np.concatenate(hi)
+
+
+#: k∥ per batch of :func:`projected_band_ranges` (256 x 256 samples of 6 x 6 matrices: 19 MB).
+_RANGE_CHUNK = 256
+
+
+def _pair_matrices(model, surface, k: NDArray, projector: NDArray | None):
+    """``matrices(i, kappa)``: the real-gauge mass-scaled ``D(k_i, kappa_j)`` for pairs, shape=(n, m, m)."""
+    from ._chain import _real_gauge
+    from ..lattice.cuts import surface_cut
+
+    cut = surface_cut(surface)
+    if cut.name == "001":
+        from ..assembly import bulk_dynamical_matrix
+
+        def full(i, kz):
+            return bulk_dynamical_matrix(model, np.column_stack([k[i], kz]))
+    else:
+        from ..assembly.cut import layer_couplings
+
+        J = cut.max_jump
+        B = _real_gauge(layer_couplings(model, cut, k))  # (n_k, 2J+1, 6, 6)
+
+        def full(i, kz):
+            phase = np.exp(1j * np.pi * cut.spacing_a * kz[:, None] * np.arange(-J, J + 1)[None, :])
+            return np.einsum("pm,pmij->pij", phase, B[i]).real
+
+    if projector is None:
+        return full
+    return lambda i, kz: np.einsum("ia,pij,jb->pab", projector, full(i, kz), projector)
+
+
+def _refined_extremes(matrices, kz: NDArray, f: NDArray, sign: float, step: float) -> NDArray:
+    """Per k∥ and band the extreme of ``sign * f`` over kappa: grid extremes refined as in :func:`_refine_edges`."""
+    g = sign * f  # (n_k, n_kz, n_bands)
+    best = g.min(axis=1)
+    local = (g <= np.roll(g, 1, axis=1)) & (g <= np.roll(g, -1, axis=1))
+    spread = np.abs(np.diff(g, axis=1, append=g[:, :1])).max(axis=1)
+    local &= g <= (best + spread)[:, None, :]
+    ik, iq, band = np.nonzero(local)
+    if ik.size:
+        _, fx = golden_minimize(lambda x: sign * omega2_to_hz(np.linalg.eigvalsh(matrices(ik, x)))[np.arange(x.size), band],
+                                kz[iq] - step, kz[iq] + step, _GOLDEN_STEPS)
+        np.minimum.at(best, (ik, band), fx)
+    return sign * best
