@@ -110,6 +110,17 @@ def _unlink_planted_links(final: Path) -> None:
                     p.unlink()
 
 
+def _dispose(folder: Path, final: Path) -> None:
+    """Remove a staging or previous folder; first move into ``final`` the user's entries it still holds
+    (a previous folder whose entries a killed or failed run had not moved yet)."""
+    products = _marker_products(folder)
+    if products is not None and final.is_dir() and folder != final:
+        with contextlib.suppress(OSError):
+            _carry_user_entries(folder, final, [q.name for q in folder.iterdir()
+                                                if q.name != MARKER and q.name not in products])
+    shutil.rmtree(folder, ignore_errors=True)
+
+
 def _carry_user_entries(previous: Path, final: Path, names) -> None:
     """Move the user's entries ``names`` from the previous folder into the new one."""
     for name in names:
@@ -133,13 +144,7 @@ def recover(final: Path) -> str | None:
         os.replace(source, final)
         done = "finished" if complete else "restored"
     for p in _siblings(final, _OLD_TAG) + _siblings(final, STAGING_TAG):
-        # A previous folder whose user entries a killed run had not moved yet: move them now.
-        products = _marker_products(p)
-        if products is not None and final.is_dir():
-            with contextlib.suppress(OSError):
-                _carry_user_entries(p, final, [q.name for q in p.iterdir()
-                                               if q.name != MARKER and q.name not in products])
-        shutil.rmtree(p, ignore_errors=True)
+        _dispose(p, final)
     _unlink_planted_links(final)
     return done
 
@@ -270,7 +275,7 @@ def commit(st: Staging, owner: str = "") -> None:
                 os.replace(old, st.final)
                 raise
         _carry_user_entries(old, st.final, keep)  # renames within one folder: no space needed
-        shutil.rmtree(old, ignore_errors=True)
+        _dispose(old, st.final)
     else:
         os.replace(st.folder, st.final)
     release(st)
@@ -287,8 +292,11 @@ def release(st: Staging) -> None:
 
 
 def abort(st: Staging) -> None:
-    """Remove the staging folder (and folders created for it) and release the lock."""
-    shutil.rmtree(st.folder, ignore_errors=True)
+    """Remove the staging folder (and folders created for it) and release the lock.
+
+    After the swap the staging path holds the previous folder: the user's entries still in it are moved
+    into the new one first."""
+    _dispose(st.folder, st.final)
     _remove_created(st.created)
     release(st)
 
