@@ -16,6 +16,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from .._memory import check_layers_fit
 from ..errors import ParameterError, SceneError
 from ._toml import key_lines, parse_toml
 
@@ -728,6 +729,10 @@ def _slabs(raw, where: Where) -> tuple:
     for i, t in enumerate(tables):
         w = where.child(i) if isinstance(raw, list) else where
         s = check_table(t, w, SLAB_KEYS)
+        try:  # the slab itself must fit before its k-points and outputs are sized (slabmodes._memory)
+            check_layers_fit(s["layers"])
+        except ParameterError as exc:  # kept a ParameterError (a size, as on the command line), located here
+            raise ParameterError(str(w.child("layers").error(str(exc)))) from None
         label = s["label"] or (f"top {s['top']}, bottom {s['bottom']}" if len(tables) > 1 else "")
         slabs.append(SlabSpec(s["layers"], s["top"], s["bottom"], label, s["surface"]))
     if len({s.surface for s in slabs}) > 1:
