@@ -106,7 +106,7 @@ def _misspelt_option(parser: OneLineParser, argv: list[str]) -> None:
         option = token.split("=", 1)[0]
         if option.startswith("--") and len(option) > 2 and option not in sub._option_string_actions:
             close = difflib.get_close_matches(option, known, n=1, cutoff=0.6)
-            sub.error(f"unrecognized option {option}" + (f"; did you mean {close[0]}?" if close else
+            sub.error(f"unrecognized arguments: {option}" + (f"; did you mean {close[0]}?" if close else
                                                          f" (slabmodes {argv[0]} --help lists them)"))
 
 
