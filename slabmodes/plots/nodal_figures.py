@@ -173,11 +173,74 @@ def _segments(curves) -> tuple[NDArray, NDArray]:
     return np.concatenate(seg), np.concatenate(val)
 
 
-def _colour_limits(curves, symbols) -> tuple[float, float]:
+def _colour_limits(curves, symbols, window_khz=None) -> tuple[float, float]:
+    """The colour range: the data's, inside ``window_khz`` when given (parts of a ring outside the
+    search window, which the finder follows to its end, take the end colours; the colour bar says so)."""
     values = [f for _, f in curves] + [np.array([p.frequency_khz for p in symbols])]
     values = np.concatenate([v for v in values if len(v)])
     lo, hi = float(values.min()), float(values.max())
+    if window_khz is not None:
+        lo, hi = max(lo, window_khz[0]), min(hi, window_khz[1])
+        if hi <= lo:
+            lo, hi = window_khz
     return (lo - 0.5, hi + 0.5) if hi - lo < 1.0 else (lo, hi)
+
+
+def _extend(curves, norm) -> str:
+    """Which ends of the colour bar get an arrow: where ring parts lie outside its range."""
+    values = np.concatenate([f for _, f in curves]) if curves else np.zeros(0)
+    below, above = bool(np.any(values < norm.vmin)), bool(np.any(values > norm.vmax))
+    return {(False, False): "neither", (True, False): "min", (False, True): "max", (True, True): "both"}[(below, above)]
+
+
+#: Half-width (pi/a) of the zoomed view beside a mirror plane, and how close (pi/a) a ring must come
+#: to its centre to count as one of the rings the zoom separates.
+_ZOOM_HALF, _ZOOM_NEAR = 0.16, 0.12
+
+
+def _zoom_centre(report, plane, indices, points):
+    """The chain point of the plane where the most distinct rings come close together, (u, v), or None."""
+    best, most = None, 1
+    uvs = {i: plane.to_uv(report.rings[i].k_pi_over_a) for i in indices}
+    for p in points:
+        if abs(p.k_pi_over_a @ plane.normal) > 1e-6:
+            continue
+        c = plane.to_uv(p.k_pi_over_a[None])[0]
+        near = sum(bool(np.any(np.linalg.norm(uv - c, axis=1) < _ZOOM_NEAR)) for uv in uvs.values())
+        if near > most:
+            best, most = c, near
+    return best
+
+
+def _zoom_panel(fig, position, report, plane_name, indices, norm, cmap, points, centre):
+    """The plane panel around ``centre`` (u, v), where rings a line width apart on the full plane separate."""
+    from matplotlib.collections import LineCollection
+
+    from ..analysis.nodal import MIRROR_PLANES
+
+    plane = MIRROR_PLANES[plane_name]
+    ax = fig.add_subplot(position)
+    curves = [(plane.to_uv(k), f) for k, f in _ring_curves(report, indices)]
+    if curves:
+        seg, val = _segments(curves)
+        art = LineCollection(seg, cmap=cmap, norm=norm, linewidths=2.2)
+        art.set_array(val)
+        ax.add_collection(art)
+    in_plane = [p for p in points if abs(p.k_pi_over_a @ plane.normal) < 1e-6]
+    box = lambda uv: np.all(np.abs(uv - centre) < 0.95 * _ZOOM_HALF, axis=1)  # noqa: E731
+    labels = [(i, uv[box(uv)]) for i in indices for uv in [plane.to_uv(report.rings[i].k_pi_over_a)] if box(uv).any()]
+    avoid = [plane.to_uv(p.k_pi_over_a[None])[0] for p in in_plane]
+    _label_rings(ax, labels, min_separation=0.2 * _ZOOM_HALF, avoid=avoid)
+    _draw_symbols(ax, in_plane, plane.to_uv, size=110.0)
+    ax.set_aspect("equal")
+    ax.set_xlim(centre[0] - _ZOOM_HALF, centre[0] + _ZOOM_HALF)
+    ax.set_ylim(centre[1] - _ZOOM_HALF, centre[1] + _ZOOM_HALF)
+    ax.set_xlabel("k · e1 (π/a)", fontsize=9)
+    ax.set_ylabel("k · e2 (π/a)", fontsize=9)
+    ax.tick_params(labelsize=8)
+    ax.set_title(f"zoomed at ({centre[0]:.2f}, {centre[1]:.2f}): rings that coincide\n"
+                 f"at the left's scale, apart (labels: ring index)", fontsize=9)
+    return ax, (centre, _ZOOM_HALF)
 
 
 def _ring_curves(report, indices, *, about=None, reach=None):
@@ -424,8 +487,10 @@ def family_figure(report, family: str, *, figsize=(13.0, 6.0), cmap: str = "viri
     Returns
     -------
     matplotlib.figure.Figure
-        A 3D view in the zone (left) and a 2D view (right), one colour bar (kHz), a legend of the
-        chain-point symbols under the panels.
+        A 3D view in the zone (left) and a 2D view (middle), for a mirror plane a zoomed view
+        (right, dashed box in the middle) at the chain point where most rings come close, one
+        colour bar (kHz; limited to the search window, arrows where a ring leaves it), a legend of
+        the chain-point symbols under the panels.
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.colors import Normalize
@@ -445,22 +510,40 @@ def family_figure(report, family: str, *, figsize=(13.0, 6.0), cmap: str = "viri
         curves, thin = _ring_curves(report, indices), []
         points = symbol_points(report, indices)
         edges = _zone_edges()
-    norm = Normalize(*_colour_limits(curves, points))
-    ax3, handles = _axes_3d(fig, 121, curves, norm, cmap, edges, points, thin=thin,
+    norm = Normalize(*_colour_limits(curves, points, report.window_khz))
+    plane_name = {"001": "(001)", "110": "(110)"}.get(family)
+    centre = None
+    if plane_name is not None:
+        from ..analysis.nodal import MIRROR_PLANES
+
+        centre = _zoom_centre(report, MIRROR_PLANES[plane_name], indices, points)
+    if centre is not None and figsize == (13.0, 6.0):
+        fig.set_size_inches(18.5, 6.0)
+    grid = (131, 132, 133) if centre is not None else (121, 122, None)
+    ax3, handles = _axes_3d(fig, grid[0], curves, norm, cmap, edges, points, thin=thin,
                             view=(12, -30) if family == "L" else (24, -58))
     if family == "L":
-        ax2, _ = _l_panel(fig, 122, curves, thin, norm, cmap, points)
+        ax2, _ = _l_panel(fig, grid[1], curves, thin, norm, cmap, points)
     else:
-        ax2, _ = _plane_panel(fig, 122, report, "(001)" if family == "001" else "(110)", indices, norm, cmap, points)
+        ax2, _ = _plane_panel(fig, grid[1], report, plane_name, indices, norm, cmap, points)
+    if centre is not None:
+        from matplotlib.patches import Rectangle
+
+        _zoom_panel(fig, grid[2], report, plane_name, indices, norm, cmap, points, centre)
+        ax2.add_patch(Rectangle(centre - _ZOOM_HALF, 2 * _ZOOM_HALF, 2 * _ZOOM_HALF, fill=False, ec="k", lw=0.8,
+                                ls="--", zorder=7))
     from matplotlib.cm import ScalarMappable
 
-    bottom = 0.2 if handles else 0.08
-    fig.subplots_adjust(left=0.02, right=0.87, bottom=bottom, top=0.88, wspace=0.15)
-    bar = fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), cax=fig.add_axes((0.9, bottom + 0.05, 0.012, 0.6)))
+    bottom = 0.1 + 0.05 * -(-len(handles) // 2) if handles else 0.08  # room for the legend's rows
+    fig.subplots_adjust(left=0.02, right=0.9 if centre is not None else 0.87, bottom=bottom, top=0.86, wspace=0.2)
+    extend = _extend(curves, norm)
+    bar = fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), extend=extend,
+                       cax=fig.add_axes((0.915 if centre is not None else 0.9, bottom + 0.05, 0.01, 0.6)))
     bar.set_label("frequency (kHz)")
     lo, hi = report.window_khz
-    fig.suptitle(f"Fig. 1d, {FAMILIES[family][0]}: rings {', '.join(map(str, indices))}, window {lo:g}–{hi:g} kHz",
-                 fontsize=11)
+    beyond = "" if extend == "neither" else " (colour-bar arrow: ring parts beyond it)"
+    fig.suptitle(f"Fig. 1d, {FAMILIES[family][0]}: rings {', '.join(map(str, indices))}, window {lo:g}–{hi:g} kHz"
+                 f"{beyond}", fontsize=11)
     if handles:
         fig.legend(handles=handles, loc="lower center", ncol=2, fontsize=8, frameon=False)
     return fig

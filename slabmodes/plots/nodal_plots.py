@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ParameterError
-from ..io._common import atomic_path, check_suffix, zone_screenshot
+from ..io._common import atomic_path, check_suffix, screenshot, zone_view
 from .nodal_figures import _colour_limits, _plane_panel, _ring_curves, symbol_points
 
 __all__ = ["zone_copies", "write_vtk", "write_render", "plane_figure", "write_plane_plot", "VTK_FILE", "RENDER_FILE"]
@@ -97,10 +97,17 @@ def write_vtk(path, report, *, overwrite: bool = True) -> Path:
     return path
 
 
-def write_render(path, report, *, window_size=(1400, 1200), colormap: str = "viridis",
+def write_render(path, report, *, window_size=(1600, 1400), colormap: str = "viridis",
                  overwrite: bool = True) -> Path:
-    """Off-screen 3D PNG of the nodal chains inside the FCC zone wireframe, coloured by frequency."""
+    """Off-screen 3D PNG of the nodal chains in the FCC zone wireframe, one view per ring family.
+
+    Every O_h copy of every ring in one zone is a tangle nobody can read; a 2 × 2 grid shows the
+    (001)-plane rings, the (110)-plane rings, the rings around L and all of them, each from the
+    same direction, coloured by frequency on one scale (the search window), so that the chains
+    are seen family by family and then together.
+    """
     from ..analysis.nodal import zone_wireframe
+    from .nodal_figures import FAMILIES, family_rings
     from .render import _pyvista
 
     path = check_suffix(path, (".png",), "nodal-chain render")
@@ -108,19 +115,33 @@ def write_render(path, report, *, window_size=(1400, 1200), colormap: str = "vir
     copies = zone_copies(report)
     if not copies:
         raise ParameterError("the report holds no rings to render")
-    points, freq, _, cells = _polylines(copies)
-    lines = np.concatenate([np.concatenate([[len(c)], c]) for c in cells])
-    rings = pv.PolyData(points, lines=lines)
-    rings.point_data["frequency (kHz)"] = freq
     edges = zone_wireframe()
-    wire_points = np.concatenate(edges)
-    wire = pv.PolyData(wire_points, lines=np.concatenate([[2, 2 * i, 2 * i + 1] for i in range(len(edges))]))
-    plotter = pv.Plotter(off_screen=True, window_size=tuple(int(x) for x in window_size))
+    wire = pv.PolyData(np.concatenate(edges), lines=np.concatenate([[2, 2 * i, 2 * i + 1] for i in range(len(edges))]))
+    views = [(FAMILIES[f][0], set(family_rings(report, f))) for f in ("001", "110", "L")]
+    views.append(("all rings: the chains", {i for i, _ in copies}))
+    width, height = (int(x) for x in window_size)
+    plotter = pv.Plotter(off_screen=True, shape=(2, 2), window_size=(width, height), border=False)
     plotter.set_background("white")
-    plotter.add_mesh(wire, color="gray", line_width=2)
-    plotter.add_mesh(rings.tube(radius=0.025), scalars="frequency (kHz)", cmap=colormap,
-                     clim=list(report.window_khz), scalar_bar_args={"title": "frequency (kHz)", "color": "black"})
-    return zone_screenshot(plotter, path, overwrite=overwrite)
+    bar = {"title": "", "color": "black", "vertical": False, "position_x": 0.15, "position_y": 0.03, "width": 0.7,
+           "height": 0.05, "label_font_size": 14, "fmt": "%.0f", "n_labels": 5}
+    for n, (title, rings) in enumerate(views):
+        plotter.subplot(n // 2, n % 2)
+        plotter.add_mesh(wire, color="gray", line_width=1.5)
+        mine = [(i, c) for i, c in copies if i in rings]
+        if mine:
+            points, freq, _, cells = _polylines(mine)
+            lines = np.concatenate([np.concatenate([[len(c)], c]) for c in cells])
+            tubes = pv.PolyData(points, lines=lines)
+            tubes.point_data["frequency (kHz)"] = freq
+            plotter.add_mesh(tubes.tube(radius=0.03), scalars="frequency (kHz)", cmap=colormap,
+                             clim=list(report.window_khz), show_scalar_bar=n == 3, scalar_bar_args=bar)
+        if n == 3:
+            # the bar's own title collides with its labels: a line of text above it instead
+            plotter.add_text("frequency (kHz)", position=(int(0.42 * width / 2), int(0.115 * height / 2)),
+                             font_size=10, color="black")
+        plotter.add_text(title if mine else f"{title}: none", position="upper_edge", font_size=11, color="black")
+        zone_view(plotter)
+    return screenshot(plotter, path, overwrite=overwrite)
 
 
 def plane_figure(report, plane_name: str, *, figsize=(8.0, 8.4)):

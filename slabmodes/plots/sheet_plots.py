@@ -192,11 +192,18 @@ def write_sheets_render(path, model=None, *, n: int = 64, window_size=(1800, 640
         if surface.n_points:
             f = surface.point_data["f* (kHz)"]
             title = f"nodal sheet of bands {pair[0]}-{pair[1]}: f* = {f.min():.1f}-{f.max():.1f} kHz"
+            # pyvista keys its colour bars by title: a blank one of its own per sheet (the text above
+            # names it), or the three sheets would share one bar and one colour range.
             plotter.add_mesh(surface, scalars="f* (kHz)", cmap="viridis", smooth_shading=True,
-                             scalar_bar_args={"title": f"f* bands {pair[0]}-{pair[1]} (kHz)", "color": "black",
-                                              "vertical": False, "position_x": 0.2, "position_y": 0.04,
-                                              "width": 0.6, "height": 0.06, "title_font_size": 12,
-                                              "label_font_size": 12, "fmt": "%.1f"})
+                             clim=(float(f.min()), float(f.max())),
+                             scalar_bar_args={"title": " " * (j + 1), "color": "black", "vertical": False,
+                                              "position_x": 0.2,
+                                              "position_y": 0.03, "width": 0.6, "height": 0.06,
+                                              "label_font_size": 12, "fmt": "%.1f", "n_labels": 5})
+            # The bar's own title sat on its middle tick label: a line of text above the bar instead.
+            plotter.add_text(f"f* of bands {pair[0]}-{pair[1]} (kHz)",
+                             position=(int(0.36 * window_size[0] / len(surfaces)), int(0.115 * window_size[1])),
+                             font_size=9, color="black")
         plotter.add_text(title, font_size=9, color="black", position="upper_edge")
         zone_view(plotter)
     return screenshot(plotter, path, overwrite=overwrite)
