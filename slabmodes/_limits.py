@@ -8,7 +8,8 @@ requests that are orders of magnitude beyond the machine, and every constant
 says where its number comes from.  The out-of-memory catch of the command line
 stays as the last resort.
 
-Limits: memory is what the machine has now (:func:`slabmodes._memory.available_bytes`);
+Limits: memory is :data:`MEMORY_FRACTION` of what the machine has now
+(:func:`slabmodes._memory.available_bytes`);
 time is :data:`MAX_SECONDS`, raised with ``SLABMODES_MAX_HOURS`` for a job planned to
 run longer; pixels are what the drawing libraries can make.
 """
@@ -53,6 +54,13 @@ PATH_BYTES_PER_K = 1e3
 SPECTRAL_SECONDS_PER_POINT = 5e-6
 #: Working memory per (k∥, f) point of a decimation chunk: ~10 complex 6x6 blocks (5.8 kB).
 SPECTRAL_WORK_BYTES_PER_POINT = 5.8e3
+#: Copies of an A(k∥, f) map held at once (the chunks, their concatenation, the figure's array).
+MAP_COPIES = 3
+#: One k-point of a zone map at one frequency (decimation to convergence, the grid's bookkeeping): the
+#: README's 201 x 201 map took 220 s at load 12 (5e-3 s per k∥); a quiet machine is ~20x faster.
+ZONE_SECONDS_PER_K = 2.5e-4
+#: Arrays per k-point of a zone map (values, the k-points, the ring mask), float64 each.
+ZONE_ARRAYS = 4
 #: k-points of one decimation chunk (cli/spectral.py: 20000 // n_f k-points of n_f frequencies).
 SPECTRAL_CHUNK_POINTS = 20000
 #: k-points of one dense batch of the slab map (slabmodes.analysis.isofrequency.CHUNK_SLAB).
@@ -62,6 +70,8 @@ DENSE_FLOP_PER_SECOND = 1e9
 #: Bytes per bead of an exported mode shape in memory (positions, complex displacements and rotations,
 #: the VTK arrays built from them): about 0.5 kB.
 SHAPE_BYTES_PER_BEAD = 500.0
+#: Seconds per bead of unfolding a mode over the patch (phases, the rotation fields, VTK arrays): ~10 us.
+SHAPE_SECONDS_PER_BEAD = 1e-5
 #: Bytes per bead of one .vtu frame on disk (binary points, displacement and rotation vectors, cells).
 VTU_BYTES_PER_BEAD = 120.0
 #: Seconds per bead and frame written (VTK assembly and compression): ~1 us.
@@ -197,7 +207,7 @@ def spectral_path(n_k: int, n_f: int, what: str) -> None:
     """Refuse an A(k∥, f) map of ``n_k x n_f`` points beyond the limits (``what``: the options as typed)."""
     points = float(n_k) * n_f
     chunk = max(SPECTRAL_CHUNK_POINTS, n_f)  # a chunk holds at least one k-point of every frequency
-    check_estimate(what, memory_bytes=points * 8.0 * 3 + chunk * SPECTRAL_WORK_BYTES_PER_POINT,
+    check_estimate(what, memory_bytes=points * 8.0 * MAP_COPIES + chunk * SPECTRAL_WORK_BYTES_PER_POINT,
                    seconds=points * SPECTRAL_SECONDS_PER_POINT,
                    basis=f"{n_k:.3g} k-points x {n_f:.3g} frequencies")
 
@@ -205,7 +215,7 @@ def spectral_path(n_k: int, n_f: int, what: str) -> None:
 def isofrequency_grid(grid: int, slab_layers: int | None, what: str) -> None:
     """Refuse a zone map of ``grid x grid`` k-points (and, with ``slab_layers``, dense slab solves) beyond the limits."""
     points = float(grid) ** 2
-    check_estimate(what, memory_bytes=points * 8.0 * 4, seconds=points * SPECTRAL_SECONDS_PER_POINT * 50,
+    check_estimate(what, memory_bytes=points * 8.0 * ZONE_ARRAYS, seconds=points * ZONE_SECONDS_PER_K,
                    basis=f"{points:.3g} k-points")
     if slab_layers is not None:
         dof = 6.0 * slab_layers
@@ -225,7 +235,7 @@ def export_shape(cells, layers: int, option: str = "--cells") -> int:
     """Refuse a mode unfolded over ``cells = (n_x, n_y)`` conventional cells beyond the limits; return the beads."""
     beads = 2 * int(cells[0]) * int(cells[1]) * int(layers)
     check_estimate(f"{option} {cells[0]} {cells[1]}", memory_bytes=beads * SHAPE_BYTES_PER_BEAD,
-                   seconds=beads * VTU_SECONDS_PER_BEAD * 10,
+                   seconds=beads * SHAPE_SECONDS_PER_BEAD,
                    basis=f"{beads:.3g} beads of {layers} layers")
     return beads
 
