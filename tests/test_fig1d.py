@@ -4,6 +4,7 @@ the nodal sheets as iso-surfaces; figures not blank, of the requested size, with
 The report is rebuilt from the stored reference of the default search (tests/data/nodal_reference.json.gz,
 bit-identical to what `find_nodal_rings()` returns, tests/test_nodal_reference.py): no 11 s search per run.
 """
+from copy import deepcopy
 import gzip
 import json
 from pathlib import Path
@@ -35,13 +36,20 @@ def _point(c: dict) -> ChainPoint:
 
 
 @pytest.fixture(scope="module")
-def report() -> NodalReport:
+def _report_once() -> NodalReport:
+    """The stored reference report, read once for the module."""
     with gzip.open(REFERENCE, "rt", encoding="utf-8") as fh:
         doc = json.load(fh)["default"]
     d = doc["to_dict"]
     rings = [_ring(r) for r in doc["rings"]]
     return NodalReport(rings, [_point(c) for c in d["line_crossings"]], [_point(c) for c in d["ring_contacts"]],
                        [{} for _ in rings], tuple(d["window_khz"]), links=d["links"])
+
+
+@pytest.fixture
+def report(_report_once) -> NodalReport:
+    """A deep copy per test (the report holds lists and dicts)."""
+    return deepcopy(_report_once)
 
 
 def _bands_hz(k) -> np.ndarray:

@@ -20,6 +20,7 @@ part of the reference.
 Regenerate (``python tests/test_nodal_reference.py``) only for a change that
 is meant to change the results, and say so in the commit.
 """
+from copy import deepcopy
 import gzip
 import json
 import re
@@ -220,10 +221,16 @@ def _assert_same_rows(new: list[str], ref: list[str]) -> None:
 
 
 @pytest.fixture(scope="module")
-def reference() -> dict:
-    """Read-only: JSON data loaded once (each test compares, none modifies it)."""
+def _reference_once() -> dict:
+    """The stored JSON reference, loaded once for the module."""
     with gzip.open(REFERENCE, "rt", encoding="utf-8") as fh:
         return _without_settings(json.load(fh))
+
+
+@pytest.fixture
+def reference(_reference_once) -> dict:
+    """A deep copy per test: a test that changed the nested dicts would change the others' reference."""
+    return deepcopy(_reference_once)
 
 
 @pytest.mark.parametrize("case", ["default", "planes_only"])

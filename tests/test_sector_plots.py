@@ -1,4 +1,5 @@
 """Band plots on a mirror line: sector shading, markers coloured by surface, a numbered k axis."""
+from copy import deepcopy
 import dataclasses
 
 import numpy as np
@@ -10,11 +11,18 @@ from slabmodes.plots.bandplot import BOTTOM_RGB, EVEN_RGB, ODD_RGB
 
 
 @pytest.fixture(scope="module")
-def fixed_top_bands():
-    """A 16-layer slab, fixed top, free bottom, along Γ̄-X̄."""
+def _fixed_top_bands_once():
+    """A 16-layer slab, fixed top, free bottom, along Γ̄-X̄, solved once for the module."""
     slab = Slab(16, top="fixed", bottom="free").finalized()
     path = surface_path("Γ̄-X̄", n_points=7)
     return slab, solve_path(slab, path, (60.0, 160.0))
+
+
+@pytest.fixture
+def fixed_top_bands(_fixed_top_bands_once):
+    """The slab (immutable) and a deep copy of its bands per test (arrays a test could change)."""
+    slab, bands = _fixed_top_bands_once
+    return slab, deepcopy(bands)
 
 
 def _present(image, rgb, tol=0.02):
