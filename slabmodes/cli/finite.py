@@ -45,7 +45,11 @@ def add_arguments(parser):
     parser.add_argument("--vtu", metavar="PATH", help="write a mode over the whole sample: .vtu (serial) or .pvtu "
                                                       "(one piece per rank)")
     parser.add_argument("--mode", type=int, default=None, metavar="I",
-                        help="which mode --vtu writes (0-based in the window; default: the largest top share)")
+                        help="which mode --vtu writes (0-based in the window; default: the largest top share); "
+                             "needs --vtu")
+    parser.add_argument("--overwrite", action="store_true", help="let --vtu replace an existing file")
+    parser.add_argument("--no-sectors", dest="sectors", action="store_false",
+                        help="solve a mirror-symmetric box unsplit (default: each symmetry sector on its own)")
     add_model_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
@@ -70,22 +74,33 @@ def run(args) -> int:
 
     if not args.window[0] < args.window[1]:
         raise ValueError(f"--window needs FMIN < FMAX, got FMIN={args.window[0]:g}, FMAX={args.window[1]:g}")
+    given = {}
+    for face, term in args.faces:
+        if face in given and given[face] != term:
+            raise ValueError(f"--faces gives {face} twice ({face}={given[face]} and {face}={term}); give each face once")
+        given[face] = term
+    if args.mode is not None and args.vtu is None:
+        raise ValueError(f"--mode {args.mode} chooses the mode --vtu writes; give --vtu PATH too")
+    if args.mode is not None and args.mode < 0:
+        raise ValueError(f"--mode must be >= 0 (0-based in the window), got {args.mode}")
     if args.vtu is not None:
         from pathlib import Path
 
         if Path(args.vtu).suffix.lower() not in (".vtu", ".pvtu"):
             raise ValueError(f"--vtu must end in .vtu or .pvtu (one piece per rank), got {args.vtu!r}")
-        check_destination(args.vtu)
+        check_destination(args.vtu, overwrite=args.overwrite)
     box = Box(tuple(args.size), faces=dict(args.faces), model=model_from_args(args), k_y_pi_over_a=args.k_y)
     comm = _comm(args.backend)
     if args.vtu is not None and comm is not None and comm.getSize() > 1 and args.vtu.lower().endswith(".vtu"):
         raise ValueError(f"{comm.getSize()} ranks write a parallel .pvtu (one piece per rank), got --vtu {args.vtu!r}")
-    modes = solve_box(box, tuple(args.window), backend=args.backend, comm=comm, vectors=args.vtu is not None)
+    modes = solve_box(box, tuple(args.window), backend=args.backend, comm=comm, vectors=args.vtu is not None,
+                      sectors=args.sectors)
     rank = 0 if comm is None else comm.getRank()
     written = None
     if args.vtu is not None and len(modes):
         index = int(np.argmax(modes.shares["top"])) if args.mode is None else args.mode
-        written = str(write_mode(args.vtu, modes, index, comm=comm if comm is not None and comm.getSize() > 1 else None))
+        written = str(write_mode(args.vtu, modes, index, comm=comm if comm is not None and comm.getSize() > 1 else None,
+                                 overwrite=args.overwrite))
     if rank != 0:
         return 0
     info = modes.info
@@ -105,12 +120,13 @@ def run(args) -> int:
           f"{f', periodic y at k_y = {box.k_y_pi_over_a:g} pi/a' if box.periodic_y else ''}: "
           f"{modes.certified_count} modes in {args.window[0]:g}-{args.window[1]:g} kHz "
           f"({modes.backend}, {info['ranks']} rank(s), {info['seconds']:.2f} s)")
-    header = f"{'f (kHz)':>12} " + " ".join(f"{f:>6}" for f in faces) + f" {'edges':>6} {'corner':>6} {'bulk':>6} {'residual':>9}"
+    header = (f"{'f (kHz)':>12} " + " ".join(f"{f:>6}" for f in faces)
+              + f" {'edges':>6} {'corner':>6} {'bulk':>6} {'residual':>9} {'sector':>8}")
     print(header)
     for i, f in enumerate(modes.frequencies_khz):
         print(f"{f:12.6f} " + " ".join(f"{modes.shares[n][i]:6.3f}" for n in faces)
               + f" {modes.shares['edges'][i]:6.3f} {modes.shares['corners'][i]:6.3f} {modes.shares['bulk'][i]:6.3f}"
-              f" {modes.residuals[i]:9.1e}")
+              f" {modes.residuals[i]:9.1e} {modes.sectors[i]:>8}")
     if written:
         print(f"wrote {written}")
     return 0
