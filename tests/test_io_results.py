@@ -7,6 +7,8 @@ import pytest
 from slabmodes import OutputError, ParameterError, Slab, solve, solve_path, surface_path
 from slabmodes.io import RESULT_FORMATS, load_result, result_metadata, save_result, slab_from_metadata
 
+from _roundtrip import write_read
+
 SUFFIXES = sorted(RESULT_FORMATS)
 
 
@@ -45,8 +47,8 @@ def bands(slab, rng):
 
 @pytest.mark.parametrize("suffix", SUFFIXES)
 def test_bands_round_trip(tmp_path, bands, suffix):
-    path = save_result(tmp_path / f"bands{suffix}", bands)
-    back = load_result(path)
+    path = tmp_path / f"bands{suffix}"
+    back = write_read(save_result, load_result, bands, path)
     assert_same(bands, back)
     assert back.extra["class"].dtype.kind == "U"
     meta = result_metadata(path)
@@ -61,15 +63,15 @@ def test_bands_round_trip(tmp_path, bands, suffix):
 def test_bands_without_vectors_round_trip(tmp_path, slab, suffix):
     bands = solve_path(slab, [[0.3, 0.0], [1.0, 0.5]], None, weights=False)
     assert bands.weight_top is None and bands.path is None
-    back = load_result(save_result(tmp_path / f"plain{suffix}", bands))
+    back = write_read(save_result, load_result, bands, tmp_path / f"plain{suffix}")
     assert_same(bands, back)
 
 
 @pytest.mark.parametrize("suffix", SUFFIXES)
 def test_modes_round_trip_and_slab_rebuilt(tmp_path, slab, suffix):
     modes = solve(slab, [1.9, 0.2], (60.0, 150.0))
-    path = save_result(tmp_path / f"modes{suffix}", modes, slab=slab)
-    back = load_result(path)
+    path = tmp_path / f"modes{suffix}"
+    back = write_read(save_result, load_result, modes, path, slab=slab)
     assert_same(modes, back)
     assert back.vectors.dtype == np.complex128
     rebuilt = slab_from_metadata(result_metadata(path))

@@ -9,6 +9,8 @@ from slabmodes import OutputError, ParameterError, Slab, solve
 from slabmodes.cli import main
 from slabmodes.io import mode_shape, pvd, select_mode, vtu
 
+from _roundtrip import write_read
+
 K = np.array([0.7, 0.3])  # a generic k∥ (no symmetry), pi/a
 
 
@@ -25,7 +27,8 @@ def shape(slab):
 
 def test_vtu_round_trip_through_meshio(tmp_path, shape):
     phase = 0.4
-    path = vtu.write(tmp_path / "mode.vtu", shape, phase_rad=phase)
+    path = tmp_path / "mode.vtu"
+    back = write_read(vtu.write, vtu.read, shape, path, phase_rad=phase)
     mesh = meshio.read(path)
     # One point per bead: 2 beads per layer per conventional cell.
     assert len(mesh.points) == shape.n_beads == 2 * 3 * 2 * 6
@@ -46,7 +49,6 @@ def test_vtu_round_trip_through_meshio(tmp_path, shape):
     meta = json.loads(fd["metadata_json"].tobytes().decode())
     assert meta["top"] == "free" and meta["bottom"] == "wall" and meta["units"]["displacement"] == "m"
     assert "numpy" in meta["versions"] and "meshio" in meta["versions"]
-    back = vtu.read(path)
     # Complex amplitudes come back from |z| and arg z: equal to rounding.
     scale = np.abs(shape.displacement_m).max()
     np.testing.assert_allclose(back.displacement_m, shape.displacement_m, rtol=0, atol=1e-14 * scale)
@@ -101,8 +103,8 @@ def test_unfolded_mode_satisfies_the_equations_of_motion(slab):
 
 
 def test_pvd_series_covers_one_period(tmp_path, shape):
-    path = pvd.write(tmp_path / "anim.pvd", shape, n_frames=6)
-    frames = pvd.read(path)
+    path = tmp_path / "anim.pvd"
+    frames = write_read(pvd.write, pvd.read, shape, path, n_frames=6)
     assert [t for t, _ in frames] == pytest.approx([j / 6 for j in range(6)])
     for j, (_, frame) in enumerate(frames):
         mesh = meshio.read(frame)
