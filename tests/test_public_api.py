@@ -1,7 +1,13 @@
 import doctest
 import importlib
+import pkgutil
+
+import pytest
 
 import slabmodes
+
+#: Every public subpackage and top-level module of slabmodes (found, not listed: a new one is covered).
+PUBLIC = sorted(m.name for m in pkgutil.iter_modules(slabmodes.__path__) if not m.name.startswith("_"))
 
 
 def test_star_import_exports_exactly_all():
@@ -13,11 +19,19 @@ def test_star_import_exports_exactly_all():
         assert hasattr(slabmodes, name), name
 
 
-def test_subpackage_all_names_exist():
-    for sub in ("model", "lattice", "assembly", "solvers", "analysis", "io", "scene", "response", "units", "errors"):
-        mod = importlib.import_module(f"slabmodes.{sub}")
-        for name in getattr(mod, "__all__", []):
-            assert hasattr(mod, name), f"slabmodes.{sub}.{name}"
+def test_every_subpackage_is_covered():
+    assert {"design", "finite", "model", "lattice", "assembly", "solvers", "analysis", "io", "scene"} <= set(PUBLIC)
+
+
+@pytest.mark.parametrize("sub", PUBLIC)
+def test_subpackage_declares_all_and_star_import_exports_exactly_it(sub):
+    mod = importlib.import_module(f"slabmodes.{sub}")
+    assert isinstance(getattr(mod, "__all__", None), (list, tuple)), f"slabmodes.{sub} has no __all__"
+    for name in mod.__all__:
+        assert hasattr(mod, name), f"slabmodes.{sub}.{name}"
+    ns = {}
+    exec(f"from slabmodes.{sub} import *", ns)
+    assert {k for k in ns if k != "__builtins__"} == set(mod.__all__)
 
 
 def test_package_docstring_example_runs():
