@@ -299,7 +299,9 @@ def test_lapack_fallback_of_a_sector_agrees_with_dense(monkeypatch, also_inverse
     or LAPACK's own vectors with H y recomputed from the blocks) finishes the sector."""
     from slabmodes.solvers._native import kernels as compiled
 
-    kernels = compiled()  # the C build, or numba's where no compiler is
+    kernels = compiled()
+    if kernels is None:
+        pytest.skip("the package was installed without its compiled kernels")
     monkeypatch.setattr(kernels, "window_pairs", lambda *args: (kernels.FAILED, 0))
     if also_inverse_iteration_fails:
         monkeypatch.setattr(kernels, "vectors_for", lambda *args: kernels.FAILED)
@@ -308,56 +310,28 @@ def test_lapack_fallback_of_a_sector_agrees_with_dense(monkeypatch, also_inverse
     assert modes.info["lapack_sectors"] == 2 and modes.info["rqi_sectors"] == 0
 
 
-def test_c_and_numba_kernels_agree_to_the_last_bit():
-    """The C build of the sector kernels (_ckernels.c) and numba's (_kernels.py) are one algorithm with
-    one arithmetic order: every count, eigenvalue, vector and residual is bit-identical."""
-    from slabmodes.solvers import _kernels as numba_build
-    from slabmodes.solvers._inertia import from_layer_blocks
-    from slabmodes.solvers._layered import sectors_of
-    from slabmodes.solvers._native import _CKernels, library
-
-    lib = library()
-    if lib is None:
-        pytest.skip("no C compiler here: numba's build is the only one")
-    c_build = _CKernels(lib)
-    slab = Slab(61, "wall", "fixed").finalized()
-    lo, hi = (2 * np.pi * np.array([120e3, 150e3])) ** 2
-    for k in ((1.3, 0.0), (0.7, 0.4)):
-        for sec in sectors_of(from_layer_blocks(slab.layer_blocks(np.array([k])))):
-            out = []
-            for K in (numba_build, c_build):
-                work = np.empty_like(sec.ab)
-                c_lo, c_hi = (K.count_below(sec.ab, sec.kd, e, work)[0] for e in (lo, hi))
-                m = c_hi - c_lo
-                lam, V, HV, res = np.empty(m), np.empty((sec.n, m)), np.empty((sec.n, m)), np.empty(m)
-                calls = np.zeros(4, np.int64)
-                status, found = K.window_pairs(sec.ab, sec.kd, lo, hi, c_lo, c_hi, 1e6 * hi, 1e-12, 1e-10, 5, m,
-                                        lam, V, HV, res, work, calls)
-                out.append((status, found == m, c_lo, c_hi, lam, V, HV, res, calls))
-            (s1, *a1), (s2, *a2) = out
-            assert s1 == s2 == 0 and a1[0] and a2[0]
-            for x, y in zip(a1, a2):
-                assert np.array_equal(x, y)
-
-
-def test_numba_build_is_the_fallback(monkeypatch):
-    """Without the C build (SLABMODES_KERNELS=numba, or no compiler) the same window comes from numba's kernels."""
+@pytest.mark.parametrize("top,bottom", [("free", "free"), ("wall", "fixed")])
+def test_without_the_compiled_kernels_each_sector_is_solved_by_lapack(monkeypatch, top, bottom):
+    """A package installed without a C compiler has no _ckernels build: the sector engine still splits the
+    slab into its symmetry sectors and certifies them, solving each by LAPACK's windowed band solver;
+    the modes are dense LAPACK's."""
     from slabmodes.solvers import _native
 
-    slab = Slab(120, "free", "free").finalized()
-    c_modes = solve(slab, (1.9, 0.0), (138.5, 145.4))
-    monkeypatch.setenv("SLABMODES_KERNELS", "numba")
+    monkeypatch.setattr(_native, "library_path", lambda: None)
     _native.library.cache_clear()
     _native.kernels.cache_clear()
     try:
-        assert _native.library() is None
-        n_modes = solve(slab, (1.9, 0.0), (138.5, 145.4))
+        assert _native.kernels() is None
+        slab = Slab(120, top, bottom).finalized()
+        for k, window in (((1.9, 0.0), (138.5, 145.4)), ((0.7, 0.4), (120.0, 150.0))):
+            modes = solve(slab, k, window, backend="scipy", method="layered")
+            assert_same_window(modes, solve(slab, k, window, backend="dense"), slab, RTOL)
+            assert "LAPACK" in modes.info["method"] and modes.info["lapack_sectors"] >= 1
     finally:
-        monkeypatch.delenv("SLABMODES_KERNELS")
+        monkeypatch.undo()
         _native.library.cache_clear()
         _native.kernels.cache_clear()
-    assert "compiled" in n_modes.info["method"]
-    assert np.array_equal(c_modes.frequencies_hz, n_modes.frequencies_hz)
+    assert _native.kernels() is not None or _native.library_path() is None
 
 
 def test_window_edge_on_a_flat_band_is_kept_in_the_sector_engine():

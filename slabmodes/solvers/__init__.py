@@ -7,7 +7,8 @@ Backends (:data:`BACKENDS`):
     LAPACK ``eigh`` with a value window: the reference every other backend is tested against.
 ``"scipy"``
     For slab matrices (layer blocks known): symmetry sectors (mirror components, layer-reversal
-    fold) solved by compiled Sturm bisection and Rayleigh-quotient iteration (numba).  Otherwise
+    fold) solved by compiled Sturm bisection and Rayleigh-quotient iteration (``_ckernels.c``, built at
+    install; LAPACK per sector without it).  Otherwise
     ARPACK shift-invert (``eigsh``) on an explicit LAPACK banded LU passed as ``OPinv``; the number
     of modes asked for is the window's certified count (block LDL^T inertia); wide windows are
     sliced by inertia.

@@ -1,15 +1,37 @@
 /* Compiled kernels for real symmetric banded matrices: Sturm counts, inverse iteration, windows.
  *
- * The C twin of _kernels.py (same algorithms, same arithmetic order, same random starts), loaded
- * through ctypes by _native.py.  It exists because a process that solves one window pays about
- * 0.4 s to import numba and load its cache, more than the solve itself at 1e5 layers; a shared
- * library loads in a millisecond.  _kernels.py documents the algorithms; the comments here say
- * only where C differs.
+ * Loaded through ctypes by _native.py; built once, when the package is installed (setup.py: an
+ * optional setuptools extension in the package folder; without a C compiler the sector engine
+ * solves each sector by LAPACK instead).  Never compiled at run time.
+ *
+ * Why these kernels and not LAPACK's dsbevx: a window of m eigenvalues of a banded matrix of order n
+ * costs LAPACK a band reduction of about 6 n^2 kd flops whatever m is; a Sturm count (unpivoted
+ * LDL^T of A - sigma I) costs n kd^2 flops, and a safeguarded Rayleigh-quotient iteration converges
+ * in 2-4 factorizations per isolated eigenvalue, so a window costs about 10 m n kd^2 flops and
+ * returns the vectors with it.  For the slabs' sectors (kd = 5 or 11, windows of a few to a few
+ * dozen modes) that is several times less work than the reduction, and O(n) per mode at any
+ * thickness.
+ *
+ * The factorization is unpivoted (Sylvester's law needs a congruence, and the count is then exact
+ * whenever no pivot is tiny); its element growth is returned and watched (the callers take the
+ * count from block cyclic reduction with eigen-decomposed pivots when it exceeds 1e6, and the
+ * window kernels fail above 1e8), and every pair is accepted only on its true residual
+ * ||A x - lambda x||.  A matrix on which any of this fails makes the kernel report FAILED, and the
+ * caller falls back to LAPACK: nothing is returned uncertified.
  *
  * Storage: LAPACK's lower band ``ab[d * n + j] = A[j + d, j]`` (d = 0 .. kd), row-major (kd+1, n)
  * as numpy holds it; eigenvector blocks V, HV are row-major (n, ldv).
- * Build: cc -O3 -ffp-contract=off (no FMA contraction: results equal the numba kernels').
+ * Flags: -O3 -ffp-contract=off -fno-fast-math (no FMA contraction: the same results on every CPU
+ * that has IEEE doubles, whatever its vector units).
  */
+#ifdef SLABMODES_EXTENSION
+/* Built as a setuptools extension (setup.py): an importable, empty module, so that tools walking the
+ * package can import it; the kernels themselves are called through ctypes. */
+#include <Python.h>
+static struct PyModuleDef sm_module = {PyModuleDef_HEAD_INIT, "_ckernels",
+                                       "Banded kernels of the sector engine (called through ctypes).", -1, NULL};
+PyMODINIT_FUNC PyInit__ckernels(void) { return PyModule_Create(&sm_module); }
+#endif
 #include <math.h>
 #include <stdint.h>
 #include <stdlib.h>

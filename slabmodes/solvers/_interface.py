@@ -30,7 +30,7 @@ from ._gauged import RealGaugeView, real_gauge_view
 from ._inertia import from_layer_blocks
 from ._result import Modes
 from ._layered import layered_result
-from ._scipy import WindowSolver, _numba_available, as_hermitian_csr, scipy_window
+from ._scipy import WindowSolver, as_hermitian_csr, scipy_window
 from ._slepc import SMALL_DENSE_DOF, SlepcWindowSolver, slepc_blocks, slepc_window
 from ._window import WindowResult, apply_edge_rule, certify
 
@@ -295,7 +295,7 @@ def solve(slab, k_pi_over_a: ArrayLike, window_khz=None, *, vectors: bool = True
 def _sector_engine_solve(slab, backend, window_hz, vectors, norm_k, options):
     """The window straight from the layer blocks when auto/scipy would give it to the sector engine.
 
-    That is: a window, a slab above ``DENSE_WIDE_MAX_DOF``, numba present, and no option but the
+    That is: a window, a real slab above ``DENSE_WIDE_MAX_DOF``, and no option but the
     batch's own (``blocks``, ``count``, ``solver``, ``shift``, ``blas_threads_limit``).  Returns the
     :func:`_finish` tuple, or None to take the ordinary path (which also handles the engine declining).
     """
@@ -311,7 +311,7 @@ def _sector_engine_solve(slab, backend, window_hz, vectors, norm_k, options):
         return None if result is None else _finish(None, m, result, t0, vectors, norm_k, gauge=slab.gauge,
                                                    backend=backend)
     if (window_hz is None or backend not in ("auto", "scipy") or blocks is None or blocks.n_batch != 1
-            or slab.n_dof <= DENSE_WIDE_MAX_DOF or blocks.is_complex or not _numba_available()):
+            or slab.n_dof <= DENSE_WIDE_MAX_DOF or blocks.is_complex):
         return None  # (the compiled kernels are real-only: complex Hermitian blocks take the ordinary path)
     if set(options) - {"blocks", "count", "solver", "shift", "blas_threads_limit"} or (vectors and norm_k is None):
         return None

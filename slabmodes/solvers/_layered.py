@@ -16,9 +16,10 @@ Each sector is an orthogonal change of basis, so Sylvester counts of the sectors
 add up to the count of ``H``; the caller's certified count of the whole matrix is
 checked against that sum.  Each sector is a real symmetric banded matrix (lower
 band storage, half-bandwidth ``2 b - 1`` for b components per layer), solved by
-:func:`._kernels.window_pairs` (bisection by Sturm counts, safeguarded Rayleigh
-quotient iteration), with LAPACK's ``dsbevd`` plus compiled inverse iteration as
-the fallback.  Vectors are scattered back to natural DOF order, and ``H @ y``
+the compiled kernels of ``_ckernels.c`` (``sm_window_pairs``: bisection by Sturm counts,
+safeguarded Rayleigh-quotient iteration), with LAPACK's ``dsbevd`` plus compiled inverse
+iteration as the fallback; a package installed without a C compiler solves every sector
+by LAPACK's windowed band solver (``dsbevx``, sectors up to ``LAPACK_MAX_ORDER``).  Vectors are scattered back to natural DOF order, and ``H @ y``
 for the residuals is recomputed from the layer blocks of the unsplit matrix.
 """
 from __future__ import annotations
@@ -45,6 +46,8 @@ RESIDUAL_RTOL = 1e-13
 CLUSTER_RTOL = 1e-12
 #: What ``info["method"]`` says of a window this engine solved.
 METHOD = "symmetry sectors + Sturm bisection and Rayleigh-quotient iteration (compiled)"
+#: ... and one solved without the compiled kernels (the package installed without a C compiler).
+METHOD_LAPACK = "symmetry sectors + LAPACK dsbevx on each (no compiled kernels)"
 #: Fixed seed of the start vectors: results are reproducible run to run.
 SEED = 20261214
 #: Off-diagonal Gram entries above this send a group of vectors through Rayleigh-Ritz.
@@ -292,6 +295,9 @@ def _sector_counts(K, sec: Sector, lo: float, hi: float):
     with diagonalised pivot blocks.  Either way the caller checks that the sector counts add up
     to the certified count of the whole matrix.
     """
+    if K is None:  # (no compiled kernels: block cyclic reduction alone)
+        c, used = window_counts(sec.blocks, np.array([[lo, hi]]))
+        return None if np.any(used[0] != (lo, hi)) else (int(c[0, 0]), int(c[0, 1]))
     work = np.empty_like(sec.ab)
     out = []
     for edge in (lo, hi):
@@ -316,6 +322,12 @@ def _sector_window(K, sec: Sector, lo: float, hi: float, c_lo: int, c_hi: int, v
     if m == 0:
         return np.zeros(0), np.zeros((n, 0)), np.zeros((n, 0)), 0, None
     norm = _norm1(sec.ab, sec.kd)
+    if K is None:  # no compiled kernels: LAPACK's windowed band solver on the sector
+        if n > LAPACK_MAX_ORDER:
+            stats["failed_sectors"] = stats.get("failed_sectors", 0) + 1
+            return np.zeros(0), np.zeros((n, 0)), None, 0, None
+        stats["lapack_sectors"] += 1
+        return (*_lapack_sector(None, sec, lo, hi, norm, m, None), None)
     if sec.layout and sec.layout[0] >= LOCALIZED_MIN_LAYERS:
         found = _localized_pairs(K, sec, lo, hi, m, norm, stats)
         if found is not None:
@@ -472,17 +484,21 @@ def _padded_pairs(K, sec, pieces, lo, hi, m, norm, stats):
 
 
 def _lapack_sector(K, sec: Sector, lo, hi, norm, m, work):
-    """All eigenvalues by LAPACK (band reduction), window vectors by compiled inverse iteration."""
+    """All eigenvalues by LAPACK (band reduction), window vectors by compiled inverse iteration; without
+    the compiled kernels (``K`` None) LAPACK's windowed band solver (``dsbevx``) alone."""
     import scipy.linalg as sl
 
+    if K is None:
+        w, v = sl.eig_banded(sec.ab, lower=True, select="v", select_range=(lo, hi), check_finite=False)
+        return w, v, None, len(w)
     w = sl.eig_banded(sec.ab, lower=True, eigvals_only=True, check_finite=False)
     lam = np.ascontiguousarray(w[(w > lo) & (w <= hi)])
     n = sec.n
     V = np.zeros((n, len(lam)))
     HV = np.empty((n, len(lam)))
     res = np.empty(len(lam))
-    status = K.vectors_for(sec.ab, sec.kd, lam, 1e-3 * norm, norm, 1e3 * RESIDUAL_RTOL, SEED, V, HV, res, work, np.zeros(4, np.int64)) \
-        if len(lam) else 0
+    status = K.vectors_for(sec.ab, sec.kd, lam, 1e-3 * norm, norm, 1e3 * RESIDUAL_RTOL, SEED, V, HV, res, work,
+                           np.zeros(4, np.int64)) if len(lam) else 0
     if status != 0:
         w, v = sl.eig_banded(sec.ab, lower=True, select="v", select_range=(lo, hi), check_finite=False)
         return w, v, None, len(w)
@@ -714,7 +730,9 @@ def layered_result(blocks: BlockTridiagonal, lo: float, hi: float, count: int | 
     if out is None:
         return None
     w, y, hy, res = out
-    info["method"] = METHOD
+    from ._native import kernels
+
+    info["method"] = METHOD if kernels() is not None else METHOD_LAPACK
     certified = info["certified_count"] if count is None else count
     return WindowResult(w, y if vectors else None, certified, hy if vectors else None, info,
                         residuals=res if vectors else None)

@@ -1,98 +1,45 @@
-"""The C build of the banded kernels (``_ckernels.c``), loaded through ctypes; numba's is the fallback.
+"""The compiled banded kernels of the sector engine (``_ckernels.c``), loaded through ctypes.
 
-:mod:`._kernels` (numba) and ``_ckernels.c`` are the same algorithms with the same
-arithmetic order.  A process that solves one window pays about 0.4 s to import numba
-and load its cached machine code, more than the solve itself at 1e5 layers; a shared
-library loads in a millisecond.  So the C build is used whenever a C compiler is
-there: it is compiled once per source version into ``__pycache__`` (or the user's
-cache directory when the package is read-only), by ``scripts/setup.sh`` on
-installation or on first use, written to a temporary name and renamed, so ranks or
-processes starting together never load a half-written file.
+The C file is built once, when the package is installed (``setup.py``: an optional setuptools
+extension, put in this folder), and only loaded here: nothing is compiled at run time, and the
+library is taken from the package's own folder, never from a cache another user could write.
+Without it (no C compiler at install time) :func:`kernels` returns None and the sector engine
+solves each symmetry sector by LAPACK (:mod:`._layered`).
 
-:func:`kernels` returns an object with the functions of :mod:`._kernels` (same
-signatures, same return values), or None when neither build is available.
+A shared library loads in about a millisecond, and its ctypes calls release the GIL (the
+sectors of a thick slab run side by side on two cores).
 """
 from __future__ import annotations
 
 import ctypes
 import functools
-import hashlib
-import os
-import shutil
-import subprocess
-import sys
-import tempfile
+import importlib.machinery
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["kernels", "library", "CFLAGS", "address_call"]
-
-_SOURCE = Path(__file__).with_name("_ckernels.c")
-#: No FMA contraction, no fast-math: the C results equal numba's to the last bit.
-CFLAGS = ("-O3", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math", "-std=c99")
+__all__ = ["kernels", "library", "library_path", "address_call"]
 
 _D = ctypes.POINTER(ctypes.c_double)
 _I = ctypes.POINTER(ctypes.c_int64)
 _i64, _f64 = ctypes.c_int64, ctypes.c_double
 
 
-def _compiler() -> str | None:
-    for name in (os.environ.get("CC"), "cc", "gcc", "clang"):
-        if name and shutil.which(name):
-            return shutil.which(name)
-    return None
-
-
-def _candidates(tag: str) -> list[Path]:
-    name = f"_ckernels-{tag}.so"
-    home = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
-    return [Path(__file__).with_name("__pycache__") / name, home / "slabmodes" / name]
-
-
-def _build(target: Path, cc: str) -> bool:
-    try:
-        target.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=target.stem + ".", suffix=".tmp", dir=target.parent)
-        os.close(fd)
-    except OSError:
-        return False
-    try:
-        done = subprocess.run([cc, *CFLAGS, "-o", tmp, str(_SOURCE), "-lm"], capture_output=True, timeout=120)
-        if done.returncode != 0:
-            return False
-        os.chmod(tmp, 0o755)
-        os.replace(tmp, target)
-        return True
-    except (OSError, subprocess.SubprocessError):
-        return False
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+def library_path() -> Path | None:
+    """Where the installed build of ``_ckernels.c`` is (next to this module), or None."""
+    here = Path(__file__).parent
+    return next((here / f"_ckernels{suffix}" for suffix in importlib.machinery.EXTENSION_SUFFIXES
+                 if (here / f"_ckernels{suffix}").is_file()), None)
 
 
 @functools.lru_cache(maxsize=None)
 def library() -> ctypes.CDLL | None:
-    """The loaded C library (compiled first if needed), or None without a compiler.
-
-    ``SLABMODES_KERNELS=numba`` skips it (to compare the two builds).
-    """
-    if os.environ.get("SLABMODES_KERNELS", "").lower() == "numba" or not _SOURCE.exists():
+    """The loaded C library, or None when the package was installed without it."""
+    path = library_path()
+    if path is None:
         return None
-    source = _SOURCE.read_bytes()
-    tag = hashlib.sha256(source + " ".join(CFLAGS).encode() + sys.platform.encode()
-                         + os.uname().machine.encode()).hexdigest()[:16]
-    paths = _candidates(tag)
-    found = next((p for p in paths if p.exists()), None)
-    if found is None:
-        cc = _compiler()
-        if cc is None:
-            return None
-        found = next((p for p in paths if _build(p, cc)), None)
-        if found is None:
-            return None
     try:
-        lib = ctypes.CDLL(str(found))  # CDLL calls release the GIL: sectors run on both cores
+        lib = ctypes.CDLL(str(path))  # CDLL calls release the GIL: sectors run on both cores
     except OSError:
         return None
     lib.sm_ldl.restype = _i64
@@ -122,7 +69,11 @@ def _ip(a: np.ndarray):
 
 
 class _CKernels:
-    """The functions of :mod:`._kernels`, backed by the C library."""
+    """The kernels of ``_ckernels.c`` with numpy arguments (checked: C-contiguous float64 / int64).
+
+    ``ldl`` / ``count_below`` return ``(negative pivots, smallest |pivot| / scale, growth)``;
+    ``window_pairs`` ``(status, found)`` with status :attr:`OK` or :attr:`FAILED`.
+    """
 
     OK, FAILED = 0, 1
 
@@ -162,21 +113,15 @@ class _CKernels:
 
 
 @functools.lru_cache(maxsize=None)
-def kernels():
-    """The C kernels if they build here, else numba's (:mod:`._kernels`), else None."""
+def kernels() -> _CKernels | None:
+    """The compiled kernels, or None (the package was installed without a C compiler)."""
     lib = library()
-    if lib is not None:
-        return _CKernels(lib)
-    try:
-        from ._kernels import kernels as numba_kernels
-    except ImportError:
-        return None
-    return numba_kernels()
+    return None if lib is None else _CKernels(lib)
 
 
 def address_call(K, name: str, argtypes, restype=None):
     """A fresh ctypes function ``name`` of the C build behind ``K`` taking raw addresses (``c_void_p``)
-    where ``argtypes`` say so, or None when ``K`` is not the C build.
+    where ``argtypes`` say so, or None without the compiled kernels.
 
     For callers that pass the same arrays many times (a PCSHELL apply per Krylov step): an integer
     address costs about a microsecond less per argument than :func:`_dp`'s checks and casts.  The

@@ -145,13 +145,14 @@ class WindowSolver:
     method : {"auto", "layered", "inverse", "arpack", "block"}
         ``"layered"``: symmetry sectors (mirror components, layer-reversal fold) of the
         slab's block structure, each solved by compiled Sturm bisection and safeguarded
-        Rayleigh-quotient iteration (:mod:`._layered`, :mod:`._kernels`; needs numba).
+        Rayleigh-quotient iteration (:mod:`._layered`; LAPACK per sector where the package was
+        installed without its compiled kernels).
         ``"inverse"``: inertia multisection + shifted block inverse iteration on the
         typed cyclic reduction (:mod:`._inverse`; needs the slab's block structure,
         falls back to ARPACK if a cluster does not converge).  ``"arpack"``: Lanczos
         with deflation on the banded LU.  ``"block"``: a restarted block shift-invert
         Krylov (3-10x slower than ARPACK here).  ``"auto"`` (default): ``"layered"``
-        whenever the block structure is known and numba is installed, else ``"inverse"``
+        whenever the block structure is known, else ``"inverse"``
         for windows of at most ``inverse_max_modes`` modes when the block structure is
         known, else ``"arpack"``.
     inverse_max_modes : int
@@ -468,15 +469,13 @@ class WindowSolver:
         return WindowResult(w, y, count, hy, info)
 
     def _use_layered(self, blocks) -> bool:
-        """Whether the compiled sector kernels take this window (one unpadded real layered matrix, numba present).
+        """Whether the sector engine takes this window (one unpadded real layered matrix).
 
-        The kernels are real-only: complex Hermitian blocks never go there.
+        The engine is real-only: complex Hermitian blocks never go there.
         """
         if self.method not in ("auto", "layered") or blocks is None or blocks.n_batch != 1 or blocks.padding:
             return False
-        if blocks.is_complex:
-            return False
-        return _numba_available()
+        return not blocks.is_complex
 
     def _use_inverse(self, blocks, count: int) -> bool:
         """Whether this window goes to inverse iteration (needs one unpadded block-tridiagonal matrix)."""
@@ -601,21 +600,6 @@ class WindowSolver:
                                      found=len(w), expected=count,
                                      partial=WindowResult(w, v if vectors else None, count, None, info))
         return WindowResult(w, v if vectors else None, count, None, info)
-
-
-def _numba_available() -> bool:
-    """Whether the compiled sector kernels exist here: the C build (:mod:`._native`) or numba's."""
-    global _NUMBA
-    if _NUMBA is None:
-        import importlib.util
-
-        from ._native import library
-
-        _NUMBA = library() is not None or importlib.util.find_spec("numba") is not None
-    return _NUMBA
-
-
-_NUMBA = None
 
 
 def scipy_window(H, window_omega2, vectors: bool, *, solver: WindowSolver | None = None, blocks=None,

@@ -122,11 +122,9 @@ def usable(blocks) -> bool:
 
 
 def _address_call(K, name, argtypes, restype=None):
-    """:func:`._native.address_call` (None for the numba kernels)."""
-    try:
-        from ._native import address_call
-    except ImportError:
-        return None
+    """:func:`._native.address_call` of the kernels behind ``K``."""
+    from ._native import address_call
+
     return address_call(K.K if isinstance(K, _AddressKernels) else K, name, argtypes, restype)
 
 
@@ -142,14 +140,9 @@ _FAST = None
 
 
 def _kernels():
-    """The compiled band kernels (C build if present, else numba), or None."""
-    try:
-        from ._native import kernels
-    except ImportError:  # an older tree: numba only
-        try:
-            from ._kernels import kernels
-        except ImportError:
-            return None
+    """The compiled band kernels, or None (the package installed without them)."""
+    from ._native import kernels
+
     return kernels()
 
 
@@ -257,7 +250,7 @@ class _LazyLDL:
 
 def _compiled_shell(K, PETSc, SLEPc):
     """``(set_apply, set_context, apply address, accessor addresses)`` for compiled PCSHELLs, or None
-    (the numba kernels, or PETSc's entry points not found: then the PCPYTHON apply is used)."""
+    (PETSc's entry points not found: then the PCPYTHON apply is used)."""
     global _COMPILED_SHELL
     if _COMPILED_SHELL is None:
         _COMPILED_SHELL = False
