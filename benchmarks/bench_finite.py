@@ -91,8 +91,10 @@ def worker_solve(size, modes, options) -> dict:
             "factorizations": info["factorizations"], "rhs": info["rhs"],
             "factor_flops": float(sum(sum(s["factor_flops"]) for s in sectors)),
             "factor_seconds": float(sum(sum(s["factor_seconds"]) for s in sectors)),
-            "sectors": [{k: s[k] for k in ("sector", "n_dof", "count", "rhs", "factorizations", "factorization")}
-                        for s in sectors],
+            "sectors": [{**{k: s[k] for k in ("sector", "n_dof", "count", "rhs", "factorizations", "factorization")},
+                         "entries": s.get("factor_entries", 0), "copies": len(s.get("copies", [])),
+                         "bases": [sl["basis"] for sl in s.get("slices", [])],
+                         "flops_each": s["factor_flops"]} for s in sectors],
             "frequencies_khz": [float(f) for f in found.frequencies_khz], "peak_rss_mb_per_rank": info["peak_rss_mb_per_rank"],
             "load_start": load, "load_end": _load(), "options": options,
             "sector_labels": sorted(set(str(s) for s in found.sectors))}
@@ -232,6 +234,20 @@ def _f(x, fmt=".2f"):
     return "" if x is None else format(x, fmt)
 
 
+def _floor(r, unit):
+    """Flops of one solve (factorizations, block solves, basis vectors) and its floor, timed at the unit's rate."""
+    if unit is None or not r["sectors"] or "entries" not in r["sectors"][0]:
+        return None
+    m = unit["metis"]
+    rate = m["flops"] / m["numeric_seconds"]
+    factor = sum(sum(s["flops_each"]) for s in r["sectors"])
+    solve = sum(4.0 * s["entries"] * s["rhs"] for s in r["sectors"])
+    vectors = sum(4.0 * s["n_dof"] * b * b for s in r["sectors"] for b in s["bases"])
+    floor = sum(3.0 * (sum(s["flops_each"]) / max(len(s["flops_each"]), 1)) for s in r["sectors"])
+    return {"factor": factor, "solve": solve, "vectors": vectors, "rate": rate,
+            "work_seconds": (factor + solve + vectors) / rate, "floor_seconds": floor / rate}
+
+
 def section(store: dict) -> str:
     lines = [SECTION, "",
              f"Made by `benchmarks/bench_finite.py` from the results stored in `benchmarks/bench_finite.json` "
@@ -283,19 +299,25 @@ def section(store: dict) -> str:
                              f"({peer['in_window']} of its pairs in the window, max residual {peer['max_residual']:.1e}, "
                              f"load {peer['load_start']:.1f}) against {serial['seconds']:.2f} s: "
                              f"**{peer['seconds'] / serial['seconds']:.1f}x**.")
-            if two and (pord or serial):
-                base = pord or serial
+            if two and serial:
                 import numpy as np
 
-                diff = (np.max(np.abs(np.array(two["frequencies_khz"]) - np.array(base["frequencies_khz"])) /
-                               np.array(base["frequencies_khz"])) if len(two["frequencies_khz"]) == len(base["frequencies_khz"])
-                        else float("nan"))
-                lines.append(f"- {spec}: 2 ranks {two['seconds']:.2f} s against 1 rank {base['seconds']:.2f} s with the "
-                             f"same ordering (PORD): speed-up **{base['seconds'] / two['seconds']:.2f}x**"
-                             + (f" ({serial['seconds'] / two['seconds']:.2f}x against the serial default, METIS)"
-                                if serial and pord else "")
-                             + f"; frequencies equal to {diff:.1e} (relative); loads {base['load_start']:.1f} / "
-                             f"{two['load_start']:.1f}.")
+                a, b = np.array(two["frequencies_khz"]), np.array(serial["frequencies_khz"])
+                diff = float(np.max(np.abs(a - b) / np.abs(b))) if len(a) == len(b) and len(a) else float("nan")
+                lines.append(f"- {spec}: 2 ranks (each solving whole sectors) {two['seconds']:.2f} s against 1 rank "
+                             f"{serial['seconds']:.2f} s: speed-up **{serial['seconds'] / two['seconds']:.2f}x**; "
+                             f"frequencies equal to {diff:.1e} (relative); load averages {serial['load_start']:.1f} and "
+                             f"{two['load_start']:.1f} on 2 cores (a second rank has no free core to run on above 1).")
+            floor = _floor(serial, units.get(spec)) if serial else None
+            if floor:
+                lines.append(f"- {spec}, floor: the work done was {floor['factor'] / 1e9:.1f} Gflop of factorizations, "
+                             f"{floor['solve'] / 1e9:.1f} Gflop of block solves ({serial['rhs']} right-hand sides) and "
+                             f"{floor['vectors'] / 1e9:.1f} Gflop of basis vectors; at the unit factorization's rate "
+                             f"({floor['rate'] / 1e9:.2f} Gflop/s, same run state) that is {floor['work_seconds']:.2f} s. "
+                             f"The method's floor, 3 factorizations per sector (two inertias and one shift-invert), is "
+                             f"{floor['floor_seconds']:.2f} s at that rate: the measured {serial['seconds']:.2f} s is "
+                             f"**{serial['seconds'] / floor['floor_seconds']:.2f}x** the floor and "
+                             f"{serial['seconds'] / floor['work_seconds']:.2f}x its own arithmetic.")
         lines.append("")
     orders = {k[7:]: v for k, v in store.items() if k.startswith("orders-")}
     if orders:
