@@ -268,7 +268,10 @@ def _sectors_over_ranks(fbox, parts, window_omega2, comm, options):
         raise error
     failed = [(r, e) for r, e in enumerate(errors) if e is not None]
     if failed:
-        raise ConvergenceError(f"finite solver: rank {failed[0][0]} failed on its sectors ({failed[0][1]})")
+        from ..solvers._window import WindowResult
+
+        raise ConvergenceError(f"finite solver: rank {failed[0][0]} failed on its sectors ({failed[0][1]})",
+                               partial=WindowResult.empty(0, True, 0, {"failed_rank": failed[0][0]}))
     ranges = [fbox.bead_range(r, size) for r in range(size)]
     outgoing = [{i: [(lab, w, y[6 * a:6 * b], st) for lab, w, y, st in blocks] for i, blocks in mine.items()}
                 for a, b in ranges]
