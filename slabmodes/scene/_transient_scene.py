@@ -76,7 +76,7 @@ def write_transient(ctx, options: dict, folder: Path) -> list[Path]:
             prefix = f"{_slug(spec.label)}-" if len(labels) > 1 else ""
             if options["vtk"]:
                 written.append(write_series(folder / f"{prefix}burst.pvd", burst, sample))
-            written += write_png_frames(folder / f"{prefix}burst-frames", burst, sample)
+            written += write_png_frames(folder / f"{prefix}burst-png", burst, sample)
             written.append(save_result(folder / f"{prefix}burst.npz", burst))
     return written
 
