@@ -318,3 +318,37 @@ def test_png_frames_of_the_snapshots(tmp_path):
     assert [p.name for p in frames] == ["frame_0000.png", "frame_0001.png", "frame_0002.png"]
     assert all(p.stat().st_size > 1000 for p in frames)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["frames"]  # no staging folder left
+
+
+TINY_SCENE = """
+[scene]
+name = "tiny-transient"
+[slab]
+layers = 6
+top = "free"
+bottom = "fixed"
+[outputs.transient]
+columns = 40
+duration_ms = 0.1
+burst_frequency_khz = 141.0
+burst_aperture_columns = 10
+burst_duration_ms = 0.05
+snapshots = 3
+"""
+
+
+def test_scene_transient_output(tmp_path):
+    from slabmodes.errors import SceneError
+    from slabmodes.scene import parse_scene, run_scene
+
+    run_scene(parse_scene(TINY_SCENE), tmp_path / "out", cache_dir=None)
+    out = tmp_path / "out"
+    names = sorted(p.name for p in out.iterdir())
+    assert {"transient.npz", "transient.png", "burst.pvd", "burst.npz", "burst_frames", "burst-png"} <= set(names)
+    r = load_result(out / "transient.npz")
+    assert r.sample["layers"] == 6 and r.sample["bottom"] == "fixed" and r.source["layer"] == 3
+    assert len(list((out / "burst_frames").glob("*.vtu"))) == 3
+    with pytest.raises(SceneError, match="transient.columns"):
+        parse_scene(TINY_SCENE.replace("columns = 40", "columns = 2"))
+    with pytest.raises(SceneError, match="transient.burst_k_x_pi_over_a"):
+        parse_scene(TINY_SCENE + "burst_k_x_pi_over_a = 2.5\n")
