@@ -788,6 +788,7 @@ def parse_scene(text_: str, source: str = "<scene>") -> Scene:
     raw = parse_toml(text_, source)
     where = Where(source, key_lines(text_))
     unknown_keys(raw, where)
+    several_tables_wrong(raw, where)
     info = check_table(raw.get("scene", {}), where.child("scene"), SCENE_KEYS)
     name = info["name"] or Path(source).stem
     model = _model(raw.get("model", {}), where.child("model"))
@@ -898,6 +899,28 @@ def _shared_checks(outputs: dict, where: Where, analysis: dict, slabs, sweep, su
     if sweep is not None and "sweep_plot" in outputs:
         _shared(where.child("outputs").child("sweep_plot").child("termination"), _validate.member_of_list,
                 "termination", outputs["sweep_plot"]["termination"], "sweep.terminations", sweep.terminations)
+
+
+def several_tables_wrong(raw: dict, where: Where) -> None:
+    """Bad values in several of the tables that do not depend on each other, reported together.
+
+    One wrong table is left to the checks that follow (their message is the same); with two or more,
+    a scene would otherwise be fixed one table per run.
+    """
+    problems = []
+    checks = [(key, lambda key=key, schema=schema: check_table(raw[key], where.child(key), schema))
+              for key, schema in (("scene", SCENE_KEYS), ("analysis", ANALYSIS_KEYS), ("solver", SOLVER_KEYS),
+                                  ("window", WINDOW_KEYS))]
+    checks += [("model", lambda: _model(raw["model"], where.child("model"))),
+               ("slab", lambda: _slabs(raw["slab"], where.child("slab")))]
+    for key, check in checks:
+        if key in raw:
+            try:
+                check()
+            except (SceneError, ParameterError) as exc:  # a ParameterError: a slab too large, located in the scene
+                problems.append(exc)
+    if len(problems) > 1:
+        raise joined(problems)
 
 
 def _cross_checks(outputs: dict, where: Where, kind: str, k, k_path, slabs=()) -> None:
