@@ -272,6 +272,11 @@ SCENE_CASES = [
      'file = "bands.npz"\n[outputs.response]\nfrequencies_khz = [141.0]\ncolumns = 100000000', ["columns", "100000000"]),
     ("spectral map too large", SLAB_SCENE.replace("n_points = 3", "n_points = 100000"), 'file = "bands.npz"',
      'file = "bands.npz"\n[outputs.spectral_map]\nn_frequencies = 20000', ["n_frequencies", "100000 k-points"]),
+    ("bad values in two tables", SLAB_SCENE, "layers = 4", "layers = 0\n[analysis]\nsurface_threshold = 2.0",
+     ["2 problems", "slab.layers", "analysis.surface_threshold"]),
+    ("bad values in three tables", SLAB_SCENE.replace('name = "tiny"', 'name = "tiny"\ndescription = 3'),
+     'backend = "dense"', 'backend = "dense"\nthreads = -1\n[model]\nradius_m = -1.0',
+     ["3 problems", "threads", "radius_m", "description"]),
     ("modes cells huge", SLAB_SCENE, 'file = "bands.npz"',
      'file = "bands.npz"\n[outputs.modes]\nk = [1.9, 0.0]\ncells = [100000, 100000]', ["cells", "100000"]),
 ]
