@@ -80,27 +80,62 @@ def test_sweep_points_equal_the_analysis_functions():
 
 
 def test_random_stiffness_sets_equal_the_analysis_functions(rng):
-    """The batched kernels are linear in the four stiffnesses: any set, given directly, at any k∥."""
+    """The batched kernels are linear in the four stiffnesses: any set, given directly, at any k∥, and the
+    sweep's states are the poles of ``surface_state_frequencies`` (one pole finder) for every termination."""
     from slabmodes.design import PointResult  # noqa: F401 - the type the evaluator returns
 
     base = np.array(model_of({}).stiffness.as_tuple())
-    for _ in range(3):
+    terminations = ("free", "wall", "fixed")
+    compared = 0
+    for _ in range(4):
         kn, ks, gt, gb = base * rng.uniform(0.5, 1.5, 4)
         k = (rng.uniform(1.6, 2.0), rng.uniform(0.0, 0.2))
-        ev = Evaluator(k, ("free", "fixed"), ("gap", "states"), comm=None)
+        ev = Evaluator(k, terminations, ("gap", "states"), comm=None)
         p = ev.evaluate([{"kn": kn, "ks": ks, "gt": gt, "gb": gb, "density": rng.uniform(5e3, 9e3)}])[0]
         m = model_of(p.params)
         pb = projected_bands(m, k)
         np.testing.assert_allclose(p.band_min_hz, pb.band_min_hz, rtol=1e-8)
         np.testing.assert_allclose(p.band_max_hz, pb.band_max_hz, rtol=1e-8)
         if p.gap_hz is not None:
-            for t in ("free", "fixed"):
+            for t in terminations:
                 ref = surface_state_frequencies(m, k, t, gaps_hz=[p.gap_hz])[0][2]
-                # 1e-10: the fixed state here is found by a golden-section search on min |eig F| (its zero
-                # of F coincides with a pole of eps_s, the count cannot see it; the analysis function's
-                # grid happened to split them), the others by bisection to 1e-13.
-                np.testing.assert_allclose([x.frequency_hz for x in p.states if x.termination == t], ref,
-                                           rtol=1e-10)
+                mine = [x.frequency_hz for x in p.states if x.termination == t]
+                # 1e-9: the same search on the same chain; the sweep's blocks are the canonical design's
+                # (a common factor differs), so roots agree to the bisection's 1e-14 times a few.
+                assert len(mine) == len(ref), (k, t)
+                np.testing.assert_allclose(mine, ref, rtol=1e-9)
+                compared += len(ref)
+    assert compared > 0
+
+
+def test_the_sweep_finds_the_fixed_state_a_thick_slab_holds():
+    """Issue 26's stiffness set: the old design kernels missed this fixed-surface state (its zero of F sits on
+    a pole of eps_s); the one pole finder reports it, and a thick fixed/free slab holds it at the top."""
+    from slabmodes.analysis import classify_modes
+    from slabmodes.assembly import Slab
+    from slabmodes.solvers import solve
+
+    k = (1.657, 0.1098)
+    d = {"kn": 370225250.5061133, "ks": 192744874.18275955, "gt": 5.2723538417959865, "gb": 8.62392089577894}
+    p = Evaluator(k, ("fixed",), ("gap", "states", "decay"), comm=None).evaluate([d])[0]
+    (state,) = p.states
+    assert abs(state.frequency_hz / 1e3 - 138.59537) < 1e-5
+    m = model_of(p.params)
+    np.testing.assert_allclose(state.frequency_hz, surface_state_frequencies(m, k, "fixed", gaps_hz=[p.gap_hz])[0][2],
+                               rtol=1e-9)
+    f0 = state.frequency_hz / 1e3
+    labels = {}
+    for layers in (120, 400):  # it decays over ~75 layers: 120 are too few, 400 hold it (the issue's check)
+        slab = Slab(layers, top="fixed", bottom="free", model=m).finalized()
+        modes = solve(slab, k, (f0 - 0.01, f0 + 0.01), vectors=True)
+        c = classify_modes(slab, k, modes.frequencies_hz, modes.vectors)
+        (top,) = np.flatnonzero(c.side == "top")
+        labels[layers] = c.mode_class[top], c.evidence(top)
+    assert labels[120][0] == "thickness_limited" and 120 < labels[120][1]["layers_needed"] <= 400
+    cls, ev = labels[400]
+    assert cls in ("trivial", "topological") and abs(ev["pole_khz"] * 1e3 / state.frequency_hz - 1) < 1e-12
+    # The slab's error is its tail's overlap with the far side, ~exp(-2 N / xi) in energy.
+    assert abs(c.frequencies_hz[top] / state.frequency_hz - 1) < np.exp(-2 * 400 / ev["channel_decay_length_layers"])
 
 
 @pytest.mark.parametrize("k", [K, (2.0, 0.0)])  # at X̄ the interlayer coupling is singular

@@ -149,3 +149,34 @@ def test_decimation_failures_are_counted_through_the_decaying_basis(model):
         transfer = _negative_count(blocks, z, tol=1e-14, max_iter=1)  # every point "fails": basis route
         assert np.array_equal(full, transfer), (k, term)
         assert full.max() > 0  # the grid crosses states: the comparison is not vacuous
+
+
+@pytest.mark.parametrize("coretype", ["Haswell", "Sandybridge"])
+def test_pole_search_on_the_zone_edge_is_the_same_with_other_blas_kernels(coretype):
+    """Issue 26: at (1.2222, 0.7778) pi/a (X̄-M̄) the decimation met a nearly singular step under Haswell
+    kernels and the pole search raised; counted through the decaying basis there, every kernel gives the
+    same poles (to the bisection's tolerance, 1e-14 in omega^2, times rounding)."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    from slabmodes.model import GranularModel
+
+    code = ("import json; from slabmodes import GranularModel; from slabmodes.analysis import surface_state_frequencies;"
+            "print(json.dumps([list(f) for _, _, f in surface_state_frequencies(GranularModel(), (1.2222, 0.7778), 'free')]))")
+    env = {**os.environ, "OPENBLAS_CORETYPE": coretype}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    theirs = json.loads(out.stdout)
+    found = surface_state_frequencies(GranularModel(), (1.2222, 0.7778), "free")
+    assert [len(f) for f in theirs] == [len(f) for _, _, f in found] and sum(len(f) for _, _, f in found) > 0
+    inside = 0
+    for a, (lo, hi, b) in zip(theirs, found):
+        # A state 2e-9 above the band edge (119.4986448 kHz here) decays over ~1e4 layers: rounding
+        # places its root only to within its own distance from the edge; every other agrees to 1e-12.
+        edge = np.minimum(b - lo, hi - b)
+        at_edge = edge < 1e-8 * b
+        assert np.all(np.abs(np.array(a) - b) <= np.where(at_edge, 2.0 * edge, 1e-12 * b)), (a, b)
+        inside += int(np.sum(~at_edge))
+    assert inside >= 4

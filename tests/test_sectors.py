@@ -296,3 +296,43 @@ def test_the_odd_drumhead_state_rests_on_the_full_gap_and_is_the_x_bar_partner_o
                 mid = 0.5 * (g.lower_hz + g.upper_hz)
                 excess = int(np.sum(full.frequencies_hz[kind == s] < mid)) - g.bands_below * 40
                 assert excess % 2 == bead[s][g.bands_below], (top, s, g.bands_below, excess)
+
+
+@pytest.mark.parametrize("cut,k", [("110", (1.4142, 0.0)), ("110", (0.0, 0.6)), ("111", (0.0, 0.9)),
+                                   ("111", (0.9 * np.cos(np.pi / 6), 0.9 * np.sin(np.pi / 6)))])
+def test_sector_labels_of_cut_slabs_are_the_mirror_eigenvalues_of_their_vectors(model, cut, k):
+    """On a mirror line of a (110) or (111) zone every mode's ``sector`` is the eigenvalue of the mirror
+    applied to its (cluster-rotated) vector, ||P q - s q||_M ~ rounding, and the mirror commutes with K."""
+    slab = Slab(16, top="free", bottom="fixed", model=model, surface=cut).finalized()
+    line = mirror_line(k, surface=cut)
+    assert line is not None
+    P = np.kron(np.eye(slab.n_layers), line.operator)
+    K = slab.stiffness(k, gauge="physical").toarray()
+    assert np.abs(P @ K @ P - K).max() <= 1e-13 * np.abs(K).max()
+    modes = solve(slab, k, (60.0, 150.0))
+    c = classify_modes(slab, k, modes.frequencies_hz, modes.vectors, persistence=False)
+    m = slab.mass_diagonal
+    for i, s in enumerate(c.sector):
+        q = c.vectors[:, i]
+        sign = {"even": 1.0, "odd": -1.0}[s]
+        assert np.sqrt(np.sum(m * np.abs(P @ q - sign * q) ** 2) / np.sum(m * np.abs(q) ** 2)) < 1e-6, (i, s)
+    assert set(c.sector) == {"even", "odd"}
+
+
+def test_a_110_state_bound_in_its_sector_gap_is_a_bic(model):
+    """Issue 26: the (110) free-surface state at 140.932768 kHz, k∥ = (1.4142, 0) pi/a, lies in the even
+    sector's gap inside the odd continuum: bound in the continuum, at the semi-infinite even pole, with a
+    frequency independent of the thickness (its tail is ~2 layers)."""
+    found = []
+    for layers in (60, 120):
+        slab = Slab(layers, top="free", bottom="fixed", model=model, surface="110").finalized()
+        modes = solve(slab, (1.4142, 0.0), (140.90, 140.96))
+        c = classify_modes(slab, (1.4142, 0.0), modes.frequencies_hz, modes.vectors)
+        (i,) = np.flatnonzero(c.side == "top")
+        assert c.sector[i] == "even" and c.in_sector_gap[i] and not c.in_gap[i]
+        assert c.binding[i] == "bound_in_continuum" and c.evidence(i)["rule"] == "in_sector_gap_decays"
+        found.append(c.frequencies_hz[i])
+        pole = c.evidence(i)["pole_khz"] * 1e3
+        assert abs(c.frequencies_hz[i] / pole - 1) < 1e-10
+    assert abs(found[0] / found[1] - 1) < 1e-12
+    assert abs(found[1] / 1e3 - 140.932768) < 1e-6

@@ -158,3 +158,36 @@ def test_bulk_evidence_computed_apart_gives_the_same_classification():
     assert bulk_evidence(slab.model, (0.7, 0.3)).sector_projected is None  # off the mirror lines
     with pytest.raises(ParameterError, match="bulk evidence is for"):
         classify_modes(slab, (1.9, 0.0), modes.frequencies_hz, modes.vectors, bulk=bulk_evidence(slab.model, (1.8, 0.0)))
+
+
+DEEP_K = (1.03017, 0.74638)  # issue 26: fixed-top state 119.81002 kHz decaying over ~24 layers
+
+
+def test_deep_in_gap_states_are_surface_states_at_any_depth(model):
+    """A fixed top and a free bottom state decay over 24 and 40 layers: a 200-layer slab holds both as
+    surface states (their energy is nowhere near the outer 4 layers), at the semi-infinite poles, with the
+    fitted decay length of the slowest bulk channel; a slab of 60 layers cannot hold them and says so."""
+    slab = Slab(200, top="fixed", bottom="free", model=model).finalized()
+    modes = solve(slab, DEEP_K, (119.5, 120.0))
+    c = classify_modes(slab, DEEP_K, modes.frequencies_hz, modes.vectors)
+    held = np.flatnonzero(c.in_gap)
+    assert list(c.side[held]) == ["bottom", "top"]
+    assert all(c.mode_class[i] in ("trivial", "topological") and c.binding[i] == "bound" for i in held)
+    for i in held:
+        ev = c.evidence(i)
+        xi = ev["decay_length_layers"]
+        assert ev["rule"] == "in_gap_decays" and xi + 2 * ev["decay_length_error_layers"] <= ev["max_decay_layers"]
+        assert c.localization.weight_top[i] + c.localization.weight_bottom[i] < 0.5  # not in 4 layers: deep
+        # The tail is the slowest evanescent channel: the fit agrees with it to a few per cent.
+        assert abs(xi / ev["channel_decay_length_layers"] - 1) < 0.05
+        # Slab against semi-infinite pole: the tail's energy at the far side, exp(-2 N / xi).
+        assert abs(c.frequencies_hz[i] / (ev["pole_khz"] * 1e3) - 1) < np.exp(-2 * slab.n_layers / xi)
+    thin = Slab(60, top="fixed", bottom="free", model=model).finalized()
+    modes = solve(thin, DEEP_K, (119.5, 120.0))
+    t = classify_modes(thin, DEEP_K, modes.frequencies_hz, modes.vectors)
+    limited = np.flatnonzero(t.mode_class == "thickness_limited")
+    assert limited.size >= 1 and set(t.binding[limited]) == {"bound"}
+    for i in limited:  # each tends to one of the poles the 200-layer slab holds
+        ev = t.evidence(int(i))
+        assert thin.n_layers < ev["layers_needed"] <= slab.n_layers
+        assert np.min(np.abs([c.evidence(j)["pole_khz"] / ev["pole_khz"] - 1 for j in held])) < 1e-12

@@ -22,9 +22,9 @@ The rule (docs/model.md §10.5), applied after the cluster rotation of :mod:`.cl
 * it is ``"thickness_limited"`` when it lies in such a gap but does not decay within
   the slab: the slab is too thin to hold it.  The evidence says how many layers
   it needs (``layers_needed``: the slowest evanescent bulk channel of its sector at
-  its frequency, :func:`.greens.evanescent_decay_lengths`, divided by
-  ``max_decay_fraction``) and, when the poles were computed, the nearest pole of
-  the semi-infinite crystal with that side's termination;
+  the nearest pole of the semi-infinite crystal with that side's termination, when
+  the poles were computed, else at its own frequency,
+  :func:`.greens.evanescent_decay_lengths`, divided by ``max_decay_fraction``);
 * it is ``"bulk"`` inside the continuum of its sector (of the full projection off
   mirror lines).  A bulk mode whose energy nevertheless sits at one surface (at
   least ``surface_weight`` in ``surface_layers`` layers, and short-ranged or
@@ -179,7 +179,7 @@ class Classification:
         Layers from the mode's side (or heavier half) holding :data:`DEPTH_SHARE` of its energy.
     channel_decay_layers : ndarray of float
         Slowest evanescent bulk channel of the mode's sector at its frequency (layers), for modes
-        in a gap open to them; NaN elsewhere.
+        in a gap open to them (for a thickness-limited mode with a known pole, at the pole); NaN elsewhere.
     pole_hz : ndarray of float
         Nearest surface pole of the semi-infinite crystal with the termination of the mode's side,
         in the mode's gap (from ``persistence``); NaN where not computed or none.
@@ -501,6 +501,10 @@ def _classify(slab, k_pi_over_a, frequencies_hz, vectors, thresholds, persistenc
             own = evidence[termination[heavy[i]]][key]
             if len(own):
                 pole[i] = own[np.argmin(np.abs(own - f[i]))]
+        # A thickness-limited mode sits off its pole (the slab shifts it towards a band edge, where the
+        # channels decay more slowly): the layers it needs are read from the channel at the pole.
+        for i in np.flatnonzero(gapped & ~surface & np.isfinite(pole)):
+            channel[i] = evanescent_decay_lengths(slab.model, k, [pole[i]], sector=sector[i], surface=cut)[0, 0]
     zak_decides = np.where(in_gap, zak_of_mode, sector_zak)
     topo = surface & np.array([z == 1.0 for z in zak_decides], bool)
     if th.require_persistence:

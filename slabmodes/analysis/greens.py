@@ -166,6 +166,10 @@ def _outer_layer(surface, side: str) -> slice:
     return slice(6 * (J - 1), 6 * J) if side == "top" else slice(0, 6)
 
 
+#: Couplings this many times the bulk block mean a diverging decimation row (:func:`decimation_rows`).
+BLOWUP = 1e8
+
+
 def decimation_rows(eps_s: NDArray, eps: NDArray, alpha: NDArray, z: NDArray, scale, *, tol: float,
                     max_iter: int) -> tuple[NDArray, NDArray]:
     """The surface decimation recursion on a batch of rows, each with its own blocks and z.
@@ -216,7 +220,9 @@ def decimation_rows(eps_s: NDArray, eps: NDArray, alpha: NDArray, z: NDArray, sc
             size = np.abs(alpha[active]).max(axis=(1, 2)) + np.abs(beta[active]).max(axis=(1, 2))
             update = np.abs(agb).max(axis=(1, 2)) + np.abs(bga).max(axis=(1, 2))
             own = np.abs(eps[active]).max(axis=(1, 2))
-            finite = np.isfinite(size) & np.isfinite(own)
+            # A row whose couplings have grown past BLOWUP times its bulk block is diverging (a doubling
+            # step met a nearly singular block): it leaves now instead of overflowing 200 steps later.
+            finite = np.isfinite(size) & np.isfinite(own) & (size <= BLOWUP * scale[active])
             failed.append(active[~finite])
             done = (size <= tol * scale[active]) | (update <= rounding * own)
             active = active[finite & ~done]
@@ -535,6 +541,9 @@ def _surface_states_of(model, k_pi_over_a, termination, side, gaps_hz, n_grid, r
 MAX_EDGE_RTOL = 1e-5
 #: Cells a surface-state bracket is cut into per step (:func:`chain_poles`).
 MULTISECTION = 16
+#: A surface block within this fraction of the bulk block's size of the bulk block is the fixed
+#: termination (D_s = D0): designs assembled from per-stiffness parts carry rounding of that order.
+FIXED_RTOL = 1e-12
 
 
 def _countable_edges(blocks: SurfaceBlocks, scaled: ScaledChains, lo: NDArray, hi: NDArray, edge_rtol: float,
@@ -607,7 +616,12 @@ def chain_poles(blocks: SurfaceBlocks, lo: NDArray, hi: NDArray, *, clamped=None
         Rows with a propagating channel inside the given gap (the gap is not a gap there: a band
         extreme was missed); they get no states.
     """
-    lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+    with blas_threads(1, scipy=False):  # thousands of batched 6 x 6 (12 x 12) inversions and eigenproblems
+        return _chain_poles(blocks, np.asarray(lo, dtype=float), np.asarray(hi, dtype=float), clamped, n_grid, rtol,
+                            edge_rtol, tol, max_iter, edges_pulled)
+
+
+def _chain_poles(blocks, lo, hi, clamped, n_grid, rtol, edge_rtol, tol, max_iter, edges_pulled):
     r = lo.size
     scaled = ScaledChains(blocks.surface, blocks.bulk, blocks.inward)
     poles = [np.zeros(0) for _ in range(r)]
@@ -628,7 +642,7 @@ def chain_poles(blocks: SurfaceBlocks, lo: NDArray, hi: NDArray, *, clamped=None
     # Fixed termination: the chain under the surface layer is the chain itself, so its states are
     # exactly the clamped-chain states (the count would read n_-(F) where its pole and its zero
     # coincide, which rounding splits).
-    fixed = np.array([np.array_equal(blocks.surface[i], blocks.bulk[i]) for i in usable], bool)
+    fixed = np.abs(blocks.surface[usable] - blocks.bulk[usable]).max(axis=(1, 2)) <= FIXED_RTOL * scaled.scale[usable]
     for i in usable[fixed]:
         poles[i] = np.sort(clamped[i])
     idx = usable[~fixed]
