@@ -115,7 +115,7 @@ def _reduce(fslab, k, modes, weights_layers: int | None, keep_vectors: bool, cla
     """Reduce the modes at one k∥ at once to what the outputs read (vectors only if kept).
 
     ``classify`` is ``(thresholds, projected, zak)`` at this k∥ when the modes are to be
-    classified (bulk / trivial / topological, slabmodes.analysis.classify_modes).
+    classified (bulk / trivial / topological / thickness_limited, slabmodes.analysis.classify_modes).
     """
     from ..analysis import classify_modes, separate_surfaces, surface_weights
 
@@ -133,7 +133,7 @@ def _reduce(fslab, k, modes, weights_layers: int | None, keep_vectors: bool, cla
                            projected=projected, zak=zak)
         vectors = c.vectors
         top, bottom = c.localization.weight_top, c.localization.weight_bottom
-        rec.update(mode_class=np.asarray(c.mode_class, dtype="U11"), side=np.asarray(c.side, dtype="U6"),
+        rec.update(mode_class=np.asarray(c.mode_class, dtype="U17"), side=np.asarray(c.side, dtype="U6"),
                    in_gap=np.asarray(c.in_gap, bool),
                    zak_phase_pi=np.array([np.nan if z is None else float(z) for z in c.zak_phase_pi]),
                    decay_length_layers=np.asarray(c.decay_length_layers, dtype=float),
