@@ -352,3 +352,15 @@ def test_scene_transient_output(tmp_path):
         parse_scene(TINY_SCENE.replace("columns = 40", "columns = 2"))
     with pytest.raises(SceneError, match="transient.burst_k_x_pi_over_a"):
         parse_scene(TINY_SCENE + "burst_k_x_pi_over_a = 2.5\n")
+
+
+def test_layer_and_all_records_hold_the_line_and_its_spectrum():
+    s = _small_ribbon()
+    src = LineSource(aperture_columns=10)
+    line = simulate(s, src, 0.1e-3, recording=Recording("line", every=2))
+    for what in ("layer", "all"):
+        r = simulate(s, src, 0.1e-3, recording=Recording(what, every=2))
+        pick = np.searchsorted(r.recorded_beads, line.recorded_beads)
+        np.testing.assert_array_equal(r.recorded_field[:, pick], line.recorded_field)
+        np.testing.assert_array_equal(r.dispersion.amplitude, line.dispersion.amplitude)
+    assert line.time_s[1] == pytest.approx(2 * line.dt_s)
