@@ -199,6 +199,21 @@ def test_export_png_without_pyvista_refused_before_the_solve(workdir, capsys, mo
     assert not (workdir / "renders").exists()
 
 
+@pytest.mark.parametrize("argv", [
+    [*PATH, "--points", "3", "-o", "bands.h5"],
+    [*SWEEP, "-o", "sweep.h5"],
+    ["spectral", "--points", "2", "--nf", "3", "-o", "map.hdf5"],
+    ["plot", "--layers", "4", "--points", "3", "--save", "bands.h5"],
+    [*EXPORT, "--format", "vtu", "--save-modes", "modes.h5", "-o", "out"],
+], ids=["path", "sweep", "spectral", "plot", "export"])
+def test_hdf5_output_without_h5py_refused_before_the_work(argv, workdir, capsys, monkeypatch):
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "h5py" else real(name, *a))
+    _check(argv, "h5py", workdir, capsys)
+
+
 def test_nodal_render_without_pyvista_refused_before_the_search(workdir, capsys, monkeypatch):
     import importlib.util
 

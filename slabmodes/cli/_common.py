@@ -129,6 +129,13 @@ def check_destination(path, *, folder: bool = False, overwrite: bool | None = No
                           "(create it first)")
     if ancestor.exists() and not os.access(ancestor, os.W_OK | os.X_OK):
         raise OutputError(f"cannot write output {str(path)!r}: folder {str(ancestor)!r} is not writable")
+    if not folder and path.suffix.lower() in (".h5", ".hdf5"):
+        import importlib.util
+
+        from ..errors import ParameterError
+
+        if importlib.util.find_spec("h5py") is None:  # before the work, not when the result is saved
+            raise ParameterError(f"output {str(path)!r}: HDF5 files need h5py (pip install h5py); use a .npz file")
 
 
 def check_destinations(paths, *, overwrite: bool, created_folder=None) -> None:

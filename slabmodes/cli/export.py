@@ -233,6 +233,8 @@ def run(args) -> int:
         check_name(args.name)
     if args.save_modes is not None and Path(args.save_modes).suffix.lower() not in RESULT_FORMATS:
         raise ParameterError(f"--save-modes must end in {', '.join(RESULT_FORMATS)}, got {args.save_modes!r}")
+    if args.save_modes is not None:  # known before the solve (the other names need its frequency)
+        check_destination(args.save_modes, overwrite=args.overwrite)
     _check_render(args)
     if args.layers is not None:  # a saved mode's layers are known once it is read (no solve either way)
         _check_sizes(args, args.layers)
