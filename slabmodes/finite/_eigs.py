@@ -166,7 +166,18 @@ def _factor(A, rows, ordering: str, groups=None):
     return ShiftedFactor(A), "MUMPS LDL^T (Cholesky, symmetric indefinite) through PETSc, PORD"
 
 
-def window_eigenpairs(A, window_omega2, *, first_row: int = 0, block: int = DEFAULT_BLOCK,
+def auto_block(count: int) -> int:
+    """Columns per block solve for a slice of ``count`` modes: about half the count, 3 to DEFAULT_BLOCK.
+
+    Block Krylov needs a roughly fixed number of steps (12-15 here) whatever the block, so small slices
+    pay for columns they do not need: the 4-7-mode sectors of the 20 736-DOF box took 57-60
+    right-hand sides each with 3 columns against 112-120 with 8 (the whole box's 22 modes: 8 best).
+    At least 3 columns resolve the exactly degenerate pairs of a symmetric box solved unsplit.
+    """
+    return int(min(DEFAULT_BLOCK, max(3, -(-int(count) // 2))))
+
+
+def window_eigenpairs(A, window_omega2, *, first_row: int = 0, block: int | None = None,
                       rtol: float = RESIDUAL_RTOL, max_slice_modes: int | None = None, rows=None,
                       groups=None, ordering: str = "auto") -> WindowResult:
     """Every eigenpair of the distributed symmetric ``A`` with ``lo < lambda <= hi`` (collective).
@@ -177,8 +188,8 @@ def window_eigenpairs(A, window_omega2, *, first_row: int = 0, block: int = DEFA
     window_omega2 : (float, float)
     first_row : int
         Global index of this rank's first row (the starting vectors are global).
-    block : int
-        Columns per block solve.
+    block : int, optional
+        Columns per block solve (default :func:`auto_block` of each slice's count).
     rtol : float
         Residual bar, relative to ``||H||_inf``.
     max_slice_modes : int, optional
@@ -219,7 +230,7 @@ def window_eigenpairs(A, window_omega2, *, first_row: int = 0, block: int = DEFA
     factor, factorization = _factor(A, rows, ordering, groups)
     if hasattr(factor, "analyse"):
         try:
-            check_factor_fits(factor.analyse(), n_local, block)
+            check_factor_fits(factor.analyse(), n_local, block or DEFAULT_BLOCK)
         except ParameterError:
             factor.destroy()
             raise
@@ -261,7 +272,8 @@ def window_eigenpairs(A, window_omega2, *, first_row: int = 0, block: int = DEFA
             except SingularShiftError as exc:
                 raise ConvergenceError(f"finite solver: {exc}", partial=_partial(found, count, n_local, stats)) from None
             pairs = None
-            for columns, seed in ((block, START_SEED), (k + CLUSTER_GUARD, START_SEED + 1)):
+            first = block if block is not None else auto_block(k)
+            for columns, seed in ((first, START_SEED), (k + CLUSTER_GUARD, START_SEED + 1)):
                 start = _start_block(n, first_row, n_local, columns, seed + len(record))
                 pairs = block_lanczos(factor.solve, products, centre, a, b, k, start, allreduce=allreduce,
                                       norm_h=norm_h, rtol=rtol, block=columns, edge_tol=tol)

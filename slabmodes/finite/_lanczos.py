@@ -25,7 +25,7 @@ import numpy as np
 
 __all__ = ["KrylovPairs", "block_lanczos", "DEFAULT_BLOCK"]
 
-#: Columns per block solve: 8 needed the least solve time for a 22-mode window of the 20 736-DOF box
+#: Columns per block solve (at most): 8 needed the least solve time for a 22-mode window of the 20 736-DOF box
 #: (168 right-hand sides, 0.70 s; 6: 150 / 0.88 s; 12: 216; 16: 256 / 0.78 s; 30: 390).
 DEFAULT_BLOCK = 8
 #: Basis columns per wanted mode before a thick restart (that box converged at 7.6 per mode).
