@@ -163,23 +163,10 @@ def test_real_embedding_doubles_every_eigenvalue():
 
 
 # ------------------------------------------------------------------ solves
-BACKENDS = ["dense", "scipy", "auto", "slepc"]
-
-
-def _backend_or_skip(backend):
-    if backend == "slepc":
-        from slabmodes.solvers._slepc import available
-
-        if not available():
-            pytest.skip("PETSc/SLEPc not installed")
-
-
-@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("terms,k,window", [(("free", "wall"), (0.7, 0.3), (138.5, 145.4)),
                                             (("wall", "wall"), (1.9, 0.0), (138.5, 145.4)),
                                             (("fixed", "free"), (0.0, 0.0), (-1.0, 60.0))])
 def test_physical_gauge_slab_against_real_gauge_dense(backend, terms, k, window):
-    _backend_or_skip(backend)
     real = Slab(80, *terms).finalized()
     complex_slab = PhysicalGauge(real)
     ref = solve(real, k, window, backend="dense")
@@ -188,7 +175,7 @@ def test_physical_gauge_slab_against_real_gauge_dense(backend, terms, k, window)
     assert not any(word in got.info.get("method", "") for word in ("Rayleigh-quotient", "symmetry sectors +"))
 
 
-@pytest.mark.parametrize("method", ["arpack", "inverse", "block"])
+@pytest.mark.parametrize("method", ["arpack", "inverse"])
 def test_every_scipy_method_on_complex_h(method):
     real = Slab(120, "wall", "wall").finalized()  # exactly degenerate top/bottom pairs at (1.9, 0)
     complex_slab = PhysicalGauge(real)
@@ -218,9 +205,7 @@ def test_complex_never_reaches_the_sector_engine(monkeypatch):
         np.testing.assert_allclose(got.frequencies_hz, ref.frequencies_hz, rtol=RTOL, atol=1e-6)
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
 def test_window_edge_on_a_degenerate_complex_eigenvalue_is_half_open(backend):
-    _backend_or_skip(backend)
     real = Slab(60, "wall", "wall").finalized()
     complex_slab = PhysicalGauge(real)
     k = (1.9, 0.0)
@@ -234,9 +219,7 @@ def test_window_edge_on_a_degenerate_complex_eigenvalue_is_half_open(backend):
                                rtol=RTOL)
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
 def test_random_complex_matrices_every_backend_against_dense(backend):
-    _backend_or_skip(backend)
     rng = np.random.default_rng(11)
     for trial in range(4) if backend != "slepc" else (0, 3):  # (SLEPc's set-up costs seconds per solve)
         b, L = (6, 60) if trial % 2 == 0 else (4, 90)
@@ -307,10 +290,8 @@ def test_cut_slab_counts_equal_lapack(surface, layers):
         assert np.array_equal(count[i], (w[None, :] < shifts[:, None]).sum(axis=1))
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("terms", [("free", "free"), ("wall", "fixed")])
 def test_111_slab_every_backend_against_dense(backend, terms):
-    _backend_or_skip(backend)
     slab = Slab(40, *terms, surface="111").finalized()
     assert slab.is_complex
     for k, window in (((1.81, 0.065), (134.0, 142.5)), ((0.5, 0.3), (120.0, 135.0))):

@@ -19,14 +19,8 @@ from slabmodes.solvers import BACKENDS, solve, solve_matrix, solve_path
 from slabmodes.solvers._inertia import counts_below, from_layer_blocks, from_sparse, window_counts
 from slabmodes.units import hz_to_omega2
 
-try:
-    from slabmodes.solvers._slepc import available as _slepc_available
-
-    HAVE_SLEPC = _slepc_available()
-except Exception:  # pragma: no cover
-    HAVE_SLEPC = False
-
-SPARSE = ["scipy", "auto", pytest.param("slepc", marks=pytest.mark.skipif(not HAVE_SLEPC, reason="no petsc4py"))]
+#: The sparse backends (the conftest ``backend`` fixture skips slepc only when it is absent).
+SPARSE = ["scipy", "auto", "slepc"]
 PAIRS = [(t, b) for t in TERMINATIONS for b in TERMINATIONS]
 RTOL = 1e-10
 RESIDUAL_MAX = 1e-11
@@ -87,7 +81,7 @@ def test_edge_exactly_on_an_eigenvalue_is_counted_inside():
 
 
 # ---------------------------------------------------------------------------------------------- backends
-@pytest.mark.parametrize("backend", SPARSE)
+@pytest.mark.parametrize("backend", SPARSE, indirect=True)
 @pytest.mark.parametrize("top,bottom", PAIRS)
 def test_backend_equals_dense_at_random_k_for_every_termination_pair(backend, top, bottom, rng):
     slab = Slab(42, top, bottom).finalized()
@@ -96,7 +90,7 @@ def test_backend_equals_dense_at_random_k_for_every_termination_pair(backend, to
     _compare(slab, rng.uniform(-2, 2, size=2), (138.5, 145.4), backend)
 
 
-@pytest.mark.parametrize("backend", SPARSE)
+@pytest.mark.parametrize("backend", SPARSE, indirect=True)
 def test_wide_window_is_sliced_and_complete(backend):
     slab = Slab(60, "fixed", "free").finalized()
     got = _compare(slab, [0.4, 0.1], (120.0, 160.0), backend, max_slice_modes=16)
@@ -119,7 +113,7 @@ def test_scipy_equals_dense_for_random_stiffness_sets(kn, ks_ratio, gt, gb, kx, 
     _compare(slab, [kx, ky], (0.5 * (f[i] + f[i + 1]), 0.5 * (f[j] + f[j + 1])), "scipy")
 
 
-@pytest.mark.parametrize("backend", SPARSE)
+@pytest.mark.parametrize("backend", SPARSE, indirect=True)
 def test_empty_window_returns_no_modes(backend):
     slab = Slab(40).finalized()
     got = solve(slab, [1.9, 0.0], (142.0, 145.0), backend=backend)
@@ -127,7 +121,7 @@ def test_empty_window_returns_no_modes(backend):
     assert got.vectors.shape == (slab.n_dof, 0) and got.residuals.shape == (0,)
 
 
-@pytest.mark.parametrize("backend", SPARSE)
+@pytest.mark.parametrize("backend", SPARSE, indirect=True)
 def test_zero_modes_at_gamma_with_a_window_including_zero(backend):
     """k∥ = 0: three rigid translations; the window centre (0) is a (numerically) singular shift."""
     slab = Slab(40, "free", "free").finalized()
@@ -184,12 +178,11 @@ def test_general_matrix_without_layer_structure_is_counted_and_solved(rng):
     assert "block LDL^T" in got[4]["inertia"]
 
 
-def test_splu_orderings_and_the_block_method_agree_with_the_default():
+def test_splu_orderings_and_sliced_arpack_agree_with_the_default():
     slab = Slab(50).finalized()
     for factorization in ("natural", "colamd"):
         _compare(slab, [1.9, 0.0], (138.5, 145.4), "scipy", factorization=factorization)
-    _compare(slab, [1.9, 0.0], (138.5, 145.4), "scipy", method="block")
-    _compare(slab, [0.4, 0.1], (130.0, 140.0), "scipy", method="block", max_slice_modes=12)
+    _compare(slab, [0.4, 0.1], (130.0, 140.0), "scipy", method="arpack", max_slice_modes=12)
 
 
 def test_slepc_without_petsc_says_how_to_install(monkeypatch):
@@ -207,7 +200,7 @@ def test_registry_names_every_backend():
 
 
 # ---------------------------------------------------------------------------------------------- batches
-@pytest.mark.parametrize("backend", SPARSE)
+@pytest.mark.parametrize("backend", SPARSE, indirect=True)
 def test_path_batch_equals_dense_and_streams_in_order(backend, capsys):
     slab = Slab(40, "free", "fixed").finalized()
     k = np.column_stack([np.linspace(0, 2, 7), np.zeros(7)])

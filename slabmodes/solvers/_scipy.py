@@ -67,7 +67,7 @@ DENSE_FALLBACK_MAX_DOF = 6000
 
 
 #: Eigen-methods of :class:`WindowSolver`.
-METHODS = ("auto", "layered", "inverse", "arpack", "block")
+METHODS = ("auto", "layered", "inverse", "arpack")
 
 def as_hermitian_csr(H) -> sp.csr_matrix:
     """``H`` as CSR: float64 when real, complex128 when complex (Hermitian)."""
@@ -142,7 +142,7 @@ class WindowSolver:
         Lanczos basis size ``max(ncv_factor * k + 1, ncv_min)`` for ``k`` wanted modes.
     max_depth : int
         Bisections of a slice that will not converge before giving up (ConvergenceError).
-    method : {"auto", "layered", "inverse", "arpack", "block"}
+    method : {"auto", "layered", "inverse", "arpack"}
         ``"layered"``: symmetry sectors (mirror components, layer-reversal fold) of the
         slab's block structure, each solved by compiled Sturm bisection and safeguarded
         Rayleigh-quotient iteration (:mod:`._layered`; LAPACK per sector where the package was
@@ -150,8 +150,7 @@ class WindowSolver:
         ``"inverse"``: inertia multisection + shifted block inverse iteration on the
         typed cyclic reduction (:mod:`._inverse`; needs the slab's block structure,
         falls back to ARPACK if a cluster does not converge).  ``"arpack"``: Lanczos
-        with deflation on the banded LU.  ``"block"``: a restarted block shift-invert
-        Krylov (3-10x slower than ARPACK here).  ``"auto"`` (default): ``"layered"``
+        with deflation on the banded LU.  ``"auto"`` (default): ``"layered"``
         whenever the block structure is known, else ``"inverse"``
         for windows of at most ``inverse_max_modes`` modes when the block structure is
         known, else ``"arpack"``.
@@ -165,14 +164,13 @@ class WindowSolver:
         Smallest order that ``"auto"`` gives to inverse iteration (below it ARPACK on
         the banded LU is faster: measured crossover near N = 1000 layers, see
         benchmarks/bench_solvers.py --crossover).
-    guard_vectors, krylov_blocks, max_restarts, residual_tol
-        Settings of the block method (residuals relative to the largest row sum of ``|H|``).
+    residual_tol
+        Residual bar of inverse iteration (relative to the largest row sum of ``|H|``).
     """
 
     def __init__(self, *, factorization: str = "band", max_slice_modes: int = 32, tol: float = 0.0,
                  maxiter: int | None = None, ncv_min: int = 20, ncv_factor: int = 2, max_depth: int = 12,
-                 method: str = "auto", guard_vectors: int = 4, krylov_blocks: int = 6, max_restarts: int = 30,
-                 residual_tol: float = 1e-13, inverse_max_modes: int = 16, inverse_min_dof: int = 6000,
+                 method: str = "auto", residual_tol: float = 1e-13, inverse_max_modes: int = 16, inverse_min_dof: int = 6000,
                  split_sectors: bool = True):
         if factorization not in FACTORIZATIONS:
             raise ParameterError(f"factorization must be one of {', '.join(FACTORIZATIONS)}; got {factorization!r}")
@@ -192,9 +190,6 @@ class WindowSolver:
         self.split_sectors = bool(split_sectors)
         self._split = None
         self._sector_solvers = []
-        self.guard_vectors = int(guard_vectors)
-        self.krylov_blocks = int(krylov_blocks)
-        self.max_restarts = int(max_restarts)
         self.residual_tol = float(residual_tol)
         self.max_depth = int(max_depth)
         self._factor = None
@@ -225,65 +220,6 @@ class WindowSolver:
         w, v = sl.eigh(A, subset_by_value=(lo, hi), check_finite=False)
         return w, v
 
-    def _block_slice(self, H, lo, hi, want, info, centre, tol_lo, tol_hi):
-        """Eigenpairs in ``(lo, hi]`` by restarted block shift-invert Krylov + Rayleigh-Ritz.
-
-        The block (``want`` + guard vectors) is at least as wide as any degenerate
-        cluster, so both members of a top/bottom pair come out together; each
-        restart keeps the Ritz vectors nearest the shift.  Multi-RHS triangular
-        solves make one pass over the factors serve the whole block.
-        """
-        n = H.shape[0]
-        fac = self._factor
-        p = want + self.guard_vectors
-        rng = np.random.default_rng(n)  # deterministic start: identical results in serial and MPI runs
-        X = np.linalg.qr(rng.standard_normal((n, p)))[0]
-        scale = abs(H).sum(axis=1).max()
-        tol = self.residual_tol * scale
-        w = np.zeros(0)
-        Y = np.zeros((n, 0))
-        for restart in range(self.max_restarts):
-            # Krylov blocks of OP = (H - sigma)^-1 and OP times each (for the Rayleigh-Ritz of OP).
-            basis, images = [X], []
-            for j in range(self.krylov_blocks):
-                W = fac.solve(basis[-1])
-                info["block_solves"] += 1
-                images.append(W.copy())
-                if j == self.krylov_blocks - 1:
-                    break
-                for _pass in range(2):  # classical Gram-Schmidt, twice (full reorthogonalisation)
-                    for B in basis:
-                        W -= B @ (adjoint(B) @ W)
-                Q, R = np.linalg.qr(W)
-                keep = np.abs(np.diag(R)) > 1e-10 * max(np.abs(np.diag(R)).max(), 1e-300)
-                if not keep.any():
-                    break
-                basis.append(Q[:, keep])
-            V = np.hstack(basis[:len(images)])
-            T = adjoint(V) @ np.hstack(images)[:, :V.shape[1]]
-            # Rayleigh-Ritz of OP: the extreme theta are the eigenvalues nearest sigma, with no
-            # spurious interior Ritz values (which a Rayleigh-Ritz of H itself produces here).
-            theta, C = np.linalg.eigh(0.5 * (T + adjoint(T)))
-            order = np.argsort(-np.abs(theta))[:p]
-            Y = V @ C[:, order]
-            HY = H @ Y
-            mu = np.einsum("ij,ij->j", Y.conj() if np.iscomplexobj(Y) else Y, HY).real
-            residual = np.linalg.norm(HY - Y * mu[None, :], axis=0)
-            inside = (mu > lo - tol_lo) & (mu <= hi + tol_hi)
-            good = inside & (residual <= tol)
-            info["block_restarts"] += 1
-            if good.sum() >= want:
-                break
-            X = Y
-        else:
-            info["block_no_convergence"] += 1
-        w, Y = mu[good], Y[:, good]
-        if len(w):
-            q = np.linalg.qr(Y)[0]
-            w, c = np.linalg.eigh(adjoint(q) @ (H @ q))
-            Y = q @ c
-        return w, Y
-
     def _arpack_slice(self, H, lo, hi, want, vectors, info, sigma=None, tol_lo=0.0, tol_hi=0.0):
         """Eigenpairs in ``(lo, hi]`` (``want`` of them by inertia) by shift-invert Lanczos with deflation.
 
@@ -296,8 +232,6 @@ class WindowSolver:
         centre = 0.5 * (lo + hi) if sigma is None else sigma
         centre = self._factor_at(H, centre, lo, hi, info)
         info["shifts"].append(centre)
-        if self.method == "block":
-            return self._block_slice(H, lo, hi, want, info, centre, tol_lo, tol_hi)
         fac = self._factor
         rng = np.random.default_rng(n)  # deterministic start: identical results in serial and MPI runs
         dtype = H.dtype  # float64, or complex128: scipy's eigsh then runs znaupd (Arnoldi)
@@ -511,8 +445,7 @@ class WindowSolver:
         H = as_hermitian_csr(H)
         info = {"factorization": FACTORIZATIONS[self.factorization], "shifts": [], "factorizations": 0,
                 "shift_moves": 0, "arpack_calls": 0, "arpack_no_convergence": 0, "arpack_errors": 0,
-                "bisections": 0, "dense_slices": 0, "inertia_evaluations": 0,
-                "block_solves": 0, "block_restarts": 0, "block_no_convergence": 0}
+                "bisections": 0, "dense_slices": 0, "inertia_evaluations": 0}
         if window_omega2 is None and self._use_layered(blocks):
             # The whole spectrum of a layered matrix: dense LAPACK on each symmetry sector.
             w, y, hy = layered_spectrum(blocks, vectors, info)
@@ -574,8 +507,7 @@ class WindowSolver:
             except ConvergenceError:
                 pass
             info["inverse_fallbacks"] = info.get("inverse_fallbacks", 0) + 1
-        info["method"] = "shift-invert Lanczos (ARPACK) on banded LU" if self.method != "block" else \
-            "restarted block shift-invert Krylov on banded LU"
+        info["method"] = "shift-invert Lanczos (ARPACK) on banded LU"
         if np.iscomplexobj(H.data):
             info["method"] = info["method"].replace("Lanczos (ARPACK)", "Arnoldi (ARPACK znaupd)") + " (complex)"
         slices = self._slices(lo, hi, count, H, blocks, info)
@@ -592,7 +524,7 @@ class WindowSolver:
             v = np.hstack(vs + [exc.partial.vectors])
             raise ConvergenceError(f"{exc}; {len(w)} of {count} modes in the window converged",
                                    partial=WindowResult(w, v if vectors else None, count, None, info)) from None
-        if info["dense_slices"] and not info["arpack_calls"] and not info["block_restarts"]:
+        if info["dense_slices"] and not info["arpack_calls"]:
             info["method"] = "dense LAPACK on the slices (small matrix)"
         w, v = reconcile(np.concatenate(ws), np.hstack(vs), lo, hi, count)
         if len(w) != count:
