@@ -245,7 +245,7 @@ def unknown_keys(raw: dict, where: Where) -> None:
               ("k", "grid"): GRID_KEYS, ("window",): WINDOW_KEYS, ("analysis",): ANALYSIS_KEYS,
               ("solver",): SOLVER_KEYS, ("sweep",): SWEEP_KEYS, ("sweep", "vary"): SWEEP_VARY_KEYS,
               ("box",): BOX_KEYS}
-    problems = []
+    problems, allowed = [], []  # allowed: the names valid where each problem is (said when there is one)
 
     def walk(value, path: tuple, w: Where) -> None:
         schema = tables.get(path)
@@ -256,24 +256,29 @@ def unknown_keys(raw: dict, where: Where) -> None:
             for key, sub in table.items():
                 if key not in schema:
                     problems.append(wt.child(key).error(f"unknown key{_did_you_mean(key, schema)}"))
+                    allowed.append(schema)
                 else:
                     walk(sub, path + (key,), wt.child(key))
 
     for key, value in raw.items():
         if key not in TOP_KEYS:
             problems.append(where.child(key).error(f"unknown key{_did_you_mean(key, TOP_KEYS)}"))
+            allowed.append(TOP_KEYS)
         elif key == "outputs" and isinstance(value, dict):
             for name, options in value.items():
                 w = where.child(key).child(name)
                 if name not in OUTPUT_KEYS:
                     problems.append(w.error(f"unknown output{_did_you_mean(name, OUTPUT_KEYS)}"))
+                    allowed.append(OUTPUT_KEYS)
                 elif isinstance(options, dict):
-                    problems += [w.child(k).error(f"unknown key{_did_you_mean(k, OUTPUT_KEYS[name])}")
-                                 for k in options if k not in OUTPUT_KEYS[name]]
+                    for k in options:
+                        if k not in OUTPUT_KEYS[name]:
+                            problems.append(w.child(k).error(f"unknown key{_did_you_mean(k, OUTPUT_KEYS[name])}"))
+                            allowed.append(OUTPUT_KEYS[name])
         else:
             walk(value, (key,), where.child(key))
     if problems:
-        raise joined(problems)
+        raise joined(problems, f" (allowed here: {', '.join(allowed[0])})" if len(problems) == 1 else "")
 
 
 # ----------------------------------------------------------------------------- the schema
