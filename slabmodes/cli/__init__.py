@@ -110,6 +110,21 @@ def _misspelt_option(parser: OneLineParser, argv: list[str]) -> None:
                                                          f" (slabmodes {argv[0]} --help lists them)"))
 
 
+def _typed_options(parser: OneLineParser, argv: list[str]) -> frozenset:
+    """``dest`` of every option the user typed (not a default): the mode checks name what does nothing."""
+    sub = _subparser(parser, argv[0]) if argv else None
+    if sub is None:
+        return frozenset()
+    typed = set()
+    for token in argv[1:]:
+        if token == "--":
+            break
+        action = sub._option_string_actions.get(token.split("=", 1)[0]) if token.startswith("-") else None
+        if action is not None:
+            typed.add(action.dest)
+    return frozenset(typed)
+
+
 def _unknown_command(parser: OneLineParser, word: str) -> None:
     import difflib
 
@@ -143,6 +158,7 @@ def _main(argv) -> int:
             _unknown_command(parser, argv[0])
         _misspelt_option(parser, argv)
         args = parser.parse_args(argv)
+        args.typed = _typed_options(parser, argv)
     except SystemExit as exc:  # --help / --version (0), or a bad argument already reported in one line (2)
         return exc.code if isinstance(exc.code, int) else 0
     except KeyboardInterrupt:

@@ -122,6 +122,11 @@ def check_name(name: str) -> str:
     return name
 
 
+#: Options of a solve that a mode read with --from does not use, by argparse dest.
+FROM_IDLE = {"k": "--k", "top": "--top", "bottom": "--bottom", "half_width": "--half-width", "backend": "--backend",
+             "stiffness": "--stiffness", "radius": "--radius", "density": "--density", "surface": "--surface"}
+
+
 def _select(args):
     """(slab, modes, chosen) from a solve or from a saved file."""
     import numpy as np
@@ -134,6 +139,10 @@ def _select(args):
     if (args.layers is None) == (args.source is None):
         raise ParameterError("give exactly one of --layers N (solve) and --from RESULT (saved modes)")
     if args.source is not None:
+        from .._validate import exclusive
+
+        for dest, option in FROM_IDLE.items():  # the saved file fixes these: given, they would do nothing
+            exclusive("--from", option, True, dest in getattr(args, "typed", ()), "the mode comes from the file")
         modes = load_result(args.source)
         if not isinstance(modes, Modes) or modes.vectors is None:
             raise ParameterError(f"--from needs a Modes file saved with vectors, got {args.source!r}")

@@ -104,6 +104,8 @@ def run(args) -> int:
         raise ValueError(f"--window needs FMIN < FMAX, got FMIN={args.window[0]:g}, FMAX={args.window[1]:g}")
     _validate.only_with("--overwrite", args.overwrite, "--output FILE", args.output is not None,
                         "the JSON goes to stdout")
+    _validate.exclusive("--no-weights", "--surface-layers", args.no_weights, args.surface_layers is not None,
+                        "the surface layers are those the weights are summed over")
     _limits.path_points(args.points, args.layers)
     output = Path(args.output) if args.output else None
     if output is not None:

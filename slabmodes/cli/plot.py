@@ -61,6 +61,11 @@ def _outputs(args, default_stem: Path) -> list[Path]:
     return [check_suffix(n, (".png", ".pdf"), "plot") for n in names]
 
 
+#: The options of the "solve a slab first" group, by argparse dest.
+SOLVE_OPTIONS = {"top": "--top", "bottom": "--bottom", "surface": "--surface", "path": "--path", "points": "--points",
+                 "window": "--window", "surface_layers": "--surface-layers", "backend": "--backend", "save": "--save"}
+
+
 def run(args) -> int:
     from ..errors import ParameterError
     from ..io import _format, load_result, save_result
@@ -72,7 +77,11 @@ def run(args) -> int:
     if sources != 1:
         raise ParameterError("give exactly one of RESULT, --bulk and --layers N")
     from .. import _limits
+    from .._validate import only_with
 
+    for dest, option in SOLVE_OPTIONS.items():  # they set the solve: alone they would do nothing
+        only_with(option, dest in getattr(args, "typed", ()), "--layers N", args.layers is not None,
+                  "it sets the slab solved first")
     _limits.figure_pixels(*_limits.SMALLEST_FIGURE_IN, args.dpi)  # before any solve (sizes: slabmodes._limits)
     if args.ylim is not None and not args.ylim[0] < args.ylim[1]:
         raise ParameterError(f"--ylim needs FMIN < FMAX, got {args.ylim[0]:g} {args.ylim[1]:g}")
