@@ -61,7 +61,9 @@ def run(args) -> int:
     from ._common import check_destination, check_destinations
 
     from .. import _limits
-    from .._validate import at_most
+    from .._validate import at_most, only_with
+
+    only_with("--overwrite", args.overwrite, "--output DIR", args.output is not None, "nothing else is written")
 
     _limits.ribbon(args.layers, args.length, f"--layers {args.layers} --length {args.length}")
     interior = args.length - 2 * args.margin

@@ -35,6 +35,10 @@ def run(args) -> int:
     from ..io.nodal_report import report_table
 
     from .. import _limits
+    from .._validate import only_with
+
+    for given, option in ((args.overwrite, "--overwrite"), (args.no_render, "--no-render")):
+        only_with(option, given, "--output DIR", args.output is not None, "it is about the files written there")
 
     if args.spacing > 0:  # the search names a spacing <= 0 itself
         _limits.nodal_grid(args.spacing, args.planes_only)

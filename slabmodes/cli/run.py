@@ -25,6 +25,15 @@ def add_arguments(parser):
 def run(args) -> int:
     from ..scene import DEFAULT_SCENE, builtin_scenes, default_cache_dir, default_output_dir, load_scene, run_scene
 
+    from .._validate import exclusive
+
+    exclusive("--cache-dir", "--no-cache", args.cache_dir is not None, args.no_cache)
+    for given, option in ((args.scene is not None, "SCENE"), (args.check, "--check"), (args.output is not None, "--output"),
+                          (args.overwrite, "--overwrite")):
+        exclusive("--list", option, args.list, given, "--list only names the built-in scenes")
+    for given, option in ((args.output is not None, "--output"), (args.overwrite, "--overwrite"),
+                          (args.cache_dir is not None, "--cache-dir")):
+        exclusive("--check", option, args.check, given, "--check computes and writes nothing")
     if args.list:
         scenes = builtin_scenes()
         width = max(map(len, scenes))

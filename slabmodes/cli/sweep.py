@@ -86,6 +86,10 @@ def run(args) -> int:
 
     from .._validate import gap_above_band
 
+    from .._validate import only_with
+
+    only_with("--overwrite", args.overwrite, "--output or --plot", bool(args.output or args.plot),
+              "nothing else is written")
     axes = axes_of(args.vary, args.log)
     outputs = outputs_of(args.outputs)
     gap_above_band(args.gap_above_band, name="--gap-above-band")
