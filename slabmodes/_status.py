@@ -53,7 +53,7 @@ class Progress:
     def __init__(self, stage: str, total: int, enabled: bool, stream=None, *, only_if_slow: bool = False):
         self.stream = stream if stream is not None else sys.stderr
         self.stage, self.total, self.done = stage, max(int(total), 0), 0
-        self.enabled = bool(enabled) and self.total > 0
+        self.enabled = bool(enabled) and self.total > 0 and self.stream is not None  # None: started with 2>&-
         isatty = getattr(self.stream, "isatty", None)
         self.tty = self.enabled and bool(isatty and isatty())
         self.t0 = time.perf_counter()
@@ -103,7 +103,7 @@ class Progress:
                 elif not failed:
                     self.stream.write(f"{self.stage}: {self.done}/{self.total} done in {self._elapsed():.1f} s\n")
                 self.stream.flush()
-            except (BrokenPipeError, ValueError):  # stderr gone (a closed pipe): nothing to tell
+            except (OSError, ValueError):  # stderr gone (a closed pipe or descriptor): nothing to tell
                 pass
 
     # ------------------------------------------------------------------ drawing
@@ -128,7 +128,7 @@ class Progress:
             try:
                 self._frame()
                 self.stream.flush()
-            except (BrokenPipeError, ValueError):
+            except (OSError, ValueError):
                 pass
 
     def _line(self) -> None:
@@ -140,7 +140,7 @@ class Progress:
             try:
                 self.stream.write(f"{self.stage}: running, {self.done}/{self.total} after {elapsed:.0f} s{left}\n")
                 self.stream.flush()
-            except (BrokenPipeError, ValueError):
+            except (OSError, ValueError):
                 pass
 
     def _tick(self) -> None:

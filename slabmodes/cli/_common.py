@@ -35,8 +35,9 @@ class OneLineParser(argparse.ArgumentParser):
 
 
 def fail(message: str) -> int:
-    """Print ``slabmodes: error: message`` and return exit code 2."""
-    sys.stderr.write(f"slabmodes: error: {message}\n")
+    """Print ``slabmodes: error: message`` and return exit code 2 (the code alone when there is no stderr)."""
+    if sys.stderr is not None:
+        sys.stderr.write(f"slabmodes: error: {message}\n")
     return 2
 
 
