@@ -59,11 +59,11 @@ def run(args) -> int:
     else:
         print(f"{args.layers}-layer ({args.surface}) slab, top {args.top}, bottom {args.bottom}, k∥ = ({args.k[0]:g}, {args.k[1]:g}) pi/a, "
               f"{len(rows)} modes ({modes.backend})")
-        print(f"{'f (kHz)':>14} {'top':>7} {'bottom':>7} {'residual':>9} {'class':>11} {'side':>6} {'sector':>6} "
+        print(f"{'f (kHz)':>14} {'top':>7} {'bottom':>7} {'residual':>9} {'class':>17} {'side':>6} {'sector':>6} "
               f"{'binding':>18}")
         for r in rows:
             print(f"{r['frequency_khz']:14.6f} {r['weight_top']:7.3f} {r['weight_bottom']:7.3f} {r['residual']:9.1e}"
-                  f" {r['class']:>11} {r['side']:>6} {r['sector'] or '-':>6} {r['binding'] or '-':>18}")
+                  f" {r['class']:>17} {r['side']:>6} {r['sector'] or '-':>6} {r['binding'] or '-':>18}")
     return 0
 
 
