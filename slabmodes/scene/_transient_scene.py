@@ -14,6 +14,10 @@ from pathlib import Path
 
 __all__ = ["TRANSIENT_WRITERS"]
 
+#: Layers below the top drawn in the burst's PNG frames: the surface states of the gap decay within a
+#: few layers (docs/model.md §8), so the whole depth of a 60-layer slab would shrink them to a line.
+PNG_TOP_LAYERS = 16
+
 
 
 def _runs(ctx, options):
@@ -76,7 +80,7 @@ def write_transient(ctx, options: dict, folder: Path) -> list[Path]:
             prefix = f"{_slug(spec.label)}-" if len(labels) > 1 else ""
             if options["vtk"]:
                 written.append(write_series(folder / f"{prefix}burst.pvd", burst, sample))
-            written += write_png_frames(folder / f"{prefix}burst-png", burst, sample)
+            written += write_png_frames(folder / f"{prefix}burst-png", burst, sample, top_layers=PNG_TOP_LAYERS)
             written.append(save_result(folder / f"{prefix}burst.npz", burst))
     return written
 

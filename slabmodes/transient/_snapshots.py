@@ -100,10 +100,11 @@ def _section(sample):
     return keep, ijl[keep, 2], ijl[keep, 0]
 
 
-def write_png_frames(folder, result, sample, *, component: int = 2, dpi: int = 120) -> list[Path]:
+def write_png_frames(folder, result, sample, *, component: int = 2, top_layers: int | None = None,
+                     dpi: int = 120) -> list[Path]:
     """The snapshots as ``frame_NNNN.png`` in ``folder`` (created, written atomically as a whole), u_z by default.
 
-    Returns the frame paths (time order).
+    ``top_layers``: draw only the top this many layers (default all).  Returns the frame paths (time order).
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -115,16 +116,20 @@ def write_png_frames(folder, result, sample, *, component: int = 2, dpi: int = 1
     remove_stale_staging(folder)
     staging = Path(tempfile.mkdtemp(prefix=staging_prefix(folder), dir=parent))
     beads, layer, column = _section(sample)
-    grid = np.full((sample.n_layers, sample.n_columns), np.nan)
+    first = 0 if top_layers is None else max(sample.n_layers - int(top_layers), 0)
+    keep = layer >= first
+    beads, layer, column = beads[keep], layer[keep] - first, column[keep]
+    n_shown = sample.n_layers - first
+    grid = np.full((n_shown, sample.n_columns), np.nan)
     scale = float(np.max(np.abs(result.snapshots[:, beads, component]), initial=0.0)) or 1.0
     names = []
     try:
         for j, t in enumerate(result.snapshot_time_s):
             grid[layer, column] = result.snapshots[j, beads, component]
-            fig = Figure(figsize=(10, 1.2 + 8.0 * max(0.12, sample.n_layers / max(sample.n_columns, 1))))
+            fig = Figure(figsize=(10, 1.2 + 8.0 * max(0.12, n_shown / max(sample.n_columns, 1))))
             FigureCanvasAgg(fig)
             ax = fig.add_subplot()
-            extent = (-0.25, (sample.n_columns - 0.5) / 2, -0.25, (sample.n_layers - 0.5) / 2)
+            extent = (-0.25, (sample.n_columns - 0.5) / 2, (first - 0.5) / 2, (sample.n_layers - 0.5) / 2)
             im = ax.imshow(grid, origin="lower", extent=extent, aspect="auto", cmap="RdBu_r", vmin=-scale, vmax=scale,
                            interpolation="nearest")
             fig.colorbar(im, ax=ax, label=f"{('ux', 'uy', 'uz', 'wx', 'wy', 'wz')[component]} (m)")
