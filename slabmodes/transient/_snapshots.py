@@ -3,19 +3,15 @@
 Each frame is a :class:`slabmodes.io.ModeShape` of the real field at that time (imaginary parts
 zero, so the VTU ``displacement`` at phase 0 is the displacement itself, in metres; *Warp By
 Vector* with a scale factor shows it) written by :func:`slabmodes.io.vtu.write`.  The frames are
-written to a hidden staging folder and moved into place before the ``.pvd`` is written atomically,
-as :func:`slabmodes.io.pvd.write` does for mode animations: an interrupted run leaves the previous
-series or nothing.  PVD time values are in microseconds.
+written into a staging folder swapped in whole (:func:`slabmodes.io._atomic.atomic_folder`) before the
+``.pvd`` is written atomically, as :func:`slabmodes.io.pvd.write` does for mode animations: an
+interrupted run leaves the previous series or nothing.  PVD time values are in microseconds.
 
 :func:`write_png_frames` draws the same snapshots as a PNG sequence (matplotlib): ``u_z`` on the
 x-z grid of the beads of the recorded line's y rows, one colour scale for every frame.
 """
 from __future__ import annotations
 
-import contextlib
-import os
-import shutil
-import tempfile
 from pathlib import Path
 from xml.etree import ElementTree
 
@@ -23,7 +19,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..io import ModeShape, vtu
-from ..io._atomic import folder_mode, remove_stale_staging, staging_prefix
+from ..io._atomic import atomic_folder
 from ..io._common import atomic_path, check_suffix, output_folder
 
 __all__ = ["snapshot_shape", "write_series", "write_png_frames"]
@@ -61,28 +57,14 @@ def write_series(path, result, sample, *, overwrite: bool = True) -> Path:
         raise ParameterError("the run kept no snapshots (snapshots > 0)")
     folder = output_folder(path, overwrite)
     frames_dir = folder / f"{path.stem}_frames"
-    remove_stale_staging(frames_dir)
-    staging = Path(tempfile.mkdtemp(prefix=staging_prefix(frames_dir), dir=folder))
     root = ElementTree.Element("VTKFile", type="Collection", version="0.1", byte_order="LittleEndian")
     collection = ElementTree.SubElement(root, "Collection")
-    try:
+    with atomic_folder(frames_dir) as staging:  # swapped in whole, or (inside an output set) with the .pvd
         for j in range(len(result.snapshots)):
             name = f"{path.stem}_{j:04d}.vtu"
             vtu.write(staging / name, snapshot_shape(result, sample, j))
             ElementTree.SubElement(collection, "DataSet", timestep=repr(float(result.snapshot_time_s[j]) * 1e6),
                                    group="", part="0", file=f"{frames_dir.name}/{name}")
-        old = None
-        if frames_dir.exists():
-            old = Path(tempfile.mkdtemp(prefix=staging_prefix(frames_dir), dir=folder))
-            os.replace(frames_dir, old / "frames")
-        os.chmod(staging, folder_mode())
-        os.replace(staging, frames_dir)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            shutil.rmtree(staging)
-        raise
     ElementTree.indent(root)
     with atomic_path(path) as tmp:
         ElementTree.ElementTree(root).write(tmp, encoding="utf-8", xml_declaration=True)
@@ -112,9 +94,6 @@ def write_png_frames(folder, result, sample, *, component: int = 2, top_layers: 
     if result.snapshots is None or len(result.snapshots) == 0:
         raise ParameterError("the run kept no snapshots (snapshots > 0)")
     folder = Path(folder)
-    parent = folder.parent if str(folder.parent) else Path(".")
-    remove_stale_staging(folder)
-    staging = Path(tempfile.mkdtemp(prefix=staging_prefix(folder), dir=parent))
     beads, layer, column = _section(sample)
     first = 0 if top_layers is None else max(sample.n_layers - int(top_layers), 0)
     keep = layer >= first
@@ -123,7 +102,7 @@ def write_png_frames(folder, result, sample, *, component: int = 2, top_layers: 
     grid = np.full((n_shown, sample.n_columns), np.nan)
     scale = float(np.max(np.abs(result.snapshots[:, beads, component]), initial=0.0)) or 1.0
     names = []
-    try:
+    with atomic_folder(folder) as staging:  # the folder appears whole (with the command's other outputs)
         for j, t in enumerate(result.snapshot_time_s):
             grid[layer, column] = result.snapshots[j, beads, component]
             fig = Figure(figsize=(10, 1.2 + 8.0 * max(0.12, n_shown / max(sample.n_columns, 1))))
@@ -140,16 +119,4 @@ def write_png_frames(folder, result, sample, *, component: int = 2, top_layers: 
             name = f"frame_{j:04d}.png"
             fig.savefig(staging / name, dpi=dpi)
             names.append(name)
-        old = None
-        if folder.exists():
-            old = Path(tempfile.mkdtemp(prefix=staging_prefix(folder), dir=parent))
-            os.replace(folder, old / "frames")
-        os.chmod(staging, folder_mode())
-        os.replace(staging, folder)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            shutil.rmtree(staging)
-        raise
     return [folder / n for n in names]
