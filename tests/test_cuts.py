@@ -246,22 +246,19 @@ def test_layer_blocks_count_eigenvalues_like_the_dense_spectrum(name, layers):
     assert np.array_equal(count[0], (lam[None, :] < shifts[:, None]).sum(axis=1))
 
 
+@pytest.mark.parametrize("backend", ["scipy", "auto", "slepc"], indirect=True)
 @pytest.mark.parametrize("name,layers", [("110", 41), ("110", 40), ("111", 41)])
-def test_sparse_solvers_agree_with_dense_on_cut_slabs(name, layers):
+def test_sparse_solvers_agree_with_dense_on_cut_slabs(name, layers, backend):
     from slabmodes.assembly.slab import Slab
     from slabmodes.solvers import solve
 
     slab = Slab(layers, top="free", bottom="wall", surface=name).finalized()
     k = np.array([0.5, 0.3])
     reference = solve(slab, k, (138.0, 146.0), backend="dense")
-    import importlib.util
-
-    backends = ("scipy", "auto") + (("slepc",) if importlib.util.find_spec("slepc4py") else ())
-    for backend in backends:
-        modes = solve(slab, k, (138.0, 146.0), backend=backend)
-        assert modes.certified_count == len(reference) == len(modes)
-        assert np.allclose(modes.frequencies_hz, reference.frequencies_hz, rtol=1e-10, atol=0)
-        assert modes.residuals.max() < 1e-12
+    modes = solve(slab, k, (138.0, 146.0), backend=backend)
+    assert modes.certified_count == len(reference) == len(modes)
+    assert np.allclose(modes.frequencies_hz, reference.frequencies_hz, rtol=1e-10, atol=0)
+    assert modes.residuals.max() < 1e-12
 
 
 # ---------------------------------------------------------------------------- zones, points, paths

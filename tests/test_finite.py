@@ -165,12 +165,14 @@ def test_bad_boxes_are_refused_naming_the_value():
 
 
 def _slepc_available():
-    try:
-        from slabmodes.finite._petsc import petsc_modules
+    """petsc4py/slepc4py importable (only their absence skips; a bug in the package fails the test run)."""
+    from slabmodes.errors import BackendUnavailableError
+    from slabmodes.finite._petsc import petsc_modules
 
+    try:
         petsc_modules()
         return True
-    except Exception:
+    except BackendUnavailableError:
         return False
 
 
