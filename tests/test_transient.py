@@ -364,3 +364,17 @@ def test_layer_and_all_records_hold_the_line_and_its_spectrum():
         np.testing.assert_array_equal(r.recorded_field[:, pick], line.recorded_field)
         np.testing.assert_array_equal(r.dispersion.amplitude, line.dispersion.amplitude)
     assert line.time_s[1] == pytest.approx(2 * line.dt_s)
+
+
+def test_cli_writes_the_vtu_series_and_png_frames_as_one_set(tmp_path, capsys):
+    from slabmodes.cli import main
+
+    code = main(["transient", "--size", "30", "2", "6", "--k-y", "0", "--aperture", "8", "--duration-ms", "0.05",
+                 "--snapshots", "3", "--vtu", str(tmp_path / "b.pvd"), "--png-frames", str(tmp_path / "png"),
+                 "-o", str(tmp_path / "b.npz"), "--quiet"])
+    assert code == 0, capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["b.npz", "b.pvd", "b_frames", "png"]
+    assert len(list((tmp_path / "b_frames").glob("b_*.vtu"))) == 3 and len(list((tmp_path / "png").iterdir())) == 3
+    code = main(["transient", "--size", "30", "2", "6", "--k-y", "0", "--aperture", "8", "--duration-ms", "0.05",
+                 "--snapshots", "3", "--vtu", str(tmp_path / "b.pvd"), "--quiet"])
+    assert code == 2 and "--overwrite" in capsys.readouterr().err
