@@ -41,6 +41,7 @@ these (``--half-width`` kHz, ``--amplitude`` m).
 from __future__ import annotations
 
 import importlib
+import os
 import pkgutil
 import sys
 
@@ -149,7 +150,7 @@ def main(argv=None) -> int:
 def _main(argv) -> int:
     one_line_warnings()  # a discarded cache record or an unwritable cache: one line each
     try:
-        argv = list(sys.argv[1:] if argv is None else argv)
+        argv = [os.fspath(a) if isinstance(a, os.PathLike) else a for a in (sys.argv[1:] if argv is None else argv)]
         parser = build_parser(argv[0] if argv and argv[0] in _module_names() else None)
         if not argv:  # as every Unix tool: usage, not a computation
             sys.stderr.write(parser.format_help())
