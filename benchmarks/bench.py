@@ -45,8 +45,8 @@ import traceback
 
 import numpy as np
 
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, REPO)
+from _harness import REPO, split_sections  # noqa: E402 - benchmarks/ is on sys.path
+from slabmodes.io._atomic import write_bytes  # noqa: E402
 
 K_GAP = (1.9, 0.0)
 #: Windows in kHz: the projected gap (4 surface modes at every N), and wider ones holding bulk modes.
@@ -525,13 +525,7 @@ OWN_SECTIONS = ("## Window `", "## slepc against", "## Scaling of time", "## Î“Ì
 
 def _kept_sections(path_md) -> tuple[list[str], list[str]]:
     """Other scripts' sections of BENCHMARKS.md: ``(## Engine targets, every other one)`` as lists of text."""
-    try:
-        with open(path_md) as fh:
-            text = fh.read()
-    except OSError:
-        return [], []
-    parts = text.split("\n## ")[1:]
-    kept = ["## " + part.rstrip("\n") + "\n" for part in parts if not ("## " + part).startswith(OWN_SECTIONS)]
+    kept = [part for part in split_sections(path_md)[1] if not part.startswith(OWN_SECTIONS)]
     engine = [k for k in kept if k.startswith("## Engine targets")]
     return engine, [k for k in kept if not k.startswith("## Engine targets")]
 
@@ -693,9 +687,7 @@ def write_report(path_md, path_png, results, extras, info, args, started, elapse
             L.append(f"- {_label(r)}, N={r['N']}, window {r['window']}: {r['error']}")
         L.append("")
     L.extend(other_sections)
-    with open(path_md + ".tmp", "w") as fh:
-        fh.write("\n".join(L) + "\n")
-    os.replace(path_md + ".tmp", path_md)
+    write_bytes(path_md, ("\n".join(L) + "\n").encode())
     plot(path_png, rows, extras, slopes)
 
 

@@ -33,8 +33,7 @@ import time
 
 import numpy as np
 
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, REPO)
+from _harness import best_of, rounds, write_section  # noqa: E402 - benchmarks/ is on sys.path
 from slabmodes._testing import PhysicalGauge  # noqa: E402 - the same view the tests use
 SECTION = "## Complex Hermitian (111)"
 REPEATS = 3
@@ -46,28 +45,6 @@ K_111 = (1.81, 0.065)
 WINDOW_111 = (134.0, 142.5)
 #: The same pair on the mirror line Γ̄-K̄ (k_y = 0), where a per-bead gauge makes the (111) slab real.
 K_111_LINE = (1.81, 0.0)
-
-
-def best(fn, repeats=REPEATS):
-    """(best seconds, last result)."""
-    times, out = [], None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return min(times), out
-
-
-def rounds(cases, repeats=REPEATS):
-    """Best seconds and last result of every case, timed round-robin (a load change hits every case alike)."""
-    times = [[] for _ in cases]
-    outs = [None] * len(cases)
-    for _ in range(repeats):
-        for i, fn in enumerate(cases):
-            t0 = time.perf_counter()
-            outs[i] = fn()
-            times[i].append(time.perf_counter() - t0)
-    return [(min(t), o) for t, o in zip(times, outs)]
 
 
 def rel(got, ref) -> float:
@@ -166,16 +143,16 @@ def count_rows(N_list):
         bc = from_layer_blocks(real.layer_blocks(k, gauge="physical"))
         b111 = from_layer_blocks(Slab(N, surface="111").finalized().layer_blocks(np.array([K_111])))
         edges_111 = hz_to_omega2(np.array(WINDOW_111) * KHZ)[None, :]
-        t_r, (cr, _) = best(lambda: window_counts(br, edges), 5)
-        t_c, (cc, _) = best(lambda: window_counts(bc, edges), 5)
-        t_1, (c1, _) = best(lambda: window_counts(b111, edges_111), 5)
+        t_r, (cr, _) = best_of(lambda: window_counts(br, edges), 5)
+        t_c, (cc, _) = best_of(lambda: window_counts(bc, edges), 5)
+        t_1, (c1, _) = best_of(lambda: window_counts(b111, edges_111), 5)
         sigma = float(edges[0].mean())
         fr, fc = CyclicShiftInvert(br), CyclicShiftInvert(bc)
-        t_fr, _ = best(lambda: fr.factor(None, sigma), 5)
-        t_fc, _ = best(lambda: fc.factor(None, sigma), 5)
+        t_fr, _ = best_of(lambda: fr.factor(None, sigma), 5)
+        t_fc, _ = best_of(lambda: fc.factor(None, sigma), 5)
         x = np.random.default_rng(0).standard_normal((br.n, 4))
-        t_sr, _ = best(lambda: fr.solve(x), 3)
-        t_sc, _ = best(lambda: fc.solve(x + 0j), 3)
+        t_sr, _ = best_of(lambda: fr.solve(x), 3)
+        t_sc, _ = best_of(lambda: fc.solve(x + 0j), 3)
         out.append((N, t_r, t_c, t_1, int(cr[0, 1] - cr[0, 0]), int(cc[0, 1] - cc[0, 0]), int(c1[0, 1] - c1[0, 0]),
                     t_fr, t_fc, t_sr, t_sc))
     return out
@@ -263,25 +240,8 @@ def main(argv=None):
     print("\n".join(out[-len(counts) - 12:]), flush=True)
     if args.quick:
         return 0
-    write_section("\n".join(out).rstrip() + "\n")
+    write_section(SECTION, "\n".join(out).rstrip() + "\n")
     return 0
-
-
-def write_section(text: str) -> None:
-    """Replace (or append) the section in BENCHMARKS.md; written to a temporary file and renamed."""
-    path = os.path.join(REPO, "BENCHMARKS.md")
-    old = open(path, encoding="utf-8").read() if os.path.exists(path) else ""
-    lines = old.splitlines(keepends=True)
-    start = next((i for i, line in enumerate(lines) if line.rstrip() == SECTION), None)
-    if start is None:
-        new = old.rstrip() + "\n\n" + text
-    else:
-        end = next((i for i in range(start + 1, len(lines)) if lines[i].startswith("## ")), len(lines))
-        new = "".join(lines[:start]) + text + ("\n" + "".join(lines[end:]) if end < len(lines) else "")
-    tmp = path + ".tmp"
-    with open(tmp, "w", encoding="utf-8") as f:
-        f.write(new)
-    os.replace(tmp, path)
 
 
 if __name__ == "__main__":

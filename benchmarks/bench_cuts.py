@@ -8,20 +8,16 @@ Best of ``--repeat`` runs each (the machine is shared: compare rows of one run, 
 from __future__ import annotations
 
 import argparse
-import time
 
 import numpy as np
 
+from _harness import best_of
 from slabmodes.assembly import FinalizedCutSlab, Slab
 
 
-def best(fn, repeat):
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return min(times)
+def best(fn, repeat) -> float:
+    """Best seconds of ``repeat`` calls."""
+    return best_of(fn, repeat)[0]
 
 
 def main():

@@ -117,17 +117,15 @@ def _in_child(n, k, window, backend, opts, repeats):
     """``(best time, frequencies)`` of ``repeats`` solves in a forked process (after a 10-layer warm-up)."""
     import multiprocessing as mp
 
+    from _harness import best_of
+
     def work(conn):
         from slabmodes.assembly import Slab
         from slabmodes.solvers import solve
 
         solve(Slab(10).finalized(), k, window, backend=backend, **opts)
         slab = Slab(n).finalized()
-        best = np.inf
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            got = solve(slab, k, window, backend=backend, **opts)
-            best = min(best, time.perf_counter() - t0)
+        best, got = best_of(lambda: solve(slab, k, window, backend=backend, **opts), repeats)
         conn.send((best, got.frequencies_hz))
         conn.close()
 

@@ -34,17 +34,9 @@ import time
 
 import numpy as np
 
+from _harness import best_of
+
 WINDOW = (138.5, 145.4)
-
-
-def _timed(fn, repeat=1):
-    best = np.inf
-    out = None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
 
 
 def bench_path(n_layers=200, n_points=201, eigh_stride=20, backends=("scipy", "auto", "slepc")):
@@ -59,7 +51,7 @@ def bench_path(n_layers=200, n_points=201, eigh_stride=20, backends=("scipy", "a
     bands = {}
     for backend in backends:
         try:
-            t, b = _timed(lambda: solve_path(slab, path, WINDOW, backend=backend, comm=None))
+            t, b = best_of(lambda: solve_path(slab, path, WINDOW, backend=backend, comm=None), 1)
         except ImportError as exc:
             results[backend] = f"unavailable: {exc}"
             continue
@@ -96,7 +88,7 @@ def bench_path(n_layers=200, n_points=201, eigh_stride=20, backends=("scipy", "a
         counts = np.asarray(bands["scipy"].certified_counts)
         for name, sel in (("gap_only", counts <= 16), ("bulk_in_window", counts > 16)):
             if sel.any():
-                t, _ = _timed(lambda: solve_path(slab, path.k_pi_over_a[sel], WINDOW, backend="scipy", comm=None))
+                t, _ = best_of(lambda: solve_path(slab, path.k_pi_over_a[sel], WINDOW, backend="scipy", comm=None), 1)
                 results[f"scipy_{name}"] = {"k_points": int(sel.sum()), "seconds": t,
                                             "per_k_ms": 1e3 * t / sel.sum(),
                                             "modes_per_k": float(counts[sel].mean()),
@@ -115,7 +107,7 @@ def bench_crossover(layers=(200, 500, 1000, 2000, 5000), n_points=5):
         slab = Slab(n).finalized()
         row = {"layers": n, "dof": 6 * n}
         for method in ("arpack", "inverse"):
-            t, b = _timed(lambda: solve_path(slab, k, WINDOW, backend="scipy", comm=None, method=method), repeat=2)
+            t, b = best_of(lambda: solve_path(slab, k, WINDOW, backend="scipy", comm=None, method=method), 2)
             row[f"{method}_ms_per_k"] = 1e3 * t / n_points
             row[f"{method}_max_residual"] = float(b.residuals.max())
         row["arpack_over_inverse"] = row["arpack_ms_per_k"] / row["inverse_ms_per_k"]
@@ -131,7 +123,7 @@ def _thickness_child(n_layers: int) -> dict:
     slab = Slab(n_layers).finalized()
     t_final = time.perf_counter() - t0
     k = np.column_stack([np.linspace(1.9, 2.0, 3), np.zeros(3)])
-    t, b = _timed(lambda: solve_path(slab, k, WINDOW, backend="scipy", comm=None))
+    t, b = best_of(lambda: solve_path(slab, k, WINDOW, backend="scipy", comm=None), 1)
     return {"layers": n_layers, "dof": 6 * n_layers, "finalize_seconds": t_final, "per_k_seconds": t / len(k),
             "counts": b.certified_counts.tolist(), "max_residual": float(b.residuals.max()),
             "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
@@ -166,9 +158,9 @@ def bench_mpi(n_layers=200, n_points=201, backend="scipy", repeat=3, bind="none"
            "--window", str(WINDOW[0]), str(WINDOW[1]), "--backend", backend, "--quiet"]
     serial, mpi = [], []
     for _ in range(repeat):  # interleaved, best of each: the machine's load changes by the second
-        serial.append(_timed(lambda: subprocess.run(cmd + ["-o", f"{tmp}/serial.npz"], env=env, check=True))[0])
-        mpi.append(_timed(lambda: subprocess.run([mpiexec, "-n", "2", "--oversubscribe", "--bind-to", bind, *cmd,
-                                                  "-o", f"{tmp}/mpi.npz"], env=env, check=True))[0])
+        serial.append(best_of(lambda: subprocess.run(cmd + ["-o", f"{tmp}/serial.npz"], env=env, check=True), 1)[0])
+        mpi.append(best_of(lambda: subprocess.run([mpiexec, "-n", "2", "--oversubscribe", "--bind-to", bind, *cmd,
+                                                  "-o", f"{tmp}/mpi.npz"], env=env, check=True), 1)[0])
     t_serial, t_mpi = min(serial), min(mpi)
     a, b = np.load(f"{tmp}/serial.npz"), np.load(f"{tmp}/mpi.npz")
     same = bool(np.array_equal(a["certified_counts"], b["certified_counts"])
@@ -190,9 +182,9 @@ def bench_orderings(layers=(1000, 10000)):
         row = {"layers": n}
         for name, fac in (("band", BandedShiftInvert(H)), ("splu_natural", SplitShiftInvert(H, "NATURAL")),
                           ("splu_colamd", SplitShiftInvert(H, "COLAMD"))):
-            row[f"{name}_ms"] = 1e3 * _timed(lambda: fac.factor(H, sigma), repeat=3)[0]
+            row[f"{name}_ms"] = 1e3 * best_of(lambda: fac.factor(H, sigma), 3)[0]
             x = np.ones(H.shape[0])
-            row[f"{name}_solve_ms"] = 1e3 * _timed(lambda: fac.solve(x), repeat=3)[0]
+            row[f"{name}_solve_ms"] = 1e3 * best_of(lambda: fac.solve(x), 3)[0]
         rows.append(row)
     return rows
 
@@ -207,7 +199,7 @@ def bench_auto(layers=(10, 20, 40, 60, 100, 160), windows=(WINDOW, (120.0, 160.0
         for window in windows:
             row = {"layers": n, "dof": 6 * n, "window_khz": window}
             for backend in ("dense", "scipy"):
-                t, m = _timed(lambda: solve(slab, [1.9, 0.0], window, backend=backend), repeat=3)
+                t, m = best_of(lambda: solve(slab, [1.9, 0.0], window, backend=backend), 3)
                 row[f"{backend}_ms"] = 1e3 * t
                 row["modes"] = len(m)
             rows.append(row)

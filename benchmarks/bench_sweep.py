@@ -32,27 +32,13 @@ import os
 import platform
 import sys
 import tempfile
-import time
 
 import numpy as np
 
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, REPO)
+from _harness import REPO, timed, write_section  # noqa: E402 - benchmarks/ is on sys.path
 
 K = (1.9, 0.0)
 HEADING = "## Design sweeps"
-
-
-CPU = {}
-
-
-def timed(fn, *args, **kwargs):
-    """Wall time of one call; its process CPU time is kept in CPU[id(result)] (less hurt by other jobs)."""
-    t0, c0 = time.perf_counter(), time.process_time()
-    out = fn(*args, **kwargs)
-    wall = time.perf_counter() - t0
-    CPU[id(out)] = time.process_time() - c0
-    return wall, out
 
 
 def naive_point(values):
@@ -129,11 +115,12 @@ def main(argv=None) -> int:
     scale_axes = [Axis.grid("bridge_radius", 0.02, 0.12, n), Axis.grid("youngs_modulus", 50e9, 400e9, n, log=True)]
     sweep(shape_axes[:1] and [Axis.grid("bridge_radius", 0.04, 0.05, 2)], K, outputs=outputs)  # warm-up: imports
 
-    t_shape, s_shape = timed(sweep, shape_axes, K, outputs=outputs)
-    t_scale, s_scale = timed(sweep, scale_axes, K, outputs=outputs)
+    # Process CPU times are kept beside the walls (less hurt by other jobs on the machine).
+    t_shape, c_shape, s_shape = timed(sweep, shape_axes, K, outputs=outputs)
+    t_scale, c_scale, s_scale = timed(sweep, scale_axes, K, outputs=outputs)
     with tempfile.TemporaryDirectory() as cache:
-        t_cold_cached, _ = timed(sweep, shape_axes, K, outputs=outputs, cache_dir=cache)
-        t_warm, s_warm = timed(sweep, shape_axes, K, outputs=outputs, cache_dir=cache)
+        t_cold_cached, _, _ = timed(sweep, shape_axes, K, outputs=outputs, cache_dir=cache)
+        t_warm, c_warm, s_warm = timed(sweep, shape_axes, K, outputs=outputs, cache_dir=cache)
     assert s_warm.records() == s_shape.records()
 
     rng = np.random.default_rng(18)
@@ -146,19 +133,17 @@ def main(argv=None) -> int:
     t_naive, t_analysis, c_naive, c_analysis = [], [], [], []
     err_edges_analysis, err_states_analysis, err_states_slab = [], [], []
     for d, p in zip(designs, mine):
-        dt, res = timed(analysis_point, d)
-        gap, states = res
+        dt, cpu_s, (gap, states) = timed(analysis_point, d)
         t_analysis.append(dt)
-        c_analysis.append(CPU[id(res)])
+        c_analysis.append(cpu_s)
         if gap is not None and p.gap_hz is not None:
             err_edges_analysis.append(max(abs(p.gap_hz[0] / gap.lower_hz - 1), abs(p.gap_hz[1] / gap.upper_hz - 1)))
             f = np.array([s.frequency_hz for s in p.states])
             if len(f) == len(states) and len(f):
                 err_states_analysis.append(np.max(np.abs(f / states - 1)))
-        dt, res = timed(naive_point, d)
-        gap_slab, states_slab = res
+        dt, cpu_s, (gap_slab, states_slab) = timed(naive_point, d)
         t_naive.append(dt)
-        c_naive.append(CPU[id(res)])
+        c_naive.append(cpu_s)
         f = np.array([s.frequency_hz for s in p.states])
         if len(f) and len(states_slab) == len(f):
             err_states_slab.append(np.max(np.abs(f / states_slab - 1)))
@@ -166,7 +151,7 @@ def main(argv=None) -> int:
     n_points = n * n
     naive_total, analysis_total = per_naive * n_points, per_analysis * n_points
     cpu_naive, cpu_analysis = float(np.mean(c_naive)) * n_points, float(np.mean(c_analysis)) * n_points
-    cpu = {"shape": CPU[id(s_shape)], "scale": CPU[id(s_scale)], "warm": CPU[id(s_warm)]}
+    cpu = {"shape": c_shape, "scale": c_scale, "warm": c_warm}
     width = s_shape.gap_width_hz()
     open_points = int(np.sum(width > 0))
     states_found = int(sum(len(p.states) for p in s_shape.points))
@@ -219,14 +204,7 @@ def main(argv=None) -> int:
         with open(out_path, "w", encoding="utf-8") as fh:
             fh.write(section)
     else:
-        text = open(out_path, encoding="utf-8").read() if os.path.exists(out_path) else ""
-        start = text.find("\n" + HEADING + "\n")
-        if start >= 0:
-            rest = text.find("\n## ", start + len(HEADING) + 2)
-            text = text[:start].rstrip("\n") + ("\n\n" + text[rest + 1:].rstrip("\n") if rest >= 0 else "")
-        text = text.rstrip("\n") + "\n\n" + section
-        with open(out_path, "w", encoding="utf-8") as fh:
-            fh.write(text)
+        write_section(HEADING, section, out_path)
     print(section)
     print(f"wrote {out_path}")
     return 0

@@ -170,13 +170,14 @@ def big_worker(args) -> dict:
 
 
 def _best_product(a, x, repeats: int = 5, block: int = 10) -> float:
-    best = math.inf
-    for _ in range(repeats):
-        t = time.perf_counter()
+    """Seconds of one CSR product, the best block of ``block`` products out of ``repeats``."""
+    from _harness import best_of
+
+    def products():
         for _ in range(block):
             a @ x
-        best = min(best, (time.perf_counter() - t) / block)
-    return best
+
+    return best_of(products, repeats)[0] / block
 
 
 def _run(cmd, env=None, timeout=3600) -> dict:
@@ -234,20 +235,6 @@ def section(ratios, big, mpi, serial_small) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_section(text: str) -> None:
-    """Replace this script's section of BENCHMARKS.md in place (up to the next ``## `` heading), or append it."""
-    path = ROOT / "BENCHMARKS.md"
-    old = path.read_text(encoding="utf-8") if path.exists() else ""
-    at = old.find(SECTION + "\n")
-    if at >= 0 and (at == 0 or old[at - 1] == "\n"):
-        nxt = old.find("\n## ", at + len(SECTION))
-        rest = old[nxt + 1:] if nxt >= 0 else ""
-        path.write_text(old[:at] + text + ("\n" + rest if rest else ""), encoding="utf-8")
-        return
-    old = old.rstrip("\n")
-    path.write_text((old + "\n\n" if old else "") + text, encoding="utf-8")
-
-
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--worker", choices=("ratio", "big"), help=argparse.SUPPRESS)
@@ -298,7 +285,9 @@ def main(argv=None) -> int:
     if args.no_write:
         print(text)
     else:
-        write_section(text)
+        from _harness import write_section  # (not at the top: the MPI workers never need it)
+
+        write_section(SECTION, text)
         print(f"wrote {SECTION!r} in BENCHMARKS.md")
     return 0
 

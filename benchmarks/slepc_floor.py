@@ -23,8 +23,7 @@ import time
 
 import numpy as np
 
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, REPO)
+from _harness import rounds  # noqa: E402 - benchmarks/ is on sys.path
 
 WINDOWS = {"gap": (138.5, 145.4), "wide": (130.0, 150.0), "broad": (60.0, 150.0)}
 
@@ -34,14 +33,7 @@ def _kernel_costs(K, n: int, kd: int = 5, repeats: int = 30):
     ab = np.random.default_rng(1).standard_normal((kd + 1, n))
     ab[0] += 100.0
     work, x = np.empty_like(ab), np.ones(n)
-    t_ldl = t_solve = np.inf
-    for _ in range(repeats):
-        t = time.perf_counter()
-        K.ldl(ab, kd, 0.0, work)
-        t_ldl = min(t_ldl, time.perf_counter() - t)
-        t = time.perf_counter()
-        K.ldl_solve(work, kd, x)
-        t_solve = min(t_solve, time.perf_counter() - t)
+    (t_ldl, _), (t_solve, _) = rounds([lambda: K.ldl(ab, kd, 0.0, work), lambda: K.ldl_solve(work, kd, x)], repeats)
     return t_ldl, t_solve
 
 
