@@ -217,6 +217,7 @@ def run_case(case: str, modes: int, store: dict) -> dict:
     if ranks > 1 or kind in ("solve", "whole", "pord"):
         cmd = [shutil.which("mpiexec") or "mpiexec", "-n", str(ranks), "--oversubscribe", "--bind-to", "none", *cmd]
     uptime = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
     t0 = time.perf_counter()
     done = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True)
     if done.returncode != 0:
@@ -224,9 +225,7 @@ def run_case(case: str, modes: int, store: dict) -> dict:
     line = [s for s in done.stdout.splitlines() if s.startswith("RESULT ")][-1]
     out = json.loads(line[len("RESULT "):])
     out.update(case=case, process_seconds=time.perf_counter() - t0, uptime=uptime,
-               when=datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M"),
-               commit=subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
-                                     text=True).stdout.strip())
+               when=datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M"), commit=commit)
     return out
 
 
