@@ -63,7 +63,7 @@ from .projected import ProjectedBands, projected_bands, sector_projected_bands
 from .sectors import mirror_line, mode_parity, mode_sectors
 from .zak import ZakPhases, zak_phases
 
-__all__ = ["MODE_CLASSES", "BINDINGS", "DEPTH_SHARE", "Thresholds", "Classification", "BulkEvidence", "bulk_evidence",
+__all__ = ["MODE_CLASSES", "BINDINGS", "DEPTH_SHARE", "DECAY_ERROR_SIGMAS", "Thresholds", "Classification", "BulkEvidence", "bulk_evidence",
            "classify_modes",
            "surface_states_by_termination"]
 
@@ -71,6 +71,8 @@ MODE_CLASSES = ("bulk", "trivial", "topological", "thickness_limited")
 
 #: Energy share that defines a surface state's depth: the layers from its side holding this much.
 DEPTH_SHARE = 0.99
+#: A surface state's fitted decay length plus this many standard errors must be within the bound.
+DECAY_ERROR_SIGMAS = 2.0
 
 #: How a mode is held at its surface (module docstring); None for bulk modes at no surface.
 BINDINGS = ("bound", "bound_in_continuum", "resonance")
@@ -451,7 +453,8 @@ def _classify(slab, k_pi_over_a, frequencies_hz, vectors, thresholds, persistenc
     n = slab.n_layers
     bound_layers = th.max_decay_fraction * n
     xi, xi_error = loc.decay_length_layers, loc.decay_length_error_layers
-    decays = np.isfinite(xi) & (xi + 2.0 * np.where(np.isfinite(xi_error), xi_error, np.inf) <= bound_layers)
+    decays = np.isfinite(xi) & (xi + DECAY_ERROR_SIGMAS * np.where(np.isfinite(xi_error), xi_error, np.inf)
+                                <= bound_layers)
     heavy = np.where(loc.half_top >= 0.5, "top", "bottom")
     surface = gapped & decays
     side = np.where(surface, heavy, "none")
@@ -558,7 +561,8 @@ def _hybridised_pairs(slab, f, q, side, rule, gapped, th, parity):
         rotated = localization_metrics(slab, Q @ C, surface_layers=th.surface_layers,
                                        surface_weight=th.surface_weight)
         error = np.where(np.isfinite(rotated.decay_length_error_layers), rotated.decay_length_error_layers, np.inf)
-        decays = np.isfinite(rotated.decay_length_layers) & (rotated.decay_length_layers + 2 * error <= bound_layers)
+        decays = np.isfinite(rotated.decay_length_layers) & (rotated.decay_length_layers + DECAY_ERROR_SIGMAS * error
+                                                             <= bound_layers)
         if set(np.where(rotated.half_top >= 0.5, "top", "bottom")) == {"top", "bottom"} and decays.all():
             side[i] = side[j] = "both"
             rule[i] = rule[j] = "hybridised_pair"

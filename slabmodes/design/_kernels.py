@@ -250,12 +250,15 @@ def _surface_vectors(blocks: NDArray, omega2: NDArray, mirror: NDArray | None = 
     turn = np.zeros(len(omega2), int)
     for i in np.flatnonzero(same):  # degenerate poles only: a few rows
         turn[i] = turn[i - 1] + 1
-    u = np.empty((len(omega2), 6))
-    for i in range(len(omega2)):
-        Q = zt[i, zs[i] > _NULL_RTOL * zs[i, 0]].T  # (6, rank Z_s)
-        _, sv, vt = np.linalg.svd(M[i] @ Q)
-        d = max(int(np.sum(sv <= _NULL_RTOL * sv[0])), 1) if (same[i] or (i + 1 < len(same) and same[i + 1])) else 1
-        U = Zs[i] @ Q @ vt[-d:].T  # (6, d): the null space on the surface layer
+    # Simple poles with a full-rank Y_s (almost all): the null vector of F Y_s, all states at once.
+    _, _, vt = np.linalg.svd(M)
+    u = np.einsum("nab,nb->na", Zs, vt[:, -1])
+    paired = same | np.append(same[1:], False)
+    for i in np.flatnonzero(paired | (zs[:, -1] <= _NULL_RTOL * zs[:, 0])):  # degenerate or rank-deficient: a few
+        Q = zt[i, zs[i] > _NULL_RTOL * zs[i, 0]].T  # (6, rank Y_s)
+        _, sv, vq = np.linalg.svd(M[i] @ Q)
+        d = max(int(np.sum(sv <= _NULL_RTOL * sv[0])), 1) if paired[i] else 1
+        U = Zs[i] @ Q @ vq[-d:].T  # (6, d): the null space on the surface layer
         if mirror is not None and d > 1:
             w, c = np.linalg.eig(np.linalg.pinv(U) @ mirror @ U)
             U = U @ c[:, np.argsort(-w.real)].real
