@@ -290,57 +290,49 @@ def atomic_file(path):
     becomes an :class:`OutputError` naming ``path``.  Inside :func:`output_set`
     the rename waits for the end of the set.
     """
-    path = Path(path)
-    folder = path.parent if str(path.parent) else Path(".")
-    remove_stale_staging(path)
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=staging_prefix(path), suffix=path.suffix, dir=folder)
-    except OSError as exc:
-        raise named_error(exc, path) from exc
-    os.close(fd)
-    tmp = Path(tmp)
-    try:
+    with _staged(path, "file") as tmp:
         yield tmp
-        _fsync(tmp)
-        os.chmod(tmp, file_mode())
-        current = _CURRENT_SET.get()
-        if current is not None:
-            current.add(tmp, path, "file")
-        else:
-            os.replace(tmp, path)
-    except BaseException as exc:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        if isinstance(exc, OutputError):
-            raise
-        cause = _os_error_of(exc)
-        if cause is not None:
-            raise named_error(cause, path) from exc
-        raise
 
 
 @contextlib.contextmanager
 def atomic_folder(path):
     """Yield an empty staging folder beside ``path``; on success swap it in for ``path`` (the previous
     folder, if any, is removed).  An exception removes the staging folder and leaves ``path`` alone."""
+    with _staged(path, "folder") as staging:
+        yield staging
+
+
+@contextlib.contextmanager
+def _staged(path, kind: str):
+    """The staging file or folder of ``path`` (see :func:`atomic_file`, :func:`atomic_folder`)."""
     path = Path(path)
     parent = path.parent if str(path.parent) else Path(".")
     remove_stale_staging(path)
     try:
-        staging = Path(tempfile.mkdtemp(prefix=staging_prefix(path), dir=parent))
-        os.chmod(staging, folder_mode())
+        if kind == "file":
+            fd, tmp = tempfile.mkstemp(prefix=staging_prefix(path), suffix=path.suffix, dir=parent)
+            os.close(fd)
+        else:
+            tmp = tempfile.mkdtemp(prefix=staging_prefix(path), dir=parent)
+            os.chmod(tmp, folder_mode())
     except OSError as exc:
         raise named_error(exc, path) from exc
+    tmp = Path(tmp)
     try:
-        with direct_writes():  # what goes into the staging folder is in place there at once
-            yield staging
+        if kind == "file":
+            yield tmp
+            _fsync(tmp)
+            os.chmod(tmp, file_mode())
+        else:
+            with direct_writes():  # what goes into the staging folder is in place there at once
+                yield tmp
         current = _CURRENT_SET.get()
         if current is not None:
-            current.add(staging, path, "folder")
+            current.add(tmp, path, kind)
         else:
-            _place(staging, path, "folder")
+            _place(tmp, path, kind)
     except BaseException as exc:
-        _remove(staging)
+        _remove(tmp)
         if isinstance(exc, OutputError):
             raise
         cause = _os_error_of(exc)

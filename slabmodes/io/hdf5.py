@@ -32,16 +32,8 @@ def _h5py():
 
 
 def write(path, result, *, slab=None, overwrite: bool = True) -> Path:
-    """Save a result (Bands, Modes, BulkBands, SpectralMap, FieldMaps) to ``path`` (``.h5``/``.hdf5``), atomically.
-
-    Parameters
-    ----------
-    path : str or Path
-    result : Bands, Modes, BulkBands, SpectralMap or FieldMaps
-    slab : FinalizedSlab or Slab, optional
-        Required for Modes.
-    overwrite : bool
-    """
+    """Save a result to ``path`` (``.h5``/``.hdf5``), atomically: the record :func:`slabmodes.io.npz.write`
+    writes (same parameters), each array a dataset with its unit, strings as UTF-8."""
     h5py = _h5py()
     path = check_suffix(path, _SUFFIXES, "HDF5 result")
     arrays, meta = to_record(result, slab)

@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ParameterError
-from ._atomic import savez
-from ._common import atomic_path, check_suffix, dumps, package_versions
+from ._common import check_suffix, package_versions
+from .npz import load_archive, write_archive
 
 __all__ = ["write", "read", "holds_isomap"]
 
@@ -36,10 +36,7 @@ def write(path, isomap, *, overwrite: bool = True, model: dict | None = None) ->
               "point_k_pi_over_a": np.array([isomap.points[p] for p in isomap.points]).reshape(-1, 2),
               "ring_points_pi_over_a": ring_points, "ring_offsets": ring_offsets,
               "ring_frequency_khz": np.array(isomap.ring_frequency_khz, dtype=float).reshape(-1, 2)}
-    with atomic_path(path, overwrite=overwrite) as tmp:
-        with open(tmp, "wb") as fh:
-            savez(fh, compressed=True, metadata_json=np.array(dumps(meta)), **arrays)
-    return path
+    return write_archive(path, arrays, meta, overwrite=overwrite)
 
 
 def holds_isomap(path) -> bool:
@@ -58,23 +55,16 @@ def holds_isomap(path) -> bool:
 
 def read_metadata(path) -> dict:
     """The metadata of a map written by :func:`write`."""
-    path = check_suffix(path, (".npz",), "iso-frequency map")
-    with np.load(path, allow_pickle=False) as data:
-        return json.loads(str(data["metadata_json"]))
+    return load_archive(check_suffix(path, (".npz",), "iso-frequency map"))[1]
 
 
 def read(path):
     """The :class:`IsoFrequencyMap` saved by :func:`write`."""
     from ..analysis.isofrequency import IsoFrequencyMap
 
-    path = check_suffix(path, (".npz",), "iso-frequency map")
-    with np.load(path, allow_pickle=False) as data:
-        if "metadata_json" not in data:
-            raise ParameterError(f"{str(path)!r} is not a slabmodes result file (no metadata_json)")
-        meta = json.loads(str(data["metadata_json"]))
-        if meta.get("kind") != _KIND:
-            raise ParameterError(f"{str(path)!r} holds a {meta.get('kind')!r}, not an iso-frequency map")
-        a = {name: data[name] for name in data.files if name != "metadata_json"}
+    a, meta = load_archive(check_suffix(path, (".npz",), "iso-frequency map"))
+    if meta.get("kind") != _KIND:
+        raise ParameterError(f"{str(path)!r} holds a {meta.get('kind')!r}, not an iso-frequency map")
     off = a["ring_offsets"]
     rings = tuple(a["ring_points_pi_over_a"][off[i]:off[i + 1]] for i in range(len(off) - 1))
     return IsoFrequencyMap(kind=meta["map_kind"], surface=meta["surface"], frequency_hz=meta["frequency_hz"],

@@ -32,21 +32,30 @@ def write(path, result, *, slab=None, overwrite: bool = True) -> Path:
     overwrite : bool
     """
     path = check_suffix(path, (".npz",), "NPZ result")
-    arrays, meta = to_record(result, slab)
+    return write_archive(path, *to_record(result, slab), overwrite=overwrite)
+
+
+def write_archive(path: Path, arrays: dict, meta: dict, *, overwrite: bool = True) -> Path:
+    """``arrays`` and ``meta`` (as the JSON entry ``metadata_json``) in one compressed ``.npz``, atomically
+    and in one write (a full disk is one error).  The archive of every slabmodes ``.npz`` file."""
     with atomic_path(path, overwrite=overwrite) as tmp:
         with open(tmp, "wb") as fh:
-            savez(fh, compressed=True, metadata_json=np.array(dumps(meta)), **arrays)  # in one write: a full disk is one error
+            savez(fh, compressed=True, metadata_json=np.array(dumps(meta)), **arrays)
     return path
 
 
-def _load(path):
-    path = check_suffix(path, (".npz",), "NPZ result")
+def load_archive(path: Path) -> tuple[dict, dict]:
+    """``(arrays, metadata)`` of an archive written by :func:`write_archive` (no pickle)."""
     with np.load(path, allow_pickle=False) as data:
         if "metadata_json" not in data:
             raise ParameterError(f"{str(path)!r} is not a slabmodes result file (no metadata_json)")
         meta = json.loads(str(data["metadata_json"]))
         arrays = {name: data[name] for name in data.files if name != "metadata_json"}
     return arrays, meta
+
+
+def _load(path):
+    return load_archive(check_suffix(path, (".npz",), "NPZ result"))
 
 
 def read(path):
