@@ -28,7 +28,8 @@ if str(REPO) not in sys.path:
 
 from slabmodes.io._atomic import write_bytes  # noqa: E402 - the checkout's package, not an installed one
 
-__all__ = ["REPO", "BENCHMARKS", "best_of", "rounds", "timed", "machine", "split_sections", "write_section"]
+__all__ = ["REPO", "BENCHMARKS", "best_of", "rounds", "timed", "machine", "split_sections", "write_section",
+           "publish"]
 
 #: The file the sections go to.
 BENCHMARKS = REPO / "BENCHMARKS.md"
@@ -101,3 +102,12 @@ def write_section(heading: str, text: str, path=BENCHMARKS) -> Path:
     parts = ([head.rstrip("\n") + "\n"] if head.strip() else []) + sections
     write_bytes(path, "\n".join(parts).encode("utf-8"))
     return Path(path)
+
+
+def publish(heading: str, text: str, *, write: bool = True, path=BENCHMARKS) -> None:
+    """A script's last step: write its section into ``path`` and say so, or (``write=False``) print it."""
+    if not write:
+        print(text)
+        return
+    write_section(heading, text, path)
+    print(f"wrote {heading!r} in {Path(path).name}")

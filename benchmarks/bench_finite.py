@@ -361,13 +361,9 @@ def main(argv=None) -> int:
         STORE.write_text(json.dumps(store, indent=1, sort_keys=True) + "\n")
         print(f"{case}: {json.dumps({k: r[k] for k in r if k in ('seconds', 'count', 'max_residual', 'factorizations', 'rhs', 'peak_rss_mb_per_rank', 'n_dof')})} ({r['uptime']})", flush=True)
     text = section(store)
-    if args.no_write:
-        print(text)
-    else:
-        from _harness import write_section  # (not at the top: the MPI workers never need it)
+    from _harness import publish  # (not at the top: the MPI workers never need it)
 
-        write_section(SECTION, text)
-        print(f"wrote {SECTION!r} in BENCHMARKS.md")
+    publish(SECTION, text, write=not args.no_write)
     return 0
 
 

@@ -282,13 +282,9 @@ def main(argv=None) -> int:
             mpi["difference"] = float(np.abs(a - b).max() / np.abs(a).max())
         print(json.dumps(mpi), flush=True)
     text = section(ratios, big, mpi, serial_small)
-    if args.no_write:
-        print(text)
-    else:
-        from _harness import write_section  # (not at the top: the MPI workers never need it)
+    from _harness import publish  # (not at the top: the MPI workers never need it)
 
-        write_section(SECTION, text)
-        print(f"wrote {SECTION!r} in BENCHMARKS.md")
+    publish(SECTION, text, write=not args.no_write)
     return 0
 
 
