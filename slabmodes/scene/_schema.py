@@ -954,13 +954,10 @@ def _cross_checks(outputs: dict, where: Where, kind: str, k, k_path, slabs=()) -
                 raise where.child("response").child("frequencies_khz").error(
                     f"{named[0]!r} is chosen from the paper's cases, which have a free or fixed top; slab "
                     f"{spec.label or 'slab'!r} has top {spec.top!r}: give the frequency in kHz")
-        # Between the margins: the aperture, a guard of half an aperture on each side (near field),
-        # and a few columns beyond where the propagating field is measured.
-        needed = 2 * o["margin_columns"] + 2 * o["aperture_columns"] + 4
-        if o["columns"] < needed:
-            raise where.child("response").child("columns").error(
-                f"got {o['columns']}; must be >= 2 margin_columns + 2 aperture_columns + 4 = {needed} (room to "
-                f"measure the field away from the source, between the absorbing margins)")
+        from .._validate import ribbon_columns  # the rule of slabmodes drive --length/--margin/--aperture too
+
+        _shared(where.child("response").child("columns"), ribbon_columns, o["columns"], o["margin_columns"],
+                o["aperture_columns"])
     if kind == "slab" and "nodal_lines" in outputs:
         raise where.child("nodal_lines").error("is only available for [bulk] scenes (the rings are a bulk property)")
     for name in outputs:
