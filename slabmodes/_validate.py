@@ -144,3 +144,15 @@ def at_most(name: str, value, what: str, limit) -> None:
     """``value`` may not exceed ``limit`` (``--depth-layers`` beyond the slab's layers draws nothing more)."""
     if value > limit:
         raise ParameterError(f"{name} {value} is more than {what}; give at most {limit}")
+
+
+def ribbon_columns(columns: int, margin: int, aperture: int, *, names=("columns", "margin_columns",
+                                                                      "aperture_columns")) -> None:
+    """A driven ribbon holds, between its absorbing margins, the aperture, a guard of half an aperture on
+    each side (the near field) and a few columns beyond where the propagating field is measured."""
+    needed = 2 * margin + 2 * aperture + 4
+    if columns < needed:
+        c, m, a = names
+        raise ParameterError(f"{c} {columns} is too few for {m} {margin} and {a} {aperture}: must be >= 2 {m} + "
+                             f"2 {a} + 4 = {needed} (room to measure the field away from the source, between the "
+                             "absorbing margins)")

@@ -61,15 +61,16 @@ def run(args) -> int:
     from ._common import check_destination, check_destinations
 
     from .. import _limits
-    from .._validate import at_most, only_with
+    from .._validate import only_with, ribbon_columns
+    from ..errors import ParameterError
 
     only_with("--overwrite", args.overwrite, "--output DIR", args.output is not None, "nothing else is written")
 
     _limits.ribbon(args.layers, args.length, f"--layers {args.layers} --length {args.length}")
-    interior = args.length - 2 * args.margin
-    if args.margin >= 0 and interior > 0:  # a margin that leaves no interior is named by the library
-        at_most("--aperture", args.aperture, f"the {interior} columns between the margins (--length {args.length} "
-                f"minus 2 x --margin {args.margin})", interior)
+    if args.margin < 0:
+        raise ParameterError(f"--margin must be >= 0 columns, got {args.margin}")
+    # the scene's rule for the same ribbon (response.columns): room for the source and the measurement
+    ribbon_columns(args.length, args.margin, args.aperture, names=("--length", "--margin", "--aperture"))
     model = model_from_args(args)
     k_x, k_y = args.k
     source = PhasedSource(k_x_pi_over_a=k_x, layer=args.source_layer, aperture_columns=args.aperture,
