@@ -17,7 +17,7 @@ from _figure_checks import check_figure, recording_savefig
 
 _SLAB = """[[slab]]
 label = "{label}"
-layers = 16
+layers = 12
 top = "{top}"
 bottom = "free"
 """
@@ -31,7 +31,7 @@ classify = true
 
 [k]
 path = "Γ̄-X̄"
-n_points = 11
+n_points = 9
 
 [window]
 f_min_khz = 0.0
@@ -101,8 +101,9 @@ def test_spectral_maps_along_a_path_at_one_k_and_over_the_zone(tmp_path, monkeyp
     one_k = _checked(_run(monkeypatch, capsys, "spectral", "--k", "1.9", "0", "--window", "135", "150", "--nf", "61",
                           "--poles", "-o", tmp_path / "k.npz", "--quiet"))
     assert "1.9" in one_k[0][0].axes[0].get_title()  # the k∥ of the curve is in its title
-    _checked(_run(monkeypatch, capsys, "spectral", "--frequency", "141", "--grid", "15", "-o", tmp_path / "iso.npz",
-                  "--quiet"))
+    # the nodal-ring overlay (a bulk ring search, tested in test_surface_cuts) is left out: seconds here
+    _checked(_run(monkeypatch, capsys, "spectral", "--frequency", "141", "--grid", "15", "--ring-window-khz", "0",
+                  "-o", tmp_path / "iso.npz", "--quiet"))
     # the map's file is drawn again by plot (it once was 'not a slabmodes result file')
     _checked(_run(monkeypatch, capsys, "plot", tmp_path / "iso.npz", "-o", tmp_path / "iso-again.png", "--quiet"))
 

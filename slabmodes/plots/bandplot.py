@@ -275,12 +275,15 @@ def _zoom_window(bands, x, f_khz, classes):
     if not topo.any():
         return None
     xs, fs = x[bands.k_index][topo], f_khz[topo]
+    # The band the states form, without a stray state elsewhere stretching the panel: the central
+    # 90 % of their frequencies (all of them when there are few).
+    f_lo, f_hi = np.percentile(fs, [5, 95]) if fs.size >= 20 else (fs.min(), fs.max())
     span_x = max(xs.max() - xs.min(), 0.1 * (x[-1] - x[0]))
-    span_f = max(fs.max() - fs.min(), 2.0)
+    span_f = max(f_hi - f_lo, 2.0)
     xlim = (max(x[0], xs.min() - 0.15 * span_x), min(x[-1], xs.max() + 0.15 * span_x))
     if xlim[1] - xlim[0] < 1e-9:
         return None
-    return xlim, (fs.min() - 0.3 * span_f, fs.max() + 0.6 * span_f)
+    return xlim, (f_lo - 0.3 * span_f, f_hi + 0.6 * span_f)
 
 
 def _draw_slab_bands(ax, bands, *, x, f_khz, xlim, ylim, colour_by, projected, line, n_kz, crossings, model):

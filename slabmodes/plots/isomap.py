@@ -33,9 +33,11 @@ def figure(isomap, *, title: str | None = None):
     ax.plot(zone[:, 0], zone[:, 1], color="white", lw=1.0)
     for name, p in isomap.points.items():
         ax.plot(*p, "o", ms=3, color="white")
-        inward = (-12 if p[0] > 0 else 4, -11 if p[1] > 0 else 4)  # labels stay inside the zone
+        # Labels stand off their point towards the zone centre, inside the zone and off its edge.
+        r = np.hypot(*p)
+        inward = (-11 * p[0] / r, -11 * p[1] / r) if r > 0 else (7, 7)
         ax.annotate(_tick_label(name), p, textcoords="offset points", xytext=inward, color="white", fontsize=9,
-                    annotation_clip=False)
+                    ha="center", va="center", annotation_clip=False)
     for i, line in enumerate(isomap.rings):
         ax.plot(line[:, 0], line[:, 1], color="cyan", lw=0.7, alpha=0.8,
                 label="bulk nodal rings, projected" if i == 0 else None)
