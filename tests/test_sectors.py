@@ -1,4 +1,5 @@
 """Mirror sectors (docs/model.md §8): projections, parities, bound states in the continuum, poles."""
+from copy import deepcopy
 import json
 import time
 
@@ -78,10 +79,18 @@ def test_zak_phases_at_gamma_bar_are_cheap(model):
 
 
 @pytest.fixture(scope="module")
-def free_60_launch():
+def _free_60_launch_once():
+    """A 60-layer free slab at the launching k∥, solved and classified once for the module."""
     slab = Slab(60).finalized()
     modes = solve(slab, K_LAUNCH, (60.0, 150.0))
     return slab, classify_modes(slab, K_LAUNCH, modes.frequencies_hz, modes.vectors, persistence=False)
+
+
+@pytest.fixture
+def free_60_launch(_free_60_launch_once):
+    """The slab (immutable) and a deep copy of its classification per test (arrays a test could change)."""
+    slab, classification = _free_60_launch_once
+    return slab, deepcopy(classification)
 
 
 def test_every_classified_mode_has_a_parity(free_60_launch):
