@@ -6,7 +6,9 @@ Anywhere else (a log, a pipe) there are no carriage-return frames: a stage that
 ends within :data:`FIRST_LINE_S` says so in one line when it ends; a longer one
 says that it runs when that time has passed, then every :data:`HEARTBEAT_S`
 with its count, and once more when it ends.  ``enabled=False`` (``--quiet``, an
-MPI rank other than 0) prints nothing.
+MPI rank other than 0) prints nothing; ``only_if_slow=True`` (``slab``, ``thickness``)
+prints nothing for a stage that ends within :data:`FIRST_LINE_S`.  A computation that
+holds the GIL (compiled kernels) delays the clock's lines until it lets go.
 
 The library never prints by itself: it takes a ``progress`` flag or callback
 and this module draws it on the caller's stream.

@@ -140,6 +140,7 @@ TYPOS = [  # issue 29.2: a misspelt option gets a did-you-mean in every subcomma
     case(["thickness", "--frequancy", "141"], "did you mean --frequency?"),
     case(["design", "--centr"], "did you mean --centre?"),
     case(["paht", "--layers", "3"], "did you mean 'path'?"),
+    case(["--verison"], "did you mean --version?"),
 ]
 
 

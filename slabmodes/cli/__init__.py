@@ -157,6 +157,12 @@ def _main(argv) -> int:
             return 2
         if not argv[0].startswith("-") and argv[0] not in _module_names():
             _unknown_command(parser, argv[0])
+        if argv[0].startswith("--") and argv[0].split("=", 1)[0] not in parser._option_string_actions:
+            import difflib
+
+            close = difflib.get_close_matches(argv[0], ["--version", "--help"], n=1, cutoff=0.6)
+            parser.error(f"unrecognized arguments: {argv[0]}" + (f"; did you mean {close[0]}?" if close else
+                                                                 " (slabmodes --help lists the commands)"))
         _misspelt_option(parser, argv)
         args = parser.parse_args(argv)
         args.typed = _typed_options(parser, argv)
