@@ -166,7 +166,7 @@ def _slepc(fbox, window_hz, vectors, comm, t0, sectors=True, **options) -> Finit
     parts = box_sectors(fbox) if sectors else [Sector("whole", None)]
     t_assembly = time.perf_counter() - t0
     window_omega2 = tuple(hz_to_omega2(window_hz))
-    if size > 1 and len(parts) > 1:
+    if 1 < size <= len(parts):  # whole sectors per rank; with more ranks than sectors, each over all ranks
         blocks = _sectors_over_ranks(fbox, parts, window_omega2, comm, options)
     else:
         blocks = [b for part in parts
