@@ -23,7 +23,7 @@ from pathlib import Path
 from ._memory import BYTES_PER_LAYER, available_bytes
 from .errors import ParameterError
 
-__all__ = ["MAX_SECONDS", "time_limit_seconds", "check_estimate", "sweep_points", "path_points", "spectral_path",
+__all__ = ["MAX_SECONDS", "time_limit_seconds", "check_estimate", "sweep_points", "path_points", "spectral_path", "bulk_points",
            "isofrequency_grid", "export_shape", "pvd_frames", "render_pixels", "ribbon", "nodal_grid", "slab_layers",
            "figure_pixels", "MAX_RENDER_SIDE", "MAX_FIGURE_SIDE", "SMALLEST_FIGURE_IN"]
 
@@ -50,6 +50,9 @@ PATH_SECONDS_PER_K_LAYER = 2e-6
 PATH_SECONDS_PER_K = 2e-4
 #: What a path keeps per k∥ besides its modes: the k-point, the record object, counts (about 1 kB in Python).
 PATH_BYTES_PER_K = 1e3
+#: One bulk k-point (a 6x6 Hermitian eigenproblem, batched) and what its bands keep and draw.
+BULK_SECONDS_PER_K = 1e-5
+BULK_BYTES_PER_K = 500.0
 #: One (k∥, f) point of the Sancho-Rubio decimation (batched 6x6 complex blocks): about 20 us.
 SPECTRAL_SECONDS_PER_POINT = 5e-6
 #: Working memory per (k∥, f) point of a decimation chunk: ~10 complex 6x6 blocks (5.8 kB).
@@ -201,6 +204,12 @@ def path_points(points: int, layers: int, option: str = "--points") -> None:
     check_estimate(f"{option} {points}", memory_bytes=points * PATH_BYTES_PER_K + BYTES_PER_LAYER * layers,
                    seconds=points * per_k,
                    basis=f"{points:.3g} k-points of a {layers}-layer slab at {_seconds(per_k)} each")
+
+
+def bulk_points(n_k: int, what: str) -> None:
+    """Refuse bulk bands at ``n_k`` k-points beyond the limits (a 6x6 eigenproblem each, and the figure)."""
+    check_estimate(what, memory_bytes=n_k * BULK_BYTES_PER_K, seconds=n_k * BULK_SECONDS_PER_K,
+                   basis=f"{n_k:.3g} bulk k-points")
 
 
 def spectral_path(n_k: int, n_f: int, what: str) -> None:
