@@ -235,6 +235,9 @@ def joined(problems: list, suffix: str = "") -> SceneError:
     texts = [str(p) for p in problems]
     source = texts[0].split(":", 1)[0].split(" line ")[0]
     short = [t[len(source) + 1:].lstrip() if t.startswith(source + " ") else t for t in texts]
+    line = lambda t: int(t[5:].split(":", 1)[0]) if t.startswith("line ") and t[5:].split(":", 1)[0].isdigit() \
+        else 0  # noqa: E731 - in the order they are written
+    short.sort(key=line)
     return SceneError(f"{source}: {len(problems)} problems: " + "; ".join(short))
 
 
@@ -723,7 +726,11 @@ def _k_points(raw: dict, where: Where, surface: str = "001", layers: int = 1):
     if k["points"] is not None:
         pts = k["points"]
         return pts, KPath.from_points(pts) if len(pts) > 1 else None
-    return surface_grid(k["grid"]["n"], extent_pi_over_a=k["grid"]["extent_pi_over_a"]), None
+    from .. import _limits
+
+    n = k["grid"]["n"]
+    _shared(where.child("grid").child("n"), _limits.path_points, n * n, layers, option=f"n = {n} ({n * n} k-points)")
+    return surface_grid(n, extent_pi_over_a=k["grid"]["extent_pi_over_a"]), None
 
 
 def _slabs(raw, where: Where) -> tuple:
@@ -835,6 +842,14 @@ def parse_scene(text_: str, source: str = "<scene>") -> Scene:
             if key in raw:
                 raise where.child(key).error("is not used by a [bulk] scene (its path is bulk.path)")
         b = check_table(raw["bulk"], where.child("bulk"), BULK_KEYS)
+        from .. import _limits
+
+        try:  # the count the density makes, from the path's length (a 1-per-pi/a probe), before the path
+            n = int(math.ceil(fcc_path(b["path"], 1.0).distance[-1] * b["points_per_pi_over_a"])) + 1
+        except ParameterError as exc:
+            raise where.child("bulk").child("path").error(str(exc)) from None
+        _shared(where.child("bulk").child("points_per_pi_over_a"), _limits.bulk_points, n,
+                f"points_per_pi_over_a ({n} k-points)")
         try:
             bulk_path = fcc_path(b["path"], b["points_per_pi_over_a"])
         except ParameterError as exc:
