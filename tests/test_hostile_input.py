@@ -313,6 +313,10 @@ SCENE_CASES = [
     ("bad values in three tables", SLAB_SCENE.replace('name = "tiny"', 'name = "tiny"\ndescription = 3'),
      'backend = "dense"', 'backend = "dense"\nthreads = -1\n[model]\nradius_m = -1.0',
      ["3 problems", "threads", "radius_m", "description"]),
+    ("bulk density 1e9", "[scene]\nname = \"b\"\n[bulk]\npoints_per_pi_over_a = 1e9\n[outputs.result]\n",
+     "[bulk]", "[bulk]", ["points_per_pi_over_a", "bulk k-points"]),
+    ("k grid on a thick slab", SLAB_SCENE.replace("layers = 4", "layers = 100000"), 'path = "G-X"\nn_points = 3',
+     "[k.grid]\nn = 501", ["k.grid.n", "251001 k-points", "would take"]),
     ("modes cells huge", SLAB_SCENE, 'file = "bands.npz"',
      'file = "bands.npz"\n[outputs.modes]\nk = [1.9, 0.0]\ncells = [100000, 100000]', ["cells", "100000"]),
 ]
