@@ -2,9 +2,10 @@
 
 :func:`solve_box` returns every mode of a :class:`~slabmodes.assembly.box.Box` in a frequency
 window (certified count), with per-mode kinetic-energy shares on the faces, edges, corners and
-bulk, and residuals.  The ``slepc`` backend assembles a distributed PETSc matrix, each rank its
-own rows, factors with MUMPS, counts by its inertia and finds the pairs with SLEPc; ``dense`` is
-the serial reference.  :func:`write_mode` exports one mode over the whole sample as VTU (or a
+bulk, residuals and the symmetry sector of every mode.  The ``slepc`` backend splits a
+mirror-symmetric box into its exact sectors, assembles each as a (distributed) PETSc matrix, each
+rank its own rows, counts by the MUMPS LDL^T inertia at the window edges and finds the pairs by
+block Lanczos on one MUMPS shift-invert factor; ``dense`` is the serial reference.  :func:`write_mode` exports one mode over the whole sample as VTU (or a
 parallel ``.pvtu`` with one piece per rank).
 """
 from ..assembly.box import Box, FinalizedBox, FACES, EDGES, CORNERS

@@ -32,8 +32,9 @@ __all__ = ["MUMPS_CONTROLS", "ShiftedFactor", "FactorCost", "MAX_SHIFT_MOVES"]
 #: MUMPS controls of every factorization (each overridable in the options database under the
 #: factor's prefix): ICNTL(13) = 1 keeps the root front off ScaLAPACK so that a parallel factor has
 #: an inertia; ICNTL(24) = 1 detects null pivots; ICNTL(14) = 40 % more workspace than estimated;
-#: ICNTL(7) = 4 orders with PORD, the best ordering this MUMPS has (it is built without METIS and
-#: SCOTCH; AMD/QAMD fill a 24 x 24 x 12 box 3.3x more flops, AMF 11x: BENCHMARKS.md, "Finite samples").
+#: ICNTL(7) = 4 orders with PORD, the best ordering this MUMPS computes itself (it is built without METIS
+#: and SCOTCH; AMD/QAMD fill a 24 x 24 x 12 box 3.3x more flops, AMF 11x: BENCHMARKS.md, "Finite
+#: samples").  METIS reaches MUMPS only through its C interface (:mod:`._mumps_direct`, one rank).
 MUMPS_CONTROLS = (("mat_mumps_icntl_13", 1), ("mat_mumps_icntl_24", 1), ("mat_mumps_icntl_14", 40),
                   ("mat_mumps_icntl_7", 4))
 #: Shifts tried after the first when the shifted matrix is singular (null pivots, or MUMPS fails).
