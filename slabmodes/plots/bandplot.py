@@ -269,15 +269,23 @@ def _k_spacing_pt(ax, x, xlim):
     return width_pt * step / max(xlim[1] - xlim[0], 1e-12)
 
 
+#: Topological states further apart in frequency than this (kHz) belong to different bands for the zoom.
+_ZOOM_SPLIT_KHZ = 2.0
+
+
 def _zoom_window(bands, x, f_khz, classes):
     """The k and frequency range of the topological states, padded: the gap panel (None if there are none)."""
     topo = classes == "topological"
     if not topo.any():
         return None
     xs, fs = x[bands.k_index][topo], f_khz[topo]
-    # The band the states form, without a stray state elsewhere stretching the panel: the central
-    # 90 % of their frequencies (all of them when there are few).
-    f_lo, f_hi = np.percentile(fs, [5, 95]) if fs.size >= 20 else (fs.min(), fs.max())
+    # The band the states form, without a stray state elsewhere stretching the panel: sorted, the
+    # frequencies split where neighbours are more than _ZOOM_SPLIT_KHZ apart; the most populous run.
+    order = np.argsort(fs)
+    runs = np.split(order, np.flatnonzero(np.diff(fs[order]) > _ZOOM_SPLIT_KHZ) + 1)
+    main = max(runs, key=len)
+    xs, fs = xs[main], fs[main]
+    f_lo, f_hi = fs.min(), fs.max()
     span_x = max(xs.max() - xs.min(), 0.1 * (x[-1] - x[0]))
     span_f = max(f_hi - f_lo, 2.0)
     xlim = (max(x[0], xs.min() - 0.15 * span_x), min(x[-1], xs.max() + 0.15 * span_x))
