@@ -23,11 +23,11 @@ SECTOR_METHOD = "symmetry sectors"
 
 def _check(slab, k, window_khz, **options):
     """slepc (sector route) and dense agree: frequencies, counts, residuals, M-orthonormal vectors, subspace."""
-    from slabmodes.solvers._slepc import SMALL_DENSE_DOF
+    from slabmodes.solvers._plan import SLEPC_DENSE_MAX_DOF
 
     got = solve(slab, k, window_khz, backend="slepc", **options)
     ref = solve(slab, k, window_khz, backend="dense")
-    if slab.n_dof <= SMALL_DENSE_DOF:
+    if slab.n_dof <= SLEPC_DENSE_MAX_DOF:
         assert "dense LAPACK" in got.info["method"], got.info
     elif len(ref):
         assert SECTOR_METHOD in got.info["method"], got.info
@@ -48,7 +48,7 @@ def test_thin_and_thick_slabs_odd_and_even_folds(layers):
     slab = Slab(layers, "fixed", "fixed").finalized()
     for k in ((1.0, 0.0), (0.4, 0.9)):
         _check(slab, k, (130.0, 150.0))  # (sectors of at most 200 DOF holding 20 % of the window: LAPACK)
-        if layers >= 61:  # sectors above LAPACK_MAX_ORDER, few modes each: SLEPc's iterations ran
+        if layers >= 61:  # sectors above SLEPC_LAPACK_MAX_ORDER, few modes each: SLEPc's iterations ran
             got = _check(slab, k, (138.5, 145.4))
             assert got.info["iterations"] > 0 and "SLEPc" in got.info["method"]
 

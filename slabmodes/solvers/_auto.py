@@ -27,14 +27,11 @@ from __future__ import annotations
 
 from ._dense import dense_window
 from .._blas import blas_threads
+from ._plan import DENSE_MAX_DOF, DENSE_SHARE, DENSE_WIDE_MAX_DOF, route
 from ._scipy import WindowSolver, certified_counts
 from ._window import WindowResult
 
-__all__ = ["auto_window", "choose_backend", "DENSE_MAX_DOF", "DENSE_SHARE", "DENSE_WIDE_MAX_DOF", "AUTO_RULE"]
-
-DENSE_MAX_DOF = 240
-DENSE_SHARE = 0.4
-DENSE_WIDE_MAX_DOF = 600
+__all__ = ["auto_window", "choose_backend", "AUTO_RULE"]
 
 #: What ``auto`` does, in one line for help texts (the CLI's ``--backend`` and the scene schema).
 AUTO_RULE = (f"dense LAPACK up to {DENSE_MAX_DOF} DOF ({DENSE_MAX_DOF // 6} layers) and for the whole spectrum; "
@@ -43,12 +40,9 @@ AUTO_RULE = (f"dense LAPACK up to {DENSE_MAX_DOF} DOF ({DENSE_MAX_DOF // 6} laye
 
 
 def choose_backend(n: int, count: int | None) -> str:
-    """``"dense"`` or ``"scipy"`` for an ``n x n`` problem whose window holds ``count`` modes (None: all)."""
-    if count is None or n <= DENSE_MAX_DOF:
-        return "dense"
-    if count > DENSE_SHARE * n and n <= DENSE_WIDE_MAX_DOF:
-        return "dense"
-    return "scipy"
+    """``"dense"`` or ``"scipy"`` for an ``n x n`` matrix without layer structure whose window holds
+    ``count`` modes (None: the whole spectrum), by :func:`._plan.route`."""
+    return route("auto", n, window=count is not None, layered=False, count=count)
 
 
 def auto_window(H, window_omega2, vectors: bool, *, solver: WindowSolver | None = None, blocks=None,
@@ -65,21 +59,21 @@ def auto_window(H, window_omega2, vectors: bool, *, solver: WindowSolver | None 
         ``stats["chosen_backend"]`` says which backend ran.
     """
     n = H.shape[0]
-    if window_omega2 is None and blocks is not None and n > DENSE_MAX_DOF:
-        # the whole spectrum of a layered matrix: its symmetry sectors, each dense
-        solver = solver if solver is not None else WindowSolver(**options)
-        return _tagged(solver.solve(H, None, vectors, blocks=blocks), "scipy")
-    if window_omega2 is None or n <= DENSE_MAX_DOF:
+    window = window_omega2 is not None
+    layered, complex_ = blocks is not None, blocks is not None and blocks.is_complex
+    chosen = route("auto", n, window=window, layered=layered, complex_=complex_, count=count)
+    if chosen == "dense":
         return _tagged(dense_window(H, window_omega2, vectors), "dense")
-    edges_used = tuple(window_omega2)
-    layered = blocks is not None and n > DENSE_WIDE_MAX_DOF
-    if count is None and not layered:
+    edges_used = window_omega2
+    if window and chosen == "scipy" and count is None and n <= DENSE_WIDE_MAX_DOF:
+        # the wide-window rule needs the count (the engine certifies its windows itself)
         (c_lo, c_hi), edges_used, method = certified_counts(H, list(window_omega2), blocks)
         count = int(c_hi - c_lo)
-    # (a layered matrix above DENSE_WIDE_MAX_DOF goes to the sector kernels, which certify the window)
-    chosen = "scipy" if layered else choose_backend(n, count)
-    if chosen == "dense":
-        return _tagged(dense_window(H, tuple(edges_used), vectors), "dense")
+        if route("auto", n, window=True, layered=layered, complex_=complex_, count=count) == "dense":
+            return _tagged(dense_window(H, tuple(edges_used), vectors), "dense")
+    if not window:  # the whole spectrum of a layered matrix: its symmetry sectors, each dense
+        solver = solver if solver is not None else WindowSolver(**options)
+        return _tagged(solver.solve(H, None, vectors, blocks=blocks), "scipy")
     solver = solver if solver is not None else WindowSolver(**options)
     with blas_threads(1):
         result = solver.solve(H, tuple(edges_used), vectors, blocks=blocks, count=count, shift=shift)

@@ -26,13 +26,11 @@ from numpy.typing import NDArray
 from ..assembly.energy import surface_weights
 from ..units import KHZ, hz_to_omega2
 from ._inertia import from_layer_blocks, window_counts
-from ._interface import BLOCK_BACKENDS, solve
+from ._interface import BLOCK_BACKENDS, SOLVER_CLASSES, solve
 from .._mpi import agree, world_communicator
 from ._result import Modes
 from .._blas import blas_threads
 from .._status import Progress
-from ._scipy import WindowSolver
-from ._slepc import SlepcWindowSolver
 from ._window import apply_edge_rule
 
 __all__ = ["iter_solve", "KRecord", "world_communicator"]
@@ -63,12 +61,9 @@ class KRecord:
 def _solver_for(backend: str, options: dict):
     """A reusable solver object for backends that have one (and the options it consumed)."""
     options = dict(options)
-    if "solver" in options or backend not in ("scipy", "auto", "slepc"):
+    solver_class = SOLVER_CLASSES.get(backend)
+    if "solver" in options or solver_class is None:
         return options
-    if backend == "slepc":
-        solver_class = SlepcWindowSolver
-    else:
-        solver_class = WindowSolver
     # The solver's own keyword arguments are whatever its constructor takes.
     keys = [k for k in inspect.signature(solver_class).parameters if k in options]
     options["solver"] = solver_class(**{k: options.pop(k) for k in keys})

@@ -41,9 +41,10 @@ from numpy.typing import ArrayLike, NDArray
 from .._lazy import scipy_linalg as sl
 from .._lazy import scipy_sparse as sp
 from ._cyclic import SINGULAR_RTOL, plan_for, reduce
+from ._plan import DENSE_INERTIA_MAX_DOF
 
 __all__ = ["BlockTridiagonal", "from_layer_blocks", "from_sparse", "counts_below", "window_counts",
-           "pivoted_counts_below", "COUNT_GROWTH_MAX", "PIVOTED_INERTIA_MAX_DOF"]
+           "pivoted_counts_below", "band_of", "COUNT_GROWTH_MAX", "BANDED_COUNT_GROWTH_MAX"]
 
 
 @dataclass(frozen=True)
@@ -212,11 +213,10 @@ def _unique_blocks(flat: NDArray) -> tuple[NDArray, NDArray]:
 #: eigenvalue with growth 6.8e4 under OpenBLAS's Haswell kernels; slab matrices at 3,200 random
 #: (k∥, shift) pairs have growth below 5e2 in 99 % of them (tests/test_complex.py, test_solvers.py).
 COUNT_GROWTH_MAX = 1e4
+#: The compiled banded LDL^T's count (natural order, unpivoted) is taken as it is below this multiplier
+#: growth (here and in the sector engine's sector counts).
+BANDED_COUNT_GROWTH_MAX = 1e6
 
-#: Largest order whose unsafe counts are taken from a dense Bunch-Kaufman LDL^T (LAPACK ``?sytrf`` /
-#: ``?hetrf``; 4,000 DOF: 0.13 GB, about a second); above it such a count is reported ambiguous and
-#: the caller moves the shift, as for a singular pivot.
-PIVOTED_INERTIA_MAX_DOF = 4000
 
 
 def _dense_matrix(blocks: BlockTridiagonal, index: int) -> NDArray:
@@ -235,20 +235,83 @@ def _dense_matrix(blocks: BlockTridiagonal, index: int) -> NDArray:
 
 
 def pivoted_counts_below(A: NDArray, shifts: ArrayLike) -> NDArray[np.int64]:
-    """Eigenvalues of the dense Hermitian ``A`` below each shift by Bunch-Kaufman LDL^T (Sylvester)."""
+    """Eigenvalues of the dense Hermitian ``A`` below each shift by Bunch-Kaufman LDL^T (Sylvester).
+
+    D has 1x1 and 2x2 Hermitian pivots: a 2x2 one with a negative determinant holds one negative
+    eigenvalue, one with a positive determinant two of the sign of its diagonal.
+    """
     n = A.shape[0]
     out = []
     for sigma in np.atleast_1d(shifts):
         _, d, _ = sl.ldl(A - sigma * np.eye(n), lower=True, hermitian=True, check_finite=False)
-        out.append(int((np.linalg.eigvalsh(d) < 0).sum()))  # d: 1x1 and 2x2 Hermitian pivots
+        diag, off = np.real(np.diag(d)), np.abs(np.diag(d, -1))
+        pair = np.flatnonzero(off != 0.0)  # first rows of the 2x2 pivots (they never overlap)
+        single = np.ones(n, dtype=bool)
+        single[pair] = single[pair + 1] = False
+        a, c = diag[pair], diag[pair + 1]
+        det = a * c - off[pair] ** 2
+        out.append(int((diag[single] < 0).sum() + (det < 0).sum() + 2 * ((det > 0) & (a < 0)).sum()))
     return np.array(out, dtype=np.int64)
+
+
+def band_of(blocks: BlockTridiagonal, index: int = 0) -> NDArray:
+    """Lower band storage (half-bandwidth 2b - 1) of matrix ``index`` of the batch (real), padding dropped.
+
+    Column ``l b + c`` holds ``D_l[c + d, c]`` for ``c + d < b`` and ``U_l[c, c + d - b]`` below
+    (the lower coupling block is U^T): (2b) x b strided copies over all layers at once.
+    """
+    b = blocks.block_size
+    L = len(blocks.diagonal_type)
+    DL = blocks.diagonal[index][blocks.diagonal_type]  # (L, b, b)
+    UL = blocks.upper[index][blocks.link_type]  # (L-1, b, b)
+    band = np.zeros((2 * b, L * b))
+    ab = band.reshape(2 * b, L, b)  # (a view: filled in place)
+    for d in range(2 * b):
+        for c in range(b):
+            r = c + d
+            if r < b:
+                ab[d, :, c] = DL[:, r, c]
+            elif r < 2 * b and L > 1:
+                ab[d, :L - 1, c] = UL[:, c, r - b]
+    n = L * b - blocks.padding
+    return band if n == L * b else np.ascontiguousarray(band[:, :n])
+
+
+def _safer_count(blocks: BlockTridiagonal, index: int, shifts: NDArray):
+    """Counts below ``shifts`` of matrix ``index`` after the cyclic reduction grew, or None for each shift
+    that none of the safer counts settles (then the caller flags it).
+
+    First the compiled banded LDL^T in natural order (another elimination order, O(n kd^2); taken when
+    its own multipliers stay below the engine's bar), then a pivoted dense LDL^T up to
+    ``DENSE_INERTIA_MAX_DOF``.
+    """
+    out = [None] * len(shifts)
+    if not blocks.is_complex:
+        from ._native import kernels
+
+        K = kernels()
+        if K is not None:
+            ab = band_of(blocks, index)
+            work = np.empty_like(ab)
+            kd = ab.shape[0] - 1
+            for j, sigma in enumerate(shifts):
+                neg, smallest, growth = K.count_below(ab, kd, float(sigma), work)
+                if growth <= BANDED_COUNT_GROWTH_MAX and smallest > SINGULAR_RTOL * max(abs(sigma), blocks.scale[index]):
+                    out[j] = int(neg)
+    rest = [j for j, c in enumerate(out) if c is None]
+    if rest and blocks.n <= DENSE_INERTIA_MAX_DOF:
+        for j, c in zip(rest, pivoted_counts_below(_dense_matrix(blocks, index), shifts[rest])):
+            out[j] = int(c)
+    return out
 
 
 def counts_below(blocks: BlockTridiagonal, shifts: ArrayLike) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
     """Eigenvalues below each shift, for every matrix of the batch.
 
     Typed block cyclic reduction; a count whose factorization grew beyond :data:`COUNT_GROWTH_MAX`
-    is redone by a pivoted dense LDL^T (orders up to :data:`PIVOTED_INERTIA_MAX_DOF`) or flagged.
+    is redone by the compiled banded LDL^T in natural order (real matrices) or a pivoted dense LDL^T
+    (orders up to :data:`._plan.DENSE_INERTIA_MAX_DOF`); one none of them settles is flagged (the caller
+    moves the shift, as for a singular pivot).
 
     Parameters
     ----------
@@ -267,7 +330,7 @@ def counts_below(blocks: BlockTridiagonal, shifts: ArrayLike) -> tuple[NDArray[n
     """
     P = blocks.n_batch
     s = np.asarray(shifts, dtype=float)
-    s = np.broadcast_to(s, (P, s.shape[-1])) if s.ndim == 1 else s
+    s = np.broadcast_to(s, (P, s.shape[-1]))  # (one row of shifts applies to every matrix)
     n_shift = s.shape[1]
     b = blocks.block_size
     eye = np.eye(b)  # (real shifts: a complex Hermitian diagonal stays complex Hermitian)
@@ -280,12 +343,13 @@ def counts_below(blocks: BlockTridiagonal, shifts: ArrayLike) -> tuple[NDArray[n
     count = negative.reshape(P, n_shift)
     ambiguous = (smallest <= SINGULAR_RTOL).reshape(P, n_shift)
     unsafe = (growth > COUNT_GROWTH_MAX).reshape(P, n_shift) & ~ambiguous
-    if unsafe.any() and blocks.n > PIVOTED_INERTIA_MAX_DOF:
-        ambiguous = ambiguous | unsafe
-    elif unsafe.any():
-        for i in np.flatnonzero(unsafe.any(axis=1)):
-            cols = np.flatnonzero(unsafe[i])
-            count[i, cols] = pivoted_counts_below(_dense_matrix(blocks, int(i)), s[i, cols])
+    for i in np.flatnonzero(unsafe.any(axis=1)):
+        cols = np.flatnonzero(unsafe[i])
+        for j, c in zip(cols, _safer_count(blocks, int(i), s[i, cols])):
+            if c is None:
+                ambiguous[i, j] = True
+            else:
+                count[i, j] = c
     return count, ambiguous
 
 
@@ -310,7 +374,7 @@ def window_counts(blocks: BlockTridiagonal, edges: ArrayLike, *, max_moves: int 
     """
     P = blocks.n_batch
     e = np.asarray(edges, dtype=float)
-    e = np.array(np.broadcast_to(e, (P, e.shape[-1])) if e.ndim == 1 else e)
+    e = np.array(np.broadcast_to(e, (P, e.shape[-1])))  # (one row of edges applies to every matrix)
     count, ambiguous = counts_below(blocks, e)
     step = 1e-12
     for _ in range(max_moves):

@@ -22,7 +22,7 @@ from .._lazy import scipy_sparse as sp
 from .._validate import choice, finite_array, window as check_window
 from ..errors import CertificationError, ConvergenceError, ParameterError
 from ..units import KHZ, hz_to_omega2, omega2_to_hz
-from ._auto import DENSE_MAX_DOF, DENSE_WIDE_MAX_DOF, auto_window
+from ._auto import auto_window
 from ._cyclic import weighted_abs_row_sums
 from ._dense import dense_window
 from ._embedding import embedded_window
@@ -31,7 +31,8 @@ from ._inertia import from_layer_blocks
 from ._result import Modes
 from ._layered import layered_result
 from ._scipy import WindowSolver, as_hermitian_csr, scipy_window
-from ._slepc import SMALL_DENSE_DOF, SlepcWindowSolver, slepc_blocks, slepc_window
+from ._plan import dense_at_most, route
+from ._slepc import SlepcWindowSolver, slepc_blocks, slepc_window
 from ._window import WindowResult, apply_edge_rule, certify
 
 __all__ = ["BACKENDS", "BLOCK_BACKENDS", "DEFAULT_BACKEND", "accepted_options", "solve", "solve_matrix",
@@ -48,15 +49,16 @@ REAL_ONLY_BACKENDS = ("slepc",)
 #: What every entry point solves with unless told otherwise (the CLI, scenes and the library alike).
 DEFAULT_BACKEND = "auto"
 
-#: The solver classes whose constructor options each backend passes through.
-_SOLVER_CLASSES = {"scipy": WindowSolver, "auto": WindowSolver, "slepc": SlepcWindowSolver}
+#: The solver classes whose constructor options each backend passes through (and that a batch builds
+#: once and reuses at every k∥).
+SOLVER_CLASSES = {"scipy": WindowSolver, "auto": WindowSolver, "slepc": SlepcWindowSolver}
 
 
 @functools.lru_cache(maxsize=None)
 def accepted_options(backend: str) -> tuple[str, ...]:
     """The keyword options ``backend`` accepts (its function's and its solver class's), sorted."""
     names = set()
-    for fn in (BACKENDS[backend], _SOLVER_CLASSES.get(backend)):
+    for fn in (BACKENDS[backend], SOLVER_CLASSES.get(backend)):
         if fn is None:
             continue
         for p in inspect.signature(fn).parameters.values():
@@ -71,10 +73,6 @@ def _check_options(backend: str, options: dict) -> None:
         allowed = ", ".join(accepted_options(backend)) or "none"
         raise ParameterError(f"unknown option{'s' if len(unknown) > 1 else ''} {', '.join(map(repr, unknown))} "
                              f"for backend {backend!r}; accepted: {allowed}")
-
-#: Slabs of at most this many DOF that a backend hands to dense LAPACK whatever the window: their
-#: block tables are not built (60 us of a 0.4 ms solve at 10 layers).
-_DENSE_AT_MOST = {"auto": DENSE_MAX_DOF, "slepc": SMALL_DENSE_DOF}
 
 #: Backends that take the slab's layer structure (``blocks=``) for their inertia counts (exact block
 #: LDL^T; slepc keeps MUMPS inertia for matrices without block structure).
@@ -270,7 +268,7 @@ def solve(slab, k_pi_over_a: ArrayLike, window_khz=None, *, vectors: bool = True
     gauged = real_gauge_view(slab, k) if "blocks" not in options else None
     if gauged is not None:  # a complex slab that a per-DOF gauge makes real here (111 on k_y = 0): the real paths
         slab = gauged
-    if backend in BLOCK_BACKENDS and "blocks" not in options and slab.n_dof > _DENSE_AT_MOST.get(backend, 0):
+    if backend in BLOCK_BACKENDS and "blocks" not in options and slab.n_dof > dense_at_most(backend):
         options["blocks"] = from_layer_blocks(slab.layer_blocks(k[None, :]))
     norm_k = _norm_k(slab, options.get("blocks")) if vectors else None
     H = None
@@ -295,7 +293,7 @@ def solve(slab, k_pi_over_a: ArrayLike, window_khz=None, *, vectors: bool = True
 def _sector_engine_solve(slab, backend, window_hz, vectors, norm_k, options):
     """The window straight from the layer blocks when auto/scipy would give it to the sector engine.
 
-    That is: a window, a real slab above ``DENSE_WIDE_MAX_DOF``, and no option but the
+    That is: where :func:`._plan.route` answers ``"engine"``, with no option but the
     batch's own (``blocks``, ``count``, ``solver``, ``shift``, ``blas_threads_limit``).  Returns the
     :func:`_finish` tuple, or None to take the ordinary path (which also handles the engine declining).
     """
@@ -310,9 +308,10 @@ def _sector_engine_solve(slab, backend, window_hz, vectors, norm_k, options):
         result = slepc_blocks(blocks, _counting_window(window_hz), vectors, options, residual_weights=weights)
         return None if result is None else _finish(None, m, result, t0, vectors, norm_k, gauge=slab.gauge,
                                                    backend=backend)
-    if (window_hz is None or backend not in ("auto", "scipy") or blocks is None or blocks.n_batch != 1
-            or slab.n_dof <= DENSE_WIDE_MAX_DOF or blocks.is_complex):
-        return None  # (the compiled kernels are real-only: complex Hermitian blocks take the ordinary path)
+    if (backend not in ("auto", "scipy") or blocks is None or blocks.n_batch != 1
+            or route(backend, slab.n_dof, window=window_hz is not None, layered=True,
+                     complex_=blocks.is_complex) != "engine"):
+        return None  # (the engine is real-only: complex Hermitian blocks take the ordinary path)
     if set(options) - {"blocks", "count", "solver", "shift", "blas_threads_limit"} or (vectors and norm_k is None):
         return None
     solver = options.get("solver")

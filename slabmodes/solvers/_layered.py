@@ -19,7 +19,7 @@ band storage, half-bandwidth ``2 b - 1`` for b components per layer), solved by
 the compiled kernels of ``_ckernels.c`` (``sm_window_pairs``: bisection by Sturm counts,
 safeguarded Rayleigh-quotient iteration), with LAPACK's ``dsbevd`` plus compiled inverse
 iteration as the fallback; a package installed without a C compiler solves every sector
-by LAPACK's windowed band solver (``dsbevx``, sectors up to ``LAPACK_MAX_ORDER``).  Vectors are scattered back to natural DOF order, and ``H @ y``
+by LAPACK's windowed band solver (``dsbevx``, sectors up to ``SECTOR_LAPACK_MAX_ORDER``).  Vectors are scattered back to natural DOF order, and ``H @ y``
 for the residuals is recomputed from the layer blocks of the unsplit matrix.
 """
 from __future__ import annotations
@@ -30,7 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ._inertia import BlockTridiagonal, window_counts
+from ._inertia import BANDED_COUNT_GROWTH_MAX, BlockTridiagonal, band_of, window_counts
+from ._plan import SECTOR_LAPACK_MAX_ORDER
 from ._sectors import decoupled_components
 from ._window import WindowResult
 
@@ -52,12 +53,8 @@ METHOD_LAPACK = "symmetry sectors + LAPACK dsbevx on each (no compiled kernels)"
 SEED = 20261214
 #: Off-diagonal Gram entries above this send a group of vectors through Rayleigh-Ritz.
 ORTHOGONALITY_RTOL = 1e-11
-#: Largest sector order handed to LAPACK when the kernels fail (beyond it the engine declines).
-LAPACK_MAX_ORDER = 4000
 #: Below this order the sectors are solved one after the other (thread hand-off costs more).
 PARALLEL_MIN_DOF = 20000
-#: Largest multiplier of the unpivoted LDL^T whose negative-pivot count is taken as it is.
-COUNT_GROWTH_MAX = 1e6
 #: Slabs of at least this many layers first look for their window's pairs near the surfaces ...
 LOCALIZED_MIN_LAYERS = 2000
 #: ... in the first this many layers (then 4x as many), :func:`_localized_pairs`.
@@ -192,31 +189,8 @@ def _sector(D, types, U, ltypes, padding, scale, name, g, layout) -> Sector:
     """A sector from its block tables: the block form (for certified counts) and its band storage."""
     blocks = BlockTridiagonal(D[None], np.asarray(types, dtype=np.int64), U[None],
                               np.asarray(ltypes, dtype=np.int64), int(padding), np.array([scale]))
-    return Sector(_band_of(blocks), 2 * D.shape[-1] - 1, name, tuple(int(x) for x in g),
+    return Sector(band_of(blocks), 2 * D.shape[-1] - 1, name, tuple(int(x) for x in g),
                   blocks, layout)
-
-
-def _band_of(blocks: BlockTridiagonal) -> NDArray:
-    """Lower band storage (half-bandwidth 2b - 1) of one block-tridiagonal matrix, padding dropped.
-
-    Column ``l b + c`` holds ``D_l[c + d, c]`` for ``c + d < b`` and ``U_l[c, c + d - b]`` below
-    (the lower coupling block is U^T): (2b) x b strided copies over all layers at once.
-    """
-    b = blocks.block_size
-    L = len(blocks.diagonal_type)
-    DL = blocks.diagonal[0][blocks.diagonal_type]  # (L, b, b)
-    UL = blocks.upper[0][blocks.link_type]  # (L-1, b, b)
-    band = np.zeros((2 * b, L * b))
-    ab = band.reshape(2 * b, L, b)  # (a view: filled in place)
-    for d in range(2 * b):
-        for c in range(b):
-            r = c + d
-            if r < b:
-                ab[d, :, c] = DL[:, r, c]
-            elif r < 2 * b and L > 1:
-                ab[d, :L - 1, c] = UL[:, c, r - b]
-    n = L * b - blocks.padding
-    return band if n == L * b else np.ascontiguousarray(band[:, :n])
 
 
 def _folded_sector(D, dtype, U, ltype, S, parity, g, b, L, scale, label) -> Sector:
@@ -302,7 +276,7 @@ def _sector_counts(K, sec: Sector, lo: float, hi: float):
     out = []
     for edge in (lo, hi):
         neg, smallest, growth = K.count_below(sec.ab, sec.kd, edge, work)
-        if growth > COUNT_GROWTH_MAX or smallest <= 1e-13 * max(abs(edge), float(sec.blocks.scale[0])):
+        if growth > BANDED_COUNT_GROWTH_MAX or smallest <= 1e-13 * max(abs(edge), float(sec.blocks.scale[0])):
             (c,), used = window_counts(sec.blocks, np.array([[edge]]))
             if used[0, 0] != edge:
                 return None
@@ -323,7 +297,7 @@ def _sector_window(K, sec: Sector, lo: float, hi: float, c_lo: int, c_hi: int, v
         return np.zeros(0), np.zeros((n, 0)), np.zeros((n, 0)), 0, None
     norm = _norm1(sec.ab, sec.kd)
     if K is None:  # no compiled kernels: LAPACK's windowed band solver on the sector
-        if n > LAPACK_MAX_ORDER:
+        if n > SECTOR_LAPACK_MAX_ORDER:
             stats["failed_sectors"] = stats.get("failed_sectors", 0) + 1
             return np.zeros(0), np.zeros((n, 0)), None, 0, None
         stats["lapack_sectors"] += 1
@@ -343,7 +317,7 @@ def _sector_window(K, sec: Sector, lo: float, hi: float, c_lo: int, c_hi: int, v
     if status == 0 and found == m:
         stats["rqi_sectors"] += 1
         return lam, V, HV, m, res
-    if n > LAPACK_MAX_ORDER:
+    if n > SECTOR_LAPACK_MAX_ORDER:
         # LAPACK's band reduction is O(n^2) and its windowed vectors need an n x n transformation.
         stats["failed_sectors"] = stats.get("failed_sectors", 0) + 1
         return lam[:0], V[:, :0], HV[:, :0], 0, None
@@ -409,7 +383,7 @@ def surface_pieces(K, sec: Sector, lo: float, hi: float, m: int):
             counts = []
             for edge in (lo, hi):
                 neg, smallest, growth = K.count_below(ab, kd, edge, work)
-                if growth > COUNT_GROWTH_MAX or smallest <= 1e-13 * scale:
+                if growth > BANDED_COUNT_GROWTH_MAX or smallest <= 1e-13 * scale:
                     return
                 counts.append(int(neg))
             pieces.append(SurfacePiece(ab, kd, start, scale, *counts))

@@ -3,7 +3,7 @@
 Data flow of :meth:`WindowSolver.solve`: a slab matrix (layer blocks known) goes to the
 sector engine (:mod:`._layered`: mirror sectors x layer-reversal fold, compiled Sturm
 bisection + Rayleigh-quotient iteration, certified by the sector counts) -> if it declines:
-count the window (block inertia) -> dense LAPACK for matrices of at most 6000 DOF -> split
+count the window (block inertia) -> dense LAPACK up to ``DENSE_FALLBACK_MAX_DOF`` (:mod:`._plan`) -> split
 into mirror sectors if the blocks decouple components (:mod:`._sectors`) -> few modes in a
 large matrix: inertia multisection + block inverse iteration on the typed cyclic
 reduction (:mod:`._inverse`) -> otherwise (or if that gives up) spectrum slices, each by
@@ -55,15 +55,13 @@ from ._dense import dense_window
 from ._factorizations import FACTORIZATIONS, make_factorization
 from ._inverse import inverse_iteration_window
 from ._layered import layered_result, layered_spectrum
+from ._plan import (DENSE_FALLBACK_MAX_DOF, DENSE_INERTIA_MAX_DOF, DENSE_SLICE_MAX_DOF, INVERSE_MAX_MODES,
+                    INVERSE_MIN_DOF)
 from ._sectors import SectorSplit, decoupled_components
 from ._window import SingularShiftError, WindowResult, edge_tolerance, moved_shift, reconcile
 
 __all__ = ["scipy_window", "WindowSolver", "certified_counts", "METHODS"]
 
-#: Below this order a dense LAPACK solve of a slice is cheaper than ARPACK (and ARPACK needs k < n - 1).
-DENSE_BELOW = 120
-#: Largest order solved densely when the compiled sector kernels decline (6000 DOF: ~0.3 GB, ~20 s).
-DENSE_FALLBACK_MAX_DOF = 6000
 
 
 #: Eigen-methods of :class:`WindowSolver`.
@@ -98,7 +96,7 @@ def certified_counts(H, edges, blocks=None) -> tuple[np.ndarray, np.ndarray, str
     if blocks is None:
         blocks = _inertia.from_sparse(H)
     complex_h = np.iscomplexobj(H.data if sp.issparse(H) else H)
-    if blocks is None and complex_h and H.shape[0] > 4000:
+    if blocks is None and complex_h and H.shape[0] > DENSE_INERTIA_MAX_DOF:
         # MUMPS here is real-only: any band, however wide, is counted by block LDL^H.
         blocks = _inertia.from_sparse(H, block_size=_half_bandwidth(H))
     if blocks is not None:
@@ -106,7 +104,7 @@ def certified_counts(H, edges, blocks=None) -> tuple[np.ndarray, np.ndarray, str
         kind = "LDL^H" if blocks.is_complex else "LDL^T"
         return counts[0], used[0], f"block {kind} inertia ({blocks.block_size}x{blocks.block_size} blocks)"
     n = H.shape[0]
-    if n <= 4000:
+    if n <= DENSE_INERTIA_MAX_DOF:
         # No narrow band: LDL^T with Bunch-Kaufman pivoting (dense) gives the inertia.
         A = H.toarray() if sp.issparse(H) else np.asarray(H, dtype=complex if complex_h else float)
         counts = []
@@ -170,7 +168,7 @@ class WindowSolver:
 
     def __init__(self, *, factorization: str = "band", max_slice_modes: int = 32, tol: float = 0.0,
                  maxiter: int | None = None, ncv_min: int = 20, ncv_factor: int = 2, max_depth: int = 12,
-                 method: str = "auto", residual_tol: float = 1e-13, inverse_max_modes: int = 16, inverse_min_dof: int = 6000,
+                 method: str = "auto", residual_tol: float = 1e-13, inverse_max_modes: int = INVERSE_MAX_MODES, inverse_min_dof: int = INVERSE_MIN_DOF,
                  split_sectors: bool = True):
         if factorization not in FACTORIZATIONS:
             raise ParameterError(f"factorization must be one of {', '.join(FACTORIZATIONS)}; got {factorization!r}")
@@ -226,7 +224,7 @@ class WindowSolver:
         Returns (omega2, y) with fewer than ``want`` columns if it could not get them all.
         """
         n = H.shape[0]
-        if n <= DENSE_BELOW or want + 2 >= n // 2:
+        if n <= DENSE_SLICE_MAX_DOF or want + 2 >= n // 2:
             info["dense_slices"] += 1
             return self._dense_slice(H, lo, hi, vectors)
         centre = 0.5 * (lo + hi) if sigma is None else sigma
@@ -415,7 +413,7 @@ class WindowSolver:
         """Whether this window goes to inverse iteration (needs one unpadded block-tridiagonal matrix)."""
         if self.method not in ("auto", "inverse") or blocks is None or blocks.n_batch != 1 or blocks.padding:
             return False
-        if blocks.n <= DENSE_BELOW:
+        if blocks.n <= DENSE_SLICE_MAX_DOF:
             return False  # LAPACK on the dense matrix is cheaper
         return self.method == "inverse" or (count <= self.inverse_max_modes and blocks.n >= self.inverse_min_dof)
 

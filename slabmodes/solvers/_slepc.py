@@ -5,7 +5,7 @@
   compiled banded LDL^T as a PCSHELL (no MUMPS), certified by the sectors' Sylvester counts
   (:mod:`._slepc_sectors`); the whole spectrum is LAPACK on each sector.  ``sectors=False``,
   complex or distributed matrices, and any window that route declines take the MUMPS path below.
-* Matrices of at most :data:`SMALL_DENSE_DOF` rows (slabs of up to 20 layers) on one rank: dense
+* Matrices of at most :data:`SLEPC_DENSE_MAX_DOF` rows (slabs of up to 20 layers) on one rank: dense
   LAPACK, as ``auto`` solves them (no SLEPc set-up pays there).
 * Narrow windows: ``EPSKRYLOVSCHUR``, ``EPS_HEP``, ``STSINVERT`` with the target at
   the window centre, ``KSPPREONLY`` + ``PCCHOLESKY`` factored by MUMPS; ``nev`` is
@@ -39,7 +39,8 @@ from . import _inertia, _slepc_sectors
 from ._dense import dense_window
 from ._layered import layered_result, layered_spectrum
 from .._mpi import local_mpi_defaults
-from ._slepc_sectors import FACTORIZATIONS, LAPACK_MAX_ORDER, options_present, sectors_window, usable
+from ._plan import SLEPC_DENSE_MAX_DOF
+from ._slepc_sectors import FACTORIZATIONS, SLEPC_LAPACK_MAX_ORDER, options_present, sectors_window, usable
 from ._window import WindowResult, edge_tolerance, moved_shift, reconcile
 
 __all__ = ["petsc_modules", "slepc_window", "slepc_blocks", "SlepcWindowSolver", "mumps_inertia_counts", "available"]
@@ -55,17 +56,15 @@ SLICE_DEFAULT_NEV = 40
 #: Spectrum-slicing intervals tried, as the window widened on both sides by these fractions of its width.
 SLICE_WIDENINGS = (0.0137, 0.0529)
 
-#: Matrices up to this order go to dense LAPACK (``auto``'s rule for small matrices, its DENSE_MAX_DOF):
-#: there the whole problem costs less than one SLEPc set-up, and the sector route's Python overhead
-#: around LAPACK (every sector of such a slab is below LAPACK_MAX_ORDER) was 2-3x the dense solve
-#: (N = 10: 1.1 ms against 0.45 ms).
-SMALL_DENSE_DOF = 120
+# Matrices up to SLEPC_DENSE_MAX_DOF (_plan) go to dense LAPACK: there the whole problem costs less than
+# one SLEPc set-up, and the sector route's Python overhead around LAPACK (every sector of such a slab is
+# below SLEPC_LAPACK_MAX_ORDER) was 2-3x the dense solve (N = 10: 1.1 ms against 0.45 ms).
 #: What ``info["method"]`` says of those.
-SMALL_DENSE_METHOD = f"dense LAPACK (at most {SMALL_DENSE_DOF} DOF: too small for SLEPc to pay)"
-#: Slab matrices up to this order whose symmetry sectors all have at most LAPACK_MAX_ORDER DOF are solved
+SMALL_DENSE_METHOD = f"dense LAPACK (at most {SLEPC_DENSE_MAX_DOF} DOF: too small for SLEPc to pay)"
+#: Slab matrices up to this order whose symmetry sectors all have at most SLEPC_LAPACK_MAX_ORDER DOF are solved
 #: by the sector engine's compiled kernels, as the scipy backend solves them: SLEPc would not be called on
 #: such sectors anyway (LAPACK took them), and LAPACK plus this route's checks cost 1.6x the engine at N = 30.
-SMALL_ENGINE_DOF = 4 * LAPACK_MAX_ORDER
+SMALL_ENGINE_DOF = 4 * SLEPC_LAPACK_MAX_ORDER
 SMALL_ENGINE_METHOD = ("symmetry sectors + the sector engine's compiled kernels (every sector at most 64 DOF: "
                        "too small for SLEPc to pay)")
 
@@ -342,10 +341,10 @@ class SlepcWindowSolver:
 
         Counts come from the block LDL^T inertia of :mod:`._inertia` when ``H`` is block
         tridiagonal (every slab matrix: exact, and no MUMPS null-pivot heuristics), from
-        MUMPS inertia otherwise.  Matrices of at most :data:`SMALL_DENSE_DOF` rows on one rank
+        MUMPS inertia otherwise.  Matrices of at most :data:`SLEPC_DENSE_MAX_DOF` rows on one rank
         are dense LAPACK (:func:`small_dense`).
         """
-        if window_omega2 is not None and self.comm.getSize() == 1 and H.shape[0] <= SMALL_DENSE_DOF:
+        if window_omega2 is not None and self.comm.getSize() == 1 and H.shape[0] <= SLEPC_DENSE_MAX_DOF:
             return small_dense(H, window_omega2, vectors)
         if self._sector_route(blocks):
             if window_omega2 is None:
@@ -521,11 +520,11 @@ def slepc_blocks(blocks, window_omega2, vectors: bool, options: dict, residual_w
     a declined window goes to MUMPS next without being offered to the sectors again.
     ``residual_weights``: see :func:`._slepc_sectors.sectors_window`.
     """
-    if window_omega2 is None or not usable(blocks) or blocks.n <= SMALL_DENSE_DOF:
+    if window_omega2 is None or not usable(blocks) or blocks.n <= SLEPC_DENSE_MAX_DOF:
         return None  # (small: the caller's matrix goes to small_dense through slepc_window)
     check_options_database()
     if (blocks.n <= SMALL_ENGINE_DOF and not _eps_options_given()
-            and max(sec.n for sec in _slepc_sectors.sectors_of(blocks)) <= LAPACK_MAX_ORDER):  # (this route's sectors)
+            and max(sec.n for sec in _slepc_sectors.sectors_of(blocks)) <= SLEPC_LAPACK_MAX_ORDER):  # (this route's sectors)
         lo, hi = map(float, window_omega2)
         info = {"ranks": 1}
         result = layered_result(blocks, lo, hi, options.get("count"), vectors, info, residual_weights)
@@ -566,7 +565,7 @@ def slepc_window(H, window_omega2, vectors: bool, *, solver: SlepcWindowSolver |
     """
     check_options_database()
     if solver is None and window_omega2 is not None and options.get("comm") is None and sp.issparse(H) \
-            and H.shape[0] <= SMALL_DENSE_DOF:
+            and H.shape[0] <= SLEPC_DENSE_MAX_DOF:
         _checked_options(**options)  # (a misspelt value is still an error)
         return small_dense(H, window_omega2, vectors)
     solver = solver if solver is not None else SlepcWindowSolver(**options)

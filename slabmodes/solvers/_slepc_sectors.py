@@ -24,7 +24,7 @@ window is solved by SLEPc itself (default ``factorization="shell"``):
   spectrum slicing of the (slightly widened) window (PETSc Cholesky inertia of an SBAIJ copy);
 * thick slabs (``LOCALIZED_MIN_LAYERS``): the window's pairs are first sought on the sectors'
   surface pieces (their first layers), the sector engine's rule (:func:`_localized_sector`);
-* sectors of at most :data:`LAPACK_MAX_ORDER` DOF, or whose window holds much of them, go to
+* sectors of at most :data:`SLEPC_LAPACK_MAX_ORDER` DOF, or whose window holds much of them, go to
   LAPACK (``dsyevd`` of the dense sector, or the windowed band solver ``dsbevx``).
 
 ``factorization="petsc"``: the sector is a PETSc ``SEQSBAIJ`` matrix factorized by PETSc's own
@@ -52,12 +52,12 @@ from numpy.typing import NDArray
 
 from .._blas import blas_threads
 from ._inertia import BlockTridiagonal, window_counts
-from ._layered import (COUNT_GROWTH_MAX, LOCALIZED_MIN_LAYERS, PARALLEL_MIN_DOF, _dense_of, _norm1, _orthogonalized,
+from ._layered import (BANDED_COUNT_GROWTH_MAX, LOCALIZED_MIN_LAYERS, PARALLEL_MIN_DOF, _dense_of, _norm1, _orthogonalized,
                        _pool, _runs, _sector_counts, _sector_residuals, band_matmul, padded, sectors_of,
                        surface_pieces)
 from ._window import WindowResult, edge_tolerance, moved_shift, reconcile
 
-__all__ = ["FACTORIZATIONS", "METHOD", "LAPACK_MAX_ORDER", "SectorEPS", "band_matmul", "one_blas_thread",
+__all__ = ["FACTORIZATIONS", "METHOD", "SLEPC_LAPACK_MAX_ORDER", "SectorEPS", "band_matmul", "one_blas_thread",
            "sectors_window", "usable"]
 
 #: ``factorization`` option values: a PCSHELL applying the compiled LDL^T (the default), or PETSc's own
@@ -75,7 +75,7 @@ DENSE_SHARE = 0.4
 #: Sectors up to this order go to LAPACK's windowed band solver: it takes under 60 us there, less than
 #: one EPSSolve's fixed cost (about 0.3 ms: set-up, factorization, a Krylov basis of 8), measured at
 #: N = 30 (order 45); at order 150 (N = 100) LAPACK takes 0.55 ms and SLEPc wins.
-LAPACK_MAX_ORDER = 64
+SLEPC_LAPACK_MAX_ORDER = 64
 #: Windows holding at least this share of a sector are solved by the dense sector's whole spectrum
 #: (LAPACK dsyevd) rather than dsbevx; measured on one thread (order 150: dsyevd 1.6-2.7 ms whatever the
 #: count, dsbevx 0.7 ms for 1 mode, 2.5 ms for 32, 5.2 ms for 79; order 450: dsyevd 20-27 ms, dsbevx
@@ -669,7 +669,7 @@ def _lapack_sector(sec, lo, hi, norm, count, bar, K=None):
 
 def _to_lapack(n: int, count: int) -> bool:
     """Whether a sector of order ``n`` with ``count`` modes in the window goes to :func:`_lapack_sector`."""
-    return (2 * count + 1 >= n or count > DENSE_SHARE * n or n <= LAPACK_MAX_ORDER
+    return (2 * count + 1 >= n or count > DENSE_SHARE * n or n <= SLEPC_LAPACK_MAX_ORDER
             or (n <= SMALL_SECTOR_ORDER and count >= EVD_SHARE * n))
 
 
@@ -677,9 +677,9 @@ def _count_below(K, sec, x: float, work) -> int | None:
     """Eigenvalues of the sector below ``x`` (Sylvester), or None when ``x`` sits on one of them."""
     neg, smallest, growth = K.count_below(sec.ab, sec.kd, x, work)
     if sec.blocks is None:  # a surface piece (:class:`._layered.SurfacePiece`): its LDL^T count or nothing
-        ok = growth <= COUNT_GROWTH_MAX and smallest > 1e-13 * max(abs(x), sec.scale)
+        ok = growth <= BANDED_COUNT_GROWTH_MAX and smallest > 1e-13 * max(abs(x), sec.scale)
         return int(neg) if ok else None
-    if growth > COUNT_GROWTH_MAX or smallest <= 1e-13 * max(abs(x), float(sec.blocks.scale[0])):
+    if growth > BANDED_COUNT_GROWTH_MAX or smallest <= 1e-13 * max(abs(x), float(sec.blocks.scale[0])):
         c = _sector_counts(K, sec, x, x)
         return None if c is None else c[0]
     return int(neg)
