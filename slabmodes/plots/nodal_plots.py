@@ -19,7 +19,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..io._common import atomic_path, check_suffix, screenshot, zone_view
-from .nodal_figures import _colour_limits, _plane_panel, _ring_curves, symbol_points
+from .nodal_figures import _colour_limits, _extend, _plane_panel, _ring_curves, symbol_points
 
 __all__ = ["zone_copies", "write_vtk", "write_render", "plane_figure", "write_plane_plot", "VTK_FILE", "RENDER_FILE"]
 
@@ -171,7 +171,7 @@ def plane_figure(report, plane_name: str, *, figsize=(8.0, 8.4)):
     indices = [i for i, r in enumerate(report.rings) if r.plane == plane_name]
     points = symbol_points(report, indices)
     curves = _ring_curves(report, indices)
-    norm = Normalize(*_colour_limits(curves, points)) if curves else Normalize(*report.window_khz)
+    norm = Normalize(*_colour_limits(curves, points, report.window_khz)) if curves else Normalize(*report.window_khz)
     fig = Figure(figsize=figsize, dpi=100)
     FigureCanvasAgg(fig)
     ax, handles = _plane_panel(fig, 111, report, plane_name, indices, norm, "viridis", points)
@@ -180,8 +180,10 @@ def plane_figure(report, plane_name: str, *, figsize=(8.0, 8.4)):
     ax.set_title(f"nodal rings in the {plane.name} mirror plane ({plane.equation}), {lo:g}–{hi:g} kHz\n"
                  "labels: ring index (slabmodes nodal table)", fontsize=10)
     fig.subplots_adjust(left=0.1, right=0.86, bottom=0.08 + 0.028 * len(handles), top=0.92)
-    bar = fig.colorbar(ScalarMappable(norm=norm, cmap="viridis"), cax=fig.add_axes((0.88, 0.3, 0.02, 0.5)))
-    bar.set_label("frequency (kHz)")
+    extend = _extend(curves, norm)  # a ring followed beyond the window: an arrow, not a wider scale
+    bar = fig.colorbar(ScalarMappable(norm=norm, cmap="viridis"), extend=extend,
+                       cax=fig.add_axes((0.88, 0.3, 0.02, 0.5)))
+    bar.set_label("frequency (kHz)" if extend == "neither" else "frequency (kHz); arrow: beyond the window")
     if handles:
         fig.legend(handles=handles, loc="lower center", ncol=1, fontsize=8, frameon=False)
     return fig
