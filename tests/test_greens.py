@@ -170,13 +170,8 @@ def test_pole_search_on_the_zone_edge_is_the_same_with_other_blas_kernels(corety
     assert out.returncode == 0, out.stderr
     theirs = json.loads(out.stdout)
     found = surface_state_frequencies(GranularModel(), (1.2222, 0.7778), "free")
-    assert [len(f) for f in theirs] == [len(f) for _, _, f in found] and sum(len(f) for _, _, f in found) > 0
-    inside = 0
+    assert [len(f) for f in theirs] == [len(f) for _, _, f in found] and sum(len(f) for _, _, f in found) >= 4
     for a, (lo, hi, b) in zip(theirs, found):
-        # A state 2e-9 above the band edge (119.4986448 kHz here) decays over ~1e4 layers: rounding
-        # places its root only to within its own distance from the edge; every other agrees to 1e-12.
-        edge = np.minimum(b - lo, hi - b)
-        at_edge = edge < 1e-8 * b
-        assert np.all(np.abs(np.array(a) - b) <= np.where(at_edge, 2.0 * edge, 1e-12 * b)), (a, b)
-        inside += int(np.sum(~at_edge))
-    assert inside >= 4
+        # States closer than EDGE_RTOL to a band edge (one sits 2e-9 above 119.4986448 kHz here, decaying
+        # over ~1e4 layers) are not reported: rounding would decide whether the count sees them.
+        np.testing.assert_allclose(a, b, rtol=1e-12)

@@ -166,6 +166,14 @@ def _outer_layer(surface, side: str) -> slice:
     return slice(6 * (J - 1), 6 * J) if side == "top" else slice(0, 6)
 
 
+#: Gap edges are pulled in by this fraction of the upper edge (omega^2) before the pole search.  A state
+#: at a relative distance delta from a band edge decays over ~delta^-1/2 layers, and rounding moves its
+#: count by ~1e-17/delta (measured: ~1e-9 at delta = 1e-8), so whether a state next to the pulled edge is
+#: seen depends on the BLAS kernel: along the (001) zone edge X̄-M̄ states cling to the band edge at
+#: 5e-10..7e-9, and Haswell and Sandybridge kernels disagreed on three of them at 1e-9 and on one at 1e-8.
+#: At 1e-7 (decay lengths beyond ~3e3 layers are not reported) such a disagreement needs a state within
+#: ~1e-10 of the pulled edge.
+EDGE_RTOL = 1e-7
 #: Couplings this many times the bulk block mean a diverging decimation row (:func:`decimation_rows`).
 BLOWUP = 1e8
 
@@ -425,7 +433,7 @@ def _clamped_states_complex(blocks: SurfaceBlocks, lo: float, hi: float, n_grid:
 
 
 def surface_state_frequencies(model, k_pi_over_a: ArrayLike, termination: str = "free", *, side: str = "top",
-                              gaps_hz=None, n_grid: int = 64, rtol: float = 1e-14, edge_rtol: float = 1e-9,
+                              gaps_hz=None, n_grid: int = 64, rtol: float = 1e-14, edge_rtol: float = EDGE_RTOL,
                               tol: float = 1e-14, max_iter: int = 200,
                               sector: str | None = None, surface="001") -> list[tuple[float, float, NDArray]]:
     """Every surface-state frequency inside the projected gaps at one k∥ (poles of ``G_s``).
@@ -451,8 +459,9 @@ def surface_state_frequencies(model, k_pi_over_a: ArrayLike, termination: str = 
     rtol : float
         Relative bisection tolerance on omega^2 (default 1e-14).
     edge_rtol : float
-        Gap edges are pulled in by this relative amount, where the decimation slows
-        down; a state closer than that to a band edge is not reported.
+        Gap edges are pulled in by this fraction of the upper edge (default :data:`EDGE_RTOL`,
+        1e-7); a state closer than that to a band edge (decaying over more than ~3e3 layers)
+        is not reported.
     sector : {None, "even", "odd"}
         On a mirror line: only the states of that mirror sector (:mod:`.sectors`).  None
         (default) searches each sector separately there and merges them (everywhere
@@ -489,7 +498,7 @@ def surface_state_sectors(model, k_pi_over_a: ArrayLike, termination: str = "fre
     unknown = set(options) - set(keys)
     if unknown:
         raise ParameterError(f"unknown option(s) {sorted(unknown)}; expected some of {keys}")
-    o = {"n_grid": 64, "rtol": 1e-14, "edge_rtol": 1e-9, "tol": 1e-14, "max_iter": 200, "sector": None,
+    o = {"n_grid": 64, "rtol": 1e-14, "edge_rtol": EDGE_RTOL, "tol": 1e-14, "max_iter": 200, "sector": None,
          "surface": "001", **options}
     return _surface_states(model, k_pi_over_a, termination, side, gaps_hz, *(o[key] for key in keys))
 
@@ -583,7 +592,7 @@ def real_clamped_states(blocks: SurfaceBlocks, lo: NDArray, hi: NDArray, n_grid:
 
 
 def chain_poles(blocks: SurfaceBlocks, lo: NDArray, hi: NDArray, *, clamped=None, n_grid: int = 64,
-                rtol: float = 1e-14, edge_rtol: float = 1e-9, tol: float = 1e-14,
+                rtol: float = 1e-14, edge_rtol: float = EDGE_RTOL, tol: float = 1e-14,
                 max_iter: int = 200, edges_pulled: bool = False) -> tuple[list[NDArray], NDArray]:
     """Surface states of a batch of real semi-infinite chains, one gap per chain: the pole search.
 
