@@ -102,7 +102,9 @@ class ShiftedFactor:
             self.sigma = None
             return 0, -1
         F = self.ksp.getPC().getFactorMatrix()
-        self.costs.append(FactorCost(time.perf_counter() - t0, float(F.getMumpsRinfog(1)), int(F.getMumpsInfog(29)),
+        entries = int(F.getMumpsInfog(29))  # negative: minus the count in millions (32-bit overflow)
+        self.costs.append(FactorCost(time.perf_counter() - t0, float(F.getMumpsRinfog(1)),
+                                     entries if entries >= 0 else -entries * 1_000_000,
                                      int(F.getMumpsInfog(22)), first))
         if F.getMumpsInfog(1) < 0:
             self.sigma = None

@@ -49,6 +49,11 @@ class _Struc(ctypes.Structure):
                 ("metis_options", _INT * 40)]
 
 
+def _count(value: int) -> int:
+    """A MUMPS count that may overflow 32 bits: a negative INFOG value is minus the count in millions."""
+    return int(value) if value >= 0 else -int(value) * 1_000_000
+
+
 def _library():
     name = ctypes.util.find_library("dmumps") or "libdmumps.so"
     for candidate in (name, "libdmumps-5.5.so"):
@@ -124,7 +129,7 @@ def analyse(H, sigma: float, *, ordering: int = 4, perm=None, factor: bool = Fal
         out["analysis_seconds"] = time.perf_counter() - t0
         if s.infog[0] < 0:
             raise RuntimeError(f"MUMPS analysis failed: INFOG(1) = {s.infog[0]}, INFOG(2) = {s.infog[1]}")
-        out.update(estimated_flops=float(s.rinfog[0]), estimated_entries=int(s.infog[19]),
+        out.update(estimated_flops=float(s.rinfog[0]), estimated_entries=_count(s.infog[19]),
                    estimated_mb=int(s.infog[16]), ordering_used=int(s.infog[6]))
         if factor:
             s.job = 2
@@ -133,7 +138,7 @@ def analyse(H, sigma: float, *, ordering: int = 4, perm=None, factor: bool = Fal
             out["factor_seconds"] = time.perf_counter() - t0
             if s.infog[0] < 0:
                 raise RuntimeError(f"MUMPS factorization failed: INFOG(1) = {s.infog[0]}, INFOG(2) = {s.infog[1]}")
-            out.update(flops=float(s.rinfog[2]), entries=int(s.infog[28]), negative=int(s.infog[11]))
+            out.update(flops=float(s.rinfog[2]), entries=_count(s.infog[28]), negative=int(s.infog[11]))
     finally:
         s.job = -2
         lib.dmumps_c(ctypes.byref(s))
@@ -223,7 +228,7 @@ class DirectFactor:
             self.analyse()
         s.job = 2
         status = self._call()
-        self.costs.append(self._cost_type(time.perf_counter() - t0, float(s.rinfog[2]), int(s.infog[28]),
+        self.costs.append(self._cost_type(time.perf_counter() - t0, float(s.rinfog[2]), _count(s.infog[28]),
                                           int(s.infog[21]), first))
         if status < 0:
             self.sigma = None
