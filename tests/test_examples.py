@@ -1,0 +1,58 @@
+"""The investigations the docs quote (``examples/``): each is run as docs/findings.md says and the numbers
+it prints are checked against the numbers the docs print (slow: minutes each)."""
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+FINDINGS = ROOT / "docs" / "findings.md"
+
+pytestmark = pytest.mark.slow
+
+
+def _run(script: str, *args: str) -> str:
+    env = dict(os.environ, PYTHONPATH=str(ROOT), OPENBLAS_NUM_THREADS="1")
+    done = subprocess.run([sys.executable, str(ROOT / "examples" / script), *args], capture_output=True, text=True,
+                          env=env, timeout=3600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    return done.stdout
+
+
+def _docs_table(header_start: str) -> tuple[str, list[str]]:
+    """The header line and the rows of the docs' table whose header line starts with ``header_start``."""
+    lines = FINDINGS.read_text(encoding="utf-8").splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith(header_start))
+    rows = []
+    for line in lines[start + 2:]:
+        if not line.startswith("|"):
+            break
+        rows.append(line)
+    return lines[start], rows
+
+
+def _printed(value: str, text: str) -> bool:
+    """Whether ``text`` holds a number that rounds to ``value`` (as many decimals as the docs give)."""
+    decimals = len(value.split(".")[1])
+    return any(abs(float(x) - float(value)) <= 0.5 * 10.0 ** -decimals * (1 + 1e-9)
+               for x in re.findall(r"\d+\.\d+", text))
+
+
+def test_surface_table_prints_the_table_of_the_docs():
+    _, rows = _docs_table("| cut | termination | near | pole (kHz)")
+    printed = {line.strip() for line in _run("surface_table.py", "--points", "61").splitlines()}
+    missing = [row for row in rows if row.strip() not in printed]
+    assert not missing, "rows of docs/findings.md the script no longer prints:\n" + "\n".join(missing)
+
+
+def test_settle_fixed_claim_prints_the_poles_of_the_docs():
+    header, rows = _docs_table("| top termination |")
+    out = _run("settle_fixed_claim.py")
+    for line in [header] + [r for r in rows if r.startswith(("| free", "| wall"))]:
+        for value in re.findall(r"\d+\.\d+", line):
+            assert _printed(value, out), f"{value} (docs: {line!r}) not in the script's output"
