@@ -356,3 +356,20 @@ def test_error_raised_while_handling_a_full_disk_names_the_file(tmp_path):
                 raise zlib.error("Error -2 while flushing: inconsistent stream state") from None
     assert list(tmp_path.iterdir()) == []
     assert _atomic._os_error_of(ValueError("x")) is None
+
+
+def test_export_failing_at_the_pvd_leaves_the_previous_set(tmp_path):
+    """A rerun that fails at its last file (a full disk at the .pvd) leaves the earlier export's files as they were."""
+    args = ["export", "--layers", "6", "--k", "0.3", "0.1", "--frequency", "100", "--backend", "dense",
+            "--format", "vtu", "pvd", "--save-modes", "modes.npz", "--output", "meshes", "--name", "m", "--quiet"]
+    assert _cli(*args, cwd=tmp_path).returncode == 0
+    before = {p.name: p.read_bytes() for p in sorted(tmp_path.rglob("*")) if p.is_file()}
+    script = tmp_path / "full.py"
+    script.write_text("import errno, os, sys\nimport slabmodes.io.pvd as pvd\n"
+                      "def full(*args, **kwargs):\n    raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))\n"
+                      "pvd.write = full\nfrom slabmodes.cli import main\nsys.exit(main(sys.argv[1:]))\n")
+    before[script.name] = script.read_bytes()
+    done = subprocess.run([sys.executable, str(script), *args, "--overwrite", "--frequency", "120"], cwd=tmp_path,
+                          env=ENV, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 2 and "No space left on device" in done.stderr, done.stderr
+    assert {p.name: p.read_bytes() for p in sorted(tmp_path.rglob("*")) if p.is_file()} == before

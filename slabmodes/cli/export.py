@@ -232,7 +232,6 @@ def run(args) -> int:
     from ..io import RESULT_FORMATS, mode_shape, pvd, save_result, vtu
     from ..plots import render
     from ..errors import OutputError, ParameterError
-    from ..io._atomic import new_outputs_removed_on_error
     from ..scene._progress import Progress
     from ._common import check_destination, check_destinations
 
@@ -264,9 +263,8 @@ def run(args) -> int:
         raise OutputError(f"output {str(frames)!r} exists; pass --overwrite to replace it")
     overwrite = args.overwrite
     written = []
-    # A failure halfway (a full disk) removes the files this export created: no partial set is left.
-    with new_outputs_removed_on_error(destinations + [frames]), \
-            Progress("write", len(destinations) + ("pvd" in targets), not args.quiet) as bar:
+    # All or nothing: the command's output set (cli._common.report_errors) puts the files in place together.
+    with Progress("write", len(destinations) + ("pvd" in targets), not args.quiet) as bar:
         if args.save_modes:
             written.append(save_result(args.save_modes, modes, slab=slab, overwrite=overwrite))
             bar.advance()

@@ -55,7 +55,7 @@ from ..errors import OutputBusyError, OutputError
 
 __all__ = ["file_mode", "folder_mode", "atomic_file", "atomic_folder", "write_bytes", "npz_bytes", "savez",
            "named_error", "remove_stale_staging", "remove_dead_staging_in", "staging_prefix", "FileLock",
-           "output_set", "direct_writes", "new_outputs_removed_on_error", "exchange", "path_component_problem"]
+           "output_set", "direct_writes", "exchange", "path_component_problem"]
 
 #: Between a destination's hidden name and the writer's pid in a staging name.
 STAGING_TAG = ".partial-"
@@ -368,24 +368,6 @@ def savez(file, *, compressed: bool = False, **arrays) -> None:
         return
     with open(file, "wb") as fh:
         fh.write(data)
-
-
-@contextlib.contextmanager
-def new_outputs_removed_on_error(paths):
-    """On an exception, remove those of ``paths`` the block created (files that existed are left).
-
-    The weaker form of :func:`output_set` (a replaced file keeps its new version): ``export`` until it
-    writes through an output set.
-    """
-    paths = [Path(p) for p in paths]
-    existed = {p: p.exists() for p in paths}
-    try:
-        yield
-    except BaseException:
-        for p in paths:
-            if not existed[p] and (p.exists() or p.is_symlink()):
-                _remove(p)
-        raise
 
 
 def exchange(a: Path, b: Path) -> bool:
