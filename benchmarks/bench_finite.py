@@ -273,7 +273,8 @@ def section(store: dict) -> str:
         lines += ["### Certified windows end to end", "",
                   "`time` is the whole `solve_box` (assembly of every sector, METIS, factorizations, Lanczos, "
                   "residuals, shares); `in F` divides it by one factorization of the whole box from the table above "
-                  "(METIS, analysis included); `factorizations` counts every MUMPS factorization of every sector "
+                  "(METIS, analysis included; where none was run, MUMPS's estimate of its flops at the largest unit's "
+                  "rate); `factorizations` counts every MUMPS factorization of every sector "
                   "(2 edges + 1 centre per sector for a narrow window).", "",
                   "| case | box | DOF | ranks | route | modes (certified) | time (s) | in F | factorizations | factor "
                   "Gflop (all) | right-hand sides | max residual | peak RSS per rank (MB) | load | when |",
@@ -282,6 +283,11 @@ def section(store: dict) -> str:
             spec = r["case"].split("-", 1)[1]
             unit = units.get(spec)
             in_f = r["seconds"] / (unit["metis"]["first_seconds"] + unit["metis_seconds"]) if unit else None
+            estimate = store.get(f"orders-{spec}")
+            if in_f is None and estimate and units:
+                # No whole-box factorization was run: MUMPS's estimate of its flops at the largest unit's rate.
+                big = max(units.values(), key=lambda u: u["n_dof"])["metis"]
+                in_f = r["seconds"] / (estimate["METIS"]["estimated_flops"] / (big["flops"] / big["numeric_seconds"]))
             route = (f"{len(r['sectors'])} sectors" if r["sectors"][0]["sector"] != "whole" else "whole box") + \
                 (", PORD" if "PORD" in r["sectors"][0]["factorization"] else ", METIS")
             lines.append(f"| {r['case']} | {spec} | {r['n_dof']} | {r['ranks']} | {route} | {r['count']} | "
@@ -290,6 +296,9 @@ def section(store: dict) -> str:
                          f"{' / '.join(f'{x:.0f}' for x in r['peak_rss_mb_per_rank'])} | "
                          f"{r['load_start']:.1f}-{r['load_end']:.1f} | {r['when']} |")
         lines.append("")
+        for r in sorted(solves, key=lambda r: r["n_dof"]):
+            if r.get("note"):
+                lines.append(f"- {r['case']}: {r['note']}.")
         for spec in sorted({r["case"].split("-", 1)[1] for r in solves}):
             serial, pord, two = store.get(f"solve-{spec}"), store.get(f"pord-{spec}"), store.get(f"mpi2-{spec}")
             peer = store.get(f"scipy-{spec}")
@@ -335,6 +344,14 @@ def section(store: dict) -> str:
                 cells.append(f"{o[k]['estimated_flops'] / 1e9:.1f} / {o[k]['estimated_entries'] / 1e6:.1f} / "
                              f"{o[k]['analysis_seconds'] + extra:.2f}")
             lines.append(f"| {spec} | {o['n_dof']} | " + " | ".join(cells) + f" | {best} |")
+        lines.append("")
+        gains = [(o["n_dof"], 1 - o["METIS"]["estimated_flops"] / o["PORD"]["estimated_flops"],
+                  o["PORD"]["analysis_seconds"] / (o["METIS"]["analysis_seconds"] + o["metis_seconds"]))
+                 for o in sorted(orders.values(), key=lambda o: o["n_dof"])]
+        lines.append("Which wins where: " + "; ".join(f"{n} DOF: METIS {100 * g:.0f} % fewer flops than PORD, "
+                                                      f"analysis {a:.1f}x faster" for n, g, a in gains)
+                     + ". AMD/QAMD/AMF lose at every size. Default: METIS on one rank (and on every rank that "
+                     "solves whole sectors); PORD for a matrix distributed over ranks (PETSc passes it no ordering).")
         lines.append("")
     lines.append("How the solver works and the plan past this machine: `docs/finite.md`.")
     return "\n".join(lines) + "\n"
