@@ -270,3 +270,19 @@ def test_window_edges_on_and_next_to_eigenvalues_follow_the_edge_rule_on_every_b
             # eigenvalues to a few eps * ||H|| (||H|| is lam[-1]): 1e-12 of it is far above rounding
             np.testing.assert_allclose(hz_to_omega2(got.frequencies_hz), expected, rtol=0,
                                        atol=1e-12 * lam[-1])
+
+
+def test_a_method_the_matrix_cannot_take_is_refused_in_one_line():
+    """The sector engine is real-only and inverse iteration needs layer blocks: asked for where they cannot
+    run, the solver names the method and the reason instead of quietly solving another way."""
+    from slabmodes.errors import ParameterError
+
+    complex_slab = Slab(110, surface="111").finalized()  # (111): complex Hermitian off the mirror line
+    with pytest.raises(ParameterError, match=r"method='layered'.*complex Hermitian"):
+        solve(complex_slab, (0.4, 0.3), (138.5, 145.4), backend="scipy", method="layered")
+    slab = Slab(20).finalized()
+    K = slab.stiffness([1.9, 0.0])
+    with pytest.raises(ParameterError, match=r"method='inverse'.*layer blocks"):
+        solve_matrix(K, slab.mass_diagonal, (138.5e3, 145.4e3), backend="scipy", method="inverse")
+    with pytest.raises(ParameterError, match=r"method='layered'.*layer blocks"):
+        solve_matrix(K, slab.mass_diagonal, (138.5e3, 145.4e3), backend="scipy", method="layered")

@@ -400,6 +400,19 @@ class WindowSolver:
         hy = split.scatter(products) if vectors and all(h is not None for h in products) else None
         return WindowResult(w, y, count, hy, info)
 
+    def _refuse_what_cannot_run(self, H, window_omega2, blocks) -> None:
+        """A ``method`` this matrix cannot take is a ParameterError naming it, never another route."""
+        if window_omega2 is None:
+            return  # (the whole spectrum: dense LAPACK, on each sector where there are sectors)
+        one = blocks is not None and blocks.n_batch == 1 and not blocks.padding
+        if self.method == "layered" and not (one and not blocks.is_complex):
+            why = ("this matrix is complex Hermitian" if (blocks is not None and blocks.is_complex)
+                   or np.iscomplexobj(H.data) else "its layer blocks are not known (solve a slab, not a bare matrix)")
+            raise ParameterError(f"method='layered' (the sector engine) takes real layered matrices only: {why}")
+        if self.method == "inverse" and not one:
+            raise ParameterError("method='inverse' (inverse iteration on the cyclic reduction) needs the layer "
+                                 "blocks of one slab matrix: solve a slab, not a bare matrix")
+
     def _use_layered(self, blocks) -> bool:
         """Whether the sector engine takes this window (one unpadded real layered matrix).
 
@@ -441,6 +454,7 @@ class WindowSolver:
         WindowResult
         """
         H = as_hermitian_csr(H)
+        self._refuse_what_cannot_run(H, window_omega2, blocks)
         info = {"factorization": FACTORIZATIONS[self.factorization], "shifts": [], "factorizations": 0,
                 "shift_moves": 0, "arpack_calls": 0, "arpack_no_convergence": 0, "arpack_errors": 0,
                 "bisections": 0, "dense_slices": 0, "inertia_evaluations": 0}
