@@ -115,3 +115,13 @@ def test_interrupted_write_leaves_the_old_file(tmp_path, bands, monkeypatch):
         save_result(path, dataclasses.replace(bands, backend="other"))
     assert path.read_bytes() == before
     assert [p.name for p in tmp_path.iterdir()] == ["b.npz"]
+
+
+def test_inconsistent_result_file_is_named_in_the_error(tmp_path, bands):
+    path = save_result(tmp_path / "b.npz", bands)
+    with np.load(path, allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    arrays["frequencies_hz"] = arrays["frequencies_hz"][:-1]  # a damaged file that still reads as an archive
+    np.savez(path, **arrays)
+    with pytest.raises(ParameterError, match=rf"^'{tmp_path}/b\.npz': inconsistent Bands result file"):
+        load_result(path)

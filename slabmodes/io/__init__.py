@@ -61,8 +61,12 @@ def _read(path, verb):
     reader = getattr(isomap if isomap.holds_isomap(path) else _format(path), verb)
     try:
         return reader(path)
-    except (FileNotFoundError, IsADirectoryError, PermissionError, ParameterError):
+    except (FileNotFoundError, IsADirectoryError, PermissionError):
         raise
+    except ParameterError as exc:  # a defect the record checks found: said with the file it is in
+        if str(path) in str(exc):
+            raise
+        raise ParameterError(f"{str(path)!r}: {exc}") from exc
     except Exception as exc:  # corrupt archives raise anything from zipfile, numpy, json or h5py
         raise ParameterError(f"{str(path)!r} is not a readable slabmodes result file "
                              f"({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})") from exc
