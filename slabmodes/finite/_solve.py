@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import resource
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -172,10 +173,10 @@ def _slepc(fbox, window_hz, vectors, comm, t0, sectors=True, **options) -> Finit
         blocks = [b for part in parts
                   for b in _sector_blocks(fbox, part, window_omega2, comm, box_rows, own, allreduce, allgather_rows,
                                           options)]
-    omega2 = [b[1] for b in blocks]
-    local_y = [b[2] for b in blocks]
-    labels = [lab for b in blocks for lab in [b[0]] * len(b[1])]
-    sector_stats = [b[3] for b in blocks if b[3] is not None]
+    omega2 = [b.omega2 for b in blocks]
+    local_y = [b.vectors for b in blocks]
+    labels = [b.label for b in blocks for _ in b.omega2]
+    sector_stats = [b.stats for b in blocks if b.stats is not None]
     # Each sector's pairs number exactly its inertia count (window_eigenpairs raises otherwise); a copy
     # (the d-image of x+y-) has the same count.
     count = sum(st["count"] * (1 + len(st["copies"])) for st in sector_stats)
@@ -204,9 +205,20 @@ def _slepc(fbox, window_hz, vectors, comm, t0, sectors=True, **options) -> Finit
                        sectors=labels)
 
 
+@dataclass(frozen=True)
+class _SectorModes:
+    """The modes of one sector (or of its copy): ``label``, ``omega2`` (m,), ``vectors`` (this rank's rows of
+    the box, 6 n_local x m), ``stats`` (the sector's solver statistics; None on a copy)."""
+
+    label: str
+    omega2: np.ndarray
+    vectors: np.ndarray
+    stats: dict | None
+
+
 def _sector_blocks(fbox, part, window_omega2, comm, box_rows, own, allreduce, allgather_rows, options):
-    """Solve one sector over ``comm`` (each rank its rows); ``[(label, omega2, own box rows of the vectors,
-    stats or None)]`` for the sector and its copies (the stats ride on the first)."""
+    """Solve one sector over ``comm`` (each rank its rows): a :class:`_SectorModes` for the sector and one
+    for each of its copies."""
     from ._eigs import window_eigenpairs
     from ._petsc import sector_matrix
 
@@ -235,7 +247,7 @@ def _sector_blocks(fbox, part, window_omega2, comm, box_rows, own, allreduce, al
     for i, ((label, _), y) in enumerate(zip([(part.label, None)] + list(part.copies), images)):
         # Degenerate clusters are rotated inside the sector: the vectors keep their symmetry.
         y, _ = fix_cluster_bases(found.omega2, y, regions.get("top"), allreduce)
-        out.append((label, found.omega2, y, stats if i == 0 else None))
+        out.append(_SectorModes(label, found.omega2, y, stats if i == 0 else None))
     return out
 
 
@@ -244,7 +256,9 @@ def _sectors_over_ranks(fbox, parts, window_omega2, comm, options):
     then every rank receives its rows of every mode.  Sectors are independent, so nothing is
     communicated while they are solved (the per-step reductions of a distributed Lanczos dominated
     2-rank runs on a loaded machine).  Sectors go to ranks by decreasing DOF^2, to the least loaded."""
-    PETSc = petsc_modules_finite()
+    from ._petsc import petsc_modules
+
+    PETSc, _ = petsc_modules()
     mpi = comm.tompi4py()
     rank, size = comm.getRank(), comm.getSize()
     load, owner = [0.0] * size, [0] * len(parts)
@@ -273,18 +287,12 @@ def _sectors_over_ranks(fbox, parts, window_omega2, comm, options):
         raise ConvergenceError(f"finite solver: rank {failed[0][0]} failed on its sectors ({failed[0][1]})",
                                partial=WindowResult.empty(0, True, 0, {"failed_rank": failed[0][0]}))
     ranges = [fbox.bead_range(r, size) for r in range(size)]
-    outgoing = [{i: [(lab, w, y[6 * a:6 * b], st) for lab, w, y, st in blocks] for i, blocks in mine.items()}
-                for a, b in ranges]
+    outgoing = [{i: [_SectorModes(m.label, m.omega2, m.vectors[6 * a:6 * b], m.stats) for m in blocks]
+                 for i, blocks in mine.items()} for a, b in ranges]
     received = {}
     for part_blocks in mpi.alltoall(outgoing):
         received.update(part_blocks)
     return [b for i in range(len(parts)) for b in received[i]]
-
-
-def petsc_modules_finite():
-    from ._petsc import petsc_modules
-
-    return petsc_modules()[0]
 
 
 #: Modes per batch of the residual products (bounds the gathered vectors' memory).
