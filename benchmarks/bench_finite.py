@@ -81,8 +81,11 @@ def worker_solve(size, modes, options) -> dict:
     window = _window(size, modes)
     load = _load()
     t0 = time.perf_counter()
+    cpu0 = time.process_time()
     found = solve_box(box, window, backend="slepc", comm=comm, vectors=False, **options)
     wall = time.perf_counter() - t0
+    cpu = time.process_time() - cpu0
+    cpu_per_rank = comm.tompi4py().allgather(cpu) if comm.getSize() > 1 else [cpu]
     info = found.info
     sectors = info["sectors"]
     return {"n_dof": info["n_dof"], "ranks": comm.getSize(), "window_khz": window, "count": found.certified_count,
@@ -93,10 +96,11 @@ def worker_solve(size, modes, options) -> dict:
             "factor_seconds": float(sum(sum(s["factor_seconds"]) for s in sectors)),
             "sectors": [{**{k: s[k] for k in ("sector", "n_dof", "count", "rhs", "factorizations", "factorization")},
                          "entries": s.get("factor_entries", 0), "copies": len(s.get("copies", [])),
+                         "cpu_seconds": s.get("cpu_seconds"), "rank": s.get("rank"),
                          "bases": [sl["basis"] for sl in s.get("slices", [])],
                          "flops_each": s["factor_flops"]} for s in sectors],
             "frequencies_khz": [float(f) for f in found.frequencies_khz], "peak_rss_mb_per_rank": info["peak_rss_mb_per_rank"],
-            "load_start": load, "load_end": _load(), "options": options,
+            "load_start": load, "load_end": _load(), "options": options, "cpu_seconds_per_rank": cpu_per_rank,
             "sector_labels": sorted(set(str(s) for s in found.sectors))}
 
 
@@ -312,8 +316,15 @@ def section(store: dict) -> str:
 
                 a, b = np.array(two["frequencies_khz"]), np.array(serial["frequencies_khz"])
                 diff = float(np.max(np.abs(a - b) / np.abs(b))) if len(a) == len(b) and len(a) else float("nan")
+                cpu = ""
+                if all(x.get("cpu_seconds") is not None for x in serial["sectors"] + two["sectors"]):
+                    one = sum(x["cpu_seconds"] for x in serial["sectors"])
+                    per = [sum(x["cpu_seconds"] for x in two["sectors"] if x["rank"] == r) for r in range(two["ranks"])]
+                    cpu = (f" (CPU time of the sector solves: {one:.1f} s on one rank, "
+                           f"{' / '.join(f'{c:.1f}' for c in per)} s on the two: the work splits {one / max(per):.2f}x, "
+                           "the speed-up two free cores would give)")
                 lines.append(f"- {spec}: 2 ranks (each solving whole sectors) {two['seconds']:.2f} s against 1 rank "
-                             f"{serial['seconds']:.2f} s: speed-up **{serial['seconds'] / two['seconds']:.2f}x**; "
+                             f"{serial['seconds']:.2f} s: speed-up **{serial['seconds'] / two['seconds']:.2f}x**{cpu}; "
                              f"frequencies equal to {diff:.1e} (relative); load averages {serial['load_start']:.1f} and "
                              f"{two['load_start']:.1f} on 2 cores (a second rank has no free core to run on above 1).")
             floor = _floor(serial, units.get(spec)) if serial else None

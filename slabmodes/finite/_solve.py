@@ -223,7 +223,7 @@ def _sector_blocks(fbox, part, window_omega2, comm, box_rows, own, allreduce, al
     from ._petsc import sector_matrix
 
     serial = comm.getSize() == 1
-    t1 = time.perf_counter()
+    t1, cpu1 = time.perf_counter(), time.process_time()
     local = sector_matrix(fbox, part.basis, comm, box_rows=box_rows)
     t_sector_assembly = time.perf_counter() - t1
     try:
@@ -232,8 +232,9 @@ def _sector_blocks(fbox, part, window_omega2, comm, box_rows, own, allreduce, al
     finally:
         local.destroy()
     stats = {"sector": part.label, "n_dof": local.n, "count": found.certified_count,
-             "copies": [label for label, _ in part.copies],
-             "assembly_seconds": t_sector_assembly, **found.stats}
+             "copies": [label for label, _ in part.copies], "rank": None,
+             "assembly_seconds": t_sector_assembly, **found.stats,
+             "cpu_seconds": time.process_time() - cpu1}  # this process, sector matrix to pairs
     if part.basis is None:
         images = [found.vectors]
         first_bead = own.start // 6
@@ -275,6 +276,7 @@ def _sectors_over_ranks(fbox, parts, window_omega2, comm, options):
                 whole_rows = fbox.rows(0, fbox.n_beads, mass_scaled=True)
             mine[i] = _sector_blocks(fbox, part, window_omega2, PETSc.COMM_SELF, whole_rows, slice(0, fbox.n_dof),
                                      lambda a: a, lambda y: y, options)
+            mine[i][0].stats["rank"] = rank  # which rank solved it (alone)
     except Exception as exc:  # every rank must learn of it before the exchange below, or it waits forever
         error = exc
     errors = mpi.allgather(None if error is None else f"{type(error).__name__}: {error}")
