@@ -318,8 +318,9 @@ def test_cli_sweep_json_shape(capsys, monkeypatch, tmp_path):
     assert set(p) == {"params", "gap_khz", "surface_states"}
     assert p["params"] == {"bridge_radius": 0.05}
     assert p["gap_khz"][0] == pytest.approx(138.3828, abs=1e-4)
-    assert [set(s) for s in p["surface_states"]] == [{"frequency_khz", "termination", "side", "class",
-                                                     "decay_length_layers"}] * 2
+    assert [set(s) for s in p["surface_states"]] == [{"frequency_khz", "termination", "side", "class", "binding",
+                                                     "decay_length_layers", "evidence"}] * 2
+    assert p["surface_states"][0]["evidence"] == {"rule": "pole_in_gap", "bands_below": 3, "zak_phase": 1.0}
     assert p["surface_states"][0]["frequency_khz"] == pytest.approx(140.9558286, abs=1e-6)
     assert {s["termination"] for s in p["surface_states"]} == {"free"}
     assert p["surface_states"][0]["class"] == "topological"

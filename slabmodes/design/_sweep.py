@@ -120,9 +120,14 @@ class PointResult:
 
     def record(self) -> dict:
         """The JSON record of ``slabmodes sweep --json``."""
+        # Every state is a pole of the semi-infinite crystal inside the gap above ``bands_below`` bands
+        # (bound), and its class is the Zak phase of those bands: the evidence its label rests on.
+        evidence = {"rule": "pole_in_gap", "bands_below": self.bands_below}
+        if "class" in self.outputs:
+            evidence["zak_phase"] = self.zak_phase_pi
         rec = {"params": dict(self.params),
                "gap_khz": None if self.gap_hz is None else [self.gap_hz[0] / KHZ, self.gap_hz[1] / KHZ],
-               "surface_states": [s.record() for s in self.states]}
+               "surface_states": [{**s.record(), "binding": "bound", "evidence": dict(evidence)} for s in self.states]}
         if "complete_gap" in self.outputs:
             rec["complete_gap_khz"] = (None if self.complete_gap_hz is None
                                        else [self.complete_gap_hz[0] / KHZ, self.complete_gap_hz[1] / KHZ])
