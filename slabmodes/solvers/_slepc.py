@@ -39,7 +39,7 @@ from . import _inertia, _slepc_sectors
 from ._dense import dense_window
 from ._layered import layered_result, layered_spectrum
 from .._mpi import local_mpi_defaults
-from ._plan import SLEPC_DENSE_MAX_DOF
+from ._plan import SLEPC_DENSE_MAX_DOF, route
 from ._slepc_sectors import FACTORIZATIONS, SLEPC_LAPACK_MAX_ORDER, options_present, sectors_window, usable
 from ._window import WindowResult, edge_tolerance, moved_shift, reconcile
 
@@ -344,7 +344,8 @@ class SlepcWindowSolver:
         MUMPS inertia otherwise.  Matrices of at most :data:`SLEPC_DENSE_MAX_DOF` rows on one rank
         are dense LAPACK (:func:`small_dense`).
         """
-        if window_omega2 is not None and self.comm.getSize() == 1 and H.shape[0] <= SLEPC_DENSE_MAX_DOF:
+        if route("slepc", H.shape[0], window=window_omega2 is not None, layered=blocks is not None,
+                 ranks=self.comm.getSize()) == "dense":
             return small_dense(H, window_omega2, vectors)
         if self._sector_route(blocks):
             if window_omega2 is None:
@@ -520,7 +521,7 @@ def slepc_blocks(blocks, window_omega2, vectors: bool, options: dict, residual_w
     a declined window goes to MUMPS next without being offered to the sectors again.
     ``residual_weights``: see :func:`._slepc_sectors.sectors_window`.
     """
-    if window_omega2 is None or not usable(blocks) or blocks.n <= SLEPC_DENSE_MAX_DOF:
+    if window_omega2 is None or not usable(blocks) or route("slepc", blocks.n, window=True, layered=True) == "dense":
         return None  # (small: the caller's matrix goes to small_dense through slepc_window)
     check_options_database()
     if (blocks.n <= SMALL_ENGINE_DOF and not _eps_options_given()
@@ -564,8 +565,8 @@ def slepc_window(H, window_omega2, vectors: bool, *, solver: SlepcWindowSolver |
         Certified by block LDL^T inertia (slab matrices) or MUMPS inertia.
     """
     check_options_database()
-    if solver is None and window_omega2 is not None and options.get("comm") is None and sp.issparse(H) \
-            and H.shape[0] <= SLEPC_DENSE_MAX_DOF:
+    if solver is None and options.get("comm") is None and sp.issparse(H) \
+            and route("slepc", H.shape[0], window=window_omega2 is not None, layered=blocks is not None) == "dense":
         _checked_options(**options)  # (a misspelt value is still an error)
         return small_dense(H, window_omega2, vectors)
     solver = solver if solver is not None else SlepcWindowSolver(**options)
