@@ -10,7 +10,7 @@ from .._validate import choice, finite_array, integer, window as check_window
 from ..lattice.paths import KPath
 from ..units import KHZ
 from ._batch import solve_records
-from ._interface import BACKENDS
+from ._interface import BACKENDS, DEFAULT_BACKEND
 
 __all__ = ["Bands", "solve_path"]
 
@@ -80,7 +80,7 @@ class Bands:
 
     @classmethod
     def from_records(cls, slab, records, *, surface_layers: int = 4, path: KPath | None = None,
-                     window_hz=None, backend: str = "dense") -> "Bands":
+                     window_hz=None, backend: str = DEFAULT_BACKEND) -> "Bands":
         """Collect per-k records of a batch (:class:`slabmodes.solvers._batch.KRecord`, in k order)."""
         modes = [r.modes for r in records]
         k = np.array([m.k_pi_over_a for m in modes], dtype=float).reshape(-1, 2)
