@@ -169,8 +169,12 @@ def decaying_bases(chains: ScaledChains, z: NDArray) -> tuple[NDArray, NDArray]:
 
 
 def _orient(basis: NDArray, previous: NDArray) -> tuple[NDArray, NDArray]:
-    """Flip column 0 where ``det(previous^T basis) < 0``; also returns ``|det(previous^T basis)|``."""
-    d = np.linalg.det(np.swapaxes(previous, -1, -2) @ basis)
+    """Flip column 0 where ``det(previous^T basis) < 0``; also returns ``|det(previous^T basis)|``.
+
+    Rows on the continuum (NaN bases) give NaN overlaps: never trusted, never flipped.
+    """
+    with np.errstate(invalid="ignore"):
+        d = np.linalg.det(np.swapaxes(previous, -1, -2) @ basis)
     flip = d < 0
     basis = basis.copy()
     basis[flip, :, 0] *= -1.0
@@ -217,6 +221,11 @@ def transfer_negative_count(chains: ScaledChains, z: NDArray) -> tuple[NDArray, 
 
 def _adaptive_scan(chains: ScaledChains, lo: float, hi: float, n_grid: int, rtol: float) -> NDArray:
     """One row's oriented-determinant scan with step halving where neighbouring subspaces overlap poorly."""
+    with np.errstate(invalid="ignore"):  # samples on the continuum are NaN: no sign change read there
+        return _adaptive_scan_of(chains, lo, hi, n_grid, rtol)
+
+
+def _adaptive_scan_of(chains: ScaledChains, lo: float, hi: float, n_grid: int, rtol: float) -> NDArray:
     grid = list(np.linspace(lo, hi, n_grid))
     b, _ = decaying_bases(chains, np.array([grid[0]]))
     n = chains.n
@@ -268,13 +277,14 @@ def clamped_states(chains: ScaledChains, lo: NDArray, hi: NDArray, n_grid: int, 
     values = np.empty((r, m))
     bases = np.empty((r, m, 2 * n, n))
     poor = np.zeros(r, bool)
-    b, _ = decaying_bases(chains, grid[:, 0])
-    bases[:, 0], values[:, 0] = b, np.linalg.det(b[:, n:])
-    for j in range(1, m):
-        b, _ = decaying_bases(chains, grid[:, j])
-        b, overlap = _orient(b, bases[:, j - 1])
-        poor |= ~(overlap >= MIN_SUBSPACE_OVERLAP)
-        bases[:, j], values[:, j] = b, np.linalg.det(b[:, n:])
+    with np.errstate(invalid="ignore"):  # NaN rows: samples on the continuum, no sign change read there
+        b, _ = decaying_bases(chains, grid[:, 0])
+        bases[:, 0], values[:, 0] = b, np.linalg.det(b[:, n:])
+        for j in range(1, m):
+            b, _ = decaying_bases(chains, grid[:, j])
+            b, overlap = _orient(b, bases[:, j - 1])
+            poor |= ~(overlap >= MIN_SUBSPACE_OVERLAP)
+            bases[:, j], values[:, j] = b, np.linalg.det(b[:, n:])
     out = [np.zeros(0) for _ in range(r)]
     row, c = np.nonzero((np.sign(values[:, 1:]) * np.sign(values[:, :-1]) < 0) & ~poor[:, None])
     roots = _bisect_roots(chains.rows(row), grid[row, c], grid[row, c + 1], np.sign(values[row, c]),
