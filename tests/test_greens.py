@@ -151,7 +151,7 @@ def test_decimation_failures_are_counted_through_the_decaying_basis(model):
         assert full.max() > 0  # the grid crosses states: the comparison is not vacuous
 
 
-@pytest.mark.parametrize("coretype", ["Haswell", "Sandybridge"])
+@pytest.mark.parametrize("coretype", ["Haswell", pytest.param("Sandybridge", marks=pytest.mark.slow)])
 def test_pole_search_on_the_zone_edge_is_the_same_with_other_blas_kernels(coretype):
     """Issue 26: at (1.2222, 0.7778) pi/a (X̄-M̄) the decimation met a nearly singular step under Haswell
     kernels and the pole search raised; counted through the decaying basis there, every kernel gives the
