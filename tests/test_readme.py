@@ -1,6 +1,7 @@
-"""Every command block of the README runs as written (with small sizes where the README's are large).
+"""Every command block of the README and of the docs pages it sends readers to runs as written
+(with small sizes where theirs are large).
 
-The README's commands are read from the file itself, so a changed option or a new example that no
+The commands are read from the files themselves, so a changed option or a new example that no
 longer works fails here; :func:`shrink` is the only place that makes them smaller.
 """
 from __future__ import annotations
@@ -19,6 +20,10 @@ from slabmodes.cli import main
 
 REPO = Path(__file__).resolve().parents[1]
 README = REPO / "README.md"
+#: The pages whose commands run, in this order (later ones read files earlier ones wrote).
+PAGES = (README, REPO / "docs" / "usage.md", REPO / "docs" / "findings.md")
+#: The README is a guide, not the reference (issue 29): it stays this short.
+README_MAX_LINES = 260
 
 #: Commands not run here, and why.
 SKIPPED = {
@@ -27,16 +32,24 @@ SKIPPED = {
 }
 
 
-def readme_commands() -> list[str]:
-    """Every line of the README's indented code blocks (4 spaces or more, outside fences), in order,
+def page_commands(page: Path) -> list[str]:
+    """Every line of a page's indented code blocks (4 spaces or more, outside fences), in order,
     without trailing comments."""
     commands, in_fence = [], False
-    for line in README.read_text(encoding="utf-8").splitlines():
+    for line in page.read_text(encoding="utf-8").splitlines():
         if line.lstrip().startswith("```"):
             in_fence = not in_fence
         elif not in_fence and line.strip() and len(line) - len(line.lstrip()) >= 4:
             commands.append(re.sub(r"\s+#\s.*$", "", line.strip()))
     return commands
+
+
+def readme_commands() -> list[str]:
+    """The commands of every page in :data:`PAGES`, each once, in page order."""
+    seen = []
+    for page in PAGES:
+        seen += [c for c in page_commands(page) if c not in seen]
+    return seen
 
 
 def readme_python_blocks() -> list[str]:
@@ -57,8 +70,10 @@ def shrink(argv: list[str]) -> list[str]:
     """The same command on a small problem: few layers, k-points and frequencies, small pictures."""
     argv = list(argv)
     command = argv[0] if argv else "run"
-    if command in ("slab", "path", "plot", "export", "drive") and (command != "plot" or "--layers" in argv):
+    if command in ("slab", "plot", "export", "drive") and (command != "plot" or "--layers" in argv):
         argv = _set(argv, "--layers", ["12"], cap=12)
+    if command == "path":  # the README's 200 layers at 5 k∥ take a second: kept, so the sizes it names are run
+        argv = _set(argv, "--layers", ["200"], cap=200)
     if command == "path" or (command == "plot" and "--layers" in argv):
         argv = _set(argv, "--points", ["5"])
     if command == "spectral" and "--frequency" in argv:  # an iso-frequency map: a small grid
@@ -74,6 +89,8 @@ def shrink(argv: list[str]) -> list[str]:
         argv = _set(argv, "--length", ["100"])
         argv = _set(argv, "--margin", ["30"])
         argv = _set(argv, "--aperture", ["10"])
+    if command == "nodal" and "--output" not in argv:  # the mirror planes on a coarse grid: seconds
+        argv = _set(argv, "--spacing", ["0.1"]) + (["--planes-only"] if "--planes-only" not in argv else [])
     if command == "sweep":  # every --vary COUNT capped at 3 (41 x 41 with classes is a minute)
         argv = [("3" if i >= 4 and argv[i - 4] == "--vary" and int(w) > 3 else w) for i, w in enumerate(argv)]
     if command == "run" and len(argv) > 1 and not argv[1].startswith("-"):
@@ -86,9 +103,18 @@ SCRIPT_OPTIONS = {"settle_fixed_claim.py": ["--layers", "12", "--step-hz", "25",
                   "bic_fixed_145.py": ["--quick"], "surface_table.py": ["--quick"]}
 
 
+def test_the_readme_is_a_short_guide_that_links_its_pages():
+    text = README.read_text(encoding="utf-8")
+    assert len(text.splitlines()) <= README_MAX_LINES
+    for page in PAGES[1:]:
+        assert f"docs/{page.name}" in text, page.name
+    for image in re.findall(r"\]\((meshes/[^)]+\.png)\)", text):
+        assert (REPO / image).is_file(), image
+
+
 def test_the_readme_has_the_command_blocks_this_test_runs():
     commands = readme_commands()
-    assert len(commands) >= 15
+    assert len(page_commands(README)) >= 15
     for c in commands:
         assert c.startswith((".venv/bin/", "sh scripts/", "mpiexec ")), f"README block this test cannot run: {c!r}"
     assert len(readme_python_blocks()) >= 1
