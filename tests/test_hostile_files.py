@@ -26,21 +26,21 @@ SCENE = """\
 [scene]
 name = "{name}"
 
+[solver]
+backend = "dense"
+
 [slab]
 layers = 6
 top = "free"
 bottom = "fixed"
 
-[k]
-path = "G-X"
-n_points = 4
-
 [window]
 f_min_khz = 0.0
 f_max_khz = 200.0
 
-[solver]
-backend = "dense"
+[k]
+path = "G-X"
+n_points = 4
 
 [outputs.result]
 file = "bands.npz"
