@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import contextlib
 import json
-import os
 import platform
 from pathlib import Path
 
@@ -59,12 +58,6 @@ def atomic_path(path, *, overwrite: bool = True):
     # and an OS error (a full disk) named after ``path``: slabmodes.io._atomic.
     with atomic_file(path) as tmp:
         yield tmp
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
 
 
 def check_suffix(path, allowed: tuple[str, ...], what: str) -> Path:
