@@ -79,20 +79,29 @@ def test_scene_band_plot_of_one_slab_has_the_gap_zoomed_beside_it(tmp_path, monk
     assert {"topological surface state", "both surfaces (degenerate or split pair)"} <= legend
 
 
-def test_scene_band_plot_of_three_slabs_is_one_figure_with_one_legend(tmp_path, monkeypatch, capsys):
-    saved = _checked(_run(monkeypatch, capsys, "run", _scene(tmp_path, ["free", "wall", "fixed"]), "--output",
+def test_scene_band_plot_of_several_slabs_is_one_figure_with_one_legend(tmp_path, monkeypatch, capsys):
+    saved = _checked(_run(monkeypatch, capsys, "run", _scene(tmp_path, ["free", "fixed"]), "--output",
                           tmp_path / "out", "--no-cache", "--quiet"))
     assert len(saved) == 1
     fig = saved[0][0]
     assert len(fig.legends) == 1 and all(ax.get_legend() is None for ax in fig.axes)
+    assert len([ax for ax in fig.axes if ax.get_title()]) == 2
     # every label at least 10 px high at the saved resolution (issue 29: Fig. 3's were 7 px)
     dpi = saved[0][2] or fig.dpi
     sizes = [t.get_fontsize() for t in fig.legends[0].get_texts()]
     assert min(sizes) * dpi / 72 >= 10
 
 
-def test_bulk_bands_figure(tmp_path, monkeypatch, capsys):
+def test_plot_command_figures_bulk_and_slab(tmp_path, monkeypatch, capsys):
     _checked(_run(monkeypatch, capsys, "plot", "--bulk", "-o", tmp_path / "bulk.png", "--quiet"))
+    slab = _checked(_run(monkeypatch, capsys, "plot", "--layers", "10", "--points", "5", "--window", "0", "200",
+                         "--colour-by", "side", "-o", tmp_path / "slab.png", "--quiet"))
+    # the bulk dots are the legend's grey (issue 29: they were mauve beside a grey legend entry)
+    from slabmodes.plots.bandplot import BULK_RGB
+
+    fig = slab[0][0]
+    grey = [h for lg in fig.legends for h, t in zip(lg.legend_handles, lg.get_texts()) if t.get_text() == "bulk-like"]
+    assert grey and np.allclose(grey[0].get_color(), BULK_RGB)
 
 
 def test_spectral_maps_along_a_path_at_one_k_and_over_the_zone(tmp_path, monkeypatch, capsys):
