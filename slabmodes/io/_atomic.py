@@ -397,15 +397,12 @@ class FileLock:
     path : path
         The lock file (created; removed again by :meth:`release`).
     what : str
-        What is locked, for the message when another process holds it.
-    blocking : bool
-        Wait for the lock (a short write) instead of refusing at once.
+        What is locked, for the message when another process holds it (a second writer is refused at once).
     """
 
-    def __init__(self, path, what: str, *, blocking: bool = False):
+    def __init__(self, path, what: str):
         self.path = Path(path)
         self.what = what
-        self.blocking = blocking
         self._fd = None
 
     def _open(self) -> tuple[int, bool]:
@@ -450,7 +447,7 @@ class FileLock:
             try:
                 self._check(fd)
                 try:
-                    fcntl.flock(fd, fcntl.LOCK_EX | (0 if self.blocking else fcntl.LOCK_NB))
+                    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
                 except OSError as exc:
                     if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
                         holder = os.read(fd, 64).decode(errors="replace").strip()
@@ -494,4 +491,4 @@ class FileLock:
         return self.acquire()
 
     def __exit__(self, *exc):
-        self.release(remove=not self.blocking)
+        self.release()
