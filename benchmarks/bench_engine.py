@@ -6,7 +6,9 @@
 Cases (paper parameters, free/free (001) slab, window 138.5-145.4 kHz unless said):
 
 A. fixed gap window, N = 200, 201 k∥ on Γ̄-X̄, with vectors, against complex ``numpy.linalg.eigh``
-   (the whole spectrum of the 1200 x 1200 Hermitian matrix, sampled every 10th k∥ and scaled);
+   (the whole spectrum of the 1200 x 1200 Hermitian matrix, sampled every 10th k∥ and scaled) and
+   against LAPACK ``dsbevx`` (``scipy.linalg.eig_banded(select='v')`` on the real mass-scaled matrix
+   after reverse Cuthill-McKee, with vectors, at the same sampled k∥);
 B. tracking the local projected gap: at each k∥ where the projected bulk gap around 141 kHz is
    open, the window is that gap (the projection's time is reported apart);
 C. N = 1e5, batch of 8 k∥ in k_x = 1.9-2.0 (in a fresh process), one ``slabmodes slab`` process
@@ -50,6 +52,26 @@ def _eigh_reference(slab, k, window_khz=None):
     return dt, f
 
 
+def _dsbevx_reference(slab, k, window_khz):
+    """LAPACK ``dsbevx`` (``scipy.linalg.eig_banded(select='v')``) on the real mass-scaled H(k∥) after
+    reverse Cuthill-McKee, with vectors: the peer of a user who knows the slab is banded."""
+    import scipy.linalg as sl
+    from scipy.sparse.csgraph import reverse_cuthill_mckee
+
+    t0 = time.perf_counter()
+    H = slab.mass_scaled(k).tocsr()
+    p = reverse_cuthill_mckee(H, symmetric_mode=True)
+    A = H[p][:, p].tocoo()
+    lower = A.row >= A.col
+    kd = int((A.row - A.col)[lower].max())
+    ab = np.zeros((kd + 1, H.shape[0]))
+    ab[(A.row - A.col)[lower], A.col[lower]] = A.data[lower]
+    lo, hi = (2e3 * np.pi * np.asarray(window_khz)) ** 2
+    lam, _ = sl.eig_banded(ab, lower=True, select="v", select_range=(lo, hi), check_finite=False)
+    dt = time.perf_counter() - t0
+    return dt, np.sqrt(lam) / (2 * np.pi), kd
+
+
 def _rel(got, ref):
     if len(got) != len(ref):
         return np.inf
@@ -69,15 +91,21 @@ def case_fixed_window(n_layers, n_points, stride):
         t0 = time.perf_counter()
         bands = solve_path(slab, path, WINDOW, comm=None)
         t_path = min(t_path, time.perf_counter() - t0)
-    t_ref, err = [], 0.0
+    t_ref, t_band, err, err_band, kd = [], [], 0.0, 0.0, 0
     for i in range(0, n_points, stride):
         dt, f = _eigh_reference(slab, path.k_pi_over_a[i], WINDOW)
         t_ref.append(dt)
         err = max(err, _rel(bands.at(i), f))
+        dt, f_band, kd = _dsbevx_reference(slab, path.k_pi_over_a[i], WINDOW)
+        t_band.append(dt)
+        err_band = max(err_band, _rel(f_band, f))
     per_k_ref = float(np.mean(t_ref))
+    per_k_band = float(np.mean(t_band))
     counts = np.asarray(bands.certified_counts)
     return {"layers": n_layers, "k_points": n_points, "seconds": t_path, "per_k_ms": 1e3 * t_path / n_points,
-            "eigh_per_k_ms": 1e3 * per_k_ref, "speedup": per_k_ref * n_points / t_path, "max_rel_error": err,
+            "eigh_per_k_ms": 1e3 * per_k_ref, "speedup": per_k_ref * n_points / t_path,
+            "dsbevx_per_k_ms": 1e3 * per_k_band, "speedup_vs_dsbevx": per_k_band * n_points / t_path,
+            "dsbevx_half_bandwidth": kd, "dsbevx_max_rel_error": err_band, "max_rel_error": err,
             "modes": int(counts.sum()), "modes_per_k": float(counts.mean()),
             "max_residual": float(bands.residuals.max()), "eigh_samples": len(t_ref)}
 
@@ -218,6 +246,18 @@ def floors(a, c):
             "thick_floor_ms_at_1gflops": fc / 1e6, "thick_vector_mb": 4 * 6 * c["layers"] * 16 / 1e6}
 
 
+def _load_caveat(info, a) -> str:
+    """A warning when the machine was busier than its cores: the peers' multi-threaded BLAS then slows
+    down far more than slabmodes' single-threaded kernels, so the ratios overstate the quiet ones."""
+    if max(info["load"]) <= (os.cpu_count() or 1):
+        return ""
+    return (f" **The load exceeded the {os.cpu_count()} cores during this run**: `numpy.linalg.eigh` took "
+            f"{a['eigh_per_k_ms'] / 1e3:.1f} s per k∥ (about 1 s on a quiet machine) while the slabmodes path "
+            f"took {a['per_k_ms']:.1f} ms per k∥: the peers (multi-threaded BLAS on oversubscribed cores) "
+            "slowed down more than slabmodes' single-threaded kernels, so these ratios overstate the quiet ones; "
+            "the absolute times are upper bounds.")
+
+
 def report(r, info):
     a, b, c, d, fl = r["fixed"], r["local_gap"], r["thick"], r["full"], r["floors"]
     lines = [SECTION, "",
@@ -227,11 +267,15 @@ def report(r, info):
              "matrix with vectors, 2 BLAS threads, sampled k∥ scaled to the path); errors are the largest "
              "relative frequency difference against that dense reference (count mismatches would show as inf). "
              f"slabmodes times are the best of {REPEATS} runs (cases A, B and the batch of C: this machine's speed wanders by "
-             "20-30 % between runs), the peer's a mean over its sampled k∥.",
+             "20-30 % between runs), the peer's a mean over its sampled k∥." + _load_caveat(info, a),
              "", "| case | slabmodes | peer | ratio | target | error | max residual |", "| --- | ---: | ---: | ---: | ---: | ---: | ---: |",
              f"| A. gap window 138.5–145.4 kHz, N = {a['layers']}, {a['k_points']} k∥ Γ̄–X̄, vectors ({a['modes']} modes, "
              f"{a['modes_per_k']:.1f} per k∥) | {a['seconds']:.2f} s ({a['per_k_ms']:.1f} ms/k∥) | "
              f"{a['eigh_per_k_ms']:.0f} ms/k∥ | **{a['speedup']:.0f}×** | 100× | {a['max_rel_error']:.1e} | {a['max_residual']:.1e} |",
+             f"| A'. the same against LAPACK `dsbevx` (`eig_banded(select='v')`, real mass-scaled H after reverse "
+             f"Cuthill–McKee, half-bandwidth {a['dsbevx_half_bandwidth']}, with vectors) | {a['seconds']:.2f} s | "
+             f"{a['dsbevx_per_k_ms']:.0f} ms/k∥ | **{a['speedup_vs_dsbevx']:.0f}×** | 50× | "
+             f"{a['dsbevx_max_rel_error']:.1e} (dsbevx vs eigh) | |",
              f"| B. local projected gap, N = {b['layers']}, the {b['k_points_open']} of {b['k_points']} k∥ where it is open "
              f"({b['modes']} modes) | {b['seconds']:.3f} s ({b['per_k_ms']:.2f} ms/k∥) | {b['eigh_per_k_ms']:.0f} ms/k∥ | "
              f"**{b['speedup']:.0f}×** ({b['speedup_with_projection']:.0f}× with the projection, "
@@ -259,8 +303,8 @@ def report(r, info):
              "adds start-up (Python, numpy, scipy.linalg and the package: about 0.2 s) and the classification "
              "(cluster rotations, localization, projected bulk, Zak phases, Green's-function persistence). "
              "Method: mirror sectors × layer-reversal fold (4 sectors on Γ̄–X̄ with equal terminations), each "
-             "solved by compiled Sturm bisection + safeguarded Rayleigh-quotient iteration (C, `_ckernels.c`; numba's "
-             "bit-identical build where no C compiler is), counts "
+             "solved by compiled Sturm bisection + safeguarded Rayleigh-quotient iteration (C, `_ckernels.c`, built at "
+             "install; LAPACK per sector where no C compiler was), counts "
              "certified by block LDL^T inertia per sector (they must add up to the whole matrix's count).", ""]
     return "\n".join(lines)
 
@@ -282,6 +326,7 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--out", default=os.path.join(REPO, "BENCHMARKS.md"))
     ap.add_argument("--json", default=None)
+    ap.add_argument("--load-note", default="", help="said after the CPU (e.g. who else shares the machine)")
     ap.add_argument("--thick-child", type=int, help=argparse.SUPPRESS)
     ap.add_argument("--eigsh-child", type=int, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
@@ -298,6 +343,8 @@ def main(argv=None) -> int:
     r["floors"] = floors(r["fixed"], r["thick"])
     cpu = next((line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if line.startswith("model name")), "?")
     info = {"date": time.strftime("%Y-%m-%d %H:%M", time.gmtime()), "load": (load0, os.getloadavg()[0]), "cpu": cpu}
+    if args.load_note:
+        info["cpu"] += f" ({args.load_note})"
     section = report(r, info)
     print(section)
     if args.json:
