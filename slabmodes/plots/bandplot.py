@@ -691,8 +691,9 @@ def bulk_figure(model=None, path=None, *, figsize=(6.4, 4.0), title: str | None 
         ax.plot(x[seg], f_khz[seg], color="k", lw=1.1)
     if annotate:
         lo, hi = CROSSING_WINDOW_KHZ
-        ax.axhspan(lo, hi, color=(1.0, 0.93, 0.75), zorder=0, lw=0)
-        ax.text(x[-1], hi, "crossings near 150 kHz ", ha="right", va="bottom", fontsize=7, color=(0.6, 0.35, 0.0))
+        # Named in the legend, not on the plot, where the text sat on bands and crossing points.
+        ax.axhspan(lo, hi, color=(1.0, 0.93, 0.75), zorder=0, lw=0,
+                   label=f"{lo:g}–{hi:g} kHz: the crossings near 150 kHz")
         gap = np.diff(f_khz, axis=1) / np.maximum(f_khz[:, 1:], 1e-9)
         near = (gap < CROSSING_CANDIDATE_RTOL) & (f_khz[:, 1:] > lo) & (f_khz[:, 1:] < hi)
         # Local minima of each neighbouring-band gap along the path, one marker per crossing; a
