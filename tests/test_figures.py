@@ -137,6 +137,22 @@ def test_driven_field_maps(tmp_path, monkeypatch, capsys):
         assert entries, "a field map without a key for its lines and markers"
 
 
+def test_plot_of_saved_field_maps(tmp_path, monkeypatch, capsys):
+    """The scene's launch.npz (FieldMaps) drawn again by plot, with the margins in its key."""
+    from slabmodes.io import FieldMaps, save_result
+    from slabmodes.model import GranularModel
+
+    rng = np.random.default_rng(29)
+    maps = tuple(rng.random((8, 60)) for _ in range(2))
+    fields = FieldMaps(tags=("free_140p956kHz", "fixed_145p000kHz"), frequencies_hz=np.array([140956.0, 145e3]),
+                       displacement_maps_m=maps, rotation_maps_rad=maps, profiles=tuple(np.full(8, 1 / 8) for _ in maps),
+                       model=GranularModel().to_dict(), options={"margin_columns": 10})
+    save_result(tmp_path / "launch.npz", fields)
+    saved = _checked(_run(monkeypatch, capsys, "plot", tmp_path / "launch.npz", "-o", tmp_path / "launch.png",
+                          "--quiet"))
+    assert [ax.get_title() for ax in saved[0][0].axes if ax.get_title()] == ["free: 140.956 kHz", "fixed: 145.000 kHz"]
+
+
 def test_transient_band_diagram(tmp_path, monkeypatch, capsys):
     _run(monkeypatch, capsys, "transient", "--size", "40", "2", "8", "--k-y", "0", "--frequency", "141",
          "--duration-ms", "0.1", "-o", tmp_path / "tr.npz", "--figure", tmp_path / "tr.png", "--quiet")

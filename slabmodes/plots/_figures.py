@@ -73,21 +73,34 @@ def field_maps_figure(result: FieldMaps, *, ylim_khz=None, title: str | None = N
     """``|u|`` of every saved driven field, one panel per (slab, frequency), in units of a."""
     if ylim_khz is not None:
         raise ParameterError("--ylim does not apply to field maps")
+    from matplotlib.lines import Line2D
+
     n = max(len(result.tags), 1)
-    fig = _figure((11.0, 0.6 + 2.2 * n))
-    for i, (tag, u) in enumerate(zip(result.tags, result.displacement_maps_m)):
+    fig = _figure((11.0, 1.2 + 2.2 * n))
+    fig.set_layout_engine("constrained")  # room for the key below the maps
+    o = result.options or {}
+    keys = {}
+    for i, (tag, f_hz, u) in enumerate(zip(result.tags, result.frequencies_hz, result.displacement_maps_m)):
         ax = fig.add_subplot(n, 1, i + 1)
         # Sites are a/2 apart in x and z.
         extent = (-0.25, (u.shape[1] - 0.5) / 2, -0.25, (u.shape[0] - 0.5) / 2)
         im = ax.imshow(u, origin="lower", extent=extent, aspect="auto", cmap="inferno", interpolation="nearest")
         fig.colorbar(im, ax=ax, label="|u| (m)")
-        ax.set_title(tag, fontsize=9)
+        margin = o.get("margin_columns")
+        if margin:
+            for col in (margin - 0.5, u.shape[1] - margin - 0.5):
+                ax.axvline(col / 2, color="cyan", ls="--", lw=0.8)
+            keys["margins"] = Line2D([], [], color="cyan", ls="--", lw=0.8,
+                                     label="inner edges of the absorbing margins")
+        # the tag is "<slab>_<f>kHz" with the dot written p (a file-safe key): the title says it plainly
+        ax.set_title(f"{tag.split('_')[0]}: {f_hz / KHZ:.3f} kHz", fontsize=9)
         ax.set_ylabel("z / a")
     if result.tags:
         fig.axes[-2 if len(fig.axes) > 1 else -1].set_xlabel("x / a")
+    if keys:
+        fig.legend(handles=list(keys.values()), loc="outside lower center", fontsize=8, frameon=False)
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
     return fig
 
 
