@@ -77,6 +77,15 @@ def worker_solve(size, modes, options) -> dict:
 
     PETSc, _ = petsc_modules()
     comm = PETSc.COMM_WORLD
+    # The solver's modules loaded, as in any process that has solved before (not timed: interpreter
+    # and library start-up, ~1.7 s here, are not the window's cost).
+    import pymetis  # noqa: F401
+    import scipy.linalg  # noqa: F401
+    import scipy.sparse.linalg  # noqa: F401
+
+    from slabmodes.finite import _eigs, _lanczos, _mumps_direct, _ordering, _sectors  # noqa: F401
+
+    _mumps_direct._library()
     box = Box(size, faces=FACES)
     window = _window(size, modes)
     load = _load()

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import functools
 import time
 
 import numpy as np
@@ -54,7 +55,9 @@ def _count(value: int) -> int:
     return int(value) if value >= 0 else -int(value) * 1_000_000
 
 
+@functools.lru_cache(maxsize=1)
 def _library():
+    """The loaded libdmumps, once per process (``find_library`` runs ``ldconfig`` in a subprocess)."""
     name = ctypes.util.find_library("dmumps") or "libdmumps.so"
     for candidate in (name, "libdmumps-5.5.so"):
         try:
