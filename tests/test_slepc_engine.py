@@ -265,3 +265,19 @@ def test_an_option_slepc_rejects_is_a_one_line_error_with_exit_status_2(layers):
     assert run.returncode == 2, run.stderr
     message = run.stderr.strip().splitlines()
     assert len(message) == 1 and "Unknown EPS type given: bogus" in message[0], run.stderr
+
+
+def test_options_a_small_slab_cannot_honour_are_refused():
+    """Up to SLEPC_DENSE_MAX_DOF the slepc backend solves by dense LAPACK, which cannot honour -eps_* options:
+    with one in the database the solve is refused, naming it, instead of quietly ignoring it."""
+    from slabmodes.solvers._slepc import petsc_modules
+
+    PETSc, _ = petsc_modules()
+    opts = PETSc.Options()
+    opts["eps_ncv"] = 12
+    try:
+        with pytest.raises(ParameterError, match=r"-eps_ncv 12.*cannot be honoured for a 60-DOF"):
+            solve(Slab(10).finalized(), (1.9, 0.0), (138.5, 145.4), backend="slepc")
+    finally:
+        opts.delValue("-eps_ncv")
+    assert len(solve(Slab(10).finalized(), (1.9, 0.0), (138.5, 145.4), backend="slepc")) == 4  # (the option gone)

@@ -346,7 +346,7 @@ class SlepcWindowSolver:
         """
         if route("slepc", H.shape[0], window=window_omega2 is not None, layered=blocks is not None,
                  ranks=self.comm.getSize()) == "dense":
-            return small_dense(H, window_omega2, vectors)
+            return small_dense(H, window_omega2, vectors)  # (refuses -eps_*/-st_* options it cannot honour)
         if self._sector_route(blocks):
             if window_omega2 is None:
                 info = {"method": "LAPACK on each symmetry sector (whole spectrum requested)"}
@@ -607,7 +607,13 @@ def _eps_options_given() -> bool:
 
 def small_dense(H, window_omega2, vectors: bool) -> WindowResult:
     """A small matrix's window by dense LAPACK, as ``auto`` solves it (every eigenvalue computed: the
-    count is exact)."""
+    count is exact).  ``-eps_*`` / ``-st_*`` entries of PETSc's options database cannot be honoured
+    there: ParameterError naming them."""
+    if _eps_options_given():
+        PETSc, _ = petsc_modules()
+        raise ParameterError(f"PETSc options database ({', '.join(_option_entries(PETSc))}) cannot be honoured for "
+                             f"a {H.shape[0]}-DOF matrix: the slepc backend solves matrices of at most "
+                             f"{SLEPC_DENSE_MAX_DOF} DOF by dense LAPACK (a thicker slab runs SLEPc)")
     result = dense_window(H, tuple(map(float, window_omega2)), vectors)
     return WindowResult(result.omega2, result.vectors, result.certified_count, result.h_times_y,
                         {**result.stats, "method": SMALL_DENSE_METHOD})
