@@ -20,15 +20,22 @@ Backends (:data:`BACKENDS`):
     distributed matrices (and any window that route declines): MUMPS Cholesky shift-invert or
     spectrum slicing, certified by inertia.  Imported on first use (slabmodes works without PETSc).
 ``"auto"``
-    dense for small matrices or windows holding most of the spectrum, otherwise scipy
-    (:func:`choose_backend`).
+    dense LAPACK up to 240 DOF and for the whole spectrum of small matrices, the sector engine for
+    windows of real slabs above 600 DOF, the scipy chain otherwise (:data:`._auto.AUTO_RULE`).
 
-Every backend returns a :class:`WindowResult` with exactly the certified number of modes or raises
+Which strategy solves a problem is decided in one place, :func:`._plan.route`, where every size
+threshold is named once with the measurement that set it.
+
+Windows are half-open, ``(f_min, f_max]``, with one edge rule for every backend
+(:func:`._window.apply_edge_rule`): an eigenvalue within 1e-11 relative of an edge counts as on it,
+inside at ``f_max`` and outside at ``f_min``, a degenerate cluster whole.  Every backend returns a
+:class:`WindowResult` with exactly the certified number of modes or raises
 :class:`~slabmodes.errors.ConvergenceError` / :class:`~slabmodes.errors.CertificationError` whose
 ``partial`` is a :class:`WindowResult` (from :func:`solve`: a :class:`Modes`).  :func:`solve`,
 :func:`solve_path` and :func:`solve_matrix` default to ``"auto"``; options a backend does not
-take raise :class:`~slabmodes.errors.ParameterError` naming them (:func:`accepted_options`).  :func:`solve_distributed` solves one slab on a
-PETSc matrix distributed over MPI ranks; :func:`solve_path` splits k-points over ranks under
+take raise :class:`~slabmodes.errors.ParameterError` naming them (:func:`accepted_options`), and so
+does a method or PETSc option the chosen strategy cannot honour.  :func:`solve_distributed` solves one
+slab on a PETSc matrix distributed over MPI ranks; :func:`solve_path` splits k-points over ranks under
 ``mpiexec``.
 """
 from ._result import Modes
