@@ -176,3 +176,21 @@ def test_checks_are_not_vacuous():
     fig.canvas.draw()
     assert legends_over_data(fig) and texts_outside_canvas(fig)
     assert labelled_artists_missing_from_legends(fig) == ["not in the legend"]
+
+
+def test_nodal_products_have_one_set_of_names():
+    """``nodal --output`` and a scene's ``nodal_lines`` name their files alike (issue 29: the command
+    wrote chains_3d.png, nodal.json, rings.vtu beside the scene's nodal_chains_3d.png, ...)."""
+    import inspect
+
+    from slabmodes.cli import nodal as nodal_command
+    from slabmodes.io.nodal_report import REPORT_FILE, TABLE_FILE
+    from slabmodes.plots.nodal_plots import RENDER_FILE, VTK_FILE
+    from slabmodes.scene._schema import OUTPUT_KEYS
+
+    scene = OUTPUT_KEYS["nodal_lines"]
+    assert (scene["file"].default, scene["table"].default) == (REPORT_FILE, TABLE_FILE)
+    source = inspect.getsource(nodal_command)
+    for old in ('"nodal.json"', '"nodal.txt"', '"rings.vtu"', '"chains_3d.png"'):
+        assert old not in source, old
+    assert (VTK_FILE, RENDER_FILE) == ("nodal_rings.vtu", "nodal_chains_3d.png")
