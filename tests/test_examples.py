@@ -1,5 +1,5 @@
 """The investigations the docs quote (``examples/``): each is run as docs/findings.md says and the numbers
-it prints are checked against the numbers the docs print (slow: minutes each)."""
+it prints are checked against the numbers the docs print (slow: 0.5 to 20 minutes each here)."""
 from __future__ import annotations
 
 import os
@@ -56,3 +56,16 @@ def test_settle_fixed_claim_prints_the_poles_of_the_docs():
     for line in [header] + [r for r in rows if r.startswith(("| free", "| wall"))]:
         for value in re.findall(r"\d+\.\d+", line):
             assert _printed(value, out), f"{value} (docs: {line!r}) not in the script's output"
+
+
+def test_bic_fixed_145_prints_the_bound_state_of_the_docs():
+    """The fixed-surface bound state in the continuum: pole, sector gap, distance to the edge, 200- and
+    400-layer slabs, and the intrinsic widths off the mirror line (FWHM minus the broadening)."""
+    docs = FINDINGS.read_text(encoding="utf-8")
+    out = _run("bic_fixed_145.py")
+    for value in ("145.9217", "145.8695", "145.9232", "1.44", "145.92165", "145.921744"):
+        assert value in docs, f"{value} is no longer in docs/findings.md"
+        assert _printed(value, out), f"{value} (docs/findings.md) not in the script's output"
+    widths = [round(float(fwhm) - float(broadening)) for fwhm, broadening in
+              re.findall(r"FWHM\s+(\d+\.\d+) mHz \(broadening contributes (\d+) mHz\)", out)]
+    assert "FWHM 30, 128, 820 mHz" in docs and widths[1:4] == [30, 128, 820], widths
