@@ -191,3 +191,26 @@ def test_two_ranks_solve_sectors_and_equal_the_serial_run():
     np.testing.assert_allclose([m["frequency_khz"] for m in got["modes"]], ref.frequencies_khz, rtol=1e-12)
     assert [m["sector"] for m in got["modes"]] == list(ref.sectors)
     np.testing.assert_allclose([m["top"] for m in got["modes"]], ref.shares["top"], atol=1e-12)
+
+
+@needs_slepc
+@pytest.mark.parametrize("sectors", [False, True])
+def test_window_edges_on_eigenvalues_follow_the_edge_rule(sectors):
+    """Edges placed exactly on eigenvalues (from dense LAPACK): the count and the pairs agree with each other,
+    every pair lies in the window to the slab solver's edge tolerance, and only edge modes may differ."""
+    from slabmodes.finite import solve_box
+    from slabmodes.solvers._window import edge_tolerance
+
+    box = Box((5, 5, 5), faces={"bottom": "fixed"})  # C4v: the x+y-/x-y+ pairs are exactly degenerate
+    f = solve_box(box, (130.0, 150.0), backend="dense").frequencies_khz
+    lo, hi = f[3], f[20]
+    got = solve_box(box, (lo, hi), backend="slepc", sectors=sectors)
+    assert got.certified_count == len(got)
+    w = _omega2(got)
+    a, b = ((2 * np.pi * 1e3 * x) ** 2 for x in (lo, hi))
+    tol = edge_tolerance(a, b)
+    assert np.all((w > a - tol) & (w <= b + tol))
+    inside = f[(f > lo) & (f < hi)]  # strictly inside: found whatever the edges decide
+    edges = np.sum(np.isclose(f, lo, rtol=1e-12)) + np.sum(np.isclose(f, hi, rtol=1e-12))
+    assert len(inside) <= len(got) <= len(inside) + edges
+    assert np.all(np.isin(np.round(inside, 9), np.round(got.frequencies_khz, 9)))
