@@ -291,11 +291,13 @@ def window_eigenpairs(A, window_omega2, *, first_row: int = 0, block: int | None
                 stats["slices"] = record
                 raise ConvergenceError(f"finite solver: {good} of the {k} modes in {a:.6g}-{b:.6g} (rad/s)^2 met the "
                                        f"residual bar {rtol:g}", partial=_partial(found, count, n_local, stats))
-            # The centre's inertia splits the slice's count: the pairs below it must number exactly that.
-            if int(np.sum(w < centre)) != n_c - na:
+            # The centre's inertia splits the slice's count: the pairs below it must number exactly that
+            # (a pair within the edge tolerance of the centre may fall either side by rounding).
+            below_c, near_c = int(np.sum(w < centre - tol)), int(np.sum(np.abs(w - centre) <= tol))
+            if not below_c <= n_c - na <= below_c + near_c:
                 stats["slices"] = record
-                raise CertificationError(f"finite solver: {int(np.sum(w < centre))} pairs below the centre "
-                                         f"{centre:.9g}, its inertia says {n_c - na}", found=len(w), expected=k,
+                raise CertificationError(f"finite solver: {below_c} pairs below the centre {centre:.9g}, its "
+                                         f"inertia says {n_c - na}", found=len(w), expected=k,
                                          partial=_partial(found, count, n_local, stats))
         return _result(found, count, factor, stats, t0, n_local, rhs=rhs, slices=record)
     finally:
