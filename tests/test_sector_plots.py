@@ -91,3 +91,55 @@ def test_nodal_ring_projections_on_the_mirror_line():
     ring = np.sort(c[c[:, 0] == 1, 2])
     assert len(ring) == 4 and 146.0e3 < ring[0] < 147.5e3 and 151.0e3 < ring[-1] < 152.0e3
     assert not np.any(c[:, 0] == 2)  # off every mirror line: nothing
+
+
+def _shading(fig):
+    """The images drawn in the first panel (the sector shading) and the figure's legend labels."""
+    ax = fig.axes[0]
+    images = ax.get_images()
+    labels = {t.get_text() for legend in fig.legends for t in legend.get_texts()}
+    return images, labels
+
+
+@pytest.mark.parametrize("cut, spec, off_mirror", [("110", "Γ̄-X̄", "X̄-S̄"), ("111", "Γ̄-M̄", "K̄-M̄")])
+def test_mirror_lines_of_every_cut_shade_sectors(cut, spec, off_mirror):
+    """(110) and (111) band plots on a mirror line are shaded per sector, as (001) is (issue 26.2)."""
+    from slabmodes.analysis import projected_band_ranges
+
+    slab = Slab(8, top="fixed", bottom="free", surface=cut).finalized()
+    b = solve_path(slab, surface_path(spec, n_points=5, surface=cut), (60.0, 200.0))
+    fig = bandplot.bands_figure(b, zoom=None)
+    images, labels = _shading(fig)
+    assert len(images) == 1
+    rgb = images[0].get_array()[..., :3]
+    assert _present(rgb, EVEN_RGB) and _present(rgb, ODD_RGB)
+    assert {"bulk: even only", "bulk: odd only", "bulk: both sectors"} <= labels
+    # The even-only shade is where the even sector's projected bulk has states and the odd one none.
+    lo, hi = projected_band_ranges(slab.model, b.k_pi_over_a, sector="even", surface=cut, n_kz=128)
+    column = rgb[:, -1]  # the last k∥ (image rows are frequency, bottom up)
+    f = np.linspace(60.0, 200.0, column.shape[0])
+    even_only = np.all(np.abs(column - EVEN_RGB) < 1e-9, axis=1)
+    inside_even = np.any((f[:, None] >= lo[-1] / 1e3 - 0.3) & (f[:, None] <= hi[-1] / 1e3 + 0.3), axis=1)
+    assert even_only.any() and np.all(inside_even[even_only])
+    # Off every mirror line of the cut: one grey continuum, no sector image.
+    other = solve_path(slab, surface_path(off_mirror, n_points=4, surface=cut), (60.0, 200.0))
+    images, labels = _shading(bandplot.bands_figure(other, zoom=None))
+    assert not images and "projected bulk" in labels and "bulk: even only" not in labels
+
+
+def test_nodal_ring_points_of_other_cuts_are_sector_crossings():
+    """On (110) Γ̄-X̄ every marked crossing lies in both sectors' continua at once (an even band meets an odd one)."""
+    from slabmodes.analysis import projected_band_ranges
+    from slabmodes.model import GranularModel
+
+    model = GranularModel()
+    k = np.array([[0.3, 0.0], [0.9, 0.0]])
+    c = bandplot.mirror_plane_crossings(model, k, window_khz=(60.0, 200.0), surface="110")
+    assert len(c) > 0
+    ranges = {s: projected_band_ranges(model, k, sector=s, surface="110") for s in ("even", "odd")}
+    for i, _, f in c:
+        for lo, hi in ranges.values():
+            assert np.any((lo[int(i)] - 1.0 <= f) & (f <= hi[int(i)] + 1.0))
+    # The (110) normal is another line through the bulk zone than (001)'s k_z: other crossings.
+    c001 = bandplot.mirror_plane_crossings(model, k, window_khz=(60.0, 200.0))
+    assert c001.shape != c.shape or not np.allclose(c001[:, 2], c[:, 2])

@@ -19,8 +19,9 @@ half and half (both surfaces, pairs drawn once); a state bound only in its own
 mirror sector (``Bands.extra["binding"] == "bound_in_continuum"``, when
 present) is ringed.  Marker sizes follow the spacing of the k-points on the
 canvas.  The projected bulk bands (all k_z at each k∥) are shaded grey, as in
-the paper's Fig. 2; on a mirror line of the surface zone (Γ̄-X̄) they are
-shaded per mirror sector (docs/model.md §8): blue where only even bulk states
+the paper's Fig. 2; on a mirror line of the cut's surface zone (docs/model.md §8:
+Γ̄-X̄ of (001) or (110), Γ̄-M̄ of (111)) they are
+shaded per mirror sector: blue where only even bulk states
 exist, orange where only odd ones, grey where both, so that a sector gap
 inside the other sector's continuum shows.  A single slab with topological
 states gets a second panel zoomed on their gap; several slabs share one
@@ -115,17 +116,17 @@ def _distance(bands):
     return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(k, axis=0), axis=1))])
 
 
-def _sector_line(k_pi_over_a):
-    """The mirror line holding every k∥ (None if they are not all on one)."""
+def _sector_line(k_pi_over_a, cut="001"):
+    """The mirror line of the cut's zone holding every k∥ (None if they are not all on one)."""
     from ..analysis.sectors import mirror_line
 
-    lines = [mirror_line(k) for k in np.atleast_2d(k_pi_over_a)]
+    lines = [mirror_line(k, surface=cut) for k in np.atleast_2d(k_pi_over_a)]
     if lines and all(line is not None and line.name == lines[0].name for line in lines):
         return lines[0]
     return None
 
 
-def _shade_sectors(ax, x, model, k, n_kz, ylim_khz):
+def _shade_sectors(ax, x, model, k, n_kz, ylim_khz, cut="001"):
     """Even-only, odd-only and both-sector bulk continua as three colours; returns legend handles."""
     from matplotlib.patches import Patch
 
@@ -134,7 +135,7 @@ def _shade_sectors(ax, x, model, k, n_kz, ylim_khz):
     f = np.linspace(ylim_khz[0], ylim_khz[1], 600)
     inside = {}
     for s in ("even", "odd"):
-        lo, hi = projected_band_ranges(model, k, n_kz=n_kz, sector=s)
+        lo, hi = projected_band_ranges(model, k, n_kz=n_kz, sector=s, surface=cut)
         inside[s] = np.any((f[None, :, None] >= lo[:, None, :] / KHZ) & (f[None, :, None] <= hi[:, None, :] / KHZ),
                            axis=2)  # (n_k, n_f)
     image = np.ones(inside["even"].shape + (3,))
@@ -147,34 +148,40 @@ def _shade_sectors(ax, x, model, k, n_kz, ylim_khz):
             Patch(color=ODD_RGB, label="bulk: odd only")]
 
 
-def mirror_plane_crossings(model, k_pi_over_a, *, n_kz: int = 512, window_khz=(0.0, np.inf)) -> NDArray:
-    """Where an even and an odd bulk band cross along k_z above each k∥ of a mirror line.
+def mirror_plane_crossings(model, k_pi_over_a, *, n_kz: int = 512, window_khz=(0.0, np.inf),
+                           surface="001") -> NDArray:
+    """Where an even and an odd bulk band cross along the normal above each k∥ of a mirror line.
 
-    On a mirror line of the surface zone the plane spanned by it and k_z is a mirror plane of
-    the bulk, and a band of one sector crossing a band of the other is protected: these are
-    the nodal rings lying in that plane, and the points are their projections on the band
-    plot (the paper's red circles in Fig. 2).  Sign changes of ``f_even,i - f_odd,j`` between
-    k_z samples, located by linear interpolation (``n_kz`` samples over the period).
+    On a mirror line of the surface zone the plane spanned by it and the cut's normal is a
+    mirror plane of the bulk, and a band of one sector crossing a band of the other is
+    protected: these are the nodal rings lying in that plane, and the points are their
+    projections on the band plot (the paper's red circles in Fig. 2).  Sign changes of
+    ``f_even,i - f_odd,j`` between samples of the normal wavevector (``n_kz`` over one period
+    of the cut's bulk chain, docs/model.md §10.1), located by linear interpolation.
+
+    Parameters
+    ----------
+    surface : {"001", "110", "111"}
+        The cut (default "001"): its mirror lines and its normal.
 
     Returns
     -------
     ndarray, shape=(n_points, 3)
-        ``(index into k_pi_over_a, k_z in pi/a, frequency in Hz)`` of every crossing.
+        ``(index into k_pi_over_a, normal wavevector in pi/a, frequency in Hz)`` of every
+        crossing (k_z for (001)).
     """
-    from ..analysis.projected import KZ_PERIOD_PI_OVER_A
+    from ..analysis._chain import chain_matrices, normal_period_pi_over_a
     from ..analysis.sectors import mirror_line
-    from ..assembly import bulk_dynamical_matrix
     from ..units import omega2_to_hz
 
     k = np.atleast_2d(np.asarray(k_pi_over_a, dtype=float))
-    kz = np.arange(n_kz + 1) * (KZ_PERIOD_PI_OVER_A / n_kz)
+    kz = np.arange(n_kz + 1) * (normal_period_pi_over_a(surface) / n_kz)
     out = []
     for i, kp in enumerate(k):
-        line = mirror_line(kp)
+        line = mirror_line(kp, surface=surface)
         if line is None:
             continue
-        kk = np.column_stack([np.full(kz.shape, kp[0]), np.full(kz.shape, kp[1]), kz])
-        D = bulk_dynamical_matrix(model, kk)
+        D = chain_matrices(model, surface, kp, kz)[0]
         f = {s: omega2_to_hz(np.linalg.eigvalsh(line.project(D, s))) for s in ("even", "odd")}
         diff = f["even"][:, :, None] - f["odd"][:, None, :]  # (n_kz+1, 3, 3)
         # Bands of the two sectors degenerate along the whole line (the transverse pair on the
@@ -304,7 +311,8 @@ def _draw_slab_bands(ax, bands, *, x, f_khz, xlim, ylim, colour_by, projected, l
     ms = float(np.clip(0.9 * spacing, *_MARKER_PT))
     dot = float(np.clip(0.6 * spacing, 1.2, 3.5))  # diameter of a full-weight dot, points
     if projected and line is not None:
-        for h in _shade_sectors(ax, x, model, np.atleast_2d(bands.k_pi_over_a), n_kz, ylim):
+        for h in _shade_sectors(ax, x, model, np.atleast_2d(bands.k_pi_over_a), n_kz, ylim,
+                                cut=getattr(bands, "surface", "001")):
             handles[h.get_label()] = h
     elif projected:
         lo, hi = projected_bulk_edges(model, bands.k_pi_over_a, n_kz=n_kz, surface=getattr(bands, "surface", "001"))
@@ -490,13 +498,13 @@ def bands_panels_figure(bands_list, *, titles=None, projected: bool = True, colo
                 ylim = (max(b.window_hz[0] / KHZ, min(0.0, f_khz.min(initial=0.0))), b.window_hz[1] / KHZ)
             else:
                 ylim = (min(0.0, f_khz.min(initial=0.0)), 1.02 * f_khz.max(initial=1.0))
-        cut = getattr(b, "surface", "001")  # mirror sectors are (001) only
-        line = _sector_line(b.k_pi_over_a) if projected and sectors is not False and cut == "001" else None
+        cut = getattr(b, "surface", "001")
+        line = _sector_line(b.k_pi_over_a, cut) if projected and sectors is not False else None
         if sectors is True and line is None:
             raise ParameterError("sectors=True needs every k∥ on one mirror line of the surface zone")
         crossings = None
         if projected and line is not None and nodal_window_khz is not None:
-            crossings = mirror_plane_crossings(model, b.k_pi_over_a, window_khz=nodal_window_khz)
+            crossings = mirror_plane_crossings(model, b.k_pi_over_a, window_khz=nodal_window_khz, surface=cut)
         colour = colour_by
         if colour == "auto":
             colour = "surface" if b.top == b.bottom else "side"
