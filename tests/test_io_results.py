@@ -125,3 +125,68 @@ def test_inconsistent_result_file_is_named_in_the_error(tmp_path, bands):
     np.savez(path, **arrays)
     with pytest.raises(ParameterError, match=rf"^'{tmp_path}/b\.npz': inconsistent Bands result file"):
         load_result(path)
+
+
+def _spectral_map_with_poles():
+    from slabmodes.io import SpectralMap
+    from slabmodes.model import GranularModel
+
+    path = surface_path("Γ̄-X̄", n_points=4)
+    rng = np.random.default_rng(26)
+    return SpectralMap(k_pi_over_a=path.k_pi_over_a, distance_pi_over_a=path.distance,
+                       tick_distance_pi_over_a=path.tick_distance, tick_labels=tuple(path.tick_labels),
+                       frequencies_hz=np.linspace(60e3, 160e3, 5), spectral_function_per_hz=rng.random((4, 5)),
+                       termination="free", side="top", broadening_khz=0.1, model=GranularModel().to_dict(),
+                       band_min_hz=rng.random((4, 6)), band_max_hz=rng.random((4, 6)),
+                       surface_state_k_index=np.array([0, 1, 1, 3]),
+                       surface_state_frequency_hz=np.array([7.0e4, 1.13e5, 1.336e5, 1.41e5]),
+                       surface_state_sector=np.array(["even", "odd", "even", "none"]),
+                       surface_state_binding=np.array(["bound", "bound_in_continuum", "bound_in_continuum", "bound"]),
+                       surface_state_in_gap=np.array([True, False, False, True]))
+
+
+@pytest.mark.parametrize("suffix", SUFFIXES)
+def test_spectral_map_poles_keep_their_labels(tmp_path, suffix):
+    """Each pole's sector, binding and in_gap survive the file (issue 26.2), the input unchanged."""
+    from _roundtrip import assert_equal_objects
+
+    spectral = _spectral_map_with_poles()
+    back = write_read(save_result, load_result, spectral, tmp_path / f"s{suffix}")
+    assert_equal_objects(back, spectral, "read back")
+    assert back.surface_state_in_gap.dtype == bool and back.surface_state_binding.dtype.kind == "U"
+    meta = result_metadata(tmp_path / f"s{suffix}")
+    assert meta["units"]["surface_state_binding"].startswith("1 (bound")
+
+
+def test_spectral_map_pole_labels_are_checked_on_read(tmp_path):
+    good = _spectral_map_with_poles()
+    bad_binding = dataclasses.replace(good, surface_state_binding=np.array(["bound", "bound", "leaky", "bound"]))
+    save_result(tmp_path / "b.npz", bad_binding)
+    with pytest.raises(ParameterError, match="surface_state_binding holds 'leaky'"):
+        load_result(tmp_path / "b.npz")
+    short = dataclasses.replace(good, surface_state_in_gap=np.array([True, False]))
+    save_result(tmp_path / "s.npz", short)
+    with pytest.raises(ParameterError, match=r"surface_state_in_gap has shape \(2,\), expected \(4,\)"):
+        load_result(tmp_path / "s.npz")
+    alone = dataclasses.replace(good, surface_state_sector=None)
+    save_result(tmp_path / "a.npz", alone)
+    with pytest.raises(ParameterError, match="come together"):
+        load_result(tmp_path / "a.npz")
+
+
+def test_spectral_command_stores_the_labels_of_its_json(tmp_path, capsys):
+    """`spectral --poles -o` writes per pole what its JSON summary says (free top at (1.2, 0): bound and BIC)."""
+    import json
+
+    from slabmodes.cli import main
+
+    out = tmp_path / "p.npz"
+    assert main(["spectral", "--k", "1.2", "0", "--window", "60", "160", "--nf", "21", "--poles", "--quiet",
+                 "-o", str(out), "--json"]) == 0
+    states = json.loads(capsys.readouterr().out)["surface_states"]
+    data = load_result(out)
+    assert {s["binding"] for s in states} == {"bound", "bound_in_continuum"}
+    assert list(data.surface_state_sector) == [s["sector"] or "none" for s in states]
+    assert list(data.surface_state_binding) == [s["binding"] for s in states]
+    assert list(data.surface_state_in_gap) == [s["in_gap"] for s in states]
+    np.testing.assert_allclose(data.surface_state_frequency_hz, [1e3 * s["frequency_khz"] for s in states], rtol=1e-15)

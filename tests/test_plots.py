@@ -160,3 +160,45 @@ def test_every_band_plot_has_a_numbered_k_axis_units_and_a_legend_off_the_data(t
     _numbered_axes_and_free_legends(fig)
     image = bandplot.read(bandplot.write(tmp_path / "spectral.png", fig, dpi=50))
     assert image.shape == (230, 280, 4) and not_blank(image)
+
+
+def _spectral(n_k, binding=None):
+    from slabmodes.io import SpectralMap
+
+    path = surface_path("Γ̄-X̄", n_points=max(n_k, 2))
+    k = path.k_pi_over_a[:n_k]
+    idx = np.array([0, 0, 0]) if n_k == 1 else np.array([0, 1, 1])
+    labels = {} if binding is None else dict(
+        surface_state_sector=np.array(["even", "odd", "even"]), surface_state_binding=np.array(binding),
+        surface_state_in_gap=np.array(binding) == "bound")
+    return SpectralMap(k_pi_over_a=k, distance_pi_over_a=path.distance[:n_k] if n_k > 1 else np.zeros(1),
+                       tick_distance_pi_over_a=path.tick_distance if n_k > 1 else np.zeros(1),
+                       tick_labels=tuple(path.tick_labels) if n_k > 1 else ("",),
+                       frequencies_hz=np.linspace(60e3, 150e3, 7), spectral_function_per_hz=np.ones((n_k, 7)),
+                       termination="free", side="top", broadening_khz=0.1, model=GranularModel().to_dict(),
+                       band_min_hz=np.full((n_k, 6), 90e3), band_max_hz=np.full((n_k, 6), 95e3),
+                       surface_state_k_index=idx, surface_state_frequency_hz=np.array([7e4, 1.13e5, 1.34e5]),
+                       **labels)
+
+
+@pytest.mark.parametrize("n_k", [5, 1])
+def test_spectral_poles_are_drawn_by_binding(n_k):
+    """Bound poles, bound-in-continuum poles and resonances get their own marker (map) or line (A(f)) and legend entry."""
+    from slabmodes.plots._figures import POLE_STYLES, spectral_figure
+
+    fig = spectral_figure(_spectral(n_k, ["bound", "bound_in_continuum", "resonance"]))
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    for name in POLE_STYLES:
+        assert POLE_STYLES[name]["label"] in labels
+    lines = {line.get_label(): line for line in fig.axes[0].lines}
+    if n_k > 1:  # one marker set per binding, at its poles
+        marks = [lines[POLE_STYLES[name]["label"]] for name in POLE_STYLES]
+        assert len({m.get_marker() for m in marks}) == 3
+        assert [list(m.get_ydata()) for m in marks] == [[70.0], [113.0], [134.0]]
+    else:  # one vertical line style per binding
+        assert len({lines[POLE_STYLES[name]["label"]].get_linestyle() for name in POLE_STYLES}) == 3
+    # A file written before the labels: every pole alike, under one entry.
+    old = spectral_figure(_spectral(n_k))
+    old_labels = [t.get_text() for t in old.legends[0].get_texts()]
+    assert not set(old_labels) & {s["label"] for s in POLE_STYLES.values()}
+    assert {"surface states (poles)", "surface-state poles"} & set(old_labels)

@@ -141,6 +141,7 @@ def run_path(args) -> int:
     A = np.concatenate(parts)
     band_min, band_max = projected_band_ranges(model, k, surface=args.surface)
     idx = freq = None
+    pole_labels = {}
     if args.poles:
         # On mirror lines each sector is searched in its own gaps: every pole carries its sector,
         # in_sector_gap, in_gap and binding, as the modes of `slab --json` do (analysis.poles).
@@ -155,12 +156,17 @@ def run_path(args) -> int:
                 bar.advance()
         idx = np.array([i for i, _ in poles], dtype=np.int64)
         freq = np.array([p.frequency_hz for _, p in poles], dtype=float)
+        # The labels the JSON summary gives each pole, as arrays (no sector off mirror lines: "none").
+        pole_labels = {
+            "surface_state_sector": np.array([p.sector or "none" for _, p in poles], dtype=str).reshape(-1),
+            "surface_state_binding": np.array([p.binding for _, p in poles], dtype=str).reshape(-1),
+            "surface_state_in_gap": np.array([p.in_gap for _, p in poles], dtype=bool).reshape(-1)}
     result = SpectralMap(k_pi_over_a=k, distance_pi_over_a=np.asarray(distance, dtype=float),
                          tick_distance_pi_over_a=np.asarray(ticks, dtype=float), tick_labels=tuple(labels),
                          frequencies_hz=f_hz, spectral_function_per_hz=A, termination=args.termination,
                          side=args.side, broadening_khz=args.broadening_khz, model=model.to_dict(),
                          band_min_hz=band_min, band_max_hz=band_max, surface_state_k_index=idx,
-                         surface_state_frequency_hz=freq)
+                         surface_state_frequency_hz=freq, **pole_labels)
     save_result(result_path, result, overwrite=args.overwrite)
     bandplot.write(png_path, spectral_figure(result), overwrite=args.overwrite)
     summary = {"result": str(result_path), "png": str(png_path), "n_k": len(k), "n_f": len(f_hz),

@@ -63,10 +63,19 @@ class SpectralMap:
         Lorentzian half-width.
     model : dict
     band_min_hz, band_max_hz : ndarray, shape=(n_k, 6) or None
-        Grid-sampled bulk band ranges at each k∥.
+        Projected bulk band ranges at each k∥, refined off the k_z grid
+        (:func:`slabmodes.analysis.projected_band_ranges`).
     surface_state_k_index : ndarray, shape=(n_states,), int, or None
     surface_state_frequency_hz : ndarray, shape=(n_states,) or None
         Exact surface-state poles inside the projected gaps, when computed.
+    surface_state_sector : ndarray, shape=(n_states,), str, or None
+        Each pole's mirror sector, ``"even"`` / ``"odd"`` on a mirror line of the cut, ``"none"``
+        off every mirror line (JSON: null), as :class:`slabmodes.analysis.poles.SurfacePole`.
+    surface_state_binding : ndarray, shape=(n_states,), str, or None
+        ``"bound"`` (in a gap of the full projection), ``"bound_in_continuum"`` (in its own
+        sector's gap only) or ``"resonance"``.
+    surface_state_in_gap : ndarray, shape=(n_states,), bool, or None
+        Inside a gap of the full projection.
     """
 
     k_pi_over_a: NDArray[np.float64]
@@ -83,6 +92,9 @@ class SpectralMap:
     band_max_hz: NDArray[np.float64] | None = None
     surface_state_k_index: NDArray[np.int64] | None = None
     surface_state_frequency_hz: NDArray[np.float64] | None = None
+    surface_state_sector: NDArray[np.str_] | None = None
+    surface_state_binding: NDArray[np.str_] | None = None
+    surface_state_in_gap: NDArray[np.bool_] | None = None
 
 
 @dataclass(frozen=True)

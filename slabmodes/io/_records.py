@@ -46,12 +46,18 @@ ARRAY_UNITS = {
     "vectors": "m for u, rad for w (M-orthonormal: q^H M q = 1 with M in kg, kg m^2)",
     "distance_pi_over_a": "pi/a", "tick_distance_pi_over_a": "pi/a", "spectral_function_per_hz": "1/Hz",
     "band_min_hz": "Hz", "band_max_hz": "Hz", "surface_state_k_index": "1 (index into k_pi_over_a)",
-    "surface_state_frequency_hz": "Hz", "displacement_map_m": "m", "rotation_map_rad": "rad",
+    "surface_state_frequency_hz": "Hz", "surface_state_sector": "1 (mirror sector: even, odd or none)",
+    "surface_state_binding": "1 (bound, bound_in_continuum or resonance)",
+    "surface_state_in_gap": "1 (inside a gap of the full projection)", "displacement_map_m": "m", "rotation_map_rad": "rad",
     "profile": "1 (layer share of the kinetic energy)",
 }
 _EXTRA = "extra__"
 _BANDS_OPTIONAL = ("residuals", "weight_top", "weight_bottom")
-_SPECTRAL_OPTIONAL = ("band_min_hz", "band_max_hz", "surface_state_k_index", "surface_state_frequency_hz")
+_SPECTRAL_OPTIONAL = ("band_min_hz", "band_max_hz", "surface_state_k_index", "surface_state_frequency_hz",
+                      "surface_state_sector", "surface_state_binding", "surface_state_in_gap")
+#: Per-pole labels of a SpectralMap and the values each may hold (analysis.poles.SurfacePole).
+_POLE_LABELS = {"surface_state_sector": ("even", "odd", "none"),
+                "surface_state_binding": ("bound", "bound_in_continuum", "resonance")}
 _MAP_ARRAYS = ("displacement_map_m", "rotation_map_rad", "profile")
 
 
@@ -124,7 +130,7 @@ def to_record(result, slab=None) -> tuple[dict, dict]:
                    "spectral_function_per_hz")}
         for name in _SPECTRAL_OPTIONAL:
             if getattr(result, name) is not None:
-                arrays[name] = np.asarray(getattr(result, name))
+                arrays[name] = _array(getattr(result, name))
         meta.update(kind="SpectralMap", model=result.model, tick_labels=list(result.tick_labels),
                     termination=result.termination, side=result.side, broadening_khz=float(result.broadening_khz))
     elif isinstance(result, FieldMaps):
@@ -298,6 +304,18 @@ def _check_spectral(c: _Checker) -> None:
         c.shape("surface_state_k_index", (None,))
         c.finite("surface_state_frequency_hz")
         c.shape("surface_state_frequency_hz", (len(idx),))
+    labels = [name for name in (*_POLE_LABELS, "surface_state_in_gap") if name in c.arrays]
+    if labels and (idx is None or len(labels) != 3):
+        c.fail("surface_state_sector, surface_state_binding and surface_state_in_gap come together, "
+               "with surface_state_k_index")
+    if labels:
+        for name, allowed in _POLE_LABELS.items():
+            a = c.shape(name, (len(idx),))
+            bad = sorted(set(a.astype(str).tolist()) - set(allowed)) if a.dtype.kind == "U" else [str(a.dtype)]
+            if bad:
+                c.fail(f"{name} holds {bad[0]!r}, expected one of {', '.join(allowed)}")
+        if c.shape("surface_state_in_gap", (len(idx),)).dtype.kind != "b":
+            c.fail(f"surface_state_in_gap is not boolean (dtype {c.arrays['surface_state_in_gap'].dtype})")
     b = c.meta.get("broadening_khz")
     if not isinstance(b, (int, float)) or not np.isfinite(b) or b <= 0:
         c.fail(f"broadening_khz = {b!r}, expected a number > 0")

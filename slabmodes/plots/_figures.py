@@ -19,8 +19,32 @@ def _figure(figsize):
     return fig
 
 
+#: How each binding of a surface-state pole is drawn: on the map (marker) and on A(f) at one k∥ (line style),
+#: with its legend label.  Colours that read on the magma map's dark and bright ends alike.
+POLE_STYLES = {
+    "bound": dict(marker="o", mfc="cyan", mec="none", ls="-", color="C3", label="bound (full gap)"),
+    "bound_in_continuum": dict(marker="D", mfc="none", mec="lime", ls="--", color="C2",
+                               label="bound in its sector's gap (BIC)"),
+    "resonance": dict(marker="x", mfc="none", mec="white", ls=":", color="C0", label="resonance"),
+}
+
+
+def _pole_groups(result: SpectralMap):
+    """``[(label, style or None, mask)]`` of the poles by binding; one unlabelled group for files without labels."""
+    n = 0 if result.surface_state_k_index is None else len(result.surface_state_k_index)
+    if result.surface_state_binding is None:
+        return [("surface states (poles)", None, np.ones(n, bool))] if n else []
+    binding = np.asarray(result.surface_state_binding).astype(str)
+    return [(style["label"], style, binding == name) for name, style in POLE_STYLES.items() if np.any(binding == name)]
+
+
 def spectral_figure(result: SpectralMap, *, ylim_khz=None, title: str | None = None):
-    """A(k∥, f) as a log-scale map along the path (or A(f) at a single k∥), poles as dots or lines."""
+    """A(k∥, f) as a log-scale map along the path (or A(f) at a single k∥), poles as dots or lines.
+
+    Poles with their labels (``surface_state_binding``) are drawn by binding with the styles of
+    :data:`POLE_STYLES`: bound, bound in their sector's gap (BIC) and resonances apart, each in the
+    legend; poles of files without labels all alike.
+    """
     from .bandplot import _tick_label, path_length_axis
 
     f_khz = result.frequencies_hz / KHZ
@@ -29,16 +53,19 @@ def spectral_figure(result: SpectralMap, *, ylim_khz=None, title: str | None = N
     fig.set_layout_engine("constrained")  # room for the top axis and the legend below
     ax = fig.add_subplot()
     poles = result.surface_state_k_index, result.surface_state_frequency_hz
+    groups = _pole_groups(result)
     if len(result.k_pi_over_a) > 1:
         floor = max(per_khz.max(initial=0.0) * 1e-6, np.finfo(float).tiny)
         mesh = ax.pcolormesh(result.distance_pi_over_a, f_khz, np.log10(np.maximum(per_khz, floor)).T,
                              shading="nearest", cmap="magma", rasterized=True)
         fig.colorbar(mesh, ax=ax, label="log10 A (1/kHz)")
-        if poles[0] is not None and len(poles[0]):
-            ax.plot(result.distance_pi_over_a[poles[0]], poles[1] / KHZ, ".", ms=2, color="cyan",
-                    label="surface states (poles)")
+        for label, style, pick in groups:
+            marker = (dict(marker=".", ms=2, color="cyan") if style is None else
+                      dict(marker=style["marker"], ms=3, mfc=style["mfc"], mec=style["mec"], mew=0.7))
+            ax.plot(result.distance_pi_over_a[poles[0][pick]], poles[1][pick] / KHZ, ls="", label=label, **marker)
+        if groups:
             # Below the map, outside it: the legend must not hide data.
-            fig.legend(loc="outside lower center", fontsize=7, frameon=False)
+            fig.legend(loc="outside lower center", ncol=len(groups), fontsize=7, frameon=False)
         ax.set_xticks(result.tick_distance_pi_over_a, [_tick_label(t) for t in result.tick_labels])
         ax.set_xlim(result.distance_pi_over_a[0], result.distance_pi_over_a[-1])
         ax.set_xlabel(r"$k_\parallel$ along the surface path", fontsize=8)
@@ -52,9 +79,11 @@ def spectral_figure(result: SpectralMap, *, ylim_khz=None, title: str | None = N
         if result.band_min_hz is not None:
             for i, (lo, hi) in enumerate(zip(result.band_min_hz[0], result.band_max_hz[0])):
                 ax.axvspan(lo / KHZ, hi / KHZ, color="0.85", lw=0, label="projected bulk bands" if i == 0 else None)
-        if poles[1] is not None:
-            for i, p in enumerate(poles[1]):
-                ax.axvline(p / KHZ, color="C3", lw=0.8, label="surface-state poles" if i == 0 else None)
+        for label, style, pick in groups:
+            line = dict(color="C3", ls="-") if style is None else dict(color=style["color"], ls=style["ls"])
+            for i, p in enumerate(poles[1][pick]):
+                ax.axvline(p / KHZ, lw=0.8, label=(label if style else "surface-state poles") if i == 0 else None,
+                           **line)
         ax.set_xlabel("Frequency (kHz)")
         ax.set_ylabel("A (1/kHz)")
         ax.set_xlim(*(ylim_khz if ylim_khz is not None else (f_khz[0], f_khz[-1])))
