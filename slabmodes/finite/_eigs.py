@@ -32,7 +32,7 @@ import numpy as np
 
 from .._validate import choice
 from ..errors import CertificationError, ConvergenceError, ParameterError
-from ..solvers._window import SingularShiftError, WindowResult, edge_tolerance, reconcile
+from ..solvers._window import SingularShiftError, WindowResult, edge_tolerance, moved_shift, reconcile
 from ._lanczos import DEFAULT_BLOCK, block_lanczos
 from ._mumps import ShiftedFactor
 from ._petsc import petsc_modules
@@ -273,13 +273,23 @@ def window_eigenpairs(A, window_omega2, *, first_row: int = 0, block: int | None
                 raise ConvergenceError(f"finite solver: {exc}", partial=_partial(found, count, n_local, stats)) from None
             pairs = None
             first = block if block is not None else auto_block(k)
-            for columns, seed in ((first, START_SEED), (k + CLUSTER_GUARD, START_SEED + 1)):
-                start = _start_block(n, first_row, n_local, columns, seed + len(record))
+            for attempt, columns in enumerate((first, k + CLUSTER_GUARD)):
+                start = _start_block(n, first_row, n_local, columns, START_SEED + len(record))
+                if attempt:
+                    # The retry: a block of count + 8 columns (the cluster guard), started from the best
+                    # Ritz vectors so far, at a moved centre: pairs that stalled just above the bar had their
+                    # solve error magnified by an eigenvalue close to the first centre.
+                    start[:, :pairs.vectors.shape[1]] = pairs.vectors
+                    try:
+                        centre, n_c = factor.factor(moved_shift(0.5 * (a + b), 0, b - a), b - a)
+                    except SingularShiftError as exc:
+                        raise ConvergenceError(f"finite solver: {exc}",
+                                               partial=_partial(found, count, n_local, stats)) from None
                 pairs = block_lanczos(factor.solve, products, centre, a, b, k, start, allreduce=allreduce,
                                       norm_h=norm_h, rtol=rtol, block=columns, edge_tol=tol)
                 rhs += pairs.rhs
-                record.append({"slice_omega2": (a, b), "count": k, "below_centre": n_c - na, "block": columns,
-                               "rhs": pairs.rhs, "basis": pairs.basis, "restarts": pairs.restarts,
+                record.append({"slice_omega2": (a, b), "count": k, "centre": centre, "below_centre": n_c - na,
+                               "block": columns, "rhs": pairs.rhs, "basis": pairs.basis, "restarts": pairs.restarts,
                                "converged": pairs.converged})
                 if pairs.converged:
                     break

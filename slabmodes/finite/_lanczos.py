@@ -113,7 +113,8 @@ def block_lanczos(solve, apply_h, centre: float, lo: float, hi: float, count: in
     count : int
         Certified number of eigenvalues in the window.
     start : ndarray, shape=(n_local, b0)
-        This rank's rows of the starting block (at least ``block`` columns are used).
+        This rank's rows of the starting block, all of it the first block (``b0`` columns; later blocks
+        have ``max(block, b0)``).
     allreduce : callable
         Sum over ranks of a small array.
     norm_h : float
@@ -136,10 +137,12 @@ def block_lanczos(solve, apply_h, centre: float, lo: float, hi: float, count: in
     want = min(count, n_total)
     block = max(1, min(int(block), n_total))
     m_max = max_basis if max_basis is not None else BASIS_PER_MODE * want + 8 * block
+    # The whole starting block is the first block (a warm start may hold more than `block` columns).
+    Q, _ = _orthonormal(np.asfortranarray(start, dtype=float), allreduce)
+    block = max(block, Q.shape[1])
     m_max = int(min(max(m_max, 2 * (want + block) + block), n_total))
     V = np.zeros((n_local, m_max), order="F")
     T = np.zeros((m_max, m_max))
-    Q, _ = _orthonormal(np.asfortranarray(start[:, :block], dtype=float), allreduce)
     m, rhs, restarts = 0, 0, 0
     scale = (norm_h + abs(centre)) / norm_h
     best = None
