@@ -69,3 +69,14 @@ def test_bic_fixed_145_prints_the_bound_state_of_the_docs():
     widths = [round(float(fwhm) - float(broadening)) for fwhm, broadening in
               re.findall(r"FWHM\s+(\d+\.\d+) mHz \(broadening contributes (\d+) mHz\)", out)]
     assert "FWHM 30, 128, 820 mHz" in docs and widths[1:4] == [30, 128, 820], widths
+
+
+def test_fig4_margins_reflection_is_the_range_of_the_docs(tmp_path):
+    """What the absorbing margins of `slabmodes drive` reflect, against margins four times wider, over the
+    paper's four cases: the range docs/usage.md gives (its ends as rounded there)."""
+    usage = (ROOT / "docs" / "usage.md").read_text(encoding="utf-8")
+    low, high = re.search(r"(\d+\.\d+)–(\d+\.\d+) % against margins four times wider", usage).groups()
+    out = _run("fig4_margins.py", "--reflection", "--output", str(tmp_path / "fig4"))
+    percent = [100 * float(x) for x in re.findall(r"margin reflection \S+\s+(\S+)", out)]
+    assert len(percent) == 4, out
+    assert _printed(low, f"{min(percent):.6f}") and _printed(high, f"{max(percent):.6f}"), percent
