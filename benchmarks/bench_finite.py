@@ -315,6 +315,10 @@ def section(store: dict) -> str:
         for spec in sorted({r["case"].split("-", 1)[1] for r in solves}):
             serial, pord, two = store.get(f"solve-{spec}"), store.get(f"pord-{spec}"), store.get(f"mpi2-{spec}")
             peer = store.get(f"scipy-{spec}")
+            if serial and serial.get("cpu_seconds_per_rank"):
+                lines.append(f"- {spec}: CPU time of the whole `solve_box` {serial['cpu_seconds_per_rank'][0]:.2f} s against "
+                             f"{serial['seconds']:.2f} s of wall time at load {serial['load_start']:.1f}: what the window "
+                             "costs on a core of its own.")
             if serial and peer:
                 lines.append(f"- {spec}: scipy `eigsh(k={peer['k']})` + SuperLU {peer['seconds']:.2f} s "
                              f"({peer['in_window']} of its pairs in the window, max residual {peer['max_residual']:.1e}, "
