@@ -340,7 +340,7 @@ ANALYSIS_KEYS = {
     "classify": Key(boolean(), False),
 }
 SOLVER_KEYS = {
-    "backend": Key(text(), "dense"),
+    "backend": Key(text(), "auto"),  # (slabmodes.solvers._auto.AUTO_RULE)
     # BLAS/OpenMP threads while solving; 0 means: 1 for small dense problems and under MPI, else no limit.
     "threads": Key(integer(minimum=0), 0),
 }
