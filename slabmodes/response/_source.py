@@ -12,14 +12,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .._validate import choice, integer, real_number
+from .._phased_lines import FORCE_COMPONENTS, aperture_columns, aperture_profile, check_aperture_fields
+from .._validate import real_number
 from ..errors import ParameterError
 
 __all__ = ["PhasedSource", "FORCE_COMPONENTS"]
-
-#: Driven components, in DOF order: forces (N) on u, moments (N m) on w.
-FORCE_COMPONENTS = ("fx", "fy", "fz", "mx", "my", "mz")
-TAPERS = ("hann", "none")
 
 
 @dataclass(frozen=True)
@@ -55,19 +52,7 @@ class PhasedSource:
 
     def __post_init__(self):
         object.__setattr__(self, "k_x_pi_over_a", real_number("source k_x", self.k_x_pi_over_a))
-        if self.layer is not None:
-            object.__setattr__(self, "layer", integer("source layer", self.layer, minimum=0))
-        object.__setattr__(self, "aperture_columns", integer("source aperture", self.aperture_columns, minimum=1))
-        if self.center_column is not None:
-            object.__setattr__(self, "center_column", integer("source centre column", self.center_column, minimum=0))
-        comps = (self.components,) if isinstance(self.components, str) else tuple(self.components)
-        if not comps:
-            raise ParameterError("source components must name at least one of " + ", ".join(FORCE_COMPONENTS))
-        for c in comps:
-            choice("source component", c, FORCE_COMPONENTS)
-        object.__setattr__(self, "components", comps)
-        object.__setattr__(self, "amplitude", real_number("source amplitude", self.amplitude))
-        choice("source taper", self.taper, TAPERS)
+        check_aperture_fields(self)
 
     def driven_layer(self, ribbon) -> int:
         """The layer index actually driven in ``ribbon``."""
@@ -78,25 +63,13 @@ class PhasedSource:
 
     def driven_columns(self, ribbon) -> NDArray[np.int64]:
         """Columns of the aperture, shape=(aperture_columns,)."""
-        centre = ribbon.n_columns // 2 if self.center_column is None else self.center_column
-        first = centre - self.aperture_columns // 2
-        columns = first + np.arange(self.aperture_columns)
-        if columns[0] < 0 or columns[-1] >= ribbon.n_columns:
-            raise ParameterError(f"source aperture (columns {columns[0]}..{columns[-1]}) must lie inside the "
-                                 f"ribbon's columns 0..{ribbon.n_columns - 1}")
-        return columns
+        return aperture_columns(self, ribbon.n_columns, "ribbon")
 
     def force_vector(self, ribbon) -> NDArray[np.complex128]:
         """Generalised force of every DOF, shape=(n_dof,), complex (SI: N and N m)."""
         columns = self.driven_columns(ribbon)
         layer = self.driven_layer(ribbon)
-        # Phase measured from the aperture centre, so that moving the aperture moves the field with it.
-        x_over_a = 0.5 * (columns - 0.5 * (columns[0] + columns[-1]))
-        if self.taper == "hann" and len(columns) > 1:
-            window = np.sin(np.pi * (np.arange(len(columns)) + 0.5) / len(columns)) ** 2
-        else:
-            window = np.ones(len(columns))
-        profile = self.amplitude * window * np.exp(1j * np.pi * self.k_x_pi_over_a * x_over_a)
+        profile = aperture_profile(self, columns, columns)
         f = np.zeros(ribbon.n_dof, dtype=complex)
         sites = ribbon.site_index(columns, layer)
         for c in self.components:  # at most six components, not a loop over beads

@@ -29,14 +29,13 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .._validate import choice, integer, real_number
+from .._phased_lines import FORCE_COMPONENTS, aperture_columns, aperture_profile, check_aperture_fields
+from .._validate import choice, real_number
 from ..errors import ParameterError
 
 __all__ = ["TimeProfile", "LineSource", "PROFILES", "FORCE_COMPONENTS"]
 
 PROFILES = ("burst", "harmonic", "pulse")
-FORCE_COMPONENTS = ("fx", "fy", "fz", "mx", "my", "mz")
-TAPERS = ("hann", "none")
 #: A Gaussian pulse starts and ends 4 sigma from its centre: its amplitude there is 3.4e-4.
 PULSE_HALF_WIDTH_SIGMAS = 4.0
 
@@ -169,19 +168,7 @@ class LineSource:
         if abs(k) > 2:
             raise ParameterError(f"source k_x must lie in [-2, 2] pi/a (columns a/2 apart alias beyond), got {k!r}")
         object.__setattr__(self, "k_x_pi_over_a", k)
-        if self.layer is not None:
-            object.__setattr__(self, "layer", integer("source layer", self.layer, minimum=0))
-        object.__setattr__(self, "aperture_columns", integer("source aperture", self.aperture_columns, minimum=1))
-        if self.center_column is not None:
-            object.__setattr__(self, "center_column", integer("source centre column", self.center_column, minimum=0))
-        comps = (self.components,) if isinstance(self.components, str) else tuple(self.components)
-        if not comps:
-            raise ParameterError("source components must name at least one of " + ", ".join(FORCE_COMPONENTS))
-        for c in comps:
-            choice("source component", c, FORCE_COMPONENTS)
-        object.__setattr__(self, "components", comps)
-        object.__setattr__(self, "amplitude", real_number("source amplitude", self.amplitude))
-        choice("source taper", self.taper, TAPERS)
+        check_aperture_fields(self)
 
     def driven_layer(self, sample) -> int:
         layer = max(sample.n_layers - 3, 0) if self.layer is None else self.layer
@@ -193,12 +180,7 @@ class LineSource:
     def driven_columns(self, sample) -> NDArray[np.int64]:
         if sample.kind == "slab":  # one Bloch column: the aperture does not apply
             return np.zeros(1, dtype=np.int64)
-        centre = sample.n_columns // 2 if self.center_column is None else self.center_column
-        columns = centre - self.aperture_columns // 2 + np.arange(self.aperture_columns)
-        if columns[0] < 0 or columns[-1] >= sample.n_columns:
-            raise ParameterError(f"source aperture (columns {columns[0]}..{columns[-1]}) must lie inside the "
-                                 f"sample's columns 0..{sample.n_columns - 1}")
-        return columns
+        return aperture_columns(self, sample.n_columns, "sample")
 
     def spatial_profile(self, sample) -> tuple[NDArray[np.int64], NDArray[np.complex128]]:
         """``(dofs, F)``: the driven DOFs and their complex force in the real gauge, mass-scaled (M^-1/2 U^H f).
@@ -220,12 +202,7 @@ class LineSource:
             beads = np.flatnonzero(in_aperture)
             if len(beads) == 0:
                 raise ParameterError(f"no bead of layer {layer} lies in the source columns {columns[0]}..{columns[-1]}")
-            rank = ijl[beads, 0] - columns[0]
-            n = len(columns)
-            window = (np.sin(np.pi * (rank + 0.5) / n) ** 2 if self.taper == "hann" and n > 1
-                      else np.ones(len(beads)))
-            x_over_a = 0.5 * (ijl[beads, 0] - 0.5 * (columns[0] + columns[-1]))
-            profile = self.amplitude * window * np.exp(1j * np.pi * self.k_x_pi_over_a * x_over_a)
+            profile = aperture_profile(self, columns, ijl[beads, 0])
         comps = np.array([FORCE_COMPONENTS.index(c) for c in self.components])
         dofs = (6 * beads[:, None] + comps[None, :]).ravel()
         # Real gauge, mass-scaled: g = M^-1/2 U^H f (docs/model.md §7).
