@@ -41,6 +41,24 @@ MUMPS_CONTROLS = (("mat_mumps_icntl_13", 1), ("mat_mumps_icntl_24", 1), ("mat_mu
 MAX_SHIFT_MOVES = 8
 
 
+def factor_moving_shift(factor_at, sigma: float, scale: float) -> tuple[float, int]:
+    """Factor at ``sigma`` with ``factor_at`` or, where that is singular, at the nearest moved shift.
+
+    ``factor_at(s)`` returns ``(negative, zero)`` pivots (zero = -1: MUMPS failed); both MUMPS
+    factors (:class:`ShiftedFactor`, :class:`._mumps_direct.DirectFactor`) move their shifts by this
+    one rule.  Returns ``(shift, #{lambda < shift})``; raises SingularShiftError after
+    :data:`MAX_SHIFT_MOVES` moves.
+    """
+    s = float(sigma)
+    for attempt in range(MAX_SHIFT_MOVES + 1):
+        nneg, nzero = factor_at(s)
+        if nzero == 0:
+            return s, nneg
+        s = moved_shift(float(sigma), attempt, scale)
+    raise SingularShiftError(f"the box matrix minus {sigma:.9g} (rad/s)^2 stayed singular after "
+                              f"{MAX_SHIFT_MOVES} moves of the shift by multiples of {scale:.3g}")
+
+
 @dataclass(frozen=True)
 class FactorCost:
     """What one MUMPS factorization cost: ``seconds`` (wall), ``flops`` (RINFOG(1)), ``entries``
@@ -136,14 +154,7 @@ class ShiftedFactor:
         SingularShiftError
             Every moved shift was singular too.
         """
-        s = float(sigma)
-        for attempt in range(MAX_SHIFT_MOVES + 1):
-            nneg, nzero = self._factor_at(s)
-            if nzero == 0:
-                return s, nneg
-            s = moved_shift(float(sigma), attempt, scale)
-        raise SingularShiftError(f"the box matrix minus {sigma:.9g} (rad/s)^2 stayed singular after "
-                                  f"{MAX_SHIFT_MOVES} moves of the shift by multiples of {scale:.3g}")
+        return factor_moving_shift(self._factor_at, sigma, scale)
 
     # ------------------------------------------------------------------ solves
     def solve(self, X: np.ndarray) -> np.ndarray:

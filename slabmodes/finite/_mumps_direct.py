@@ -241,17 +241,9 @@ class DirectFactor:
 
     def factor(self, sigma: float, scale: float) -> tuple[float, int]:
         """As :meth:`._mumps.ShiftedFactor.factor`."""
-        from ..solvers._window import SingularShiftError, moved_shift
-        from ._mumps import MAX_SHIFT_MOVES
+        from ._mumps import factor_moving_shift
 
-        s = float(sigma)
-        for attempt in range(MAX_SHIFT_MOVES + 1):
-            nneg, nzero = self._factor_at(s)
-            if nzero == 0:
-                return s, nneg
-            s = moved_shift(float(sigma), attempt, scale)
-        raise SingularShiftError(f"the box matrix minus {sigma:.9g} (rad/s)^2 stayed singular after "
-                                 f"{MAX_SHIFT_MOVES} moves of the shift by multiples of {scale:.3g}")
+        return factor_moving_shift(self._factor_at, sigma, scale)
 
     def solve(self, X: np.ndarray) -> np.ndarray:
         """``(H - sigma I)^-1 X``, shape=(n, r), one MUMPS solve of all columns."""
