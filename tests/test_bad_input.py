@@ -15,12 +15,13 @@ where the command does not create folders.
 """
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import pytest
 
 from slabmodes import cli
+
+from _refusal import assert_refused
 
 # Names of files prepared in the working folder before each case (see ``workdir``).
 A_FILE = "a_file.txt"          # a regular file, used where a folder is expected
@@ -304,17 +305,6 @@ SCENE_EDITS = [
 ]
 
 
-def _snapshot(folder: Path) -> dict:
-    """Every file and folder under ``folder`` with its size and modification time."""
-    out = {}
-    for root, dirs, files in os.walk(folder):
-        for name in dirs + files:
-            p = Path(root, name)
-            st = p.stat()
-            out[str(p.relative_to(folder))] = (p.is_dir(), st.st_size, st.st_mtime_ns)
-    return out
-
-
 @pytest.fixture
 def workdir(tmp_path, monkeypatch):
     """A fresh working folder (the default output place) holding a regular file and a garbage .npz."""
@@ -331,15 +321,7 @@ def _run(argv) -> int:
 
 
 def _check(argv, needle, workdir, capsys):
-    before = _snapshot(workdir)
-    code = _run(argv)
-    out, err = capsys.readouterr()
-    lines = [line for line in err.splitlines() if line.strip()]
-    assert code == 2, f"exit code {code}; stderr: {err!r}"
-    assert "Traceback" not in err
-    assert len(lines) == 1, f"expected one line on stderr, got {lines!r}"
-    assert needle in lines[0], f"{needle!r} not named in {lines[0]!r}"
-    assert _snapshot(workdir) == before, "something was written"
+    assert_refused(argv, needle, workdir, capsys)
 
 
 @pytest.mark.parametrize("argv,needle", CASES)

@@ -17,6 +17,8 @@ import pytest
 
 from slabmodes import cli
 
+from _refusal import assert_refused
+
 A_FILE = "a_file.txt"
 EXPORT = ["export", "--layers", "6", "--k", "1.9", "0", "--frequency", "141"]
 SWEEP = ["sweep", "--vary", "bridge_radius", "0.02", "0.12", "3", "--k", "1.9", "0"]
@@ -144,16 +146,6 @@ TYPOS = [  # issue 29.2: a misspelt option gets a did-you-mean in every subcomma
 ]
 
 
-def _snapshot(folder: Path) -> dict:
-    out = {}
-    for root, dirs, files in os.walk(folder):
-        for name in dirs + files:
-            p = Path(root, name)
-            st = p.lstat()
-            out[str(p.relative_to(folder))] = (p.is_dir(), st.st_size, st.st_mtime_ns)
-    return out
-
-
 @pytest.fixture
 def workdir(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
@@ -167,18 +159,9 @@ def workdir(tmp_path, monkeypatch):
 
 
 def _check(argv, needles, workdir, capsys):
-    before = _snapshot(workdir)
-    code = cli.main(list(argv))
-    out, err = capsys.readouterr()
-    lines = [line for line in err.splitlines() if line.strip()]
-    assert code == 2, f"exit code {code}; stderr: {err!r}"
-    assert "Traceback" not in err
-    assert len(lines) == 1, f"expected one line on stderr, got {lines!r}"
-    for needle in [needles] if isinstance(needles, str) else needles:
-        assert needle in lines[0], f"{needle!r} not named in {lines[0]!r}"
-    assert _snapshot(workdir) == before, "something was written"
+    line = assert_refused(argv, needles, workdir, capsys)
     assert not Path("/nonexistent").exists()
-    return lines[0]
+    return line
 
 
 @pytest.mark.parametrize("argv,needle", SIZES)
