@@ -55,6 +55,33 @@ def _count(value: int) -> int:
     return int(value) if value >= 0 else -int(value) * 1_000_000
 
 
+def _initialised(lib, comm_fortran: int) -> _Struc:
+    """A MUMPS instance (job -1: symmetric, the host working) on ``comm_fortran``, its version checked."""
+    s = _Struc()
+    s.sym, s.par, s.job, s.comm_fortran = 2, 1, -1, comm_fortran
+    lib.dmumps_c(ctypes.byref(s))
+    version = s.version_number.decode(errors="replace").strip("\x00 ")
+    if not version.startswith(MUMPS_VERSION):
+        s.job = -2
+        lib.dmumps_c(ctypes.byref(s))
+        raise RuntimeError(f"this interface is MUMPS {MUMPS_VERSION}'s structure; the library is {version!r}")
+    return s
+
+
+def _perm_in(order) -> np.ndarray:
+    """MUMPS's ``perm_in`` of an elimination order (0-based, ``order[k]`` eliminated k-th): the 1-based
+    position of each variable, int32."""
+    order = np.asarray(order, dtype=np.int64)
+    perm = np.empty(len(order), dtype=np.int32)
+    perm[order] = np.arange(1, len(order) + 1, dtype=np.int32)
+    return perm
+
+
+def _failure(s: _Struc, phase: str) -> RuntimeError:
+    """The error of a MUMPS phase that returned INFOG(1) < 0."""
+    return RuntimeError(f"MUMPS {phase} failed: INFOG(1) = {s.infog[0]}, INFOG(2) = {s.infog[1]}")
+
+
 @functools.lru_cache(maxsize=1)
 def _library():
     """The loaded libdmumps, once per process (``find_library`` runs ``ldconfig`` in a subprocess)."""
@@ -105,24 +132,14 @@ def analyse(H, sigma: float, *, ordering: int = 4, perm=None, factor: bool = Fal
     irn = np.ascontiguousarray(lower.row + 1, dtype=np.int32)
     jcn = np.ascontiguousarray(lower.col + 1, dtype=np.int32)
     a = np.ascontiguousarray(lower.data, dtype=np.float64)
-    s = _Struc()
-    s.sym, s.par, s.job, s.comm_fortran = 2, 1, -1, _COMM_WORLD
-    lib.dmumps_c(ctypes.byref(s))
-    version = s.version_number.decode(errors="replace").strip("\x00 ")
-    if not version.startswith(MUMPS_VERSION):
-        s.job = -2
-        lib.dmumps_c(ctypes.byref(s))
-        raise RuntimeError(f"this interface is MUMPS {MUMPS_VERSION}'s structure; the library is {version!r}")
+    s = _initialised(lib, _COMM_WORLD)
     for k, v in ((1, -1), (2, -1), (3, -1), (4, 0), (7, ordering), (13, 1), (14, 40)):
         s.icntl[k - 1] = v
     s.n, s.nnz = H.shape[0], len(a)
     s.irn, s.jcn, s.a = irn.ctypes.data_as(_P_INT), jcn.ctypes.data_as(_P_INT), a.ctypes.data_as(_P_REAL)
     keep_perm = None
     if ordering == 1:
-        order = np.asarray(perm, dtype=np.int64)
-        # perm_in(i) is the position of variable i in the elimination order (1-based).
-        keep_perm = np.empty(len(order), dtype=np.int32)
-        keep_perm[order] = np.arange(1, len(order) + 1, dtype=np.int32)
+        keep_perm = _perm_in(perm)
         s.perm_in = keep_perm.ctypes.data_as(_P_INT)
     out = {}
     try:
@@ -131,7 +148,7 @@ def analyse(H, sigma: float, *, ordering: int = 4, perm=None, factor: bool = Fal
         lib.dmumps_c(ctypes.byref(s))
         out["analysis_seconds"] = time.perf_counter() - t0
         if s.infog[0] < 0:
-            raise RuntimeError(f"MUMPS analysis failed: INFOG(1) = {s.infog[0]}, INFOG(2) = {s.infog[1]}")
+            raise _failure(s, "analysis")
         out.update(estimated_flops=float(s.rinfog[0]), estimated_entries=_count(s.infog[19]),
                    estimated_mb=int(s.infog[16]), ordering_used=int(s.infog[6]))
         if factor:
@@ -140,7 +157,7 @@ def analyse(H, sigma: float, *, ordering: int = 4, perm=None, factor: bool = Fal
             lib.dmumps_c(ctypes.byref(s))
             out["factor_seconds"] = time.perf_counter() - t0
             if s.infog[0] < 0:
-                raise RuntimeError(f"MUMPS factorization failed: INFOG(1) = {s.infog[0]}, INFOG(2) = {s.infog[1]}")
+                raise _failure(s, "factorization")
             out.update(flops=float(s.rinfog[2]), entries=_count(s.infog[28]), negative=int(s.infog[11]))
     finally:
         s.job = -2
@@ -186,16 +203,8 @@ class DirectFactor:
         if len(self._diagonal) != n:
             raise ValueError("DirectFactor needs every diagonal entry of H stored")
         self._a = self._values.copy()
-        order = np.asarray(order, dtype=np.int64)
-        self._perm = np.empty(n, dtype=np.int32)
-        self._perm[order] = np.arange(1, n + 1, dtype=np.int32)
-        s = self.s = _Struc()
-        s.sym, s.par, s.job, s.comm_fortran = 2, 1, -1, MPI.COMM_SELF.py2f()
-        self._call()
-        version = s.version_number.decode(errors="replace").strip("\x00 ")
-        if not version.startswith(MUMPS_VERSION):
-            self.destroy()
-            raise RuntimeError(f"this interface is MUMPS {MUMPS_VERSION}'s structure; the library is {version!r}")
+        self._perm = _perm_in(order)
+        s = self.s = _initialised(self.lib, MPI.COMM_SELF.py2f())
         for k, v in ((1, -1), (2, -1), (3, -1), (4, 0), (7, 1), (14, 40), (24, 1)):
             s.icntl[k - 1] = v
         s.n, s.nnz = n, len(self._a)
@@ -217,7 +226,7 @@ class DirectFactor:
             s = self.s
             s.job = 1
             if self._call() < 0:
-                raise RuntimeError(f"MUMPS analysis failed: INFOG(1) = {s.infog[0]}, INFOG(2) = {s.infog[1]}")
+                raise _failure(s, "analysis")
             self.analysed = True
         return int(self.s.infog[16]) * 10**6
 
@@ -256,7 +265,7 @@ class DirectFactor:
         s.rhs = rhs.ctypes.data_as(_P_REAL)
         s.job = 3
         if self._call() < 0:
-            raise RuntimeError(f"MUMPS solve failed: INFOG(1) = {s.infog[0]}, INFOG(2) = {s.infog[1]}")
+            raise _failure(s, "solve")
         return rhs
 
     def destroy(self) -> None:
