@@ -29,8 +29,8 @@ import time
 
 import numpy as np
 
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, REPO)
+from _harness import REPO, best_of, machine, timed, write_section  # noqa: E402 - benchmarks/ is on sys.path
+
 WINDOW = (138.5, 145.4)
 GF_POLES_KHZ = np.array([140.955828646, 140.955828646, 141.182382804, 141.182382804])
 SECTION = "## Engine targets"
@@ -43,9 +43,7 @@ def _eigh_reference(slab, k, window_khz=None):
     sq = 1.0 / np.sqrt(slab.mass_diagonal)
     Kp = slab.stiffness(k, gauge="physical").toarray()
     H = sq[:, None] * Kp * sq[None, :]
-    t0 = time.perf_counter()
-    lam, _ = np.linalg.eigh(H)
-    dt = time.perf_counter() - t0
+    dt, _, (lam, _) = timed(np.linalg.eigh, H)
     f = np.sign(lam) * np.sqrt(np.abs(lam)) / (2 * np.pi)
     if window_khz is not None:
         f = f[(f > window_khz[0] * 1e3) & (f <= window_khz[1] * 1e3)]
@@ -86,11 +84,8 @@ def case_fixed_window(n_layers, n_points, stride):
     slab = Slab(n_layers).finalized()
     path = surface_path("Γ̄-X̄", n_points=n_points)
     solve_path(slab, path.k_pi_over_a[:3], WINDOW, comm=None)  # warm-up (compiled kernels, caches)
-    t_path = np.inf
-    for _ in range(REPEATS):  # best of REPEATS: this shared machine's speed wanders by 20-30 %
-        t0 = time.perf_counter()
-        bands = solve_path(slab, path, WINDOW, comm=None)
-        t_path = min(t_path, time.perf_counter() - t0)
+    # best of REPEATS: this shared machine's speed wanders by 20-30 %
+    t_path, bands = best_of(lambda: solve_path(slab, path, WINDOW, comm=None), REPEATS)
     t_ref, t_band, err, err_band, kd = [], [], 0.0, 0.0, 0
     for i in range(0, n_points, stride):
         dt, f = _eigh_reference(slab, path.k_pi_over_a[i], WINDOW)
@@ -127,11 +122,7 @@ def case_local_gap(n_layers, n_points, stride):
     t_gaps = time.perf_counter() - t0
     idx = sorted(windows)
     solve(slab, path.k_pi_over_a[idx[0]], windows[idx[0]])  # warm-up
-    t_solve = np.inf
-    for _ in range(REPEATS):
-        t0 = time.perf_counter()
-        found = {i: solve(slab, path.k_pi_over_a[i], windows[i]) for i in idx}
-        t_solve = min(t_solve, time.perf_counter() - t0)
+    t_solve, found = best_of(lambda: {i: solve(slab, path.k_pi_over_a[i], windows[i]) for i in idx}, REPEATS)
     t_ref, err = [], 0.0
     for i in idx[::max(1, stride // 2)]:
         dt, f = _eigh_reference(slab, path.k_pi_over_a[i], windows[i])
@@ -154,11 +145,7 @@ def _thick_child(n_layers):
     slab = Slab(n_layers).finalized()
     k = np.column_stack([np.linspace(1.9, 2.0, 8), np.zeros(8)])
     solve_path(slab, k[:1], WINDOW, comm=None)  # warm-up (kernel cache load)
-    dt = np.inf
-    for _ in range(REPEATS):
-        t0 = time.perf_counter()
-        bands = solve_path(slab, k, WINDOW, comm=None)
-        dt = min(dt, time.perf_counter() - t0)
+    dt, bands = best_of(lambda: solve_path(slab, k, WINDOW, comm=None), REPEATS)
     f = bands.at(0) / 1e3
     return {"per_k_s": dt / 8, "counts": [int(c) for c in bands.certified_counts],
             "err_gf": float(np.abs(f / GF_POLES_KHZ - 1).max()) if len(f) == 4 else None,
@@ -220,9 +207,7 @@ def case_full(n_layers, n_points, stride):
     slab = Slab(n_layers).finalized()
     path = surface_path("Γ̄-X̄", n_points=n_points)
     solve_path(slab, path.k_pi_over_a[:2], None, comm=None)
-    t0 = time.perf_counter()
-    bands = solve_path(slab, path, None, comm=None)
-    t_path = time.perf_counter() - t0
+    t_path, _, bands = timed(solve_path, slab, path, None, comm=None)
     t_ref, err = [], 0.0
     for i in range(0, n_points, stride):
         dt, f = _eigh_reference(slab, path.k_pi_over_a[i])
@@ -309,22 +294,10 @@ def report(r, info):
     return "\n".join(lines)
 
 
-def splice(path, section):
-    """Replace the engine section of ``path`` (or add it before the first other generated section)."""
-    text = open(path, encoding="utf-8").read() if os.path.exists(path) else "# Benchmarks\n"
-    parts = text.split("\n## ")
-    head, rest = parts[0], ["## " + p for p in parts[1:]]
-    rest = [p for p in rest if not p.startswith(SECTION)]
-    out = "\n".join([head.rstrip() + "\n", section] + rest)
-    with open(path + ".tmp", "w", encoding="utf-8") as fh:
-        fh.write(out)
-    os.replace(path + ".tmp", path)
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--out", default=os.path.join(REPO, "BENCHMARKS.md"))
+    ap.add_argument("--out", default=str(REPO / "BENCHMARKS.md"))
     ap.add_argument("--json", default=None)
     ap.add_argument("--load-note", default="", help="said after the CPU (e.g. who else shares the machine)")
     ap.add_argument("--thick-child", type=int, help=argparse.SUPPRESS)
@@ -341,8 +314,8 @@ def main(argv=None) -> int:
     r = {"fixed": case_fixed_window(200, n_points, stride), "local_gap": case_local_gap(200, n_points, stride),
          "thick": case_thick(thick), "full": case_full(200, n_points, 2 * stride)}
     r["floors"] = floors(r["fixed"], r["thick"])
-    cpu = next((line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if line.startswith("model name")), "?")
-    info = {"date": time.strftime("%Y-%m-%d %H:%M", time.gmtime()), "load": (load0, os.getloadavg()[0]), "cpu": cpu}
+    run = machine()
+    info = {"date": run["date"], "load": (load0, os.getloadavg()[0]), "cpu": run["cpu"]}
     if args.load_note:
         info["cpu"] += f" ({args.load_note})"
     section = report(r, info)
@@ -351,7 +324,7 @@ def main(argv=None) -> int:
         with open(args.json, "w") as fh:
             json.dump({**r, "info": info}, fh, indent=1, default=float)
     if not args.quick:
-        splice(args.out, section)
+        write_section(SECTION, section, args.out)
     return 0
 
 
