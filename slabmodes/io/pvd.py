@@ -47,15 +47,37 @@ def write(path, shape: ModeShape, *, n_frames: int = 24, overwrite: bool = True)
     n_frames = integer("n_frames", n_frames, minimum=2)
     if not isinstance(shape, ModeShape):
         raise ParameterError(f"shape must be a ModeShape, got {type(shape).__name__}")
+    frames = ((j / n_frames, shape, 2.0 * np.pi * j / n_frames) for j in range(n_frames))
+    return write_collection(path, frames, overwrite=overwrite)
+
+
+def write_collection(path: Path, frames, *, overwrite: bool = True) -> Path:
+    """Write ``frames`` as ``<stem>_frames/<stem>_NNNN.vtu`` and the ``.pvd`` at ``path`` that lists them.
+
+    The frames go to a staging folder swapped in whole, then the ``.pvd`` is written atomically: an
+    interrupted write leaves the previous series (or nothing) in place.
+
+    Parameters
+    ----------
+    path : Path
+        Already checked to end in ``.pvd`` (:func:`._common.check_suffix`).
+    frames : iterable of (float, ModeShape, float)
+        ``(time value, shape, phase_rad)`` of each frame in order, consumed while the frames are written.
+    overwrite : bool
+
+    Returns
+    -------
+    Path
+    """
     folder = output_folder(path, overwrite)
     frames_dir = folder / f"{path.stem}_frames"
     root = ElementTree.Element("VTKFile", type="Collection", version="0.1", byte_order="LittleEndian")
     collection = ElementTree.SubElement(root, "Collection")
     with atomic_folder(frames_dir) as staging:  # swapped in whole, or (inside an output set) with the .pvd
-        for j in range(n_frames):
+        for j, (time_value, shape, phase_rad) in enumerate(frames):
             name = f"{path.stem}_{j:04d}.vtu"
-            vtu.write(staging / name, shape, phase_rad=2.0 * np.pi * j / n_frames)
-            ElementTree.SubElement(collection, "DataSet", timestep=repr(j / n_frames), group="", part="0",
+            vtu.write(staging / name, shape, phase_rad=phase_rad)
+            ElementTree.SubElement(collection, "DataSet", timestep=repr(time_value), group="", part="0",
                                    file=f"{frames_dir.name}/{name}")
     ElementTree.indent(root)
     with atomic_path(path) as tmp:

@@ -13,14 +13,14 @@ x-z grid of the beads of the recorded line's y rows, one colour scale for every 
 from __future__ import annotations
 
 from pathlib import Path
-from xml.etree import ElementTree
 
 import numpy as np
 
 from ..errors import ParameterError
-from ..io import ModeShape, vtu
+from ..io import ModeShape
 from ..io._atomic import atomic_folder
-from ..io._common import atomic_path, check_suffix, output_folder
+from ..io._common import check_suffix
+from ..io.pvd import write_collection
 
 __all__ = ["snapshot_shape", "write_series", "write_png_frames"]
 
@@ -55,20 +55,9 @@ def write_series(path, result, sample, *, overwrite: bool = True) -> Path:
     path = check_suffix(path, (".pvd",), "ParaView series")
     if result.snapshots is None or len(result.snapshots) == 0:
         raise ParameterError("the run kept no snapshots (snapshots > 0)")
-    folder = output_folder(path, overwrite)
-    frames_dir = folder / f"{path.stem}_frames"
-    root = ElementTree.Element("VTKFile", type="Collection", version="0.1", byte_order="LittleEndian")
-    collection = ElementTree.SubElement(root, "Collection")
-    with atomic_folder(frames_dir) as staging:  # swapped in whole, or (inside an output set) with the .pvd
-        for j in range(len(result.snapshots)):
-            name = f"{path.stem}_{j:04d}.vtu"
-            vtu.write(staging / name, snapshot_shape(result, sample, j))
-            ElementTree.SubElement(collection, "DataSet", timestep=repr(float(result.snapshot_time_s[j]) * 1e6),
-                                   group="", part="0", file=f"{frames_dir.name}/{name}")
-    ElementTree.indent(root)
-    with atomic_path(path) as tmp:
-        ElementTree.ElementTree(root).write(tmp, encoding="utf-8", xml_declaration=True)
-    return path
+    frames = ((float(result.snapshot_time_s[j]) * 1e6, snapshot_shape(result, sample, j), 0.0)
+              for j in range(len(result.snapshots)))
+    return write_collection(path, frames, overwrite=overwrite)
 
 
 def _section(sample):
