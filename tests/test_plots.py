@@ -202,3 +202,21 @@ def test_spectral_poles_are_drawn_by_binding(n_k):
     old_labels = [t.get_text() for t in old.legends[0].get_texts()]
     assert not set(old_labels) & {s["label"] for s in POLE_STYLES.values()}
     assert {"surface states (poles)", "surface-state poles"} & set(old_labels)
+
+
+def test_plot_of_a_symmetric_slab_colours_by_side_as_the_scenes_do(tmp_path, bands, capsys):
+    """`plot RESULT` (colour auto) of a free/free slab: red top / blue bottom / half-and-half pairs, the
+    colouring a scene's band plot uses ("side"), not the total surface weight."""
+    from slabmodes.plots import result_figure
+
+    assert bands.top == bands.bottom
+    legend = lambda fig: {t.get_text() for leg in fig.legends for t in leg.get_texts()}  # noqa: E731
+    auto = legend(result_figure(bands, colour_by="auto"))
+    assert auto == legend(result_figure(bands, colour_by="side"))
+    assert "both surfaces (degenerate or split pair)" in auto
+    assert not any(label.startswith("surface (") for label in auto)
+    assert any(label.startswith("surface (") for label in legend(result_figure(bands, colour_by="surface")))
+    saved = save_result(tmp_path / "sym.npz", bands)
+    for name, extra in (("auto.png", []), ("side.png", ["--colour-by", "side"])):
+        assert main(["plot", str(saved), "--dpi", "40", "--quiet", "-o", str(tmp_path / name), *extra]) == 0
+    assert np.array_equal(bandplot.read(tmp_path / "auto.png"), bandplot.read(tmp_path / "side.png"))

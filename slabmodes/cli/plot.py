@@ -33,7 +33,8 @@ def add_arguments(parser):
     parser.add_argument("--overwrite", action="store_true", help="replace output files that exist")
     parser.add_argument("--ylim", nargs=2, type=finite_float, metavar=("FMIN", "FMAX"), help="frequency range, kHz")
     parser.add_argument("--colour-by", "--color-by", dest="colour_by", choices=("auto", "side", "surface", "none"),
-                        default="auto", help="dot colours: top/bottom side, total surface weight, or none (default auto)")
+                        default="auto", help="dot colours: top/bottom side, total surface weight, or none (default auto: "
+                             "top/bottom side, as the scenes draw)")
     parser.add_argument("--no-projected", action="store_true", help="do not shade the projected bulk bands")
     parser.add_argument("--title", help="figure title")
     parser.add_argument("--dpi", type=positive_int, default=200, help="PNG resolution (default 200)")

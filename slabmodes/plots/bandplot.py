@@ -505,9 +505,10 @@ def bands_panels_figure(bands_list, *, titles=None, projected: bool = True, colo
         crossings = None
         if projected and line is not None and nodal_window_khz is not None:
             crossings = mirror_plane_crossings(model, b.k_pi_over_a, window_khz=nodal_window_khz, surface=cut)
-        colour = colour_by
-        if colour == "auto":
-            colour = "surface" if b.top == b.bottom else "side"
+        # "auto" is the scenes' choice for every slab, symmetric or not: red top / blue bottom, a
+        # degenerate or hybridised pair of a symmetric slab one half-and-half dot (degenerate_pairs,
+        # BOTH_SIDES_SHARE), so `plot RESULT` draws a scene's bands as the scene did.
+        colour = "side" if colour_by == "auto" else colour_by
         xlim = (x[0], x[-1] if x[-1] > x[0] else x[0] + 1)
         common = dict(x=x, f_khz=f_khz, colour_by=colour, projected=projected, line=line, n_kz=n_kz,
                       crossings=crossings, model=model)
@@ -547,8 +548,8 @@ def bands_figure(bands, *, projected: bool = True, colour_by: str = "auto", n_kz
         Shade the projected bulk bands (computed from the bulk D(k), no slab solve).
     colour_by : {"auto", "side", "surface", "none"}
         "side": red top, blue bottom (a degenerate top/bottom pair as one dot, half red, half
-        blue); "surface": total surface weight; "auto": "surface" when both terminations are
-        equal, else "side"; "none": black dots.
+        blue); "surface": total surface weight; "auto" (default): "side" on every slab, as the
+        scenes draw; "none": black dots.
     n_kz : int
         k_z samples of the projection.
     ylim_khz : (float, float), optional
