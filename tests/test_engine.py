@@ -113,14 +113,17 @@ def test_count_mismatch_is_refused_not_returned():
     assert info["sector_count_mismatch"] == (4, 5)
 
 
-def test_window_edge_on_an_eigenvalue_is_half_open():
-    """(lo, hi] with hi exactly on an eigenvalue of a degenerate pair: both members in, at lo: both out."""
+@pytest.mark.parametrize("backend", ["scipy", "slepc"], indirect=True)
+def test_window_edge_on_an_eigenvalue_is_half_open(backend):
+    """(lo, hi] with hi exactly on an eigenvalue of a degenerate pair: both members in, at lo: both out
+    (the sector engine of scipy and slepc's sector route)."""
+    options = {"method": "layered"} if backend == "scipy" else {}
     slab = Slab(60, "wall", "wall").finalized()
     k = (1.9, 0.0)
     ref = solve(slab, k, (138.5, 145.4), backend="dense")
     f_pair = ref.frequencies_khz[1]  # an exactly degenerate top/bottom pair (identical terminations)
-    upper = solve(slab, k, (138.5, f_pair), backend="scipy", method="layered")
-    lower = solve(slab, k, (f_pair, 145.4), backend="scipy", method="layered")
+    upper = solve(slab, k, (138.5, f_pair), backend=backend, **options)
+    lower = solve(slab, k, (f_pair, 145.4), backend=backend, **options)
     assert len(upper) + len(lower) == len(ref)
     assert len(upper) == upper.certified_count and len(lower) == lower.certified_count
     np.testing.assert_allclose(np.concatenate([upper.frequencies_hz, lower.frequencies_hz]), ref.frequencies_hz,
@@ -135,10 +138,16 @@ def test_rigid_motions_at_gamma():
     assert modes.residuals.max() <= 1e-12
 
 
-def test_paper_pairs_at_2000_layers():
+@pytest.mark.parametrize("backend", ["auto", "slepc"], indirect=True)
+def test_paper_pairs_at_2000_layers(backend):
+    """The paper's two surface pairs of a thick slab, by the default route and by slepc's sector route
+    (its own factorizations, not MUMPS)."""
     slab = Slab(2000).finalized()
-    modes = solve(slab, [1.9, 0.0], (138.5, 145.4))
-    assert "Rayleigh-quotient" in modes.info["method"]
+    modes = solve(slab, [1.9, 0.0], (138.5, 145.4), backend=backend)
+    if backend == "slepc":
+        assert "symmetry sectors" in modes.info["method"] and "MUMPS" not in modes.info["factorization"]
+    else:
+        assert "Rayleigh-quotient" in modes.info["method"]
     assert modes.certified_count == len(modes) == 4
     np.testing.assert_allclose(modes.frequencies_khz, [140.9558, 140.9558, 141.1824, 141.1824], atol=1e-4)
     assert modes.residuals.max() <= 1e-12

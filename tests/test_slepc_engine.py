@@ -114,29 +114,6 @@ def test_bulk_modes_of_a_thick_slab_on_two_threads():
         assert got.residuals.max() <= 1e-12
 
 
-def test_gap_window_thick_slab_surface_pairs():
-    slab = Slab(2000).finalized()
-    got = solve(slab, [1.9, 0.0], (138.5, 145.4), backend="slepc")
-    assert SECTOR_METHOD in got.info["method"] and "MUMPS" not in got.info["factorization"]
-    assert got.certified_count == len(got) == 4
-    np.testing.assert_allclose(got.frequencies_khz, [140.9558, 140.9558, 141.1824, 141.1824], atol=1e-4)
-    assert got.residuals.max() <= 1e-12
-
-
-def test_window_edge_on_an_eigenvalue_is_half_open():
-    """(lo, hi] with hi exactly on a degenerate pair: both members in; with lo there: both out."""
-    slab = Slab(60, "wall", "wall").finalized()
-    k = (1.9, 0.0)
-    ref = solve(slab, k, (138.5, 145.4), backend="dense")
-    f_pair = ref.frequencies_khz[1]
-    upper = solve(slab, k, (138.5, f_pair), backend="slepc")
-    lower = solve(slab, k, (f_pair, 145.4), backend="slepc")
-    assert len(upper) + len(lower) == len(ref)
-    assert len(upper) == upper.certified_count and len(lower) == lower.certified_count
-    np.testing.assert_allclose(np.concatenate([upper.frequencies_hz, lower.frequencies_hz]), ref.frequencies_hz,
-                               rtol=RTOL)
-
-
 @settings(max_examples=12, deadline=None)
 @given(layers=st.integers(2, 90), top=st.sampled_from(TERMS), bottom=st.sampled_from(TERMS),
        kx=st.floats(-2.0, 2.0), ky=st.sampled_from([0.0, 0.37, None]), scale=st.floats(0.2, 5.0),
