@@ -82,6 +82,17 @@ def _failure(s: _Struc, phase: str) -> RuntimeError:
     return RuntimeError(f"MUMPS {phase} failed: INFOG(1) = {s.infog[0]}, INFOG(2) = {s.infog[1]}")
 
 
+def _timed_phase(lib, s: _Struc, job: int, phase: str) -> float:
+    """Run MUMPS job ``job`` on ``s``; its wall seconds, or the phase's error when INFOG(1) < 0."""
+    s.job = job
+    t0 = time.perf_counter()
+    lib.dmumps_c(ctypes.byref(s))
+    seconds = time.perf_counter() - t0
+    if s.infog[0] < 0:
+        raise _failure(s, phase)
+    return seconds
+
+
 @functools.lru_cache(maxsize=1)
 def _library():
     """The loaded libdmumps, once per process (``find_library`` runs ``ldconfig`` in a subprocess)."""
@@ -143,21 +154,11 @@ def analyse(H, sigma: float, *, ordering: int = 4, perm=None, factor: bool = Fal
         s.perm_in = keep_perm.ctypes.data_as(_P_INT)
     out = {}
     try:
-        s.job = 1
-        t0 = time.perf_counter()
-        lib.dmumps_c(ctypes.byref(s))
-        out["analysis_seconds"] = time.perf_counter() - t0
-        if s.infog[0] < 0:
-            raise _failure(s, "analysis")
+        out["analysis_seconds"] = _timed_phase(lib, s, 1, "analysis")
         out.update(estimated_flops=float(s.rinfog[0]), estimated_entries=_count(s.infog[19]),
                    estimated_mb=int(s.infog[16]), ordering_used=int(s.infog[6]))
         if factor:
-            s.job = 2
-            t0 = time.perf_counter()
-            lib.dmumps_c(ctypes.byref(s))
-            out["factor_seconds"] = time.perf_counter() - t0
-            if s.infog[0] < 0:
-                raise _failure(s, "factorization")
+            out["factor_seconds"] = _timed_phase(lib, s, 2, "factorization")
             out.update(flops=float(s.rinfog[2]), entries=_count(s.infog[28]), negative=int(s.infog[11]))
     finally:
         s.job = -2
