@@ -53,8 +53,10 @@ PATH_BYTES_PER_K = 1e3
 #: One bulk k-point (a 6x6 Hermitian eigenproblem, batched) and what its bands keep and draw.
 BULK_SECONDS_PER_K = 1e-5
 BULK_BYTES_PER_K = 500.0
-#: One (k∥, f) point of the Sancho-Rubio decimation (batched 6x6 complex blocks): about 20 us.
-SPECTRAL_SECONDS_PER_POINT = 5e-6
+#: One (k∥, f) point of the Sancho-Rubio decimation with its refinements and fallbacks: 1-3e-4 s measured
+#: on this 2-core machine (2026-12-22, spectral --points/--nf maps); the lower end, so only what surely
+#: exceeds the limit is refused.
+SPECTRAL_SECONDS_PER_POINT = 1e-4
 #: Working memory per (k∥, f) point of a decimation chunk: ~10 complex 6x6 blocks (5.8 kB).
 SPECTRAL_WORK_BYTES_PER_POINT = 5.8e3
 #: Copies of an A(k∥, f) map held at once (the chunks, their concatenation, the figure's array).

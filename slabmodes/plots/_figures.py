@@ -6,17 +6,9 @@ import numpy as np
 from ..errors import ParameterError
 from ..units import KHZ
 from ..io._kinds import BulkBands, FieldMaps, SpectralMap
+from ._canvas import _figure
 
 __all__ = ["result_figure", "spectral_figure", "field_maps_figure"]
-
-
-def _figure(figsize):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=figsize)
-    FigureCanvasAgg(fig)
-    return fig
 
 
 #: How each binding of a surface-state pole is drawn: on the map (marker) and on A(f) at one k∥ (line style),

@@ -12,7 +12,7 @@ import numpy as np
 
 from ..io._common import check_suffix
 from . import bandplot
-from ._figures import _figure
+from ._canvas import _figure
 from .bandplot import _tick_label
 
 __all__ = ["figure", "write_png"]

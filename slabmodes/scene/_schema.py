@@ -753,7 +753,7 @@ def _slabs(raw, where: Where) -> tuple:
     labels = [s.label for s in slabs]
     if len(set(labels)) != len(labels):
         raise where.error(f"slab labels must differ, got {labels}")
-    from ._stages import _slug
+    from ._names import _slug
 
     slugs = [_slug(label) for label in labels]
     if len(slabs) > 1 and len(set(slugs)) != len(slugs):  # the file names of per-slab outputs come from these

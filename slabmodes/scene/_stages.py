@@ -10,10 +10,11 @@ from __future__ import annotations
 import csv
 import importlib.util
 import json
-import re
 from pathlib import Path
 
 import numpy as np
+
+from ._names import _slug, per_slab_names
 
 __all__ = ["missing_dependency", "needs", "WRITERS"]
 
@@ -56,18 +57,6 @@ def needs(scene) -> dict:
 
 
 # ----------------------------------------------------------------------------- helpers
-def _slug(label: str) -> str:
-    return re.sub(r"[^A-Za-z0-9]+", "-", label).strip("-").lower() or "slab"
-
-
-def per_slab_names(file: str, labels: list[str]) -> list[str]:
-    """``bands.npz`` for one slab; ``bands-<label>.npz`` for each of several."""
-    if len(labels) == 1:
-        return [file]
-    p = Path(file)
-    return [str(p.with_name(f"{p.stem}-{_slug(lab)}{p.suffix}")) for lab in labels]
-
-
 # ----------------------------------------------------------------------------- writers
 def write_band_plot(ctx, options: dict, folder: Path) -> list[Path]:
     from ..plots import bandplot

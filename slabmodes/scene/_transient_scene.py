@@ -60,7 +60,7 @@ def write_transient(ctx, options: dict, folder: Path) -> list[Path]:
     from ..io import save_result
     from ..plots import bandplot
     from ..transient import dispersion_figure, write_png_frames, write_series
-    from ._stages import _slug, per_slab_names
+    from ._names import _slug, per_slab_names
 
     labels = [s.label for s in ctx.scene.slabs]
     data_names = per_slab_names(options["data"], labels)
