@@ -93,6 +93,8 @@ def shrink(argv: list[str]) -> list[str]:
         argv = _set(argv, "--spacing", ["0.1"]) + (["--planes-only"] if "--planes-only" not in argv else [])
     if command == "sweep":  # every --vary COUNT capped at 3 (41 x 41 with classes is a minute)
         argv = [("3" if i >= 4 and argv[i - 4] == "--vary" and int(w) > 3 else w) for i, w in enumerate(argv)]
+    if command == "transient":  # a shorter record of the same ribbon: the FFT and the figure as written
+        argv = _set(argv, "--duration-ms", ["0.5"], cap=0.5)
     if command == "run" and len(argv) > 1 and not argv[1].startswith("-"):
         pass  # a named scene: the README names only small ones
     return argv
