@@ -294,7 +294,8 @@ def test_slepc_refuses_a_huge_flat_cluster_without_crashing():
         pytest.skip("PETSc/SLEPc not installed")
     cmd = [sys.executable, "-m", "slabmodes.cli", "slab", "--layers", "600", "--k", "-1", "-1", "--top", "free",
            "--bottom", "fixed", "--window", "5877.490742860155", "5877.49079632848", "--stiffness",
-           "7703072.103672637", "151038108.3456631", "170249.94816479628", "5462042.084469994", "--backend", "slepc"]
+           "7703072.103672637", "151038108.3456631", "170249.94816479628", "5462042.084469994", "--backend", "slepc",
+           "--quiet"]  # the status line of a solve past 2 s is not part of the error
     out = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert out.returncode in (0, 2), out.stderr[-2000:]
     assert "SEGV" not in out.stderr
