@@ -3,15 +3,12 @@ import pytest
 
 from slabmodes.model import GranularModel
 from slabmodes.solvers import BACKENDS
-from slabmodes.solvers._slepc import available as slepc_available
+
+from _backends import HAVE_SLEPC
 
 #: Every registered backend, in the order the tests report them (the dense one is the reference).
 ALL_BACKENDS = tuple(BACKENDS)
 
-#: petsc4py/slepc4py importable here.  ``available`` answers False only for the backend's own
-#: BackendUnavailableError (the modules absent); any other exception, a bug in the package, fails
-#: the collection instead of skipping the slepc tests.
-HAVE_SLEPC = slepc_available()
 
 
 @pytest.fixture(params=ALL_BACKENDS)

@@ -13,6 +13,7 @@ import pytest
 from slabmodes.assembly.box import FACES, Box
 from slabmodes.model import GranularModel, Stiffness, contact_element
 from slabmodes.response._ribbon import Ribbon
+from _backends import HAVE_SLEPC, needs_slepc
 
 TERMS = ("free", "wall", "fixed")
 # Eigenvalues of H agree to rounding relative to ||H|| (a few hundred ulps for a few-thousand-row matrix).
@@ -164,21 +165,6 @@ def test_bad_boxes_are_refused_naming_the_value():
         Box((4, 4, 1))
 
 
-def _slepc_available():
-    """petsc4py/slepc4py importable (only their absence skips; a bug in the package fails the test run)."""
-    from slabmodes.errors import BackendUnavailableError
-    from slabmodes.finite._petsc import petsc_modules
-
-    try:
-        petsc_modules()
-        return True
-    except BackendUnavailableError:
-        return False
-
-
-needs_slepc = pytest.mark.skipif(not _slepc_available(), reason="petsc4py/slepc4py with MUMPS not installed")
-
-
 @needs_slepc
 def test_slepc_equals_dense_with_certified_counts_and_shares():
     from slabmodes.finite import solve_box
@@ -319,7 +305,7 @@ def test_empty_window_and_rigid_modes_inside_a_window():
     from slabmodes.finite import solve_box
 
     box = Box((5, 4, 4))
-    for backend in ("dense",) + (("slepc",) if _slepc_available() else ()):
+    for backend in ("dense",) + (("slepc",) if HAVE_SLEPC else ()):
         empty = solve_box(box, (1000.0, 1001.0), backend=backend)
         assert len(empty) == empty.certified_count == 0 and set(empty.shares) >= {"top", "bulk"}
         # f_min below 0: the six rigid modes (omega^2 ~ +-1e-16 ||H||) are inside.

@@ -10,15 +10,7 @@ import pytest
 
 from slabmodes.assembly.box import Box
 from slabmodes.model import GranularModel, Stiffness
-
-
-def _slepc_available() -> bool:
-    from slabmodes.solvers._slepc import available
-
-    return available()
-
-
-needs_slepc = pytest.mark.skipif(not _slepc_available(), reason="petsc4py/slepc4py with MUMPS not installed")
+from _backends import needs_slepc
 
 
 def _omega2(modes):
