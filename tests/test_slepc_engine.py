@@ -75,10 +75,9 @@ def test_near_degenerate_surface_pairs_in_one_sector(layers, monkeypatch):
     closer ones are one Krylov-Schur slice.  Either way: exactly the window's modes, orthonormal, as dense."""
     import functools
 
-    from slabmodes.solvers import _slepc_sectors
-    from slabmodes.solvers._layered import sectors_of
+    from slabmodes.solvers import _layered
 
-    monkeypatch.setattr(_slepc_sectors, "sectors_of", functools.partial(sectors_of, fold=False))
+    monkeypatch.setattr(_layered, "sectors_of", functools.partial(_layered.sectors_of, fold=False))
     slab = Slab(layers).finalized()
     ref = solve(slab, (1.9, 0.0), (138.5, 145.4), backend="dense")
     split = np.diff(ref.frequencies_hz).min() / ref.frequencies_hz.max()
@@ -206,7 +205,8 @@ def test_misspelt_option_or_value_is_a_parameter_error(bad, named):
 
 def test_sectors_too_small_for_slepc_go_to_the_compiled_engine():
     """A 30-layer slab's four 45-DOF sectors: the window comes from the sector engine's compiled kernels (the
-    scipy backend's path), equal to dense; with -eps_* options in the database SLEPc itself runs them."""
+    scipy backend's path), equal to dense; with -eps_* options in the database SLEPc itself runs every sector
+    whose window leaves room for a Krylov basis."""
     from slabmodes.solvers._slepc import petsc_modules
 
     slab = Slab(30).finalized()
@@ -223,7 +223,7 @@ def test_sectors_too_small_for_slepc_go_to_the_compiled_engine():
         told = solve(slab, (1.9, 0.0), window, backend="slepc")
     finally:
         opts.delValue("-eps_ncv")
-    assert "sector engine" not in told.info["method"]
+    assert "Krylov-Schur" in told.info["method"]  # (SLEPc on every sector a Krylov basis fits, options honoured)
     np.testing.assert_allclose(told.frequencies_hz, ref.frequencies_hz, rtol=RTOL)
 
 

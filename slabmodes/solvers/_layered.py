@@ -285,44 +285,81 @@ def _sector_counts(K, sec: Sector, lo: float, hi: float):
     return tuple(out)
 
 
-def _sector_window(K, sec: Sector, lo: float, hi: float, c_lo: int, c_hi: int, vectors: bool, stats: dict):
+class CompiledPairs:
+    """The engine's own sector solver: compiled Sturm bisection and safeguarded Rayleigh-quotient
+    iteration on a symmetric band matrix (``sm_window_pairs`` of ``_ckernels.c``).
+
+    The protocol of every per-sector solver of :func:`layered_window` (the slepc backend's is
+    :class:`._slepc_sectors.SlepcPairs`):
+
+    ``pairs(band, lo, hi, c_lo, c_hi, norm, stats, key)``
+        The ``c_hi - c_lo`` eigenpairs in (lo, hi] of a band matrix (a :class:`Sector` or a
+        :class:`SurfacePiece`: ``ab``, ``kd``, ``n``) whose Sylvester counts below the edges are
+        ``c_lo`` and ``c_hi``; ``norm`` is its ``||A||_1``, ``stats`` the job's counters, ``key``
+        ``(sector name, first row of a surface piece or None)``.  Returns ``(lam, V, A V, residuals)``
+        (``||A v - lam v||`` of the unit vectors, each at most ``bar * norm``), or None.
+    ``K``, ``bar``, ``parallel``, ``fallback``
+        The kernels (counts of surface pieces), the residual bar, whether two sectors may run on
+        two threads, whether a sector it fails on may go to LAPACK (not when that would ignore
+        options the caller gave the solver).
+    ``context()``, ``describe(info, busy)``
+        Around all sector solves of one window; ``info["method"]`` of a window where ``busy``
+        sectors held modes.
+    """
+
+    bar = RESIDUAL_RTOL
+    parallel = fallback = True
+
+    def __init__(self, K):
+        self.K = K
+
+    def context(self):
+        import contextlib
+
+        return contextlib.nullcontext()
+
+    def pairs(self, band, lo, hi, c_lo, c_hi, norm, stats, key):
+        m, n = c_hi - c_lo, band.n
+        lam, V, HV, res = np.empty(m), np.empty((n, m)), np.empty((n, m)), np.empty(m)
+        status, found = self.K.window_pairs(band.ab, band.kd, lo, hi, c_lo, c_hi, norm, RESIDUAL_RTOL, CLUSTER_RTOL,
+                                            SEED, m, lam, V, HV, res, np.empty_like(band.ab), stats["calls"])
+        if status != 0 or found != m:
+            return None
+        if key[1] is None:
+            stats["rqi_sectors"] += 1
+        return lam, V, HV, res
+
+    def describe(self, info, busy):
+        return METHOD
+
+
+def _sector_window(solver, sec: Sector, lo: float, hi: float, c_lo: int, c_hi: int, stats: dict):
     """Every pair of one sector in (lo, hi] (certified counts ``c_lo``, ``c_hi`` below the edges).
 
-    Compiled kernels first; LAPACK when they fail on a small sector; nothing (a count of 0,
-    which the caller's sum check turns into a refusal) on a large one.
+    Thick sectors first on their surface pieces, then the whole sector by ``solver`` (None: no
+    compiled kernels); LAPACK when that fails on a small sector; nothing (a count of 0, which the
+    caller's sum check turns into a refusal) on a large one.
     """
     m = c_hi - c_lo
     n = sec.n
     if m == 0:
         return np.zeros(0), np.zeros((n, 0)), np.zeros((n, 0)), 0, None
     norm = _norm1(sec.ab, sec.kd)
-    if K is None:  # no compiled kernels: LAPACK's windowed band solver on the sector
-        if n > SECTOR_LAPACK_MAX_ORDER:
-            stats["failed_sectors"] = stats.get("failed_sectors", 0) + 1
-            return np.zeros(0), np.zeros((n, 0)), None, 0, None
-        stats["lapack_sectors"] += 1
-        return (*_lapack_sector(None, sec, lo, hi, norm, m, None), None)
-    if sec.layout and sec.layout[0] >= LOCALIZED_MIN_LAYERS:
-        found = _localized_pairs(K, sec, lo, hi, m, norm, stats)
+    if solver is not None:
+        if sec.layout and sec.layout[0] >= LOCALIZED_MIN_LAYERS:
+            found = _localized_pairs(solver, sec, lo, hi, m, norm, stats)
+            if found is not None:
+                stats["localized_sectors"] = stats.get("localized_sectors", 0) + 1
+                return found
+        found = solver.pairs(sec, lo, hi, c_lo, c_hi, norm, stats, (sec.name, None))
         if found is not None:
-            stats["localized_sectors"] = stats.get("localized_sectors", 0) + 1
-            return found
-    work = np.empty_like(sec.ab)
-    lam = np.empty(m)
-    V = np.empty((n, m))
-    HV = np.empty((n, m))
-    res = np.empty(m)
-    status, found = K.window_pairs(sec.ab, sec.kd, lo, hi, c_lo, c_hi, norm, RESIDUAL_RTOL, CLUSTER_RTOL,
-                                   SEED, m, lam, V, HV, res, work, stats["calls"])
-    if status == 0 and found == m:
-        stats["rqi_sectors"] += 1
-        return lam, V, HV, m, res
-    if n > SECTOR_LAPACK_MAX_ORDER:
+            return found[0], found[1], found[2], m, found[3]
+    if n > SECTOR_LAPACK_MAX_ORDER or (solver is not None and not solver.fallback):
         # LAPACK's band reduction is O(n^2) and its windowed vectors need an n x n transformation.
         stats["failed_sectors"] = stats.get("failed_sectors", 0) + 1
-        return lam[:0], V[:, :0], HV[:, :0], 0, None
+        return np.zeros(0), np.zeros((n, 0)), None, 0, None
     stats["lapack_sectors"] += 1
-    return (*_lapack_sector(K, sec, lo, hi, norm, m, work), None)
+    return (*_lapack_sector(None if solver is None else solver.K, sec, lo, hi, norm, m), None)
 
 
 @dataclass(frozen=True)
@@ -418,21 +455,21 @@ def band_matmul(ab: NDArray, kd: int, V: NDArray) -> NDArray:
     return out
 
 
-def _localized_pairs(K, sec: Sector, lo: float, hi: float, m: int, norm: float, stats: dict):
+def _localized_pairs(solver, sec: Sector, lo: float, hi: float, m: int, norm: float, stats: dict):
     """The ``m`` pairs of a thick sector's window from its surface pieces (:func:`surface_pieces`), or None.
 
-    Each piece is solved by the compiled kernels; the padded pairs are accepted only if their
-    residuals in the *whole* sector pass the engine's bar (else the next, larger pieces are
-    tried).  The Rayleigh-quotient iteration then costs O(layers) instead of O(N).
+    Each piece is solved by the sector's solver; the padded pairs are accepted only if their
+    residuals in the *whole* sector pass its bar (else the next, larger pieces are tried).  The
+    iterations then cost O(layers) instead of O(N).
     """
-    for pieces in surface_pieces(K, sec, lo, hi, m):
-        found = _padded_pairs(K, sec, pieces, lo, hi, m, norm, stats)
+    for pieces in surface_pieces(solver.K, sec, lo, hi, m):
+        found = _padded_pairs(solver, sec, pieces, lo, hi, m, norm, stats)
         if found is not None:
             return found
     return None
 
 
-def _padded_pairs(K, sec, pieces, lo, hi, m, norm, stats):
+def _padded_pairs(solver, sec, pieces, lo, hi, m, norm, stats):
     """The pieces' window pairs as vectors of the whole sector, with their products and residuals there."""
     lam, V, HV = np.empty(m), np.zeros((sec.n, m)), np.zeros((sec.n, m))
     col = 0
@@ -440,24 +477,22 @@ def _padded_pairs(K, sec, pieces, lo, hi, m, norm, stats):
         k = piece.c_hi - piece.c_lo
         if k == 0:
             continue
-        lt, Vt, HVt, rt = np.empty(k), np.empty((piece.n, k)), np.empty((piece.n, k)), np.empty(k)
-        status, got = K.window_pairs(piece.ab, piece.kd, lo, hi, piece.c_lo, piece.c_hi, _norm1(piece.ab, piece.kd),
-                                     RESIDUAL_RTOL, CLUSTER_RTOL, SEED, k, lt, Vt, HVt, rt, np.empty_like(piece.ab),
-                                     stats["calls"])
-        if status != 0 or got != k:
+        got = solver.pairs(piece, lo, hi, piece.c_lo, piece.c_hi, _norm1(piece.ab, piece.kd), stats,
+                           (sec.name, piece.start))
+        if got is None:
             return None
-        rows, ext, hext = padded(sec, piece, Vt)
+        rows, ext, hext = padded(sec, piece, got[1])
         cols = slice(col, col + k)
-        lam[cols], V[rows, cols], HV[rows, cols] = lt, ext, hext
+        lam[cols], V[rows, cols], HV[rows, cols] = got[0], ext, hext
         col += k
-    res = np.linalg.norm(HV - V * lam[None, :], axis=0) / (norm * np.linalg.norm(V, axis=0))
-    if not np.all(res <= RESIDUAL_RTOL) or np.any(lam <= lo) or np.any(lam > hi):
+    res = np.linalg.norm(HV - V * lam[None, :], axis=0) / np.linalg.norm(V, axis=0)  # (absolute, as the kernels')
+    if not np.all(res <= solver.bar * norm) or np.any(lam <= lo) or np.any(lam > hi):
         return None
     order = np.argsort(lam, kind="stable")
     return lam[order], V[:, order], HV[:, order], m, res[order]
 
 
-def _lapack_sector(K, sec: Sector, lo, hi, norm, m, work):
+def _lapack_sector(K, sec: Sector, lo, hi, norm, m):
     """All eigenvalues by LAPACK (band reduction), window vectors by compiled inverse iteration; without
     the compiled kernels (``K`` None) LAPACK's windowed band solver (``dsbevx``) alone."""
     import scipy.linalg as sl
@@ -471,7 +506,8 @@ def _lapack_sector(K, sec: Sector, lo, hi, norm, m, work):
     V = np.zeros((n, len(lam)))
     HV = np.empty((n, len(lam)))
     res = np.empty(len(lam))
-    status = K.vectors_for(sec.ab, sec.kd, lam, 1e-3 * norm, norm, 1e3 * RESIDUAL_RTOL, SEED, V, HV, res, work,
+    status = K.vectors_for(sec.ab, sec.kd, lam, 1e-3 * norm, norm, 1e3 * RESIDUAL_RTOL, SEED, V, HV, res,
+                           np.empty_like(sec.ab),
                            np.zeros(4, np.int64)) if len(lam) else 0
     if status != 0:
         w, v = sl.eig_banded(sec.ab, lower=True, select="v", select_range=(lo, hi), check_finite=False)
@@ -560,7 +596,7 @@ _POOL = None
 
 
 def layered_window(blocks: BlockTridiagonal, lo: float, hi: float, count: int | None, vectors: bool, info: dict,
-                   residual_weights=None, complex_buffer: bool = False):
+                   residual_weights=None, complex_buffer: bool = False, sector_solver=None):
     """Every eigenpair of the layered matrix in (lo, hi], or None when the sectors disagree with ``count``.
 
     ``count`` is the certified count of the whole matrix when known (it is then checked against
@@ -578,6 +614,11 @@ def layered_window(blocks: BlockTridiagonal, lo: float, hi: float, count: int | 
     caller who needs complex vectors (a physical gauge) can scale that array in place instead
     of allocating a second copy of the modes.
 
+    ``sector_solver``: what solves each sector and surface piece (the protocol of
+    :class:`CompiledPairs`, the default; the slepc backend passes :class:`._slepc_sectors.SlepcPairs`).
+    Counts, surface pieces, the LAPACK fallback, orthogonality, scatter and residuals are this
+    function's whatever solves the sectors.
+
     Returns
     -------
     omega2 : ndarray, shape=(m,)
@@ -590,8 +631,8 @@ def layered_window(blocks: BlockTridiagonal, lo: float, hi: float, count: int | 
     from ._native import kernels
 
     K = kernels()
+    solver = sector_solver if sector_solver is not None else (CompiledPairs(K) if K is not None else None)
     secs = sectors_of(blocks)
-    stats = {"rqi_sectors": 0, "lapack_sectors": 0, "calls": np.zeros(4, np.int64)}
     # Certified counts of every sector first (block LDL^T by cyclic reduction): they must add up to
     # the whole matrix's count before any pair is computed (and size every allocation).
     # (lo, hi] has the edge rule applied already (_window.apply_edge_rule): an edge within rounding
@@ -607,13 +648,17 @@ def layered_window(blocks: BlockTridiagonal, lo: float, hi: float, count: int | 
     if sum(b - a for a, b in counts) != count:
         info["sector_count_mismatch"] = (sum(b - a for a, b in counts), count)
         return None
-    # The kernels release the GIL: sectors run side by side on the machine's cores.
-    pool = _pool()
-    work = [(K, s, lo, hi, c[0], c[1], vectors, stats) for s, c in zip(secs, counts)]
-    jobs = [pool.submit(_sector_window, *w) for w in work] if pool is not None and \
-        len(secs) > 1 and blocks.n >= PARALLEL_MIN_DOF else None
-    parts = [(job.result(), s) for job, s in zip(jobs, secs)] if jobs is not None else \
-        [(_sector_window(*w), s) for w, s in zip(work, secs)]
+    # The kernels release the GIL: sectors run side by side on the machine's cores (each job its own counters).
+    pool = _pool() if solver is None or solver.parallel else None
+    jobs = [(solver, s, lo, hi, c[0], c[1], {"rqi_sectors": 0, "lapack_sectors": 0, "calls": np.zeros(4, np.int64)})
+            for s, c in zip(secs, counts)]
+    with solver.context() if solver is not None else _no_context():
+        if pool is not None and len(secs) > 1 and blocks.n >= PARALLEL_MIN_DOF:
+            futures = [pool.submit(_sector_window, *job) for job in jobs]
+            parts = [(f.result(), s) for f, s in zip(futures, secs)]
+        else:
+            parts = [(_sector_window(*job), s) for job, s in zip(jobs, secs)]
+    stats = merged_stats([job[-1] for job in jobs])
     parts = [(_orthogonalized(*p, lo, hi), s) for p, s in parts]
     found = sum(p[0][3] for p in parts)
     info["symmetry_sectors"] = [s.name for s in secs]
@@ -622,7 +667,9 @@ def layered_window(blocks: BlockTridiagonal, lo: float, hi: float, count: int | 
     if len(groups) > 1:  # mirror sectors: sizes and counts per component group (both parities)
         info["sectors"] = [len(g) for g in groups]
         info["sector_counts"] = [sum(int(p[0][3]) for p, s in zip(parts, secs) if s.group == g) for g in groups]
-    info.update({key: value for key, value in stats.items() if key != "calls"})
+    _merge_into(info, {key: value for key, value in stats.items() if key != "calls"})
+    info["method"] = (solver.describe(info, sum(p[0][3] > 0 for p in parts)) if solver is not None
+                      else METHOD_LAPACK)
     info["factorizations_per_kind"] = {kind: int(c) for kind, c in zip(("bisection", "rayleigh", "inverse"),
                                                                         stats["calls"][:3])}
     if found != count:
@@ -670,6 +717,31 @@ def layered_window(blocks: BlockTridiagonal, lo: float, hi: float, count: int | 
     return w, y, hy, None
 
 
+def _no_context():
+    import contextlib
+
+    return contextlib.nullcontext()
+
+
+def _merge_into(info: dict, part: dict) -> None:
+    """Add counters (numbers and arrays summed, lists joined; anything else set) of ``part`` into ``info``."""
+    for key, value in part.items():
+        if isinstance(value, list):
+            info.setdefault(key, []).extend(value)
+        elif isinstance(value, (int, float, np.ndarray)) and not isinstance(value, bool) and key in info:
+            info[key] = info[key] + value
+        else:
+            info[key] = value
+
+
+def merged_stats(parts) -> dict:
+    """The counters of several sector jobs as one dict (:func:`_merge_into`)."""
+    out: dict = {}
+    for part in parts:
+        _merge_into(out, part)
+    return out
+
+
 def _runs(position: NDArray):
     """``(a, b, p)``: the columns ``a:b`` of a sector go to the result's columns ``p:p + b - a``."""
     if not len(position):
@@ -697,16 +769,14 @@ def _sector_residuals(sec: Sector, lam, V, HV, mass, norm_k) -> NDArray:
 
 
 def layered_result(blocks: BlockTridiagonal, lo: float, hi: float, count: int | None, vectors: bool,
-                   info: dict, residual_weights=None, complex_buffer: bool = False) -> WindowResult | None:
+                   info: dict, residual_weights=None, complex_buffer: bool = False,
+                   sector_solver=None) -> WindowResult | None:
     """:func:`layered_window` as a backend result (``info`` becomes its stats), or None when it declines."""
     out = layered_window(blocks, lo, hi, count, vectors, info, residual_weights if vectors else None,
-                         complex_buffer and vectors)
+                         complex_buffer and vectors, sector_solver)
     if out is None:
         return None
     w, y, hy, res = out
-    from ._native import kernels
-
-    info["method"] = METHOD if kernels() is not None else METHOD_LAPACK
     certified = info["certified_count"] if count is None else count
     return WindowResult(w, y if vectors else None, certified, hy if vectors else None, info,
                         residuals=res if vectors else None)

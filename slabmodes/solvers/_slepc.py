@@ -1,9 +1,10 @@
 """The ``slepc`` backend: SLEPc Krylov-Schur shift-invert (or spectrum slicing), certified by inertia.
 
-* Slab (layered) matrices, the default: SLEPc on each exact symmetry sector (inverse iteration
-  then Rayleigh-quotient iteration per count-isolated eigenvalue, Krylov-Schur for clusters), the
-  compiled banded LDL^T as a PCSHELL (no MUMPS), certified by the sectors' Sylvester counts
-  (:mod:`._slepc_sectors`); the whole spectrum is LAPACK on each sector.  ``sectors=False``,
+* Slab (layered) matrices, the default: the sector engine (:mod:`._layered`: exact symmetry
+  sectors, their Sylvester counts as the certificate, surface pieces of thick slabs) with SLEPc as
+  its per-sector solver (:class:`._slepc_sectors.SlepcPairs`: inverse iteration then
+  Rayleigh-quotient iteration per count-isolated eigenvalue, Krylov-Schur for clusters, the
+  compiled banded LDL^T as a PCSHELL, no MUMPS); the whole spectrum is LAPACK on each sector.  ``sectors=False``,
   complex or distributed matrices, and any window that route declines take the MUMPS path below.
 * Matrices of at most :data:`SLEPC_DENSE_MAX_DOF` rows (slabs of up to 20 layers) on one rank: dense
   LAPACK, as ``auto`` solves them (no SLEPc set-up pays there).
@@ -35,12 +36,12 @@ import numpy as np
 from .._lazy import scipy_sparse as sp
 from .._validate import choice
 from ..errors import BackendUnavailableError, CertificationError, ConvergenceError, ParameterError
-from . import _inertia, _slepc_sectors
+from . import _inertia
 from ._dense import dense_window
 from ._layered import layered_result, layered_spectrum
 from .._mpi import local_mpi_defaults
 from ._plan import SLEPC_DENSE_MAX_DOF, route
-from ._slepc_sectors import FACTORIZATIONS, SLEPC_LAPACK_MAX_ORDER, options_present, sectors_window, usable
+from ._slepc_sectors import FACTORIZATIONS, SlepcPairs, options_present, usable
 from ._window import WindowResult, edge_tolerance, moved_shift, reconcile
 
 __all__ = ["petsc_modules", "slepc_window", "slepc_blocks", "SlepcWindowSolver", "mumps_inertia_counts", "available"]
@@ -57,16 +58,9 @@ SLICE_DEFAULT_NEV = 40
 SLICE_WIDENINGS = (0.0137, 0.0529)
 
 # Matrices up to SLEPC_DENSE_MAX_DOF (_plan) go to dense LAPACK: there the whole problem costs less than
-# one SLEPc set-up, and the sector route's Python overhead around LAPACK (every sector of such a slab is
-# below SLEPC_LAPACK_MAX_ORDER) was 2-3x the dense solve (N = 10: 1.1 ms against 0.45 ms).
+# one SLEPc set-up (N = 10: the sector route 1.1 ms against the dense solve's 0.45 ms).
 #: What ``info["method"]`` says of those.
 SMALL_DENSE_METHOD = f"dense LAPACK (at most {SLEPC_DENSE_MAX_DOF} DOF: too small for SLEPc to pay)"
-#: Slab matrices up to this order whose symmetry sectors all have at most SLEPC_LAPACK_MAX_ORDER DOF are solved
-#: by the sector engine's compiled kernels, as the scipy backend solves them: SLEPc would not be called on
-#: such sectors anyway (LAPACK took them), and LAPACK plus this route's checks cost 1.6x the engine at N = 30.
-SMALL_ENGINE_DOF = 4 * SLEPC_LAPACK_MAX_ORDER
-SMALL_ENGINE_METHOD = ("symmetry sectors + the sector engine's compiled kernels (every sector at most 64 DOF: "
-                       "too small for SLEPc to pay)")
 
 
 INSTALL_HINT = ("the slepc backend needs petsc4py and slepc4py built with real scalars and MUMPS; on Debian run "
@@ -381,30 +375,37 @@ class SlepcWindowSolver:
         return self.sectors and usable(blocks) and self.comm.getSize() == 1
 
     def solve_blocks(self, blocks, window_omega2, vectors: bool, *, count=None, shift=None, residual_weights=None):
-        """The window of a layered matrix by SLEPc on its symmetry sectors (:mod:`._slepc_sectors`).
+        """The window of a layered matrix by the sector engine with SLEPc per sector (:class:`SlepcPairs`).
 
-        Returns a :class:`WindowResult` (``h_times_y`` included), or None when that route declines
-        (a count disagrees, a sector fails): the caller then solves the whole matrix with MUMPS.
+        Returns a :class:`WindowResult` (``h_times_y`` or physical residuals included), or None when
+        that route declines (a count disagrees, a sector fails, no compiled kernels): the caller then
+        solves the whole matrix with MUMPS.
         """
+        from ._native import kernels
+
         window = tuple(map(float, window_omega2))
         if not self._sector_route(blocks) or (self._declined is not None and self._declined[0] is blocks
                                               and self._declined[1] == window):
             return None
-        lo, hi = map(float, window_omega2)
         info = {"factorization": f"{'PETSc' if self.factorization == 'petsc' else 'compiled (PCSHELL)'} banded "
-                                 "LDL^T per symmetry sector", "ranks": 1}
-        try:
-            result = sectors_window(self._sector_cache, self.PETSc, self.SLEPc, blocks, lo, hi, count, vectors,
-                                    shift=shift, tol=self.tol, max_it=self.max_it,
-                                    max_slice_modes=self.max_slice_modes, residual_rtol=self.residual_rtol,
-                                    factorization=self.factorization, info=info,
-                                    residual_weights=residual_weights)
-        except self.PETSc.Error as exc:  # an option the sector matrices cannot take (e.g. -st_pc_type lu)
-            info["sector_route_declined"] = f"PETSc: {exc}"
-            result = None
+                                 "LDL^T per symmetry sector", "ranks": 1, "window_omega2": window}
+        K = kernels()
+        result = None
+        if K is None:
+            info["sector_route_declined"] = "no compiled band kernels"
+        else:
+            pairs = SlepcPairs(self._sector_cache, self.PETSc, self.SLEPc, K, target=shift, tol=self.tol,
+                               max_it=self.max_it, max_slice_modes=self.max_slice_modes,
+                               residual_rtol=self.residual_rtol, factorization=self.factorization)
+            try:
+                result = layered_result(blocks, *window, count, vectors, info, residual_weights, sector_solver=pairs)
+            except self.PETSc.Error as exc:  # an option the sector matrices cannot take (e.g. -st_pc_type lu)
+                info["sector_route_declined"] = f"PETSc: {exc}"
+            if result is None:
+                info.setdefault("sector_route_declined", str(info.get("sector_count_mismatch", "declined")))
         if result is None:
             self._declined = (blocks, window)
-            self.declined = info.get("sector_route_declined", "declined")
+            self.declined = info["sector_route_declined"]
         return result
 
     def solve_petsc(self, mats, window_omega2, vectors: bool, *, count=None, shift=None, H=None):
@@ -519,19 +520,11 @@ def slepc_blocks(blocks, window_omega2, vectors: bool, options: dict, residual_w
 
     ``options`` are :func:`slepc_window`'s; a solver made here is put into ``options["solver"]``, so
     a declined window goes to MUMPS next without being offered to the sectors again.
-    ``residual_weights``: see :func:`._slepc_sectors.sectors_window`.
+    ``residual_weights``: see :func:`._layered.layered_window`.
     """
     if window_omega2 is None or not usable(blocks) or route("slepc", blocks.n, window=True, layered=True) == "dense":
         return None  # (small: the caller's matrix goes to small_dense through slepc_window)
     check_options_database()
-    if (blocks.n <= SMALL_ENGINE_DOF and not _eps_options_given()
-            and max(sec.n for sec in _slepc_sectors.sectors_of(blocks)) <= SLEPC_LAPACK_MAX_ORDER):  # (this route's sectors)
-        lo, hi = map(float, window_omega2)
-        info = {"ranks": 1}
-        result = layered_result(blocks, lo, hi, options.get("count"), vectors, info, residual_weights)
-        if result is not None:
-            return WindowResult(result.omega2, result.vectors, result.certified_count, result.h_times_y,
-                                {**result.stats, "method": SMALL_ENGINE_METHOD}, residuals=result.residuals)
     solver = options.get("solver")
     if solver is None:
         try:  # cheap once imported (petsc_modules() costs 0.2 ms); without PETSc, say how to install

@@ -1,18 +1,19 @@
-"""The slepc backend on layered matrices: SLEPc on each symmetry sector, no MUMPS.
+"""SLEPc as the per-sector solver of the sector engine (the slepc backend on layered matrices, no MUMPS).
 
-A slab matrix splits exactly into symmetry sectors (mirror components x layer-reversal
-fold, :func:`._layered.sectors_of`), each a real symmetric band matrix of half-bandwidth
-``2 b - 1`` (on Γ̄–X̄ at N = 200: four of order 300).  Each sector with modes in the
-window is solved by SLEPc itself (default ``factorization="shell"``):
+The sector engine (:func:`._layered.layered_window`) splits a slab matrix into its exact symmetry
+sectors, certifies the window by their Sylvester counts, tries the surface pieces of thick
+sectors, falls back to LAPACK and scatters the vectors back; it asks a per-sector solver for the
+pairs of each band matrix it hands over.  :class:`SlepcPairs` is that solver for the slepc
+backend (default ``factorization="shell"``):
 
 * the sector is a ``MATPYTHON`` band operator; every shift-and-invert solve is a PCSHELL
-  applying the compiled unpivoted LDL^T of the sector engine (:mod:`._native`), refactored
-  lazily when the ST's shift changes (``ST_MATMODE_SHELL``: the ST never copies or shifts
-  the matrix).  Sectors up to :data:`COMPILED_SHELL_MAX_ORDER` use a compiled PCSHELL apply
+  applying the compiled unpivoted LDL^T of the engine (:mod:`._native`), refactored lazily when
+  the ST's shift changes (``ST_MATMODE_SHELL``: the ST never copies or shifts the matrix).
+  Sectors up to :data:`COMPILED_SHELL_MAX_ORDER` use a compiled PCSHELL apply
   (``sm_shell_apply``), larger ones a ``PCPYTHON`` whose kernel calls release the GIL, so that
-  sectors above ``PARALLEL_MIN_DOF`` run two at a time (slepc4py holds the GIL in EPSSolve);
-* the sector's window is cut by Sylvester counts into slices of one eigenvalue each (clusters
-  within :data:`CLUSTER_RTOL` stay together), each halved :data:`NARROWING_STEPS` more times;
+  two sectors run side by side (slepc4py holds the GIL in EPSSolve);
+* the window is cut by Sylvester counts into slices of one eigenvalue each (clusters within
+  :data:`CLUSTER_RTOL` stay together), each halved :data:`NARROWING_STEPS` more times;
 * a one-eigenvalue slice: SLEPc's power method twice, ``EPSPOWER`` with a constant shift at the
   slice centre (inverse iteration to :data:`INVERSE_TOL`, from a fixed random start), then
   ``EPSPOWER`` with ``EPS_POWER_SHIFT_RAYLEIGH`` (Rayleigh-quotient iteration, cubic: two or
@@ -20,69 +21,62 @@ window is solved by SLEPc itself (default ``factorization="shell"``):
   of 1/n, so RQI straight from it drifts to bulk modes outside the slice: the inverse iteration
   is what keeps it inside.  Accepted only on the slice's count and the residual;
 * a cluster, or a slice RQI failed: one Krylov-Schur shift-invert solve (``nev`` = its count,
-  target at its centre), again at a moved target; a sector still failing goes to SLEPc's own
-  spectrum slicing of the (slightly widened) window (PETSc Cholesky inertia of an SBAIJ copy);
-* thick slabs (``LOCALIZED_MIN_LAYERS``): the window's pairs are first sought on the sectors'
-  surface pieces (their first layers), the sector engine's rule (:func:`_localized_sector`);
-* sectors of at most :data:`SLEPC_LAPACK_MAX_ORDER` DOF, or whose window holds much of them, go to
-  LAPACK (``dsyevd`` of the dense sector, or the windowed band solver ``dsbevx``).
+  target at its centre), again at a moved target; still failing: SLEPc's own spectrum slicing
+  of the (slightly widened) window (PETSc Cholesky inertia of an SBAIJ copy);
+* sectors too small for SLEPc to pay, or whose window holds much of them (:func:`_too_small`),
+  go to the engine's compiled kernels.
 
 ``factorization="petsc"``: the sector is a PETSc ``SEQSBAIJ`` matrix factorized by PETSc's own
 Cholesky in natural order (an O(n) banded LDL^T, 5x the compiled one's time at 150k DOF), and
 every slice of up to ``max_slice_modes`` modes is one Krylov-Schur solve.  With ``-eps_*`` or
 ``-st_*`` entries in PETSc's options database every slice is a Krylov-Schur solve configured
-from it (``setFromOptions``); without them no EPS reads the database and each keeps its set-up.
+from it (``setFromOptions``), small sectors included where a Krylov basis fits; without them no
+EPS reads the database and each keeps its set-up.
 
-Certification is the sector engine's: Sylvester counts of every sector at both edges
-(:func:`._layered._sector_counts`), whose sum must equal the whole matrix's certified count
-(with none given, the sum is the certificate).  Every pair is accepted only on its residual
-``||A v - lambda v|| <= bar ||A||_1`` in its sector (eigenvalues: the vectors' Rayleigh
-quotients), and ``H @ y`` or the physical residuals come from the sector products.  Anything this
-route cannot finish makes it decline (None), and the caller solves the whole matrix with MUMPS.
+Every pair is accepted only on its residual ``||A v - lambda v|| <= bar ||A||_1`` in its sector
+(eigenvalues: the vectors' Rayleigh quotients); a sector SLEPc cannot finish goes to the
+engine's LAPACK fallback, and a window the engine cannot certify is declined (the slepc backend
+then solves the whole matrix with MUMPS).
 """
 from __future__ import annotations
 
 import atexit
 import contextlib
 import ctypes
+import threading
 import weakref
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .._blas import blas_threads
-from ._inertia import BlockTridiagonal, window_counts
-from ._layered import (BANDED_COUNT_GROWTH_MAX, LOCALIZED_MIN_LAYERS, PARALLEL_MIN_DOF, _dense_of, _norm1, _orthogonalized,
-                       _pool, _runs, _sector_counts, _sector_residuals, band_matmul, padded, sectors_of,
-                       surface_pieces)
-from ._window import WindowResult, edge_tolerance, moved_shift, reconcile
+from ._inertia import BlockTridiagonal
+from ._layered import BANDED_COUNT_GROWTH_MAX, _sector_counts, band_matmul
+from ._window import edge_tolerance, moved_shift, reconcile
 
-__all__ = ["FACTORIZATIONS", "METHOD", "SLEPC_LAPACK_MAX_ORDER", "SectorEPS", "band_matmul", "one_blas_thread",
-           "sectors_window", "usable"]
+__all__ = ["FACTORIZATIONS", "METHOD", "SLEPC_LAPACK_MAX_ORDER", "SectorEPS", "SlepcPairs", "one_blas_thread",
+           "options_present", "usable"]
 
 #: ``factorization`` option values: a PCSHELL applying the compiled LDL^T (the default), or PETSc's own
 #: banded Cholesky (LDL^T) of an SBAIJ matrix.
 FACTORIZATIONS = ("shell", "petsc")
 #: What ``info["method"]`` says of a window solved here (followed by what ran: RQI / Krylov-Schur / LAPACK).
 METHOD = "SLEPc on symmetry sectors"
-#: ... and of a window whose every sector was small enough for LAPACK.
-LAPACK_METHOD = ("LAPACK on symmetry sectors (dsyevd of the dense sector, or the windowed band solver dsbevx: "
-                 "too small or too full for SLEPc to pay)")
+#: ... and of a window whose every sector was left to the compiled kernels (:func:`_too_small`).
+SMALL_ENGINE_METHOD = ("symmetry sectors + the sector engine's compiled kernels (every sector too small or too "
+                       "full for SLEPc to pay)")
 #: Smallest Krylov basis asked for (SLEPc's ncv); more is ``2 nev + 1``.
 NCV_MIN = 8
-#: A sector whose window holds more than this share of its order goes to LAPACK (Krylov needs ncv < n).
+#: A sector whose window holds more than this share of its order goes to the compiled kernels (Krylov
+#: needs ncv < n).
 DENSE_SHARE = 0.4
-#: Sectors up to this order go to LAPACK's windowed band solver: it takes under 60 us there, less than
-#: one EPSSolve's fixed cost (about 0.3 ms: set-up, factorization, a Krylov basis of 8), measured at
-#: N = 30 (order 45); at order 150 (N = 100) LAPACK takes 0.55 ms and SLEPc wins.
+#: Sectors up to this order go to the compiled kernels: LAPACK's windowed band solver takes under 60 us
+#: there and the kernels less, against one EPSSolve's fixed cost (about 0.3 ms: set-up, factorization, a
+#: Krylov basis of 8), measured at N = 30 (order 45); at order 150 (N = 100) SLEPc wins.
 SLEPC_LAPACK_MAX_ORDER = 64
-#: Windows holding at least this share of a sector are solved by the dense sector's whole spectrum
-#: (LAPACK dsyevd) rather than dsbevx; measured on one thread (order 150: dsyevd 1.6-2.7 ms whatever the
-#: count, dsbevx 0.7 ms for 1 mode, 2.5 ms for 32, 5.2 ms for 79; order 450: dsyevd 20-27 ms, dsbevx
-#: 27 ms for 94 modes, 55 ms for 240) ...
+#: ... and sectors up to SMALL_SECTOR_ORDER whose window holds at least this share of them (above it
+#: SLEPc's per-eigenvalue iterations cost less than the kernels' bisection over a full window).
 EVD_SHARE = 0.2
-#: ... and sectors up to this order holding that share go to LAPACK at all (above it SLEPc's
-#: per-eigenvalue iterations cost less than a dense O(n^3) solve).
 SMALL_SECTOR_ORDER = 200
 #: Halvings (by Sylvester counts) of an interval holding one eigenvalue before its shift-invert solve
 #: (one LDL^T count each, saving about one Krylov-Schur restart of ncv solves) ...
@@ -91,15 +85,13 @@ NARROWING_STEPS = 2
 NARROWING_MIN_ORDER = 0
 #: Slices narrower than this (relative) are not cut further: their eigenvalues are one cluster.
 CLUSTER_RTOL = 1e-10
-#: Sector shapes whose PETSc objects a solver keeps (8: every sector of two slab thicknesses).
-MAX_CACHED = 8
+#: Sector and surface-piece shapes whose PETSc objects a solver keeps (16: every sector and piece of two
+#: slab thicknesses).
+MAX_CACHED = 16
 #: Sectors up to this order apply the compiled LDL^T through a compiled PCSHELL (``sm_shell_apply``: no
 #: Python call per Krylov step); larger ones through the PCPYTHON apply, whose kernel calls release the
 #: GIL, so that two sectors' solves run side by side (slepc4py holds the GIL inside EPSSolve).
 COMPILED_SHELL_MAX_ORDER = 4000
-#: A sector whose sorted columns fall into more runs than this is scattered once into a block, whose
-#: columns then go to their places (wide windows interleave the sectors: 61 strided scatters at N = 30).
-SCATTER_MAX_RUNS = 2
 #: Seed of the fixed random start vector of the inverse iterations (results are reproducible run to run).
 START_SEED = 20261215
 #: Inverse iteration (SLEPc's power method at the slice centre) stops at this relative residual of the
@@ -565,14 +557,6 @@ class SectorEPS:
         finally:
             eps.destroy()
 
-    def piece(self, n: int) -> "SectorEPS":
-        """The solver objects of a surface piece of order ``n`` of this sector (kept with it)."""
-        pieces = self.__dict__.setdefault("_pieces", {})
-        if n not in pieces:
-            factorization = "shell" if self.ldl is not None else "petsc"
-            pieces[n] = SectorEPS(self.PETSc, self.SLEPc, n, self.kd, factorization, self.ldl.K if self.ldl else None)
-        return pieces[n]
-
     def _sbaij(self) -> "SectorEPS":
         """A PETSc-route twin of this shell-route sector (for spectrum slicing), loaded with the same matrix."""
         twin = getattr(self, "_twin", None)
@@ -589,8 +573,6 @@ class SectorEPS:
         return np.array(w), (np.column_stack(cols) if cols else np.zeros((self.n, 0)))
 
     def destroy(self) -> None:
-        for piece in self.__dict__.pop("_pieces", {}).values():
-            piece.destroy()
         twin = getattr(self, "_twin", None)
         if twin is not None:
             twin.destroy()
@@ -650,25 +632,9 @@ def _checked(ab, kd, norm, w, V, lo, hi, count, bar, K=None):
     return w[order], V[:, order], HV[:, order], float(res.max(initial=0.0))
 
 
-def _lapack_sector(sec, lo, hi, norm, count, bar, K=None):
-    """A small sector, or one whose window holds much of it, by LAPACK: the whole spectrum of the dense
-    sector (``dsyevd``) when the window holds at least :data:`EVD_SHARE` of it, else LAPACK's windowed
-    band solver (``dsbevx``: its band reduction with the orthogonal factor and one inverse iteration
-    per vector cost more than divide and conquer beyond a few dozen vectors)."""
-    import scipy.linalg as sl
-
-    tol = edge_tolerance(lo, hi)
-    if count >= EVD_SHARE * sec.n:
-        w, V = sl.eigh(_dense_of(sec), driver="evd", check_finite=False)
-        keep = (w > lo - tol) & (w <= hi + tol)
-        w, V = w[keep], V[:, keep]
-    else:
-        w, V = sl.eig_banded(sec.ab, lower=True, select="v", select_range=(lo - tol, hi + tol), check_finite=False)
-    return _checked(sec.ab, sec.kd, norm, w, V, lo, hi, count, bar, K)
-
-
-def _to_lapack(n: int, count: int) -> bool:
-    """Whether a sector of order ``n`` with ``count`` modes in the window goes to :func:`_lapack_sector`."""
+def _too_small(n: int, count: int) -> bool:
+    """Whether a sector (or surface piece) of order ``n`` with ``count`` window modes is left to the sector
+    engine's compiled kernels: too small for SLEPc's set-up to pay, or too full for a Krylov basis."""
     return (2 * count + 1 >= n or count > DENSE_SHARE * n or n <= SLEPC_LAPACK_MAX_ORDER
             or (n <= SMALL_SECTOR_ORDER and count >= EVD_SHARE * n))
 
@@ -774,82 +740,111 @@ def _joined(parts, count):
     return w, V, np.hstack([p[2] for p in parts]), max(p[3] for p in parts)
 
 
-def _localized_sector(cache, K, sec, lo, hi, m, norm, target, shift_given, tol, max_it, max_slice_modes, bar,
-                      info, plain):
-    """The ``m`` pairs of a thick sector's window from its surface pieces, or None.
+class SlepcPairs:
+    """SLEPc as the sector engine's per-sector solver (the protocol of :class:`._layered.CompiledPairs`).
 
-    The sector engine's rule (:func:`._layered.surface_pieces`, which finds and counts the pieces):
-    SLEPc solves each piece as it solves a sector, and the padded pairs (:func:`._layered.padded`)
-    are accepted only on their residuals in the whole sector, whose counts stay the certificate.
+    :func:`._layered.layered_window` counts the sectors, tries the surface pieces of thick ones,
+    falls back to LAPACK, orthogonalises and scatters; this object solves each sector or piece it
+    is handed: the compiled kernels where SLEPc cannot pay (:func:`_too_small`, without
+    ``-eps_*``/``-st_*`` options), else SLEPc (one-eigenvalue slices by inverse iteration + RQI,
+    clusters and option-configured solves by Krylov-Schur, SLEPc's spectrum slicing last).
+
+    Parameters
+    ----------
+    caches : dict
+        ``{(key, n, kd): SectorEPS}`` kept by the caller across k∥ (filled here, :data:`MAX_CACHED`).
+    K : kernels object
+    target : float or None
+        The caller's shift-invert target (None: each slice's centre).
     """
-    for pieces in surface_pieces(K, sec, lo, hi, m):
-        return _padded(cache, K, sec, pieces, lo, hi, m, norm, target, shift_given, tol, max_it,
-                       max_slice_modes, bar, info, plain)
-    return None
 
+    def __init__(self, caches: dict, PETSc, SLEPc, K, *, target, tol, max_it, max_slice_modes, residual_rtol,
+                 factorization):
+        from ._layered import CompiledPairs
 
-def _padded(cache, K, sec, pieces, lo, hi, m, norm, target, shift_given, tol, max_it, max_slice_modes, bar, info,
-            plain):
-    """The pieces' pairs (SLEPc on each) as vectors of the whole sector with their products there."""
-    V, HV, w = np.zeros((sec.n, m)), np.zeros((sec.n, m)), np.empty(m)
-    col = 0
-    for piece in pieces:
-        k = piece.c_hi - piece.c_lo
-        if k == 0:
-            continue
-        child = cache.piece(piece.n)
-        found = _solve_sector(child, K, piece, lo, hi, piece.c_lo, piece.c_hi, target, shift_given, tol, max_it,
-                              max_slice_modes, bar, info, plain)
+        self.caches, self.PETSc, self.SLEPc = caches, PETSc, SLEPc
+        self.K = _fast_kernels(K)
+        self.compiled = CompiledPairs(self.K)
+        self.target, self.tol, self.max_it, self.max_slice_modes = target, tol, max_it, max_slice_modes
+        self.bar, self.factorization = residual_rtol, factorization
+        self.plain = not options_present(PETSc)  # none: every EPS keeps its set-up, one-eigenvalue slices to RQI
+        self.parallel = factorization == "shell"
+        self.fallback = self.plain  # (LAPACK would ignore the database's options: decline instead, MUMPS honours them)
+        self._lock = threading.Lock()
+        self._used = set()
+
+    def context(self):
+        # BLAS limited to one thread only on the Krylov-Schur routes (their bases of a few dozen vectors): the
+        # RQI route makes no BLAS call worth a thread, and switching OpenBLAS's threads off and on again cost
+        # ~4 ms in most solves at N = 300 (its workers spin on the other core after every switch)
+        return one_blas_thread() if not (self.plain and self.factorization == "shell") else contextlib.nullcontext()
+
+    def _cache(self, key, band) -> SectorEPS:
+        full = (key, band.n, band.kd)
+        with self._lock:  # (two sectors may ask at once; an entry in use by this window is never evicted)
+            self._used.add(full)
+            if full not in self.caches:
+                for old in [k for k in self.caches if k not in self._used][:max(len(self.caches) + 1 - MAX_CACHED, 0)]:
+                    self.caches.pop(old).destroy()
+                self.caches[full] = SectorEPS(self.PETSc, self.SLEPc, band.n, band.kd, self.factorization, self.K)
+            return self.caches[full]
+
+    def pairs(self, band, lo, hi, c_lo, c_hi, norm, stats, key):
+        count = c_hi - c_lo
+        if _too_small(band.n, count) and (self.plain or 2 * count + 1 >= band.n or count > DENSE_SHARE * band.n):
+            found = self.compiled.pairs(band, lo, hi, c_lo, c_hi, norm, stats, key)
+            if found is not None:
+                stats["compiled_sectors"] = stats.get("compiled_sectors", 0) + (key[1] is None)
+            return found
+        cache = self._cache(key, band)
+        ldl = cache.ldl
+        before = (ldl.factorizations, ldl.applies) if ldl is not None else None
+        try:
+            found = _sector_pairs(cache, self.K, band, lo, hi, c_lo, c_hi, norm, self, stats)
+        finally:
+            if before is not None:
+                stats["ldl_factorizations"] = stats.get("ldl_factorizations", 0) + ldl.factorizations - before[0]
+                stats["ldl_solves"] = stats.get("ldl_solves", 0) + ldl.applies - before[1]
         if found is None:
             return None
-        rows, ext, hext = padded(sec, piece, found[1])
-        cols = slice(col, col + k)
-        V[rows, cols], HV[rows, cols], w[cols] = ext, hext, found[0]
-        col += k
-    w = np.einsum("ij,ij->j", V, HV) / np.einsum("ij,ij->j", V, V)  # Rayleigh quotients in the whole sector
-    res = np.linalg.norm(HV - V * w[None, :], axis=0) / (norm * np.linalg.norm(V, axis=0))
-    if not (np.all(res <= bar) and np.all(w > lo) and np.all(w <= hi)):
-        return None
-    info["localized_sectors"] = info.get("localized_sectors", 0) + 1
-    order = np.argsort(w, kind="stable")
-    return w[order], V[:, order], HV[:, order], float(res.max(initial=0.0))
+        w, V, HV, _ = found
+        return w, V, HV, np.linalg.norm(HV - V * w[None, :], axis=0) / np.linalg.norm(V, axis=0)
+
+    def describe(self, info: dict, busy: int) -> str:
+        """``info["method"]``: which solvers ran on how many slices / sectors."""
+        if busy and info.get("compiled_sectors", 0) >= busy:
+            return SMALL_ENGINE_METHOD
+        rqi = info.get("rqi_solves", 0)
+        ran = []
+        if rqi:
+            ran.append(f"EPSPOWER inverse iteration then RQI (Rayleigh shifts) on {rqi} one-eigenvalue slice(s)")
+        if info.get("slices", 0) - rqi > 0 or info.get("krylov_schur_solves", 0):
+            ran.append("Krylov-Schur shift-invert")
+        if info.get("sliced_sectors", 0):
+            ran.append("Krylov-Schur spectrum slicing")
+        if info.get("compiled_sectors", 0):
+            ran.append(f"the sector engine's compiled kernels on {info['compiled_sectors']} small sector(s)")
+        if info.get("lapack_sectors", 0):
+            ran.append(f"LAPACK on {info['lapack_sectors']} sector(s)")
+        if info.get("localized_sectors", 0):
+            ran.append(f"{info['localized_sectors']} sector(s) solved on their first layers (surface pieces)")
+        factor = "compiled LDL^T PCSHELL" if self.factorization == "shell" else "PETSc banded LDL^T"
+        return f"{METHOD}: {', '.join(ran) or 'nothing to solve'} ({factor}, no MUMPS)"
 
 
-def _solve_sector(cache: SectorEPS, K, sec, lo, hi, c_lo, c_hi, target, shift_given, tol, max_it, max_slice_modes,
-                  bar, info, plain=False):
-    """Every pair of one sector in (lo, hi] (``c_hi - c_lo`` of them), or None.
+def _sector_pairs(cache: SectorEPS, K, sec, lo, hi, c_lo, c_hi, norm, how: SlepcPairs, info):
+    """Every pair of one sector or piece in (lo, hi] (``c_hi - c_lo`` of them) by SLEPc, or None.
 
-    The RQI route (``plain``, shell factorization): one slice per eigenvalue (see the module
-    docstring).  Otherwise up to ``max_slice_modes`` modes: one Krylov-Schur shift-invert solve
-    at ``target``; more: slices of at most that many modes cut by Sylvester counts, one solve at
-    the centre of each.  Last resort: SLEPc's own spectrum slicing of the widened window.
-    ``info["ldl_factorizations"]``, ``info["ldl_solves"]``: the compiled LDL^T's work (shell).
+    The RQI route (no options in the database, shell factorization): one slice per eigenvalue (see
+    the module docstring).  Otherwise up to ``max_slice_modes`` modes: one Krylov-Schur shift-invert
+    solve at the target; more: slices of at most that many modes cut by Sylvester counts, one solve
+    at the centre of each.  Last resort: SLEPc's own spectrum slicing of the widened window.
     """
-    ldl = cache.ldl
-    before = (ldl.factorizations, ldl.applies) if ldl is not None else None
-    try:
-        return _sector_pairs(cache, K, sec, lo, hi, c_lo, c_hi, target, shift_given, tol, max_it, max_slice_modes,
-                             bar, info, plain)
-    finally:
-        if before is not None:
-            info["ldl_factorizations"] = info.get("ldl_factorizations", 0) + ldl.factorizations - before[0]
-            info["ldl_solves"] = info.get("ldl_solves", 0) + ldl.applies - before[1]
-
-
-def _sector_pairs(cache: SectorEPS, K, sec, lo, hi, c_lo, c_hi, target, shift_given, tol, max_it, max_slice_modes,
-                  bar, info, plain=False):
-    """:func:`_solve_sector`'s work."""
     PETSc = cache.PETSc
     count = c_hi - c_lo
-    norm = _norm1(sec.ab, sec.kd)
-    if sec.blocks is not None and sec.layout and sec.layout[0] >= LOCALIZED_MIN_LAYERS:
-        found = _localized_sector(cache, K, sec, lo, hi, count, norm, target, shift_given, tol, max_it,
-                                  max_slice_modes, bar, info, plain)
-        if found is not None:
-            return found
-    if _to_lapack(sec.n, count):
-        info["lapack_sectors"] = info.get("lapack_sectors", 0) + 1
-        return _lapack_sector(sec, lo, hi, norm, count, bar, K)
+    plain, tol, max_it, max_slice_modes, bar = how.plain, how.tol, how.max_it, how.max_slice_modes, how.bar
+    shift_given = how.target is not None
+    target = 0.5 * (lo + hi) if how.target is None else how.target
     cache.load(sec.ab)
     width = hi - lo
     if shift_given:  # the caller's target: one solve when it can hold the window
@@ -884,59 +879,9 @@ def _sector_pairs(cache: SectorEPS, K, sec, lo, hi, c_lo, c_hi, target, shift_gi
     return None
 
 
-def _method(info: dict, busy: int) -> str:
-    """``info["method"]``: which solvers ran on how many slices / sectors."""
-    lapack = info.get("lapack_sectors", 0)
-    if busy and lapack >= busy:
-        return LAPACK_METHOD
-    rqi = info.get("rqi_solves", 0)
-    ran = []
-    if rqi:
-        ran.append(f"EPSPOWER inverse iteration then RQI (Rayleigh shifts) on {rqi} one-eigenvalue slice(s)")
-    if info.get("slices", 0) - rqi > 0 or info.get("krylov_schur_solves", 0):
-        ran.append("Krylov-Schur shift-invert")
-    if info.get("sliced_sectors", 0):
-        ran.append("Krylov-Schur spectrum slicing")
-    if lapack:
-        ran.append(f"LAPACK (dsyevd or dsbevx) on {lapack} sector(s)")
-    if info.get("localized_sectors", 0):
-        ran.append(f"{info['localized_sectors']} sector(s) solved on their first layers (surface pieces)")
-    factor = "compiled LDL^T PCSHELL" if info.get("factorization", "").startswith("compiled") else \
-        "PETSc banded LDL^T"
-    return f"{METHOD}: {', '.join(ran) or 'nothing to solve'} ({factor}, no MUMPS)"
-
-
-def _merge_stats(info: dict, part: dict) -> None:
-    """Add one sector's statistics (counters summed, error lists joined) into the window's."""
-    for key, value in part.items():
-        if isinstance(value, list):
-            info.setdefault(key, []).extend(value)
-        elif isinstance(value, (int, float)) and not isinstance(value, bool):
-            info[key] = info.get(key, 0) + value
-        else:
-            info[key] = value
-
-
 def options_present(PETSc) -> bool:
     """Whether PETSc's options database holds ``-eps_*`` or ``-st_*`` entries (then every solve reads them)."""
     return any(key.startswith(("eps_", "st_")) for key in PETSc.Options().getAll())
-
-
-def _counts(K, secs, blocks, lo, hi, count):
-    """Sector counts at (lo, hi), with the edges moved off eigenvalues as the whole count moves them.
-
-    Returns ``(counts, lo, hi, count)`` or None.
-    """
-    counts = [_sector_counts(K, s, lo, hi) for s in secs]
-    if all(c is not None for c in counts):
-        return counts, lo, hi, count
-    # an edge sits on a sector eigenvalue: the block inertia of the whole matrix moves it off
-    c, used = window_counts(blocks, np.array([[lo, hi]]))
-    lo2, hi2 = map(float, used[0])
-    counts = [_sector_counts(K, s, lo2, hi2) for s in secs]
-    if any(x is None for x in counts):
-        return None
-    return counts, lo2, hi2, int(c[0, 1] - c[0, 0]) if count is None or (lo2, hi2) != (lo, hi) else count
 
 
 def one_blas_thread():
@@ -947,125 +892,3 @@ def one_blas_thread():
     return blas_threads(1)
 
 
-def sectors_window(caches: dict, PETSc, SLEPc, blocks: BlockTridiagonal, lo: float, hi: float, count: int | None,
-                   vectors: bool, *, shift: float | None, tol: float, max_it: int, max_slice_modes: int,
-                   residual_rtol: float, factorization: str, info: dict,
-                   residual_weights=None) -> WindowResult | None:
-    """Every eigenpair of the layered matrix in (lo, hi], sector by sector with SLEPc, or None (declined).
-
-    Parameters
-    ----------
-    caches : dict
-        ``{(sector index, n, kd): SectorEPS}`` kept by the caller across k∥ (filled here).
-    blocks : BlockTridiagonal
-        One real unpadded matrix (:func:`usable`).
-    count : int or None
-        Certified count of the whole window (checked against the sector counts), or None.
-    info : dict
-        Becomes the result's stats (``method``, ``symmetry_sectors``, counts, iterations).
-    residual_weights : (ndarray, float) or None
-        ``(masses of the b block components, ||K||_1)``: the physical pairs' residuals are computed
-        inside the sectors (:func:`._layered._sector_residuals`) and ``H @ y`` is not assembled.
-
-    Returns
-    -------
-    WindowResult or None
-        ``h_times_y`` from the sector products (or ``residuals``); None when a count disagrees or a
-        sector fails.
-    """
-    K = _kernels()
-    if K is None:
-        info["sector_route_declined"] = "no compiled band kernels"
-        return None
-    K = _fast_kernels(K)
-    secs = sectors_of(blocks)
-    got = _counts(K, secs, blocks, lo, hi, count)
-    if got is None:
-        info["sector_route_declined"] = "a window edge sits on a sector eigenvalue"
-        return None
-    counts, lo, hi, count = got
-    total = sum(b - a for a, b in counts)
-    if count is None:
-        count = total
-        info["inertia"] = "LDL^T inertia of the symmetry sectors"
-    if total != count:
-        info["sector_route_declined"] = f"sector counts add up to {total}, the window holds {count}"
-        return None
-    info["window_omega2"] = (lo, hi)
-    target = 0.5 * (lo + hi) if shift is None else float(shift)
-    plain = not options_present(PETSc)  # none: every EPS keeps its set-up, one-eigenvalue slices go to RQI
-    jobs = []
-    for i, (sec, (a, b)) in enumerate(zip(secs, counts)):
-        if b == a:
-            continue
-        key = (i, sec.n, sec.kd)
-        if key not in caches:
-            while len(caches) >= MAX_CACHED:  # the oldest shape goes (its PETSc objects with it)
-                caches.pop(next(iter(caches))).destroy()
-            caches[key] = SectorEPS(PETSc, SLEPc, sec.n, sec.kd, factorization, K)
-        jobs.append((i, (caches[key], K, sec, lo, hi, a, b, target, shift is not None, tol, max_it,
-                         max_slice_modes, residual_rtol, {}, plain)))
-    pool = _pool() if factorization == "shell" and len(jobs) > 1 and blocks.n >= PARALLEL_MIN_DOF else None
-    # BLAS limited to one thread only on the Krylov-Schur routes (their bases of a few dozen vectors): the
-    # RQI route makes no BLAS call worth a thread, LAPACK sectors run as the dense backend runs them, and
-    # switching OpenBLAS's threads off and on again cost ~4 ms in most solves at N = 300 (its workers
-    # spin on the other core after every switch)
-    krylov_schur = not (plain and factorization == "shell")
-    with one_blas_thread() if krylov_schur else contextlib.nullcontext():
-        if pool is not None:
-            # Two sectors at a time: slepc4py holds the GIL inside EPSSolve, so PETSc and SLEPc code never
-            # runs in both threads at once; the compiled LDL^T and solves the PCSHELL calls release it.
-            futures = [pool.submit(_solve_sector, *job) for _, job in jobs]
-            done = [f.result() for f in futures]
-        else:
-            done = [_solve_sector(*job) for _, job in jobs]
-    found_by = {}
-    for (i, job), found in zip(jobs, done):
-        _merge_stats(info, job[13])
-        if found is None:
-            info["sector_route_declined"] = f"{secs[i].name}: no complete set of accurate pairs"
-            return None
-        found_by[i] = found
-    parts, worst = [], 0.0
-    for i, (sec, (a, b)) in enumerate(zip(secs, counts)):
-        if i not in found_by:
-            parts.append((np.zeros(0), np.zeros((sec.n, 0)), np.zeros((sec.n, 0)), 0))
-            continue
-        w, V, HV, r = found_by[i]
-        worst = max(worst, r)
-        parts.append(_orthogonalized(w, V, HV, b - a))
-    info["method"] = _method(info, sum(p[3] > 0 for p in parts))
-    info["symmetry_sectors"] = [s.name for s in secs]
-    info["symmetry_sector_counts"] = [int(p[3]) for p in parts]
-    info["max_sector_residual"] = worst
-    n = blocks.n
-    w = np.concatenate([p[0] for p in parts])
-    order = np.argsort(w, kind="stable")
-    if not vectors:
-        return WindowResult(w[order], None, count, None, info)
-    res = None
-    if residual_weights is not None:  # the physical pairs' residuals inside the sectors (no H y assembled)
-        mass, norm_k = residual_weights
-        res = np.concatenate([_sector_residuals(sec, lam, V, HV, np.asarray(mass, dtype=float), norm_k)
-                              for (lam, V, HV, m), sec in zip(parts, secs)])[order]
-    position = np.empty(count, dtype=np.int64)
-    position[order] = np.arange(count)
-    # each sector's vectors straight to their columns of the sorted result
-    y = np.zeros((n, count))
-    hy = np.zeros((n, count)) if res is None else None
-    col = 0
-    for (lam, V, HV, m), sec in zip(parts, secs):
-        runs = _runs(position[col:col + m])
-        if len(runs) > SCATTER_MAX_RUNS:  # interleaved with other sectors: one scatter, one column gather
-            for src, dst in ((V, y), (HV, hy)):
-                if dst is not None:
-                    tmp = np.zeros((n, m))
-                    sec.scatter(src, tmp)
-                    dst[:, position[col:col + m]] = tmp
-        else:
-            for a, b, p in runs:
-                sec.scatter(V[:, a:b], y[:, p:p + b - a])
-                if hy is not None:
-                    sec.scatter(HV[:, a:b], hy[:, p:p + b - a])
-        col += m
-    return WindowResult(w[order], y, count, hy, info, residuals=res)
