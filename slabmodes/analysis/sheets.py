@@ -122,6 +122,12 @@ def _orientation_tensor(k_pi_over_a: NDArray) -> NDArray:
     return np.einsum("kb,bi,bj->kij", np.sin(half_phase) ** 2, n, n)
 
 
+def _k_points(k_pi_over_a: ArrayLike) -> tuple[NDArray, bool]:
+    """``(k, single)``: the checked k-points as shape=(n_k, 3), and whether one point (3,) was given."""
+    k = finite_array("k", k_pi_over_a, (3,))
+    return np.atleast_2d(k), k.ndim == 1
+
+
 def _omega2_star(structure: SheetStructure, trace_n: NDArray) -> NDArray:
     kn, ks, gt, gb = structure.stiffness
     l2, rho2 = structure.lever_arm_m ** 2, structure.rho_squared_m2
@@ -136,15 +142,16 @@ def sheet_frequency_hz(model, k_pi_over_a: ArrayLike, *, lever_arm_m: float | No
     ----------
     model : GranularModel
     k_pi_over_a : array_like, shape=(n_k, 3) or (3,)
+    lever_arm_m : float, optional
+        ``l``, the distance from a bead's centre to its contact points (default: the bead radius).
 
     Returns
     -------
     ndarray, shape=(n_k,) (or scalar for one k)
         Signed Hz (negative where ``w*^2 < 0``: no sheet can pass there).
     """
-    k = finite_array("k", k_pi_over_a, (3,))
-    single = k.ndim == 1
-    s = np.trace(_orientation_tensor(np.atleast_2d(k)), axis1=1, axis2=2)
+    k, single = _k_points(k_pi_over_a)
+    s = np.trace(_orientation_tensor(k), axis1=1, axis2=2)
     f = omega2_to_hz(_omega2_star(sheet_structure(model, lever_arm_m=lever_arm_m), s))
     return f[0] if single else f
 
@@ -164,9 +171,7 @@ def sheet_functions(model, k_pi_over_a: ArrayLike) -> NDArray[np.float64]:
     """
     from ..assembly import bulk_dynamical_matrix
 
-    k = finite_array("k", k_pi_over_a, (3,))
-    single = k.ndim == 1
-    k = np.atleast_2d(k)
+    k, single = _k_points(k_pi_over_a)
     st = sheet_structure(model)  # the model's D(k): its lever arm is the bead radius
     D = bulk_dynamical_matrix(model, k, mass_scaled=False)
     w2 = _omega2_star(st, np.trace(_orientation_tensor(k), axis1=1, axis2=2))

@@ -13,7 +13,8 @@ from ..errors import MPIRankError, SlabmodesError
 
 __all__ = ["OneLineParser", "report_errors", "interrupted", "EXIT_INTERRUPTED", "EXIT_BROKEN_PIPE", "broken_pipe", "check_destination", "check_destinations", "wavevector", "K_MAX_PI_OVER_A", "MAX_WINDOW_MODES", "check_window", "window_mode_count",
            "check_surface_layers", "finite_float", "positive_int", "add_model_arguments",
-           "model_from_args", "print_json", "fail", "add_surface_argument", "add_k_argument", "k_from_args"]
+           "model_from_args", "print_json", "print_written", "fail", "add_surface_argument", "add_k_argument",
+           "k_from_args", "add_source_arguments", "entry_point"]
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -350,3 +351,30 @@ def _jsonable(x):
 def print_json(obj) -> None:
     """One JSON object on stdout."""
     sys.stdout.write(json.dumps(obj, default=_jsonable, allow_nan=False) + "\n")
+
+
+def print_written(paths, indent: str = "") -> None:
+    """``wrote PATH`` on stdout for each file (or folder) a command wrote."""
+    for p in paths:
+        print(f"{indent}wrote {p}")
+
+
+def add_source_arguments(group, *, layer_help: str, aperture_help: str) -> None:
+    """The aperture options of a phased line source (``drive``, ``transient``): layer, columns, components."""
+    from .._phased_lines import FORCE_COMPONENTS
+
+    group.add_argument("--source-layer", type=int, default=None, metavar="LAYER", help=layer_help)
+    group.add_argument("--aperture", type=positive_int, default=40, metavar="COLS", help=aperture_help)
+    group.add_argument("--components", nargs="+", choices=FORCE_COMPONENTS, default=["fz"],
+                       help="driven force/moment components (default fz)")
+
+
+def entry_point(command: str):
+    """The ``main(argv=None) -> int`` of a subcommand module: ``slabmodes COMMAND argv...``."""
+    def main(argv=None) -> int:
+        from . import main as cli_main
+
+        return cli_main([command, *(argv or [])])
+
+    main.__doc__ = f"``slabmodes {command} ...``: the :func:`slabmodes.cli.main` of this one subcommand."
+    return main

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from ._common import finite_float
 
-__all__ = ["add_design_arguments", "fixed_values", "terminations", "cache_folder"]
+__all__ = ["add_design_arguments", "vary_bounds", "fixed_values", "terminations", "cache_folder"]
 
 
 def add_design_arguments(parser) -> None:
@@ -18,6 +18,19 @@ def add_design_arguments(parser) -> None:
                         help="do not read or write the per-design cache ($SLABMODES_CACHE/design)")
     parser.add_argument("--quiet", action="store_true",
                         help="no progress on stderr (a bar on a terminal, one status line per stage otherwise)")
+
+
+def vary_bounds(name: str, labelled) -> list[float]:
+    """The numbers of one ``--vary NAME ...`` option from its ``(label, text)`` pairs; a bad one is named in one line."""
+    from ..errors import ParameterError
+
+    values = []
+    for label, text in labelled:
+        try:
+            values.append(finite_float(text))
+        except Exception:
+            raise ParameterError(f"--vary {name}: {label} must be a finite number, got {text!r}") from None
+    return values
 
 
 def fixed_values(pairs) -> dict:

@@ -1,7 +1,7 @@
 """``slabmodes bulk``: the six bulk frequencies at one k."""
 from __future__ import annotations
 
-from ._common import wavevector, add_model_arguments, model_from_args, print_json
+from ._common import add_model_arguments, entry_point, model_from_args, print_json, wavevector
 
 COMMAND = "bulk"
 HELP = "bulk FCC frequencies at one wavevector (k in units of pi/a)"
@@ -28,7 +28,4 @@ def run(args) -> int:
     return 0
 
 
-def main(argv=None) -> int:
-    from . import main as cli_main
-
-    return cli_main(["bulk", *(argv or [])])
+main = entry_point(COMMAND)

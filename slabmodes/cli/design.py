@@ -2,9 +2,9 @@
 or maximise the gap, with the sensitivity d f / d parameter."""
 from __future__ import annotations
 
-from ._common import finite_float, print_json
+from ._common import entry_point, finite_float, print_json
 from .._status import Stages
-from ._design_args import add_design_arguments, cache_folder, fixed_values
+from ._design_args import add_design_arguments, cache_folder, fixed_values, vary_bounds
 
 COMMAND = "design"
 HELP = ("inverse design: knob values (within bounds) that put a surface state at --target-frequency (kHz), "
@@ -36,15 +36,7 @@ def run(args) -> int:
     from ..design import design
     from ..errors import ParameterError
 
-    vary = []
-    for name, low, high in args.vary:
-        bounds = []
-        for label, text in (("LOW", low), ("HIGH", high)):
-            try:
-                bounds.append(finite_float(text))
-            except Exception:
-                raise ParameterError(f"--vary {name}: {label} must be a finite number, got {text!r}") from None
-        vary.append((name, *bounds))
+    vary = [(name, *vary_bounds(name, (("LOW", low), ("HIGH", high)))) for name, low, high in args.vary]
     from .._validate import gap_above_band
 
     gap_above_band(args.gap_above_band, name="--gap-above-band")
@@ -86,7 +78,4 @@ def run(args) -> int:
     return 0
 
 
-def main(argv=None) -> int:
-    from . import main as cli_main
-
-    return cli_main(["design", *(argv or [])])
+main = entry_point(COMMAND)

@@ -7,7 +7,8 @@ by ``--top``/``--bottom`` at F kHz.
 """
 from __future__ import annotations
 
-from ._common import add_model_arguments, wavevector, finite_float, model_from_args, positive_int, print_json
+from ._common import (add_model_arguments, add_source_arguments, entry_point, finite_float, model_from_args,
+                      positive_int, print_json, wavevector)
 
 COMMAND = "drive"
 HELP = "driven response of a slab finite along x to a phased source (paper Fig. 4); PNG/VTU field maps"
@@ -15,7 +16,7 @@ HELP = "driven response of a slab finite along x to a phased source (paper Fig. 
 
 def add_arguments(parser):
     from ..assembly import TERMINATIONS
-    from ..response import FORCE_COMPONENTS, SOLVER_BACKENDS
+    from ..response import SOLVER_BACKENDS
     from ..response.cases import CASES
 
     parser.add_argument("--layers", type=positive_int, default=40, metavar="N", help="number of layers (default 40)")
@@ -30,12 +31,8 @@ def add_arguments(parser):
     parser.add_argument("--k", nargs=2, type=wavevector, default=(1.9, 0.0), metavar=("KX", "KY"),
                         help="k∥ in pi/a: the source's phase gradient k_x and the Bloch k_y (default 1.9 0; "
                              "the paper's cases need KY = 0)")
-    parser.add_argument("--source-layer", type=int, default=None, metavar="LAYER",
-                        help="driven layer, 0 = bottom (default: ante-penultimate from the top, N-3)")
-    parser.add_argument("--aperture", type=positive_int, default=40, metavar="COLS",
-                        help="driven columns (default 40)")
-    parser.add_argument("--components", nargs="+", choices=FORCE_COMPONENTS, default=["fz"],
-                        help="driven force/moment components (default fz)")
+    add_source_arguments(parser, layer_help="driven layer, 0 = bottom (default: ante-penultimate from the top, N-3)",
+                         aperture_help="driven columns (default 40)")
     parser.add_argument("--margin", type=int, default=120, metavar="COLS",
                         help="absorbing margin width at each x end in columns (default 120)")
     parser.add_argument("--margin-loss", type=finite_float, default=0.03, metavar="S",
@@ -130,7 +127,4 @@ def run(args) -> int:
     return 0
 
 
-def main(argv=None) -> int:
-    from . import main as cli_main
-
-    return cli_main(["drive", *(argv or [])])
+main = entry_point(COMMAND)

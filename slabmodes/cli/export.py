@@ -12,8 +12,8 @@ from pathlib import Path
 
 import argparse
 
-from ._common import (add_k_argument, add_model_arguments, finite_float, k_from_args, model_from_args, nonnegative_float,
-                      positive_float, positive_int, print_json)
+from ._common import (add_k_argument, add_model_arguments, entry_point, finite_float, k_from_args, model_from_args,
+                      nonnegative_float, positive_float, positive_int, print_json, print_written)
 
 COMMAND = "export"
 HELP = "export one slab mode (by k∥ and frequency or index) to .vtu / .pvd / .png (default folder meshes/)"
@@ -290,12 +290,8 @@ def run(args) -> int:
     else:
         print(f"mode at {shape.frequency_khz:.6f} kHz, k∥ = ({shape.k_pi_over_a[0]:g}, {shape.k_pi_over_a[1]:g}) pi/a, "
               f"{shape.n_beads} beads")
-        for p in written:
-            print(f"  wrote {p}")
+        print_written(written, indent="  ")
     return 0
 
 
-def main(argv=None) -> int:
-    from . import main as cli_main
-
-    return cli_main(["export", *(argv or [])])
+main = entry_point(COMMAND)

@@ -7,7 +7,8 @@ from __future__ import annotations
 
 import argparse
 
-from ._common import add_model_arguments, check_destination, finite_float, model_from_args, positive_int, print_json
+from ._common import (add_model_arguments, check_destination, entry_point, finite_float, model_from_args, positive_int,
+                      print_json)
 
 COMMAND = "finite"
 HELP = "modes of a finite FCC box (faces free/wall/fixed) in a frequency window (kHz), with face/edge/bulk shares"
@@ -132,7 +133,4 @@ def run(args) -> int:
     return 0
 
 
-def main(argv=None) -> int:
-    from . import main as cli_main
-
-    return cli_main(["finite", *(argv or [])])
+main = entry_point(COMMAND)

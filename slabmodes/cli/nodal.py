@@ -4,7 +4,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from ._common import add_model_arguments, check_destination, finite_float, model_from_args, print_json
+from ._common import (add_model_arguments, check_destination, entry_point, finite_float, model_from_args, print_json,
+                      print_written)
 
 COMMAND = "nodal"
 HELP = "bulk nodal rings and chains between consecutive bands in a frequency window (mirror planes + full zone)"
@@ -73,8 +74,7 @@ def run(args) -> int:
     else:
         print(report_table(report))
         if args.output:
-            for name in doc["files"]:
-                print(f"wrote {name}")
+            print_written(doc["files"])
     return 0
 
 
@@ -102,7 +102,4 @@ def _write_outputs(folder: Path, report, doc: dict, model, *, render: bool) -> l
     return written
 
 
-def main(argv=None) -> int:
-    from . import main as cli_main
-
-    return cli_main(["nodal", *(argv or [])])
+main = entry_point(COMMAND)

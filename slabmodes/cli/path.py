@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 from ._common import (_jsonable, add_model_arguments, add_surface_argument, check_destination, check_surface_layers,
-                      check_window, finite_float, model_from_args, positive_int)
+                      check_window, entry_point, finite_float, model_from_args, positive_int)
 
 COMMAND = "path"
 HELP = "modes of an N-layer slab in a window (kHz) along a surface k-path; JSON or NPZ with surface weights"
@@ -142,7 +142,4 @@ def run(args) -> int:
     return 0
 
 
-def main(argv=None) -> int:
-    from . import main as cli_main
-
-    return cli_main(["path", *(argv or [])])
+main = entry_point(COMMAND)

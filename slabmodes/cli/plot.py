@@ -13,7 +13,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ._common import (add_model_arguments, add_surface_argument, check_destinations, check_surface_layers, check_window,
-                      finite_float, model_from_args, positive_int, print_json)
+                      entry_point, finite_float, model_from_args, positive_int, print_json, print_written)
 
 COMMAND = "plot"
 HELP = "plot a saved result file (RESULT .npz/.h5), the bulk bands (--bulk) or a fresh slab solve (--layers N) to PNG/PDF"
@@ -135,12 +135,8 @@ def run(args) -> int:
     if args.json:
         print_json({"files": [str(p) for p in written], "solved": solved})
     else:
-        for p in written:
-            print(f"wrote {p}")
+        print_written(written)
     return 0
 
 
-def main(argv=None) -> int:
-    from . import main as cli_main
-
-    return cli_main(["plot", *(argv or [])])
+main = entry_point(COMMAND)

@@ -1,7 +1,7 @@
 """``slabmodes run``: run a scene (a TOML file or a built-in scene name) and write its outputs."""
 from __future__ import annotations
 
-from ._common import check_destination
+from ._common import check_destination, entry_point
 
 COMMAND = "run"
 HELP = "run a scene: a TOML file or a built-in scene name (default: the quick scene); --list names them"
@@ -60,7 +60,4 @@ def run(args) -> int:
     return 0
 
 
-def main(argv=None) -> int:
-    from . import main as cli_main
-
-    return cli_main(["run", *(argv or [])])
+main = entry_point(COMMAND)

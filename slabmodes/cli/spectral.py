@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._common import (add_k_argument, add_model_arguments, add_surface_argument, finite_float, k_from_args,
+from ._common import (add_k_argument, add_model_arguments, add_surface_argument, entry_point, finite_float, k_from_args,
                       model_from_args, positive_int, print_json)
 
 COMMAND = "spectral"
@@ -270,7 +270,4 @@ def run_isomap(args) -> int:
     return 0
 
 
-def main(argv=None) -> int:
-    from . import main as cli_main
-
-    return cli_main(["spectral", *(argv or [])])
+main = entry_point(COMMAND)

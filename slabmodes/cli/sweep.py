@@ -4,9 +4,9 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import ParameterError
-from ._common import finite_float, positive_int, print_json
+from ._common import entry_point, finite_float, positive_int, print_json, print_written
 from .._status import Stages
-from ._design_args import add_design_arguments, cache_folder, fixed_values, terminations
+from ._design_args import add_design_arguments, cache_folder, fixed_values, terminations, vary_bounds
 
 COMMAND = "sweep"
 HELP = ("projected gap edges and surface states at one k∥ (pi/a) over a grid of one or two design knobs "
@@ -48,12 +48,7 @@ def axes_of(vary, log: bool):
             from ..design import check_value
 
             check_value(name, 1.0)  # unknown NAME, with a did-you-mean
-        values = []
-        for label, text in (("START", start), ("STOP", stop)):
-            try:
-                values.append(finite_float(text))
-            except Exception:
-                raise ParameterError(f"--vary {name}: {label} must be a finite number, got {text!r}") from None
+        values = vary_bounds(name, (("START", start), ("STOP", stop)))
         try:
             n = positive_int(count)
         except Exception:
@@ -137,12 +132,8 @@ def run(args) -> int:
         for e in locate_transitions(result, cache_dir=cache_folder(args)):
             print(f"{e['event']} at {names[0]} = {e['at']:.9g} (between {e['between'][0]:.6g} and "
                   f"{e['between'][1]:.6g})")
-    for path in written:
-        print(f"wrote {path}")
+    print_written(written)
     return 0
 
 
-def main(argv=None) -> int:
-    from . import main as cli_main
-
-    return cli_main(["sweep", *(argv or [])])
+main = entry_point(COMMAND)

@@ -1,7 +1,7 @@
 """``slabmodes thickness``: the thinnest slab whose surface-state frequency meets a target error."""
 from __future__ import annotations
 
-from ._common import (add_k_argument, add_model_arguments, add_surface_argument, finite_float, k_from_args,
+from ._common import (add_k_argument, add_model_arguments, add_surface_argument, entry_point, finite_float, k_from_args,
                       model_from_args, positive_int, print_json)
 
 COMMAND = "thickness"
@@ -74,7 +74,4 @@ def run(args) -> int:
     return 0
 
 
-def main(argv=None) -> int:
-    from . import main as cli_main
-
-    return cli_main(["thickness", *(argv or [])])
+main = entry_point(COMMAND)

@@ -7,8 +7,9 @@ PETSc matrix); only rank 0 writes and prints.
 """
 from __future__ import annotations
 
-from ._common import (add_model_arguments, check_destination, check_destinations, finite_float, model_from_args,
-                      nonnegative_float, positive_float, positive_int, print_json, wavevector)
+from ._common import (add_model_arguments, add_source_arguments, check_destination, check_destinations, entry_point,
+                      finite_float, model_from_args, nonnegative_float, positive_float, positive_int, print_json,
+                      print_written, wavevector)
 
 COMMAND = "transient"
 HELP = ("time-domain run (leapfrog) of a box, ribbon or slab under a phased line source (burst, harmonic, pulse); "
@@ -19,7 +20,6 @@ def add_arguments(parser):
     from ..assembly import TERMINATIONS
     from ..transient import PROFILES, RECORD_KINDS
     from ..transient._result import COMPONENT_NAMES
-    from ..transient._source import FORCE_COMPONENTS
     from .finite import _face
 
     g = parser.add_argument_group("sample (one of --size and --layers)")
@@ -38,12 +38,8 @@ def add_arguments(parser):
     s = parser.add_argument_group("source: lines of beads along y at one layer")
     s.add_argument("--source-k", type=finite_float, default=None, metavar="KX",
                    help="phase gradient k_x of the source (pi/a; default 1.9, a slab's own k_x)")
-    s.add_argument("--source-layer", type=int, default=None, metavar="LAYER",
-                   help="driven layer, 0 = bottom (default: the ante-penultimate from the top, N-3)")
-    s.add_argument("--aperture", type=positive_int, default=40, metavar="COLS",
-                   help="driven columns, a/2 apart, Hann-tapered (default 40; 1: a single line)")
-    s.add_argument("--components", nargs="+", choices=FORCE_COMPONENTS, default=["fz"],
-                   help="driven force/moment components (default fz)")
+    add_source_arguments(s, layer_help="driven layer, 0 = bottom (default: the ante-penultimate from the top, N-3)",
+                         aperture_help="driven columns, a/2 apart, Hann-tapered (default 40; 1: a single line)")
     s.add_argument("--profile", choices=PROFILES, default="burst",
                    help="time profile: Hann tone burst, harmonic with ramp, Gaussian pulse (default burst)")
     s.add_argument("--frequency", type=nonnegative_float, default=141.0, metavar="F",
@@ -210,12 +206,8 @@ def run(args) -> int:
     d = result.dispersion
     print(f"space-time FFT of {result.dispersion_component}: {len(d.k_pi_over_a)} k x {len(d.frequency_hz)} f bins "
           f"(Hann window, zero padding x{d.pad}; bin {d.frequency_bin_hz:.4g} Hz, k bin {d.k_bin_pi_over_a:.4g} pi/a)")
-    for p in written:
-        print(f"wrote {p}")
+    print_written(written)
     return 0
 
 
-def main(argv=None) -> int:
-    from . import main as cli_main
-
-    return cli_main(["transient", *(argv or [])])
+main = entry_point(COMMAND)

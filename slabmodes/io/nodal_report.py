@@ -35,46 +35,56 @@ def _ring_rows(report) -> list[str]:
     return lines
 
 
+def _section(heading: str, items, row) -> list[str]:
+    """``heading`` and one ``row(item)`` a line, or nothing where there are no items."""
+    return [heading, *map(row, items)] if items else []
+
+
+def _k_text(k) -> str:
+    return ", ".join(f"{x:6.3f}" for x in k)
+
+
+def _crossing_row(c) -> str:
+    return (f"   ring {c.rings[0]:>2} on {c.line:<10} at ({_k_text(c.k_pi_over_a)}) pi/a, {c.frequency_khz:8.3f} kHz "
+            f"(gap {c.gap_relative:.1e})")
+
+
+def _contact_row(c) -> str:
+    dist = "/".join(f"{d:.0e}" for d in c.distance_to_rings)
+    return (f"   rings {c.rings[0]:>2} & {c.rings[1]:>2} bands {c.lower_band}-{c.lower_band + 1} at "
+            f"({_k_text(c.k_pi_over_a)}) pi/a, {c.frequency_khz:9.4f} kHz (gap {c.gap_relative:.0e}, to rings {dist}), "
+            f"on {c.line or 'no named line'}{'' if c.pinned else ' [not pinned]'}")
+
+
 def _chain_rows(report) -> list[str]:
-    lines = []
-    if report.line_crossings:
-        lines.append("where rings cross high-symmetry lines:")
-        for c in report.line_crossings:
-            k = ", ".join(f"{x:6.3f}" for x in c.k_pi_over_a)
-            lines.append(f"   ring {c.rings[0]:>2} on {c.line:<10} at ({k}) pi/a, {c.frequency_khz:8.3f} kHz "
-                         f"(gap {c.gap_relative:.1e})")
-    if report.ring_contacts:
-        lines.append("where rings touch (chain links, refined; distance of the point to each ring):")
-        for c in report.ring_contacts:
-            k = ", ".join(f"{x:6.3f}" for x in c.k_pi_over_a)
-            dist = "/".join(f"{d:.0e}" for d in c.distance_to_rings)
-            lines.append(f"   rings {c.rings[0]:>2} & {c.rings[1]:>2} bands {c.lower_band}-{c.lower_band + 1} at ({k}) "
-                         f"pi/a, {c.frequency_khz:9.4f} kHz (gap {c.gap_relative:.0e}, to rings {dist}), "
-                         f"on {c.line or 'no named line'}{'' if c.pinned else ' [not pinned]'}")
-    return lines
+    return (_section("where rings cross high-symmetry lines:", report.line_crossings, _crossing_row)
+            + _section("where rings touch (chain links, refined; distance of the point to each ring):",
+                       report.ring_contacts, _contact_row))
+
+
+def _triple_row(q) -> str:
+    return (f"   {q['line']:<10} at ({_k_text(q['k_pi_over_a'])}) pi/a, {q['frequency_khz']:9.4f} kHz, bands "
+            f"{'-'.join(str(b) for b in q['bands'])} (spread {q['spread_relative']:.0e})")
+
+
+def _link_row(q) -> str:
+    c = ", ".join(f"{x:5.2f}" for x in q["copy_centre_pi_over_a"])
+    return (f"   rings {q['rings'][0]:>2} & {q['rings'][1]:>2} (copy centred at ({c})): linking number "
+            f"{q['linking_number']:+.3f}, closest approach {q['min_distance_pi_over_a']:.3f} pi/a")
+
+
+def _junction_row(j) -> str:
+    into = f" -> ring {j['joined_into'][0]}" if j.get("joined_into") else " (not joined)"
+    return (f"   arc ends at ({_k_text(j['k_pi_over_a'])}) pi/a on {j['line']}, {j['frequency_khz']:.3f} kHz{into}: "
+            f"{j['what']}")
 
 
 def _topology_rows(report) -> list[str]:
-    lines = []
-    if report.triple_points:
-        lines.append("triple points on high-symmetry lines (a band crosses the symmetry-enforced doublet):")
-    for q in report.triple_points:
-        k = ", ".join(f"{x:6.3f}" for x in q["k_pi_over_a"])
-        lines.append(f"   {q['line']:<10} at ({k}) pi/a, {q['frequency_khz']:9.4f} kHz, bands "
-                     f"{'-'.join(str(b) for b in q['bands'])} (spread {q['spread_relative']:.0e})")
-    if report.links:
-        lines.append("linked rings (Hopf links: Gauss linking number of two closed rings that do not touch):")
-    for q in report.links:
-        c = ", ".join(f"{x:5.2f}" for x in q["copy_centre_pi_over_a"])
-        lines.append(f"   rings {q['rings'][0]:>2} & {q['rings'][1]:>2} (copy centred at ({c})): linking number "
-                     f"{q['linking_number']:+.3f}, closest approach {q['min_distance_pi_over_a']:.3f} pi/a")
-    if report.junctions:
-        lines.append("where open arcs ended (joined into closed curves there):")
-    for j in report.junctions:
-        k = ", ".join(f"{x:6.3f}" for x in j["k_pi_over_a"])
-        into = f" -> ring {j['joined_into'][0]}" if j.get("joined_into") else " (not joined)"
-        lines.append(f"   arc ends at ({k}) pi/a on {j['line']}, {j['frequency_khz']:.3f} kHz{into}: {j['what']}")
-    return lines
+    return (_section("triple points on high-symmetry lines (a band crosses the symmetry-enforced doublet):",
+                     report.triple_points, _triple_row)
+            + _section("linked rings (Hopf links: Gauss linking number of two closed rings that do not touch):",
+                       report.links, _link_row)
+            + _section("where open arcs ended (joined into closed curves there):", report.junctions, _junction_row))
 
 
 def _census_rows(report) -> list[str]:

@@ -173,6 +173,20 @@ def _segments(curves) -> tuple[NDArray, NDArray]:
     return np.concatenate(seg), np.concatenate(val)
 
 
+def _add_rings(ax, curves, norm, cmap, linewidths: float, *, three_d: bool = False) -> None:
+    """Draw ``[(k (n, d), f (n,)), ...]`` on ``ax`` as segments coloured by frequency (nothing without curves)."""
+    if not curves:
+        return
+    if three_d:
+        from mpl_toolkits.mplot3d.art3d import Line3DCollection as Collection
+    else:
+        from matplotlib.collections import LineCollection as Collection
+    seg, val = _segments(curves)
+    art = Collection(seg, cmap=cmap, norm=norm, linewidths=linewidths)
+    art.set_array(val)
+    (ax.add_collection3d if three_d else ax.add_collection)(art)
+
+
 def _colour_limits(curves, symbols, window_khz=None) -> tuple[float, float]:
     """The colour range: the data's, inside ``window_khz`` when given (parts of a ring outside the
     search window, which the finder follows to its end, take the end colours; the colour bar says so)."""
@@ -214,18 +228,11 @@ def _zoom_centre(report, plane, indices, points):
 
 def _zoom_panel(fig, position, report, plane_name, indices, norm, cmap, points, centre):
     """The plane panel around ``centre`` (u, v), where rings a line width apart on the full plane separate."""
-    from matplotlib.collections import LineCollection
-
     from ..analysis.nodal import MIRROR_PLANES
 
     plane = MIRROR_PLANES[plane_name]
     ax = fig.add_subplot(position)
-    curves = [(plane.to_uv(k), f) for k, f in _ring_curves(report, indices)]
-    if curves:
-        seg, val = _segments(curves)
-        art = LineCollection(seg, cmap=cmap, norm=norm, linewidths=2.2)
-        art.set_array(val)
-        ax.add_collection(art)
+    _add_rings(ax, [(plane.to_uv(k), f) for k, f in _ring_curves(report, indices)], norm, cmap, 2.2)
     in_plane = [p for p in points if abs(p.k_pi_over_a @ plane.normal) < 1e-6]
     box = lambda uv: np.all(np.abs(uv - centre) < 0.95 * _ZOOM_HALF, axis=1)  # noqa: E731
     labels = [(i, uv[box(uv)]) for i in indices for uv in [plane.to_uv(report.rings[i].k_pi_over_a)] if box(uv).any()]
@@ -336,11 +343,7 @@ def _axes_3d(fig, position, curves, norm, cmap, edges, points, *, lw: float = 1.
         ax.plot(*e.T, color="0.55", lw=0.7)
     if thin:  # context only: grey, under the family's rings
         ax.add_collection3d(Line3DCollection(_segments(thin)[0], colors=THIN_GREY, linewidths=0.8))
-    if curves:
-        seg, val = _segments(curves)
-        art = Line3DCollection(seg, cmap=cmap, norm=norm, linewidths=lw)
-        art.set_array(val)
-        ax.add_collection3d(art)
+    _add_rings(ax, curves, norm, cmap, lw, three_d=True)
     handles = _draw_symbols(ax, points, lambda k: k)
     every = np.concatenate([np.concatenate(edges)] + [k for k, _ in curves] + [k for k, _ in thin])
     lo, hi = every.min(axis=0), every.max(axis=0)
@@ -394,8 +397,6 @@ def _label_rings(ax, labels, min_separation: float = 0.22, avoid=()) -> list:
 
 def _plane_panel(fig, position, report, plane_name, indices, norm, cmap, points):
     """The mirror plane in its own (u, v) coordinates: zone section, rings, points, symbols."""
-    from matplotlib.collections import LineCollection
-
     from ..analysis.nodal import MIRROR_PLANES
     from ..lattice import FCC_POINTS_PI_OVER_A
 
@@ -403,12 +404,7 @@ def _plane_panel(fig, position, report, plane_name, indices, norm, cmap, points)
     ax = fig.add_subplot(position)
     section = _plane_zone_section(plane)
     ax.plot(*np.vstack([section, section[:1]]).T, color="0.55", lw=0.8)
-    curves = [(plane.to_uv(k), f) for k, f in _ring_curves(report, indices)]
-    if curves:
-        seg, val = _segments(curves)
-        art = LineCollection(seg, cmap=cmap, norm=norm, linewidths=1.8)
-        art.set_array(val)
-        ax.add_collection(art)
+    _add_rings(ax, [(plane.to_uv(k), f) for k, f in _ring_curves(report, indices)], norm, cmap, 1.8)
     named = [(name, plane.to_uv(k[None])[0]) for name, k in FCC_POINTS_PI_OVER_A.items()
              if abs(k @ plane.normal) < 1e-9]
     for name, (u, v) in named:
@@ -444,11 +440,7 @@ def _l_panel(fig, position, curves, thin, norm, cmap, points):
     if thin:
         ax.add_collection(LineCollection(_segments([(project(k), f) for k, f in thin])[0], colors=THIN_GREY,
                                          linewidths=0.8))
-    if curves:
-        seg, val = _segments([(project(k), f) for k, f in curves])
-        art = LineCollection(seg, cmap=cmap, norm=norm, linewidths=1.8)
-        art.set_array(val)
-        ax.add_collection(art)
+    _add_rings(ax, [(project(k), f) for k, f in curves], norm, cmap, 1.8)
     from ..analysis.nodal import point_group
 
     for name in ("U", "K", "W"):  # the corners and edge midpoints of the hexagon around L (not folded:
