@@ -57,7 +57,7 @@ from .._validate import finite_array, integer, real_number
 from ..errors import ParameterError
 from ..assembly.energy import energy_sums
 from .cluster import hermitian_eigh, rotate_clusters, weighted_gram
-from .greens import evanescent_decay_lengths, surface_state_frequencies
+from .greens import evanescent_decay_lengths, searchable_gaps, surface_states_by_terminations
 from .localization import Localization, localization_metrics
 from .projected import ProjectedBands, projected_bands, sector_projected_bands
 from .sectors import mirror_line, mode_parity, mode_sectors
@@ -313,13 +313,9 @@ def surface_states_by_termination(model, k_pi_over_a: ArrayLike, gaps, *, side: 
     dict
         ``{termination: [ndarray of frequencies per gap]}``.
     """
-    from ..assembly import TERMINATIONS
-    from .greens import surface_state_frequencies
-
-    bounded = [(g.lower_hz, g.upper_hz if np.isfinite(g.upper_hz) else 2.0 * g.lower_hz) for g in gaps]
-    return {t: [f for _, _, f in surface_state_frequencies(model, k_pi_over_a, t, side=side, gaps_hz=bounded,
-                                                            surface=surface)]
-            for t in TERMINATIONS}
+    found = surface_states_by_terminations(model, k_pi_over_a, side=side, gaps_hz=searchable_gaps(gaps),
+                                           surface=surface)
+    return {t: [f for _, _, f, _ in states] for t, states in found.items()}
 
 
 @dataclass(frozen=True)
@@ -491,11 +487,10 @@ def _classify(slab, k_pi_over_a, frequencies_hz, vectors, thresholds, persistenc
         # (sector, sector gap index), from the sector's semi-infinite chain.
         bic = np.flatnonzero(gapped & ~in_gap)
         for s, g in sorted(set((sector[i], int(sector_gap[i])) for i in bic)):
-            sg = sector_pb[s].gaps[g]
-            bounded = [(sg.lower_hz, sg.upper_hz if np.isfinite(sg.upper_hz) else 2.0 * sg.lower_hz)]
+            own = surface_states_by_terminations(slab.model, k, tuple(evidence), side="top",
+                                                 gaps_hz=searchable_gaps([sector_pb[s].gaps[g]]), sector=s, surface=cut)
             for term in evidence:
-                evidence[term][(s, g)] = surface_state_frequencies(slab.model, k, term, side="top", gaps_hz=bounded,
-                                                                   sector=s, surface=cut)[0][2]
+                evidence[term][(s, g)] = own[term][0][2]
         termination = {"top": slab.description.top, "bottom": slab.description.bottom} \
             if hasattr(slab, "description") else {"top": "free", "bottom": "free"}
         for i in np.flatnonzero(gapped):

@@ -58,7 +58,8 @@ from ._transfer import (MIN_CLAMPED_SAMPLES, MIN_SUBSPACE_OVERLAP, ScaledChains,
                         transfer_negative_count)
 
 __all__ = ["SIDES", "SurfaceBlocks", "surface_blocks", "surface_green", "spectral_function",
-           "surface_state_frequencies", "surface_state_sectors", "evanescent_decay_lengths"]
+           "surface_state_frequencies", "surface_state_sectors", "surface_states_by_terminations", "searchable_gaps",
+           "evanescent_decay_lengths"]
 
 SIDES = ("top", "bottom")
 
@@ -494,23 +495,55 @@ def surface_state_sectors(model, k_pi_over_a: ArrayLike, termination: str = "fre
         ``sectors`` is an object array of ``"even"`` / ``"odd"`` (None off mirror lines),
         aligned with ``frequencies_hz``.
     """
+    return surface_states_by_terminations(model, k_pi_over_a, (termination,), side=side, gaps_hz=gaps_hz,
+                                          **options)[termination]
+
+
+def surface_states_by_terminations(model, k_pi_over_a: ArrayLike, terminations=None, *, side: str = "top",
+                                   gaps_hz=None, **options) -> dict:
+    """:func:`surface_state_sectors` for several terminations at once: ``{termination: [...]}``.
+
+    Every chain (termination x mirror sector x gap) is one row of a single batched pole search
+    (:func:`chain_poles`), and the clamped-chain scans they share (one per sector and gap: they do
+    not depend on the termination) are one batched scan: the same numbers as one call per
+    termination, in a third of the time for the three terminations of a persistence check.
+
+    Parameters
+    ----------
+    terminations : sequence of {"free", "wall", "fixed"} or None
+        Default all three.
+    side, gaps_hz, options
+        As :func:`surface_state_sectors`.
+    """
+    from ..assembly import TERMINATIONS
+
     keys = ("n_grid", "rtol", "edge_rtol", "tol", "max_iter", "sector", "surface")
     unknown = set(options) - set(keys)
     if unknown:
         raise ParameterError(f"unknown option(s) {sorted(unknown)}; expected some of {keys}")
     o = {"n_grid": 64, "rtol": 1e-14, "edge_rtol": EDGE_RTOL, "tol": 1e-14, "max_iter": 200, "sector": None,
          "surface": "001", **options}
-    return _surface_states(model, k_pi_over_a, termination, side, gaps_hz, *(o[key] for key in keys))
+    terminations = TERMINATIONS if terminations is None else tuple(terminations)
+    return _surface_states(model, k_pi_over_a, terminations, side, gaps_hz, *(o[key] for key in keys))
+
+
+def searchable_gaps(gaps) -> list[tuple[float, float]]:
+    """``(lower_hz, upper_hz)`` of projected gaps as the pole search takes them: the unbounded gap above
+    the top band up to twice its lower edge."""
+    return [(g.lower_hz, g.upper_hz if np.isfinite(g.upper_hz) else 2.0 * g.lower_hz) for g in gaps]
 
 
 def _surface_states(model, k_pi_over_a, termination, side, gaps_hz, n_grid, rtol, edge_rtol, tol, max_iter,
                     sector, surface="001"):
+    """:func:`_surface_states_of` of one termination (a str) or ``{termination: ...}`` of a tuple of them."""
+    several = not isinstance(termination, str)
     with blas_threads(1, scipy=False):  # hundreds of batched 6 x 6 (12 x 12) inversions and QZ steps
-        return _surface_states_of(model, k_pi_over_a, termination, side, gaps_hz, n_grid, rtol, edge_rtol, tol,
-                                  max_iter, sector, surface)
+        found = _surface_states_of(model, k_pi_over_a, tuple(termination) if several else (termination,), side,
+                                   gaps_hz, n_grid, rtol, edge_rtol, tol, max_iter, sector, surface)
+    return found if several else found[termination]
 
 
-def _surface_states_of(model, k_pi_over_a, termination, side, gaps_hz, n_grid, rtol, edge_rtol, tol, max_iter,
+def _surface_states_of(model, k_pi_over_a, terminations, side, gaps_hz, n_grid, rtol, edge_rtol, tol, max_iter,
                        sector, surface):
     from ..lattice.cuts import surface_cut
     from .projected import projected_bands
@@ -526,24 +559,31 @@ def _surface_states_of(model, k_pi_over_a, termination, side, gaps_hz, n_grid, r
     if sector is not None:
         sector_line(k, sector, cut)
     if gaps_hz is None:
-        gaps_hz = [(g.lower_hz, g.upper_hz if np.isfinite(g.upper_hz) else 2.0 * g.lower_hz)
-                   for g in projected_bands(model, k, surface=cut).gaps]
-    full = surface_blocks(model, k, termination, side, cut)
-    if line is None:
-        parts = [(None, full)]
-    else:
-        parts = [(s, full.sector(line.row_basis(s, cut.max_jump))) for s in (SECTORS if sector is None else (sector,))]
-    found = []
-    for lower, upper in gaps_hz:
-        freqs, labels = [], []
-        for name, blocks in parts:
-            f = _states_in(blocks, lower, upper, n_grid, rtol, edge_rtol, tol, max_iter)
-            freqs.append(f)
-            labels += [name] * len(f)
-        f = np.concatenate(freqs) if freqs else np.zeros(0)
-        order = np.argsort(f, kind="stable")
-        found.append((lower, upper, f[order], np.array(labels, dtype=object)[order]))
-    return found
+        gaps_hz = searchable_gaps(projected_bands(model, k, surface=cut).gaps)
+    names = [None] if line is None else list(SECTORS if sector is None else (sector,))
+    bases = {s: line.row_basis(s, cut.max_jump) for s in names} if line is not None else {}
+    chains = []  # (termination, gap, sector, blocks): the order the results are read in
+    for termination in terminations:
+        full = surface_blocks(model, k, termination, side, cut)
+        parts = [(None, full)] if line is None else [(s, full.sector(bases[s])) for s in names]
+        chains += [(termination, g, name, blocks) for g in range(len(gaps_hz)) for name, blocks in parts]
+    states = _states_in([blocks for *_, blocks in chains], [gaps_hz[g] for _, g, _, _ in chains], n_grid, rtol,
+                        edge_rtol, tol, max_iter)
+    out = {}
+    for termination in terminations:
+        found = []
+        for g, (lower, upper) in enumerate(gaps_hz):
+            mine = [(name, f) for (t, gi, name, _), f in zip(chains, states) if t == termination and gi == g]
+            for name, f in mine:
+                if f is None:
+                    raise ConvergenceError(f"the gap {lower:.9g}-{upper:.9g} Hz holds a propagating bulk channel (a "
+                                           "band extreme inside it): it is not a projected gap, no surface count there")
+            f = np.concatenate([f for _, f in mine]) if mine else np.zeros(0)
+            labels = [name for name, fs in mine for _ in range(len(fs))]
+            order = np.argsort(f, kind="stable")
+            found.append((lower, upper, f[order], np.array(labels, dtype=object)[order]))
+        out[termination] = found
+    return out
 
 
 #: Largest pull-in of a gap edge (relative) tried where the count cannot be made next to it.
@@ -698,31 +738,45 @@ def _chain_poles(blocks, lo, hi, clamped, n_grid, rtol, edge_rtol, tol, max_iter
     return poles, continuum
 
 
-def _states_in(blocks: SurfaceBlocks, lower: float, upper: float, n_grid, rtol, edge_rtol, tol, max_iter):
-    """Surface-state frequencies (Hz) of one (sector's) semi-infinite chain in one gap.
+def _states_in(chains: list, gaps_hz: list, n_grid, rtol, edge_rtol, tol, max_iter) -> list:
+    """Surface-state frequencies (Hz) of semi-infinite chains, chain i in gap ``gaps_hz[i]`` (lower, upper):
+    None for a chain whose gap holds a propagating channel (it is not a gap there).
 
-    A complex Hermitian chain ((111)) is counted through its real embedding, where every
-    state appears twice: its clamped-chain states come from the complex chain itself
-    (:func:`_clamped_states_complex`), repeated, and the roots found are merged in pairs.
+    The chains of one block size are rows of one batched edge pull-in and pole search, each row's
+    arithmetic its own (the same numbers as one chain at a time).  A complex Hermitian chain
+    ((111)) is counted through its real embedding, where every state appears twice: its
+    clamped-chain states come from the complex chain itself (:func:`_clamped_states_complex`),
+    repeated, and the roots found are merged in pairs.
     """
-    lo, hi = hz_to_omega2([max(lower, 0.0), upper])
-    chain = blocks.real_embedding() if blocks.is_complex else blocks
-    scaled = ScaledChains(chain.surface, chain.bulk, chain.inward)
-    low, high = _countable_edges(chain, scaled, np.array([lo]), np.array([hi]), edge_rtol, tol, max_iter)
-    lo, hi = float(low[0]), float(high[0])
-    if not hi > lo:
-        return np.zeros(0)
-    if blocks.is_complex:
-        clamped = np.repeat(_clamped_cached(_clamped_states_complex, blocks, lo, hi, n_grid, rtol), 2)
-    else:
-        clamped = _clamped_cached(_clamped_states, blocks, lo, hi, n_grid, rtol)
-    (found,), continuum = chain_poles(chain, np.array([lo]), np.array([hi]), clamped=[clamped], n_grid=n_grid,
-                                      rtol=rtol, tol=tol, max_iter=max_iter, edges_pulled=True)
-    if continuum[0]:
-        raise ConvergenceError(f"the gap {lower:.9g}-{upper:.9g} Hz holds a propagating bulk channel (a band "
-                               "extreme inside it): it is not a projected gap, no surface count there")
-    f = omega2_to_hz(found)
-    return f[::2] if blocks.is_complex else f
+    out = [np.zeros(0) for _ in chains]
+    real = [c.real_embedding() if c.is_complex else c for c in chains]
+    for size in sorted(set(c.bulk.shape[-1] for c in real)):
+        rows = [i for i, c in enumerate(real) if c.bulk.shape[-1] == size]
+        chain = SurfaceBlocks(*(np.concatenate([getattr(real[i], part) for i in rows])
+                                for part in ("surface", "bulk", "inward")))
+        scaled = ScaledChains(chain.surface, chain.bulk, chain.inward)
+        edges = np.array([hz_to_omega2([max(gaps_hz[i][0], 0.0), gaps_hz[i][1]]) for i in rows]).reshape(-1, 2)
+        low, high = _countable_edges(chain, scaled, edges[:, 0].copy(), edges[:, 1].copy(), edge_rtol, tol, max_iter)
+        countable = [j for j in range(len(rows)) if high[j] > low[j]]
+        clamped = [np.zeros(0) for _ in rows]
+        plain = [j for j in countable if not chains[rows[j]].is_complex]
+        for j, f in zip(plain, _clamped_of([chains[rows[j]] for j in plain], [float(low[j]) for j in plain],
+                                           [float(high[j]) for j in plain], n_grid, rtol)):
+            clamped[j] = f
+        for j in countable:
+            if chains[rows[j]].is_complex:
+                clamped[j] = np.repeat(_clamped_cached(_clamped_states_complex, chains[rows[j]], float(low[j]),
+                                                       float(high[j]), n_grid, rtol), 2)
+        found, continuum = chain_poles(chain, low, high, clamped=clamped, n_grid=n_grid, rtol=rtol, tol=tol,
+                                       max_iter=max_iter, edges_pulled=True)
+        for j in countable:
+            i = rows[j]
+            if continuum[j]:
+                out[i] = None
+                continue
+            f = omega2_to_hz(found[j])
+            out[i] = f[::2] if chains[i].is_complex else f
+    return out
 
 
 def _clamped_states(blocks: SurfaceBlocks, lo: float, hi: float, n_grid: int, rtol: float) -> NDArray:
@@ -737,16 +791,48 @@ CLAMPED_CACHE_SIZE = 32
 _CLAMPED: dict = {}
 
 
-def _clamped_cached(scan, blocks: SurfaceBlocks, lo, hi, n_grid: int, rtol: float):
-    """``scan(blocks, lo, hi, n_grid, rtol)`` remembered by the bulk chains and the intervals."""
-    key = (scan.__name__, blocks.bulk.dtype.str, blocks.bulk.shape, blocks.bulk.tobytes(), blocks.inward.tobytes(),
-           np.asarray(lo, dtype=float).tobytes(), np.asarray(hi, dtype=float).tobytes(), int(n_grid), float(rtol))
-    if key not in _CLAMPED:
-        while len(_CLAMPED) >= CLAMPED_CACHE_SIZE:
-            _CLAMPED.pop(next(iter(_CLAMPED)))
-        _CLAMPED[key] = scan(blocks, lo, hi, n_grid, rtol)
+def _clamped_key(scan, blocks: SurfaceBlocks, lo, hi, n_grid: int, rtol: float) -> tuple:
+    return (scan.__name__, blocks.bulk.dtype.str, blocks.bulk.shape, blocks.bulk.tobytes(), blocks.inward.tobytes(),
+            np.asarray(lo, dtype=float).tobytes(), np.asarray(hi, dtype=float).tobytes(), int(n_grid), float(rtol))
+
+
+def _remember(key: tuple, found):
+    while len(_CLAMPED) >= CLAMPED_CACHE_SIZE:
+        _CLAMPED.pop(next(iter(_CLAMPED)))
+    _CLAMPED[key] = found
+
+
+def _recalled(key: tuple):
     found = _CLAMPED[key]
     return [f.copy() for f in found] if isinstance(found, list) else found.copy()
+
+
+def _clamped_cached(scan, blocks: SurfaceBlocks, lo, hi, n_grid: int, rtol: float):
+    """``scan(blocks, lo, hi, n_grid, rtol)`` remembered by the bulk chains and the intervals."""
+    key = _clamped_key(scan, blocks, lo, hi, n_grid, rtol)
+    if key not in _CLAMPED:
+        _remember(key, scan(blocks, lo, hi, n_grid, rtol))
+    return _recalled(key)
+
+
+def _clamped_of(chains: list, lo: list, hi: list, n_grid: int, rtol: float) -> list:
+    """:func:`_clamped_states` of every real one-row chain ``chains[i]`` in ``(lo[i], hi[i])``, remembered per
+    chain as :func:`_clamped_cached` does; the chains not remembered yet are scanned in one batch (each row's
+    numbers its own), a bulk chain shared by several terminations once."""
+    keys = [_clamped_key(_clamped_states, c, a, b, n_grid, rtol) for c, a, b in zip(chains, lo, hi)]
+    todo = {}
+    for i, key in enumerate(keys):
+        if key not in _CLAMPED:
+            todo.setdefault(key, i)
+    if todo:
+        rows = list(todo.values())
+        batch = SurfaceBlocks(*(np.concatenate([getattr(chains[i], part) for i in rows])
+                                for part in ("surface", "bulk", "inward")))
+        found = real_clamped_states(batch, np.array([lo[i] for i in rows]), np.array([hi[i] for i in rows]),
+                                    n_grid, rtol)
+        for key, f in zip(todo, found):
+            _remember(key, f)
+    return [_recalled(key) for key in keys]
 
 
 def _batch_clamped(blocks: SurfaceBlocks, lo: NDArray, hi: NDArray, n_grid: int, rtol: float) -> list[NDArray]:

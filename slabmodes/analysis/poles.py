@@ -19,7 +19,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
 from numpy.typing import ArrayLike
 
 from .._validate import finite_array
@@ -56,32 +55,23 @@ class SurfacePole:
                 "in_sector_gap": self.in_sector_gap, "in_gap": self.in_gap, "binding": self.binding}
 
 
-def _bounded(gaps) -> list[tuple[float, float]]:
-    """Gap intervals (Hz) to search; the unbounded top gap up to twice its lower edge."""
-    return [(g.lower_hz, g.upper_hz if np.isfinite(g.upper_hz) else 2.0 * g.lower_hz) for g in gaps]
-
-
 def labelled_surface_poles(model, k_pi_over_a: ArrayLike, termination: str = "free", *, side: str = "top",
                            window_hz: tuple[float, float] | None = None, surface="001") -> list[SurfacePole]:
     """Every surface pole at one k∥ with its sector, ``in_sector_gap``, ``in_gap`` and binding.
 
     Parameters
     ----------
-    model : GranularModel
-    k_pi_over_a : array_like, shape=(2,)
-    termination : {"free", "wall", "fixed"}
-    side : {"top", "bottom"}
+    model, k_pi_over_a, termination, side, surface
+        As :func:`.greens.surface_state_frequencies` (the cut's own mirror lines decide the sectors).
     window_hz : (float, float) or None
         Keep only poles with ``lo <= f <= hi`` (None: all).
-    surface : {"001", "110", "111"}
-        The cut (default "001"); its own mirror lines decide the sectors.
 
     Returns
     -------
     list of SurfacePole
         Ascending in frequency.
     """
-    from .greens import surface_state_frequencies
+    from .greens import searchable_gaps, surface_state_frequencies
     from .projected import projected_bands, sector_projected_bands
     from .sectors import mirror_line
 
@@ -95,7 +85,7 @@ def labelled_surface_poles(model, k_pi_over_a: ArrayLike, termination: str = "fr
         found = []
         for sector, pb in sector_projected_bands(model, k, surface=surface).items():
             for _, _, fs in surface_state_frequencies(model, k, termination, side=side,
-                                                      gaps_hz=_bounded(pb.gaps), sector=sector, surface=surface):
+                                                      gaps_hz=searchable_gaps(pb.gaps), sector=sector, surface=surface):
                 found += [(f, sector) for f in fs]
     poles = []
     for f, sector in sorted(found, key=lambda item: item[0]):
