@@ -56,6 +56,14 @@ def finite_array(name: str, value, shape_tail: tuple[int, ...]) -> np.ndarray:
     return arr
 
 
+def k_parallel(value) -> np.ndarray:
+    """One in-plane wavevector k∥ = (kx, ky) in pi/a: a finite float array of shape (2,)."""
+    k = finite_array("k∥", value, (2,))
+    if k.ndim != 1:
+        raise ParameterError(f"k∥ must be one point (kx, ky), got shape {k.shape}")
+    return k
+
+
 def window(name: str, value) -> tuple[float, float] | None:
     """A frequency window ``(f_min, f_max)`` with finite edges and f_min < f_max."""
     if value is None:

@@ -30,3 +30,21 @@ def rescaled_model(scale: float):
     s0 = GranularModel().stiffness
     return GranularModel(stiffness=Stiffness(normal=s0.normal * scale, shear=s0.shear, torsion=s0.torsion * scale,
                                              bending=s0.bending / scale))
+
+
+def slab_windows(max_layers: int):
+    """Hypothesis strategy of ``(slab, k, window_khz)`` for the backend property tests: 2 to ``max_layers``
+    layers, any terminations, stiffnesses rescaled by 0.2-5 (:func:`rescaled_model`), kx in [-2, 2] with
+    ky 0, 0.37 or kx / 2, and a window 0.5-40 kHz wide centred in 60-200 kHz."""
+    from hypothesis import strategies as st
+
+    from slabmodes.assembly import TERMINATIONS, Slab
+
+    def build(layers, top, bottom, kx, ky, scale, centre, width):
+        slab = Slab(layers, top, bottom, rescaled_model(scale)).finalized()
+        return slab, (kx, kx * 0.5 if ky is None else ky), (centre - width / 2, centre + width / 2)
+
+    return st.builds(build, layers=st.integers(2, max_layers), top=st.sampled_from(TERMINATIONS),
+                     bottom=st.sampled_from(TERMINATIONS), kx=st.floats(-2.0, 2.0),
+                     ky=st.sampled_from([0.0, 0.37, None]), scale=st.floats(0.2, 5.0),
+                     centre=st.floats(60.0, 200.0), width=st.floats(0.5, 40.0))

@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 import scipy.linalg as sl
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
 
-from _adapters import assert_same_window, rescaled_model
+from _adapters import assert_same_window, slab_windows
 
 from slabmodes.assembly import Slab
 from slabmodes.errors import ConvergenceError, ParameterError
@@ -154,14 +154,9 @@ def test_paper_pairs_at_2000_layers(backend):
 
 
 @settings(max_examples=25, deadline=None)
-@given(layers=st.integers(2, 48), top=st.sampled_from(TERMS), bottom=st.sampled_from(TERMS),
-       kx=st.floats(-2.0, 2.0), ky=st.sampled_from([0.0, 0.37, None]), scale=st.floats(0.2, 5.0),
-       centre=st.floats(60.0, 200.0), width=st.floats(0.5, 40.0))
-def test_property_random_stiffness_k_and_window(layers, top, bottom, kx, ky, scale, centre, width):
-    model = rescaled_model(scale)
-    slab = Slab(layers, top, bottom, model).finalized()
-    k = (kx, kx * 0.5 if ky is None else ky)
-    _check_against_dense(slab, k, (centre - width / 2, centre + width / 2))
+@given(case=slab_windows(max_layers=48))
+def test_property_random_stiffness_k_and_window(case):
+    _check_against_dense(*case)
 
 
 def test_path_agrees_with_dense_and_certifies_each_k():

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
 
-from _adapters import assert_same_window, rescaled_model
+from _adapters import assert_same_window, slab_windows
 
 from slabmodes.assembly import Slab
 from slabmodes.errors import ParameterError
@@ -114,13 +114,9 @@ def test_bulk_modes_of_a_thick_slab_on_two_threads():
 
 
 @settings(max_examples=12, deadline=None)
-@given(layers=st.integers(2, 90), top=st.sampled_from(TERMS), bottom=st.sampled_from(TERMS),
-       kx=st.floats(-2.0, 2.0), ky=st.sampled_from([0.0, 0.37, None]), scale=st.floats(0.2, 5.0),
-       centre=st.floats(60.0, 200.0), width=st.floats(0.5, 40.0))
-def test_property_random_stiffness_k_and_window(layers, top, bottom, kx, ky, scale, centre, width):
-    model = rescaled_model(scale)
-    slab = Slab(layers, top, bottom, model).finalized()
-    _check(slab, (kx, kx * 0.5 if ky is None else ky), (centre - width / 2, centre + width / 2))
+@given(case=slab_windows(max_layers=90))
+def test_property_random_stiffness_k_and_window(case):
+    _check(*case)
 
 
 def test_shell_factorization_and_mumps_agree_with_the_default():

@@ -25,8 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._validate import finite_array
-from ..errors import ParameterError
+from .._validate import finite_array, k_parallel
 from ..lattice.cuts import SurfaceCut, surface_cut
 from ..units import omega2_to_hz
 
@@ -119,9 +118,7 @@ class BulkChain:
 def bulk_chain(model, k_pi_over_a: ArrayLike, surface="001") -> BulkChain:
     """The :class:`BulkChain` of ``surface`` at one k∥ (shape=(2,), pi/a)."""
     cut = surface_cut(surface)
-    k = finite_array("k∥", k_pi_over_a, (2,))
-    if k.ndim != 1:
-        raise ParameterError(f"k∥ must be one point (kx, ky), got shape {k.shape}")
+    k = k_parallel(k_pi_over_a)
     couplings = None
     if cut.name != "001":
         from ..assembly.cut import layer_couplings

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._validate import finite_array, integer, real_number
+from .._validate import finite_array, integer, k_parallel, real_number
 from ..errors import ParameterError
 from ..units import omega2_to_hz
 from ._golden import golden_minimize
@@ -175,9 +175,7 @@ def projected_bands(model, k_pi_over_a: ArrayLike, *, n_kz: int = 256, gap_rtol:
     from ._chain import bulk_chain
     from .sectors import sector_line
 
-    k = finite_array("k∥", k_pi_over_a, (2,))
-    if k.ndim != 1:
-        raise ParameterError(f"k∥ must be one point (kx, ky), got shape {k.shape}")
+    k = k_parallel(k_pi_over_a)
     n_kz = integer("n_kz", n_kz, minimum=8)
     gap_rtol = real_number("gap_rtol", gap_rtol, nonnegative=True)
     projector, mirror = None, None

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._validate import choice, finite_array, integer, real_number
+from .._validate import choice, finite_array, integer, k_parallel, real_number
 from ..errors import ParameterError
 from ..units import KHZ
 
@@ -128,9 +128,7 @@ def surface_state_reference(model, k_pi_over_a: ArrayLike, frequency_hz: float, 
     from .greens import surface_state_frequencies
     from .projected import projected_bands
 
-    k = finite_array("k∥", k_pi_over_a, (2,))
-    if k.ndim != 1:
-        raise ParameterError(f"k∥ must be one point (kx, ky), got shape {k.shape}")
+    k = k_parallel(k_pi_over_a)
     f0 = real_number("frequency_hz", frequency_hz, positive=True)
     choice("top termination", top, TERMINATIONS)
     choice("bottom termination", bottom, TERMINATIONS)

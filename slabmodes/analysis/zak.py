@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._validate import choice, finite_array, integer, real_number
+from .._validate import choice, integer, k_parallel, real_number
 from ..errors import ParameterError
 
 __all__ = ["ZAK_ORIGINS", "ZakPhases", "zak_phases", "zak_phase"]
@@ -113,9 +113,7 @@ def zak_phases(model, k_pi_over_a: ArrayLike, *, origin: str = "termination", n_
     ZakPhases
     """
     choice("origin", origin, ZAK_ORIGINS)
-    k = finite_array("k∥", k_pi_over_a, (2,))
-    if k.ndim != 1:
-        raise ParameterError(f"k∥ must be one point (kx, ky), got shape {k.shape}")
+    k = k_parallel(k_pi_over_a)
     n_kz = integer("n_kz", n_kz, minimum=8)
     min_overlap = real_number("min_overlap", min_overlap, positive=True)
     kz_tol = real_number("kz_tol", kz_tol, positive=True)

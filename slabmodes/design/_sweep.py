@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._validate import choice, finite_array, integer
+from .._validate import choice, integer, k_parallel
 from ..errors import ParameterError
 from .._mpi import agree, world_communicator
 from ..analysis.sectors import mirror_line
@@ -171,9 +171,7 @@ class Evaluator:
 
     def __init__(self, k_pi_over_a: ArrayLike, terminations=("free",), outputs=DEFAULT_OUTPUTS, *, fixed=None,
                  gap_above_band: int | None = None, cache_dir=None, comm="auto", progress=None):
-        k = finite_array("k∥", k_pi_over_a, (2,))
-        if k.ndim != 1:
-            raise ParameterError(f"k∥ must be one point (kx, ky), got shape {k.shape}")
+        k = k_parallel(k_pi_over_a)
         self.k = k
         terminations = tuple(terminations)
         if not terminations:

@@ -15,18 +15,17 @@ __all__ = ["BulkBands", "SpectralMap", "FieldMaps"]
 
 
 @dataclass(frozen=True)
-class BulkBands:
-    """The six bulk bands along an FCC path (the paper's Fig. 1b).
+class _PathFrequencies:
+    """Frequencies along a k-path with its tick marks: the fields BulkBands and SpectralMap begin with.
 
     Attributes
     ----------
-    k_pi_over_a : ndarray, shape=(n_k, 3)
+    k_pi_over_a : ndarray, shape=(n_k, 3) (bulk k) or (n_k, 2) (k∥)
     distance_pi_over_a : ndarray, shape=(n_k,)
+        Path length (zeros for a single k∥).
     tick_distance_pi_over_a : ndarray, shape=(n_ticks,)
     tick_labels : tuple of str, length n_ticks
-    frequencies_hz : ndarray, shape=(n_k, 6)
-    model : dict
-        :meth:`GranularModel.to_dict`.
+    frequencies_hz : ndarray
     """
 
     k_pi_over_a: NDArray[np.float64]
@@ -34,7 +33,6 @@ class BulkBands:
     tick_distance_pi_over_a: NDArray[np.float64]
     tick_labels: tuple
     frequencies_hz: NDArray[np.float64]
-    model: dict
 
     @property
     def path(self):
@@ -45,16 +43,29 @@ class BulkBands:
 
 
 @dataclass(frozen=True)
-class SpectralMap:
+class BulkBands(_PathFrequencies):
+    """The six bulk bands along an FCC path (the paper's Fig. 1b).
+
+    Attributes
+    ----------
+    k_pi_over_a, distance_pi_over_a, tick_distance_pi_over_a, tick_labels
+        The path (as :class:`_PathFrequencies`), k shape=(n_k, 3).
+    frequencies_hz : ndarray, shape=(n_k, 6)
+    model : dict
+        :meth:`GranularModel.to_dict`.
+    """
+
+    model: dict
+
+
+@dataclass(frozen=True)
+class SpectralMap(_PathFrequencies):
     """Surface spectral function A(k∥, f) of a semi-infinite crystal.
 
     Attributes
     ----------
-    k_pi_over_a : ndarray, shape=(n_k, 2)
-    distance_pi_over_a : ndarray, shape=(n_k,)
-        Path length (zeros for a single k∥).
-    tick_distance_pi_over_a : ndarray, shape=(n_ticks,)
-    tick_labels : tuple of str
+    k_pi_over_a, distance_pi_over_a, tick_distance_pi_over_a, tick_labels
+        The k∥ path (as :class:`_PathFrequencies`), k shape=(n_k, 2); the distance is zeros for a single k∥.
     frequencies_hz : ndarray, shape=(n_f,)
     spectral_function_per_hz : ndarray, shape=(n_k, n_f)
         A in 1/Hz, >= 0.
@@ -78,11 +89,6 @@ class SpectralMap:
         Inside a gap of the full projection.
     """
 
-    k_pi_over_a: NDArray[np.float64]
-    distance_pi_over_a: NDArray[np.float64]
-    tick_distance_pi_over_a: NDArray[np.float64]
-    tick_labels: tuple
-    frequencies_hz: NDArray[np.float64]
     spectral_function_per_hz: NDArray[np.float64]
     termination: str
     side: str

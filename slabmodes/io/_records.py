@@ -58,6 +58,8 @@ _SPECTRAL_OPTIONAL = ("band_min_hz", "band_max_hz", "surface_state_k_index", "su
 #: Per-pole labels of a SpectralMap and the values each may hold (analysis.poles.SurfacePole).
 _POLE_LABELS = {"surface_state_sector": ("even", "odd", "none"),
                 "surface_state_binding": ("bound", "bound_in_continuum", "resonance")}
+#: The path arrays BulkBands and SpectralMap begin with (:class:`._kinds._PathFrequencies`).
+_PATH_ARRAYS = ("k_pi_over_a", "distance_pi_over_a", "tick_distance_pi_over_a", "frequencies_hz")
 _MAP_ARRAYS = ("displacement_map_m", "rotation_map_rad", "profile")
 
 
@@ -121,13 +123,11 @@ def to_record(result, slab=None) -> tuple[dict, dict]:
         meta.update(kind="Modes", **_slab_metadata(slab), window_hz=result.window_hz, backend=result.backend,
                     certified_count=result.certified_count, info=result.info)
     elif isinstance(result, BulkBands):
-        arrays = {name: np.asarray(getattr(result, name), dtype=float) for name in
-                  ("k_pi_over_a", "distance_pi_over_a", "tick_distance_pi_over_a", "frequencies_hz")}
+        arrays = {name: np.asarray(getattr(result, name), dtype=float) for name in _PATH_ARRAYS}
         meta.update(kind="BulkBands", model=result.model, tick_labels=list(result.tick_labels))
     elif isinstance(result, SpectralMap):
         arrays = {name: np.asarray(getattr(result, name), dtype=float) for name in
-                  ("k_pi_over_a", "distance_pi_over_a", "tick_distance_pi_over_a", "frequencies_hz",
-                   "spectral_function_per_hz")}
+                  (*_PATH_ARRAYS, "spectral_function_per_hz")}
         for name in _SPECTRAL_OPTIONAL:
             if getattr(result, name) is not None:
                 arrays[name] = _array(getattr(result, name))
@@ -388,14 +388,10 @@ def from_record(arrays: dict, meta: dict):
                      backend=meta["backend"], k_pi_over_a=arrays["k_pi_over_a"], window_hz=_window(meta["window_hz"]),
                      info=meta["info"])
     if kind == "BulkBands":
-        return BulkBands(k_pi_over_a=arrays["k_pi_over_a"], distance_pi_over_a=arrays["distance_pi_over_a"],
-                         tick_distance_pi_over_a=arrays["tick_distance_pi_over_a"],
-                         tick_labels=tuple(meta["tick_labels"]), frequencies_hz=arrays["frequencies_hz"],
+        return BulkBands(**{name: arrays[name] for name in _PATH_ARRAYS}, tick_labels=tuple(meta["tick_labels"]),
                          model=meta["model"])
     if kind == "SpectralMap":
-        return SpectralMap(k_pi_over_a=arrays["k_pi_over_a"], distance_pi_over_a=arrays["distance_pi_over_a"],
-                           tick_distance_pi_over_a=arrays["tick_distance_pi_over_a"],
-                           tick_labels=tuple(meta["tick_labels"]), frequencies_hz=arrays["frequencies_hz"],
+        return SpectralMap(**{name: arrays[name] for name in _PATH_ARRAYS}, tick_labels=tuple(meta["tick_labels"]),
                            spectral_function_per_hz=arrays["spectral_function_per_hz"],
                            termination=meta["termination"], side=meta["side"],
                            broadening_khz=float(meta["broadening_khz"]), model=meta["model"],

@@ -21,7 +21,7 @@ from .._validate import finite_array, integer, real_number
 from ..errors import ParameterError
 from ..units import KHZ
 
-__all__ = ["ModeShape", "mode_shape", "select_mode", "SUBLATTICE_A", "PATCH_CELLS_A"]
+__all__ = ["ModeShape", "mode_shape", "select_mode", "check_mode_shape", "SUBLATTICE_A", "PATCH_CELLS_A"]
 
 #: In-plane offsets (units of a) of the two beads of a layer inside one conventional square cell.
 SUBLATTICE_A = np.array([[0.0, 0.0], [0.5, 0.5]])
@@ -103,6 +103,12 @@ class ModeShape:
         """
         p = np.exp(-1j * real_number("phase", phase_rad))
         return (self.displacement_m * p).real, (self.rotation_rad * p).real
+
+
+def check_mode_shape(shape) -> None:
+    """Raise ParameterError unless ``shape`` is a :class:`ModeShape` (the check of every mode writer)."""
+    if not isinstance(shape, ModeShape):
+        raise ParameterError(f"shape must be a ModeShape, got {type(shape).__name__}")
 
 
 def _patch(n_layers: int, cells: tuple[int, int], surface: str = "001"):

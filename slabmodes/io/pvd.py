@@ -18,7 +18,7 @@ from ..errors import ParameterError
 from . import vtu
 from ._atomic import atomic_folder
 from ._common import atomic_path, check_suffix, output_folder
-from ._shape import ModeShape
+from ._shape import ModeShape, check_mode_shape
 
 __all__ = ["write", "read"]
 
@@ -35,6 +35,7 @@ def write(path, shape: ModeShape, *, n_frames: int = 24, overwrite: bool = True)
     path : str or Path
         Ends in ``.pvd``.
     shape : ModeShape
+        The mode animated, one frame per phase step.
     n_frames : int
         Frames per period, >= 2.
     overwrite : bool
@@ -45,8 +46,7 @@ def write(path, shape: ModeShape, *, n_frames: int = 24, overwrite: bool = True)
     """
     path = check_suffix(path, (".pvd",), "ParaView series")
     n_frames = integer("n_frames", n_frames, minimum=2)
-    if not isinstance(shape, ModeShape):
-        raise ParameterError(f"shape must be a ModeShape, got {type(shape).__name__}")
+    check_mode_shape(shape)
     frames = ((j / n_frames, shape, 2.0 * np.pi * j / n_frames) for j in range(n_frames))
     return write_collection(path, frames, overwrite=overwrite)
 

@@ -38,7 +38,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from ._common import TERMINATION_CODES, atomic_path, check_suffix, dumps, package_versions
-from ._shape import ModeShape
+from ._shape import ModeShape, check_mode_shape
 
 __all__ = ["write", "read", "to_mesh", "POINT_DATA_UNITS"]
 
@@ -102,6 +102,7 @@ def write(path, shape: ModeShape, *, phase_rad: float = 0.0, overwrite: bool = T
     path : str or Path
         Ends in ``.vtu``.
     shape : ModeShape
+        The mode whose real field at ``phase_rad`` the file holds.
     phase_rad : float
         Phase ``phi = omega t`` of the real ``displacement`` and ``rotation`` arrays.
     overwrite : bool
@@ -113,8 +114,7 @@ def write(path, shape: ModeShape, *, phase_rad: float = 0.0, overwrite: bool = T
     import meshio
 
     path = check_suffix(path, (".vtu",), "VTK mode shape")
-    if not isinstance(shape, ModeShape):
-        raise ParameterError(f"shape must be a ModeShape, got {type(shape).__name__}")
+    check_mode_shape(shape)
     mesh = to_mesh(shape, phase_rad)
     field_data, mesh.field_data = mesh.field_data, {}
     with atomic_path(path, overwrite=overwrite) as tmp:

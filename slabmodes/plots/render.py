@@ -21,9 +21,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._validate import choice, integer, real_number
-from ..errors import BackendUnavailableError, OutputError, ParameterError
+from ..errors import BackendUnavailableError, OutputError
 from ..io._common import atomic_path, check_suffix, read_png
-from ..io._shape import ModeShape
+from ..io._shape import ModeShape, check_mode_shape
 
 __all__ = ["write", "read", "OFFSCREEN_WINDOW"]
 
@@ -96,6 +96,7 @@ def write(path, shape: ModeShape, *, phase_rad: float = 0.0, window_size=(1600, 
     path : str or Path
         Ends in ``.png``.
     shape : ModeShape
+        The mode drawn as warped beads at ``phase_rad``.
     phase_rad : float
         Phase ``omega t`` of the displacement drawn.
     window_size : (int, int)
@@ -124,8 +125,7 @@ def write(path, shape: ModeShape, *, phase_rad: float = 0.0, window_size=(1600, 
     path = check_suffix(path, (".png",), "render")
     if not overwrite and path.exists():  # before the costly render
         raise OutputError(f"output {str(path)!r} exists (pass overwrite=True to replace it)")
-    if not isinstance(shape, ModeShape):
-        raise ParameterError(f"shape must be a ModeShape, got {type(shape).__name__}")
+    check_mode_shape(shape)
     width, height = (integer("window width", window_size[0], minimum=16), integer("window height", window_size[1], minimum=16))
     choice("surface", surface, ("auto", "top", "bottom", "all"))
     depth_layers = integer("depth_layers", depth_layers, minimum=1)

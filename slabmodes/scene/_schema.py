@@ -100,12 +100,20 @@ def integer(*, minimum: int | None = None, maximum: int | None = None) -> Check:
     return check
 
 
-def text() -> Check:
+def _of_type(kind: type, message: str) -> Check:
     def check(value, where):
-        if not isinstance(value, str):
-            raise where.bad(value, "must be a string")
+        if not isinstance(value, kind):
+            raise where.bad(value, message)
         return value
     return check
+
+
+def text() -> Check:
+    return _of_type(str, "must be a string")
+
+
+def boolean() -> Check:
+    return _of_type(bool, "must be true or false")
 
 
 def filename(suffixes: tuple[str, ...]) -> Check:
@@ -117,14 +125,6 @@ def filename(suffixes: tuple[str, ...]) -> Check:
             raise where.bad(value, "must be a relative name inside the output folder")
         if p.suffix.lower() not in suffixes:
             raise where.bad(value, f"must end in {' or '.join(suffixes)}")
-        return value
-    return check
-
-
-def boolean() -> Check:
-    def check(value, where):
-        if not isinstance(value, bool):
-            raise where.bad(value, "must be true or false")
         return value
     return check
 
