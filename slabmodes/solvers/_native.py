@@ -20,9 +20,7 @@ import numpy as np
 
 __all__ = ["kernels", "library", "library_path", "address_call"]
 
-_D = ctypes.POINTER(ctypes.c_double)
-_I = ctypes.POINTER(ctypes.c_int64)
-_i64, _f64 = ctypes.c_int64, ctypes.c_double
+_P, _i64, _f64 = ctypes.c_void_p, ctypes.c_int64, ctypes.c_double
 
 
 def library_path() -> Path | None:
@@ -42,30 +40,31 @@ def library() -> ctypes.CDLL | None:
         lib = ctypes.CDLL(str(path))  # CDLL calls release the GIL: sectors run on both cores
     except OSError:
         return None
-    lib.sm_ldl.restype = _i64
-    lib.sm_ldl.argtypes = [_D, _i64, _i64, _f64, _D, _D, _D]
-    lib.sm_ldl_solve.restype = None
-    lib.sm_ldl_solve.argtypes = [_D, _i64, _i64, _D]
-    lib.sm_matvec.restype = None
-    lib.sm_matvec.argtypes = [_D, _i64, _i64, _D, _D]
-    lib.sm_vectors_for.restype = _i64
-    lib.sm_vectors_for.argtypes = [_D, _i64, _i64, _D, _i64, _f64, _f64, _f64, _i64, _D, _D, _i64, _D, _D, _I]
-    lib.sm_window_pairs.restype = _i64
-    lib.sm_window_pairs.argtypes = [_D, _i64, _i64, _f64, _f64, _i64, _i64, _f64, _f64, _f64, _i64, _i64,
-                                    _D, _D, _D, _i64, _D, _D, _I, _I]
+    # every array is passed as a raw address (``ndarray.ctypes.data``, checked by _dp/_ip first): a
+    # microsecond less per argument than ``data_as`` casts, on calls made thousands of times a path
+    for name, restype, argtypes in (
+            ("sm_ldl", _i64, [_P, _i64, _i64, _f64, _P, _P, _P]),
+            ("sm_ldl_solve", None, [_P, _i64, _i64, _P]),
+            ("sm_matvec", None, [_P, _i64, _i64, _P, _P]),
+            ("sm_vectors_for", _i64, [_P, _i64, _i64, _P, _i64, _f64, _f64, _f64, _i64, _P, _P, _i64, _P, _P, _P]),
+            ("sm_window_pairs", _i64, [_P, _i64, _i64, _f64, _f64, _i64, _i64, _f64, _f64, _f64, _i64, _i64,
+                                       _P, _P, _P, _i64, _P, _P, _P, _P])):
+        fn = getattr(lib, name)
+        fn.restype, fn.argtypes = restype, argtypes
     return lib
 
 
-def _dp(a: np.ndarray, writable: bool = False):
+def _dp(a: np.ndarray, writable: bool = False) -> int:
+    """The address of a C-contiguous float64 array (ValueError otherwise)."""
     if a.dtype != np.float64 or not a.flags.c_contiguous or (writable and not a.flags.writeable):
         raise ValueError("kernel arrays must be C-contiguous float64" + (" and writable" if writable else ""))
-    return a.ctypes.data_as(_D)
+    return a.ctypes.data
 
 
-def _ip(a: np.ndarray):
+def _ip(a: np.ndarray) -> int:
     if a.dtype != np.int64 or not a.flags.c_contiguous:
         raise ValueError("kernel counters must be C-contiguous int64")
-    return a.ctypes.data_as(_I)
+    return a.ctypes.data
 
 
 class _CKernels:
@@ -81,10 +80,12 @@ class _CKernels:
         self._lib = lib
 
     def ldl(self, ab, kd, sigma, work):
-        smallest, growth = _f64(), _f64()
-        neg = self._lib.sm_ldl(_dp(ab), ab.shape[1], int(kd), float(sigma), _dp(work, True),
-                               ctypes.byref(smallest), ctypes.byref(growth))
-        return int(neg), smallest.value, growth.value
+        if ab.shape != work.shape:
+            raise ValueError("ldl needs a work array of the band's shape")
+        out = np.empty(2)  # (smallest |pivot| / scale, growth): per call, sectors run on two threads
+        neg = self._lib.sm_ldl(_dp(ab), ab.shape[1], int(kd), float(sigma), _dp(work, True), out.ctypes.data,
+                               out.ctypes.data + 8)
+        return int(neg), float(out[0]), float(out[1])
 
     count_below = ldl
 
@@ -103,13 +104,13 @@ class _CKernels:
 
     def window_pairs(self, ab, kd, lo, hi, c_lo, c_hi, norm, rtol, cluster_rtol, seed, max_modes,
                      lam_out, V, HV, res, work, calls):
-        found = _i64()
+        found = np.zeros(1, np.int64)
         status = self._lib.sm_window_pairs(_dp(ab), ab.shape[1], int(kd), float(lo), float(hi), int(c_lo),
                                            int(c_hi), float(norm), float(rtol), float(cluster_rtol), int(seed),
                                            int(max_modes), _dp(lam_out, True), _dp(V, True), _dp(HV, True),
                                            V.shape[1], _dp(res, True), _dp(work, True), _ip(calls),
-                                           ctypes.byref(found))
-        return int(status), int(found.value)
+                                           found.ctypes.data)
+        return int(status), int(found[0])
 
 
 @functools.lru_cache(maxsize=None)

@@ -114,21 +114,10 @@ def usable(blocks) -> bool:
 
 
 def _address_call(K, name, argtypes, restype=None):
-    """:func:`._native.address_call` of the kernels behind ``K``."""
+    """:func:`._native.address_call` of the kernels ``K``."""
     from ._native import address_call
 
-    return address_call(K.K if isinstance(K, _AddressKernels) else K, name, argtypes, restype)
-
-
-def _fast_kernels(K):
-    """:class:`_AddressKernels` over ``K``, made once per kernels object."""
-    global _FAST
-    if _FAST is None or _FAST.K is not K:
-        _FAST = _AddressKernels(K)
-    return _FAST
-
-
-_FAST = None
+    return address_call(K, name, argtypes, restype)
 
 
 def _kernels():
@@ -249,9 +238,8 @@ def _compiled_shell(K, PETSc, SLEPc):
         try:
             from ._native import _CKernels
 
-            base = K.K if isinstance(K, _AddressKernels) else K
-            if isinstance(base, _CKernels):
-                lib = base._lib
+            if isinstance(K, _CKernels):
+                lib = K._lib
                 petsc, slepc = ctypes.CDLL(PETSc.__file__), ctypes.CDLL(SLEPc.__file__)  # (their libraries' symbols)
 
                 def address(library, name):
@@ -272,30 +260,6 @@ def _compiled_shell(K, PETSc, SLEPc):
 
 
 _COMPILED_SHELL = None
-
-
-class _AddressKernels:
-    """The kernels object with ``count_below``/``ldl`` of the C build called by raw addresses (after the
-    same dtype/layout checks, cheaper than :func:`._native._dp`'s casts); everything else delegated."""
-
-    def __init__(self, K):
-        self.K = K
-        self._ldl = _address_call(K, "sm_ldl", (_VP, _I64, _I64, _F64, _VP, _VP, _VP), _I64)
-
-    def count_below(self, ab, kd, x, work):
-        if self._ldl is None or not (ab.dtype == np.float64 == work.dtype and ab.shape == work.shape
-                                     and ab.flags.c_contiguous and work.flags.c_contiguous
-                                     and work.flags.writeable and ab.shape[0] == kd + 1):
-            return self.K.count_below(ab, kd, x, work)
-        out = np.empty(2)  # (per call: sectors run on two threads)
-        neg = self._ldl(ab.ctypes.data, ab.shape[1], kd, float(x), work.ctypes.data, out.ctypes.data,
-                        out.ctypes.data + 8)
-        return int(neg), float(out[0]), float(out[1])
-
-    ldl = count_below
-
-    def __getattr__(self, name):
-        return getattr(self.K, name)
 
 
 class _ShellPC:
@@ -763,7 +727,7 @@ class SlepcPairs:
         from ._layered import CompiledPairs
 
         self.caches, self.PETSc, self.SLEPc = caches, PETSc, SLEPc
-        self.K = _fast_kernels(K)
+        self.K = K
         self.compiled = CompiledPairs(self.K)
         self.target, self.tol, self.max_it, self.max_slice_modes = target, tol, max_it, max_slice_modes
         self.bar, self.factorization = residual_rtol, factorization
