@@ -254,3 +254,21 @@ def test_options_a_small_slab_cannot_honour_are_refused():
     finally:
         opts.delValue("-eps_ncv")
     assert len(solve(Slab(10).finalized(), (1.9, 0.0), (138.5, 145.4), backend="slepc")) == 4  # (the option gone)
+
+
+def test_options_the_mumps_route_cannot_honour_are_refused():
+    """A window holding most of a matrix's spectrum goes to dense LAPACK on the MUMPS route too: with -eps_*
+    options in the database that is refused, naming them, instead of quietly ignoring them."""
+    from slabmodes.solvers._slepc import petsc_modules
+
+    PETSc, _ = petsc_modules()
+    slab = Slab(30).finalized()  # 180 DOF: above the small-dense bar, so the MUMPS route itself decides
+    opts = PETSc.Options()
+    opts["eps_ncv"] = 12
+    try:
+        with pytest.raises(ParameterError, match=r"-eps_ncv 12.*the window holds 180 of the 180 eigenvalues"):
+            solve(slab, (1.9, 0.0), (0.0, 1000.0), backend="slepc", sectors=False)
+    finally:
+        opts.delValue("-eps_ncv")
+    got = solve(slab, (1.9, 0.0), (0.0, 1000.0), backend="slepc", sectors=False)
+    assert got.certified_count == len(got) == 180 and "dense" in got.info["method"]

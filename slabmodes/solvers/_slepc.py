@@ -431,6 +431,10 @@ class SlepcWindowSolver:
         if count == 0:
             return WindowResult.empty(n, vectors, 0, info)
         if H is not None and count + 2 >= n // 2:
+            if _eps_options_given():
+                raise ParameterError(f"PETSc options database ({', '.join(_option_entries(self.PETSc))}) cannot be "
+                                     f"honoured: the window holds {count} of the {n} eigenvalues, which the slepc "
+                                     "backend solves by dense LAPACK (narrow the window to run SLEPc)")
             dense = dense_window(H, (lo - 1e-9 * (hi - lo), hi + 1e-9 * (hi - lo)), True)
             w, y = reconcile(dense.omega2, dense.vectors, lo, hi, count)
             info["method"] = "dense (window holds most of the spectrum)"
