@@ -17,13 +17,20 @@ The data flow, one subpackage each::
 """
 __version__ = "0.1.0"
 
+import importlib
+
 from .errors import (BackendUnavailableError, CertificationError, ConvergenceError, OutputError, ParameterError,
                      SceneError, SlabmodesError)
-from .model import Bridge, GranularModel, Material, Stiffness, paper_model
-from .lattice import KPath, fcc_path, surface_path
-from .assembly import FinalizedSlab, Slab, bulk_dynamical_matrix, bulk_modes
-from .solvers import Bands, Modes, solve, solve_path
-from .analysis import layer_energy, surface_weights
+
+#: Subpackage of every name below that is imported on first use (PEP 562): a command imports what it
+#: runs (``slabmodes --version`` no solver, ``slabmodes slab`` no plotting), not every subpackage.
+_EXPORTS = {
+    **dict.fromkeys(("Bridge", "GranularModel", "Material", "Stiffness", "paper_model"), "model"),
+    **dict.fromkeys(("KPath", "fcc_path", "surface_path"), "lattice"),
+    **dict.fromkeys(("FinalizedSlab", "Slab", "bulk_dynamical_matrix", "bulk_modes"), "assembly"),
+    **dict.fromkeys(("Bands", "Modes", "solve", "solve_path"), "solvers"),
+    **dict.fromkeys(("layer_energy", "surface_weights"), "analysis"),
+}
 
 __all__ = [
     "__version__",
@@ -41,3 +48,20 @@ __all__ = [
     # analysis
     "layer_energy", "surface_weights",
 ]
+
+
+def __getattr__(name: str):
+    package = _EXPORTS.get(name)
+    if package is None:
+        import pkgutil
+
+        if name in {info.name for info in pkgutil.iter_modules(__path__)}:  # a subpackage not imported yet
+            return importlib.import_module(f".{name}", __name__)
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{package}", __name__), name)
+    globals()[name] = value  # looked up once
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

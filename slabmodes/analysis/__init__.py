@@ -1,30 +1,49 @@
-"""Surface physics: where modes live, how deep they reach, which are topological."""
-from .localization import layer_energy, surface_weights, decay_lengths, Localization, localization_metrics
-from .cluster import degenerate_clusters, separate_surfaces
-from .sectors import SECTORS, MirrorLine, mirror_line, mode_parity, mode_sectors
-from .projected import (KZ_PERIOD_PI_OVER_A, ProjectedGap, ProjectedBands, projected_bands, projected_band_ranges,
-                        gap_of, sector_projected_bands)
-from .zak import ZAK_ORIGINS, ZakPhases, zak_phases, zak_phase
-from .greens import (SIDES, SurfaceBlocks, surface_blocks, surface_green, spectral_function, surface_state_frequencies,
-                     surface_state_sectors, evanescent_decay_lengths)
-from .classify import (MODE_CLASSES, BINDINGS, Thresholds, Classification, BulkEvidence, bulk_evidence, classify_modes,
-                       surface_states_by_termination)
-from .thickness import ThicknessChoice, choose_thickness
-from .isofrequency import IsoFrequencyMap, spectral_map, slab_map, projected_rings
-from .sheets import SHEET_PAIRS, SheetStructure, sheet_structure, sheet_frequency_hz, sheet_functions, sheet_pairs
-from .nodal import MIRROR_PLANES, NodalRing, ChainPoint, NodalReport, find_nodal_rings, ring_berry_phases
+"""Surface physics: where modes live, how deep they reach, which are topological.
 
-__all__ = ["layer_energy", "surface_weights", "decay_lengths", "Localization", "localization_metrics",
-           "degenerate_clusters", "separate_surfaces",
-           "SECTORS", "MirrorLine", "mirror_line", "mode_parity", "mode_sectors",
-           "KZ_PERIOD_PI_OVER_A", "ProjectedGap", "ProjectedBands", "projected_bands", "projected_band_ranges", "gap_of",
-           "sector_projected_bands",
-           "ZAK_ORIGINS", "ZakPhases", "zak_phases", "zak_phase",
-           "SIDES", "SurfaceBlocks", "surface_blocks", "surface_green", "spectral_function",
-           "surface_state_frequencies", "surface_state_sectors", "evanescent_decay_lengths",
-           "MODE_CLASSES", "BINDINGS", "Thresholds", "Classification", "BulkEvidence", "bulk_evidence", "classify_modes",
-           "surface_states_by_termination",
-           "ThicknessChoice", "choose_thickness",
-           "IsoFrequencyMap", "spectral_map", "slab_map", "projected_rings",
-           "SHEET_PAIRS", "SheetStructure", "sheet_structure", "sheet_frequency_hz", "sheet_functions", "sheet_pairs",
-           "MIRROR_PLANES", "NodalRing", "ChainPoint", "NodalReport", "find_nodal_rings", "ring_berry_phases"]
+Every name below is imported from its module on first use (PEP 562): ``slabmodes slab`` needs
+the classification and its Green's function, not the nodal-ring search, the thickness choice,
+the iso-frequency maps or the sheets (about a third of this package's import time).
+"""
+from __future__ import annotations
+
+import importlib
+
+#: Public name -> the module of this package that defines it.
+_EXPORTS = {
+    **dict.fromkeys(("layer_energy", "surface_weights", "decay_lengths", "Localization", "localization_metrics"),
+                    "localization"),
+    **dict.fromkeys(("degenerate_clusters", "separate_surfaces"), "cluster"),
+    **dict.fromkeys(("SECTORS", "MirrorLine", "mirror_line", "mode_parity", "mode_sectors"), "sectors"),
+    **dict.fromkeys(("KZ_PERIOD_PI_OVER_A", "ProjectedGap", "ProjectedBands", "projected_bands",
+                     "projected_band_ranges", "gap_of", "sector_projected_bands"), "projected"),
+    **dict.fromkeys(("ZAK_ORIGINS", "ZakPhases", "zak_phases", "zak_phase"), "zak"),
+    **dict.fromkeys(("SIDES", "SurfaceBlocks", "surface_blocks", "surface_green", "spectral_function",
+                     "surface_state_frequencies", "surface_state_sectors", "evanescent_decay_lengths"), "greens"),
+    **dict.fromkeys(("MODE_CLASSES", "BINDINGS", "Thresholds", "Classification", "BulkEvidence", "bulk_evidence",
+                     "classify_modes", "surface_states_by_termination"), "classify"),
+    **dict.fromkeys(("ThicknessChoice", "choose_thickness"), "thickness"),
+    **dict.fromkeys(("IsoFrequencyMap", "spectral_map", "slab_map", "projected_rings"), "isofrequency"),
+    **dict.fromkeys(("SHEET_PAIRS", "SheetStructure", "sheet_structure", "sheet_frequency_hz", "sheet_functions",
+                     "sheet_pairs"), "sheets"),
+    **dict.fromkeys(("MIRROR_PLANES", "NodalRing", "ChainPoint", "NodalReport", "find_nodal_rings",
+                     "ring_berry_phases"), "nodal"),
+}
+
+__all__ = list(_EXPORTS)
+
+
+def __getattr__(name: str):
+    module = _EXPORTS.get(name)
+    if module is None:
+        import pkgutil
+
+        if name in {info.name for info in pkgutil.iter_modules(__path__)}:  # a submodule not imported yet
+            return importlib.import_module(f".{name}", __name__)
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value  # looked up once
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

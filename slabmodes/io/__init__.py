@@ -27,27 +27,28 @@ phase.  :func:`save_result` / :func:`load_result` pick NPZ or HDF5 by suffix.
 """
 from __future__ import annotations
 
+import importlib
 from pathlib import Path
 
-from . import hdf5, isomap, npz, pvd, vtu
-from ._kinds import BulkBands, FieldMaps, SpectralMap
-from ._records import slab_from_metadata
-from ._shape import ModeShape, mode_shape, select_mode
 from ..errors import ParameterError
 
 __all__ = ["vtu", "pvd", "npz", "hdf5", "isomap", "ModeShape", "mode_shape", "select_mode",
            "save_result", "load_result", "result_metadata", "slab_from_metadata", "RESULT_FORMATS", "BulkBands",
            "SpectralMap", "FieldMaps"]
 
-#: Result-file suffix -> module.
-RESULT_FORMATS = {".npz": npz, ".h5": hdf5, ".hdf5": hdf5}
+#: The format modules and names above, imported on first use (PEP 562): a command that writes no
+#: result file (``slabmodes slab``, which only needs :mod:`._atomic`) does not import the VTK writers.
+_EXPORTS = {"BulkBands": "_kinds", "FieldMaps": "_kinds", "SpectralMap": "_kinds",
+            "slab_from_metadata": "_records", "ModeShape": "_shape", "mode_shape": "_shape", "select_mode": "_shape"}
+#: Result-file suffix -> name of its module (``RESULT_FORMATS`` maps to the modules themselves).
+_RESULT_SUFFIXES = {".npz": "npz", ".h5": "hdf5", ".hdf5": "hdf5"}
 
 
 def _format(path):
     suffix = Path(path).suffix.lower()
-    if suffix not in RESULT_FORMATS:
-        raise ParameterError(f"result file name must end in {', '.join(RESULT_FORMATS)}, got {str(path)!r}")
-    return RESULT_FORMATS[suffix]
+    if suffix not in _RESULT_SUFFIXES:
+        raise ParameterError(f"result file name must end in {', '.join(_RESULT_SUFFIXES)}, got {str(path)!r}")
+    return importlib.import_module(f".{_RESULT_SUFFIXES[suffix]}", __name__)
 
 
 def save_result(path, result, *, slab=None, overwrite: bool = True) -> Path:
@@ -57,6 +58,8 @@ def save_result(path, result, *, slab=None, overwrite: bool = True) -> Path:
 
 def _read(path, verb):
     """Run a format's reader; a file that exists but cannot be parsed is named in one line."""
+    from . import isomap
+
     # An iso-frequency map (`spectral --frequency`) has its own layout in an .npz.
     reader = getattr(isomap if isomap.holds_isomap(path) else _format(path), verb)
     try:
@@ -99,4 +102,17 @@ def __getattr__(name):
         from .. import plots
 
         return getattr(plots, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    if name == "RESULT_FORMATS":
+        value = {suffix: importlib.import_module(f".{module}", __name__) for suffix, module in _RESULT_SUFFIXES.items()}
+    elif name in _EXPORTS:
+        value = getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
+    elif name in ("vtu", "pvd", "npz", "hdf5", "isomap"):
+        value = importlib.import_module(f".{name}", __name__)
+    else:
+        import pkgutil
+
+        if name in {info.name for info in pkgutil.iter_modules(__path__)}:  # another module not imported yet
+            return importlib.import_module(f".{name}", __name__)
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    globals()[name] = value  # looked up once
+    return value
