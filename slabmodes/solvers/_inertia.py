@@ -33,6 +33,7 @@ that the caller moves the shift.
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -258,23 +259,33 @@ def band_of(blocks: BlockTridiagonal, index: int = 0) -> NDArray:
     """Lower band storage (half-bandwidth 2b - 1) of matrix ``index`` of the batch (real), padding dropped.
 
     Column ``l b + c`` holds ``D_l[c + d, c]`` for ``c + d < b`` and ``U_l[c, c + d - b]`` below
-    (the lower coupling block is U^T): (2b) x b strided copies over all layers at once.
+    (the lower coupling block is U^T): one gather from the block tables through an index map made
+    once per block pattern (:func:`_band_map`).
     """
-    b = blocks.block_size
-    L = len(blocks.diagonal_type)
-    DL = blocks.diagonal[index][blocks.diagonal_type]  # (L, b, b)
-    UL = blocks.upper[index][blocks.link_type]  # (L-1, b, b)
-    band = np.zeros((2 * b, L * b))
-    ab = band.reshape(2 * b, L, b)  # (a view: filled in place)
+    D, U = blocks.diagonal[index], blocks.upper[index]
+    take = _band_map(blocks.block_size, D.shape[0], U.shape[0], np.asarray(blocks.diagonal_type, np.int64).tobytes(),
+                     np.asarray(blocks.link_type, np.int64).tobytes(), blocks.padding)
+    return np.concatenate([D.ravel(), U.ravel(), [0.0]])[take]
+
+
+@functools.lru_cache(maxsize=64)
+def _band_map(b: int, n_d: int, n_u: int, dtype_bytes: bytes, ltype_bytes: bytes, padding: int) -> NDArray:
+    """Where every entry of :func:`band_of`'s band comes from in ``[D.ravel(), U.ravel(), 0]``, shape=(2b, n)."""
+    dtype = np.frombuffer(dtype_bytes, dtype=np.int64)
+    ltype = np.frombuffer(ltype_bytes, dtype=np.int64)
+    L = len(dtype)
+    zero = n_d * b * b + n_u * b * b
+    take = np.full((2 * b, L, b), zero, dtype=np.int64)
     for d in range(2 * b):
         for c in range(b):
             r = c + d
             if r < b:
-                ab[d, :, c] = DL[:, r, c]
+                take[d, :, c] = dtype * b * b + r * b + c
             elif r < 2 * b and L > 1:
-                ab[d, :L - 1, c] = UL[:, c, r - b]
-    n = L * b - blocks.padding
-    return band if n == L * b else np.ascontiguousarray(band[:, :n])
+                take[d, :L - 1, c] = n_d * b * b + ltype * b * b + c * b + (r - b)
+    take = take.reshape(2 * b, L * b)
+    n = L * b - padding
+    return take if n == L * b else np.ascontiguousarray(take[:, :n])
 
 
 def _safer_count(blocks: BlockTridiagonal, index: int, shifts: NDArray):

@@ -24,6 +24,7 @@ for the residuals is recomputed from the layer blocks of the unsplit matrix.
 """
 from __future__ import annotations
 
+import functools
 import itertools
 from dataclasses import dataclass
 
@@ -127,27 +128,64 @@ class Sector:
             out3[p, g[keep], :] = x[p * bg:]
 
 
-def _mirror_pairs(types: NDArray) -> list:
-    """The distinct pairs (type of l, type of its mirror image) of a type sequence."""
-    if not len(types):
-        return []
-    base = int(types.max()) + 1
-    codes = np.unique(types * base + types[::-1])
-    return [(int(c) // base, int(c) % base) for c in codes]
+def _mirror_pairs(types: NDArray) -> NDArray:
+    """The distinct pairs (type of l, type of its mirror image) of a type sequence, shape=(p, 2)."""
+    key = types.tobytes()
+    pairs = _MIRROR_PAIRS.get(key)
+    if pairs is None:  # (the same few type sequences at every k∥ of a path)
+        base = int(types.max()) + 1 if len(types) else 1
+        codes = np.unique(types * base + types[::-1])
+        pairs = _MIRROR_PAIRS[key] = np.column_stack([codes // base, codes % base]).astype(np.int64)
+    return pairs
+
+
+_MIRROR_PAIRS: dict = {}
 
 
 def _reflection_sign(D: NDArray, dtype: NDArray, U: NDArray, ltype: NDArray, tol: float) -> NDArray | None:
-    """A sign vector S with ``S D_l S = D_{L-1-l}`` and ``S U_l^T S = U_{L-2-l}`` for every layer, or None."""
+    """A sign vector S with ``S D_l S = D_{L-1-l}`` and ``S U_l^T S = U_{L-2-l}`` for every layer, or None.
+
+    Every one of the 2^b sign vectors is checked at once against every distinct pair of blocks; the
+    sign found last (it holds along a whole k-path) is preferred, then the first in
+    ``itertools.product((1, -1), repeat=b)`` order (S and -S act alike: the choice only fixes the
+    sectors' sign convention).
+    """
     b = D.shape[-1]
-    pairs_d, pairs_u = _mirror_pairs(dtype), _mirror_pairs(ltype)
-    tried = [_LAST_SIGN.get(b)] if _LAST_SIGN.get(b) is not None else []
-    for s in itertools.chain(tried, (np.array(x) for x in itertools.product((1.0, -1.0), repeat=b))):
-        ss = s[:, None] * s[None, :]
-        if all(np.abs(ss * D[a] - D[c]).max() <= tol for a, c in pairs_d) and \
-                all(np.abs(ss * U[a].T - U[c]).max() <= tol for a, c in pairs_u):
-            _LAST_SIGN[b] = s
-            return s
-    return None
+    pd, pu = _mirror_pairs(dtype), _mirror_pairs(ltype)
+    A = np.concatenate([D[pd[:, 0]], np.swapaxes(U[pu[:, 0]], -1, -2)])  # S A_i S must equal C_i
+    C = np.concatenate([D[pd[:, 1]], U[pu[:, 1]]])
+    signs = _signs(b)
+    err = np.abs(_sign_products(b)[:, None] * A[None] - C[None]).reshape(len(signs), -1).max(axis=1, initial=0.0)
+    ok = err <= tol
+    last = _LAST_SIGN.get(b)
+    if last is not None and ok[_sign_index(last)]:
+        return last
+    if not ok.any():
+        return None
+    s = signs[int(np.argmax(ok))]
+    _LAST_SIGN[b] = s
+    return s
+
+
+@functools.lru_cache(maxsize=None)
+def _signs(b: int) -> NDArray:
+    """All 2^b sign vectors, in ``itertools.product((1, -1), repeat=b)`` order, shape=(2^b, b)."""
+    return np.array(list(itertools.product((1.0, -1.0), repeat=b)))
+
+
+@functools.lru_cache(maxsize=None)
+def _sign_products(b: int) -> NDArray:
+    """``s_i s_j`` of every sign vector of :func:`_signs`, shape=(2^b, b, b)."""
+    s = _signs(b)
+    return s[:, :, None] * s[:, None, :]
+
+
+def _sign_index(s: NDArray) -> int:
+    """The row of :func:`_signs` holding ``s``."""
+    index = 0
+    for x in s.tolist():
+        index = 2 * index + (x < 0)
+    return index
 
 
 #: The sign found last, per block size: tried first (it holds along a whole k-path).
