@@ -12,7 +12,7 @@ velocity through H and would cost a second product per step (or an implicit solv
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -76,11 +76,9 @@ class Damping:
         return np.repeat(c, 6)
 
     def to_dict(self) -> dict:
-        m = self.margins
+        # the margins as every other record writes them (response/output.py): their fields in order
         return {"mass_rate_per_s": self.mass_rate_per_s, "margin_frequency_hz": self.margin_frequency_hz,
-                "margins": None if m is None else {"columns": m.columns, "loss": m.loss, "power": m.power,
-                                                   "bottom_layers": m.bottom_layers, "end_loss": m.end_loss,
-                                                   "end_power": m.end_power}}
+                "margins": None if self.margins is None else asdict(self.margins)}
 
 
 class _Sites:
