@@ -59,8 +59,8 @@ from ..assembly.energy import energy_sums
 from .cluster import hermitian_eigh, rotate_clusters, weighted_gram
 from .greens import evanescent_decay_lengths, searchable_gaps, surface_states_by_terminations
 from .localization import Localization, localization_metrics
-from .projected import ProjectedBands, projected_bands, sector_projected_bands
-from .sectors import mirror_line, mode_parity, mode_sectors
+from .projected import ProjectedBands, projected_band_set, projected_bands, sector_projected_bands
+from .sectors import SECTORS, mirror_line, mode_parity, mode_sectors
 from .zak import ZakPhases, zak_phases
 
 __all__ = ["MODE_CLASSES", "BINDINGS", "DEPTH_SHARE", "DECAY_ERROR_SIGMAS", "Thresholds", "Classification", "BulkEvidence", "bulk_evidence",
@@ -347,12 +347,12 @@ def bulk_evidence(model, k_pi_over_a: ArrayLike, surface="001") -> BulkEvidence:
     k = finite_array("k∥", k_pi_over_a, (2,))
     cut = surface_cut(surface).name
     with blas_threads(1, scipy=False):
-        pb = projected_bands(model, k, surface=cut)
-        zk = zak_phases(model, k, surface=cut)
         if mirror_line(k, surface=cut) is None:
-            return BulkEvidence(pb, zk)
-        sector_pb = sector_projected_bands(model, k, surface=cut)
-        return BulkEvidence(pb, zk, sector_pb, {s: zak_phases(model, k, sector=s, surface=cut) for s in sector_pb})
+            return BulkEvidence(projected_bands(model, k, surface=cut), zak_phases(model, k, surface=cut))
+        pb, *sectors = projected_band_set(model, k, (None, *SECTORS), surface=cut)  # one pass for all three
+        sector_pb = dict(zip(SECTORS, sectors))
+        return BulkEvidence(pb, zak_phases(model, k, surface=cut), sector_pb,
+                            {s: zak_phases(model, k, sector=s, surface=cut) for s in sector_pb})
 
 
 def classify_modes(slab, k_pi_over_a: ArrayLike, frequencies_hz: ArrayLike, vectors: NDArray, *,
@@ -416,6 +416,10 @@ def _classify(slab, k_pi_over_a, frequencies_hz, vectors, thresholds, persistenc
     loc = localization_metrics(slab, None, surface_layers=th.surface_layers, surface_weight=th.surface_weight,
                                energy=energy)
     parity = np.full(f.size, np.nan) if line is None else mode_parity(slab, q, line, energy=energy)
+    sector_pb = None
+    if projected is None and line is not None and (bulk is None or bulk.sector_projected is None):
+        projected, *sectors = projected_band_set(slab.model, k, (None, *SECTORS), surface=cut)  # one pass
+        sector_pb = dict(zip(SECTORS, sectors))
     pb = projected_bands(slab.model, k, surface=cut) if projected is None else projected
     gap = pb.gap_index(f)
     in_gap = gap >= 0
@@ -426,13 +430,13 @@ def _classify(slab, k_pi_over_a, frequencies_hz, vectors, thresholds, persistenc
     in_sector_gap = np.full(f.size, None, dtype=object)
     sector_gap = np.full(f.size, -1)
     sector_zak = np.full(f.size, None, dtype=object)
-    sector_pb = None
     if line is not None:
         sector = mode_sectors(parity)
         if bulk is not None and bulk.sector_projected is not None:
             sector_pb, sector_zk = bulk.sector_projected, bulk.sector_zak
         else:
-            sector_pb = sector_projected_bands(slab.model, k, surface=cut)
+            if sector_pb is None:
+                sector_pb = sector_projected_bands(slab.model, k, surface=cut)
             sector_zk = {s: zak_phases(slab.model, k, sector=s, surface=cut) for s in sector_pb}
         for i, s in enumerate(sector):
             if s is None:

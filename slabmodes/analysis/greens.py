@@ -820,9 +820,10 @@ def _clamped_of(chains: list, lo: list, hi: list, n_grid: int, rtol: float) -> l
     chain as :func:`_clamped_cached` does; the chains not remembered yet are scanned in one batch (each row's
     numbers its own), a bulk chain shared by several terminations once."""
     keys = [_clamped_key(_clamped_states, c, a, b, n_grid, rtol) for c, a, b in zip(chains, lo, hi)]
+    known = {key: _CLAMPED[key] for key in keys if key in _CLAMPED}
     todo = {}
     for i, key in enumerate(keys):
-        if key not in _CLAMPED:
+        if key not in known:
             todo.setdefault(key, i)
     if todo:
         rows = list(todo.values())
@@ -831,8 +832,9 @@ def _clamped_of(chains: list, lo: list, hi: list, n_grid: int, rtol: float) -> l
         found = real_clamped_states(batch, np.array([lo[i] for i in rows]), np.array([hi[i] for i in rows]),
                                     n_grid, rtol)
         for key, f in zip(todo, found):
+            known[key] = f
             _remember(key, f)
-    return [_recalled(key) for key in keys]
+    return [known[key].copy() for key in keys]
 
 
 def _batch_clamped(blocks: SurfaceBlocks, lo: NDArray, hi: NDArray, n_grid: int, rtol: float) -> list[NDArray]:

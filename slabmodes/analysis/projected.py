@@ -31,8 +31,8 @@ from ..errors import ParameterError
 from ..units import omega2_to_hz
 from ._golden import golden_minimize
 
-__all__ = ["KZ_PERIOD_PI_OVER_A", "ProjectedGap", "ProjectedBands", "projected_bands", "projected_band_ranges",
-           "gap_of", "sector_projected_bands"]
+__all__ = ["KZ_PERIOD_PI_OVER_A", "ProjectedGap", "ProjectedBands", "projected_bands", "projected_band_set",
+           "projected_band_ranges", "gap_of", "sector_projected_bands"]
 
 #: Period of the bulk bands along k_z in units of pi/a (one layer, a/2).
 KZ_PERIOD_PI_OVER_A = 4.0
@@ -127,7 +127,11 @@ def _refine_edges(chain, kz, f, sign, step, projector=None):
     ``eigvalsh`` per step), so the cost is ~56 small batched eigen-solves whatever the number of
     candidates.  Returns shape=(n_bands, 2): (k_z of the extreme mod the period, frequency).
     """
-    n_bands = f.shape[1]
+    return _refine_all(chain, kz, [(f, sign, projector)], step)[0]
+
+
+def _edge_candidates(kz, f, sign):
+    """``(best_at, best, at, band)``: the grid's best ``sign * f`` per band and the local extremes worth refining."""
     g = sign * f
     best_at, best = kz[np.argmin(g, axis=0)], g.min(axis=0)
     local = (g <= np.roll(g, 1, axis=0)) & (g <= np.roll(g, -1, axis=0))
@@ -135,16 +139,55 @@ def _refine_edges(chain, kz, f, sign, step, projector=None):
     spread = np.abs(np.diff(g, axis=0, append=g[:1])).max(axis=0)
     local &= g <= (g.min(axis=0) + spread)[None, :]
     at, band = np.nonzero(local)
-    if at.size:
-        x, fx = golden_minimize(lambda x: sign * chain.frequencies(x, projector)[np.arange(x.size), band],
-                                kz[at] - step, kz[at] + step, _GOLDEN_STEPS)
-        for j in range(n_bands):
-            mine = np.flatnonzero(band == j)
-            if mine.size:
-                i = mine[np.argmin(fx[mine])]
-                if fx[i] < best[j]:
-                    best_at[j], best[j] = x[i], fx[i]
-    return np.column_stack([best_at % chain.period_pi_over_a, sign * best])
+    return best_at, best, at, band
+
+
+def _refine_all(chain, kz, jobs, step) -> list:
+    """:func:`_refine_edges` of every ``(f, sign, projector)`` of ``jobs`` on one chain, in one golden search.
+
+    Each step builds ``D(kappa)`` once for the candidates of every job and projects it per sector
+    (one ``eigvalsh`` per run of jobs with the same projector): every candidate's arithmetic is its
+    own, so the edges are those of one search per job, at a sixth of the steps for the lower and
+    upper edges of the full projection and its two mirror sectors.
+    """
+    found = [_edge_candidates(kz, f, sign) for f, sign, _ in jobs]
+    sizes = [at.size for _, _, at, _ in found]
+    starts = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
+    if starts[-1]:
+        at = np.concatenate([c[2] for c in found])
+        band = np.concatenate([c[3] for c in found])
+        sign = np.concatenate([np.full(n, s) for n, (_, s, _) in zip(sizes, jobs)])
+        groups = []  # (candidates, projector): consecutive jobs with one projector share an eigvalsh
+        for j, (_, _, projector) in enumerate(jobs):
+            if groups and groups[-1][1] is projector:
+                groups[-1] = (slice(groups[-1][0].start, starts[j + 1]), projector)
+            else:
+                groups.append((slice(starts[j], starts[j + 1]), projector))
+
+        def values(x):
+            D = chain.matrices(x)
+            out = np.empty(x.size)
+            for part, projector in groups:
+                n = part.stop - part.start
+                if n == 0:
+                    continue
+                Dp = D[part] if projector is None else np.einsum("ia,kij,jb->kab", projector, D[part], projector)
+                out[part] = sign[part] * omega2_to_hz(np.linalg.eigvalsh(Dp))[np.arange(n), band[part]]
+            return out
+
+        x, fx = golden_minimize(values, kz[at] - step, kz[at] + step, _GOLDEN_STEPS)
+    out = []
+    for j, ((f, s, _), (best_at, best, _, band_j)) in enumerate(zip(jobs, found)):
+        if sizes[j]:
+            xj, fj = x[starts[j]:starts[j + 1]], fx[starts[j]:starts[j + 1]]
+            for b in range(f.shape[1]):
+                mine = np.flatnonzero(band_j == b)
+                if mine.size:
+                    i = mine[np.argmin(fj[mine])]
+                    if fj[i] < best[b]:
+                        best_at[b], best[b] = xj[i], fj[i]
+        out.append(np.column_stack([best_at % chain.period_pi_over_a, s * best]))
+    return out
 
 
 def projected_bands(model, k_pi_over_a: ArrayLike, *, n_kz: int = 256, gap_rtol: float = 1e-6,
@@ -172,33 +215,59 @@ def projected_bands(model, k_pi_over_a: ArrayLike, *, n_kz: int = 256, gap_rtol:
     -------
     ProjectedBands
     """
+    return projected_band_set(model, k_pi_over_a, (sector,), n_kz=n_kz, gap_rtol=gap_rtol, surface=surface)[0]
+
+
+def projected_band_set(model, k_pi_over_a: ArrayLike, sectors=(None,), *, n_kz: int = 256, gap_rtol: float = 1e-6,
+                       surface="001") -> tuple:
+    """:func:`projected_bands` of every entry of ``sectors`` (None: all six bands) at one k∥, in one pass.
+
+    The grid ``D(kappa)`` is built once and the edges of every projection are refined in one
+    golden-section search (:func:`_refine_all`); each projection is the one :func:`projected_bands`
+    returns for it, to the bit.  The classification needs the full projection and both mirror
+    sectors: ``sectors=(None, "even", "odd")``.
+
+    Returns
+    -------
+    tuple of ProjectedBands
+        In the order of ``sectors``.
+    """
     from ._chain import bulk_chain
     from .sectors import sector_line
 
     k = k_parallel(k_pi_over_a)
     n_kz = integer("n_kz", n_kz, minimum=8)
     gap_rtol = real_number("gap_rtol", gap_rtol, nonnegative=True)
-    projector, mirror = None, None
-    if sector is not None:
-        line = sector_line(k, sector, surface)
-        projector, mirror = line.bases[sector], line.name
+    projections = []  # (sector, projector, mirror)
+    for sector in sectors:
+        if sector is None:
+            projections.append((None, None, None))
+        else:
+            line = sector_line(k, sector, surface)
+            projections.append((sector, line.bases[sector], line.name))
     chain = bulk_chain(model, k, surface)
     period = chain.period_pi_over_a
     kz = np.arange(n_kz) * (period / n_kz)
-    f = chain.frequencies(kz, projector)
-    n_bands = f.shape[1]
+    D = chain.matrices(kz)
+    grid = [omega2_to_hz(np.linalg.eigvalsh(D if P is None else np.einsum("ia,kij,jb->kab", P, D, P)))
+            for _, P, _ in projections]
     step = period / n_kz
-    lo = _refine_edges(chain, kz, f, +1.0, step, projector)
-    hi = _refine_edges(chain, kz, f, -1.0, step, projector)
-    band_min, band_max = lo[:, 1], hi[:, 1]
-    gaps = [ProjectedGap(0.0, float(band_min[0]), 0)]
-    for j in range(n_bands - 1):
-        if band_min[j + 1] - band_max[j] > gap_rtol * band_min[j + 1]:
-            gaps.append(ProjectedGap(float(band_max[j]), float(band_min[j + 1]), j + 1))
-    gaps.append(ProjectedGap(float(band_max[-1]), np.inf, n_bands))
-    return ProjectedBands(k_pi_over_a=k, kz_pi_over_a=kz, frequencies_hz=f, band_min_hz=band_min,
-                          band_max_hz=band_max, band_min_kz=lo[:, 0], band_max_kz=hi[:, 0], gaps=tuple(gaps),
-                          sector=sector, mirror=mirror, surface=chain.cut.name)
+    edges = _refine_all(chain, kz, [(f, sign, P) for f, (_, P, _) in zip(grid, projections) for sign in (+1.0, -1.0)],
+                        step)
+    out = []
+    for i, (f, (sector, _, mirror)) in enumerate(zip(grid, projections)):
+        lo, hi = edges[2 * i], edges[2 * i + 1]
+        n_bands = f.shape[1]
+        band_min, band_max = lo[:, 1], hi[:, 1]
+        gaps = [ProjectedGap(0.0, float(band_min[0]), 0)]
+        for j in range(n_bands - 1):
+            if band_min[j + 1] - band_max[j] > gap_rtol * band_min[j + 1]:
+                gaps.append(ProjectedGap(float(band_max[j]), float(band_min[j + 1]), j + 1))
+        gaps.append(ProjectedGap(float(band_max[-1]), np.inf, n_bands))
+        out.append(ProjectedBands(k_pi_over_a=k, kz_pi_over_a=kz, frequencies_hz=f, band_min_hz=band_min,
+                                  band_max_hz=band_max, band_min_kz=lo[:, 0], band_max_kz=hi[:, 0], gaps=tuple(gaps),
+                                  sector=sector, mirror=mirror, surface=chain.cut.name))
+    return tuple(out)
 
 
 def sector_projected_bands(model, k_pi_over_a: ArrayLike, **options) -> dict | None:
@@ -210,7 +279,7 @@ def sector_projected_bands(model, k_pi_over_a: ArrayLike, **options) -> dict | N
 
     if mirror_line(finite_array("k∥", k_pi_over_a, (2,)), surface=options.get("surface", "001")) is None:
         return None
-    return {s: projected_bands(model, k_pi_over_a, sector=s, **options) for s in SECTORS}
+    return dict(zip(SECTORS, projected_band_set(model, k_pi_over_a, SECTORS, **options)))
 
 
 def projected_band_ranges(model, k_pi_over_a: ArrayLike, *, n_kz: int = 256, sector: str | None = None,
