@@ -596,25 +596,14 @@ def _orthogonalized(lam, V, HV, m, res=None, lo=None, hi=None):
         return lam, V, HV, m
     import scipy.linalg as sl
 
-    # groups: the index ranges spanned by offending pairs, merged where they overlap (the pairs are
-    # eigenvalue neighbours in ascending order, so a range is a cluster; a superset is harmless)
-    pairs = np.argwhere(np.triu(bad, 1))
-    spans = sorted((int(i), int(j)) for i, j in pairs) + [(int(i), int(i)) for i in np.flatnonzero(np.diag(bad))]
-    spans.sort()
-    merged = []
-    for i, j in spans:
-        if merged and i <= merged[-1][1]:
-            merged[-1][1] = max(merged[-1][1], j)
-        else:
-            merged.append([i, j])
-    if len(merged) > 1:  # one Rayleigh-Ritz over the span of all groups costs less than several
-        merged = [[merged[0][0], merged[-1][1]]]
+    # one Rayleigh-Ritz over the columns from the first to the last offending one (it costs less than one
+    # per cluster, and a superset of a cluster is harmless)
+    rows = np.flatnonzero(bad.any(axis=1))
+    idx = slice(int(rows[0]), int(rows[-1]) + 1)
+    A = V[:, idx].T @ HV[:, idx]
+    theta, C = sl.eigh(0.5 * (A + A.T), G[idx, idx])
     lam, V, HV = lam.copy(), V.copy(), HV.copy()
-    for i, j in merged:
-        idx = np.arange(i, j + 1)
-        A = V[:, idx].T @ HV[:, idx]
-        theta, C = sl.eigh(0.5 * (A + A.T), G[np.ix_(idx, idx)])
-        lam[idx], V[:, idx], HV[:, idx] = theta, V[:, idx] @ C, HV[:, idx] @ C
+    lam[idx], V[:, idx], HV[:, idx] = theta, V[:, idx] @ C, HV[:, idx] @ C
     return lam, V, HV, m
 
 
