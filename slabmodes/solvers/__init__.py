@@ -13,12 +13,14 @@ Backends (:data:`BACKENDS`):
     of modes asked for is the window's certified count (block LDL^T inertia); wide windows are
     sliced by inertia.
 ``"slepc"``
-    SLEPc.  Slab matrices: on each symmetry sector, SLEPc's inverse iteration then Rayleigh-quotient
-    iteration (``EPSPOWER``) on every eigenvalue isolated by Sylvester counts, Krylov-Schur on
-    clusters, shift-and-invert by the compiled banded LDL^T as a PCSHELL, certified by the sector
-    counts (:mod:`._slepc_sectors`); up to 120 DOF dense LAPACK.  Other and
-    distributed matrices (and any window that route declines): MUMPS Cholesky shift-invert or
-    spectrum slicing, certified by inertia.  Imported on first use (slabmodes works without PETSc).
+    SLEPc.  Slab matrices: the sector engine with SLEPc as its per-sector solver (inverse iteration
+    then Rayleigh-quotient iteration, ``EPSPOWER``, on every eigenvalue isolated by Sylvester counts,
+    Krylov-Schur on clusters, shift-and-invert by the compiled banded LDL^T as a PCSHELL; sectors too
+    small for SLEPc to pay by the compiled kernels), certified by the sector counts
+    (:mod:`._slepc_sectors`); up to 120 DOF dense LAPACK.  Other and distributed matrices (and any
+    window the sector route declines): MUMPS Cholesky shift-invert or spectrum slicing, certified by
+    inertia.  PETSc's options database is honoured, or a solve that cannot honour it is refused.
+    Imported on first use (slabmodes works without PETSc).
 ``"auto"``
     dense LAPACK up to 240 DOF and for the whole spectrum of small matrices, the sector engine for
     windows of real slabs above 600 DOF, the scipy chain otherwise (:data:`._auto.AUTO_RULE`).
