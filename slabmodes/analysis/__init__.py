@@ -6,7 +6,7 @@ the iso-frequency maps or the sheets (about a third of this package's import tim
 """
 from __future__ import annotations
 
-import importlib
+from .._namespace import lazy_attribute, lazy_dir
 
 #: Public name -> the module of this package that defines it.
 _EXPORTS = {
@@ -33,17 +33,8 @@ __all__ = list(_EXPORTS)
 
 
 def __getattr__(name: str):
-    module = _EXPORTS.get(name)
-    if module is None:
-        import pkgutil
-
-        if name in {info.name for info in pkgutil.iter_modules(__path__)}:  # a submodule not imported yet
-            return importlib.import_module(f".{name}", __name__)
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f".{module}", __name__), name)
-    globals()[name] = value  # looked up once
-    return value
+    return lazy_attribute(__name__, __path__, _EXPORTS, globals(), name)
 
 
 def __dir__():
-    return sorted(set(globals()) | set(__all__))
+    return lazy_dir(globals(), __all__)

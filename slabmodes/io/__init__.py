@@ -30,6 +30,7 @@ from __future__ import annotations
 import importlib
 from pathlib import Path
 
+from .._namespace import lazy_attribute
 from ..errors import ParameterError
 
 __all__ = ["vtu", "pvd", "npz", "hdf5", "isomap", "ModeShape", "mode_shape", "select_mode",
@@ -104,15 +105,9 @@ def __getattr__(name):
         return getattr(plots, name)
     if name == "RESULT_FORMATS":
         value = {suffix: importlib.import_module(f".{module}", __name__) for suffix, module in _RESULT_SUFFIXES.items()}
-    elif name in _EXPORTS:
-        value = getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
     elif name in ("vtu", "pvd", "npz", "hdf5", "isomap"):
         value = importlib.import_module(f".{name}", __name__)
-    else:
-        import pkgutil
-
-        if name in {info.name for info in pkgutil.iter_modules(__path__)}:  # another module not imported yet
-            return importlib.import_module(f".{name}", __name__)
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    else:  # the names of _EXPORTS, another module not imported yet, or AttributeError
+        return lazy_attribute(__name__, __path__, _EXPORTS, globals(), name)
     globals()[name] = value  # looked up once
     return value
