@@ -35,6 +35,12 @@ def check_aperture_fields(source) -> None:
     choice("source taper", source.taper, TAPERS)
 
 
+def default_layer(source, n_layers: int) -> int:
+    """The layer ``source`` drives in a body of ``n_layers``: its ``layer``, or when None the ante-penultimate
+    from the top, N - 3 (the paper's; 0 in a body of three layers or fewer).  The caller checks the bound."""
+    return max(n_layers - 3, 0) if source.layer is None else source.layer
+
+
 def aperture_columns(source, n_columns: int, owner: str) -> NDArray[np.int64]:
     """Columns of ``source``'s aperture in a body of ``n_columns`` columns, shape=(aperture_columns,).
 

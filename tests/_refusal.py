@@ -8,6 +8,20 @@ from pathlib import Path
 from slabmodes import cli
 
 
+#: A regular file in the working folder, used where a folder is expected.
+A_FILE = "a_file.txt"
+
+
+def prepare_workdir(tmp_path: Path, monkeypatch) -> Path:
+    """Make ``tmp_path`` the working folder (the default output place) with its own cache, the Agg backend and
+    :data:`A_FILE`; return it."""
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("SLABMODES_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("MPLBACKEND", "Agg")
+    (tmp_path / A_FILE).write_text("not a folder\n")
+    return tmp_path
+
+
 def snapshot(folder: Path) -> dict:
     """Every file, folder and link under ``folder`` with its size and modification time (links not followed)."""
     out = {}

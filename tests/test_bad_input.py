@@ -21,11 +21,11 @@ import pytest
 
 from slabmodes import cli
 
-from _refusal import assert_refused
+from _refusal import A_FILE, assert_refused, prepare_workdir
 
-# Names of files prepared in the working folder before each case (see ``workdir``).
-A_FILE = "a_file.txt"          # a regular file, used where a folder is expected
-GARBAGE_NPZ = "garbage.npz"    # not a zip archive
+# Files prepared in the working folder before each case (see ``workdir``): A_FILE, a regular file used where a
+# folder is expected (_refusal.prepare_workdir), and GARBAGE_NPZ, not a zip archive.
+GARBAGE_NPZ = "garbage.npz"
 
 
 def xfail(reason):
@@ -313,10 +313,7 @@ SCENE_EDITS = [
 @pytest.fixture
 def workdir(tmp_path, monkeypatch):
     """A fresh working folder (the default output place) holding a regular file and a garbage .npz."""
-    monkeypatch.chdir(tmp_path)
-    monkeypatch.setenv("SLABMODES_CACHE", str(tmp_path / "cache"))
-    monkeypatch.setenv("MPLBACKEND", "Agg")
-    (tmp_path / A_FILE).write_text("not a folder\n")
+    prepare_workdir(tmp_path, monkeypatch)
     (tmp_path / GARBAGE_NPZ).write_bytes(b"this is not a zip archive\n")
     return tmp_path
 

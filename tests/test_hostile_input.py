@@ -17,9 +17,8 @@ import pytest
 
 from slabmodes import cli
 
-from _refusal import assert_refused
+from _refusal import A_FILE, assert_refused, prepare_workdir
 
-A_FILE = "a_file.txt"
 EXPORT = ["export", "--layers", "6", "--k", "1.9", "0", "--frequency", "141"]
 SWEEP = ["sweep", "--vary", "bridge_radius", "0.02", "0.12", "3", "--k", "1.9", "0"]
 PATH = ["path", "--layers", "6", "--window", "138", "146"]
@@ -148,14 +147,10 @@ TYPOS = [  # issue 29.2: a misspelt option gets a did-you-mean in every subcomma
 
 @pytest.fixture
 def workdir(tmp_path, monkeypatch):
-    monkeypatch.chdir(tmp_path)
-    monkeypatch.setenv("SLABMODES_CACHE", str(tmp_path / "cache"))
-    monkeypatch.setenv("MPLBACKEND", "Agg")
     monkeypatch.delenv("SLABMODES_MAX_HOURS", raising=False)
     # The memory limit is half of what the machine has now: fixed here, so every case meets the same limit.
     monkeypatch.setattr("slabmodes._limits.available_bytes", lambda: 16e9)
-    (tmp_path / A_FILE).write_text("not a folder\n")
-    return tmp_path
+    return prepare_workdir(tmp_path, monkeypatch)
 
 
 def _check(argv, needles, workdir, capsys):

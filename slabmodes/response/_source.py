@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .._phased_lines import FORCE_COMPONENTS, aperture_columns, aperture_profile, check_aperture_fields
+from .._phased_lines import FORCE_COMPONENTS, aperture_columns, aperture_profile, check_aperture_fields, default_layer
 from .._validate import real_number
 from ..errors import ParameterError
 
@@ -56,7 +56,7 @@ class PhasedSource:
 
     def driven_layer(self, ribbon) -> int:
         """The layer index actually driven in ``ribbon``."""
-        layer = max(ribbon.n_layers - 3, 0) if self.layer is None else self.layer
+        layer = default_layer(self, ribbon.n_layers)
         if layer >= ribbon.n_layers:
             raise ParameterError(f"source layer must be < {ribbon.n_layers} (the ribbon's layers), got {layer}")
         return layer

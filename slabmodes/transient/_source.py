@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .._phased_lines import FORCE_COMPONENTS, aperture_columns, aperture_profile, check_aperture_fields
+from .._phased_lines import FORCE_COMPONENTS, aperture_columns, aperture_profile, check_aperture_fields, default_layer
 from .._validate import choice, real_number
 from ..errors import ParameterError
 
@@ -171,7 +171,7 @@ class LineSource:
         check_aperture_fields(self)
 
     def driven_layer(self, sample) -> int:
-        layer = max(sample.n_layers - 3, 0) if self.layer is None else self.layer
+        layer = default_layer(self, sample.n_layers)
         if layer >= sample.n_layers:
             raise ParameterError(f"source layer must be < {sample.n_layers} (the sample's layers 0..{sample.n_layers - 1}"
                                  f"), got {layer}")
