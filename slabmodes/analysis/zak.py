@@ -139,12 +139,15 @@ def zak_phases(model, k_pi_over_a: ArrayLike, *, origin: str = "termination", n_
         f = omega2_to_hz(w)
         return (f[:, 1:] - f[:, :-1]).min(axis=0) < gap_rtol * np.abs(f).max()
 
-    closed = touching(w)
-    while True:
-        nxt = np.roll(np.arange(len(kz)), -1)
-        overlap = np.einsum("kia,kib->kab", v, v[nxt])  # (n_kz, 6, 6), U_j^T U_{j+1}
+    def smallest(overlap):
         # Smallest singular value of each group's leading n x n block, per interval.
-        smin = np.stack([np.linalg.svd(overlap[:, :n, :n], compute_uv=False)[:, -1] for n in groups], axis=1)
+        return np.stack([np.linalg.svd(overlap[:, :n, :n], compute_uv=False)[:, -1] for n in groups], axis=1)
+
+    closed = touching(w)
+    nxt = np.roll(np.arange(len(kz)), -1)
+    overlap = np.einsum("kia,kib->kab", v, v[nxt])  # (n_kz, 6, 6), U_j^T U_{j+1}
+    smin = smallest(overlap)
+    while True:
         width = np.diff(np.append(kz, period))
         bad = (smin < min_overlap) & ~closed[None, :]
         closed |= np.any(bad & (width[:, None] < kz_tol), axis=0)
@@ -155,10 +158,17 @@ def zak_phases(model, k_pi_over_a: ArrayLike, *, origin: str = "termination", n_
         mid = kz[refine] + 0.5 * width[refine]
         w_mid, v_mid = _eig(chain, mid, projector)
         closed |= touching(w_mid)
+        # Only the split intervals have new overlaps (j -> mid, mid -> j + 1); the others keep theirs.
+        split = np.flatnonzero(refine)
+        into = np.einsum("kia,kib->kab", v[split], v_mid)
+        out_of = np.einsum("kia,kib->kab", v_mid, v[np.roll(np.arange(len(kz)), -1)[split]])
+        overlap[split], smin[split] = into, smallest(into)
         order = np.argsort(np.concatenate([kz, mid]))
         kz = np.concatenate([kz, mid])[order]
         w = np.concatenate([w, w_mid])[order]
         v = np.concatenate([v, v_mid])[order]
+        overlap = np.concatenate([overlap, out_of])[order]
+        smin = np.concatenate([smin, smallest(out_of)])[order]
     f = omega2_to_hz(w)
     gap = np.concatenate([[np.inf], (f[:, 1:] - f[:, :-1]).min(axis=0), [np.inf]])
     closed |= gap[1:n_bands] < gap_rtol * np.abs(f).max()
