@@ -733,6 +733,7 @@ class SlepcPairs:
         self.bar, self.factorization = residual_rtol, factorization
         self.plain = not options_present(PETSc)  # none: every EPS keeps its set-up, one-eigenvalue slices to RQI
         self.parallel = factorization == "shell"
+        self.parallel_work = None  # (slepc4py holds the GIL in EPSSolve: two threads pay only on thick slabs)
         self.fallback = self.plain  # (LAPACK would ignore the database's options: decline instead, MUMPS honours them)
         self._lock = threading.Lock()
         self._used = set()
