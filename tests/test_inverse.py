@@ -97,7 +97,7 @@ def test_solve_with_inverse_method_matches_dense(logs, k, terms, layers, quantil
     if min(lam[j + 1] - lam[j], lam[j + 11] - lam[j + 10]) < 1e-9 * np.abs(lam).max():
         return  # edges within rounding of an eigenvalue: the count is legitimately ambiguous
     window_khz = tuple(np.sqrt(np.array([lo, hi])) / (2e3 * np.pi))
-    modes = solve(slab, k, window_khz, backend="scipy", method="inverse", split_sectors=False)
+    modes = solve(slab, k, window_khz, backend="scipy", method="inverse")
     assert modes.certified_count == len(modes) == 10
     # Either inverse iteration succeeded, or it gave up (a miscount next to an eigenvalue, a cluster that
     # would not converge) and said so, and Lanczos did the window: the answer is right either way.
@@ -109,7 +109,7 @@ def test_solve_with_inverse_method_matches_dense(logs, k, terms, layers, quantil
 
 def test_rigid_motions_at_gamma():
     slab, k, H, _ = _setup(25, k=(0.0, 0.0))
-    modes = solve(slab, k, (-1.0, 10.0), backend="scipy", method="inverse", split_sectors=False)
+    modes = solve(slab, k, (-1.0, 10.0), backend="scipy", method="inverse")
     ref = solve(slab, k, (-1.0, 10.0), backend="dense")
     assert "inverse" in modes.info["method"]
     assert modes.certified_count == len(modes) == len(ref) == 5
@@ -141,7 +141,7 @@ def test_thick_slab_surface_pairs():
 
 
 def test_fallback_to_lanczos_when_inverse_iteration_fails(monkeypatch):
-    import slabmodes.solvers._scipy as scipy_backend
+    import slabmodes.solvers._arpack as arpack_strategy
     from slabmodes.errors import ConvergenceError
     from slabmodes.solvers._window import WindowResult
 
@@ -150,8 +150,8 @@ def test_fallback_to_lanczos_when_inverse_iteration_fails(monkeypatch):
 
     slab = Slab(40).finalized()
     ref = solve(slab, [1.9, 0.0], GAP_KHZ, backend="dense")
-    monkeypatch.setattr(scipy_backend, "inverse_iteration_window", gives_up)
-    modes = solve(slab, [1.9, 0.0], GAP_KHZ, backend="scipy", method="inverse", split_sectors=False)
+    monkeypatch.setattr(arpack_strategy, "inverse_iteration_window", gives_up)
+    modes = solve(slab, [1.9, 0.0], GAP_KHZ, backend="scipy", method="inverse")
     assert modes.info["inverse_fallbacks"] == 1 and "ARPACK" in modes.info["method"]
     assert modes.certified_count == len(modes) == 4
     np.testing.assert_allclose(modes.frequencies_hz, ref.frequencies_hz, rtol=1e-11)
@@ -171,11 +171,12 @@ def test_pivoted_finish_of_a_stalled_cluster():
 @pytest.mark.parametrize("k,sectors", [((1.9, 0.0), [3, 3]), ((0.0, 1.1), [3, 3]), ((0.0, 0.0), None),
                                        ((1.0, 0.4), None)])
 def test_mirror_sectors_split_and_agree(k, sectors):
-    """On Γ̄-X̄ (and its C4 image) the mirror splits the six components 3 + 3; off mirror lines nothing splits."""
+    """On Γ̄-X̄ (and its C4 image) the mirror splits the six components 3 + 3 (the sector engine); off mirror
+    lines nothing splits; ARPACK on the whole matrix finds the same modes."""
     slab = Slab(50, "wall", "free").finalized()
     window = (60.0, 150.0)
     split = solve(slab, k, window, backend="scipy")
-    whole = solve(slab, k, window, backend="scipy", split_sectors=False)
+    whole = solve(slab, k, window, backend="scipy", method="arpack")
     ref = solve(slab, k, window, backend="dense")
     if sectors is not None:
         assert split.info["sectors"] == sectors

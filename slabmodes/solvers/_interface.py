@@ -308,14 +308,11 @@ def _sector_engine_solve(slab, backend, window_hz, vectors, norm_k, options):
         result = slepc_blocks(blocks, _counting_window(window_hz), vectors, options, residual_weights=weights)
         return None if result is None else _finish(None, m, result, t0, vectors, norm_k, gauge=slab.gauge,
                                                    backend=backend)
-    if (backend not in ("auto", "scipy") or blocks is None or blocks.n_batch != 1
-            or route(backend, slab.n_dof, window=window_hz is not None, layered=True,
-                     complex_=blocks.is_complex) != "engine"):
+    if (backend not in ("auto", "scipy") or blocks is None or blocks.n_batch != 1 or window_hz is None
+            or route(backend, slab.n_dof, window=True, layered=not blocks.padding, complex_=blocks.is_complex,
+                     count=options.get("count"), method=getattr(options.get("solver"), "method", "auto")) != "engine"):
         return None  # (the engine is real-only: complex Hermitian blocks take the ordinary path)
     if set(options) - {"blocks", "count", "solver", "shift", "blas_threads_limit"} or (vectors and norm_k is None):
-        return None
-    solver = options.get("solver")
-    if solver is not None and getattr(solver, "method", "auto") not in ("auto", "layered"):
         return None
     t0 = time.perf_counter()
     lo, hi = _counting_window(window_hz)

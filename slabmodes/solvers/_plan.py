@@ -8,17 +8,29 @@ backend, :func:`route` names the one strategy that solves it; :func:`solve` and 
 Strategies (``route`` answers):
 
 ``"dense"``
-    LAPACK's windowed ``eigh`` on the whole matrix (the reference).
+    LAPACK's windowed ``eigh`` on the whole matrix (the reference, :mod:`._dense`).
 ``"engine"``
     The sector engine (:mod:`._layered`): mirror x layer-reversal sectors, compiled Sturm counts and
     Rayleigh-quotient iteration, surface pieces for thick slabs; LAPACK per sector without the
-    compiled kernels.  Real layered matrices only.
+    compiled kernels; the whole spectrum by dense LAPACK on each sector.  Real layered matrices only.
+``"arpack"`` / ``"inverse"``
+    The ARPACK strategy (:mod:`._arpack`): block-inertia count, spectrum slices, shift-invert
+    ARPACK on the banded LU with deflation; ``"inverse"`` first tries inertia multisection + block
+    inverse iteration on the cyclic reduction (:mod:`._inverse`).
+``"count"``
+    The answer depends on the window's count, not given: count it (block inertia) and ask again.
 ``"scipy"``
-    The scipy chain (:class:`._scipy.WindowSolver`): block-inertia count, then the sector engine,
-    mirror sectors, inverse iteration on the cyclic reduction or sliced ARPACK on the banded LU.
+    (``backend="scipy"`` or ``"auto"`` asked without its matrix's details) the scipy chain,
+    :class:`._scipy.WindowSolver`, which asks again with them.
 ``"slepc-engine"`` / ``"slepc"``
     The slepc backend's sector route (SLEPc per symmetry sector on the compiled LDL^T) or its MUMPS
     route (general and distributed matrices; PETSc's options database honoured).
+
+The scipy chain asks with the matrix in hand (``method``, ``count``, ``engine_declined``): the engine
+for a real layered matrix; once the engine declined (an edge within rounding of a sector
+eigenvalue), dense LAPACK up to :data:`DENSE_FALLBACK_MAX_DOF`, else ARPACK on the whole matrix;
+complex (111) windows and general matrices: ``"inverse"`` for few modes in a long slab, else
+``"arpack"``.
 """
 from __future__ import annotations
 
@@ -39,7 +51,8 @@ DENSE_WIDE_MAX_DOF = 600
 #: ``slepc``: matrices of at most this order on one rank by dense LAPACK (SLEPc's set-up costs more
 #: than the solve: 20 layers, BENCHMARKS.md "slepc against the fastest").
 SLEPC_DENSE_MAX_DOF = 120
-#: scipy chain: the largest matrix it solves densely when the sector engine declined (0.3 GB, ~20 s).
+#: scipy chain: the largest matrix it solves densely when the sector engine declined (an edge within
+#: rounding of a sector eigenvalue; 0.3 GB, ~20 s); above, ARPACK on the whole matrix.
 DENSE_FALLBACK_MAX_DOF = 6000
 #: scipy chain: a slice of at most this order is solved by dense LAPACK rather than ARPACK (which also
 #: needs k < n - 1).
@@ -57,7 +70,7 @@ INVERSE_MIN_DOF = 6000
 INVERSE_MAX_MODES = 16
 
 #: What :func:`route` can answer.
-ROUTES = ("dense", "engine", "scipy", "slepc-engine", "slepc")
+ROUTES = ("dense", "engine", "arpack", "inverse", "count", "scipy", "slepc-engine", "slepc")
 
 #: Backends that hand a slab of at most this order to dense LAPACK whatever the window: their block
 #: tables are not built (60 us of a 0.4 ms solve at 10 layers).
@@ -70,7 +83,8 @@ def dense_at_most(backend: str) -> int:
 
 
 def route(backend: str, n: int, *, window: bool, layered: bool, complex_: bool = False,
-          count: int | None = None, ranks: int = 1) -> str:
+          count: int | None = None, ranks: int = 1, method: str = "auto", engine_declined: bool = False,
+          inverse_min_dof: int = INVERSE_MIN_DOF, inverse_max_modes: int = INVERSE_MAX_MODES) -> str:
     """The strategy that solves an ``n x n`` problem (one of :data:`ROUTES`).
 
     Parameters
@@ -79,13 +93,19 @@ def route(backend: str, n: int, *, window: bool, layered: bool, complex_: bool =
     window : bool
         A window was given (False: the whole spectrum).
     layered : bool
-        The matrix's layer blocks are known (a slab).
+        The matrix's layer blocks are known (a slab; the scipy chain: one unpadded matrix's).
     complex_ : bool
         Complex Hermitian (the engine is real-only).
     count : int, optional
-        The window's certified count, when known (``auto``'s wide-window rule).
+        The window's certified count, when known (``auto``'s wide-window rule, the inverse rule).
     ranks : int
         MPI ranks of the matrix (slepc only).
+    method : {"auto", "layered", "inverse", "arpack"}
+        The scipy chain's ``method`` option (:class:`._scipy.WindowSolver`).
+    engine_declined : bool
+        The sector engine declined this window.
+    inverse_min_dof, inverse_max_modes : int
+        The inverse rule's bounds (:class:`._scipy.WindowSolver` options; default the named thresholds).
     """
     if backend == "dense":
         return "dense"
@@ -93,16 +113,28 @@ def route(backend: str, n: int, *, window: bool, layered: bool, complex_: bool =
         if ranks == 1 and window and n <= SLEPC_DENSE_MAX_DOF:
             return "dense"
         return "slepc-engine" if window and layered and not complex_ and ranks == 1 else "slepc"
-    engine = layered and not complex_
-    if backend == "scipy":
-        return "engine" if window and engine and n > DENSE_WIDE_MAX_DOF else "scipy"
-    # auto
-    if not window:
-        return "scipy" if engine and n > DENSE_MAX_DOF else "dense"  # (scipy: dense LAPACK per sector)
-    if n <= DENSE_MAX_DOF:
-        return "dense"
-    if engine and n > DENSE_WIDE_MAX_DOF:
+    engine = layered and not complex_ and method in ("auto", "layered")
+    if backend == "auto":
+        if n <= DENSE_MAX_DOF or not (window or engine):
+            return "dense"
+        if window and n <= DENSE_WIDE_MAX_DOF:
+            if count is None:
+                return "count"
+            if count > DENSE_SHARE * n:
+                return "dense"
+    # the scipy chain (backend "scipy", and "auto" past its dense rules)
+    if engine and not engine_declined:
         return "engine"
-    if count is not None and count > DENSE_SHARE * n and n <= DENSE_WIDE_MAX_DOF:
+    if not window:
         return "dense"
-    return "scipy"
+    if engine_declined and n <= DENSE_FALLBACK_MAX_DOF:
+        return "dense"
+    if method in ("auto", "inverse") and layered and n > DENSE_SLICE_MAX_DOF:
+        if method == "inverse":
+            return "inverse"
+        if n >= inverse_min_dof:
+            if count is None:
+                return "count"
+            if count <= inverse_max_modes:
+                return "inverse"
+    return "arpack"
