@@ -259,16 +259,35 @@ def band_of(blocks: BlockTridiagonal, index: int = 0) -> NDArray:
     """Lower band storage (half-bandwidth 2b - 1) of matrix ``index`` of the batch (real), padding dropped.
 
     Column ``l b + c`` holds ``D_l[c + d, c]`` for ``c + d < b`` and ``U_l[c, c + d - b]`` below
-    (the lower coupling block is U^T): one gather from the block tables through an index map made
-    once per block pattern (:func:`_band_map`).
+    (the lower coupling block is U^T).  Up to :data:`BAND_MAP_MAX_LAYERS` layers one gather from the
+    block tables through an index map made once per block pattern (:func:`_band_map`: a k-path
+    builds the same pattern at every point); thicker slabs, built once, by (2b) x b strided copies.
     """
     D, U = blocks.diagonal[index], blocks.upper[index]
-    take = _band_map(blocks.block_size, D.shape[0], U.shape[0], np.asarray(blocks.diagonal_type, np.int64).tobytes(),
-                     np.asarray(blocks.link_type, np.int64).tobytes(), blocks.padding)
-    return np.concatenate([D.ravel(), U.ravel(), [0.0]])[take]
+    b, L = blocks.block_size, len(blocks.diagonal_type)
+    if L <= BAND_MAP_MAX_LAYERS:
+        take = _band_map(b, D.shape[0], U.shape[0], np.asarray(blocks.diagonal_type, np.int64).tobytes(),
+                         np.asarray(blocks.link_type, np.int64).tobytes(), blocks.padding)
+        return np.concatenate([D.ravel(), U.ravel(), [0.0]])[take]
+    DL, UL = D[blocks.diagonal_type], U[blocks.link_type]  # (L, b, b), (L-1, b, b)
+    band = np.zeros((2 * b, L * b))
+    ab = band.reshape(2 * b, L, b)  # (a view: filled in place)
+    for d in range(2 * b):
+        for c in range(b):
+            r = c + d
+            if r < b:
+                ab[d, :, c] = DL[:, r, c]
+            elif r < 2 * b and L > 1:
+                ab[d, :L - 1, c] = UL[:, c, r - b]
+    n = L * b - blocks.padding
+    return band if n == L * b else np.ascontiguousarray(band[:, :n])
 
 
-@functools.lru_cache(maxsize=64)
+#: Thickest slab whose band is gathered through a cached index map (16 maps of at most 2.4 MB).
+BAND_MAP_MAX_LAYERS = 2048
+
+
+@functools.lru_cache(maxsize=16)
 def _band_map(b: int, n_d: int, n_u: int, dtype_bytes: bytes, ltype_bytes: bytes, padding: int) -> NDArray:
     """Where every entry of :func:`band_of`'s band comes from in ``[D.ravel(), U.ravel(), 0]``, shape=(2b, n)."""
     dtype = np.frombuffer(dtype_bytes, dtype=np.int64)

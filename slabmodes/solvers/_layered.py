@@ -670,7 +670,9 @@ def layered_window(blocks: BlockTridiagonal, lo: float, hi: float, count: int | 
     # the whole matrix's count before any pair is computed (and size every allocation).
     # (lo, hi] has the edge rule applied already (_window.apply_edge_rule): an edge within rounding
     # of a sector eigenvalue here is one at 1e-11 from the user's edge; the caller's counts move it.
-    counts = [_sector_counts(K, sec, lo, hi) for sec in secs]
+    pool = _pool() if len(secs) > 1 and blocks.n >= PARALLEL_MIN_DOF else None  # (the counts release the GIL)
+    counts = list(pool.map(_sector_counts, [K] * len(secs), secs, [lo] * len(secs), [hi] * len(secs))) \
+        if pool is not None else [_sector_counts(K, sec, lo, hi) for sec in secs]
     if any(c is None for c in counts):
         info["sector_count_mismatch"] = "a window edge sits on a sector eigenvalue"
         return None
