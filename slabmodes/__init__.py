@@ -17,8 +17,7 @@ The data flow, one subpackage each::
 """
 __version__ = "0.1.0"
 
-import importlib
-
+from ._namespace import lazy_attribute, lazy_dir
 from .errors import (BackendUnavailableError, CertificationError, ConvergenceError, OutputError, ParameterError,
                      SceneError, SlabmodesError)
 
@@ -50,18 +49,10 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str):
-    package = _EXPORTS.get(name)
-    if package is None:
-        import pkgutil
 
-        if name in {info.name for info in pkgutil.iter_modules(__path__)}:  # a subpackage not imported yet
-            return importlib.import_module(f".{name}", __name__)
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f".{package}", __name__), name)
-    globals()[name] = value  # looked up once
-    return value
+def __getattr__(name: str):
+    return lazy_attribute(__name__, __path__, _EXPORTS, globals(), name)
 
 
 def __dir__():
-    return sorted(set(globals()) | set(__all__))
+    return lazy_dir(globals(), __all__)
