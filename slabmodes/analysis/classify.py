@@ -523,9 +523,26 @@ def _classify(slab, k_pi_over_a, frequencies_hz, vectors, thresholds, persistenc
 
 
 def _depth(loc: Localization, from_top: NDArray) -> NDArray[np.int64]:
-    """Layers from each mode's side that hold :data:`DEPTH_SHARE` of its energy."""
+    """Layers from each mode's side that hold :data:`DEPTH_SHARE` of its energy.
+
+    The running sum from the side is taken in stretches (64 layers, then doubling), each continued
+    from the last sum of the one before, until it reaches the share: the same sequential sums as one
+    cumulative sum over the whole slab, without summing the layers past a shallow mode's depth.
+    """
     e = np.where(from_top[:, None], loc.layer_energy[:, ::-1], loc.layer_energy)
-    return 1 + np.argmax(np.cumsum(e, axis=1) >= DEPTH_SHARE * e.sum(axis=1, keepdims=True), axis=1)
+    bound = DEPTH_SHARE * e.sum(axis=1)
+    out = np.ones(e.shape[0], np.int64)  # (1 + argmax of an all-False row, as before)
+    for i in range(e.shape[0]):
+        start, carry, size = 0, None, 64
+        while start < e.shape[1]:
+            part = e[i, start:start + size]
+            run = np.cumsum(part) if carry is None else np.cumsum(np.concatenate([[carry], part]))[1:]
+            reached = np.flatnonzero(run >= bound[i])
+            if reached.size:
+                out[i] = 1 + start + reached[0]
+                break
+            start, carry, size = start + part.size, run[-1], 2 * size
+    return out
 
 
 def _localized(slab, loc: Localization, th: Thresholds) -> NDArray[np.bool_]:
