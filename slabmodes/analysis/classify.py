@@ -54,7 +54,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._blas import blas_threads
 from .._validate import finite_array, integer, real_number
-from ..errors import ParameterError
+from ..errors import ParameterError, SlabmodesError
 from ..assembly.energy import energy_sums
 from .cluster import hermitian_eigh, rotate_clusters, weighted_gram
 from .greens import evanescent_decay_lengths, searchable_gaps, surface_states_by_terminations
@@ -410,20 +410,53 @@ def _classify(slab, k_pi_over_a, frequencies_hz, vectors, thresholds, persistenc
             raise ParameterError(f"bulk evidence is for k∥ = {tuple(bulk.projected.k_pi_over_a)} on "
                                  f"({bulk.projected.surface}), the slab's modes for k∥ = {tuple(k)} on ({cut})")
         projected, zak = bulk.projected, bulk.zak
-    f, q, _ = rotate_clusters(slab, frequencies_hz, vectors, th.cluster_rtol, line,
-                              overwrite=overwrite_vectors)
-    energy = energy_sums(slab, q)  # the one pass the metrics and the parities are read from
-    loc = localization_metrics(slab, None, surface_layers=th.surface_layers, surface_weight=th.surface_weight,
-                               energy=energy)
-    parity = np.full(f.size, np.nan) if line is None else mode_parity(slab, q, line, energy=energy)
-    sector_pb = None
-    if projected is None and line is not None and (bulk is None or bulk.sector_projected is None):
-        projected, *sectors = projected_band_set(slab.model, k, (None, *SECTORS), surface=cut)  # one pass
-        sector_pb = dict(zip(SECTORS, sectors))
-    pb = projected_bands(slab.model, k, surface=cut) if projected is None else projected
+    checking = persistence or th.require_persistence
+
+    def bulk_side():
+        """The bulk evidence at this k∥ (it needs no mode), and the surface states of every termination
+        in the gaps that hold the given frequencies (those the rotated modes use, but for a mode within
+        ``cluster_rtol`` of a gap edge, which the persistence check below then completes)."""
+        pb, zk, spb, szk = projected, zak, None, None
+        if line is not None:
+            if bulk is not None and bulk.sector_projected is not None:
+                spb, szk = bulk.sector_projected, bulk.sector_zak
+            elif pb is None:
+                pb, *sectors = projected_band_set(slab.model, k, (None, *SECTORS), surface=cut)  # one pass
+                spb = dict(zip(SECTORS, sectors))
+            else:
+                spb = sector_projected_bands(slab.model, k, surface=cut)
+        pb = projected_bands(slab.model, k, surface=cut) if pb is None else pb
+        zk = zak_phases(slab.model, k, surface=cut) if zk is None else zk
+        if spb is not None and szk is None:
+            szk = {s: zak_phases(slab.model, k, sector=s, surface=cut) for s in spb}
+        early = {}
+        if checking:
+            g0 = sorted(set(int(g) for g in pb.gap_index(np.asarray(frequencies_hz, dtype=float)).ravel() if g >= 0))
+            try:
+                found = surface_states_by_termination(slab.model, k, [pb.gaps[g] for g in g0], side="top",
+                                                      surface=cut)
+                early = {t: dict(zip(g0, found[t])) for t in found}
+            except SlabmodesError:  # said again below if a gap the modes use raises it
+                early = {}
+        return pb, zk, spb, szk, early
+
+    # The bulk side is small dense algebra in Python; the modes' side below streams 6N x n_modes vectors
+    # through numpy calls that release the GIL: on a thick slab they run side by side on two cores.
+    beside = _Beside(bulk_side) if np.asarray(vectors).size >= OVERLAP_MIN_VECTOR_ENTRIES else None
+    try:
+        f, q, _ = rotate_clusters(slab, frequencies_hz, vectors, th.cluster_rtol, line,
+                                  overwrite=overwrite_vectors)
+        energy = energy_sums(slab, q)  # the one pass the metrics and the parities are read from
+        loc = localization_metrics(slab, None, surface_layers=th.surface_layers, surface_weight=th.surface_weight,
+                                   energy=energy)
+        parity = np.full(f.size, np.nan) if line is None else mode_parity(slab, q, line, energy=energy)
+    except BaseException:
+        if beside is not None:
+            beside.wait()  # no thread left running after the error
+        raise
+    pb, zk, sector_pb, sector_zk, early = bulk_side() if beside is None else beside.result()
     gap = pb.gap_index(f)
     in_gap = gap >= 0
-    zk = zak_phases(slab.model, k, surface=cut) if zak is None else zak
     zak_of_mode = np.array([zk.below(pb.gaps[g].bands_below) if g >= 0 else None for g in gap], dtype=object)
 
     sector = np.full(f.size, None, dtype=object)
@@ -432,12 +465,6 @@ def _classify(slab, k_pi_over_a, frequencies_hz, vectors, thresholds, persistenc
     sector_zak = np.full(f.size, None, dtype=object)
     if line is not None:
         sector = mode_sectors(parity)
-        if bulk is not None and bulk.sector_projected is not None:
-            sector_pb, sector_zk = bulk.sector_projected, bulk.sector_zak
-        else:
-            if sector_pb is None:
-                sector_pb = sector_projected_bands(slab.model, k, surface=cut)
-            sector_zk = {s: zak_phases(slab.model, k, sector=s, surface=cut) for s in sector_pb}
         for i, s in enumerate(sector):
             if s is None:
                 continue
@@ -481,12 +508,14 @@ def _classify(slab, k_pi_over_a, frequencies_hz, vectors, thresholds, persistenc
     evidence = None
     persists = np.ones(f.size, bool)
     pole = np.full(f.size, np.nan)
-    if persistence or th.require_persistence:
+    if checking:
         used = sorted(set(int(g) for g in gap[gapped & in_gap]))
         # One side suffices: the top and bottom surfaces of a termination are mirror images with
-        # the same surface states (tests/test_greens.py).
-        states = surface_states_by_termination(slab.model, k, [pb.gaps[g] for g in used], side="top", surface=cut)
-        evidence = {t: {g: states[t][i] for i, g in enumerate(used)} for t in states}
+        # the same surface states (tests/test_greens.py).  Each gap's states are its own: those found
+        # beside the modes' work are the ones a search of the used gaps alone finds.
+        rest = [g for g in used if not early or g not in early["free"]]
+        states = surface_states_by_termination(slab.model, k, [pb.gaps[g] for g in rest], side="top", surface=cut)
+        evidence = {t: {g: early[t][g] if g not in rest else states[t][rest.index(g)] for g in used} for t in states}
         # Bound states in the continuum: the same evidence in their own sector's gap, keyed
         # (sector, sector gap index), from the sector's semi-infinite chain.
         bic = np.flatnonzero(gapped & ~in_gap)
@@ -520,6 +549,38 @@ def _classify(slab, k_pi_over_a, frequencies_hz, vectors, thresholds, persistenc
                           in_sector_gap=in_sector_gap, sector_zak_phase_pi=sector_zak, binding=binding,
                           sector_projected=sector_pb, rule=rule, depth_layers=depth, channel_decay_layers=channel,
                           pole_hz=pole)
+
+
+#: Vector entries (6N x n_modes) from which the bulk evidence is computed on a thread beside the modes'
+#: metrics (:class:`_Beside`); below, one after the other (the modes' side is then too short to hide it).
+OVERLAP_MIN_VECTOR_ENTRIES = 1 << 20
+
+
+class _Beside:
+    """``fn()`` on a thread while the caller goes on; :meth:`result` waits for it (and re-raises its error)."""
+
+    def __init__(self, fn):
+        import threading
+
+        self._out = None
+        self._thread = threading.Thread(target=self._run, args=(fn,), name="slabmodes-bulk-evidence", daemon=True)
+        self._thread.start()
+
+    def _run(self, fn):
+        try:
+            self._out = (True, fn())
+        except BaseException as exc:  # handed to the caller
+            self._out = (False, exc)
+
+    def wait(self) -> None:
+        self._thread.join()
+
+    def result(self):
+        self._thread.join()
+        ok, value = self._out
+        if not ok:
+            raise value
+        return value
 
 
 def _depth(loc: Localization, from_top: NDArray) -> NDArray[np.int64]:

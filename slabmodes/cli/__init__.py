@@ -95,8 +95,6 @@ def _misspelt_option(parser: OneLineParser, argv: list[str]) -> None:
     Checked before argparse parses: a misspelt required option would otherwise be reported as
     missing (``the following arguments are required: --window``) without naming what was typed.
     """
-    import difflib
-
     sub = _subparser(parser, argv[0])
     if sub is None:
         return
@@ -106,6 +104,8 @@ def _misspelt_option(parser: OneLineParser, argv: list[str]) -> None:
             break
         option = token.split("=", 1)[0]
         if option.startswith("--") and len(option) > 2 and option not in sub._option_string_actions:
+            import difflib  # (only for a misspelt option: not a cost of every run)
+
             close = difflib.get_close_matches(option, known, n=1, cutoff=0.6)
             sub.error(f"unrecognized arguments: {option}" + (f"; did you mean {close[0]}?" if close else
                                                          f" (slabmodes {argv[0]} --help lists them)"))
