@@ -109,26 +109,29 @@ class Sector:
         rows = np.tile(g, L // 2)
         return np.concatenate([rows, g[keep]]) if keep is not None and len(keep) else rows
 
-    def scatter(self, x: NDArray, out: NDArray) -> None:
+    def scatter(self, x: NDArray, out: NDArray, rows: tuple | None = None) -> None:
         """Write the sector vectors ``x`` (n_s, m) into ``out`` (n, m, zero on entry) in natural DOF order.
 
         Strided copies per layer range (no index arrays): the sector is the components ``g`` of
         every layer, or of layers 0..p-1 combined with their mirror images (and the middle layer).
+        ``rows = (first, end)``: ``x`` is zero outside those sector rows (pairs of surface pieces),
+        and only the layers they map to are written.
         """
         L, b, g, S, parity, keep = self.layout
         m = x.shape[1]
         out3 = out.reshape(L, b, m)
         g = np.asarray(g)
         bg = len(g)
+        p = L // 2 if S is not None else L  # layers (or layer pairs) of the sector's first rows
+        l0, l1 = (0, p) if rows is None else (min(rows[0] // bg, p), min(-(-rows[1] // bg), p))
         if S is None:
-            out3[:, g, :] = x.reshape(L, bg, m)
+            out3[l0:l1, g, :] = x[l0 * bg:l1 * bg].reshape(l1 - l0, bg, m)
             return
-        p = L // 2
         inv = 1.0 / np.sqrt(2.0)
-        pairs = x[:p * bg].reshape(p, bg, m)
-        out3[:p, g, :] = inv * pairs
-        out3[L - p:, g, :] = (parity * inv * S[None, :, None] * pairs)[::-1]
-        if keep is not None and len(keep):
+        pairs = x[l0 * bg:l1 * bg].reshape(l1 - l0, bg, m)
+        out3[l0:l1, g, :] = inv * pairs
+        out3[L - l1:L - l0, g, :] = (parity * inv * S[None, :, None] * pairs)[::-1]
+        if keep is not None and len(keep) and (rows is None or rows[1] > p * bg):
             out3[p, g[keep], :] = x[p * bg:]
 
 
@@ -516,7 +519,7 @@ def _localized_pairs(solver, sec: Sector, lo: float, hi: float, m: int, norm: fl
 def _padded_pairs(solver, sec, pieces, lo, hi, m, norm, stats):
     """The pieces' window pairs as vectors of the whole sector, with their products and residuals there."""
     lam, V, HV = np.empty(m), np.zeros((sec.n, m)), np.zeros((sec.n, m))
-    col = 0
+    col, reach = 0, []
     for piece in pieces:
         k = piece.c_hi - piece.c_lo
         if k == 0:
@@ -528,10 +531,13 @@ def _padded_pairs(solver, sec, pieces, lo, hi, m, norm, stats):
         rows, ext, hext = padded(sec, piece, got[1])
         cols = slice(col, col + k)
         lam[cols], V[rows, cols], HV[rows, cols] = got[0], ext, hext
+        reach.append((rows.start, rows.stop))
         col += k
     res = np.linalg.norm(HV - V * lam[None, :], axis=0) / np.linalg.norm(V, axis=0)  # (absolute, as the kernels')
     if not np.all(res <= solver.bar * norm) or np.any(lam <= lo) or np.any(lam > hi):
         return None
+    if len(reach) == 1:  # one surface: the vectors are zero outside these rows (scatter writes only them)
+        stats["rows"] = reach[0]
     order = np.argsort(lam, kind="stable")
     return lam[order], V[:, order], HV[:, order], m, res[order]
 
@@ -695,6 +701,7 @@ def layered_window(blocks: BlockTridiagonal, lo: float, hi: float, count: int | 
             parts = [(f.result(), s) for f, s in zip(futures, secs)]
         else:
             parts = [(_sector_window(*job), s) for job, s in zip(jobs, secs)]
+    reach = [job[-1].pop("rows", None) for job in jobs]  # (the rows a sector's vectors are nonzero on)
     stats = merged_stats([job[-1] for job in jobs])
     parts = [(_orthogonalized(*p, lo, hi), s) for p, s in parts]
     found = sum(p[0][3] for p in parts)
@@ -730,11 +737,11 @@ def layered_window(blocks: BlockTridiagonal, lo: float, hi: float, count: int | 
         # few runs (a gap window): each sector's vectors go straight to their sorted columns
         y = np.zeros((n, found), dtype=complex).real if complex_buffer else np.zeros((n, found))
         hy = np.zeros((n, found)) if want_hy else None
-        for ((lam, V, HV, m), sec), sector_runs in zip(parts, runs):
+        for ((lam, V, HV, m), sec), sector_runs, rows in zip(parts, runs, reach):
             for a, b, p in sector_runs:
-                sec.scatter(V[:, a:b], y[:, p:p + b - a])
+                sec.scatter(V[:, a:b], y[:, p:p + b - a], rows)
                 if hy is not None:
-                    sec.scatter(HV[:, a:b], hy[:, p:p + b - a])
+                    sec.scatter(HV[:, a:b], hy[:, p:p + b - a], rows)
     else:  # sectors interleaved (bulk bands): scatter in sector order, then one reordering copy
         y = np.zeros((n, found))
         hy = np.zeros((n, found)) if want_hy else None
