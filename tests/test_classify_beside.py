@@ -47,3 +47,25 @@ def test_beside_error_leaves_no_thread(monkeypatch):
     with pytest.raises(ParameterError, match="vectors must have shape"):
         C.classify_modes(slab, [1.9, 0.0], [140e3, 141e3], np.zeros((slab.n_dof + 6, 2)))
     assert not any(t.name == "slabmodes-bulk-evidence" and t.is_alive() for t in threading.enumerate())
+
+
+def test_gaps_not_searched_beside_are_searched_after(monkeypatch):
+    """The search beside the modes covers the gaps of the given frequencies; a gap it did not settle
+    (here: it failed) is searched once the rotated modes say which gaps they use."""
+    from slabmodes.errors import ConvergenceError
+
+    slab = Slab(60).finalized()
+    k = (1.9, 0.0)
+    modes = solve(slab, k, (138.5, 145.4), vectors=True)
+    serial = _records(slab, k, modes, 1 << 62, monkeypatch)
+    real, calls = C.surface_states_by_termination, []
+
+    def first_fails(*args, **kwargs):
+        calls.append(threading.current_thread().name)
+        if len(calls) == 1:
+            raise ConvergenceError("a gap the search beside could not settle")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(C, "surface_states_by_termination", first_fails)
+    assert _records(slab, k, modes, 0, monkeypatch) == serial
+    assert calls == ["slabmodes-bulk-evidence", threading.current_thread().name]
