@@ -21,7 +21,7 @@ def add_design_arguments(parser) -> None:
 
 
 def vary_bounds(name: str, labelled) -> list[float]:
-    """The numbers of one ``--vary NAME ...`` option from its ``(label, text)`` pairs; a bad one is named in one line."""
+    """The numbers of one ``--vary NAME ...`` from its ``(label, text)`` pairs; a bad one is named in one line."""
     from ..errors import ParameterError
 
     values = []
