@@ -31,6 +31,7 @@ from .._lazy import scipy_sparse_linalg as spla
 from ..errors import CertificationError, ConvergenceError
 from . import _inertia
 from ._cyclic import adjoint
+from ._dense import dense_window
 from ._factorizations import FACTORIZATIONS, make_factorization
 from ._inverse import inverse_iteration_window
 from ._plan import DENSE_INERTIA_MAX_DOF, DENSE_SLICE_MAX_DOF
@@ -186,11 +187,6 @@ class ArpackWindow:
                 sigma = moved_shift(sigma, attempt, width)
         raise ConvergenceError(f"shifted matrix singular at every trial shift near {sigma!r}")
 
-    def _dense_slice(self, H, lo, hi, vectors):
-        A = H.toarray()
-        w, v = sl.eigh(A, subset_by_value=(lo, hi), check_finite=False)
-        return w, v
-
     def _arpack_slice(self, H, lo, hi, want, vectors, info, sigma=None, tol_lo=0.0, tol_hi=0.0):
         """Eigenpairs in ``(lo, hi]`` (``want`` of them by inertia) by shift-invert Lanczos with deflation.
 
@@ -198,8 +194,9 @@ class ArpackWindow:
         """
         n = H.shape[0]
         if n <= DENSE_SLICE_MAX_DOF or want + 2 >= n // 2:
-            info["dense_slices"] += 1
-            return self._dense_slice(H, lo, hi, vectors)
+            info["dense_slices"] += 1  # (ARPACK needs k < n - 1; LAPACK is cheaper on a small matrix anyway)
+            dense = dense_window(H, (lo, hi), True)
+            return dense.omega2, dense.vectors
         centre = 0.5 * (lo + hi) if sigma is None else sigma
         centre = self._factor_at(H, centre, lo, hi, info)
         info["shifts"].append(centre)

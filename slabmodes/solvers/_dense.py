@@ -1,13 +1,15 @@
-"""Dense LAPACK reference backend: the ground truth every fast path is tested against."""
+"""Dense LAPACK: the reference backend every fast path is tested against, and the dense strategy of the
+scipy chain (a window the sector engine declined, solved whole and held to the certified count)."""
 from __future__ import annotations
 
 import numpy as np
 
 from .._lazy import scipy_linalg as sl
 from .._lazy import scipy_sparse as sp
-from ._window import WindowResult
+from ..errors import CertificationError
+from ._window import WindowResult, reconcile
 
-__all__ = ["dense_window"]
+__all__ = ["dense_window", "dense_counted"]
 
 
 def dense_window(H, window_omega2, vectors: bool):
@@ -39,3 +41,17 @@ def dense_window(H, window_omega2, vectors: bool):
     else:
         w, v = sl.eigh(A, eigvals_only=True, check_finite=False, **kwargs), None
     return WindowResult(w, v, len(w), None, {"method": "dense LAPACK eigh"})
+
+
+def dense_counted(H, lo: float, hi: float, count: int, vectors: bool, info: dict) -> WindowResult:
+    """The ``count`` eigenpairs of ``H`` in ``(lo, hi]`` (an inertia count) by LAPACK on the whole matrix.
+
+    Pairs within rounding of an edge are settled by the count (:func:`~._window.reconcile`); a window
+    LAPACK and the count still disagree on raises CertificationError with LAPACK's pairs as ``partial``.
+    """
+    dense = dense_window(H, (lo, hi), vectors)
+    w, v = reconcile(dense.omega2, dense.vectors, lo, hi, count)
+    if len(w) != count:
+        raise CertificationError(f"dense LAPACK found {len(w)} modes in the window, inertia says {count}",
+                                 found=len(w), expected=count, partial=WindowResult(w, v, count, None, info))
+    return WindowResult(w, v, count, None, info)

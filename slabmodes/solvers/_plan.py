@@ -19,9 +19,6 @@ Strategies (``route`` answers):
     inverse iteration on the cyclic reduction (:mod:`._inverse`).
 ``"count"``
     The answer depends on the window's count, not given: count it (block inertia) and ask again.
-``"scipy"``
-    (``backend="scipy"`` or ``"auto"`` asked without its matrix's details) the scipy chain,
-    :class:`._scipy.WindowSolver`, which asks again with them.
 ``"slepc-engine"`` / ``"slepc"``
     The slepc backend's sector route (SLEPc per symmetry sector on the compiled LDL^T) or its MUMPS
     route (general and distributed matrices; PETSc's options database honoured).
@@ -45,8 +42,9 @@ DENSE_MAX_DOF = 240
 #: ``auto``: windows holding more than this share of the spectrum of a matrix of at most
 #: :data:`DENSE_WIDE_MAX_DOF` go to dense LAPACK (the count is then most of the work).
 DENSE_SHARE = 0.4
-#: ``auto``/``scipy``: a real layered matrix above this order goes to the sector engine straight from
-#: its block tables (no sparse matrix: 44 ms to build at 1e5 layers); below it the scipy chain counts first.
+#: ``auto``: windows of matrices up to this order are counted first (block inertia), for the
+#: :data:`DENSE_SHARE` rule; above it a real layered matrix goes to the sector engine uncounted, straight
+#: from its block tables (no sparse matrix: 44 ms to build at 1e5 layers), as ``scipy`` sends it at any order.
 DENSE_WIDE_MAX_DOF = 600
 #: ``slepc``: matrices of at most this order on one rank by dense LAPACK (SLEPc's set-up costs more
 #: than the solve: 20 layers, BENCHMARKS.md "slepc against the fastest").
@@ -70,7 +68,7 @@ INVERSE_MIN_DOF = 6000
 INVERSE_MAX_MODES = 16
 
 #: What :func:`route` can answer.
-ROUTES = ("dense", "engine", "arpack", "inverse", "count", "scipy", "slepc-engine", "slepc")
+ROUTES = ("dense", "engine", "arpack", "inverse", "count", "slepc-engine", "slepc")
 
 #: Backends that hand a slab of at most this order to dense LAPACK whatever the window: their block
 #: tables are not built (60 us of a 0.4 ms solve at 10 layers).

@@ -24,13 +24,13 @@ from __future__ import annotations
 import numpy as np
 
 from .._blas import blas_threads
-from ..errors import CertificationError, ParameterError
+from ..errors import ParameterError
 from ._arpack import ArpackWindow, as_hermitian_csr, certified_counts
-from ._dense import dense_window
+from ._dense import dense_counted, dense_window
 from ._factorizations import FACTORIZATIONS
 from ._layered import layered_result, layered_spectrum
 from ._plan import INVERSE_MAX_MODES, INVERSE_MIN_DOF, route
-from ._window import WindowResult, reconcile
+from ._window import WindowResult
 
 __all__ = ["scipy_window", "WindowSolver", "certified_counts", "as_hermitian_csr", "METHODS"]
 
@@ -162,14 +162,8 @@ class WindowSolver:
         info["window_omega2"] = (lo, hi)
         strategy = ask(declined)
         if strategy == "dense":
-            # the reference solve of a matrix this small settles the engine's tie, reconciled with the count
-            dense = dense_window(H, (lo, hi), vectors)
-            w, v = reconcile(dense.omega2, dense.vectors, lo, hi, count)
             info["method"] = "dense LAPACK (the symmetry sectors disagreed with the certified count)"
-            if len(w) != count:
-                raise CertificationError(f"dense LAPACK found {len(w)} modes in the window, inertia says {count}",
-                                         found=len(w), expected=count, partial=WindowResult(w, v, count, None, info))
-            return WindowResult(w, v, count, None, info)
+            return dense_counted(H, lo, hi, count, vectors, info)
         return self.arpack.solve(H, lo, hi, count, vectors, blocks, info, shift=shift,
                                  inverse_first=strategy == "inverse")
 
