@@ -15,7 +15,7 @@ Usage::
         [--variant NAME KEY=VALUE ...]
 
 ``--variant shellks max_slice_modes=24`` adds a slepc variant with those options (values parsed as
-Python literals), e.g. to compare ``factorization=petsc``.  ``--fresh`` times every backend of a case in
+Python literals), e.g. to compare ``max_slice_modes=8``.  ``--fresh`` times every backend of a case in
 a forked process of its own (warm-up on 10 layers, then best of R), as ``benchmarks/bench.py`` does.
 """
 from __future__ import annotations

@@ -55,14 +55,23 @@ def test_thin_and_thick_slabs_odd_and_even_folds(layers):
 
 def test_many_modes_per_sector_are_sliced_by_inertia():
     """91 modes at N = 200 (37 per large sector): by default every eigenvalue is isolated by Sylvester counts
-    and solved by RQI; the Krylov-Schur route (PETSc factorization) takes slices of at most max_slice_modes."""
+    and solved by RQI; with -eps_* options (the Krylov-Schur route) the sectors are cut into slices of at most
+    max_slice_modes modes."""
+    from slabmodes.solvers._slepc import petsc_modules
+
     slab = Slab(200).finalized()
     got = _check(slab, (1.0, 0.0), (138.5, 145.4))
     assert got.info["symmetry_sector_counts"] == [37, 37, 9, 8]
     assert got.info["slices"] == got.info["rqi_solves"] == 91 and "rqi_to_krylov_schur" not in got.info
-    ks = _check(slab, (1.0, 0.0), (138.5, 145.4), factorization="petsc")
+    PETSc, _ = petsc_modules()
+    opts = PETSc.Options()
+    opts["eps_tol"] = 1e-13
+    try:
+        ks = _check(slab, (1.0, 0.0), (138.5, 145.4))
+        small = solve(slab, (1.0, 0.0), (138.5, 145.4), backend="slepc", max_slice_modes=5)
+    finally:
+        opts.delValue("-eps_tol")
     assert ks.info["slices"] >= 2 + 2 * 2 and "rqi_solves" not in ks.info  # the 37-mode sectors: two slices or more
-    small = solve(slab, (1.0, 0.0), (138.5, 145.4), backend="slepc", factorization="petsc", max_slice_modes=5)
     assert small.info["slices"] > ks.info["slices"] and small.residuals.max() <= 1e-12
     np.testing.assert_allclose(small.frequencies_hz, got.frequencies_hz, rtol=RTOL)
 
@@ -119,11 +128,10 @@ def test_property_random_stiffness_k_and_window(case):
     _check(*case)
 
 
-def test_shell_factorization_and_mumps_agree_with_the_default():
+def test_sector_route_and_mumps_agree():
     slab = Slab(50, "free", "fixed").finalized()
     ref = _check(slab, (1.2, 0.0), (130.0, 150.0))
-    shell = _check(slab, (1.2, 0.0), (130.0, 150.0), factorization="shell")
-    assert "PCSHELL" in shell.info["factorization"]
+    assert "PCSHELL" in ref.info["factorization"]
     mumps = solve(slab, (1.2, 0.0), (130.0, 150.0), backend="slepc", sectors=False)
     assert "MUMPS" in mumps.info["factorization"] and mumps.certified_count == len(mumps) == len(ref)
     np.testing.assert_allclose(mumps.frequencies_hz, ref.frequencies_hz, rtol=RTOL)
@@ -192,7 +200,9 @@ def test_an_option_the_sectors_cannot_take_falls_back_to_mumps():
 
 
 @pytest.mark.parametrize("bad, named", [(dict(max_slice_modez=3), "max_slice_modez"),
-                                        (dict(factorization="cholmod"), "cholmod")])
+                                        (dict(max_slice_modes=0), "max_slice_modes must be >= 1"),
+                                        (dict(tol=-1.0), "tol must be > 0"),
+                                        (dict(factorization="petsc"), "factorization")])
 def test_misspelt_option_or_value_is_a_parameter_error(bad, named):
     with pytest.raises(ParameterError) as caught:
         solve(Slab(20).finalized(), [1.9, 0.0], (138.5, 145.4), backend="slepc", **bad)

@@ -34,14 +34,14 @@ from __future__ import annotations
 import numpy as np
 
 from .._lazy import scipy_sparse as sp
-from .._validate import choice
+from .._validate import integer, real_number
 from ..errors import BackendUnavailableError, CertificationError, ConvergenceError, ParameterError
 from . import _inertia
 from ._dense import dense_window
 from ._layered import layered_result, layered_spectrum
 from .._mpi import local_mpi_defaults
 from ._plan import SLEPC_DENSE_MAX_DOF, route
-from ._slepc_sectors import FACTORIZATIONS, SlepcPairs, options_present, usable
+from ._slepc_sectors import SlepcPairs, options_present, usable
 from ._window import WindowResult, edge_tolerance, moved_shift, reconcile
 
 __all__ = ["petsc_modules", "slepc_window", "slepc_blocks", "SlepcWindowSolver", "mumps_inertia_counts", "available"]
@@ -161,17 +161,12 @@ class SlepcWindowSolver:
     max_slice_modes : int
         Windows (on the sector route: sectors) holding more modes go to spectrum slicing.
     sectors : bool
-        Solve slab matrices sector by sector with PETSc's banded Cholesky (default); False: the
-        whole matrix with MUMPS.
-    factorization : {"shell", "petsc"}
-        The sectors' shift-invert solves: a PCSHELL applying the compiled LDL^T of the sector
-        engine, refactored lazily at the ST's shift (default), or PETSc's own Cholesky of an SBAIJ
-        copy of each sector.
+        Solve slab matrices by the sector engine with SLEPc per sector, shift-and-invert by a
+        PCSHELL applying the compiled LDL^T (default); False: the whole matrix with MUMPS.
     """
     def __init__(self, *, tol: float = 1e-13, max_it: int = 1000, max_slice_modes: int = 24, sectors: bool = True,
-                 factorization: str = "shell", comm=None):
-        _checked_options(factorization=factorization)
-        self.factorization = factorization
+                 comm=None):
+        _checked_options(tol=tol, max_it=max_it, max_slice_modes=max_slice_modes)
         self.sectors = bool(sectors)
         self.PETSc, self.SLEPc = petsc_modules()
         self.comm = comm if comm is not None else self.PETSc.COMM_SELF
@@ -387,8 +382,8 @@ class SlepcWindowSolver:
         if not self._sector_route(blocks) or (self._declined is not None and self._declined[0] is blocks
                                               and self._declined[1] == window):
             return None
-        info = {"factorization": f"{'PETSc' if self.factorization == 'petsc' else 'compiled (PCSHELL)'} banded "
-                                 "LDL^T per symmetry sector", "ranks": 1, "window_omega2": window}
+        info = {"factorization": "compiled (PCSHELL) banded LDL^T per symmetry sector", "ranks": 1,
+                "window_omega2": window}
         K = kernels()
         result = None
         if K is None:
@@ -396,7 +391,7 @@ class SlepcWindowSolver:
         else:
             pairs = SlepcPairs(self._sector_cache, self.PETSc, self.SLEPc, K, target=shift, tol=self.tol,
                                max_it=self.max_it, max_slice_modes=self.max_slice_modes,
-                               residual_rtol=self.residual_rtol, factorization=self.factorization)
+                               residual_rtol=self.residual_rtol)
             try:
                 result = layered_result(blocks, *window, count, vectors, info, residual_weights, sector_solver=pairs)
             except self.PETSc.Error as exc:  # an option the sector matrices cannot take (e.g. -st_pc_type lu)
@@ -616,7 +611,8 @@ def small_dense(H, window_omega2, vectors: bool) -> WindowResult:
                         {**result.stats, "method": SMALL_DENSE_METHOD})
 
 
-def _checked_options(*, tol=1e-13, max_it=1000, max_slice_modes=24, sectors=True, factorization="shell",
-                     comm=None) -> None:
+def _checked_options(*, tol=1e-13, max_it=1000, max_slice_modes=24, sectors=True, comm=None) -> None:
     """The checks of :class:`SlepcWindowSolver`'s options that need no PETSc (bad values raise ParameterError)."""
-    choice("factorization", factorization, FACTORIZATIONS)
+    real_number("tol", tol, positive=True)
+    integer("max_it", max_it, minimum=1)
+    integer("max_slice_modes", max_slice_modes, minimum=1)

@@ -4,7 +4,7 @@ The sector engine (:func:`._layered.layered_window`) splits a slab matrix into i
 sectors, certifies the window by their Sylvester counts, tries the surface pieces of thick
 sectors, falls back to LAPACK and scatters the vectors back; it asks a per-sector solver for the
 pairs of each band matrix it hands over.  :class:`SlepcPairs` is that solver for the slepc
-backend (default ``factorization="shell"``):
+backend:
 
 * the sector is a ``MATPYTHON`` band operator; every shift-and-invert solve is a PCSHELL
   applying the compiled unpivoted LDL^T of the engine (:mod:`._native`), refactored lazily when
@@ -26,12 +26,10 @@ backend (default ``factorization="shell"``):
 * sectors too small for SLEPc to pay, or whose window holds much of them (:func:`_too_small`),
   go to the engine's compiled kernels.
 
-``factorization="petsc"``: the sector is a PETSc ``SEQSBAIJ`` matrix factorized by PETSc's own
-Cholesky in natural order (an O(n) banded LDL^T, 5x the compiled one's time at 150k DOF), and
-every slice of up to ``max_slice_modes`` modes is one Krylov-Schur solve.  With ``-eps_*`` or
-``-st_*`` entries in PETSc's options database every slice is a Krylov-Schur solve configured
-from it (``setFromOptions``), small sectors included where a Krylov basis fits; without them no
-EPS reads the database and each keeps its set-up.
+With ``-eps_*`` or ``-st_*`` entries in PETSc's options database every slice of up to
+``max_slice_modes`` modes is a Krylov-Schur solve configured from it (``setFromOptions``), small
+sectors included where a Krylov basis fits; without them no EPS reads the database and each keeps
+its set-up.
 
 Every pair is accepted only on its residual ``||A v - lambda v|| <= bar ||A||_1`` in its sector
 (eigenvalues: the vectors' Rayleigh quotients); a sector SLEPc cannot finish goes to the
@@ -54,12 +52,9 @@ from ._inertia import BlockTridiagonal
 from ._layered import BANDED_COUNT_GROWTH_MAX, _sector_counts, band_matmul
 from ._window import edge_tolerance, moved_shift, reconcile
 
-__all__ = ["FACTORIZATIONS", "METHOD", "SLEPC_LAPACK_MAX_ORDER", "SectorEPS", "SlepcPairs", "one_blas_thread",
+__all__ = ["METHOD", "SLEPC_LAPACK_MAX_ORDER", "SectorEPS", "SlepcPairs", "one_blas_thread",
            "options_present", "usable"]
 
-#: ``factorization`` option values: a PCSHELL applying the compiled LDL^T (the default), or PETSc's own
-#: banded Cholesky (LDL^T) of an SBAIJ matrix.
-FACTORIZATIONS = ("shell", "petsc")
 #: What ``info["method"]`` says of a window solved here (followed by what ran: RQI / Krylov-Schur / LAPACK).
 METHOD = "SLEPc on symmetry sectors"
 #: ... and of a window whose every sector was left to the compiled kernels (:func:`_too_small`).
@@ -103,9 +98,6 @@ INVERSE_TOL = 1e-3
 INVERSE_MAX_IT = 40
 #: Steps of the Rayleigh-quotient iteration (it converges cubically: two or three).
 RQI_MAX_IT = 20
-#: Spectrum-slicing intervals tried, the window widened on both sides by these fractions of its width.
-SLICE_WIDENINGS = (0.0137, 0.0529)
-
 
 def usable(blocks) -> bool:
     """Whether ``blocks`` is one real unpadded layered matrix (the sectors' input)."""
@@ -125,21 +117,6 @@ def _kernels():
     from ._native import kernels
 
     return kernels()
-
-
-def _upper_profile(n: int, kd: int, int_type):
-    """CSR pattern of the upper triangle inside the block profile, and where its values sit in ``ab.T``.
-
-    Row ``j`` keeps columns ``j .. j + kd - j mod b`` (the block-tridiagonal profile: LDL^T fills
-    nothing outside it).  Returns ``(indptr, indices, take)`` with ``data = ab.T.ravel()[take]``.
-    """
-    b = (kd + 1) // 2
-    j = np.arange(n)
-    d = np.arange(kd + 1)
-    mask = ((j[:, None] + d[None, :]) < n) & (d[None, :] <= (kd - j % b)[:, None])
-    indptr = np.concatenate([[0], np.cumsum(mask.sum(axis=1))]).astype(int_type)
-    indices = (j[:, None] + d[None, :])[mask].astype(int_type)
-    return indptr, indices, np.flatnonzero(mask.ravel())
 
 
 _VP, _I64, _F64 = ctypes.c_void_p, ctypes.c_int64, ctypes.c_double
@@ -296,63 +273,35 @@ class SectorEPS:
     PETSc, SLEPc : modules
     n, kd : int
         Order and half-bandwidth of the sector.
-    factorization : {"shell", "petsc"}
-        ``"shell"``: the sector matrix is a ``MATPYTHON`` band operator and every shift-invert
-        solve a ``PCPYTHON`` applying the compiled LDL^T (refactored lazily at the ST's shift);
-        ``"petsc"``: a ``SEQSBAIJ`` matrix factorized by PETSc's own Cholesky.
     K : kernels object
+        The sector matrix is a ``MATPYTHON`` band operator (their band product) and every
+        shift-invert solve a PCSHELL applying their LDL^T, refactored lazily at the ST's shift.
     """
 
-    def __init__(self, PETSc, SLEPc, n: int, kd: int, factorization: str = "shell", K=None):
+    def __init__(self, PETSc, SLEPc, n: int, kd: int, K):
         self.PETSc, self.SLEPc = PETSc, SLEPc
         self.n, self.kd = n, kd
-        self.ldl = _LazyLDL(K, kd) if factorization == "shell" else None
-        self.indptr = self.indices = self.take = None
-        if self.ldl is None:
-            self.indptr, self.indices, self.take = _upper_profile(n, kd, PETSc.IntType)
+        self.ldl = _LazyLDL(K, kd)
         self.A = self.x = self.start = None
         self._eps = None
-        self._ks_key = None  # (nev, ncv, tol, max_it) the shell route's Krylov-Schur EPS is set up with
+        self._ks_key = None  # (nev, ncv, tol, max_it) the Krylov-Schur EPS is set up with
         self._ks_from_options = False  # configured from the options database: rebuilt before a plain solve
-        self._power = None  # (inverse iteration, Rayleigh-quotient iteration) EPS pair, shell route
+        self._power = None  # (inverse iteration, Rayleigh-quotient iteration) EPS pair
         self._power_st = None
         self._c_shells = []  # contexts of the compiled PCSHELLs
         _live(self)
 
-    @property
-    def shell(self):
-        return self.ldl
-
     def load(self, ab: NDArray) -> None:
         """Refill the matrix with the sector ``ab`` (lower band storage)."""
         PETSc = self.PETSc
-        self.ab = ab
-        if self.ldl is not None:
-            self.ldl.load(ab)
-            if self.A is None:
-                self.A = PETSc.Mat().createPython((self.n, self.n), comm=PETSc.COMM_SELF)
-                self.A.setPythonContext(_BandOperator(self.ldl))
-                self.A.setUp()
-                self.x = self.A.createVecRight()
-                self.start = self.A.createVecRight()
-                self.start.setArray(np.random.default_rng(START_SEED).uniform(-1.0, 1.0, self.n))
-            return
-        data = np.ascontiguousarray(ab.T).ravel()[self.take]
+        self.ldl.load(ab)
         if self.A is None:
-            self.A = PETSc.Mat().createSBAIJ(size=(self.n, self.n), bsize=1, csr=(self.indptr, self.indices, data),
-                                             comm=PETSc.COMM_SELF)
+            self.A = PETSc.Mat().createPython((self.n, self.n), comm=PETSc.COMM_SELF)
+            self.A.setPythonContext(_BandOperator(self.ldl))
+            self.A.setUp()
             self.x = self.A.createVecRight()
-        else:
-            self.A.setValuesCSR(self.indptr, self.indices, data)
-        self.A.assemble()
-
-    def _native_cholesky(self, st) -> None:
-        ksp = st.getKSP()
-        ksp.setType(self.PETSc.KSP.Type.PREONLY)
-        pc = ksp.getPC()
-        pc.setType(self.PETSc.PC.Type.CHOLESKY)
-        pc.setFactorSolverType("petsc")
-        pc.setFactorOrdering(self.PETSc.Mat.OrderingType.NATURAL)
+            self.start = self.A.createVecRight()
+            self.start.setArray(np.random.default_rng(START_SEED).uniform(-1.0, 1.0, self.n))
 
     def _shell_st(self, eps) -> None:
         """Shift-and-invert by the lazy compiled LDL^T (ST_MATMODE_SHELL: the ST never copies or shifts A)."""
@@ -375,43 +324,12 @@ class SectorEPS:
         if set_context(pc.handle, ctypes.addressof(ctx)) or set_apply(pc.handle, apply):
             raise self.PETSc.Error(1)
 
-    def _shift_invert_eps(self):
-        """The reused Krylov-Schur EPS of the PETSc route, set up again at every solve (an options-database
-        setting of an earlier solve must not stick to the cached object)."""
-        SLEPc = self.SLEPc
-        if self._eps is None:
-            self._eps = SLEPc.EPS().create(comm=self.PETSc.COMM_SELF)
-        eps = self._eps
-        eps.setProblemType(SLEPc.EPS.ProblemType.HEP)
-        eps.setType(SLEPc.EPS.Type.KRYLOVSCHUR)
-        st = eps.getST()
-        st.setType(SLEPc.ST.Type.SINVERT)
-        st.setMatMode(SLEPc.ST.MatMode.INPLACE)
-        self._native_cholesky(st)
-        return eps
-
     def shift_invert(self, target: float, nev: int, tol: float, max_it: int, info: dict, from_options: bool = True):
         """Krylov-Schur shift-invert at ``target`` for the ``nev`` nearest eigenpairs; returns ``(w, V)``.
 
         ``from_options``: apply PETSc's options database (``-eps_*``, ``-st_*`` win over the settings here).
+        Set up once per (nev, ncv, tol) and moved by its shift only.
         """
-        if self.ldl is not None:
-            return self._shell_shift_invert(target, nev, tol, max_it, info, from_options)
-        eps = self._shift_invert_eps()
-        eps.setOperators(self.A)
-        eps.setTarget(target)
-        eps.setWhichEigenpairs(self.SLEPc.EPS.Which.TARGET_MAGNITUDE)
-        eps.setDimensions(nev=nev, ncv=min(max(2 * nev + 1, NCV_MIN), self.n))
-        eps.setTolerances(tol, max_it)
-        if from_options:
-            eps.setFromOptions()
-        eps.setUp()
-        eps.solve()
-        info["iterations"] = info.get("iterations", 0) + eps.getIterationNumber()
-        return self._converged(eps)
-
-    def _shell_shift_invert(self, target, nev, tol, max_it, info, from_options):
-        """Krylov-Schur on the shell route: set up once per (nev, ncv, tol) and moved by its shift only."""
         SLEPc = self.SLEPc
         key = (nev, min(max(2 * nev + 1, NCV_MIN), self.n), tol, max_it)
         if self._eps is not None and (from_options or self._ks_from_options):
@@ -443,7 +361,7 @@ class SectorEPS:
         return self._converged(eps)
 
     def _power_pair(self, tol: float):
-        """SLEPc's power method twice on the shell route: inverse iteration at a fixed shift, then RQI."""
+        """SLEPc's power method twice: inverse iteration at a fixed shift, then RQI."""
         SLEPc = self.SLEPc
         if self._power is not None and self._power[2] == tol:
             return self._power[:2]
@@ -495,40 +413,6 @@ class SectorEPS:
         lam = rqi.getEigenpair(0, self.x).real
         return np.array([lam]), self.x.getArray().copy()[:, None]
 
-    def slice(self, lo: float, hi: float, count: int, tol: float, max_it: int, info: dict):
-        """Every eigenpair in ``[lo, hi]`` by SLEPc's spectrum slicing (PETSc Cholesky inertia)."""
-        SLEPc = self.SLEPc
-        if self.ldl is not None:  # spectrum slicing needs a factorization with inertia: PETSc's, of an SBAIJ
-            return self._sbaij().slice(lo, hi, count, tol, max_it, info)
-        eps = SLEPc.EPS().create(comm=self.PETSc.COMM_SELF)
-        try:
-            eps.setOperators(self.A)
-            eps.setProblemType(SLEPc.EPS.ProblemType.HEP)
-            eps.setType(SLEPc.EPS.Type.KRYLOVSCHUR)
-            st = eps.getST()
-            st.setType(SLEPc.ST.Type.SINVERT)
-            self._native_cholesky(st)
-            eps.setInterval(lo, hi)
-            eps.setWhichEigenpairs(SLEPc.EPS.Which.ALL)
-            # room for the whole window at every shift (a cluster larger than nev crashed 3.18)
-            nev = min(count + 8, self.n)
-            eps.setKrylovSchurDimensions(nev=nev, ncv=self.PETSc.DECIDE, mpd=nev)
-            eps.setTolerances(tol, max_it)
-            eps.setFromOptions()
-            eps.solve()
-            info["iterations"] = info.get("iterations", 0) + eps.getIterationNumber()
-            return self._converged(eps)
-        finally:
-            eps.destroy()
-
-    def _sbaij(self) -> "SectorEPS":
-        """A PETSc-route twin of this shell-route sector (for spectrum slicing), loaded with the same matrix."""
-        twin = getattr(self, "_twin", None)
-        if twin is None:
-            twin = self._twin = SectorEPS(self.PETSc, self.SLEPc, self.n, self.kd, "petsc")
-        twin.load(self.ab)
-        return twin
-
     def _converged(self, eps):
         w, cols = [], []
         for i in range(eps.getConverged()):
@@ -537,10 +421,6 @@ class SectorEPS:
         return np.array(w), (np.column_stack(cols) if cols else np.zeros((self.n, 0)))
 
     def destroy(self) -> None:
-        twin = getattr(self, "_twin", None)
-        if twin is not None:
-            twin.destroy()
-            self._twin = None
         for obj in (self._eps, *(self._power[:2] if self._power else ()), self.x, self.start, self.A):
             if obj is not None:
                 obj.destroy()
@@ -668,7 +548,7 @@ def _shift_invert_window(cache, sec, norm, lo, hi, count, target, tol, max_it, b
     PETSc = cache.PETSc
     width = hi - lo
     centred = abs(target - 0.5 * (lo + hi)) <= 1e-12 * width
-    if plain and count == 1 and centred and cache.ldl is not None:
+    if plain and count == 1 and centred:
         try:
             found = _checked(sec.ab, sec.kd, norm, *cache.rayleigh(target, tol, info), lo, hi, count, bar,
                              cache.ldl.K)
@@ -722,17 +602,16 @@ class SlepcPairs:
         The caller's shift-invert target (None: each slice's centre).
     """
 
-    def __init__(self, caches: dict, PETSc, SLEPc, K, *, target, tol, max_it, max_slice_modes, residual_rtol,
-                 factorization):
+    def __init__(self, caches: dict, PETSc, SLEPc, K, *, target, tol, max_it, max_slice_modes, residual_rtol):
         from ._layered import CompiledPairs
 
         self.caches, self.PETSc, self.SLEPc = caches, PETSc, SLEPc
         self.K = K
         self.compiled = CompiledPairs(self.K)
         self.target, self.tol, self.max_it, self.max_slice_modes = target, tol, max_it, max_slice_modes
-        self.bar, self.factorization = residual_rtol, factorization
+        self.bar = residual_rtol
         self.plain = not options_present(PETSc)  # none: every EPS keeps its set-up, one-eigenvalue slices to RQI
-        self.parallel = factorization == "shell"
+        self.parallel = True
         self.parallel_work = None  # (slepc4py holds the GIL in EPSSolve: two threads pay only on thick slabs)
         self.fallback = self.plain  # (LAPACK would ignore the database's options: decline instead, MUMPS honours them)
         self._lock = threading.Lock()
@@ -742,7 +621,7 @@ class SlepcPairs:
         # BLAS limited to one thread only on the Krylov-Schur routes (their bases of a few dozen vectors): the
         # RQI route makes no BLAS call worth a thread, and switching OpenBLAS's threads off and on again cost
         # ~4 ms in most solves at N = 300 (its workers spin on the other core after every switch)
-        return one_blas_thread() if not (self.plain and self.factorization == "shell") else contextlib.nullcontext()
+        return one_blas_thread() if not self.plain else contextlib.nullcontext()
 
     def _cache(self, key, band) -> SectorEPS:
         full = (key, band.n, band.kd)
@@ -751,7 +630,7 @@ class SlepcPairs:
             if full not in self.caches:
                 for old in [k for k in self.caches if k not in self._used][:max(len(self.caches) + 1 - MAX_CACHED, 0)]:
                     self.caches.pop(old).destroy()
-                self.caches[full] = SectorEPS(self.PETSc, self.SLEPc, band.n, band.kd, self.factorization, self.K)
+                self.caches[full] = SectorEPS(self.PETSc, self.SLEPc, band.n, band.kd, self.K)
             return self.caches[full]
 
     def pairs(self, band, lo, hi, c_lo, c_hi, norm, stats, key):
@@ -763,13 +642,12 @@ class SlepcPairs:
             return found
         cache = self._cache(key, band)
         ldl = cache.ldl
-        before = (ldl.factorizations, ldl.applies) if ldl is not None else None
+        before = (ldl.factorizations, ldl.applies)
         try:
             found = _sector_pairs(cache, self.K, band, lo, hi, c_lo, c_hi, norm, self, stats)
         finally:
-            if before is not None:
-                stats["ldl_factorizations"] = stats.get("ldl_factorizations", 0) + ldl.factorizations - before[0]
-                stats["ldl_solves"] = stats.get("ldl_solves", 0) + ldl.applies - before[1]
+            stats["ldl_factorizations"] = stats.get("ldl_factorizations", 0) + ldl.factorizations - before[0]
+            stats["ldl_solves"] = stats.get("ldl_solves", 0) + ldl.applies - before[1]
         if found is None:
             return None
         w, V, HV, _ = found
@@ -785,33 +663,28 @@ class SlepcPairs:
             ran.append(f"EPSPOWER inverse iteration then RQI (Rayleigh shifts) on {rqi} one-eigenvalue slice(s)")
         if info.get("slices", 0) - rqi > 0 or info.get("krylov_schur_solves", 0):
             ran.append("Krylov-Schur shift-invert")
-        if info.get("sliced_sectors", 0):
-            ran.append("Krylov-Schur spectrum slicing")
         if info.get("compiled_sectors", 0):
             ran.append(f"the sector engine's compiled kernels on {info['compiled_sectors']} small sector(s)")
         if info.get("lapack_sectors", 0):
             ran.append(f"LAPACK on {info['lapack_sectors']} sector(s)")
         if info.get("localized_sectors", 0):
             ran.append(f"{info['localized_sectors']} sector(s) solved on their first layers (surface pieces)")
-        factor = "compiled LDL^T PCSHELL" if self.factorization == "shell" else "PETSc banded LDL^T"
-        return f"{METHOD}: {', '.join(ran) or 'nothing to solve'} ({factor}, no MUMPS)"
+        return f"{METHOD}: {', '.join(ran) or 'nothing to solve'} (compiled LDL^T PCSHELL, no MUMPS)"
 
 
 def _sector_pairs(cache: SectorEPS, K, sec, lo, hi, c_lo, c_hi, norm, how: SlepcPairs, info):
     """Every pair of one sector or piece in (lo, hi] (``c_hi - c_lo`` of them) by SLEPc, or None.
 
-    The RQI route (no options in the database, shell factorization): one slice per eigenvalue (see
-    the module docstring).  Otherwise up to ``max_slice_modes`` modes: one Krylov-Schur shift-invert
-    solve at the target; more: slices of at most that many modes cut by Sylvester counts, one solve
-    at the centre of each.  Last resort: SLEPc's own spectrum slicing of the widened window.
+    The RQI route (no options in the database): one slice per eigenvalue (see the module
+    docstring).  Otherwise up to ``max_slice_modes`` modes: one Krylov-Schur shift-invert solve at
+    the target; more: slices of at most that many modes cut by Sylvester counts, one solve at the
+    centre of each.
     """
-    PETSc = cache.PETSc
     count = c_hi - c_lo
     plain, tol, max_it, max_slice_modes, bar = how.plain, how.tol, how.max_it, how.max_slice_modes, how.bar
     shift_given = how.target is not None
     target = 0.5 * (lo + hi) if how.target is None else how.target
     cache.load(sec.ab)
-    width = hi - lo
     if shift_given:  # the caller's target: one solve when it can hold the window
         if count <= max_slice_modes:
             found = _shift_invert_window(cache, sec, norm, lo, hi, count, target, tol, max_it, bar, info, plain)
@@ -820,7 +693,7 @@ def _sector_pairs(cache: SectorEPS, K, sec, lo, hi, c_lo, c_hi, norm, how: Slepc
     else:
         narrowing = NARROWING_STEPS if sec.n >= NARROWING_MIN_ORDER else 0
         # the RQI route isolates every eigenvalue (clusters stay together); Krylov-Schur takes up to max_slice_modes
-        most = 1 if plain and cache.ldl is not None else max_slice_modes
+        most = 1 if plain else max_slice_modes
         slices = _slices(K, sec, lo, hi, c_lo, c_hi, most, narrowing)
         if slices is not None:
             info["slices"] = info.get("slices", 0) + len(slices)
@@ -830,18 +703,7 @@ def _sector_pairs(cache: SectorEPS, K, sec, lo, hi, c_lo, c_hi, norm, how: Slepc
                 found = parts[0] if len(parts) == 1 else _joined(parts, count)
                 if found is not None:
                     return found
-    for fraction in SLICE_WIDENINGS:
-        info["sliced_sectors"] = info.get("sliced_sectors", 0) + 1
-        widen = fraction * width
-        try:
-            found = _checked(sec.ab, sec.kd, norm, *cache.slice(lo - widen, hi + widen, count, tol, max_it, info),
-                             lo, hi, count, bar)
-        except PETSc.Error as exc:
-            info.setdefault("petsc_errors", []).append(f"slicing: {exc}")
-            found = None
-        if found is not None:
-            return found
-    return None
+    return None  # (the engine's LAPACK fallback, or the whole matrix by MUMPS, which slices the spectrum)
 
 
 def options_present(PETSc) -> bool:
