@@ -49,7 +49,8 @@ def main(argv=None) -> int:
     from slabmodes.assembly import Slab
     from slabmodes.solvers import solve
     from slabmodes.solvers._layered import LOCALIZED_LAYERS, LOCALIZED_MIN_LAYERS
-    from slabmodes.solvers._slepc_sectors import NARROWING_STEPS, _kernels
+    from slabmodes.solvers._native import kernels as _kernels
+    from slabmodes.solvers._slepc_sectors import NARROWING_STEPS
 
     K = _kernels()
     print(f"# load average at start {os.getloadavg()[0]:.2f}; best of {args.repeats}, interleaved")

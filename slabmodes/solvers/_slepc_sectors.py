@@ -105,20 +105,6 @@ def usable(blocks) -> bool:
             and not np.iscomplexobj(blocks.diagonal) and not np.iscomplexobj(blocks.upper))
 
 
-def _address_call(K, name, argtypes, restype=None):
-    """:func:`._native.address_call` of the kernels ``K``."""
-    from ._native import address_call
-
-    return address_call(K, name, argtypes, restype)
-
-
-def _kernels():
-    """The compiled band kernels, or None (the package installed without them)."""
-    from ._native import kernels
-
-    return kernels()
-
-
 _VP, _I64, _F64 = ctypes.c_void_p, ctypes.c_int64, ctypes.c_double
 
 
@@ -143,16 +129,18 @@ class _LazyLDL:
     step and restores the first one when it converges: that restore costs nothing here).
     ``bad`` records a factorization with multipliers above 1e8 (its solves are not to be trusted).
     The state lives in a ``sm_factor_t`` shared with the compiled PCSHELL apply (``sm_shell_apply``),
-    so the Python and the compiled applies see the same factorization.  With the C build, the
-    kernels are called with raw addresses of arrays checked once here.
+    so the Python and the compiled applies see the same factorization.  The kernels are called with
+    raw addresses of arrays checked once here.
     """
 
     def __init__(self, K, kd: int):
+        from ._native import address_call
+
         self.K, self.kd = K, kd
         self.ab = self.work = None
         self.state = _Factor(kd=kd)
-        self._solve = _address_call(K, "sm_ldl_solve", (_VP, _I64, _I64, _VP))
-        self._ldl = _address_call(K, "sm_ldl", (_VP, _I64, _I64, _F64, _VP, _VP, _VP), _I64)
+        self._solve = address_call(K, "sm_ldl_solve", (_VP, _I64, _I64, _VP))
+        self._ldl = address_call(K, "sm_ldl", (_VP, _I64, _I64, _F64, _VP, _VP, _VP), _I64)
         self._smallest, self._growth = _F64(), _F64()
         self._out = (ctypes.addressof(self._smallest), ctypes.addressof(self._growth))
 
@@ -161,10 +149,6 @@ class _LazyLDL:
                               lambda self, v: setattr(self.state, "factorizations", v))
     applies = property(lambda self: self.state.applies, lambda self, v: setattr(self.state, "applies", v))
 
-    @property
-    def sigma(self):
-        return self.state.sigma if self.state.factored else None
-
     def load(self, ab: NDArray) -> None:
         self.ab = np.ascontiguousarray(ab, dtype=float)
         if self.work is None or self.work.shape != ab.shape:
@@ -172,38 +156,17 @@ class _LazyLDL:
         st = self.state
         st.ab, st.work, st.n, st.factored, st.bad = self.ab.ctypes.data, self.work.ctypes.data, self.ab.shape[1], 0, 0
 
-    def _factor(self, sigma: float) -> None:
-        if self._ldl is not None:
-            self._ldl(self.state.ab, self.state.n, self.kd, sigma, self.state.work, *self._out)
-            smallest, growth = self._smallest.value, self._growth.value
-        else:
-            _, smallest, growth = self.K.ldl(self.ab, self.kd, sigma, self.work)
-        st = self.state
-        st.sigma, st.factored = sigma, 1
-        st.factorizations += 1
-        if not (growth <= 1e8 and smallest > 0.0):
-            st.bad = 1
-
     def solve_address(self, sigma: float, x: int) -> None:
-        """``x <- (A - sigma I)^-1 x`` in place, x the address of the sector's order of float64 (C build)."""
+        """``x <- (A - sigma I)^-1 x`` in place, x the address of the sector's order of float64."""
         st = self.state
         if not st.factored or sigma != st.sigma:
-            self._factor(sigma)
+            self._ldl(st.ab, st.n, self.kd, sigma, st.work, *self._out)
+            st.sigma, st.factored = sigma, 1
+            st.factorizations += 1
+            if not (self._growth.value <= 1e8 and self._smallest.value > 0.0):
+                st.bad = 1
         st.applies += 1
         self._solve(st.work, st.n, self.kd, x)
-
-    def solve(self, sigma: float, x: NDArray) -> None:
-        """``x <- (A - sigma I)^-1 x`` in place (x: C-contiguous float64 of the sector's order)."""
-        if self._solve is not None:
-            if not (x.shape == (self.state.n,) and x.dtype == np.float64 and x.flags.c_contiguous
-                    and x.flags.writeable):
-                raise ValueError("solve needs a writable C-contiguous float64 vector of the sector's order")
-            return self.solve_address(sigma, x.ctypes.data)
-        st = self.state
-        if not st.factored or sigma != st.sigma:
-            self._factor(sigma)
-        st.applies += 1
-        self.K.ldl_solve(self.work, self.kd, x)
 
 
 def _compiled_shell(K, PETSc, SLEPc):
@@ -244,15 +207,11 @@ class _ShellPC:
 
     def __init__(self, ldl: _LazyLDL, st):
         self.ldl, self.st = ldl, st
-        self.direct = ldl._solve is not None
 
     def apply(self, pc, x, y) -> None:
         x.copy(y)
-        out = y.getArray()  # a PETSc vector of the sector's order: C-contiguous float64
-        if self.direct:
-            self.ldl.solve_address(self.st.getShift(), out.ctypes.data)
-        else:
-            self.ldl.solve(self.st.getShift(), out)
+        # (a PETSc vector of the sector's order: C-contiguous float64)
+        self.ldl.solve_address(self.st.getShift(), y.getArray().ctypes.data)
 
 
 class _BandOperator:
