@@ -151,7 +151,9 @@ def _main(argv) -> int:
     one_line_warnings()  # a discarded cache record or an unwritable cache: one line each
     try:
         argv = [os.fspath(a) if isinstance(a, os.PathLike) else a for a in (sys.argv[1:] if argv is None else argv)]
-        parser = build_parser(argv[0] if argv and argv[0] in _module_names() else None)
+        # A command's run builds its own parser only; so does --version (which needs none of the twelve).
+        only = argv[0] if argv and argv[0] in _module_names() else ("" if argv == ["--version"] else None)
+        parser = build_parser(only)
         if not argv:  # as every Unix tool: usage, not a computation
             sys.stderr.write(parser.format_help())
             return 2
