@@ -563,12 +563,14 @@ class _Beside:
         import threading
 
         self._out = None
+        self._errors = np.geterr()  # numpy's floating-point error handling is per thread: the caller's applies
         self._thread = threading.Thread(target=self._run, args=(fn,), name="slabmodes-bulk-evidence", daemon=True)
         self._thread.start()
 
     def _run(self, fn):
         try:
-            self._out = (True, fn())
+            with np.errstate(**self._errors):
+                self._out = (True, fn())
         except BaseException as exc:  # handed to the caller
             self._out = (False, exc)
 
