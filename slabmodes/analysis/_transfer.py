@@ -42,6 +42,8 @@ SUBSPACE_RANK_RTOL = 1e-9
 MIN_SUBSPACE_OVERLAP = 0.5
 #: Samples of the oriented determinant per gap at least, whatever the count grid.
 MIN_CLAMPED_SAMPLES = 64
+#: Decaying bases found in one batched call of the clamped-chain scan (rows x samples; 2n x 2n pencils).
+SCAN_BATCH_BASES = 2048
 
 
 class ScaledChains:
@@ -277,14 +279,20 @@ def clamped_states(chains: ScaledChains, lo: NDArray, hi: NDArray, n_grid: int, 
     values = np.empty((r, m))
     bases = np.empty((r, m, 2 * n, n))
     poor = np.zeros(r, bool)
+    # The bases at every sample are independent of one another: found for a block of samples of all rows
+    # in one batched call; only their orientation is carried from sample to sample.
+    block = max(1, SCAN_BATCH_BASES // max(r, 1))
     with np.errstate(invalid="ignore"):  # NaN rows: samples on the continuum, no sign change read there
-        b, _ = decaying_bases(chains, grid[:, 0])
-        bases[:, 0], values[:, 0] = b, np.linalg.det(b[:, n:])
-        for j in range(1, m):
-            b, _ = decaying_bases(chains, grid[:, j])
-            b, overlap = _orient(b, bases[:, j - 1])
-            poor |= ~(overlap >= MIN_SUBSPACE_OVERLAP)
-            bases[:, j], values[:, j] = b, np.linalg.det(b[:, n:])
+        for j0 in range(0, m, block):
+            cols = np.arange(j0, min(j0 + block, m))
+            found, _ = decaying_bases(chains.rows(np.repeat(np.arange(r), cols.size)), grid[:, cols].reshape(-1))
+            found = found.reshape(r, cols.size, 2 * n, n)
+            for c, j in enumerate(cols):
+                b = np.ascontiguousarray(found[:, c])
+                if j > 0:
+                    b, overlap = _orient(b, bases[:, j - 1])
+                    poor |= ~(overlap >= MIN_SUBSPACE_OVERLAP)
+                bases[:, j], values[:, j] = b, np.linalg.det(b[:, n:])
     out = [np.zeros(0) for _ in range(r)]
     row, c = np.nonzero((np.sign(values[:, 1:]) * np.sign(values[:, :-1]) < 0) & ~poor[:, None])
     roots = _bisect_roots(chains.rows(row), grid[row, c], grid[row, c + 1], np.sign(values[row, c]),
