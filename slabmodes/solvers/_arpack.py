@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._lazy import scipy_linalg as sl
 from .._lazy import scipy_sparse as sp
 from .._lazy import scipy_sparse_linalg as spla
 from ..errors import CertificationError, ConvergenceError
@@ -80,11 +79,7 @@ def certified_counts(H, edges, blocks=None) -> tuple[np.ndarray, np.ndarray, str
     if n <= DENSE_INERTIA_MAX_DOF:
         # No narrow band: LDL^T with Bunch-Kaufman pivoting (dense) gives the inertia.
         A = H.toarray() if sp.issparse(H) else np.asarray(H, dtype=complex if complex_h else float)
-        counts = []
-        for e in edges:
-            _, d, _ = sl.ldl(A - e * np.eye(n), lower=True)
-            counts.append(int((np.linalg.eigvalsh(d) < 0).sum()))
-        return np.array(counts), edges, "dense LDL^T inertia (matrix not narrow-banded)"
+        return _inertia.pivoted_counts_below(A, edges), edges, "dense LDL^T inertia (matrix not narrow-banded)"
     from ._slepc import mumps_inertia_counts  # raises BackendUnavailableError without PETSc
 
     return mumps_inertia_counts(H, edges), edges, "MUMPS LDL^T inertia (matrix not narrow-banded)"
