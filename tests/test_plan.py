@@ -90,3 +90,25 @@ def test_odd_110_slab_above_the_wide_limit_without_vectors():
 def test_retired_option_is_refused():
     with pytest.raises(ParameterError, match="split_sectors"):
         solve(Slab(30).finalized(), (1.9, 0.0), (138.5, 145.4), backend="scipy", split_sectors=False)
+
+
+@pytest.mark.parametrize("complex_", [False, True])
+def test_a_matrix_without_a_narrow_band_is_counted_by_pivoted_ldl(complex_):
+    import scipy.sparse as sp
+
+    from slabmodes.solvers import solve_matrix
+    from slabmodes.solvers._arpack import certified_counts
+
+    rng = np.random.default_rng(5)
+    A = rng.standard_normal((200, 200)) + (1j * rng.standard_normal((200, 200)) if complex_ else 0.0)
+    A = A + A.conj().T
+    A += (abs(np.linalg.eigvalsh(A)[0]) + 1.0) * np.eye(200)  # positive: real frequencies
+    w = np.linalg.eigvalsh(A)
+    edges = [0.5 * (w[40] + w[41]), 0.5 * (w[60] + w[61])]
+    counts, _, how = certified_counts(sp.csr_matrix(A), edges)
+    assert "dense LDL^T" in how and counts.tolist() == [41, 61]
+    window_hz = tuple(np.sqrt(edges) / (2 * np.pi))
+    got = solve_matrix(sp.csr_matrix(A), np.ones(200), window_hz, backend="scipy")
+    ref = solve_matrix(sp.csr_matrix(A), np.ones(200), window_hz, backend="dense")
+    assert got[3] == len(got[0]) == len(ref[0]) == 20
+    np.testing.assert_allclose(got[0], ref[0], rtol=1e-10)
