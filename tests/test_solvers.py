@@ -13,7 +13,7 @@ import scipy.sparse as sp
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from slabmodes.assembly import TERMINATIONS, Slab
-from slabmodes.errors import BackendUnavailableError, ConvergenceError
+from slabmodes.errors import BackendUnavailableError, ConvergenceError, ParameterError
 from slabmodes.model import GranularModel, Stiffness
 from slabmodes.solvers import BACKENDS, solve, solve_matrix, solve_path
 from slabmodes.solvers._inertia import counts_below, from_layer_blocks, from_sparse, window_counts
@@ -93,8 +93,11 @@ def test_backend_equals_dense_at_random_k_for_every_termination_pair(backend, to
 @pytest.mark.parametrize("backend", SPARSE, indirect=True)
 def test_wide_window_is_sliced_and_complete(backend):
     slab = Slab(60, "fixed", "free").finalized()
-    got = _compare(slab, [0.4, 0.1], (120.0, 160.0), backend, max_slice_modes=16)
+    arpack = {"method": "arpack"} if backend in ("scipy", "auto") else {}  # (their default, the engine, takes no slices)
+    got = _compare(slab, [0.4, 0.1], (120.0, 160.0), backend, max_slice_modes=16, **arpack)
     assert len(got) > 60
+    if arpack:
+        assert got.info["slices"] >= 2
 
 
 @given(kn=st.floats(0.5e8, 8e8), ks_ratio=st.floats(0.2, 0.9), gt=st.floats(0.5, 20.0), gb=st.floats(0.5, 20.0),
@@ -178,10 +181,24 @@ def test_general_matrix_without_layer_structure_is_counted_and_solved(rng):
     assert "block LDL^T" in got[4]["inertia"]
 
 
+def test_options_the_chosen_strategy_would_ignore_are_refused():
+    """ARPACK's options with a window the planner gives to the sector engine (scipy, auto) or to dense
+    LAPACK (auto on a small slab) are a ParameterError naming them, never silently ignored; with
+    method='arpack' they are honoured, and method= given to auto is honoured on a small slab too."""
+    for layers, backend in ((50, "scipy"), (50, "auto"), (10, "auto")):
+        with pytest.raises(ParameterError, match="max_slice_modes tune ARPACK"):
+            solve(Slab(layers).finalized(), [1.9, 0.0], (138.5, 145.4), backend=backend, max_slice_modes=4)
+    small = solve(Slab(10).finalized(), [0.4, 0.1], (120.0, 160.0), backend="auto", method="arpack")
+    assert "ARPACK" in small.info["method"] or "dense LAPACK on the slices" in small.info["method"]
+    ref = solve(Slab(10).finalized(), [0.4, 0.1], (120.0, 160.0), backend="dense")
+    np.testing.assert_allclose(small.frequencies_hz, ref.frequencies_hz, rtol=RTOL)
+
+
 def test_splu_orderings_and_sliced_arpack_agree_with_the_default():
     slab = Slab(50).finalized()
     for factorization in ("natural", "colamd"):
-        _compare(slab, [1.9, 0.0], (138.5, 145.4), "scipy", factorization=factorization)
+        got = _compare(slab, [1.9, 0.0], (138.5, 145.4), "scipy", factorization=factorization, method="arpack")
+        assert got.info["factorization"].lower().startswith("splu"), got.info["factorization"]
     _compare(slab, [0.4, 0.1], (130.0, 140.0), "scipy", method="arpack", max_slice_modes=12)
 
 

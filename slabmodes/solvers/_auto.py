@@ -67,9 +67,10 @@ def auto_window(H, window_omega2, vectors: bool, *, solver: WindowSolver | None 
         (c_lo, c_hi), edges, _ = certified_counts(H, list(window_omega2), blocks)
         count, window_omega2 = int(c_hi - c_lo), tuple(edges)
         chosen = ask()
-    if chosen == "dense":
-        return _tagged(dense_window(H, window_omega2, vectors), "dense")
     solver = solver if solver is not None else WindowSolver(**options)
+    if chosen == "dense":
+        solver.refuse_ignored("dense")
+        return _tagged(dense_window(H, window_omega2, vectors), "dense")
     with blas_threads(1 if window_omega2 is not None else None):
         result = solver.solve(H, window_omega2, vectors, blocks=blocks, count=count, shift=shift)
     return _tagged(result, "scipy")

@@ -268,7 +268,8 @@ def solve(slab, k_pi_over_a: ArrayLike, window_khz=None, *, vectors: bool = True
     gauged = real_gauge_view(slab, k) if "blocks" not in options else None
     if gauged is not None:  # a complex slab that a per-DOF gauge makes real here (111 on k_y = 0): the real paths
         slab = gauged
-    if backend in BLOCK_BACKENDS and "blocks" not in options and slab.n_dof > dense_at_most(backend):
+    asked = getattr(options.get("solver"), "method", options.get("method", "auto")) != "auto"  # (needs the blocks)
+    if backend in BLOCK_BACKENDS and "blocks" not in options and (slab.n_dof > dense_at_most(backend) or asked):
         options["blocks"] = from_layer_blocks(slab.layer_blocks(k[None, :]))
     norm_k = _norm_k(slab, options.get("blocks")) if vectors else None
     H = None

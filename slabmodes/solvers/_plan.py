@@ -112,7 +112,7 @@ def route(backend: str, n: int, *, window: bool, layered: bool, complex_: bool =
             return "dense"
         return "slepc-engine" if window and layered and not complex_ and ranks == 1 else "slepc"
     engine = layered and not complex_ and method in ("auto", "layered")
-    if backend == "auto":
+    if backend == "auto" and method == "auto":  # (a method asked for is the chain's: honoured, or refused)
         if n <= DENSE_MAX_DOF or not (window or engine):
             return "dense"
         if window and n <= DENSE_WIDE_MAX_DOF:

@@ -36,6 +36,9 @@ __all__ = ["scipy_window", "WindowSolver", "certified_counts", "as_hermitian_csr
 
 #: Eigen-methods of :class:`WindowSolver`.
 METHODS = ("auto", "layered", "inverse", "arpack")
+#: The defaults of :class:`WindowSolver`'s ARPACK and inverse-iteration options.
+_ARPACK_DEFAULTS = dict(factorization="band", max_slice_modes=32, tol=0.0, maxiter=None, ncv_min=20, ncv_factor=2,
+                        max_depth=12, residual_tol=1e-13)
 
 
 class WindowSolver:
@@ -87,6 +90,19 @@ class WindowSolver:
         self.inverse_min_dof = int(inverse_min_dof)
         self.arpack = ArpackWindow(factorization, int(max_slice_modes), float(tol), maxiter, int(ncv_min),
                                    int(ncv_factor), int(max_depth), float(residual_tol))
+        given = dict(factorization=factorization, max_slice_modes=max_slice_modes, tol=tol, maxiter=maxiter,
+                     ncv_min=ncv_min, ncv_factor=ncv_factor, max_depth=max_depth, residual_tol=residual_tol)
+        #: The ARPACK / inverse-iteration options set to other than their defaults (:meth:`refuse_ignored`).
+        self.tuned = tuple(sorted(k for k, v in given.items() if v != _ARPACK_DEFAULTS[k]))
+
+    def refuse_ignored(self, strategy: str) -> None:
+        """ParameterError when options that tune ARPACK or inverse iteration were given but ``strategy``
+        (the planner's answer: the engine or dense LAPACK) would not use them: never silently ignored."""
+        if self.tuned and strategy in ("engine", "dense"):
+            what = "the sector engine" if strategy == "engine" else "dense LAPACK"
+            raise ParameterError(f"option{'s' if len(self.tuned) > 1 else ''} {', '.join(self.tuned)} tune ARPACK "
+                                 f"and inverse iteration, but this window is solved by {what}: pass "
+                                 "method='arpack' (or 'inverse') to run them, or leave them out")
 
     def _refuse_what_cannot_run(self, H, window_omega2, blocks) -> None:
         """A ``method`` this matrix cannot take is a ParameterError naming it, never another route."""
@@ -134,6 +150,7 @@ class WindowSolver:
                          count=count, method=self.method, engine_declined=declined,
                          inverse_min_dof=self.inverse_min_dof, inverse_max_modes=self.inverse_max_modes)
 
+        self.refuse_ignored(ask())
         if window_omega2 is None:
             if ask() == "engine":
                 w, y, hy = layered_spectrum(blocks, vectors, info)
