@@ -29,7 +29,7 @@ from ._embedding import embedded_window
 from ._gauged import RealGaugeView, real_gauge_view
 from ._inertia import from_layer_blocks
 from ._result import Modes
-from ._layered import layered_result
+from ._layered import block_matmul, layered_result, layered_spectrum
 from ._scipy import WindowSolver, as_hermitian_csr, scipy_window
 from ._plan import dense_at_most, route
 from ._slepc import SlepcWindowSolver, slepc_blocks, slepc_window
@@ -309,6 +309,21 @@ def _sector_engine_solve(slab, backend, window_hz, vectors, norm_k, options):
         result = slepc_blocks(blocks, _counting_window(window_hz), vectors, options, residual_weights=weights)
         return None if result is None else _finish(None, m, result, t0, vectors, norm_k, gauge=slab.gauge,
                                                    backend=backend)
+    if (backend in ("auto", "scipy") and window_hz is None and blocks is not None and blocks.n_batch == 1
+            and not (set(options) - {"blocks", "count", "solver", "blas_threads_limit"}) and not (vectors and norm_k is None)
+            and route(backend, slab.n_dof, window=False, layered=not blocks.padding, complex_=blocks.is_complex,
+                      method=getattr(options.get("solver"), "method", "auto")) == "engine"):
+        # the whole spectrum: dense LAPACK on each symmetry sector, residuals inside the sectors (no H)
+        t0 = time.perf_counter()
+        info = {"chosen_backend": "scipy"} if backend == "auto" else {}
+        m = np.asarray(slab.mass_diagonal, dtype=float)
+        weights = (m[:blocks.block_size], norm_k) if vectors and _uniform_layers(m, blocks.block_size) else None
+        w, y, hy, res = layered_spectrum(blocks, vectors, info, weights)
+        info["method"] = "symmetry sectors + dense LAPACK on each (whole spectrum)"
+        result = WindowResult(w, y, len(w), hy, info, residuals=res)
+        if hy is None and res is None and vectors:
+            result = WindowResult(w, y, len(w), block_matmul(blocks, y), info)
+        return _finish(None, m, result, t0, vectors, norm_k, gauge=slab.gauge, backend=backend)
     if (backend not in ("auto", "scipy") or blocks is None or blocks.n_batch != 1 or window_hz is None
             or route(backend, slab.n_dof, window=True, layered=not blocks.padding, complex_=blocks.is_complex,
                      count=options.get("count"), method=getattr(options.get("solver"), "method", "auto")) != "engine"):

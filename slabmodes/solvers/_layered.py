@@ -826,17 +826,21 @@ def layered_result(blocks: BlockTridiagonal, lo: float, hi: float, count: int | 
                         residuals=res if vectors else None)
 
 
-def layered_spectrum(blocks: BlockTridiagonal, vectors: bool, info: dict):
+def layered_spectrum(blocks: BlockTridiagonal, vectors: bool, info: dict, residual_weights=None):
     """The whole spectrum, sector by sector (dense LAPACK on each sector's small matrix).
 
     Four sectors of N/2 x 3 components cost about 4 x (1/4)^3 = 1/16 of one dense solve of
     the whole matrix; the count of each sector is its order, so the result is complete.
+    ``residual_weights``: as :func:`layered_window` (the residuals from the sectors, no ``H y``).
 
     Returns
     -------
     omega2 : ndarray, shape=(n,)
     y : ndarray, shape=(n, n) or None
     h_times_y : ndarray, shape=(n, n) or None
+        None with ``residual_weights``.
+    residuals : ndarray, shape=(n,) or None
+        With ``residual_weights``.
     """
     import scipy.linalg as sl
 
@@ -847,7 +851,7 @@ def layered_spectrum(blocks: BlockTridiagonal, vectors: bool, info: dict):
         A = _dense_of(sec)
         if vectors:
             w, v = sl.eigh(A, check_finite=False, driver="evd")
-            parts.append((v, A @ v))
+            parts.append((v, band_matmul(sec.ab, sec.kd, v)))  # (the band product: O(n^2 kd), not O(n^3))
         else:
             w = sl.eigh(A, eigvals_only=True, check_finite=False, driver="evd")
         ws.append(w)
@@ -856,16 +860,22 @@ def layered_spectrum(blocks: BlockTridiagonal, vectors: bool, info: dict):
     w = np.concatenate(ws)
     order = np.argsort(w, kind="stable")
     if not vectors:
-        return w[order], None, None
+        return w[order], None, None, None
+    res = None
+    if residual_weights is not None:
+        mass, norm_k = residual_weights
+        res = np.concatenate([_sector_residuals(sec, lam, v, av, np.asarray(mass, dtype=float), norm_k)
+                              for lam, (v, av), sec in zip(ws, parts, secs)])[order]
     y = np.zeros((n, n))
-    hy = np.zeros((n, n))
+    hy = np.zeros((n, n)) if res is None else None
     col = 0
     for (v, av), sec in zip(parts, secs):
         m = v.shape[1]
         sec.scatter(v, y[:, col:col + m])
-        sec.scatter(av, hy[:, col:col + m])
+        if hy is not None:
+            sec.scatter(av, hy[:, col:col + m])
         col += m
-    return w[order], np.take(y, order, axis=1), np.take(hy, order, axis=1)
+    return w[order], np.take(y, order, axis=1), None if hy is None else np.take(hy, order, axis=1), res
 
 
 def _dense_of(sec: Sector) -> NDArray:

@@ -153,7 +153,7 @@ class WindowSolver:
         self.refuse_ignored(ask())
         if window_omega2 is None:
             if ask() == "engine":
-                w, y, hy = layered_spectrum(blocks, vectors, info)
+                w, y, hy, _ = layered_spectrum(blocks, vectors, info)
                 info["method"] = "symmetry sectors + dense LAPACK on each (whole spectrum)"
                 return WindowResult(w, y, len(w), hy, info)
             whole = dense_window(H, None, vectors)

@@ -339,7 +339,7 @@ class SlepcWindowSolver:
         if self._sector_route(blocks):
             if window_omega2 is None:
                 info = {"method": "LAPACK on each symmetry sector (whole spectrum requested)"}
-                w, y, hy = layered_spectrum(blocks, vectors, info)
+                w, y, hy, _ = layered_spectrum(blocks, vectors, info)
                 return WindowResult(w, y, len(w), hy, info)
             found = self.solve_blocks(blocks, window_omega2, vectors, count=count, shift=shift)
             if found is not None:
