@@ -56,10 +56,8 @@ SEED = 20261214
 ORTHOGONALITY_RTOL = 1e-11
 #: Below this order the sectors are solved one after the other (thread hand-off costs more).
 PARALLEL_MIN_DOF = 20000
-#: ... or from this much work (window modes x sector order, summed over the sectors): a sector's compiled
-#: RQI costs about 0.2 us per mode and row (N = 200, Γ̄–X̄: 37 modes of a 300-row sector, 1.5 ms), and
-#: handing a sector to the second thread about 50 us.
-PARALLEL_MIN_WORK = 8000
+# (Not by the window's work: at N = 200 with 177 modes, 59 + 58 + 30 + 30 over four 300-row sectors, two
+# threads took 33 ms against 28 ms on one, measured quiet on this 2-core machine.)
 #: Slabs of at least this many layers first look for their window's pairs near the surfaces ...
 LOCALIZED_MIN_LAYERS = 2000
 #: ... in the first this many layers (then 4x as many), :func:`_localized_pairs`.
@@ -343,11 +341,10 @@ class CompiledPairs:
         ``c_lo`` and ``c_hi``; ``norm`` is its ``||A||_1``, ``stats`` the job's counters, ``key``
         ``(sector name, first row of a surface piece or None)``.  Returns ``(lam, V, A V, residuals)``
         (``||A v - lam v||`` of the unit vectors, each at most ``bar * norm``), or None.
-    ``K``, ``bar``, ``parallel``, ``parallel_work``, ``fallback``
-        The kernels (counts of surface pieces), the residual bar, whether two sectors may run on
-        two threads (from ``PARALLEL_MIN_DOF``, or from ``parallel_work`` modes x rows; None: only
-        the first), whether a sector it fails on may go to LAPACK (not when that would ignore
-        options the caller gave the solver).
+    ``K``, ``bar``, ``parallel``, ``fallback``
+        The kernels (counts of surface pieces), the residual bar, whether two sectors of a thick
+        slab may run on two threads, whether a sector it fails on may go to LAPACK (not when that
+        would ignore options the caller gave the solver).
     ``context()``, ``describe(info, busy)``
         Around all sector solves of one window; ``info["method"]`` of a window where ``busy``
         sectors held modes.
@@ -355,7 +352,6 @@ class CompiledPairs:
 
     bar = RESIDUAL_RTOL
     parallel = fallback = True
-    parallel_work = PARALLEL_MIN_WORK
 
     def __init__(self, K):
         self.K = K
@@ -694,9 +690,7 @@ def layered_window(blocks: BlockTridiagonal, lo: float, hi: float, count: int | 
     jobs = [(solver, s, lo, hi, c[0], c[1], {"rqi_sectors": 0, "lapack_sectors": 0, "calls": np.zeros(4, np.int64)})
             for s, c in zip(secs, counts)]
     with solver.context() if solver is not None else _no_context():
-        work = sum((c[1] - c[0]) * s.n for s, c in zip(secs, counts))
-        busy = solver is not None and solver.parallel_work is not None and work >= solver.parallel_work
-        if pool is not None and len(secs) > 1 and (blocks.n >= PARALLEL_MIN_DOF or busy):
+        if pool is not None and len(secs) > 1 and blocks.n >= PARALLEL_MIN_DOF:
             futures = [pool.submit(_sector_window, *job) for job in jobs]
             parts = [(f.result(), s) for f, s in zip(futures, secs)]
         else:

@@ -571,7 +571,6 @@ class SlepcPairs:
         self.bar = residual_rtol
         self.plain = not options_present(PETSc)  # none: every EPS keeps its set-up, one-eigenvalue slices to RQI
         self.parallel = True
-        self.parallel_work = None  # (slepc4py holds the GIL in EPSSolve: two threads pay only on thick slabs)
         self.fallback = self.plain  # (LAPACK would ignore the database's options: decline instead, MUMPS honours them)
         self._lock = threading.Lock()
         self._used = set()
