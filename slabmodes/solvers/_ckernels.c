@@ -111,12 +111,11 @@ SM_INLINE void matvec_body(const double *ab, int64_t n, int64_t kd, const double
 {
     for (int64_t j = 0; j < n; j++) y[j] = ab[j] * x[j];
     for (int64_t d = 1; d <= kd; d++) {
+        /* two loops a diagonal (each vectorises; every y[i] gets its two terms in the same order as one
+         * interleaved loop: the one from below, j = i - d, before the one from above, j = i) */
         const double *row = ab + d * n;
-        for (int64_t j = 0; j < n - d; j++) {
-            double a = row[j];
-            y[j + d] += a * x[j];
-            y[j] += a * x[j + d];
-        }
+        for (int64_t j = 0; j < n - d; j++) y[j + d] += row[j] * x[j];
+        for (int64_t j = 0; j < n - d; j++) y[j] += row[j] * x[j + d];
     }
 }
 
@@ -229,6 +228,11 @@ static int64_t rqi(const double *ab, int64_t n, int64_t kd, double a, double b, 
         if (growth > 1e8) { sigma = lo + 0.37 * (hi - lo); continue; }
         sm_ldl_solve(work, n, kd, x);
         double s = normalize(x, n);
+        if (step == 0) {  /* a second solve on the first factorization: the random start's other components
+                             fall by the ratio once more for a solve's cost, not a factorization's */
+            sm_ldl_solve(work, n, kd, x);
+            s = normalize(x, n);
+        }
         if (!isfinite(s)) { *rho_out = rho; *r_out = r; return FAILED; }
         rho = rayleigh(ab, n, kd, x, y, &r);
         if (r <= RQI_LOOSE * norm && lo < rho && rho <= hi) {
