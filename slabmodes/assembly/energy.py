@@ -83,7 +83,8 @@ def layer_energy(slab, vectors: NDArray, *, energy: EnergySums | None = None) ->
     return e / np.where(total > 0, total, 1.0)
 
 
-def surface_weights(slab, vectors: NDArray, surface_layers: int = 4) -> tuple[NDArray, NDArray]:
+def surface_weights(slab, vectors: NDArray, surface_layers: int = 4, *,
+                    mass_normalised: bool = False) -> tuple[NDArray, NDArray]:
     """Fraction of each mode's kinetic energy in the top and the bottom ``surface_layers`` layers.
 
     Parameters
@@ -92,6 +93,9 @@ def surface_weights(slab, vectors: NDArray, surface_layers: int = 4) -> tuple[ND
     vectors : ndarray, shape=(6N, n_modes)
     surface_layers : int
         Layers counted as "surface" on each side (default 4); clipped to N.
+    mass_normalised : bool
+        The vectors are M-orthonormal (every solver's), so each mode's total is 1: only the surface
+        layers are read (no pass over the whole vectors).
 
     Returns
     -------
@@ -99,6 +103,18 @@ def surface_weights(slab, vectors: NDArray, surface_layers: int = 4) -> tuple[ND
         For N <= 2 s the two regions overlap.
     """
     s = integer("surface_layers", surface_layers, minimum=1)
-    e = layer_energy(slab, vectors)
     s = min(s, slab.n_layers)
+    if mass_normalised:
+        q = np.asarray(vectors)
+        q = q[:, None] if q.ndim == 1 else q
+        mass = np.asarray(slab.mass_diagonal, dtype=float)
+        n6 = 6 * s
+
+        def share(rows):
+            part = q[rows]
+            power = part.real ** 2 + part.imag ** 2 if np.iscomplexobj(part) else part * part
+            return mass[rows] @ power
+
+        return share(slice(q.shape[0] - n6, None)), share(slice(0, n6))
+    e = layer_energy(slab, vectors)
     return e[:, -s:].sum(axis=1), e[:, :s].sum(axis=1)

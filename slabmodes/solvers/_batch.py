@@ -127,7 +127,7 @@ def iter_solve(slab, k_points: NDArray, window_khz=None, *, vectors: bool = True
             modes = solve(slab, k[i], window_khz, vectors=vectors, backend=backend, **opts)
             weights = None
             if surface_layers is not None and modes.vectors is not None:
-                weights = surface_weights(slab, modes.vectors, surface_layers)
+                weights = surface_weights(slab, modes.vectors, surface_layers, mass_normalised=True)
             yield int(i), modes, weights
             if bar is not None:
                 bar.advance()
