@@ -272,7 +272,7 @@ def report(r, info):
              f"(runs {', '.join(f'{x:.2f}' for x in c['process_runs_s'])}), peak RSS {c['process_peak_rss_mb']:.0f} MB | | | ≤ 0.6 s | "
              f"{c['process_err_gf']:.1e} vs GF poles | |",
              f"| D. whole spectrum, N = {d['layers']}, {d['k_points']} k∥, vectors and surface weights | {d['seconds']:.1f} s "
-             f"({d['per_k_ms']:.0f} ms/k∥) | {d['eigh_per_k_ms']:.0f} ms/k∥ | **{d['speedup']:.1f}×** | 4× | "
+             f"({d['per_k_ms']:.0f} ms/k∥) | {d['eigh_per_k_ms']:.0f} ms/k∥ | **{d['speedup']:.1f}×** | 10× | "
              f"{d['max_rel_error']:.1e} | {d['max_residual']:.1e} |", "",
              "Floors (flops of the work itself, not of the method): A needs per mode at least one banded LDL^T and "
              f"one solve of its 300-DOF sector, about {fl['fixed_flops_per_k'] / 1e6:.2f} Mflop per k∥ "
