@@ -199,8 +199,14 @@ def _finish(H, m, result: WindowResult, t0, vectors, norm_k=None, gauge=None, in
         scale = 1.0 / np.sqrt(m) if gauge is None else gauge / np.sqrt(m)
         buffer = y.base if in_place and ordered else None
         if buffer is not None and np.iscomplexobj(buffer) and buffer.shape == y.shape:
-            buffer *= scale[:, None]  # (its imaginary part is zero: the scaled real vectors)
+            # its imaginary part is zero (the real vectors): two real products, not a complex one
+            np.multiply(buffer.real, scale.imag[:, None], out=buffer.imag)
+            buffer.real *= scale.real[:, None]
             x = buffer
+        elif np.iscomplexobj(scale) and not np.iscomplexobj(y):
+            x = np.empty(y.shape, dtype=complex)
+            np.multiply(y, scale.real[:, None], out=x.real)
+            np.multiply(y, scale.imag[:, None], out=x.imag)
         else:
             x = y * scale[:, None]
     return omega2_to_hz(omega2), x, res, result.certified_count, info
