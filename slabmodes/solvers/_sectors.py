@@ -15,6 +15,8 @@ split: the sector counts must add up to the count of the whole matrix.
 """
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -42,11 +44,19 @@ def decoupled_components(blocks: BlockTridiagonal, rtol: float = DECOUPLED_RTOL)
     if blocks.n_batch != 1 or blocks.padding:
         return None
     b = blocks.block_size
-    tables = np.concatenate([blocks.diagonal[0], blocks.upper[0], np.swapaxes(blocks.upper[0], -1, -2)])
-    big = np.abs(tables).max(initial=0.0)
-    coupled = (np.abs(tables) > rtol * big).any(axis=0) | np.eye(b, dtype=bool)
-    coupled |= coupled.T
-    # connected components of a b-node graph: closure by repeated boolean products
+    D, U = blocks.diagonal[0], blocks.upper[0]
+    magnitude = np.abs(np.concatenate([D, U]))
+    big = magnitude.max(initial=0.0)
+    present = (magnitude > rtol * big).any(axis=0)
+    coupled = present | present.T | np.eye(b, dtype=bool)
+    return _groups(coupled.tobytes(), b)
+
+
+@functools.lru_cache(maxsize=64)
+def _groups(coupled_bytes: bytes, b: int) -> list[NDArray] | None:
+    """The connected components of the b-node coupling graph (cached: a k-path meets a few patterns)."""
+    coupled = np.frombuffer(coupled_bytes, dtype=bool).reshape(b, b)
+    # closure by repeated boolean products
     reach = coupled.copy()
     for _ in range(b):
         reach = (reach.astype(int) @ coupled.astype(int)) > 0
@@ -56,4 +66,4 @@ def decoupled_components(blocks: BlockTridiagonal, rtol: float = DECOUPLED_RTOL)
             members = np.flatnonzero(reach[c])
             seen[members] = True
             groups.append(members)
-    return groups if len(groups) > 1 else None
+    return tuple(groups) if len(groups) > 1 else None
