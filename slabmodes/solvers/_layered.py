@@ -609,8 +609,8 @@ def _orthogonalized(lam, V, HV, m, res=None, lo=None, hi=None):
     rows = np.flatnonzero(bad.any(axis=1))
     idx = slice(int(rows[0]), int(rows[-1]) + 1)
     A = V[:, idx].T @ HV[:, idx]
-    theta, C = sl.eigh(0.5 * (A + A.T), G[idx, idx])
-    lam, V, HV = lam.copy(), V.copy(), HV.copy()
+    theta, C = sl.eigh(0.5 * (A + A.T), G[idx, idx], check_finite=False)
+    # (in place: the arrays are the sector job's own)
     lam[idx], V[:, idx], HV[:, idx] = theta, V[:, idx] @ C, HV[:, idx] @ C
     return lam, V, HV, m
 
