@@ -188,6 +188,10 @@ def test_options_the_chosen_strategy_would_ignore_are_refused():
     for layers, backend in ((50, "scipy"), (50, "auto"), (10, "auto")):
         with pytest.raises(ParameterError, match="max_slice_modes tune ARPACK"):
             solve(Slab(layers).finalized(), [1.9, 0.0], (138.5, 145.4), backend=backend, max_slice_modes=4)
+    k = np.array([[1.9, 0.0], [1.8, 0.0]])
+    for window in ((138.5, 145.4), None):  # a batch's one solver refuses them too, window or whole spectrum
+        with pytest.raises(ParameterError, match="max_slice_modes tune ARPACK"):
+            solve_path(Slab(200).finalized(), k, window, backend="scipy", comm=None, max_slice_modes=4)
     small = solve(Slab(10).finalized(), [0.4, 0.1], (120.0, 160.0), backend="auto", method="arpack")
     assert "ARPACK" in small.info["method"] or "dense LAPACK on the slices" in small.info["method"]
     ref = solve(Slab(10).finalized(), [0.4, 0.1], (120.0, 160.0), backend="dense")

@@ -29,7 +29,7 @@ from ._embedding import embedded_window
 from ._gauged import RealGaugeView, real_gauge_view
 from ._inertia import from_layer_blocks
 from ._result import Modes
-from ._layered import block_matmul, layered_result, layered_spectrum
+from ._layered import layered_result, layered_spectrum
 from ._scipy import WindowSolver, as_hermitian_csr, scipy_window
 from ._plan import dense_at_most, route
 from ._slepc import SlepcWindowSolver, slepc_blocks, slepc_window
@@ -298,50 +298,45 @@ def solve(slab, k_pi_over_a: ArrayLike, window_khz=None, *, vectors: bool = True
 
 
 def _sector_engine_solve(slab, backend, window_hz, vectors, norm_k, options):
-    """The window straight from the layer blocks when auto/scipy would give it to the sector engine.
+    """The window (or the whole spectrum) straight from the layer blocks when the backend would give it to
+    the sector engine.
 
-    That is: where :func:`._plan.route` answers ``"engine"``, with no option but the
-    batch's own (``blocks``, ``count``, ``solver``, ``shift``, ``blas_threads_limit``).  Returns the
-    :func:`_finish` tuple, or None to take the ordinary path (which also handles the engine declining).
+    That is: slepc's sector route, or where :func:`._plan.route` answers ``"engine"`` for auto/scipy, with
+    no option but the batch's own (``blocks``, ``count``, ``solver``, ``shift``, ``blas_threads_limit``;
+    a batch's ``solver`` refuses the options the engine would ignore).  Returns the :func:`_finish` tuple,
+    or None to take the ordinary path (which also handles the engine declining).
     """
     blocks = options.get("blocks")
-    if (backend == "slepc" and window_hz is not None and not (vectors and norm_k is None)
-            and not (blocks is not None and blocks.is_complex)):  # complex: the real embedding of H, below
-        # slepc's sector route (SLEPc per symmetry sector, no MUMPS) from the blocks; None: MUMPS on H
-        _check_options(backend, options)
-        t0 = time.perf_counter()
-        m = np.asarray(slab.mass_diagonal, dtype=float)
-        weights = (m[:blocks.block_size], norm_k) if vectors and _uniform_layers(m, blocks.block_size) else None
-        result = slepc_blocks(blocks, _counting_window(window_hz), vectors, options, residual_weights=weights)
-        return None if result is None else _finish(None, m, result, t0, vectors, norm_k, gauge=slab.gauge,
-                                                   backend=backend)
-    if (backend in ("auto", "scipy") and window_hz is None and blocks is not None and blocks.n_batch == 1
-            and not (set(options) - {"blocks", "count", "solver", "blas_threads_limit"}) and not (vectors and norm_k is None)
-            and route(backend, slab.n_dof, window=False, layered=not blocks.padding, complex_=blocks.is_complex,
-                      method=getattr(options.get("solver"), "method", "auto")) == "engine"):
-        # the whole spectrum: dense LAPACK on each symmetry sector, residuals inside the sectors (no H)
-        t0 = time.perf_counter()
-        info = {"chosen_backend": "scipy"} if backend == "auto" else {}
-        m = np.asarray(slab.mass_diagonal, dtype=float)
-        weights = (m[:blocks.block_size], norm_k) if vectors and _uniform_layers(m, blocks.block_size) else None
-        w, y, hy, res = layered_spectrum(blocks, vectors, info, weights)
-        info["method"] = "symmetry sectors + dense LAPACK on each (whole spectrum)"
-        result = WindowResult(w, y, len(w), hy, info, residuals=res)
-        if hy is None and res is None and vectors:
-            result = WindowResult(w, y, len(w), block_matmul(blocks, y), info)
-        return _finish(None, m, result, t0, vectors, norm_k, gauge=slab.gauge, backend=backend)
-    if (backend not in ("auto", "scipy") or blocks is None or blocks.n_batch != 1 or window_hz is None
-            or route(backend, slab.n_dof, window=True, layered=not blocks.padding, complex_=blocks.is_complex,
-                     count=options.get("count"), method=getattr(options.get("solver"), "method", "auto")) != "engine"):
-        return None  # (the engine is real-only: complex Hermitian blocks take the ordinary path)
-    if set(options) - {"blocks", "count", "solver", "shift", "blas_threads_limit"} or (vectors and norm_k is None):
+    if blocks is None or (vectors and norm_k is None):
         return None
     t0 = time.perf_counter()
-    lo, hi = _counting_window(window_hz)
-    info = {"chosen_backend": "scipy"} if backend == "auto" else {}
     m = np.asarray(slab.mass_diagonal, dtype=float)
     # residuals inside the sectors (no H y assembled) when every layer has the same masses
     weights = (m[:blocks.block_size], norm_k) if vectors and _uniform_layers(m, blocks.block_size) else None
+    if backend == "slepc":
+        if window_hz is None or blocks.is_complex:  # (complex: the real embedding of H, the ordinary path)
+            return None
+        # slepc's sector route (SLEPc per symmetry sector, no MUMPS) from the blocks; None: MUMPS on H
+        _check_options(backend, options)
+        result = slepc_blocks(blocks, _counting_window(window_hz), vectors, options, residual_weights=weights)
+        return None if result is None else _finish(None, m, result, t0, vectors, norm_k, gauge=slab.gauge,
+                                                   backend=backend)
+    solver = options.get("solver")
+    if (backend not in ("auto", "scipy") or blocks.n_batch != 1
+            or set(options) - {"blocks", "count", "solver", "shift", "blas_threads_limit"}
+            or route(backend, slab.n_dof, window=window_hz is not None, layered=not blocks.padding,
+                     complex_=blocks.is_complex, count=options.get("count"),
+                     method=getattr(solver, "method", "auto")) != "engine"):
+        return None  # (the engine is real-only: complex Hermitian blocks take the ordinary path)
+    if solver is not None:
+        solver.refuse_ignored("engine")
+    info = {"chosen_backend": "scipy"} if backend == "auto" else {}
+    if window_hz is None:  # the whole spectrum: dense LAPACK on each symmetry sector
+        w, y, hy, res = layered_spectrum(blocks, vectors, info, weights)
+        info["method"] = "symmetry sectors + dense LAPACK on each (whole spectrum)"
+        return _finish(None, m, WindowResult(w, y, len(w), hy, info, residuals=res), t0, vectors, norm_k,
+                       gauge=slab.gauge, backend=backend)
+    lo, hi = _counting_window(window_hz)
     complex_gauge = np.iscomplexobj(slab.gauge)
     result = layered_result(blocks, float(lo), float(hi), options.get("count"), vectors, info, weights,
                             complex_buffer=complex_gauge)

@@ -24,6 +24,7 @@ for the residuals is recomputed from the layer blocks of the unsplit matrix.
 """
 from __future__ import annotations
 
+import contextlib
 import functools
 import itertools
 from dataclasses import dataclass
@@ -357,8 +358,6 @@ class CompiledPairs:
         self.K = K
 
     def context(self):
-        import contextlib
-
         return contextlib.nullcontext()
 
     def pairs(self, band, lo, hi, c_lo, c_hi, norm, stats, key):
@@ -689,7 +688,7 @@ def layered_window(blocks: BlockTridiagonal, lo: float, hi: float, count: int | 
     pool = _pool() if solver is None or solver.parallel else None
     jobs = [(solver, s, lo, hi, c[0], c[1], {"rqi_sectors": 0, "lapack_sectors": 0, "calls": np.zeros(4, np.int64)})
             for s, c in zip(secs, counts)]
-    with solver.context() if solver is not None else _no_context():
+    with solver.context() if solver is not None else contextlib.nullcontext():
         if pool is not None and len(secs) > 1 and blocks.n >= PARALLEL_MIN_DOF:
             futures = [pool.submit(_sector_window, *job) for job in jobs]
             parts = [(f.result(), s) for f, s in zip(futures, secs)]
@@ -753,12 +752,6 @@ def layered_window(blocks: BlockTridiagonal, lo: float, hi: float, count: int | 
     # to (DECOUPLED_RTOL, FOLD_RTOL of the largest entry), or recomputed from the blocks.
     hy = block_matmul(blocks, y) if hy is None else hy
     return w, y, hy, None
-
-
-def _no_context():
-    import contextlib
-
-    return contextlib.nullcontext()
 
 
 def _merge_into(info: dict, part: dict) -> None:
