@@ -21,10 +21,9 @@ backend:
   of 1/n, so RQI straight from it drifts to bulk modes outside the slice: the inverse iteration
   is what keeps it inside.  Accepted only on the slice's count and the residual;
 * a cluster, or a slice RQI failed: one Krylov-Schur shift-invert solve (``nev`` = its count,
-  target at its centre), again at a moved target; still failing: SLEPc's own spectrum slicing
-  of the (slightly widened) window (PETSc Cholesky inertia of an SBAIJ copy);
-* sectors too small for SLEPc to pay, or whose window holds much of them (:func:`_too_small`),
-  go to the engine's compiled kernels.
+  target at its centre), again at a moved target;
+* sectors too small for SLEPc to pay (:func:`_too_small`), or whose window holds much of them
+  (:func:`_too_full`), go to the engine's compiled kernels.
 
 With ``-eps_*`` or ``-st_*`` entries in PETSc's options database every slice of up to
 ``max_slice_modes`` modes is a Krylov-Schur solve configured from it (``setFromOptions``), small
@@ -403,7 +402,8 @@ def _destroy_all() -> None:
 
 
 def _checked(ab, kd, norm, w, V, lo, hi, count, bar, K=None):
-    """The pairs in (lo, hi] with their products, or None unless exactly ``count`` with residuals <= bar.
+    """The pairs in (lo, hi] with their products and relative residuals ``||A v - lam v|| / (||A||_1 ||v||)``,
+    or None unless exactly ``count`` with residuals <= bar.
 
     The eigenvalues returned are the Rayleigh quotients of the vectors.  ``K`` (kernels): one pair is
     checked with the compiled band product.
@@ -421,7 +421,7 @@ def _checked(ab, kd, norm, w, V, lo, hi, count, bar, K=None):
             r = float(np.linalg.norm(hv - rho * v)) / (norm * np.sqrt(vv))
             if not (r <= bar and lo < rho <= hi):
                 return None
-            return np.array([rho]), v[:, None], hv[:, None], r
+            return np.array([rho]), v[:, None], hv[:, None], np.array([r])
     w, V = reconcile(w, V, lo, hi, count)
     if len(w) != count:
         return None
@@ -432,14 +432,17 @@ def _checked(ab, kd, norm, w, V, lo, hi, count, bar, K=None):
     if not np.all(res <= bar):
         return None
     order = np.argsort(w, kind="stable")
-    return w[order], V[:, order], HV[:, order], float(res.max(initial=0.0))
+    return w[order], V[:, order], HV[:, order], res[order]
+
+
+def _too_full(n: int, count: int) -> bool:
+    """Whether ``count`` window modes leave a sector (or piece) of order ``n`` no room for a Krylov basis."""
+    return 2 * count + 1 >= n or count > DENSE_SHARE * n
 
 
 def _too_small(n: int, count: int) -> bool:
-    """Whether a sector (or surface piece) of order ``n`` with ``count`` window modes is left to the sector
-    engine's compiled kernels: too small for SLEPc's set-up to pay, or too full for a Krylov basis."""
-    return (2 * count + 1 >= n or count > DENSE_SHARE * n or n <= SLEPC_LAPACK_MAX_ORDER
-            or (n <= SMALL_SECTOR_ORDER and count >= EVD_SHARE * n))
+    """Whether a sector of order ``n`` with ``count`` window modes is too small for SLEPc's set-up to pay."""
+    return n <= SLEPC_LAPACK_MAX_ORDER or (n <= SMALL_SECTOR_ORDER and count >= EVD_SHARE * n)
 
 
 def _count_below(K, sec, x: float, work) -> int | None:
@@ -540,7 +543,7 @@ def _joined(parts, count):
     V = np.hstack([p[1] for p in parts])
     if len(w) != count or np.abs(V.T @ V - np.eye(count)).max() > 1e-8:
         return None
-    return w, V, np.hstack([p[2] for p in parts]), max(p[3] for p in parts)
+    return w, V, np.hstack([p[2] for p in parts]), np.concatenate([p[3] for p in parts])
 
 
 class SlepcPairs:
@@ -548,9 +551,10 @@ class SlepcPairs:
 
     :func:`._layered.layered_window` counts the sectors, tries the surface pieces of thick ones,
     falls back to LAPACK, orthogonalises and scatters; this object solves each sector or piece it
-    is handed: the compiled kernels where SLEPc cannot pay (:func:`_too_small`, without
-    ``-eps_*``/``-st_*`` options), else SLEPc (one-eigenvalue slices by inverse iteration + RQI,
-    clusters and option-configured solves by Krylov-Schur, SLEPc's spectrum slicing last).
+    is handed: the compiled kernels where a Krylov basis does not fit (:func:`_too_full`) or, without
+    ``-eps_*``/``-st_*`` options, where SLEPc cannot pay (:func:`_too_small`), else SLEPc
+    (one-eigenvalue slices by inverse iteration + RQI, clusters and option-configured solves by
+    Krylov-Schur).
 
     Parameters
     ----------
@@ -593,7 +597,7 @@ class SlepcPairs:
 
     def pairs(self, band, lo, hi, c_lo, c_hi, norm, stats, key):
         count = c_hi - c_lo
-        if _too_small(band.n, count) and (self.plain or 2 * count + 1 >= band.n or count > DENSE_SHARE * band.n):
+        if _too_full(band.n, count) or (self.plain and _too_small(band.n, count)):  # (options: SLEPc where it fits)
             found = self.compiled.pairs(band, lo, hi, c_lo, c_hi, norm, stats, key)
             if found is not None:
                 stats["compiled_sectors"] = stats.get("compiled_sectors", 0) + (key[1] is None)
@@ -608,8 +612,8 @@ class SlepcPairs:
             stats["ldl_solves"] = stats.get("ldl_solves", 0) + ldl.applies - before[1]
         if found is None:
             return None
-        w, V, HV, _ = found
-        return w, V, HV, np.linalg.norm(HV - V * w[None, :], axis=0) / np.linalg.norm(V, axis=0)
+        w, V, HV, res = found
+        return w, V, HV, res * norm  # (the protocol's residuals: of the unit vectors, not relative)
 
     def describe(self, info: dict, busy: int) -> str:
         """``info["method"]``: which solvers ran on how many slices / sectors."""
