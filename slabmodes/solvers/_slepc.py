@@ -426,10 +426,8 @@ class SlepcWindowSolver:
         if count == 0:
             return WindowResult.empty(n, vectors, 0, info)
         if H is not None and count + 2 >= n // 2:
-            if _eps_options_given():
-                raise ParameterError(f"PETSc options database ({', '.join(_option_entries(self.PETSc))}) cannot be "
-                                     f"honoured: the window holds {count} of the {n} eigenvalues, which the slepc "
-                                     "backend solves by dense LAPACK (narrow the window to run SLEPc)")
+            refuse_database_options(f": the window holds {count} of the {n} eigenvalues, which the slepc backend "
+                                    "solves by dense LAPACK (narrow the window to run SLEPc)")
             dense = dense_window(H, (lo - 1e-9 * (hi - lo), hi + 1e-9 * (hi - lo)), True)
             w, y = reconcile(dense.omega2, dense.vectors, lo, hi, count)
             info["method"] = "dense (window holds most of the spectrum)"
@@ -591,21 +589,20 @@ def _option_entries(PETSc) -> list[str]:
             if key.startswith(("eps_", "st_"))]
 
 
-def _eps_options_given() -> bool:
-    """Whether PETSc's options database holds ``-eps_*`` / ``-st_*`` entries (then SLEPc must run: they are honoured)."""
+def refuse_database_options(why: str) -> None:
+    """ParameterError naming the ``-eps_*`` / ``-st_*`` entries of PETSc's options database, if there are any,
+    for a solve that cannot honour them (``why`` follows "cannot be honoured")."""
     PETSc, _ = petsc_modules()
-    return options_present(PETSc)
+    if options_present(PETSc):
+        raise ParameterError(f"PETSc options database ({', '.join(_option_entries(PETSc))}) cannot be honoured{why}")
 
 
 def small_dense(H, window_omega2, vectors: bool) -> WindowResult:
     """A small matrix's window by dense LAPACK, as ``auto`` solves it (every eigenvalue computed: the
     count is exact).  ``-eps_*`` / ``-st_*`` entries of PETSc's options database cannot be honoured
     there: ParameterError naming them."""
-    if _eps_options_given():
-        PETSc, _ = petsc_modules()
-        raise ParameterError(f"PETSc options database ({', '.join(_option_entries(PETSc))}) cannot be honoured for "
-                             f"a {H.shape[0]}-DOF matrix: the slepc backend solves matrices of at most "
-                             f"{SLEPC_DENSE_MAX_DOF} DOF by dense LAPACK (a thicker slab runs SLEPc)")
+    refuse_database_options(f" for a {H.shape[0]}-DOF matrix: the slepc backend solves matrices of at most "
+                            f"{SLEPC_DENSE_MAX_DOF} DOF by dense LAPACK (a thicker slab runs SLEPc)")
     result = dense_window(H, tuple(map(float, window_omega2)), vectors)
     return WindowResult(result.omega2, result.vectors, result.certified_count, result.h_times_y,
                         {**result.stats, "method": SMALL_DENSE_METHOD})
