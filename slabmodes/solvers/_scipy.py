@@ -21,6 +21,8 @@ whole spectrum dense LAPACK.
 """
 from __future__ import annotations
 
+import inspect
+
 import numpy as np
 
 from .._blas import blas_threads
@@ -36,9 +38,9 @@ __all__ = ["scipy_window", "WindowSolver", "certified_counts", "as_hermitian_csr
 
 #: Eigen-methods of :class:`WindowSolver`.
 METHODS = ("auto", "layered", "inverse", "arpack")
-#: The defaults of :class:`WindowSolver`'s ARPACK and inverse-iteration options.
-_ARPACK_DEFAULTS = dict(factorization="band", max_slice_modes=32, tol=0.0, maxiter=None, ncv_min=20, ncv_factor=2,
-                        max_depth=12, residual_tol=1e-13)
+#: :class:`WindowSolver`'s options that tune ARPACK and inverse iteration (:meth:`WindowSolver.refuse_ignored`).
+_ARPACK_OPTIONS = ("factorization", "max_slice_modes", "tol", "maxiter", "ncv_min", "ncv_factor", "max_depth",
+                   "residual_tol")
 
 
 class WindowSolver:
@@ -90,10 +92,9 @@ class WindowSolver:
         self.inverse_min_dof = int(inverse_min_dof)
         self.arpack = ArpackWindow(factorization, int(max_slice_modes), float(tol), maxiter, int(ncv_min),
                                    int(ncv_factor), int(max_depth), float(residual_tol))
-        given = dict(factorization=factorization, max_slice_modes=max_slice_modes, tol=tol, maxiter=maxiter,
-                     ncv_min=ncv_min, ncv_factor=ncv_factor, max_depth=max_depth, residual_tol=residual_tol)
+        given, defaults = locals(), inspect.signature(WindowSolver).parameters
         #: The ARPACK / inverse-iteration options set to other than their defaults (:meth:`refuse_ignored`).
-        self.tuned = tuple(sorted(k for k, v in given.items() if v != _ARPACK_DEFAULTS[k]))
+        self.tuned = tuple(sorted(k for k in _ARPACK_OPTIONS if given[k] != defaults[k].default))
 
     def refuse_ignored(self, strategy: str) -> None:
         """ParameterError when options that tune ARPACK or inverse iteration were given but ``strategy``
