@@ -258,10 +258,9 @@ def pivoted_counts_below(A: NDArray, shifts: ArrayLike) -> NDArray[np.int64]:
 def band_of(blocks: BlockTridiagonal, index: int = 0) -> NDArray:
     """Lower band storage (half-bandwidth 2b - 1) of matrix ``index`` of the batch (real), padding dropped.
 
-    Column ``l b + c`` holds ``D_l[c + d, c]`` for ``c + d < b`` and ``U_l[c, c + d - b]`` below
-    (the lower coupling block is U^T).  Up to :data:`BAND_MAP_MAX_LAYERS` layers one gather from the
-    block tables through an index map made once per block pattern (:func:`_band_map`: a k-path
-    builds the same pattern at every point); thicker slabs, built once, by (2b) x b strided copies.
+    The layout is :func:`_band_layout`'s.  Up to :data:`BAND_MAP_MAX_LAYERS` layers one gather from
+    the block tables through an index map made once per block pattern (:func:`_band_map`: a k-path
+    builds the same pattern at every point); thicker slabs, built once, by copying the entries in.
     """
     D, U = blocks.diagonal[index], blocks.upper[index]
     b, L = blocks.block_size, len(blocks.diagonal_type)
@@ -270,21 +269,31 @@ def band_of(blocks: BlockTridiagonal, index: int = 0) -> NDArray:
                          np.asarray(blocks.link_type, np.int64).tobytes(), blocks.padding)
         return np.concatenate([D.ravel(), U.ravel(), [0.0]])[take]
     DL, UL = D[blocks.diagonal_type], U[blocks.link_type]  # (L, b, b), (L-1, b, b)
-    band = np.zeros((2 * b, L * b))
-    ab = band.reshape(2 * b, L, b)  # (a view: filled in place)
-    for d in range(2 * b):
-        for c in range(b):
-            r = c + d
-            if r < b:
-                ab[d, :, c] = DL[:, r, c]
-            elif r < 2 * b and L > 1:
-                ab[d, :L - 1, c] = UL[:, c, r - b]
-    n = L * b - blocks.padding
-    return band if n == L * b else np.ascontiguousarray(band[:, :n])
+    return _band_layout(b, L, blocks.padding, 0.0, lambda r, c: DL[:, r, c], lambda c, q: UL[:, c, q])
 
 
 #: Thickest slab whose band is gathered through a cached index map (16 maps of at most 2.4 MB).
 BAND_MAP_MAX_LAYERS = 2048
+
+
+def _band_layout(b: int, L: int, padding: int, zero, diagonal, link) -> NDArray:
+    """The band storage of a block-tridiagonal matrix from its entries, shape=(2b, L b - padding).
+
+    Column ``l b + c`` holds ``D_l[c + d, c]`` in row ``d`` for ``c + d < b`` and ``U_l[c, c + d - b]``
+    below (the lower coupling block is U^T): ``diagonal(r, c)`` gives ``D_l[r, c]`` over the layers,
+    ``link(c, q)`` ``U_l[c, q]`` over the links, ``zero`` (and its type) fills the rest.
+    """
+    band = np.full((2 * b, L, b), zero)
+    for d in range(2 * b):
+        for c in range(b):
+            r = c + d
+            if r < b:
+                band[d, :, c] = diagonal(r, c)
+            elif r < 2 * b and L > 1:
+                band[d, :L - 1, c] = link(c, r - b)
+    band = band.reshape(2 * b, L * b)
+    n = L * b - padding
+    return band if n == L * b else np.ascontiguousarray(band[:, :n])
 
 
 @functools.lru_cache(maxsize=16)
@@ -292,19 +301,8 @@ def _band_map(b: int, n_d: int, n_u: int, dtype_bytes: bytes, ltype_bytes: bytes
     """Where every entry of :func:`band_of`'s band comes from in ``[D.ravel(), U.ravel(), 0]``, shape=(2b, n)."""
     dtype = np.frombuffer(dtype_bytes, dtype=np.int64)
     ltype = np.frombuffer(ltype_bytes, dtype=np.int64)
-    L = len(dtype)
-    zero = n_d * b * b + n_u * b * b
-    take = np.full((2 * b, L, b), zero, dtype=np.int64)
-    for d in range(2 * b):
-        for c in range(b):
-            r = c + d
-            if r < b:
-                take[d, :, c] = dtype * b * b + r * b + c
-            elif r < 2 * b and L > 1:
-                take[d, :L - 1, c] = n_d * b * b + ltype * b * b + c * b + (r - b)
-    take = take.reshape(2 * b, L * b)
-    n = L * b - padding
-    return take if n == L * b else np.ascontiguousarray(take[:, :n])
+    return _band_layout(b, len(dtype), padding, np.int64(n_d * b * b + n_u * b * b),
+                        lambda r, c: dtype * b * b + r * b + c, lambda c, q: n_d * b * b + ltype * b * b + c * b + q)
 
 
 def _safer_count(blocks: BlockTridiagonal, index: int, shifts: NDArray):
