@@ -52,11 +52,16 @@ def energy_sums(slab, vectors: NDArray) -> EnergySums:
     component = np.zeros((6, m))
     for start in range(0, n, ENERGY_CHUNK_LAYERS):  # chunks of layers: no (N, 6, m) temporary
         part = qb[start:start + ENERGY_CHUNK_LAYERS]
-        power = part.real ** 2 + part.imag ** 2 if np.iscomplexobj(part) else part * part  # |q|^2, no sqrt
+        power = _squared(part)
         power *= mass[start:start + ENERGY_CHUNK_LAYERS, :, None]
         layer[start:start + ENERGY_CHUNK_LAYERS] = power.sum(axis=1)
         component += power.sum(axis=0)
     return EnergySums(layer, component)
+
+
+def _squared(q: NDArray) -> NDArray:
+    """``|q|^2`` entry by entry (no square root), real or complex."""
+    return q.real ** 2 + q.imag ** 2 if np.iscomplexobj(q) else q * q
 
 
 def layer_energy(slab, vectors: NDArray, *, energy: EnergySums | None = None) -> NDArray[np.float64]:
@@ -111,9 +116,7 @@ def surface_weights(slab, vectors: NDArray, surface_layers: int = 4, *,
         n6 = 6 * s
 
         def share(rows):
-            part = q[rows]
-            power = part.real ** 2 + part.imag ** 2 if np.iscomplexobj(part) else part * part
-            return mass[rows] @ power
+            return mass[rows] @ _squared(q[rows])
 
         return share(slice(q.shape[0] - n6, None)), share(slice(0, n6))
     e = layer_energy(slab, vectors)
